@@ -1,0 +1,1 @@
+"""Concrete studies, shipped data and the gkflight command."""

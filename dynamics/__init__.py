@@ -1,0 +1,1 @@
+"""Dynamics: aerofoil model, multibody, variational integrator, strip theory, aircraft."""

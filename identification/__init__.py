@@ -1,0 +1,1 @@
+"""Identification of Goman-Khrabrov aerofoil parameters from data."""

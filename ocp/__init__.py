@@ -1,0 +1,1 @@
+"""Optimal control and stability on the discrete step Function."""
