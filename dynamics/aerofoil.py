@@ -1,0 +1,370 @@
+"""Goman-Khrabrov (GK) aerofoil model with leading- and trailing-edge branches.
+
+Every function here is written once and works on numpy arrays (vectorised over the angle of
+attack) and on CasADi SX/MX expressions, so identification, rootfinders and IPOPT get exact
+derivatives from the same code that the numeric studies evaluate.
+
+Model (Pons and Cirak, Sec. 3.2; readings of DESIGN.md section 4), for each coefficient
+i in {l, d, m} and alpha wrapped to (-pi, pi]:
+
+    C_sep,i = A_i sin(B_i |alpha - C_i| + D_i)                      (split sinusoid)
+    C_att,i = E_i alpha + F_i                 for |alpha| <= 90 deg  (leading edge)
+            = G_i (alpha -/+ 180 deg) + H_i   for |alpha| >  90 deg  (trailing edge)
+    C_i     = p C_att,i + (1 - p) C_sep,i                             (p = 1 attached)
+    p0      = 0.5 - slope atan_deg(w_plus |alpha|_deg - offset_deg)             |alpha| <= 90
+            = 0.5 - slope atan_deg(w_minus (180 - |alpha|_deg) - offset_deg)    |alpha| >  90
+    tau1 dp/dt = p0(alpha - tau2 alpha_dot) - p,   tau1 = t1 b / U,  tau2 = t2 b / U
+
+Angles are radians; the constants of p0 keep the seed's degree form.  ``smoothing_deg`` > 0
+replaces |x| by sqrt(x^2 + delta^2) and the +-90 deg branch switch by a tanh blend of width
+delta, so that Newton and IPOPT see derivatives everywhere; 0 means the exact model.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+COEFFICIENT_NAMES = ("lift", "drag", "moment")
+SHAPE_NAMES = ("A", "B", "C", "D", "E", "F", "G", "H")
+
+
+# ----------------------------------------------------------------------------------------
+# numeric/symbolic backend: one definition of each elementary operation
+# ----------------------------------------------------------------------------------------
+def _is_symbolic(*values) -> bool:
+    return any(isinstance(v, (ca.SX, ca.MX, ca.DM)) for v in values)
+
+
+class _Ops:
+    """Elementary operations dispatched to numpy or CasADi."""
+
+    def __init__(self, symbolic: bool):
+        self.symbolic = symbolic
+        mod = ca if symbolic else np
+        self.sin, self.cos, self.atan, self.tanh, self.exp, self.sqrt = (
+            mod.sin, mod.cos, mod.atan if symbolic else np.arctan, mod.tanh, mod.exp, mod.sqrt)
+        self.atan2 = ca.atan2 if symbolic else np.arctan2
+        self.fabs = ca.fabs if symbolic else np.abs
+        self.fmax = ca.fmax if symbolic else np.maximum
+        self.fmin = ca.fmin if symbolic else np.minimum
+
+    def where(self, condition, if_true, if_false):
+        if self.symbolic:
+            return ca.if_else(condition, if_true, if_false)
+        return np.where(condition, if_true, if_false)
+
+
+def _ops(*values) -> _Ops:
+    return _Ops(_is_symbolic(*values))
+
+
+def _as_input(value):
+    """numpy arrays for numeric input, symbolic input unchanged."""
+    return value if _is_symbolic(value) else np.asarray(value, dtype=float)
+
+
+# ----------------------------------------------------------------------------------------
+# parameters
+# ----------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class CoefficientShape:
+    """Shape coefficients A..H of one aerodynamic coefficient (angles in radians).
+
+    Separated: A sin(B |alpha - C| + D); attached: E alpha + F (leading edge),
+    G (alpha -/+ pi) + H (trailing edge).
+    """
+
+    A: float
+    B: float
+    C: float
+    D: float
+    E: float
+    F: float
+    G: float
+    H: float
+
+    def as_tuple(self) -> tuple[float, ...]:
+        return tuple(getattr(self, name) for name in SHAPE_NAMES)
+
+    @classmethod
+    def from_sequence(cls, values) -> "CoefficientShape":
+        values = [float(v) for v in values]
+        if len(values) != len(SHAPE_NAMES):
+            raise ValueError(f"CoefficientShape needs 8 values A..H, got {len(values)}")
+        return cls(*values)
+
+
+@dataclass(frozen=True)
+class AerofoilParameters:
+    """Parameters of the GK section model (SI units, angles in radians).
+
+    ``t1``, ``t2`` are the lag and pitch-rate delays in semichord units (tau = t b / U).
+    ``p0_slope`` and ``p0_offset_deg`` are the constants of the arctangent sigmoid
+    (0.0058 and 16 deg in Reich et al.); ``w_plus``/``w_minus`` its leading/trailing-edge
+    widths.  ``clip_p0`` clips p0 to [0, 1].  ``min_airspeed`` floors U in the time
+    constants.  ``smoothing_deg`` > 0 smooths |.| and the +-90 deg switch.
+    """
+
+    lift: CoefficientShape
+    drag: CoefficientShape
+    moment: CoefficientShape
+    w_plus: float = 1.0
+    w_minus: float = 1.6
+    t1: float = 1.0
+    t2: float = 3.0
+    p0_slope: float = 0.0058
+    p0_offset_deg: float = 16.0
+    clip_p0: bool = False
+    smoothing_deg: float = 0.0
+    min_airspeed: float = 0.5
+    name: str = "unnamed"
+    description: str = ""
+
+    def __post_init__(self):
+        # Symbolic (CasADi) entries are allowed so that identification can build the model
+        # with decision variables in place of numbers; only numbers are range-checked.
+        for key in ("w_plus", "w_minus", "t1", "p0_slope", "min_airspeed"):
+            value = getattr(self, key)
+            if _is_symbolic(value):
+                continue
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"AerofoilParameters.{key} must be finite and > 0, got {value!r}")
+        for key in ("t2", "smoothing_deg", "p0_offset_deg"):
+            value = getattr(self, key)
+            if _is_symbolic(value):
+                continue
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"AerofoilParameters.{key} must be finite and >= 0, got {value!r}")
+        for coefficient in COEFFICIENT_NAMES:
+            shape = getattr(self, coefficient)
+            if not isinstance(shape, CoefficientShape):
+                raise ValueError(f"AerofoilParameters.{coefficient} must be a CoefficientShape")
+            for letter, value in zip(SHAPE_NAMES, shape.as_tuple()):
+                if not _is_symbolic(value) and not math.isfinite(value):
+                    raise ValueError(f"AerofoilParameters.{coefficient}.{letter} is not finite: {value!r}")
+
+    def shape(self, coefficient: str) -> CoefficientShape:
+        if coefficient not in COEFFICIENT_NAMES:
+            raise ValueError(f"unknown coefficient {coefficient!r}; expected one of {COEFFICIENT_NAMES}")
+        return getattr(self, coefficient)
+
+    def replace(self, **changes) -> "AerofoilParameters":
+        return dataclasses.replace(self, **changes)
+
+    # -- JSON ------------------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        data = {}
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            data[f.name] = (dict(zip(SHAPE_NAMES, value.as_tuple()))
+                            if isinstance(value, CoefficientShape) else value)
+        data["angle_unit"] = "rad"
+        return data
+
+    @classmethod
+    def from_dict(cls, data: dict, source: str = "parameters") -> "AerofoilParameters":
+        if not isinstance(data, dict):
+            raise ValueError(f"{source}: expected a JSON object of aerofoil parameters")
+        data = dict(data)
+        unit = data.pop("angle_unit", "rad")
+        if unit != "rad":
+            raise ValueError(f"{source}: field 'angle_unit' must be 'rad', got {unit!r}")
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"{source}: unknown field(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
+        for coefficient in COEFFICIENT_NAMES:
+            if coefficient not in data:
+                raise ValueError(f"{source}: missing field '{coefficient}'")
+            shape = data[coefficient]
+            if not isinstance(shape, dict):
+                raise ValueError(f"{source}: field '{coefficient}' must be an object with keys A..H")
+            extra = sorted(set(shape) - set(SHAPE_NAMES))
+            missing = [k for k in SHAPE_NAMES if k not in shape]
+            if extra or missing:
+                raise ValueError(f"{source}: field '{coefficient}' has unknown keys {extra} / missing keys {missing}")
+            try:
+                data[coefficient] = CoefficientShape(*(float(shape[k]) for k in SHAPE_NAMES))
+            except (TypeError, ValueError) as error:
+                raise ValueError(f"{source}: field '{coefficient}': {error}") from None
+        try:
+            return cls(**data)
+        except ValueError as error:
+            raise ValueError(f"{source}: {error}") from None
+
+    def save_json(self, path) -> Path:
+        path = Path(path)
+        path.write_text(json.dumps(self.to_dict(), indent=2) + "\n")
+        return path
+
+    @classmethod
+    def load_json(cls, path) -> "AerofoilParameters":
+        path = Path(path)
+        try:
+            data = json.loads(path.read_text())
+        except json.JSONDecodeError as error:
+            raise ValueError(f"{path}: not valid JSON ({error})") from None
+        return cls.from_dict(data, source=str(path))
+
+
+def thin_symmetric_section() -> AerofoilParameters:
+    """Hand-set defaults for a thin symmetric section (flat-plate separated flow).
+
+    Attached: thin-aerofoil slope 2 pi (leading edge), 0.8 x 2 pi in reversed flow, moment
+    about c/4 zero (leading edge) and -0.5 c_l (trailing edge, lift at 3/4 chord).
+    Separated: flat plate c_n ~ 2 sin(alpha): c_l ~ sin(2 alpha), c_d ~ 1.8 sin|alpha|^1,
+    c_m ~ -0.5 sin(alpha) (centre of pressure near mid chord).  Superseded by the identified
+    NACA 0012 set in ``cases/aerofoils/`` once identification has been run.
+    """
+    pi = math.pi
+    return AerofoilParameters(
+        lift=CoefficientShape(A=1.0, B=2.0, C=pi, D=pi, E=2 * pi, F=0.0, G=0.8 * 2 * pi, H=0.0),
+        drag=CoefficientShape(A=1.8, B=1.0, C=0.0, D=0.0, E=0.0, F=0.012, G=0.0, H=0.03),
+        moment=CoefficientShape(A=-0.5, B=1.0, C=pi, D=0.0, E=0.0, F=0.0, G=-0.4 * 2 * pi, H=0.0),
+        name="thin-symmetric-default",
+        description="hand-set flat-plate-like defaults for a thin symmetric section",
+    )
+
+
+# ----------------------------------------------------------------------------------------
+# model functions (numpy or CasADi)
+# ----------------------------------------------------------------------------------------
+def wrap_angle(angle):
+    """Wrap an angle (rad) to (-pi, pi] via atan2(sin, cos)."""
+    angle = _as_input(angle)
+    op = _ops(angle)
+    return op.atan2(op.sin(angle), op.cos(angle))
+
+
+def _smooth_abs(x, delta, op):
+    """|x|, or sqrt(x^2 + delta^2) when delta > 0."""
+    return op.sqrt(x * x + delta * delta) if delta > 0 else op.fabs(x)
+
+
+def _trailing_edge_weight(abs_alpha, delta, op):
+    """1 for |alpha| > 90 deg, 0 below; a tanh blend of width delta when delta > 0."""
+    if delta > 0:
+        return 0.5 * (1.0 + op.tanh((abs_alpha - math.pi / 2) / delta))
+    return op.where(abs_alpha > math.pi / 2, 1.0, 0.0)
+
+
+def _atan_deg(x, op):
+    return op.atan(x) * (180.0 / math.pi)
+
+
+def p0(alpha, params: AerofoilParameters):
+    """Quasistatic mixing p0(alpha): arctangent sigmoid, leading and trailing edge."""
+    alpha = wrap_angle(alpha)
+    op = _ops(alpha)
+    delta = math.radians(params.smoothing_deg)
+    abs_alpha_deg = _smooth_abs(alpha, delta, op) * (180.0 / math.pi)
+    leading = 0.5 - params.p0_slope * _atan_deg(params.w_plus * abs_alpha_deg - params.p0_offset_deg, op)
+    trailing = 0.5 - params.p0_slope * _atan_deg(
+        params.w_minus * (180.0 - abs_alpha_deg) - params.p0_offset_deg, op)
+    weight = _trailing_edge_weight(abs_alpha_deg * (math.pi / 180.0), delta, op)
+    value = (1.0 - weight) * leading + weight * trailing
+    if params.clip_p0:
+        value = op.fmin(op.fmax(value, 0.0), 1.0)
+    return value
+
+
+def separated(alpha, shape: CoefficientShape, params: AerofoilParameters):
+    """Separated-flow split sinusoid A sin(B |alpha - C| + D)."""
+    alpha = wrap_angle(alpha)
+    op = _ops(alpha)
+    delta = math.radians(params.smoothing_deg)
+    return shape.A * op.sin(shape.B * _smooth_abs(alpha - shape.C, delta, op) + shape.D)
+
+
+def attached(alpha, shape: CoefficientShape, params: AerofoilParameters):
+    """Attached-flow linear branches: leading edge for |alpha| <= 90 deg, trailing edge beyond."""
+    alpha = wrap_angle(alpha)
+    op = _ops(alpha)
+    delta = math.radians(params.smoothing_deg)
+    leading = shape.E * alpha + shape.F
+    # alpha -/+ pi: distance from reversed flow, on the side alpha is on
+    reversed_offset = op.where(alpha >= 0, alpha - math.pi, alpha + math.pi)
+    trailing = shape.G * reversed_offset + shape.H
+    weight = _trailing_edge_weight(_smooth_abs(alpha, delta, op), delta, op)
+    return (1.0 - weight) * leading + weight * trailing
+
+
+def mixed(alpha, p, shape: CoefficientShape, params: AerofoilParameters):
+    """C = p C_att + (1 - p) C_sep (p = 1 attached)."""
+    return p * attached(alpha, shape, params) + (1.0 - p) * separated(alpha, shape, params)
+
+
+def coefficients(alpha, p, params: AerofoilParameters):
+    """(c_l, c_d, c_m) at angle of attack ``alpha`` (rad) and separation state ``p``."""
+    alpha = _as_input(alpha)
+    p = _as_input(p)
+    return tuple(mixed(alpha, p, params.shape(name), params) for name in COEFFICIENT_NAMES)
+
+
+def quasistatic_coefficients(alpha, params: AerofoilParameters):
+    """(c_l, c_d, c_m) of the quasistatic model, p = p0(alpha)."""
+    alpha = _as_input(alpha)
+    return coefficients(alpha, p0(alpha, params), params)
+
+
+def time_constants(airspeed, semichord, params: AerofoilParameters):
+    """(tau1, tau2) = (t1, t2) b / max(U, U_min), in seconds."""
+    airspeed = _as_input(airspeed)
+    op = _ops(airspeed)
+    speed = op.fmax(airspeed, params.min_airspeed)
+    return params.t1 * semichord / speed, params.t2 * semichord / speed
+
+
+def p_target(alpha, alpha_rate, airspeed, semichord, params: AerofoilParameters):
+    """The lag's target p0(alpha - tau2 alpha_dot)."""
+    alpha, alpha_rate = _as_input(alpha), _as_input(alpha_rate)
+    _, tau2 = time_constants(airspeed, semichord, params)
+    return p0(alpha - tau2 * alpha_rate, params)
+
+
+def p_rate(p, alpha, alpha_rate, airspeed, semichord, params: AerofoilParameters):
+    """dp/dt = (p0(alpha - tau2 alpha_dot) - p) / tau1 (GK lag, continuous form)."""
+    tau1, _ = time_constants(airspeed, semichord, params)
+    return (p_target(alpha, alpha_rate, airspeed, semichord, params) - p) / tau1
+
+
+def p_update(p, alpha, alpha_rate, airspeed, semichord, step, params: AerofoilParameters):
+    """Exact exponential update over ``step`` seconds for frozen inputs.
+
+    p_next = p0 + (p - p0) exp(-h / tau1); stable for any step.
+    """
+    p = _as_input(p)
+    tau1, _ = time_constants(airspeed, semichord, params)
+    target = p_target(alpha, alpha_rate, airspeed, semichord, params)
+    op = _ops(p, target)
+    return target + (p - target) * op.exp(-step / tau1)
+
+
+def check_finite_angles(alpha, name: str = "alpha") -> np.ndarray:
+    """Raise ValueError naming ``name`` if any angle is not finite."""
+    alpha = np.asarray(alpha, dtype=float)
+    bad = ~np.isfinite(alpha)
+    if bad.any():
+        index = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"{name} must be finite; entry {index} is {alpha.flat[index]!r}")
+    return alpha
+
+
+# ----------------------------------------------------------------------------------------
+# CasADi Functions
+# ----------------------------------------------------------------------------------------
+def coefficient_function(params: AerofoilParameters, quasistatic: bool = False) -> ca.Function:
+    """casadi.Function (alpha, p) -> (cl, cd, cm), or alpha -> (cl, cd, cm) if quasistatic."""
+    alpha = ca.SX.sym("alpha")
+    if quasistatic:
+        cl, cd, cm = quasistatic_coefficients(alpha, params)
+        return ca.Function("gk_quasistatic", [alpha], [cl, cd, cm], ["alpha"], ["cl", "cd", "cm"])
+    p = ca.SX.sym("p")
+    cl, cd, cm = coefficients(alpha, p, params)
+    return ca.Function("gk_coefficients", [alpha, p], [cl, cd, cm], ["alpha", "p"], ["cl", "cd", "cm"])
