@@ -101,9 +101,9 @@ check_health(health, tol=1e-8, first_step=0) -> None
     Raise RuntimeError naming the first step whose Newton solve did not converge
     or whose increment reached |phi| >= 1.
 
-initial_state(dlag, r0, q0, v0, omega0, theta_m1, theta_0) -> x_0 (numpy 13)
+initial_state(dlag, r0, q0, v0, omega0, theta_m1, theta_0, impulse=None) -> x_0 (numpy 13)
     Velocities of the state chosen so that the discrete momentum
-    D2 L_d(g_{-1}, g_0) equals the continuous momentum dL/d(v, omega) at t_0
+    D2 L_d(g_{-1}, g_0) + impulse equals the continuous momentum dL/d(v, omega) at t_0
     (this keeps the whole scheme second order).
 
 RigidBody(mass, inertia, gravity=0.0)   convenience (frozen dataclass)
@@ -128,3 +128,446 @@ How the aircraft (issue 5) plugs in
 * If it needs implicit extra unknowns, pass n_z and ``extra_residual``; they are
   solved in the same Newton iteration and returned as z.
 """
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import warnings
+from dataclasses import dataclass
+from typing import Callable, Optional
+
+import casadi as ca
+import numpy as np
+
+from dynamics import quaternion as quat
+
+STATE_SIZE = 13
+R_SLICE = slice(0, 3)
+Q_SLICE = slice(3, 7)
+V_SLICE = slice(7, 10)
+W_SLICE = slice(10, 13)
+UNIT_QUATERNION_TOL = 1e-9
+
+
+def lagrangian_function(expr, r, q, v, omega, theta) -> ca.Function:
+    """Wrap the SX expression ``expr`` of L as Function L(r, q, v, omega, theta)."""
+    return ca.Function("lagrangian", [r, q, v, omega, theta], [expr],
+                       ["r", "q", "v", "omega", "theta"], ["L"])
+
+
+def _small_rotation(eta):
+    """Unit quaternion [sqrt(1 - |eta/2|^2), eta/2] used for left-trivialised variations."""
+    return quat.increment(eta / 2)
+
+
+@dataclass(frozen=True)
+class DiscreteLagrangian:
+    """Trapezoid discrete Lagrangian and its left-trivialised derivatives (see module doc)."""
+
+    value: ca.Function
+    d1: ca.Function
+    d2: ca.Function
+    h: float
+    n_theta: int
+    lagrangian: ca.Function
+
+
+def build_discrete_lagrangian(lagrangian: ca.Function, h: float) -> DiscreteLagrangian:
+    """L_d(g_a, g_b) = h/2 [L(g_a, v, omega, theta_a) + L(g_b, v, omega, theta_b)].
+
+    v = (r_b - r_a)/h, omega = 2 vec(q_a* (x) q_b)/h. D1, D2: derivatives with respect
+    to additive variations of r and left variations q -> q (x) [sqrt(1-|eta/2|^2), eta/2]
+    at eta = 0, by CasADi AD.
+    """
+    h = float(h)
+    if not (np.isfinite(h) and h > 0):
+        raise ValueError(f"step size h must be positive and finite, got {h}")
+    if lagrangian.n_in() != 5 or lagrangian.n_out() != 1:
+        raise ValueError("lagrangian must be a Function L(r, q, v, omega, theta) -> scalar")
+    n_theta = lagrangian.size1_in(4) * lagrangian.size2_in(4)
+    r_a = ca.SX.sym("r_a", 3)
+    q_a = ca.SX.sym("q_a", 4)
+    v = ca.SX.sym("v", 3)
+    omega = ca.SX.sym("omega", 3)
+    theta_a = ca.SX.sym("theta_a", n_theta)
+    theta_b = ca.SX.sym("theta_b", n_theta)
+    d_r = ca.SX.sym("d_r", 3)
+    eta = ca.SX.sym("eta", 3)
+    f = quat.increment(h * omega / 2)
+
+    def value_of(r_a_, q_a_, r_b_, f_):
+        v_ = (r_b_ - r_a_) / h
+        omega_ = 2 * f_[1:4] / h
+        q_b_ = quat.multiply(q_a_, f_)
+        return h / 2 * (lagrangian(r_a_, q_a_, v_, omega_, theta_a)
+                        + lagrangian(r_b_, q_b_, v_, omega_, theta_b))
+
+    r_b = r_a + h * v
+    value = value_of(r_a, q_a, r_b, f)
+    delta = _small_rotation(eta)
+    # variation of g_a with g_b fixed: r_a + d_r, q_a (x) delta, f -> delta* (x) f
+    varied_a = value_of(r_a + d_r, quat.multiply(q_a, delta), r_b,
+                        quat.multiply(quat.conjugate(delta), f))
+    # variation of g_b with g_a fixed: r_b + d_r, f -> f (x) delta
+    varied_b = value_of(r_a, q_a, r_b + d_r, quat.multiply(f, delta))
+    var = ca.vertcat(d_r, eta)
+    d1 = ca.substitute(ca.gradient(varied_a, var), var, ca.DM.zeros(6))
+    d2 = ca.substitute(ca.gradient(varied_b, var), var, ca.DM.zeros(6))
+    args = [r_a, q_a, v, omega, theta_a, theta_b]
+    names = ["r_a", "q_a", "v", "omega", "theta_a", "theta_b"]
+
+    def mk(name, out):
+        return ca.Function(name, args, [out], names, [name])
+
+    return DiscreteLagrangian(mk("L_d", value), mk("D1L_d", d1), mk("D2L_d", d2),
+                              h, n_theta, lagrangian)
+
+
+@dataclass(frozen=True)
+class Interval:
+    """Symbolic quantities of one time interval [t_a, t_b] (handed to force callbacks)."""
+
+    r_a: ca.SX
+    q_a: ca.SX
+    r_b: ca.SX
+    q_b: ca.SX
+    v: ca.SX
+    omega: ca.SX
+    theta_a: ca.SX
+    theta_b: ca.SX
+    u: ca.SX
+    z: ca.SX
+    h: float
+    current: bool
+
+
+ForceCallback = Callable[[Interval], tuple]
+
+
+@dataclass(frozen=True)
+class StepResidual:
+    """DEL residual, kinematics and momentum maps of one step (see module doc)."""
+
+    residual: ca.Function
+    next_state: ca.Function
+    constraint: ca.Function
+    kinematic_defect: ca.Function
+    momentum: ca.Function
+    angular_momentum_inertial: ca.Function
+    dlag: DiscreteLagrangian
+    n_u: int
+    n_z: int
+    n_theta: int
+    h: float
+
+
+def _split_state(x, h):
+    """(r_k, q_k, v_{k-1/2}, omega_{k-1/2}, r_{k-1}, q_{k-1}) from x_k."""
+    r, q, v, w = x[R_SLICE], x[Q_SLICE], x[V_SLICE], x[W_SLICE]
+    q_prev = quat.multiply(q, quat.conjugate(quat.increment(h * w / 2)))
+    return r, q, v, w, r - h * v, q_prev
+
+
+def _force_terms(force, interval):
+    """h/2 [force; torque] of an interval (applied as F- and as F+), zeros if unforced."""
+    if force is None:
+        return ca.SX.zeros(6)
+    out = force(interval)
+    if len(out) != 2:
+        raise ValueError("force callback must return (force_inertial[3], torque_body[3])")
+    f_in, tau = ca.vec(ca.SX(out[0])), ca.vec(ca.SX(out[1]))
+    if f_in.numel() != 3 or tau.numel() != 3:
+        raise ValueError("force callback must return two 3-vectors")
+    return interval.h / 2 * ca.vertcat(f_in, tau)
+
+
+def build_step_residual(dlag: DiscreteLagrangian, force: Optional[ForceCallback] = None,
+                        n_u: int = 0, n_z: int = 0,
+                        extra_residual: Optional[Callable[[Interval], object]] = None
+                        ) -> StepResidual:
+    """Forced DEL residual D2 L_d(g_{k-1},g_k) + F+_{k-1} + D1 L_d(g_k,g_{k+1}) + F-_k."""
+    if n_z > 0 and extra_residual is None:
+        raise ValueError("n_z > 0 needs an extra_residual callback")
+    h, n_theta = dlag.h, dlag.n_theta
+    x = ca.SX.sym("x_k", STATE_SIZE)
+    thetas = ca.SX.sym("thetas", 3 * n_theta)
+    u = ca.SX.sym("u", n_u)
+    w = ca.SX.sym("w", 6 + n_z)
+    theta_prev, theta_k, theta_next = (thetas[i * n_theta:(i + 1) * n_theta] for i in range(3))
+    r, q, v_prev, w_prev, r_prev, q_prev = _split_state(x, h)
+    v_new, w_new, z = w[0:3], w[3:6], w[6:]
+    r_next = r + h * v_new
+    q_next = quat.multiply(q, quat.increment(h * w_new / 2))
+    previous = Interval(r_prev, q_prev, r, q, v_prev, w_prev, theta_prev, theta_k, u, z, h, False)
+    current = Interval(r, q, r_next, q_next, v_new, w_new, theta_k, theta_next, u, z, h, True)
+    del_eq = (dlag.d2(r_prev, q_prev, v_prev, w_prev, theta_prev, theta_k)
+              + _force_terms(force, previous)
+              + dlag.d1(r, q, v_new, w_new, theta_k, theta_next)
+              + _force_terms(force, current))
+    res = del_eq
+    if n_z > 0:
+        extra = ca.vec(ca.SX(extra_residual(current)))
+        if extra.numel() != n_z:
+            raise ValueError(f"extra_residual must return {n_z} equations, got {extra.numel()}")
+        res = ca.vertcat(res, extra)
+    residual = ca.Function("del_residual", [w, x, thetas, u], [res],
+                           ["w", "x", "thetas", "u"], ["res"])
+    x_next_expr = ca.vertcat(r_next, q_next, v_new, w_new)
+    next_state = ca.Function("next_state", [w, x], [x_next_expr], ["w", "x"], ["x_next"])
+    x_next = ca.SX.sym("x_next", STATE_SIZE)
+    z_sym = ca.SX.sym("z", n_z)
+    w_from = ca.vertcat(x_next[V_SLICE], x_next[W_SLICE], z_sym)
+    constraint = ca.Function("del_constraint", [x, x_next, thetas, u, z_sym],
+                             [residual(w_from, x, thetas, u)],
+                             ["x", "x_next", "thetas", "u", "z"], ["res"])
+    f_new = quat.increment(h * x_next[W_SLICE] / 2)
+    mismatch = quat.multiply(quat.conjugate(quat.multiply(q, f_new)), x_next[Q_SLICE])
+    defect = ca.vertcat(x_next[R_SLICE] - r - h * x_next[V_SLICE], mismatch[1:4])
+    kinematic_defect = ca.Function("kinematic_defect", [x, x_next], [defect],
+                                   ["x", "x_next"], ["defect"])
+    th_a = ca.SX.sym("theta_prev", n_theta)
+    th_b = ca.SX.sym("theta_k", n_theta)
+    mu = dlag.d2(r_prev, q_prev, v_prev, w_prev, th_a, th_b)
+    momentum = ca.Function("momentum", [x, th_a, th_b], [mu[0:3], mu[3:6]],
+                           ["x", "theta_prev", "theta_k"], ["P", "Pi"])
+    ang = ca.cross(r, mu[0:3]) + quat.rotate(q, mu[3:6])
+    angular = ca.Function("angular_momentum_inertial", [x, th_a, th_b], [ang],
+                          ["x", "theta_prev", "theta_k"], ["H"])
+    return StepResidual(residual, next_state, constraint, kinematic_defect, momentum,
+                        angular, dlag, n_u, n_z, n_theta, h)
+
+
+@dataclass(frozen=True)
+class Step:
+    """One differentiable step Function (x_k, thetas, u) -> (x_next, z, health)."""
+
+    function: ca.Function
+    residual: StepResidual
+    h: float
+
+
+def build_step(residual: StepResidual, newton_tol: float = 1e-13, max_iter: int = 30) -> Step:
+    """Wrap the DEL residual in a Newton rootfinder: one casadi.Function for the step."""
+    n_w = 6 + residual.n_z
+    solver = ca.rootfinder("del_newton", "newton", residual.residual.expand(),
+                           {"abstol": newton_tol, "abstolStep": 1e-15, "max_iter": max_iter,
+                            "error_on_fail": False, "line_search": False})
+    x = ca.MX.sym("x_k", STATE_SIZE)
+    thetas = ca.MX.sym("thetas", 3 * residual.n_theta)
+    u = ca.MX.sym("u", residual.n_u)
+    guess = ca.vertcat(x[V_SLICE], x[W_SLICE], ca.MX.zeros(residual.n_z))
+    w = solver(guess, x, thetas, u)
+    x_next = residual.next_state(w, x)
+    res = residual.residual(w, x, thetas, u)
+    phi_norm = ca.norm_2(residual.h * w[3:6] / 2)
+    health = ca.vertcat(ca.mmax(ca.fabs(res)), phi_norm)
+    function = ca.Function("step", [x, thetas, u], [x_next, w[6:], health],
+                           ["x", "thetas", "u"], ["x_next", "z", "health"])
+    return Step(function, residual, residual.h)
+
+
+def check_health(health, tol: float = 1e-8, first_step: int = 0) -> None:
+    """Raise RuntimeError naming the first step with |phi| >= 1 or a failed Newton solve.
+
+    ``health`` is 2 x N (or N x 2 with N != 2) as returned by the step/rollout.
+    """
+    health = np.atleast_2d(np.asarray(health, dtype=float))
+    if health.shape[0] != 2:
+        health = health.T
+    residual_norm, phi_norm = health
+    bad_phi = ~(phi_norm < 1.0)
+    bad_res = ~(residual_norm <= tol)
+    if bad_phi.any() or bad_res.any():
+        k = int(np.argmax(bad_phi | bad_res))
+        step = first_step + k
+        if bad_phi[k] or not np.isfinite(residual_norm[k]):
+            raise RuntimeError(
+                f"variational step {step} (t_{step} -> t_{step + 1}): quaternion increment "
+                f"|phi| = {phi_norm[k]:.3g} reached 1 or the solve returned NaN; "
+                "reduce the step size h")
+        raise RuntimeError(
+            f"variational step {step} (t_{step} -> t_{step + 1}): Newton did not converge "
+            f"(max |DEL residual| = {residual_norm[k]:.3g} > {tol:.1g}); reduce the step size h")
+
+
+def _default_cache_dir() -> str:
+    return os.environ.get("GKFLIGHT_CACHE", os.path.join(os.path.expanduser("~"), ".cache", "gkflight"))
+
+
+def compile_function(function: ca.Function, cache_dir: Optional[str] = None) -> ca.Function:
+    """C-generate ``function``, compile it once (gcc/cc -O2) and load it as an external.
+
+    The shared library is cached under ``cache_dir`` by a hash of the generated code.
+    Falls back to ``function`` (with a warning) when no C compiler is available or the
+    compilation fails.
+    """
+    compiler = shutil.which("gcc") or shutil.which("cc") or shutil.which("clang")
+    if compiler is None:
+        warnings.warn("no C compiler found; using the uncompiled CasADi Function")
+        return function
+    cache_dir = cache_dir or _default_cache_dir()
+    os.makedirs(cache_dir, exist_ok=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        name = function.name()
+        c_file = function.generate(f"{name}.c", {"with_header": False})
+        src_path = os.path.join(os.getcwd(), c_file) if not os.path.isabs(c_file) else c_file
+        with open(src_path) as fh:
+            code = fh.read()
+        os.remove(src_path)
+        key = hashlib.sha1(code.encode()).hexdigest()[:16]
+        lib = os.path.join(cache_dir, f"{name}_{key}.so")
+        if not os.path.exists(lib):
+            src = os.path.join(tmp, f"{name}.c")
+            with open(src, "w") as fh:
+                fh.write(code)
+            tmp_lib = os.path.join(tmp, "lib.so")
+            proc = subprocess.run([compiler, "-O2", "-shared", "-fPIC", src, "-o", tmp_lib, "-lm"],
+                                  capture_output=True, text=True)
+            if proc.returncode != 0:
+                warnings.warn(f"C compilation failed ({proc.stderr[:200]}); using the "
+                              "uncompiled CasADi Function")
+                return function
+            shutil.move(tmp_lib, lib)
+    return ca.external(name, lib)
+
+
+def rollout(step: Step, n_steps: int, compile: bool = False,
+            cache_dir: Optional[str] = None) -> ca.Function:
+    """mapaccum of the step: F(x_0, thetas[3n_theta x N], u[n_u x N]) -> (X, Z, H)."""
+    if int(n_steps) < 1:
+        raise ValueError(f"n_steps must be >= 1, got {n_steps}")
+    function = step.function.mapaccum(f"rollout_{int(n_steps)}", int(n_steps))
+    return compile_function(function, cache_dir) if compile else function
+
+
+def initial_state(dlag: DiscreteLagrangian, r0, q0, v0, omega0, theta_m1, theta_0,
+                  impulse=None) -> np.ndarray:
+    """x_0 whose discrete momentum D2 L_d(g_{-1}, g_0) + F+_{-1} equals dL/d(v, omega) at t_0.
+
+    ``impulse`` = F+_{-1} (6, default 0): for a constant force/torque it is
+    h/2 [force; torque], the half impulse the first step adds from the state.
+    """
+    q0 = check_unit_quaternion(q0, "q0")
+    n = dlag.n_theta
+    w = ca.SX.sym("w", 6)
+    x0 = ca.vertcat(ca.DM(np.asarray(r0, float)), ca.DM(q0), w)
+    r, q, v, om, r_prev, q_prev = _split_state(x0, dlag.h)
+    th_m1 = ca.DM(np.asarray(theta_m1, float).reshape(n))
+    th_0 = ca.DM(np.asarray(theta_0, float).reshape(n))
+    vs, ws = ca.SX.sym("vs", 3), ca.SX.sym("ws", 3)
+    lag = dlag.lagrangian(ca.DM(np.asarray(r0, float)), ca.DM(q0), vs, ws, th_0)
+    p_cont = ca.Function("p", [vs, ws], [ca.gradient(lag, ca.vertcat(vs, ws))])
+    target = p_cont(ca.DM(np.asarray(v0, float)), ca.DM(np.asarray(omega0, float)))
+    if impulse is not None:
+        target = target - ca.DM(np.asarray(impulse, float).reshape(6))
+    res = dlag.d2(r_prev, q_prev, v, om, th_m1, th_0) - target
+    solver = ca.rootfinder("init", "newton", ca.Function("r", [w], [res]), {"abstol": 1e-14})
+    sol = np.array(solver(ca.vertcat(ca.DM(np.asarray(v0, float)), ca.DM(np.asarray(omega0, float))))).ravel()
+    return np.concatenate([np.asarray(r0, float), q0, sol])
+
+
+def check_unit_quaternion(q, name: str = "q") -> np.ndarray:
+    """Return q as a float array, raising ValueError unless |q| = 1 to 1e-9."""
+    q = np.asarray(q, dtype=float).reshape(-1)
+    if q.shape != (4,) or not np.all(np.isfinite(q)):
+        raise ValueError(f"{name} must be 4 finite numbers [q0, q1, q2, q3], got {q}")
+    if abs(np.linalg.norm(q) - 1) > UNIT_QUATERNION_TOL:
+        raise ValueError(f"{name} must be a unit quaternion (|{name}| = {np.linalg.norm(q):.12g})")
+    return q / np.linalg.norm(q)
+
+
+def check_inertia(inertia, name: str = "inertia") -> np.ndarray:
+    """Return the 3x3 inertia matrix, raising ValueError unless symmetric positive definite."""
+    inertia = np.asarray(inertia, dtype=float)
+    if inertia.shape == (3,):
+        inertia = np.diag(inertia)
+    if inertia.shape != (3, 3) or not np.all(np.isfinite(inertia)):
+        raise ValueError(f"{name} must be a finite 3x3 matrix (or 3 principal moments)")
+    if not np.allclose(inertia, inertia.T, rtol=1e-12, atol=1e-12 * np.abs(inertia).max()):
+        raise ValueError(f"{name} must be symmetric")
+    if np.linalg.eigvalsh(inertia).min() <= 0:
+        raise ValueError(f"{name} must be positive definite (eigenvalues "
+                         f"{np.linalg.eigvalsh(inertia)})")
+    return inertia
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Nodes t, r, q (N+1); half steps t_half, v (inertial), omega (body) (N)."""
+
+    t: np.ndarray
+    r: np.ndarray
+    q: np.ndarray
+    t_half: np.ndarray
+    v: np.ndarray
+    omega: np.ndarray
+
+
+def trajectory_from_rollout(x0, X, h: float, t0: float = 0.0) -> Trajectory:
+    """Assemble a Trajectory from x_0 (13) and the rollout output X (13 x N)."""
+    X = np.asarray(X, dtype=float)
+    n = X.shape[1]
+    nodes = np.column_stack([np.asarray(x0, float).reshape(-1), X]).T
+    t = t0 + h * np.arange(n + 1)
+    return Trajectory(t=t, r=nodes[:, R_SLICE], q=nodes[:, Q_SLICE], t_half=t[:-1] + h / 2,
+                      v=X[V_SLICE].T.copy(), omega=X[W_SLICE].T.copy())
+
+
+@dataclass(frozen=True)
+class RigidBody:
+    """Free rigid body (mass, inertia about the centre of mass O, body frame)."""
+
+    mass: float
+    inertia: tuple
+    gravity: float = 0.0
+
+    def __post_init__(self):
+        if not (np.isfinite(self.mass) and self.mass > 0):
+            raise ValueError(f"mass must be positive, got {self.mass}")
+        inertia = check_inertia(self.inertia, "inertia")
+        object.__setattr__(self, "inertia", tuple(map(tuple, inertia)))
+
+    def lagrangian(self) -> ca.Function:
+        """L = 1/2 m |v|^2 + 1/2 omega^T J omega + m g e3 . r (NED, gravity +z)."""
+        r, q, v, omega = (ca.SX.sym(n, k) for n, k in (("r", 3), ("q", 4), ("v", 3), ("omega", 3)))
+        theta = ca.SX.sym("theta", 0)
+        J = ca.DM(np.array(self.inertia))
+        expr = (0.5 * self.mass * ca.dot(v, v) + 0.5 * ca.dot(omega, ca.mtimes(J, omega))
+                + self.mass * self.gravity * r[2])
+        return lagrangian_function(expr, r, q, v, omega, theta)
+
+    def step(self, h: float, forced: bool = False) -> Step:
+        """Step with u = [force_inertial (3), torque_body (3)] if ``forced``."""
+        dlag = build_discrete_lagrangian(self.lagrangian(), h)
+        force = (lambda iv: (iv.u[0:3], iv.u[3:6])) if forced else None
+        return build_step(build_step_residual(dlag, force, n_u=6 if forced else 0))
+
+    def simulate(self, q0, omega0, h, steps, r0=(0, 0, 0), v0=(0, 0, 0), force=None,
+                 torque=None, compile: bool = False) -> Trajectory:
+        """Simulate ``steps`` steps of size h (constant force/torque if given).
+
+        omega and v of the result are at the half steps (N x 3); q, r at the nodes.
+        """
+        q0 = check_unit_quaternion(q0, "q0")
+        h = float(h)
+        if not (np.isfinite(h) and h > 0):
+            raise ValueError(f"step size h must be positive, got {h}")
+        omega0 = np.asarray(omega0, float).reshape(3)
+        if h * np.linalg.norm(omega0) / 2 >= 0.9:
+            raise ValueError(f"step size h = {h} too large for omega0 (|phi| = h|omega|/2 = "
+                             f"{h * np.linalg.norm(omega0) / 2:.3g} must stay below 1)")
+        forced = force is not None or torque is not None
+        u_val = np.concatenate([np.zeros(3) if force is None else np.asarray(force, float).reshape(3),
+                                np.zeros(3) if torque is None else np.asarray(torque, float).reshape(3)])
+        step = self.step(h, forced)
+        x0 = initial_state(step.residual.dlag, r0, q0, v0, omega0, [], [],
+                           impulse=h / 2 * u_val if forced else None)
+        F = rollout(step, int(steps), compile=compile)
+        U = np.tile(u_val[:, None], (1, int(steps))) if forced else np.zeros((0, int(steps)))
+        X, _, H = F(x0, np.zeros((0, int(steps))), U)
+        check_health(np.array(H))
+        return trajectory_from_rollout(x0, np.array(X), h)
