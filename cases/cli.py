@@ -26,7 +26,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     commands = parser.add_subparsers(dest="command", metavar="STUDY")
     for module_name in STUDY_MODULES:
-        module = importlib.import_module(module_name)
+        try:
+            module = importlib.import_module(module_name)
+        except ModuleNotFoundError as error:
+            if error.name != module_name:  # a real missing dependency: report it
+                raise
+            continue  # study not built in this checkout
         sub = commands.add_parser(module.COMMAND, help=module.HELP, description=module.HELP)
         sub.add_argument("--out", required=True, help="output directory (created if missing)")
         sub.add_argument("--quiet", action="store_true", help="no progress output")

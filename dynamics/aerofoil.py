@@ -236,10 +236,11 @@ def thin_symmetric_section() -> AerofoilParameters:
 # model functions (numpy or CasADi)
 # ----------------------------------------------------------------------------------------
 def wrap_angle(angle):
-    """Wrap an angle (rad) to (-pi, pi] via atan2(sin, cos)."""
+    """Wrap an angle (rad) to (-pi, pi]: atan2(sin, cos) symbolically, pi - mod(pi - a, 2 pi) in numpy."""
     angle = _as_input(angle)
-    op = _ops(angle)
-    return op.atan2(op.sin(angle), op.cos(angle))
+    if _is_symbolic(angle):
+        return ca.atan2(ca.sin(angle), ca.cos(angle))
+    return math.pi - np.mod(math.pi - angle, 2.0 * math.pi)
 
 
 def _smooth_abs(x, delta, op):
@@ -258,59 +259,78 @@ def _atan_deg(x, op):
     return op.atan(x) * (180.0 / math.pi)
 
 
-def p0(alpha, params: AerofoilParameters):
-    """Quasistatic mixing p0(alpha): arctangent sigmoid, leading and trailing edge."""
-    alpha = wrap_angle(alpha)
-    op = _ops(alpha)
-    delta = math.radians(params.smoothing_deg)
-    abs_alpha_deg = _smooth_abs(alpha, delta, op) * (180.0 / math.pi)
+class _Angle:
+    """Quantities of one angle of attack shared by p0 and all coefficient branches."""
+
+    def __init__(self, alpha, params: AerofoilParameters):
+        self.alpha = wrap_angle(alpha)
+        self.op = _ops(self.alpha)
+        self.delta = math.radians(params.smoothing_deg)
+        self.abs_alpha = _smooth_abs(self.alpha, self.delta, self.op)
+        self.trailing_weight = _trailing_edge_weight(self.abs_alpha, self.delta, self.op)
+        # alpha -/+ pi: distance from reversed flow, on the side alpha is on
+        self.reversed_offset = self.op.where(self.alpha >= 0, self.alpha - math.pi, self.alpha + math.pi)
+
+
+def _p0(angle: _Angle, params: AerofoilParameters):
+    op = angle.op
+    abs_alpha_deg = angle.abs_alpha * (180.0 / math.pi)
     leading = 0.5 - params.p0_slope * _atan_deg(params.w_plus * abs_alpha_deg - params.p0_offset_deg, op)
     trailing = 0.5 - params.p0_slope * _atan_deg(
         params.w_minus * (180.0 - abs_alpha_deg) - params.p0_offset_deg, op)
-    weight = _trailing_edge_weight(abs_alpha_deg * (math.pi / 180.0), delta, op)
-    value = (1.0 - weight) * leading + weight * trailing
+    value = leading + angle.trailing_weight * (trailing - leading)
     if params.clip_p0:
         value = op.fmin(op.fmax(value, 0.0), 1.0)
     return value
 
 
+def _separated(angle: _Angle, shape: CoefficientShape):
+    return shape.A * angle.op.sin(shape.B * _smooth_abs(angle.alpha - shape.C, angle.delta, angle.op) + shape.D)
+
+
+def _attached(angle: _Angle, shape: CoefficientShape):
+    leading = shape.E * angle.alpha + shape.F
+    trailing = shape.G * angle.reversed_offset + shape.H
+    return leading + angle.trailing_weight * (trailing - leading)
+
+
+def p0(alpha, params: AerofoilParameters):
+    """Quasistatic mixing p0(alpha): arctangent sigmoid, leading and trailing edge."""
+    return _p0(_Angle(_as_input(alpha), params), params)
+
+
 def separated(alpha, shape: CoefficientShape, params: AerofoilParameters):
     """Separated-flow split sinusoid A sin(B |alpha - C| + D)."""
-    alpha = wrap_angle(alpha)
-    op = _ops(alpha)
-    delta = math.radians(params.smoothing_deg)
-    return shape.A * op.sin(shape.B * _smooth_abs(alpha - shape.C, delta, op) + shape.D)
+    return _separated(_Angle(_as_input(alpha), params), shape)
 
 
 def attached(alpha, shape: CoefficientShape, params: AerofoilParameters):
     """Attached-flow linear branches: leading edge for |alpha| <= 90 deg, trailing edge beyond."""
-    alpha = wrap_angle(alpha)
-    op = _ops(alpha)
-    delta = math.radians(params.smoothing_deg)
-    leading = shape.E * alpha + shape.F
-    # alpha -/+ pi: distance from reversed flow, on the side alpha is on
-    reversed_offset = op.where(alpha >= 0, alpha - math.pi, alpha + math.pi)
-    trailing = shape.G * reversed_offset + shape.H
-    weight = _trailing_edge_weight(_smooth_abs(alpha, delta, op), delta, op)
-    return (1.0 - weight) * leading + weight * trailing
+    return _attached(_Angle(_as_input(alpha), params), shape)
+
+
+def _mixed(angle: _Angle, p, shape: CoefficientShape):
+    separated_value = _separated(angle, shape)
+    return separated_value + p * (_attached(angle, shape) - separated_value)
 
 
 def mixed(alpha, p, shape: CoefficientShape, params: AerofoilParameters):
     """C = p C_att + (1 - p) C_sep (p = 1 attached)."""
-    return p * attached(alpha, shape, params) + (1.0 - p) * separated(alpha, shape, params)
+    return _mixed(_Angle(_as_input(alpha), params), _as_input(p), shape)
 
 
 def coefficients(alpha, p, params: AerofoilParameters):
     """(c_l, c_d, c_m) at angle of attack ``alpha`` (rad) and separation state ``p``."""
-    alpha = _as_input(alpha)
+    angle = _Angle(_as_input(alpha), params)
     p = _as_input(p)
-    return tuple(mixed(alpha, p, params.shape(name), params) for name in COEFFICIENT_NAMES)
+    return tuple(_mixed(angle, p, params.shape(name)) for name in COEFFICIENT_NAMES)
 
 
 def quasistatic_coefficients(alpha, params: AerofoilParameters):
     """(c_l, c_d, c_m) of the quasistatic model, p = p0(alpha)."""
-    alpha = _as_input(alpha)
-    return coefficients(alpha, p0(alpha, params), params)
+    angle = _Angle(_as_input(alpha), params)
+    p = _p0(angle, params)
+    return tuple(_mixed(angle, p, params.shape(name)) for name in COEFFICIENT_NAMES)
 
 
 def time_constants(airspeed, semichord, params: AerofoilParameters):

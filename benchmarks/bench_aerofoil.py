@@ -1,0 +1,38 @@
+"""Benchmark: GK coefficients for 10^6 angles (numpy) and a 20-cycle pitching rollout.
+
+Targets (issue 2): < 0.2 s and < 0.5 s on one core.  Prints the best of 5 runs.
+"""
+import time
+
+import numpy as np
+
+from dynamics.aerofoil import quasistatic_coefficients, coefficients, thin_symmetric_section
+from dynamics.pitching import PitchingMotion, simulate_pitching
+
+
+def best_of(function, repeats=5):
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        function()
+        times.append(time.perf_counter() - start)
+    return min(times)
+
+
+def main():
+    params = thin_symmetric_section()
+    alpha = np.random.default_rng(0).uniform(-np.pi, np.pi, 1_000_000)
+    p = np.random.default_rng(1).uniform(0, 1, alpha.size)
+    t_coefficients = best_of(lambda: coefficients(alpha, p, params))
+    t_quasistatic = best_of(lambda: quasistatic_coefficients(alpha, params))
+    motion = PitchingMotion(15.0, 10.0, 0.35)
+    simulate_pitching(params, motion, cycles=20, steps_per_cycle=2000)  # build + first call
+    t_pitching = best_of(lambda: simulate_pitching(params, motion, cycles=20, steps_per_cycle=2000))
+    print(f"cl, cd, cm for 1e6 angles, given p (numpy):     {t_coefficients:.3f} s  (target < 0.2 s)")
+    print(f"cl, cd, cm for 1e6 angles, quasistatic (numpy): {t_quasistatic:.3f} s  (target < 0.2 s)")
+    print(f"20-cycle pitching run, 2000 steps/cycle:        {t_pitching:.3f} s  (target < 0.5 s, "
+          f"{40000 / t_pitching:,.0f} steps/s)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,125 @@
+"""GK aerofoil model: p0 readings, branch continuity, numpy/CasADi agreement, bad input."""
+import json
+import math
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from dynamics import aerofoil
+from dynamics.aerofoil import (AerofoilParameters, attached, coefficient_function, mixed, p0,
+                               quasistatic_coefficients, separated, thin_symmetric_section)
+
+PARAMS = thin_symmetric_section()
+DEG = math.pi / 180
+
+
+def test_p0_is_attached_at_zero_and_half_at_the_sigmoid_centres():
+    assert p0(0.0, PARAMS) == pytest.approx(1.0, abs=2e-3)
+    assert p0(0.0, PARAMS) > 1.0  # the reading 0.5 + 0.0058 * 86.4 deg = 1.0013
+    for w in (0.8, 1.0, 1.3):
+        params = PARAMS.replace(w_plus=w, w_minus=1.6 * w)
+        assert p0(16 * DEG / w, params) == pytest.approx(0.5, abs=1e-12)
+        assert p0(-16 * DEG / w, params) == pytest.approx(0.5, abs=1e-12)
+        assert p0(math.pi - 16 * DEG / (1.6 * w), params) == pytest.approx(0.5, abs=1e-12)
+        assert p0(-math.pi + 16 * DEG / (1.6 * w), params) == pytest.approx(0.5, abs=1e-12)
+    # deep stall: slightly negative, as the seed's sigmoid gives
+    assert -0.03 < p0(60 * DEG, PARAMS) < 0.0
+
+
+def test_p0_symmetric_and_continuous_across_reversed_flow():
+    alpha = np.linspace(-math.pi, math.pi, 3601)
+    np.testing.assert_allclose(p0(alpha, PARAMS), p0(-alpha, PARAMS), atol=1e-15)
+    eps = 1e-9
+    assert abs(p0(math.pi - eps, PARAMS) - p0(-math.pi + eps, PARAMS)) < 1e-9
+    assert abs(p0(math.pi + 0.3, PARAMS) - p0(-math.pi + 0.3, PARAMS)) < 1e-12  # wrapping
+
+
+def test_attached_branches_continuous_across_reversed_flow():
+    eps = 1e-9
+    for name in aerofoil.COEFFICIENT_NAMES:
+        shape = PARAMS.shape(name)
+        jump = attached(math.pi - eps, shape, PARAMS) - attached(-math.pi + eps, shape, PARAMS)
+        assert abs(jump) < 1e-7, name
+
+
+def test_mixed_jump_at_reversed_flow_is_bounded_and_vanishes_with_clipping():
+    """The split sinusoid need not be periodic: C(180-) - C(-180+) = (1 - p0(180)) dC_sep."""
+    params = PARAMS.replace(lift=PARAMS.lift.__class__(*(PARAMS.lift.as_tuple()[:2] + (0.3, 0.2)
+                                                         + PARAMS.lift.as_tuple()[4:])))
+    eps = 1e-10
+    p_reversed = p0(math.pi, params)
+    sep_jump = separated(math.pi - eps, params.lift, params) - separated(-math.pi + eps, params.lift, params)
+    jump = (mixed(math.pi - eps, p0(math.pi - eps, params), params.lift, params)
+            - mixed(-math.pi + eps, p0(-math.pi + eps, params), params.lift, params))
+    assert abs(sep_jump) > 0.1  # this separated model is genuinely non-periodic
+    assert jump == pytest.approx((1 - p_reversed) * sep_jump, abs=1e-8)
+    assert abs(jump) <= 0.0013 * abs(params.lift.A) * 2  # |1 - p0(180)| = 0.00126
+    clipped = params.replace(clip_p0=True)
+    jump_clipped = (mixed(math.pi - eps, p0(math.pi - eps, clipped), clipped.lift, clipped)
+                    - mixed(-math.pi + eps, p0(-math.pi + eps, clipped), clipped.lift, clipped))
+    assert abs(jump_clipped) < 1e-8
+
+
+@pytest.mark.parametrize("smoothing_deg", [0.0, 2.0])
+def test_numpy_and_casadi_agree_on_3600_angles(smoothing_deg):
+    params = PARAMS.replace(smoothing_deg=smoothing_deg)
+    alpha = np.linspace(-math.pi, math.pi, 3600, endpoint=False) + 1e-4
+    p = np.linspace(-0.05, 1.05, alpha.size)
+    numeric = np.array(aerofoil.coefficients(alpha, p, params))
+    function = coefficient_function(params).map(alpha.size)
+    symbolic = np.array(function(alpha[None, :], p[None, :])).reshape(3, -1)
+    np.testing.assert_allclose(symbolic, numeric, rtol=0, atol=1e-12)
+    quasi = coefficient_function(params, quasistatic=True).map(alpha.size)
+    np.testing.assert_allclose(np.array(quasi(alpha[None, :])).reshape(3, -1),
+                               np.array(quasistatic_coefficients(alpha, params)), rtol=0, atol=1e-12)
+
+
+def test_smoothing_gives_finite_derivatives_and_converges_to_exact():
+    alpha = ca.SX.sym("alpha")
+    smooth = PARAMS.replace(smoothing_deg=1.0)
+    slope = ca.Function("d", [alpha], [ca.jacobian(quasistatic_coefficients(alpha, smooth)[1], alpha)])
+    assert np.isfinite(float(slope(0.0))) and np.isfinite(float(slope(math.pi / 2)))
+    grid = np.radians(np.linspace(-170, 170, 341)) + 0.013
+    errors = []
+    for width in (1.0, 0.1, 0.01):
+        difference = np.array(quasistatic_coefficients(grid, PARAMS.replace(smoothing_deg=width))) - np.array(
+            quasistatic_coefficients(grid, PARAMS))
+        errors.append(np.max(np.abs(difference)))
+    assert errors[0] > errors[1] > errors[2] and errors[2] < 1e-3
+
+
+def test_exponential_update_is_exact_for_constant_inputs():
+    p_next = aerofoil.p_update(0.2, 10 * DEG, 0.0, 12.0, 0.1, 0.05, PARAMS)
+    tau1 = PARAMS.t1 * 0.1 / 12.0
+    target = p0(10 * DEG, PARAMS)
+    assert p_next == pytest.approx(target + (0.2 - target) * math.exp(-0.05 / tau1), abs=1e-15)
+    # airspeed floor keeps tau finite at U = 0
+    assert np.isfinite(aerofoil.p_update(0.2, 0.3, 1.0, 0.0, 0.1, 0.01, PARAMS))
+
+
+def test_parameter_json_round_trip_and_bad_keys(tmp_path):
+    path = PARAMS.save_json(tmp_path / "a.json")
+    assert AerofoilParameters.load_json(path) == PARAMS
+    data = json.loads(path.read_text())
+    data["tau_one"] = 1.0
+    (tmp_path / "bad.json").write_text(json.dumps(data))
+    with pytest.raises(ValueError, match="tau_one"):
+        AerofoilParameters.load_json(tmp_path / "bad.json")
+    data = json.loads(path.read_text())
+    data["drag"]["Q"] = 1.0
+    with pytest.raises(ValueError, match="drag"):
+        AerofoilParameters.from_dict(data)
+    data = json.loads(path.read_text())
+    del data["moment"]
+    with pytest.raises(ValueError, match="moment"):
+        AerofoilParameters.from_dict(data)
+    with pytest.raises(ValueError, match="w_minus"):
+        PARAMS.replace(w_minus=-1.0)
+    with pytest.raises(ValueError, match="lift.E"):
+        PARAMS.replace(lift=PARAMS.lift.__class__(1, 2, 3, 4, float("nan"), 0, 0, 0))
+
+
+def test_non_finite_alpha_is_rejected():
+    with pytest.raises(ValueError, match="alpha"):
+        aerofoil.check_finite_angles([0.1, float("nan")])
