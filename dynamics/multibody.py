@@ -1,0 +1,222 @@
+"""Rigid components, actuated 3-DOF wing joints, mass properties and the Lagrangian.
+
+DESIGN.md section 5. Body frame FRD with origin at the fuselage reference point O.
+Each wing has its own component frame attached at its root hinge point; the joint
+rotation R_w(s) maps wing-frame vectors to the body frame:
+
+    R_w = R_z(side * sweep) R_x(-side * dihedral) R_y(incidence)
+
+(intrinsic order: sweep about body z, then dihedral about the swept x axis, then
+incidence about the resulting spanwise y axis). Signs: positive sweep moves the tip
+aft, positive dihedral moves the tip up (-z), positive incidence is leading edge up,
+for both wings. ``side`` is +1 for the starboard (right, +y) wing and -1 for the port
+wing. With M = diag(1, -1, 1), R_w(port) = M R_w(starboard) M, so a port wing built by
+``Wing.mirrored()`` gives a mirror-symmetric aircraft for equal angles.
+
+Joint angles per wing s = [sweep, dihedral, incidence]; the Lagrangian parameter
+vector is theta = [s_wing0, s_wing1, ..., s_dot_wing0, s_dot_wing1, ...].
+
+Lagrangian (exact, including the wing motion relative to the body):
+
+    T = sum_j 1/2 m_j |v + R(q)(omega x c_j + dc_j/dt)|^2
+            + 1/2 (omega + omega_j,rel)^T I_j,body (omega + omega_j,rel)
+    V = - g sum_j m_j e3 . (r + R(q) c_j)
+
+with c_j = hinge_j + R_w com_j, dc_j/dt = omega_j,rel x (R_w com_j),
+I_j,body = R_w I_j R_w^T and the relative angular velocity (body frame) of the joint
+
+    omega_rel = side sweep_dot e_z - side dihedral_dot R_z e_x + incidence_dot R_z R_x e_y.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from dynamics import quaternion as quat
+
+STANDARD_GRAVITY = 9.80665
+_MIRROR = np.diag([1.0, -1.0, 1.0])
+
+
+def _vector3(value, name):
+    arr = np.asarray(value, dtype=float).reshape(-1)
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be 3 finite numbers, got {value!r}")
+    return tuple(float(a) for a in arr)
+
+
+def _inertia(value, name):
+    arr = np.asarray(value, dtype=float)
+    if arr.shape == (3,):
+        arr = np.diag(arr)
+    if arr.shape != (3, 3) or not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be a finite 3x3 matrix or 3 principal moments")
+    scale = max(np.abs(arr).max(), 1e-300)
+    if np.abs(arr - arr.T).max() > 1e-12 * scale:
+        raise ValueError(f"{name} must be symmetric")
+    if np.linalg.eigvalsh(arr).min() <= 0:
+        raise ValueError(f"{name} must be positive definite, eigenvalues {np.linalg.eigvalsh(arr)}")
+    return tuple(tuple(float(a) for a in row) for row in arr)
+
+
+@dataclass(frozen=True)
+class RigidComponent:
+    """Mass (kg), centre of mass (m) and inertia about it (kg m^2), in the component frame."""
+
+    name: str
+    mass: float
+    com: tuple = (0.0, 0.0, 0.0)
+    inertia: tuple = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+
+    def __post_init__(self):
+        if not (np.isfinite(self.mass) and self.mass > 0):
+            raise ValueError(f"component {self.name!r}: mass must be positive, got {self.mass}")
+        object.__setattr__(self, "mass", float(self.mass))
+        object.__setattr__(self, "com", _vector3(self.com, f"component {self.name!r}: com"))
+        object.__setattr__(self, "inertia", _inertia(self.inertia, f"component {self.name!r}: inertia"))
+
+    @property
+    def com_array(self) -> np.ndarray:
+        return np.array(self.com)
+
+    @property
+    def inertia_array(self) -> np.ndarray:
+        return np.array(self.inertia)
+
+    def mirrored(self, name: str) -> "RigidComponent":
+        """Reflection y -> -y of the component (com and inertia)."""
+        return RigidComponent(name, self.mass, _MIRROR @ self.com_array,
+                              _MIRROR @ self.inertia_array @ _MIRROR)
+
+
+@dataclass(frozen=True)
+class Wing:
+    """A wing: component (in the wing frame) hinged at ``hinge`` (body frame), side +-1."""
+
+    component: RigidComponent
+    hinge: tuple
+    side: int
+
+    def __post_init__(self):
+        if self.side not in (1, -1):
+            raise ValueError(f"wing {self.component.name!r}: side must be +1 (starboard) or -1 (port), got {self.side}")
+        object.__setattr__(self, "hinge", _vector3(self.hinge, f"wing {self.component.name!r}: hinge"))
+
+    def mirrored(self, name: str) -> "Wing":
+        """The mirror-image wing on the other side (y -> -y)."""
+        return Wing(self.component.mirrored(name), _MIRROR @ np.array(self.hinge), -self.side)
+
+
+def _rot_x(a):
+    c, s = ca.cos(a), ca.sin(a)
+    return ca.vertcat(ca.horzcat(1, 0, 0), ca.horzcat(0, c, -s), ca.horzcat(0, s, c))
+
+
+def _rot_y(a):
+    c, s = ca.cos(a), ca.sin(a)
+    return ca.vertcat(ca.horzcat(c, 0, s), ca.horzcat(0, 1, 0), ca.horzcat(-s, 0, c))
+
+
+def _rot_z(a):
+    c, s = ca.cos(a), ca.sin(a)
+    return ca.vertcat(ca.horzcat(c, -s, 0), ca.horzcat(s, c, 0), ca.horzcat(0, 0, 1))
+
+
+def joint_rotation(side, sweep, dihedral, incidence):
+    """R_w = R_z(side sweep) R_x(-side dihedral) R_y(incidence) (wing -> body)."""
+    return ca.mtimes([_rot_z(side * sweep), _rot_x(-side * dihedral), _rot_y(incidence)])
+
+
+def joint_angular_velocity(side, sweep, dihedral, incidence, sweep_rate, dihedral_rate, incidence_rate):
+    """omega_rel (body frame) of the joint rotation R_w, so that dR_w/dt = [omega_rel]x R_w."""
+    rz = _rot_z(side * sweep)
+    rzx = ca.mtimes(rz, _rot_x(-side * dihedral))
+    return (side * sweep_rate * ca.DM([0, 0, 1])
+            - side * dihedral_rate * rz[:, 0]
+            + incidence_rate * rzx[:, 1])
+
+
+@dataclass(frozen=True)
+class Multibody:
+    """Fixed body plus actuated wings (joint angles and rates are inputs theta)."""
+
+    body: RigidComponent
+    wings: tuple = field(default_factory=tuple)
+    gravity: float = STANDARD_GRAVITY
+
+    def __post_init__(self):
+        object.__setattr__(self, "wings", tuple(self.wings))
+        if not np.isfinite(self.gravity):
+            raise ValueError(f"gravity must be finite, got {self.gravity}")
+
+    @property
+    def n_joints(self) -> int:
+        return 3 * len(self.wings)
+
+    @property
+    def theta_size(self) -> int:
+        """theta = [joint angles (3 per wing), joint rates (3 per wing)]."""
+        return 2 * self.n_joints
+
+    @property
+    def total_mass(self) -> float:
+        return self.body.mass + sum(w.component.mass for w in self.wings)
+
+    def components_body_frame(self, joint_angles, joint_rates):
+        """Per component: (mass, c_j, dc_j/dt, I_j in body frame, omega_rel), body frame."""
+        out = [(self.body.mass, ca.DM(self.body.com), ca.DM.zeros(3),
+                ca.DM(self.body.inertia_array), ca.DM.zeros(3))]
+        for i, wing in enumerate(self.wings):
+            sweep, dihedral, incidence = (joint_angles[3 * i + k] for k in range(3))
+            rates = [joint_rates[3 * i + k] for k in range(3)]
+            rot = joint_rotation(wing.side, sweep, dihedral, incidence)
+            w_rel = joint_angular_velocity(wing.side, sweep, dihedral, incidence, *rates)
+            arm = ca.mtimes(rot, ca.DM(wing.component.com))
+            c = ca.DM(wing.hinge) + arm
+            inertia = ca.mtimes([rot, ca.DM(wing.component.inertia_array), rot.T])
+            out.append((wing.component.mass, c, ca.cross(w_rel, arm), inertia, w_rel))
+        return out
+
+    def lagrangian_expression(self, r, q, v, omega, theta):
+        """L = T - V of DESIGN.md section 5 as a CasADi expression."""
+        n = self.n_joints
+        if theta.numel() != 2 * n:
+            raise ValueError(f"theta must have {2 * n} entries (angles and rates), got {theta.numel()}")
+        joint_angles, joint_rates = theta[:n], theta[n:]
+        v_body = quat.rotate_inverse(q, v)
+        kinetic = 0
+        gravity_moment = ca.DM.zeros(3)
+        for mass, c, c_dot, inertia, w_rel in self.components_body_frame(joint_angles, joint_rates):
+            u = v_body + ca.cross(omega, c) + c_dot
+            w = omega + w_rel
+            kinetic += 0.5 * mass * ca.dot(u, u) + 0.5 * ca.dot(w, ca.mtimes(inertia, w))
+            gravity_moment += mass * c
+        potential = -self.gravity * (self.total_mass * r[2] + quat.rotate(q, gravity_moment)[2])
+        return kinetic - potential
+
+    def lagrangian_function(self) -> ca.Function:
+        """casadi.Function L(r[3], q[4], v[3], omega[3], theta[6 n_wings]) -> scalar."""
+        r, q, v, omega = (ca.SX.sym(n, k) for n, k in (("r", 3), ("q", 4), ("v", 3), ("omega", 3)))
+        theta = ca.SX.sym("theta", self.theta_size)
+        expr = self.lagrangian_expression(r, q, v, omega, theta)
+        return ca.Function("lagrangian", [r, q, v, omega, theta], [expr],
+                           ["r", "q", "v", "omega", "theta"], ["L"])
+
+    def mass_properties(self, joint_angles):
+        """(total mass, centre of mass c (body frame), inertia about O (body frame)), numpy."""
+        angles = ca.DM(np.asarray(joint_angles, float).reshape(self.n_joints))
+        mass, first, inertia_o = 0.0, np.zeros(3), np.zeros((3, 3))
+        for m, c, _, inertia, _ in self.components_body_frame(angles, ca.DM.zeros(self.n_joints)):
+            c = np.array(c).ravel()
+            mass += m
+            first += m * c
+            inertia_o += np.array(inertia) + m * (c @ c * np.eye(3) - np.outer(c, c))
+        return mass, first / mass, inertia_o
+
+    def centre_of_mass_inertial(self, r, q, joint_angles):
+        """System centre of mass in the inertial frame, r + R(q) c(s) (numpy)."""
+        _, c, _ = self.mass_properties(joint_angles)
+        return np.asarray(r, float) + quat.rotate(np.asarray(q, float), c)
