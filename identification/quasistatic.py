@@ -1,0 +1,257 @@
+"""Identification of the quasistatic GK parameters (A..H per coefficient, w_plus, w_minus).
+
+Nonlinear least squares over a polar {alpha_j, C_i,j}:
+
+    min  sum_i sum_j (C_i(alpha_j; theta) - C_i,j)^2,   C_i = p0 C_att,i + (1 - p0) C_sep,i
+
+with one p0(alpha; w_plus, w_minus) shared by all coefficients (Pons and Cirak, Sec. 3.2.3),
+solved by IPOPT through ``casadi.nlpsol`` with exact (AD) derivatives.  The fit uses the
+model's smoothing (``smoothing_deg``) so that Newton sees no kinks; the error of the exact
+model (smoothing 0) is reported as well.
+
+Start: linear least squares of E, F on |alpha| <= 8 deg and of G, H on |alpha| >= 172 deg;
+split sinusoids A sin(B |alpha - C| + D) = a sin(B x) + b cos(B x) by linear least squares on
+the deep-stall data for a grid of (B, C); a few deterministic starts differ in the kink C.
+
+Direct identification of p (Fig. 3.3): p_j = (C_j - C_sep(alpha_j)) / (C_att(alpha_j) -
+C_sep(alpha_j)) where |C_att - C_sep| is large enough.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from dynamics.aerofoil import (COEFFICIENT_NAMES, SHAPE_NAMES, AerofoilParameters, CoefficientShape, attached,
+                               p0, quasistatic_coefficients, separated, thin_symmetric_section, wrap_angle)
+from identification.data import Polar
+
+ACCEPTED_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+_PI = math.pi
+SHAPE_LOWER = {"A": -5.0, "B": 0.25, "C": -2 * _PI, "D": -2 * _PI, "E": -20.0, "F": -3.0, "G": -20.0, "H": -3.0}
+SHAPE_UPPER = {"A": 5.0, "B": 4.0, "C": 2 * _PI, "D": 2 * _PI, "E": 20.0, "F": 3.0, "G": 20.0, "H": 3.0}
+WIDTH_BOUNDS = (0.2, 6.0)
+
+
+@dataclass(frozen=True)
+class QuasistaticFit:
+    """Result of :func:`fit_quasistatic`.
+
+    ``rms``/``max_error``: exact model (smoothing 0) per coefficient; ``rms_smoothed``: the
+    model that was fitted (``fit_smoothing_deg``).  ``success`` is False when IPOPT did not
+    return Solve_Succeeded / Solved_To_Acceptable_Level; ``message`` then names the status.
+    """
+
+    parameters: AerofoilParameters
+    coefficients: tuple[str, ...]
+    rms: dict[str, float]
+    max_error: dict[str, float]
+    rms_smoothed: dict[str, float]
+    success: bool
+    status: str
+    iterations: int
+    objective: float
+    message: str
+    fit_smoothing_deg: float
+    starts: tuple[dict, ...] = field(default_factory=tuple)
+
+    def summary(self) -> dict:
+        return {"success": self.success, "status": self.status, "iterations": self.iterations,
+                "message": self.message, "objective": self.objective, "coefficients": list(self.coefficients),
+                "rms": self.rms, "max_error": self.max_error, "rms_smoothed": self.rms_smoothed,
+                "fit_smoothing_deg": self.fit_smoothing_deg, "starts": list(self.starts),
+                "parameters": self.parameters.to_dict()}
+
+
+# ----------------------------------------------------------------------------------------
+# model as a function of the decision vector
+# ----------------------------------------------------------------------------------------
+def pack(params: AerofoilParameters, names) -> np.ndarray:
+    """theta = [A..H of each coefficient in ``names``, w_plus, w_minus]."""
+    values = [v for name in names for v in params.shape(name).as_tuple()]
+    return np.array(values + [params.w_plus, params.w_minus], dtype=float)
+
+
+def unpack(theta, names, base: AerofoilParameters) -> AerofoilParameters:
+    """Inverse of :func:`pack`; coefficients not in ``names`` keep ``base``'s shapes.
+
+    Works with numeric and CasADi SX ``theta``."""
+    shapes = {}
+    for i, name in enumerate(names):
+        entries = [theta[8 * i + j] for j in range(8)]
+        shapes[name] = (CoefficientShape(*entries) if isinstance(theta, ca.SX)
+                        else CoefficientShape.from_sequence(entries))
+    n = 8 * len(names)
+    w_plus, w_minus = theta[n], theta[n + 1]
+    if not isinstance(theta, ca.SX):
+        w_plus, w_minus = float(w_plus), float(w_minus)
+    return base.replace(w_plus=w_plus, w_minus=w_minus, **shapes)
+
+
+def model_errors(params: AerofoilParameters, polar: Polar) -> dict[str, np.ndarray]:
+    """Model minus data of the quasistatic model, per coefficient present in the polar."""
+    model = dict(zip(COEFFICIENT_NAMES, quasistatic_coefficients(polar.alpha, params)))
+    return {name: np.asarray(model[name]) - values for name, values in polar.coefficients().items()}
+
+
+def error_statistics(params: AerofoilParameters, polar: Polar) -> tuple[dict, dict]:
+    """(rms, max |error|) per coefficient."""
+    errors = model_errors(params, polar)
+    return ({k: float(np.sqrt(np.mean(e ** 2))) for k, e in errors.items()},
+            {k: float(np.max(np.abs(e))) for k, e in errors.items()})
+
+
+# ----------------------------------------------------------------------------------------
+# start
+# ----------------------------------------------------------------------------------------
+def _line_fit(x, y) -> tuple[float, float]:
+    if len(x) < 2:
+        return 0.0, float(np.mean(y)) if len(y) else 0.0
+    slope, intercept = np.polyfit(x, y, 1)
+    return float(slope), float(intercept)
+
+
+def sinusoid_candidates(alpha, values, kinks=None, frequencies=None) -> list[tuple[float, float, float, float, float]]:
+    """Linear least-squares split sinusoids on a (B, C) grid: [(sse, A, B, C, D)], best first."""
+    kinks = np.radians(np.arange(-180, 181, 15)) if kinks is None else np.asarray(kinks, dtype=float)
+    frequencies = np.arange(0.5, 3.01, 0.25) if frequencies is None else np.asarray(frequencies, dtype=float)
+    result = []
+    for B in frequencies:
+        for C in kinks:
+            x = np.abs(alpha - C)
+            basis = np.column_stack([np.sin(B * x), np.cos(B * x)])
+            (a, b), *_ = np.linalg.lstsq(basis, values, rcond=None)
+            sse = float(np.sum((basis @ [a, b] - values) ** 2))
+            result.append((sse, float(math.hypot(a, b)), float(B), float(C), float(math.atan2(b, a))))
+    return sorted(result)
+
+
+def initial_guesses(polar: Polar, base: AerofoilParameters | None = None,
+                    attached_limit_deg: float = 8.0) -> list[AerofoilParameters]:
+    """Deterministic starts: attached lines, deep-stall sinusoids with different kinks C."""
+    base = base or thin_symmetric_section()
+    alpha = wrap_angle(polar.alpha)
+    abs_deg = np.degrees(np.abs(alpha))
+    leading = abs_deg <= attached_limit_deg
+    trailing = abs_deg >= 180.0 - attached_limit_deg
+    offset = np.where(alpha >= 0, alpha - _PI, alpha + _PI)
+    deep = np.asarray(p0(alpha, base)) < 0.05
+    # kinks of the odd coefficients (lift, moment): free, +-180 deg (sin 2 alpha over the whole
+    # circle), 0, +-90 deg; the even drag keeps its best free kink
+    kink_sets = [None, [-_PI, _PI], [0.0], [-_PI / 2, _PI / 2]]
+    starts = []
+    for kinks in kink_sets:
+        shapes = {}
+        for name, values in polar.coefficients().items():
+            E, F = _line_fit(alpha[leading], values[leading])
+            G, H = _line_fit(offset[trailing], values[trailing])
+            _, A, B, C, D = sinusoid_candidates(alpha[deep], values[deep], None if name == "drag" else kinks)[0]
+            shapes[name] = CoefficientShape(A, B, C, D, E, F, G, H)
+        starts.append(base.replace(**shapes))
+    return starts
+
+
+# ----------------------------------------------------------------------------------------
+# fit
+# ----------------------------------------------------------------------------------------
+def _bounds(names) -> tuple[np.ndarray, np.ndarray]:
+    lower = [SHAPE_LOWER[s] for _ in names for s in SHAPE_NAMES] + [WIDTH_BOUNDS[0]] * 2
+    upper = [SHAPE_UPPER[s] for _ in names for s in SHAPE_NAMES] + [WIDTH_BOUNDS[1]] * 2
+    return np.array(lower), np.array(upper)
+
+
+def build_problem(polar: Polar, base: AerofoilParameters, smoothing_deg: float, weights: dict | None = None):
+    """(theta SX, objective SX, residual SX) of the least-squares problem."""
+    names = tuple(polar.coefficients())
+    theta = ca.SX.sym("theta", 8 * len(names) + 2)
+    params = unpack(theta, names, base.replace(smoothing_deg=smoothing_deg))
+    model = dict(zip(COEFFICIENT_NAMES, quasistatic_coefficients(ca.DM(polar.alpha), params)))
+    weights = weights or {}
+    residual = ca.vertcat(*[math.sqrt(weights.get(name, 1.0)) * (model[name] - ca.DM(values))
+                            for name, values in polar.coefficients().items()])
+    return theta, ca.sumsqr(residual), residual
+
+
+def ipopt_options(verbose: bool, max_iter: int) -> dict:
+    return {"ipopt.print_level": 5 if verbose else 0, "print_time": verbose, "ipopt.sb": "yes",
+            "ipopt.max_iter": max_iter, "ipopt.tol": 1e-9, "ipopt.acceptable_tol": 1e-6}
+
+
+def fit_quasistatic(polar: Polar, *, initial: AerofoilParameters | list | None = None,
+                    base: AerofoilParameters | None = None, smoothing_deg: float = 1.0,
+                    weights: dict | None = None, max_iter: int = 300, verbose: bool = False,
+                    name: str = "identified", description: str = "") -> QuasistaticFit:
+    """Fit A..H of each coefficient in ``polar`` and w_plus, w_minus (one shared p0).
+
+    ``initial``: a start (or list of starts) instead of :func:`initial_guesses`.
+    ``base`` supplies everything not fitted (t1, t2, p0 constants, absent coefficients).
+    """
+    base = base or thin_symmetric_section()
+    names = tuple(polar.coefficients())
+    if len(polar) < 8 * len(names) + 2:
+        raise ValueError(f"{polar.source}: {len(polar)} points are too few for {8 * len(names) + 2} parameters")
+    starts = initial_guesses(polar, base) if initial is None else (
+        list(initial) if isinstance(initial, (list, tuple)) else [initial])
+    theta, objective, _ = build_problem(polar, base, smoothing_deg, weights)
+    solver = ca.nlpsol("quasistatic_fit", "ipopt", {"x": theta, "f": objective}, ipopt_options(verbose, max_iter))
+    lower, upper = _bounds(names)
+    best = None
+    records = []
+    for start in starts:
+        x0 = np.clip(pack(start, names), lower, upper)
+        solution = solver(x0=x0, lbx=lower, ubx=upper)
+        stats = solver.stats()
+        status = stats["return_status"]
+        value = float(solution["f"])
+        records.append({"status": status, "objective": value, "iterations": int(stats["iter_count"])})
+        candidate = (status in ACCEPTED_STATUSES, -value, np.array(solution["x"]).ravel(), status,
+                     int(stats["iter_count"]))
+        if best is None or candidate[:2] > best[:2]:
+            best = candidate
+    success, neg_value, x, status, iterations = best
+    params = unpack(x, names, base).replace(smoothing_deg=smoothing_deg, name=name,
+                                           description=description or f"quasistatic fit to {polar.source}")
+    rms_smoothed, _ = error_statistics(params, polar)
+    rms, max_error = error_statistics(params.replace(smoothing_deg=0.0), polar)
+    message = ("IPOPT: " + status if success else
+               f"quasistatic fit failed: IPOPT returned {status} after {iterations} iterations "
+               f"(best of {len(starts)} starts); parameters are not a converged fit")
+    return QuasistaticFit(parameters=params, coefficients=names, rms=rms, max_error=max_error,
+                          rms_smoothed=rms_smoothed, success=success, status=status, iterations=iterations,
+                          objective=-neg_value, message=message, fit_smoothing_deg=smoothing_deg,
+                          starts=tuple(records))
+
+
+# ----------------------------------------------------------------------------------------
+# direct identification of p (Fig. 3.3)
+# ----------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class DirectP:
+    """p solved from Eq. 3.1 at each data point where attached and separated differ enough.
+
+    ``edge_alpha_deg``: angle from the attached direction (|alpha| for the leading edge,
+    180 - |alpha| for the trailing edge), the abscissa of Fig. 3.3.
+    """
+
+    coefficient: str
+    alpha: np.ndarray
+    p: np.ndarray
+    edge_alpha_deg: np.ndarray
+    trailing_edge: np.ndarray
+
+
+def direct_p(polar: Polar, params: AerofoilParameters, min_separation: float = 0.1) -> dict[str, DirectP]:
+    """p_j = (C_j - C_sep) / (C_att - C_sep) for |C_att - C_sep| >= ``min_separation``."""
+    alpha = wrap_angle(polar.alpha)
+    result = {}
+    for name, values in polar.coefficients().items():
+        shape = params.shape(name)
+        gap = np.asarray(attached(alpha, shape, params)) - np.asarray(separated(alpha, shape, params))
+        keep = np.abs(gap) >= min_separation
+        p = (values[keep] - np.asarray(separated(alpha, shape, params))[keep]) / gap[keep]
+        abs_deg = np.degrees(np.abs(alpha[keep]))
+        trailing = abs_deg > 90.0
+        result[name] = DirectP(name, alpha[keep], p, np.where(trailing, 180.0 - abs_deg, abs_deg), trailing)
+    return result
