@@ -80,7 +80,7 @@ build_step_residual(dlag, force=None, n_u=0, n_z=0, extra_residual=None) -> Step
         .angular_momentum_inertial(x_k, theta_{k-1}, theta_k) -> r_k x P + R(q_k) Pi
     plus .n_u, .n_z, .n_theta, .h.
 
-build_step(residual, newton_tol=1e-13, max_iter=30) -> Step
+build_step(residual, newton_tol=1e-14, step_tol=1e-14, max_iter=30) -> Step
     Fields:
         .function: casadi.Function step(x_k[13], thetas[3 n_theta], u[n_u])
                    -> (x_next[13], z[n_z], health[2])
@@ -350,12 +350,17 @@ class Step:
     h: float
 
 
-def build_step(residual: StepResidual, newton_tol: float = 1e-13, max_iter: int = 30) -> Step:
-    """Wrap the DEL residual in a Newton rootfinder: one casadi.Function for the step."""
+def build_step(residual: StepResidual, newton_tol: float = 1e-14, step_tol: float = 1e-14,
+               max_iter: int = 30) -> Step:
+    """Wrap the DEL residual in a Newton rootfinder: one casadi.Function for the step.
+
+    Newton stops when max |residual| < newton_tol or the Newton step < step_tol.
+    """
     n_w = 6 + residual.n_z
-    solver = ca.rootfinder("del_newton", "newton", residual.residual.expand(),
-                           {"abstol": newton_tol, "abstolStep": 1e-15, "max_iter": max_iter,
-                            "error_on_fail": False, "line_search": False})
+    # fast_newton: plain Newton with a dense QR solve, code-generatable for C rollouts
+    solver = ca.rootfinder("del_newton", "fast_newton", residual.residual.expand(),
+                           {"abstol": newton_tol, "abstolStep": step_tol, "max_iter": max_iter,
+                            "error_on_fail": False})
     x = ca.MX.sym("x_k", STATE_SIZE)
     thetas = ca.MX.sym("thetas", 3 * residual.n_theta)
     u = ca.MX.sym("u", residual.n_u)
