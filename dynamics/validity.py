@@ -1,0 +1,73 @@
+"""Reduced-frequency spectrum of an angle-of-attack history: the GK validity check.
+
+Pons and Cirak (Sec. 3.3.2) Fourier-transform a section's alpha(t) and map angular frequency
+to reduced frequency k = b omega / U.  Since U varies along a manoeuvre, the spectrum is given
+twice: with the largest airspeed (k_low = b omega / U_max, optimistic) and with the smallest
+(k_high = b omega / U_min, the conservative estimate).  The model is trusted up to
+k = 0.70 (Sec. 3.2.5).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+VALIDITY_LIMIT_K = 0.70
+
+
+@dataclass(frozen=True)
+class ReducedFrequencySpectrum:
+    """One-sided amplitude spectrum of alpha against reduced frequency."""
+
+    angular_frequency: np.ndarray  # rad/s
+    amplitude: np.ndarray  # rad, one-sided amplitude of each Fourier component
+    k_optimistic: np.ndarray  # b omega / U_max
+    k_conservative: np.ndarray  # b omega / U_min
+    limit_k: float
+
+    def energy_fraction_above(self, conservative: bool = True) -> float:
+        """Share of the (non-mean) spectral energy at k above the validity limit."""
+        k = self.k_conservative if conservative else self.k_optimistic
+        energy = self.amplitude[1:] ** 2
+        total = energy.sum()
+        return float(energy[k[1:] > self.limit_k].sum() / total) if total > 0 else 0.0
+
+    def k_containing(self, fraction: float = 0.99, conservative: bool = True) -> float:
+        """Smallest k below which ``fraction`` of the non-mean spectral energy lies."""
+        k = self.k_conservative if conservative else self.k_optimistic
+        energy = self.amplitude[1:] ** 2
+        if energy.sum() == 0:
+            return 0.0
+        cumulative = np.cumsum(energy) / energy.sum()
+        return float(k[1:][np.searchsorted(cumulative, fraction)])
+
+    def is_valid(self, fraction: float = 0.99) -> bool:
+        """True if ``fraction`` of the spectral energy lies below the limit (conservative k)."""
+        return self.k_containing(fraction) <= self.limit_k
+
+
+def reduced_frequency_spectrum(time, alpha, airspeed, semichord: float,
+                               limit_k: float = VALIDITY_LIMIT_K) -> ReducedFrequencySpectrum:
+    """Spectrum of alpha(t) (uniform samples, rad) in reduced frequency.
+
+    The mean is removed and a Hann window applied (amplitudes corrected for its coherent
+    gain), so a sinusoid of amplitude a at omega_0 shows as a peak of about a at omega_0.
+    """
+    time = np.asarray(time, dtype=float)
+    alpha = np.unwrap(np.asarray(alpha, dtype=float))
+    airspeed = np.broadcast_to(np.asarray(airspeed, dtype=float), time.shape)
+    if time.ndim != 1 or time.size < 8 or alpha.shape != time.shape:
+        raise ValueError("time and alpha must be 1-D arrays of equal length >= 8")
+    if not (np.all(np.isfinite(alpha)) and np.all(np.isfinite(airspeed))):
+        raise ValueError("alpha and airspeed must be finite")
+    step = np.diff(time)
+    if np.any(step <= 0) or np.ptp(step) > 1e-6 * step.mean():
+        raise ValueError("time must be uniformly spaced and increasing")
+    if semichord <= 0 or np.min(airspeed) <= 0:
+        raise ValueError("semichord and airspeed must be > 0")
+    window = np.hanning(time.size)
+    spectrum = np.fft.rfft((alpha - alpha.mean()) * window)
+    amplitude = 2.0 * np.abs(spectrum) / window.sum()
+    omega = 2.0 * np.pi * np.fft.rfftfreq(time.size, step.mean())
+    return ReducedFrequencySpectrum(omega, amplitude, semichord * omega / airspeed.max(),
+                                    semichord * omega / airspeed.min(), limit_k)
