@@ -1,0 +1,324 @@
+"""Identification of the GK delays t1, t2 (semichord units) from force time histories.
+
+Along each measured alpha(t_n) the lag is rolled out with the exact discrete update of
+:func:`dynamics.aerofoil.p_update` (frozen inputs over each sample step h):
+
+    p_{n+1} = p0(alpha_n - tau2 alpha_dot_n) + (p_n - p0(.)) exp(-h / tau1),
+    tau1 = t1 b / U,  tau2 = t2 b / U,
+
+with alpha_dot from a periodic Fourier fit of the measured alpha (periodic records) or
+finite differences.  A periodic record (one cycle) is rolled out over ``cycles`` repetitions
+from p = p0(alpha_0) and the last cycle is scored; exp(-T/tau1) ~ exp(-2 pi / (k t1)) makes
+that periodic to machine precision.  The rollout is built symbolically once (CasADi SX) and
+
+    min_{t1, t2}  sum_records sum_n (C(alpha_n, p_n) - C_n)^2
+
+is solved by IPOPT (exact derivatives).  Approximate 95% intervals from the Gauss-Newton
+covariance  cov = s^2 (J^T J)^-1,  s^2 = SSE / (m - n)  (optimistic: residuals of a loop are
+correlated).
+
+The fitted coefficient C is the normal force (``target="normal"``, cn = cl cos a + cd sin a)
+or the lift.  The section model is either a given :class:`AerofoilParameters` or, with
+:func:`fit_section_to_record`, re-identified from a quasi-steady record: the target
+coefficient itself as one GK coefficient (held in the ``lift`` slot of a section model),
+C = p (E a + F) + (1 - p) A sin(|a| + D), p0 with width w_plus (leading edge only: the
+records stay below 90 deg).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from dynamics.aerofoil import (AerofoilParameters, CoefficientShape, coefficients, mixed, p0, p_update,
+                               thin_symmetric_section)
+from identification.data import TimeHistory
+from identification.quasistatic import ACCEPTED_STATUSES, ipopt_options
+
+TARGETS = ("normal", "lift")
+
+
+# ----------------------------------------------------------------------------------------
+# section model of the fitted coefficient
+# ----------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class SectionModel:
+    """What is compared with the measured coefficient.
+
+    ``direct``: ``parameters.lift`` models the target coefficient itself (re-identified from
+    a record); otherwise the target is built from the section's cl, cd.
+    """
+
+    parameters: AerofoilParameters
+    target: str = "normal"
+    direct: bool = False
+    description: str = ""
+
+    def __post_init__(self):
+        if self.target not in TARGETS:
+            raise ValueError(f"target must be one of {TARGETS}, got {self.target!r}")
+
+    def coefficient(self, alpha, p, params: AerofoilParameters | None = None):
+        """The target coefficient at (alpha, p); ``params`` overrides (e.g. symbolic t1, t2)."""
+        params = params or self.parameters
+        if self.direct:
+            return mixed(alpha, p, params.lift, params)
+        cl, cd, _ = coefficients(alpha, p, params)
+        if self.target == "lift":
+            return cl
+        op_cos, op_sin = (ca.cos, ca.sin) if isinstance(alpha, (ca.SX, ca.MX, ca.DM)) else (np.cos, np.sin)
+        return cl * op_cos(alpha) + cd * op_sin(alpha)
+
+
+def measured_target(record: TimeHistory, target: str) -> np.ndarray:
+    return record.normal_force() if target == "normal" else record.cl
+
+
+# ----------------------------------------------------------------------------------------
+# kinematics along a record
+# ----------------------------------------------------------------------------------------
+def alpha_rate(record: TimeHistory, harmonics: int = 4) -> np.ndarray:
+    """d alpha / dt: periodic Fourier fit (``harmonics`` harmonics) or finite differences."""
+    if record.periodic:
+        if record.frequency_hz is None:
+            raise ValueError(f"{record.source}: a periodic record needs frequency_hz")
+        n = len(record.alpha)
+        spectrum = np.fft.rfft(record.alpha)
+        orders = np.arange(len(spectrum))
+        spectrum[orders > harmonics] = 0.0
+        omega = 2 * math.pi * record.frequency_hz
+        return np.fft.irfft(1j * orders * omega * spectrum, n)
+    return np.gradient(record.alpha, record.time)
+
+
+def _steps(record: TimeHistory, cycles: int):
+    """(alpha, alpha_dot, step h) per rollout step, and the slice of steps that is scored."""
+    rate = alpha_rate(record)
+    n = len(record.alpha)
+    if record.periodic:
+        h = np.full(n, 1.0 / (n * record.frequency_hz))
+        repeat = max(int(cycles), 1)
+        return (np.tile(record.alpha, repeat), np.tile(rate, repeat), np.tile(h, repeat),
+                slice((repeat - 1) * n, repeat * n))
+    h = np.append(np.diff(record.time), 0.0)
+    return record.alpha, rate, h, slice(0, n)
+
+
+def rollout(record: TimeHistory, model: SectionModel, params: AerofoilParameters, cycles: int = 2):
+    """(p, C) at each sample of ``record``, numeric or symbolic in ``params``."""
+    alpha, rate, h, scored = _steps(record, cycles)
+    symbolic = any(isinstance(v, ca.SX) for v in (params.t1, params.t2, params.w_plus, params.lift.E))
+    if symbolic:  # the model dispatches on alpha: CasADi operations need CasADi inputs
+        alpha, rate = [ca.DM(v) for v in alpha], [ca.DM(v) for v in rate]
+    p = p0(alpha[0], params)
+    history = []
+    for n in range(len(alpha)):
+        history.append(p)
+        p = p_update(p, alpha[n], rate[n], record.airspeed, record.semichord, h[n], params)
+    ps = history[scored]
+    if symbolic:
+        ps = ca.vertcat(*ps)
+        return ps, model.coefficient(ca.DM(record.alpha), ps, params)
+    ps = np.array([float(v) for v in ps])
+    return ps, np.asarray(model.coefficient(record.alpha, ps, params), dtype=float)
+
+
+def quasistatic_prediction(record: TimeHistory, model: SectionModel) -> np.ndarray:
+    """The target coefficient of the quasistatic model, p = p0(alpha)."""
+    params = model.parameters
+    return np.asarray(model.coefficient(record.alpha, np.asarray(p0(record.alpha, params)), params), dtype=float)
+
+
+# ----------------------------------------------------------------------------------------
+# re-identification of the section from a quasi-steady record
+# ----------------------------------------------------------------------------------------
+def fit_section_to_record(record: TimeHistory, target: str = "normal", base: AerofoilParameters | None = None,
+                          verbose: bool = False, max_iter: int = 200) -> SectionModel:
+    """Quasistatic fit of C = p0 (E a + F) + (1 - p0) A sin(|a| + D), w_plus free, by IPOPT."""
+    base = base or thin_symmetric_section()
+    alpha = record.alpha
+    values = measured_target(record, target)
+    low = np.degrees(alpha) <= 10.0
+    high = np.degrees(alpha) >= 20.0
+    E0, F0 = np.polyfit(alpha[low], values[low], 1) if low.sum() >= 2 else (2 * math.pi, 0.0)
+    if high.sum() >= 2:
+        basis = np.column_stack([np.sin(np.abs(alpha[high])), np.cos(np.abs(alpha[high]))])
+        (a, b), *_ = np.linalg.lstsq(basis, values[high], rcond=None)
+    else:
+        a, b = 2.0, 0.0
+    x = ca.SX.sym("x", 5)  # A, D, E, F, w_plus
+    shape = CoefficientShape(x[0], 1.0, 0.0, x[1], x[2], x[3], 0.0, 0.0)
+    params = base.replace(lift=shape, w_plus=x[4])
+    model = SectionModel(params, target, direct=True)
+    residual = model.coefficient(ca.DM(alpha), p0(ca.DM(alpha), params), params) - ca.DM(values)
+    solver = ca.nlpsol("section_fit", "ipopt", {"x": x, "f": ca.sumsqr(residual)}, ipopt_options(verbose, max_iter))
+    x0 = [math.hypot(a, b), math.atan2(b, a), E0, F0, 1.0]
+    solution = solver(x0=x0, lbx=[0.0, -math.pi, 0.0, -1.0, 0.2], ubx=[5.0, math.pi, 20.0, 1.0, 6.0])
+    status = solver.stats()["return_status"]
+    if status not in ACCEPTED_STATUSES:
+        raise RuntimeError(f"{record.source}: section re-identification failed: IPOPT returned {status}")
+    A, D, E, F, w_plus = (float(v) for v in np.array(solution["x"]).ravel())
+    lift = CoefficientShape(A, 1.0, 0.0, D, E, F, 0.0, 0.0)
+    return SectionModel(base.replace(lift=lift, w_plus=w_plus, name=f"{target}-force section",
+                                     description=f"{target} force re-identified from {record.source}"),
+                        target, direct=True, description=f"re-identified from {record.name}")
+
+
+# ----------------------------------------------------------------------------------------
+# fit of t1, t2
+# ----------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class RecordScore:
+    """RMS error of the GK fit and of the quasistatic model on one record."""
+
+    name: str
+    source: str
+    role: str  # "fit" or "validation"
+    reduced_frequency: float | None
+    rms_gk: float
+    rms_quasistatic: float
+    max_error_gk: float
+
+    @property
+    def improvement(self) -> float:
+        """1 - rms_gk / rms_quasistatic (0.3 = 30% smaller error)."""
+        return 1.0 - self.rms_gk / self.rms_quasistatic if self.rms_quasistatic > 0 else 0.0
+
+
+@dataclass(frozen=True)
+class TransientFit:
+    """Result of :func:`fit_delays`: t1, t2 with approximate 95% intervals and scores."""
+
+    t1: float
+    t2: float
+    t1_interval: tuple[float, float]
+    t2_interval: tuple[float, float]
+    covariance: np.ndarray
+    model: SectionModel
+    scores: tuple[RecordScore, ...]
+    success: bool
+    status: str
+    iterations: int
+    message: str
+    residual_std: float
+    cycles: int = 2
+    quasi_steady_record: str | None = None
+    quasistatic_model: SectionModel | None = None
+
+    @property
+    def parameters(self) -> AerofoilParameters:
+        """The section model with the fitted delays."""
+        return self.model.parameters.replace(t1=self.t1, t2=self.t2)
+
+    def summary(self) -> dict:
+        return {"t1": self.t1, "t2": self.t2, "t1_interval_95": list(self.t1_interval),
+                "t2_interval_95": list(self.t2_interval), "covariance": self.covariance,
+                "success": self.success, "status": self.status, "iterations": self.iterations,
+                "message": self.message, "residual_std": self.residual_std, "target": self.model.target,
+                "section": self.model.description or "given aerofoil", "quasi_steady_record": self.quasi_steady_record,
+                "rms": {s.name: s.rms_gk for s in self.scores},
+                "rms_quasistatic": {s.name: s.rms_quasistatic for s in self.scores},
+                "records": [{"name": s.name, "source": s.source, "role": s.role, "k": s.reduced_frequency,
+                             "rms_gk": s.rms_gk, "rms_quasistatic": s.rms_quasistatic,
+                             "improvement": s.improvement, "max_error_gk": s.max_error_gk} for s in self.scores]}
+
+
+def score_record(record: TimeHistory, model: SectionModel, t1: float, t2: float, role: str,
+                 cycles: int = 2, quasistatic_model: SectionModel | None = None) -> RecordScore:
+    measured = measured_target(record, model.target)
+    _, gk = rollout(record, model, model.parameters.replace(t1=t1, t2=t2), cycles)
+    quasistatic = quasistatic_prediction(record, quasistatic_model or model)
+    return RecordScore(record.name, record.source, role, record.reduced_frequency,
+                       float(np.sqrt(np.mean((gk - measured) ** 2))),
+                       float(np.sqrt(np.mean((quasistatic - measured) ** 2))), float(np.max(np.abs(gk - measured))))
+
+
+def _shape_vector(model: SectionModel) -> list[float]:
+    shape = model.parameters.lift
+    return [shape.A, shape.D, shape.E, shape.F, model.parameters.w_plus]
+
+
+def _with_shape(model: SectionModel, values) -> AerofoilParameters:
+    A, D, E, F, w_plus = (values[i] for i in range(5))
+    return model.parameters.replace(lift=CoefficientShape(A, 1.0, 0.0, D, E, F, 0.0, 0.0), w_plus=w_plus)
+
+
+SHAPE_BOUNDS = ((0.0, 5.0), (-math.pi, math.pi), (0.0, 20.0), (-1.0, 1.0), (0.2, 6.0))
+
+
+def fit_delays(records, model: SectionModel, *, validation=(), initial=(1.0, 3.0), cycles: int = 2,
+               bounds=((0.01, 50.0), (0.0, 50.0)), joint: bool = False,
+               quasistatic_model: SectionModel | None = None, verbose: bool = False, max_iter: int = 200,
+               quasi_steady_record: str | None = None) -> TransientFit:
+    """Fit t1, t2 to ``records`` (validation records are only scored).
+
+    ``joint``: also refit the re-identified section shape (A, D, E, F, w_plus of a direct
+    model) together with the delays.  Scores compare with ``quasistatic_model`` (default: the
+    section before this fit), p = p0(alpha).
+    """
+    records = list(records)
+    if not records:
+        raise ValueError("fit_delays needs at least one record")
+    if joint and not model.direct:
+        raise ValueError("joint=True refits a re-identified (direct) section; a given aerofoil is kept fixed")
+    quasistatic_model = quasistatic_model or model
+    n_free = 7 if joint else 2
+    x = ca.SX.sym("x", n_free)
+    params = (_with_shape(model, x[2:]) if joint else model.parameters).replace(t1=x[0], t2=x[1])
+    residuals = []
+    for record in records:
+        _, predicted = rollout(record, model, params, cycles)
+        residuals.append(predicted - ca.DM(measured_target(record, model.target)))
+    residual = ca.vertcat(*residuals)
+    solver = ca.nlpsol("delay_fit", "ipopt", {"x": x, "f": ca.sumsqr(residual)}, ipopt_options(verbose, max_iter))
+    all_bounds = list(bounds) + (list(SHAPE_BOUNDS) if joint else [])
+    lower, upper = [b[0] for b in all_bounds], [b[1] for b in all_bounds]
+    x0 = list(initial) + (_shape_vector(model) if joint else [])
+    solution = solver(x0=np.clip(x0, lower, upper), lbx=lower, ubx=upper)
+    stats = solver.stats()
+    status, iterations = stats["return_status"], int(stats["iter_count"])
+    x_opt = np.array(solution["x"]).ravel()
+    t1, t2 = float(x_opt[0]), float(x_opt[1])
+    fitted = model if not joint else SectionModel(
+        _with_shape(model, [float(v) for v in x_opt[2:]]), model.target, True,
+        (model.description + "; shape refitted jointly with t1, t2").strip("; "))
+    jacobian = ca.Function("jacobian", [x], [residual, ca.jacobian(residual, x)])
+    r, J = (np.array(v) for v in jacobian(x_opt))
+    m = r.size
+    variance = float(r.ravel() @ r.ravel()) / max(m - n_free, 1)
+    try:
+        covariance = variance * np.linalg.inv(J.T @ J)
+    except np.linalg.LinAlgError:
+        covariance = np.full((n_free, n_free), np.nan)
+    half = 1.96 * np.sqrt(np.abs(np.diag(covariance)))
+    success = status in ACCEPTED_STATUSES
+    message = ("IPOPT: " + status if success else
+               f"delay fit failed: IPOPT returned {status} after {iterations} iterations; t1, t2 are not a converged fit")
+    scores = tuple([score_record(rec, fitted, t1, t2, "fit", cycles, quasistatic_model) for rec in records]
+                   + [score_record(rec, fitted, t1, t2, "validation", cycles, quasistatic_model)
+                      for rec in validation])
+    return TransientFit(t1, t2, (t1 - half[0], t1 + half[0]), (t2 - half[1], t2 + half[1]), covariance, fitted,
+                        scores, success, status, iterations, message, math.sqrt(variance), cycles,
+                        quasi_steady_record, quasistatic_model)
+
+
+def identify_delays(records, *, validation=(), aerofoil: AerofoilParameters | None = None, target: str = "normal",
+                    quasi_steady: TimeHistory | None = None, joint: bool = True, verbose: bool = False,
+                    **options) -> TransientFit:
+    """t1, t2 with the section given (``aerofoil``, kept fixed) or re-identified: first
+    quasistatically from the quasi-steady record (default: the record of lowest reduced
+    frequency; this is also the quasistatic baseline of the scores), then, with ``joint``,
+    refitted together with t1, t2 on all fit records."""
+    records = list(records)
+    if aerofoil is not None:
+        model = SectionModel(aerofoil, target, direct=False, description=f"given aerofoil {aerofoil.name}")
+        source = None
+    else:
+        if quasi_steady is None:
+            quasi_steady = min(records, key=lambda r: r.reduced_frequency if r.reduced_frequency is not None else 1e9)
+        model = fit_section_to_record(quasi_steady, target, verbose=verbose)
+        source = quasi_steady.name
+    return fit_delays(records, model, validation=validation, verbose=verbose, quasi_steady_record=source,
+                      joint=joint and aerofoil is None, **options)
