@@ -80,7 +80,7 @@ build_step_residual(dlag, force=None, n_u=0, n_z=0, extra_residual=None) -> Step
         .angular_momentum_inertial(x_k, theta_{k-1}, theta_k) -> r_k x P + R(q_k) Pi
     plus .n_u, .n_z, .n_theta, .h.
 
-build_step(residual, newton_tol=1e-14, step_tol=1e-14, max_iter=30) -> Step
+build_step(residual, newton_tol=1e-15, step_tol=1e-12, max_iter=30) -> Step
     Fields:
         .function: casadi.Function step(x_k[13], thetas[3 n_theta], u[n_u])
                    -> (x_next[13], z[n_z], health[2])
@@ -350,7 +350,7 @@ class Step:
     h: float
 
 
-def build_step(residual: StepResidual, newton_tol: float = 1e-14, step_tol: float = 1e-14,
+def build_step(residual: StepResidual, newton_tol: float = 1e-15, step_tol: float = 1e-12,
                max_iter: int = 30) -> Step:
     """Wrap the DEL residual in a Newton rootfinder: one casadi.Function for the step.
 
