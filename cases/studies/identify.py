@@ -1,0 +1,137 @@
+"""Study ``gkflight identify``: quasistatic GK parameters from one or more polars.
+
+Writes ``aerofoil.json`` (loadable by ``AerofoilParameters.load_json``), ``summary.json``
+(rms/max_error per coefficient, IPOPT status, parameters), ``polar_fit.csv`` and the figures
+``quasistatic_fit.png`` (data, attached and separated models, reconstruction; Fig. 3.2) and
+``direct_p.png`` (directly identified p against p0; Fig. 3.3).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from cases.studies._output import prepare_output, save_figure, use_headless_backend, write_json
+from dynamics.aerofoil import COEFFICIENT_NAMES, attached, p0, quasistatic_coefficients, separated
+from identification.data import Polar, read_polar
+from identification.quasistatic import QuasistaticFit, direct_p, fit_quasistatic
+
+COMMAND = "identify"
+HELP = "identify quasistatic GK parameters (A..H, w_plus, w_minus) from polar files"
+DATA_DIR = Path(__file__).resolve().parent.parent / "data"
+DEFAULT_POLARS = (DATA_DIR / "quasistatic" / "naca0012_critzos_tn3361.csv",)
+SYMBOLS = {"lift": "c_l", "drag": "c_d", "moment": "c_m"}
+
+
+@dataclass(frozen=True)
+class IdentifyResult:
+    fit: QuasistaticFit
+    polar: Polar
+    files: dict
+
+
+def combine_polars(polars) -> Polar:
+    """One data set from several polars (coefficients present in all of them)."""
+    polars = list(polars)
+    if len(polars) == 1:
+        return polars[0]
+    has_cm = all(p.cm is not None for p in polars)
+    return Polar(alpha=np.concatenate([p.alpha for p in polars]), cl=np.concatenate([p.cl for p in polars]),
+                 cd=np.concatenate([p.cd for p in polars]),
+                 cm=np.concatenate([p.cm for p in polars]) if has_cm else None,
+                 source=" + ".join(p.source for p in polars))
+
+
+def plot_quasistatic_fit(polar: Polar, fit: QuasistaticFit):
+    import matplotlib.pyplot as plt
+
+    params = fit.parameters
+    alpha = np.radians(np.linspace(-180, 180, 721))
+    model = dict(zip(COEFFICIENT_NAMES, quasistatic_coefficients(alpha, params)))
+    names = fit.coefficients
+    figure, axes = plt.subplots(len(names), 1, figsize=(8, 3.0 * len(names)), sharex=True)
+    axes = np.atleast_1d(axes)
+    for ax, name in zip(axes, names):
+        data = polar.coefficients()[name]
+        shape = params.shape(name)
+        ax.plot(polar.alpha_deg, data, "k.", label="data")
+        ax.plot(np.degrees(alpha), attached(alpha, shape, params), "b--", lw=1, label="attached")
+        ax.plot(np.degrees(alpha), separated(alpha, shape, params), "r:", lw=1.2, label="separated")
+        ax.plot(np.degrees(alpha), model[name], "g-", lw=1.5,
+                label=f"GK quasistatic (rms {fit.rms[name]:.3f})")
+        span = np.ptp(data)
+        ax.set_ylim(data.min() - 0.25 * span, data.max() + 0.25 * span)
+        ax.set_ylabel(SYMBOLS[name])
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="best", fontsize=8)
+    axes[-1].set_xlabel("alpha (deg)")
+    axes[-1].set_xticks(np.arange(-180, 181, 45))
+    return figure
+
+
+def plot_direct_p(polar: Polar, fit: QuasistaticFit):
+    import matplotlib.pyplot as plt
+
+    params = fit.parameters
+    figure, ax = plt.subplots(figsize=(7, 4))
+    markers = {"lift": "o", "drag": "s", "moment": "^"}
+    for name, direct in direct_p(polar, params).items():
+        for trailing, colour, edge in ((False, "C0", "LE"), (True, "C3", "TE")):
+            keep = direct.trailing_edge == trailing
+            ax.plot(direct.edge_alpha_deg[keep], direct.p[keep], markers[name], color=colour, mfc="none",
+                    label=f"direct p, {name}, {edge}")
+    edge_deg = np.linspace(0, 90, 361)
+    ax.plot(edge_deg, p0(np.radians(edge_deg), params), "C0-", label=f"p0 leading edge (w+ = {params.w_plus:.3g})")
+    ax.plot(edge_deg, p0(np.radians(180 - edge_deg), params), "C3-",
+            label=f"p0 trailing edge (w- = {params.w_minus:.3g})")
+    ax.set_xlabel("angle from the attached direction (deg): |alpha| (LE), 180 - |alpha| (TE)")
+    ax.set_ylabel("p")
+    ax.set_ylim(-0.5, 1.5)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    return figure
+
+
+def identify(polar_files=DEFAULT_POLARS, out_dir="identify_out", *, mirror_symmetric: bool = False,
+             smoothing_deg: float = 1.0, max_iter: int = 300, verbose: bool = True, name: str | None = None,
+             figures: bool = True) -> IdentifyResult:
+    """Fit the quasistatic model to ``polar_files`` and write the outputs into ``out_dir``."""
+    polar_files = [Path(f) for f in polar_files]
+    polar = combine_polars(read_polar(f, mirror_symmetric=mirror_symmetric) for f in polar_files)
+    fit = fit_quasistatic(polar, smoothing_deg=smoothing_deg, max_iter=max_iter, verbose=verbose,
+                          name=name or polar_files[0].stem,
+                          description=f"quasistatic GK fit to {', '.join(f.name for f in polar_files)}")
+    out = prepare_output(out_dir)
+    files = {"aerofoil": fit.parameters.save_json(out / "aerofoil.json"),
+             "summary": write_json(out / "summary.json", {"polars": [str(f) for f in polar_files], **fit.summary()})}
+    model = dict(zip(COEFFICIENT_NAMES, quasistatic_coefficients(polar.alpha, fit.parameters.replace(smoothing_deg=0))))
+    columns = [polar.alpha_deg] + [v for n in fit.coefficients for v in (polar.coefficients()[n], model[n])]
+    header = "alpha_deg," + ",".join(f"{SYMBOLS[n][-2:].replace('_', 'c')}_{kind}" for n in fit.coefficients
+                                     for kind in ("data", "model"))
+    files["arrays"] = out / "polar_fit.csv"
+    np.savetxt(files["arrays"], np.column_stack(columns), delimiter=",", header=header, comments="", fmt="%.6g")
+    if figures:
+        use_headless_backend()
+        files["fit_figure"] = save_figure(plot_quasistatic_fit(polar, fit), out / "quasistatic_fit.png")
+        files["direct_p_figure"] = save_figure(plot_direct_p(polar, fit), out / "direct_p.png")
+    return IdentifyResult(fit, polar, files)
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("--polar", nargs="+", default=[str(p) for p in DEFAULT_POLARS], metavar="FILE",
+                        help="polar file(s): CSV alpha_deg,cl,cd[,cm], AeroDyn or XFOIL/UIUC (several are "
+                             "combined into one data set); default: the shipped NACA 0012 (Critzos) polar")
+    parser.add_argument("--mirror", action="store_true",
+                        help="mirror 0..180 deg data of a symmetric section to -180..180 deg")
+    parser.add_argument("--smoothing-deg", type=float, default=1.0, help="model smoothing used in the fit (deg)")
+    parser.add_argument("--max-iter", type=int, default=300, help="IPOPT iteration limit per start")
+
+
+def run(args) -> int:
+    result = identify(args.polar, args.out, mirror_symmetric=args.mirror, smoothing_deg=args.smoothing_deg,
+                      max_iter=args.max_iter, verbose=not args.quiet)
+    fit = result.fit
+    print(f"identify: {fit.message}; rms " + ", ".join(f"{k} {v:.4f}" for k, v in fit.rms.items())
+          + f"; w_plus {fit.parameters.w_plus:.3f}, w_minus {fit.parameters.w_minus:.3f}; wrote {args.out}")
+    return 0 if fit.success else 1
