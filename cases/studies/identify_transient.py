@@ -1,0 +1,147 @@
+"""Study ``gkflight identify-transient``: GK delays t1, t2 from pitching time histories.
+
+Writes ``summary.json`` (t1, t2, 95% intervals, rms per fit and validation record, error
+against reduced frequency), ``aerofoil.json`` (section model with the fitted delays),
+``loops.csv`` and the figures ``loops.png`` (one panel per record: measured loop, GK fit,
+quasistatic curve; Figs 3.5-3.8) and ``error_vs_k.png``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from cases.studies._output import prepare_output, save_figure, use_headless_backend, write_json
+from dynamics.aerofoil import AerofoilParameters
+from identification.data import TimeHistory, read_record
+from identification.transient import (TransientFit, identify_delays, measured_target, quasistatic_prediction,
+                                      rollout)
+
+COMMAND = "identify-transient"
+HELP = "identify the GK delays t1, t2 from pitching-aerofoil time histories"
+TRANSIENT_DIR = Path(__file__).resolve().parent.parent / "data" / "transient"
+# deep stall 15 +- 10 deg at k = 0.010, 0.050, 0.100, 0.151 (fit); light stall, attached (validation)
+DEFAULT_RECORDS = tuple(TRANSIENT_DIR / f"glasgow_naca0012_{run}.csv" for run in (11012332, 11012432, 11012702, 11012802))
+DEFAULT_VALIDATION = tuple(TRANSIENT_DIR / f"glasgow_naca0012_{run}.csv" for run in (11012692, 11012672))
+TARGET_SYMBOL = {"normal": "c_n", "lift": "c_l"}
+
+
+@dataclass(frozen=True)
+class IdentifyTransientResult:
+    fit: TransientFit
+    records: tuple[TimeHistory, ...]
+    validation: tuple[TimeHistory, ...]
+    files: dict
+
+
+def plot_loops(fit: TransientFit, records, validation):
+    import matplotlib.pyplot as plt
+
+    everything = [(r, "fit") for r in records] + [(r, "validation") for r in validation]
+    columns = min(3, len(everything))
+    rows = int(np.ceil(len(everything) / columns))
+    figure, axes = plt.subplots(rows, columns, figsize=(4.5 * columns, 3.6 * rows), squeeze=False)
+    scores = {(s.name, s.role): s for s in fit.scores}
+    for ax, (record, role) in zip(axes.ravel(), everything):
+        _, gk = rollout(record, fit.model, fit.parameters, fit.cycles)
+        order = np.argsort(record.alpha)
+        quasistatic = quasistatic_prediction(record, fit.quasistatic_model or fit.model)
+        closed = np.append(np.arange(len(record.alpha)), 0)
+        ax.plot(record.alpha_deg[closed], measured_target(record, fit.model.target)[closed], "k-", lw=1.2,
+                label="measured")
+        ax.plot(record.alpha_deg[closed], gk[closed], "C3-", lw=1.2, label="GK fit")
+        ax.plot(record.alpha_deg[order], quasistatic[order], "C0--", lw=1, label="quasistatic")
+        s = scores[(record.name, role)]
+        k = f"k = {record.reduced_frequency:.3f}" if record.reduced_frequency is not None else ""
+        ax.set_title(f"{record.name.split('_')[-1]} ({role}) {k}\nrms GK {s.rms_gk:.3f}, quasistatic "
+                     f"{s.rms_quasistatic:.3f}", fontsize=9)
+        ax.set_xlabel("alpha (deg)")
+        ax.set_ylabel(TARGET_SYMBOL[fit.model.target])
+        ax.grid(alpha=0.3)
+    for ax in axes.ravel()[len(everything):]:
+        ax.set_visible(False)
+    axes[0, 0].legend(fontsize=8)
+    figure.suptitle(f"GK fit: t1 = {fit.t1:.3g}, t2 = {fit.t2:.3g} (semichords)")
+    figure.tight_layout()
+    return figure
+
+
+def plot_error_vs_k(fit: TransientFit):
+    import matplotlib.pyplot as plt
+
+    figure, ax = plt.subplots(figsize=(6, 4))
+    for role, marker in (("fit", "o"), ("validation", "s")):
+        chosen = [s for s in fit.scores if s.role == role and s.reduced_frequency is not None]
+        if not chosen:
+            continue
+        k = [s.reduced_frequency for s in chosen]
+        ax.plot(k, [s.rms_gk for s in chosen], marker, color="C3", label=f"GK ({role})")
+        ax.plot(k, [s.rms_quasistatic for s in chosen], marker, color="C0", mfc="none", label=f"quasistatic ({role})")
+    ax.set_xlabel("reduced frequency k = omega b / U")
+    ax.set_ylabel(f"rms error of {TARGET_SYMBOL[fit.model.target]}")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return figure
+
+
+def identify_transient(record_files=DEFAULT_RECORDS, out_dir="identify_transient_out", *, validation_files=(),
+                       aerofoil_file=None, target: str = "normal", joint: bool = True, verbose: bool = True,
+                       figures: bool = True) -> IdentifyTransientResult:
+    """Fit t1, t2 to ``record_files`` (scores ``validation_files``) and write the outputs."""
+    records = tuple(read_record(f) for f in record_files)
+    validation = tuple(read_record(f) for f in validation_files)
+    aerofoil = AerofoilParameters.load_json(aerofoil_file) if aerofoil_file else None
+    fit = identify_delays(records, validation=validation, aerofoil=aerofoil, target=target, joint=joint,
+                          verbose=verbose)
+    out = prepare_output(out_dir)
+    summary = {"records": [str(f) for f in record_files], "validation": [str(f) for f in validation_files],
+               "aerofoil": str(aerofoil_file) if aerofoil_file else None, **fit.summary(),
+               "section_parameters": fit.parameters.to_dict()}
+    summary["error_vs_k"] = [{"k": s.reduced_frequency, "role": s.role, "rms_gk": s.rms_gk,
+                              "rms_quasistatic": s.rms_quasistatic} for s in fit.scores]
+    files = {"summary": write_json(out / "summary.json", summary),
+             "aerofoil": fit.parameters.save_json(out / "aerofoil.json")}
+    rows = []
+    for role, group in (("fit", records), ("validation", validation)):
+        for i, record in enumerate(group):
+            p, gk = rollout(record, fit.model, fit.parameters, fit.cycles)
+            qs = quasistatic_prediction(record, fit.quasistatic_model or fit.model)
+            for n in range(len(record)):
+                rows.append(f"{record.name},{role},{record.time[n]:.6g},{record.alpha_deg[n]:.6g},"
+                            f"{measured_target(record, fit.model.target)[n]:.6g},{gk[n]:.6g},{qs[n]:.6g},{p[n]:.6g}")
+    files["arrays"] = out / "loops.csv"
+    files["arrays"].write_text("record,role,time_s,alpha_deg,measured,gk,quasistatic,p\n" + "\n".join(rows) + "\n")
+    if figures:
+        use_headless_backend()
+        files["loops_figure"] = save_figure(plot_loops(fit, records, validation), out / "loops.png")
+        files["error_figure"] = save_figure(plot_error_vs_k(fit), out / "error_vs_k.png")
+    return IdentifyTransientResult(fit, records, validation, files)
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("--records", nargs="+", default=[str(p) for p in DEFAULT_RECORDS], metavar="FILE",
+                        help="time histories to fit (Glasgow run CSVs; default: the shipped deep-stall runs)")
+    parser.add_argument("--validate", nargs="*", default=[str(p) for p in DEFAULT_VALIDATION], metavar="FILE",
+                        help="records only scored (default: the shipped light-stall and attached runs)")
+    parser.add_argument("--aerofoil", default=None, metavar="JSON",
+                        help="fixed quasistatic section (aerofoil.json); default: re-identify the "
+                             "normal-force shape from the lowest-k record and refit it jointly")
+    parser.add_argument("--target", choices=("normal", "lift"), default="normal",
+                        help="coefficient compared with the data")
+    parser.add_argument("--no-joint", action="store_true",
+                        help="keep the re-identified section fixed (fit t1, t2 only)")
+
+
+def run(args) -> int:
+    result = identify_transient(args.records, args.out, validation_files=args.validate or (),
+                                aerofoil_file=args.aerofoil, target=args.target, joint=not args.no_joint,
+                                verbose=not args.quiet)
+    fit = result.fit
+    print(f"identify-transient: {fit.message}; t1 = {fit.t1:.3f} [{fit.t1_interval[0]:.3f}, {fit.t1_interval[1]:.3f}], "
+          f"t2 = {fit.t2:.3f} [{fit.t2_interval[0]:.3f}, {fit.t2_interval[1]:.3f}] (95%)")
+    for s in fit.scores:
+        print(f"  {s.name} ({s.role}, k {s.reduced_frequency:.3f}): rms GK {s.rms_gk:.4f}, "
+              f"quasistatic {s.rms_quasistatic:.4f} ({100 * s.improvement:.0f}% lower)")
+    print(f"wrote {args.out}")
+    return 0 if fit.success else 1
