@@ -7,7 +7,7 @@ from scipy.integrate import solve_ivp
 from scipy.special import ellipj, ellipkinc
 
 from dynamics import quaternion as quat
-from dynamics.multibody import Multibody, RigidComponent, Wing
+from dynamics.multibody import Multibody, RigidComponent, Wing, joint_rotation
 from dynamics.variational import (STATE_SIZE, RigidBody, build_discrete_lagrangian, build_step,
                                   build_step_residual, check_health, initial_state, rollout)
 
@@ -195,6 +195,9 @@ def test_moving_wings_conserve_momentum_and_reorient_body():
     angles = np.array([quat.to_axis_angle(nodes[3:7, k])[1] for k in range(0, n + 1, 10)])
     assert np.degrees(angles.max()) > 20.0
     assert np.abs(np.linalg.norm(nodes[3:7], axis=0) - 1).max() < 1e-13
+    # independent physics: point-mass angular momentum stays zero (to O(h^2)); fails if the
+    # wing inertial coupling of the Lagrangian were missing or wrong
+    assert np.abs(point_mass_angular_momentum(mb, nodes, theta, h)).max() < 1e-3
 
 
 def test_moving_wings_conserve_nonzero_momentum():
@@ -210,6 +213,32 @@ def test_moving_wings_conserve_nonzero_momentum():
                     for k in range(n + 1)])
     line = com[0] + h * np.arange(n + 1)[:, None] * P[0] / mb.total_mass
     assert np.abs(com - line).max() < 2e-4
+
+
+def point_masses(component):
+    """Six point masses with the component's mass, centre of mass and inertia."""
+    evals, evecs = np.linalg.eigh(component.inertia_array)
+    d_sq = 3 * (evals.sum() / 2 - evals) / component.mass
+    return [(component.mass / 6, component.com_array + sign * np.sqrt(d_sq[i]) * evecs[:, i])
+            for i in range(3) for sign in (1, -1)]
+
+
+def point_mass_angular_momentum(mb, nodes, theta, h):
+    """Sum m x cross dx/dt of an independent point-mass model (central differences of nodes)."""
+    def positions(k):
+        r, q, s = nodes[0:3, k], nodes[3:7, k], theta[:6, k + 1]
+        out = [(m, r + quat.rotate(q, p)) for m, p in point_masses(mb.body)]
+        for i, wing in enumerate(mb.wings):
+            rot = np.array(joint_rotation(wing.side, *s[3 * i:3 * i + 3]))
+            out += [(m, r + quat.rotate(q, np.array(wing.hinge) + rot @ p))
+                    for m, p in point_masses(wing.component)]
+        return out
+    result = []
+    for k in range(1, nodes.shape[1] - 1, 10):
+        before, now, after = positions(k - 1), positions(k), positions(k + 1)
+        result.append(sum(m * np.cross(x, (xa - xb) / (2 * h))
+                          for (m, x), (_, xa), (_, xb) in zip(now, after, before)))
+    return np.array(result)
 
 
 def continuous_reference(mb, xi0, t_end, t_out):
