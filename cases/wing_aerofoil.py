@@ -1,0 +1,72 @@
+"""Regenerate the wing aerofoil parameter files in ``cases/aerofoils/``.
+
+* ``naca0012.json``: quasistatic shape (A..H of lift, drag, moment; w_plus, w_minus) fitted to
+  the NACA 0012 360-deg polar of Critzos et al. (TN 3361), delays t1, t2 fitted to the
+  Glasgow deep-stall runs (15 +- 10 deg, k 0.01-0.15) with that shape kept fixed
+  (normal force cn = cl cos a + cd sin a compared with the measured cn).
+* ``naca0012_seed_delays.json``: the same shape with the seed's t1 = 1, t2 = 3.
+
+Run ``python -m cases.wing_aerofoil`` (writes both files and prints the numbers).
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from identification.data import read_glasgow_run, read_polar_csv
+from identification.quasistatic import fit_quasistatic
+from identification.transient import identify_delays
+
+CASES_DIR = Path(__file__).resolve().parent
+POLAR = CASES_DIR / "data" / "quasistatic" / "naca0012_critzos_tn3361.csv"
+DEEP_STALL_RUNS = tuple(CASES_DIR / "data" / "transient" / f"glasgow_naca0012_{run}.csv"
+                        for run in (11012332, 11012432, 11012702, 11012802))
+VALIDATION_RUNS = tuple(CASES_DIR / "data" / "transient" / f"glasgow_naca0012_{run}.csv"
+                        for run in (11012692, 11012672))
+
+
+def regenerate_wing_aerofoils(out_dir=CASES_DIR / "aerofoils", verbose: bool = False):
+    """Identify the NACA 0012 wing section and write both parameter files; returns
+    (quasistatic fit, transient fit, paths)."""
+    polar = read_polar_csv(POLAR)
+    quasistatic = fit_quasistatic(polar, verbose=verbose, name="naca0012")
+    if not quasistatic.success:
+        raise RuntimeError(quasistatic.message)
+    records = [read_glasgow_run(f) for f in DEEP_STALL_RUNS]
+    validation = [read_glasgow_run(f) for f in VALIDATION_RUNS]
+    transient = identify_delays(records, validation=validation, aerofoil=quasistatic.parameters, verbose=verbose)
+    if not transient.success:
+        raise RuntimeError(transient.message)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    identified = quasistatic.parameters.replace(
+        t1=round(transient.t1, 4), t2=round(transient.t2, 4), name="naca0012",
+        description=(f"NACA 0012: quasistatic shape fitted to Critzos et al. NACA TN 3361 (Re 1.8e6, 360 deg; "
+                     f"rms cl {quasistatic.rms['lift']:.4f}, cd {quasistatic.rms['drag']:.4f}, "
+                     f"cm {quasistatic.rms['moment']:.4f}); t1, t2 fitted to Glasgow runs 11012332/432/702/802 "
+                     f"(15 +- 10 deg, k 0.01-0.15, Re 1.4e6, normal force): t1 {transient.t1:.3f} "
+                     f"[{transient.t1_interval[0]:.3f}, {transient.t1_interval[1]:.3f}], t2 {transient.t2:.3f} "
+                     f"[{transient.t2_interval[0]:.3f}, {transient.t2_interval[1]:.3f}] (95%). "
+                     f"Regenerate: python -m cases.wing_aerofoil"))
+    seed = identified.replace(t1=1.0, t2=3.0, name="naca0012-seed-delays",
+                              description="NACA 0012 quasistatic shape as naca0012.json, with the seed's delays "
+                                          "t1 = 1, t2 = 3 (Pons and Cirak, 2-D CFD at Re 3e5). Regenerate: "
+                                          "python -m cases.wing_aerofoil")
+    paths = (identified.save_json(out / "naca0012.json"), seed.save_json(out / "naca0012_seed_delays.json"))
+    return quasistatic, transient, paths
+
+
+def main() -> int:
+    quasistatic, transient, paths = regenerate_wing_aerofoils(verbose="--verbose" in sys.argv)
+    print("quasistatic rms:", {k: round(v, 4) for k, v in quasistatic.rms.items()},
+          "max:", {k: round(v, 4) for k, v in quasistatic.max_error.items()})
+    print(f"t1 = {transient.t1:.3f} {transient.t1_interval}, t2 = {transient.t2:.3f} {transient.t2_interval}")
+    for s in transient.scores:
+        print(f"  {s.name} ({s.role}, k {s.reduced_frequency:.3f}): rms GK {s.rms_gk:.4f}, quasistatic "
+              f"{s.rms_quasistatic:.4f}")
+    print("wrote", *paths)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
