@@ -418,11 +418,11 @@ def compile_function(function: ca.Function, cache_dir: Optional[str] = None) -> 
     os.makedirs(cache_dir, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
         name = function.name()
-        c_file = function.generate(f"{name}.c", {"with_header": False})
-        src_path = os.path.join(os.getcwd(), c_file) if not os.path.isabs(c_file) else c_file
+        generator = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+        generator.add(function)
+        src_path = generator.generate(tmp + os.sep)
         with open(src_path) as fh:
             code = fh.read()
-        os.remove(src_path)
         key = hashlib.sha1(code.encode()).hexdigest()[:16]
         lib = os.path.join(cache_dir, f"{name}_{key}.so")
         if not os.path.exists(lib):
