@@ -94,16 +94,23 @@ def alpha_rate(record: TimeHistory, harmonics: int = 4) -> np.ndarray:
 
 
 def _steps(record: TimeHistory, cycles: int):
-    """(alpha, alpha_dot, step h) per rollout step, and the slice of steps that is scored."""
+    """(alpha, alpha_dot, step h) per rollout step, and the slice of steps that is scored.
+
+    Inputs are frozen at the interval midpoints (alpha_n + alpha_n+1) / 2, which makes the
+    exponential update second order in h (start-of-step inputs would lag by h / 2)."""
     rate = alpha_rate(record)
     n = len(record.alpha)
     if record.periodic:
         h = np.full(n, 1.0 / (n * record.frequency_hz))
         repeat = max(int(cycles), 1)
-        return (np.tile(record.alpha, repeat), np.tile(rate, repeat), np.tile(h, repeat),
+        alpha_mid = 0.5 * (record.alpha + np.roll(record.alpha, -1))
+        rate_mid = 0.5 * (rate + np.roll(rate, -1))
+        return (np.tile(alpha_mid, repeat), np.tile(rate_mid, repeat), np.tile(h, repeat),
                 slice((repeat - 1) * n, repeat * n))
     h = np.append(np.diff(record.time), 0.0)
-    return record.alpha, rate, h, slice(0, n)
+    alpha_mid = np.append(0.5 * (record.alpha[1:] + record.alpha[:-1]), record.alpha[-1])
+    rate_mid = np.append(0.5 * (rate[1:] + rate[:-1]), rate[-1])
+    return alpha_mid, rate_mid, h, slice(0, n)
 
 
 def rollout(record: TimeHistory, model: SectionModel, params: AerofoilParameters, cycles: int = 2):
@@ -112,7 +119,7 @@ def rollout(record: TimeHistory, model: SectionModel, params: AerofoilParameters
     symbolic = any(isinstance(v, ca.SX) for v in (params.t1, params.t2, params.w_plus, params.lift.E))
     if symbolic:  # the model dispatches on alpha: CasADi operations need CasADi inputs
         alpha, rate = [ca.DM(v) for v in alpha], [ca.DM(v) for v in rate]
-    p = p0(alpha[0], params)
+    p = p0(record.alpha[0] if not symbolic else ca.DM(record.alpha[0]), params)
     history = []
     for n in range(len(alpha)):
         history.append(p)

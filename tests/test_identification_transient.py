@@ -1,0 +1,75 @@
+"""Transient identification: recovery of t1, t2, the shipped Glasgow runs, failure reporting."""
+import math
+
+import numpy as np
+import pytest
+
+from dynamics.aerofoil import p0, p_update, thin_symmetric_section
+from identification.data import TimeHistory, read_glasgow_run
+from identification.transient import SectionModel, fit_delays, identify_delays
+
+SEMICHORD, AIRSPEED = 0.275, 40.0
+SECTION = thin_symmetric_section().replace(t1=2.0, t2=4.0)
+
+
+def synthetic_record(k, params, noise=0.02, seed=0, substeps=8, samples=128):
+    """15 +- 10 deg pitching, GK rolled out on a grid 8x finer than the samples, 2% noise."""
+    omega = k * AIRSPEED / SEMICHORD
+    n_fine = samples * substeps
+    t_fine = np.arange(3 * n_fine) * (2 * math.pi / omega) / n_fine
+    alpha = lambda t: np.radians(15 + 10 * np.sin(omega * t))  # noqa: E731
+    rate = lambda t: np.radians(10) * omega * np.cos(omega * t)  # noqa: E731
+    h = t_fine[1]
+    p = float(p0(alpha(0.0), params))
+    ps = []
+    for t in t_fine:
+        ps.append(p)
+        p = float(p_update(p, alpha(t + h / 2), rate(t + h / 2), AIRSPEED, SEMICHORD, h, params))
+    keep = slice(2 * n_fine, 3 * n_fine, substeps)
+    time = t_fine[keep] - t_fine[2 * n_fine]
+    a = alpha(t_fine[keep])
+    cn = SectionModel(params).coefficient(a, np.array(ps)[keep])
+    cn = cn + noise * np.max(np.abs(cn)) * np.random.default_rng(seed).standard_normal(cn.shape)
+    return TimeHistory(time=time, alpha=a, cl=cn * np.cos(a), cd=cn * np.sin(a), cn=cn, frequency_hz=omega / (2 * math.pi),
+                       reduced_frequency=k, semichord=SEMICHORD, airspeed=AIRSPEED, periodic=True,
+                       source=f"synthetic_k{k}")
+
+
+def test_recovery_of_delays_from_start_30_percent_off():
+    records = [synthetic_record(k, SECTION, seed=i) for i, k in enumerate((0.05, 0.1, 0.15))]
+    fit = fit_delays(records, SectionModel(SECTION), initial=(0.7 * SECTION.t1, 1.3 * SECTION.t2))
+    assert fit.success, fit.message
+    assert fit.t1 == pytest.approx(SECTION.t1, rel=0.05)
+    assert fit.t2 == pytest.approx(SECTION.t2, rel=0.05)
+    assert fit.t1_interval[0] < fit.t1 < fit.t1_interval[1]
+
+
+def glasgow(run):
+    return read_glasgow_run(f"cases/data/transient/glasgow_naca0012_{run}.csv")
+
+
+@pytest.fixture(scope="module")
+def deep_stall_records():
+    return [glasgow(run) for run in (11012332, 11012432, 11012702, 11012802)]
+
+
+@pytest.mark.parametrize("aerofoil_json", [None, "cases/aerofoils/naca0012.json"])
+def test_glasgow_deep_stall_gk_beats_quasistatic(deep_stall_records, aerofoil_json):
+    from dynamics.aerofoil import AerofoilParameters
+
+    aerofoil = AerofoilParameters.load_json(aerofoil_json) if aerofoil_json else None
+    fit = identify_delays(deep_stall_records, validation=[glasgow(11012692)], aerofoil=aerofoil)
+    assert fit.success, fit.message
+    for value, interval in ((fit.t1, fit.t1_interval), (fit.t2, fit.t2_interval)):
+        assert 0 < value < 1e3 and np.all(np.isfinite(interval)) and interval[0] < value < interval[1]
+    for score in fit.scores:
+        if score.role == "fit" and score.reduced_frequency >= 0.045:
+            assert score.rms_gk <= 0.7 * score.rms_quasistatic, score
+    assert [s.role for s in fit.scores].count("validation") == 1
+
+
+def test_ipopt_failure_is_reported(deep_stall_records):
+    model = SectionModel(thin_symmetric_section())
+    fit = fit_delays(deep_stall_records[1:2], model, max_iter=1)
+    assert not fit.success and fit.status == "Maximum_Iterations_Exceeded"
+    assert "Maximum_Iterations_Exceeded" in fit.message
