@@ -1,0 +1,52 @@
+"""Timings of the identification: one quasistatic 360-deg fit, one transient fit over 6 records.
+
+Run: ``python benchmarks/bench_identification.py`` (targets: < 5 s and < 30 s on one core).
+Times include building the CasADi problem; each is the best of ``--repeat`` runs.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from identification.data import read_glasgow_run, read_polar_csv  # noqa: E402
+from identification.quasistatic import fit_quasistatic  # noqa: E402
+from identification.transient import identify_delays  # noqa: E402
+
+DATA = Path(__file__).resolve().parent.parent / "cases" / "data"
+RUNS = (11012332, 11012432, 11012672, 11012692, 11012702, 11012802)
+
+
+def best_time(function, repeat: int):
+    best, result = float("inf"), None
+    for _ in range(repeat):
+        start = time.perf_counter()
+        result = function()
+        best = min(best, time.perf_counter() - start)
+    return best, result
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--repeat", type=int, default=3)
+    args = parser.parse_args()
+    polar = read_polar_csv(DATA / "quasistatic" / "naca0012_critzos_tn3361.csv")
+    seconds, fit = best_time(lambda: fit_quasistatic(polar), args.repeat)
+    print(f"quasistatic fit, 360-deg Critzos polar ({len(polar)} points, 3 coefficients, 4 starts): "
+          f"{seconds:.2f} s (target < 5 s); {fit.status}; rms "
+          + ", ".join(f"{k} {v:.4f}" for k, v in fit.rms.items()))
+    records = [read_glasgow_run(DATA / "transient" / f"glasgow_naca0012_{run}.csv") for run in RUNS]
+    seconds, transient = best_time(lambda: identify_delays(records), args.repeat)
+    print(f"transient fit, 6 Glasgow records x 128 samples (section re-identified + joint refit): "
+          f"{seconds:.2f} s (target < 30 s); {transient.status}; t1 {transient.t1:.3f}, t2 {transient.t2:.3f}")
+    seconds, transient = best_time(lambda: identify_delays(records, aerofoil=fit.parameters), args.repeat)
+    print(f"transient fit, 6 Glasgow records, given aerofoil (t1, t2 only): {seconds:.2f} s; "
+          f"t1 {transient.t1:.3f}, t2 {transient.t2:.3f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
