@@ -1,6 +1,6 @@
 """Regenerate the wing aerofoil parameter files in ``cases/aerofoils/``.
 
-* ``naca0012.json``: quasistatic shape (A..H of lift, drag, moment; w_plus, w_minus) fitted to
+* ``naca0012.json``: quasistatic shape (p0 clipped to [0, 1]) (A..H of lift, drag, moment; w_plus, w_minus) fitted to
   the NACA 0012 360-deg polar of Critzos et al. (TN 3361), delays t1, t2 fitted to the
   Glasgow deep-stall runs (15 +- 10 deg, k 0.01-0.15) with that shape kept fixed
   (normal force cn = cl cos a + cd sin a compared with the measured cn).
@@ -13,6 +13,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from dynamics.aerofoil import thin_symmetric_section
 from identification.data import read_glasgow_run, read_polar_csv
 from identification.quasistatic import fit_quasistatic
 from identification.transient import identify_delays
@@ -29,7 +30,11 @@ def regenerate_wing_aerofoils(out_dir=CASES_DIR / "aerofoils", verbose: bool = F
     """Identify the NACA 0012 wing section and write both parameter files; returns
     (quasistatic fit, transient fit, paths)."""
     polar = read_polar_csv(POLAR)
-    quasistatic = fit_quasistatic(polar, verbose=verbose, name="naca0012")
+    # p0 clipped to [0, 1]: the seed's sigmoid dips to -0.02 in deep stall, which lets the jump
+    # between the leading- and trailing-edge attached branches show as a c_l step of ~0.3 at
+    # +-90 deg; clipped, that step vanishes and the fit improves (docs/identification.md).
+    quasistatic = fit_quasistatic(polar, base=thin_symmetric_section().replace(clip_p0=True), verbose=verbose,
+                                  name="naca0012")
     if not quasistatic.success:
         raise RuntimeError(quasistatic.message)
     records = [read_glasgow_run(f) for f in DEEP_STALL_RUNS]

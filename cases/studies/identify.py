@@ -13,7 +13,8 @@ from pathlib import Path
 import numpy as np
 
 from cases.studies._output import prepare_output, save_figure, use_headless_backend, write_json
-from dynamics.aerofoil import COEFFICIENT_NAMES, attached, p0, quasistatic_coefficients, separated
+from dynamics.aerofoil import (COEFFICIENT_NAMES, attached, p0, quasistatic_coefficients, separated,
+                               thin_symmetric_section)
 from identification.data import Polar, read_polar
 from identification.quasistatic import QuasistaticFit, direct_p, fit_quasistatic
 
@@ -95,11 +96,15 @@ def plot_direct_p(polar: Polar, fit: QuasistaticFit):
 
 def identify(polar_files=DEFAULT_POLARS, out_dir="identify_out", *, mirror_symmetric: bool = False,
              smoothing_deg: float = 1.0, max_iter: int = 300, verbose: bool = True, name: str | None = None,
-             figures: bool = True) -> IdentifyResult:
-    """Fit the quasistatic model to ``polar_files`` and write the outputs into ``out_dir``."""
+             figures: bool = True, clip_p0: bool = False) -> IdentifyResult:
+    """Fit the quasistatic model to ``polar_files`` and write the outputs into ``out_dir``.
+
+    ``clip_p0`` fits the model with p0 clipped to [0, 1] (no step at +-90 deg, see docs/model.md).
+    """
     polar_files = [Path(f) for f in polar_files]
     polar = combine_polars(read_polar(f, mirror_symmetric=mirror_symmetric) for f in polar_files)
-    fit = fit_quasistatic(polar, smoothing_deg=smoothing_deg, max_iter=max_iter, verbose=verbose,
+    fit = fit_quasistatic(polar, base=thin_symmetric_section().replace(clip_p0=clip_p0),
+                          smoothing_deg=smoothing_deg, max_iter=max_iter, verbose=verbose,
                           name=name or polar_files[0].stem,
                           description=f"quasistatic GK fit to {', '.join(f.name for f in polar_files)}")
     out = prepare_output(out_dir)
@@ -126,11 +131,13 @@ def add_arguments(parser) -> None:
                         help="mirror 0..180 deg data of a symmetric section to -180..180 deg")
     parser.add_argument("--smoothing-deg", type=float, default=1.0, help="model smoothing used in the fit (deg)")
     parser.add_argument("--max-iter", type=int, default=300, help="IPOPT iteration limit per start")
+    parser.add_argument("--clip-p0", action="store_true",
+                        help="clip p0 to [0, 1] (as the shipped wing section does); default: the seed's unclipped p0")
 
 
 def run(args) -> int:
     result = identify(args.polar, args.out, mirror_symmetric=args.mirror, smoothing_deg=args.smoothing_deg,
-                      max_iter=args.max_iter, verbose=not args.quiet)
+                      max_iter=args.max_iter, verbose=not args.quiet, clip_p0=args.clip_p0)
     fit = result.fit
     print(f"identify: {fit.message}; rms " + ", ".join(f"{k} {v:.4f}" for k, v in fit.rms.items())
           + f"; w_plus {fit.parameters.w_plus:.3f}, w_minus {fit.parameters.w_minus:.3f}; wrote {args.out}")
