@@ -259,10 +259,18 @@ def _atan_deg(x, op):
     return op.atan(x) * (180.0 / math.pi)
 
 
+def _has_symbolic_entries(params: AerofoilParameters) -> bool:
+    """True if any model parameter is a CasADi expression (identification builds them so)."""
+    return _is_symbolic(params.w_plus, params.w_minus, params.t1, params.t2) or any(
+        _is_symbolic(*params.shape(name).as_tuple()) for name in COEFFICIENT_NAMES)
+
+
 class _Angle:
     """Quantities of one angle of attack shared by p0 and all coefficient branches."""
 
     def __init__(self, alpha, params: AerofoilParameters):
+        if not _is_symbolic(alpha) and _has_symbolic_entries(params):
+            alpha = ca.DM(alpha)  # symbolic parameters: build CasADi expressions throughout
         self.alpha = wrap_angle(alpha)
         self.op = _ops(self.alpha)
         self.delta = math.radians(params.smoothing_deg)

@@ -123,3 +123,14 @@ def test_parameter_json_round_trip_and_bad_keys(tmp_path):
 def test_non_finite_alpha_is_rejected():
     with pytest.raises(ValueError, match="alpha"):
         aerofoil.check_finite_angles([0.1, float("nan")])
+
+
+def test_symbolic_parameters_with_numeric_angles_build_casadi_expressions():
+    slope = ca.SX.sym("E")
+    params = PARAMS.replace(lift=PARAMS.lift.__class__(*(PARAMS.lift.as_tuple()[:4] + (slope,)
+                                                         + PARAMS.lift.as_tuple()[5:])))
+    cl = quasistatic_coefficients(np.radians([2.0, 4.0]), params)[0]
+    assert isinstance(cl, ca.SX)
+    value = ca.Function("cl", [slope], [cl])(PARAMS.lift.E)
+    np.testing.assert_allclose(np.array(value).ravel(),
+                               quasistatic_coefficients(np.radians([2.0, 4.0]), PARAMS)[0], atol=1e-14)
