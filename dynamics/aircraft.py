@@ -298,6 +298,7 @@ class Aircraft:
           (energy = T + V at the interval midpoint, J)
       kinematics(v_body, omega, theta) -> (alpha, U) of every strip for a body held
           at velocity v_body and rate omega with joint angles/rates theta (12)
+      centre_of_mass_body(angles[6]) -> centre of mass (body frame)
     """
 
     config: AircraftConfig
@@ -313,6 +314,7 @@ class Aircraft:
     rollout_step: ca.Function
     interval: ca.Function
     kinematics: ca.Function
+    centre_of_mass_body: ca.Function
     _extras: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
@@ -513,7 +515,14 @@ def build_aircraft(config: AircraftConfig | str | None = None, aero: str = "gk",
                          [ca.vertcat(*kin.alpha), ca.vertcat(*kin.airspeed)],
                          ["v_body", "omega", "theta"], ["alpha", "U"])
 
+    # ---- centre of mass in the body frame as a function of the joint angles ------------------
+    angles_sym = ca.SX.sym("angles", 6)
+    parts_cm = multibody.components_body_frame(angles_sym, ca.SX.zeros(6))
+    com_expr = sum(m * c for m, c, _, _, _ in parts_cm) / multibody.total_mass
+    com_fn = ca.Function("centre_of_mass_body", [angles_sym], [com_expr], ["angles"], ["com"])
+
     return Aircraft(config=config, aero=aero, h=h, state_layout=state_layout, control_layout=CONTROLS,
                     strips=strips, multibody=multibody, discrete_lagrangian=dlag, step_residual=residual,
                     step=step_fn, rollout_step=rollout_fn, interval=interval_fn, kinematics=kin_fn,
+                    centre_of_mass_body=com_fn,
                     _extras={"p0_of_interval": p0_fn, "new_interval": new_fn, "integrator_step": integrator_step})

@@ -1,0 +1,126 @@
+"""Study ``gkflight simulate``: forward flight simulation of a morphing-wing aircraft.
+
+    gkflight simulate --out DIR [--aircraft FILE] [--duration T] [--schedule FILE]
+                      [--aero gk|quasistatic|none] [--gravity G] [--speed V0] [--step-ms H]
+
+Starts from steady wings-level flight at ``--speed`` (pitch, elevator and throttle solved
+for), then follows the control schedule (default ``cases/schedules/pitch_up.json``).
+Schedule columns that are absent (throttle, elevator, rudder) hold the level-flight
+values.  Writes ``trajectory.npz``, figures (PNG) and ``summary.json`` into DIR.
+The Python entry point is :func:`run_simulation`.
+"""
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from cases.studies._output import prepare_output, save_figure, use_headless_backend, write_json
+
+COMMAND = "simulate"
+HELP = "3-D flight simulation (strip-theory GK aerodynamics, variational integrator)"
+DEFAULT_SCHEDULE = Path(__file__).resolve().parent.parent / "schedules" / "pitch_up.json"
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """What the study produced: trajectory, summary numbers and the files written."""
+
+    trajectory: object
+    summary: dict
+    files: dict
+    aircraft: object
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("--aircraft", default=None, help="aircraft case file (TOML); default cases/aircraft/default.toml")
+    parser.add_argument("--duration", type=float, default=3.0, help="simulated time (s), default 3")
+    parser.add_argument("--schedule", default=None, help="control schedule (JSON/CSV); default cases/schedules/pitch_up.json")
+    parser.add_argument("--aero", choices=("gk", "quasistatic", "none"), default="gk", help="aerodynamic model")
+    parser.add_argument("--gravity", type=float, default=None, help="gravity (m/s^2), overrides the case file")
+    parser.add_argument("--speed", type=float, default=15.0, help="initial airspeed V0 (m/s), default 15")
+    parser.add_argument("--step-ms", type=float, default=1.0, help="time step (ms), default 1")
+    parser.add_argument("--no-compile", action="store_true", help="do not C-compile the rollout")
+
+
+def run_simulation(out_dir=None, aircraft_file=None, duration=3.0, schedule_file=None, aero="gk",
+                   gravity=None, speed=15.0, h=1e-3, compile=True, quiet=True) -> SimulationResult:
+    """Run the study; write outputs into ``out_dir`` if given.  Returns a SimulationResult."""
+    from dynamics import simulate as sim
+    from dynamics.aircraft import CONTROLS, build_aircraft
+    from dynamics.airframe import load_aircraft
+
+    config = load_aircraft(aircraft_file)
+    aircraft = build_aircraft(config, aero=aero, h=h, gravity=gravity)
+    schedule_path = Path(schedule_file) if schedule_file else DEFAULT_SCHEDULE
+    columns = sim.read_schedule_columns(schedule_path)
+    first = sim.ControlSchedule.from_columns(columns, str(schedule_path)).sample([0.0])[0]
+    sweep, dihedral, incidence = first[CONTROLS.angles][:3]
+    try:
+        x0, trim = sim.level_flight_start(aircraft, speed, sweep=sweep, dihedral=dihedral, incidence=incidence)
+        start = "level flight"
+    except ValueError:
+        trim = CONTROLS.pack(angles=first[CONTROLS.angles])
+        x0 = aircraft.level_flight_state(speed, control=trim)
+        start = "untrimmed, wings level, pitch 0"
+    defaults = {"throttle": float(trim[CONTROLS.throttle]),
+                "elevator_deg": float(np.degrees(trim[CONTROLS.elevator])),
+                "rudder_deg": float(np.degrees(trim[CONTROLS.rudder]))}
+    n_times = len(np.atleast_1d(columns["time_s"]))
+    for name, value in defaults.items():
+        columns.setdefault(name, [value] * n_times)
+    schedule = sim.ControlSchedule.from_columns(columns, str(schedule_path))
+    out = prepare_output(out_dir) if out_dir is not None else None
+    wall_start = time.perf_counter()
+    failure = None
+    try:
+        trajectory = sim.simulate(aircraft, x0, schedule, duration, compile=compile, progress=not quiet)
+    except sim.SimulationError as error:
+        trajectory, failure = error.trajectory, error
+    wall = time.perf_counter() - wall_start
+    tr = trajectory
+    final = {"t": tr.t[-1], "r": tr.r[-1], "q": tr.q[-1], "euler_deg": tr.euler_deg[-1],
+             "v_half": tr.v_half[-1] if tr.steps else tr.v[-1], "omega_half": tr.omega_half[-1] if tr.steps else tr.omega[-1],
+             "speed": float(np.linalg.norm(tr.v_half[-1])) if tr.steps else float(np.linalg.norm(tr.v[-1]))}
+    summary = {
+        "aircraft": config.name, "aircraft_file": config.source, "schedule_file": str(schedule_path),
+        "aero": aero, "h_s": h, "duration_s": duration, "steps": tr.steps, "strips": aircraft.n_strips,
+        "gravity_m_s2": aircraft.config.environment.gravity_m_s2, "initial_speed_m_s": speed,
+        "start": start, "level_flight_controls": {"throttle": defaults["throttle"],
+                                                  "elevator_deg": defaults["elevator_deg"],
+                                                  "pitch_deg": float(tr.euler_deg[0, 1])},
+        "final_state": final,
+        "min_pitch_deg": float(tr.euler_deg[:, 1].min()), "max_pitch_deg": float(tr.euler_deg[:, 1].max()),
+        "altitude_change_m": float(tr.r[0, 2] - tr.r[-1, 2]),
+        "max_abs_alpha_deg": float(np.degrees(np.abs(tr.alpha)).max()) if tr.steps else 0.0,
+        "wall_time_s": wall, "steps_per_s": tr.steps / max(wall, 1e-12), "compiled": bool(compile),
+        "failed": failure is not None, "failure": str(failure) if failure else None,
+    }
+    files = {}
+    if out is not None:
+        files["trajectory"] = tr.save_npz(out / "trajectory.npz")
+        use_headless_backend()
+        if tr.steps >= 2:
+            for name, figure in sim.plot_trajectory(tr, aircraft).items():
+                files[name] = save_figure(figure, out / f"{name}.png")
+        files["summary"] = write_json(out / "summary.json", summary)
+    if not quiet:
+        print(f"simulate: {config.name}, aero={aero}, {tr.steps} steps of {h * 1e3:g} ms "
+              f"in {wall:.2f} s ({summary['steps_per_s']:,.0f} steps/s)")
+        print(f"  pitch {summary['min_pitch_deg']:.1f} .. {summary['max_pitch_deg']:.1f} deg, "
+              f"altitude change {summary['altitude_change_m']:+.2f} m, final speed {final['speed']:.2f} m/s")
+        if out is not None:
+            print(f"  outputs in {out}")
+    if failure is not None:
+        raise failure
+    return SimulationResult(tr, summary, files, aircraft)
+
+
+def run(args) -> int:
+    run_simulation(out_dir=args.out, aircraft_file=args.aircraft, duration=args.duration,
+                   schedule_file=args.schedule, aero=args.aero, gravity=args.gravity, speed=args.speed,
+                   h=args.step_ms * 1e-3, compile=not args.no_compile, quiet=args.quiet)
+    return 0
