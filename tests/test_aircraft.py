@@ -1,0 +1,159 @@
+"""Aircraft step Function: symmetry, momentum, energy, GK vs quasistatic, AD Jacobians, errors."""
+import dataclasses
+import math
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from dynamics.aerofoil import CoefficientShape
+from dynamics.aircraft import CONTROLS, build_aircraft
+from dynamics.airframe import load_aircraft
+from dynamics import simulate as sim
+
+
+def _schedule(**columns):
+    return sim.ControlSchedule.from_columns(columns, "<test schedule>")
+
+
+@pytest.fixture(scope="module")
+def gk_aircraft():
+    return build_aircraft(aero="gk", h=2e-3)
+
+
+def test_mirror_symmetry_no_lateral_motion(gk_aircraft):
+    """Symmetric wings and controls from a symmetric state: no side velocity, roll or yaw (5 s)."""
+    ac = gk_aircraft
+    x0, trim = sim.level_flight_start(ac, 15.0)
+    times = [0.0, 0.5, 0.8, 2.0, 2.5, 5.0]
+    schedule = _schedule(time_s=times, throttle=[trim[0], trim[0], 1.0, 1.0, 0.4, 0.4],
+                         elevator_deg=[math.degrees(trim[1])] * 2 + [-25.0, -25.0, -5.0, -5.0],
+                         incidence_deg=[0.0, 0.0, 25.0, 25.0, 0.0, 0.0],
+                         dihedral_deg=[0.0, 0.0, 20.0, 20.0, -10.0, 0.0],
+                         sweep_deg=[0.0, 0.0, 10.0, 10.0, 0.0, 0.0])
+    tr = sim.simulate(ac, x0, schedule, 5.0, chunk=2500)
+    assert tr.steps == 2500
+    assert np.degrees(np.abs(tr.alpha)).max() > 20  # the manoeuvre goes post-stall
+    assert np.abs(tr.v_half[:, 1]).max() < 1e-10
+    assert np.abs(tr.r[:, 1]).max() < 1e-10
+    assert np.abs(tr.omega_half[:, [0, 2]]).max() < 1e-10
+    assert np.abs(tr.q[:, [1, 3]]).max() < 1e-12
+    # the strips of the two wings see the same flow
+    left = [i for i, n in enumerate(tr.strip_names) if n.startswith("left_wing")]
+    right = [i for i, n in enumerate(tr.strip_names) if n.startswith("right_wing")]
+    np.testing.assert_allclose(tr.alpha[:, left], tr.alpha[:, right], atol=1e-12)
+    np.testing.assert_allclose(tr.p[:, left], tr.p[:, right], atol=1e-12)
+
+
+def test_momentum_conserved_with_moving_wings_aero_none():
+    """aero='none', gravity off, throttle 0: P and H conserved while the wings move
+    asymmetrically (through the same rollout code path as the simulator)."""
+    ac = build_aircraft(aero="none", h=5e-3, gravity=0.0)
+    t = np.linspace(0, 2.0, 21)
+    schedule = _schedule(time_s=t, sweep_left_deg=20 * np.sin(3 * t), dihedral_right_deg=30 * np.sin(5 * t),
+                         incidence_left_deg=40 * np.sin(4 * t) ** 2, incidence_right_deg=-10 * t)
+    control0 = schedule.sample([0.0])[0]
+    x0 = ac.initial_state(velocity=(3.0, -1.0, 0.5), angular_velocity=(0.2, -0.3, 0.5),
+                          control_prev=schedule.sample([-ac.h])[0], control=control0)
+    tr = sim.simulate(ac, x0, schedule, 2.0, check_limits=False)
+    P0, H0 = ac.momentum(tr.states[0], schedule.sample([-ac.h])[0], tr.controls[0])
+    drift_p, drift_h = 0.0, 0.0
+    for k in range(1, tr.steps + 1):
+        P, H = ac.momentum(tr.states[k], tr.controls[k - 1], tr.controls[k])
+        drift_p = max(drift_p, np.abs(P - P0).max())
+        drift_h = max(drift_h, np.abs(H - H0).max())
+    assert drift_p < 1e-11 * max(1.0, np.abs(P0).max())
+    assert drift_h < 1e-11 * max(1.0, np.abs(H0).max())
+    # the body did re-orient and the wings did move
+    assert np.degrees(np.abs(tr.euler_deg[-1] - tr.euler_deg[0])).max() > 1.0
+
+
+def _no_moment(params):
+    zero = CoefficientShape(0, 1, 0, 0, 0, 0, 0, 0)
+    return params.replace(moment=zero)
+
+
+@pytest.mark.parametrize("aero", ["gk", "quasistatic"])
+def test_unpowered_glide_energy_balance(aero):
+    """Delta E per step = work of the aerodynamic loads (to O(h^2)); with c_m = 0 and
+    non-negative drag the energy never increases."""
+    config = load_aircraft()
+    config = config.with_aerofoil(_no_moment(config.wing.aerofoil))
+    ac = build_aircraft(config, aero=aero, h=2e-3)
+    # pitch-up while gliding, wings held at fixed (non-zero) joint angles: prescribed wing
+    # motion would add actuator work, which is not part of this balance
+    schedule = _schedule(time_s=[0, 0.3, 0.6, 1.2], throttle=[0, 0, 0, 0], elevator_deg=[-10, -25, -25, -5],
+                         incidence_deg=[8] * 4, dihedral_deg=[10] * 4, sweep_deg=[5] * 4)
+    x0 = ac.initial_state(position=(0.0, 0.0, -100.0), velocity=(15.0, 0.0, 0.0),
+                          control_prev=schedule.sample([-ac.h])[0], control=schedule.sample([0.0])[0])
+    tr = sim.simulate(ac, x0, schedule, 1.2)
+    energies, powers = [], []
+    ctrl_prev = schedule.sample([-ac.h])[0]
+    for k in range(tr.steps + 1):
+        c_prev = ctrl_prev if k == 0 else tr.controls[k - 1]
+        out = ac.interval(tr.states[k], c_prev, tr.controls[k])
+        powers.append(float(out[4]) + float(out[5]))
+        energies.append(float(out[6]))
+    energies, powers = np.array(energies), np.array(powers)
+    d_energy = np.diff(energies)
+    work = ac.h * 0.5 * (powers[:-1] + powers[1:])
+    assert np.all(powers <= 1e-12)  # drag only dissipates
+    scale = np.abs(work).max()
+    assert np.abs(d_energy - work).max() < 1e-3 * scale
+    assert np.all(d_energy <= 1e-9 * scale)
+    assert tr.euler_deg[:, 1].max() > 10  # a real manoeuvre
+
+
+def test_gk_and_quasistatic_coincide_slow_differ_fast():
+    gk = build_aircraft(aero="gk", h=2e-3)
+    qs = build_aircraft(aero="quasistatic", h=2e-3)
+    x_qs, trim = sim.level_flight_start(qs, 15.0)
+    x_gk, _ = sim.level_flight_start(gk, 15.0)
+    slow = sim.ControlSchedule.constant(trim)
+    a = sim.simulate(gk, x_gk, slow, 1.0)
+    b = sim.simulate(qs, x_qs, slow, 1.0)
+    assert np.abs(a.euler_deg - b.euler_deg).max() < 1e-3
+    assert np.abs(a.r - b.r).max() < 1e-4
+    fast = _schedule(time_s=[0, 0.05, 0.35, 0.8, 1.1, 2.0], throttle=[trim[0], trim[0], 1, 1, 0.3, 0.3],
+                     elevator_deg=[math.degrees(trim[1]), math.degrees(trim[1]), -30, -30, -3, -3],
+                     incidence_deg=[0, 0, 35, 35, 0, 0])
+    a = sim.simulate(gk, x_gk, fast, 2.0)
+    b = sim.simulate(qs, x_qs, fast, 2.0)
+    assert np.degrees(np.abs(a.alpha)).max() > 30  # through stall
+    assert np.abs(a.euler_deg[:, 1] - b.euler_deg[:, 1]).max() > 2.0
+
+
+def test_step_jacobians_match_finite_differences_post_stall():
+    """AD Jacobians of the step (through the Newton rootfinder) vs central differences."""
+    ac = build_aircraft(aero="gk", h=2e-3, newton_tol=1e-14, max_iter=40)
+    pitch = math.radians(35)
+    c = CONTROLS.pack(throttle=0.6, elevator=math.radians(-12), rudder=math.radians(3),
+                      angles=np.radians([5, 10, 15, 3, 12, 20]), rates=np.radians([20, -30, 40, 10, 5, -50]))
+    x = ac.initial_state(position=(0, 0, -50), attitude=np.array([math.cos(pitch / 2), 0.01, math.sin(pitch / 2), 0.02]) /
+                         np.linalg.norm([math.cos(pitch / 2), 0.01, math.sin(pitch / 2), 0.02]),
+                         velocity=(11.0, 1.0, 0.5), angular_velocity=(0.3, 0.8, -0.2), control=c)
+    x[ac.state_layout.p] = np.linspace(0.2, 0.6, ac.state_layout.n_p)  # partly separated
+    alpha = np.degrees(np.array(ac.interval(x, c, c)[0]).ravel())
+    assert alpha.max() > 25  # post-stall
+    X = ca.MX.sym("x", ac.state_layout.size)
+    C = [ca.MX.sym(n, CONTROLS.size) for n in ("cp", "c", "cn")]
+    x_next = ac.step(X, *C)[0]
+    inputs = ca.vertcat(X, *C)
+    jac = ca.Function("step_jacobian", [X, *C], [ca.jacobian(x_next, inputs)])
+    f = ca.Function("f", [X, *C], [x_next])
+    z0 = np.concatenate([x, c, c, c])
+    n_x = x.size
+    split = lambda z: (z[:n_x], z[n_x:n_x + 15], z[n_x + 15:n_x + 30], z[n_x + 30:])
+    J = np.array(jac(*split(z0)))
+    health = np.array(ac.step(x, c, c, c)[1]).ravel()
+    assert health[0] < 1e-12
+    J_fd = np.zeros_like(J)
+    for i in range(z0.size):
+        d = 1e-6 * max(1.0, abs(z0[i]))
+        zp, zm = z0.copy(), z0.copy()
+        zp[i] += d
+        zm[i] -= d
+        J_fd[:, i] = (np.array(f(*split(zp))).ravel() - np.array(f(*split(zm))).ravel()) / (2 * d)
+    scale = np.abs(J).max(axis=0, initial=0) + 1e-3 * np.abs(J).max()
+    rel = np.abs(J - J_fd).max(axis=0) / scale
+    assert rel.max() < 1e-6, f"worst column {int(rel.argmax())}: {rel.max():.3g}"
