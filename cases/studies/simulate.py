@@ -43,12 +43,19 @@ def add_arguments(parser) -> None:
     parser.add_argument("--gravity", type=float, default=None, help="gravity (m/s^2), overrides the case file")
     parser.add_argument("--speed", type=float, default=15.0, help="initial airspeed V0 (m/s), default 15")
     parser.add_argument("--step-ms", type=float, default=1.0, help="time step (ms), default 1")
-    parser.add_argument("--no-compile", action="store_true", help="do not C-compile the rollout")
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--compile", dest="compile", action="store_const", const=True, default=None,
+                       help="C-compile the rollout (cached); default: only for runs of 20,000 steps or more")
+    group.add_argument("--no-compile", dest="compile", action="store_const", const=False,
+                       help="never compile (CasADi virtual machine)")
 
 
 def run_simulation(out_dir=None, aircraft_file=None, duration=3.0, schedule_file=None, aero="gk",
-                   gravity=None, speed=15.0, h=1e-3, compile=True, quiet=True) -> SimulationResult:
-    """Run the study; write outputs into ``out_dir`` if given.  Returns a SimulationResult."""
+                   gravity=None, speed=15.0, h=1e-3, compile=None, quiet=True) -> SimulationResult:
+    """Run the study; write outputs into ``out_dir`` if given.  Returns a SimulationResult.
+
+    ``compile`` None: compile (about 30 s once, then cached) only for >= 20,000 steps.
+    """
     from dynamics import simulate as sim
     from dynamics.aircraft import CONTROLS, build_aircraft
     from dynamics.airframe import load_aircraft
@@ -73,6 +80,8 @@ def run_simulation(out_dir=None, aircraft_file=None, duration=3.0, schedule_file
     for name, value in defaults.items():
         columns.setdefault(name, [value] * n_times)
     schedule = sim.ControlSchedule.from_columns(columns, str(schedule_path))
+    if compile is None:
+        compile = duration / h >= 20000
     out = prepare_output(out_dir) if out_dir is not None else None
     wall_start = time.perf_counter()
     failure = None
@@ -122,5 +131,5 @@ def run_simulation(out_dir=None, aircraft_file=None, duration=3.0, schedule_file
 def run(args) -> int:
     run_simulation(out_dir=args.out, aircraft_file=args.aircraft, duration=args.duration,
                    schedule_file=args.schedule, aero=args.aero, gravity=args.gravity, speed=args.speed,
-                   h=args.step_ms * 1e-3, compile=not args.no_compile, quiet=args.quiet)
+                   h=args.step_ms * 1e-3, compile=args.compile, quiet=args.quiet)
     return 0
