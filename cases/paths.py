@@ -8,8 +8,12 @@ DATA_DIR = CASES_DIR / "data"
 AEROFOIL_DIR = CASES_DIR / "aerofoils"
 AIRCRAFT_DIR = CASES_DIR / "aircraft"
 
-#: The wing section every study uses unless told otherwise (identified NACA 0012).
-DEFAULT_AEROFOIL = AEROFOIL_DIR / "naca0012.json"
+#: The wing section every study uses unless told otherwise: the NACA 0012 quasistatic shape
+#: identified from the Critzos 360-deg polar with the seed's delays t1 = 1, t2 = 3 (identified
+#: at the aircraft's Re 3e5 up to k = 0.70).  ``naca0012.json`` holds the delays identified
+#: from the Glasgow runs (Re 1.4e6, k <= 0.15); see docs/identification.md for the choice.
+DEFAULT_AEROFOIL = AEROFOIL_DIR / "naca0012_seed_delays.json"
+IDENTIFIED_AEROFOIL = AEROFOIL_DIR / "naca0012.json"
 
 
 def load_aerofoil(path=None):

@@ -149,7 +149,9 @@ def test_step_jacobians_match_finite_differences_post_stall():
     assert health[0] < 1e-12
     J_fd = np.zeros_like(J)
     for i in range(z0.size):
-        d = 1e-6 * max(1.0, abs(z0[i]))
+        # step balancing round-off (eps |x| / d, |x| ~ 50 m here) against truncation (d^2):
+        # d = 1e-6 leaves ~1e-8 of round-off on the small control columns
+        d = 3e-5 * max(1.0, abs(z0[i]))
         zp, zm = z0.copy(), z0.copy()
         zp[i] += d
         zm[i] -= d
