@@ -16,6 +16,7 @@ STUDY_MODULES = (
     "cases.studies.identify",
     "cases.studies.identify_transient",
     "cases.studies.simulate",
+    "cases.studies.paper",
 )
 
 

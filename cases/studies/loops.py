@@ -166,12 +166,11 @@ def add_arguments(parser) -> None:
     parser.add_argument("--steps-per-cycle", type=int, default=2000)
 
 
-def run(args) -> int:
+def write_loops(result: LoopsResult, out_dir) -> dict:
+    """Write summary.json, loops.png, p0.png, components.png and loops.npz; returns the summary."""
     use_headless_backend()
-    out = prepare_output(args.out)
-    parameters = load_aerofoil(args.aerofoil)
-    result = run_loops(parameters, args.k, args.alpha_mean_deg, args.alpha_amplitude_deg, args.chord,
-                       args.airspeed, args.cycles, args.steps_per_cycle)
+    out = prepare_output(out_dir)
+    parameters = result.parameters
     save_figure(plot_loops(result), out / "loops.png")
     save_figure(plot_p0(parameters), out / "p0.png")
     save_figure(plot_components(parameters), out / "components.png")
@@ -181,13 +180,14 @@ def run(args) -> int:
         for name in ("time", "alpha", "alpha_rate", "p", "cl", "cd", "cm"):
             arrays[f"{tag}_{name}"] = getattr(history, name)
     np.savez(out / "loops.npz", **arrays)
-    write_json(out / "summary.json", {
+    motion = result.motions[0]
+    summary = {
         "study": "loops",
         "aerofoil": parameters.name,
-        "alpha_mean_deg": args.alpha_mean_deg,
-        "alpha_amplitude_deg": args.alpha_amplitude_deg,
-        "chord_m": args.chord,
-        "airspeed_m_s": args.airspeed,
+        "alpha_mean_deg": motion.alpha_mean_deg,
+        "alpha_amplitude_deg": motion.alpha_amplitude_deg,
+        "chord_m": motion.chord,
+        "airspeed_m_s": motion.airspeed,
         "t1": parameters.t1,
         "t2": parameters.t2,
         "validity_limit_k": VALIDITY_LIMIT_K,
@@ -203,12 +203,27 @@ def run(args) -> int:
             "within_validity": s.reduced_frequency <= VALIDITY_LIMIT_K,
         } for s in result.summaries],
         "wall_time_s": result.wall_time_s,
-    })
+    }
+    write_json(out / "summary.json", summary)
+    return summary
+
+
+def print_loops(result: LoopsResult, out_dir) -> None:
+    motion = result.motions[0]
+    print(f"gkflight loops: {result.parameters.name}, alpha = {motion.alpha_mean_deg:g} +- "
+          f"{motion.alpha_amplitude_deg:g} deg")
+    print("      k   cl_max  (quasi)  stall delay [deg]  loop area")
+    for s in result.summaries:
+        print(f"  {s.reduced_frequency:5.3f}  {s.cl_max:7.3f}  {s.cl_max_quasistatic:7.3f}"
+              f"  {s.stall_delay_deg:17.2f}  {s.loop_area_cl_alpha:9.4f}")
+    print(f"  wrote {out_dir}/summary.json, loops.png, p0.png, components.png, loops.npz")
+
+
+def run(args) -> int:
+    parameters = load_aerofoil(args.aerofoil)
+    result = run_loops(parameters, args.k, args.alpha_mean_deg, args.alpha_amplitude_deg, args.chord,
+                       args.airspeed, args.cycles, args.steps_per_cycle)
+    write_loops(result, args.out)
     if not args.quiet:
-        print(f"gkflight loops: {parameters.name}, alpha = {args.alpha_mean_deg:g} +- {args.alpha_amplitude_deg:g} deg")
-        print("      k   cl_max  (quasi)  stall delay [deg]  loop area")
-        for s in result.summaries:
-            print(f"  {s.reduced_frequency:5.3f}  {s.cl_max:7.3f}  {s.cl_max_quasistatic:7.3f}"
-                  f"  {s.stall_delay_deg:17.2f}  {s.loop_area_cl_alpha:9.4f}")
-        print(f"  wrote {out}/summary.json, loops.png, p0.png, components.png, loops.npz")
+        print_loops(result, args.out)
     return 0

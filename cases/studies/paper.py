@@ -1,0 +1,174 @@
+"""Study ``gkflight paper``: the whole chain of Pons and Cirak on the shipped data, end to end.
+
+1. identify the quasistatic NACA 0012 model from the Critzos 360-deg polar (p0 clipped);
+2. identify the delays t1, t2 from the Glasgow deep-stall runs (light-stall and attached
+   runs only scored);
+3. dynamic-stall loops at the seed's k = 0.175, 0.35, 0.70, 1.40 with the default wing
+   section (identified shape, seed delays);
+4. fly the default morphing-wing aircraft through the shipped pitch-up manoeuvre with GK and
+   with quasistatic aerodynamics, compare them, and check the GK run's left-wingtip alpha
+   spectrum against the model's validity limit k <= 0.70 (seed Sec. 3.3.2).
+
+Each step writes into its own sub-folder of ``--out``; ``summary.json`` at the top collects
+the headline numbers.  The cobra optimal-control design and stability analysis are later
+studies.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from dynamics.validity import VALIDITY_LIMIT_K, reduced_frequency_spectrum
+
+from ..paths import load_aerofoil
+from . import identify, identify_transient, loops, simulate
+from ._output import prepare_output, save_figure, use_headless_backend, write_json
+
+COMMAND = "paper"
+HELP = "the whole chain on the shipped data: identification, loops, GK vs quasistatic flight, validity"
+
+
+@dataclass(frozen=True)
+class PaperResult:
+    summary: dict
+    out_dir: object
+
+
+def _wingtip_spectrum(trajectory, aircraft):
+    """Reduced-frequency spectrum of the left-wingtip alpha (the strip with the most wing-motion flow)."""
+    names = [n for n in trajectory.strip_names if n.startswith("left_wing")]
+    tip = names[-1]
+    index = trajectory.strip_names.index(tip)
+    semichord = float(aircraft.semichords()[index])
+    return tip, reduced_frequency_spectrum(trajectory.t_half, trajectory.alpha[:, index], trajectory.U[:, index],
+                                           semichord)
+
+
+def plot_comparison(gk, quasistatic, tip_name, spectrum):
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(2, 2, figsize=(11, 7))
+    axes[0, 0].plot(gk.t, gk.euler_deg[:, 1], "C3", label="GK")
+    axes[0, 0].plot(quasistatic.t, quasistatic.euler_deg[:, 1], "k--", label="quasistatic")
+    axes[0, 0].set_ylabel("pitch [deg]")
+    axes[0, 1].plot(gk.t, -gk.r[:, 2], "C3", label="GK")
+    axes[0, 1].plot(quasistatic.t, -quasistatic.r[:, 2], "k--", label="quasistatic")
+    axes[0, 1].set_ylabel("altitude [m]")
+    index = gk.strip_names.index(tip_name)
+    axes[1, 0].plot(gk.t_half, np.degrees(gk.alpha[:, index]), "C3", label=f"GK, {tip_name}")
+    axes[1, 0].plot(quasistatic.t_half, np.degrees(quasistatic.alpha[:, index]), "k--", label="quasistatic")
+    axes[1, 0].set_ylabel("wingtip alpha [deg]")
+    for axis in axes.ravel()[:3]:
+        axis.set_xlabel("t [s]")
+        axis.grid(alpha=0.3)
+        axis.legend(fontsize=8)
+    axis = axes[1, 1]
+    axis.semilogy(spectrum.k_conservative[1:], np.degrees(spectrum.amplitude[1:]) + 1e-12, "C3",
+                  label="k = b omega / U_min (conservative)")
+    axis.semilogy(spectrum.k_optimistic[1:], np.degrees(spectrum.amplitude[1:]) + 1e-12, "C0", alpha=0.7,
+                  label="k = b omega / U_max")
+    peak = np.degrees(spectrum.amplitude[1:]).max()
+    axis.set_ylim(peak * 1e-5, peak * 3)
+    axis.axvline(VALIDITY_LIMIT_K, color="k", lw=1)
+    axis.text(VALIDITY_LIMIT_K, axis.get_ylim()[1] * 0.3, " GK validity k = 0.70", fontsize=8)
+    axis.set_xlim(0, 3 * VALIDITY_LIMIT_K)
+    axis.set_xlabel("reduced frequency k")
+    axis.set_ylabel("|alpha| amplitude [deg]")
+    axis.grid(alpha=0.3)
+    axis.legend(fontsize=8)
+    figure.suptitle("GK versus quasistatic aerodynamics, and the spectral validity check")
+    figure.tight_layout()
+    return figure
+
+
+def run_paper(out_dir, duration: float = 3.0, steps_per_cycle: int = 2000, quiet: bool = True) -> PaperResult:
+    """Run the chain; every stage writes into a sub-folder of ``out_dir``."""
+    out = prepare_output(out_dir)
+    timings = {}
+
+    def stage(name):
+        if not quiet:
+            print(f"== gkflight paper: {name}", flush=True)
+        return time.perf_counter()
+
+    start = stage("identify (Critzos NACA 0012 polar)")
+    quasistatic_fit = identify.identify(out_dir=out / "identify", verbose=False, clip_p0=True, name="naca0012").fit
+    if not quasistatic_fit.success:
+        raise RuntimeError(f"identify: {quasistatic_fit.message}")
+    timings["identify_s"] = time.perf_counter() - start
+
+    start = stage("identify-transient (Glasgow runs, shape from step 1 fixed)")
+    transient = identify_transient.identify_transient(
+        out_dir=out / "identify_transient", validation_files=identify_transient.DEFAULT_VALIDATION,
+        aerofoil_file=out / "identify" / "aerofoil.json", verbose=False).fit
+    if not transient.success:
+        raise RuntimeError(f"identify-transient: {transient.message}")
+    timings["identify_transient_s"] = time.perf_counter() - start
+
+    start = stage("loops (default wing section)")
+    loops_result = loops.run_loops(load_aerofoil(), steps_per_cycle=steps_per_cycle)
+    loops_summary = loops.write_loops(loops_result, out / "loops")
+    timings["loops_s"] = time.perf_counter() - start
+
+    start = stage("simulate, GK and quasistatic")
+    runs = {aero: simulate.run_simulation(out / f"simulate_{aero}", duration=duration, aero=aero, quiet=quiet)
+            for aero in ("gk", "quasistatic")}
+    timings["simulate_s"] = time.perf_counter() - start
+    gk, quasistatic = runs["gk"].trajectory, runs["quasistatic"].trajectory
+    tip, spectrum = _wingtip_spectrum(gk, runs["gk"].aircraft)
+    use_headless_backend()
+    save_figure(plot_comparison(gk, quasistatic, tip, spectrum), out / "gk_vs_quasistatic.png")
+    np.savez(out / "validity_spectrum.npz", angular_frequency=spectrum.angular_frequency,
+             amplitude=spectrum.amplitude, k_optimistic=spectrum.k_optimistic,
+             k_conservative=spectrum.k_conservative)
+
+    summary = {
+        "study": "paper",
+        "quasistatic_fit": {"rms": quasistatic_fit.rms, "max_error": quasistatic_fit.max_error,
+                            "w_plus": quasistatic_fit.parameters.w_plus,
+                            "w_minus": quasistatic_fit.parameters.w_minus, "status": quasistatic_fit.status},
+        "delays": {"t1": transient.t1, "t2": transient.t2, "t1_interval_95": transient.t1_interval,
+                   "t2_interval_95": transient.t2_interval, "seed_t1": 1.0, "seed_t2": 3.0,
+                   "rms": [{"record": s.name, "role": s.role, "k": s.reduced_frequency, "rms_gk": s.rms_gk,
+                            "rms_quasistatic": s.rms_quasistatic} for s in transient.scores]},
+        "loops": loops_summary["loops"],
+        "flight": {aero: {key: runs[aero].summary[key] for key in
+                          ("min_pitch_deg", "max_pitch_deg", "altitude_change_m", "max_abs_alpha_deg", "steps_per_s")}
+                   for aero in runs},
+        "gk_minus_quasistatic": {
+            "max_pitch_difference_deg": float(np.abs(gk.euler_deg[:, 1] - quasistatic.euler_deg[:, 1]).max()),
+            "final_altitude_difference_m": float(quasistatic.r[-1, 2] - gk.r[-1, 2]),
+        },
+        "validity": {"strip": tip, "limit_k": VALIDITY_LIMIT_K,
+                     "k99_conservative": spectrum.k_containing(0.99),
+                     "k99_optimistic": spectrum.k_containing(0.99, conservative=False),
+                     "energy_fraction_above_limit_conservative": spectrum.energy_fraction_above(),
+                     "valid": spectrum.is_valid()},
+        "timings": timings,
+    }
+    write_json(out / "summary.json", summary)
+    return PaperResult(summary, out)
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("--duration", type=float, default=3.0, help="simulated flight time (s)")
+    parser.add_argument("--steps-per-cycle", type=int, default=2000, help="pitching-loop resolution")
+
+
+def run(args) -> int:
+    result = run_paper(args.out, duration=args.duration, steps_per_cycle=args.steps_per_cycle, quiet=args.quiet)
+    s = result.summary
+    rms = s["quasistatic_fit"]["rms"]
+    print(f"paper: quasistatic fit rms cl {rms['lift']:.3f}, cd {rms['drag']:.3f}, cm {rms['moment']:.3f}; "
+          f"delays t1 {s['delays']['t1']:.2f}, t2 {s['delays']['t2']:.2f} (seed 1, 3)")
+    flight = s["flight"]
+    print(f"  pitch-up: max pitch GK {flight['gk']['max_pitch_deg']:.1f} deg, quasistatic "
+          f"{flight['quasistatic']['max_pitch_deg']:.1f} deg (max difference "
+          f"{s['gk_minus_quasistatic']['max_pitch_difference_deg']:.1f} deg)")
+    v = s["validity"]
+    print(f"  validity: 99% of the {v['strip']} alpha spectrum below k = {v['k99_conservative']:.3f} "
+          f"(conservative; limit {v['limit_k']}) -> {'valid' if v['valid'] else 'BEYOND the GK validity limit'}")
+    print(f"  outputs in {result.out_dir}")
+    return 0
