@@ -1,6 +1,6 @@
 """Benchmark: GK coefficients for 10^6 angles (numpy) and a 20-cycle pitching rollout.
 
-Targets (issue 2): < 0.2 s and < 0.5 s on one core.  Prints the best of 5 runs.
+Targets (issue 2): < 0.2 s and < 0.5 s on one core.  Prints the best of 10 runs (this machine is shared and noisy).
 """
 import time
 
@@ -10,7 +10,7 @@ from dynamics.aerofoil import quasistatic_coefficients, coefficients, thin_symme
 from dynamics.pitching import PitchingMotion, simulate_pitching
 
 
-def best_of(function, repeats=5):
+def best_of(function, repeats=10):
     times = []
     for _ in range(repeats):
         start = time.perf_counter()

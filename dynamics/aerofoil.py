@@ -59,6 +59,18 @@ class _Ops:
             return ca.if_else(condition, if_true, if_false)
         return np.where(condition, if_true, if_false)
 
+    def indicator(self, condition):
+        """1.0 where ``condition`` holds, else 0.0."""
+        if self.symbolic:
+            return ca.if_else(condition, 1.0, 0.0)
+        return condition.astype(float)
+
+    def toward_reversed_flow(self, alpha):
+        """alpha - pi for alpha >= 0, alpha + pi below (distance from reversed flow)."""
+        if self.symbolic:
+            return ca.if_else(alpha >= 0, alpha - math.pi, alpha + math.pi)
+        return alpha - np.copysign(math.pi, alpha)
+
 
 def _ops(*values) -> _Ops:
     return _Ops(_is_symbolic(*values))
@@ -236,11 +248,11 @@ def thin_symmetric_section() -> AerofoilParameters:
 # model functions (numpy or CasADi)
 # ----------------------------------------------------------------------------------------
 def wrap_angle(angle):
-    """Wrap an angle (rad) to (-pi, pi]: atan2(sin, cos) symbolically, pi - mod(pi - a, 2 pi) in numpy."""
+    """Wrap an angle (rad) to (-pi, pi]: atan2(sin, cos) symbolically, a - 2 pi ceil((a - pi) / 2 pi) in numpy."""
     angle = _as_input(angle)
     if _is_symbolic(angle):
         return ca.atan2(ca.sin(angle), ca.cos(angle))
-    return math.pi - np.mod(math.pi - angle, 2.0 * math.pi)
+    return angle - (2.0 * math.pi) * np.ceil((angle - math.pi) / (2.0 * math.pi))
 
 
 def _smooth_abs(x, delta, op):
@@ -252,7 +264,7 @@ def _trailing_edge_weight(abs_alpha, delta, op):
     """1 for |alpha| > 90 deg, 0 below; a tanh blend of width delta when delta > 0."""
     if delta > 0:
         return 0.5 * (1.0 + op.tanh((abs_alpha - math.pi / 2) / delta))
-    return op.where(abs_alpha > math.pi / 2, 1.0, 0.0)
+    return op.indicator(abs_alpha > math.pi / 2)
 
 
 def _atan_deg(x, op):
@@ -277,7 +289,7 @@ class _Angle:
         self.abs_alpha = _smooth_abs(self.alpha, self.delta, self.op)
         self.trailing_weight = _trailing_edge_weight(self.abs_alpha, self.delta, self.op)
         # alpha -/+ pi: distance from reversed flow, on the side alpha is on
-        self.reversed_offset = self.op.where(self.alpha >= 0, self.alpha - math.pi, self.alpha + math.pi)
+        self.reversed_offset = self.op.toward_reversed_flow(self.alpha)
 
 
 def _p0(angle: _Angle, params: AerofoilParameters):
