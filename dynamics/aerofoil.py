@@ -30,55 +30,15 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from .backend import is_symbolic, ops_for
+
 COEFFICIENT_NAMES = ("lift", "drag", "moment")
 SHAPE_NAMES = ("A", "B", "C", "D", "E", "F", "G", "H")
 
 
-# ----------------------------------------------------------------------------------------
-# numeric/symbolic backend: one definition of each elementary operation
-# ----------------------------------------------------------------------------------------
-def _is_symbolic(*values) -> bool:
-    return any(isinstance(v, (ca.SX, ca.MX, ca.DM)) for v in values)
-
-
-class _Ops:
-    """Elementary operations dispatched to numpy or CasADi."""
-
-    def __init__(self, symbolic: bool):
-        self.symbolic = symbolic
-        mod = ca if symbolic else np
-        self.sin, self.cos, self.atan, self.tanh, self.exp, self.sqrt = (
-            mod.sin, mod.cos, mod.atan if symbolic else np.arctan, mod.tanh, mod.exp, mod.sqrt)
-        self.atan2 = ca.atan2 if symbolic else np.arctan2
-        self.fabs = ca.fabs if symbolic else np.abs
-        self.fmax = ca.fmax if symbolic else np.maximum
-        self.fmin = ca.fmin if symbolic else np.minimum
-
-    def where(self, condition, if_true, if_false):
-        if self.symbolic:
-            return ca.if_else(condition, if_true, if_false)
-        return np.where(condition, if_true, if_false)
-
-    def indicator(self, condition):
-        """1.0 where ``condition`` holds, else 0.0."""
-        if self.symbolic:
-            return ca.if_else(condition, 1.0, 0.0)
-        return condition.astype(float)
-
-    def toward_reversed_flow(self, alpha):
-        """alpha - pi for alpha >= 0, alpha + pi below (distance from reversed flow)."""
-        if self.symbolic:
-            return ca.if_else(alpha >= 0, alpha - math.pi, alpha + math.pi)
-        return alpha - np.copysign(math.pi, alpha)
-
-
-def _ops(*values) -> _Ops:
-    return _Ops(_is_symbolic(*values))
-
-
 def _as_input(value):
     """numpy arrays for numeric input, symbolic input unchanged."""
-    return value if _is_symbolic(value) else np.asarray(value, dtype=float)
+    return value if is_symbolic(value) else np.asarray(value, dtype=float)
 
 
 # ----------------------------------------------------------------------------------------
@@ -143,13 +103,13 @@ class AerofoilParameters:
         # with decision variables in place of numbers; only numbers are range-checked.
         for key in ("w_plus", "w_minus", "t1", "p0_slope", "min_airspeed"):
             value = getattr(self, key)
-            if _is_symbolic(value):
+            if is_symbolic(value):
                 continue
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"AerofoilParameters.{key} must be finite and > 0, got {value!r}")
         for key in ("t2", "smoothing_deg", "p0_offset_deg"):
             value = getattr(self, key)
-            if _is_symbolic(value):
+            if is_symbolic(value):
                 continue
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"AerofoilParameters.{key} must be finite and >= 0, got {value!r}")
@@ -158,7 +118,7 @@ class AerofoilParameters:
             if not isinstance(shape, CoefficientShape):
                 raise ValueError(f"AerofoilParameters.{coefficient} must be a CoefficientShape")
             for letter, value in zip(SHAPE_NAMES, shape.as_tuple()):
-                if not _is_symbolic(value) and not math.isfinite(value):
+                if not is_symbolic(value) and not math.isfinite(value):
                     raise ValueError(f"AerofoilParameters.{coefficient}.{letter} is not finite: {value!r}")
 
     def shape(self, coefficient: str) -> CoefficientShape:
@@ -250,7 +210,7 @@ def thin_symmetric_section() -> AerofoilParameters:
 def wrap_angle(angle):
     """Wrap an angle (rad) to (-pi, pi]: atan2(sin, cos) symbolically, a - 2 pi ceil((a - pi) / 2 pi) in numpy."""
     angle = _as_input(angle)
-    if _is_symbolic(angle):
+    if is_symbolic(angle):
         return ca.atan2(ca.sin(angle), ca.cos(angle))
     return angle - (2.0 * math.pi) * np.ceil((angle - math.pi) / (2.0 * math.pi))
 
@@ -273,23 +233,23 @@ def _atan_deg(x, op):
 
 def _has_symbolic_entries(params: AerofoilParameters) -> bool:
     """True if any model parameter is a CasADi expression (identification builds them so)."""
-    return _is_symbolic(params.w_plus, params.w_minus, params.t1, params.t2) or any(
-        _is_symbolic(*params.shape(name).as_tuple()) for name in COEFFICIENT_NAMES)
+    return is_symbolic(params.w_plus, params.w_minus, params.t1, params.t2) or any(
+        is_symbolic(*params.shape(name).as_tuple()) for name in COEFFICIENT_NAMES)
 
 
 class _Angle:
     """Quantities of one angle of attack shared by p0 and all coefficient branches."""
 
     def __init__(self, alpha, params: AerofoilParameters):
-        if not _is_symbolic(alpha) and _has_symbolic_entries(params):
+        if not is_symbolic(alpha) and _has_symbolic_entries(params):
             alpha = ca.DM(alpha)  # symbolic parameters: build CasADi expressions throughout
         self.alpha = wrap_angle(alpha)
-        self.op = _ops(self.alpha)
+        self.op = ops_for(self.alpha)
         self.delta = math.radians(params.smoothing_deg)
         self.abs_alpha = _smooth_abs(self.alpha, self.delta, self.op)
         self.trailing_weight = _trailing_edge_weight(self.abs_alpha, self.delta, self.op)
         # alpha -/+ pi: distance from reversed flow, on the side alpha is on
-        self.reversed_offset = self.op.toward_reversed_flow(self.alpha)
+        self.reversed_offset = self.alpha - math.pi * self.op.sign_nonnegative(self.alpha)
 
 
 def _p0(angle: _Angle, params: AerofoilParameters):
@@ -356,7 +316,7 @@ def quasistatic_coefficients(alpha, params: AerofoilParameters):
 def time_constants(airspeed, semichord, params: AerofoilParameters):
     """(tau1, tau2) = (t1, t2) b / max(U, U_min), in seconds."""
     airspeed = _as_input(airspeed)
-    op = _ops(airspeed)
+    op = ops_for(airspeed)
     speed = op.fmax(airspeed, params.min_airspeed)
     return params.t1 * semichord / speed, params.t2 * semichord / speed
 
@@ -382,7 +342,7 @@ def p_update(p, alpha, alpha_rate, airspeed, semichord, step, params: AerofoilPa
     p = _as_input(p)
     tau1, _ = time_constants(airspeed, semichord, params)
     target = p_target(alpha, alpha_rate, airspeed, semichord, params)
-    op = _ops(p, target)
+    op = ops_for(p, target)
     return target + (p - target) * op.exp(-step / tau1)
 
 

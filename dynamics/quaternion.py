@@ -5,7 +5,7 @@ product, and a unit quaternion maps body-frame vectors to the inertial frame,
 
     v_inertial = q (x) [0, v_body] (x) q*.
 
-Every function is written once. A tiny backend switch (``_backend``) picks CasADi
+Every function is written once. The backend switch ``dynamics.backend.ops_for`` picks CasADi
 operations when any argument is a CasADi type and numpy otherwise. With numpy the
 functions broadcast over leading axes (shape ``(..., 4)`` / ``(..., 3)``); with
 CasADi the arguments are column vectors (4x1 / 3x1).
@@ -20,67 +20,11 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-_CASADI_TYPES = (ca.SX, ca.MX, ca.DM)
-
-
-class _NumpyOps:
-    sqrt = staticmethod(np.sqrt)
-    sin = staticmethod(np.sin)
-    cos = staticmethod(np.cos)
-    atan2 = staticmethod(np.arctan2)
-    fmin = staticmethod(np.minimum)
-    fmax = staticmethod(np.maximum)
-
-    @staticmethod
-    def parts(x, n):
-        x = np.asarray(x, dtype=float)
-        if x.shape[-1] != n:
-            raise ValueError(f"expected last dimension {n}, got shape {x.shape}")
-        return [x[..., i] for i in range(n)]
-
-    @staticmethod
-    def stack(items):
-        return np.stack(np.broadcast_arrays(*items), axis=-1)
-
-    @staticmethod
-    def matrix(rows):
-        return np.stack([np.stack(np.broadcast_arrays(*row), axis=-1) for row in rows], axis=-2)
-
-
-class _CasadiOps:
-    sqrt = staticmethod(ca.sqrt)
-    sin = staticmethod(ca.sin)
-    cos = staticmethod(ca.cos)
-    atan2 = staticmethod(ca.atan2)
-    fmin = staticmethod(ca.fmin)
-    fmax = staticmethod(ca.fmax)
-
-    @staticmethod
-    def parts(x, n):
-        if x.numel() != n:
-            raise ValueError(f"expected a vector of {n} entries, got shape {x.shape}")
-        x = ca.vec(x)
-        return [x[i] for i in range(n)]
-
-    @staticmethod
-    def stack(items):
-        return ca.vertcat(*items)
-
-    @staticmethod
-    def matrix(rows):
-        return ca.vertcat(*[ca.horzcat(*row) for row in rows])
-
-
-def _backend(*args):
-    """Return the operation set for the arguments (CasADi if any is symbolic/DM)."""
-    if any(isinstance(a, _CASADI_TYPES) for a in args):
-        return _CasadiOps
-    return _NumpyOps
-
+from .backend import ops_for
 
 def multiply(p, q):
     """Hamilton product p (x) q."""
-    ops = _backend(p, q)
+    ops = ops_for(p, q)
     p0, p1, p2, p3 = ops.parts(p, 4)
     q0, q1, q2, q3 = ops.parts(q, 4)
     return ops.stack([
@@ -93,21 +37,21 @@ def multiply(p, q):
 
 def conjugate(q):
     """q* = [q0, -q1, -q2, -q3] (the inverse of a unit quaternion)."""
-    ops = _backend(q)
+    ops = ops_for(q)
     q0, q1, q2, q3 = ops.parts(q, 4)
     return ops.stack([q0, -q1, -q2, -q3])
 
 
 def norm(q):
     """Euclidean norm |q|."""
-    ops = _backend(q)
+    ops = ops_for(q)
     q0, q1, q2, q3 = ops.parts(q, 4)
     return ops.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
 
 
 def rotation_matrix(q):
     """R(q) with v_inertial = R(q) v_body (q assumed unit)."""
-    ops = _backend(q)
+    ops = ops_for(q)
     q0, q1, q2, q3 = ops.parts(q, 4)
     return ops.matrix([
         [1 - 2 * (q2 * q2 + q3 * q3), 2 * (q1 * q2 - q0 * q3), 2 * (q1 * q3 + q0 * q2)],
@@ -121,7 +65,7 @@ def rotate(q, v):
 
     Uses v + 2 q0 (u x v) + 2 u x (u x v), u = [q1, q2, q3].
     """
-    ops = _backend(q, v)
+    ops = ops_for(q, v)
     q0, q1, q2, q3 = ops.parts(q, 4)
     v1, v2, v3 = ops.parts(v, 3)
     # t = 2 u x v
@@ -142,14 +86,14 @@ def rotate_inverse(q, v):
 
 def increment(phi):
     """Manchester-Peck increment f(phi) = [sqrt(1 - |phi|^2), phi], |phi| < 1."""
-    ops = _backend(phi)
+    ops = ops_for(phi)
     p1, p2, p3 = ops.parts(phi, 3)
     return ops.stack([ops.sqrt(1 - (p1 * p1 + p2 * p2 + p3 * p3)), p1, p2, p3])
 
 
 def from_axis_angle(axis, angle):
     """Unit quaternion of a rotation by ``angle`` (rad) about the unit vector ``axis``."""
-    ops = _backend(axis, angle)
+    ops = ops_for(axis, angle)
     a1, a2, a3 = ops.parts(axis, 3)
     half = 0.5 * angle
     s = ops.sin(half)
@@ -182,7 +126,7 @@ def to_axis_angle(q):
 
 def from_euler(yaw, pitch, roll):
     """Quaternion of ZYX Euler angles: q = q_z(yaw) (x) q_y(pitch) (x) q_x(roll)."""
-    ops = _backend(yaw, pitch, roll)
+    ops = ops_for(yaw, pitch, roll)
     cy, sy = ops.cos(0.5 * yaw), ops.sin(0.5 * yaw)
     cp, sp = ops.cos(0.5 * pitch), ops.sin(0.5 * pitch)
     cr, sr = ops.cos(0.5 * roll), ops.sin(0.5 * roll)
@@ -199,7 +143,7 @@ def to_euler(q):
 
     pitch is clipped to [-pi/2, pi/2]; at pitch = +-90 deg yaw and roll are not unique.
     """
-    ops = _backend(q)
+    ops = ops_for(q)
     q0, q1, q2, q3 = ops.parts(q, 4)
     yaw = ops.atan2(2 * (q0 * q3 + q1 * q2), 1 - 2 * (q2 * q2 + q3 * q3))
     sin_pitch = ops.fmin(ops.fmax(2 * (q0 * q2 - q3 * q1), -1.0), 1.0)
