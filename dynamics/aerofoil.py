@@ -208,11 +208,15 @@ def thin_symmetric_section() -> AerofoilParameters:
 # model functions (numpy or CasADi)
 # ----------------------------------------------------------------------------------------
 def wrap_angle(angle):
-    """Wrap an angle (rad) to (-pi, pi]: atan2(sin, cos) symbolically, a - 2 pi ceil((a - pi) / 2 pi) in numpy."""
+    """Wrap an angle (rad) to (-pi, pi]:  a - 2 pi ceil((a - pi) / (2 pi)).
+
+    The same floating-point operations for numpy and CasADi, so both give bit-identical angles
+    (-pi maps to +pi in both; atan2(sin a, cos a) would give -pi there, on the other side of
+    a non-periodic split sinusoid).  CasADi differentiates ceil as 0: d wrap / d a = 1.
+    """
     angle = _as_input(angle)
-    if is_symbolic(angle):
-        return ca.atan2(ca.sin(angle), ca.cos(angle))
-    return angle - (2.0 * math.pi) * np.ceil((angle - math.pi) / (2.0 * math.pi))
+    op = ops_for(angle)
+    return angle - (2.0 * math.pi) * op.ceil((angle - math.pi) / (2.0 * math.pi))
 
 
 def _smooth_abs(x, delta, op):
@@ -241,8 +245,10 @@ class _Angle:
     """Quantities of one angle of attack shared by p0 and all coefficient branches."""
 
     def __init__(self, alpha, params: AerofoilParameters):
-        if not is_symbolic(alpha) and _has_symbolic_entries(params):
-            alpha = ca.DM(alpha)  # symbolic parameters: build CasADi expressions throughout
+        if not is_symbolic(alpha):
+            check_finite_angles(alpha)
+            if _has_symbolic_entries(params):
+                alpha = ca.DM(alpha)  # symbolic parameters: build CasADi expressions throughout
         self.alpha = wrap_angle(alpha)
         self.op = ops_for(self.alpha)
         self.delta = math.radians(params.smoothing_deg)
@@ -314,8 +320,16 @@ def quasistatic_coefficients(alpha, params: AerofoilParameters):
 
 
 def time_constants(airspeed, semichord, params: AerofoilParameters):
-    """(tau1, tau2) = (t1, t2) b / max(U, U_min), in seconds."""
+    """(tau1, tau2) = (t1, t2) b / max(U, U_min), in seconds.
+
+    U is an airspeed magnitude (>= 0; the floor U_min = ``min_airspeed`` keeps tau finite as
+    U -> 0) and b the semichord (> 0); numeric values outside that range raise ValueError.
+    """
     airspeed = _as_input(airspeed)
+    if not is_symbolic(airspeed) and not np.all(np.isfinite(airspeed) & (airspeed >= 0)):
+        raise ValueError(f"airspeed must be finite and >= 0 (a magnitude), got {airspeed!r}")
+    if not is_symbolic(semichord) and not np.all(np.isfinite(semichord) & (np.asarray(semichord) > 0)):
+        raise ValueError(f"semichord must be finite and > 0, got {semichord!r}")
     op = ops_for(airspeed)
     speed = op.fmax(airspeed, params.min_airspeed)
     return params.t1 * semichord / speed, params.t2 * semichord / speed

@@ -26,6 +26,7 @@ class NumpyOps:
     atan2 = staticmethod(np.arctan2)
     tanh = staticmethod(np.tanh)
     exp = staticmethod(np.exp)
+    ceil = staticmethod(np.ceil)
     fabs = staticmethod(np.abs)
     fmin = staticmethod(np.minimum)
     fmax = staticmethod(np.maximum)
@@ -69,6 +70,7 @@ class CasadiOps:
     atan2 = staticmethod(ca.atan2)
     tanh = staticmethod(ca.tanh)
     exp = staticmethod(ca.exp)
+    ceil = staticmethod(ca.ceil)  # derivative 0, so d(wrap(a))/da = 1 for AD
     fabs = staticmethod(ca.fabs)
     fmin = staticmethod(ca.fmin)
     fmax = staticmethod(ca.fmax)
