@@ -127,6 +127,17 @@ def _history(params, time, alpha, alpha_rate, p, periodicity_error=float("nan"))
     return PitchingHistory(time, alpha, alpha_rate, p, cl, cd, cm, periodicity_error)
 
 
+def cycles_to_periodic(params: AerofoilParameters, motion: PitchingMotion, tolerance: float = 1e-9) -> int:
+    """Cycles after which the start-up transient of p has decayed below ``tolerance``.
+
+    At constant U the lag is linear in p with a constant tau1 = t1 b / max(U, U_min), so two
+    solutions approach each other as exp(-t / tau1); |p| <~ 1.1, so n cycles with
+    exp(-(n - 1) T / tau1) <= tolerance leave the last one periodic to ``tolerance``.
+    """
+    tau1 = params.t1 * motion.semichord / max(motion.airspeed, params.min_airspeed)
+    return 2 + max(0, math.ceil(math.log(1.1 / tolerance) * tau1 / motion.period))
+
+
 def simulate_pitching(params: AerofoilParameters, motion: PitchingMotion, cycles: int = 6,
                       steps_per_cycle: int = 2000) -> PitchingHistory:
     """Run ``cycles`` periods from p = p0(alpha(0)) and return the last one (steps_per_cycle + 1 samples)."""

@@ -14,7 +14,7 @@ import numpy as np
 
 from dynamics.aerofoil import (COEFFICIENT_NAMES, AerofoilParameters, attached, p0,
                                quasistatic_coefficients, separated)
-from dynamics.pitching import PitchingHistory, PitchingMotion, loop_area, simulate_pitching
+from dynamics.pitching import PitchingHistory, PitchingMotion, cycles_to_periodic, loop_area, simulate_pitching
 
 from ..paths import load_aerofoil
 from ._output import prepare_output, save_figure, use_headless_backend, write_json
@@ -34,7 +34,8 @@ class LoopSummary:
     stall_angle_deg: float
     stall_angle_quasistatic_deg: float
     loop_area_cl_alpha: float  # in the (alpha [rad], cl) plane, positive clockwise
-    periodicity_error: float
+    periodicity_error: float  # max |p(t + T) - p(t)| over the last cycle
+    cycles: int  # cycles simulated (at least the requested ones, more until periodic)
 
     @property
     def stall_delay_deg(self) -> float:
@@ -52,8 +53,15 @@ class LoopsResult:
 
 def run_loops(parameters: AerofoilParameters, reduced_frequencies=SEED_REDUCED_FREQUENCIES,
               alpha_mean_deg: float = 15.0, alpha_amplitude_deg: float = 10.0, chord: float = 0.25,
-              airspeed: float = 15.0, cycles: int = 6, steps_per_cycle: int = 2000) -> LoopsResult:
-    """Simulate one periodic loop per reduced frequency and summarise it."""
+              airspeed: float = 15.0, cycles: int = 6, steps_per_cycle: int = 2000,
+              periodic_tolerance: float = 1e-9) -> LoopsResult:
+    """Simulate one periodic loop per reduced frequency and summarise it.
+
+    Each k runs at least ``cycles`` periods and as many more as the start-up transient needs
+    to decay below ``periodic_tolerance`` in p (:func:`dynamics.pitching.cycles_to_periodic`;
+    large delays at high k need tens of cycles).  Per k: cl_max, the loop area in the
+    (alpha, cl) plane and the stall angle (cl maximum) against the quasistatic curve.
+    """
     start = time.perf_counter()
     motions, histories, summaries = [], [], []
     # quasistatic reference over the motion's range, finely sampled
@@ -61,7 +69,8 @@ def run_loops(parameters: AerofoilParameters, reduced_frequencies=SEED_REDUCED_F
     cl_quasistatic = quasistatic_coefficients(grid, parameters)[0]
     for k in reduced_frequencies:
         motion = PitchingMotion(alpha_mean_deg, alpha_amplitude_deg, float(k), chord=chord, airspeed=airspeed)
-        history = simulate_pitching(parameters, motion, cycles=cycles, steps_per_cycle=steps_per_cycle)
+        cycles_k = max(cycles, cycles_to_periodic(parameters, motion, periodic_tolerance))
+        history = simulate_pitching(parameters, motion, cycles=cycles_k, steps_per_cycle=steps_per_cycle)
         motions.append(motion)
         histories.append(history)
         summaries.append(LoopSummary(
@@ -72,6 +81,7 @@ def run_loops(parameters: AerofoilParameters, reduced_frequencies=SEED_REDUCED_F
             stall_angle_quasistatic_deg=float(np.degrees(grid[np.argmax(cl_quasistatic)])),
             loop_area_cl_alpha=loop_area(history.alpha, history.cl),
             periodicity_error=history.periodicity_error,
+            cycles=cycles_k,
         ))
     return LoopsResult(parameters, tuple(motions), tuple(histories), tuple(summaries),
                        time.perf_counter() - start)
@@ -162,7 +172,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--alpha-amplitude-deg", type=float, default=10.0)
     parser.add_argument("--chord", type=float, default=0.25, help="chord [m]")
     parser.add_argument("--airspeed", type=float, default=15.0, help="airspeed U [m/s]")
-    parser.add_argument("--cycles", type=int, default=6)
+    parser.add_argument("--cycles", type=int, default=6,
+                        help="minimum number of cycles per k (more are run until p is periodic to 1e-9)")
     parser.add_argument("--steps-per-cycle", type=int, default=2000)
 
 
@@ -200,6 +211,7 @@ def write_loops(result: LoopsResult, out_dir) -> dict:
             "stall_angle_quasistatic_deg": s.stall_angle_quasistatic_deg,
             "stall_delay_deg": s.stall_delay_deg,
             "periodicity_error_p": s.periodicity_error,
+            "cycles": s.cycles,
             "within_validity": s.reduced_frequency <= VALIDITY_LIMIT_K,
         } for s in result.summaries],
         "wall_time_s": result.wall_time_s,
