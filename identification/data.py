@@ -210,7 +210,7 @@ def _check_increasing(table: _Table, column: str, strict: bool = True) -> None:
         row = int(bad[0]) + 1
         raise DataFormatError(
             f"{table.path}: line {table.line_of(row)}, column '{column}': not increasing "
-            f"({values[row - 1]!r} then {values[row]!r})")
+            f"({values[row - 1]:.6g} then {values[row]:.6g})")
 
 
 # ----------------------------------------------------------------------------------------
@@ -294,17 +294,20 @@ def read_aerodyn_polar(path, table_number: int = 1, mirror_symmetric: bool = Fal
             j = i + 1
             while j < len(lines) and len(rows) < count:
                 fields = _numeric_fields(lines[j])
-                if fields is None and rows:
-                    break
+                tokens = lines[j].replace(",", " ").split()
                 if fields is not None and len(fields) >= 3:
                     rows.append((j + 1, fields))
-                elif lines[j].strip() and fields is None and not rows:
-                    # header/units lines ("!  Alpha  Cl ..."); a non-numeric data line is an error
-                    tokens = lines[j].split()
-                    if tokens and re.match(r"^[-+.\d]", tokens[0]):
-                        bad = next(t for t in tokens if _numeric_fields(t) is None)
-                        col = ("alpha", "cl", "cd", "cm")[min(tokens.index(bad), 3)]
-                        raise DataFormatError(f"{path}: line {j + 1}, column '{col}': not a number: {bad!r}")
+                elif fields is not None:
+                    missing_col = ("alpha", "cl", "cd")[len(fields)]
+                    raise DataFormatError(f"{path}: line {j + 1}, column '{missing_col}': missing value "
+                                          f"({len(fields)} numbers, expected alpha, cl, cd[, cm])")
+                elif tokens and re.match(r"^[-+.\d]", tokens[0]):
+                    # a data row with a non-number in it (header/units lines start with '!' or a name)
+                    bad = next(t for t in tokens if _numeric_fields(t) is None)
+                    col = ("alpha", "cl", "cd", "cm")[min(tokens.index(bad), 3)]
+                    raise DataFormatError(f"{path}: line {j + 1}, column '{col}': not a number: {bad!r}")
+                elif rows:
+                    break  # the table ended early: reported below against NumAlf
                 j += 1
             if len(rows) < count:
                 raise DataFormatError(f"{path}: line {i + 1}, column 'NumAlf': {count} rows announced, "
@@ -318,7 +321,8 @@ def read_aerodyn_polar(path, table_number: int = 1, mirror_symmetric: bool = Fal
             elif rows:
                 break
     if not rows:
-        raise DataFormatError(f"{path}: no AeroDyn polar table found (no 'NumAlf' line, no numeric rows)")
+        raise DataFormatError(f"{path}: no AeroDyn polar table found (no 'NumAlf' line, no rows of at least "
+                              f"3 numbers alpha, cl, cd)")
     width = min(len(f) for _, f in rows)
     header = ["alpha", "cl", "cd", "cm"][: max(3, min(width, 4))]
     table = _rows_to_table(path, header, [(n, f[: len(header)]) for n, f in rows], ("alpha", "cl", "cd"),
@@ -458,7 +462,9 @@ def read_openfoam_force_coefficients(path, *, alpha_deg, semichord: float, airsp
     if alpha.shape != time.shape:
         raise ValueError(f"{path}: alpha_deg has {alpha.size} values for {time.size} rows")
     if not np.all(np.isfinite(alpha)):
-        raise ValueError(f"{path}: alpha_deg is not finite at row {int(np.flatnonzero(~np.isfinite(alpha))[0])}")
+        row = int(np.flatnonzero(~np.isfinite(alpha))[0])
+        raise DataFormatError(f"{path}: line {table.line_of(row)}, column 'alpha_deg' (supplied): value is "
+                              f"{alpha[row]!r} (not finite)")
     coefficients = {name: table.columns[name] for name in ("cl", "cd", "cm") if name in table.columns}
     return _make_time_history(table, time, alpha, coefficients, frequency_hz=frequency_hz, semichord=semichord,
                               airspeed=airspeed, periodic=False, check_radians=check_radians,

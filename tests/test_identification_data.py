@@ -49,8 +49,40 @@ def test_glasgow_run_metadata_and_conversion():
 
 
 def test_lift_drag_sign_convention():
+    """Against the geometry: chord axis t (towards the leading edge), normal n; the air comes at
+    alpha from below, V = U (-cos a t + sin a n); force cn n + ct t (ct towards the leading edge);
+    drag along V, lift perpendicular to V (positive for cn > 0 at small alpha)."""
     cl, cd = normal_chord_to_lift_drag(math.radians(90), 1.0, 0.2)
     assert cl == pytest.approx(0.2) and cd == pytest.approx(1.0)
+    cl, cd = normal_chord_to_lift_drag(0.0, 1.0, 0.2)
+    assert cl == pytest.approx(1.0) and cd == pytest.approx(-0.2)  # leading-edge suction is thrust
+    rng = np.random.default_rng(3)
+    alpha, cn, ct = rng.uniform(-math.pi, math.pi, 50), rng.normal(size=50), rng.normal(size=50)
+    cl, cd = normal_chord_to_lift_drag(alpha, cn, ct)
+    for a, n_force, t_force, lift, drag in zip(alpha, cn, ct, cl, cd):
+        force = np.array([t_force, n_force])  # (t, n) components
+        wind = np.array([-math.cos(a), math.sin(a)])  # unit vector along V
+        lift_direction = np.array([math.sin(a), math.cos(a)])  # V rotated, n-component cos a
+        assert abs(wind @ lift_direction) < 1e-15
+        assert drag == pytest.approx(force @ wind, abs=1e-12)
+        assert lift == pytest.approx(force @ lift_direction, abs=1e-12)
+
+
+def test_no_reader_mirrors_silently(tmp_path):
+    half = "alpha_deg,cl,cd,cm\n0,0,0.01,0\n10,1,0.02,-0.01\n90,0.1,1.8,-0.4\n170,0.6,0.2,0.3\n180,0,0.03,0\n"
+    csv_path = write(tmp_path, "half.csv", half)
+    aerodyn = write(tmp_path, "half.dat", "x\n 5 NumAlf\n" + half.split("\n", 1)[1].replace(",", " "))
+    xfoil = write(tmp_path, "half.txt", XF + half.split("\n", 1)[1].replace(",", " "))
+    for path, reader in ((csv_path, read_polar_csv), (aerodyn, read_aerodyn_polar), (xfoil, read_xfoil_polar),
+                         (csv_path, read_polar), (aerodyn, read_polar), (xfoil, read_polar)):
+        polar = reader(path)
+        assert len(polar) == 5 and polar.alpha.min() == 0 and not polar.mirrored, (path, reader)
+        full = reader(path, mirror_symmetric=True)
+        assert full.mirrored and len(full) == 8  # 0 and 180 deg are not doubled
+        np.testing.assert_allclose(full.alpha_deg, [-170, -90, -10, 0, 10, 90, 170, 180], atol=1e-12)
+        np.testing.assert_array_equal(full.cl, [-0.6, -0.1, -1, 0, 1, 0.1, 0.6, 0])  # odd
+        np.testing.assert_array_equal(full.cd, [0.2, 1.8, 0.02, 0.01, 0.02, 1.8, 0.2, 0.03])  # even
+        np.testing.assert_array_equal(full.cm, [-0.3, 0.4, 0.01, 0, -0.01, -0.4, 0.3, 0])  # odd
 
 
 def test_other_formats(tmp_path):
@@ -127,3 +159,120 @@ def test_other_readers_reject_bad_input(tmp_path):
     with pytest.raises(DataFormatError, match=r"header\): missing column.*'cl'"):
         read_openfoam_force_coefficients(write(tmp_path, "f.dat", "# Time Cd\n0.1 0.1\n0.2 0.1\n"),
                                          alpha_deg=[5, 6], semichord=0.1, airspeed=10)
+
+
+# ----------------------------------------------------------------------------------------
+# every reader x every kind of bad input: the message names the file, and line and column
+# where there is one
+# ----------------------------------------------------------------------------------------
+def _glasgow_text(transform):
+    lines = open(f"{DATA}/transient/glasgow_naca0012_11012332.csv").read().splitlines()
+    return "\n".join(transform(lines)) + "\n"
+
+
+def _set_field(lines, line_number, column, value):
+    fields = lines[line_number - 1].split(",")
+    fields[column] = value
+    lines[line_number - 1] = ",".join(fields)
+    return lines
+
+
+def _swap(lines, a, b):
+    lines[a - 1], lines[b - 1] = lines[b - 1], lines[a - 1]
+    return lines
+
+
+XF = " XFOIL\n  alpha    CL        CD       CM\n ------ ------ ------ ------\n"
+FOAM = "# Time Cd Cl CmPitch\n"
+FOAM_ROWS = "0.1 0.1 0.5 0\n0.2 0.1 0.5 0\n0.3 0.1 0.5 0\n"
+TH = {"semichord": 0.1, "airspeed": 10.0}
+
+# (reader, kind) -> (file name, text, keyword arguments, message pattern)
+BAD_INPUTS = {
+    ("csv_polar", "empty"): ("p.csv", "\n\n", {}, "empty file"),
+    ("csv_polar", "missing column"): ("p.csv", "alpha_deg,cd\n0,0.01\n10,0.02\n20,0.1\n", {},
+                                      r"line 1 \(header\): missing column.*'cl'"),
+    ("csv_polar", "nan"): ("p.csv", "alpha_deg,cl,cd\n0,0,0.01\n10,1,nan\n20,1,0.1\n", {}, r"line 3, column 'cd'.*not finite"),
+    ("csv_polar", "radians"): ("p.csv", "alpha_deg,cl,cd\n-0.2,-1,0.02\n0,0,0.01\n0.2,1,0.02\n", {},
+                               r"column 'alpha_deg' \(lines 2-4\).*radians"),
+    ("csv_polar", "non-monotone"): ("p.csv", "alpha_deg,cl,cd\n0,0,0.01\n10,1,0.02\n10,1,0.03\n", {},
+                                    r"line [34], column 'alpha_deg': not increasing"),
+    ("aerodyn", "empty"): ("a.dat", "", {}, "empty file"),
+    ("aerodyn", "missing column"): ("a.dat", "x\n 3 NumAlf\n -10 -1 0.02\n 0 0\n 10 1 0.02\n", {},
+                                    r"line 4, column 'cd': missing value"),
+    ("aerodyn", "nan"): ("a.dat", "x\n 3 NumAlf\n -10 -1 0.02\n 0 NaN 0.01\n 10 1 0.02\n", {},
+                         r"line 4, column 'cl'.*not finite"),
+    ("aerodyn", "not a number"): ("a.dat", "x\n 3 NumAlf\n -10 -1 0.02\n 0 0 0.01\n 10 x 0.02\n", {},
+                                  r"line 5, column 'cl': not a number"),
+    ("aerodyn", "radians"): ("a.dat", "x\n 3 NumAlf\n -0.1 -1 0.02\n 0 0 0.01\n 0.1 1 0.02\n", {},
+                             r"column 'alpha' \(lines 3-5\).*radians"),
+    ("aerodyn", "non-monotone"): ("a.dat", "x\n 3 NumAlf\n -10 -1 0.02\n 0 0 0.01\n 0 1 0.02\n", {},
+                                  r"line [45], column 'alpha': not increasing"),
+    ("xfoil", "empty"): ("x.txt", "", {}, "empty file"),
+    ("xfoil", "missing column"): ("x.txt", " XFOIL\n  alpha  CL  CM\n -5 -0.5 0\n 0 0 0\n 5 0.5 0\n", {},
+                                  "no header line naming 'alpha', 'CL' and 'CD'"),
+    ("xfoil", "nan"): ("x.txt", XF + " -5 -0.5 0.01 0\n 0 nan 0.008 0\n 5 0.5 0.01 0\n", {},
+                       r"line 5, column 'cl'.*not finite"),
+    ("xfoil", "radians"): ("x.txt", XF + " -0.1 -0.5 0.01 0\n 0 0 0.008 0\n 0.1 0.5 0.01 0\n", {},
+                           r"column 'alpha' \(lines 4-6\).*radians"),
+    ("xfoil", "non-monotone"): ("x.txt", XF + " -5 -0.5 0.01 0\n 5 0 0.008 0\n 5 0.5 0.01 0\n", {},
+                                r"line [56], column 'alpha': not increasing"),
+    ("time_history", "empty"): ("t.csv", "", TH, "empty file"),
+    ("time_history", "missing column"): ("t.csv", "time_s,alpha_deg,cn\n0,5,0.5\n0.1,6,0.6\n0.2,7,0.7\n", TH,
+                                         r"line 1 \(header\): missing column 'cl' or columns 'cn' and 'ct'"),
+    ("time_history", "nan"): ("t.csv", "time_s,alpha_deg,cl\n0,5,0.5\n0.1,nan,0.6\n0.2,7,0.7\n", TH,
+                              r"line 3, column 'alpha_deg'.*not finite"),
+    ("time_history", "radians"): ("t.csv", "time_s,alpha_deg,cl\n0,0.1,0.5\n0.1,0.2,0.6\n0.2,0.3,0.7\n", TH,
+                                  r"column 'alpha_deg' \(lines 2-4\).*radians"),
+    ("time_history", "non-monotone"): ("t.csv", "phase_rad,alpha_deg,cl\n0,5,0.5\n0.2,6,0.6\n0.1,7,0.7\n",
+                                       {**TH, "frequency_hz": 1.0}, r"line 4, column 'phase_rad': not increasing"),
+    ("openfoam", "empty"): ("coefficient.dat", "", {**TH, "alpha_deg": []}, "empty file"),
+    ("openfoam", "missing column"): ("coefficient.dat", "# Time Cd CmPitch\n0.1 0.1 0\n0.2 0.1 0\n",
+                                     {**TH, "alpha_deg": [5, 6]}, r"line 1 \(header\): missing column.*'cl'"),
+    ("openfoam", "nan"): ("coefficient.dat", FOAM + "0.1 0.1 0.5 0\n0.2 0.1 nan 0\n0.3 0.1 0.5 0\n",
+                          {**TH, "alpha_deg": [5, 6, 7]}, r"line 3, column 'cl'.*not finite"),
+    ("openfoam", "nan alpha"): ("coefficient.dat", FOAM + FOAM_ROWS, {**TH, "alpha_deg": [5, float("nan"), 7]},
+                                r"line 3, column 'alpha_deg'.*not finite"),
+    ("openfoam", "radians"): ("coefficient.dat", FOAM + FOAM_ROWS, {**TH, "alpha_deg": [0.1, 0.2, 0.3]},
+                              r"column 'alpha_deg' \(lines 2-4\).*radians"),
+    ("openfoam", "non-monotone"): ("coefficient.dat", FOAM + "0.1 0.1 0.5 0\n0.3 0.1 0.5 0\n0.2 0.1 0.5 0\n",
+                                   {**TH, "alpha_deg": [5, 6, 7]}, r"line 4, column 'time': not increasing"),
+    ("glasgow", "empty"): ("glasgow_naca0012_11012332.csv", "\n", {}, "empty file"),
+    ("glasgow", "missing column"): ("glasgow_naca0012_11012332.csv",
+                                    _glasgow_text(lambda ls: [",".join(l.split(",")[:3]) for l in ls]), {},
+                                    r"line 1 \(header\): missing column 'cl' or columns 'cn' and 'ct'"),
+    ("glasgow", "nan"): ("glasgow_naca0012_11012332.csv", _glasgow_text(lambda ls: _set_field(ls, 11, 2, "nan")), {},
+                         r"line 11, column 'cn'.*not finite"),
+    ("glasgow", "radians"): ("glasgow_naca0012_11012332.csv", _glasgow_text(
+        lambda ls: ls[:1] + [",".join([l.split(",")[0], f"{float(l.split(',')[1]) / 57.3:.5f}"] + l.split(",")[2:])
+                             for l in ls[1:]]), {}, r"column 'alpha_deg' \(lines 2-129\).*radians"),
+    ("glasgow", "non-monotone"): ("glasgow_naca0012_11012332.csv", _glasgow_text(lambda ls: _swap(ls, 6, 7)), {},
+                                  r"line 7, column 'phase_rad': not increasing"),
+}
+READERS = {"csv_polar": read_polar_csv, "aerodyn": read_aerodyn_polar, "xfoil": read_xfoil_polar,
+           "time_history": read_time_history_csv, "openfoam": read_openfoam_force_coefficients,
+           "glasgow": read_glasgow_run}
+
+
+@pytest.mark.parametrize("reader, kind", sorted(BAD_INPUTS), ids=lambda v: str(v).replace(" ", "_"))
+def test_every_reader_rejects_every_kind_of_bad_input(tmp_path, reader, kind):
+    name, text, options, match = BAD_INPUTS[(reader, kind)]
+    path = write(tmp_path, name, text)
+    with pytest.raises(DataFormatError, match=match) as error:
+        READERS[reader](path, **options)
+    assert str(path) in str(error.value)
+
+
+def test_each_kind_is_covered_for_each_reader():
+    kinds = {"empty", "missing column", "nan", "radians", "non-monotone"}
+    for reader in READERS:
+        assert kinds <= {kind for r, kind in BAD_INPUTS if r == reader}, reader
+
+
+def test_unknown_glasgow_run_and_bad_metadata(tmp_path):
+    path = write(tmp_path, "glasgow_naca0012_99999999.csv", _glasgow_text(lambda ls: ls))
+    with pytest.raises(ValueError, match="run 99999999 is not in the Glasgow run index"):
+        read_glasgow_run(path)
+    with pytest.raises(ValueError, match="semichord and airspeed must be > 0"):
+        read_time_history_csv(write(tmp_path, "t.csv", "time_s,alpha_deg,cl\n0,5,0.5\n0.1,6,0.6\n0.2,7,0.7\n"),
+                              semichord=0.1, airspeed=-10.0)
