@@ -11,7 +11,9 @@ def test_identify_cli(tmp_path):
         assert (tmp_path / name).is_file(), name
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert set(summary["rms"]) == {"lift", "drag", "moment"} and set(summary["max_error"]) == set(summary["rms"])
-    AerofoilParameters.load_json(tmp_path / "aerofoil.json")
+    assert summary["success"] and summary["rms"]["lift"] <= 0.07 and summary["rms"]["moment"] <= 0.05
+    params = AerofoilParameters.load_json(tmp_path / "aerofoil.json")
+    assert params == AerofoilParameters.from_dict(summary["parameters"])
 
 
 def test_identify_transient_cli(tmp_path):
@@ -23,4 +25,39 @@ def test_identify_transient_cli(tmp_path):
         assert (tmp_path / name).is_file(), name
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["t1"] > 0 and summary["t2"] >= 0 and len(summary["t1_interval_95"]) == 2
+    for name in ("t1", "t2"):
+        low, high = summary[f"{name}_interval_95"]
+        assert low < summary[name] < high
+    assert [r["role"] for r in summary["records"]] == ["fit", "fit", "validation"]
+    assert len(summary["error_vs_k"]) == 3 and all(e["k"] > 0 for e in summary["error_vs_k"])
+    fitted = AerofoilParameters.load_json(tmp_path / "aerofoil.json")
+    assert (fitted.t1, fitted.t2) == (summary["t1"], summary["t2"])
     assert set(summary["rms"]) == {"glasgow_naca0012_11012332", "glasgow_naca0012_11012702", "glasgow_naca0012_11012672"}
+
+
+def test_identify_cli_reports_ipopt_failure(tmp_path, capsys):
+    (tmp_path / "aerofoil.json").write_text("{}")  # stale file of an earlier run
+    assert main(["identify", "--out", str(tmp_path), "--quiet", "--max-iter", "1"]) == 1
+    error = capsys.readouterr().err
+    assert "gkflight identify: error:" in error and "Maximum_Iterations_Exceeded" in error
+    assert not (tmp_path / "aerofoil.json").exists()  # no unconverged parameter file
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["success"] is False and summary["status"] == "Maximum_Iterations_Exceeded"
+
+
+def test_identify_transient_cli_reports_ipopt_failure(tmp_path, capsys):
+    args = ["identify-transient", "--out", str(tmp_path), "--quiet", "--records",
+            "cases/data/transient/glasgow_naca0012_11012702.csv", "--validate", "--aerofoil",
+            "cases/aerofoils/naca0012.json", "--max-iter", "1"]
+    assert main(args) == 1
+    error = capsys.readouterr().err
+    assert "gkflight identify-transient: error:" in error and "Maximum_Iterations_Exceeded" in error
+    assert not (tmp_path / "aerofoil.json").exists()
+    assert json.loads((tmp_path / "summary.json").read_text())["success"] is False
+
+
+def test_identify_cli_reports_bad_polar(tmp_path, capsys):
+    bad = tmp_path / "polar.csv"
+    bad.write_text("alpha_deg,cl,cd\n0,0,0.01\n10,nan,0.02\n20,1,0.1\n")
+    assert main(["identify", "--out", str(tmp_path / "o"), "--quiet", "--polar", str(bad)]) == 1
+    assert f"{bad}: line 3, column 'cl'" in capsys.readouterr().err

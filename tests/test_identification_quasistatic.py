@@ -28,13 +28,20 @@ def scaled(params, factor):
     return params.replace(w_plus=factor * params.w_plus, w_minus=factor * params.w_minus, **shapes)
 
 
-def test_recovery_from_start_30_percent_off():
-    fit = fit_quasistatic(synthetic_polar(TRUTH), initial=scaled(TRUTH, 1.3), smoothing_deg=0.5)
+@pytest.mark.parametrize("factor", [0.7, 1.3])
+def test_recovery_from_start_30_percent_off(factor):
+    """360-deg grid, 2% noise, every parameter of the start 30% off the truth."""
+    fit = fit_quasistatic(synthetic_polar(TRUTH), initial=scaled(TRUTH, factor), smoothing_deg=0.5)
     assert fit.success, fit.message
     p = fit.parameters
-    assert p.lift.E == pytest.approx(TRUTH.lift.E, rel=0.02)
-    assert p.lift.G == pytest.approx(TRUTH.lift.G, rel=0.02)
-    assert p.moment.G == pytest.approx(TRUTH.moment.G, rel=0.02)
+    scale = abs(TRUTH.lift.E)
+    for name in ("lift", "drag", "moment"):
+        for slope in ("E", "G"):  # attached slopes, leading and trailing edge
+            true, found = getattr(TRUTH.shape(name), slope), getattr(p.shape(name), slope)
+            if true != 0:
+                assert found == pytest.approx(true, rel=0.02), (name, slope)
+            else:  # a zero slope: within 2% of the lift-curve slope
+                assert abs(found) <= 0.02 * scale, (name, slope, found)
     assert p.w_plus == pytest.approx(TRUTH.w_plus, rel=0.05)
     assert p.w_minus == pytest.approx(TRUTH.w_minus, rel=0.05)
 
@@ -45,6 +52,15 @@ def test_critzos_polar_accuracy_with_one_p0():
     assert fit.success, fit.message
     assert set(fit.coefficients) == {"lift", "drag", "moment"}
     assert fit.rms["lift"] <= 0.07 and fit.rms["drag"] <= 0.05 and fit.rms["moment"] <= 0.05, fit.rms
+    # the reported errors are those of the exact model (smoothing 0) over all 113 points
+    exact = quasistatic_coefficients(polar.alpha, fit.parameters.replace(smoothing_deg=0.0))
+    for name, model, data in zip(("lift", "drag", "moment"), exact, (polar.cl, polar.cd, polar.cm)):
+        assert fit.rms[name] == pytest.approx(np.sqrt(np.mean((model - data) ** 2)), rel=1e-12)
+        assert fit.max_error[name] == pytest.approx(np.max(np.abs(model - data)), rel=1e-12)
+    assert np.degrees(polar.alpha.min()) == pytest.approx(-180) and np.degrees(polar.alpha.max()) == pytest.approx(180)
+    # the best of the accepted starts is returned
+    accepted = [s["objective"] for s in fit.starts if s["status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")]
+    assert len(fit.starts) >= 3 and fit.objective == min(accepted)
     assert fit.parameters.lift.E == pytest.approx(2 * math.pi, rel=0.15)  # thin-aerofoil slope
     # direct p: the attached region is near p = 1, deep stall near p = 0
     direct = direct_p(polar, fit.parameters)["lift"]

@@ -4,7 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from dynamics.aerofoil import p0, p_update, thin_symmetric_section
+from dynamics.aerofoil import AerofoilParameters, coefficients, mixed, p0, p_update, thin_symmetric_section
+from dynamics.pitching import simulate_lag
 from identification.data import TimeHistory, read_glasgow_run
 from identification.transient import SectionModel, fit_delays, identify_delays
 
@@ -35,13 +36,25 @@ def synthetic_record(k, params, noise=0.02, seed=0, substeps=8, samples=128):
                        source=f"synthetic_k{k}")
 
 
-def test_recovery_of_delays_from_start_30_percent_off():
+@pytest.mark.parametrize("start", [(0.7, 1.3), (1.3, 0.7)])
+def test_recovery_of_delays_from_start_30_percent_off(start):
     records = [synthetic_record(k, SECTION, seed=i) for i, k in enumerate((0.05, 0.1, 0.15))]
-    fit = fit_delays(records, SectionModel(SECTION), initial=(0.7 * SECTION.t1, 1.3 * SECTION.t2))
+    fit = fit_delays(records, SectionModel(SECTION), initial=(start[0] * SECTION.t1, start[1] * SECTION.t2))
     assert fit.success, fit.message
     assert fit.t1 == pytest.approx(SECTION.t1, rel=0.05)
     assert fit.t2 == pytest.approx(SECTION.t2, rel=0.05)
     assert fit.t1_interval[0] < fit.t1 < fit.t1_interval[1]
+    assert fit.t2_interval[0] < fit.t2 < fit.t2_interval[1]
+
+
+def test_validation_records_are_only_scored():
+    records = [synthetic_record(0.1, SECTION, seed=1)]
+    other = synthetic_record(0.15, SECTION.replace(t1=8.0, t2=0.5), seed=2)  # very different delays
+    alone = fit_delays(records, SectionModel(SECTION))
+    with_validation = fit_delays(records, SectionModel(SECTION), validation=[other])
+    assert (with_validation.t1, with_validation.t2) == (alone.t1, alone.t2)
+    assert [s.role for s in with_validation.scores] == ["fit", "validation"]
+    assert with_validation.scores[1].source == "synthetic_k0.15" and with_validation.scores[1].rms_gk > 0.05
 
 
 def glasgow(run):
@@ -53,19 +66,49 @@ def deep_stall_records():
     return [glasgow(run) for run in (11012332, 11012432, 11012702, 11012802)]
 
 
+def _independent_scores(record, params, quasistatic_params, direct):
+    """RMS of the GK and quasistatic normal force along a periodic record, computed here with
+    dynamics.pitching.simulate_lag (one mapaccum call) instead of identification.transient."""
+    n = len(record)
+    spectrum = np.fft.rfft(record.alpha)
+    spectrum[5:] = 0.0  # 4 harmonics
+    rate = np.fft.irfft(1j * np.arange(spectrum.size) * 2 * math.pi * record.frequency_hz * spectrum, n)
+    alpha_mid = 0.5 * (record.alpha + np.roll(record.alpha, -1))
+    rate_mid = 0.5 * (rate + np.roll(rate, -1))
+    time = np.arange(2 * n + 1) / (n * record.frequency_hz)
+    p = simulate_lag(params, time, np.tile(alpha_mid, 2), np.tile(rate_mid, 2), record.airspeed, record.semichord,
+                     p_initial=float(p0(record.alpha[0], params)))[n:2 * n]  # the second cycle
+
+    def normal_force(parameters, p_values):
+        if direct:
+            return mixed(record.alpha, p_values, parameters.lift, parameters)
+        cl, cd, _ = coefficients(record.alpha, p_values, parameters)
+        return cl * np.cos(record.alpha) + cd * np.sin(record.alpha)
+
+    measured = record.cn
+    gk = normal_force(params, p)
+    quasistatic = normal_force(quasistatic_params, p0(record.alpha, quasistatic_params))
+    return np.sqrt(np.mean((gk - measured) ** 2)), np.sqrt(np.mean((quasistatic - measured) ** 2))
+
+
 @pytest.mark.parametrize("aerofoil_json", [None, "cases/aerofoils/naca0012.json"])
 def test_glasgow_deep_stall_gk_beats_quasistatic(deep_stall_records, aerofoil_json):
-    from dynamics.aerofoil import AerofoilParameters
-
     aerofoil = AerofoilParameters.load_json(aerofoil_json) if aerofoil_json else None
     fit = identify_delays(deep_stall_records, validation=[glasgow(11012692)], aerofoil=aerofoil)
     assert fit.success, fit.message
     for value, interval in ((fit.t1, fit.t1_interval), (fit.t2, fit.t2_interval)):
         assert 0 < value < 1e3 and np.all(np.isfinite(interval)) and interval[0] < value < interval[1]
-    for score in fit.scores:
-        if score.role == "fit" and score.reduced_frequency >= 0.045:
-            assert score.rms_gk <= 0.7 * score.rms_quasistatic, score
-    assert [s.role for s in fit.scores].count("validation") == 1
+    assert [s.role for s in fit.scores] == ["fit"] * 4 + ["validation"]
+    checked = 0
+    for record, score in zip(deep_stall_records, fit.scores):
+        rms_gk, rms_quasistatic = _independent_scores(record, fit.parameters, fit.quasistatic_model.parameters,
+                                                      fit.model.direct)
+        assert score.rms_gk == pytest.approx(rms_gk, rel=1e-9) and score.rms_quasistatic == pytest.approx(
+            rms_quasistatic, rel=1e-9), score
+        if record.reduced_frequency >= 0.045:  # k = 0.050 (printed 0.0497), 0.100, 0.151
+            assert rms_gk <= 0.7 * rms_quasistatic, score  # at least 30% lower
+            checked += 1
+    assert checked == 3
 
 
 def test_ipopt_failure_is_reported(deep_stall_records):

@@ -7,7 +7,8 @@ Writes ``aerofoil.json`` (loadable by ``AerofoilParameters.load_json``), ``summa
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -100,6 +101,8 @@ def identify(polar_files=DEFAULT_POLARS, out_dir="identify_out", *, mirror_symme
     """Fit the quasistatic model to ``polar_files`` and write the outputs into ``out_dir``.
 
     ``clip_p0`` fits the model with p0 clipped to [0, 1] (no step at +-90 deg, see docs/model.md).
+    If IPOPT fails (``result.fit.success`` False, ``result.fit.message`` names the status),
+    ``aerofoil.json`` is not written; ``summary.json`` and the figures are, for diagnosis.
     """
     polar_files = [Path(f) for f in polar_files]
     polar = combine_polars(read_polar(f, mirror_symmetric=mirror_symmetric) for f in polar_files)
@@ -108,8 +111,14 @@ def identify(polar_files=DEFAULT_POLARS, out_dir="identify_out", *, mirror_symme
                           name=name or polar_files[0].stem,
                           description=f"quasistatic GK fit to {', '.join(f.name for f in polar_files)}")
     out = prepare_output(out_dir)
-    files = {"aerofoil": fit.parameters.save_json(out / "aerofoil.json"),
-             "summary": write_json(out / "summary.json", {"polars": [str(f) for f in polar_files], **fit.summary()})}
+    files = {"summary": write_json(out / "summary.json", {"polars": [str(f) for f in polar_files], **fit.summary()})}
+    # a parameter file that every other command accepts is written only for a converged fit;
+    # after an IPOPT failure the (unconverged) parameters are in summary.json only
+    stale = out / "aerofoil.json"
+    if fit.success:
+        files["aerofoil"] = fit.parameters.save_json(stale)
+    elif stale.exists():
+        stale.unlink()  # from an earlier run: it does not belong to this summary
     model = dict(zip(COEFFICIENT_NAMES, quasistatic_coefficients(polar.alpha, fit.parameters.replace(smoothing_deg=0))))
     columns = [polar.alpha_deg] + [v for n in fit.coefficients for v in (polar.coefficients()[n], model[n])]
     header = "alpha_deg," + ",".join(f"{SYMBOLS[n][-2:].replace('_', 'c')}_{kind}" for n in fit.coefficients
@@ -139,6 +148,11 @@ def run(args) -> int:
     result = identify(args.polar, args.out, mirror_symmetric=args.mirror, smoothing_deg=args.smoothing_deg,
                       max_iter=args.max_iter, verbose=not args.quiet, clip_p0=args.clip_p0)
     fit = result.fit
-    print(f"identify: {fit.message}; rms " + ", ".join(f"{k} {v:.4f}" for k, v in fit.rms.items())
-          + f"; w_plus {fit.parameters.w_plus:.3f}, w_minus {fit.parameters.w_minus:.3f}; wrote {args.out}")
-    return 0 if fit.success else 1
+    if not fit.success:
+        print(f"gkflight identify: error: {fit.message} (no aerofoil.json written; see {args.out}/summary.json)",
+              file=sys.stderr)
+        return 1
+    if not args.quiet:
+        print(f"identify: {fit.message}; rms " + ", ".join(f"{k} {v:.4f}" for k, v in fit.rms.items())
+              + f"; w_plus {fit.parameters.w_plus:.3f}, w_minus {fit.parameters.w_minus:.3f}; wrote {args.out}")
+    return 0

@@ -7,6 +7,7 @@ quasistatic curve; Figs 3.5-3.8) and ``error_vs_k.png``.
 """
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -87,21 +88,29 @@ def plot_error_vs_k(fit: TransientFit):
 
 def identify_transient(record_files=DEFAULT_RECORDS, out_dir="identify_transient_out", *, validation_files=(),
                        aerofoil_file=None, target: str = "normal", joint: bool = True, verbose: bool = True,
-                       figures: bool = True) -> IdentifyTransientResult:
-    """Fit t1, t2 to ``record_files`` (scores ``validation_files``) and write the outputs."""
+                       figures: bool = True, max_iter: int = 200) -> IdentifyTransientResult:
+    """Fit t1, t2 to ``record_files`` (scores ``validation_files``) and write the outputs.
+
+    If IPOPT fails (``result.fit.success`` False, ``result.fit.message`` names the status),
+    ``aerofoil.json`` is not written; ``summary.json`` and the figures are, for diagnosis.
+    """
     records = tuple(read_record(f) for f in record_files)
     validation = tuple(read_record(f) for f in validation_files)
     aerofoil = AerofoilParameters.load_json(aerofoil_file) if aerofoil_file else None
     fit = identify_delays(records, validation=validation, aerofoil=aerofoil, target=target, joint=joint,
-                          verbose=verbose)
+                          verbose=verbose, max_iter=max_iter)
     out = prepare_output(out_dir)
     summary = {"records": [str(f) for f in record_files], "validation": [str(f) for f in validation_files],
                "aerofoil": str(aerofoil_file) if aerofoil_file else None, **fit.summary(),
                "section_parameters": fit.parameters.to_dict()}
     summary["error_vs_k"] = [{"k": s.reduced_frequency, "role": s.role, "rms_gk": s.rms_gk,
                               "rms_quasistatic": s.rms_quasistatic} for s in fit.scores]
-    files = {"summary": write_json(out / "summary.json", summary),
-             "aerofoil": fit.parameters.save_json(out / "aerofoil.json")}
+    files = {"summary": write_json(out / "summary.json", summary)}
+    stale = out / "aerofoil.json"  # only a converged fit gives a parameter file
+    if fit.success:
+        files["aerofoil"] = fit.parameters.save_json(stale)
+    elif stale.exists():
+        stale.unlink()
     rows = []
     for role, group in (("fit", records), ("validation", validation)):
         for i, record in enumerate(group):
@@ -131,17 +140,23 @@ def add_arguments(parser) -> None:
                         help="coefficient compared with the data")
     parser.add_argument("--no-joint", action="store_true",
                         help="keep the re-identified section fixed (fit t1, t2 only)")
+    parser.add_argument("--max-iter", type=int, default=200, help="IPOPT iteration limit of the delay fit")
 
 
 def run(args) -> int:
     result = identify_transient(args.records, args.out, validation_files=args.validate or (),
                                 aerofoil_file=args.aerofoil, target=args.target, joint=not args.no_joint,
-                                verbose=not args.quiet)
+                                verbose=not args.quiet, max_iter=args.max_iter)
     fit = result.fit
-    print(f"identify-transient: {fit.message}; t1 = {fit.t1:.3f} [{fit.t1_interval[0]:.3f}, {fit.t1_interval[1]:.3f}], "
-          f"t2 = {fit.t2:.3f} [{fit.t2_interval[0]:.3f}, {fit.t2_interval[1]:.3f}] (95%)")
-    for s in fit.scores:
-        print(f"  {s.name} ({s.role}, k {s.reduced_frequency:.3f}): rms GK {s.rms_gk:.4f}, "
-              f"quasistatic {s.rms_quasistatic:.4f} ({100 * s.improvement:.0f}% lower)")
-    print(f"wrote {args.out}")
-    return 0 if fit.success else 1
+    if not fit.success:
+        print(f"gkflight identify-transient: error: {fit.message} (no aerofoil.json written; see "
+              f"{args.out}/summary.json)", file=sys.stderr)
+        return 1
+    if not args.quiet:
+        print(f"identify-transient: {fit.message}; t1 = {fit.t1:.3f} [{fit.t1_interval[0]:.3f}, "
+              f"{fit.t1_interval[1]:.3f}], t2 = {fit.t2:.3f} [{fit.t2_interval[0]:.3f}, {fit.t2_interval[1]:.3f}] (95%)")
+        for s in fit.scores:
+            print(f"  {s.name} ({s.role}, k {s.reduced_frequency:.3f}): rms GK {s.rms_gk:.4f}, "
+                  f"quasistatic {s.rms_quasistatic:.4f} ({100 * s.improvement:.0f}% lower)")
+        print(f"wrote {args.out}")
+    return 0

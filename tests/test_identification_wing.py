@@ -1,0 +1,46 @@
+"""The wing case: the shipped NACA 0012 parameter files are what cases/wing_aerofoil.py identifies."""
+import json
+
+import numpy as np
+import pytest
+
+from cases import paths
+from cases.wing_aerofoil import POLAR, regenerate_wing_aerofoils
+from dynamics.aerofoil import AerofoilParameters
+from identification.data import read_polar_csv
+from identification.quasistatic import error_statistics
+
+IDENTIFIED = AerofoilParameters.load_json(paths.IDENTIFIED_AEROFOIL)
+SEED_DELAYS = AerofoilParameters.load_json(paths.DEFAULT_AEROFOIL)
+
+
+def test_both_parameter_sets_share_the_identified_shape():
+    assert paths.DEFAULT_AEROFOIL.name == "naca0012_seed_delays.json"  # the set the aircraft flies
+    assert (SEED_DELAYS.t1, SEED_DELAYS.t2) == (1.0, 3.0)
+    assert IDENTIFIED.t1 > 0 and IDENTIFIED.t2 > 0 and (IDENTIFIED.t1, IDENTIFIED.t2) != (1.0, 3.0)
+    assert SEED_DELAYS.replace(t1=IDENTIFIED.t1, t2=IDENTIFIED.t2, name=IDENTIFIED.name,
+                               description=IDENTIFIED.description) == IDENTIFIED
+    assert IDENTIFIED.clip_p0  # docs/identification.md: the clipped fit flies
+
+
+@pytest.mark.parametrize("smoothing_deg", [None, 0.0])
+def test_shipped_section_meets_the_critzos_accuracy(smoothing_deg):
+    params = IDENTIFIED if smoothing_deg is None else IDENTIFIED.replace(smoothing_deg=smoothing_deg)
+    rms, _ = error_statistics(params, read_polar_csv(POLAR))
+    assert rms["lift"] <= 0.07 and rms["drag"] <= 0.05 and rms["moment"] <= 0.05, rms
+
+
+def test_regeneration_reproduces_the_shipped_files(tmp_path):
+    quasistatic, transient, written = regenerate_wing_aerofoils(tmp_path)
+    assert quasistatic.success and transient.success
+    for path in written:
+        new, shipped = json.loads(path.read_text()), json.loads((paths.AEROFOIL_DIR / path.name).read_text())
+        assert set(new) == set(shipped)
+        for key, value in shipped.items():
+            if isinstance(value, dict):
+                np.testing.assert_allclose([new[key][c] for c in "ABCDEFGH"], [value[c] for c in "ABCDEFGH"],
+                                           rtol=1e-6, atol=1e-8, err_msg=f"{path.name}: {key}")
+            elif isinstance(value, float):
+                assert new[key] == pytest.approx(value, rel=1e-6, abs=1e-8), (path.name, key)
+            elif key != "description":
+                assert new[key] == value, (path.name, key)
