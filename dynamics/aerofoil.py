@@ -24,7 +24,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import casadi as ca
@@ -235,7 +235,7 @@ def _atan_deg(x, op):
     return op.atan(x) * (180.0 / math.pi)
 
 
-def _has_symbolic_entries(params: AerofoilParameters) -> bool:
+def has_symbolic_entries(params: AerofoilParameters) -> bool:
     """True if any model parameter is a CasADi expression (identification builds them so)."""
     return is_symbolic(params.w_plus, params.w_minus, params.t1, params.t2) or any(
         is_symbolic(*params.shape(name).as_tuple()) for name in COEFFICIENT_NAMES)
@@ -247,7 +247,7 @@ class _Angle:
     def __init__(self, alpha, params: AerofoilParameters):
         if not is_symbolic(alpha):
             check_finite_angles(alpha)
-            if _has_symbolic_entries(params):
+            if has_symbolic_entries(params):
                 alpha = ca.DM(alpha)  # symbolic parameters: build CasADi expressions throughout
         self.alpha = wrap_angle(alpha)
         self.op = ops_for(self.alpha)

@@ -1,15 +1,18 @@
 """Identification of the GK delays t1, t2 (semichord units) from force time histories.
 
 Along each measured alpha(t_n) the lag is rolled out with the exact discrete update of
-:func:`dynamics.aerofoil.p_update` (frozen inputs over each sample step h):
+:func:`dynamics.aerofoil.p_update`, inputs frozen at the interval midpoints (second order):
 
-    p_{n+1} = p0(alpha_n - tau2 alpha_dot_n) + (p_n - p0(.)) exp(-h / tau1),
+    p_{n+1} = p0* + (p_n - p0*) exp(-h / tau1),   p0* = p0(alpha_{n+1/2} - tau2 alpha_dot_{n+1/2}),
     tau1 = t1 b / U,  tau2 = t2 b / U,
 
 with alpha_dot from a periodic Fourier fit of the measured alpha (periodic records) or
 finite differences.  A periodic record (one cycle) is rolled out over ``cycles`` repetitions
-from p = p0(alpha_0) and the last cycle is scored; exp(-T/tau1) ~ exp(-2 pi / (k t1)) makes
-that periodic to machine precision.  The rollout is built symbolically once (CasADi SX) and
+from p = p0(alpha_0) and the last cycle is scored.  The start-up transient decays by
+exp(-T/tau1) = exp(-2 pi / (k t1)) per cycle: negligible at k = 0.01, but about 4e-3 at
+k = 0.15 with t1 ~ 7.4, where cycles = 2 (default) leaves a small residual transient in the
+scored cycle (3 or more cycles move the Glasgow t1 by 0.1% and t2 by 0.01%, well inside the
+intervals).  The rollout is built symbolically once (CasADi SX) and
 
     min_{t1, t2}  sum_records sum_n (C(alpha_n, p_n) - C_n)^2
 
@@ -27,13 +30,14 @@ records stay below 90 deg).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
-from dynamics.aerofoil import (AerofoilParameters, CoefficientShape, coefficients, mixed, p0, p_update,
-                               thin_symmetric_section)
+from dynamics.aerofoil import (AerofoilParameters, CoefficientShape, coefficients, has_symbolic_entries, mixed, p0,
+                               p_update, thin_symmetric_section)
+from dynamics.backend import ops_for
 from identification.data import TimeHistory
 from identification.quasistatic import ACCEPTED_STATUSES, ipopt_options
 
@@ -68,8 +72,8 @@ class SectionModel:
         cl, cd, _ = coefficients(alpha, p, params)
         if self.target == "lift":
             return cl
-        op_cos, op_sin = (ca.cos, ca.sin) if isinstance(alpha, (ca.SX, ca.MX, ca.DM)) else (np.cos, np.sin)
-        return cl * op_cos(alpha) + cd * op_sin(alpha)
+        op = ops_for(alpha)
+        return cl * op.cos(alpha) + cd * op.sin(alpha)  # cn = cl cos a + cd sin a
 
 
 def measured_target(record: TimeHistory, target: str) -> np.ndarray:
@@ -116,7 +120,7 @@ def _steps(record: TimeHistory, cycles: int):
 def rollout(record: TimeHistory, model: SectionModel, params: AerofoilParameters, cycles: int = 2):
     """(p, C) at each sample of ``record``, numeric or symbolic in ``params``."""
     alpha, rate, h, scored = _steps(record, cycles)
-    symbolic = any(isinstance(v, ca.SX) for v in (params.t1, params.t2, params.w_plus, params.lift.E))
+    symbolic = has_symbolic_entries(params)
     if symbolic:  # the model dispatches on alpha: CasADi operations need CasADi inputs
         alpha, rate = [ca.DM(v) for v in alpha], [ca.DM(v) for v in rate]
     p = p0(record.alpha[0] if not symbolic else ca.DM(record.alpha[0]), params)

@@ -1,6 +1,4 @@
 """Prescribed pitching: GK loops against an independent ODE integration and the quasistatic limit."""
-import math
-
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp

@@ -24,6 +24,7 @@ HELP = "identify quasistatic GK parameters (A..H, w_plus, w_minus) from polar fi
 DATA_DIR = Path(__file__).resolve().parent.parent / "data"
 DEFAULT_POLARS = (DATA_DIR / "quasistatic" / "naca0012_critzos_tn3361.csv",)
 SYMBOLS = {"lift": "c_l", "drag": "c_d", "moment": "c_m"}
+CSV_NAMES = {"lift": "cl", "drag": "cd", "moment": "cm"}
 
 
 @dataclass(frozen=True)
@@ -121,7 +122,7 @@ def identify(polar_files=DEFAULT_POLARS, out_dir="identify_out", *, mirror_symme
         stale.unlink()  # from an earlier run: it does not belong to this summary
     model = dict(zip(COEFFICIENT_NAMES, quasistatic_coefficients(polar.alpha, fit.parameters.replace(smoothing_deg=0))))
     columns = [polar.alpha_deg] + [v for n in fit.coefficients for v in (polar.coefficients()[n], model[n])]
-    header = "alpha_deg," + ",".join(f"{SYMBOLS[n][-2:].replace('_', 'c')}_{kind}" for n in fit.coefficients
+    header = "alpha_deg," + ",".join(f"{CSV_NAMES[n]}_{kind}" for n in fit.coefficients
                                      for kind in ("data", "model"))
     files["arrays"] = out / "polar_fit.csv"
     np.savetxt(files["arrays"], np.column_stack(columns), delimiter=",", header=header, comments="", fmt="%.6g")

@@ -6,7 +6,6 @@ components with their quasistatic mix.
 """
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
 
@@ -15,6 +14,7 @@ import numpy as np
 from dynamics.aerofoil import (COEFFICIENT_NAMES, AerofoilParameters, attached, p0,
                                quasistatic_coefficients, separated)
 from dynamics.pitching import PitchingHistory, PitchingMotion, cycles_to_periodic, loop_area, simulate_pitching
+from dynamics.validity import VALIDITY_LIMIT_K  # k <= 0.70, Pons and Cirak Sec. 3.2.5
 
 from ..paths import load_aerofoil
 from ._output import prepare_output, save_figure, use_headless_backend, write_json
@@ -23,7 +23,6 @@ COMMAND = "loops"
 HELP = "GK dynamic-stall loops of a pitching aerofoil at k = 0.175, 0.35, 0.70, 1.40"
 
 SEED_REDUCED_FREQUENCIES = (0.175, 0.35, 0.70, 1.40)
-VALIDITY_LIMIT_K = 0.70  # Pons and Cirak Sec. 3.2.5
 
 
 @dataclass(frozen=True)
