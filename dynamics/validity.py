@@ -33,13 +33,17 @@ class ReducedFrequencySpectrum:
         return float(energy[k[1:] > self.limit_k].sum() / total) if total > 0 else 0.0
 
     def k_containing(self, fraction: float = 0.99, conservative: bool = True) -> float:
-        """Smallest k below which ``fraction`` of the non-mean spectral energy lies."""
+        """Smallest k below which ``fraction`` (0 < fraction <= 1) of the non-mean spectral energy lies."""
+        if not 0 < fraction <= 1:
+            raise ValueError(f"fraction must be in (0, 1], got {fraction!r}")
         k = self.k_conservative if conservative else self.k_optimistic
         energy = self.amplitude[1:] ** 2
         if energy.sum() == 0:
             return 0.0
         cumulative = np.cumsum(energy) / energy.sum()
-        return float(k[1:][np.searchsorted(cumulative, fraction)])
+        # the last entry may round to just below 1: fraction = 1 is the highest frequency
+        index = min(int(np.searchsorted(cumulative, fraction)), cumulative.size - 1)
+        return float(k[1:][index])
 
     def is_valid(self, fraction: float = 0.99) -> bool:
         """True if ``fraction`` of the spectral energy lies below the limit (conservative k)."""
@@ -54,12 +58,17 @@ def reduced_frequency_spectrum(time, alpha, airspeed, semichord: float,
     gain), so a sinusoid of amplitude a at omega_0 shows as a peak of about a at omega_0.
     """
     time = np.asarray(time, dtype=float)
-    alpha = np.unwrap(np.asarray(alpha, dtype=float))
-    airspeed = np.broadcast_to(np.asarray(airspeed, dtype=float), time.shape)
+    alpha = np.asarray(alpha, dtype=float)
     if time.ndim != 1 or time.size < 8 or alpha.shape != time.shape:
-        raise ValueError("time and alpha must be 1-D arrays of equal length >= 8")
+        raise ValueError(f"time and alpha must be 1-D arrays of equal length >= 8, got shapes {time.shape} "
+                         f"and {alpha.shape}")
+    airspeed = np.asarray(airspeed, dtype=float)
+    if airspeed.shape not in ((), time.shape):
+        raise ValueError(f"airspeed must be a scalar or one value per sample, got shape {airspeed.shape}")
+    airspeed = np.broadcast_to(airspeed, time.shape)
     if not (np.all(np.isfinite(alpha)) and np.all(np.isfinite(airspeed))):
         raise ValueError("alpha and airspeed must be finite")
+    alpha = np.unwrap(alpha)  # a history through +-180 deg is continuous
     step = np.diff(time)
     if np.any(step <= 0) or np.ptp(step) > 1e-6 * step.mean():
         raise ValueError("time must be uniformly spaced and increasing")
