@@ -384,19 +384,19 @@ def check_health(health, tol: float = 1e-8, first_step: int = 0) -> None:
     if health.shape[0] != 2:
         health = health.T
     residual_norm, phi_norm = health
-    bad_phi = ~(phi_norm < 1.0)
-    bad_res = ~(residual_norm <= tol)
-    if bad_phi.any() or bad_res.any():
-        k = int(np.argmax(bad_phi | bad_res))
-        step = first_step + k
-        if bad_phi[k] or not np.isfinite(residual_norm[k]):
-            raise RuntimeError(
-                f"variational step {step} (t_{step} -> t_{step + 1}): quaternion increment "
-                f"|phi| = {phi_norm[k]:.3g} reached 1 or the solve returned NaN; "
-                "reduce the step size h")
-        raise RuntimeError(
-            f"variational step {step} (t_{step} -> t_{step + 1}): Newton did not converge "
-            f"(max |DEL residual| = {residual_norm[k]:.3g} > {tol:.1g}); reduce the step size h")
+    bad = ~(phi_norm < 1.0) | ~(residual_norm <= tol)
+    if not bad.any():
+        return
+    k = int(np.argmax(bad))
+    where = f"variational step {first_step + k} (t_{first_step + k} -> t_{first_step + k + 1})"
+    if phi_norm[k] >= 1.0:  # finite and too large (f(phi) then has no real scalar part)
+        raise RuntimeError(f"{where}: quaternion increment |phi| = h |omega| / 2 = {phi_norm[k]:.3g} >= 1 "
+                           "(more rotation than one step can represent); reduce the step size h")
+    if not (np.isfinite(phi_norm[k]) and np.isfinite(residual_norm[k])):
+        raise RuntimeError(f"{where}: the Newton solve returned NaN/inf (non-finite input, or "
+                           "Newton diverged); check the inputs or reduce the step size h")
+    raise RuntimeError(f"{where}: Newton did not converge (max |DEL residual| = "
+                       f"{residual_norm[k]:.3g} > {tol:.1g}); reduce the step size h")
 
 
 def _default_cache_dir() -> str:

@@ -39,10 +39,12 @@ def test_free_asymmetric_body_long_run(tmp_path):
     omega = X[10:13].T
     energy = 0.5 * np.einsum("ni,ij,nj->n", omega, INERTIA, omega)
     e0 = energy[0]
-    assert np.abs(energy - e0).max() / e0 < 1e-6  # bounded
+    # for the free body this scheme keeps the half-step energy to round-off (4e-13 measured),
+    # so the bounds are tight: a loosely converged Newton (1e-9) already breaks both
+    assert np.abs(energy - e0).max() / e0 < 1e-10  # bounded
     tenth = n // 10
     drift = abs(energy[-tenth:].mean() - energy[:tenth].mean()) / e0
-    assert drift < 1e-9  # no secular drift
+    assert drift < 1e-11  # no secular drift
     # the body really tumbles (not a trivial rotation about a principal axis)
     assert np.ptp(omega[:, 1]) > 0.5
 
@@ -190,14 +192,14 @@ def test_moving_wings_conserve_momentum_and_reorient_body():
     # centre of mass at rest (independent geometry: r + R(q) c(s))
     com = np.array([mb.centre_of_mass_inertial(nodes[0:3, k], nodes[3:7, k], theta[:6, k + 1])
                     for k in range(0, n + 1, 10)])
-    assert np.abs(com - com[0]).max() < 2e-4  # O(h^2) for the nodal COM, wings move 0.4 m
+    assert np.abs(com - com[0]).max() < 3e-5  # O(h^2) for the nodal COM (9e-6), wings move 0.4 m
     # falling cat: zero momentum, yet the body turns through a large angle
     angles = np.array([quat.to_axis_angle(nodes[3:7, k])[1] for k in range(0, n + 1, 10)])
     assert np.degrees(angles.max()) > 20.0
     assert np.abs(np.linalg.norm(nodes[3:7], axis=0) - 1).max() < 1e-13
     # independent physics: point-mass angular momentum stays zero (to O(h^2)); fails if the
     # wing inertial coupling of the Lagrangian were missing or wrong
-    assert np.abs(point_mass_angular_momentum(mb, nodes, theta, h)).max() < 1e-3
+    assert np.abs(point_mass_angular_momentum(mb, nodes, theta, h)).max() < 5e-4  # O(h^2): 1.7e-4
 
 
 def test_moving_wings_conserve_nonzero_momentum():
@@ -327,6 +329,21 @@ def test_bad_inputs_raise_clear_errors():
 
 
 def test_runaway_rotation_names_the_failing_step():
+    """Spin-up by a large torque from rest: omega_z = 100 t, so |phi| = h omega / 2 passes 1
+    in the interval [t_1, t_2] (h = 0.1: |phi| = 0.5, 1.5 at the first two half steps)."""
     body = RigidBody(1.0, INERTIA)
-    with pytest.raises(RuntimeError, match=r"variational step \d+"):
+    with pytest.raises(RuntimeError, match=r"variational step 1 \(t_1 -> t_2\): quaternion increment \|phi\|"):
         body.simulate([1, 0, 0, 0], [0, 0, 0], 0.1, 100, torque=[0, 0, 300.0])
+
+
+def test_check_health_names_the_first_bad_step_and_the_cause():
+    ok = [1e-14, 0.1]
+    health = np.array([ok, ok, [3e-6, 0.2], [np.nan, 0.1], [0.0, 1.2]]).T
+    with pytest.raises(RuntimeError, match=r"variational step 12 \(t_12 -> t_13\): Newton did not converge"):
+        check_health(health, first_step=10)
+    with pytest.raises(RuntimeError, match=r"variational step 3 .*NaN"):
+        check_health(health[:, [0, 1, 3]], first_step=1)
+    with pytest.raises(RuntimeError, match=r"variational step 2 .*\|phi\| = h \|omega\| / 2 = 1.2 >= 1"):
+        check_health(health[:, [0, 1, 4]])
+    check_health(health[:, :2])  # healthy steps pass silently
+    check_health(np.array([ok, ok, ok]))  # N x 2 layout (N != 2) is accepted too
