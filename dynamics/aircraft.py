@@ -418,24 +418,25 @@ def build_aircraft(config: AircraftConfig | str | None = None, aero: str = "gk",
     # integrator step input u = [surfaces at k-1, k, k+1 (9), p_k (n_p), alpha_{k-1/2} (n_p)]
     n_u = 3 * n_surf + 2 * n_p
 
-    def p_next_of(flow, p_k, alpha_prev):
-        out, rates = [], []
-        for i in range(n_p):
-            rate = wrap_angle(flow.alpha[i] - alpha_prev[i]) / h
-            out.append(p_update(p_k[i], flow.alpha[i], rate, flow.airspeed[i], float(semichord[i]), h, params[i]))
-            rates.append(rate)
-        return out, rates
+    def alpha_rates(flow, alpha_prev):
+        """alpha_dot_k = wrap(alpha_{k+1/2} - alpha_{k-1/2}) / h of every strip in ``alpha_prev``."""
+        return [wrap_angle(flow.alpha[i] - alpha_prev[i]) / h for i in range(len(alpha_prev))]
+
+    def p_next_of(flow, p_k, rates):
+        """GK update p_k -> p_{k+1} of every strip (exact exponential, inputs of [t_k, t_{k+1}])."""
+        return [p_update(p_k[i], flow.alpha[i], rates[i], flow.airspeed[i], float(semichord[i]), h, params[i])
+                for i in range(n_p)]
 
     def force(interval: vi.Interval):
         u = interval.u
         s_prev, s_k, s_next = u[0:3], u[3:6], u[6:9]
         p_k = u[9:9 + n_p]
-        alpha_prev = u[9 + n_p:9 + 2 * n_p]
+        alpha_prev = [u[9 + n_p + i] for i in range(n_p)]
         flow = interval_flow(strips, interval.q_a, interval.q_b, interval.v, interval.omega,
                              interval.theta_a, interval.theta_b, wind)
         if interval.current:
             surfaces = 0.5 * (s_k + s_next)
-            p_values = p_next_of(flow, p_k, alpha_prev)[0] if aero == "gk" else None
+            p_values = p_next_of(flow, p_k, alpha_rates(flow, alpha_prev)) if aero == "gk" else None
         else:
             surfaces = 0.5 * (s_prev + s_k)
             p_values = [p_k[i] for i in range(n_p)] if aero == "gk" else None
@@ -481,13 +482,11 @@ def build_aircraft(config: AircraftConfig | str | None = None, aero: str = "gk",
     alpha_prev_sym = ca.SX.sym("alpha_prev", n_strips)
     flow_new = interval_flow(strips, q, x_next13[3:7], x_next13[7:10], x_next13[10:13],
                              th_b, c_next[CONTROLS.theta], wind)
-    rate_new = ca.vertcat(*[wrap_angle(flow_new.alpha[i] - alpha_prev_sym[i]) / h for i in range(n_strips)])
-    if aero == "gk":
-        p_new = ca.vertcat(*p_next_of(flow_new, [x[13 + i] for i in range(n_p)], alpha_prev_sym)[0])
-    else:
-        p_new = ca.SX.zeros(0)
+    # the same alpha_dot feeds the GK update and the trajectory output
+    rates_new = alpha_rates(flow_new, [alpha_prev_sym[i] for i in range(n_strips)])
+    p_new = ca.vertcat(*p_next_of(flow_new, [x[13 + i] for i in range(n_p)], rates_new)) if n_p else ca.SX.zeros(0)
     new_fn = ca.Function("new_interval", [x, x_next13, c_k, c_next, alpha_prev_sym],
-                         [p_new, ca.vertcat(*flow_new.alpha), ca.vertcat(*flow_new.airspeed), rate_new])
+                         [p_new, ca.vertcat(*flow_new.alpha), ca.vertcat(*flow_new.airspeed), ca.vertcat(*rates_new)])
 
     # ---- composed MX step ------------------------------------------------------------
     X = ca.MX.sym("x", state_layout.size)

@@ -6,7 +6,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from dynamics.aerofoil import CoefficientShape
+from dynamics.aerofoil import CoefficientShape, p0, p_update
 from dynamics.aircraft import CONTROLS, build_aircraft
 from dynamics.airframe import load_aircraft
 from dynamics import simulate as sim
@@ -64,8 +64,12 @@ def test_momentum_conserved_with_moving_wings_aero_none():
         drift_h = max(drift_h, np.abs(H - H0).max())
     assert drift_p < 1e-11 * max(1.0, np.abs(P0).max())
     assert drift_h < 1e-11 * max(1.0, np.abs(H0).max())
-    # the body did re-orient and the wings did move
-    assert np.degrees(np.abs(tr.euler_deg[-1] - tr.euler_deg[0])).max() > 1.0
+    # the centre of mass moves uniformly with P / M (to O(h^2): 7e-6 m at h = 5 ms)
+    line = tr.com[0] + np.outer(tr.t, P0 / ac.multibody.total_mass)
+    assert np.abs(tr.com - line).max() < 3e-5
+    # the wings did move and the body did re-orient
+    assert np.ptp(tr.s, axis=0).max() > math.radians(30)
+    assert np.abs(tr.euler_deg[-1] - tr.euler_deg[0]).max() > 10.0
 
 
 def _no_moment(params):
@@ -73,15 +77,16 @@ def _no_moment(params):
     return params.replace(moment=zero)
 
 
-@pytest.mark.parametrize("aero", ["gk", "quasistatic"])
-def test_unpowered_glide_energy_balance(aero):
-    """Delta E per step = work of the aerodynamic loads (to O(h^2)); with c_m = 0 and
-    non-negative drag the energy never increases."""
+def _glide_energy_balance(aero, zero_moment, h):
+    """Unpowered pitch-up glide, wings held at fixed (non-zero) joint angles (prescribed wing
+    motion would add actuator work, which is not part of this balance).  Returns the change
+    of mechanical energy over each step, the work of the aerodynamic loads over it (trapezoid
+    of the interval powers: strip forces times strip velocities plus strip moments times the
+    body and wing rotation rates, and fuselage drag), the interval powers and the trajectory."""
     config = load_aircraft()
-    config = config.with_aerofoil(_no_moment(config.wing.aerofoil))
-    ac = build_aircraft(config, aero=aero, h=2e-3)
-    # pitch-up while gliding, wings held at fixed (non-zero) joint angles: prescribed wing
-    # motion would add actuator work, which is not part of this balance
+    if zero_moment:
+        config = config.with_aerofoil(_no_moment(config.wing.aerofoil))
+    ac = build_aircraft(config, aero=aero, h=h)
     schedule = _schedule(time_s=[0, 0.3, 0.6, 1.2], throttle=[0, 0, 0, 0], elevator_deg=[-10, -25, -25, -5],
                          incidence_deg=[8] * 4, dihedral_deg=[10] * 4, sweep_deg=[5] * 4)
     x0 = ac.initial_state(position=(0.0, 0.0, -100.0), velocity=(15.0, 0.0, 0.0),
@@ -92,35 +97,86 @@ def test_unpowered_glide_energy_balance(aero):
     for k in range(tr.steps + 1):
         c_prev = ctrl_prev if k == 0 else tr.controls[k - 1]
         out = ac.interval(tr.states[k], c_prev, tr.controls[k])
-        powers.append(float(out[4]) + float(out[5]))
+        assert float(out[5]) == 0.0  # no thrust
+        powers.append(float(out[4]))
         energies.append(float(out[6]))
     energies, powers = np.array(energies), np.array(powers)
-    d_energy = np.diff(energies)
-    work = ac.h * 0.5 * (powers[:-1] + powers[1:])
-    assert np.all(powers <= 1e-12)  # drag only dissipates
+    return np.diff(energies), ac.h * 0.5 * (powers[:-1] + powers[1:]), powers, tr
+
+
+@pytest.mark.parametrize("aero, zero_moment", [("gk", True), ("quasistatic", True), ("gk", False)])
+def test_unpowered_glide_energy_balance(aero, zero_moment):
+    """Delta E per step = work of the aerodynamic loads (O(h^2): 7e-5 of the largest step work
+    at h = 2 ms); with c_m = 0 and non-negative drag the energy never increases."""
+    d_energy, work, powers, tr = _glide_energy_balance(aero, zero_moment, 2e-3)
     scale = np.abs(work).max()
-    assert np.abs(d_energy - work).max() < 1e-3 * scale
-    assert np.all(d_energy <= 1e-9 * scale)
+    assert np.abs(d_energy - work).max() < 2e-4 * scale
     assert tr.euler_deg[:, 1].max() > 10  # a real manoeuvre
+    if zero_moment:
+        assert np.all(powers <= 1e-12)  # lift does no work, drag only dissipates
+        assert np.all(d_energy <= 1e-9 * scale)
+
+
+def test_glide_energy_balance_is_second_order():
+    """The mismatch of the energy balance is a discretisation error: it falls 4x when h halves."""
+    errors = []
+    for h in (4e-3, 2e-3):
+        d_energy, work, _, _ = _glide_energy_balance("gk", False, h)
+        errors.append(np.abs(d_energy - work).max() / np.abs(work).max())
+    assert 3.3 < errors[0] / errors[1] < 4.7, errors
 
 
 def test_gk_and_quasistatic_coincide_slow_differ_fast():
-    gk = build_aircraft(aero="gk", h=2e-3)
-    qs = build_aircraft(aero="quasistatic", h=2e-3)
+    """A slow, attached pitch-up (alpha up to ~10 deg, where p0 already drops to ~0.95) flies
+    the same with GK and quasistatic strips; a rapid pitch-up through stall does not."""
+    h = 4e-3
+    gk = build_aircraft(aero="gk", h=h)
+    qs = build_aircraft(aero="quasistatic", h=h)
     x_qs, trim = sim.level_flight_start(qs, 15.0)
     x_gk, _ = sim.level_flight_start(gk, 15.0)
-    slow = sim.ControlSchedule.constant(trim)
-    a = sim.simulate(gk, x_gk, slow, 1.0)
-    b = sim.simulate(qs, x_qs, slow, 1.0)
-    assert np.abs(a.euler_deg - b.euler_deg).max() < 1e-3
-    assert np.abs(a.r - b.r).max() < 1e-4
+    wing = [i for i, n in enumerate(gk.strip_names) if "wing" in n]
+    params = gk.strips[0].aerofoil
+    elevator = math.degrees(trim[1])
+    slow = _schedule(time_s=[0, 0.5, 2.5, 4.5, 6.0], throttle=[trim[0], trim[0], 0.5, trim[0], trim[0]],
+                     elevator_deg=[elevator, elevator, elevator - 4.0, elevator, elevator])
+    a = sim.simulate(gk, x_gk, slow, 6.0)
+    b = sim.simulate(qs, x_qs, slow, 6.0)
+    assert np.degrees(np.abs(b.alpha[:, wing])).max() < 12  # attached
+    assert p0(b.alpha[:, wing], params).min() < 0.97  # but p0 is not constant
+    pitch_range = np.ptp(b.euler_deg[:, 1])
+    assert pitch_range > 20  # a large, slow manoeuvre
+    assert np.abs(a.euler_deg[:, 1] - b.euler_deg[:, 1]).max() < 5e-3 * pitch_range
+    assert np.abs(a.p[1:, wing] - p0(a.alpha[:, wing], params)).max() < 0.01  # GK p follows p0
     fast = _schedule(time_s=[0, 0.05, 0.35, 0.8, 1.1, 2.0], throttle=[trim[0], trim[0], 1, 1, 0.3, 0.3],
-                     elevator_deg=[math.degrees(trim[1]), math.degrees(trim[1]), -30, -30, -3, -3],
+                     elevator_deg=[elevator, elevator, -30, -30, -3, -3],
                      incidence_deg=[0, 0, 35, 35, 0, 0])
     a = sim.simulate(gk, x_gk, fast, 2.0)
     b = sim.simulate(qs, x_qs, fast, 2.0)
     assert np.degrees(np.abs(a.alpha)).max() > 30  # through stall
-    assert np.abs(a.euler_deg[:, 1] - b.euler_deg[:, 1]).max() > 2.0
+    assert np.abs(a.p[1:, wing] - p0(a.alpha[:, wing], params)).max() > 0.5  # GK lags far behind p0
+    assert np.abs(a.euler_deg[:, 1] - b.euler_deg[:, 1]).max() > 0.1 * np.ptp(b.euler_deg[:, 1])
+
+
+def test_gk_states_follow_the_lag_update():
+    """Every strip's p_{k+1} = p0* + (p_k - p0*) exp(-h/tau1) with p0* = p0(alpha - tau2 alpha_dot)
+    of the interval [t_k, t_{k+1}], recomputed in numpy from the recorded alpha, U and
+    alpha_dot; alpha_dot is the wrapped half-step difference of alpha over h."""
+    ac = build_aircraft(aero="gk", h=2e-3)
+    x0, trim = sim.level_flight_start(ac, 15.0)
+    elevator = math.degrees(trim[1])
+    schedule = _schedule(time_s=[0, 0.05, 0.3, 0.6], throttle=[trim[0]] * 4,
+                         elevator_deg=[elevator, elevator, -30, -30], incidence_deg=[0, 0, 40, 40],
+                         dihedral_left_deg=[0, 0, 20, 20])
+    tr = sim.simulate(ac, x0, schedule, 0.6)
+    assert np.degrees(np.abs(tr.alpha)).max() > 25
+    wrapped = np.angle(np.exp(1j * (tr.alpha[1:] - tr.alpha[:-1])))
+    np.testing.assert_allclose(tr.alpha_rate[1:], wrapped / ac.h, rtol=1e-9, atol=1e-9)
+    semichord = ac.semichords()
+    for i, name in enumerate(ac.strip_names):
+        params = ac.strips[[s.name for s in ac.strips].index(name.split("[")[0])].aerofoil
+        expected = p_update(tr.p[:-1, i], tr.alpha[:, i], tr.alpha_rate[:, i], tr.U[:, i], semichord[i], ac.h, params)
+        np.testing.assert_allclose(tr.p[1:, i], expected, atol=1e-12, err_msg=name)
+    assert np.ptp(tr.p) > 0.5  # the states really moved
 
 
 def test_step_jacobians_match_finite_differences_post_stall():
