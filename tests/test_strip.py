@@ -1,4 +1,5 @@
 """Strip theory: consistency with the section model and analytic wing kinematics."""
+import dataclasses
 import math
 
 import casadi as ca
@@ -6,7 +7,7 @@ import numpy as np
 import pytest
 
 from dynamics.aerofoil import coefficients, quasistatic_coefficients
-from dynamics.aircraft import CONTROLS, build_aircraft
+from dynamics.aircraft import CONTROLS, build_aircraft, build_strips, interval_flow, interval_loads
 from dynamics.airframe import load_aircraft
 from dynamics.strip import section_coefficients, section_flow, section_loads, wing_strips
 
@@ -51,6 +52,42 @@ def test_strip_lift_sum_equals_section_lift(config, alpha_deg):
     assert area == pytest.approx(2 * semispan * 0.5 * (config.wing.root_chord_m + config.wing.tip_chord_m), rel=1e-12)
 
 
+def _wing_only_loads(config, v_body, p, angles=np.zeros(6)):
+    """Wing strips through the aircraft code path (interval_flow + interval_loads): body held at
+    ``v_body`` (attitude identity, no rotation), every strip at separation state p, no fuselage
+    drag, no thrust.  Returns (force, alpha, U) as numpy arrays."""
+    config = config.replace(fuselage=dataclasses.replace(config.fuselage, axial_drag_area_m2=0.0,
+                                                         crossflow_drag_area_m2=0.0))
+    wings = build_strips(config)[:2]
+    theta = ca.DM(np.r_[angles, np.zeros(6)])
+    ident = ca.DM([1, 0, 0, 0])
+    flow = interval_flow(wings, ident, ident, ca.DM(v_body), ca.DM.zeros(3), theta, theta)
+    n = sum(w.count for w in wings)
+    force, _, _, _ = interval_loads(config, wings, flow, ca.DM.zeros(3), [p] * n, "gk")
+    as_array = lambda values: np.array([float(ca.evalf(v)) for v in values])
+    return np.array(ca.evalf(force)).ravel(), as_array(flow.alpha), as_array(flow.airspeed), wings
+
+
+@pytest.mark.parametrize("alpha_deg, beta_deg", [(6.0, 0.0), (25.0, 0.0), (8.0, 20.0), (-40.0, -35.0)])
+def test_aircraft_strip_lift_sum_with_sideslip(config, alpha_deg, beta_deg):
+    """The same consistency through the aircraft assembly, with sideslip: the spanwise part
+    V sin(beta) is dropped, so the wing sees U = V cos(beta) at the geometric alpha and the
+    strip lifts sum to 1/2 rho (V cos beta)^2 S c_l(alpha) with no side force."""
+    speed, alpha, beta, p = 14.0, math.radians(alpha_deg), math.radians(beta_deg), 0.6
+    v_body = speed * np.array([math.cos(beta) * math.cos(alpha), math.sin(beta), math.cos(beta) * math.sin(alpha)])
+    force, strip_alpha, strip_speed, wings = _wing_only_loads(config, v_body, p)
+    np.testing.assert_allclose(strip_alpha, alpha, atol=1e-14)
+    np.testing.assert_allclose(strip_speed, speed * math.cos(beta), rtol=1e-14)
+    area = sum(w.area_m2 for w in wings)
+    dynamic_pressure = 0.5 * config.environment.air_density_kg_m3 * (speed * math.cos(beta)) ** 2
+    cl, cd, _ = (float(c) for c in coefficients(alpha, p, config.wing.aerofoil))
+    lift_direction = np.array([math.sin(alpha), 0.0, -math.cos(alpha)])
+    drag_direction = -np.array([math.cos(alpha), 0.0, math.sin(alpha)])
+    assert force @ lift_direction == pytest.approx(dynamic_pressure * area * cl, rel=1e-10, abs=1e-10)
+    assert force @ drag_direction == pytest.approx(dynamic_pressure * area * cd, rel=1e-10, abs=1e-10)
+    assert abs(force[1]) < 1e-12
+
+
 def test_geometric_alpha_at_every_strip():
     """Aircraft strip kinematics: straight wing and tail at incidence 0 see alpha = atan2(w, u)."""
     aircraft = build_aircraft(aero="quasistatic")
@@ -64,6 +101,23 @@ def test_geometric_alpha_at_every_strip():
         np.testing.assert_allclose(U[lifting], 10.0, rtol=1e-14)
         fin = [i for i, n in enumerate(aircraft.strip_names) if n.startswith("vertical")]
         np.testing.assert_allclose(alpha[fin], 0.0, atol=1e-14)
+    # sideslip: the spanwise flow is dropped on wing and tail; the fin sees it as incidence
+    a, b, speed = math.radians(10.0), math.radians(15.0), 12.0
+    v_body = speed * np.array([math.cos(b) * math.cos(a), math.sin(b), math.cos(b) * math.sin(a)])
+    alpha, U = (np.array(out).ravel() for out in aircraft.kinematics(v_body, [0, 0, 0], theta))
+    np.testing.assert_allclose(alpha[lifting], a, atol=1e-14)
+    np.testing.assert_allclose(U[lifting], speed * math.cos(b), rtol=1e-14)
+    np.testing.assert_allclose(alpha[fin], math.atan2(-math.sin(b), math.cos(b) * math.cos(a)), atol=1e-14)
+    np.testing.assert_allclose(U[fin], speed * math.hypot(math.cos(b) * math.cos(a), math.sin(b)), rtol=1e-14)
+    # swept wings (tip aft): the chord turns by the sweep angle, the section sees
+    # alpha = atan2(sin a, cos a cos L) and U = V sqrt(sin^2 a + cos^2 a cos^2 L)
+    sweep = math.radians(30.0)
+    wing = [i for i, n in enumerate(aircraft.strip_names) if "wing" in n]
+    v_body = speed * np.array([math.cos(a), 0.0, math.sin(a)])
+    swept = CONTROLS.symmetric(sweep=sweep)[CONTROLS.theta]
+    alpha, U = (np.array(out).ravel() for out in aircraft.kinematics(v_body, [0, 0, 0], swept))
+    np.testing.assert_allclose(alpha[wing], math.atan2(math.sin(a), math.cos(a) * math.cos(sweep)), atol=1e-14)
+    np.testing.assert_allclose(U[wing], speed * math.hypot(math.sin(a), math.cos(a) * math.cos(sweep)), rtol=1e-14)
 
 
 def _flapping(t):
@@ -113,3 +167,77 @@ def test_rotating_wing_kinematics_in_still_air():
         errors.append(np.abs(rate - inc_rate).max())
     assert errors[1] < 1e-4
     assert errors[0] / errors[1] == pytest.approx(4.0, rel=0.05)  # second order in h
+
+
+def test_sweeping_wing_sees_reversed_flow():
+    """Body fixed, still air, right wing sweeping aft at a constant rate: each strip moves
+    trailing edge first at rho |sweep_dot|, so U = rho |sweep_dot| and |alpha| = 180 deg."""
+    aircraft = build_aircraft(aero="quasistatic")
+    right = [i for i, n in enumerate(aircraft.strip_names) if n.startswith("right_wing")]
+    rho_i = np.abs(aircraft.strips[1].quarter_chord_m[:, 1])
+    sweep_rate = 1.5
+    c = CONTROLS.pack(angles=[0, 0, 0, 0.2, 0, 0], rates=[0, 0, 0, sweep_rate, 0, 0])
+    alpha, U = (np.array(out).ravel()[right] for out in aircraft.kinematics([0, 0, 0], [0, 0, 0], c[CONTROLS.theta]))
+    np.testing.assert_allclose(U, rho_i * sweep_rate, rtol=1e-12)
+    np.testing.assert_allclose(np.abs(alpha), math.pi, atol=1e-12)
+
+
+def _interval_numbers(aircraft, v_inertial, omega, control):
+    """Outputs of aircraft.interval for the interval ending at an identity-attitude state."""
+    x = np.zeros(aircraft.state_layout.size)
+    x[3], x[7:10], x[10:13] = 1.0, v_inertial, omega
+    out = aircraft.interval(x, control, control)
+    return [np.array(o).ravel() for o in out], x
+
+
+def test_aerodynamic_power_includes_wing_rotation_rates():
+    """Power of the loads = F.v + M_O.omega (rigid part) + sum over wing strips of the strip
+    moment times the wing's incidence rate (the quarter chord lies on the incidence axis, so
+    the strip forces do no work in the relative motion): checks the strip velocities, the
+    moment arms about O and the wing rotation rates used in the power and the torque."""
+    from dynamics import quaternion as quat
+
+    aircraft = build_aircraft(aero="quasistatic", h=2e-3)
+    config = aircraft.config
+    assert config.wing.quarter_chord_x_m == 0.0
+    rates = np.zeros(6)
+    rates[2], rates[5] = 2.0, -3.0  # incidence_left, incidence_right rates (rad/s)
+    control = CONTROLS.pack(angles=np.radians([5, 10, 12, -3, 4, 20]), rates=rates)
+    v, omega = np.array([13.0, 1.5, 2.0]), np.array([0.4, -0.6, 0.3])
+    (alpha, U, force, torque, aero_power, thrust_power, _), x = _interval_numbers(aircraft, v, omega, control)
+    assert thrust_power[0] == 0.0  # throttle 0: force and torque are purely aerodynamic
+    q_prev = quat.multiply(x[3:7], quat.conjugate(quat.increment(aircraft.h * omega / 2)))
+    q_mid = (x[3:7] + q_prev) / np.linalg.norm(x[3:7] + q_prev)
+    v_body = quat.rotate_inverse(q_mid, v)
+    rigid = force @ v_body + torque @ omega
+    rho = config.environment.air_density_kg_m3
+    relative = 0.0
+    k = 0
+    for strip_set in aircraft.strips:
+        for j in range(strip_set.count):
+            if strip_set.component in ("left_wing", "right_wing"):
+                cm = float(quasistatic_coefficients(alpha[k], strip_set.aerofoil)[2])
+                moment = 0.5 * rho * strip_set.chord_m[j] ** 2 * strip_set.width_m[j] * cm * U[k] ** 2
+                relative += moment * rates[2 if strip_set.component == "left_wing" else 5]
+            k += 1
+    assert abs(relative) > 1e-3 * abs(rigid)  # the wing-rate term is far above the tolerance
+    assert aero_power[0] == pytest.approx(rigid + relative, rel=1e-12, abs=1e-12)
+
+
+def test_control_surface_and_fin_sign_conventions():
+    """Elevator trailing edge down (> 0) pitches nose down, rudder > 0 yaws nose left, and
+    sideslip from starboard gives a restoring (nose-right) yaw moment from the fin."""
+    aircraft = build_aircraft(aero="quasistatic")
+    v = [15.0, 0.0, 0.0]
+
+    def loads(velocity, control):
+        out, _ = _interval_numbers(aircraft, velocity, [0, 0, 0], control)
+        return out[2], out[3]
+
+    force0, torque0 = loads(v, CONTROLS.pack())
+    force, torque = loads(v, CONTROLS.pack(elevator=math.radians(5)))
+    assert torque[1] < torque0[1] - 0.5 and force[2] < force0[2]  # nose down, tail lift up (-z)
+    force, torque = loads(v, CONTROLS.pack(rudder=math.radians(5)))
+    assert torque[2] < -0.5 and force[1] > 0.5  # fin pushed to starboard, nose left
+    force, torque = loads([15.0, 1.5, 0.0], CONTROLS.pack())  # air from starboard
+    assert force[1] < -0.5 and torque[2] > 0.5  # weathercock stability
