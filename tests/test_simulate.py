@@ -1,6 +1,7 @@
 """Simulation layer: case-file and schedule errors, Newton failure, NPZ, CLI end to end."""
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -36,6 +37,30 @@ def test_default_case_file_loads():
     (("air_density_kg_m3 = 1.225", "air_density_kg_m3 = \"dense\""), "'environment.air_density_kg_m3'"),
     (("flap_effectiveness = 0.55", "flap_effectiveness = 1.55", 1), "'horizontal_tail.flap_effectiveness'"),
     (("sweep_deg = [-20.0, 45.0]", "sweep_deg = [45.0, -20.0]"), "'wing.limits.sweep_deg'"),
+    # a whole table missing or unknown, at the top level and nested
+    (("[propeller]", "[propeller_unused]"), "unknown field(s) 'propeller_unused'"),
+    (("[wing.limits]", "[wing.limit]"), "unknown field(s) 'wing.limit'"),
+    (("[wing.limits]\nsweep_deg = [-20.0, 45.0]         # positive: tip aft\n", "[wing.limits]\n"),
+     "missing field 'wing.limits.sweep_deg'"),
+    # wrong types and shapes
+    (("strips = 15", "strips = 15.5"), "'wing.strips' must be an integer"),
+    (("strips = 15", "strips = true"), "'wing.strips' must be an integer"),
+    (("centre_of_mass_m = [-0.04, 0.26, 0.0]", "centre_of_mass_m = [-0.04, 0.26]"),
+     "'wing.mass.centre_of_mass_m' must be a list of 3 numbers"),
+    (("air_density_kg_m3 = 1.225", "air_density_kg_m3 = nan"), "'environment.air_density_kg_m3' must be finite"),
+    # out of range: plain bounds and the physical checks
+    (("gravity_m_s2 = 9.80665", "gravity_m_s2 = -9.8"), "'environment.gravity_m_s2' = -9.8 is out of range"),
+    (("incidence_deg = 0.0\nstrips = 6", "incidence_deg = 45.0\nstrips = 6"), "'horizontal_tail.incidence_deg'"),
+    (("sweep_rate_deg_s = 200.0", "sweep_rate_deg_s = 0.0"), "'wing.limits.sweep_rate_deg_s'"),
+    (("inertia_kg_m2 = [0.0086, 0.0014, 0.0098, 0.0, 0.0, 0.0]", "inertia_kg_m2 = [0.0086, 0.0014, 0.0098, 0.01, 0.0, 0.0]"),
+     "'wing.mass.inertia_kg_m2' is not positive definite"),
+    (("inertia_kg_m2 = [0.0086, 0.0014, 0.0098, 0.0, 0.0, 0.0]", "inertia_kg_m2 = [0.0086, 0.0014, 0.0198, 0.0, 0.0, 0.0]"),
+     "'wing.mass.inertia_kg_m2' violates the triangle inequality"),
+    (("axis = [1.0, 0.0, 0.0]", "axis = [1.0, 0.1, 0.0]"), "'propeller.axis' must be a unit vector"),
+    (("hinge_point_m = [0.0, 0.06, 0.0]", "hinge_point_m = [0.0, -0.06, 0.0]"), "'wing.hinge_point_m[1]' must be > 0"),
+    (("span_m = 1.40", "span_m = 0.10"), "'wing.span_m' must exceed twice the hinge offset"),
+    (('aerofoil_file = "../aerofoils/naca0012_seed_delays.json"', 'aerofoil_file = "../aerofoils/nope.json"'),
+     "'wing.aerofoil_file' names"),
 ])
 def test_bad_case_file_names_file_and_field(tmp_path, edit, message):
     old, new = edit[0], edit[1]
@@ -56,17 +81,63 @@ def test_missing_aerofoil_file_is_named(tmp_path):
         load_aircraft(path)
 
 
-def test_schedule_beyond_joint_limit_names_file_and_column(tmp_path):
+@pytest.fixture(scope="module")
+def unpowered_aircraft():
+    return build_aircraft(aero="none", h=5e-3)
+
+
+@pytest.mark.parametrize("columns, message", [
+    # joint angle beyond wing.limits.incidence_deg = [-20, 90] (the PCHIP passes 90 at t = 1.70 s)
+    ({"time_s": [0, 1, 2], "incidence_right_deg": [0, 60, 100]},
+     r"incidence_right_deg = 90\.\d+ at t = 1\.70\d* s exceeds the limit wing\.limits\.incidence_deg"),
+    # within the angle limits, but 0 -> 40 deg in 0.1 s is a rate of 400 deg/s > 200 deg/s
+    ({"time_s": [0, 0.5, 0.6, 2], "sweep_deg": [0, 0, 40, 40]},
+     r"sweep_left_rate_deg_s = .* exceeds the limit wing\.limits\.sweep_rate_deg_s = 200"),
+    ({"time_s": [0, 1.0, 1.1], "dihedral_left_deg": [0, 0, 40]},
+     r"dihedral_left_rate_deg_s = .* at t = 1\.\d+ s exceeds the limit wing\.limits\.dihedral_rate_deg_s"),
+    ({"time_s": [0, 1], "elevator_deg": [0, -35]}, r"elevator_deg = -3\d.* exceeds the limit \+-30"),
+    ({"time_s": [0, 1], "rudder_deg": [0, 31]}, r"rudder_deg = 3\d.* exceeds the limit \+-30"),
+    ({"time_s": [0, 1], "throttle": [0.5, 1.2]}, r"throttle = 1\.\d+ .* exceeds the limit \[0, 1\]"),
+])
+def test_schedule_beyond_limits_names_file_column_and_time(tmp_path, unpowered_aircraft, columns, message):
     path = tmp_path / "bad.json"
-    path.write_text(json.dumps({"time_s": [0, 1, 2], "incidence_right_deg": [0, 60, 100]}))
-    ac = build_aircraft(aero="none", h=5e-3)
+    path.write_text(json.dumps(columns))
+    x0 = unpowered_aircraft.level_flight_state(15.0)
+    with pytest.raises(ValueError, match=message) as error:
+        sim.simulate(unpowered_aircraft, x0, sim.ControlSchedule.load(path), 2.0)
+    assert str(path) in str(error.value)
+
+
+def test_schedule_rate_limit_is_checked_on_the_interpolated_rates(unpowered_aircraft):
+    """The same move is accepted when slow enough: the check uses the PCHIP rates, not the
+    node-to-node slopes of the table alone."""
+    ac = unpowered_aircraft
     x0 = ac.level_flight_state(15.0)
-    with pytest.raises(ValueError) as error:
-        sim.simulate(ac, x0, sim.ControlSchedule.load(path), 2.0)
-    assert str(path) in str(error.value) and "incidence_right_deg" in str(error.value)
-    path.write_text(json.dumps({"time_s": [0, 1], "flap_deg": [0, 1]}))
-    with pytest.raises(ValueError, match="unknown column"):
+    ok = sim.ControlSchedule.from_columns({"time_s": [0, 0.1, 0.5], "sweep_deg": [0, 0, 40]}, "<ok>")
+    rates = np.degrees(ok.sample(np.linspace(0, 0.5, 501))[:, CONTROLS.rates])
+    assert 100 < np.abs(rates).max() <= 200
+    sim.simulate(ac, x0, ok, 0.05)  # no error
+    # 0 -> 30 deg in 0.2 s between flat segments: mean slope 150 deg/s, but the PCHIP (zero end
+    # slopes) peaks at 1.5 x 150 = 225 deg/s > 200 deg/s
+    steep = sim.ControlSchedule.from_columns({"time_s": [0, 0.1, 0.3, 0.5], "sweep_deg": [0, 0, 30, 30]}, "<steep>")
+    with pytest.raises(ValueError, match="sweep_left_rate_deg_s"):
+        sim.simulate(ac, x0, steep, 0.5)
+
+
+@pytest.mark.parametrize("columns, message", [
+    ({"time_s": [0, 1], "flap_deg": [0, 1]}, "unknown column"),
+    ({"throttle": [0, 1]}, "missing column 'time_s'"),
+    ({"time_s": [0, 1, 1], "throttle": [0, 1, 1]}, "'time_s' must be finite and strictly increasing"),
+    ({"time_s": [0, 1], "throttle": [0, 0.5, 1]}, "column 'throttle' has 3 entries, time_s has 2"),
+    ({"time_s": [0, 1], "elevator_deg": [0, None]}, "column 'elevator_deg' has a non-finite entry at time 1"),
+    ({"time_s": [0, 1], "sweep_deg": [0, 1], "sweep_left_deg": [0, 1]}, "either 'sweep_deg' or 'sweep_left_deg'"),
+])
+def test_bad_schedule_columns_name_the_column(tmp_path, columns, message):
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(columns))
+    with pytest.raises(ValueError, match=re.escape(message)) as error:
         sim.ControlSchedule.load(path)
+    assert str(path) in str(error.value)
 
 
 def test_schedule_csv_pchip_is_c1_with_consistent_rates(tmp_path):
@@ -84,22 +155,46 @@ def test_schedule_csv_pchip_is_c1_with_consistent_rates(tmp_path):
     assert c[500, CONTROLS.throttle] == pytest.approx(0.3)
 
 
-def test_newton_failure_mid_run_names_step_and_keeps_trajectory(tmp_path):
+@pytest.fixture(scope="module")
+def quasistatic_aircraft():
     ac = build_aircraft(aero="quasistatic", h=5e-3)
-    x0, trim = sim.level_flight_start(ac, 15.0)
+    return ac, *sim.level_flight_start(ac, 15.0)
+
+
+def test_newton_failure_mid_run_names_step_and_keeps_trajectory(tmp_path, quasistatic_aircraft):
+    ac, x0, trim = quasistatic_aircraft
     n = 60
     controls = np.tile(trim, (n + 3, 1))
     controls[40 + 2, CONTROLS.throttle] = np.nan  # node 41 poisons step 40
     with pytest.raises(sim.SimulationError) as error:
         sim.rollout(ac, x0, controls, n, chunk=25)
     assert error.value.step == 40
-    assert "step 40" in str(error.value)
+    assert "step 40" in str(error.value) and "NaN" in str(error.value)
     kept = error.value.trajectory
     assert kept.steps == 40 and np.all(np.isfinite(kept.states))
     kept.save_npz(tmp_path / "partial.npz")
     again = sim.Trajectory.load_npz(tmp_path / "partial.npz")
     np.testing.assert_array_equal(again.states, kept.states)
     assert again.strip_names == kept.strip_names
+
+
+@pytest.mark.parametrize("rate", [5e4, 1e6])
+def test_violent_wing_motion_mid_run_fails_at_that_step(quasistatic_aircraft, rate):
+    """A physical failure: a spike of the right-wing incidence rate at node 41 (step input,
+    no limit check) carries an angular momentum the body can only take up by turning more
+    than the increment allows in one step, |phi| = h |omega| / 2 >= 1.  The step touching the
+    node first (step 40) fails with a clear error; the trajectory before it is kept."""
+    ac, x0, trim = quasistatic_aircraft
+    n = 60
+    controls = np.tile(trim, (n + 3, 1))
+    controls[41 + 1, CONTROLS.index("incidence_right_rate")] = rate
+    with pytest.raises(sim.SimulationError, match=r"failed at step 40 \(t = 0\.2 s\).*\|phi\| = h \|omega\| / 2 = [\d.]+ >= 1") as error:
+        sim.rollout(ac, x0, controls, n, chunk=25)
+    kept = error.value.trajectory
+    assert error.value.step == 40 and kept.steps == 40
+    assert np.all(np.isfinite(kept.states)) and np.all(np.isfinite(kept.alpha))
+    # the kept part is the undisturbed run
+    np.testing.assert_allclose(kept.states, sim.rollout(ac, x0, np.tile(trim, (43, 1)), 40).states, rtol=0, atol=1e-12)
 
 
 def test_cli_simulate_end_to_end(tmp_path):
