@@ -116,3 +116,10 @@ def test_ipopt_failure_is_reported(deep_stall_records):
     fit = fit_delays(deep_stall_records[1:2], model, max_iter=1)
     assert not fit.success and fit.status == "Maximum_Iterations_Exceeded"
     assert "Maximum_Iterations_Exceeded" in fit.message
+
+
+def test_section_reidentification_failure_names_the_ipopt_status(deep_stall_records):
+    from identification.transient import fit_section_to_record
+
+    with pytest.raises(RuntimeError, match="section re-identification failed: IPOPT returned Maximum_Iterations_Exceeded"):
+        fit_section_to_record(deep_stall_records[0], max_iter=1)
