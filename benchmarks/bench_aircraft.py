@@ -8,7 +8,6 @@ and 80 strips.  Single-threaded (one core).
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import tempfile
 import time

@@ -59,7 +59,7 @@ from . import variational as vi
 from .aerofoil import p_update, wrap_angle
 from .airframe import JOINT_NAMES, AircraftConfig, load_aircraft
 from .multibody import Multibody, RigidComponent, Wing, joint_angular_velocity, joint_rotation
-from .strip import (StripSet, fuselage_drag, horizontal_tail_strips, quasistatic_separation,
+from .strip import (fuselage_drag, horizontal_tail_strips, quasistatic_separation,
                     section_air_velocity, section_coefficients, section_flow, section_loads,
                     vertical_tail_strips, wing_strips)
 
@@ -332,7 +332,19 @@ class Aircraft:
             raise ValueError(f"unknown strip {name!r}; strips are e.g. {self.strip_names[0]}") from None
 
     def semichords(self) -> np.ndarray:
+        """Semichord b = c/2 of every strip (m), in strip order."""
         return np.concatenate([0.5 * s.chord_m for s in self.strips])
+
+    @property
+    def p0_of_interval(self) -> ca.Function:
+        """Function (x, c_prev, c) -> p0(alpha) of every strip over the interval described by x."""
+        return self._extras["p0_of_interval"]
+
+    @property
+    def new_interval(self) -> ca.Function:
+        """Function (x_k, x_next[0:13], c_k, c_next, alpha_prev) -> (p_next, alpha, U, alpha_rate):
+        the GK update and the strip flow of [t_k, t_{k+1}] (alpha_prev: alpha of [t_{k-1}, t_k])."""
+        return self._extras["new_interval"]
 
     # -- initial state ---------------------------------------------------------------
     def initial_state(self, position=(0.0, 0.0, 0.0), attitude=(1.0, 0.0, 0.0, 0.0),
@@ -352,7 +364,7 @@ class Aircraft:
             return base
         if separation is None:
             padded = np.concatenate([base, np.zeros(self.state_layout.n_p)])
-            separation = np.array(self._extras["p0_of_interval"](padded, control_prev, control)).ravel()
+            separation = np.array(self.p0_of_interval(padded, control_prev, control)).ravel()
         separation = np.asarray(separation, float).reshape(self.state_layout.n_p)
         return np.concatenate([base, separation])
 

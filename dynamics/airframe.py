@@ -19,6 +19,8 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from .aerofoil import AerofoilParameters
 
 JOINT_NAMES = ("sweep", "dihedral", "incidence")
@@ -85,8 +87,6 @@ def _convert(value, meta, source, where):
 def _check_inertia(values, source, where):
     """[Ixx, Iyy, Izz, Ixy, Ixz, Iyz] must be a positive definite, physical tensor."""
     ixx, iyy, izz, ixy, ixz, iyz = values
-    import numpy as np
-
     tensor = np.array([[ixx, -ixy, -ixz], [-ixy, iyy, -iyz], [-ixz, -iyz, izz]])
     eig = np.linalg.eigvalsh(tensor)
     if eig.min() <= 0:
@@ -144,8 +144,6 @@ class MassProperties:
     inertia_kg_m2: tuple = _spec("inertia")
 
     def inertia_tensor(self):
-        import numpy as np
-
         ixx, iyy, izz, ixy, ixz, iyz = self.inertia_kg_m2
         return np.array([[ixx, -ixy, -ixz], [-ixy, iyy, -iyz], [-ixz, -iyz, izz]])
 

@@ -36,6 +36,7 @@ import casadi as ca
 import numpy as np
 
 from dynamics import quaternion as quat
+from dynamics.variational import check_inertia
 
 STANDARD_GRAVITY = 9.80665
 _MIRROR = np.diag([1.0, -1.0, 1.0])
@@ -46,20 +47,6 @@ def _vector3(value, name):
     if arr.shape != (3,) or not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be 3 finite numbers, got {value!r}")
     return tuple(float(a) for a in arr)
-
-
-def _inertia(value, name):
-    arr = np.asarray(value, dtype=float)
-    if arr.shape == (3,):
-        arr = np.diag(arr)
-    if arr.shape != (3, 3) or not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be a finite 3x3 matrix or 3 principal moments")
-    scale = max(np.abs(arr).max(), 1e-300)
-    if np.abs(arr - arr.T).max() > 1e-12 * scale:
-        raise ValueError(f"{name} must be symmetric")
-    if np.linalg.eigvalsh(arr).min() <= 0:
-        raise ValueError(f"{name} must be positive definite, eigenvalues {np.linalg.eigvalsh(arr)}")
-    return tuple(tuple(float(a) for a in row) for row in arr)
 
 
 @dataclass(frozen=True)
@@ -76,7 +63,8 @@ class RigidComponent:
             raise ValueError(f"component {self.name!r}: mass must be positive, got {self.mass}")
         object.__setattr__(self, "mass", float(self.mass))
         object.__setattr__(self, "com", _vector3(self.com, f"component {self.name!r}: com"))
-        object.__setattr__(self, "inertia", _inertia(self.inertia, f"component {self.name!r}: inertia"))
+        inertia = check_inertia(self.inertia, f"component {self.name!r}: inertia")
+        object.__setattr__(self, "inertia", tuple(tuple(float(a) for a in row) for row in inertia))
 
     @property
     def com_array(self) -> np.ndarray:

@@ -17,7 +17,6 @@ about the new x). The dynamics never use them (a cobra passes pitch 90 deg).
 
 from __future__ import annotations
 
-import casadi as ca
 import numpy as np
 
 from .backend import ops_for

@@ -515,7 +515,7 @@ def level_flight_start(aircraft: Aircraft, speed: float, altitude: float = 100.0
     q = quat.from_euler(0.0, pitch, 0.0)
     base = ca.vertcat(0, 0, -altitude, q, speed, 0, 0, 0, 0, 0)
     n_p = aircraft.state_layout.n_p
-    p0_fn = aircraft._extras["p0_of_interval"]
+    p0_fn = aircraft.p0_of_interval
     x = base if n_p == 0 else ca.vertcat(base, p0_fn(ca.vertcat(base, ca.SX.zeros(n_p)), c, c))
     out = aircraft.interval(x, c, c)
     force, torque = out[2], out[3]

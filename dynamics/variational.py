@@ -120,10 +120,11 @@ How the aircraft (issue 5) plugs in
 * L from ``multibody.Multibody.lagrangian_function()``; theta = [s, s_dot].
 * u = [controls, p_k (Goman-Khrabrov states per strip), ...]. Its ``force`` callback
   computes strip loads from interval.(r_a, q_a, v, omega, theta_a, theta_b, u);
-  for interval.current it may compute p_{k+1} explicitly from the half-step
-  velocities (exponential update) and use (p_k + p_{k+1})/2; for the previous
-  interval it uses p_k. After the step the aircraft computes p_{k+1} from the solved
-  x_next (v, omega) with the same expression (pure function), so its own step is
+  for interval.current it computes p_{k+1} explicitly from the half-step velocities
+  (exponential update) and uses it; for the previous interval it uses p_k (so every
+  interval [t_j, t_{j+1}] is loaded with p_{j+1}, seen alike from both of its steps).
+  After the step the aircraft computes p_{k+1} from the solved x_next (v, omega) with
+  the same expression (pure function), so its own step is
   (x_k, p_k, controls) -> (x_{k+1}, p_{k+1}), composed of this step and that update.
 * If it needs implicit extra unknowns, pass n_z and ``extra_residual``; they are
   solved in the same Newton iteration and returned as z.
@@ -492,7 +493,7 @@ def check_inertia(inertia, name: str = "inertia") -> np.ndarray:
         inertia = np.diag(inertia)
     if inertia.shape != (3, 3) or not np.all(np.isfinite(inertia)):
         raise ValueError(f"{name} must be a finite 3x3 matrix (or 3 principal moments)")
-    if not np.allclose(inertia, inertia.T, rtol=1e-12, atol=1e-12 * np.abs(inertia).max()):
+    if np.abs(inertia - inertia.T).max() > 1e-12 * max(np.abs(inertia).max(), 1e-300):
         raise ValueError(f"{name} must be symmetric")
     if np.linalg.eigvalsh(inertia).min() <= 0:
         raise ValueError(f"{name} must be positive definite (eigenvalues "

@@ -1,5 +1,4 @@
 """Aircraft step Function: symmetry, momentum, energy, GK vs quasistatic, AD Jacobians, errors."""
-import dataclasses
 import math
 
 import casadi as ca

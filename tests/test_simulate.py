@@ -2,7 +2,6 @@
 import json
 import math
 import re
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -214,3 +213,21 @@ def test_cli_simulate_end_to_end(tmp_path):
     assert data["p"].shape == (301, 18) and data["alpha"].shape == (300, 18)
     # bad input through the CLI: clear message, exit code 1
     assert main(["simulate", "--out", str(out), "--aircraft", str(tmp_path / "nope.toml"), "--quiet"]) == 1
+
+
+def test_cli_simulate_failure_keeps_trajectory_and_summary(tmp_path):
+    """A physical failure through the study: with h = 0.4 s the first steps of the pitch-up
+    already call for more rotation per step than the quaternion increment can represent
+    (|phi| ~ 5 >= 1).  Exit code 1, the error names the step, and the trajectory up to it and
+    a summary marked failed are still written."""
+    case = _case(tmp_path, DEFAULT_TEXT.replace("strips = 15", "strips = 4"))
+    out = tmp_path / "out"
+    code = main(["simulate", "--out", str(out), "--aircraft", str(case), "--duration", "3",
+                 "--step-ms", "400", "--no-compile", "--quiet"])
+    assert code == 1
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["failed"] and 0 < summary["steps"] < 7
+    steps = summary["steps"]
+    assert f"failed at step {steps} " in summary["failure"] and "|phi|" in summary["failure"]
+    data = np.load(out / "trajectory.npz")
+    assert data["t"].size == steps + 1 and np.all(np.isfinite(data["states"]))

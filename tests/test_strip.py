@@ -154,7 +154,7 @@ def test_rotating_wing_kinematics_in_still_air():
     errors = []
     for h in (2e-3, 1e-3):
         stepped = build_aircraft(aero="gk", h=h)
-        new_interval = stepped._extras["new_interval"]
+        new_interval = stepped.new_interval
         t_k = 0.13
         nodes = [_control(t_k + j * h) for j in (-1, 0, 1)]
         x = np.zeros(aircraft.state_layout.size)

@@ -11,7 +11,6 @@ The Python entry point is :func:`run_simulation`.
 """
 from __future__ import annotations
 
-import dataclasses
 import time
 from dataclasses import dataclass
 from pathlib import Path
