@@ -4,12 +4,16 @@ Run: python benchmarks/bench_integrator.py [--steps N]
 """
 
 import argparse
+import sys
 import time
+from pathlib import Path
 
-import numpy as np
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from dynamics.multibody import Multibody, RigidComponent, Wing
-from dynamics.variational import (RigidBody, build_discrete_lagrangian, build_step,
+import numpy as np  # noqa: E402
+
+from dynamics.multibody import Multibody, RigidComponent, Wing  # noqa: E402
+from dynamics.variational import (RigidBody, build_discrete_lagrangian, build_step,  # noqa: E402
                                   build_step_residual, initial_state, rollout)
 
 
