@@ -177,6 +177,18 @@ def test_newton_failure_mid_run_names_step_and_keeps_trajectory(tmp_path, quasis
     assert again.strip_names == kept.strip_names
 
 
+def test_level_flight_start_stays_level(quasistatic_aircraft):
+    """The starting condition is a steady state of the dynamics (same gravity, loads and mass
+    model as the trim equations): 1 s at constant controls changes altitude, pitch and speed
+    by about 1 cm, 0.04 deg and 5 mm/s."""
+    ac, x0, trim = quasistatic_aircraft
+    tr = sim.simulate(ac, x0, sim.ControlSchedule.constant(trim), 1.0)
+    assert np.ptp(tr.r[:, 2]) < 0.03
+    assert np.ptp(tr.euler_deg[:, 1]) < 0.15
+    assert np.ptp(np.linalg.norm(tr.v_half, axis=1)) < 0.02
+    assert tr.r[-1, 0] == pytest.approx(15.0, rel=0.01)
+
+
 @pytest.mark.parametrize("rate", [5e4, 1e6])
 def test_violent_wing_motion_mid_run_fails_at_that_step(quasistatic_aircraft, rate):
     """A physical failure: a spike of the right-wing incidence rate at node 41 (step input,
