@@ -10,9 +10,8 @@ with alpha_dot from a periodic Fourier fit of the measured alpha (periodic recor
 finite differences.  A periodic record (one cycle) is rolled out over ``cycles`` repetitions
 from p = p0(alpha_0) and the last cycle is scored.  The start-up transient decays by
 exp(-T/tau1) = exp(-2 pi / (k t1)) per cycle: negligible at k = 0.01, but about 4e-3 at
-k = 0.15 with t1 ~ 7.4, where cycles = 2 (default) leaves a small residual transient in the
-scored cycle (3 or more cycles move the Glasgow t1 by 0.1% and t2 by 0.01%, well inside the
-intervals).  The rollout is built symbolically once (CasADi SX) and
+k = 0.15 with t1 ~ 7.4.  The default cycles = 4 leaves (4e-3)^3 ~ 1e-7 of it in the scored
+cycle (2 cycles left 4e-3, which moved the Glasgow t1 by 0.1%).  The rollout is built symbolically once (CasADi SX) and
 
     min_{t1, t2}  sum_records sum_n (C(alpha_n, p_n) - C_n)^2
 
@@ -117,7 +116,7 @@ def _steps(record: TimeHistory, cycles: int):
     return alpha_mid, rate_mid, h, slice(0, n)
 
 
-def rollout(record: TimeHistory, model: SectionModel, params: AerofoilParameters, cycles: int = 2):
+def rollout(record: TimeHistory, model: SectionModel, params: AerofoilParameters, cycles: int = 4):
     """(p, C) at each sample of ``record``, numeric or symbolic in ``params``."""
     alpha, rate, h, scored = _steps(record, cycles)
     symbolic = has_symbolic_entries(params)
@@ -214,7 +213,7 @@ class TransientFit:
     iterations: int
     message: str
     residual_std: float
-    cycles: int = 2
+    cycles: int = 4
     quasi_steady_record: str | None = None
     quasistatic_model: SectionModel | None = None
 
@@ -237,7 +236,7 @@ class TransientFit:
 
 
 def score_record(record: TimeHistory, model: SectionModel, t1: float, t2: float, role: str,
-                 cycles: int = 2, quasistatic_model: SectionModel | None = None) -> RecordScore:
+                 cycles: int = 4, quasistatic_model: SectionModel | None = None) -> RecordScore:
     measured = measured_target(record, model.target)
     _, gk = rollout(record, model, model.parameters.replace(t1=t1, t2=t2), cycles)
     quasistatic = quasistatic_prediction(record, quasistatic_model or model)
@@ -259,7 +258,7 @@ def _with_shape(model: SectionModel, values) -> AerofoilParameters:
 SHAPE_BOUNDS = ((0.0, 5.0), (-math.pi, math.pi), (0.0, 20.0), (-1.0, 1.0), (0.2, 6.0))
 
 
-def fit_delays(records, model: SectionModel, *, validation=(), initial=(1.0, 3.0), cycles: int = 2,
+def fit_delays(records, model: SectionModel, *, validation=(), initial=(1.0, 3.0), cycles: int = 4,
                bounds=((0.01, 50.0), (0.0, 50.0)), joint: bool = False,
                quasistatic_model: SectionModel | None = None, verbose: bool = False, max_iter: int = 200,
                quasi_steady_record: str | None = None) -> TransientFit:

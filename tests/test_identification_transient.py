@@ -66,18 +66,19 @@ def deep_stall_records():
     return [glasgow(run) for run in (11012332, 11012432, 11012702, 11012802)]
 
 
-def _independent_scores(record, params, quasistatic_params, direct):
-    """RMS of the GK and quasistatic normal force along a periodic record, computed here with
-    dynamics.pitching.simulate_lag (one mapaccum call) instead of identification.transient."""
+def _independent_scores(record, params, quasistatic_params, direct, cycles):
+    """RMS of the GK and quasistatic normal force along a periodic record (last of ``cycles``
+    repetitions), computed here with dynamics.pitching.simulate_lag (one mapaccum call) instead
+    of identification.transient."""
     n = len(record)
     spectrum = np.fft.rfft(record.alpha)
     spectrum[5:] = 0.0  # 4 harmonics
     rate = np.fft.irfft(1j * np.arange(spectrum.size) * 2 * math.pi * record.frequency_hz * spectrum, n)
     alpha_mid = 0.5 * (record.alpha + np.roll(record.alpha, -1))
     rate_mid = 0.5 * (rate + np.roll(rate, -1))
-    time = np.arange(2 * n + 1) / (n * record.frequency_hz)
-    p = simulate_lag(params, time, np.tile(alpha_mid, 2), np.tile(rate_mid, 2), record.airspeed, record.semichord,
-                     p_initial=float(p0(record.alpha[0], params)))[n:2 * n]  # the second cycle
+    time = np.arange(cycles * n + 1) / (n * record.frequency_hz)
+    p = simulate_lag(params, time, np.tile(alpha_mid, cycles), np.tile(rate_mid, cycles), record.airspeed,
+                     record.semichord, p_initial=float(p0(record.alpha[0], params)))[(cycles - 1) * n:cycles * n]
 
     def normal_force(parameters, p_values):
         if direct:
@@ -102,7 +103,7 @@ def test_glasgow_deep_stall_gk_beats_quasistatic(deep_stall_records, aerofoil_js
     checked = 0
     for record, score in zip(deep_stall_records, fit.scores):
         rms_gk, rms_quasistatic = _independent_scores(record, fit.parameters, fit.quasistatic_model.parameters,
-                                                      fit.model.direct)
+                                                      fit.model.direct, fit.cycles)
         assert score.rms_gk == pytest.approx(rms_gk, rel=1e-9) and score.rms_quasistatic == pytest.approx(
             rms_quasistatic, rel=1e-9), score
         if record.reduced_frequency >= 0.045:  # k = 0.050 (printed 0.0497), 0.100, 0.151
