@@ -394,7 +394,7 @@ class Aircraft:
 
 
 def build_aircraft(config: AircraftConfig | str | None = None, aero: str = "gk", h: float = 1e-3,
-                   gravity: float | None = None, newton_tol: float = 1e-10, max_iter: int = 25,
+                   gravity: float | None = None, newton_tol: float = 1e-12, max_iter: int = 25,
                    wind_body=None) -> Aircraft:
     """Assemble the aircraft of ``config`` (AircraftConfig, case-file path or None = default).
 
