@@ -1,0 +1,69 @@
+"""The aircraft's discrete step Function inside casadi.nlpsol: a tiny direct multiple-shooting
+problem (elevator only, quasistatic aerodynamics) that IPOPT solves with exact Hessians, and
+whose trajectory, re-simulated step by step with ``aircraft.step``, is the same trajectory."""
+import math
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from dynamics.aircraft import CONTROLS, build_aircraft
+from dynamics import simulate as sim
+
+H_STEP, N_STEPS, PITCH_TARGET_DEG = 0.02, 20, 10.0
+
+
+@pytest.fixture(scope="module")
+def shooting_solution():
+    ac = build_aircraft(aero="quasistatic", h=H_STEP)
+    x_start, trim = sim.level_flight_start(ac, 15.0)
+    nx = ac.state_layout.size
+    X = ca.MX.sym("X", nx, N_STEPS + 1)
+    elevator = ca.MX.sym("elevator", 1, N_STEPS + 2)          # nodes -1..N
+    e_col = np.zeros((CONTROLS.size, 1)); e_col[CONTROLS.elevator] = 1
+    C = ca.repmat(ca.DM(trim - trim[CONTROLS.elevator] * e_col.ravel()), 1, N_STEPS + 2) + ca.mtimes(ca.DM(e_col), elevator)
+    X_next, _ = ac.step.map(N_STEPS)(X[:, :N_STEPS], C[:, :N_STEPS], C[:, 1:N_STEPS + 1], C[:, 2:])
+    pitch_end = 2 * ca.atan2(X[5, N_STEPS], X[3, N_STEPS])
+    g = ca.vertcat(ca.vec(X[:, 1:] - X_next), pitch_end - math.radians(PITCH_TARGET_DEG))
+    f = ca.sumsqr(ca.diff(elevator, 1, 1)) / H_STEP
+    w = ca.vertcat(ca.vec(X), ca.vec(elevator))
+    lbx = np.full(w.numel(), -np.inf); ubx = np.full(w.numel(), np.inf)
+    lbx[:nx] = ubx[:nx] = x_start
+    n_el = nx * (N_STEPS + 1)
+    lbx[n_el:] = math.radians(-30); ubx[n_el:] = math.radians(30)
+    lbx[n_el] = ubx[n_el] = trim[CONTROLS.elevator]          # c_{-1}: the trimmed history
+    # initial guess: rollout with 2 deg more up-elevator (also keeps omega_{k+1/2} != 0:
+    # the step's health output |phi| has a NaN second derivative at phi = 0)
+    el_guess = np.full(N_STEPS + 2, trim[CONTROLS.elevator] - math.radians(2)); el_guess[0] = trim[CONTROLS.elevator]
+    Cg = np.array(ca.Function("c", [elevator], [C])(el_guess))
+    Xg = [x_start]
+    for k in range(N_STEPS):
+        Xg.append(np.array(ac.step(Xg[-1], Cg[:, k], Cg[:, k + 1], Cg[:, k + 2])[0]).ravel())
+    w0 = np.concatenate([np.array(Xg).ravel(), el_guess])
+    solver = ca.nlpsol("shooting", "ipopt", {"x": w, "f": f, "g": g},
+                       {"ipopt.print_level": 0, "print_time": False, "ipopt.tol": 1e-10,
+                        "ipopt.hessian_approximation": "exact", "ipopt.max_iter": 50})
+    sol = solver(x0=w0, lbx=lbx, ubx=ubx, lbg=0, ubg=0)
+    W = np.array(sol["x"]).ravel()
+    return ac, x_start, W[:n_el].reshape((nx, N_STEPS + 1), order="F"), np.array(
+        ca.Function("c", [elevator], [C])(W[n_el:])), solver.stats()
+
+
+def test_ipopt_converges_and_meets_the_pitch_target(shooting_solution):
+    ac, _, X, _, stats = shooting_solution
+    assert stats["success"], stats["return_status"]
+    assert stats["iter_count"] < 30
+    pitch_end = 2 * math.atan2(X[5, -1], X[3, -1])
+    assert abs(math.degrees(pitch_end) - PITCH_TARGET_DEG) < 1e-8
+    assert np.abs(X[[1, 4, 6, 8, 10, 12]]).max() < 1e-12           # symmetric: no lateral motion
+
+
+def test_resimulated_trajectory_agrees_step_for_step(shooting_solution):
+    ac, x_start, X, C, _ = shooting_solution
+    x = x_start
+    for k in range(N_STEPS):
+        x_next, health = ac.step(x, C[:, k], C[:, k + 1], C[:, k + 2])
+        x = np.array(x_next).ravel()
+        assert np.array(health).ravel()[0] < 1e-8
+        np.testing.assert_allclose(x, X[:, k + 1], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(np.linalg.norm(X[3:7], axis=0), 1.0, atol=1e-12)
