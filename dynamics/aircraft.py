@@ -30,7 +30,7 @@ Step Function ``Aircraft.step``::
 c_prev, c, c_next are the controls at t_{k-1}, t_k, t_{k+1}: the variational step
 touches these three nodes (the Lagrangian is evaluated with the joint angles at the
 nodes); throttle, elevator and rudder act on an interval as the mean of its end-node
-values.  ``health = [max |DEL residual|, |phi|]`` (see ``variational.check_health``).
+values.  ``health = [max |DEL residual|, |phi|^2]`` (see ``variational.check_health``).
 Jacobians come from CasADi AD through the Newton rootfinder (implicit function theorem).
 
 Aerodynamics of the interval [t_a, t_b] are evaluated at its midpoint: attitude

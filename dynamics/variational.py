@@ -86,7 +86,7 @@ build_step(residual, newton_tol=1e-15, step_tol=1e-12, max_iter=30) -> Step
                    -> (x_next[13], z[n_z], health[2])
             ONE differentiable Function (Newton rootfinder, initial guess = the
             state's velocities, Jacobians by the implicit function theorem).
-            health = [max |residual| at the returned solution, |phi_{k+1/2}|]; NaN or
+            health = [max |residual| at the returned solution, |phi_{k+1/2}|^2]; NaN or
             large values mean failure (checked by ``check_health``).
         .residual (the StepResidual), .h
 
@@ -369,8 +369,10 @@ def build_step(residual: StepResidual, newton_tol: float = 1e-15, step_tol: floa
     w = solver(guess, x, thetas, u)
     x_next = residual.next_state(w, x)
     res = residual.residual(w, x, thetas, u)
-    phi_norm = ca.norm_2(residual.h * w[3:6] / 2)
-    health = ca.vertcat(ca.mmax(ca.fabs(res)), phi_norm)
+    # |phi|^2, not |phi|: the norm's second derivative is NaN at phi = 0, and a NaN in any output's
+    # Hessian poisons exact-Hessian NLPs built on this step (trim at zero rotation rate).
+    phi_squared = ca.sumsqr(residual.h * w[3:6] / 2)
+    health = ca.vertcat(ca.mmax(ca.fabs(res)), phi_squared)
     function = ca.Function("step", [x, thetas, u], [x_next, w[6:], health],
                            ["x", "thetas", "u"], ["x_next", "z", "health"])
     return Step(function, residual, residual.h)
@@ -384,7 +386,8 @@ def check_health(health, tol: float = 1e-8, first_step: int = 0) -> None:
     health = np.atleast_2d(np.asarray(health, dtype=float))
     if health.shape[0] != 2:
         health = health.T
-    residual_norm, phi_norm = health
+    residual_norm, phi_squared = health
+    phi_norm = np.sqrt(phi_squared)
     bad = ~(phi_norm < 1.0) | ~(residual_norm <= tol)
     if not bad.any():
         return

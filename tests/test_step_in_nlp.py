@@ -32,8 +32,7 @@ def shooting_solution():
     n_el = nx * (N_STEPS + 1)
     lbx[n_el:] = math.radians(-30); ubx[n_el:] = math.radians(30)
     lbx[n_el] = ubx[n_el] = trim[CONTROLS.elevator]          # c_{-1}: the trimmed history
-    # initial guess: rollout with 2 deg more up-elevator (also keeps omega_{k+1/2} != 0:
-    # the step's health output |phi| has a NaN second derivative at phi = 0)
+    # initial guess: a rollout with 2 deg more up-elevator
     el_guess = np.full(N_STEPS + 2, trim[CONTROLS.elevator] - math.radians(2)); el_guess[0] = trim[CONTROLS.elevator]
     Cg = np.array(ca.Function("c", [elevator], [C])(el_guess))
     Xg = [x_start]
@@ -67,3 +66,17 @@ def test_resimulated_trajectory_agrees_step_for_step(shooting_solution):
         assert np.array(health).ravel()[0] < 1e-8
         np.testing.assert_allclose(x, X[:, k + 1], rtol=0, atol=1e-9)
     np.testing.assert_allclose(np.linalg.norm(X[3:7], axis=0), 1.0, atol=1e-12)
+
+
+def test_step_second_derivatives_are_finite_at_zero_rotation():
+    """Exact-Hessian NLPs need NaN-free second derivatives of every step output at phi = 0
+    (a steady state); |phi| in the health output had a NaN Hessian there."""
+    ac = build_aircraft(aero="none", h=H_STEP, gravity=0.0)
+    c = CONTROLS.pack()
+    x0 = ac.initial_state(position=(0.0, 0.0, -100.0), velocity=(5.0, 0.0, 0.0), control=c)
+    X = ca.MX.sym("x", ac.state_layout.size)
+    x_next, health = ac.step(X, c, c, c)
+    hessian = ca.Function("step_hessian", [X], [ca.hessian(ca.sumsqr(x_next) + ca.sum1(health), X)[0]])
+    values = np.array(hessian(x0))
+    assert np.all(np.isfinite(values))
+    assert np.array(ac.step(x0, c, c, c)[1]).ravel()[1] == 0.0  # really at phi = 0

@@ -338,7 +338,7 @@ def test_runaway_rotation_names_the_failing_step():
 
 def test_check_health_names_the_first_bad_step_and_the_cause():
     ok = [1e-14, 0.1]
-    health = np.array([ok, ok, [3e-6, 0.2], [np.nan, 0.1], [0.0, 1.2]]).T
+    health = np.array([ok, ok, [3e-6, 0.2], [np.nan, 0.1], [0.0, 1.44]]).T  # health[1] is |phi|^2
     with pytest.raises(RuntimeError, match=r"variational step 12 \(t_12 -> t_13\): Newton did not converge"):
         check_health(health, first_step=10)
     with pytest.raises(RuntimeError, match=r"variational step 3 .*NaN"):
