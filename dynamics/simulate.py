@@ -501,7 +501,8 @@ def level_flight_start(aircraft: Aircraft, speed: float, altitude: float = 100.0
                        dihedral: float = 0.0, incidence: float = 0.0, guess=(0.05, -0.05, 0.3)):
     """Steady wings-level flight along north at ``speed``: solves for (pitch, elevator, throttle)
     so that force and pitching moment (with gravity, about O) vanish, with the GK states at
-    their quasistatic value.  A starting condition for simulations, not the trim study
+    their quasistatic value.  x0 is a fixed point of the discrete step (up to the advance of
+    the position by h V); a starting condition for simulations, not the trim study
     (ocp/trim.py).  Returns (x0, control); ValueError if no solution is found.
     """
     import casadi as ca
@@ -531,6 +532,8 @@ def level_flight_start(aircraft: Aircraft, speed: float, altitude: float = 100.0
     if not np.all(np.isfinite(sol)) or np.abs(check).max() > 1e-6:
         raise ValueError(f"no steady level flight found at {speed} m/s (residual {np.abs(check).max():.3g})")
     control = CONTROLS.pack(sol[2], sol[1], 0.0, [sweep, dihedral, incidence] * 2, np.zeros(6))
-    x0 = aircraft.initial_state(position=(0.0, 0.0, -altitude), attitude=quat.from_euler(0.0, sol[0], 0.0),
-                                velocity=(speed, 0.0, 0.0), control=control)
+    # The trim state itself (v_{-1/2} = (V, 0, 0), omega = 0, p = p0) is a fixed point of the
+    # discrete step: gravity and the loads balance over each whole interval.  (initial_state
+    # would add gravity's half-step impulse alone and start the aircraft slightly unbalanced.)
+    x0 = np.array(ca.Function("trim_state", [unknown], [x])(sol)).ravel()
     return x0, control

@@ -372,7 +372,11 @@ def build_step(residual: StepResidual, newton_tol: float = 1e-15, step_tol: floa
     # |phi|^2, not |phi|: the norm's second derivative is NaN at phi = 0, and a NaN in any output's
     # Hessian poisons exact-Hessian NLPs built on this step (trim at zero rotation rate).
     phi_squared = ca.sumsqr(residual.h * w[3:6] / 2)
-    health = ca.vertcat(ca.mmax(ca.fabs(res)), phi_squared)
+    # max |residual|, made NaN when any residual is NaN/inf: fmax (hence mmax) drops NaNs, and
+    # fast_newton returns its initial guess when the residual is NaN, so a NaN input would
+    # otherwise give a finite, wrong step that looks converged.
+    residual_max = ca.if_else(ca.sumsqr(res) < ca.inf, ca.mmax(ca.fabs(res)), float("nan"))
+    health = ca.vertcat(residual_max, phi_squared)
     function = ca.Function("step", [x, thetas, u], [x_next, w[6:], health],
                            ["x", "thetas", "u"], ["x_next", "z", "health"])
     return Step(function, residual, residual.h)

@@ -178,14 +178,19 @@ def test_newton_failure_mid_run_names_step_and_keeps_trajectory(tmp_path, quasis
 
 
 def test_level_flight_start_stays_level(quasistatic_aircraft):
-    """The starting condition is a steady state of the dynamics (same gravity, loads and mass
-    model as the trim equations): 1 s at constant controls changes altitude, pitch and speed
-    by about 1 cm, 0.04 deg and 5 mm/s."""
+    """The starting condition is a fixed point of the discrete step (same gravity, loads and
+    mass model as the trim equations): 1 s at constant controls leaves altitude, pitch and
+    speed unchanged to round-off (they changed by 1 cm, 0.04 deg and 5 mm/s when the start
+    carried gravity's half-step impulse alone)."""
     ac, x0, trim = quasistatic_aircraft
+    x1 = np.array(ac.step(x0, trim, trim, trim)[0]).ravel()
+    advanced = x0.copy()
+    advanced[0] += ac.h * x0[7]
+    np.testing.assert_allclose(x1, advanced, rtol=0, atol=1e-10)  # a fixed point of the step
     tr = sim.simulate(ac, x0, sim.ControlSchedule.constant(trim), 1.0)
-    assert np.ptp(tr.r[:, 2]) < 0.03
-    assert np.ptp(tr.euler_deg[:, 1]) < 0.15
-    assert np.ptp(np.linalg.norm(tr.v_half, axis=1)) < 0.02
+    assert np.ptp(tr.r[:, 2]) < 1e-9
+    assert np.ptp(tr.euler_deg[:, 1]) < 1e-9
+    assert np.ptp(np.linalg.norm(tr.v_half, axis=1)) < 1e-9
     assert tr.r[-1, 0] == pytest.approx(15.0, rel=0.01)
 
 
@@ -228,14 +233,15 @@ def test_cli_simulate_end_to_end(tmp_path):
 
 
 def test_cli_simulate_failure_keeps_trajectory_and_summary(tmp_path):
-    """A physical failure through the study: with h = 0.4 s the first steps of the pitch-up
-    already call for more rotation per step than the quaternion increment can represent
-    (|phi| ~ 5 >= 1).  Exit code 1, the error names the step, and the trajectory up to it and
+    """A physical failure through the study: at 30 m/s with h = 0.4 s the pitch-up excites a
+    short-period motion far faster than the step (the trimmed start itself is a fixed point),
+    until one step calls for more rotation than the quaternion increment can represent
+    (|phi| ~ 200 >= 1).  Exit code 1, the error names the step, and the trajectory up to it and
     a summary marked failed are still written."""
     case = _case(tmp_path, DEFAULT_TEXT.replace("strips = 15", "strips = 4"))
     out = tmp_path / "out"
     code = main(["simulate", "--out", str(out), "--aircraft", str(case), "--duration", "3",
-                 "--step-ms", "400", "--no-compile", "--quiet"])
+                 "--step-ms", "400", "--speed", "30", "--no-compile", "--quiet"])
     assert code == 1
     summary = json.loads((out / "summary.json").read_text())
     assert summary["failed"] and 0 < summary["steps"] < 7
