@@ -1,5 +1,9 @@
 """Benchmark: steps/s of the compiled aircraft rollout (GK on every strip, h = 1 ms).
 
+The aircraft flies the shipped pitch-up manoeuvre (cases/schedules/pitch_up.json: through
+stall and back, 3 s), not steady flight: the level-flight start is an exact fixed point of
+the step, where Newton's first guess is already the solution and steps cost less.
+
 Run: python benchmarks/bench_aircraft.py [--quick]
 Prints compile time (first build, then the cached load), steps/s of the compiled and the
 uncompiled (CasADi virtual machine) rollout for the default aircraft and for 10, 20, 40
@@ -15,7 +19,6 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-import numpy as np  # noqa: E402
 
 from dynamics import simulate as sim  # noqa: E402
 from dynamics.aircraft import build_aircraft  # noqa: E402
@@ -25,19 +28,24 @@ from dynamics.airframe import load_aircraft  # noqa: E402
 STRIP_SPLITS = {10: (3, 2, 2), 20: (7, 4, 2), 40: (15, 6, 4), 80: (32, 10, 6)}
 
 
-def measure(config, h=1e-3, steps=5000, chunk=1000, compile=True, cache_dir=None):
+SCHEDULE = Path(__file__).resolve().parent.parent / "cases" / "schedules" / "pitch_up.json"
+
+
+def measure(config, h=1e-3, steps=3000, chunk=1000, compile=True, cache_dir=None):
     build_start = time.perf_counter()
     aircraft = build_aircraft(config, aero="gk", h=h)
     build_time = time.perf_counter() - build_start
-    x0, control = sim.level_flight_start(aircraft, 15.0)
-    controls = np.tile(control, (steps + 3, 1))
+    x0, _ = sim.level_flight_start(aircraft, 15.0)
+    controls = sim.node_controls(sim.ControlSchedule.load(SCHEDULE), steps, h)
     compile_start = time.perf_counter()
     sim.chunk_function(aircraft, chunk, compile=compile, cache_dir=cache_dir)
     compile_time = time.perf_counter() - compile_start
     sim.rollout(aircraft, x0, controls[: chunk + 3], chunk, chunk=chunk, compile=compile, cache_dir=cache_dir)
-    start = time.perf_counter()
-    sim.rollout(aircraft, x0, controls, steps, chunk=chunk, compile=compile, cache_dir=cache_dir)
-    wall = time.perf_counter() - start
+    wall = float("inf")
+    for _ in range(3):  # best of 3: the machine is shared and noisy
+        start = time.perf_counter()
+        sim.rollout(aircraft, x0, controls, steps, chunk=chunk, compile=compile, cache_dir=cache_dir)
+        wall = min(wall, time.perf_counter() - start)
     return aircraft, build_time, compile_time, steps / wall
 
 
@@ -46,10 +54,11 @@ def main(argv=None):
     parser.add_argument("--quick", action="store_true", help="fewer steps")
     parser.add_argument("--cache-dir", default=None, help="compile cache (default: a fresh temporary folder)")
     args = parser.parse_args(argv)
-    steps = 2000 if args.quick else 10000
+    steps = 1000 if args.quick else 3000
     cache_dir = args.cache_dir or tempfile.mkdtemp(prefix="gkflight_bench_")
     base = load_aircraft()
-    print(f"default aircraft {base.name}: {base.strip_count} strips, h = 1 ms, GK on every strip")
+    print(f"default aircraft {base.name}: {base.strip_count} strips, h = 1 ms, GK on every strip, "
+          f"pitch-up manoeuvre ({steps} steps)")
     aircraft, build, compile_first, rate = measure(base, steps=steps, cache_dir=cache_dir)
     sim._CHUNK_CACHE.clear()
     _, _, compile_cached, _ = measure(base, steps=1000, cache_dir=cache_dir)
