@@ -20,6 +20,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 
+from cases.paths import PITCH_UP_SCHEDULE  # noqa: E402
 from dynamics import simulate as sim  # noqa: E402
 from dynamics.aircraft import build_aircraft  # noqa: E402
 from dynamics.airframe import load_aircraft  # noqa: E402
@@ -28,7 +29,7 @@ from dynamics.airframe import load_aircraft  # noqa: E402
 STRIP_SPLITS = {10: (3, 2, 2), 20: (7, 4, 2), 40: (15, 6, 4), 80: (32, 10, 6)}
 
 
-SCHEDULE = Path(__file__).resolve().parent.parent / "cases" / "schedules" / "pitch_up.json"
+SCHEDULE = PITCH_UP_SCHEDULE
 
 
 def measure(config, h=1e-3, steps=3000, chunk=1000, compile=True, cache_dir=None):

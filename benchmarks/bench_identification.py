@@ -12,11 +12,11 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from cases.paths import CRITZOS_POLAR, glasgow_run_file  # noqa: E402
 from identification.data import read_glasgow_run, read_polar_csv  # noqa: E402
 from identification.quasistatic import fit_quasistatic  # noqa: E402
 from identification.transient import identify_delays  # noqa: E402
 
-DATA = Path(__file__).resolve().parent.parent / "cases" / "data"
 RUNS = (11012332, 11012432, 11012672, 11012692, 11012702, 11012802)
 
 
@@ -33,12 +33,12 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--repeat", type=int, default=3)
     args = parser.parse_args()
-    polar = read_polar_csv(DATA / "quasistatic" / "naca0012_critzos_tn3361.csv")
+    polar = read_polar_csv(CRITZOS_POLAR)
     seconds, fit = best_time(lambda: fit_quasistatic(polar), args.repeat)
     print(f"quasistatic fit, 360-deg Critzos polar ({len(polar)} points, 3 coefficients, 4 starts): "
           f"{seconds:.2f} s (target < 5 s); {fit.status}; rms "
           + ", ".join(f"{k} {v:.4f}" for k, v in fit.rms.items()))
-    records = [read_glasgow_run(DATA / "transient" / f"glasgow_naca0012_{run}.csv") for run in RUNS]
+    records = [read_glasgow_run(glasgow_run_file(run)) for run in RUNS]
     seconds, transient = best_time(lambda: identify_delays(records), args.repeat)
     print(f"transient fit, 6 Glasgow records x 128 samples (section re-identified + joint refit): "
           f"{seconds:.2f} s (target < 30 s); {transient.status}; t1 {transient.t1:.3f}, t2 {transient.t2:.3f}")

@@ -7,6 +7,24 @@ CASES_DIR = Path(__file__).resolve().parent
 DATA_DIR = CASES_DIR / "data"
 AEROFOIL_DIR = CASES_DIR / "aerofoils"
 AIRCRAFT_DIR = CASES_DIR / "aircraft"
+SCHEDULE_DIR = CASES_DIR / "schedules"
+TRANSIENT_DIR = DATA_DIR / "transient"
+
+#: The NACA 0012 360-deg polar of Critzos et al. (TN 3361): the quasistatic identification data.
+CRITZOS_POLAR = DATA_DIR / "quasistatic" / "naca0012_critzos_tn3361.csv"
+#: The pitch-up manoeuvre every flight study and benchmark flies unless told otherwise.
+PITCH_UP_SCHEDULE = SCHEDULE_DIR / "pitch_up.json"
+
+
+def glasgow_run_file(run) -> Path:
+    """The shipped CSV of Glasgow run ``run`` (e.g. 11012332)."""
+    return TRANSIENT_DIR / f"glasgow_naca0012_{run}.csv"
+
+
+#: Glasgow deep-stall runs 15 +- 10 deg at k = 0.010, 0.050, 0.100, 0.151 (the delay fit) and
+#: the light-stall and attached runs only scored (validation).
+DEEP_STALL_RUNS = tuple(glasgow_run_file(run) for run in (11012332, 11012432, 11012702, 11012802))
+VALIDATION_RUNS = tuple(glasgow_run_file(run) for run in (11012692, 11012672))
 
 #: The wing section every study uses unless told otherwise: the NACA 0012 quasistatic shape
 #: identified from the Critzos 360-deg polar with the seed's delays t1 = 1, t2 = 3 (identified

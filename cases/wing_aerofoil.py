@@ -13,20 +13,16 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from cases.paths import AEROFOIL_DIR, CRITZOS_POLAR, DEEP_STALL_RUNS, VALIDATION_RUNS
 from dynamics.aerofoil import thin_symmetric_section
 from identification.data import read_glasgow_run, read_polar_csv
 from identification.quasistatic import fit_quasistatic
 from identification.transient import identify_delays
 
-CASES_DIR = Path(__file__).resolve().parent
-POLAR = CASES_DIR / "data" / "quasistatic" / "naca0012_critzos_tn3361.csv"
-DEEP_STALL_RUNS = tuple(CASES_DIR / "data" / "transient" / f"glasgow_naca0012_{run}.csv"
-                        for run in (11012332, 11012432, 11012702, 11012802))
-VALIDATION_RUNS = tuple(CASES_DIR / "data" / "transient" / f"glasgow_naca0012_{run}.csv"
-                        for run in (11012692, 11012672))
+POLAR = CRITZOS_POLAR
 
 
-def regenerate_wing_aerofoils(out_dir=CASES_DIR / "aerofoils", verbose: bool = False):
+def regenerate_wing_aerofoils(out_dir=AEROFOIL_DIR, verbose: bool = False):
     """Identify the NACA 0012 wing section and write both parameter files; returns
     (quasistatic fit, transient fit, paths)."""
     polar = read_polar_csv(POLAR)

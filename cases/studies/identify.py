@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cases.paths import CRITZOS_POLAR
 from cases.studies._output import prepare_output, save_figure, use_headless_backend, write_json
 from dynamics.aerofoil import (COEFFICIENT_NAMES, attached, p0, quasistatic_coefficients, separated,
                                thin_symmetric_section)
@@ -21,8 +22,7 @@ from identification.quasistatic import QuasistaticFit, direct_p, fit_quasistatic
 
 COMMAND = "identify"
 HELP = "identify quasistatic GK parameters (A..H, w_plus, w_minus) from polar files"
-DATA_DIR = Path(__file__).resolve().parent.parent / "data"
-DEFAULT_POLARS = (DATA_DIR / "quasistatic" / "naca0012_critzos_tn3361.csv",)
+DEFAULT_POLARS = (CRITZOS_POLAR,)
 SYMBOLS = {"lift": "c_l", "drag": "c_d", "moment": "c_m"}
 CSV_NAMES = {"lift": "cl", "drag": "cd", "moment": "cm"}
 

@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import sys
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
+from cases.paths import DEEP_STALL_RUNS, VALIDATION_RUNS
 from cases.studies._output import prepare_output, save_figure, use_headless_backend, write_json
 from dynamics.aerofoil import AerofoilParameters
 from identification.data import TimeHistory, read_record
@@ -21,10 +21,8 @@ from identification.transient import (TransientFit, identify_delays, measured_ta
 
 COMMAND = "identify-transient"
 HELP = "identify the GK delays t1, t2 from pitching-aerofoil time histories"
-TRANSIENT_DIR = Path(__file__).resolve().parent.parent / "data" / "transient"
-# deep stall 15 +- 10 deg at k = 0.010, 0.050, 0.100, 0.151 (fit); light stall, attached (validation)
-DEFAULT_RECORDS = tuple(TRANSIENT_DIR / f"glasgow_naca0012_{run}.csv" for run in (11012332, 11012432, 11012702, 11012802))
-DEFAULT_VALIDATION = tuple(TRANSIENT_DIR / f"glasgow_naca0012_{run}.csv" for run in (11012692, 11012672))
+DEFAULT_RECORDS = DEEP_STALL_RUNS  # deep stall (fit)
+DEFAULT_VALIDATION = VALIDATION_RUNS  # light stall, attached (scored only)
 TARGET_SYMBOL = {"normal": "c_n", "lift": "c_l"}
 
 

@@ -17,11 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
+from cases.paths import PITCH_UP_SCHEDULE
 from cases.studies._output import prepare_output, save_figure, use_headless_backend, write_json
 
 COMMAND = "simulate"
 HELP = "3-D flight simulation (strip-theory GK aerodynamics, variational integrator)"
-DEFAULT_SCHEDULE = Path(__file__).resolve().parent.parent / "schedules" / "pitch_up.json"
+DEFAULT_SCHEDULE = PITCH_UP_SCHEDULE
 
 
 @dataclass(frozen=True)
