@@ -38,6 +38,19 @@ def write_json(path, data: dict) -> Path:
     return path
 
 
+def write_parameters_if_converged(fit, out: Path, files: dict) -> None:
+    """``out/aerofoil.json`` from ``fit.parameters`` (recorded in ``files``) only if ``fit.success``.
+
+    A parameter file that every other command accepts is written only for a converged fit;
+    after a failure one left from an earlier run is removed: it does not belong to this summary.
+    """
+    path = out / "aerofoil.json"
+    if fit.success:
+        files["aerofoil"] = fit.parameters.save_json(path)
+    elif path.exists():
+        path.unlink()
+
+
 def save_figure(figure, path) -> Path:
     """Save a matplotlib figure as PNG at 150 dpi and close it."""
     import matplotlib.pyplot as plt

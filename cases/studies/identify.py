@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from cases.paths import CRITZOS_POLAR
-from cases.studies._output import prepare_output, save_figure, use_headless_backend, write_json
+from cases.studies._output import (prepare_output, save_figure, use_headless_backend, write_json,
+                                   write_parameters_if_converged)
 from dynamics.aerofoil import (COEFFICIENT_NAMES, attached, p0, quasistatic_coefficients, separated,
                                thin_symmetric_section)
 from identification.data import Polar, read_polar
@@ -113,13 +114,8 @@ def identify(polar_files=DEFAULT_POLARS, out_dir="identify_out", *, mirror_symme
                           description=f"quasistatic GK fit to {', '.join(f.name for f in polar_files)}")
     out = prepare_output(out_dir)
     files = {"summary": write_json(out / "summary.json", {"polars": [str(f) for f in polar_files], **fit.summary()})}
-    # a parameter file that every other command accepts is written only for a converged fit;
     # after an IPOPT failure the (unconverged) parameters are in summary.json only
-    stale = out / "aerofoil.json"
-    if fit.success:
-        files["aerofoil"] = fit.parameters.save_json(stale)
-    elif stale.exists():
-        stale.unlink()  # from an earlier run: it does not belong to this summary
+    write_parameters_if_converged(fit, out, files)
     model = dict(zip(COEFFICIENT_NAMES, quasistatic_coefficients(polar.alpha, fit.parameters.replace(smoothing_deg=0))))
     columns = [polar.alpha_deg] + [v for n in fit.coefficients for v in (polar.coefficients()[n], model[n])]
     header = "alpha_deg," + ",".join(f"{CSV_NAMES[n]}_{kind}" for n in fit.coefficients

@@ -13,7 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from cases.paths import DEEP_STALL_RUNS, VALIDATION_RUNS
-from cases.studies._output import prepare_output, save_figure, use_headless_backend, write_json
+from cases.studies._output import (prepare_output, save_figure, use_headless_backend, write_json,
+                                   write_parameters_if_converged)
 from dynamics.aerofoil import AerofoilParameters
 from identification.data import TimeHistory, read_record
 from identification.transient import (TransientFit, identify_delays, measured_target, quasistatic_prediction,
@@ -104,19 +105,16 @@ def identify_transient(record_files=DEFAULT_RECORDS, out_dir="identify_transient
     summary["error_vs_k"] = [{"k": s.reduced_frequency, "role": s.role, "rms_gk": s.rms_gk,
                               "rms_quasistatic": s.rms_quasistatic} for s in fit.scores]
     files = {"summary": write_json(out / "summary.json", summary)}
-    stale = out / "aerofoil.json"  # only a converged fit gives a parameter file
-    if fit.success:
-        files["aerofoil"] = fit.parameters.save_json(stale)
-    elif stale.exists():
-        stale.unlink()
+    write_parameters_if_converged(fit, out, files)  # only a converged fit gives a parameter file
     rows = []
     for role, group in (("fit", records), ("validation", validation)):
-        for i, record in enumerate(group):
+        for record in group:
             p, gk = rollout(record, fit.model, fit.parameters, fit.cycles)
             qs = quasistatic_prediction(record, fit.quasistatic_model or fit.model)
+            measured = measured_target(record, fit.model.target)
             for n in range(len(record)):
                 rows.append(f"{record.name},{role},{record.time[n]:.6g},{record.alpha_deg[n]:.6g},"
-                            f"{measured_target(record, fit.model.target)[n]:.6g},{gk[n]:.6g},{qs[n]:.6g},{p[n]:.6g}")
+                            f"{measured[n]:.6g},{gk[n]:.6g},{qs[n]:.6g},{p[n]:.6g}")
     files["arrays"] = out / "loops.csv"
     files["arrays"].write_text("record,role,time_s,alpha_deg,measured,gk,quasistatic,p\n" + "\n".join(rows) + "\n")
     if figures:
