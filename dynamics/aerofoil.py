@@ -335,17 +335,20 @@ def time_constants(airspeed, semichord, params: AerofoilParameters):
     return params.t1 * semichord / speed, params.t2 * semichord / speed
 
 
+def _lag_target(alpha, alpha_rate, tau2, params: AerofoilParameters):
+    return p0(_as_input(alpha) - tau2 * _as_input(alpha_rate), params)
+
+
 def p_target(alpha, alpha_rate, airspeed, semichord, params: AerofoilParameters):
     """The lag's target p0(alpha - tau2 alpha_dot)."""
-    alpha, alpha_rate = _as_input(alpha), _as_input(alpha_rate)
     _, tau2 = time_constants(airspeed, semichord, params)
-    return p0(alpha - tau2 * alpha_rate, params)
+    return _lag_target(alpha, alpha_rate, tau2, params)
 
 
 def p_rate(p, alpha, alpha_rate, airspeed, semichord, params: AerofoilParameters):
     """dp/dt = (p0(alpha - tau2 alpha_dot) - p) / tau1 (GK lag, continuous form)."""
-    tau1, _ = time_constants(airspeed, semichord, params)
-    return (p_target(alpha, alpha_rate, airspeed, semichord, params) - p) / tau1
+    tau1, tau2 = time_constants(airspeed, semichord, params)
+    return (_lag_target(alpha, alpha_rate, tau2, params) - p) / tau1
 
 
 def p_update(p, alpha, alpha_rate, airspeed, semichord, step, params: AerofoilParameters):
@@ -354,8 +357,8 @@ def p_update(p, alpha, alpha_rate, airspeed, semichord, step, params: AerofoilPa
     p_next = p0 + (p - p0) exp(-h / tau1); stable for any step.
     """
     p = _as_input(p)
-    tau1, _ = time_constants(airspeed, semichord, params)
-    target = p_target(alpha, alpha_rate, airspeed, semichord, params)
+    tau1, tau2 = time_constants(airspeed, semichord, params)  # once: the update is the hot path
+    target = _lag_target(alpha, alpha_rate, tau2, params)
     op = ops_for(p, target)
     return target + (p - target) * op.exp(-step / tau1)
 

@@ -17,7 +17,7 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from .aerofoil import AerofoilParameters, check_finite_angles, coefficients, p0, p_update
+from .aerofoil import AerofoilParameters, check_finite_angles, coefficients, p0, p_update, time_constants
 
 
 @dataclass(frozen=True)
@@ -134,7 +134,7 @@ def cycles_to_periodic(params: AerofoilParameters, motion: PitchingMotion, toler
     solutions approach each other as exp(-t / tau1); |p| <~ 1.1, so n cycles with
     exp(-(n - 1) T / tau1) <= tolerance leave the last one periodic to ``tolerance``.
     """
-    tau1 = params.t1 * motion.semichord / max(motion.airspeed, params.min_airspeed)
+    tau1, _ = time_constants(motion.airspeed, motion.semichord, params)
     return 2 + max(0, math.ceil(math.log(1.1 / tolerance) * tau1 / motion.period))
 
 

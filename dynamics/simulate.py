@@ -329,11 +329,11 @@ def rollout(aircraft: Aircraft, x0, controls, n_steps: int, chunk: int = 1000, c
     start = time.perf_counter()
     k0 = 0
     x = x0
+    C = controls.T
     while k0 < n_steps:
         m = min(chunk, n_steps - k0)
         idx = np.arange(k0, k0 + chunk)
         idx = np.minimum(idx, n_steps - 1)  # pad the last chunk by repeating its last step
-        C = controls.T
         X, H, A, U, R = function(x, C[:, idx], C[:, idx + 1], C[:, idx + 2])
         X, H = np.array(X)[:, :m], np.array(H)[:, :m]
         states[k0 + 1:k0 + 1 + m] = X.T
