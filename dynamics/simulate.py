@@ -287,18 +287,21 @@ def build_trajectory(aircraft: Aircraft, states, controls, alpha, speed, rate, t
 # ----------------------------------------------------------------------------------------
 # rollout
 # ----------------------------------------------------------------------------------------
+# (id(aircraft), chunk, compile, cache_dir) -> (aircraft, Function).  The entry holds the
+# aircraft itself, so its id cannot be reused by another aircraft while the entry exists.
 _CHUNK_CACHE: dict = {}
 
 
 def chunk_function(aircraft: Aircraft, chunk: int, compile: bool = False, cache_dir=None):
     """mapaccum of ``aircraft.rollout_step`` over ``chunk`` steps (optionally compiled, cached)."""
-    key = (id(aircraft), int(chunk), bool(compile))
-    if key not in _CHUNK_CACHE:
+    key = (id(aircraft), int(chunk), bool(compile), str(cache_dir) if compile else None)
+    cached = _CHUNK_CACHE.get(key)
+    if cached is None or cached[0] is not aircraft:
         function = aircraft.rollout_step.mapaccum(f"aircraft_chunk_{int(chunk)}", int(chunk))
         if compile:
             function = vi.compile_function(function, cache_dir)
-        _CHUNK_CACHE[key] = function
-    return _CHUNK_CACHE[key]
+        cached = _CHUNK_CACHE[key] = (aircraft, function)
+    return cached[1]
 
 
 def node_controls(schedule: ControlSchedule, n_steps: int, h: float, t0: float = 0.0) -> np.ndarray:

@@ -249,3 +249,20 @@ def test_cli_simulate_failure_keeps_trajectory_and_summary(tmp_path):
     assert f"failed at step {steps} " in summary["failure"] and "|phi|" in summary["failure"]
     data = np.load(out / "trajectory.npz")
     assert data["t"].size == steps + 1 and np.all(np.isfinite(data["states"]))
+
+
+def test_chunk_cache_never_serves_another_aircraft():
+    """The compiled-chunk cache is keyed by id(aircraft); ids are recycled once an aircraft is
+    freed.  A stale entry left at the id of a new aircraft (planted here, as a recycled id
+    would leave it) must not be served: the new aircraft gets its own rollout."""
+    first = build_aircraft(aero="none", h=5e-3, gravity=0.0)
+    f_first = sim.chunk_function(first, 10)
+    second = build_aircraft(aero="none", h=1e-2, gravity=0.0)
+    sim._CHUNK_CACHE[(id(second), 10, False, None)] = (first, f_first)
+    f_second = sim.chunk_function(second, 10)
+    assert f_second is not f_first
+    x0 = second.initial_state(velocity=(3.0, 0.0, 0.0))
+    controls = np.zeros((CONTROLS.size, 10))
+    states = np.array(f_second(x0, controls, controls, controls)[0])
+    assert states[0, -1] == pytest.approx(3.0 * 10 * 1e-2, rel=1e-9)  # its own step h = 10 ms
+    assert sim.chunk_function(first, 10) is f_first

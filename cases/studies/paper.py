@@ -72,7 +72,7 @@ def plot_comparison(gk, quasistatic, tip_name, spectrum):
     peak = np.degrees(spectrum.amplitude[1:]).max()
     axis.set_ylim(peak * 1e-5, peak * 3)
     axis.axvline(VALIDITY_LIMIT_K, color="k", lw=1)
-    axis.text(VALIDITY_LIMIT_K, axis.get_ylim()[1] * 0.3, " GK validity k = 0.70", fontsize=8)
+    axis.text(VALIDITY_LIMIT_K, axis.get_ylim()[1] * 0.3, f" GK validity k = {VALIDITY_LIMIT_K:.2f}", fontsize=8)
     axis.set_xlim(0, 3 * VALIDITY_LIMIT_K)
     axis.set_xlabel("reduced frequency k")
     axis.set_ylabel("|alpha| amplitude [deg]")
