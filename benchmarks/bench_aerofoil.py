@@ -2,12 +2,16 @@
 
 Targets (issue 2): < 0.2 s and < 0.5 s on one core.  Prints the best of 10 runs (this machine is shared and noisy).
 """
+import sys
 import time
+from pathlib import Path
 
-import numpy as np
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # runnable from a checkout
 
-from dynamics.aerofoil import quasistatic_coefficients, coefficients, thin_symmetric_section
-from dynamics.pitching import PitchingMotion, simulate_pitching
+import numpy as np  # noqa: E402
+
+from dynamics.aerofoil import coefficients, quasistatic_coefficients, thin_symmetric_section  # noqa: E402
+from dynamics.pitching import PitchingMotion, simulate_pitching  # noqa: E402
 
 
 def best_of(function, repeats=10):
