@@ -333,7 +333,7 @@ class Aircraft:
 
     def semichords(self) -> np.ndarray:
         """Semichord b = c/2 of every strip (m), in strip order."""
-        return np.concatenate([0.5 * s.chord_m for s in self.strips])
+        return strip_semichords(self.strips)
 
     @property
     def p0_of_interval(self) -> ca.Function:
@@ -393,6 +393,11 @@ class Aircraft:
         return self.multibody.centre_of_mass_inertial(np.asarray(x)[0:3], np.asarray(x)[3:7], joint_angles)
 
 
+def strip_semichords(strips) -> np.ndarray:
+    """Semichord b = c/2 of every strip of the strip sets ``strips`` (m), in strip order."""
+    return np.concatenate([0.5 * s.chord_m for s in strips])
+
+
 def build_aircraft(config: AircraftConfig | str | None = None, aero: str = "gk", h: float = 1e-3,
                    gravity: float | None = None, newton_tol: float = 1e-12, max_iter: int = 25,
                    wind_body=None) -> Aircraft:
@@ -421,7 +426,7 @@ def build_aircraft(config: AircraftConfig | str | None = None, aero: str = "gk",
     n_strips = len(strip_names)
     state_layout = StateLayout(strip_names, aero)
     n_p = state_layout.n_p
-    semichord = np.concatenate([0.5 * s.chord_m for s in strips])
+    semichord = strip_semichords(strips)
     params = [s.aerofoil for s in strips for _ in range(s.count)]
     wind = None if wind_body is None else ca.DM(np.asarray(wind_body, float))
 
