@@ -7,11 +7,12 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # runnable from a checkout
+import _checkout  # noqa: E402,F401  (gkflight.* -> this checkout)
 
 import numpy as np  # noqa: E402
 
-from dynamics.aerofoil import coefficients, quasistatic_coefficients, thin_symmetric_section  # noqa: E402
-from dynamics.pitching import PitchingMotion, simulate_pitching  # noqa: E402
+from gkflight.dynamics.aerofoil import coefficients, quasistatic_coefficients, thin_symmetric_section  # noqa: E402
+from gkflight.dynamics.pitching import PitchingMotion, simulate_pitching  # noqa: E402
 
 
 def best_of(function, repeats=10):

@@ -17,13 +17,14 @@ import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # runnable from a checkout
+import _checkout  # noqa: E402,F401  (gkflight.* -> this checkout)
 
 
-from cases.paths import PITCH_UP_SCHEDULE  # noqa: E402
-from dynamics import simulate as sim  # noqa: E402
-from dynamics.aircraft import build_aircraft  # noqa: E402
-from dynamics.airframe import load_aircraft  # noqa: E402
+from gkflight.cases.paths import PITCH_UP_SCHEDULE  # noqa: E402
+from gkflight.dynamics import simulate as sim  # noqa: E402
+from gkflight.dynamics.aircraft import build_aircraft  # noqa: E402
+from gkflight.dynamics.airframe import load_aircraft  # noqa: E402
 
 # (wing strips per side, horizontal tail, vertical tail) -> total strips
 STRIP_SPLITS = {10: (3, 2, 2), 20: (7, 4, 2), 40: (15, 6, 4), 80: (32, 10, 6)}

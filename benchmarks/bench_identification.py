@@ -10,12 +10,13 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # runnable from a checkout
+import _checkout  # noqa: E402,F401  (gkflight.* -> this checkout)
 
-from cases.paths import CRITZOS_POLAR, glasgow_run_file  # noqa: E402
-from identification.data import read_glasgow_run, read_polar_csv  # noqa: E402
-from identification.quasistatic import fit_quasistatic  # noqa: E402
-from identification.transient import identify_delays  # noqa: E402
+from gkflight.cases.paths import CRITZOS_POLAR, glasgow_run_file  # noqa: E402
+from gkflight.identification.data import read_glasgow_run, read_polar_csv  # noqa: E402
+from gkflight.identification.quasistatic import fit_quasistatic  # noqa: E402
+from gkflight.identification.transient import identify_delays  # noqa: E402
 
 RUNS = (11012332, 11012432, 11012672, 11012692, 11012702, 11012802)
 

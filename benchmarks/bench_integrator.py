@@ -8,12 +8,13 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # runnable from a checkout
+import _checkout  # noqa: E402,F401  (gkflight.* -> this checkout)
 
 import numpy as np  # noqa: E402
 
-from dynamics.multibody import Multibody, RigidComponent, Wing  # noqa: E402
-from dynamics.variational import (RigidBody, build_discrete_lagrangian, build_step,  # noqa: E402
+from gkflight.dynamics.multibody import Multibody, RigidComponent, Wing  # noqa: E402
+from gkflight.dynamics.variational import (RigidBody, build_discrete_lagrangian, build_step,  # noqa: E402
                                   build_step_residual, initial_state, rollout)
 
 

@@ -12,11 +12,11 @@ import sys
 
 # Study modules, in the order they are listed by ``gkflight --help``.
 STUDY_MODULES = (
-    "cases.studies.loops",
-    "cases.studies.identify",
-    "cases.studies.identify_transient",
-    "cases.studies.simulate",
-    "cases.studies.paper",
+    "gkflight.cases.studies.loops",
+    "gkflight.cases.studies.identify",
+    "gkflight.cases.studies.identify_transient",
+    "gkflight.cases.studies.simulate",
+    "gkflight.cases.studies.paper",
 )
 
 

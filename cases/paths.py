@@ -37,10 +37,10 @@ IDENTIFIED_AEROFOIL = AEROFOIL_DIR / "naca0012.json"
 def load_aerofoil(path=None):
     """Aerofoil parameters from ``path``; the shipped default when None.
 
-    Falls back to :func:`dynamics.aerofoil.thin_symmetric_section` only if the shipped
+    Falls back to :func:`gkflight.dynamics.aerofoil.thin_symmetric_section` only if the shipped
     default file is absent (a development checkout before identification was run).
     """
-    from dynamics.aerofoil import AerofoilParameters, thin_symmetric_section
+    from gkflight.dynamics.aerofoil import AerofoilParameters, thin_symmetric_section
 
     if path is not None:
         path = Path(path)

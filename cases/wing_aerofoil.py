@@ -6,18 +6,18 @@
   (normal force cn = cl cos a + cd sin a compared with the measured cn).
 * ``naca0012_seed_delays.json``: the same shape with the seed's t1 = 1, t2 = 3.
 
-Run ``python -m cases.wing_aerofoil`` (writes both files and prints the numbers).
+Run ``python -m gkflight.cases.wing_aerofoil`` (writes both files and prints the numbers).
 """
 from __future__ import annotations
 
 import sys
 from pathlib import Path
 
-from cases.paths import AEROFOIL_DIR, CRITZOS_POLAR, DEEP_STALL_RUNS, VALIDATION_RUNS
-from dynamics.aerofoil import thin_symmetric_section
-from identification.data import read_glasgow_run, read_polar_csv
-from identification.quasistatic import fit_quasistatic
-from identification.transient import identify_delays
+from gkflight.cases.paths import AEROFOIL_DIR, CRITZOS_POLAR, DEEP_STALL_RUNS, VALIDATION_RUNS
+from gkflight.dynamics.aerofoil import thin_symmetric_section
+from gkflight.identification.data import read_glasgow_run, read_polar_csv
+from gkflight.identification.quasistatic import fit_quasistatic
+from gkflight.identification.transient import identify_delays
 
 POLAR = CRITZOS_POLAR
 
@@ -48,11 +48,11 @@ def regenerate_wing_aerofoils(out_dir=AEROFOIL_DIR, verbose: bool = False):
                      f"(15 +- 10 deg, k 0.01-0.15, Re 1.4e6, normal force): t1 {transient.t1:.3f} "
                      f"[{transient.t1_interval[0]:.3f}, {transient.t1_interval[1]:.3f}], t2 {transient.t2:.3f} "
                      f"[{transient.t2_interval[0]:.3f}, {transient.t2_interval[1]:.3f}] (95%). "
-                     f"Regenerate: python -m cases.wing_aerofoil"))
+                     f"Regenerate: python -m gkflight.cases.wing_aerofoil"))
     seed = identified.replace(t1=1.0, t2=3.0, name="naca0012-seed-delays",
                               description="NACA 0012 quasistatic shape as naca0012.json, with the seed's delays "
                                           "t1 = 1, t2 = 3 (Pons and Cirak, 2-D CFD at Re 3e5). Regenerate: "
-                                          "python -m cases.wing_aerofoil")
+                                          "python -m gkflight.cases.wing_aerofoil")
     paths = (identified.save_json(out / "naca0012.json"), seed.save_json(out / "naca0012_seed_delays.json"))
     return quasistatic, transient, paths
 

@@ -81,6 +81,8 @@ class AerofoilParameters:
     (0.0058 and 16 deg in Reich et al.); ``w_plus``/``w_minus`` its leading/trailing-edge
     widths.  ``clip_p0`` clips p0 to [0, 1].  ``min_airspeed`` floors U in the time
     constants.  ``smoothing_deg`` > 0 smooths |.| and the +-90 deg switch.
+    ``valid_alpha_deg`` = (low, high): the angle range the parameters were identified on
+    (the data's coverage); outside it the model extrapolates (docs/identification.md).
     """
 
     lift: CoefficientShape
@@ -95,6 +97,7 @@ class AerofoilParameters:
     clip_p0: bool = False
     smoothing_deg: float = 0.0
     min_airspeed: float = 0.5
+    valid_alpha_deg: tuple = (-180.0, 180.0)
     name: str = "unnamed"
     description: str = ""
 
@@ -121,6 +124,16 @@ class AerofoilParameters:
                 if not is_symbolic(value) and not math.isfinite(value):
                     raise ValueError(f"AerofoilParameters.{coefficient}.{letter} is not finite: {value!r}")
 
+        low, high = self.valid_alpha_deg
+        if not (-180.0 <= low < high <= 180.0):
+            raise ValueError(f"AerofoilParameters.valid_alpha_deg must be (low, high) with "
+                             f"-180 <= low < high <= 180 deg, got {self.valid_alpha_deg!r}")
+
+    def covers(self, alpha) -> np.ndarray:
+        """True where the wrapped angle ``alpha`` (rad) lies inside ``valid_alpha_deg``."""
+        low, high = np.radians(self.valid_alpha_deg)
+        return (np.asarray(alpha) >= low - 1e-12) & (np.asarray(alpha) <= high + 1e-12)
+
     def shape(self, coefficient: str) -> CoefficientShape:
         if coefficient not in COEFFICIENT_NAMES:
             raise ValueError(f"unknown coefficient {coefficient!r}; expected one of {COEFFICIENT_NAMES}")
@@ -136,6 +149,7 @@ class AerofoilParameters:
             value = getattr(self, f.name)
             data[f.name] = (dict(zip(SHAPE_NAMES, value.as_tuple()))
                             if isinstance(value, CoefficientShape) else value)
+        data["valid_alpha_deg"] = [float(v) for v in self.valid_alpha_deg]
         data["angle_unit"] = "rad"
         return data
 
@@ -165,6 +179,14 @@ class AerofoilParameters:
                 data[coefficient] = CoefficientShape(*(float(shape[k]) for k in SHAPE_NAMES))
             except (TypeError, ValueError) as error:
                 raise ValueError(f"{source}: field '{coefficient}': {error}") from None
+        if "valid_alpha_deg" in data:
+            valid = data["valid_alpha_deg"]
+            if not (isinstance(valid, (list, tuple)) and len(valid) == 2):
+                raise ValueError(f"{source}: field 'valid_alpha_deg' must be [low_deg, high_deg]")
+            try:
+                data["valid_alpha_deg"] = (float(valid[0]), float(valid[1]))
+            except (TypeError, ValueError):
+                raise ValueError(f"{source}: field 'valid_alpha_deg' must hold two numbers, got {valid!r}") from None
         try:
             return cls(**data)
         except ValueError as error:

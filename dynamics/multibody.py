@@ -35,8 +35,8 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from dynamics import quaternion as quat
-from dynamics.variational import check_inertia
+from gkflight.dynamics import quaternion as quat
+from gkflight.dynamics.variational import check_inertia
 
 STANDARD_GRAVITY = 9.80665
 _MIRROR = np.diag([1.0, -1.0, 1.0])

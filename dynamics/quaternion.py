@@ -5,7 +5,7 @@ product, and a unit quaternion maps body-frame vectors to the inertial frame,
 
     v_inertial = q (x) [0, v_body] (x) q*.
 
-Every function is written once. The backend switch ``dynamics.backend.ops_for`` picks CasADi
+Every function is written once. The backend switch ``gkflight.dynamics.backend.ops_for`` picks CasADi
 operations when any argument is a CasADi type and numpy otherwise. With numpy the
 functions broadcast over leading axes (shape ``(..., 4)`` / ``(..., 3)``); with
 CasADi the arguments are column vectors (4x1 / 3x1).

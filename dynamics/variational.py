@@ -144,7 +144,7 @@ from typing import Callable, Optional
 import casadi as ca
 import numpy as np
 
-from dynamics import quaternion as quat
+from gkflight.dynamics import quaternion as quat
 
 STATE_SIZE = 13
 R_SLICE = slice(0, 3)

@@ -24,9 +24,9 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from dynamics.aerofoil import (COEFFICIENT_NAMES, SHAPE_NAMES, AerofoilParameters, CoefficientShape, attached,
+from gkflight.dynamics.aerofoil import (COEFFICIENT_NAMES, SHAPE_NAMES, AerofoilParameters, CoefficientShape, attached,
                                p0, quasistatic_coefficients, separated, thin_symmetric_section, wrap_angle)
-from identification.data import Polar
+from gkflight.identification.data import Polar
 
 ACCEPTED_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 _PI = math.pi

@@ -1,7 +1,7 @@
 """Identification of the GK delays t1, t2 (semichord units) from force time histories.
 
 Along each measured alpha(t_n) the lag is rolled out with the exact discrete update of
-:func:`dynamics.aerofoil.p_update`, inputs frozen at the interval midpoints (second order):
+:func:`gkflight.dynamics.aerofoil.p_update`, inputs frozen at the interval midpoints (second order):
 
     p_{n+1} = p0* + (p_n - p0*) exp(-h / tau1),   p0* = p0(alpha_{n+1/2} - tau2 alpha_dot_{n+1/2}),
     tau1 = t1 b / U,  tau2 = t2 b / U,
@@ -34,11 +34,11 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from dynamics.aerofoil import (AerofoilParameters, CoefficientShape, coefficients, has_symbolic_entries, mixed, p0,
+from gkflight.dynamics.aerofoil import (AerofoilParameters, CoefficientShape, coefficients, has_symbolic_entries, mixed, p0,
                                p_update, thin_symmetric_section)
-from dynamics.backend import ops_for
-from identification.data import TimeHistory
-from identification.quasistatic import ACCEPTED_STATUSES, ipopt_options
+from gkflight.dynamics.backend import ops_for
+from gkflight.identification.data import TimeHistory
+from gkflight.identification.quasistatic import ACCEPTED_STATUSES, ipopt_options
 
 TARGETS = ("normal", "lift")
 

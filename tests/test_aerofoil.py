@@ -6,8 +6,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from dynamics import aerofoil
-from dynamics.aerofoil import (AerofoilParameters, attached, coefficient_function, mixed, p0,
+from gkflight.dynamics import aerofoil
+from gkflight.dynamics.aerofoil import (AerofoilParameters, attached, coefficient_function, mixed, p0,
                                quasistatic_coefficients, separated, thin_symmetric_section)
 
 PARAMS = thin_symmetric_section()

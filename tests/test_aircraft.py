@@ -5,10 +5,10 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from dynamics.aerofoil import CoefficientShape, p0, p_update
-from dynamics.aircraft import CONTROLS, build_aircraft
-from dynamics.airframe import load_aircraft
-from dynamics import simulate as sim
+from gkflight.dynamics.aerofoil import CoefficientShape, p0, p_update
+from gkflight.dynamics.aircraft import CONTROLS, build_aircraft
+from gkflight.dynamics.airframe import load_aircraft
+from gkflight.dynamics import simulate as sim
 
 
 def _schedule(**columns):

@@ -4,8 +4,8 @@ import json
 import numpy as np
 import pytest
 
-from cases.cli import main
-from cases.paths import load_aerofoil
+from gkflight.cases.cli import main
+from gkflight.cases.paths import load_aerofoil
 
 
 def test_loops_study_writes_outputs(tmp_path):

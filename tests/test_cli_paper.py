@@ -1,7 +1,7 @@
 """End-to-end: ``gkflight paper`` on a reduced size runs the whole chain and writes every stage."""
 import json
 
-from cases.cli import main
+from gkflight.cases.cli import main
 
 
 def test_paper_chain_on_reduced_size(tmp_path):

@@ -1,8 +1,8 @@
 """End-to-end CLI runs of the identification studies (shipped defaults)."""
 import json
 
-from cases.cli import main
-from dynamics.aerofoil import AerofoilParameters
+from gkflight.cases.cli import main
+from gkflight.dynamics.aerofoil import AerofoilParameters
 
 
 def test_identify_cli(tmp_path):

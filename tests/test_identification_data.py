@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from identification.data import (DataFormatError, mirror_symmetric_polar, normal_chord_to_lift_drag,
+from gkflight.identification.data import (DataFormatError, mirror_symmetric_polar, normal_chord_to_lift_drag,
                                  read_aerodyn_polar, read_glasgow_run, read_openfoam_force_coefficients,
                                  read_polar, read_polar_csv, read_time_history_csv, read_xfoil_polar)
 

@@ -4,9 +4,9 @@ import math
 import numpy as np
 import pytest
 
-from dynamics.aerofoil import CoefficientShape, quasistatic_coefficients, thin_symmetric_section
-from identification.data import Polar, read_polar_csv
-from identification.quasistatic import direct_p, fit_quasistatic
+from gkflight.dynamics.aerofoil import CoefficientShape, quasistatic_coefficients, thin_symmetric_section
+from gkflight.identification.data import Polar, read_polar_csv
+from gkflight.identification.quasistatic import direct_p, fit_quasistatic
 
 TRUTH = thin_symmetric_section().replace(
     lift=CoefficientShape(A=1.1, B=2.0, C=math.pi, D=math.pi, E=6.0, F=0.0, G=4.5, H=0.0),

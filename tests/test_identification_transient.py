@@ -4,10 +4,10 @@ import math
 import numpy as np
 import pytest
 
-from dynamics.aerofoil import AerofoilParameters, coefficients, mixed, p0, p_update, thin_symmetric_section
-from dynamics.pitching import simulate_lag
-from identification.data import TimeHistory, read_glasgow_run
-from identification.transient import SectionModel, fit_delays, identify_delays
+from gkflight.dynamics.aerofoil import AerofoilParameters, coefficients, mixed, p0, p_update, thin_symmetric_section
+from gkflight.dynamics.pitching import simulate_lag
+from gkflight.identification.data import TimeHistory, read_glasgow_run
+from gkflight.identification.transient import SectionModel, fit_delays, identify_delays
 
 SEMICHORD, AIRSPEED = 0.275, 40.0
 SECTION = thin_symmetric_section().replace(t1=2.0, t2=4.0)
@@ -120,7 +120,7 @@ def test_ipopt_failure_is_reported(deep_stall_records):
 
 
 def test_section_reidentification_failure_names_the_ipopt_status(deep_stall_records):
-    from identification.transient import fit_section_to_record
+    from gkflight.identification.transient import fit_section_to_record
 
     with pytest.raises(RuntimeError, match="section re-identification failed: IPOPT returned Maximum_Iterations_Exceeded"):
         fit_section_to_record(deep_stall_records[0], max_iter=1)

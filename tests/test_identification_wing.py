@@ -4,11 +4,11 @@ import json
 import numpy as np
 import pytest
 
-from cases import paths
-from cases.wing_aerofoil import POLAR, regenerate_wing_aerofoils
-from dynamics.aerofoil import AerofoilParameters
-from identification.data import read_polar_csv
-from identification.quasistatic import error_statistics
+from gkflight.cases import paths
+from gkflight.cases.wing_aerofoil import POLAR, regenerate_wing_aerofoils
+from gkflight.dynamics.aerofoil import AerofoilParameters
+from gkflight.identification.data import read_polar_csv
+from gkflight.identification.quasistatic import error_statistics
 
 IDENTIFIED = AerofoilParameters.load_json(paths.IDENTIFIED_AEROFOIL)
 SEED_DELAYS = AerofoilParameters.load_json(paths.DEFAULT_AEROFOIL)

@@ -4,8 +4,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from dynamics import quaternion as quat
-from dynamics.multibody import (Multibody, RigidComponent, Wing, joint_angular_velocity,
+from gkflight.dynamics import quaternion as quat
+from gkflight.dynamics.multibody import (Multibody, RigidComponent, Wing, joint_angular_velocity,
                                 joint_rotation)
 
 

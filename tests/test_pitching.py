@@ -3,10 +3,10 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from cases.paths import load_aerofoil
-from dynamics.aerofoil import p0, quasistatic_coefficients, thin_symmetric_section
-from dynamics.aerofoil import AerofoilParameters
-from dynamics.pitching import (PitchingMotion, cycles_to_periodic, loop_area, simulate_lag, simulate_pitching,
+from gkflight.cases.paths import load_aerofoil
+from gkflight.dynamics.aerofoil import p0, quasistatic_coefficients, thin_symmetric_section
+from gkflight.dynamics.aerofoil import AerofoilParameters
+from gkflight.dynamics.pitching import (PitchingMotion, cycles_to_periodic, loop_area, simulate_lag, simulate_pitching,
                                simulate_prescribed)
 
 PARAMS = thin_symmetric_section()

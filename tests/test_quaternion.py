@@ -4,7 +4,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from dynamics import quaternion as quat
+from gkflight.dynamics import quaternion as quat
 
 RNG = np.random.default_rng(4)
 

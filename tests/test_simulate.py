@@ -6,10 +6,10 @@ import re
 import numpy as np
 import pytest
 
-from cases.cli import main
-from dynamics import simulate as sim
-from dynamics.aircraft import CONTROLS, build_aircraft
-from dynamics.airframe import DEFAULT_AIRCRAFT_FILE, load_aircraft
+from gkflight.cases.cli import main
+from gkflight.dynamics import simulate as sim
+from gkflight.dynamics.aircraft import CONTROLS, build_aircraft
+from gkflight.dynamics.airframe import DEFAULT_AIRCRAFT_FILE, load_aircraft
 
 DEFAULT_TEXT = DEFAULT_AIRCRAFT_FILE.read_text()
 

@@ -7,8 +7,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from dynamics.aircraft import CONTROLS, build_aircraft
-from dynamics import simulate as sim
+from gkflight.dynamics.aircraft import CONTROLS, build_aircraft
+from gkflight.dynamics import simulate as sim
 
 H_STEP, N_STEPS, PITCH_TARGET_DEG = 0.02, 20, 10.0
 

@@ -6,10 +6,10 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from dynamics.aerofoil import coefficients, quasistatic_coefficients
-from dynamics.aircraft import CONTROLS, build_aircraft, build_strips, interval_flow, interval_loads
-from dynamics.airframe import load_aircraft
-from dynamics.strip import section_coefficients, section_flow, section_loads, wing_strips
+from gkflight.dynamics.aerofoil import coefficients, quasistatic_coefficients
+from gkflight.dynamics.aircraft import CONTROLS, build_aircraft, build_strips, interval_flow, interval_loads
+from gkflight.dynamics.airframe import load_aircraft
+from gkflight.dynamics.strip import section_coefficients, section_flow, section_loads, wing_strips
 
 
 @pytest.fixture(scope="module")
@@ -195,7 +195,7 @@ def test_aerodynamic_power_includes_wing_rotation_rates():
     moment times the wing's incidence rate (the quarter chord lies on the incidence axis, so
     the strip forces do no work in the relative motion): checks the strip velocities, the
     moment arms about O and the wing rotation rates used in the power and the torque."""
-    from dynamics import quaternion as quat
+    from gkflight.dynamics import quaternion as quat
 
     aircraft = build_aircraft(aero="quasistatic", h=2e-3)
     config = aircraft.config

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from dynamics.validity import reduced_frequency_spectrum
+from gkflight.dynamics.validity import reduced_frequency_spectrum
 
 
 def test_sinusoid_peaks_at_its_reduced_frequency():

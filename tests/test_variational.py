@@ -6,9 +6,9 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.special import ellipj, ellipkinc
 
-from dynamics import quaternion as quat
-from dynamics.multibody import Multibody, RigidComponent, Wing, joint_rotation
-from dynamics.variational import (STATE_SIZE, RigidBody, build_discrete_lagrangian, build_step,
+from gkflight.dynamics import quaternion as quat
+from gkflight.dynamics.multibody import Multibody, RigidComponent, Wing, joint_rotation
+from gkflight.dynamics.variational import (STATE_SIZE, RigidBody, build_discrete_lagrangian, build_step,
                                   build_step_residual, check_health, initial_state, rollout)
 
 INERTIA = np.diag([1.0, 2.0, 3.0])

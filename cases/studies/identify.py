@@ -13,13 +13,13 @@ from pathlib import Path
 
 import numpy as np
 
-from cases.paths import CRITZOS_POLAR
-from cases.studies._output import (prepare_output, save_figure, use_headless_backend, write_json,
+from gkflight.cases.paths import CRITZOS_POLAR
+from gkflight.cases.studies._output import (prepare_output, save_figure, use_headless_backend, write_json,
                                    write_parameters_if_converged)
-from dynamics.aerofoil import (COEFFICIENT_NAMES, attached, p0, quasistatic_coefficients, separated,
+from gkflight.dynamics.aerofoil import (COEFFICIENT_NAMES, attached, p0, quasistatic_coefficients, separated,
                                thin_symmetric_section)
-from identification.data import Polar, read_polar
-from identification.quasistatic import QuasistaticFit, direct_p, fit_quasistatic
+from gkflight.identification.data import Polar, read_polar
+from gkflight.identification.quasistatic import QuasistaticFit, direct_p, fit_quasistatic
 
 COMMAND = "identify"
 HELP = "identify quasistatic GK parameters (A..H, w_plus, w_minus) from polar files"

@@ -12,12 +12,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cases.paths import DEEP_STALL_RUNS, VALIDATION_RUNS
-from cases.studies._output import (prepare_output, save_figure, use_headless_backend, write_json,
+from gkflight.cases.paths import DEEP_STALL_RUNS, VALIDATION_RUNS
+from gkflight.cases.studies._output import (prepare_output, save_figure, use_headless_backend, write_json,
                                    write_parameters_if_converged)
-from dynamics.aerofoil import AerofoilParameters
-from identification.data import TimeHistory, read_record
-from identification.transient import (TransientFit, identify_delays, measured_target, quasistatic_prediction,
+from gkflight.dynamics.aerofoil import AerofoilParameters
+from gkflight.identification.data import TimeHistory, read_record
+from gkflight.identification.transient import (TransientFit, identify_delays, measured_target, quasistatic_prediction,
                                       rollout)
 
 COMMAND = "identify-transient"

@@ -11,10 +11,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dynamics.aerofoil import (COEFFICIENT_NAMES, AerofoilParameters, attached, p0,
+from gkflight.dynamics.aerofoil import (COEFFICIENT_NAMES, AerofoilParameters, attached, p0,
                                quasistatic_coefficients, separated)
-from dynamics.pitching import PitchingHistory, PitchingMotion, cycles_to_periodic, loop_area, simulate_pitching
-from dynamics.validity import VALIDITY_LIMIT_K  # k <= 0.70, Pons and Cirak Sec. 3.2.5
+from gkflight.dynamics.pitching import PitchingHistory, PitchingMotion, cycles_to_periodic, loop_area, simulate_pitching
+from gkflight.dynamics.validity import VALIDITY_LIMIT_K  # k <= 0.70, Pons and Cirak Sec. 3.2.5
 
 from ..paths import load_aerofoil
 from ._output import prepare_output, save_figure, use_headless_backend, write_json
@@ -57,7 +57,7 @@ def run_loops(parameters: AerofoilParameters, reduced_frequencies=SEED_REDUCED_F
     """Simulate one periodic loop per reduced frequency and summarise it.
 
     Each k runs at least ``cycles`` periods and as many more as the start-up transient needs
-    to decay below ``periodic_tolerance`` in p (:func:`dynamics.pitching.cycles_to_periodic`;
+    to decay below ``periodic_tolerance`` in p (:func:`gkflight.dynamics.pitching.cycles_to_periodic`;
     large delays at high k need tens of cycles).  Per k: cl_max, the loop area in the
     (alpha, cl) plane and the stall angle (cl maximum) against the quasistatic curve.
     """

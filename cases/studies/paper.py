@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dynamics.validity import VALIDITY_LIMIT_K, reduced_frequency_spectrum
+from gkflight.dynamics.validity import VALIDITY_LIMIT_K, reduced_frequency_spectrum
 
 from ..paths import load_aerofoil
 from . import identify, identify_transient, loops, simulate

@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from cases.paths import PITCH_UP_SCHEDULE
-from cases.studies._output import prepare_output, save_figure, use_headless_backend, write_json
+from gkflight.cases.paths import PITCH_UP_SCHEDULE
+from gkflight.cases.studies._output import prepare_output, save_figure, use_headless_backend, write_json
 
 COMMAND = "simulate"
 HELP = "3-D flight simulation (strip-theory GK aerodynamics, variational integrator)"
@@ -56,9 +56,9 @@ def run_simulation(out_dir=None, aircraft_file=None, duration=3.0, schedule_file
 
     ``compile`` None: compile (about 30 s once, then cached) only for >= 20,000 steps.
     """
-    from dynamics import simulate as sim
-    from dynamics.aircraft import CONTROLS, build_aircraft
-    from dynamics.airframe import load_aircraft
+    from gkflight.dynamics import simulate as sim
+    from gkflight.dynamics.aircraft import CONTROLS, build_aircraft
+    from gkflight.dynamics.airframe import load_aircraft
 
     config = load_aircraft(aircraft_file)
     aircraft = build_aircraft(config, aero=aero, h=h, gravity=gravity)

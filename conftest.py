@@ -1,0 +1,2 @@
+"""pytest from a checkout tests the checkout: gkflight.* maps onto these folders (see _checkout)."""
+import _checkout  # noqa: F401

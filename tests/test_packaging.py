@@ -1,0 +1,37 @@
+"""The distribution installs one top-level name, gkflight, and works from a fresh venv."""
+import subprocess
+import sys
+import venv
+import zipfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_wheel_installs_under_one_namespace(tmp_path):
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q",
+                    "-w", str(tmp_path / "dist"), str(ROOT)], check=True, capture_output=True)
+    wheel = next((tmp_path / "dist").glob("gkflight-*.whl"))
+    names = zipfile.ZipFile(wheel).namelist()
+    top = {name.split("/")[0] for name in names}
+    assert top == {"gkflight", wheel.name.split("-")[0] + "-" + wheel.name.split("-")[1] + ".dist-info"}
+    assert "gkflight/dynamics/aircraft.py" in names and "gkflight/cases/aircraft/default.toml" in names
+    assert "gkflight/cases/data/quasistatic/naca0012_critzos_tn3361.csv" in names
+    # a fresh venv (dependencies from this interpreter's site-packages, gkflight from the wheel)
+    env_dir = tmp_path / "venv"
+    venv.EnvBuilder(system_site_packages=True, with_pip=True).create(env_dir)
+    python = env_dir / "bin" / "python"
+    subprocess.run([str(python), "-m", "pip", "install", "-q", "--no-deps", "--force-reinstall", str(wheel)],
+                   check=True, capture_output=True)
+    probe = ("import gkflight.dynamics.aircraft as a, importlib.util as u, sys;"
+             "print(a.__file__);"
+             "print(all(u.find_spec(n) is None or 'site-packages/' + n not in str(u.find_spec(n).origin)"
+             " for n in ('dynamics', 'cases', 'ocp', 'identification')))")
+    out = subprocess.run([str(python), "-c", probe], check=True, capture_output=True, text=True,
+                         cwd=tmp_path).stdout.split()
+    assert out[0].startswith(str(env_dir)) and out[0].endswith("gkflight/dynamics/aircraft.py")
+    assert out[1] == "True"
+    # the console script runs from the venv
+    help_text = subprocess.run([str(env_dir / "bin" / "gkflight"), "--help"], check=True,
+                               capture_output=True, text=True, cwd=tmp_path).stdout
+    assert "paper" in help_text
