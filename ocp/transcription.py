@@ -111,7 +111,8 @@ class StepModel:
 @dataclass(frozen=True)
 class ControlChannel:
     """One parametrised control: ``targets`` entries of the control vector get its value,
-    ``rate_targets`` (hermite only) its time derivative.  Bounds hold at every step node."""
+    ``rate_targets`` (hermite only) its time derivative.  Bounds hold at every step node
+    (hermite: as linear constraint rows, since the cubic can overshoot its node values)."""
 
     name: str
     targets: tuple
@@ -216,9 +217,9 @@ class _StageGroup:
             r = function(z)
         jac = ca.jacobian(r, z)
         hess = ca.hessian(ca.dot(lam, r), z)[0]
-        self.residual_kernel = ca.Function(f"{name}_r", [z], [r]).map(self.n_s)
-        self.jacobian_kernel = ca.Function(f"{name}_jac", [z], [jac]).map(self.n_s)
-        self.hessian_kernel = ca.Function(f"{name}_hess", [z, lam], [hess]).map(self.n_s)
+        self.kernels = (ca.Function(f"{name}_r", [z], [r]), ca.Function(f"{name}_jac", [z], [jac]),
+                        ca.Function(f"{name}_hess", [z, lam], [hess]))
+        self.residual_kernel, self.jacobian_kernel, self.hessian_kernel = (k.map(self.n_s) for k in self.kernels)
         self.compile_time_s = 0.0
         if compile_kernels:
             from gkflight.dynamics.variational import compile_function
@@ -275,11 +276,11 @@ class _StageGroup:
         return ca.vec(self.residual_kernel(self.local(y))) * ca.DM(self.row_scale)
 
     def jacobian_nonzeros(self, y):
-        return self.jacobian_kernel(self.local(y)).nz[:]
+        return ca.vec(self.jacobian_kernel(self.local(y)).nz[:])
 
     def hessian_nonzeros(self, y, lam):
         lam_local = ca.reshape(lam * ca.DM(self.row_scale), self.n_r, self.n_s)
-        return self.hessian_kernel(self.local(y), lam_local).nz[:]
+        return ca.vec(self.hessian_kernel(self.local(y), lam_local).nz[:])
 
     def jacobian_row_norms(self, y_value: np.ndarray) -> np.ndarray:
         """Row norms of the group's (unscaled-row) Jacobian with respect to y at ``y_value``."""
@@ -525,6 +526,21 @@ class MultipleShooting:
             extra_lo.append(np.broadcast_to(np.asarray(lo, float), expr.shape[0]))
             extra_hi.append(np.broadcast_to(np.asarray(hi, float), expr.shape[0]))
             extra_names += [name_] if expr.shape[0] == 1 else [f"{name_}[{i}]" for i in range(expr.shape[0])]
+        # Hermite channels: node bounds do not bound the cubic in between, so values and rates
+        # are bounded at every step node by linear rows (constant Jacobian, zero Hessian)
+        n_states = len(self.state_steps) * n_x
+        inner = np.array([k for k in range(self.K + 1) if k % self.M])
+        for j, (channel, what) in enumerate(slots):
+            lo, hi = ((channel.lower, channel.upper) if what == "value" else (channel.rate_lower, channel.rate_upper))
+            if not channel.hermite or inner.size == 0 or (np.isinf(lo) and np.isinf(hi)):
+                continue
+            nominal = channel.nominal if what == "value" else channel.rate_nominal
+            rows = self._Q[(inner + 1) * self.n_v + j] @ sps.diags(self.nominal[n_states:] / nominal)
+            A = sps.hstack([sps.csr_matrix((inner.size, n_states)), rows])
+            extra_g.append(ca.mtimes(_csc_dm(A), y))
+            extra_lo.append(np.full(inner.size, lo / nominal))
+            extra_hi.append(np.full(inner.size, hi / nominal))
+            extra_names += [f"control[{channel.name}{'' if what == 'value' else ' rate'}, step {k}]" for k in inner]
         self.extra_g = ca.vertcat(*extra_g) if extra_g else ca.MX(0, 1)
         self.extra_lbg = np.concatenate(extra_lo) if extra_lo else np.zeros(0)
         self.extra_ubg = np.concatenate(extra_hi) if extra_hi else np.zeros(0)
