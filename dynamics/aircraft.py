@@ -341,6 +341,14 @@ class Aircraft:
         return self._extras["p0_of_interval"]
 
     @property
+    def defect(self) -> ca.Function:
+        """Residual form of the step: SX Function (x, x_next, c_prev, c, c_next) -> defect
+        (state_layout.size), zero exactly when x_next = step(x, c_prev, c, c_next)[0]; rows
+        [r, q]: kinematics, [v, omega]: the DEL equation (N s), [p]: the GK update (see
+        docs/aircraft.md, "Residual form of the step")."""
+        return self._extras["defect"]
+
+    @property
     def new_interval(self) -> ca.Function:
         """Function (x_k, x_next[0:13], c_k, c_next, alpha_prev) -> (p_next, alpha, U, alpha_rate):
         the GK update and the strip flow of [t_k, t_{k+1}] (alpha_prev: alpha of [t_{k-1}, t_k])."""
@@ -396,6 +404,39 @@ class Aircraft:
 def strip_semichords(strips) -> np.ndarray:
     """Semichord b = c/2 of every strip of the strip sets ``strips`` (m), in strip order."""
     return np.concatenate([0.5 * s.chord_m for s in strips])
+
+
+def _defect_function(layout: StateLayout, residual: vi.StepResidual, alpha_prev_fn: ca.Function,
+                     new_fn: ca.Function) -> ca.Function:
+    """SX Function (x, x_next, c_prev, c, c_next) -> defect (layout.size), zero exactly when
+    x_next = step(x, c_prev, c, c_next)[0] (the residual form of the step, rows aligned with
+    the state layout):
+
+        defect[r]      = r_{k+1} - (r_k + h v_{k+1/2})                       kinematics
+        defect[q]      = q_{k+1} - q_k (x) f(h omega_{k+1/2} / 2)             kinematics
+        defect[v, w]   = D2 L_d(g_{k-1}, g_k) + F+_{k-1} + D1 L_d(g_k, g_{k+1}) + F-_k   (DEL)
+        defect[p]      = p_{k+1} - p_update(p_k, inputs of [t_k, t_{k+1}])   GK update
+
+    with v_{k+1/2}, omega_{k+1/2} read from x_next.  Units: m, 1, N s (momentum), 1.
+    """
+    x = ca.SX.sym("x", layout.size)
+    x_next = ca.SX.sym("x_next", layout.size)
+    c_prev, c_k, c_next = (ca.SX.sym(n, CONTROLS.size) for n in ("c_prev", "c", "c_next"))
+    alpha_prev = alpha_prev_fn(x, c_prev, c_k)
+    thetas = ca.vertcat(c_prev[CONTROLS.theta], c_k[CONTROLS.theta], c_next[CONTROLS.theta])
+    parts = [c_prev[CONTROLS.surfaces], c_k[CONTROLS.surfaces], c_next[CONTROLS.surfaces]]
+    if layout.n_p:
+        parts += [x[layout.p], alpha_prev]
+    u = ca.vertcat(*parts)
+    base, base_next = x[layout.base], x_next[layout.base]
+    half_step_velocities = ca.vertcat(base_next[layout.v], base_next[layout.omega])
+    kinematic = base_next - residual.next_state(half_step_velocities, base)
+    momentum_balance = residual.constraint(base, base_next, thetas, u, ca.SX.zeros(residual.n_z))
+    rows = [kinematic[layout.r], kinematic[layout.q], momentum_balance]
+    if layout.n_p:
+        rows.append(x_next[layout.p] - new_fn(x, base_next, c_k, c_next, alpha_prev)[0])
+    return ca.Function("aircraft_defect", [x, x_next, c_prev, c_k, c_next], [ca.vertcat(*rows)],
+                       ["x", "x_next", "c_prev", "c", "c_next"], ["defect"])
 
 
 def build_aircraft(config: AircraftConfig | str | None = None, aero: str = "gk", h: float = 1e-3,
@@ -523,6 +564,9 @@ def build_aircraft(config: AircraftConfig | str | None = None, aero: str = "gk",
                              [x_next, health, alpha_new, speed_new, rate], names_in,
                              ["x_next", "health", "alpha", "U", "alpha_rate"])
 
+    # ---- residual form of the step: defect(x, x_next, c_prev, c, c_next) ---------------
+    defect_fn = _defect_function(state_layout, residual, alpha_prev_fn, new_fn)
+
     # ---- kinematics of a body held at (v_body, omega) -----------------------------------
     vb, om, th = ca.SX.sym("v_body", 3), ca.SX.sym("omega", 3), ca.SX.sym("theta", 12)
     ident = ca.DM([1, 0, 0, 0])
@@ -541,4 +585,5 @@ def build_aircraft(config: AircraftConfig | str | None = None, aero: str = "gk",
                     strips=strips, multibody=multibody, discrete_lagrangian=dlag, step_residual=residual,
                     step=step_fn, rollout_step=rollout_fn, interval=interval_fn, kinematics=kin_fn,
                     centre_of_mass_body=com_fn,
-                    _extras={"p0_of_interval": p0_fn, "new_interval": new_fn, "integrator_step": integrator_step})
+                    _extras={"p0_of_interval": p0_fn, "new_interval": new_fn, "integrator_step": integrator_step,
+                             "defect": defect_fn})
