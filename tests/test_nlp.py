@@ -19,10 +19,11 @@ def test_constrained_rosenbrock_known_optimum():
 
 def test_infeasible_problem_names_the_constraint_and_raises():
     z = ca.SX.sym("z", 2)
-    problem = {"x": z, "f": ca.sumsqr(z), "g": ca.vertcat(z[0] + z[1], z[0] - z[1])}
-    solver = NLPSolver("infeasible", problem, constraint_names=["sum", "difference"],
+    problem = {"x": z, "f": ca.sumsqr(z), "g": ca.vertcat(z[0] - z[1], z[0] + z[1])}
+    solver = NLPSolver("infeasible", problem, constraint_names=["difference", "sum"],
                        options=ipopt_options(max_iter=200))
-    result = solver.solve([0.0, 0.0], lbx=[0, 0], ubx=[1, 1], lbg=[3.0, -0.1], ubg=[3.0, 0.1])
+    # z in [0, 1]^2 cannot reach z0 + z1 = 3: the sum row (not the first) is the most violated
+    result = solver.solve([0.0, 0.0], lbx=[0, 0], ubx=[1, 1], lbg=[-0.1, 3.0], ubg=[0.1, 3.0])
     assert not result.success
     assert result.status in ("Infeasible_Problem_Detected", "Maximum_Iterations_Exceeded",
                              "Restoration_Failed")
