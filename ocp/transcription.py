@@ -16,8 +16,8 @@ step nodes -1..K+1 and are parametrised per interval by *channels* (:class:`Cont
   joint-rate controls are the derivative of its angle controls, node by node).
 
 A channel may drive several control entries (symmetric wings); entries no channel drives keep
-the ``base_control`` value.  Outside the horizon the end nodes are held: c_{-1} = c_0 and
-c_{K+1} = c_K (value and rate).
+the ``base_control`` value.  Outside the horizon the values are held, with rate 0 (as the
+simulator's Hermite schedules): c_{-1}, c_{K+1} have the values of c_0, c_K.
 
 Two forms (``form=``):
 
@@ -351,6 +351,7 @@ class ShootingSolution:
     channel_rates: dict
     max_defect: float
     objective: float
+    parameters: np.ndarray = field(repr=False)
     y: np.ndarray = field(repr=False)
     lam_x: np.ndarray = field(repr=False)
     lam_g: np.ndarray = field(repr=False)
@@ -572,10 +573,8 @@ class MultipleShooting:
             matrix_v[last, N] = 1.0
             matrix_v[0, 0] = 1.0              # node -1 held at node 0
             matrix_v[K + 2, N] = 1.0          # node K+1 held at node K
-            if hermite:
+            if hermite:          # outside the horizon: held, rate 0 (as the simulator's schedules)
                 matrix_r[last, 2 * N + 1] = 1.0
-                matrix_r[0, N + 1] = 1.0
-                matrix_r[K + 2, 2 * N + 1] = 1.0
             else:
                 matrix_r[last, N - 1], matrix_r[last, N] = -1 / T, 1 / T
                 matrix_r[0, 0], matrix_r[0, 1] = -1 / T, 1 / T
@@ -693,6 +692,32 @@ class MultipleShooting:
         V = (self._Q @ np.asarray(parameters, float)).reshape(self.K + 3, self.n_v)
         return self._base_reduced[None, :] + V @ self._P.T
 
+    def controls_at(self, parameters, times) -> np.ndarray:
+        """Full controls (len(times), n_c) of the same interpolants at arbitrary times (s; held,
+        rate 0, outside [0, K h]): the designed controls sampled for a finer step."""
+        t_raw = np.asarray(times, float).ravel()
+        outside = (t_raw < 0.0) | (t_raw > self.K * self.h)
+        t = np.clip(t_raw, 0.0, self.K * self.h)
+        T = self.M * self.h
+        i = np.minimum((t / T).astype(int), self.N - 1)
+        s = np.clip(t / T - i, 0.0, 1.0)
+        hv, hr = hermite_weights(s, T)
+        values, rates = self.channels_of(parameters)
+        reduced = np.zeros((t.size, self.n_v))
+        j = 0
+        for channel in self.channels:
+            a = values[channel.name]
+            if channel.hermite:
+                b = rates[channel.name]
+                basis = np.column_stack([a[i], b[i], a[i + 1], b[i + 1]])
+                reduced[:, j] = np.sum(hv * basis, axis=1)
+                reduced[:, j + 1] = np.where(outside, 0.0, np.sum(hr * basis, axis=1))
+                j += 2
+            else:
+                reduced[:, j] = (1 - s) * a[i] + s * a[i + 1]
+                j += 1
+        return self._base_reduced[None, :] + reduced @ self._P.T
+
     def channels_of(self, parameters):
         values, rates = {}, {}
         for channel in self.channels:
@@ -785,7 +810,8 @@ class MultipleShooting:
         if key not in self._solvers:
             problem, functions, _, _, names = self.nlp_problem()
             opts = dict(ipopt_options() if options is None else options)
-            opts.update(functions)
+            if "grad_f" in ca.nlpsol_options(solver):   # custom derivatives where the plugin takes them
+                opts.update(functions)
             self._solvers[key] = NLPSolver(self.name, problem, solver, opts, constraint_names=names)
         return self._solvers[key]
 
@@ -831,7 +857,7 @@ class MultipleShooting:
         values, rates = self.channels_of(u)
         return ShootingSolution(nlp=result, form=self.form, times=self.h * np.arange(self.K + 1), states=states,
                                 controls=self.node_controls(u), channel_values=values, channel_rates=rates,
-                                max_defect=max_defect, objective=result.f, y=result.x, lam_x=result.lam_x,
+                                max_defect=max_defect, objective=result.f, parameters=u, y=result.x, lam_x=result.lam_x,
                                 lam_g=result.lam_g, timing={"build_s": self.build_time_s,
                                                             "compile_s": self.compile_time_s,
                                                             "solver_setup_s": setup_s, "solve_s": result.time_s})

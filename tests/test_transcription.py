@@ -155,7 +155,8 @@ def test_custom_derivatives_equal_casadi_ad(form):
 def test_control_channels_match_independent_interpolants():
     """Hermite values and rate entries equal scipy's CubicHermiteSpline and its derivative at
     every step node (so node rates are the angle's exact derivative); linear equals np.interp;
-    the end nodes -1 and K+1 hold the values at 0 and K; a channel drives all its targets."""
+    the end nodes -1 and K+1 hold the values at 0 and K with rate 0 (as the simulator's
+    schedules); a channel drives all its targets."""
     x, xn = ca.SX.sym("x"), ca.SX.sym("x_next")
     cs = [ca.SX.sym(n, 4) for n in ("cp", "c", "cn")]
     model = StepModel(1, 4, 0.01, residual=ca.Function("R", [x, xn, *cs], [xn - x]))
@@ -170,8 +171,8 @@ def test_control_channels_match_independent_interpolants():
     np.testing.assert_allclose(C[1:-1, 1], spline.derivative()(t), rtol=0, atol=1e-12)
     np.testing.assert_array_equal(C[:, 2], C[:, 0])
     np.testing.assert_allclose(C[1:-1, 3], np.interp(t, t_nodes, b), rtol=0, atol=1e-14)
-    np.testing.assert_array_equal(C[0], C[1])
-    np.testing.assert_array_equal(C[-1], C[-2])
+    np.testing.assert_array_equal(C[[0, -1]][:, [0, 2, 3]], C[[1, -2]][:, [0, 2, 3]])   # values held,
+    np.testing.assert_array_equal(C[[0, -1], 1], 0.0)                                   # rate 0 outside
     values, rates = ms.channels_of(ms.parameters_from_channels({"a": a, "b": b}, {"a": a_rate}))
     np.testing.assert_array_equal(values["a"], a) ; np.testing.assert_array_equal(rates["a"], a_rate)
 
@@ -193,3 +194,22 @@ def test_infeasible_request_names_the_most_violated_constraint():
     assert not sol.success
     assert sol.nlp.most_violated is not None and sol.nlp.most_violated in sol.nlp.message
     assert sol.nlp.most_violated.startswith(("final", "dynamics[step"))
+
+
+def test_controls_at_arbitrary_times_reproduce_the_node_controls():
+    """The designed interpolants sampled at the steps equal the node controls; at a finer step
+    they agree with the spline (the schedule for a finer re-simulation)."""
+    x, xn = ca.SX.sym("x"), ca.SX.sym("x_next")
+    cs = [ca.SX.sym(n, 3) for n in ("cp", "c", "cn")]
+    model = StepModel(1, 3, 0.02, residual=ca.Function("R", [x, xn, *cs], [xn - x]))
+    channels = [ControlChannel("a", (0,), kind="hermite", rate_targets=(1,)), ControlChannel("b", (2,))]
+    ms = MultipleShooting(model, channels, [0.0, 0.0, 0.0], 4, 5)
+    rng = np.random.default_rng(2)
+    u = ms.parameters_from_channels({"a": rng.normal(size=5), "b": rng.normal(size=5)}, {"a": rng.normal(size=5)})
+    steps = 0.02 * np.arange(-1, 22)
+    np.testing.assert_allclose(ms.controls_at(u, steps), ms.node_controls(u), rtol=0, atol=1e-13)
+    values, rates = ms.channels_of(u)
+    fine = np.linspace(0, 0.4, 401)
+    spline = CubicHermiteSpline(0.1 * np.arange(5), values["a"], rates["a"])
+    np.testing.assert_allclose(ms.controls_at(u, fine)[:, 0], spline(fine), rtol=0, atol=1e-13)
+    np.testing.assert_allclose(ms.controls_at(u, fine)[:, 1], spline.derivative()(fine), rtol=0, atol=1e-12)
