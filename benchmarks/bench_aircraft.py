@@ -23,6 +23,7 @@ import _checkout  # noqa: E402,F401  (gkflight.* -> this checkout)
 
 from gkflight.cases.paths import PITCH_UP_SCHEDULE  # noqa: E402
 from gkflight.dynamics import simulate as sim  # noqa: E402
+from gkflight.dynamics.schedule import ControlSchedule, node_controls  # noqa: E402
 from gkflight.dynamics.aircraft import build_aircraft  # noqa: E402
 from gkflight.dynamics.airframe import load_aircraft  # noqa: E402
 
@@ -38,15 +39,15 @@ def measure(config, h=1e-3, steps=3000, chunk=1000, compile=True, cache_dir=None
     aircraft = build_aircraft(config, aero="gk", h=h)
     build_time = time.perf_counter() - build_start
     x0, _ = sim.level_flight_start(aircraft, 15.0)
-    controls = sim.node_controls(sim.ControlSchedule.load(SCHEDULE), steps, h)
+    controls = node_controls(ControlSchedule.load(SCHEDULE), steps, h)
     compile_start = time.perf_counter()
     sim.chunk_function(aircraft, chunk, compile=compile, cache_dir=cache_dir)
     compile_time = time.perf_counter() - compile_start
-    sim.rollout(aircraft, x0, controls[: chunk + 3], chunk, chunk=chunk, compile=compile, cache_dir=cache_dir)
+    sim.rollout_aircraft(aircraft, x0, controls[: chunk + 3], chunk, chunk=chunk, compile=compile, cache_dir=cache_dir)
     wall = float("inf")
     for _ in range(3):  # best of 3: the machine is shared and noisy
         start = time.perf_counter()
-        sim.rollout(aircraft, x0, controls, steps, chunk=chunk, compile=compile, cache_dir=cache_dir)
+        sim.rollout_aircraft(aircraft, x0, controls, steps, chunk=chunk, compile=compile, cache_dir=cache_dir)
         wall = min(wall, time.perf_counter() - start)
     return aircraft, build_time, compile_time, steps / wall
 

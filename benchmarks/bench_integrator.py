@@ -15,7 +15,7 @@ import numpy as np  # noqa: E402
 
 from gkflight.dynamics.multibody import Multibody, RigidComponent, Wing  # noqa: E402
 from gkflight.dynamics.variational import (RigidBody, build_discrete_lagrangian, build_step,  # noqa: E402
-                                  build_step_residual, initial_state, rollout)
+                                  build_step_residual, initial_state, rollout_multibody)
 
 
 def timed(function, *args, repeat=3):
@@ -33,7 +33,7 @@ def bench_rigid_body(n):
                        [np.pi / 4, np.pi / 5, np.pi / 6], [], [])
     empty = np.zeros((0, n))
     for compiled in (False, True):
-        F = rollout(step, n, compile=compiled)
+        F = rollout_multibody(step, n, compile=compiled)
         dt = timed(F, x0, empty, empty)
         print(f"free rigid body, {'C-compiled' if compiled else 'CasADi VM (SX, expanded)'}: "
               f"{n / dt:,.0f} steps/s")
@@ -53,7 +53,7 @@ def bench_wings(n):
     thetas = np.vstack([theta[:, :n], theta[:, 1:n + 1], theta[:, 2:n + 2]])
     x0 = initial_state(dlag, [0, 0, 0], [1, 0, 0, 0], [10, 0, 0], [0, 0, 0], theta[:, 0], theta[:, 1])
     for compiled in (False, True):
-        F = rollout(step, n, compile=compiled)
+        F = rollout_multibody(step, n, compile=compiled)
         dt = timed(F, x0, thetas, np.zeros((0, n)))
         print(f"body + two actuated wings, {'C-compiled' if compiled else 'CasADi VM (SX, expanded)'}: "
               f"{n / dt:,.0f} steps/s")

@@ -1,28 +1,24 @@
-"""Forward simulation of the aircraft: control schedules, rollout, trajectory container.
+"""Forward simulation of the aircraft: the chunked rollout and the flight-trajectory container.
 
-Control schedule: a JSON or CSV time table.  Columns (CSV header / JSON keys):
-``time_s`` (required, increasing), ``throttle`` (0..1), ``elevator_deg``, ``rudder_deg``,
-and wing angles either symmetric (``sweep_deg``, ``dihedral_deg``, ``incidence_deg``) or
-per side (``sweep_left_deg``, ..., ``incidence_right_deg``).  Missing columns are 0;
-unknown columns are errors.  Throttle, elevator and rudder are interpolated linearly;
-wing angles by a monotone cubic Hermite (PCHIP) interpolant, so they are continuously
-differentiable and their rates come from the same interpolant.  Outside the table the
-end values are held (rates 0).  Angles and rates are checked against the joint limits of
-the aircraft; a violation is a ValueError naming the file, column and time.
+Rollout (:func:`rollout_aircraft`): the aircraft's ``rollout_step`` mapped over chunks of
+steps with ``Function.mapaccum`` (optionally C-compiled and cached), with a progress line on
+stderr.  A failed Newton solve raises :class:`SimulationError` naming the step; the
+trajectory up to that step is attached to the exception (``error.trajectory``).
+:func:`simulate` flies a :class:`~gkflight.dynamics.schedule.ControlSchedule` (limits
+checked at every node) and warns once per strip (:class:`AlphaRangeWarning`, strip name and
+time) when a strip's alpha leaves the valid range of its section
+(``AerofoilParameters.valid_alpha_deg``); :func:`alpha_range_excursions` counts them.
 
-Rollout: the aircraft's ``rollout_step`` mapped over chunks of steps with
-``Function.mapaccum`` (optionally C-compiled and cached), with a progress line on stderr.
-A failed Newton solve raises :class:`SimulationError` naming the step; the trajectory up
-to that step is attached to the exception (``error.trajectory``).
+Control schedules are in :mod:`gkflight.dynamics.schedule`, trajectory figures in
+:mod:`gkflight.cases.studies.flight_plots`.
 """
 from __future__ import annotations
 
-import csv
 import dataclasses
-import json
 import math
 import sys
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,11 +26,8 @@ import numpy as np
 
 from . import quaternion as quat
 from . import variational as vi
-from .aircraft import ANGLE_NAMES, CONTROLS, Aircraft
-from .airframe import JOINT_NAMES
-
-SCHEDULE_COLUMNS = ("time_s", "throttle", "elevator_deg", "rudder_deg") + tuple(
-    f"{j}_deg" for j in JOINT_NAMES) + tuple(f"{name}_deg" for name in ANGLE_NAMES)
+from .aircraft import CONTROLS, Aircraft
+from .schedule import ControlSchedule, check_control_limits, node_controls
 
 
 class SimulationError(RuntimeError):
@@ -46,161 +39,16 @@ class SimulationError(RuntimeError):
         self.step = step
 
 
-# ----------------------------------------------------------------------------------------
-# schedules
-# ----------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class ControlSchedule:
-    """Time table of controls (radians inside), see module docstring."""
-
-    time_s: np.ndarray
-    throttle: np.ndarray
-    elevator: np.ndarray
-    rudder: np.ndarray
-    angles: np.ndarray  # (n_times, 6) in ANGLE_NAMES order, rad
-    source: str = "<schedule>"
-
-    @classmethod
-    def from_columns(cls, columns: dict, source: str = "<schedule>") -> "ControlSchedule":
-        unknown = sorted(set(columns) - set(SCHEDULE_COLUMNS))
-        if unknown:
-            raise ValueError(f"{source}: unknown column(s) {', '.join(unknown)}; known: {', '.join(SCHEDULE_COLUMNS)}")
-        if "time_s" not in columns:
-            raise ValueError(f"{source}: missing column 'time_s'")
-        try:
-            t = np.asarray(columns["time_s"], dtype=float).ravel()
-        except (TypeError, ValueError):
-            raise ValueError(f"{source}: column 'time_s' must be numbers") from None
-        n = t.size
-        if n < 1 or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
-            raise ValueError(f"{source}: column 'time_s' must be finite and strictly increasing")
-
-        def column(name, default=0.0):
-            if name not in columns:
-                return np.full(n, default)
-            try:
-                values = np.asarray(columns[name], dtype=float).ravel()
-            except (TypeError, ValueError):
-                raise ValueError(f"{source}: column '{name}' must be numbers") from None
-            if values.size != n:
-                raise ValueError(f"{source}: column '{name}' has {values.size} entries, time_s has {n}")
-            if not np.all(np.isfinite(values)):
-                raise ValueError(f"{source}: column '{name}' has a non-finite entry at "
-                                 f"time {t[int(np.flatnonzero(~np.isfinite(values))[0])]} s")
-            return values
-
-        angles = np.zeros((n, 6))
-        for i, name in enumerate(ANGLE_NAMES):
-            joint = name.rsplit("_", 1)[0]
-            if f"{name}_deg" in columns and f"{joint}_deg" in columns:
-                raise ValueError(f"{source}: give either '{joint}_deg' or '{name}_deg', not both")
-            key = f"{name}_deg" if f"{name}_deg" in columns else f"{joint}_deg"
-            angles[:, i] = np.radians(column(key))
-        return cls(t, column("throttle"), np.radians(column("elevator_deg")),
-                   np.radians(column("rudder_deg")), angles, source)
-
-    @classmethod
-    def load(cls, path) -> "ControlSchedule":
-        """Read a JSON (object of columns) or CSV (header row) schedule."""
-        return cls.from_columns(read_schedule_columns(path), str(path))
-
-    @classmethod
-    def constant(cls, control, source="<constant>") -> "ControlSchedule":
-        """Schedule holding one control vector (ControlLayout order) for all time."""
-        c = np.asarray(control, float)
-        return cls(np.array([0.0]), c[[0]], c[[1]], c[[2]], c[CONTROLS.angles][None, :], source)
-
-    def sample(self, times) -> np.ndarray:
-        """Controls (len(times), 15): linear surfaces, PCHIP wing angles and their rates."""
-        times = np.asarray(times, float)
-        out = np.zeros((times.size, CONTROLS.size))
-        out[:, CONTROLS.throttle] = np.interp(times, self.time_s, self.throttle)
-        out[:, CONTROLS.elevator] = np.interp(times, self.time_s, self.elevator)
-        out[:, CONTROLS.rudder] = np.interp(times, self.time_s, self.rudder)
-        if self.time_s.size < 2:
-            out[:, CONTROLS.angles] = self.angles[0]
-            return out
-        from scipy.interpolate import PchipInterpolator
-
-        clamped = np.clip(times, self.time_s[0], self.time_s[-1])
-        inside = (times >= self.time_s[0]) & (times <= self.time_s[-1])
-        spline = PchipInterpolator(self.time_s, self.angles, axis=0)
-        out[:, CONTROLS.angles] = spline(clamped)
-        out[:, CONTROLS.rates] = spline.derivative()(clamped) * inside[:, None]
-        return out
-
-
-def read_schedule_columns(path) -> dict:
-    """Columns of a JSON (object of lists; a "description" string is ignored) or CSV
-    (header row, '#' comment lines) schedule file, unconverted."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"schedule file {path} does not exist")
-    if path.suffix.lower() == ".json":
-        try:
-            data = json.loads(path.read_text())
-        except json.JSONDecodeError as error:
-            raise ValueError(f"{path}: not valid JSON ({error})") from None
-        if not isinstance(data, dict):
-            raise ValueError(f"{path}: expected a JSON object of columns")
-        data.pop("description", None)
-        return data
-    with path.open(newline="") as fh:
-        rows = [row for row in csv.reader(fh) if row and not row[0].lstrip().startswith("#")]
-    if not rows:
-        raise ValueError(f"{path}: empty schedule")
-    header = [h.strip() for h in rows[0]]
-    columns = {name: [] for name in header}
-    for line, row in enumerate(rows[1:], start=2):
-        if len(row) != len(header):
-            raise ValueError(f"{path}: row {line} has {len(row)} entries, header has {len(header)}")
-        for name, value in zip(header, row):
-            try:
-                columns[name].append(float(value))
-            except ValueError:
-                raise ValueError(f"{path}: row {line}, column '{name}': not a number ({value!r})") from None
-    return columns
-
-
-def check_controls(aircraft: Aircraft, controls: np.ndarray, times: np.ndarray, source: str) -> None:
-    """ValueError naming ``source``, the control and the time of the first limit violation."""
-    config = aircraft.config
-    limits = config.wing.limits
-    tol = 1e-9
-
-    def fail(name, index, value, bound):
-        raise ValueError(f"{source}: {name} = {value:.6g} at t = {times[index]:.6g} s exceeds the limit {bound}")
-
-    thr = controls[:, CONTROLS.throttle]
-    bad = np.flatnonzero((thr < -tol) | (thr > 1 + tol))
-    if bad.size:
-        fail("throttle", bad[0], thr[bad[0]], "[0, 1]")
-    for col, surface in ((CONTROLS.elevator, config.horizontal_tail), (CONTROLS.rudder, config.vertical_tail)):
-        name = CONTROLS.names[col]
-        deg = np.degrees(controls[:, col])
-        bad = np.flatnonzero(np.abs(deg) > surface.flap_limit_deg + tol)
-        if bad.size:
-            fail(f"{name}_deg", bad[0], deg[bad[0]], f"+-{surface.flap_limit_deg} deg")
-    for i, name in enumerate(ANGLE_NAMES):
-        joint = name.rsplit("_", 1)[0]
-        low, high = limits.angle_limits_deg(joint)
-        deg = np.degrees(controls[:, CONTROLS.angles][:, i])
-        bad = np.flatnonzero((deg < low - tol) | (deg > high + tol))
-        if bad.size:
-            fail(f"{name}_deg", bad[0], deg[bad[0]], f"wing.limits.{joint}_deg = [{low}, {high}]")
-        rate = np.degrees(controls[:, CONTROLS.rates][:, i])
-        rate_limit = limits.rate_limit_deg_s(joint)
-        bad = np.flatnonzero(np.abs(rate) > rate_limit * (1 + 1e-9) + tol)
-        if bad.size:
-            fail(f"{name}_rate_deg_s", bad[0], rate[bad[0]], f"wing.limits.{joint}_rate_deg_s = {rate_limit}")
+class AlphaRangeWarning(UserWarning):
+    """A strip's angle of attack left the range its section's parameters were identified on."""
 
 
 # ----------------------------------------------------------------------------------------
 # trajectory container
 # ----------------------------------------------------------------------------------------
 @dataclass(frozen=True)
-class Trajectory:
-    """Simulated history.  Node quantities (index k = 0..N, time t):
+class FlightTrajectory:
+    """Simulated flight of the aircraft.  Node quantities (index k = 0..N, time t):
 
     r, q, euler_deg (yaw, pitch, roll), com (inertial centre of mass), s, s_dot (joint
     angles/rates, ANGLE_NAMES order, rad), controls (ControlLayout), p (GK state per
@@ -245,7 +93,7 @@ class Trajectory:
         return path
 
     @classmethod
-    def load_npz(cls, path) -> "Trajectory":
+    def load_npz(cls, path) -> "FlightTrajectory":
         with np.load(path) as data:
             values = {f.name: data[f.name] for f in dataclasses.fields(cls)}
         values["strip_names"] = tuple(str(s) for s in values["strip_names"])
@@ -258,15 +106,16 @@ class Trajectory:
         return getattr(self, quantity)[:, index]
 
 
-def build_trajectory(aircraft: Aircraft, states, controls, alpha, speed, rate, t0=0.0) -> Trajectory:
-    """Trajectory from states x_0..x_N (N+1, n_x), node controls (N+1, 15) and half-step data."""
+def build_flight_trajectory(aircraft: Aircraft, states, controls, alpha, speed, rate, t0=0.0) -> FlightTrajectory:
+    """FlightTrajectory from states x_0..x_N (N+1, n_x), node controls (N+1, 15) and
+    half-step strip data alpha, U, alpha_rate (N, n_strips)."""
+    layout = aircraft.state_layout
     states = np.asarray(states, float)
     n = states.shape[0] - 1
     h = aircraft.h
     t = t0 + h * np.arange(n + 1)
-    r, q = states[:, 0:3], states[:, 3:7]
-    v_half, w_half = states[1:, 7:10], states[1:, 10:13]
-    v_state, w_state = states[:, 7:10], states[:, 10:13]
+    r, q = states[:, layout.r], states[:, layout.q]
+    v_state, w_state = states[:, layout.v], states[:, layout.omega]
     v_nodes, w_nodes = v_state.copy(), w_state.copy()
     if n >= 1:
         v_nodes[:-1] = 0.5 * (v_state[:-1] + v_state[1:])
@@ -276,12 +125,66 @@ def build_trajectory(aircraft: Aircraft, states, controls, alpha, speed, rate, t
     s = controls[:, CONTROLS.angles]
     com_body = np.array(aircraft.centre_of_mass_body.map(n + 1)(s.T)).T
     com = r + quat.rotate(q, com_body)
-    return Trajectory(t=t, r=r, q=q, v=v_nodes, omega=w_nodes, euler_deg=euler, com=com, s=s,
-                      s_dot=controls[:, CONTROLS.rates], controls=controls,
-                      p=states[:, aircraft.state_layout.p], t_half=t[:-1] + h / 2,
-                      v_half=v_half, omega_half=w_half, alpha=np.asarray(alpha).reshape(n, -1),
-                      U=np.asarray(speed).reshape(n, -1), alpha_rate=np.asarray(rate).reshape(n, -1),
-                      states=states, strip_names=aircraft.strip_names, h=h, aero=aircraft.aero)
+    return FlightTrajectory(t=t, r=r, q=q, v=v_nodes, omega=w_nodes, euler_deg=euler, com=com, s=s,
+                            s_dot=controls[:, CONTROLS.rates], controls=controls,
+                            p=states[:, layout.p], t_half=t[:-1] + h / 2,
+                            v_half=v_state[1:], omega_half=w_state[1:],
+                            alpha=np.asarray(alpha).reshape(n, -1), U=np.asarray(speed).reshape(n, -1),
+                            alpha_rate=np.asarray(rate).reshape(n, -1), states=states,
+                            strip_names=aircraft.strip_names, h=h, aero=aircraft.aero)
+
+
+# ----------------------------------------------------------------------------------------
+# validity of the section data along a flight
+# ----------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class StripExcursions:
+    """Excursions of one strip's alpha out of its section's ``valid_alpha_deg``: ``count``
+    maximal runs of half-steps outside, ``steps_outside`` half-steps in all, the first
+    leaving at ``first_time_s`` (half-step time) with alpha ``first_alpha_deg``."""
+
+    strip: str
+    section: str
+    valid_alpha_deg: tuple
+    count: int
+    steps_outside: int
+    first_time_s: float
+    first_alpha_deg: float
+
+
+def strip_sections(aircraft: Aircraft) -> tuple:
+    """AerofoilParameters of every strip, in strip order."""
+    return tuple(s.aerofoil for s in aircraft.strips for _ in range(s.count))
+
+
+def alpha_range_excursions(trajectory: FlightTrajectory, sections) -> tuple:
+    """StripExcursions of every strip whose alpha leaves its section's valid range
+    (``sections``: AerofoilParameters per strip, e.g. ``strip_sections(aircraft)``)."""
+    sections = tuple(sections)
+    if len(sections) != len(trajectory.strip_names):
+        raise ValueError(f"{len(sections)} sections for {len(trajectory.strip_names)} strips")
+    found = []
+    for i, (name, section) in enumerate(zip(trajectory.strip_names, sections)):
+        alpha = trajectory.alpha[:, i]
+        outside = ~np.asarray(section.covers(alpha), bool)
+        if not outside.any():
+            continue
+        entries = np.flatnonzero(outside & ~np.concatenate([[False], outside[:-1]]))
+        first = int(entries[0])
+        found.append(StripExcursions(name, section.name, tuple(section.valid_alpha_deg), int(entries.size),
+                                     int(outside.sum()), float(trajectory.t_half[first]),
+                                     float(np.degrees(alpha[first]))))
+    return tuple(found)
+
+
+def warn_alpha_range_excursions(excursions) -> None:
+    """One AlphaRangeWarning per strip of ``excursions`` (strip, section, time of leaving)."""
+    for e in excursions:
+        low, high = e.valid_alpha_deg
+        warnings.warn(f"strip {e.strip}: alpha = {e.first_alpha_deg:.1f} deg at t = {e.first_time_s:.6g} s "
+                      f"leaves the valid range [{low:g}, {high:g}] deg of section '{e.section}' "
+                      f"({e.count} excursion(s), {e.steps_outside} step(s) outside)",
+                      AlphaRangeWarning, stacklevel=3)
 
 
 # ----------------------------------------------------------------------------------------
@@ -304,14 +207,11 @@ def chunk_function(aircraft: Aircraft, chunk: int, compile: bool = False, cache_
     return cached[1]
 
 
-def node_controls(schedule: ControlSchedule, n_steps: int, h: float, t0: float = 0.0) -> np.ndarray:
-    """Controls at the nodes t_{-1} .. t_{N+1}: array (N+3, 15); row j is node j - 1."""
-    return schedule.sample(t0 + h * (np.arange(n_steps + 3) - 1))
-
-
-def rollout(aircraft: Aircraft, x0, controls, n_steps: int, chunk: int = 1000, compile: bool = False,
-            cache_dir=None, progress: bool = False, health_tol: float = 1e-8, t0: float = 0.0) -> Trajectory:
-    """Simulate ``n_steps`` steps from x0 with node controls (N+3, 15) (see ``node_controls``).
+def rollout_aircraft(aircraft: Aircraft, x0, controls, n_steps: int, chunk: int = 1000, compile: bool = False,
+                     cache_dir=None, progress: bool = False, health_tol: float = 1e-8,
+                     t0: float = 0.0) -> FlightTrajectory:
+    """Simulate ``n_steps`` steps from x0 with node controls (N+3, 15) (see
+    ``schedule.node_controls``).
 
     Raises SimulationError at the first failed step with the trajectory up to it.
     """
@@ -337,12 +237,12 @@ def rollout(aircraft: Aircraft, x0, controls, n_steps: int, chunk: int = 1000, c
         m = min(chunk, n_steps - k0)
         idx = np.arange(k0, k0 + chunk)
         idx = np.minimum(idx, n_steps - 1)  # pad the last chunk by repeating its last step
-        X, H, A, U, R = function(x, C[:, idx], C[:, idx + 1], C[:, idx + 2])
-        X, H = np.array(X)[:, :m], np.array(H)[:, :m]
+        out = function(x=x, c_prev=C[:, idx], c=C[:, idx + 1], c_next=C[:, idx + 2])
+        X, H = np.array(out["x_next"])[:, :m], np.array(out["health"])[:, :m]
         states[k0 + 1:k0 + 1 + m] = X.T
-        alpha[k0:k0 + m] = np.array(A)[:, :m].T
-        speed[k0:k0 + m] = np.array(U)[:, :m].T
-        rate[k0:k0 + m] = np.array(R)[:, :m].T
+        alpha[k0:k0 + m] = np.array(out["alpha"])[:, :m].T
+        speed[k0:k0 + m] = np.array(out["U"])[:, :m].T
+        rate[k0:k0 + m] = np.array(out["alpha_rate"])[:, :m].T
         try:
             vi.check_health(H, tol=health_tol, first_step=k0)
             if not np.all(np.isfinite(X)):
@@ -350,8 +250,8 @@ def rollout(aircraft: Aircraft, x0, controls, n_steps: int, chunk: int = 1000, c
                 raise RuntimeError(f"variational step {k0 + bad}: non-finite state")
         except RuntimeError as error:
             step = _failed_step(H, X, health_tol, k0)
-            traj = build_trajectory(aircraft, states[:step + 1], controls[1:step + 2], alpha[:step],
-                                    speed[:step], rate[:step], t0)
+            traj = build_flight_trajectory(aircraft, states[:step + 1], controls[1:step + 2], alpha[:step],
+                                           speed[:step], rate[:step], t0)
             raise SimulationError(f"simulation failed at step {step} (t = {t0 + step * aircraft.h:.6g} s): "
                                   f"{error}; the trajectory up to that step is kept", traj, step) from None
         x = X[:, -1]
@@ -362,7 +262,7 @@ def rollout(aircraft: Aircraft, x0, controls, n_steps: int, chunk: int = 1000, c
                   f"{k0 / max(elapsed, 1e-9):,.0f} steps/s)", end="", file=sys.stderr, flush=True)
     if progress:
         print(file=sys.stderr)
-    return build_trajectory(aircraft, states, controls[1:n_steps + 2], alpha, speed, rate, t0)
+    return build_flight_trajectory(aircraft, states, controls[1:n_steps + 2], alpha, speed, rate, t0)
 
 
 def _failed_step(H, X, tol, k0):
@@ -372,8 +272,10 @@ def _failed_step(H, X, tol, k0):
 
 
 def simulate(aircraft: Aircraft, x0, schedule: ControlSchedule, duration: float, check_limits: bool = True,
-             **rollout_options) -> Trajectory:
-    """Roll out ``duration`` seconds under ``schedule`` (limits checked at every node)."""
+             warn_alpha_range: bool = True, **rollout_options) -> FlightTrajectory:
+    """Roll out ``duration`` seconds under ``schedule`` (limits checked at every node); an
+    AlphaRangeWarning per strip whose alpha leaves its section's valid range (also for the
+    trajectory kept by a SimulationError)."""
     if not (math.isfinite(duration) and duration > 0):
         raise ValueError(f"duration must be positive, got {duration}")
     n_steps = int(round(duration / aircraft.h))
@@ -381,120 +283,16 @@ def simulate(aircraft: Aircraft, x0, schedule: ControlSchedule, duration: float,
         raise ValueError(f"duration {duration} s is shorter than one step h = {aircraft.h} s")
     controls = node_controls(schedule, n_steps, aircraft.h)
     if check_limits:
-        check_controls(aircraft, controls, aircraft.h * (np.arange(n_steps + 3) - 1), schedule.source)
-    return rollout(aircraft, x0, controls, n_steps, **rollout_options)
-
-
-# ----------------------------------------------------------------------------------------
-# plots
-# ----------------------------------------------------------------------------------------
-def default_plot_strips(trajectory: Trajectory) -> list:
-    names = trajectory.strip_names
-    wanted = []
-    for prefix in ("left_wing", "right_wing", "horizontal_tail"):
-        group = [n for n in names if n.startswith(prefix)]
-        if group:
-            wanted += [group[0], group[-1]] if prefix != "horizontal_tail" else [group[len(group) // 2]]
-    return wanted
-
-
-def plot_trajectory(trajectory: Trajectory, aircraft: Aircraft | None = None, strips=None, side_views: int = 8):
-    """Figures (dict name -> matplotlib Figure): attitude, altitude_speed, alpha, wing_angles,
-    side_view (if ``aircraft`` is given)."""
-    import matplotlib.pyplot as plt
-
-    tr = trajectory
-    figures = {}
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for i, label in enumerate(("yaw", "pitch", "roll")):
-        ax.plot(tr.t, tr.euler_deg[:, i], label=label)
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("Euler angle (deg)")
-    ax.legend()
-    ax.grid(True)
-    figures["attitude"] = fig
-
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
-    a1.plot(tr.t, -tr.r[:, 2], label="O")
-    a1.plot(tr.t, -tr.com[:, 2], "--", label="centre of mass")
-    a1.set_ylabel("altitude (m)")
-    a1.legend()
-    a1.grid(True)
-    a2.plot(tr.t_half, np.linalg.norm(tr.v_half, axis=1))
-    a2.set_ylabel("speed |v| (m/s)")
-    a2.set_xlabel("t (s)")
-    a2.grid(True)
-    figures["altitude_speed"] = fig
-
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for name in strips or default_plot_strips(tr):
-        ax.plot(tr.t_half, np.degrees(tr.strip(name, "alpha")), label=name)
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("strip alpha (deg)")
-    ax.legend(fontsize=8)
-    ax.grid(True)
-    figures["alpha"] = fig
-
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for i, name in enumerate(ANGLE_NAMES):
-        ax.plot(tr.t, np.degrees(tr.s[:, i]), "-" if "left" in name else "--", label=name)
-    ax.plot(tr.t, np.degrees(tr.controls[:, CONTROLS.elevator]), ":", label="elevator")
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("angle (deg)")
-    ax.legend(fontsize=7, ncol=2)
-    ax.grid(True)
-    figures["wing_angles"] = fig
-
-    if aircraft is not None:
-        figures["side_view"] = plot_side_view(tr, aircraft, side_views)
-    return figures
-
-
-def _outline_body(aircraft: Aircraft, s) -> list:
-    """Polylines (body frame) of the aircraft: fuselage, left wing root/tip chords, tails."""
-    from .multibody import joint_rotation
-
-    config = aircraft.config
-    lines = []
-    nose = np.array(config.propeller.position_m)
-    tail = np.array(config.horizontal_tail.root_quarter_chord_m) - [0.75 * config.horizontal_tail.root_chord_m, 0, 0]
-    lines.append(np.array([nose, tail]))
-    for strip_set in aircraft.strips:
-        idx = [0, strip_set.count - 1]
-        if strip_set.component == "fuselage":
-            rot, hinge = np.eye(3), np.zeros(3)
-        else:
-            side = -1 if strip_set.component == "left_wing" else 1
-            i = 0 if side < 0 else 1
-            rot = np.array(joint_rotation(side, *s[3 * i:3 * i + 3]))
-            hinge = np.array(strip_set.hinge_m)
-        for j in idx:
-            c = strip_set.chord_m[j]
-            qc = strip_set.quarter_chord_m[j]
-            t = strip_set.chord_axis[j]
-            le, te = qc + 0.25 * c * t, qc - 0.75 * c * t
-            lines.append(np.array([hinge + rot @ le, hinge + rot @ te]))
-    return lines
-
-
-def plot_side_view(trajectory: Trajectory, aircraft: Aircraft, count: int = 8):
-    """Side view (north vs altitude) of the aircraft outline at ``count`` instants."""
-    import matplotlib.pyplot as plt
-
-    tr = trajectory
-    fig, ax = plt.subplots(figsize=(8, 4))
-    ax.plot(tr.r[:, 0], -tr.r[:, 2], color="0.7", lw=1)
-    for k in np.linspace(0, tr.steps, max(count, 2)).astype(int):
-        for line in _outline_body(aircraft, tr.s[k]):
-            pts = tr.r[k] + quat.rotate(tr.q[k], line)
-            ax.plot(pts[:, 0], -pts[:, 2], "k-", lw=1)
-        ax.annotate(f"{tr.t[k]:.2f} s", (tr.r[k, 0], -tr.r[k, 2]), fontsize=7,
-                    xytext=(0, 8), textcoords="offset points")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("north (m)")
-    ax.set_ylabel("altitude (m)")
-    ax.grid(True)
-    return fig
+        check_control_limits(aircraft, controls, aircraft.h * (np.arange(n_steps + 3) - 1), schedule.source)
+    try:
+        trajectory = rollout_aircraft(aircraft, x0, controls, n_steps, **rollout_options)
+    except SimulationError as error:
+        if warn_alpha_range and error.trajectory is not None:
+            warn_alpha_range_excursions(alpha_range_excursions(error.trajectory, strip_sections(aircraft)))
+        raise
+    if warn_alpha_range:
+        warn_alpha_range_excursions(alpha_range_excursions(trajectory, strip_sections(aircraft)))
+    return trajectory
 
 
 # ----------------------------------------------------------------------------------------

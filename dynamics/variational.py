@@ -90,7 +90,7 @@ build_step(residual, newton_tol=1e-15, step_tol=1e-12, max_iter=30) -> Step
             large values mean failure (checked by ``check_health``).
         .residual (the StepResidual), .h
 
-rollout(step, n_steps, compile=False, cache_dir=None) -> casadi.Function
+rollout_multibody(step, n_steps, compile=False, cache_dir=None) -> casadi.Function
     F(x_0[13], thetas[3 n_theta x N], u[n_u x N]) -> (X[13 x N] = x_1..x_N,
     Z[n_z x N], H[2 x N]) via mapaccum (one call for all steps). With
     compile=True the rollout is C-generated, compiled once and cached under
@@ -108,10 +108,10 @@ initial_state(dlag, r0, q0, v0, omega0, theta_m1, theta_0, impulse=None) -> x_0 
 
 RigidBody(mass, inertia, gravity=0.0)   convenience (frozen dataclass)
     .simulate(q0, omega0, h, steps, r0=(0,0,0), v0=(0,0,0), force=None,
-              torque=None, compile=False) -> Trajectory
+              torque=None, compile=False) -> RigidBodyTrajectory
     force (inertial, N) and torque (body, N m) constant 3-vectors.
 
-Trajectory (frozen dataclass): t (N+1), r (N+1 x 3), q (N+1 x 4) at the nodes t_k;
+RigidBodyTrajectory (frozen dataclass): t (N+1), r (N+1 x 3), q (N+1 x 4) at the nodes t_k;
     t_half (N), v (N x 3), omega (N x 3) at the half steps t_{k+1/2} (interval
     [t_k, t_{k+1}]); energy etc. are computed by the caller.
 
@@ -456,8 +456,8 @@ def compile_function(function: ca.Function, cache_dir: Optional[str] = None) -> 
     return ca.external(name, lib)
 
 
-def rollout(step: Step, n_steps: int, compile: bool = False,
-            cache_dir: Optional[str] = None) -> ca.Function:
+def rollout_multibody(step: Step, n_steps: int, compile: bool = False,
+                      cache_dir: Optional[str] = None) -> ca.Function:
     """mapaccum of the step: F(x_0, thetas[3n_theta x N], u[n_u x N]) -> (X, Z, H)."""
     if int(n_steps) < 1:
         raise ValueError(f"n_steps must be >= 1, got {n_steps}")
@@ -517,7 +517,7 @@ def check_inertia(inertia, name: str = "inertia") -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class Trajectory:
+class RigidBodyTrajectory:
     """Nodes t, r, q (N+1); half steps t_half, v (inertial), omega (body) (N)."""
 
     t: np.ndarray
@@ -528,14 +528,14 @@ class Trajectory:
     omega: np.ndarray
 
 
-def trajectory_from_rollout(x0, X, h: float, t0: float = 0.0) -> Trajectory:
-    """Assemble a Trajectory from x_0 (13) and the rollout output X (13 x N)."""
+def trajectory_from_rollout(x0, X, h: float, t0: float = 0.0) -> RigidBodyTrajectory:
+    """Assemble a RigidBodyTrajectory from x_0 (13) and the rollout output X (13 x N)."""
     X = np.asarray(X, dtype=float)
     n = X.shape[1]
     nodes = np.column_stack([np.asarray(x0, float).reshape(-1), X]).T
     t = t0 + h * np.arange(n + 1)
-    return Trajectory(t=t, r=nodes[:, R_SLICE], q=nodes[:, Q_SLICE], t_half=t[:-1] + h / 2,
-                      v=X[V_SLICE].T.copy(), omega=X[W_SLICE].T.copy())
+    return RigidBodyTrajectory(t=t, r=nodes[:, R_SLICE], q=nodes[:, Q_SLICE], t_half=t[:-1] + h / 2,
+                               v=X[V_SLICE].T.copy(), omega=X[W_SLICE].T.copy())
 
 
 @dataclass(frozen=True)
@@ -568,7 +568,7 @@ class RigidBody:
         return build_step(build_step_residual(dlag, force, n_u=6 if forced else 0))
 
     def simulate(self, q0, omega0, h, steps, r0=(0, 0, 0), v0=(0, 0, 0), force=None,
-                 torque=None, compile: bool = False) -> Trajectory:
+                 torque=None, compile: bool = False) -> RigidBodyTrajectory:
         """Simulate ``steps`` steps of size h (constant force/torque if given).
 
         omega and v of the result are at the half steps (N x 3); q, r at the nodes.
@@ -587,7 +587,7 @@ class RigidBody:
         step = self.step(h, forced)
         x0 = initial_state(step.residual.dlag, r0, q0, v0, omega0, [], [],
                            impulse=h / 2 * u_val if forced else None)
-        F = rollout(step, int(steps), compile=compile)
+        F = rollout_multibody(step, int(steps), compile=compile)
         U = np.tile(u_val[:, None], (1, int(steps))) if forced else np.zeros((0, int(steps)))
         X, _, H = F(x0, np.zeros((0, int(steps))), U)
         check_health(np.array(H))

@@ -9,21 +9,16 @@ from gkflight.dynamics.aerofoil import CoefficientShape, p0, p_update
 from gkflight.dynamics.aircraft import CONTROLS, build_aircraft
 from gkflight.dynamics.airframe import load_aircraft
 from gkflight.dynamics import simulate as sim
+from gkflight.dynamics.schedule import ControlSchedule
 
 
 def _schedule(**columns):
-    return sim.ControlSchedule.from_columns(columns, "<test schedule>")
+    return ControlSchedule.from_columns(columns, "<test schedule>")
 
 
-@pytest.fixture(scope="module")
-def gk_aircraft():
-    return build_aircraft(aero="gk", h=2e-3)
-
-
-def test_mirror_symmetry_no_lateral_motion(gk_aircraft):
+def test_mirror_symmetry_no_lateral_motion(level_flight):
     """Symmetric wings and controls from a symmetric state: no side velocity, roll or yaw (5 s)."""
-    ac = gk_aircraft
-    x0, trim = sim.level_flight_start(ac, 15.0)
+    ac, x0, trim = level_flight("gk", 2e-3)
     times = [0.0, 0.5, 0.8, 2.0, 2.5, 5.0]
     schedule = _schedule(time_s=times, throttle=[trim[0], trim[0], 1.0, 1.0, 0.4, 0.4],
                          elevator_deg=[math.degrees(trim[1])] * 2 + [-25.0, -25.0, -5.0, -5.0],
@@ -44,10 +39,10 @@ def test_mirror_symmetry_no_lateral_motion(gk_aircraft):
     np.testing.assert_allclose(tr.p[:, left], tr.p[:, right], atol=1e-12)
 
 
-def test_momentum_conserved_with_moving_wings_aero_none():
+def test_momentum_conserved_with_moving_wings_aero_none(default_aircraft):
     """aero='none', gravity off, throttle 0: P and H conserved while the wings move
     asymmetrically (through the same rollout code path as the simulator)."""
-    ac = build_aircraft(aero="none", h=5e-3, gravity=0.0)
+    ac = default_aircraft("none", 5e-3, gravity=0.0)
     t = np.linspace(0, 2.0, 21)
     schedule = _schedule(time_s=t, sweep_left_deg=20 * np.sin(3 * t), dihedral_right_deg=30 * np.sin(5 * t),
                          incidence_left_deg=40 * np.sin(4 * t) ** 2, incidence_right_deg=-10 * t)
@@ -76,16 +71,17 @@ def _no_moment(params):
     return params.replace(moment=zero)
 
 
-def _glide_energy_balance(aero, zero_moment, h):
+def _glide_energy_balance(aero, zero_moment, h, default_aircraft):
     """Unpowered pitch-up glide, wings held at fixed (non-zero) joint angles (prescribed wing
     motion would add actuator work, which is not part of this balance).  Returns the change
     of mechanical energy over each step, the work of the aerodynamic loads over it (trapezoid
     of the interval powers: strip forces times strip velocities plus strip moments times the
     body and wing rotation rates, and fuselage drag), the interval powers and the trajectory."""
-    config = load_aircraft()
     if zero_moment:
-        config = config.with_aerofoil(_no_moment(config.wing.aerofoil))
-    ac = build_aircraft(config, aero=aero, h=h)
+        config = load_aircraft()
+        ac = build_aircraft(config.with_aerofoil(_no_moment(config.wing.aerofoil)), aero=aero, h=h)
+    else:
+        ac = default_aircraft(aero, h)
     schedule = _schedule(time_s=[0, 0.3, 0.6, 1.2], throttle=[0, 0, 0, 0], elevator_deg=[-10, -25, -25, -5],
                          incidence_deg=[8] * 4, dihedral_deg=[10] * 4, sweep_deg=[5] * 4)
     x0 = ac.initial_state(position=(0.0, 0.0, -100.0), velocity=(15.0, 0.0, 0.0),
@@ -104,10 +100,10 @@ def _glide_energy_balance(aero, zero_moment, h):
 
 
 @pytest.mark.parametrize("aero, zero_moment", [("gk", True), ("quasistatic", True), ("gk", False)])
-def test_unpowered_glide_energy_balance(aero, zero_moment):
+def test_unpowered_glide_energy_balance(aero, zero_moment, default_aircraft):
     """Delta E per step = work of the aerodynamic loads (O(h^2): 7e-5 of the largest step work
     at h = 2 ms); with c_m = 0 and non-negative drag the energy never increases."""
-    d_energy, work, powers, tr = _glide_energy_balance(aero, zero_moment, 2e-3)
+    d_energy, work, powers, tr = _glide_energy_balance(aero, zero_moment, 2e-3, default_aircraft)
     scale = np.abs(work).max()
     assert np.abs(d_energy - work).max() < 2e-4 * scale
     assert tr.euler_deg[:, 1].max() > 10  # a real manoeuvre
@@ -116,23 +112,21 @@ def test_unpowered_glide_energy_balance(aero, zero_moment):
         assert np.all(d_energy <= 1e-9 * scale)
 
 
-def test_glide_energy_balance_is_second_order():
+def test_glide_energy_balance_is_second_order(default_aircraft):
     """The mismatch of the energy balance is a discretisation error: it falls 4x when h halves."""
     errors = []
     for h in (4e-3, 2e-3):
-        d_energy, work, _, _ = _glide_energy_balance("gk", False, h)
+        d_energy, work, _, _ = _glide_energy_balance("gk", False, h, default_aircraft)
         errors.append(np.abs(d_energy - work).max() / np.abs(work).max())
     assert 3.3 < errors[0] / errors[1] < 4.7, errors
 
 
-def test_gk_and_quasistatic_coincide_slow_differ_fast():
+def test_gk_and_quasistatic_coincide_slow_differ_fast(level_flight):
     """A slow, attached pitch-up (alpha up to ~10 deg, where p0 already drops to ~0.95) flies
     the same with GK and quasistatic strips; a rapid pitch-up through stall does not."""
     h = 4e-3
-    gk = build_aircraft(aero="gk", h=h)
-    qs = build_aircraft(aero="quasistatic", h=h)
-    x_qs, trim = sim.level_flight_start(qs, 15.0)
-    x_gk, _ = sim.level_flight_start(gk, 15.0)
+    gk, x_gk, _ = level_flight("gk", h)
+    qs, x_qs, trim = level_flight("quasistatic", h)
     wing = [i for i, n in enumerate(gk.strip_names) if "wing" in n]
     params = gk.strips[0].aerofoil
     elevator = math.degrees(trim[1])
@@ -156,12 +150,11 @@ def test_gk_and_quasistatic_coincide_slow_differ_fast():
     assert np.abs(a.euler_deg[:, 1] - b.euler_deg[:, 1]).max() > 0.1 * np.ptp(b.euler_deg[:, 1])
 
 
-def test_gk_states_follow_the_lag_update():
+def test_gk_states_follow_the_lag_update(level_flight):
     """Every strip's p_{k+1} = p0* + (p_k - p0*) exp(-h/tau1) with p0* = p0(alpha - tau2 alpha_dot)
     of the interval [t_k, t_{k+1}], recomputed in numpy from the recorded alpha, U and
     alpha_dot; alpha_dot is the wrapped half-step difference of alpha over h."""
-    ac = build_aircraft(aero="gk", h=2e-3)
-    x0, trim = sim.level_flight_start(ac, 15.0)
+    ac, x0, trim = level_flight("gk", 2e-3)
     elevator = math.degrees(trim[1])
     schedule = _schedule(time_s=[0, 0.05, 0.3, 0.6], throttle=[trim[0]] * 4,
                          elevator_deg=[elevator, elevator, -30, -30], incidence_deg=[0, 0, 40, 40],

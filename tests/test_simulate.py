@@ -8,6 +8,7 @@ import pytest
 
 from gkflight.cases.cli import main
 from gkflight.dynamics import simulate as sim
+from gkflight.dynamics.schedule import ControlSchedule
 from gkflight.dynamics.aircraft import CONTROLS, build_aircraft
 from gkflight.dynamics.airframe import DEFAULT_AIRCRAFT_FILE, load_aircraft
 
@@ -81,8 +82,8 @@ def test_missing_aerofoil_file_is_named(tmp_path):
 
 
 @pytest.fixture(scope="module")
-def unpowered_aircraft():
-    return build_aircraft(aero="none", h=5e-3)
+def unpowered_aircraft(default_aircraft):
+    return default_aircraft("none", 5e-3)
 
 
 @pytest.mark.parametrize("columns, message", [
@@ -103,7 +104,7 @@ def test_schedule_beyond_limits_names_file_column_and_time(tmp_path, unpowered_a
     path.write_text(json.dumps(columns))
     x0 = unpowered_aircraft.level_flight_state(15.0)
     with pytest.raises(ValueError, match=message) as error:
-        sim.simulate(unpowered_aircraft, x0, sim.ControlSchedule.load(path), 2.0)
+        sim.simulate(unpowered_aircraft, x0, ControlSchedule.load(path), 2.0)
     assert str(path) in str(error.value)
 
 
@@ -112,13 +113,13 @@ def test_schedule_rate_limit_is_checked_on_the_interpolated_rates(unpowered_airc
     node-to-node slopes of the table alone."""
     ac = unpowered_aircraft
     x0 = ac.level_flight_state(15.0)
-    ok = sim.ControlSchedule.from_columns({"time_s": [0, 0.1, 0.5], "sweep_deg": [0, 0, 40]}, "<ok>")
+    ok = ControlSchedule.from_columns({"time_s": [0, 0.1, 0.5], "sweep_deg": [0, 0, 40]}, "<ok>")
     rates = np.degrees(ok.sample(np.linspace(0, 0.5, 501))[:, CONTROLS.rates])
     assert 100 < np.abs(rates).max() <= 200
     sim.simulate(ac, x0, ok, 0.05)  # no error
     # 0 -> 30 deg in 0.2 s between flat segments: mean slope 150 deg/s, but the PCHIP (zero end
     # slopes) peaks at 1.5 x 150 = 225 deg/s > 200 deg/s
-    steep = sim.ControlSchedule.from_columns({"time_s": [0, 0.1, 0.3, 0.5], "sweep_deg": [0, 0, 30, 30]}, "<steep>")
+    steep = ControlSchedule.from_columns({"time_s": [0, 0.1, 0.3, 0.5], "sweep_deg": [0, 0, 30, 30]}, "<steep>")
     with pytest.raises(ValueError, match="sweep_left_rate_deg_s"):
         sim.simulate(ac, x0, steep, 0.5)
 
@@ -135,14 +136,14 @@ def test_bad_schedule_columns_name_the_column(tmp_path, columns, message):
     path = tmp_path / "bad.json"
     path.write_text(json.dumps(columns))
     with pytest.raises(ValueError, match=re.escape(message)) as error:
-        sim.ControlSchedule.load(path)
+        ControlSchedule.load(path)
     assert str(path) in str(error.value)
 
 
 def test_schedule_csv_pchip_is_c1_with_consistent_rates(tmp_path):
     path = tmp_path / "s.csv"
     path.write_text("# test\ntime_s,throttle,dihedral_deg,sweep_left_deg\n0,0.2,0,0\n0.5,0.4,20,5\n1.0,0.4,-10,0\n")
-    schedule = sim.ControlSchedule.load(path)
+    schedule = ControlSchedule.load(path)
     t = np.linspace(0.0, 1.0, 2001)
     c = schedule.sample(t)
     i = CONTROLS.index("dihedral_right")
@@ -155,9 +156,8 @@ def test_schedule_csv_pchip_is_c1_with_consistent_rates(tmp_path):
 
 
 @pytest.fixture(scope="module")
-def quasistatic_aircraft():
-    ac = build_aircraft(aero="quasistatic", h=5e-3)
-    return ac, *sim.level_flight_start(ac, 15.0)
+def quasistatic_aircraft(level_flight):
+    return level_flight("quasistatic", 5e-3)
 
 
 def test_newton_failure_mid_run_names_step_and_keeps_trajectory(tmp_path, quasistatic_aircraft):
@@ -166,13 +166,13 @@ def test_newton_failure_mid_run_names_step_and_keeps_trajectory(tmp_path, quasis
     controls = np.tile(trim, (n + 3, 1))
     controls[40 + 2, CONTROLS.throttle] = np.nan  # node 41 poisons step 40
     with pytest.raises(sim.SimulationError) as error:
-        sim.rollout(ac, x0, controls, n, chunk=25)
+        sim.rollout_aircraft(ac, x0, controls, n, chunk=25)
     assert error.value.step == 40
     assert "step 40" in str(error.value) and "NaN" in str(error.value)
     kept = error.value.trajectory
     assert kept.steps == 40 and np.all(np.isfinite(kept.states))
     kept.save_npz(tmp_path / "partial.npz")
-    again = sim.Trajectory.load_npz(tmp_path / "partial.npz")
+    again = sim.FlightTrajectory.load_npz(tmp_path / "partial.npz")
     np.testing.assert_array_equal(again.states, kept.states)
     assert again.strip_names == kept.strip_names
 
@@ -187,7 +187,7 @@ def test_level_flight_start_stays_level(quasistatic_aircraft):
     advanced = x0.copy()
     advanced[0] += ac.h * x0[7]
     np.testing.assert_allclose(x1, advanced, rtol=0, atol=1e-10)  # a fixed point of the step
-    tr = sim.simulate(ac, x0, sim.ControlSchedule.constant(trim), 1.0)
+    tr = sim.simulate(ac, x0, ControlSchedule.constant(trim), 1.0)
     assert np.ptp(tr.r[:, 2]) < 1e-9
     assert np.ptp(tr.euler_deg[:, 1]) < 1e-9
     assert np.ptp(np.linalg.norm(tr.v_half, axis=1)) < 1e-9
@@ -205,12 +205,12 @@ def test_violent_wing_motion_mid_run_fails_at_that_step(quasistatic_aircraft, ra
     controls = np.tile(trim, (n + 3, 1))
     controls[41 + 1, CONTROLS.index("incidence_right_rate")] = rate
     with pytest.raises(sim.SimulationError, match=r"failed at step 40 \(t = 0\.2 s\).*\|phi\| = h \|omega\| / 2 = [\d.]+ >= 1") as error:
-        sim.rollout(ac, x0, controls, n, chunk=25)
+        sim.rollout_aircraft(ac, x0, controls, n, chunk=25)
     kept = error.value.trajectory
     assert error.value.step == 40 and kept.steps == 40
     assert np.all(np.isfinite(kept.states)) and np.all(np.isfinite(kept.alpha))
     # the kept part is the undisturbed run
-    np.testing.assert_allclose(kept.states, sim.rollout(ac, x0, np.tile(trim, (43, 1)), 40).states, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(kept.states, sim.rollout_aircraft(ac, x0, np.tile(trim, (43, 1)), 40).states, rtol=0, atol=1e-12)
 
 
 def test_cli_simulate_end_to_end(tmp_path):

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from gkflight.dynamics.aerofoil import coefficients, quasistatic_coefficients
-from gkflight.dynamics.aircraft import CONTROLS, build_aircraft, build_strips, interval_flow, interval_loads
+from gkflight.dynamics.aircraft import CONTROLS, build_strips, interval_flow, interval_loads
 from gkflight.dynamics.airframe import load_aircraft
 from gkflight.dynamics.strip import section_coefficients, section_flow, section_loads, wing_strips
 
@@ -88,9 +88,9 @@ def test_aircraft_strip_lift_sum_with_sideslip(config, alpha_deg, beta_deg):
     assert abs(force[1]) < 1e-12
 
 
-def test_geometric_alpha_at_every_strip():
+def test_geometric_alpha_at_every_strip(default_aircraft):
     """Aircraft strip kinematics: straight wing and tail at incidence 0 see alpha = atan2(w, u)."""
-    aircraft = build_aircraft(aero="quasistatic")
+    aircraft = default_aircraft("quasistatic")
     theta = np.zeros(12)
     for alpha_deg in (5.0, 40.0, -60.0):
         a = math.radians(alpha_deg)
@@ -135,11 +135,11 @@ def _control(t, sweep=0.0):
     return CONTROLS.pack(angles=angles, rates=rates)
 
 
-def test_rotating_wing_kinematics_in_still_air():
+def test_rotating_wing_kinematics_in_still_air(default_aircraft):
     """Body fixed, still air, right wing flapping (dihedral rate) while pitching (incidence):
     strip on the hinge axis at distance rho from the hinge moves at rho * dihedral_rate normal
     to the span, so U = rho |Gamma_dot| and alpha = incidence - pi/2 (air from above)."""
-    aircraft = build_aircraft(aero="gk")
+    aircraft = default_aircraft("gk")
     right = [i for i, n in enumerate(aircraft.strip_names) if n.startswith("right_wing")]
     strips = aircraft.strips[1]
     rho_i = np.abs(strips.quarter_chord_m[:, 1])
@@ -153,7 +153,7 @@ def test_rotating_wing_kinematics_in_still_air():
     # alpha-dot from the half-step difference (the quantity fed to the GK lag)
     errors = []
     for h in (2e-3, 1e-3):
-        stepped = build_aircraft(aero="gk", h=h)
+        stepped = default_aircraft("gk", h)
         new_interval = stepped.new_interval
         t_k = 0.13
         nodes = [_control(t_k + j * h) for j in (-1, 0, 1)]
@@ -169,10 +169,10 @@ def test_rotating_wing_kinematics_in_still_air():
     assert errors[0] / errors[1] == pytest.approx(4.0, rel=0.05)  # second order in h
 
 
-def test_sweeping_wing_sees_reversed_flow():
+def test_sweeping_wing_sees_reversed_flow(default_aircraft):
     """Body fixed, still air, right wing sweeping aft at a constant rate: each strip moves
     trailing edge first at rho |sweep_dot|, so U = rho |sweep_dot| and |alpha| = 180 deg."""
-    aircraft = build_aircraft(aero="quasistatic")
+    aircraft = default_aircraft("quasistatic")
     right = [i for i, n in enumerate(aircraft.strip_names) if n.startswith("right_wing")]
     rho_i = np.abs(aircraft.strips[1].quarter_chord_m[:, 1])
     sweep_rate = 1.5
@@ -190,14 +190,14 @@ def _interval_numbers(aircraft, v_inertial, omega, control):
     return [np.array(o).ravel() for o in out], x
 
 
-def test_aerodynamic_power_includes_wing_rotation_rates():
+def test_aerodynamic_power_includes_wing_rotation_rates(default_aircraft):
     """Power of the loads = F.v + M_O.omega (rigid part) + sum over wing strips of the strip
     moment times the wing's incidence rate (the quarter chord lies on the incidence axis, so
     the strip forces do no work in the relative motion): checks the strip velocities, the
     moment arms about O and the wing rotation rates used in the power and the torque."""
     from gkflight.dynamics import quaternion as quat
 
-    aircraft = build_aircraft(aero="quasistatic", h=2e-3)
+    aircraft = default_aircraft("quasistatic", 2e-3)
     config = aircraft.config
     assert config.wing.quarter_chord_x_m == 0.0
     rates = np.zeros(6)
@@ -224,10 +224,10 @@ def test_aerodynamic_power_includes_wing_rotation_rates():
     assert aero_power[0] == pytest.approx(rigid + relative, rel=1e-12, abs=1e-12)
 
 
-def test_control_surface_and_fin_sign_conventions():
+def test_control_surface_and_fin_sign_conventions(default_aircraft):
     """Elevator trailing edge down (> 0) pitches nose down, rudder > 0 yaws nose left, and
     sideslip from starboard gives a restoring (nose-right) yaw moment from the fin."""
-    aircraft = build_aircraft(aero="quasistatic")
+    aircraft = default_aircraft("quasistatic")
     v = [15.0, 0.0, 0.0]
 
     def loads(velocity, control):

@@ -9,7 +9,7 @@ from scipy.special import ellipj, ellipkinc
 from gkflight.dynamics import quaternion as quat
 from gkflight.dynamics.multibody import Multibody, RigidComponent, Wing, joint_rotation
 from gkflight.dynamics.variational import (STATE_SIZE, RigidBody, build_discrete_lagrangian, build_step,
-                                  build_step_residual, check_health, initial_state, rollout)
+                                  build_step_residual, check_health, initial_state, rollout_multibody)
 
 INERTIA = np.diag([1.0, 2.0, 3.0])
 OMEGA0 = np.array([np.pi / 4, np.pi / 5, np.pi / 6])
@@ -24,7 +24,7 @@ def test_free_asymmetric_body_long_run(tmp_path):
     h, n = 0.05, 100_000
     step = free_body_step(h)
     x0 = initial_state(step.residual.dlag, [0, 0, 0], [1, 0, 0, 0], [0, 0, 0], OMEGA0, [], [])
-    F = rollout(step, n, compile=True, cache_dir=str(tmp_path))
+    F = rollout_multibody(step, n, compile=True, cache_dir=str(tmp_path))
     X, _, H = F(x0, np.zeros((0, n)), np.zeros((0, n)))
     X, H = np.array(X), np.array(H)
     check_health(H)
@@ -174,7 +174,7 @@ def wing_rollout(h, n, mb, xi0):
     theta = joint_theta(h * np.arange(-1, n + 1))
     thetas = np.vstack([theta[:, :n], theta[:, 1:n + 1], theta[:, 2:n + 2]])
     x0 = initial_state(dlag, [0, 0, 0], [1, 0, 0, 0], xi0[:3], xi0[3:], theta[:, 0], theta[:, 1])
-    X, _, H = rollout(step, n)(x0, thetas, np.zeros((0, n)))
+    X, _, H = rollout_multibody(step, n)(x0, thetas, np.zeros((0, n)))
     check_health(np.array(H))
     return residual, np.column_stack([x0, np.array(X)]), theta
 

@@ -59,12 +59,12 @@ def run_simulation(out_dir=None, aircraft_file=None, duration=3.0, schedule_file
     from gkflight.dynamics import simulate as sim
     from gkflight.dynamics.aircraft import CONTROLS, build_aircraft
     from gkflight.dynamics.airframe import load_aircraft
+    from gkflight.dynamics.schedule import ControlSchedule
 
     config = load_aircraft(aircraft_file)
     aircraft = build_aircraft(config, aero=aero, h=h, gravity=gravity)
     schedule_path = Path(schedule_file) if schedule_file else DEFAULT_SCHEDULE
-    columns = sim.read_schedule_columns(schedule_path)
-    first = sim.ControlSchedule.from_columns(columns, str(schedule_path)).sample([0.0])[0]
+    first = ControlSchedule.load(schedule_path).sample([0.0])[0]
     sweep, dihedral, incidence = first[CONTROLS.angles][:3]
     try:
         x0, trim = sim.level_flight_start(aircraft, speed, sweep=sweep, dihedral=dihedral, incidence=incidence)
@@ -76,10 +76,9 @@ def run_simulation(out_dir=None, aircraft_file=None, duration=3.0, schedule_file
     defaults = {"throttle": float(trim[CONTROLS.throttle]),
                 "elevator_deg": float(np.degrees(trim[CONTROLS.elevator])),
                 "rudder_deg": float(np.degrees(trim[CONTROLS.rudder]))}
-    n_times = len(np.atleast_1d(columns["time_s"]))
-    for name, value in defaults.items():
-        columns.setdefault(name, [value] * n_times)
-    schedule = sim.ControlSchedule.from_columns(columns, str(schedule_path))
+    # controls absent from the schedule hold the level-flight values
+    schedule = ControlSchedule.load(schedule_path, defaults={
+        name: float(trim[CONTROLS.index(name)]) for name in ("throttle", "elevator", "rudder")})
     if compile is None:
         compile = duration / h >= 20000
     out = prepare_output(out_dir) if out_dir is not None else None
@@ -91,11 +90,13 @@ def run_simulation(out_dir=None, aircraft_file=None, duration=3.0, schedule_file
         trajectory, failure = error.trajectory, error
     wall = time.perf_counter() - wall_start
     tr = trajectory
+    excursions = sim.alpha_range_excursions(tr, sim.strip_sections(aircraft))
     final = {"t": tr.t[-1], "r": tr.r[-1], "q": tr.q[-1], "euler_deg": tr.euler_deg[-1],
              "v_half": tr.v_half[-1] if tr.steps else tr.v[-1], "omega_half": tr.omega_half[-1] if tr.steps else tr.omega[-1],
              "speed": float(np.linalg.norm(tr.v_half[-1])) if tr.steps else float(np.linalg.norm(tr.v[-1]))}
     summary = {
         "aircraft": config.name, "aircraft_file": config.source, "schedule_file": str(schedule_path),
+        "schedule_interpolation": schedule.interpolation,
         "aero": aero, "h_s": h, "duration_s": duration, "steps": tr.steps, "strips": aircraft.n_strips,
         "gravity_m_s2": aircraft.config.environment.gravity_m_s2, "initial_speed_m_s": speed,
         "start": start, "level_flight_controls": {"throttle": defaults["throttle"],
@@ -105,6 +106,12 @@ def run_simulation(out_dir=None, aircraft_file=None, duration=3.0, schedule_file
         "min_pitch_deg": float(tr.euler_deg[:, 1].min()), "max_pitch_deg": float(tr.euler_deg[:, 1].max()),
         "altitude_change_m": float(tr.r[0, 2] - tr.r[-1, 2]),
         "max_abs_alpha_deg": float(np.degrees(np.abs(tr.alpha)).max()) if tr.steps else 0.0,
+        "alpha_range_excursions": {
+            "total": sum(e.count for e in excursions),
+            "strips": {e.strip: {"section": e.section, "valid_alpha_deg": list(e.valid_alpha_deg),
+                                 "count": e.count, "steps_outside": e.steps_outside,
+                                 "first_time_s": e.first_time_s, "first_alpha_deg": e.first_alpha_deg}
+                       for e in excursions}},
         "wall_time_s": wall, "steps_per_s": tr.steps / max(wall, 1e-12), "compiled": bool(compile),
         "failed": failure is not None, "failure": str(failure) if failure else None,
     }
@@ -113,7 +120,9 @@ def run_simulation(out_dir=None, aircraft_file=None, duration=3.0, schedule_file
         files["trajectory"] = tr.save_npz(out / "trajectory.npz")
         use_headless_backend()
         if tr.steps >= 2:
-            for name, figure in sim.plot_trajectory(tr, aircraft).items():
+            from gkflight.cases.studies.flight_plots import plot_trajectory
+
+            for name, figure in plot_trajectory(tr, aircraft).items():
                 files[name] = save_figure(figure, out / f"{name}.png")
         files["summary"] = write_json(out / "summary.json", summary)
     if not quiet:
@@ -121,6 +130,9 @@ def run_simulation(out_dir=None, aircraft_file=None, duration=3.0, schedule_file
               f"in {wall:.2f} s ({summary['steps_per_s']:,.0f} steps/s)")
         print(f"  pitch {summary['min_pitch_deg']:.1f} .. {summary['max_pitch_deg']:.1f} deg, "
               f"altitude change {summary['altitude_change_m']:+.2f} m, final speed {final['speed']:.2f} m/s")
+        if excursions:
+            print(f"  alpha outside the sections' valid range: {summary['alpha_range_excursions']['total']} "
+                  f"excursion(s) on {len(excursions)} strip(s)")
         if out is not None:
             print(f"  outputs in {out}")
     if failure is not None:
