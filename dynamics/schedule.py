@@ -249,21 +249,15 @@ def cubic_hermite(nodes, values, slopes, times):
 
     y = h00 y_i + h10 dt m_i + h01 y_{i+1} + h11 dt m_{i+1}, s = (t - t_i)/dt,
     h00 = 2s^3 - 3s^2 + 1, h10 = s^3 - 2s^2 + s, h01 = -2s^3 + 3s^2, h11 = s^3 - s^2.
-    Exact at the nodes (s = 0 gives y_i and m_i; the last node is taken as s = 0 too).
+    Exact at the nodes: s = 0 (s = 1 at the last node) gives y_i and m_i bitwise.
     """
     nodes, values, slopes = np.asarray(nodes, float), np.asarray(values, float), np.asarray(slopes, float)
     times = np.asarray(times, float)
-    i = np.clip(np.searchsorted(nodes, times, side="right") - 1, 0, nodes.size - 1)
-    at_last = i == nodes.size - 1
-    i = np.minimum(i, nodes.size - 2)
-    dt = nodes[i + 1] - nodes[i]
-    s = np.where(at_last, 0.0, (times - nodes[i]) / dt)[:, None]
-    dt = dt[:, None]
+    i = np.clip(np.searchsorted(nodes, times, side="right") - 1, 0, nodes.size - 2)
+    dt = (nodes[i + 1] - nodes[i])[:, None]
+    s = (times - nodes[i])[:, None] / dt
     y0, y1 = values[i], values[i + 1]
     m0, m1 = slopes[i], slopes[i + 1]
-    # the last node: evaluate as the left end of a (virtual) interval starting there
-    y0 = np.where(at_last[:, None], values[-1], y0)
-    m0 = np.where(at_last[:, None], slopes[-1], m0)
     s2, s3 = s * s, s * s * s
     y = (2 * s3 - 3 * s2 + 1) * y0 + (s3 - 2 * s2 + s) * dt * m0 + (3 * s2 - 2 * s3) * y1 + (s3 - s2) * dt * m1
     dy = (6 * s2 - 6 * s) * (y0 - y1) / dt + (3 * s2 - 4 * s + 1) * m0 + (3 * s2 - 2 * s) * m1
