@@ -9,6 +9,8 @@ AEROFOIL_DIR = CASES_DIR / "aerofoils"
 AIRCRAFT_DIR = CASES_DIR / "aircraft"
 SCHEDULE_DIR = CASES_DIR / "schedules"
 TRANSIENT_DIR = DATA_DIR / "transient"
+#: The run index of the Glasgow dynamic-stall database (frequency, speed, Re of every run).
+GLASGOW_INDEX = TRANSIENT_DIR / "glasgow_runs_index.csv"
 
 #: The NACA 0012 360-deg polar of Critzos et al. (TN 3361): the quasistatic identification data.
 CRITZOS_POLAR = DATA_DIR / "quasistatic" / "naca0012_critzos_tn3361.csv"

@@ -4,7 +4,7 @@ Every function here is written once and works on numpy arrays (vectorised over t
 attack) and on CasADi SX/MX expressions, so identification, rootfinders and IPOPT get exact
 derivatives from the same code that the numeric studies evaluate.
 
-Model (Pons and Cirak, Sec. 3.2; readings of DESIGN.md section 4), for each coefficient
+Model (Pons and Cirak, Sec. 3.2, with the readings of docs/model.md), for each coefficient
 i in {l, d, m} and alpha wrapped to (-pi, pi]:
 
     C_sep,i = A_i sin(B_i |alpha - C_i| + D_i)                      (split sinusoid)

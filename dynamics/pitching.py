@@ -1,7 +1,7 @@
 """A 2-D aerofoil in prescribed pitch: dynamic-stall loops of the GK model.
 
 The lag state is advanced with the exact exponential update for inputs frozen at the step
-midpoint (DESIGN.md section 4),
+midpoint (docs/model.md, "Discretisation of the lag"),
 
     p_{n+1} = p0* + (p_n - p0*) exp(-h / tau1),   p0* = p0(alpha_{n+1/2} - tau2 alpha_dot_{n+1/2}),
 

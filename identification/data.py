@@ -27,9 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
-SHIPPED_DATA_DIR = Path(__file__).resolve().parent.parent / "cases" / "data"
-GLASGOW_INDEX = SHIPPED_DATA_DIR / "transient" / "glasgow_runs_index.csv"
-GLASGOW_CHORD = 0.55  # m (PROVENANCE.md section 3)
+GLASGOW_INDEX_NAME = "glasgow_runs_index.csv"  # the run index, looked for beside a run file
+GLASGOW_CHORD = 0.55  # m (cases/data/PROVENANCE.md section 3)
 RADIAN_LIKE_LIMIT_DEG = 3.2  # |alpha| never above this in a "degree" column: looks like radians
 
 
@@ -488,7 +487,7 @@ class GlasgowRun:
     airspeed: float
 
 
-def glasgow_run_metadata(run: str, index_path=GLASGOW_INDEX) -> GlasgowRun:
+def glasgow_run_metadata(run: str, index_path) -> GlasgowRun:
     """Look run number ``run`` up in the Glasgow run index (``glasgow_runs_index.csv``)."""
     index_path = Path(index_path)
     _, lines = _read_text(index_path)
@@ -510,17 +509,20 @@ def glasgow_run_metadata(run: str, index_path=GLASGOW_INDEX) -> GlasgowRun:
 def read_glasgow_run(path, index_path=None) -> TimeHistory:
     """A Glasgow run CSV (``phase_rad,alpha_deg,cn,ct,cm``; file name ends with the run number).
 
-    Frequency, speed, Re and Mach come from the run index (default: ``glasgow_runs_index.csv``
-    next to the file, else the shipped one); chord 0.55 m.  The phase is printed to 2 decimals,
-    so time uses the uniform spacing 1/(128 f).
+    Frequency, speed, Re and Mach come from the run index ``index_path`` (default:
+    ``glasgow_runs_index.csv`` beside the file; the shipped one is
+    ``gkflight.cases.paths.GLASGOW_INDEX``); chord 0.55 m.  The phase is printed to 2
+    decimals, so time uses the uniform spacing 1/(N f).
     """
     path = Path(path)
     match = re.search(r"(\d{6,})\D*$", path.stem)
     if not match:
         raise ValueError(f"{path}: file name does not end with a Glasgow run number")
     if index_path is None:
-        local = path.parent / "glasgow_runs_index.csv"
-        index_path = local if local.exists() else GLASGOW_INDEX
+        index_path = path.parent / GLASGOW_INDEX_NAME
+        if not index_path.is_file():
+            raise FileNotFoundError(f"{path}: no Glasgow run index {GLASGOW_INDEX_NAME} beside the file; pass "
+                                    f"index_path (the shipped index is gkflight.cases.paths.GLASGOW_INDEX)")
     meta = glasgow_run_metadata(match.group(1), index_path)
     record = read_time_history_csv(path, semichord=GLASGOW_CHORD / 2, airspeed=meta.airspeed,
                                    frequency_hz=meta.frequency_hz, uniform_phase=True, reynolds=meta.reynolds,
@@ -530,12 +532,14 @@ def read_glasgow_run(path, index_path=None) -> TimeHistory:
     return record
 
 
-def read_record(path, **options) -> TimeHistory:
-    """A time history by file: Glasgow run CSVs (``glasgow_*``) via the index, other CSVs
-    with ``options`` (semichord, airspeed, frequency_hz), OpenFOAM ``.dat`` with alpha_deg."""
+def read_record(path, *, glasgow_index=None, **options) -> TimeHistory:
+    """A time history by file: Glasgow run CSVs (``glasgow_*``) via the run index (beside the
+    file, else ``glasgow_index``), other CSVs with ``options`` (semichord, airspeed,
+    frequency_hz), OpenFOAM ``.dat`` with alpha_deg."""
     path = Path(path)
     if path.suffix.lower() == ".csv" and path.stem.lower().startswith("glasgow") and not options:
-        return read_glasgow_run(path)
+        local = path.parent / GLASGOW_INDEX_NAME
+        return read_glasgow_run(path, None if local.is_file() or glasgow_index is None else glasgow_index)
     if path.suffix.lower() == ".csv":
         return read_time_history_csv(path, **options)
     return read_openfoam_force_coefficients(path, **options)

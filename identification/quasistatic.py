@@ -5,7 +5,8 @@ Nonlinear least squares over a polar {alpha_j, C_i,j}:
     min  sum_i sum_j (C_i(alpha_j; theta) - C_i,j)^2,   C_i = p0 C_att,i + (1 - p0) C_sep,i
 
 with one p0(alpha; w_plus, w_minus) shared by all coefficients (Pons and Cirak, Sec. 3.2.3),
-solved by IPOPT through ``casadi.nlpsol`` with exact (AD) derivatives.  The fit uses the
+solved by IPOPT through :class:`gkflight.ocp.nlp.NLPSolver` (one solver, built once, for all
+starts) with exact (AD) derivatives.  The fit uses the
 model's smoothing (``smoothing_deg``) so that Newton sees no kinks; the error of the exact
 model (smoothing 0) is reported as well.
 
@@ -27,8 +28,7 @@ import numpy as np
 from gkflight.dynamics.aerofoil import (COEFFICIENT_NAMES, SHAPE_NAMES, AerofoilParameters, CoefficientShape, attached,
                                p0, quasistatic_coefficients, separated, thin_symmetric_section, wrap_angle)
 from gkflight.identification.data import Polar
-
-ACCEPTED_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+from gkflight.ocp.nlp import NLPSolver, ipopt_options
 _PI = math.pi
 SHAPE_LOWER = {"A": -5.0, "B": 0.25, "C": -2 * _PI, "D": -2 * _PI, "E": -20.0, "F": -3.0, "G": -20.0, "H": -3.0}
 SHAPE_UPPER = {"A": 5.0, "B": 4.0, "C": 2 * _PI, "D": 2 * _PI, "E": 20.0, "F": 3.0, "G": 20.0, "H": 3.0}
@@ -174,19 +174,16 @@ def build_problem(polar: Polar, base: AerofoilParameters, smoothing_deg: float, 
     return theta, ca.sumsqr(residual), residual
 
 
-def ipopt_options(verbose: bool, max_iter: int) -> dict:
-    return {"ipopt.print_level": 5 if verbose else 0, "print_time": verbose, "ipopt.sb": "yes",
-            "ipopt.max_iter": max_iter, "ipopt.tol": 1e-9, "ipopt.acceptable_tol": 1e-6}
-
-
 def fit_quasistatic(polar: Polar, *, initial: AerofoilParameters | list | None = None,
                     base: AerofoilParameters | None = None, smoothing_deg: float = 1.0,
                     weights: dict | None = None, max_iter: int = 300, verbose: bool = False,
-                    name: str = "identified", description: str = "") -> QuasistaticFit:
+                    name: str = "identified", description: str = "", progress=None) -> QuasistaticFit:
     """Fit A..H of each coefficient in ``polar`` and w_plus, w_minus (one shared p0).
 
     ``initial``: a start (or list of starts) instead of :func:`initial_guesses`.
     ``base`` supplies everything not fitted (t1, t2, p0 constants, absent coefficients).
+    ``progress``: called with one line of text after each start (status, cost, iterations),
+    independent of ``verbose`` (IPOPT's per-iteration output).
     """
     base = base or thin_symmetric_section()
     names = tuple(polar.coefficients())
@@ -195,22 +192,20 @@ def fit_quasistatic(polar: Polar, *, initial: AerofoilParameters | list | None =
     starts = initial_guesses(polar, base) if initial is None else (
         list(initial) if isinstance(initial, (list, tuple)) else [initial])
     theta, objective, _ = build_problem(polar, base, smoothing_deg, weights)
-    solver = ca.nlpsol("quasistatic_fit", "ipopt", {"x": theta, "f": objective}, ipopt_options(verbose, max_iter))
+    solver = NLPSolver("quasistatic_fit", {"x": theta, "f": objective},
+                       options=ipopt_options(verbose=verbose, max_iter=max_iter))
     lower, upper = _bounds(names)
     best = None
     records = []
-    for start in starts:
-        x0 = np.clip(pack(start, names), lower, upper)
-        solution = solver(x0=x0, lbx=lower, ubx=upper)
-        stats = solver.stats()
-        status = stats["return_status"]
-        value = float(solution["f"])
-        records.append({"status": status, "objective": value, "iterations": int(stats["iter_count"])})
-        candidate = (status in ACCEPTED_STATUSES, -value, np.array(solution["x"]).ravel(), status,
-                     int(stats["iter_count"]))
-        if best is None or candidate[:2] > best[:2]:
-            best = candidate
-    success, neg_value, x, status, iterations = best
+    for number, start in enumerate(starts, start=1):
+        result = solver.solve(np.clip(pack(start, names), lower, upper), lbx=lower, ubx=upper)
+        records.append({"status": result.status, "objective": result.f, "iterations": result.iterations})
+        if progress is not None:
+            progress(f"quasistatic fit: start {number}/{len(starts)}: {result.status}, cost {result.f:.6g}, "
+                     f"{result.iterations} iterations, {result.time_s:.1f} s")
+        if best is None or (result.success, -result.f) > (best.success, -best.f):
+            best = result
+    success, x, status, iterations = best.success, best.x, best.status, best.iterations
     params = unpack(x, names, base).replace(smoothing_deg=smoothing_deg, name=name,
                                            description=description or f"quasistatic fit to {polar.source}")
     rms_smoothed, _ = error_statistics(params, polar)
@@ -220,7 +215,7 @@ def fit_quasistatic(polar: Polar, *, initial: AerofoilParameters | list | None =
                f"(best of {len(starts)} starts); parameters are not a converged fit")
     return QuasistaticFit(parameters=params, coefficients=names, rms=rms, max_error=max_error,
                           rms_smoothed=rms_smoothed, success=success, status=status, iterations=iterations,
-                          objective=-neg_value, message=message, fit_smoothing_deg=smoothing_deg,
+                          objective=best.f, message=message, fit_smoothing_deg=smoothing_deg,
                           starts=tuple(records))
 
 

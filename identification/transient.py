@@ -15,7 +15,7 @@ cycle (2 cycles left 4e-3, which moved the Glasgow t1 by 0.1%).  The rollout is 
 
     min_{t1, t2}  sum_records sum_n (C(alpha_n, p_n) - C_n)^2
 
-is solved by IPOPT (exact derivatives).  Approximate 95% intervals from the Gauss-Newton
+is solved by IPOPT through :func:`gkflight.ocp.nlp.solve_nlp` (exact derivatives).  Approximate 95% intervals from the Gauss-Newton
 covariance  cov = s^2 (J^T J)^-1,  s^2 = SSE / (m - n)  (optimistic: residuals of a loop are
 correlated).
 
@@ -38,7 +38,7 @@ from gkflight.dynamics.aerofoil import (AerofoilParameters, CoefficientShape, co
                                p_update, thin_symmetric_section)
 from gkflight.dynamics.backend import ops_for
 from gkflight.identification.data import TimeHistory
-from gkflight.identification.quasistatic import ACCEPTED_STATUSES, ipopt_options
+from gkflight.ocp.nlp import ipopt_options, solve_nlp
 
 TARGETS = ("normal", "lift")
 
@@ -163,13 +163,14 @@ def fit_section_to_record(record: TimeHistory, target: str = "normal", base: Aer
     params = base.replace(lift=shape, w_plus=x[4])
     model = SectionModel(params, target, direct=True)
     residual = model.coefficient(ca.DM(alpha), p0(ca.DM(alpha), params), params) - ca.DM(values)
-    solver = ca.nlpsol("section_fit", "ipopt", {"x": x, "f": ca.sumsqr(residual)}, ipopt_options(verbose, max_iter))
     x0 = [math.hypot(a, b), math.atan2(b, a), E0, F0, 1.0]
-    solution = solver(x0=x0, lbx=[0.0, -math.pi, 0.0, -1.0, 0.2], ubx=[5.0, math.pi, 20.0, 1.0, 6.0])
-    status = solver.stats()["return_status"]
-    if status not in ACCEPTED_STATUSES:
-        raise RuntimeError(f"{record.source}: section re-identification failed: IPOPT returned {status}")
-    A, D, E, F, w_plus = (float(v) for v in np.array(solution["x"]).ravel())
+    result = solve_nlp("section_fit", {"x": x, "f": ca.sumsqr(residual)}, x0,
+                       lbx=[0.0, -math.pi, 0.0, -1.0, 0.2], ubx=[5.0, math.pi, 20.0, 1.0, 6.0],
+                       options=ipopt_options(verbose=verbose, max_iter=max_iter))
+    if not result.success:
+        raise RuntimeError(f"{record.source}: section re-identification failed: IPOPT returned {result.status} "
+                           f"after {result.iterations} iterations")
+    A, D, E, F, w_plus = (float(v) for v in result.x)
     lift = CoefficientShape(A, 1.0, 0.0, D, E, F, 0.0, 0.0)
     return SectionModel(base.replace(lift=lift, w_plus=w_plus, name=f"{target}-force section",
                                      description=f"{target} force re-identified from {record.source}"),
@@ -282,14 +283,13 @@ def fit_delays(records, model: SectionModel, *, validation=(), initial=(1.0, 3.0
         _, predicted = rollout(record, model, params, cycles)
         residuals.append(predicted - ca.DM(measured_target(record, model.target)))
     residual = ca.vertcat(*residuals)
-    solver = ca.nlpsol("delay_fit", "ipopt", {"x": x, "f": ca.sumsqr(residual)}, ipopt_options(verbose, max_iter))
     all_bounds = list(bounds) + (list(SHAPE_BOUNDS) if joint else [])
     lower, upper = [b[0] for b in all_bounds], [b[1] for b in all_bounds]
     x0 = list(initial) + (_shape_vector(model) if joint else [])
-    solution = solver(x0=np.clip(x0, lower, upper), lbx=lower, ubx=upper)
-    stats = solver.stats()
-    status, iterations = stats["return_status"], int(stats["iter_count"])
-    x_opt = np.array(solution["x"]).ravel()
+    result = solve_nlp("delay_fit", {"x": x, "f": ca.sumsqr(residual)}, np.clip(x0, lower, upper),
+                       lbx=lower, ubx=upper, options=ipopt_options(verbose=verbose, max_iter=max_iter))
+    status, iterations, success = result.status, result.iterations, result.success
+    x_opt = result.x
     t1, t2 = float(x_opt[0]), float(x_opt[1])
     fitted = model if not joint else SectionModel(
         _with_shape(model, [float(v) for v in x_opt[2:]]), model.target, True,
@@ -303,7 +303,6 @@ def fit_delays(records, model: SectionModel, *, validation=(), initial=(1.0, 3.0
     except np.linalg.LinAlgError:
         covariance = np.full((n_free, n_free), np.nan)
     half = 1.96 * np.sqrt(np.abs(np.diag(covariance)))
-    success = status in ACCEPTED_STATUSES
     message = ("IPOPT: " + status if success else
                f"delay fit failed: IPOPT returned {status} after {iterations} iterations; t1, t2 are not a converged fit")
     scores = tuple([score_record(rec, fitted, t1, t2, "fit", cycles, quasistatic_model) for rec in records]

@@ -8,7 +8,10 @@ from gkflight.identification.data import (DataFormatError, mirror_symmetric_pola
                                  read_aerodyn_polar, read_glasgow_run, read_openfoam_force_coefficients,
                                  read_polar, read_polar_csv, read_time_history_csv, read_xfoil_polar)
 
+from gkflight.cases.paths import GLASGOW_INDEX
+
 DATA = "cases/data"
+GLASGOW = {"index_path": GLASGOW_INDEX}  # a run file copied away from its index
 
 
 def write(tmp_path, name, text):
@@ -237,16 +240,16 @@ BAD_INPUTS = {
                               r"column 'alpha_deg' \(lines 2-4\).*radians"),
     ("openfoam", "non-monotone"): ("coefficient.dat", FOAM + "0.1 0.1 0.5 0\n0.3 0.1 0.5 0\n0.2 0.1 0.5 0\n",
                                    {**TH, "alpha_deg": [5, 6, 7]}, r"line 4, column 'time': not increasing"),
-    ("glasgow", "empty"): ("glasgow_naca0012_11012332.csv", "\n", {}, "empty file"),
+    ("glasgow", "empty"): ("glasgow_naca0012_11012332.csv", "\n", GLASGOW, "empty file"),
     ("glasgow", "missing column"): ("glasgow_naca0012_11012332.csv",
-                                    _glasgow_text(lambda ls: [",".join(l.split(",")[:3]) for l in ls]), {},
+                                    _glasgow_text(lambda ls: [",".join(l.split(",")[:3]) for l in ls]), GLASGOW,
                                     r"line 1 \(header\): missing column 'cl' or columns 'cn' and 'ct'"),
-    ("glasgow", "nan"): ("glasgow_naca0012_11012332.csv", _glasgow_text(lambda ls: _set_field(ls, 11, 2, "nan")), {},
+    ("glasgow", "nan"): ("glasgow_naca0012_11012332.csv", _glasgow_text(lambda ls: _set_field(ls, 11, 2, "nan")), GLASGOW,
                          r"line 11, column 'cn'.*not finite"),
     ("glasgow", "radians"): ("glasgow_naca0012_11012332.csv", _glasgow_text(
         lambda ls: ls[:1] + [",".join([l.split(",")[0], f"{float(l.split(',')[1]) / 57.3:.5f}"] + l.split(",")[2:])
-                             for l in ls[1:]]), {}, r"column 'alpha_deg' \(lines 2-129\).*radians"),
-    ("glasgow", "non-monotone"): ("glasgow_naca0012_11012332.csv", _glasgow_text(lambda ls: _swap(ls, 6, 7)), {},
+                             for l in ls[1:]]), GLASGOW, r"column 'alpha_deg' \(lines 2-129\).*radians"),
+    ("glasgow", "non-monotone"): ("glasgow_naca0012_11012332.csv", _glasgow_text(lambda ls: _swap(ls, 6, 7)), GLASGOW,
                                   r"line 7, column 'phase_rad': not increasing"),
 }
 READERS = {"csv_polar": read_polar_csv, "aerodyn": read_aerodyn_polar, "xfoil": read_xfoil_polar,
@@ -272,7 +275,7 @@ def test_each_kind_is_covered_for_each_reader():
 def test_unknown_glasgow_run_and_bad_metadata(tmp_path):
     path = write(tmp_path, "glasgow_naca0012_99999999.csv", _glasgow_text(lambda ls: ls))
     with pytest.raises(ValueError, match="run 99999999 is not in the Glasgow run index"):
-        read_glasgow_run(path)
+        read_glasgow_run(path, GLASGOW_INDEX)
     with pytest.raises(ValueError, match="semichord and airspeed must be > 0"):
         read_time_history_csv(write(tmp_path, "t.csv", "time_s,alpha_deg,cl\n0,5,0.5\n0.1,6,0.6\n0.2,7,0.7\n"),
                               semichord=0.1, airspeed=-10.0)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gkflight.cases.paths import DEEP_STALL_RUNS, VALIDATION_RUNS
+from gkflight.cases.paths import DEEP_STALL_RUNS, GLASGOW_INDEX, VALIDATION_RUNS
 from gkflight.cases.studies._output import (prepare_output, save_figure, use_headless_backend, write_json,
                                    write_parameters_if_converged)
 from gkflight.dynamics.aerofoil import AerofoilParameters
@@ -93,8 +93,8 @@ def identify_transient(record_files=DEFAULT_RECORDS, out_dir="identify_transient
     If IPOPT fails (``result.fit.success`` False, ``result.fit.message`` names the status),
     ``aerofoil.json`` is not written; ``summary.json`` and the figures are, for diagnosis.
     """
-    records = tuple(read_record(f) for f in record_files)
-    validation = tuple(read_record(f) for f in validation_files)
+    records = tuple(read_record(f, glasgow_index=GLASGOW_INDEX) for f in record_files)
+    validation = tuple(read_record(f, glasgow_index=GLASGOW_INDEX) for f in validation_files)
     aerofoil = AerofoilParameters.load_json(aerofoil_file) if aerofoil_file else None
     fit = identify_delays(records, validation=validation, aerofoil=aerofoil, target=target, joint=joint,
                           verbose=verbose, max_iter=max_iter)
