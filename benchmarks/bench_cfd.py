@@ -1,0 +1,45 @@
+"""Wall time per pitching cycle of the OpenFOAM case, serial and parallel, at a mesh level.
+
+Run: ``python benchmarks/bench_cfd.py [--mesh medium] [--k 0.35] [--cycles 1] [--processes 1 2]``
+(needs OpenFOAM: ``apt-get install -y openfoam``).  Each run meshes and solves a fresh case
+in a temporary folder from uniform flow; the time excludes meshing.  Prints cells, time steps
+per cycle, and seconds per cycle for each process count.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # runnable from a checkout
+import _checkout  # noqa: E402,F401  (gkflight.* -> this checkout)
+
+from gkflight.cases.cfd import TEMPLATE_DIR  # noqa: E402
+from gkflight.identification import openfoam  # noqa: E402
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--mesh", default="medium", choices=list(openfoam.MESH_LEVELS))
+    parser.add_argument("--k", type=float, default=0.35)
+    parser.add_argument("--cycles", type=float, default=1.0)
+    parser.add_argument("--processes", type=int, nargs="+", default=[1, 2])
+    parser.add_argument("--nice", type=int, default=0)
+    args = parser.parse_args(argv)
+    run = openfoam.pitching_run(args.k, mesh=args.mesh, cycles=args.cycles)
+    print(f"mesh {run.mesh.name}: {run.mesh.cells} cells, k = {args.k}, Re {run.reynolds:g}, "
+          f"first cell {run.first_cell_height / run.chord:.4f} c (y+ estimate {run.yplus_estimate:.0f}), "
+          f"maxCo {run.max_courant:g}, >= {run.min_steps_per_cycle} steps/cycle, {args.cycles:g} cycle(s)")
+    for processes in args.processes:
+        with tempfile.TemporaryDirectory(prefix="gkflight_bench_cfd_") as folder:
+            result = openfoam.run_case(run, Path(folder) / "case", TEMPLATE_DIR, processes=processes,
+                                       niceness=args.nice)
+            steps = result.time_steps / args.cycles
+            print(f"  {processes} process(es): {result.wall_time_s / args.cycles:.1f} s per cycle "
+                  f"({steps:.0f} time steps per cycle, {result.wall_time_s / result.time_steps * 1e3:.1f} ms per step)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,244 @@
+"""Study ``gkflight cfd-pitching``: GK delays t1, t2 from OpenFOAM URANS of the pitching section.
+
+Steps (every CFD case resumable under ``OUT/cases/<case>``; a rerun reuses finished cases):
+
+1. steady sweep (simpleFoam, k-omega SST, wall functions) -> ``polar.csv``;
+2. quasistatic re-identification of the section from the sweep, as the seed did for its CFD:
+   c_l = p0 (E a + F) + (1 - p0) A sin(|a| + D), p0 of width w_plus, valid on the swept range
+   (``valid_alpha_deg``);
+3. pitching runs alpha = alpha_mean + amplitude sin(omega t) at each k (pimpleFoam, solid-body
+   rotation about c/4), the first cycle discarded, the others phase-averaged ->
+   ``records/<case>.csv`` + ``.meta.json`` (one periodic cycle, readable by
+   ``gkflight identify-transient``) and the raw history ``histories/<case>.csv``;
+4. t1, t2 fitted (IPOPT) to the c_l loops at k <= ``--fit-max-k``; loops above it (k = 1.40)
+   only scored: the breakdown of the model;
+5. ``loops.png`` (CFD loop, GK fit, quasistatic; seed Figs 3.5-3.8), ``polar.png``,
+   ``summary.json`` (t1, t2, intervals, rms per k, dynamic/steady c_l,max, loop areas, wall
+   time per case, mesh), ``aerofoil.json`` (the CFD section with the fitted delays).
+"""
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from gkflight.cases.cfd import TEMPLATE_DIR
+from gkflight.cases.studies._output import (prepare_output, save_figure, use_headless_backend, write_json,
+                                            write_parameters_if_converged)
+from gkflight.dynamics.pitching import loop_area
+from gkflight.identification import openfoam
+from gkflight.identification.data import TimeHistory
+from gkflight.identification.transient import TransientFit, fit_delays, fit_section_to_record
+
+COMMAND = "cfd-pitching"
+HELP = "OpenFOAM URANS of the pitching section: steady sweep, pitching loops, GK delays t1, t2"
+SEED_REDUCED_FREQUENCIES = (0.175, 0.35, 0.70, 1.40)
+DEFAULT_STEADY_ALPHA_DEG = (0.0, 4.0, 8.0, 10.0, 12.0, 14.0, 16.0, 18.0, 20.0, 24.0, 28.0)
+FIT_MAX_K = 0.70  # the seed's validity limit of the model
+
+# --smoke: the whole chain in about a minute of CFD (very coarse mesh, short runs); numbers are not physics
+SMOKE = {"mesh": "smoke", "steady_alpha_deg": (0.0, 5.0, 10.0, 15.0, 20.0, 25.0), "reduced_frequencies": (0.7, 1.4),
+         "cycles": 2.0, "steady_iterations": 60, "min_steps_per_cycle": 60, "outer_correctors": 2, "max_courant": 10.0}
+
+
+@dataclass(frozen=True)
+class CfdPitchingResult:
+    fit: TransientFit
+    polar: tuple  # SteadyResult per angle
+    records: tuple  # one-cycle TimeHistory per k
+    cases: tuple  # CaseResult per case (steady first)
+    summary: dict
+    files: dict
+
+
+def _polar_record(polar, run: openfoam.CfdRun) -> TimeHistory:
+    """The steady sweep as a quasi-steady record for the section fit (angles ascending)."""
+    alpha = np.radians([s.alpha_deg for s in polar])
+    return TimeHistory(time=np.arange(len(polar), dtype=float), alpha=alpha, cl=np.array([s.cl for s in polar]),
+                       cd=np.array([s.cd for s in polar]), cm=np.array([s.cm for s in polar]),
+                       semichord=run.semichord, airspeed=run.airspeed, reynolds=run.reynolds,
+                       source="steady CFD sweep", description="steady CFD sweep")
+
+
+def lift_slope(polar, max_alpha_deg: float = 5.0) -> float:
+    """Least-squares c_l slope (per rad) through the steady points with |alpha| <= max_alpha_deg."""
+    chosen = [s for s in polar if abs(s.alpha_deg) <= max_alpha_deg + 1e-9]
+    if len(chosen) < 2:
+        return float("nan")
+    slope, _ = np.polyfit(np.radians([s.alpha_deg for s in chosen]), [s.cl for s in chosen], 1)
+    return float(slope)
+
+
+def plot_polar(polar, fit: TransientFit):
+    import matplotlib.pyplot as plt
+    from gkflight.dynamics.aerofoil import p0
+
+    params = fit.quasistatic_model.parameters if fit.quasistatic_model else fit.model.parameters
+    alpha = np.radians(np.linspace(min(s.alpha_deg for s in polar), max(s.alpha_deg for s in polar), 300))
+    model = np.asarray(fit.model.coefficient(alpha, np.asarray(p0(alpha, params)), params), dtype=float)
+    figure, (ax_cl, ax_cd) = plt.subplots(1, 2, figsize=(10, 4))
+    ax_cl.errorbar([s.alpha_deg for s in polar], [s.cl for s in polar], yerr=[s.cl_std for s in polar], fmt="ko",
+                   ms=4, capsize=2, label="steady CFD (+- std of the last iterations)")
+    ax_cl.plot(np.degrees(alpha), model, "C0-", label="GK quasistatic fit")
+    ax_cl.plot(np.degrees(alpha), 2 * math.pi * alpha, "k:", lw=0.8, label="2 pi alpha")
+    ax_cl.set_xlabel("alpha (deg)")
+    ax_cl.set_ylabel("c_l")
+    ax_cl.set_ylim(min(-0.2, min(s.cl for s in polar) - 0.2), max(s.cl for s in polar) + 0.4)
+    ax_cl.legend(fontsize=8)
+    ax_cl.grid(alpha=0.3)
+    ax_cd.plot([s.alpha_deg for s in polar], [s.cd for s in polar], "ko-", ms=4)
+    ax_cd.set_xlabel("alpha (deg)")
+    ax_cd.set_ylabel("c_d")
+    ax_cd.grid(alpha=0.3)
+    figure.tight_layout()
+    return figure
+
+
+def run_cfd_pitching(out_dir, *, section: str = "naca0012", reynolds: float = 3e5, chord: float = 0.25,
+                     reduced_frequencies=SEED_REDUCED_FREQUENCIES, alpha_mean_deg: float = 15.0,
+                     alpha_amplitude_deg: float = 10.0, cycles: float = 3.0,
+                     steady_alpha_deg=DEFAULT_STEADY_ALPHA_DEG, mesh="coarse", fit_max_k: float = FIT_MAX_K,
+                     processes: int = 1, niceness: int = 0, cases_dir=None, templates=TEMPLATE_DIR,
+                     run_options: dict | None = None, verbose: bool = True, figures: bool = True,
+                     smoke: bool = False) -> CfdPitchingResult:
+    """Run (or reuse) the steady sweep and the pitching cases, fit t1, t2, write the outputs."""
+    if smoke:
+        mesh, steady_alpha_deg, reduced_frequencies, cycles = (SMOKE["mesh"], SMOKE["steady_alpha_deg"],
+                                                               SMOKE["reduced_frequencies"], SMOKE["cycles"])
+        run_options = {**{key: SMOKE[key] for key in ("steady_iterations", "min_steps_per_cycle", "outer_correctors",
+                                                      "max_courant")}, **(run_options or {})}
+    run_options = dict(run_options or {})
+    reduced_frequencies = sorted(float(k) for k in reduced_frequencies)
+    steady_alpha_deg = sorted(float(a) for a in steady_alpha_deg)
+    if not reduced_frequencies or min(reduced_frequencies) <= 0:
+        raise ValueError(f"--k: every reduced frequency k must be > 0, got {reduced_frequencies}")
+    if not any(k <= fit_max_k for k in reduced_frequencies):
+        raise ValueError(f"--k: no reduced frequency <= {fit_max_k:g} to fit t1, t2 on")
+    if len(steady_alpha_deg) < 5:
+        raise ValueError(f"--steady-alpha-deg: the section fit needs >= 5 steady angles, got {len(steady_alpha_deg)}")
+    if cycles < 2:
+        raise ValueError(f"--cycles must be >= 2 (the first cycle is start-up), got {cycles}")
+    if processes < 1:
+        raise ValueError(f"--processes must be >= 1, got {processes}")
+    common = dict(section=section, reynolds=reynolds, chord=chord, mesh=mesh, **run_options)
+    steady_runs = [openfoam.steady_run(a, **common) for a in steady_alpha_deg]  # bad input fails here, before CFD
+    pitching_runs = [openfoam.pitching_run(k, alpha_mean_deg=alpha_mean_deg, alpha_amplitude_deg=alpha_amplitude_deg,
+                                           cycles=cycles, **common) for k in reduced_frequencies]
+    engine = openfoam.find_openfoam()
+    out = prepare_output(out_dir)
+    cases_root = Path(cases_dir) if cases_dir is not None else out / "cases"
+    say = print if verbose else None
+
+    def solve(run):
+        return openfoam.run_case(run, cases_root / run.name, templates, engine=engine, processes=processes,
+                                 niceness=niceness, progress=say)
+
+    steady_cases = [solve(run) for run in steady_runs]
+    polar = tuple(openfoam.steady_coefficients(case.history) for case in steady_cases)
+    (out / "polar.csv").write_text("alpha_deg,cl,cd,cm,cl_std,iterations\n" + "".join(
+        f"{s.alpha_deg:.6g},{s.cl:.8g},{s.cd:.8g},{s.cm:.8g},{s.cl_std:.4g},{s.iterations}\n" for s in polar))
+    section_model = fit_section_to_record(_polar_record(polar, steady_runs[0]), target="lift", verbose=False)
+    valid = (steady_alpha_deg[0], steady_alpha_deg[-1])
+    section_model = type(section_model)(section_model.parameters.replace(
+        valid_alpha_deg=valid, name=f"{section} CFD Re {reynolds:g}",
+        description=f"c_l of {section} re-identified from steady OpenFOAM k-omega SST at Re {reynolds:g} "
+                    f"({valid[0]:g}..{valid[1]:g} deg); drag and moment are placeholders"),
+        "lift", True, f"re-identified from the steady CFD sweep ({valid[0]:g}..{valid[1]:g} deg)")
+    pitching_cases, records, spreads = [], [], []
+    (out / "records").mkdir(exist_ok=True)
+    (out / "histories").mkdir(exist_ok=True)
+    for run in pitching_runs:
+        case = solve(run)
+        record, spread = openfoam.cycle_record(case.history, run.motion, discard_cycles=1)
+        path = openfoam.write_record(record, out / "records" / f"{run.name}.csv", section=section, motion=run.motion,
+                                     source=f"gkflight cfd-pitching: OpenFOAM {engine.version} pimpleFoam k-omega SST, "
+                                            f"mesh {run.mesh.name} ({run.mesh.cells} cells), cycles 2..{int(cycles)}")
+        openfoam.write_history_csv(case.history, out / "histories" / f"{run.name}.csv")
+        pitching_cases.append(case)
+        records.append(openfoam.read_record_with_sidecar(path))  # what a user's identify-transient reads
+        spreads.append(spread)
+    fit_records = [r for r in records if r.reduced_frequency <= fit_max_k + 1e-12]
+    scored = [r for r in records if r.reduced_frequency > fit_max_k + 1e-12]
+    fit = fit_delays(fit_records, section_model, validation=scored, verbose=False)
+    steady_cl_max = max(s.cl for s in polar)
+    per_k = []
+    for record, case, spread in zip(records, pitching_cases, spreads):
+        score = next(s for s in fit.scores if s.name == record.name)
+        per_k.append({"k": record.reduced_frequency, "role": score.role, "case": case.run.name,
+                      "rms_gk": score.rms_gk, "rms_quasistatic": score.rms_quasistatic,
+                      "cl_max": float(record.cl.max()), "cl_max_over_steady": float(record.cl.max() / steady_cl_max),
+                      "loop_area": loop_area(record.alpha, record.cl), "cycle_to_cycle_cl_spread": spread,
+                      "wall_time_s": case.wall_time_s, "time_steps": case.time_steps,
+                      "wall_time_per_cycle_s": case.wall_time_s / cycles, "yplus": case.yplus,
+                      "reused": case.reused})
+    mesh_info = openfoam.block_mesh_dict(steady_runs[0].geometry, steady_runs[0].mesh, chord, reynolds)[1]
+    summary = {"section": section, "reynolds": reynolds, "chord_m": chord, "airspeed_m_s": steady_runs[0].airspeed,
+               "alpha_mean_deg": alpha_mean_deg, "alpha_amplitude_deg": alpha_amplitude_deg, "cycles": cycles,
+               "smoke": smoke, "fit_max_k": fit_max_k, "openfoam_version": engine.version,
+               "mesh": {"level": steady_runs[0].mesh.name, **mesh_info}, "run_settings": run_options,
+               "t1": fit.t1, "t2": fit.t2, "t1_interval_95": list(fit.t1_interval),
+               "t2_interval_95": list(fit.t2_interval), "success": fit.success, "status": fit.status,
+               "message": fit.message, "lift_slope_per_rad": lift_slope(polar),
+               "lift_slope_over_2pi": lift_slope(polar) / (2 * math.pi), "steady_cl_max": steady_cl_max,
+               "steady_alpha_cl_max_deg": max(polar, key=lambda s: s.cl).alpha_deg,
+               "section_parameters": fit.parameters.to_dict(), "per_k": per_k,
+               "steady": [{"alpha_deg": s.alpha_deg, "cl": s.cl, "cd": s.cd, "cm": s.cm, "cl_std": s.cl_std,
+                           "wall_time_s": c.wall_time_s, "yplus": c.yplus} for s, c in zip(polar, steady_cases)],
+               "wall_time_s_total": sum(c.wall_time_s for c in steady_cases + pitching_cases)}
+    files = {"summary": write_json(out / "summary.json", summary), "polar": out / "polar.csv"}
+    write_parameters_if_converged(fit, out, files)
+    if figures:
+        from gkflight.cases.studies.identify_transient import plot_loops
+
+        use_headless_backend()
+        files["loops_figure"] = save_figure(plot_loops(fit, fit_records, scored), out / "loops.png")
+        files["polar_figure"] = save_figure(plot_polar(polar, fit), out / "polar.png")
+    return CfdPitchingResult(fit, polar, tuple(records), tuple(steady_cases + pitching_cases), summary, files)
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("--section", default="naca0012", help="NACA 4-digit section (closed trailing edge)")
+    parser.add_argument("--re", type=float, default=3e5, dest="reynolds", help="chord Reynolds number (5e4..5e6)")
+    parser.add_argument("--chord", type=float, default=0.25, help="chord (m); U = Re nu / c with nu = 1.5e-5 m^2/s")
+    parser.add_argument("--k", type=float, nargs="+", default=list(SEED_REDUCED_FREQUENCIES), dest="k",
+                        help="reduced frequencies k = omega b / U of the pitching runs")
+    parser.add_argument("--alpha-mean-deg", type=float, default=15.0)
+    parser.add_argument("--alpha-amplitude-deg", type=float, default=10.0)
+    parser.add_argument("--cycles", type=float, default=3.0, help="pitching cycles per case (first discarded)")
+    parser.add_argument("--steady-alpha-deg", type=float, nargs="+", default=list(DEFAULT_STEADY_ALPHA_DEG),
+                        help="angles of the steady sweep")
+    parser.add_argument("--mesh", default="coarse", choices=list(openfoam.MESH_LEVELS), help="mesh level")
+    parser.add_argument("--fit-max-k", type=float, default=FIT_MAX_K, help="fit t1, t2 on k <= this; score the rest")
+    parser.add_argument("--processes", type=int, default=1, help="MPI processes per case (decomposePar, simple)")
+    parser.add_argument("--nice", type=int, default=0, help="run the OpenFOAM programs under nice -n N")
+    parser.add_argument("--cases", default=None, metavar="DIR", help="case folder (default OUT/cases; resumable)")
+    parser.add_argument("--smoke", action="store_true",
+                        help="very coarse mesh, short runs, k = 0.7 and 1.4 (about a minute; tests the chain only)")
+
+
+def run(args) -> int:
+    result = run_cfd_pitching(args.out, section=args.section, reynolds=args.reynolds, chord=args.chord,
+                              reduced_frequencies=args.k, alpha_mean_deg=args.alpha_mean_deg,
+                              alpha_amplitude_deg=args.alpha_amplitude_deg, cycles=args.cycles,
+                              steady_alpha_deg=args.steady_alpha_deg, mesh=args.mesh, fit_max_k=args.fit_max_k,
+                              processes=args.processes, niceness=args.nice, cases_dir=args.cases,
+                              verbose=not args.quiet, smoke=args.smoke)
+    fit = result.fit
+    if not fit.success:
+        print(f"gkflight cfd-pitching: error: {fit.message} (no aerofoil.json written; see {args.out}/summary.json)",
+              file=sys.stderr)
+        return 1
+    if not args.quiet:
+        s = result.summary
+        print(f"cfd-pitching: t1 = {fit.t1:.3f} [{fit.t1_interval[0]:.3f}, {fit.t1_interval[1]:.3f}], t2 = {fit.t2:.3f} "
+              f"[{fit.t2_interval[0]:.3f}, {fit.t2_interval[1]:.3f}] (95%); steady lift slope "
+              f"{s['lift_slope_over_2pi']:.3f} x 2 pi, c_l,max {s['steady_cl_max']:.3f}")
+        for row in s["per_k"]:
+            print(f"  k {row['k']:.3f} ({row['role']}): rms GK {row['rms_gk']:.4f}, quasistatic "
+                  f"{row['rms_quasistatic']:.4f}; c_l,max {row['cl_max']:.3f} ({row['cl_max_over_steady']:.2f} x steady), "
+                  f"loop area {row['loop_area']:.3f}; {row['wall_time_s']:.0f} s")
+        print(f"wrote {args.out}")
+    return 0

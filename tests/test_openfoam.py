@@ -1,0 +1,246 @@
+"""OpenFOAM pitching-aerofoil CFD: geometry, mesh, run set-up, readers, records, the study.
+
+Tests marked ``cfd`` run OpenFOAM (``apt-get install -y openfoam``) and skip with the
+reason when it is absent; the others need nothing but numpy.
+"""
+import json
+import math
+import subprocess
+
+import numpy as np
+import pytest
+
+from gkflight.cases.cfd import TEMPLATE_DIR
+from gkflight.cases.cli import main
+from gkflight.dynamics.pitching import PitchingMotion, loop_area
+from gkflight.identification import openfoam as of
+from gkflight.identification.data import TimeHistory
+
+needs_openfoam = pytest.mark.skipif(not of.openfoam_available(),
+                                    reason="OpenFOAM not installed (apt-get install -y openfoam)")
+cfd = [pytest.mark.cfd, needs_openfoam]
+
+
+# ----------------------------------------------------------------------------------------
+# geometry and mesh (no OpenFOAM)
+# ----------------------------------------------------------------------------------------
+def test_naca_thickness_formula_and_closed_trailing_edge():
+    section = of.Naca4.parse("NACA 0012")
+    x = np.linspace(0, 1, 2001)
+    yt = section.half_thickness(x)
+    assert yt[0] == 0 and abs(yt[-1]) < 1e-15  # closed trailing edge (-0.1036 coefficient)
+    assert abs(2 * yt.max() - 0.12) < 2e-4 and abs(x[np.argmax(yt)] - 0.30) < 0.01  # 12% at 30% chord
+    cambered = of.Naca4.parse("naca2412")
+    yc, _ = cambered.camber_line(np.array([0.4]))
+    assert cambered.name == "naca2412" and abs(yc[0] - 0.02) < 1e-12  # max camber 2% at 40%
+    upper, lower = cambered.surface(x, True), cambered.surface(x, False)
+    # thickness measured normal to the camber line is 2 y_t
+    assert np.allclose(np.hypot(*(upper - lower).T), 2 * cambered.half_thickness(x), atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["naca00", "clarky", "naca0002", "naca2012"])
+def test_unknown_or_bad_section_is_an_error(name):
+    with pytest.raises(ValueError, match="section"):
+        of.steady_run(4.0, section=name)
+
+
+def test_bad_flow_inputs_are_errors():
+    with pytest.raises(ValueError, match="reduced frequency k must be > 0"):
+        of.pitching_run(0.0)
+    with pytest.raises(ValueError, match="reduced frequency k must be > 0"):
+        of.pitching_run(-0.35)
+    for reynolds in (1e4, 1e7, float("nan")):
+        with pytest.raises(ValueError, match="5e\\+04..5e\\+06"):
+            of.pitching_run(0.35, reynolds=reynolds)
+    with pytest.raises(ValueError, match="y\\+ estimate .* outside 30..300"):
+        of.steady_run(4.0, mesh=of.MeshSpec("wall-resolved", 20, 30, 24, 36, first_cell_height_c=1e-5))
+    with pytest.raises(ValueError, match="y\\+ estimate .* outside 30..300"):
+        of.steady_run(4.0, mesh=of.MeshSpec("too-coarse", 20, 30, 24, 36, wall_yplus=500))
+    with pytest.raises(ValueError, match="unknown mesh level"):
+        of.steady_run(4.0, mesh="huge")
+    motion = PitchingMotion(15, 10, 0.35)  # chord 0.25, airspeed 15: not Re 3e5 with nu 1.5e-5
+    with pytest.raises(ValueError, match="U = Re nu / c"):
+        of.CfdRun(motion=motion)
+
+
+def test_yplus_estimate_inverts_first_cell_height():
+    for reynolds in (1e5, 3e5, 2e6):
+        h = of.first_cell_height(reynolds, 50.0, chord=0.25)
+        assert abs(of.yplus_estimate(reynolds, h, chord=0.25) - 50.0) < 1e-9
+        # cf from the formula by hand at Re 3e5: 0.026 / 3e5^(1/7)
+    assert abs(float(of.skin_friction(3e5)) - 0.026 / 3e5 ** (1 / 7)) < 1e-15
+
+
+def test_geometric_grading_sums_to_the_edge_length():
+    r = of.geometric_ratio(16.0, 40, 0.0072)
+    assert abs(0.0072 * (r ** 40 - 1) / (r - 1) - 16.0) < 1e-9
+
+
+def test_block_mesh_dict_cells_and_closed_far_field():
+    run = of.steady_run(4.0, mesh="coarse")
+    text, info = of.block_mesh_dict(run.geometry, run.mesh, run.chord, run.reynolds)
+    hexes = [line for line in text.splitlines() if line.strip().startswith("hex")]
+    counts = [tuple(int(v) for v in line.split(")")[1].split("(")[1].split()) for line in hexes]
+    assert len(hexes) == 6 and sum(a * b * c for a, b, c in counts) == run.mesh.cells == info["cells"]
+    assert abs(info["first_cell_height_c"] - run.first_cell_height / run.chord) < 1e-15
+    assert 30 <= info["yplus_estimate"] <= 300
+
+
+def test_case_writer_fills_every_placeholder(tmp_path):
+    run = of.pitching_run(0.35, mesh="smoke")
+    of.write_case(run, tmp_path / "case", TEMPLATE_DIR)
+    for path in (tmp_path / "case").rglob("*"):
+        if path.is_file():
+            assert "@" not in path.read_text(), path
+    dynamic = (tmp_path / "case" / "constant" / "dynamicMeshDict").read_text()
+    assert f"omega           {run.motion.angular_frequency:.10g};" in dynamic
+    assert "amplitude       (0 0 -10);" in dynamic  # nose-up for +sin
+    control = (tmp_path / "case" / "system" / "controlDict").read_text()
+    assert f"endTime         {3 * run.motion.period:.10g};" in control
+    spec = json.loads((tmp_path / "case" / "case.json").read_text())
+    assert spec["run"]["motion"]["reduced_frequency"] == 0.35
+
+
+# ----------------------------------------------------------------------------------------
+# engine detection
+# ----------------------------------------------------------------------------------------
+def test_missing_openfoam_gives_the_install_command(monkeypatch, tmp_path):
+    monkeypatch.setenv("PATH", str(tmp_path))
+    monkeypatch.delenv("FOAM_APPBIN", raising=False)
+    with pytest.raises(of.OpenFoamNotFound, match="apt-get install -y openfoam"):
+        of.find_openfoam()
+    assert not of.openfoam_available()
+
+
+def test_cfd_study_without_openfoam_fails_with_the_hint(monkeypatch, tmp_path, capsys):
+    monkeypatch.setenv("PATH", str(tmp_path))
+    monkeypatch.delenv("FOAM_APPBIN", raising=False)
+    code = main(["cfd-pitching", "--smoke", "--quiet", "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == 1 and "gkflight cfd-pitching: error:" in err and "apt-get install -y openfoam" in err
+
+
+def test_cfd_study_bad_arguments_fail_before_any_cfd(tmp_path, capsys):
+    assert main(["cfd-pitching", "--k", "0", "0.35", "--quiet", "--out", str(tmp_path / "a")]) == 1
+    assert "k must be > 0" in capsys.readouterr().err
+    assert main(["cfd-pitching", "--re", "1e7", "--quiet", "--out", str(tmp_path / "b")]) == 1
+    assert "5e+04..5e+06" in capsys.readouterr().err
+    assert main(["cfd-pitching", "--section", "clarky", "--quiet", "--out", str(tmp_path / "c")]) == 1
+    assert "unknown section 'clarky'" in capsys.readouterr().err
+    assert not any((tmp_path / d).exists() for d in "abc")
+
+
+# ----------------------------------------------------------------------------------------
+# readers and records (synthetic OpenFOAM output)
+# ----------------------------------------------------------------------------------------
+HEADER = "# Time Cd Cs Cl CmRoll CmPitch CmYaw Cd(f) Cd(r) Cs(f) Cs(r) Cl(f) Cl(r)\n"
+
+
+def _write_coefficients(path, time, cl, cd, cm):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    rows = [f"{t:.10g}\t{d:.10g}\t0\t{l:.10g}\t0\t{m:.10g}\t0\t0\t0\t0\t0\t0\t0" for t, l, d, m in zip(time, cl, cd, cm)]
+    path.write_text("# Force coefficients\n" + HEADER + "\n".join(rows) + "\n")
+
+
+def test_force_history_of_a_restarted_case_and_its_cycle_record(tmp_path):
+    run = of.pitching_run(0.35, mesh="smoke")
+    motion = run.motion
+    T = motion.period
+    t = np.linspace(0, 3 * T, 3001)[1:]
+    alpha = motion.alpha(t)
+    cl = 2 * math.pi * alpha + 0.3 * np.cos(motion.angular_frequency * t)  # a known loop
+    cd, cm = 0.02 + alpha ** 2, -0.1 * alpha
+    restart = 1700  # the second segment restarts at t[restart]: overlap rows of segment 1 are replaced
+    _write_coefficients(tmp_path / "postProcessing/forceCoeffs/0/coefficient.dat", t[:2000], cl[:2000] + 5.0,
+                        cd[:2000], cm[:2000])
+    # segment 1 rows before the restart must be right; shift only the overlap so the test can fail
+    first = tmp_path / "postProcessing/forceCoeffs/0/coefficient.dat"
+    _write_coefficients(first, t[:2000], np.where(np.arange(2000) < restart, cl[:2000], cl[:2000] + 5.0),
+                        cd[:2000], cm[:2000])
+    _write_coefficients(tmp_path / f"postProcessing/forceCoeffs/{t[restart]:.10g}/coefficient.dat", t[restart:],
+                        cl[restart:], cd[restart:], cm[restart:])
+    history = of.read_force_history(tmp_path, run)
+    assert np.allclose(history.time, t) and np.allclose(history.cl, cl, atol=1e-9)
+    assert np.allclose(history.alpha, alpha)
+    record, spread = of.cycle_record(history, motion, discard_cycles=1, samples=128)
+    phase_t = np.arange(128) * T / 128
+    exact = 2 * math.pi * motion.alpha(phase_t) + 0.3 * np.cos(motion.angular_frequency * phase_t)
+    assert record.periodic and abs(record.reduced_frequency - 0.35) < 1e-15
+    assert np.max(np.abs(record.cl - exact)) < 1e-4 and spread < 1e-4
+    # the loop 0.3 cos against alpha = a sin: clockwise, area pi * 0.3 * a
+    assert abs(loop_area(record.alpha, record.cl) - math.pi * 0.3 * math.radians(10)) < 2e-3
+    # record + sidecar round trip through the generic CSV reader
+    path = of.write_record(record, tmp_path / "run.csv", section="naca0012", motion=motion, source="synthetic")
+    meta = json.loads((tmp_path / "run.meta.json").read_text())
+    assert set(meta) == set(of.SIDECAR_KEYS) and meta["motion"]["kind"] == "sinusoid"
+    back = of.read_record_with_sidecar(path)
+    assert back.periodic and np.allclose(back.time, record.time, rtol=1e-12, atol=1e-15)
+    assert np.allclose(back.cl, record.cl, atol=1e-7) and abs(back.reduced_frequency - 0.35) < 1e-12
+    with pytest.raises(ValueError, match="need more than 3 complete"):
+        of.cycle_record(history, motion, discard_cycles=3)
+
+
+def test_sidecar_with_unknown_key_is_an_error(tmp_path):
+    run = of.pitching_run(0.35, mesh="smoke")
+    t = np.arange(64) / 64 * run.motion.period
+    record = TimeHistory(time=t, alpha=run.motion.alpha(t), cl=np.zeros(64), cd=np.zeros(64), cm=np.zeros(64),
+                         frequency_hz=1 / run.motion.period, periodic=True)
+    path = of.write_record(record, tmp_path / "r.csv", section="naca0012", motion=run.motion, source="x")
+    meta = json.loads((tmp_path / "r.meta.json").read_text())
+    meta["chord"] = 0.25
+    (tmp_path / "r.meta.json").write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match="r.meta.json: unknown key"):
+        of.read_record_with_sidecar(path)
+
+
+def test_check_mesh_report():
+    assert of.check_mesh_report("...\nMesh OK.\n")[0]
+    passed, failures = of.check_mesh_report(" ***Zero or negative cell volume detected.\nFailed 1 mesh checks.\n")
+    assert not passed and failures == ["***Zero or negative cell volume detected."]
+
+
+# ----------------------------------------------------------------------------------------
+# with OpenFOAM
+# ----------------------------------------------------------------------------------------
+@pytest.mark.cfd
+@needs_openfoam
+def test_generated_surface_matches_the_naca_formula(tmp_path):
+    engine = of.find_openfoam()
+    for section in ("naca0012", "naca2412"):
+        run = of.steady_run(4.0, section=section, mesh="coarse")
+        case = tmp_path / section
+        of.write_case(run, case, TEMPLATE_DIR)
+        subprocess.run([engine.program("blockMesh")], cwd=case, env=engine.environment, check=True,
+                       capture_output=True)
+        check = subprocess.run([engine.program("checkMesh")], cwd=case, env=engine.environment, check=True,
+                               capture_output=True, text=True).stdout
+        assert of.check_mesh_report(check)[0]
+        points = of.read_patch_points(case)[:, :2] / run.chord
+        assert len(points) == 2 * 2 * (run.mesh.surface_front + run.mesh.surface_rear)  # two z planes, 2 sides
+        distance = of.distance_to_polyline(points, run.geometry.outline())
+        assert distance.max() < 1e-4
+        if section == "naca0012":  # directly against y_t(x)
+            assert np.max(np.abs(np.abs(points[:, 1]) - run.geometry.half_thickness(points[:, 0]))) < 1e-4
+
+
+@pytest.mark.cfd
+@needs_openfoam
+def test_smoke_study_runs_end_to_end_and_resumes(tmp_path, capsys):
+    out = tmp_path / "smoke"
+    code = main(["cfd-pitching", "--smoke", "--nice", "10", "--quiet", "--out", str(out)])
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["smoke"] and len(summary["per_k"]) == 2 and len(summary["steady"]) == 6
+    assert code == (0 if summary["success"] else 1)
+    for case in (out / "cases").iterdir():
+        assert (case / "finished.json").exists() and (case / "log.checkMesh").exists()
+        assert "Mesh OK." in (case / "log.checkMesh").read_text()
+    records = sorted((out / "records").glob("*.csv"))
+    assert len(records) == 2
+    for path in records:
+        record = of.read_record_with_sidecar(path)
+        assert record.periodic and len(record) == 128 and np.all(np.isfinite(record.cl))
+    assert (out / "loops.png").stat().st_size > 1000 and (out / "polar.png").stat().st_size > 1000
+    # a rerun reuses every finished case
+    assert main(["cfd-pitching", "--smoke", "--quiet", "--out", str(out)]) == code
+    again = json.loads((out / "summary.json").read_text())
+    assert all(row["reused"] for row in again["per_k"]) and again["t1"] == summary["t1"]
