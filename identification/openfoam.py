@@ -413,6 +413,11 @@ class CfdRun:
     motion must carry that chord and airspeed (build runs with :func:`pitching_run` and
     :func:`steady_run`).  Pitching runs last ``cycles`` periods from uniform flow at
     alpha_mean (the first cycle is start-up and discarded by :func:`cycle_record`).
+
+    Time step (pimpleFoam, adjustable): dt <= min(T / ``min_steps_per_cycle``,
+    ``max_step_convective`` c / U) and Courant number <= ``max_courant``; the PIMPLE loop
+    (``outer_correctors`` outer iterations, under-relaxed) keeps Co ~ 20 stable in the thin
+    wall cells at the leading edge, where a Co-5 limit alone forced 350 steps per c / U.
     """
 
     section: str = "naca0012"
@@ -423,8 +428,9 @@ class CfdRun:
     alpha_deg: float | None = None
     cycles: float = 3.0
     steady_iterations: int = 1000
-    max_courant: float = 5.0
+    max_courant: float = 20.0
     min_steps_per_cycle: int = 400
+    max_step_convective: float = 0.01  # time step <= this x c / U
     outer_correctors: int = 3
     kinematic_viscosity: float = KINEMATIC_VISCOSITY_AIR
     turbulence_intensity: float = 0.005
@@ -438,7 +444,7 @@ class CfdRun:
             raise ValueError(f"CfdRun.reynolds must be in {low:.0e}..{high:.0e} (2-D URANS with wall functions), "
                              f"got {self.reynolds!r}")
         for key in ("chord", "kinematic_viscosity", "cycles", "max_courant", "turbulence_intensity",
-                    "viscosity_ratio"):
+                    "viscosity_ratio", "max_step_convective"):
             value = getattr(self, key)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"CfdRun.{key} must be finite and > 0, got {value!r}")
@@ -585,7 +591,7 @@ def write_case(run: CfdRun, case_dir, templates, processes: int = 1) -> dict:
                       write_control="timeStep", write_interval=max(run.steady_iterations // 4, 1),
                       adjust_time_step="no", max_courant=1, max_delta_t=1)
     else:
-        max_step = period / run.min_steps_per_cycle
+        max_step = min(period / run.min_steps_per_cycle, run.max_step_convective * run.chord / U)
         values.update(application="pimpleFoam", end_time=f"{run.end_time:.10g}", delta_t=f"{max_step / 20:.6g}",
                       write_control="adjustableRunTime", write_interval=f"{period / 4:.10g}",
                       adjust_time_step="yes", max_courant=f"{run.max_courant:g}", max_delta_t=f"{max_step:.6g}",

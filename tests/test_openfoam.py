@@ -219,8 +219,10 @@ def test_generated_surface_matches_the_naca_formula(tmp_path):
         assert len(points) == 2 * 2 * (run.mesh.surface_front + run.mesh.surface_rear)  # two z planes, 2 sides
         distance = of.distance_to_polyline(points, run.geometry.outline())
         assert distance.max() < 1e-4
-        if section == "naca0012":  # directly against y_t(x)
-            assert np.max(np.abs(np.abs(points[:, 1]) - run.geometry.half_thickness(points[:, 0]))) < 1e-4
+        if section == "naca0012":  # directly against the printed formula (closed trailing edge)
+            x = points[:, 0]
+            yt = 0.6 * (0.2969 * np.sqrt(x) - 0.1260 * x - 0.3516 * x ** 2 + 0.2843 * x ** 3 - 0.1036 * x ** 4)
+            assert np.max(np.abs(np.abs(points[:, 1]) - yt)) < 1e-4
 
 
 @pytest.mark.cfd
