@@ -430,7 +430,7 @@ class CfdRun:
     steady_iterations: int = 1000
     max_courant: float = 20.0
     min_steps_per_cycle: int = 400
-    max_step_convective: float = 0.01  # time step <= this x c / U
+    max_step_convective: float = 0.02  # time step <= this x c / U
     outer_correctors: int = 3
     kinematic_viscosity: float = KINEMATIC_VISCOSITY_AIR
     turbulence_intensity: float = 0.005
@@ -513,9 +513,16 @@ class CfdRun:
                 f"{self.mesh.name}")
 
     def to_dict(self) -> dict:
+        """The run's fields that matter for its kind (a steady run has no cycles or time step)."""
         data = asdict(self)
+        unused = (PITCHING_ONLY_FIELDS if self.steady else ("steady_iterations",))
+        for key in unused:
+            data.pop(key)
         data["airspeed_m_s"] = self.airspeed
         return data
+
+
+PITCHING_ONLY_FIELDS = ("cycles", "max_courant", "min_steps_per_cycle", "outer_correctors", "max_step_convective")
 
 
 def pitching_run(reduced_frequency: float, *, alpha_mean_deg: float = 15.0, alpha_amplitude_deg: float = 10.0,

@@ -130,7 +130,7 @@ def run_cfd_pitching(out_dir, *, section: str = "naca0012", reynolds: float = 3e
     engine = openfoam.find_openfoam()
     out = prepare_output(out_dir)
     cases_root = Path(cases_dir) if cases_dir is not None else out / "cases"
-    say = print if verbose else None
+    say = (lambda message: print(message, flush=True)) if verbose else None
 
     def solve(run):
         return openfoam.run_case(run, cases_root / run.name, templates, engine=engine, processes=processes,
