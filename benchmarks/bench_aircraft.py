@@ -21,7 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # runnable from
 import _checkout  # noqa: E402,F401  (gkflight.* -> this checkout)
 
 
-from gkflight.cases.paths import PITCH_UP_SCHEDULE  # noqa: E402
+from gkflight.cases.paths import DEFAULT_AIRCRAFT, PITCH_UP_SCHEDULE  # noqa: E402
 from gkflight.dynamics import simulate as sim  # noqa: E402
 from gkflight.dynamics.aircraft import build_aircraft  # noqa: E402
 from gkflight.dynamics.airframe import load_aircraft  # noqa: E402
@@ -58,7 +58,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     steps = 1000 if args.quick else 3000
     cache_dir = args.cache_dir or tempfile.mkdtemp(prefix="gkflight_bench_")
-    base = load_aircraft()
+    base = load_aircraft(DEFAULT_AIRCRAFT)
     print(f"default aircraft {base.name}: {base.strip_count} strips, h = 1 ms, GK on every strip, "
           f"pitch-up manoeuvre ({steps} steps)")
     aircraft, build, compile_first, rate = measure(base, steps=steps, cache_dir=cache_dir)

@@ -12,6 +12,8 @@ TRANSIENT_DIR = DATA_DIR / "transient"
 
 #: The NACA 0012 360-deg polar of Critzos et al. (TN 3361): the quasistatic identification data.
 CRITZOS_POLAR = DATA_DIR / "quasistatic" / "naca0012_critzos_tn3361.csv"
+#: The default aircraft case file (the 1.4 m demonstrator of docs/aircraft.md).
+DEFAULT_AIRCRAFT = AIRCRAFT_DIR / "default.toml"
 #: The pitch-up manoeuvre every flight study and benchmark flies unless told otherwise.
 PITCH_UP_SCHEDULE = SCHEDULE_DIR / "pitch_up.json"
 

@@ -48,7 +48,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from functools import cached_property
 from typing import ClassVar
 
 import casadi as ca
@@ -56,15 +57,17 @@ import numpy as np
 
 from . import quaternion as quat
 from . import variational as vi
-from .aerofoil import p_update, wrap_angle
+from .aerofoil import AerofoilParameters, p_update, wrap_angle
 from .airframe import JOINT_NAMES, AircraftConfig, load_aircraft
-from .multibody import Multibody, RigidComponent, Wing, joint_angular_velocity, joint_rotation
-from .strip import (fuselage_drag, horizontal_tail_strips, quasistatic_separation,
+from .multibody import Multibody, RigidComponent, Wing
+from .strip import (StripSet, fuselage_drag, horizontal_tail_strips, quasistatic_separation,
                     section_air_velocity, section_coefficients, section_flow, section_loads,
                     vertical_tail_strips, wing_strips)
 
 AERO_MODES = ("gk", "quasistatic", "none")
 WING_SIDES = ("left", "right")
+#: The wings in multibody, strip and control order: (name, side), side -1 port, +1 starboard.
+WINGS = (("left_wing", -1), ("right_wing", 1))
 SURFACE_CONTROLS = ("throttle", "elevator", "rudder")
 ANGLE_NAMES = tuple(f"{joint}_{side}" for side in WING_SIDES for joint in JOINT_NAMES)
 RATE_NAMES = tuple(f"{name}_rate" for name in ANGLE_NAMES)
@@ -75,16 +78,19 @@ BASE_STATE_NAMES = ("r_north", "r_east", "r_down", "q0", "q1", "q2", "q3",
 
 @dataclass(frozen=True)
 class StateLayout:
-    """Names and slices of the aircraft state vector (see module docstring)."""
+    """Names and slices of the aircraft state vector (see module docstring).
+
+    The slices ``r, q, v, omega`` also address the 13 rigid-body entries alone (``base``).
+    """
 
     strip_names: tuple
     aero: str
 
-    r: ClassVar[slice] = slice(0, 3)
-    q: ClassVar[slice] = slice(3, 7)
-    v: ClassVar[slice] = slice(7, 10)
-    omega: ClassVar[slice] = slice(10, 13)
-    base: ClassVar[slice] = slice(0, 13)
+    r: ClassVar[slice] = vi.R_SLICE
+    q: ClassVar[slice] = vi.Q_SLICE
+    v: ClassVar[slice] = vi.V_SLICE
+    omega: ClassVar[slice] = vi.W_SLICE
+    base: ClassVar[slice] = slice(0, vi.STATE_SIZE)
 
     @property
     def n_p(self) -> int:
@@ -92,11 +98,11 @@ class StateLayout:
 
     @property
     def p(self) -> slice:
-        return slice(13, 13 + self.n_p)
+        return slice(self.base.stop, self.base.stop + self.n_p)
 
     @property
     def size(self) -> int:
-        return 13 + self.n_p
+        return self.base.stop + self.n_p
 
     @property
     def names(self) -> tuple:
@@ -111,7 +117,11 @@ class StateLayout:
 
 @dataclass(frozen=True)
 class ControlLayout:
-    """Names and slices of the control vector at one node (see module docstring)."""
+    """Names and slices of the control vector at one node (see module docstring).
+
+    ``c[theta]`` is the multibody parameter theta; inside theta the joint angles are
+    ``theta_angles`` and the rates ``theta_rates`` (each in ANGLE_NAMES order).
+    """
 
     names: ClassVar[tuple] = CONTROL_NAMES
     throttle: ClassVar[int] = 0
@@ -121,6 +131,8 @@ class ControlLayout:
     angles: ClassVar[slice] = slice(3, 9)
     rates: ClassVar[slice] = slice(9, 15)
     theta: ClassVar[slice] = slice(3, 15)
+    theta_angles: ClassVar[slice] = slice(0, 6)
+    theta_rates: ClassVar[slice] = slice(6, 12)
     size: ClassVar[int] = 15
 
     def index(self, name: str) -> int:
@@ -129,12 +141,18 @@ class ControlLayout:
         except ValueError:
             raise ValueError(f"unknown control name {name!r}; known: {', '.join(self.names)}") from None
 
+    def surface_index(self, name: str) -> int:
+        """Index of surface control ``name`` (throttle, elevator, rudder) inside ``c[surfaces]``."""
+        if name not in SURFACE_CONTROLS:
+            raise ValueError(f"unknown surface control {name!r}; known: {', '.join(SURFACE_CONTROLS)}")
+        return self.index(name) - self.surfaces.start
+
     def pack(self, throttle=0.0, elevator=0.0, rudder=0.0, angles=(0.0,) * 6, rates=(0.0,) * 6) -> np.ndarray:
         """Control vector from its parts (angles and rates in ANGLE_NAMES order, rad)."""
         out = np.zeros(self.size)
         out[self.throttle], out[self.elevator], out[self.rudder] = throttle, elevator, rudder
-        out[self.angles] = np.asarray(angles, float).reshape(6)
-        out[self.rates] = np.asarray(rates, float).reshape(6)
+        out[self.angles] = np.asarray(angles, float).reshape(len(ANGLE_NAMES))
+        out[self.rates] = np.asarray(rates, float).reshape(len(RATE_NAMES))
         return out
 
     def symmetric(self, throttle=0.0, elevator=0.0, sweep=0.0, dihedral=0.0, incidence=0.0,
@@ -142,32 +160,82 @@ class ControlLayout:
         """Symmetric-wing control vector (both wings at the same angles, rad): longitudinal studies."""
         wing = [sweep, dihedral, incidence]
         wing_rate = [sweep_rate, dihedral_rate, incidence_rate]
-        return self.pack(throttle, elevator, rudder, wing + wing, wing_rate + wing_rate)
+        return self.pack(throttle, elevator, rudder, wing * len(WINGS), wing_rate * len(WINGS))
 
 
 CONTROLS = ControlLayout()
 
 
+@dataclass(frozen=True)
+class StepInputLayout:
+    """The aircraft's input u of the variational step (``variational.build_step``)::
+
+        u = [surfaces at t_{k-1}, t_k, t_{k+1} (3 each), p_k (n_p), alpha_{k-1/2} (n_p)]
+
+    (surfaces = ``c[CONTROLS.surfaces]``; alpha of [t_{k-1}, t_k] feeds alpha-dot of the GK update).
+    """
+
+    n_p: int
+    n_surfaces: ClassVar[int] = CONTROLS.surfaces.stop - CONTROLS.surfaces.start
+
+    @property
+    def surfaces_prev(self) -> slice:
+        return slice(0, self.n_surfaces)
+
+    @property
+    def surfaces(self) -> slice:
+        return slice(self.n_surfaces, 2 * self.n_surfaces)
+
+    @property
+    def surfaces_next(self) -> slice:
+        return slice(2 * self.n_surfaces, 3 * self.n_surfaces)
+
+    @property
+    def p(self) -> slice:
+        return slice(3 * self.n_surfaces, 3 * self.n_surfaces + self.n_p)
+
+    @property
+    def alpha_prev(self) -> slice:
+        return slice(self.p.stop, self.p.stop + self.n_p)
+
+    @property
+    def size(self) -> int:
+        return self.alpha_prev.stop
+
+    def pack(self, c_prev, c, c_next, p, alpha_prev):
+        """u from the node controls, p_k and alpha_{k-1/2} (CasADi)."""
+        parts = [c_prev[CONTROLS.surfaces], c[CONTROLS.surfaces], c_next[CONTROLS.surfaces]]
+        if self.n_p:
+            parts += [p, alpha_prev]
+        return ca.vertcat(*parts)
+
+
 def build_multibody(config: AircraftConfig, gravity: float | None = None) -> Multibody:
-    """Multibody of the airframe: fuselage plus wings (left, right) in that order."""
+    """Multibody of the airframe: fuselage plus the wings in ``WINGS`` order (left, right)."""
     fus = config.fuselage.mass
     body = RigidComponent("fuselage", fus.mass_kg, fus.centre_of_mass_m, fus.inertia_tensor())
     wm = config.wing.mass
     right = Wing(RigidComponent("right_wing", wm.mass_kg, wm.centre_of_mass_m, wm.inertia_tensor()),
                  config.wing.hinge_point_m, 1)
-    left = right.mirrored("left_wing")
+    wings = tuple(right if side == right.side else right.mirrored(name) for name, side in WINGS)
     g = config.environment.gravity_m_s2 if gravity is None else gravity
-    return Multibody(body, (left, right), g)
+    return Multibody(body, wings, g)
 
 
 def build_strips(config: AircraftConfig) -> tuple:
-    """Strip sets in state order: left wing, right wing, horizontal tail, vertical tail."""
-    return (wing_strips(config.wing, -1, "left_wing"), wing_strips(config.wing, 1, "right_wing"),
-            horizontal_tail_strips(config.horizontal_tail), vertical_tail_strips(config.vertical_tail))
+    """Strip sets in state order: the wings (``WINGS`` order), horizontal tail, vertical tail."""
+    wings = tuple(wing_strips(config.wing, side, name, wing_index=i) for i, (name, side) in enumerate(WINGS))
+    return wings + (horizontal_tail_strips(config.horizontal_tail), vertical_tail_strips(config.vertical_tail))
 
 
-def _wing_index(component: str) -> int:
-    return {"left_wing": 0, "right_wing": 1}[component]
+def _check_strip_placement(strips, multibody: Multibody) -> None:
+    """Every wing strip set sits on its multibody wing (same side and hinge)."""
+    for strip_set in strips:
+        if strip_set.is_wing:
+            wing = multibody.wings[strip_set.wing_index]
+            if wing.side != strip_set.side or not np.allclose(wing.hinge, strip_set.hinge_m):
+                raise ValueError(f"{strip_set.name}: strip side {strip_set.side}, hinge {strip_set.hinge_m} != "
+                                 f"multibody wing {strip_set.wing_index} side {wing.side}, hinge {wing.hinge}")
 
 
 # ----------------------------------------------------------------------------------------
@@ -200,20 +268,11 @@ def interval_flow(strips, q_a, q_b, v, omega, theta_a, theta_b, wind_body=None) 
     """Strip kinematics over an interval at its midpoint (see module docstring)."""
     q_mid = _midpoint_attitude(q_a, q_b)
     v_body = quat.rotate_inverse(q_mid, v)
-    angles = 0.5 * (theta_a[0:6] + theta_b[0:6])
-    rates = 0.5 * (theta_a[6:12] + theta_b[6:12])
+    angles = 0.5 * (theta_a[CONTROLS.theta_angles] + theta_b[CONTROLS.theta_angles])
+    rates = 0.5 * (theta_a[CONTROLS.theta_rates] + theta_b[CONTROLS.theta_rates])
     out = _IntervalFlow([], [], [], [], [], [], [], [], [], v_body, omega, q_mid)
     for strip_set in strips:
-        if strip_set.component == "fuselage":
-            rotation, hinge, w_rel = ca.DM.eye(3), ca.DM.zeros(3), ca.DM.zeros(3)
-        else:
-            i = _wing_index(strip_set.component)
-            side = -1 if i == 0 else 1
-            s = [angles[3 * i + j] for j in range(3)]
-            s_dot = [rates[3 * i + j] for j in range(3)]
-            rotation = joint_rotation(side, *s)
-            w_rel = joint_angular_velocity(side, *s, *s_dot)
-            hinge = ca.DM(strip_set.hinge_m)
+        rotation, hinge, w_rel = strip_set.placement(angles, rates)
         for j in range(strip_set.count):
             arm = ca.mtimes(rotation, ca.DM(strip_set.quarter_chord_m[j]))
             point = hinge + arm
@@ -237,7 +296,7 @@ def interval_flow(strips, q_a, q_b, v, omega, theta_a, theta_b, wind_body=None) 
 def interval_loads(config, strips, flow: _IntervalFlow, surfaces, p_values, aero: str):
     """(force_body, torque_body about O, aerodynamic power, propulsive power) of an interval.
 
-    ``surfaces`` = [throttle, elevator, rudder] (interval mean); ``p_values`` one
+    ``surfaces`` = ``c[CONTROLS.surfaces]`` (interval mean); ``p_values`` one
     separation state per strip (GK) or None (quasistatic: p = p0(alpha)).
     """
     rho = config.environment.air_density_kg_m3
@@ -249,10 +308,8 @@ def interval_loads(config, strips, flow: _IntervalFlow, surfaces, p_values, aero
         for strip_set in strips:
             params = strip_set.aerofoil
             shift = 0.0
-            if strip_set.flap == "elevator":
-                shift = strip_set.flap_effectiveness * surfaces[1]
-            elif strip_set.flap == "rudder":
-                shift = strip_set.flap_effectiveness * surfaces[2]
+            if strip_set.flap:
+                shift = strip_set.flap_effectiveness * surfaces[CONTROLS.surface_index(strip_set.flap)]
             for j in range(strip_set.count):
                 alpha = flow.alpha[k]
                 p = quasistatic_separation(alpha, params) if p_values is None else p_values[k]
@@ -275,11 +332,203 @@ def interval_loads(config, strips, flow: _IntervalFlow, surfaces, p_values, aero
     axis = ca.DM(prop.axis)
     position = ca.DM(prop.position_m)
     prop_velocity = flow.v_body + ca.cross(flow.omega, position)
-    thrust = surfaces[0] * prop.max_thrust_n * (1 - ca.dot(prop_velocity, axis) / prop.zero_thrust_speed_m_s)
+    throttle = surfaces[CONTROLS.surface_index("throttle")]
+    thrust = throttle * prop.max_thrust_n * (1 - ca.dot(prop_velocity, axis) / prop.zero_thrust_speed_m_s)
     force += thrust * axis
     torque += ca.cross(position, thrust * axis)
     thrust_power = thrust * ca.dot(axis, prop_velocity)
     return force, torque, aero_power, thrust_power
+
+
+@dataclass(frozen=True)
+class _AeroModel:
+    """Strips, aerodynamics mode and step of an aircraft: the expression builders the
+    aircraft's Functions share (flow, loads, alpha-dot and GK update of an interval)."""
+
+    config: AircraftConfig
+    strips: tuple
+    aero: str
+    h: float
+    wind: object  # DM body-frame wind or None
+
+    @cached_property
+    def aerofoils(self) -> tuple:
+        return tuple(s.aerofoil for s in self.strips for _ in range(s.count))
+
+    @cached_property
+    def semichords(self) -> np.ndarray:
+        return strip_semichords(self.strips)
+
+    @property
+    def n_strips(self) -> int:
+        return len(self.aerofoils)
+
+    def flow(self, q_a, q_b, v, omega, theta_a, theta_b) -> _IntervalFlow:
+        return interval_flow(self.strips, q_a, q_b, v, omega, theta_a, theta_b, self.wind)
+
+    def loads(self, flow, surfaces, p_values):
+        return interval_loads(self.config, self.strips, flow, surfaces, p_values, self.aero)
+
+    def alpha_rates(self, flow, alpha_prev) -> list:
+        """alpha_dot_k = wrap(alpha_{k+1/2} - alpha_{k-1/2}) / h of every strip in ``alpha_prev``."""
+        return [wrap_angle(flow.alpha[i] - alpha_prev[i]) / self.h for i in range(len(alpha_prev))]
+
+    def p_next(self, flow, p_k, rates) -> list:
+        """GK update p_k -> p_{k+1} of every strip (exact exponential, inputs of [t_k, t_{k+1}])."""
+        return [p_update(p_k[i], flow.alpha[i], rates[i], flow.airspeed[i], float(self.semichords[i]), self.h,
+                         self.aerofoils[i]) for i in range(len(p_k))]
+
+    def p0(self, flow) -> list:
+        return [quasistatic_separation(flow.alpha[i], self.aerofoils[i]) for i in range(self.n_strips)]
+
+
+# ----------------------------------------------------------------------------------------
+# builders of the aircraft's Functions
+# ----------------------------------------------------------------------------------------
+def _force_callback(model: _AeroModel, inputs: StepInputLayout):
+    """Force callback of the variational step (``variational.ForceCallback``): the loads of an
+    interval; the current interval [t_k, t_{k+1}] is loaded with p_{k+1} from the GK update at
+    its (unknown) half-step velocities, the previous one with p_k."""
+    gk = model.aero == "gk"
+
+    def force(interval: vi.Interval):
+        u = interval.u
+        s_prev, s_k, s_next = u[inputs.surfaces_prev], u[inputs.surfaces], u[inputs.surfaces_next]
+        p_k, alpha_prev = u[inputs.p], u[inputs.alpha_prev]
+        flow = model.flow(interval.q_a, interval.q_b, interval.v, interval.omega,
+                          interval.theta_a, interval.theta_b)
+        if interval.current:
+            surfaces = 0.5 * (s_k + s_next)
+            p_values = model.p_next(flow, ca.vertsplit(p_k), model.alpha_rates(flow, ca.vertsplit(alpha_prev))) if gk else None
+        else:
+            surfaces = 0.5 * (s_prev + s_k)
+            p_values = ca.vertsplit(p_k) if gk else None
+        f_body, torque, _, _ = model.loads(flow, surfaces, p_values)
+        return quat.rotate(flow.q_mid, f_body), torque
+
+    return force
+
+
+def _interval_functions(model: _AeroModel, multibody: Multibody, layout: StateLayout):
+    """(interval, alpha_prev, p0_of_interval) Functions of (x, c_prev, c): the interval [t_{k-1}, t_k]
+    described by x_k (g_{k-1} reconstructed from the state's velocities)."""
+    x = ca.SX.sym("x", layout.size)
+    c_prev = ca.SX.sym("c_prev", CONTROLS.size)
+    c_k = ca.SX.sym("c", CONTROLS.size)
+    r, q, v, w = x[layout.r], x[layout.q], x[layout.v], x[layout.omega]
+    q_prev = quat.multiply(q, quat.conjugate(quat.increment(model.h * w / 2)))
+    r_prev = r - model.h * v
+    th_a, th_b = c_prev[CONTROLS.theta], c_k[CONTROLS.theta]
+    flow = model.flow(q_prev, q, v, w, th_a, th_b)
+    surfaces = 0.5 * (c_prev[CONTROLS.surfaces] + c_k[CONTROLS.surfaces])
+    p_values = ca.vertsplit(x[layout.p]) if layout.n_p else None
+    f_body, torque, aero_power, thrust_power = model.loads(flow, surfaces, p_values)
+    # mechanical energy at the interval midpoint: T from the gravity-free Lagrangian
+    mb_free = dataclasses.replace(multibody, gravity=0.0)
+    th_mid = 0.5 * (th_a + th_b)
+    r_mid, q_mid = 0.5 * (r + r_prev), flow.q_mid
+    kinetic = mb_free.lagrangian_expression(r_mid, q_mid, v, w, th_mid)
+    lagrangian = multibody.lagrangian_expression(r_mid, q_mid, v, w, th_mid)
+    energy = 2 * kinetic - lagrangian
+    alpha = ca.vertcat(*flow.alpha)
+    names_in = ["x", "c_prev", "c"]
+    interval_fn = ca.Function(
+        "aircraft_interval", [x, c_prev, c_k],
+        [alpha, ca.vertcat(*flow.airspeed), f_body, torque, aero_power, thrust_power, energy], names_in,
+        ["alpha", "U", "force_body", "torque_body", "aero_power", "thrust_power", "energy"])
+    alpha_prev_fn = ca.Function("alpha_prev", [x, c_prev, c_k], [alpha], names_in, ["alpha"])
+    p0_fn = ca.Function("p0_of_interval", [x, c_prev, c_k], [ca.vertcat(*model.p0(flow))], names_in, ["p0"])
+    return interval_fn, alpha_prev_fn, p0_fn
+
+
+def _gk_update_function(model: _AeroModel, layout: StateLayout) -> ca.Function:
+    """new_interval(x_k, x_next[base], c_k, c_next, alpha_prev) -> (p_next, alpha, U, alpha_rate):
+    the GK update and the strip flow of [t_k, t_{k+1}] seen from (x_k, x_{k+1})."""
+    x = ca.SX.sym("x", layout.size)
+    base_next = ca.SX.sym("x_next", layout.base.stop)
+    c_k = ca.SX.sym("c", CONTROLS.size)
+    c_next = ca.SX.sym("c_next", CONTROLS.size)
+    alpha_prev = ca.SX.sym("alpha_prev", model.n_strips)
+    flow = model.flow(x[layout.q], base_next[layout.q], base_next[layout.v], base_next[layout.omega],
+                      c_k[CONTROLS.theta], c_next[CONTROLS.theta])
+    # the same alpha_dot feeds the GK update and the trajectory output
+    rates = model.alpha_rates(flow, ca.vertsplit(alpha_prev))
+    p_next = ca.vertcat(*model.p_next(flow, ca.vertsplit(x[layout.p]), rates)) if layout.n_p else ca.SX.zeros(0)
+    return ca.Function("new_interval", [x, base_next, c_k, c_next, alpha_prev],
+                       [p_next, ca.vertcat(*flow.alpha), ca.vertcat(*flow.airspeed), ca.vertcat(*rates)],
+                       ["x", "x_next", "c", "c_next", "alpha_prev"], ["p_next", "alpha", "U", "alpha_rate"])
+
+
+def _step_functions(layout: StateLayout, inputs: StepInputLayout, integrator_step: vi.Step,
+                    alpha_prev_fn: ca.Function, new_fn: ca.Function):
+    """(step, rollout_step) MX Functions: the variational step of the 13 rigid-body entries
+    composed with the GK update of p (see the module docstring)."""
+    x = ca.MX.sym("x", layout.size)
+    c_prev, c_k, c_next = (ca.MX.sym(n, CONTROLS.size) for n in ("c_prev", "c", "c_next"))
+    alpha_prev = alpha_prev_fn(x=x, c_prev=c_prev, c=c_k)["alpha"]
+    thetas = ca.vertcat(c_prev[CONTROLS.theta], c_k[CONTROLS.theta], c_next[CONTROLS.theta])
+    u = inputs.pack(c_prev, c_k, c_next, x[layout.p], alpha_prev)
+    rigid = integrator_step.function(x=x[layout.base], thetas=thetas, u=u)
+    new = new_fn(x=x, x_next=rigid["x_next"], c=c_k, c_next=c_next, alpha_prev=alpha_prev)
+    x_next = ca.vertcat(rigid["x_next"], new["p_next"])
+    names_in = ["x", "c_prev", "c", "c_next"]
+    step_fn = ca.Function("aircraft_step", [x, c_prev, c_k, c_next], [x_next, rigid["health"]],
+                          names_in, ["x_next", "health"])
+    rollout_fn = ca.Function("aircraft_rollout_step", [x, c_prev, c_k, c_next],
+                             [x_next, rigid["health"], new["alpha"], new["U"], new["alpha_rate"]], names_in,
+                             ["x_next", "health", "alpha", "U", "alpha_rate"])
+    return step_fn, rollout_fn
+
+
+def _defect_function(layout: StateLayout, inputs: StepInputLayout, residual: vi.StepResidual,
+                     alpha_prev_fn: ca.Function, new_fn: ca.Function) -> ca.Function:
+    """SX Function (x, x_next, c_prev, c, c_next) -> defect (layout.size), zero exactly when
+    x_next = step(x, c_prev, c, c_next)[0] (the residual form of the step, rows aligned with
+    the state layout):
+
+        defect[r]      = r_{k+1} - (r_k + h v_{k+1/2})                       kinematics
+        defect[q]      = q_{k+1} - q_k (x) f(h omega_{k+1/2} / 2)             kinematics
+        defect[v, w]   = D2 L_d(g_{k-1}, g_k) + F+_{k-1} + D1 L_d(g_k, g_{k+1}) + F-_k   (DEL)
+        defect[p]      = p_{k+1} - p_update(p_k, inputs of [t_k, t_{k+1}])   GK update
+
+    with v_{k+1/2}, omega_{k+1/2} read from x_next.  Units: m, 1, N s (momentum), 1.
+    """
+    x = ca.SX.sym("x", layout.size)
+    x_next = ca.SX.sym("x_next", layout.size)
+    c_prev, c_k, c_next = (ca.SX.sym(n, CONTROLS.size) for n in ("c_prev", "c", "c_next"))
+    alpha_prev = alpha_prev_fn(x=x, c_prev=c_prev, c=c_k)["alpha"]
+    thetas = ca.vertcat(c_prev[CONTROLS.theta], c_k[CONTROLS.theta], c_next[CONTROLS.theta])
+    u = inputs.pack(c_prev, c_k, c_next, x[layout.p], alpha_prev)
+    base, base_next = x[layout.base], x_next[layout.base]
+    half_step_velocities = ca.vertcat(base_next[layout.v], base_next[layout.omega])
+    kinematic = base_next - residual.next_state(w=half_step_velocities, x=base)["x_next"]
+    momentum_balance = residual.constraint(x=base, x_next=base_next, thetas=thetas, u=u,
+                                           z=ca.SX.zeros(residual.n_z))["res"]
+    rows = [kinematic[layout.r], kinematic[layout.q], momentum_balance]
+    if layout.n_p:
+        gk = new_fn(x=x, x_next=base_next, c=c_k, c_next=c_next, alpha_prev=alpha_prev)
+        rows.append(x_next[layout.p] - gk["p_next"])
+    return ca.Function("aircraft_defect", [x, x_next, c_prev, c_k, c_next], [ca.vertcat(*rows)],
+                       ["x", "x_next", "c_prev", "c", "c_next"], ["defect"])
+
+
+def _kinematics_function(model: _AeroModel) -> ca.Function:
+    """strip_kinematics(v_body, omega, theta) -> (alpha, U): a body held at a given motion."""
+    v_body, omega = ca.SX.sym("v_body", 3), ca.SX.sym("omega", 3)
+    theta = ca.SX.sym("theta", CONTROLS.theta.stop - CONTROLS.theta.start)
+    identity = ca.DM([1, 0, 0, 0])
+    flow = model.flow(identity, identity, v_body, omega, theta, theta)
+    return ca.Function("strip_kinematics", [v_body, omega, theta],
+                       [ca.vertcat(*flow.alpha), ca.vertcat(*flow.airspeed)],
+                       ["v_body", "omega", "theta"], ["alpha", "U"])
+
+
+def _centre_of_mass_function(multibody: Multibody) -> ca.Function:
+    """centre_of_mass_body(angles) -> com: system centre of mass in the body frame."""
+    angles = ca.SX.sym("angles", multibody.n_joints)
+    parts = multibody.components_body_frame(angles, ca.SX.zeros(multibody.n_joints))
+    com = sum(m * c for m, c, _, _, _ in parts) / multibody.total_mass
+    return ca.Function("centre_of_mass_body", [angles], [com], ["angles"], ["com"])
 
 
 # ----------------------------------------------------------------------------------------
@@ -289,16 +538,24 @@ def interval_loads(config, strips, flow: _IntervalFlow, surfaces, p_values, aero
 class Aircraft:
     """An assembled aircraft and its CasADi Functions (see module docstring).
 
-    Functions (all casadi.Function):
+    Functions (all casadi.Function, named inputs and outputs):
       step(x, c_prev, c, c_next) -> (x_next, health)
       rollout_step(x, c_prev, c, c_next) -> (x_next, health, alpha, U, alpha_rate)
           the step plus strip alpha, U over [t_k, t_{k+1}] and alpha_dot_k (for mapaccum)
+      defect(x, x_next, c_prev, c, c_next) -> defect: residual form of the step (SX), zero
+          exactly when x_next = step(...)[0]; rows [r, q] kinematics, [v, omega] the DEL
+          equation (N s), [p] the GK update (docs/aircraft.md, "Residual form of the step")
       interval(x, c_prev, c) -> (alpha, U, force_body, torque_body, aero_power,
           thrust_power, energy) of the interval [t_{k-1}, t_k] described by x_k
           (energy = T + V at the interval midpoint, J)
+      p0_of_interval(x, c_prev, c) -> p0: quasistatic p0(alpha) of every strip over that interval
+      new_interval(x, x_next[base], c, c_next, alpha_prev) -> (p_next, alpha, U, alpha_rate):
+          the GK update and the strip flow of [t_k, t_{k+1}] (alpha_prev: alpha of [t_{k-1}, t_k])
       kinematics(v_body, omega, theta) -> (alpha, U) of every strip for a body held
           at velocity v_body and rate omega with joint angles/rates theta (12)
-      centre_of_mass_body(angles[6]) -> centre of mass (body frame)
+      centre_of_mass_body(angles[6]) -> com: centre of mass (body frame)
+    ``integrator_step`` is the variational step of the 13 rigid-body entries (u in
+    ``step_input_layout``).
     """
 
     config: AircraftConfig
@@ -306,16 +563,20 @@ class Aircraft:
     h: float
     state_layout: StateLayout
     control_layout: ControlLayout
+    step_input_layout: StepInputLayout
     strips: tuple
     multibody: Multibody
     discrete_lagrangian: vi.DiscreteLagrangian
     step_residual: vi.StepResidual
+    integrator_step: vi.Step
     step: ca.Function
     rollout_step: ca.Function
+    defect: ca.Function
     interval: ca.Function
+    p0_of_interval: ca.Function
+    new_interval: ca.Function
     kinematics: ca.Function
     centre_of_mass_body: ca.Function
-    _extras: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
     def strip_names(self) -> tuple:
@@ -335,24 +596,31 @@ class Aircraft:
         """Semichord b = c/2 of every strip (m), in strip order."""
         return strip_semichords(self.strips)
 
-    @property
-    def p0_of_interval(self) -> ca.Function:
-        """Function (x, c_prev, c) -> p0(alpha) of every strip over the interval described by x."""
-        return self._extras["p0_of_interval"]
+    @cached_property
+    def strip_aerofoils(self) -> tuple:
+        """AerofoilParameters of every strip, in strip order."""
+        return tuple(s.aerofoil for s in self.strips for _ in range(s.count))
 
-    @property
-    def defect(self) -> ca.Function:
-        """Residual form of the step: SX Function (x, x_next, c_prev, c, c_next) -> defect
-        (state_layout.size), zero exactly when x_next = step(x, c_prev, c, c_next)[0]; rows
-        [r, q]: kinematics, [v, omega]: the DEL equation (N s), [p]: the GK update (see
-        docs/aircraft.md, "Residual form of the step")."""
-        return self._extras["defect"]
+    @cached_property
+    def valid_alpha_bounds(self) -> tuple:
+        """(low, high): arrays (n_strips) of the angle range (rad) each strip's section was
+        identified on (``AerofoilParameters.valid_alpha_deg``); outside it the model extrapolates."""
+        bounds = np.radians([params.valid_alpha_deg for params in self.strip_aerofoils]).reshape(-1, 2)
+        return bounds[:, 0].copy(), bounds[:, 1].copy()
 
-    @property
-    def new_interval(self) -> ca.Function:
-        """Function (x_k, x_next[0:13], c_k, c_next, alpha_prev) -> (p_next, alpha, U, alpha_rate):
-        the GK update and the strip flow of [t_k, t_{k+1}] (alpha_prev: alpha of [t_{k-1}, t_k])."""
-        return self._extras["new_interval"]
+    def outside_valid_alpha(self, alpha) -> np.ndarray:
+        """Boolean array like ``alpha`` (..., n_strips, rad): True where a strip's alpha leaves
+        its section's valid range (``AerofoilParameters.covers``)."""
+        alpha = np.asarray(alpha, float)
+        if alpha.shape[-1:] != (self.n_strips,):
+            raise ValueError(f"alpha must have {self.n_strips} strips in its last axis, got shape {alpha.shape}")
+        outside = np.zeros(alpha.shape, bool)
+        start = 0
+        for strip_set in self.strips:
+            columns = slice(start, start + strip_set.count)
+            outside[..., columns] = ~strip_set.aerofoil.covers(alpha[..., columns])
+            start = columns.stop
+        return outside
 
     # -- initial state ---------------------------------------------------------------
     def initial_state(self, position=(0.0, 0.0, 0.0), attitude=(1.0, 0.0, 0.0, 0.0),
@@ -364,17 +632,18 @@ class Aircraft:
         the GK states start at their quasistatic value p0(alpha) of the first interval
         unless ``separation`` (n_strips) is given.
         """
+        layout = self.state_layout
         control = CONTROLS.pack() if control is None else np.asarray(control, float)
         control_prev = control if control_prev is None else np.asarray(control_prev, float)
-        base = vi.initial_state(self.discrete_lagrangian, position, attitude, velocity, angular_velocity,
-                                control_prev[CONTROLS.theta], control[CONTROLS.theta])
-        if self.state_layout.n_p == 0:
-            return base
+        x = np.zeros(layout.size)
+        x[layout.base] = vi.initial_state(self.discrete_lagrangian, position, attitude, velocity, angular_velocity,
+                                          control_prev[CONTROLS.theta], control[CONTROLS.theta])
+        if layout.n_p == 0:
+            return x
         if separation is None:
-            padded = np.concatenate([base, np.zeros(self.state_layout.n_p)])
-            separation = np.array(self.p0_of_interval(padded, control_prev, control)).ravel()
-        separation = np.asarray(separation, float).reshape(self.state_layout.n_p)
-        return np.concatenate([base, separation])
+            separation = np.array(self.p0_of_interval(x, control_prev, control)).ravel()
+        x[layout.p] = np.asarray(separation, float).reshape(layout.n_p)
+        return x
 
     def level_flight_state(self, speed, pitch=0.0, altitude=100.0, control=None) -> np.ndarray:
         """Wings-level flight along north at ``speed`` (m/s) with pitch attitude ``pitch`` (rad)
@@ -386,19 +655,20 @@ class Aircraft:
     # -- output helpers --------------------------------------------------------------
     def energy(self, x, c_prev, c) -> float:
         """Mechanical energy T + V (J) of the interval ending at x (midpoint values)."""
-        return float(self.interval(x, c_prev, c)[6])
+        return float(self.interval(x=x, c_prev=c_prev, c=c)["energy"])
 
     def momentum(self, x, c_prev, c):
         """(P inertial, H inertial about the origin) of the unforced discrete momentum at x."""
-        n = self.control_layout.theta
-        th_a, th_b = np.asarray(c_prev)[n], np.asarray(c)[n]
-        xb = np.asarray(x)[:13]
-        P, _ = self.step_residual.momentum(xb, th_a, th_b)
-        H = self.step_residual.angular_momentum_inertial(xb, th_a, th_b)
+        theta = self.control_layout.theta
+        th_a, th_b = np.asarray(c_prev)[theta], np.asarray(c)[theta]
+        base = np.asarray(x)[self.state_layout.base]
+        P = self.step_residual.momentum(x=base, theta_prev=th_a, theta_k=th_b)["P"]
+        H = self.step_residual.angular_momentum_inertial(x=base, theta_prev=th_a, theta_k=th_b)["H"]
         return np.array(P).ravel(), np.array(H).ravel()
 
     def centre_of_mass(self, x, joint_angles) -> np.ndarray:
-        return self.multibody.centre_of_mass_inertial(np.asarray(x)[0:3], np.asarray(x)[3:7], joint_angles)
+        x = np.asarray(x)
+        return self.multibody.centre_of_mass_inertial(x[self.state_layout.r], x[self.state_layout.q], joint_angles)
 
 
 def strip_semichords(strips) -> np.ndarray:
@@ -406,43 +676,19 @@ def strip_semichords(strips) -> np.ndarray:
     return np.concatenate([0.5 * s.chord_m for s in strips])
 
 
-def _defect_function(layout: StateLayout, residual: vi.StepResidual, alpha_prev_fn: ca.Function,
-                     new_fn: ca.Function) -> ca.Function:
-    """SX Function (x, x_next, c_prev, c, c_next) -> defect (layout.size), zero exactly when
-    x_next = step(x, c_prev, c, c_next)[0] (the residual form of the step, rows aligned with
-    the state layout):
-
-        defect[r]      = r_{k+1} - (r_k + h v_{k+1/2})                       kinematics
-        defect[q]      = q_{k+1} - q_k (x) f(h omega_{k+1/2} / 2)             kinematics
-        defect[v, w]   = D2 L_d(g_{k-1}, g_k) + F+_{k-1} + D1 L_d(g_k, g_{k+1}) + F-_k   (DEL)
-        defect[p]      = p_{k+1} - p_update(p_k, inputs of [t_k, t_{k+1}])   GK update
-
-    with v_{k+1/2}, omega_{k+1/2} read from x_next.  Units: m, 1, N s (momentum), 1.
-    """
-    x = ca.SX.sym("x", layout.size)
-    x_next = ca.SX.sym("x_next", layout.size)
-    c_prev, c_k, c_next = (ca.SX.sym(n, CONTROLS.size) for n in ("c_prev", "c", "c_next"))
-    alpha_prev = alpha_prev_fn(x, c_prev, c_k)
-    thetas = ca.vertcat(c_prev[CONTROLS.theta], c_k[CONTROLS.theta], c_next[CONTROLS.theta])
-    parts = [c_prev[CONTROLS.surfaces], c_k[CONTROLS.surfaces], c_next[CONTROLS.surfaces]]
-    if layout.n_p:
-        parts += [x[layout.p], alpha_prev]
-    u = ca.vertcat(*parts)
-    base, base_next = x[layout.base], x_next[layout.base]
-    half_step_velocities = ca.vertcat(base_next[layout.v], base_next[layout.omega])
-    kinematic = base_next - residual.next_state(half_step_velocities, base)
-    momentum_balance = residual.constraint(base, base_next, thetas, u, ca.SX.zeros(residual.n_z))
-    rows = [kinematic[layout.r], kinematic[layout.q], momentum_balance]
-    if layout.n_p:
-        rows.append(x_next[layout.p] - new_fn(x, base_next, c_k, c_next, alpha_prev)[0])
-    return ca.Function("aircraft_defect", [x, x_next, c_prev, c_k, c_next], [ca.vertcat(*rows)],
-                       ["x", "x_next", "c_prev", "c", "c_next"], ["defect"])
+def _resolve_config(config, gravity) -> AircraftConfig:
+    if config is None:
+        raise TypeError("build_aircraft needs an AircraftConfig or an aircraft case-file path "
+                        "(the shipped one: gkflight.cases.paths.DEFAULT_AIRCRAFT)")
+    if isinstance(config, (str, bytes)) or hasattr(config, "__fspath__"):
+        config = load_aircraft(config)
+    return config if gravity is None else config.with_gravity(gravity)
 
 
 def build_aircraft(config: AircraftConfig | str | None = None, aero: str = "gk", h: float = 1e-3,
                    gravity: float | None = None, newton_tol: float = 1e-12, max_iter: int = 25,
                    wind_body=None) -> Aircraft:
-    """Assemble the aircraft of ``config`` (AircraftConfig, case-file path or None = default).
+    """Assemble the aircraft of ``config`` (AircraftConfig or case-file path; required).
 
     ``aero`` in {"gk", "quasistatic", "none"}; ``h`` the step (s); ``gravity`` overrides
     the case file.  Builds every expression once (SX) and returns an :class:`Aircraft`.
@@ -452,138 +698,25 @@ def build_aircraft(config: AircraftConfig | str | None = None, aero: str = "gk",
     h = float(h)
     if not (math.isfinite(h) and h > 0):
         raise ValueError(f"step size h must be positive, got {h}")
-    if config is None or isinstance(config, (str, bytes)) or hasattr(config, "__fspath__"):
-        config = load_aircraft(config)
-    if gravity is not None:
-        config = config.with_gravity(gravity)
+    config = _resolve_config(config, gravity)
     multibody = build_multibody(config)
     strips = build_strips(config)
-    for strip_set in strips:
-        if strip_set.component != "fuselage":
-            hinge = multibody.wings[_wing_index(strip_set.component)].hinge
-            if not np.allclose(hinge, strip_set.hinge_m):
-                raise ValueError(f"{strip_set.name}: strip hinge {strip_set.hinge_m} != multibody hinge {hinge}")
-    strip_names = tuple(name for s in strips for name in s.strip_names())
-    n_strips = len(strip_names)
-    state_layout = StateLayout(strip_names, aero)
-    n_p = state_layout.n_p
-    semichord = strip_semichords(strips)
-    params = [s.aerofoil for s in strips for _ in range(s.count)]
+    _check_strip_placement(strips, multibody)
     wind = None if wind_body is None else ca.DM(np.asarray(wind_body, float))
+    model = _AeroModel(config, strips, aero, h, wind)
+    layout = StateLayout(tuple(name for s in strips for name in s.strip_names()), aero)
+    inputs = StepInputLayout(layout.n_p)
 
     dlag = vi.build_discrete_lagrangian(multibody.lagrangian_function(), h)
-    n_surf = 3
-    # integrator step input u = [surfaces at k-1, k, k+1 (9), p_k (n_p), alpha_{k-1/2} (n_p)]
-    n_u = 3 * n_surf + 2 * n_p
-
-    def alpha_rates(flow, alpha_prev):
-        """alpha_dot_k = wrap(alpha_{k+1/2} - alpha_{k-1/2}) / h of every strip in ``alpha_prev``."""
-        return [wrap_angle(flow.alpha[i] - alpha_prev[i]) / h for i in range(len(alpha_prev))]
-
-    def p_next_of(flow, p_k, rates):
-        """GK update p_k -> p_{k+1} of every strip (exact exponential, inputs of [t_k, t_{k+1}])."""
-        return [p_update(p_k[i], flow.alpha[i], rates[i], flow.airspeed[i], float(semichord[i]), h, params[i])
-                for i in range(n_p)]
-
-    def force(interval: vi.Interval):
-        u = interval.u
-        s_prev, s_k, s_next = u[0:3], u[3:6], u[6:9]
-        p_k = u[9:9 + n_p]
-        alpha_prev = [u[9 + n_p + i] for i in range(n_p)]
-        flow = interval_flow(strips, interval.q_a, interval.q_b, interval.v, interval.omega,
-                             interval.theta_a, interval.theta_b, wind)
-        if interval.current:
-            surfaces = 0.5 * (s_k + s_next)
-            p_values = p_next_of(flow, p_k, alpha_rates(flow, alpha_prev)) if aero == "gk" else None
-        else:
-            surfaces = 0.5 * (s_prev + s_k)
-            p_values = [p_k[i] for i in range(n_p)] if aero == "gk" else None
-        f_body, torque, _, _ = interval_loads(config, strips, flow, surfaces, p_values, aero)
-        return quat.rotate(flow.q_mid, f_body), torque
-
-    residual = vi.build_step_residual(dlag, force, n_u=n_u)
+    residual = vi.build_step_residual(dlag, _force_callback(model, inputs), n_u=inputs.size)
     integrator_step = vi.build_step(residual, newton_tol=newton_tol, max_iter=max_iter)
-
-    # ---- interval [t_{k-1}, t_k] described by x_k (SX) ---------------------------------
-    x = ca.SX.sym("x", state_layout.size)
-    c_prev = ca.SX.sym("c_prev", CONTROLS.size)
-    c_k = ca.SX.sym("c", CONTROLS.size)
-    r, q, v, w = x[0:3], x[3:7], x[7:10], x[10:13]
-    q_prev = quat.multiply(q, quat.conjugate(quat.increment(h * w / 2)))
-    r_prev = r - h * v
-    th_a, th_b = c_prev[CONTROLS.theta], c_k[CONTROLS.theta]
-    flow = interval_flow(strips, q_prev, q, v, w, th_a, th_b, wind)
-    surfaces = 0.5 * (c_prev[CONTROLS.surfaces] + c_k[CONTROLS.surfaces])
-    p_values = [x[13 + i] for i in range(n_p)] if aero == "gk" else None
-    f_body, torque, aero_power, thrust_power = interval_loads(config, strips, flow, surfaces, p_values, aero)
-    # mechanical energy at the interval midpoint: T from the gravity-free Lagrangian
-    mb_free = dataclasses.replace(multibody, gravity=0.0)
-    th_mid = 0.5 * (th_a + th_b)
-    r_mid, q_mid = 0.5 * (r + r_prev), flow.q_mid
-    kinetic = mb_free.lagrangian_expression(r_mid, q_mid, v, w, th_mid)
-    lagrangian = multibody.lagrangian_expression(r_mid, q_mid, v, w, th_mid)
-    energy = 2 * kinetic - lagrangian
-    alpha_vec = ca.vertcat(*flow.alpha)
-    speed_vec = ca.vertcat(*flow.airspeed)
-    interval_fn = ca.Function(
-        "aircraft_interval", [x, c_prev, c_k],
-        [alpha_vec, speed_vec, f_body, torque, aero_power, thrust_power, energy],
-        ["x", "c_prev", "c"], ["alpha", "U", "force_body", "torque_body", "aero_power",
-                               "thrust_power", "energy"])
-    alpha_prev_fn = ca.Function("alpha_prev", [x, c_prev, c_k], [alpha_vec])
-    quasistatic_p = ca.vertcat(*[quasistatic_separation(flow.alpha[i], params[i]) for i in range(n_strips)])
-    p0_fn = ca.Function("p0_of_interval", [x, c_prev, c_k], [quasistatic_p])
-
-    # ---- the new interval [t_k, t_{k+1}] seen from (x_k, x_{k+1}) ------------------------
-    x_next13 = ca.SX.sym("x_next", 13)
-    c_next = ca.SX.sym("c_next", CONTROLS.size)
-    alpha_prev_sym = ca.SX.sym("alpha_prev", n_strips)
-    flow_new = interval_flow(strips, q, x_next13[3:7], x_next13[7:10], x_next13[10:13],
-                             th_b, c_next[CONTROLS.theta], wind)
-    # the same alpha_dot feeds the GK update and the trajectory output
-    rates_new = alpha_rates(flow_new, [alpha_prev_sym[i] for i in range(n_strips)])
-    p_new = ca.vertcat(*p_next_of(flow_new, [x[13 + i] for i in range(n_p)], rates_new)) if n_p else ca.SX.zeros(0)
-    new_fn = ca.Function("new_interval", [x, x_next13, c_k, c_next, alpha_prev_sym],
-                         [p_new, ca.vertcat(*flow_new.alpha), ca.vertcat(*flow_new.airspeed), ca.vertcat(*rates_new)])
-
-    # ---- composed MX step ------------------------------------------------------------
-    X = ca.MX.sym("x", state_layout.size)
-    Cp, C, Cn = (ca.MX.sym(n, CONTROLS.size) for n in ("c_prev", "c", "c_next"))
-    alpha_prev = alpha_prev_fn(X, Cp, C)
-    thetas = ca.vertcat(Cp[CONTROLS.theta], C[CONTROLS.theta], Cn[CONTROLS.theta])
-    parts = [Cp[CONTROLS.surfaces], C[CONTROLS.surfaces], Cn[CONTROLS.surfaces]]
-    if n_p:
-        parts += [X[13:], alpha_prev]
-    u = ca.vertcat(*parts)
-    x13_next, _, health = integrator_step.function(X[0:13], thetas, u)
-    p_next, alpha_new, speed_new, rate = new_fn(X, x13_next, C, Cn, alpha_prev)
-    x_next = ca.vertcat(x13_next, p_next)
-    names_in = ["x", "c_prev", "c", "c_next"]
-    step_fn = ca.Function("aircraft_step", [X, Cp, C, Cn], [x_next, health], names_in, ["x_next", "health"])
-    rollout_fn = ca.Function("aircraft_rollout_step", [X, Cp, C, Cn],
-                             [x_next, health, alpha_new, speed_new, rate], names_in,
-                             ["x_next", "health", "alpha", "U", "alpha_rate"])
-
-    # ---- residual form of the step: defect(x, x_next, c_prev, c, c_next) ---------------
-    defect_fn = _defect_function(state_layout, residual, alpha_prev_fn, new_fn)
-
-    # ---- kinematics of a body held at (v_body, omega) -----------------------------------
-    vb, om, th = ca.SX.sym("v_body", 3), ca.SX.sym("omega", 3), ca.SX.sym("theta", 12)
-    ident = ca.DM([1, 0, 0, 0])
-    kin = interval_flow(strips, ident, ident, vb, om, th, th, wind)
-    kin_fn = ca.Function("strip_kinematics", [vb, om, th],
-                         [ca.vertcat(*kin.alpha), ca.vertcat(*kin.airspeed)],
-                         ["v_body", "omega", "theta"], ["alpha", "U"])
-
-    # ---- centre of mass in the body frame as a function of the joint angles ------------------
-    angles_sym = ca.SX.sym("angles", 6)
-    parts_cm = multibody.components_body_frame(angles_sym, ca.SX.zeros(6))
-    com_expr = sum(m * c for m, c, _, _, _ in parts_cm) / multibody.total_mass
-    com_fn = ca.Function("centre_of_mass_body", [angles_sym], [com_expr], ["angles"], ["com"])
-
-    return Aircraft(config=config, aero=aero, h=h, state_layout=state_layout, control_layout=CONTROLS,
-                    strips=strips, multibody=multibody, discrete_lagrangian=dlag, step_residual=residual,
-                    step=step_fn, rollout_step=rollout_fn, interval=interval_fn, kinematics=kin_fn,
-                    centre_of_mass_body=com_fn,
-                    _extras={"p0_of_interval": p0_fn, "new_interval": new_fn, "integrator_step": integrator_step,
-                             "defect": defect_fn})
+    interval_fn, alpha_prev_fn, p0_fn = _interval_functions(model, multibody, layout)
+    new_fn = _gk_update_function(model, layout)
+    step_fn, rollout_fn = _step_functions(layout, inputs, integrator_step, alpha_prev_fn, new_fn)
+    return Aircraft(
+        config=config, aero=aero, h=h, state_layout=layout, control_layout=CONTROLS, step_input_layout=inputs,
+        strips=strips, multibody=multibody, discrete_lagrangian=dlag, step_residual=residual,
+        integrator_step=integrator_step, step=step_fn, rollout_step=rollout_fn,
+        defect=_defect_function(layout, inputs, residual, alpha_prev_fn, new_fn),
+        interval=interval_fn, p0_of_interval=p0_fn, new_interval=new_fn,
+        kinematics=_kinematics_function(model), centre_of_mass_body=_centre_of_mass_function(multibody))

@@ -7,9 +7,11 @@ elevator and rudder, the propeller, fuselage drag, air density and gravity.  Eve
 field is required, unknown fields are rejected and every number is range-checked; the
 error names the file and the dotted field (``wing.strips``).
 
-Frames and units (DESIGN.md section 3): body frame FRD with origin at the fuselage
-reference point O, SI units, angles in degrees only in fields ending in ``_deg``.
-The right wing is given; the left wing is its mirror image in the body x-z plane.
+Frames and units (docs/integrator.md, "Conventions"): body frame FRD with origin at the
+fuselage reference point O, SI units, angles in degrees only in fields ending in ``_deg``.
+The right wing is given; the left wing is its mirror image in the body x-z plane.  The
+shipped case files live in ``gkflight.cases`` (``gkflight.cases.paths.DEFAULT_AIRCRAFT``);
+this module has no default file.
 """
 from __future__ import annotations
 
@@ -305,9 +307,6 @@ class AircraftConfig:
         )
 
 
-DEFAULT_AIRCRAFT_FILE = Path(__file__).resolve().parent.parent / "cases" / "aircraft" / "default.toml"
-
-
 def _load_aerofoil(case_path: Path, relative: str, where: str) -> AerofoilParameters:
     path = (case_path.parent / relative).resolve()
     if not path.is_file():
@@ -315,13 +314,16 @@ def _load_aerofoil(case_path: Path, relative: str, where: str) -> AerofoilParame
     return AerofoilParameters.load_json(path)
 
 
-def load_aircraft(path=None) -> AircraftConfig:
-    """Read a case file (default: ``cases/aircraft/default.toml``) into an AircraftConfig.
+def load_aircraft(path) -> AircraftConfig:
+    """Read the case file ``path`` into an AircraftConfig (the shipped one:
+    ``gkflight.cases.paths.DEFAULT_AIRCRAFT``).
 
     Aerofoil files are resolved relative to the case file.  Raises ValueError naming the
     file and field for any missing, unknown or out-of-range field.
     """
-    path = Path(path) if path is not None else DEFAULT_AIRCRAFT_FILE
+    if path is None:
+        raise TypeError("load_aircraft needs a case-file path (the shipped one: gkflight.cases.paths.DEFAULT_AIRCRAFT)")
+    path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"aircraft case file {path} does not exist")
     try:

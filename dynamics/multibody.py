@@ -1,6 +1,6 @@
 """Rigid components, actuated 3-DOF wing joints, mass properties and the Lagrangian.
 
-DESIGN.md section 5. Body frame FRD with origin at the fuselage reference point O.
+Equations: docs/integrator.md ("Wing joints", "Lagrangian"). Body frame FRD with origin at the fuselage reference point O.
 Each wing has its own component frame attached at its root hinge point; the joint
 rotation R_w(s) maps wing-frame vectors to the body frame:
 
@@ -14,7 +14,8 @@ wing. With M = diag(1, -1, 1), R_w(port) = M R_w(starboard) M, so a port wing bu
 ``Wing.mirrored()`` gives a mirror-symmetric aircraft for equal angles.
 
 Joint angles per wing s = [sweep, dihedral, incidence]; the Lagrangian parameter
-vector is theta = [s_wing0, s_wing1, ..., s_dot_wing0, s_dot_wing1, ...].
+vector is theta = [s_wing0, s_wing1, ..., s_dot_wing0, s_dot_wing1, ...]; wing i's joints
+are ``wing_joints(i)`` of the angle block and of the rate block.
 
 Lagrangian (exact, including the wing motion relative to the body):
 
@@ -39,6 +40,7 @@ from gkflight.dynamics import quaternion as quat
 from gkflight.dynamics.variational import check_inertia
 
 STANDARD_GRAVITY = 9.80665
+JOINTS_PER_WING = 3  # sweep, dihedral, incidence
 _MIRROR = np.diag([1.0, -1.0, 1.0])
 
 
@@ -98,6 +100,11 @@ class Wing:
         return Wing(self.component.mirrored(name), _MIRROR @ np.array(self.hinge), -self.side)
 
 
+def wing_joints(wing_index: int) -> slice:
+    """Slice of wing ``wing_index``'s (sweep, dihedral, incidence) in the joint angles (or rates)."""
+    return slice(JOINTS_PER_WING * wing_index, JOINTS_PER_WING * (wing_index + 1))
+
+
 def _rot_x(a):
     c, s = ca.cos(a), ca.sin(a)
     return ca.vertcat(ca.horzcat(1, 0, 0), ca.horzcat(0, c, -s), ca.horzcat(0, s, c))
@@ -142,7 +149,7 @@ class Multibody:
 
     @property
     def n_joints(self) -> int:
-        return 3 * len(self.wings)
+        return JOINTS_PER_WING * len(self.wings)
 
     @property
     def theta_size(self) -> int:
@@ -158,8 +165,9 @@ class Multibody:
         out = [(self.body.mass, ca.DM(self.body.com), ca.DM.zeros(3),
                 ca.DM(self.body.inertia_array), ca.DM.zeros(3))]
         for i, wing in enumerate(self.wings):
-            sweep, dihedral, incidence = (joint_angles[3 * i + k] for k in range(3))
-            rates = [joint_rates[3 * i + k] for k in range(3)]
+            joints = range(wing_joints(i).start, wing_joints(i).stop)
+            sweep, dihedral, incidence = (joint_angles[k] for k in joints)
+            rates = [joint_rates[k] for k in joints]
             rot = joint_rotation(wing.side, sweep, dihedral, incidence)
             w_rel = joint_angular_velocity(wing.side, sweep, dihedral, incidence, *rates)
             arm = ca.mtimes(rot, ca.DM(wing.component.com))
@@ -169,7 +177,7 @@ class Multibody:
         return out
 
     def lagrangian_expression(self, r, q, v, omega, theta):
-        """L = T - V of DESIGN.md section 5 as a CasADi expression."""
+        """L = T - V (module docstring, docs/integrator.md "Lagrangian") as a CasADi expression."""
         n = self.n_joints
         if theta.numel() != 2 * n:
             raise ValueError(f"theta must have {2 * n} entries (angles and rates), got {theta.numel()}")

@@ -1,6 +1,6 @@
 """Hamilton quaternion algebra for numpy arrays and CasADi SX/MX/DM.
 
-Convention (DESIGN.md section 3): scalar first, q = [q0, q1, q2, q3], Hamilton
+Convention (docs/integrator.md, "Conventions"): scalar first, q = [q0, q1, q2, q3], Hamilton
 product, and a unit quaternion maps body-frame vectors to the inertial frame,
 
     v_inertial = q (x) [0, v_body] (x) q*.

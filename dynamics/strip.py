@@ -2,9 +2,10 @@
 
 Each lifting surface is cut into spanwise strips; each strip is a 2-D section at its
 quarter-chord point r with unit vectors t (chord, trailing edge -> leading edge), n
-(upward normal) and e (span), all fixed in its component frame (DESIGN.md sections 4, 6).
-Wing strips are given in the wing frame and carried to the body frame by the joint
-rotation R_w(s) of :mod:`dynamics.multibody`; tail strips are fixed in the body frame.
+(upward normal) and e (span), all fixed in its component frame (docs/aircraft.md, "Strip
+theory"; frames in docs/integrator.md, "Conventions").  Wing strips are given in the wing
+frame and carried to the body frame by the joint rotation R_w(s) of
+:mod:`gkflight.dynamics.multibody` (``StripSet.placement``); tail strips are fixed in the body frame.
 
 Kinematics (body frame, V = air velocity relative to the section):
 
@@ -39,6 +40,7 @@ import numpy as np
 
 from .aerofoil import AerofoilParameters, attached, p0, separated
 from .airframe import FuselageConfig, TailSurfaceConfig, WingConfig
+from .multibody import joint_angular_velocity, joint_rotation, wing_joints
 
 #: Floor (m/s) inside U = sqrt(V_t^2 + V_n^2 + floor^2), keeps derivatives finite at U = 0.
 AIRSPEED_FLOOR = 1e-9
@@ -49,7 +51,10 @@ class StripSet:
     """Strips of one surface in its component frame (numpy arrays, one row per strip).
 
     ``component`` is "fuselage" (body frame) or the name of a wing ("left_wing",
-    "right_wing"; wing frame, origin at the hinge ``hinge_m`` in the body frame).  ``flap`` names the control that
+    "right_wing"; wing frame, origin at the hinge ``hinge_m`` in the body frame).  A wing's
+    set stores its place in the multibody: ``wing_index`` (its wing in ``Multibody.wings``
+    and its joints in theta, ``multibody.wing_joints``) and ``side`` (+1 starboard, -1 port);
+    body-fixed sets have ``wing_index`` None and side 0.  ``flap`` names the control that
     deflects this surface's flap ("elevator", "rudder") or is "" for none.
     """
 
@@ -65,6 +70,29 @@ class StripSet:
     flap: str = ""
     flap_effectiveness: float = 0.0
     hinge_m: tuple = (0.0, 0.0, 0.0)
+    wing_index: int | None = None
+    side: int = 0
+
+    def __post_init__(self):
+        if (self.wing_index is None) != (self.side == 0) or self.side not in (-1, 0, 1):
+            raise ValueError(f"strip set {self.name!r}: a wing needs wing_index and side +-1, a body-fixed "
+                             f"surface neither (got wing_index {self.wing_index}, side {self.side})")
+
+    @property
+    def is_wing(self) -> bool:
+        return self.wing_index is not None
+
+    def placement(self, joint_angles, joint_rates):
+        """(R, hinge, omega_rel) of this set's frame for the joint angles and rates of all wings
+        (theta order, ``multibody.wing_joints``): rotation to the body frame, origin in the body
+        frame, relative angular velocity; (I, 0, 0) for a body-fixed set.  CasADi or numpy input."""
+        if not self.is_wing:
+            return ca.DM.eye(3), ca.DM.zeros(3), ca.DM.zeros(3)
+        joints = wing_joints(self.wing_index)
+        s = [joint_angles[k] for k in range(joints.start, joints.stop)]
+        s_dot = [joint_rates[k] for k in range(joints.start, joints.stop)]
+        return (joint_rotation(self.side, *s), ca.DM(self.hinge_m),
+                joint_angular_velocity(self.side, *s, *s_dot))
 
     @property
     def count(self) -> int:
@@ -82,8 +110,9 @@ def _linear_chord(root, tip, fraction):
     return root + (tip - root) * fraction
 
 
-def wing_strips(wing: WingConfig, side: int, name: str) -> StripSet:
-    """Equal-width strips of one wing in its wing frame (side +1 starboard, -1 port).
+def wing_strips(wing: WingConfig, side: int, name: str, wing_index: int) -> StripSet:
+    """Equal-width strips of one wing in its wing frame (side +1 starboard, -1 port; wing
+    ``wing_index`` of the multibody).
 
     Strip i spans [i, i+1] L/n from the hinge (L = semispan), quarter chord at
     (x_qc, side y_i, 0), chord linear root -> tip (midpoint rule: exact area).
@@ -102,7 +131,8 @@ def wing_strips(wing: WingConfig, side: int, name: str) -> StripSet:
         span_axis=ones * np.array([0.0, float(side), 0.0]),
         chord_m=_linear_chord(wing.root_chord_m, wing.tip_chord_m, fraction),
         width_m=np.full(n, length / n), aerofoil=wing.aerofoil,
-        hinge_m=(wing.hinge_point_m[0], side * wing.hinge_point_m[1], wing.hinge_point_m[2]))
+        hinge_m=(wing.hinge_point_m[0], side * wing.hinge_point_m[1], wing.hinge_point_m[2]),
+        wing_index=int(wing_index), side=side)
 
 
 def horizontal_tail_strips(tail: TailSurfaceConfig) -> StripSet:

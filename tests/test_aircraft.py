@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from gkflight.dynamics.aerofoil import CoefficientShape, p0, p_update
+from gkflight.cases.paths import DEFAULT_AIRCRAFT
 from gkflight.dynamics.aircraft import CONTROLS, build_aircraft
 from gkflight.dynamics.airframe import load_aircraft
 from gkflight.dynamics import simulate as sim
@@ -17,7 +18,7 @@ def _schedule(**columns):
 
 @pytest.fixture(scope="module")
 def gk_aircraft():
-    return build_aircraft(aero="gk", h=2e-3)
+    return build_aircraft(DEFAULT_AIRCRAFT, aero="gk", h=2e-3)
 
 
 def test_mirror_symmetry_no_lateral_motion(gk_aircraft):
@@ -47,7 +48,7 @@ def test_mirror_symmetry_no_lateral_motion(gk_aircraft):
 def test_momentum_conserved_with_moving_wings_aero_none():
     """aero='none', gravity off, throttle 0: P and H conserved while the wings move
     asymmetrically (through the same rollout code path as the simulator)."""
-    ac = build_aircraft(aero="none", h=5e-3, gravity=0.0)
+    ac = build_aircraft(DEFAULT_AIRCRAFT, aero="none", h=5e-3, gravity=0.0)
     t = np.linspace(0, 2.0, 21)
     schedule = _schedule(time_s=t, sweep_left_deg=20 * np.sin(3 * t), dihedral_right_deg=30 * np.sin(5 * t),
                          incidence_left_deg=40 * np.sin(4 * t) ** 2, incidence_right_deg=-10 * t)
@@ -82,7 +83,7 @@ def _glide_energy_balance(aero, zero_moment, h):
     of mechanical energy over each step, the work of the aerodynamic loads over it (trapezoid
     of the interval powers: strip forces times strip velocities plus strip moments times the
     body and wing rotation rates, and fuselage drag), the interval powers and the trajectory."""
-    config = load_aircraft()
+    config = load_aircraft(DEFAULT_AIRCRAFT)
     if zero_moment:
         config = config.with_aerofoil(_no_moment(config.wing.aerofoil))
     ac = build_aircraft(config, aero=aero, h=h)
@@ -129,8 +130,8 @@ def test_gk_and_quasistatic_coincide_slow_differ_fast():
     """A slow, attached pitch-up (alpha up to ~10 deg, where p0 already drops to ~0.95) flies
     the same with GK and quasistatic strips; a rapid pitch-up through stall does not."""
     h = 4e-3
-    gk = build_aircraft(aero="gk", h=h)
-    qs = build_aircraft(aero="quasistatic", h=h)
+    gk = build_aircraft(DEFAULT_AIRCRAFT, aero="gk", h=h)
+    qs = build_aircraft(DEFAULT_AIRCRAFT, aero="quasistatic", h=h)
     x_qs, trim = sim.level_flight_start(qs, 15.0)
     x_gk, _ = sim.level_flight_start(gk, 15.0)
     wing = [i for i, n in enumerate(gk.strip_names) if "wing" in n]
@@ -160,7 +161,7 @@ def test_gk_states_follow_the_lag_update():
     """Every strip's p_{k+1} = p0* + (p_k - p0*) exp(-h/tau1) with p0* = p0(alpha - tau2 alpha_dot)
     of the interval [t_k, t_{k+1}], recomputed in numpy from the recorded alpha, U and
     alpha_dot; alpha_dot is the wrapped half-step difference of alpha over h."""
-    ac = build_aircraft(aero="gk", h=2e-3)
+    ac = build_aircraft(DEFAULT_AIRCRAFT, aero="gk", h=2e-3)
     x0, trim = sim.level_flight_start(ac, 15.0)
     elevator = math.degrees(trim[1])
     schedule = _schedule(time_s=[0, 0.05, 0.3, 0.6], throttle=[trim[0]] * 4,
@@ -172,7 +173,7 @@ def test_gk_states_follow_the_lag_update():
     np.testing.assert_allclose(tr.alpha_rate[1:], wrapped / ac.h, rtol=1e-9, atol=1e-9)
     semichord = ac.semichords()
     for i, name in enumerate(ac.strip_names):
-        params = ac.strips[[s.name for s in ac.strips].index(name.split("[")[0])].aerofoil
+        params = ac.strip_aerofoils[i]
         expected = p_update(tr.p[:-1, i], tr.alpha[:, i], tr.alpha_rate[:, i], tr.U[:, i], semichord[i], ac.h, params)
         np.testing.assert_allclose(tr.p[1:, i], expected, atol=1e-12, err_msg=name)
     assert np.ptp(tr.p) > 0.5  # the states really moved
@@ -180,7 +181,7 @@ def test_gk_states_follow_the_lag_update():
 
 def test_step_jacobians_match_finite_differences_post_stall():
     """AD Jacobians of the step (through the Newton rootfinder) vs central differences."""
-    ac = build_aircraft(aero="gk", h=2e-3, newton_tol=1e-14, max_iter=40)
+    ac = build_aircraft(DEFAULT_AIRCRAFT, aero="gk", h=2e-3, newton_tol=1e-14, max_iter=40)
     pitch = math.radians(35)
     c = CONTROLS.pack(throttle=0.6, elevator=math.radians(-12), rudder=math.radians(3),
                       angles=np.radians([5, 10, 15, 3, 12, 20]), rates=np.radians([20, -30, 40, 10, 5, -50]))
@@ -221,7 +222,7 @@ def pitch_up_post_stall():
     """Default aircraft (GK, h = 1 ms) 0.7 s into the shipped pitch-up: wings at 29 deg, p in [0.005, 1]."""
     from gkflight.cases.paths import PITCH_UP_SCHEDULE
 
-    ac = build_aircraft(aero="gk", h=1e-3)
+    ac = build_aircraft(DEFAULT_AIRCRAFT, aero="gk", h=1e-3)
     x0, _ = sim.level_flight_start(ac, 15.0)
     schedule = sim.ControlSchedule.load(PITCH_UP_SCHEDULE)
     k = 700
@@ -272,3 +273,25 @@ def test_defect_detects_a_perturbed_next_state(pitch_up_post_stall, block):
     perturbed[sl] += 1e-6 * np.linspace(1.0, 2.0, sl.stop - sl.start)
     defect = np.array(ac.defect(x, perturbed, cp, c, cn)).ravel()
     assert np.abs(defect).max() > 1e-8
+
+
+def test_valid_alpha_bounds_and_excursions_per_strip():
+    """A wing section identified on -10..20 deg only: its strips (and only they) carry that range,
+    and alpha beyond it is flagged strip by strip (the simulator's warning builds on this)."""
+    import dataclasses
+
+    config = load_aircraft(DEFAULT_AIRCRAFT)
+    narrow = dataclasses.replace(config.wing.aerofoil, valid_alpha_deg=(-10.0, 20.0))
+    ac = build_aircraft(config.replace(wing=dataclasses.replace(config.wing, aerofoil=narrow)), aero="quasistatic")
+    low, high = ac.valid_alpha_bounds
+    wing = np.array([name.startswith(("left_wing", "right_wing")) for name in ac.strip_names])
+    assert wing.sum() == 2 * config.wing.strips and low.shape == high.shape == (ac.n_strips,)
+    np.testing.assert_allclose(np.degrees(low), np.where(wing, -10.0, -180.0), atol=1e-12)
+    np.testing.assert_allclose(np.degrees(high), np.where(wing, 20.0, 180.0), atol=1e-12)
+    alpha_deg = np.linspace(-40.0, 50.0, 7)[:, None] + np.linspace(0.0, 5.0, ac.n_strips)[None, :]
+    outside = ac.outside_valid_alpha(np.radians(alpha_deg))
+    expected = wing[None, :] & ((alpha_deg < -10.0) | (alpha_deg > 20.0))
+    np.testing.assert_array_equal(outside, expected)
+    assert outside.any() and not outside[:, ~wing].any()
+    with pytest.raises(ValueError, match="strips"):
+        ac.outside_valid_alpha(np.zeros(ac.n_strips - 1))

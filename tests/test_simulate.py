@@ -8,20 +8,21 @@ import pytest
 
 from gkflight.cases.cli import main
 from gkflight.dynamics import simulate as sim
+from gkflight.cases.paths import DEFAULT_AIRCRAFT
 from gkflight.dynamics.aircraft import CONTROLS, build_aircraft
-from gkflight.dynamics.airframe import DEFAULT_AIRCRAFT_FILE, load_aircraft
+from gkflight.dynamics.airframe import load_aircraft
 
-DEFAULT_TEXT = DEFAULT_AIRCRAFT_FILE.read_text()
+DEFAULT_TEXT = DEFAULT_AIRCRAFT.read_text()
 
 
 def _case(tmp_path, text, name="case.toml"):
     path = tmp_path / name
-    path.write_text(text.replace('"../aerofoils/', f'"{DEFAULT_AIRCRAFT_FILE.parent.parent / "aerofoils"}/'))
+    path.write_text(text.replace('"../aerofoils/', f'"{DEFAULT_AIRCRAFT.parent.parent / "aerofoils"}/'))
     return path
 
 
 def test_default_case_file_loads():
-    config = load_aircraft()
+    config = load_aircraft(DEFAULT_AIRCRAFT)
     assert 1.3 <= config.wing.span_m <= 1.5
     weight = config.total_mass_kg * config.environment.gravity_m_s2
     assert config.propeller.max_thrust_n / weight == pytest.approx(1.5, rel=0.05)
@@ -82,7 +83,7 @@ def test_missing_aerofoil_file_is_named(tmp_path):
 
 @pytest.fixture(scope="module")
 def unpowered_aircraft():
-    return build_aircraft(aero="none", h=5e-3)
+    return build_aircraft(DEFAULT_AIRCRAFT, aero="none", h=5e-3)
 
 
 @pytest.mark.parametrize("columns, message", [
@@ -156,7 +157,7 @@ def test_schedule_csv_pchip_is_c1_with_consistent_rates(tmp_path):
 
 @pytest.fixture(scope="module")
 def quasistatic_aircraft():
-    ac = build_aircraft(aero="quasistatic", h=5e-3)
+    ac = build_aircraft(DEFAULT_AIRCRAFT, aero="quasistatic", h=5e-3)
     return ac, *sim.level_flight_start(ac, 15.0)
 
 
@@ -255,9 +256,9 @@ def test_chunk_cache_never_serves_another_aircraft():
     """The compiled-chunk cache is keyed by id(aircraft); ids are recycled once an aircraft is
     freed.  A stale entry left at the id of a new aircraft (planted here, as a recycled id
     would leave it) must not be served: the new aircraft gets its own rollout."""
-    first = build_aircraft(aero="none", h=5e-3, gravity=0.0)
+    first = build_aircraft(DEFAULT_AIRCRAFT, aero="none", h=5e-3, gravity=0.0)
     f_first = sim.chunk_function(first, 10)
-    second = build_aircraft(aero="none", h=1e-2, gravity=0.0)
+    second = build_aircraft(DEFAULT_AIRCRAFT, aero="none", h=1e-2, gravity=0.0)
     sim._CHUNK_CACHE[(id(second), 10, False, None)] = (first, f_first)
     f_second = sim.chunk_function(second, 10)
     assert f_second is not f_first

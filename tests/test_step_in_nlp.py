@@ -7,6 +7,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from gkflight.cases.paths import DEFAULT_AIRCRAFT
 from gkflight.dynamics.aircraft import CONTROLS, build_aircraft
 from gkflight.dynamics import simulate as sim
 
@@ -15,7 +16,7 @@ H_STEP, N_STEPS, PITCH_TARGET_DEG = 0.02, 20, 10.0
 
 @pytest.fixture(scope="module")
 def shooting_solution():
-    ac = build_aircraft(aero="quasistatic", h=H_STEP)
+    ac = build_aircraft(DEFAULT_AIRCRAFT, aero="quasistatic", h=H_STEP)
     x_start, trim = sim.level_flight_start(ac, 15.0)
     nx = ac.state_layout.size
     X = ca.MX.sym("X", nx, N_STEPS + 1)
@@ -71,7 +72,7 @@ def test_resimulated_trajectory_agrees_step_for_step(shooting_solution):
 def test_step_second_derivatives_are_finite_at_zero_rotation():
     """Exact-Hessian NLPs need NaN-free second derivatives of every step output at phi = 0
     (a steady state); |phi| in the health output had a NaN Hessian there."""
-    ac = build_aircraft(aero="none", h=H_STEP, gravity=0.0)
+    ac = build_aircraft(DEFAULT_AIRCRAFT, aero="none", h=H_STEP, gravity=0.0)
     c = CONTROLS.pack()
     x0 = ac.initial_state(position=(0.0, 0.0, -100.0), velocity=(5.0, 0.0, 0.0), control=c)
     X = ca.MX.sym("x", ac.state_layout.size)

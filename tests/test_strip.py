@@ -7,14 +7,17 @@ import numpy as np
 import pytest
 
 from gkflight.dynamics.aerofoil import coefficients, quasistatic_coefficients
+from gkflight.cases.paths import DEFAULT_AIRCRAFT
 from gkflight.dynamics.aircraft import CONTROLS, build_aircraft, build_strips, interval_flow, interval_loads
 from gkflight.dynamics.airframe import load_aircraft
+from gkflight.dynamics.airframe import JOINT_NAMES
+from gkflight.dynamics.multibody import wing_joints
 from gkflight.dynamics.strip import section_coefficients, section_flow, section_loads, wing_strips
 
 
 @pytest.fixture(scope="module")
 def config():
-    return load_aircraft()
+    return load_aircraft(DEFAULT_AIRCRAFT)
 
 
 @pytest.mark.parametrize("alpha_deg", [4.0, 12.0, 35.0, -20.0, 150.0])
@@ -29,7 +32,7 @@ def test_strip_lift_sum_equals_section_lift(config, alpha_deg):
     total_force = np.zeros(3)
     area = 0.0
     for side in (-1, 1):
-        strips = wing_strips(config.wing, side, "w")
+        strips = wing_strips(config.wing, side, "w", wing_index=0 if side < 0 else 1)
         for j in range(strips.count):
             t, n = ca.DM(strips.chord_axis[j]), ca.DM(strips.normal_axis[j])
             air = -v_body
@@ -90,7 +93,7 @@ def test_aircraft_strip_lift_sum_with_sideslip(config, alpha_deg, beta_deg):
 
 def test_geometric_alpha_at_every_strip():
     """Aircraft strip kinematics: straight wing and tail at incidence 0 see alpha = atan2(w, u)."""
-    aircraft = build_aircraft(aero="quasistatic")
+    aircraft = build_aircraft(DEFAULT_AIRCRAFT, aero="quasistatic")
     theta = np.zeros(12)
     for alpha_deg in (5.0, 40.0, -60.0):
         a = math.radians(alpha_deg)
@@ -139,7 +142,7 @@ def test_rotating_wing_kinematics_in_still_air():
     """Body fixed, still air, right wing flapping (dihedral rate) while pitching (incidence):
     strip on the hinge axis at distance rho from the hinge moves at rho * dihedral_rate normal
     to the span, so U = rho |Gamma_dot| and alpha = incidence - pi/2 (air from above)."""
-    aircraft = build_aircraft(aero="gk")
+    aircraft = build_aircraft(DEFAULT_AIRCRAFT, aero="gk")
     right = [i for i, n in enumerate(aircraft.strip_names) if n.startswith("right_wing")]
     strips = aircraft.strips[1]
     rho_i = np.abs(strips.quarter_chord_m[:, 1])
@@ -153,7 +156,7 @@ def test_rotating_wing_kinematics_in_still_air():
     # alpha-dot from the half-step difference (the quantity fed to the GK lag)
     errors = []
     for h in (2e-3, 1e-3):
-        stepped = build_aircraft(aero="gk", h=h)
+        stepped = build_aircraft(DEFAULT_AIRCRAFT, aero="gk", h=h)
         new_interval = stepped.new_interval
         t_k = 0.13
         nodes = [_control(t_k + j * h) for j in (-1, 0, 1)]
@@ -172,7 +175,7 @@ def test_rotating_wing_kinematics_in_still_air():
 def test_sweeping_wing_sees_reversed_flow():
     """Body fixed, still air, right wing sweeping aft at a constant rate: each strip moves
     trailing edge first at rho |sweep_dot|, so U = rho |sweep_dot| and |alpha| = 180 deg."""
-    aircraft = build_aircraft(aero="quasistatic")
+    aircraft = build_aircraft(DEFAULT_AIRCRAFT, aero="quasistatic")
     right = [i for i, n in enumerate(aircraft.strip_names) if n.startswith("right_wing")]
     rho_i = np.abs(aircraft.strips[1].quarter_chord_m[:, 1])
     sweep_rate = 1.5
@@ -197,7 +200,7 @@ def test_aerodynamic_power_includes_wing_rotation_rates():
     moment arms about O and the wing rotation rates used in the power and the torque."""
     from gkflight.dynamics import quaternion as quat
 
-    aircraft = build_aircraft(aero="quasistatic", h=2e-3)
+    aircraft = build_aircraft(DEFAULT_AIRCRAFT, aero="quasistatic", h=2e-3)
     config = aircraft.config
     assert config.wing.quarter_chord_x_m == 0.0
     rates = np.zeros(6)
@@ -215,10 +218,11 @@ def test_aerodynamic_power_includes_wing_rotation_rates():
     k = 0
     for strip_set in aircraft.strips:
         for j in range(strip_set.count):
-            if strip_set.component in ("left_wing", "right_wing"):
+            if strip_set.is_wing:
                 cm = float(quasistatic_coefficients(alpha[k], strip_set.aerofoil)[2])
                 moment = 0.5 * rho * strip_set.chord_m[j] ** 2 * strip_set.width_m[j] * cm * U[k] ** 2
-                relative += moment * rates[2 if strip_set.component == "left_wing" else 5]
+                incidence_rate = rates[wing_joints(strip_set.wing_index)][JOINT_NAMES.index("incidence")]
+                relative += moment * incidence_rate
             k += 1
     assert abs(relative) > 1e-3 * abs(rigid)  # the wing-rate term is far above the tolerance
     assert aero_power[0] == pytest.approx(rigid + relative, rel=1e-12, abs=1e-12)
@@ -227,7 +231,7 @@ def test_aerodynamic_power_includes_wing_rotation_rates():
 def test_control_surface_and_fin_sign_conventions():
     """Elevator trailing edge down (> 0) pitches nose down, rudder > 0 yaws nose left, and
     sideslip from starboard gives a restoring (nose-right) yaw moment from the fin."""
-    aircraft = build_aircraft(aero="quasistatic")
+    aircraft = build_aircraft(DEFAULT_AIRCRAFT, aero="quasistatic")
     v = [15.0, 0.0, 0.0]
 
     def loads(velocity, control):

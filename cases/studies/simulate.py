@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gkflight.cases.paths import PITCH_UP_SCHEDULE
+from gkflight.cases.paths import DEFAULT_AIRCRAFT, PITCH_UP_SCHEDULE
 from gkflight.cases.studies._output import prepare_output, save_figure, use_headless_backend, write_json
 
 COMMAND = "simulate"
@@ -60,7 +60,7 @@ def run_simulation(out_dir=None, aircraft_file=None, duration=3.0, schedule_file
     from gkflight.dynamics.aircraft import CONTROLS, build_aircraft
     from gkflight.dynamics.airframe import load_aircraft
 
-    config = load_aircraft(aircraft_file)
+    config = load_aircraft(DEFAULT_AIRCRAFT if aircraft_file is None else aircraft_file)
     aircraft = build_aircraft(config, aero=aero, h=h, gravity=gravity)
     schedule_path = Path(schedule_file) if schedule_file else DEFAULT_SCHEDULE
     columns = sim.read_schedule_columns(schedule_path)
