@@ -21,6 +21,7 @@ from gkflight.cases.paths import DEFAULT_AIRCRAFT
 from gkflight.dynamics import aircraft as aircraft_module
 from gkflight.dynamics import simulate as sim
 from gkflight.dynamics.aircraft import build_aircraft
+from gkflight.dynamics.schedule import ControlSchedule
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -29,7 +30,7 @@ def _fly(aircraft, duration=0.4):
     """Level flight at 15 m/s, then a left-dihedral, rudder and elevator input (asymmetric, stalls)."""
     x0, trim = sim.level_flight_start(aircraft, 15.0)
     elevator = math.degrees(trim[1])
-    schedule = sim.ControlSchedule.from_columns(
+    schedule = ControlSchedule.from_columns(
         {"time_s": [0.0, 0.05, 0.25, 0.4], "throttle": [trim[0]] * 4,
          "elevator_deg": [elevator, elevator, -28.0, -28.0], "rudder_deg": [0.0, 0.0, 12.0, 12.0],
          "incidence_deg": [0.0, 0.0, 30.0, 30.0], "dihedral_left_deg": [0.0, 0.0, 25.0, 25.0]},
@@ -37,8 +38,8 @@ def _fly(aircraft, duration=0.4):
     return x0, sim.simulate(aircraft, x0, schedule, duration)
 
 
-def test_reversed_strip_set_order_gives_the_same_flight(monkeypatch):
-    shipped = build_aircraft(DEFAULT_AIRCRAFT, aero="gk", h=2e-3)
+def test_reversed_strip_set_order_gives_the_same_flight(default_aircraft, monkeypatch):
+    shipped = default_aircraft("gk", 2e-3)
     x0_a, a = _fly(shipped)
     shipped_order = aircraft_module.build_strips
     monkeypatch.setattr(aircraft_module, "build_strips", lambda config: tuple(reversed(shipped_order(config))))
