@@ -151,6 +151,15 @@ R_SLICE = slice(0, 3)
 Q_SLICE = slice(3, 7)
 V_SLICE = slice(7, 10)
 W_SLICE = slice(10, 13)
+#: Newton unknowns w = [v_{k+1/2} (UNKNOWN_V), omega_{k+1/2} (UNKNOWN_OMEGA), extra unknowns z (UNKNOWN_Z)]
+UNKNOWN_V = slice(0, 3)
+UNKNOWN_OMEGA = slice(3, 6)
+UNKNOWN_Z = slice(6, None)
+#: Discrete momentum mu = [P (inertial linear, MOMENTUM_P), Pi (body angular, MOMENTUM_PI)]
+MOMENTUM_P = slice(0, 3)
+MOMENTUM_PI = slice(3, 6)
+#: Vector part of a quaternion (scalar first)
+QUATERNION_VECTOR = slice(1, 4)
 UNIT_QUATERNION_TOL = 1e-9
 
 
@@ -202,7 +211,7 @@ def build_discrete_lagrangian(lagrangian: ca.Function, h: float) -> DiscreteLagr
 
     def value_of(r_a_, q_a_, r_b_, f_):
         v_ = (r_b_ - r_a_) / h
-        omega_ = 2 * f_[1:4] / h
+        omega_ = 2 * f_[QUATERNION_VECTOR] / h
         q_b_ = quat.multiply(q_a_, f_)
         return h / 2 * (lagrangian(r_a_, q_a_, v_, omega_, theta_a)
                         + lagrangian(r_b_, q_b_, v_, omega_, theta_b))
@@ -300,7 +309,7 @@ def build_step_residual(dlag: DiscreteLagrangian, force: Optional[ForceCallback]
     w = ca.SX.sym("w", 6 + n_z)
     theta_prev, theta_k, theta_next = (thetas[i * n_theta:(i + 1) * n_theta] for i in range(3))
     r, q, v_prev, w_prev, r_prev, q_prev = _split_state(x, h)
-    v_new, w_new, z = w[0:3], w[3:6], w[6:]
+    v_new, w_new, z = w[UNKNOWN_V], w[UNKNOWN_OMEGA], w[UNKNOWN_Z]
     r_next = r + h * v_new
     q_next = quat.multiply(q, quat.increment(h * w_new / 2))
     previous = Interval(r_prev, q_prev, r, q, v_prev, w_prev, theta_prev, theta_k, u, z, h, False)
@@ -327,15 +336,15 @@ def build_step_residual(dlag: DiscreteLagrangian, force: Optional[ForceCallback]
                              ["x", "x_next", "thetas", "u", "z"], ["res"])
     f_new = quat.increment(h * x_next[W_SLICE] / 2)
     mismatch = quat.multiply(quat.conjugate(quat.multiply(q, f_new)), x_next[Q_SLICE])
-    defect = ca.vertcat(x_next[R_SLICE] - r - h * x_next[V_SLICE], mismatch[1:4])
+    defect = ca.vertcat(x_next[R_SLICE] - r - h * x_next[V_SLICE], mismatch[QUATERNION_VECTOR])
     kinematic_defect = ca.Function("kinematic_defect", [x, x_next], [defect],
                                    ["x", "x_next"], ["defect"])
     th_a = ca.SX.sym("theta_prev", n_theta)
     th_b = ca.SX.sym("theta_k", n_theta)
     mu = dlag.d2(r_prev, q_prev, v_prev, w_prev, th_a, th_b)
-    momentum = ca.Function("momentum", [x, th_a, th_b], [mu[0:3], mu[3:6]],
+    momentum = ca.Function("momentum", [x, th_a, th_b], [mu[MOMENTUM_P], mu[MOMENTUM_PI]],
                            ["x", "theta_prev", "theta_k"], ["P", "Pi"])
-    ang = ca.cross(r, mu[0:3]) + quat.rotate(q, mu[3:6])
+    ang = ca.cross(r, mu[MOMENTUM_P]) + quat.rotate(q, mu[MOMENTUM_PI])
     angular = ca.Function("angular_momentum_inertial", [x, th_a, th_b], [ang],
                           ["x", "theta_prev", "theta_k"], ["H"])
     return StepResidual(residual, next_state, constraint, kinematic_defect, momentum,
@@ -371,13 +380,13 @@ def build_step(residual: StepResidual, newton_tol: float = 1e-15, step_tol: floa
     res = residual.residual(w, x, thetas, u)
     # |phi|^2, not |phi|: the norm's second derivative is NaN at phi = 0, and a NaN in any output's
     # Hessian poisons exact-Hessian NLPs built on this step (trim at zero rotation rate).
-    phi_squared = ca.sumsqr(residual.h * w[3:6] / 2)
+    phi_squared = ca.sumsqr(residual.h * w[UNKNOWN_OMEGA] / 2)
     # max |residual|, made NaN when any residual is NaN/inf: fmax (hence mmax) drops NaNs, and
     # fast_newton returns its initial guess when the residual is NaN, so a NaN input would
     # otherwise give a finite, wrong step that looks converged.
     residual_max = ca.if_else(ca.sumsqr(res) < ca.inf, ca.mmax(ca.fabs(res)), float("nan"))
     health = ca.vertcat(residual_max, phi_squared)
-    function = ca.Function("step", [x, thetas, u], [x_next, w[6:], health],
+    function = ca.Function("step", [x, thetas, u], [x_next, w[UNKNOWN_Z], health],
                            ["x", "thetas", "u"], ["x_next", "z", "health"])
     return Step(function, residual, residual.h)
 

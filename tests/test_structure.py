@@ -6,10 +6,12 @@ packages do not reach into ``cases``.
   exactly as the shipped order does, strip by strip (matched by name).  Any code that took a
   wing's side or joints from its position in the strip list (rather than the set's stored
   ``wing_index``/``side``), or a p/alpha column from a fixed offset, fails this.
-* grep: ``dynamics/`` and ``identification/`` neither import ``gkflight.cases`` nor build
-  a path into ``cases/``; ``dynamics/aircraft.py`` has no literal index into a state,
-  control or Function output (``x[13 + i]``, ``c[3:9]``, ``out[2]``).
+* Source scans: ``dynamics/`` imports neither ``cases``, ``ocp`` nor ``identification``, and
+  ``identification/`` not ``cases`` (absolute or relative imports, parsed with ``ast``); neither
+  uses ``__file__`` (so neither builds a path into ``cases/``); ``dynamics/aircraft.py`` has no
+  literal index into a state, control or Function output (``x[13 + i]``, ``c[3:9]``, ``out[2]``).
 """
+import ast
 import math
 import re
 from pathlib import Path
@@ -62,20 +64,50 @@ def _python_files(package):
     return sorted((ROOT / package).rglob("*.py"))
 
 
-@pytest.mark.parametrize("package", ["dynamics", "identification"])
-def test_core_packages_do_not_reach_into_cases(package):
-    """No import of gkflight.cases (absolute or relative) and no path built into cases/."""
-    imports = re.compile(r"^\s*(from\s+(gkflight\.cases|\.\.?cases)\b|from\s+\.\.?\s+import\s+cases\b|"
-                         r"import\s+gkflight\.cases\b|from\s+gkflight\s+import\s+cases\b)", re.M)
-    path_into_cases = re.compile(r"""(/\s*|joinpath\(\s*|os\.path\.join\([^)]*)["']cases["']""")
+#: (package, packages it must not import): dynamics is the core, identification sits on it.
+LAYERS = [("dynamics", ("cases", "ocp", "identification")), ("identification", ("cases",))]
+
+
+def _imported_packages(tree):
+    """(line, first gkflight subpackage) of every import: absolute ``gkflight.x`` or relative ``..x``."""
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for alias in node.names:
+                parts = alias.name.split(".")
+                if parts[0] == "gkflight" and len(parts) > 1:
+                    yield node.lineno, parts[1]
+        elif isinstance(node, ast.ImportFrom):
+            parts = (node.module or "").split(".")
+            if node.level == 0 and parts[0] == "gkflight":
+                yield from ((node.lineno, name) for name in (parts[1:2] or [a.name for a in node.names]))
+            elif node.level >= 2:  # from ..x import y / from .. import x: a sibling package
+                yield from ((node.lineno, name) for name in (parts[:1] if parts[0] else [a.name for a in node.names]))
+
+
+@pytest.mark.parametrize("package, forbidden", LAYERS)
+def test_core_packages_do_not_reach_into_cases(package, forbidden):
+    """No import of a higher layer (gkflight.cases, ...; absolute or relative) and no path built
+    from ``__file__`` (the only way a package finds files beside it, e.g. in cases/)."""
     offenders = []
     for path in _python_files(package):
-        text = path.read_text()
-        for pattern in (imports, path_into_cases):
-            for match in pattern.finditer(text):
-                line = text.count("\n", 0, match.start()) + 1
-                offenders.append(f"{path.relative_to(ROOT)}:{line}: {match.group(0).strip()}")
-    assert not offenders, "core package reaches into cases/:\n" + "\n".join(offenders)
+        tree = ast.parse(path.read_text())
+        where = path.relative_to(ROOT)
+        offenders += [f"{where}:{line}: imports {name}" for line, name in _imported_packages(tree) if name in forbidden]
+        offenders += [f"{where}:{node.lineno}: uses __file__" for node in ast.walk(tree)
+                      if isinstance(node, ast.Name) and node.id == "__file__"]
+    assert not offenders, f"{package} reaches into a higher layer:\n" + "\n".join(offenders)
+
+
+@pytest.mark.parametrize("code, found", [("from gkflight.cases.paths import X", "cases"),
+                                         ("from gkflight import cases", "cases"),
+                                         ("import gkflight.ocp.nlp", "ocp"),
+                                         ("from ..cases import paths", "cases"),
+                                         ("from .. import ocp", "ocp"),
+                                         ("from . import quaternion", None),
+                                         ("from .aerofoil import p0", None)])
+def test_import_scan_sees_every_form(code, found):
+    names = [name for _, name in _imported_packages(ast.parse(code))]
+    assert names == ([found] if found else [])
 
 
 def _code_lines(path):
