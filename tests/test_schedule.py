@@ -7,14 +7,14 @@ import warnings
 import numpy as np
 import pytest
 
+from gkflight.cases.paths import DEFAULT_AIRCRAFT
 from gkflight.cases.cli import main
 from gkflight.cases.studies.simulate import run_simulation
 from gkflight.dynamics import simulate as sim
 from gkflight.dynamics.aircraft import ANGLE_NAMES, CONTROLS
-from gkflight.dynamics.airframe import DEFAULT_AIRCRAFT_FILE
 from gkflight.dynamics.schedule import ControlSchedule, cubic_hermite
 
-AEROFOILS = DEFAULT_AIRCRAFT_FILE.parent.parent / "aerofoils"
+AEROFOILS = DEFAULT_AIRCRAFT.parent.parent / "aerofoils"
 
 
 def _designed_controls(n=9, seed=3):
@@ -142,7 +142,7 @@ def test_designed_schedule_flies_through_the_cli_with_its_node_controls(tmp_path
     """save_csv -> gkflight simulate --schedule: at a step that divides the table spacing the
     flown controls at the table times are the table's (angles, hermite rates, surfaces)."""
     case = tmp_path / "case.toml"
-    case.write_text(DEFAULT_AIRCRAFT_FILE.read_text().replace("strips = 15", "strips = 4")
+    case.write_text(DEFAULT_AIRCRAFT.read_text().replace("strips = 15", "strips = 4")
                     .replace('"../aerofoils/', f'"{AEROFOILS}/'))
     h, spacing = 2e-3, 0.05
     t = spacing * np.arange(7)
@@ -172,7 +172,7 @@ def _narrow_section_case(tmp_path, valid):
     section["valid_alpha_deg"] = list(valid)
     section["name"] = "narrow-range-test"
     (tmp_path / "narrow.json").write_text(json.dumps(section))
-    text = DEFAULT_AIRCRAFT_FILE.read_text().replace("strips = 15", "strips = 4")
+    text = DEFAULT_AIRCRAFT.read_text().replace("strips = 15", "strips = 4")
     text = text.replace('"../aerofoils/naca0012_seed_delays.json"', f'"{tmp_path / "narrow.json"}"')
     case = tmp_path / "case.toml"
     case.write_text(text.replace('"../aerofoils/', f'"{AEROFOILS}/'))
