@@ -1,13 +1,14 @@
 """Wall time per pitching cycle of the OpenFOAM case, serial and parallel, at a mesh level.
 
 Run: ``python benchmarks/bench_cfd.py [--mesh medium] [--k 0.35] [--cycles 1] [--processes 1 2]``
-(needs OpenFOAM: ``apt-get install -y openfoam``).  Each run meshes and solves a fresh case
+(needs OpenFOAM: ``apt-get install -y openfoam``; ``--cycles`` may be a fraction of a cycle).  Each run meshes and solves a fresh case
 in a temporary folder from uniform flow; the time excludes meshing.  Prints cells, time steps
 per cycle, and seconds per cycle for each process count.
 """
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 import tempfile
 from pathlib import Path
@@ -17,6 +18,12 @@ import _checkout  # noqa: E402,F401  (gkflight.* -> this checkout)
 
 from gkflight.cases.cfd import TEMPLATE_DIR  # noqa: E402
 from gkflight.identification import openfoam  # noqa: E402
+
+
+def solver_cpu_time(log: Path) -> float:
+    """The last ``ExecutionTime = ... s`` of an OpenFOAM solver log (CPU seconds of the master)."""
+    times = re.findall(r"^ExecutionTime = ([0-9.eE+-]+) s", log.read_text(errors="replace"), re.MULTILINE)
+    return float(times[-1]) if times else float("nan")
 
 
 def main(argv=None) -> int:
@@ -36,8 +43,10 @@ def main(argv=None) -> int:
             result = openfoam.run_case(run, Path(folder) / "case", TEMPLATE_DIR, processes=processes,
                                        niceness=args.nice)
             steps = result.time_steps / args.cycles
+            cpu = solver_cpu_time(Path(folder) / "case" / "log.pimpleFoam")
             print(f"  {processes} process(es): {result.wall_time_s / args.cycles:.1f} s per cycle "
-                  f"({steps:.0f} time steps per cycle, {result.wall_time_s / result.time_steps * 1e3:.1f} ms per step)")
+                  f"({steps:.0f} time steps per cycle, {result.wall_time_s / result.time_steps * 1e3:.1f} ms per step; "
+                  f"solver CPU time of the master process {cpu / args.cycles:.1f} s per cycle)")
     return 0
 
 

@@ -82,12 +82,10 @@ class OpenFoam:
 
     @property
     def version(self) -> str:
-        for name in ("etc/bashrc",):
-            text = (self.project_dir / name).read_text(errors="replace") if (self.project_dir / name).exists() else ""
-            match = re.search(r"WM_PROJECT_VERSION=(\S+)", text)
-            if match:
-                return match.group(1)
-        return "unknown"
+        """WM_PROJECT_VERSION from ``etc/bashrc`` (e.g. v1912), or "unknown"."""
+        bashrc = self.project_dir / "etc" / "bashrc"
+        match = re.search(r"WM_PROJECT_VERSION=(\S+)", bashrc.read_text(errors="replace")) if bashrc.exists() else None
+        return match.group(1) if match else "unknown"
 
 
 def find_openfoam() -> OpenFoam:
@@ -109,7 +107,9 @@ def find_openfoam() -> OpenFoam:
     environment.update({"WM_PROJECT_DIR": str(project), "FOAM_SIGFPE": "true",
                         # Debian's Open MPI refuses root without these (containers run as root)
                         "OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
-                        "OMPI_MCA_btl_vader_single_copy_mechanism": "none"})
+                        "OMPI_MCA_btl_vader_single_copy_mechanism": "none",
+                        # waiting ranks yield the core (the machine may be shared or oversubscribed)
+                        "OMPI_MCA_mpi_yield_when_idle": "1"})
     return OpenFoam(project, bin_dir, environment)
 
 
@@ -456,8 +456,6 @@ class CfdRun:
                 raise ValueError(f"CfdRun.motion has chord {self.motion.chord:g} m and airspeed "
                                  f"{self.motion.airspeed:g} m/s, but the run has chord {self.chord:g} m and "
                                  f"U = Re nu / c = {self.airspeed:g} m/s (build it with pitching_run)")
-            if self.cycles < 1:
-                raise ValueError(f"CfdRun.cycles must be >= 1 for a pitching run, got {self.cycles!r}")
         elif not -30.0 <= self.alpha_deg <= 40.0:
             raise ValueError(f"CfdRun.alpha_deg must be in -30..40 deg for a steady run, got {self.alpha_deg!r}")
         if self.steady_iterations < 10 or self.min_steps_per_cycle < 20 or self.outer_correctors < 1:
