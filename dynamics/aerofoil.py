@@ -201,7 +201,7 @@ class AerofoilParameters:
     def load_json(cls, path) -> "AerofoilParameters":
         path = Path(path)
         try:
-            data = json.loads(path.read_text())
+            data = json.loads(path.read_text(encoding="utf-8-sig"))  # a UTF-8 byte-order mark is dropped
         except json.JSONDecodeError as error:
             raise ValueError(f"{path}: not valid JSON ({error})") from None
         return cls.from_dict(data, source=str(path))

@@ -141,7 +141,7 @@ def _read_text(path) -> tuple[str, list[str]]:
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such file")
-    text = path.read_text(errors="replace")
+    text = path.read_text(encoding="utf-8-sig", errors="replace")  # a UTF-8 byte-order mark is dropped
     if not text.strip():
         raise DataFormatError(f"{path}: empty file (no header, no data rows)")
     return str(path), text.splitlines()
@@ -198,7 +198,8 @@ def _check_degrees(table: _Table, column: str, check: bool = True) -> None:
         raise DataFormatError(
             f"{table.path}: column '{column}' (lines {table.line_of(0)}-{table.line_of(len(alpha) - 1)}): "
             f"all |values| <= {RADIAN_LIKE_LIMIT_DEG} deg (max {np.max(np.abs(alpha)):.4g}); this looks like "
-            f"radians, but degrees are expected (pass check_radians=False if it really is degrees)")
+            f"radians, but degrees are expected (if it really is degrees: --no-radians-check on the command "
+            f"line, check_radians=False in Python)")
 
 
 def _check_increasing(table: _Table, column: str, strict: bool = True) -> None:

@@ -14,6 +14,17 @@ Start: linear least squares of E, F on |alpha| <= 8 deg and of G, H on |alpha| >
 split sinusoids A sin(B |alpha - C| + D) = a sin(B x) + b cos(B x) by linear least squares on
 the deep-stall data for a grid of (B, C); a few deterministic starts differ in the kink C.
 
+Coverage and drag: the fit uses the polar's angles only and records their range as the
+parameters' ``valid_alpha_deg`` (a 0..180 deg polar gives (0, 180): outside it the model
+extrapolates; mirror a symmetric section's data explicitly to cover the circle).  Drag is
+non-negative for every p in [0, 1]: since c_d = p C_att,d + (1 - p) C_sep,d is linear in p,
+the fit requires C_att,d >= 0 and C_sep,d >= 0 (exact and, if smoothed, fitted model) on a
+grid of ``constraint_step_deg`` over the valid range and at the kink alpha = C.  This is
+sufficient, not a sampling: the attached branches are linear (the grid holds +-90 deg and the
+range ends); on each side of the kink the argument B |alpha - C| + D of the separated branch
+is monotone and moves by at most B h < pi between grid points, so sin cannot dip below 0
+between two points where it is >= 0.
+
 Direct identification of p (Fig. 3.3): p_j = (C_j - C_sep(alpha_j)) / (C_att(alpha_j) -
 C_sep(alpha_j)) where |C_att - C_sep| is large enough.
 """
@@ -26,7 +37,8 @@ import casadi as ca
 import numpy as np
 
 from gkflight.dynamics.aerofoil import (COEFFICIENT_NAMES, SHAPE_NAMES, AerofoilParameters, CoefficientShape, attached,
-                               p0, quasistatic_coefficients, separated, thin_symmetric_section, wrap_angle)
+                                        has_symbolic_entries, p0, quasistatic_coefficients, separated,
+                                        thin_symmetric_section, wrap_angle)
 from gkflight.identification.data import Polar
 from gkflight.ocp.nlp import NLPSolver, ipopt_options
 _PI = math.pi
@@ -56,12 +68,15 @@ class QuasistaticFit:
     message: str
     fit_smoothing_deg: float
     starts: tuple[dict, ...] = field(default_factory=tuple)
+    valid_alpha_deg: tuple[float, float] = (-180.0, 180.0)
+    min_drag_branch: dict[str, float] = field(default_factory=dict)
 
     def summary(self) -> dict:
         return {"success": self.success, "status": self.status, "iterations": self.iterations,
                 "message": self.message, "objective": self.objective, "coefficients": list(self.coefficients),
                 "rms": self.rms, "max_error": self.max_error, "rms_smoothed": self.rms_smoothed,
                 "fit_smoothing_deg": self.fit_smoothing_deg, "starts": list(self.starts),
+                "valid_alpha_deg": list(self.valid_alpha_deg), "min_drag_branch": self.min_drag_branch,
                 "parameters": self.parameters.to_dict()}
 
 
@@ -174,16 +189,71 @@ def build_problem(polar: Polar, base: AerofoilParameters, smoothing_deg: float, 
     return theta, ca.sumsqr(residual), residual
 
 
+def coverage_deg(polar: Polar) -> tuple[float, float]:
+    """The valid range (low, high) in degrees: the lowest and highest angle of the polar, but the
+    full circle when it holds +180 (= -180) deg and the gap across +-180 deg is no wider than
+    the widest gap between its other angles (mirrored data stop at -175 deg, say)."""
+    alpha_deg = np.degrees(polar.alpha)
+    if np.min(alpha_deg) < -180.0 - 1e-9 or np.max(alpha_deg) > 180.0 + 1e-9:
+        alpha_deg = np.degrees(wrap_angle(polar.alpha))
+    alpha_deg = np.unique(alpha_deg)
+    low, high = max(float(alpha_deg[0]), -180.0), min(float(alpha_deg[-1]), 180.0)
+    widest = float(np.max(np.diff(alpha_deg))) if alpha_deg.size > 1 else 0.0
+    if (np.isclose(high, 180.0) and low + 180.0 <= widest + 1e-9) or (
+            np.isclose(low, -180.0) and 180.0 - high <= widest + 1e-9):
+        low, high = -180.0, 180.0
+    return round(low, 9), round(high, 9)
+
+
+def drag_grid(valid_alpha_deg, step_deg: float = 1.0) -> np.ndarray:
+    """Grid (rad) over the valid range holding its ends and, inside it, -90, 0 and 90 deg."""
+    low, high = valid_alpha_deg
+    grid = np.arange(math.ceil(low / step_deg) * step_deg, high + 1e-9, step_deg)
+    grid = np.union1d(grid, [v for v in (-90.0, 0.0, 90.0) if low <= v <= high] + [low, high])
+    return np.radians(grid)
+
+
+def drag_branches(alpha, params: AerofoilParameters):
+    """{name: (angles, values)} of the drag branches whose sign the fit constrains at the
+    angles ``alpha`` (rad, in [-pi, pi], not wrapped: -pi stands for the limit alpha -> -pi+):
+    attached leading edge (|alpha| <= 90 deg), attached trailing edge (|alpha| >= 90 deg),
+    separated A sin(B |alpha - C| + D) exact, at its kink alpha = C (A sin D, where a grid
+    would miss the local minimum) and, with smoothing delta, with sqrt((alpha - C)^2 + delta^2).
+    Numeric or symbolic (CasADi) parameters."""
+    alpha = np.asarray(alpha, dtype=float)
+    shape = params.drag
+    symbolic = has_symbolic_entries(params)
+    op = ca if symbolic else np
+    wrap = ca.DM if symbolic else (lambda v: v)
+    leading = alpha[np.abs(alpha) <= _PI / 2 + 1e-12]
+    trailing = alpha[np.abs(alpha) >= _PI / 2 - 1e-12]
+    offset = wrap(alpha) - shape.C
+    branches = {"attached leading edge": (leading, shape.E * wrap(leading) + shape.F),
+                "attached trailing edge": (trailing, shape.G * wrap(trailing - np.sign(trailing) * _PI) + shape.H),
+                "separated": (alpha, shape.A * op.sin(shape.B * op.fabs(offset) + shape.D)),
+                "separated at its kink": (np.array([np.nan]), shape.A * op.sin(shape.D))}
+    delta = math.radians(params.smoothing_deg)
+    if delta > 0:
+        branches["separated, smoothed"] = (alpha, shape.A * op.sin(shape.B * op.sqrt(offset * offset + delta ** 2)
+                                                                   + shape.D))
+        branches["separated, smoothed, at its kink"] = (np.array([np.nan]), shape.A * op.sin(shape.B * delta + shape.D))
+    return branches
+
+
 def fit_quasistatic(polar: Polar, *, initial: AerofoilParameters | list | None = None,
                     base: AerofoilParameters | None = None, smoothing_deg: float = 1.0,
                     weights: dict | None = None, max_iter: int = 300, verbose: bool = False,
-                    name: str = "identified", description: str = "", progress=None) -> QuasistaticFit:
+                    name: str = "identified", description: str = "", progress=None,
+                    nonnegative_drag: bool = True, constraint_step_deg: float = 5.0) -> QuasistaticFit:
     """Fit A..H of each coefficient in ``polar`` and w_plus, w_minus (one shared p0).
 
     ``initial``: a start (or list of starts) instead of :func:`initial_guesses`.
     ``base`` supplies everything not fitted (t1, t2, p0 constants, absent coefficients).
     ``progress``: called with one line of text after each start (status, cost, iterations),
     independent of ``verbose`` (IPOPT's per-iteration output).
+    ``nonnegative_drag``: constrain both drag branches >= 0 on a grid of ``constraint_step_deg``
+    (< 45 deg: B <= 4) over the polar's range (module docstring); the range is the result's
+    ``valid_alpha_deg``.
     """
     base = base or thin_symmetric_section()
     names = tuple(polar.coefficients())
@@ -191,15 +261,39 @@ def fit_quasistatic(polar: Polar, *, initial: AerofoilParameters | list | None =
         raise ValueError(f"{polar.source}: {len(polar)} points are too few for {8 * len(names) + 2} parameters")
     starts = initial_guesses(polar, base) if initial is None else (
         list(initial) if isinstance(initial, (list, tuple)) else [initial])
+    if not 0 < constraint_step_deg < 180.0 / SHAPE_UPPER["B"]:
+        raise ValueError(f"constraint_step_deg must be in (0, {180.0 / SHAPE_UPPER['B']:g}) deg, got {constraint_step_deg}")
+    valid = coverage_deg(polar)
+    base = base.replace(valid_alpha_deg=valid)
     theta, objective, _ = build_problem(polar, base, smoothing_deg, weights)
-    solver = NLPSolver("quasistatic_fit", {"x": theta, "f": objective},
-                       options=ipopt_options(verbose=verbose, max_iter=max_iter))
+    options = ipopt_options(verbose=verbose, max_iter=max_iter)
+    free = NLPSolver("quasistatic_fit", {"x": theta, "f": objective}, options=options)
+    constrained = None
+    if nonnegative_drag:
+        grid = drag_grid(valid, constraint_step_deg)
+        branches = drag_branches(grid, unpack(theta, names, base.replace(smoothing_deg=smoothing_deg)))
+        constraint_names = [f"drag {branch} >= 0" + ("" if np.isnan(a) else f" at {a:.6g} deg")
+                            for branch, (angles, _) in branches.items() for a in np.degrees(angles)]
+        constrained = NLPSolver("quasistatic_fit_nonnegative_drag",
+                                {"x": theta, "f": objective,
+                                 "g": ca.vertcat(*[values for _, values in branches.values()])},
+                                options=options, constraint_names=constraint_names)
     lower, upper = _bounds(names)
     best = None
     records = []
     for number, start in enumerate(starts, start=1):
-        result = solver.solve(np.clip(pack(start, names), lower, upper), lbx=lower, ubx=upper)
-        records.append({"status": result.status, "objective": result.f, "iterations": result.iterations})
+        x0 = np.clip(pack(start, names), lower, upper)
+        result = free.solve(x0, lbx=lower, ubx=upper)
+        record = {"status": result.status, "objective": result.f, "iterations": result.iterations}
+        if constrained is not None:
+            # the constrained landscape has more local minima: solve it from the start and from
+            # the free optimum (either alone stopped up to 10x above the best on tested polars)
+            record = {"unconstrained_status": result.status, "unconstrained_objective": result.f}
+            candidates = [constrained.solve(x, lbx=lower, ubx=upper, lbg=0.0, ubg=np.inf) for x in (x0, result.x)]
+            result = max(candidates, key=lambda r: (r.success, -r.f))
+            record.update(status=result.status, objective=result.f,
+                          iterations=sum(r.iterations for r in candidates))
+        records.append(record)
         if progress is not None:
             progress(f"quasistatic fit: start {number}/{len(starts)}: {result.status}, cost {result.f:.6g}, "
                      f"{result.iterations} iterations, {result.time_s:.1f} s")
@@ -210,13 +304,16 @@ def fit_quasistatic(polar: Polar, *, initial: AerofoilParameters | list | None =
                                            description=description or f"quasistatic fit to {polar.source}")
     rms_smoothed, _ = error_statistics(params, polar)
     rms, max_error = error_statistics(params.replace(smoothing_deg=0.0), polar)
+    fine = drag_grid(valid, 0.05)
+    min_drag = {branch: float(np.min(values)) for branch, (_, values) in drag_branches(fine, params).items()
+                if "kink" not in branch}
     message = ("IPOPT: " + status if success else
-               f"quasistatic fit failed: IPOPT returned {status} after {iterations} iterations "
-               f"(best of {len(starts)} starts); parameters are not a converged fit")
+               f"quasistatic fit failed: {best.message} (best of {len(starts)} starts); parameters are not a "
+               f"converged fit")
     return QuasistaticFit(parameters=params, coefficients=names, rms=rms, max_error=max_error,
                           rms_smoothed=rms_smoothed, success=success, status=status, iterations=iterations,
                           objective=best.f, message=message, fit_smoothing_deg=smoothing_deg,
-                          starts=tuple(records))
+                          starts=tuple(records), valid_alpha_deg=valid, min_drag_branch=min_drag)
 
 
 # ----------------------------------------------------------------------------------------

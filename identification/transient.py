@@ -24,7 +24,8 @@ or the lift.  The section model is either a given :class:`AerofoilParameters` or
 :func:`fit_section_to_record`, re-identified from a quasi-steady record: the target
 coefficient itself as one GK coefficient (held in the ``lift`` slot of a section model),
 C = p (E a + F) + (1 - p) A sin(|a| + D), p0 with width w_plus (leading edge only: the
-records stay below 90 deg).
+records stay below 90 deg); its ``valid_alpha_deg`` is the range of alpha in the records it
+was fitted to.
 """
 from __future__ import annotations
 
@@ -144,6 +145,12 @@ def quasistatic_prediction(record: TimeHistory, model: SectionModel) -> np.ndarr
 # ----------------------------------------------------------------------------------------
 # re-identification of the section from a quasi-steady record
 # ----------------------------------------------------------------------------------------
+def record_coverage_deg(records) -> tuple[float, float]:
+    """(lowest, highest) alpha in degrees over ``records``: the range a section fitted to them covers."""
+    alpha_deg = np.degrees(np.concatenate([np.asarray(r.alpha, dtype=float) for r in records]))
+    return round(float(np.min(alpha_deg)), 9), round(float(np.max(alpha_deg)), 9)
+
+
 def fit_section_to_record(record: TimeHistory, target: str = "normal", base: AerofoilParameters | None = None,
                           verbose: bool = False, max_iter: int = 200) -> SectionModel:
     """Quasistatic fit of C = p0 (E a + F) + (1 - p0) A sin(|a| + D), w_plus free, by IPOPT."""
@@ -173,6 +180,7 @@ def fit_section_to_record(record: TimeHistory, target: str = "normal", base: Aer
     A, D, E, F, w_plus = (float(v) for v in result.x)
     lift = CoefficientShape(A, 1.0, 0.0, D, E, F, 0.0, 0.0)
     return SectionModel(base.replace(lift=lift, w_plus=w_plus, name=f"{target}-force section",
+                                     valid_alpha_deg=record_coverage_deg([record]),
                                      description=f"{target} force re-identified from {record.source}"),
                         target, direct=True, description=f"re-identified from {record.name}")
 
@@ -292,7 +300,8 @@ def fit_delays(records, model: SectionModel, *, validation=(), initial=(1.0, 3.0
     x_opt = result.x
     t1, t2 = float(x_opt[0]), float(x_opt[1])
     fitted = model if not joint else SectionModel(
-        _with_shape(model, [float(v) for v in x_opt[2:]]), model.target, True,
+        _with_shape(model, [float(v) for v in x_opt[2:]]).replace(valid_alpha_deg=record_coverage_deg(records)),
+        model.target, True,
         (model.description + "; shape refitted jointly with t1, t2").strip("; "))
     jacobian = ca.Function("jacobian", [x], [residual, ca.jacobian(residual, x)])
     r, J = (np.array(v) for v in jacobian(x_opt))

@@ -1,12 +1,15 @@
 """End-to-end CLI runs of the identification studies (shipped defaults)."""
 import json
 
+import numpy as np
+
 from gkflight.cases.cli import main
 from gkflight.dynamics.aerofoil import AerofoilParameters
 
 
 def test_identify_cli(tmp_path):
-    assert main(["identify", "--out", str(tmp_path), "--quiet"]) == 0
+    """The seed's fit (--unconstrained-drag) meets the original accuracy bounds."""
+    assert main(["identify", "--out", str(tmp_path), "--quiet", "--unconstrained-drag"]) == 0
     for name in ("aerofoil.json", "summary.json", "quasistatic_fit.png", "direct_p.png", "polar_fit.csv"):
         assert (tmp_path / name).is_file(), name
     summary = json.loads((tmp_path / "summary.json").read_text())
@@ -14,6 +17,25 @@ def test_identify_cli(tmp_path):
     assert summary["success"] and summary["rms"]["lift"] <= 0.07 and summary["rms"]["moment"] <= 0.05
     params = AerofoilParameters.load_json(tmp_path / "aerofoil.json")
     assert params == AerofoilParameters.from_dict(summary["parameters"])
+    assert summary["nonnegative_drag"] is False
+
+
+def test_identify_cli_half_polar_records_its_range(tmp_path, capsys):
+    """Issue 8 item 2: a 0..180 deg polar without --mirror was fitted and written as if it covered
+    the circle (c_d(-30 deg) = -1.5, c_l(-30 deg) = +0.78); now the file says what it covers."""
+    half = "cases/data/quasistatic/naca0012_sheldahl_klimas_re360000.csv"
+    assert main(["identify", "--out", str(tmp_path / "half"), "--quiet", "--polar", half]) == 0
+    warning = capsys.readouterr().err
+    assert "warning: the data cover 0..180 deg only" in warning and "--mirror" in warning
+    params = AerofoilParameters.load_json(tmp_path / "half" / "aerofoil.json")
+    assert params.valid_alpha_deg == (0.0, 180.0) and not params.covers(np.radians(-30.0))
+    summary = json.loads((tmp_path / "half" / "summary.json").read_text())
+    assert summary["valid_alpha_deg"] == [0.0, 180.0] and summary["nonnegative_drag"] is True
+    assert min(summary["min_drag_branch"].values()) >= -1e-7
+    assert main(["identify", "--out", str(tmp_path / "full"), "--quiet", "--polar", half, "--mirror"]) == 0
+    assert "warning" not in capsys.readouterr().err
+    full = AerofoilParameters.load_json(tmp_path / "full" / "aerofoil.json")
+    assert full.valid_alpha_deg == (-180.0, 180.0) and full.covers(np.radians(-30.0))
 
 
 def test_identify_transient_cli(tmp_path):

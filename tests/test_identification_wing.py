@@ -6,7 +6,7 @@ import pytest
 
 from gkflight.cases import paths
 from gkflight.cases.wing_aerofoil import POLAR, regenerate_wing_aerofoils
-from gkflight.dynamics.aerofoil import AerofoilParameters
+from gkflight.dynamics.aerofoil import AerofoilParameters, coefficients
 from gkflight.identification.data import read_polar_csv
 from gkflight.identification.quasistatic import error_statistics
 
@@ -27,7 +27,22 @@ def test_both_parameter_sets_share_the_identified_shape():
 def test_shipped_section_meets_the_critzos_accuracy(smoothing_deg):
     params = IDENTIFIED if smoothing_deg is None else IDENTIFIED.replace(smoothing_deg=smoothing_deg)
     rms, _ = error_statistics(params, read_polar_csv(POLAR))
-    assert rms["lift"] <= 0.07 and rms["drag"] <= 0.05 and rms["moment"] <= 0.05, rms
+    # drag constrained >= 0 for every p (issue 8 item 2): 0.041 -> 0.167 in drag, 0.049 -> 0.091 in
+    # lift (docs/identification.md); the unconstrained fit's bounds are tested in
+    # test_identification_quasistatic.py
+    assert rms["lift"] <= 0.10 and rms["drag"] <= 0.18 and rms["moment"] <= 0.05, rms
+
+
+@pytest.mark.parametrize("params", [IDENTIFIED, SEED_DELAYS], ids=["naca0012", "naca0012_seed_delays"])
+def test_shipped_sections_have_nonnegative_drag_for_every_p(params):
+    """c_d of the shipped sections was -0.048 at -169 deg (quasistatic), the separated branch
+    -0.49 near 0 deg, the attached -0.14 at 19..90 deg; now >= 0 for every p in [0, 1]."""
+    alpha = np.radians(np.linspace(-180.0, 180.0, 36001))
+    for smoothing in (params.smoothing_deg, 0.0):
+        section = params.replace(smoothing_deg=smoothing)
+        cd = [coefficients(alpha, p, section)[1] for p in np.linspace(0.0, 1.0, 11)]
+        assert np.min(cd) >= -1e-7, smoothing
+    assert params.valid_alpha_deg == (-180.0, 180.0)
 
 
 def test_regeneration_reproduces_the_shipped_files(tmp_path):

@@ -22,6 +22,9 @@ from gkflight.identification.data import Polar, read_polar
 from gkflight.identification.quasistatic import QuasistaticFit, direct_p, fit_quasistatic
 
 COMMAND = "identify"
+#: With ``--quiet`` the per-start progress lines are still printed for polars of at least
+#: this many points (a fit of that size takes long enough that silence looks like a hang).
+LARGE_POLAR_POINTS = 1000
 HELP = "identify quasistatic GK parameters (A..H, w_plus, w_minus) from polar files"
 DEFAULT_POLARS = (CRITZOS_POLAR,)
 SYMBOLS = {"lift": "c_l", "drag": "c_d", "moment": "c_m"}
@@ -68,6 +71,10 @@ def plot_quasistatic_fit(polar: Polar, fit: QuasistaticFit):
         ax.set_ylim(data.min() - 0.25 * span, data.max() + 0.25 * span)
         ax.set_ylabel(SYMBOLS[name])
         ax.grid(alpha=0.3)
+        low, high = fit.valid_alpha_deg
+        for start, end in ((-180.0, low), (high, 180.0)):
+            if end > start:  # no data: the model extrapolates there
+                ax.axvspan(start, end, color="0.85", zorder=0, label="outside valid_alpha_deg" if start < low else None)
     axes[0].legend(loc="best", fontsize=8)
     axes[-1].set_xlabel("alpha (deg)")
     axes[-1].set_xticks(np.arange(-180, 181, 45))
@@ -99,21 +106,30 @@ def plot_direct_p(polar: Polar, fit: QuasistaticFit):
 
 def identify(polar_files=DEFAULT_POLARS, out_dir="identify_out", *, mirror_symmetric: bool = False,
              smoothing_deg: float = 1.0, max_iter: int = 300, verbose: bool = True, name: str | None = None,
-             figures: bool = True, clip_p0: bool = False) -> IdentifyResult:
+             figures: bool = True, clip_p0: bool = False, nonnegative_drag: bool = True,
+             check_radians: bool = True, progress=None, progress_min_points: int = 0) -> IdentifyResult:
     """Fit the quasistatic model to ``polar_files`` and write the outputs into ``out_dir``.
 
     ``clip_p0`` fits the model with p0 clipped to [0, 1] (no step at +-90 deg, see docs/model.md).
+    The parameters' ``valid_alpha_deg`` is the data's angle range (``mirror_symmetric``
+    completes 0..180 deg data of a symmetric section to the circle); ``nonnegative_drag``
+    constrains both drag branches >= 0 over it; ``progress`` gets one line per start if the
+    polar has at least ``progress_min_points`` points.
     If IPOPT fails (``result.fit.success`` False, ``result.fit.message`` names the status),
     ``aerofoil.json`` is not written; ``summary.json`` and the figures are, for diagnosis.
     """
     polar_files = [Path(f) for f in polar_files]
-    polar = combine_polars(read_polar(f, mirror_symmetric=mirror_symmetric) for f in polar_files)
+    polar = combine_polars(read_polar(f, mirror_symmetric=mirror_symmetric, check_radians=check_radians)
+                           for f in polar_files)
     fit = fit_quasistatic(polar, base=thin_symmetric_section().replace(clip_p0=clip_p0),
                           smoothing_deg=smoothing_deg, max_iter=max_iter, verbose=verbose,
-                          name=name or polar_files[0].stem,
+                          name=name or polar_files[0].stem, nonnegative_drag=nonnegative_drag,
+                          progress=progress if len(polar) >= progress_min_points else None,
                           description=f"quasistatic GK fit to {', '.join(f.name for f in polar_files)}")
     out = prepare_output(out_dir)
-    files = {"summary": write_json(out / "summary.json", {"polars": [str(f) for f in polar_files], **fit.summary()})}
+    files = {"summary": write_json(out / "summary.json", {"polars": [str(f) for f in polar_files],
+                                                          "mirrored": polar.mirrored,
+                                                          "nonnegative_drag": nonnegative_drag, **fit.summary()})}
     # after an IPOPT failure the (unconverged) parameters are in summary.json only
     write_parameters_if_converged(fit, out, files)
     model = dict(zip(COEFFICIENT_NAMES, quasistatic_coefficients(polar.alpha, fit.parameters.replace(smoothing_deg=0))))
@@ -139,12 +155,28 @@ def add_arguments(parser) -> None:
     parser.add_argument("--max-iter", type=int, default=300, help="IPOPT iteration limit per start")
     parser.add_argument("--clip-p0", action="store_true",
                         help="clip p0 to [0, 1] (as the shipped wing section does); default: the seed's unclipped p0")
+    parser.add_argument("--unconstrained-drag", action="store_true",
+                        help="drop the constraint drag branches >= 0 (the seed's fit: lower rms, but c_d < 0 for "
+                             "some p in [0, 1])")
+    parser.add_argument("--no-radians-check", action="store_true",
+                        help="accept a degree column whose values all lie within +-3.2 (otherwise taken for radians)")
+
+
+def _print_progress(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
 
 
 def run(args) -> int:
     result = identify(args.polar, args.out, mirror_symmetric=args.mirror, smoothing_deg=args.smoothing_deg,
-                      max_iter=args.max_iter, verbose=not args.quiet, clip_p0=args.clip_p0)
+                      max_iter=args.max_iter, verbose=not args.quiet, clip_p0=args.clip_p0,
+                      nonnegative_drag=not args.unconstrained_drag, check_radians=not args.no_radians_check,
+                      progress=_print_progress, progress_min_points=LARGE_POLAR_POINTS if args.quiet else 0)
     fit = result.fit
+    low, high = fit.valid_alpha_deg
+    if (low, high) != (-180.0, 180.0):
+        print(f"gkflight identify: warning: the data cover {low:g}..{high:g} deg only; aerofoil.json records "
+              f"valid_alpha_deg = [{low:g}, {high:g}] (outside it the model extrapolates"
+              + ("; for 0..180 deg data of a symmetric section use --mirror)" if low >= 0 else ")"), file=sys.stderr)
     if not fit.success:
         print(f"gkflight identify: error: {fit.message} (no aerofoil.json written; see {args.out}/summary.json)",
               file=sys.stderr)
