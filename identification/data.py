@@ -20,6 +20,7 @@ Every reader raises :class:`DataFormatError` (a ValueError) naming the file, lin
 from __future__ import annotations
 
 import csv
+import json
 import math
 import re
 from dataclasses import dataclass, field, replace
@@ -211,6 +212,48 @@ def _check_increasing(table: _Table, column: str, strict: bool = True) -> None:
         raise DataFormatError(
             f"{table.path}: line {table.line_of(row)}, column '{column}': not increasing "
             f"({values[row - 1]:.6g} then {values[row]:.6g})")
+
+
+#: A periodic record may leave at most this many nominal spacings 2 pi / N between printed phases.
+MAX_PHASE_GAP_SPACINGS = 2.5
+#: Printed phases may differ from the uniform 2 pi n / N by this fraction of a spacing plus
+#: PHASE_PRINT_TOLERANCE_RAD (the Glasgow files print 2 decimals: +-0.005 rad).
+MAX_PHASE_OFFSET_SPACINGS = 0.5
+PHASE_PRINT_TOLERANCE_RAD = 0.006
+
+
+def _check_one_uniform_cycle(table: _Table, column: str) -> None:
+    """A periodic record is taken as N uniform samples of one cycle, t_n = n / (N f): check the
+    printed phase against that (monotone is checked before): it starts within one spacing of 0,
+    ends within one spacing of 2 pi, leaves no gap wider than a few spacings, and every sample
+    lies where uniform spacing puts it."""
+    phase = table.columns[column]
+    n = len(phase)
+    spacing = 2 * math.pi / n
+    rounding = PHASE_PRINT_TOLERANCE_RAD
+    if phase[-1] - phase[0] >= 2 * math.pi:
+        raise DataFormatError(f"{table.path}: line {table.line_of(n - 1)}, column '{column}': spans more than one "
+                              f"cycle ({phase[0]:.6g} to {phase[-1]:.6g} rad)")
+    if phase[0] > spacing + rounding or phase[-1] < 2 * math.pi - 2 * spacing - rounding:
+        row = 0 if phase[0] > spacing + rounding else n - 1
+        raise DataFormatError(
+            f"{table.path}: line {table.line_of(row)}, column '{column}': {n} samples cover {phase[0]:.4g} to "
+            f"{phase[-1]:.4g} rad, not one cycle 0 to 2 pi (uniform spacing 2 pi / {n} = {spacing:.4g} rad "
+            f"is assumed); a short or truncated record")
+    gaps = np.diff(phase)
+    widest = int(np.argmax(gaps))
+    if gaps[widest] > MAX_PHASE_GAP_SPACINGS * spacing + rounding:
+        raise DataFormatError(
+            f"{table.path}: line {table.line_of(widest + 1)}, column '{column}': gap of {gaps[widest]:.4g} rad "
+            f"after {phase[widest]:.4g} rad, {gaps[widest] / spacing:.1f} nominal spacings (2 pi / {n}); "
+            f"samples are missing, so uniform spacing would misplace them")
+    offset = np.abs(phase - (phase[0] + spacing * np.arange(n)))
+    worst = int(np.argmax(offset))
+    if offset[worst] > MAX_PHASE_OFFSET_SPACINGS * spacing + rounding:
+        raise DataFormatError(
+            f"{table.path}: line {table.line_of(worst)}, column '{column}': printed phase {phase[worst]:.4g} rad, "
+            f"but uniform spacing puts sample {worst + 1} of {n} at {phase[0] + spacing * worst:.4g} rad; the "
+            f"samples are not uniform in phase")
 
 
 # ----------------------------------------------------------------------------------------
@@ -420,8 +463,8 @@ def read_time_history_csv(path, *, semichord: float, airspeed: float, frequency_
         raise DataFormatError(f"{table.path}: line {table.line_of(0) - 1} (header): missing column 'time_s' "
                               f"or 'phase_rad'; found {list(col)}")
     _check_increasing(table, time_column)
-    if time_column == "phase_rad" and col["phase_rad"][-1] - col["phase_rad"][0] >= 2 * math.pi:
-        raise DataFormatError(f"{table.path}: column 'phase_rad' spans more than one cycle")
+    if time_column == "phase_rad":
+        _check_one_uniform_cycle(table, "phase_rad")
     if "cl" not in col and not ("cn" in col and "ct" in col):
         raise DataFormatError(f"{table.path}: line {table.line_of(0) - 1} (header): missing column 'cl' "
                               f"or columns 'cn' and 'ct'; found {list(col)}")
@@ -533,14 +576,176 @@ def read_glasgow_run(path, index_path=None) -> TimeHistory:
     return record
 
 
-def read_record(path, *, glasgow_index=None, **options) -> TimeHistory:
-    """A time history by file: Glasgow run CSVs (``glasgow_*``) via the run index (beside the
-    file, else ``glasgow_index``), other CSVs with ``options`` (semichord, airspeed,
-    frequency_hz), OpenFOAM ``.dat`` with alpha_deg."""
+# ----------------------------------------------------------------------------------------
+# sidecar metadata of a generic time history: run.csv -> run.meta.json
+# ----------------------------------------------------------------------------------------
+RECORD_METADATA_KEYS = ("semichord_m", "airspeed_m_s", "reynolds", "section", "motion", "source")
+MOTION_KEYS = ("kind", "alpha_mean_deg", "alpha_amplitude_deg", "reduced_frequency")
+
+
+@dataclass(frozen=True)
+class RecordMetadata:
+    """What a force history needs besides its columns (sidecar ``run.meta.json`` of ``run.csv``).
+
+    ``motion``: None or {"kind": "sinusoid", "alpha_mean_deg", "alpha_amplitude_deg",
+    "reduced_frequency"}: alpha = mean + amplitude sin(omega t), k = omega b / U.
+    Missing entries are None (or ""); :func:`read_record` lets options fill them.
+    """
+
+    semichord_m: float | None = None
+    airspeed_m_s: float | None = None
+    reynolds: float | None = None
+    section: str = ""
+    motion: dict | None = None
+    source: str = ""
+    path: str = ""
+
+    @property
+    def frequency_hz(self) -> float | None:
+        """f = k U / (2 pi b) of the motion, when motion, semichord and airspeed are known."""
+        if self.motion is None or self.semichord_m is None or self.airspeed_m_s is None:
+            return None
+        return self.motion["reduced_frequency"] * self.airspeed_m_s / (2 * math.pi * self.semichord_m)
+
+    def to_dict(self) -> dict:
+        return {key: getattr(self, key) for key in RECORD_METADATA_KEYS}
+
+
+def record_metadata_path(record_path) -> Path:
+    """The sidecar of ``run.csv`` (or ``run.dat``): ``run.meta.json`` beside it."""
+    record_path = Path(record_path)
+    return record_path.with_name(record_path.stem + ".meta.json")
+
+
+def _metadata_number(value, where: str, key: str, positive: bool = True) -> float | None:
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or (
+            positive and value <= 0):
+        raise DataFormatError(f"{where}: field '{key}' must be a {'positive ' if positive else ''}finite number"
+                              f"{' or null' if key == 'reynolds' else ''}, got {value!r}")
+    return float(value)
+
+
+def _metadata_motion(motion, where: str) -> dict | None:
+    if motion is None:
+        return None
+    if hasattr(motion, "alpha_mean_deg") and not isinstance(motion, dict):  # a PitchingMotion
+        motion = {"kind": "sinusoid", "alpha_mean_deg": motion.alpha_mean_deg,
+                  "alpha_amplitude_deg": motion.alpha_amplitude_deg, "reduced_frequency": motion.reduced_frequency}
+    if not isinstance(motion, dict):
+        raise DataFormatError(f"{where}: field 'motion' must be an object {list(MOTION_KEYS)} or null, got {motion!r}")
+    unknown = sorted(set(motion) - set(MOTION_KEYS))
+    missing = [key for key in MOTION_KEYS if key not in motion]
+    if unknown or missing:
+        raise DataFormatError(f"{where}: field 'motion': unknown key(s) {unknown}, missing key(s) {missing}; "
+                              f"expected {list(MOTION_KEYS)}")
+    if motion["kind"] != "sinusoid":
+        raise DataFormatError(f"{where}: field 'motion.kind' must be 'sinusoid', got {motion['kind']!r}")
+    return {"kind": "sinusoid",
+            "alpha_mean_deg": _metadata_number(motion["alpha_mean_deg"], where, "motion.alpha_mean_deg", False),
+            "alpha_amplitude_deg": _metadata_number(motion["alpha_amplitude_deg"], where, "motion.alpha_amplitude_deg",
+                                                    False),
+            "reduced_frequency": _metadata_number(motion["reduced_frequency"], where, "motion.reduced_frequency")}
+
+
+def _metadata_text(value, where: str, key: str) -> str:
+    if value is None:
+        return ""
+    if not isinstance(value, str):
+        raise DataFormatError(f"{where}: field '{key}' must be a string, got {value!r}")
+    return value
+
+
+def _record_metadata(data: dict, where: str) -> RecordMetadata:
+    if not isinstance(data, dict):
+        raise DataFormatError(f"{where}: expected a JSON object with keys {list(RECORD_METADATA_KEYS)}")
+    unknown = sorted(set(data) - set(RECORD_METADATA_KEYS))
+    if unknown:
+        raise DataFormatError(f"{where}: unknown field(s) {unknown}; known: {list(RECORD_METADATA_KEYS)}")
+    return RecordMetadata(semichord_m=_metadata_number(data.get("semichord_m"), where, "semichord_m"),
+                          airspeed_m_s=_metadata_number(data.get("airspeed_m_s"), where, "airspeed_m_s"),
+                          reynolds=_metadata_number(data.get("reynolds"), where, "reynolds"),
+                          section=_metadata_text(data.get("section"), where, "section"),
+                          motion=_metadata_motion(data.get("motion"), where),
+                          source=_metadata_text(data.get("source"), where, "source"), path=where)
+
+
+def write_record_metadata(record_path, *, semichord_m: float, airspeed_m_s: float, reynolds: float | None = None,
+                          section: str = "", motion=None, source: str = "") -> Path:
+    """Write the sidecar ``run.meta.json`` of the record ``run.csv`` (checked as it is read back;
+    ``motion`` a dict or a :class:`gkflight.dynamics.pitching.PitchingMotion`); returns its path."""
+    path = record_metadata_path(record_path)
+    metadata = _record_metadata({"semichord_m": semichord_m, "airspeed_m_s": airspeed_m_s, "reynolds": reynolds,
+                                 "section": section, "motion": _metadata_motion(motion, str(path)),
+                                 "source": source}, str(path))
+    if metadata.semichord_m is None or metadata.airspeed_m_s is None:
+        raise DataFormatError(f"{path}: semichord_m and airspeed_m_s are required")
+    temporary = path.with_name(path.name + ".tmp")
+    temporary.write_text(json.dumps(metadata.to_dict(), indent=2) + "\n")
+    temporary.replace(path)  # never a half-written sidecar
+    return path
+
+
+def read_record_metadata(path) -> RecordMetadata:
+    """Read and check a sidecar (``DataFormatError`` naming the file, and the line for bad JSON)."""
+    path, lines = _read_text(path)
+    try:
+        data = json.loads("\n".join(lines))
+    except json.JSONDecodeError as error:
+        raise DataFormatError(f"{path}: line {error.lineno}, column {error.colno}: not valid JSON ({error.msg})") from None
+    return _record_metadata(data, path)
+
+
+def read_record(path, *, semichord: float | None = None, airspeed: float | None = None,
+                frequency_hz: float | None = None, alpha_deg=None, glasgow_index=None,
+                check_radians: bool = True) -> TimeHistory:
+    """A time history by file.
+
+    * Glasgow run CSVs (``glasgow_*.csv`` without a sidecar): metadata from the run index
+      beside the file, else ``glasgow_index``; the other options do not apply.
+    * Other CSVs (:func:`read_time_history_csv`) and OpenFOAM ``.dat``
+      (:func:`read_openfoam_force_coefficients`): semichord, airspeed, Reynolds number and
+      motion from the sidecar ``run.meta.json`` (:func:`read_record_metadata`), each overridden
+      by the option given here; frequency_hz from the option or the sidecar's motion.  A
+      ``.dat`` file holds no angle: ``alpha_deg`` or the sidecar's sinusoid gives it.
+    A ``DataFormatError`` names the record and its sidecar when neither gives what is needed.
+    """
     path = Path(path)
-    if path.suffix.lower() == ".csv" and path.stem.lower().startswith("glasgow") and not options:
+    sidecar = record_metadata_path(path)
+    if path.suffix.lower() == ".csv" and path.stem.lower().startswith("glasgow") and not sidecar.is_file():
         local = path.parent / GLASGOW_INDEX_NAME
         return read_glasgow_run(path, None if local.is_file() or glasgow_index is None else glasgow_index)
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such file")
+    meta = read_record_metadata(sidecar) if sidecar.is_file() else RecordMetadata()
+    semichord = meta.semichord_m if semichord is None else semichord
+    airspeed = meta.airspeed_m_s if airspeed is None else airspeed
+    missing = [name for name, value, option in (("semichord_m", semichord, "--semichord-m"),
+                                                ("airspeed_m_s", airspeed, "--airspeed-m-s")) if value is None]
+    if missing:
+        where = f"its sidecar {sidecar} has no {' or '.join(missing)}" if sidecar.is_file() else f"no sidecar {sidecar}"
+        options = " and ".join({"semichord_m": "--semichord-m", "airspeed_m_s": "--airspeed-m-s"}[m] for m in missing)
+        raise DataFormatError(f"{path}: a generic time history needs {' and '.join(missing)}: {where}, and no "
+                              f"{options} given (write the sidecar with "
+                              f"gkflight.identification.data.write_record_metadata)")
+    resolved = replace(meta, semichord_m=float(semichord), airspeed_m_s=float(airspeed))
+    if frequency_hz is None:
+        frequency_hz = resolved.frequency_hz
+    details = {"reynolds": meta.reynolds,
+               "description": "; ".join(t for t in (meta.section, meta.source) if t)}
     if path.suffix.lower() == ".csv":
-        return read_time_history_csv(path, **options)
-    return read_openfoam_force_coefficients(path, **options)
+        return read_time_history_csv(path, semichord=resolved.semichord_m, airspeed=resolved.airspeed_m_s,
+                                     frequency_hz=frequency_hz, check_radians=check_radians, **details)
+    if alpha_deg is None:
+        if meta.motion is None:
+            raise DataFormatError(f"{path}: an OpenFOAM force file holds no angle: give alpha_deg or a sinusoid "
+                                  f"'motion' in the sidecar {sidecar}")
+        motion = meta.motion
+        omega = 2 * math.pi * frequency_hz
+
+        def alpha_deg(time):  # alpha = mean + amplitude sin(omega t), as PitchingMotion
+            return motion["alpha_mean_deg"] + motion["alpha_amplitude_deg"] * np.sin(omega * np.asarray(time))
+    return read_openfoam_force_coefficients(path, alpha_deg=alpha_deg, semichord=resolved.semichord_m,
+                                            airspeed=resolved.airspeed_m_s, frequency_hz=frequency_hz,
+                                            check_radians=check_radians, **details)

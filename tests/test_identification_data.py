@@ -279,3 +279,51 @@ def test_unknown_glasgow_run_and_bad_metadata(tmp_path):
     with pytest.raises(ValueError, match="semichord and airspeed must be > 0"):
         read_time_history_csv(write(tmp_path, "t.csv", "time_s,alpha_deg,cl\n0,5,0.5\n0.1,6,0.6\n0.2,7,0.7\n"),
                               semichord=0.1, airspeed=-10.0)
+
+
+# ----------------------------------------------------------------------------------------
+# issue 8 item 3: short or gappy periodic records are refused, not fitted as a full cycle
+# ----------------------------------------------------------------------------------------
+def _glasgow_copy(tmp_path, keep):
+    """Glasgow run 11012332 with only the data rows ``keep`` (0-based) kept."""
+    lines = open(f"{DATA}/transient/glasgow_naca0012_11012332.csv").read().splitlines()
+    return write(tmp_path, "glasgow_naca0012_11012332.csv", "\n".join([lines[0]] + [lines[1 + i] for i in keep]) + "\n")
+
+
+def test_five_sample_glasgow_record_is_refused(tmp_path):
+    """Five samples (0 to 0.2 rad) were taken as a full cycle and gave t1 = 1.3."""
+    path = _glasgow_copy(tmp_path, range(5))
+    with pytest.raises(DataFormatError, match=rf"{path}: line 6, column 'phase_rad': 5 samples cover 0 to 0.2 rad, "
+                                              r"not one cycle"):
+        read_glasgow_run(path, GLASGOW_INDEX)
+
+
+def test_glasgow_record_with_51_of_128_samples_removed_is_refused(tmp_path):
+    """77 samples left (first and last kept) were spread uniformly over the cycle and gave
+    t1 = 18, t2 = 9.5; now the first missing stretch is named by its line."""
+    removed = np.sort(np.random.default_rng(8).choice(np.arange(1, 127), 51, replace=False))
+    keep = np.setdiff1d(np.arange(128), removed)
+    path = _glasgow_copy(tmp_path, keep)
+    with pytest.raises(DataFormatError, match=rf"{path}: line \d+, column 'phase_rad': gap of .* nominal spacings"):
+        read_glasgow_run(path, GLASGOW_INDEX)
+    # the last 51 removed: the record stops short of 2 pi
+    with pytest.raises(DataFormatError, match=r"line 78, column 'phase_rad': 77 samples cover 0 to 3.73 rad"):
+        read_glasgow_run(_glasgow_copy(tmp_path, range(77)), GLASGOW_INDEX)
+    # no gap, full coverage, but the samples are not where uniform spacing puts them
+    lines = open(f"{DATA}/transient/glasgow_naca0012_11012332.csv").read().splitlines()
+    squeezed = [lines[0]] + [f"{0.03 * i:.3f}," + lines[1 + i].split(",", 1)[1] for i in range(96)] + [
+        f"{2.88 + 0.108 * i:.3f}," + lines[97 + i].split(",", 1)[1] for i in range(32)]
+    with pytest.raises(DataFormatError, match=r"not uniform in phase"):
+        read_glasgow_run(write(tmp_path, "glasgow_naca0012_11012332.csv", "\n".join(squeezed) + "\n"), GLASGOW_INDEX)
+
+
+def test_gappy_record_through_the_cli(tmp_path, capsys):
+    from gkflight.cases.cli import main
+
+    path = _glasgow_copy(tmp_path, range(5))
+    out = tmp_path / "out"
+    code = main(["identify-transient", "--out", str(out), "--quiet", "--records", str(path), "--validate"])
+    assert code == 1
+    error = capsys.readouterr().err
+    assert f"gkflight identify-transient: error: {path}: line 6, column 'phase_rad'" in error
+    assert not (out / "aerofoil.json").exists()

@@ -81,20 +81,26 @@ def plot_error_vs_k(fit: TransientFit):
     ax.set_xlabel("reduced frequency k = omega b / U")
     ax.set_ylabel(f"rms error of {TARGET_SYMBOL[fit.model.target]}")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8)
     return figure
 
 
 def identify_transient(record_files=DEFAULT_RECORDS, out_dir="identify_transient_out", *, validation_files=(),
                        aerofoil_file=None, target: str = "normal", joint: bool = True, verbose: bool = True,
-                       figures: bool = True, max_iter: int = 200) -> IdentifyTransientResult:
+                       figures: bool = True, max_iter: int = 200, record_options: dict | None = None
+                       ) -> IdentifyTransientResult:
     """Fit t1, t2 to ``record_files`` (scores ``validation_files``) and write the outputs.
+
+    ``record_options`` (semichord, airspeed, frequency_hz, check_radians) override the sidecar
+    metadata of generic records (:func:`gkflight.identification.data.read_record`).
 
     If IPOPT fails (``result.fit.success`` False, ``result.fit.message`` names the status),
     ``aerofoil.json`` is not written; ``summary.json`` and the figures are, for diagnosis.
     """
-    records = tuple(read_record(f, glasgow_index=GLASGOW_INDEX) for f in record_files)
-    validation = tuple(read_record(f, glasgow_index=GLASGOW_INDEX) for f in validation_files)
+    options = {"glasgow_index": GLASGOW_INDEX, **(record_options or {})}
+    records = tuple(read_record(f, **options) for f in record_files)
+    validation = tuple(read_record(f, **options) for f in validation_files)
     aerofoil = AerofoilParameters.load_json(aerofoil_file) if aerofoil_file else None
     fit = identify_delays(records, validation=validation, aerofoil=aerofoil, target=target, joint=joint,
                           verbose=verbose, max_iter=max_iter)
@@ -126,7 +132,9 @@ def identify_transient(record_files=DEFAULT_RECORDS, out_dir="identify_transient
 
 def add_arguments(parser) -> None:
     parser.add_argument("--records", nargs="+", default=[str(p) for p in DEFAULT_RECORDS], metavar="FILE",
-                        help="time histories to fit (Glasgow run CSVs; default: the shipped deep-stall runs)")
+                        help="time histories to fit: Glasgow run CSVs, or CSVs time_s|phase_rad, alpha_deg, cl[,cd] "
+                             "or cn,ct[,cm] with a sidecar NAME.meta.json (semichord_m, airspeed_m_s, reynolds, "
+                             "section, motion, source); default: the shipped deep-stall runs")
     parser.add_argument("--validate", nargs="*", default=[str(p) for p in DEFAULT_VALIDATION], metavar="FILE",
                         help="records only scored (default: the shipped light-stall and attached runs)")
     parser.add_argument("--aerofoil", default=None, metavar="JSON",
@@ -137,12 +145,27 @@ def add_arguments(parser) -> None:
     parser.add_argument("--no-joint", action="store_true",
                         help="keep the re-identified section fixed (fit t1, t2 only)")
     parser.add_argument("--max-iter", type=int, default=200, help="IPOPT iteration limit of the delay fit")
+    parser.add_argument("--semichord-m", type=float, default=None,
+                        help="semichord b (m) of generic records (overrides their sidecar; Glasgow runs: run index)")
+    parser.add_argument("--airspeed-m-s", type=float, default=None,
+                        help="airspeed U (m/s) of generic records (overrides their sidecar)")
+    parser.add_argument("--frequency-hz", type=float, default=None,
+                        help="pitching frequency of generic records (overrides the sidecar's motion; needed for "
+                             "phase_rad records without one)")
+    parser.add_argument("--no-radians-check", action="store_true",
+                        help="accept an alpha_deg column whose values all lie within +-3.2 (otherwise taken for radians)")
 
 
 def run(args) -> int:
+    for option in ("semichord_m", "airspeed_m_s", "frequency_hz"):
+        value = getattr(args, option)
+        if value is not None and not (np.isfinite(value) and value > 0):
+            raise ValueError(f"--{option.replace('_', '-')} must be a positive number, got {value}")
+    record_options = {"semichord": args.semichord_m, "airspeed": args.airspeed_m_s, "frequency_hz": args.frequency_hz,
+                      "check_radians": not args.no_radians_check}
     result = identify_transient(args.records, args.out, validation_files=args.validate or (),
                                 aerofoil_file=args.aerofoil, target=args.target, joint=not args.no_joint,
-                                verbose=not args.quiet, max_iter=args.max_iter)
+                                verbose=not args.quiet, max_iter=args.max_iter, record_options=record_options)
     fit = result.fit
     if not fit.success:
         print(f"gkflight identify-transient: error: {fit.message} (no aerofoil.json written; see "
@@ -152,7 +175,8 @@ def run(args) -> int:
         print(f"identify-transient: {fit.message}; t1 = {fit.t1:.3f} [{fit.t1_interval[0]:.3f}, "
               f"{fit.t1_interval[1]:.3f}], t2 = {fit.t2:.3f} [{fit.t2_interval[0]:.3f}, {fit.t2_interval[1]:.3f}] (95%)")
         for s in fit.scores:
-            print(f"  {s.name} ({s.role}, k {s.reduced_frequency:.3f}): rms GK {s.rms_gk:.4f}, "
+            k = "k unknown" if s.reduced_frequency is None else f"k {s.reduced_frequency:.3f}"
+            print(f"  {s.name} ({s.role}, {k}): rms GK {s.rms_gk:.4f}, "
                   f"quasistatic {s.rms_quasistatic:.4f} ({100 * s.improvement:.0f}% lower)")
         print(f"wrote {args.out}")
     return 0

@@ -1,0 +1,140 @@
+"""Generic time histories with sidecar metadata (issue 8 item 4) and the readers' small cases (item 8)."""
+import json
+import math
+
+import numpy as np
+import pytest
+
+from gkflight.cases.cli import main
+from gkflight.dynamics.aerofoil import AerofoilParameters, coefficients, thin_symmetric_section
+from gkflight.dynamics.pitching import PitchingMotion, simulate_lag
+from gkflight.identification.data import (DataFormatError, read_polar_csv, read_record, read_record_metadata,
+                                          record_metadata_path, write_record_metadata)
+
+TRUTH = thin_symmetric_section().replace(t1=2.5, t2=4.0)
+MOTION = PitchingMotion(alpha_mean_deg=15.0, alpha_amplitude_deg=10.0, reduced_frequency=0.2, chord=0.25,
+                        airspeed=15.0)
+
+
+def write_run(tmp_path, name="my_run", cycles=3, samples_per_cycle=150):
+    """A `time_s, alpha_deg, cn, ct, cm` record of the GK model with TRUTH's delays, from p0(alpha(0))."""
+    time = np.arange(cycles * samples_per_cycle + 1) * MOTION.period / samples_per_cycle
+    midpoints = 0.5 * (time[1:] + time[:-1])
+    p = simulate_lag(TRUTH, time, MOTION.alpha(midpoints), MOTION.alpha_rate(midpoints), MOTION.airspeed,
+                     MOTION.semichord)
+    alpha = MOTION.alpha(time)
+    cl, cd, cm = coefficients(alpha, p, TRUTH)
+    cn, ct = cl * np.cos(alpha) + cd * np.sin(alpha), cl * np.sin(alpha) - cd * np.cos(alpha)
+    path = tmp_path / f"{name}.csv"
+    np.savetxt(path, np.column_stack([time, np.degrees(alpha), cn, ct, cm]), delimiter=",",
+               header="time_s,alpha_deg,cn,ct,cm", comments="", fmt="%.10g")
+    return path
+
+
+def test_generic_record_with_sidecar_through_the_cli(tmp_path):
+    """The record alone raised a TypeError; with its sidecar the CLI recovers the delays."""
+    run = write_run(tmp_path)
+    sidecar = write_record_metadata(run, semichord_m=MOTION.semichord, airspeed_m_s=MOTION.airspeed,
+                                    reynolds=2.5e5, section="thin symmetric", motion=MOTION, source="GK model")
+    assert sidecar == tmp_path / "my_run.meta.json"
+    assert json.loads(sidecar.read_text())["motion"] == {"kind": "sinusoid", "alpha_mean_deg": 15.0,
+                                                         "alpha_amplitude_deg": 10.0, "reduced_frequency": 0.2}
+    record = read_record(run)
+    assert record.reduced_frequency == pytest.approx(0.2, rel=1e-12) and record.reynolds == 2.5e5
+    aerofoil = TRUTH.replace(t1=1.0, t2=3.0).save_json(tmp_path / "section.json")
+    out = tmp_path / "out"
+    assert main(["identify-transient", "--out", str(out), "--quiet", "--records", str(run), "--validate",
+                 "--aerofoil", str(aerofoil)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["t1"] == pytest.approx(TRUTH.t1, rel=0.02) and summary["t2"] == pytest.approx(TRUTH.t2, rel=0.02)
+    assert summary["records"][0]["k"] == pytest.approx(0.2)
+
+
+def test_generic_record_without_metadata_is_a_clear_error(tmp_path, capsys):
+    run = write_run(tmp_path, cycles=1)
+    out = tmp_path / "out"
+    assert main(["identify-transient", "--out", str(out), "--quiet", "--records", str(run), "--validate"]) == 1
+    error = capsys.readouterr().err
+    assert f"gkflight identify-transient: error: {run}: a generic time history needs semichord_m and airspeed_m_s" in error
+    assert f"no sidecar {record_metadata_path(run)}" in error and "--semichord-m and --airspeed-m-s" in error
+    assert not (out / "aerofoil.json").exists()
+    # a sidecar missing the airspeed: named, and the option completes it
+    record_metadata_path(run).write_text(json.dumps({"semichord_m": 0.125}))
+    with pytest.raises(DataFormatError, match=r"needs airspeed_m_s: its sidecar .*my_run.meta.json has no airspeed_m_s"):
+        read_record(run)
+    assert read_record(run, airspeed=15.0).airspeed == 15.0
+
+
+def test_options_override_the_sidecar(tmp_path):
+    run = write_run(tmp_path, cycles=1)
+    write_record_metadata(run, semichord_m=0.5, airspeed_m_s=30.0, motion=MOTION)
+    record = read_record(run, semichord=MOTION.semichord, airspeed=MOTION.airspeed)
+    assert (record.semichord, record.airspeed) == (MOTION.semichord, MOTION.airspeed)
+    assert record.reduced_frequency == pytest.approx(0.2, rel=1e-12)  # f from the motion at the new b, U
+    assert read_record(run).semichord == 0.5
+
+
+@pytest.mark.parametrize("content, match", [
+    ({"semichord_m": 0.1, "airspeed_m_s": 10.0, "chord": 0.2}, r"unknown field\(s\) \['chord'\]"),
+    ({"semichord_m": -0.1, "airspeed_m_s": 10.0}, r"field 'semichord_m' must be a positive finite number"),
+    ({"semichord_m": 0.1, "airspeed_m_s": 10.0, "motion": {"kind": "ramp"}}, r"field 'motion': .*missing key"),
+    ({"semichord_m": 0.1, "airspeed_m_s": 10.0, "section": 12}, r"field 'section' must be a string"),
+    ([1, 2], r"expected a JSON object"),
+])
+def test_bad_sidecar_names_the_file_and_field(tmp_path, content, match):
+    run = write_run(tmp_path, cycles=1)
+    sidecar = record_metadata_path(run)
+    sidecar.write_text(json.dumps(content))
+    with pytest.raises(DataFormatError, match=match) as error:
+        read_record(run)
+    assert str(sidecar) in str(error.value)
+
+
+def test_sidecar_with_bad_json_names_the_line(tmp_path):
+    sidecar = tmp_path / "r.meta.json"
+    sidecar.write_text('{\n  "semichord_m": 0.1,\n  "airspeed_m_s": ,\n}\n')
+    with pytest.raises(DataFormatError, match=rf"{sidecar}: line 3, column \d+: not valid JSON"):
+        read_record_metadata(sidecar)
+
+
+# ----------------------------------------------------------------------------------------
+# item 8: UTF-8 byte-order mark, the radians message names its CLI option
+# ----------------------------------------------------------------------------------------
+def test_every_reader_accepts_a_utf8_bom(tmp_path):
+    polar_text = open("cases/data/quasistatic/naca0012_critzos_tn3361.csv").read()
+    (tmp_path / "bom.csv").write_bytes(b"\xef\xbb\xbf" + polar_text.encode())
+    assert len(read_polar_csv(tmp_path / "bom.csv")) == 113
+    run = write_run(tmp_path, cycles=1)
+    run.write_bytes(b"\xef\xbb\xbf" + run.read_bytes())
+    sidecar = record_metadata_path(run)
+    sidecar.write_bytes(b"\xef\xbb\xbf" + json.dumps({"semichord_m": 0.125, "airspeed_m_s": 15.0}).encode())
+    assert read_record(run).semichord == 0.125
+    section = TRUTH.save_json(tmp_path / "section.json")
+    section.write_bytes(b"\xef\xbb\xbf" + section.read_bytes())
+    assert AerofoilParameters.load_json(section) == TRUTH
+    glasgow = open("cases/data/transient/glasgow_naca0012_11012332.csv", "rb").read()
+    (tmp_path / "glasgow_naca0012_11012332.csv").write_bytes(b"\xef\xbb\xbf" + glasgow)
+    from gkflight.cases.paths import GLASGOW_INDEX
+    assert len(read_record(tmp_path / "glasgow_naca0012_11012332.csv", glasgow_index=GLASGOW_INDEX)) == 128
+
+
+@pytest.mark.parametrize("command", ["identify", "identify-transient"])
+def test_radians_message_names_the_cli_option_and_the_option_works(tmp_path, capsys, command):
+    alpha = np.linspace(-3.0, 3.0, 61)  # degrees, but all within +-3.2
+    if command == "identify":
+        path = tmp_path / "small.csv"
+        path.write_text("alpha_deg,cl,cd\n" + "".join(f"{a:.6g},{0.11 * a:.6g},{0.008 + 1e-4 * a * a:.6g}\n"
+                                                         for a in alpha))
+        args = ["identify", "--polar", str(path), "--unconstrained-drag"]
+    else:
+        path = write_run(tmp_path, cycles=1)
+        lines = path.read_text().splitlines()
+        path.write_text("\n".join([lines[0]] + [",".join([r.split(",")[0], f"{0.2 * float(r.split(',')[1]) - 3:.6g}"]
+                                                         + r.split(",")[2:]) for r in lines[1:]]) + "\n")
+        args = ["identify-transient", "--records", str(path), "--validate", "--semichord-m", "0.125",
+                "--airspeed-m-s", "15", "--aerofoil", str(TRUTH.save_json(tmp_path / "s.json"))]
+    assert main(args + ["--out", str(tmp_path / "a"), "--quiet"]) == 1
+    error = capsys.readouterr().err
+    assert "looks like radians" in error and "--no-radians-check" in error
+    assert main(args + ["--out", str(tmp_path / "b"), "--quiet", "--no-radians-check"]) in (0, 1)
+    assert "looks like radians" not in capsys.readouterr().err
