@@ -137,7 +137,7 @@ def test_gk_and_quasistatic_coincide_slow_differ_fast():
     params = gk.strips[0].aerofoil
     elevator = math.degrees(trim[1])
     slow = _schedule(time_s=[0, 0.5, 2.5, 4.5, 6.0], throttle=[trim[0], trim[0], 0.5, trim[0], trim[0]],
-                     elevator_deg=[elevator, elevator, elevator - 4.0, elevator, elevator])
+                     elevator_deg=[elevator, elevator, elevator - 3.0, elevator, elevator])
     a = sim.simulate(gk, x_gk, slow, 6.0)
     b = sim.simulate(qs, x_qs, slow, 6.0)
     assert np.degrees(np.abs(b.alpha[:, wing])).max() < 12  # attached

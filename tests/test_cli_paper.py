@@ -9,7 +9,7 @@ def test_paper_chain_on_reduced_size(tmp_path):
     assert main(["paper", "--out", str(out), "--quiet", "--duration", "0.6", "--steps-per-cycle", "300"]) == 0
     summary = json.loads((out / "summary.json").read_text())
     # identification meets the accuracy on the shipped polar, delays are positive
-    assert summary["quasistatic_fit"]["rms"]["lift"] <= 0.07
+    assert summary["quasistatic_fit"]["rms"]["lift"] <= 0.10  # drag-constrained fit (docs/identification.md)
     assert summary["delays"]["t1"] > 0 and summary["delays"]["t2"] > 0
     assert [loop["k"] for loop in summary["loops"]] == [0.175, 0.35, 0.7, 1.4]
     assert summary["flight"]["gk"]["max_pitch_deg"] > summary["flight"]["gk"]["min_pitch_deg"]
