@@ -83,3 +83,18 @@ def test_identify_cli_reports_bad_polar(tmp_path, capsys):
     bad.write_text("alpha_deg,cl,cd\n0,0,0.01\n10,nan,0.02\n20,1,0.1\n")
     assert main(["identify", "--out", str(tmp_path / "o"), "--quiet", "--polar", str(bad)]) == 1
     assert f"{bad}: line 3, column 'cl'" in capsys.readouterr().err
+
+
+def test_large_polar_fit_shows_progress_even_with_quiet(tmp_path, capsys, monkeypatch):
+    """Issue 8 item 8: --quiet silenced a long fit entirely; now it drops only IPOPT's per-iteration
+    lines, and a polar of LARGE_POLAR_POINTS or more still gets one line per start."""
+    from gkflight.cases.studies import identify
+
+    assert main(["identify", "--out", str(tmp_path / "small"), "--quiet"]) == 0
+    assert "start 1/" not in capsys.readouterr().err  # 113 points: quiet
+    monkeypatch.setattr(identify, "LARGE_POLAR_POINTS", 100)  # the shipped polar counts as large
+    assert main(["identify", "--out", str(tmp_path / "large"), "--quiet"]) == 0
+    captured = capsys.readouterr()
+    starts = [line for line in captured.err.splitlines() if line.startswith("quasistatic fit: start ")]
+    assert len(starts) == 4 and "start 4/4: Solve_Succeeded" in starts[-1], captured.err
+    assert "iter    objective" not in captured.out + captured.err  # no IPOPT iteration table
