@@ -553,33 +553,26 @@ class MultipleShooting:
 
     # -- interpolation ------------------------------------------------------------------------
     def _interpolation_matrices(self):
-        """{hermite: matrix (K+3) x n_params} for values and rates at nodes -1..K+1."""
+        """Values at nodes -1..K+1 from the parameters: {hermite: (K+3) x n_params} for values,
+        and the Hermite rates; outside the horizon values are held, rates 0."""
         N, M, K, T = self.N, self.M, self.K, self.h * self.M
         s = np.arange(M) / M
         hv, hr = hermite_weights(s, T)
-        lin_v = sps.lil_matrix((K + 3, N + 1)); lin_r = sps.lil_matrix((K + 3, N + 1))
+        lin_v = sps.lil_matrix((K + 3, N + 1))
         her_v = sps.lil_matrix((K + 3, 2 * (N + 1))); her_r = sps.lil_matrix((K + 3, 2 * (N + 1)))
         for i in range(N):   # building only: one row block per interval
-            rows = 1 + i * M + np.arange(M)
-            for m, row in enumerate(rows):
+            cols = [i, N + 1 + i, i + 1, N + 2 + i]
+            for m in range(M):
+                row = 1 + i * M + m
                 lin_v[row, i], lin_v[row, i + 1] = 1 - s[m], s[m]
-                lin_r[row, i], lin_r[row, i + 1] = -1 / T, 1 / T
-                cols = [i, N + 1 + i, i + 1, N + 1 + i + 1]
-                for c_, wv, wr in zip(cols, hv[m], hr[m]):
-                    her_v[row, c_] += wv
-                    her_r[row, c_] += wr
-        for matrix_v, matrix_r, hermite in ((lin_v, lin_r, False), (her_v, her_r, True)):
-            last = K + 1
-            matrix_v[last, N] = 1.0
-            matrix_v[0, 0] = 1.0              # node -1 held at node 0
-            matrix_v[K + 2, N] = 1.0          # node K+1 held at node K
-            if hermite:          # outside the horizon: held, rate 0 (as the simulator's schedules)
-                matrix_r[last, 2 * N + 1] = 1.0
-            else:
-                matrix_r[last, N - 1], matrix_r[last, N] = -1 / T, 1 / T
-                matrix_r[0, 0], matrix_r[0, 1] = -1 / T, 1 / T
-                matrix_r[K + 2, N - 1], matrix_r[K + 2, N] = -1 / T, 1 / T
-        return {False: lin_v.tocsr(), True: her_v.tocsr()}, {False: lin_r.tocsr(), True: her_r.tocsr()}
+                for col, wv, wr in zip(cols, hv[m], hr[m]):
+                    her_v[row, col] += wv
+                    her_r[row, col] += wr
+        for matrix in (lin_v, her_v):
+            matrix[0, 0] = 1.0                        # node -1 held at node 0
+            matrix[K + 1, N] = matrix[K + 2, N] = 1.0  # node K, and K+1 held at it
+        her_r[K + 1, 2 * N + 1] = 1.0
+        return {False: lin_v.tocsr(), True: her_v.tocsr()}, {True: her_r.tocsr()}
 
     # -- selections (local z of a stage as rows of a sparse matrix in y) -----------------
     def _state_rows(self, k: int) -> sps.csr_matrix:
@@ -833,8 +826,9 @@ class MultipleShooting:
         setup_s = time.perf_counter() - start
         lbg, ubg = self._bounds_scaled()
         lby, uby = self.lbw / self.nominal, self.ubw / self.nominal
+        cpu_start = time.process_time()
         result = nlp_solver.solve(np.clip(y0, lby, uby), lby, uby, lbg, ubg, lam_x0=lam_x, lam_g0=lam_g)
-        return self._solution(result, setup_s)
+        return self._solution(result, setup_s, time.process_time() - cpu_start)
 
     def _bounds_scaled(self):
         lbg = np.concatenate([lo for lo, _ in self._group_bounds] + [self.extra_lbg])
@@ -842,7 +836,7 @@ class MultipleShooting:
         scale = np.concatenate([group.row_scale for group in self.groups] + [np.ones(len(self.extra_names))])
         return lbg * scale, ubg * scale
 
-    def _solution(self, result: NLPResult, setup_s: float) -> ShootingSolution:
+    def _solution(self, result: NLPResult, setup_s: float, cpu_s: float) -> ShootingSolution:
         w = result.x * self.nominal
         n_states = len(self.state_steps) * self.model.n_x
         u = w[n_states:]
@@ -860,7 +854,8 @@ class MultipleShooting:
                                 max_defect=max_defect, objective=result.f, parameters=u, y=result.x, lam_x=result.lam_x,
                                 lam_g=result.lam_g, timing={"build_s": self.build_time_s,
                                                             "compile_s": self.compile_time_s,
-                                                            "solver_setup_s": setup_s, "solve_s": result.time_s})
+                                                            "solver_setup_s": setup_s, "solve_s": result.time_s,
+                                                            "solve_cpu_s": cpu_s})
 
     def _fill_intervals(self, node_states, u):
         """Nested form: the steps inside each interval from its node state (one mapped rollout)."""

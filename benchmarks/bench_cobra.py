@@ -1,0 +1,124 @@
+"""Benchmark: the quasistatic cobra OCP (ocp.cobra) - build, derivative evaluations, solve.
+
+Run: python benchmarks/bench_cobra.py [--strips 15,6,4] [--h-ms 10] [--max-iter 500]
+                                      [--nested] [--no-scaling] [--compile] [--warm] [--fatrop]
+
+Prints N, M, h, variables, build time (symbolic kernels, solver set-up), one evaluation of
+g, jac_g and hess_lag at the initial guess, and for the solve: status, iterations, time per
+iteration and where it goes (IPOPT's own function-evaluation timers; the rest is the linear
+solver and IPOPT's own work).  Options measure the choices: ``--nested`` the nested form
+(one Jacobian and Hessian evaluation; M implicit steps per interval differentiated through
+Newton), ``--no-scaling`` the solve without constraint-row scaling, ``--compile`` C-compiled
+kernels (compile time and evaluation), ``--warm`` a primal-dual warm start from the solution,
+``--fatrop`` the fatrop plugin on the same NLP (CasADi's derivatives: fatrop takes no custom ones).
+Run it on one core (``taskset -c 0``); the machine is shared, timings vary.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # runnable from a checkout
+import _checkout  # noqa: E402,F401
+
+import numpy as np  # noqa: E402
+
+from gkflight.dynamics.aircraft import build_aircraft  # noqa: E402
+from gkflight.dynamics.airframe import load_aircraft  # noqa: E402
+from gkflight.ocp.cobra import CobraSpec, build_cobra, design_metrics  # noqa: E402
+
+
+def best_of(function, repeats=3):
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        function()
+        times.append(time.perf_counter() - start)
+    return min(times)
+
+
+def evaluation_times(problem, guess):
+    ms = problem.transcription
+    solver = ms.solver()
+    y0 = guess / ms.nominal
+    _, functions, _, _, _ = ms.nlp_problem()
+    lam = np.ones(solver.n_g)
+    return {"g+jac_g": best_of(lambda: functions["jac_g"](y0, [])),
+            "hess_lag": best_of(lambda: functions["hess_lag"](y0, [], 1.0, lam))}
+
+
+def report_solve(label, solution):
+    stats = solution.nlp.stats
+    iterations = max(solution.iterations, 1)
+    print(f"{label}: {solution.status}, {solution.iterations} iterations, {solution.solve_time_s:.1f} s "
+          f"({solution.solve_time_s / iterations:.2f} s/iteration), max defect {solution.max_defect:.2g}")
+    parts = {key[len("t_wall_"):]: value for key, value in stats.items()
+             if key.startswith("t_wall_nlp_") and isinstance(value, float)}
+    functions = sum(parts.values())
+    for name, value in sorted(parts.items(), key=lambda kv: -kv[1]):
+        print(f"    {name:12s} {value:7.2f} s ({value / iterations:.3f} s/iteration)")
+    print(f"    linear solver + IPOPT {solution.solve_time_s - functions:7.2f} s "
+          f"({(solution.solve_time_s - functions) / iterations:.3f} s/iteration)")
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--strips", default="15,6,4", help="wing (per side), tail, fin strips; default 15,6,4 (40)")
+    parser.add_argument("--h-ms", type=float, default=10.0)
+    parser.add_argument("--steps-per-interval", type=int, default=10)
+    parser.add_argument("--max-iter", type=int, default=500)
+    parser.add_argument("--nested", action="store_true")
+    parser.add_argument("--no-scaling", action="store_true")
+    parser.add_argument("--compile", action="store_true")
+    parser.add_argument("--warm", action="store_true")
+    parser.add_argument("--fatrop", action="store_true")
+    args = parser.parse_args(argv)
+    wing, tail, fin = (int(v) for v in args.strips.split(","))
+    config = load_aircraft().with_strips(wing, tail, fin)
+    spec = CobraSpec(h=args.h_ms * 1e-3, steps_per_interval=args.steps_per_interval)
+    start = time.perf_counter()
+    aircraft = build_aircraft(config, aero="quasistatic", h=spec.h)
+    aircraft_s = time.perf_counter() - start
+    start = time.perf_counter()
+    problem = build_cobra(aircraft, spec, compile_kernels=args.compile)
+    kernels_s = time.perf_counter() - start
+    ms = problem.transcription
+    guess = problem.initial_guess()
+    start = time.perf_counter()
+    ms._scale_constraints(guess / ms.nominal) if not args.no_scaling else None
+    ms.solver()
+    setup_s = time.perf_counter() - start
+    print(f"cobra, quasistatic, {aircraft.n_strips} strips: N = {ms.N}, M = {ms.M}, h = {spec.h * 1e3:g} ms, "
+          f"{ms.n_w} variables, {ms.solver().n_g} constraints")
+    print(f"build: aircraft {aircraft_s:.1f} s, kernels {kernels_s:.1f} s (compile {ms.compile_time_s:.1f} s), "
+          f"NLP/solver set-up {setup_s:.1f} s")
+    for name, value in evaluation_times(problem, guess).items():
+        print(f"one evaluation of {name}: {value:.3f} s")
+    solution = problem.solve(guess, max_iter=args.max_iter) if not args.no_scaling else \
+        ms.solve(guess, options=None, scale_constraints=False)
+    report_solve("IPOPT, residual form" + (", unscaled rows" if args.no_scaling else ""), solution)
+    if solution.success:
+        m = design_metrics(problem, solution)
+        print(f"    max pitch {m['max_pitch_deg']:.1f} deg, final altitude change {m['final_altitude_change_m']:+.2f} m, "
+              f"final speed {m['final_speed_m_s']:.2f} m/s")
+    if args.warm:
+        warm = problem.solve(solution, warm_start=True, max_iter=args.max_iter)
+        report_solve("IPOPT, warm start from the solution", warm)
+    if args.nested:
+        start = time.perf_counter()
+        nested = build_cobra(aircraft, spec, form="nested")
+        print(f"nested form: {nested.transcription.n_w} variables, kernels built in {time.perf_counter() - start:.1f} s")
+        for name, value in evaluation_times(nested, nested.initial_guess()).items():
+            print(f"    one evaluation of {name}: {value:.3f} s")
+    if args.fatrop:
+        try:
+            fat = ms.solve(guess, solver="fatrop", options={"fatrop.max_iter": args.max_iter})
+            report_solve("fatrop (CasADi derivatives, no structure detection)", fat)
+        except RuntimeError as error:
+            print(f"fatrop: failed to build/solve: {str(error).splitlines()[0]}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,313 @@
+"""The Pugachev cobra as an optimal-control problem over the aircraft's discrete step.
+
+Problem (issue 10; docs/ocp.md): start in trimmed level flight at ``speed_m_s``; symmetric
+controls (throttle and elevator piecewise linear, symmetric sweep, dihedral and incidence as
+cubic Hermite in angle and rate), within the case file's joint angle/rate and flap limits;
+the pitch reaches ``pitch_target_deg`` at the interval node nearest ``pitch_time_s``; at the
+horizon the aircraft is back in trimmed level flight: pitch within ``final_pitch_tol_deg`` of
+the trim's, pitch rate below ``final_pitch_rate_tol``, flight-path angle within
+``final_path_tol_deg``, speed within ``final_speed_tol_m_s`` of the start.  Minimised:
+final-altitude deviation, sink after the pitch node, control effort.
+
+For symmetric flight q = (cos(theta/2), 0, sin(theta/2), 0), so pitch >= target is the
+smooth constraint ``q2 cos(target/2) - q0 sin(target/2) >= 0`` (q2 - q0 >= 0 at 90 deg; Euler
+pitch saturates at 90 deg and cannot express it).  States are bounded (|omega| <= 20 rad/s,
+|v| <= 40 m/s, |q_i| <= 1.1): inactive at the solution, but without them the iterates wander
+where the quaternion increment is ill-conditioned.
+
+The problem definition is here; the solver is :mod:`gkflight.ocp.transcription`.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from gkflight.dynamics.aircraft import CONTROLS, Aircraft
+from gkflight.dynamics.airframe import JOINT_NAMES
+
+from .nlp import ipopt_options
+from .transcription import ControlChannel, MultipleShooting, NodeConstraint, ShootingSolution, StepModel
+
+try:  # the trim study's starting condition once it is on main (same signature)
+    from .trim import level_flight_start
+except ImportError:  # pragma: no cover - until ocp/trim.py lands
+    from gkflight.dynamics.simulate import level_flight_start
+
+
+@dataclass(frozen=True)
+class CobraSpec:
+    """Options of the cobra problem (SI; ``_deg`` in degrees)."""
+
+    speed_m_s: float = 15.0
+    altitude_m: float = 100.0
+    horizon_s: float = 3.5
+    h: float = 0.01
+    steps_per_interval: int = 10
+    pitch_target_deg: float = 90.0
+    pitch_time_s: float = 1.2
+    final_pitch_tol_deg: float = 3.0
+    final_pitch_rate_tol: float = 0.05
+    final_path_tol_deg: float = 3.0
+    final_speed_tol_m_s: float = 1.5
+    omega_max: float = 20.0
+    speed_max: float = 40.0
+    quaternion_max: float = 1.1
+    weight_altitude: float = 1.0      # per m^2 of final-altitude change
+    weight_sink: float = 1.0          # per (m/s)^2 s of vertical speed after the pitch node
+    weight_effort: float = 0.1        # on the normalised control rates, per s
+
+    def __post_init__(self):
+        for name in ("speed_m_s", "horizon_s", "h", "pitch_time_s", "omega_max", "speed_max"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"cobra option {name} must be positive, got {value}")
+        if not 0 < self.pitch_target_deg < 180:
+            raise ValueError(f"pitch_target_deg must be in (0, 180), got {self.pitch_target_deg}")
+        if self.pitch_time_s >= self.horizon_s:
+            raise ValueError(f"pitch_time_s = {self.pitch_time_s} must lie inside the horizon {self.horizon_s} s")
+
+    @property
+    def n_intervals(self) -> int:
+        return int(round(self.horizon_s / (self.h * self.steps_per_interval)))
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+LATERAL_STATES = ("r_east", "q1", "q3", "v_east", "omega_x", "omega_z")
+
+
+def longitudinal_model(aircraft: Aircraft) -> tuple:
+    """(StepModel, kept indices): the step restricted to symmetric flight.
+
+    With mirror-symmetric controls and a symmetric state, the lateral entries (r_east, q1,
+    q3, v_east, omega_x, omega_z) and their defect rows (aligned with the state layout) are
+    exactly zero, so the transcription carries only the longitudinal states (and every GK
+    state).  Removing the decoupled lateral subspace halves the state and keeps IPOPT from
+    regularising the Hessian for lateral directions that never move.
+    """
+    layout = aircraft.state_layout
+    lateral = {layout.index(name) for name in LATERAL_STATES}
+    kept = tuple(i for i in range(layout.size) if i not in lateral)
+    n = len(kept)
+
+    def embed(x):
+        full = type(x).zeros(layout.size)
+        for j, i in enumerate(kept):   # building only
+            full[i] = x[j]
+        return full
+    x, xn = ca.SX.sym("x", n), ca.SX.sym("x_next", n)
+    cs = [ca.SX.sym(name, CONTROLS.size) for name in ("c_prev", "c", "c_next")]
+    residual = ca.Function("longitudinal_defect", [x, xn, *cs],
+                           [aircraft.defect(embed(x), embed(xn), *cs)[list(kept)]])
+    xm = ca.MX.sym("x", n)
+    cm = [ca.MX.sym(name, CONTROLS.size) for name in ("c_prev", "c", "c_next")]
+    step = ca.Function("longitudinal_step", [xm, *cm], [aircraft.step(embed(xm), *cm)[0][list(kept)]])
+    model = StepModel(n, CONTROLS.size, aircraft.h, residual=residual, step=step,
+                      state_names=tuple(layout.names[i] for i in kept))
+    return model, kept
+
+
+#: Margin (rad, rad/s, throttle) by which the design stays inside the case file's limits:
+#: IPOPT relaxes bounds by 1e-8 relative, and the simulator's limit check has no tolerance.
+LIMIT_MARGIN = 1e-7
+
+
+def symmetric_channels(aircraft: Aircraft) -> list:
+    """throttle, elevator (linear); sweep, dihedral, incidence (Hermite, both wings, with rates),
+    bounded by the case file's limits less ``LIMIT_MARGIN``."""
+    config, m = aircraft.config, LIMIT_MARGIN
+    flap = math.radians(config.horizontal_tail.flap_limit_deg) - m
+    channels = [ControlChannel("throttle", (CONTROLS.throttle,), m, 1.0 - m, nominal=0.5),
+                ControlChannel("elevator", (CONTROLS.elevator,), -flap, flap, nominal=0.3)]
+    limits = config.wing.limits
+    for joint in JOINT_NAMES:
+        low, high = (math.radians(a) for a in limits.angle_limits_deg(joint))
+        rate = math.radians(limits.rate_limit_deg_s(joint)) - m
+        targets = tuple(CONTROLS.index(f"{joint}_{side}") for side in ("left", "right"))
+        rates = tuple(CONTROLS.index(f"{joint}_{side}_rate") for side in ("left", "right"))
+        channels.append(ControlChannel(joint, targets, low + m, high - m, nominal=0.5, kind="hermite",
+                                       rate_targets=rates, rate_lower=-rate, rate_upper=rate,
+                                       rate_nominal=rate))
+    return channels
+
+
+def pitch_of(q):
+    """Pitch of symmetric flight, theta = 2 atan2(q2, q0) (valid beyond 90 deg)."""
+    return 2 * ca.atan2(q[2], q[0]) if isinstance(q, (ca.MX, ca.SX)) else 2 * np.arctan2(q[..., 2], q[..., 0])
+
+
+@dataclass(frozen=True)
+class CobraProblem:
+    """A built cobra transcription with its start (trim) and the indices it uses."""
+
+    aircraft: Aircraft
+    spec: CobraSpec
+    transcription: MultipleShooting
+    x0: np.ndarray
+    trim_control: np.ndarray
+    pitch_node_step: int
+    trim_pitch: float
+    kept_states: tuple          # indices of the aircraft state the transcription carries
+
+    def full_states(self, states) -> np.ndarray:
+        """Aircraft states (n, layout.size) from the transcription's (lateral entries 0)."""
+        states = np.atleast_2d(states)
+        full = np.zeros((states.shape[0], self.aircraft.state_layout.size))
+        full[:, list(self.kept_states)] = states
+        return full
+
+    def initial_guess(self) -> np.ndarray:
+        """A rollout of the trim controls (level flight) from the start."""
+        ms = self.transcription
+        values = {ch.name: self.trim_control[ch.targets[0]] for ch in ms.channels}
+        return ms.initial_guess(self.x0[list(self.kept_states)], ms.parameters_from_channels(values))
+
+    def solve(self, guess=None, *, lam_x=None, lam_g=None, warm_start: bool = False, tol: float = 1e-6,
+              constr_viol_tol: float = 1e-10, max_iter: int = 500, verbose: bool = False, solver: str = "ipopt",
+              **ipopt_extra) -> ShootingSolution:
+        """Solve from ``guess`` (w array or a ShootingSolution; default the trim rollout);
+        ``warm_start``: IPOPT's warm-start settings for a guess with multipliers."""
+        extra = dict(constr_viol_tol=constr_viol_tol, mu_strategy="adaptive", **ipopt_extra)
+        if warm_start:
+            extra.update(warm_start_init_point="yes", mu_init=1e-6, warm_start_bound_push=1e-8,
+                         warm_start_mult_bound_push=1e-8, warm_start_slack_bound_push=1e-8)
+        options = ipopt_options(verbose=verbose, max_iter=max_iter, tol=tol, **extra)
+        return self.transcription.solve(self.initial_guess() if guess is None else guess, lam_x=lam_x,
+                                        lam_g=lam_g, options=options, solver=solver)
+
+
+def build_cobra(aircraft: Aircraft, spec: CobraSpec = CobraSpec(), form: str = "residual",
+                compile_kernels: bool = False) -> CobraProblem:
+    """The cobra OCP of ``spec`` on ``aircraft`` (its h must equal spec.h)."""
+    if abs(aircraft.h - spec.h) > 1e-15:
+        raise ValueError(f"aircraft step h = {aircraft.h} differs from the cobra's h = {spec.h}")
+    layout = aircraft.state_layout
+    x0, trim = level_flight_start(aircraft, spec.speed_m_s, altitude=spec.altitude_m)
+    trim_pitch = float(pitch_of(x0[layout.q]))
+    N, M = spec.n_intervals, spec.steps_per_interval
+    K = N * M
+    model, kept = longitudinal_model(aircraft)
+    n_x = model.n_x
+
+    def index(name):
+        return kept.index(layout.index(name))
+    lower, upper, nominal = np.full(n_x, -np.inf), np.full(n_x, np.inf), np.ones(n_x)
+    for name in ("q0", "q2"):
+        lower[index(name)], upper[index(name)] = -spec.quaternion_max, spec.quaternion_max
+    for name in ("v_north", "v_down"):
+        i = index(name)
+        lower[i], upper[i], nominal[i] = -spec.speed_max, spec.speed_max, spec.speed_m_s
+    i = index("omega_y")
+    lower[i], upper[i] = -spec.omega_max, spec.omega_max
+    for name in ("r_north", "r_down"):
+        nominal[index(name)] = 10.0
+    if layout.n_p:
+        p = [kept.index(i) for i in range(layout.p.start, layout.p.stop)]
+        lower[p], upper[p] = -0.5, 1.5
+
+    iq0, iq2 = index("q0"), index("q2")
+    ivn, ivd = index("v_north"), index("v_down")
+    iwy, ird = index("omega_y"), index("r_down")
+    pitch_node = int(round(spec.pitch_time_s / (spec.h * M))) * M
+    half = math.radians(spec.pitch_target_deg) / 2
+    xs, cs = ca.SX.sym("x", n_x), ca.SX.sym("c", CONTROLS.size)
+    pitch_reached = NodeConstraint("pitch_target", ca.Function(
+        "pitch_reached", [xs, cs], [xs[iq2] * math.cos(half) - xs[iq0] * math.sin(half)]), 0.0, np.inf,
+        steps=[pitch_node])
+
+    def final_pitch(view):
+        x = view.state(K)
+        return pitch_of(ca.vertcat(x[iq0], 0, x[iq2], 0)) - trim_pitch
+
+    def final_path(view):
+        x = view.state(K)
+        return ca.atan2(-x[ivd], x[ivn])
+
+    def final_speed(view):
+        x = view.state(K)
+        return ca.sqrt(x[ivn] ** 2 + x[ivd] ** 2) - spec.speed_m_s
+
+    def objective(view):
+        T = view.interval_duration
+        x_end = view.state(K)
+        f = spec.weight_altitude * (x_end[ird] - x0[layout.index("r_down")]) ** 2
+        after = [k for k in view.state_steps if k > pitch_node and k % M == 0]
+        f += spec.weight_sink * T * sum(view.state(k)[ivd] ** 2 for k in after)
+        effort = 0
+        for channel in view_channels:
+            if channel.hermite:
+                effort += ca.sumsqr(view.channel_rates[channel.name]) / channel.rate_nominal ** 2
+            else:
+                effort += ca.sumsqr(ca.diff(view.channel_values[channel.name])) / (channel.nominal ** 2 * T)
+        return f + spec.weight_effort * T * effort
+
+    view_channels = symmetric_channels(aircraft)
+    tol_pitch, tol_path = math.radians(spec.final_pitch_tol_deg), math.radians(spec.final_path_tol_deg)
+    extra = [("final_pitch", final_pitch, -tol_pitch, tol_pitch),
+             ("final_pitch_rate", lambda v: v.state(K)[iwy], -spec.final_pitch_rate_tol, spec.final_pitch_rate_tol),
+             ("final_flight_path", final_path, -tol_path, tol_path),
+             ("final_speed", final_speed, -spec.final_speed_tol_m_s, spec.final_speed_tol_m_s)]
+    ms = MultipleShooting(model, view_channels, trim, N, M, form=form, x_initial=x0[list(kept)], objective=objective,
+                          constraints=[pitch_reached], extra_constraints=extra, state_lower=lower,
+                          state_upper=upper, state_nominal=nominal, fix_initial_controls=True,
+                          compile_kernels=compile_kernels, name="cobra")
+    return CobraProblem(aircraft, spec, ms, x0, trim, pitch_node, trim_pitch, kept)
+
+
+# ----------------------------------------------------------------------------------------
+# evaluation of a design
+# ----------------------------------------------------------------------------------------
+def ocp_trajectory(problem: CobraProblem, solution: ShootingSolution):
+    """The OCP's own trajectory as the simulator's Trajectory (strip alpha, U of every interval
+    from ``aircraft.interval``; alpha-dot as the step computes it)."""
+    from gkflight.dynamics import simulate as sim
+    from gkflight.dynamics.aerofoil import wrap_angle
+
+    aircraft, X, C = problem.aircraft, problem.full_states(solution.states), solution.controls
+    K = X.shape[0] - 1
+    interval = aircraft.interval.map(K + 1)
+    out = interval(X.T, C[:K + 1].T, C[1:K + 2].T)            # intervals ending at x_0 .. x_K
+    alpha, speed = np.array(out[0]).T, np.array(out[1]).T
+    rate = wrap_angle(alpha[1:] - alpha[:-1]) / aircraft.h
+    return sim.build_flight_trajectory(aircraft, X, C[1:K + 2], alpha[1:], speed[1:], rate)
+
+
+def design_schedule(problem: CobraProblem, solution: ShootingSolution):
+    """The designed controls as a Hermite ControlSchedule through the interval nodes (angles,
+    rates, throttle, elevator): sampled at the OCP's steps it gives the OCP's node controls."""
+    from gkflight.dynamics.schedule import ControlSchedule
+    ms = problem.transcription
+    nodes = ms.M * np.arange(ms.N + 1)
+    return ControlSchedule.from_node_controls(ms.h * nodes, solution.controls[nodes + 1], "hermite",
+                                              source="cobra design")
+
+
+def resimulate(aircraft: Aircraft, x0, schedule, duration: float):
+    """Fly ``schedule`` for ``duration`` from x0 with the simulator (limits checked)."""
+    from gkflight.dynamics import simulate as sim
+    return sim.simulate(aircraft, x0, schedule, duration)
+
+
+def design_metrics(problem: CobraProblem, solution: ShootingSolution) -> dict:
+    """Pitch, altitude, speed and final-state numbers of a solved design (OCP trajectory)."""
+    X, spec = problem.full_states(solution.states), problem.spec
+    layout = problem.aircraft.state_layout
+    q = X[:, layout.q]
+    pitch = np.degrees(pitch_of(q))
+    v = X[:, layout.index("v_north"):layout.index("v_down") + 1]
+    r_down = X[:, layout.index("r_down")]
+    final_v = v[-1]
+    return {"max_pitch_deg": float(pitch.max()), "time_of_max_pitch_s": float(solution.times[np.argmax(pitch)]),
+            "pitch_at_target_node_deg": float(pitch[problem.pitch_node_step]),
+            "final_pitch_deg": float(pitch[-1]), "trim_pitch_deg": math.degrees(problem.trim_pitch),
+            "final_pitch_rate_rad_s": float(X[-1, layout.index("omega_y")]),
+            "final_flight_path_deg": math.degrees(math.atan2(-final_v[2], final_v[0])),
+            "final_speed_m_s": float(np.linalg.norm(final_v)),
+            "final_altitude_change_m": float(r_down[0] - r_down[-1]),
+            "min_altitude_change_m": float((r_down[0] - r_down).min()),
+            "max_abs_omega_rad_s": float(np.abs(X[:, layout.index("omega_x"):layout.index("omega_z") + 1]).max()),
+            "max_speed_m_s": float(np.linalg.norm(v, axis=1).max())}
