@@ -26,6 +26,7 @@ import _checkout  # noqa: E402,F401
 import numpy as np  # noqa: E402
 
 from gkflight.dynamics.aircraft import build_aircraft  # noqa: E402
+from gkflight.cases.paths import DEFAULT_AIRCRAFT  # noqa: E402
 from gkflight.dynamics.airframe import load_aircraft  # noqa: E402
 from gkflight.ocp.cobra import CobraSpec, build_cobra, design_metrics  # noqa: E402
 
@@ -76,7 +77,7 @@ def main(argv=None):
     parser.add_argument("--fatrop", action="store_true")
     args = parser.parse_args(argv)
     wing, tail, fin = (int(v) for v in args.strips.split(","))
-    config = load_aircraft().with_strips(wing, tail, fin)
+    config = load_aircraft(DEFAULT_AIRCRAFT).with_strips(wing, tail, fin)
     spec = CobraSpec(h=args.h_ms * 1e-3, steps_per_interval=args.steps_per_interval)
     start = time.perf_counter()
     aircraft = build_aircraft(config, aero="quasistatic", h=spec.h)

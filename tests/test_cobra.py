@@ -1,9 +1,10 @@
-"""The quasistatic cobra (ocp.cobra) at reduced size: 12 strips, h = 20 ms, N = 35 x M = 5.
+"""The quasistatic cobra (ocp.cobra) at reduced size: 12 strips (40 at full size), h = 10 ms,
+N = 35 x M = 10.
 
 Converges to tol 1e-6 with constr_viol_tol 1e-10; the pitch target, the final-state
 tolerances and every bound hold; the OCP's trajectory is the simulator's for the same
 controls; an unreachable pitch target ends in a named-constraint report.  The full-size
-problem (40 strips, h = 10 ms) is ``benchmarks/bench_cobra.py`` and the slow test below.
+problem is ``benchmarks/bench_cobra.py`` and the slow test below.
 """
 import math
 
@@ -11,16 +12,17 @@ import numpy as np
 import pytest
 
 from gkflight.dynamics.aircraft import build_aircraft
+from gkflight.cases.paths import DEFAULT_AIRCRAFT
 from gkflight.dynamics.airframe import load_aircraft
 from gkflight.dynamics.schedule import ControlSchedule
 from gkflight.ocp.cobra import LATERAL_STATES, CobraSpec, build_cobra, design_metrics, design_schedule, pitch_of, resimulate
 
-REDUCED = CobraSpec(h=0.02, steps_per_interval=5)
+REDUCED = CobraSpec(h=0.01, steps_per_interval=10)
 
 
 @pytest.fixture(scope="module")
 def reduced_aircraft():
-    return build_aircraft(load_aircraft().with_strips(4, 2, 2), aero="quasistatic", h=REDUCED.h)
+    return build_aircraft(load_aircraft(DEFAULT_AIRCRAFT).with_strips(4, 2, 2), aero="quasistatic", h=REDUCED.h)
 
 
 @pytest.fixture(scope="module")
@@ -77,7 +79,7 @@ def test_designed_schedule_replays_the_ocp_exactly(reduced_cobra, tmp_path):
 
 
 def test_unreachable_pitch_target_is_reported_by_name(reduced_aircraft):
-    spec = CobraSpec(h=0.02, steps_per_interval=5, pitch_target_deg=170.0, pitch_time_s=0.4)
+    spec = CobraSpec(h=0.01, steps_per_interval=10, pitch_target_deg=170.0, pitch_time_s=0.4)
     problem = build_cobra(reduced_aircraft, spec)
     solution = problem.solve(max_iter=60)
     assert not solution.success
@@ -87,9 +89,8 @@ def test_unreachable_pitch_target_is_reported_by_name(reduced_aircraft):
 
 def reduced_case_file(tmp_path):
     """The default case file with 4 + 4 wing, 2 tail and 2 fin strips (aerofoil paths absolute)."""
-    from gkflight.dynamics.airframe import DEFAULT_AIRCRAFT_FILE
-    text = DEFAULT_AIRCRAFT_FILE.read_text()
-    folder = DEFAULT_AIRCRAFT_FILE.parent
+    text = DEFAULT_AIRCRAFT.read_text()
+    folder = DEFAULT_AIRCRAFT.parent
     lines = []
     for line in text.splitlines():
         key = line.split("=")[0].strip()
@@ -117,7 +118,7 @@ def test_cli_cobra_writes_a_design_that_gkflight_simulate_flies(reduced_cobra, t
     case = reduced_case_file(tmp_path)
     warm = save_solution(tmp_path / "solution.npz", problem, solution)
     out = tmp_path / "cobra"
-    assert main(["cobra", "--out", str(out), "--aircraft", str(case), "--step-ms", "20", "--steps-per-interval", "5",
+    assert main(["cobra", "--out", str(out), "--aircraft", str(case), "--step-ms", "10", "--steps-per-interval", "10",
                  "--warm-start", str(warm), "--quiet"]) == 0
     summary = json.loads((out / "summary.json").read_text())
     for key in ("converged", "solver_status", "iterations", "solve_time_s", "compile_time_s", "max_pitch_deg",

@@ -137,13 +137,14 @@ def run_cobra(out_dir=None, aircraft_file=None, aero="quasistatic", pitch_target
     from gkflight.dynamics import simulate as sim
     from gkflight.dynamics.aircraft import build_aircraft
     from gkflight.dynamics.airframe import load_aircraft
+    from gkflight.cases.paths import DEFAULT_AIRCRAFT
     from gkflight.cases.studies.flight_plots import plot_side_view
     from gkflight.ocp.cobra import (CobraSpec, build_cobra, design_metrics, design_schedule, level_flight_start,
                                     ocp_trajectory, pitch_of, resimulate)
 
     spec = CobraSpec(horizon_s=horizon_s, h=h, steps_per_interval=steps_per_interval,
                      pitch_target_deg=pitch_target_deg, pitch_time_s=pitch_time_s)
-    config = load_aircraft(aircraft_file)
+    config = load_aircraft(aircraft_file if aircraft_file is not None else DEFAULT_AIRCRAFT)
     out = prepare_output(out_dir) if out_dir is not None else None
     start = time.perf_counter()
     aircraft = build_aircraft(config, aero=aero, h=h)

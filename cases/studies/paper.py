@@ -7,12 +7,11 @@
    section (identified shape, seed delays);
 4. fly the default morphing-wing aircraft through the shipped pitch-up manoeuvre with GK and
    with quasistatic aerodynamics, compare them, and check the GK run's left-wingtip alpha
-   spectrum against the model's validity limit k <= 0.70 (seed Sec. 3.3.2);
-5. design the quasistatic cobra (``gkflight cobra``) from the shipped pre-solved solution
-   (``--fresh``: from scratch) and fly it at 1 ms.
+   spectrum against the model's validity limit k <= 0.70 (seed Sec. 3.3.2).
 
 Each step writes into its own sub-folder of ``--out``; ``summary.json`` at the top collects
-the headline numbers.  The stability analysis is a later study.
+the headline numbers.  The cobra optimal-control design and stability analysis are later
+studies.
 """
 from __future__ import annotations
 
@@ -24,7 +23,7 @@ import numpy as np
 from gkflight.dynamics.validity import VALIDITY_LIMIT_K, reduced_frequency_spectrum
 
 from ..paths import load_aerofoil
-from . import cobra, identify, identify_transient, loops, simulate
+from . import identify, identify_transient, loops, simulate
 from ._output import prepare_output, save_figure, use_headless_backend, write_json
 
 COMMAND = "paper"
@@ -84,10 +83,8 @@ def plot_comparison(gk, quasistatic, tip_name, spectrum):
     return figure
 
 
-def run_paper(out_dir, duration: float = 3.0, steps_per_cycle: int = 2000, quiet: bool = True,
-              fresh: bool = False) -> PaperResult:
-    """Run the chain; every stage writes into a sub-folder of ``out_dir``.  The cobra starts
-    from the shipped pre-solved solution (a few IPOPT iterations) unless ``fresh``."""
+def run_paper(out_dir, duration: float = 3.0, steps_per_cycle: int = 2000, quiet: bool = True) -> PaperResult:
+    """Run the chain; every stage writes into a sub-folder of ``out_dir``."""
     out = prepare_output(out_dir)
     timings = {}
 
@@ -127,10 +124,6 @@ def run_paper(out_dir, duration: float = 3.0, steps_per_cycle: int = 2000, quiet
              amplitude=spectrum.amplitude, k_optimistic=spectrum.k_optimistic,
              k_conservative=spectrum.k_conservative)
 
-    start = stage("cobra (quasistatic, direct multiple shooting)")
-    cobra_summary = cobra.run_cobra(out / "cobra", fresh=fresh, quiet=quiet).summary
-    timings["cobra_s"] = time.perf_counter() - start
-
     summary = {
         "study": "paper",
         "quasistatic_fit": {"rms": quasistatic_fit.rms, "max_error": quasistatic_fit.max_error,
@@ -153,9 +146,6 @@ def run_paper(out_dir, duration: float = 3.0, steps_per_cycle: int = 2000, quiet
                      "k99_optimistic": spectrum.k_containing(0.99, conservative=False),
                      "energy_fraction_above_limit_conservative": spectrum.energy_fraction_above(),
                      "valid": spectrum.is_valid()},
-        "cobra": {key: cobra_summary[key] for key in
-                  ("converged", "solver_status", "iterations", "start", "max_pitch_deg", "final_altitude_change_m",
-                   "final_speed_m_s", "max_defect", "resimulation_error", "resimulation_1ms", "spectrum")},
         "timings": timings,
     }
     write_json(out / "summary.json", summary)
@@ -165,12 +155,10 @@ def run_paper(out_dir, duration: float = 3.0, steps_per_cycle: int = 2000, quiet
 def add_arguments(parser) -> None:
     parser.add_argument("--duration", type=float, default=3.0, help="simulated flight time (s)")
     parser.add_argument("--steps-per-cycle", type=int, default=2000, help="pitching-loop resolution")
-    parser.add_argument("--fresh", action="store_true", help="solve the cobra from scratch (default: shipped warm start)")
 
 
 def run(args) -> int:
-    result = run_paper(args.out, duration=args.duration, steps_per_cycle=args.steps_per_cycle, quiet=args.quiet,
-                       fresh=args.fresh)
+    result = run_paper(args.out, duration=args.duration, steps_per_cycle=args.steps_per_cycle, quiet=args.quiet)
     s = result.summary
     rms = s["quasistatic_fit"]["rms"]
     print(f"paper: quasistatic fit rms cl {rms['lift']:.3f}, cd {rms['drag']:.3f}, cm {rms['moment']:.3f}; "
@@ -182,8 +170,5 @@ def run(args) -> int:
     v = s["validity"]
     print(f"  validity: 99% of the {v['strip']} alpha spectrum below k = {v['k99_conservative']:.3f} "
           f"(conservative; limit {v['limit_k']}) -> {'valid' if v['valid'] else 'BEYOND the GK validity limit'}")
-    c = s["cobra"]
-    print(f"  cobra: {c['solver_status']} in {c['iterations']} iterations, max pitch {c['max_pitch_deg']:.1f} deg; "
-          f"flown at 1 ms: max pitch {c['resimulation_1ms']['max_pitch_deg']:.1f} deg")
     print(f"  outputs in {result.out_dir}")
     return 0
