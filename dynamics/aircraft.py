@@ -32,6 +32,13 @@ touches these three nodes (the Lagrangian is evaluated with the joint angles at 
 nodes); throttle, elevator and rudder act on an interval as the mean of its end-node
 values.  ``health = [max |DEL residual|, |phi|^2]`` (see ``variational.check_health``).
 Jacobians come from CasADi AD through the Newton rootfinder (implicit function theorem).
+Residual form (for transcriptions): ``Aircraft.defect(x_k, x_next, c_prev, c, c_next)`` is zero
+exactly when x_next = step(...)[0] (docs/aircraft.md, "Residual form of the step").
+
+Every index into x, c and the integrator input goes through ``StateLayout``, ``ControlLayout``
+and ``StepInputLayout``; ``build_aircraft`` composes small builders (``_force_callback``,
+``_interval_functions``, ``_gk_update_function``, ``_step_functions``, ``_defect_function``,
+``_kinematics_function``, ``_centre_of_mass_function``) over one ``_AeroModel``.
 
 Aerodynamics of the interval [t_a, t_b] are evaluated at its midpoint: attitude
 q_mid = (q_a + q_b)/|q_a + q_b|, joint angles and rates the mean of the node values,
@@ -57,10 +64,10 @@ import numpy as np
 
 from . import quaternion as quat
 from . import variational as vi
-from .aerofoil import AerofoilParameters, p_update, wrap_angle
+from .aerofoil import p_update, wrap_angle
 from .airframe import JOINT_NAMES, AircraftConfig, load_aircraft
 from .multibody import Multibody, RigidComponent, Wing
-from .strip import (StripSet, fuselage_drag, horizontal_tail_strips, quasistatic_separation,
+from .strip import (fuselage_drag, horizontal_tail_strips, quasistatic_separation,
                     section_air_velocity, section_coefficients, section_flow, section_loads,
                     vertical_tail_strips, wing_strips)
 

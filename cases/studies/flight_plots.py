@@ -6,15 +6,8 @@ from __future__ import annotations
 import numpy as np
 
 from gkflight.dynamics import quaternion as quat
-from gkflight.dynamics.aircraft import ANGLE_NAMES, CONTROLS, WING_SIDES, Aircraft
-from gkflight.dynamics.airframe import JOINT_NAMES
-from gkflight.dynamics.multibody import joint_rotation
+from gkflight.dynamics.aircraft import ANGLE_NAMES, CONTROLS, Aircraft
 from gkflight.dynamics.simulate import FlightTrajectory
-
-# wing side -> indices of its (sweep, dihedral, incidence) in the joint-angle vector s
-WING_ANGLE_INDEX = {side: [ANGLE_NAMES.index(f"{joint}_{side}") for joint in JOINT_NAMES] for side in WING_SIDES}
-# sign of the wing side in multibody.joint_rotation (left -1, right +1)
-WING_SIDE_SIGN = {"left": -1, "right": 1}
 
 
 def default_plot_strips(trajectory: FlightTrajectory) -> list:
@@ -91,12 +84,8 @@ def outline_body(aircraft: Aircraft, s) -> list:
     tail = np.array(config.horizontal_tail.root_quarter_chord_m) - [0.75 * config.horizontal_tail.root_chord_m, 0, 0]
     lines.append(np.array([nose, tail]))
     for strip_set in aircraft.strips:
-        if strip_set.component == "fuselage":
-            rot, hinge = np.eye(3), np.zeros(3)
-        else:
-            side = strip_set.component.removesuffix("_wing")
-            rot = np.array(joint_rotation(WING_SIDE_SIGN[side], *s[WING_ANGLE_INDEX[side]]))
-            hinge = np.array(strip_set.hinge_m)
+        rot, hinge, _ = strip_set.placement(s, np.zeros_like(s))  # the set's own wing and side
+        rot, hinge = np.array(rot), np.array(hinge).ravel()
         for j in (0, strip_set.count - 1):
             c = strip_set.chord_m[j]
             qc = strip_set.quarter_chord_m[j]
