@@ -235,65 +235,8 @@ def test_defect_vanishes_on_the_step_and_its_jacobian_gives_the_step_jacobian(pi
     defect = np.array(ac.defect(x, x_next, cp, c, cn)).ravel()
     assert defect.shape == (layout.size,)
     momentum_scale = ac.multibody.total_mass * np.linalg.norm(x[layout.v])  # |P| ~ 27 N s
-    assert np.abs(defect[7:13]).max() <= 1e-10 * momentum_scale  # DEL rows (Newton to 1e-12)
-    assert np.abs(defect[layout.r]).max() <= 1e-14 and np.abs(defect[layout.q]).max() <= 1e-14
-    assert np.abs(defect[layout.p]).max() <= 1e-14
-    # Jacobians at the solution
-    X, Xn = ca.SX.sym("x", layout.size), ca.SX.sym("x_next", layout.size)
-    Cs = [ca.SX.sym(n, CONTROLS.size) for n in ("cp", "c", "cn")]
-    d = ac.defect(X, Xn, *Cs)
-    inputs = ca.vertcat(X, *Cs)
-    jac = ca.Function("defect_jacobians", [X, Xn, *Cs], [ca.jacobian(d, Xn), ca.jacobian(d, inputs)])
-    J_next, J_in = (np.array(m) for m in jac(x, x_next, cp, c, cn))
-    sigma = np.linalg.svd(J_next, compute_uv=False)
-    assert sigma.min() > 1e-6 * sigma.max()  # nonsingular (measured ratio 7e-5)
-    Xm = ca.MX.sym("x", layout.size)
-    Cm = [ca.MX.sym(n, CONTROLS.size) for n in ("cp", "c", "cn")]
-    step_jac = ca.Function("step_jacobian", [Xm, *Cm], [ca.jacobian(ac.step(Xm, *Cm)[0], ca.vertcat(Xm, *Cm))])
-    J_step = np.array(step_jac(x, cp, c, cn))
-    J_ift = -np.linalg.solve(J_next, J_in)
-    scale = np.abs(J_step).max(axis=0) + 1e-3 * np.abs(J_step).max()
-    assert (np.abs(J_ift - J_step).max(axis=0) / scale).max() < 1e-8
-
-
-@pytest.mark.parametrize("block", ["r", "q", "v", "omega", "p"])
-def test_defect_detects_a_perturbed_next_state(pitch_up_post_stall, block):
-    """A perturbation of any block of x_next gives a defect of the perturbation's size."""
-    ac, x, cp, c, cn, _, _ = pitch_up_post_stall
-    x_next = np.array(ac.step(x, cp, c, cn)[0]).ravel()
-    sl = getattr(ac.state_layout, block)
-    perturbed = x_next.copy()
-    perturbed[sl] += 1e-6 * np.linspace(1.0, 2.0, sl.stop - sl.start)
-    defect = np.array(ac.defect(x, perturbed, cp, c, cn)).ravel()
-    assert np.abs(defect).max() > 1e-8
-
-
-@pytest.fixture(scope="module")
-def pitch_up_post_stall(level_flight):
-    """Default aircraft (GK, h = 1 ms) 0.7 s into the shipped pitch-up: wings at 29 deg, p in [0.005, 1]."""
-    from gkflight.cases.paths import PITCH_UP_SCHEDULE
-    from gkflight.dynamics.schedule import node_controls
-
-    ac, x0, _ = level_flight("gk", 1e-3)
-    schedule = ControlSchedule.load(PITCH_UP_SCHEDULE)
-    k = 700
-    tr = sim.simulate(ac, x0, schedule, k * ac.h)
-    controls = node_controls(schedule, k + 1, ac.h)  # row j is node j - 1
-    return ac, tr.states[k], controls[k], controls[k + 1], controls[k + 2], tr.alpha[k - 1], tr.p[k]
-
-
-def test_defect_vanishes_on_the_step_and_its_jacobian_gives_the_step_jacobian(pitch_up_post_stall):
-    """Residual form of the step (DMOC): defect(x, step(x)) = 0; by the implicit function theorem
-    d step/d(x, c) = -(d defect/d x_next)^-1 d defect/d(x, c), compared with AD through Newton."""
-    ac, x, cp, c, cn, alpha, p = pitch_up_post_stall
-    layout = ac.state_layout
-    assert np.degrees(alpha).max() > 25 and p.min() < 0.1 and p.max() > 0.9  # post-stall, separating
-    assert ac.defect.is_a("SXFunction")
-    x_next = np.array(ac.step(x, cp, c, cn)[0]).ravel()
-    defect = np.array(ac.defect(x, x_next, cp, c, cn)).ravel()
-    assert defect.shape == (layout.size,)
-    momentum_scale = ac.multibody.total_mass * np.linalg.norm(x[layout.v])  # |P| ~ 27 N s
-    assert np.abs(defect[7:13]).max() <= 1e-10 * momentum_scale  # DEL rows (Newton to 1e-12)
+    momentum_rows = np.concatenate([defect[layout.v], defect[layout.omega]])  # the DEL equation
+    assert np.abs(momentum_rows).max() <= 1e-10 * momentum_scale  # Newton to 1e-12
     assert np.abs(defect[layout.r]).max() <= 1e-14 and np.abs(defect[layout.q]).max() <= 1e-14
     assert np.abs(defect[layout.p]).max() <= 1e-14
     # Jacobians at the solution

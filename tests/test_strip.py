@@ -161,11 +161,12 @@ def test_rotating_wing_kinematics_in_still_air(default_aircraft):
         t_k = 0.13
         nodes = [_control(t_k + j * h) for j in (-1, 0, 1)]
         x = np.zeros(aircraft.state_layout.size)
-        x[3] = 1.0
-        x_next = x[:13].copy()
-        alpha_prev = np.array(stepped.interval(x, nodes[0], nodes[1])[0]).ravel()
-        _, alpha_new, _, rate = new_interval(x, x_next, nodes[1], nodes[2], alpha_prev)
-        rate = np.array(rate).ravel()[right]
+        layout = aircraft.state_layout
+        x[layout.q] = (1.0, 0.0, 0.0, 0.0)
+        x_next = x[layout.base].copy()
+        alpha_prev = np.array(stepped.interval(x=x, c_prev=nodes[0], c=nodes[1])["alpha"]).ravel()
+        new = new_interval(x=x, x_next=x_next, c=nodes[1], c_next=nodes[2], alpha_prev=alpha_prev)
+        rate = np.array(new["alpha_rate"]).ravel()[right]
         _, _, _, inc_rate = _flapping(t_k)
         errors.append(np.abs(rate - inc_rate).max())
     assert errors[1] < 1e-4
@@ -188,7 +189,8 @@ def test_sweeping_wing_sees_reversed_flow(default_aircraft):
 def _interval_numbers(aircraft, v_inertial, omega, control):
     """Outputs of aircraft.interval for the interval ending at an identity-attitude state."""
     x = np.zeros(aircraft.state_layout.size)
-    x[3], x[7:10], x[10:13] = 1.0, v_inertial, omega
+    layout = aircraft.state_layout
+    x[layout.q], x[layout.v], x[layout.omega] = (1.0, 0.0, 0.0, 0.0), v_inertial, omega
     out = aircraft.interval(x, control, control)
     return [np.array(o).ravel() for o in out], x
 
@@ -209,8 +211,9 @@ def test_aerodynamic_power_includes_wing_rotation_rates(default_aircraft):
     v, omega = np.array([13.0, 1.5, 2.0]), np.array([0.4, -0.6, 0.3])
     (alpha, U, force, torque, aero_power, thrust_power, _), x = _interval_numbers(aircraft, v, omega, control)
     assert thrust_power[0] == 0.0  # throttle 0: force and torque are purely aerodynamic
-    q_prev = quat.multiply(x[3:7], quat.conjugate(quat.increment(aircraft.h * omega / 2)))
-    q_mid = (x[3:7] + q_prev) / np.linalg.norm(x[3:7] + q_prev)
+    q = x[aircraft.state_layout.q]
+    q_prev = quat.multiply(q, quat.conjugate(quat.increment(aircraft.h * omega / 2)))
+    q_mid = (q + q_prev) / np.linalg.norm(q + q_prev)
     v_body = quat.rotate_inverse(q_mid, v)
     rigid = force @ v_body + torque @ omega
     rho = config.environment.air_density_kg_m3
