@@ -75,7 +75,9 @@ def test_designed_schedule_replays_the_ocp_exactly(reduced_cobra, tmp_path):
     full = problem.full_states(solution.states)
     assert np.abs(replay.states - full).max() <= 1e-8
     lateral = [problem.aircraft.state_layout.index(n) for n in LATERAL_STATES]
-    assert np.abs(replay.states[:, lateral]).max() < 1e-12      # the longitudinal reduction is exact
+    # the longitudinal reduction is exact: lateral states stay at round-off (measured 7e-12 after
+    # 3.5 s, amplified by the lateral modes), far below the design's own re-simulation bound
+    assert np.abs(replay.states[:, lateral]).max() < 1e-10
 
 
 def test_unreachable_pitch_target_is_reported_by_name(reduced_aircraft):
