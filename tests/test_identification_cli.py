@@ -36,7 +36,8 @@ def test_identify_transient_cli(tmp_path):
 
 
 def test_identify_cli_reports_ipopt_failure(tmp_path, capsys):
-    (tmp_path / "aerofoil.json").write_text("{}")  # stale file of an earlier run
+    (tmp_path / "aerofoil.json").write_text("{}")  # stale file of an earlier identify run
+    (tmp_path / "manifest.json").write_text('{"study": "identify"}')
     assert main(["identify", "--out", str(tmp_path), "--quiet", "--max-iter", "1"]) == 1
     error = capsys.readouterr().err
     assert "gkflight identify: error:" in error and "Maximum_Iterations_Exceeded" in error

@@ -1,17 +1,219 @@
-"""Shared output helpers for studies: output folder, summary.json, figures, arrays."""
+"""Shared output helpers for studies: the output folder of a run, summary.json, figures, arrays.
+
+The output-folder contract (:func:`output_folder`): a study's folder always describes exactly
+one run.  The run writes into a fresh hidden folder beside the target
+(``.NAME.partial-XXXXXX``); at the end, whether it finished, failed or was interrupted, a
+``manifest.json`` listing the run's files is written and the folder replaces the target.  A
+failed or interrupted run keeps what it has, marked ``"failed": true`` or
+``"interrupted": true`` in ``summary.json``; a run that wrote nothing leaves the target as it
+was.  A target holding another study's results (or files not written by gkflight) is refused
+unless ``overwrite``.
+"""
 from __future__ import annotations
 
+import datetime
 import json
+import os
+import shutil
+import tempfile
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Iterator
 
 import numpy as np
 
+MANIFEST = "manifest.json"
+SUMMARY = "summary.json"
+
+# Resolved paths of the folders runs are writing into now: a study called on one of them
+# (by the CLI, which opened the folder already, or by a study calling another into its own
+# folder) writes there directly instead of staging again.
+_OPEN_FOLDERS: set = set()
+
 
 def prepare_output(out_dir) -> Path:
-    """Create ``out_dir`` (and parents) and return it as a Path."""
+    """Create ``out_dir`` (and parents) and return it as a Path (no run contract: see output_folder)."""
     path = Path(out_dir)
     path.mkdir(parents=True, exist_ok=True)
     return path
+
+
+def _previous_run(path: Path) -> dict | None:
+    """manifest.json of a folder (or a legacy summary.json carrying ``study``); None if neither."""
+    for name in (MANIFEST, SUMMARY):
+        try:
+            data = json.loads((path / name).read_text())
+        except (OSError, ValueError):
+            continue
+        if isinstance(data, dict) and isinstance(data.get("study"), str):
+            return data
+    return None
+
+
+def check_output_target(target, study: str, *, overwrite: bool = False, resumable: bool = False,
+                        inputs: dict | None = None) -> Path:
+    """ValueError (before anything is created) unless ``study`` may write its run into ``target``.
+
+    Refused: an empty name; a path that is a file; a folder containing the current directory;
+    unless ``overwrite``: a folder with another study's results, with files not written by a
+    gkflight run, or (``resumable``) with a run of the same study from other ``inputs``.
+    """
+    if target is None or not str(target).strip():
+        raise ValueError("the output folder (--out) must not be empty")
+    path = Path(target)
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"output folder {path}: exists and is not a folder")
+    for parent in path.parents:
+        if parent.exists() and not parent.is_dir():
+            raise ValueError(f"output folder {path}: {parent} is a file, not a folder")
+    resolved = path.resolve()
+    if not path.exists() or resolved in _OPEN_FOLDERS:
+        return path
+    if resolved == Path.cwd().resolve() or resolved in Path.cwd().resolve().parents or resolved == Path.home():
+        raise ValueError(f"output folder {path}: contains the current or home directory; "
+                         "give a folder of its own (--out DIR)")
+    entries = sorted(p.name for p in path.iterdir())
+    if not entries or overwrite:
+        return path
+    previous = _previous_run(path)
+    if previous is None:
+        shown = ", ".join(entries[:5]) + (", ..." if len(entries) > 5 else "")
+        raise ValueError(f"output folder {path}: holds files not written by a gkflight run ({shown}); "
+                         "choose another --out or pass --overwrite to replace them")
+    if previous["study"] != study:
+        raise ValueError(f"output folder {path}: holds the results of 'gkflight {previous['study']}'; "
+                         f"choose another --out for 'gkflight {study}' or pass --overwrite to replace them")
+    if resumable and inputs is not None and previous.get("inputs") not in (None, _jsonable(inputs)):
+        old = previous["inputs"]
+        changed = sorted(k for k in set(old) | set(_jsonable(inputs)) if old.get(k) != _jsonable(inputs).get(k))
+        raise ValueError(f"output folder {path}: holds a 'gkflight {study}' run with other inputs "
+                         f"({', '.join(changed)}); it resumes only with the same ones: choose another "
+                         "--out or pass --overwrite to start afresh")
+    return path
+
+
+def _run_files(folder: Path) -> list:
+    return sorted(str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file() and p.name != MANIFEST)
+
+
+def _finish(folder: Path, study: str, status: str, error: str | None, inputs, started: str) -> None:
+    """Mark summary.json of a failed/interrupted run and write manifest.json into ``folder``."""
+    if status != "complete":
+        try:
+            summary = json.loads((folder / SUMMARY).read_text())
+            summary = summary if isinstance(summary, dict) else {}
+        except (OSError, ValueError):
+            summary = {}
+        summary.setdefault("study", study)
+        summary[status] = True
+        summary.setdefault("error", error)
+        write_json(folder / SUMMARY, summary)
+    files = _run_files(folder)
+    manifest = {"study": study, "status": status, "failed": status == "failed",
+                "interrupted": status == "interrupted", "error": error, "started_utc": started,
+                "finished_utc": _now(), "inputs": inputs,
+                "files": [{"path": name, "bytes": (folder / name).stat().st_size} for name in files]}
+    write_json(folder / MANIFEST, manifest)
+
+
+def _now() -> str:
+    return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+
+
+def _replace_folder(staging: Path, target: Path) -> None:
+    """Move ``staging`` to ``target``, replacing a previous ``target`` (removed once replaced)."""
+    if not target.exists():
+        os.rename(staging, target)
+        return
+    old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old-", dir=target.parent))
+    os.rename(target, old / target.name)
+    try:
+        os.rename(staging, target)
+    except OSError:
+        os.rename(old / target.name, target)
+        raise
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def _make_parents(parent: Path) -> list:
+    """mkdir -p ``parent``; returns the folders created (deepest last)."""
+    created = []
+    for folder in reversed([parent, *parent.parents]):
+        if not folder.exists():
+            created.append(folder)
+    parent.mkdir(parents=True, exist_ok=True)
+    return created
+
+
+@contextmanager
+def output_folder(target, study: str, *, overwrite: bool = False, resumable: bool = False,
+                  inputs: dict | None = None) -> Iterator[Path]:
+    """The folder a run of ``study`` writes into; on exit it becomes ``target`` (module docstring).
+
+    Use it around everything a study writes::
+
+        with output_folder(out_dir, "cobra", overwrite=overwrite) as out:
+            write_json(out / "summary.json", summary)     # every file under ``out``
+
+    - Checks ``target`` first (:func:`check_output_target`: ValueError, nothing created).
+    - Default: ``out`` is a fresh folder beside ``target``; on exit (normal, exception or
+      KeyboardInterrupt) ``manifest.json`` (study, status complete/failed/interrupted, error,
+      inputs, the files with their sizes) is written into it and it replaces ``target``.  On an
+      exception ``summary.json`` gets ``"failed": true`` (``"interrupted": true`` for
+      KeyboardInterrupt) and ``"error"`` (a minimal one is written if the run wrote none) and
+      the exception propagates.  If the run wrote no file at all, ``target`` is left as it was
+      (and no folder is created).
+    - ``resumable=True``: ``out`` is ``target`` itself (created if missing), so a rerun with the
+      same ``inputs`` (recorded in the manifest; other inputs are refused unless ``overwrite``)
+      finds and reuses what an earlier run finished; the manifest is rewritten at the end.
+    - A ``target`` already open (the CLI opened it, or a study calls another into its own
+      folder) is used as it is: the outer call writes the manifest.
+    """
+    path = check_output_target(target, study, overwrite=overwrite, resumable=resumable, inputs=inputs)
+    if path.resolve() in _OPEN_FOLDERS:
+        yield path
+        return
+    inputs = None if inputs is None else _jsonable(inputs)
+    started = _now()
+    created = _make_parents(path.parent)
+    if not path.exists():
+        created.append(path)
+    if resumable and not (overwrite and path.exists()):
+        path.mkdir(exist_ok=True)
+        folder = path
+    else:
+        folder = Path(tempfile.mkdtemp(prefix=f".{path.name}.partial-", dir=path.parent))
+    key = folder.resolve()
+    _OPEN_FOLDERS.add(key)
+    status, error = "complete", None
+    try:
+        yield folder
+    except KeyboardInterrupt:
+        status, error = "interrupted", "interrupted"
+        raise
+    except BaseException as exc:
+        status, error = "failed", str(exc) or type(exc).__name__
+        raise
+    finally:
+        _OPEN_FOLDERS.discard(key)
+        if status != "complete" and not _run_files(folder) and (folder != path or path in created):
+            shutil.rmtree(folder, ignore_errors=True)
+            for parent in reversed(created):  # no empty folders left for a run that wrote nothing
+                try:
+                    parent.rmdir()
+                except FileNotFoundError:
+                    continue
+                except OSError:
+                    break
+        else:
+            _finish(folder, study, status, error, inputs, started)
+            if folder != path:
+                _replace_folder(folder, path)
+
+
+def moved(files: dict, folder: Path, target) -> dict:
+    """``files`` (name -> path under ``folder``, the folder a run wrote into) as paths under ``target``."""
+    return {name: Path(target) / Path(path).relative_to(folder) for name, path in files.items()}
 
 
 def _jsonable(value):

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from gkflight.cases.paths import CRITZOS_POLAR
+from gkflight.cases.studies._arguments import Range, count
 from gkflight.cases.studies._output import (prepare_output, save_figure, use_headless_backend, write_json,
                                    write_parameters_if_converged)
 from gkflight.dynamics.aerofoil import (COEFFICIENT_NAMES, attached, p0, quasistatic_coefficients, separated,
@@ -135,8 +136,9 @@ def add_arguments(parser) -> None:
                              "combined into one data set); default: the shipped NACA 0012 (Critzos) polar")
     parser.add_argument("--mirror", action="store_true",
                         help="mirror 0..180 deg data of a symmetric section to -180..180 deg")
-    parser.add_argument("--smoothing-deg", type=float, default=1.0, help="model smoothing used in the fit (deg)")
-    parser.add_argument("--max-iter", type=int, default=300, help="IPOPT iteration limit per start")
+    parser.add_argument("--smoothing-deg", type=Range(0.0, 30.0, unit="deg"), default=1.0,
+                        help="model smoothing used in the fit (deg, 0..30)")
+    parser.add_argument("--max-iter", type=count(1), default=300, help="IPOPT iteration limit per start")
     parser.add_argument("--clip-p0", action="store_true",
                         help="clip p0 to [0, 1] (as the shipped wing section does); default: the seed's unclipped p0")
 
@@ -146,10 +148,10 @@ def run(args) -> int:
                       max_iter=args.max_iter, verbose=not args.quiet, clip_p0=args.clip_p0)
     fit = result.fit
     if not fit.success:
-        print(f"gkflight identify: error: {fit.message} (no aerofoil.json written; see {args.out}/summary.json)",
+        print(f"gkflight identify: error: {fit.message} (no aerofoil.json written; see {args.out_target}/summary.json)",
               file=sys.stderr)
         return 1
     if not args.quiet:
         print(f"identify: {fit.message}; rms " + ", ".join(f"{k} {v:.4f}" for k, v in fit.rms.items())
-              + f"; w_plus {fit.parameters.w_plus:.3f}, w_minus {fit.parameters.w_minus:.3f}; wrote {args.out}")
+              + f"; w_plus {fit.parameters.w_plus:.3f}, w_minus {fit.parameters.w_minus:.3f}; wrote {args.out_target}")
     return 0

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gkflight.cases.paths import DEEP_STALL_RUNS, VALIDATION_RUNS
+from gkflight.cases.studies._arguments import count
 from gkflight.cases.studies._output import (prepare_output, save_figure, use_headless_backend, write_json,
                                    write_parameters_if_converged)
 from gkflight.dynamics.aerofoil import AerofoilParameters
@@ -136,7 +137,7 @@ def add_arguments(parser) -> None:
                         help="coefficient compared with the data")
     parser.add_argument("--no-joint", action="store_true",
                         help="keep the re-identified section fixed (fit t1, t2 only)")
-    parser.add_argument("--max-iter", type=int, default=200, help="IPOPT iteration limit of the delay fit")
+    parser.add_argument("--max-iter", type=count(1), default=200, help="IPOPT iteration limit of the delay fit")
 
 
 def run(args) -> int:
@@ -146,7 +147,7 @@ def run(args) -> int:
     fit = result.fit
     if not fit.success:
         print(f"gkflight identify-transient: error: {fit.message} (no aerofoil.json written; see "
-              f"{args.out}/summary.json)", file=sys.stderr)
+              f"{args.out_target}/summary.json)", file=sys.stderr)
         return 1
     if not args.quiet:
         print(f"identify-transient: {fit.message}; t1 = {fit.t1:.3f} [{fit.t1_interval[0]:.3f}, "
@@ -154,5 +155,5 @@ def run(args) -> int:
         for s in fit.scores:
             print(f"  {s.name} ({s.role}, k {s.reduced_frequency:.3f}): rms GK {s.rms_gk:.4f}, "
                   f"quasistatic {s.rms_quasistatic:.4f} ({100 * s.improvement:.0f}% lower)")
-        print(f"wrote {args.out}")
+        print(f"wrote {args.out_target}")
     return 0

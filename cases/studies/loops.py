@@ -17,12 +17,21 @@ from gkflight.dynamics.pitching import PitchingHistory, PitchingMotion, cycles_t
 from gkflight.dynamics.validity import VALIDITY_LIMIT_K  # k <= 0.70, Pons and Cirak Sec. 3.2.5
 
 from ..paths import load_aerofoil
-from ._output import prepare_output, save_figure, use_headless_backend, write_json
+from ._arguments import Range, count, positive
+from ._output import output_folder, save_figure, use_headless_backend, write_json
 
 COMMAND = "loops"
 HELP = "GK dynamic-stall loops of a pitching aerofoil at k = 0.175, 0.35, 0.70, 1.40"
 
 SEED_REDUCED_FREQUENCIES = (0.175, 0.35, 0.70, 1.40)
+
+REDUCED_FREQUENCY = positive()
+ALPHA_MEAN_DEG = Range(-180.0, 180.0, unit="deg")
+ALPHA_AMPLITUDE_DEG = Range(0.0, 180.0, unit="deg")
+CHORD = positive("m")
+AIRSPEED = positive("m/s")
+CYCLES = count(1)
+STEPS_PER_CYCLE = count(8)
 
 
 @dataclass(frozen=True)
@@ -61,6 +70,14 @@ def run_loops(parameters: AerofoilParameters, reduced_frequencies=SEED_REDUCED_F
     large delays at high k need tens of cycles).  Per k: cl_max, the loop area in the
     (alpha, cl) plane and the stall angle (cl maximum) against the quasistatic curve.
     """
+    for k in reduced_frequencies:
+        REDUCED_FREQUENCY.check("reduced frequency k", k)
+    ALPHA_MEAN_DEG.check("alpha_mean_deg", alpha_mean_deg)
+    ALPHA_AMPLITUDE_DEG.check("alpha_amplitude_deg", alpha_amplitude_deg)
+    CHORD.check("chord", chord)
+    AIRSPEED.check("airspeed", airspeed)
+    CYCLES.check("cycles", cycles)
+    STEPS_PER_CYCLE.check("steps_per_cycle", steps_per_cycle)
     start = time.perf_counter()
     motions, histories, summaries = [], [], []
     # quasistatic reference over the motion's range, finely sampled
@@ -165,21 +182,28 @@ def plot_components(parameters: AerofoilParameters):
 # ----------------------------------------------------------------------------------------
 def add_arguments(parser) -> None:
     parser.add_argument("--aerofoil", help="aerofoil parameter JSON (default: shipped NACA 0012)")
-    parser.add_argument("--k", type=float, nargs="+", default=list(SEED_REDUCED_FREQUENCIES),
-                        help="reduced frequencies k = b omega / U")
-    parser.add_argument("--alpha-mean-deg", type=float, default=15.0)
-    parser.add_argument("--alpha-amplitude-deg", type=float, default=10.0)
-    parser.add_argument("--chord", type=float, default=0.25, help="chord [m]")
-    parser.add_argument("--airspeed", type=float, default=15.0, help="airspeed U [m/s]")
-    parser.add_argument("--cycles", type=int, default=6,
+    parser.add_argument("--k", type=REDUCED_FREQUENCY, nargs="+", default=list(SEED_REDUCED_FREQUENCIES),
+                        help="reduced frequencies k = b omega / U (> 0)")
+    parser.add_argument("--alpha-mean-deg", type=ALPHA_MEAN_DEG, default=15.0, help="mean angle (deg, -180..180)")
+    parser.add_argument("--alpha-amplitude-deg", type=ALPHA_AMPLITUDE_DEG, default=10.0,
+                        help="pitching amplitude (deg, 0..180)")
+    parser.add_argument("--chord", type=CHORD, default=0.25, help="chord [m] (> 0)")
+    parser.add_argument("--airspeed", type=AIRSPEED, default=15.0, help="airspeed U [m/s] (> 0)")
+    parser.add_argument("--cycles", type=CYCLES, default=6,
                         help="minimum number of cycles per k (more are run until p is periodic to 1e-9)")
-    parser.add_argument("--steps-per-cycle", type=int, default=2000)
+    parser.add_argument("--steps-per-cycle", type=STEPS_PER_CYCLE, default=2000, help="time steps per cycle (>= 8)")
 
 
-def write_loops(result: LoopsResult, out_dir) -> dict:
-    """Write summary.json, loops.png, p0.png, components.png and loops.npz; returns the summary."""
+def write_loops(result: LoopsResult, out_dir, overwrite: bool = False) -> dict:
+    """Write summary.json, loops.png, p0.png, components.png and loops.npz; returns the summary.
+
+    ``out_dir`` follows the output-folder contract (:func:`._output.output_folder`)."""
+    with output_folder(out_dir, COMMAND, overwrite=overwrite) as out:
+        return _write_loops(result, out)
+
+
+def _write_loops(result: LoopsResult, out) -> dict:
     use_headless_backend()
-    out = prepare_output(out_dir)
     parameters = result.parameters
     save_figure(plot_loops(result), out / "loops.png")
     save_figure(plot_p0(parameters), out / "p0.png")
@@ -227,7 +251,7 @@ def print_loops(result: LoopsResult, out_dir) -> None:
     for s in result.summaries:
         print(f"  {s.reduced_frequency:5.3f}  {s.cl_max:7.3f}  {s.cl_max_quasistatic:7.3f}"
               f"  {s.stall_delay_deg:17.2f}  {s.loop_area_cl_alpha:9.4f}")
-    print(f"  wrote {out_dir}/summary.json, loops.png, p0.png, components.png, loops.npz")
+    print(f"  wrote {out_dir}: summary.json, loops.png, p0.png, components.png, loops.npz")
 
 
 def run(args) -> int:
@@ -236,5 +260,5 @@ def run(args) -> int:
                        args.airspeed, args.cycles, args.steps_per_cycle)
     write_loops(result, args.out)
     if not args.quiet:
-        print_loops(result, args.out)
+        print_loops(result, args.out_target)
     return 0

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -24,7 +25,7 @@ from gkflight.dynamics.validity import VALIDITY_LIMIT_K, reduced_frequency_spect
 
 from ..paths import load_aerofoil
 from . import identify, identify_transient, loops, simulate
-from ._output import prepare_output, save_figure, use_headless_backend, write_json
+from ._output import output_folder, save_figure, use_headless_backend, write_json
 
 COMMAND = "paper"
 HELP = "the whole chain on the shipped data: identification, loops, GK vs quasistatic flight, validity"
@@ -83,9 +84,20 @@ def plot_comparison(gk, quasistatic, tip_name, spectrum):
     return figure
 
 
-def run_paper(out_dir, duration: float = 3.0, steps_per_cycle: int = 2000, quiet: bool = True) -> PaperResult:
-    """Run the chain; every stage writes into a sub-folder of ``out_dir``."""
-    out = prepare_output(out_dir)
+def run_paper(out_dir, duration: float = 3.0, steps_per_cycle: int = 2000, quiet: bool = True,
+              overwrite: bool = False) -> PaperResult:
+    """Run the chain; every stage writes into a sub-folder of ``out_dir``.
+
+    ``out_dir`` follows the output-folder contract (:func:`._output.output_folder`): a failed or
+    interrupted chain keeps the stages it finished, marked in summary.json."""
+    simulate.DURATION.check("duration", duration)
+    loops.STEPS_PER_CYCLE.check("steps_per_cycle", steps_per_cycle)
+    with output_folder(out_dir, COMMAND, overwrite=overwrite) as out:
+        summary = _run_paper(out, duration, steps_per_cycle, quiet)
+    return PaperResult(summary, Path(out_dir))
+
+
+def _run_paper(out, duration, steps_per_cycle, quiet) -> dict:
     timings = {}
 
     def stage(name):
@@ -149,12 +161,13 @@ def run_paper(out_dir, duration: float = 3.0, steps_per_cycle: int = 2000, quiet
         "timings": timings,
     }
     write_json(out / "summary.json", summary)
-    return PaperResult(summary, out)
+    return summary
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("--duration", type=float, default=3.0, help="simulated flight time (s)")
-    parser.add_argument("--steps-per-cycle", type=int, default=2000, help="pitching-loop resolution")
+    parser.add_argument("--duration", type=simulate.DURATION, default=3.0, help="simulated flight time (s, > 0)")
+    parser.add_argument("--steps-per-cycle", type=loops.STEPS_PER_CYCLE, default=2000,
+                        help="pitching-loop resolution (>= 8)")
 
 
 def run(args) -> int:
@@ -170,5 +183,4 @@ def run(args) -> int:
     v = s["validity"]
     print(f"  validity: 99% of the {v['strip']} alpha spectrum below k = {v['k99_conservative']:.3f} "
           f"(conservative; limit {v['limit_k']}) -> {'valid' if v['valid'] else 'BEYOND the GK validity limit'}")
-    print(f"  outputs in {result.out_dir}")
     return 0

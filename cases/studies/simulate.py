@@ -2,9 +2,12 @@
 
     gkflight simulate --out DIR [--aircraft FILE] [--duration T] [--schedule FILE]
                       [--aero gk|quasistatic|none] [--gravity G] [--speed V0] [--step-ms H]
+                      [--untrimmed]
 
 Starts from steady wings-level flight at ``--speed`` (pitch, elevator and throttle solved
-for), then follows the control schedule (default ``cases/schedules/pitch_up.json``).
+for; an error if there is none within the controls' limits, unless ``--untrimmed``: then
+wings level at pitch 0 with the schedule's first controls), then follows the control
+schedule (default ``cases/schedules/pitch_up.json``).
 Schedule columns that are absent (throttle, elevator, rudder) hold the level-flight
 values.  Writes ``trajectory.npz``, figures (PNG) and ``summary.json`` into DIR.
 The Python entry point is :func:`run_simulation`.
@@ -12,17 +15,23 @@ The Python entry point is :func:`run_simulation`.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from gkflight.cases.paths import PITCH_UP_SCHEDULE
-from gkflight.cases.studies._output import prepare_output, save_figure, use_headless_backend, write_json
+from gkflight.cases.studies._arguments import Range, positive
+from gkflight.cases.studies._output import moved, output_folder, save_figure, use_headless_backend, write_json
 
 COMMAND = "simulate"
 HELP = "3-D flight simulation (strip-theory GK aerodynamics, variational integrator)"
 DEFAULT_SCHEDULE = PITCH_UP_SCHEDULE
+
+DURATION = positive("s")
+SPEED = positive("m/s")
+STEP_MS = Range(0.0, 1000.0, low_open=True, unit="ms")
+GRAVITY = Range(0.0, 100.0, unit="m/s^2")  # as the case file's environment.gravity_m_s2
 
 
 @dataclass(frozen=True)
@@ -37,12 +46,15 @@ class SimulationResult:
 
 def add_arguments(parser) -> None:
     parser.add_argument("--aircraft", default=None, help="aircraft case file (TOML); default cases/aircraft/default.toml")
-    parser.add_argument("--duration", type=float, default=3.0, help="simulated time (s), default 3")
+    parser.add_argument("--duration", type=DURATION, default=3.0, help="simulated time (s), default 3")
     parser.add_argument("--schedule", default=None, help="control schedule (JSON/CSV); default cases/schedules/pitch_up.json")
     parser.add_argument("--aero", choices=("gk", "quasistatic", "none"), default="gk", help="aerodynamic model")
-    parser.add_argument("--gravity", type=float, default=None, help="gravity (m/s^2), overrides the case file")
-    parser.add_argument("--speed", type=float, default=15.0, help="initial airspeed V0 (m/s), default 15")
-    parser.add_argument("--step-ms", type=float, default=1.0, help="time step (ms), default 1")
+    parser.add_argument("--gravity", type=GRAVITY, default=None, help="gravity (m/s^2, 0..100), overrides the case file")
+    parser.add_argument("--speed", type=SPEED, default=15.0, help="initial airspeed V0 (m/s, > 0), default 15")
+    parser.add_argument("--step-ms", type=STEP_MS, default=1.0, help="time step (ms, 0..1000), default 1")
+    parser.add_argument("--untrimmed", action="store_true",
+                        help="start wings level at pitch 0 with the schedule's first controls instead of "
+                             "the level-flight trim (which is an error when it fails)")
     group = parser.add_mutually_exclusive_group()
     group.add_argument("--compile", dest="compile", action="store_const", const=True, default=None,
                        help="C-compile the rollout (cached); default: only for runs of 20,000 steps or more")
@@ -51,11 +63,53 @@ def add_arguments(parser) -> None:
 
 
 def run_simulation(out_dir=None, aircraft_file=None, duration=3.0, schedule_file=None, aero="gk",
-                   gravity=None, speed=15.0, h=1e-3, compile=None, quiet=True) -> SimulationResult:
+                   gravity=None, speed=15.0, h=1e-3, compile=None, quiet=True, untrimmed=False,
+                   overwrite=False) -> SimulationResult:
     """Run the study; write outputs into ``out_dir`` if given.  Returns a SimulationResult.
 
-    ``compile`` None: compile (about 30 s once, then cached) only for >= 20,000 steps.
+    ``compile`` None: compile (about 45 s once, then cached) only for >= 20,000 steps.
+    ValueError for an argument out of range, or when no level-flight trim within the
+    controls' limits exists at ``speed`` (unless ``untrimmed``).  ``out_dir`` follows the
+    output-folder contract (:func:`gkflight.cases.studies._output.output_folder`).
     """
+    DURATION.check("duration", duration)
+    SPEED.check("speed", speed)
+    STEP_MS.check("step (h in ms)", h * 1e3)
+    if gravity is not None:
+        GRAVITY.check("gravity", gravity)
+    if out_dir is None:
+        return _run_simulation(None, aircraft_file, duration, schedule_file, aero, gravity, speed, h,
+                               compile, quiet, untrimmed)
+    with output_folder(out_dir, COMMAND, overwrite=overwrite) as out:
+        result = _run_simulation(out, aircraft_file, duration, schedule_file, aero, gravity, speed, h,
+                                 compile, quiet, untrimmed)
+    return replace(result, files=moved(result.files, out, out_dir))
+
+
+def _level_flight(aircraft, speed, first, schedule_path, untrimmed):
+    """(x0, trim controls, start description): the trim, checked against the controls' limits."""
+    from gkflight.dynamics import simulate as sim
+    from gkflight.dynamics.aircraft import CONTROLS
+
+    if untrimmed:
+        trim = CONTROLS.pack(angles=first[CONTROLS.angles])
+        return aircraft.level_flight_state(speed, control=trim), trim, "untrimmed, wings level, pitch 0"
+    sweep, dihedral, incidence = first[CONTROLS.angles][:3]
+    where = f"level-flight trim at {speed:g} m/s (wing angles of {schedule_path.name} at t = 0)"
+    try:
+        x0, trim = sim.level_flight_start(aircraft, speed, sweep=sweep, dihedral=dihedral, incidence=incidence)
+    except ValueError as error:
+        raise ValueError(f"{where}: {error}; pass --untrimmed to start untrimmed") from None
+    try:
+        sim.check_controls(aircraft, trim[None, :], np.zeros(1), where)
+    except ValueError as error:
+        raise ValueError(f"{error}: no steady level flight within the limits; "
+                         "pass --untrimmed to start untrimmed") from None
+    return x0, trim, "level flight"
+
+
+def _run_simulation(out, aircraft_file, duration, schedule_file, aero, gravity, speed, h, compile, quiet,
+                    untrimmed) -> SimulationResult:
     from gkflight.dynamics import simulate as sim
     from gkflight.dynamics.aircraft import CONTROLS, build_aircraft
     from gkflight.dynamics.airframe import load_aircraft
@@ -65,14 +119,7 @@ def run_simulation(out_dir=None, aircraft_file=None, duration=3.0, schedule_file
     schedule_path = Path(schedule_file) if schedule_file else DEFAULT_SCHEDULE
     columns = sim.read_schedule_columns(schedule_path)
     first = sim.ControlSchedule.from_columns(columns, str(schedule_path)).sample([0.0])[0]
-    sweep, dihedral, incidence = first[CONTROLS.angles][:3]
-    try:
-        x0, trim = sim.level_flight_start(aircraft, speed, sweep=sweep, dihedral=dihedral, incidence=incidence)
-        start = "level flight"
-    except ValueError:
-        trim = CONTROLS.pack(angles=first[CONTROLS.angles])
-        x0 = aircraft.level_flight_state(speed, control=trim)
-        start = "untrimmed, wings level, pitch 0"
+    x0, trim, start = _level_flight(aircraft, speed, first, schedule_path, untrimmed)
     defaults = {"throttle": float(trim[CONTROLS.throttle]),
                 "elevator_deg": float(np.degrees(trim[CONTROLS.elevator])),
                 "rudder_deg": float(np.degrees(trim[CONTROLS.rudder]))}
@@ -82,7 +129,6 @@ def run_simulation(out_dir=None, aircraft_file=None, duration=3.0, schedule_file
     schedule = sim.ControlSchedule.from_columns(columns, str(schedule_path))
     if compile is None:
         compile = duration / h >= 20000
-    out = prepare_output(out_dir) if out_dir is not None else None
     wall_start = time.perf_counter()
     failure = None
     try:
@@ -95,7 +141,7 @@ def run_simulation(out_dir=None, aircraft_file=None, duration=3.0, schedule_file
              "v_half": tr.v_half[-1] if tr.steps else tr.v[-1], "omega_half": tr.omega_half[-1] if tr.steps else tr.omega[-1],
              "speed": float(np.linalg.norm(tr.v_half[-1])) if tr.steps else float(np.linalg.norm(tr.v[-1]))}
     summary = {
-        "aircraft": config.name, "aircraft_file": config.source, "schedule_file": str(schedule_path),
+        "study": COMMAND, "aircraft": config.name, "aircraft_file": config.source, "schedule_file": str(schedule_path),
         "aero": aero, "h_s": h, "duration_s": duration, "steps": tr.steps, "strips": aircraft.n_strips,
         "gravity_m_s2": aircraft.config.environment.gravity_m_s2, "initial_speed_m_s": speed,
         "start": start, "level_flight_controls": {"throttle": defaults["throttle"],
@@ -121,8 +167,6 @@ def run_simulation(out_dir=None, aircraft_file=None, duration=3.0, schedule_file
               f"in {wall:.2f} s ({summary['steps_per_s']:,.0f} steps/s)")
         print(f"  pitch {summary['min_pitch_deg']:.1f} .. {summary['max_pitch_deg']:.1f} deg, "
               f"altitude change {summary['altitude_change_m']:+.2f} m, final speed {final['speed']:.2f} m/s")
-        if out is not None:
-            print(f"  outputs in {out}")
     if failure is not None:
         raise failure
     return SimulationResult(tr, summary, files, aircraft)
@@ -131,5 +175,5 @@ def run_simulation(out_dir=None, aircraft_file=None, duration=3.0, schedule_file
 def run(args) -> int:
     run_simulation(out_dir=args.out, aircraft_file=args.aircraft, duration=args.duration,
                    schedule_file=args.schedule, aero=args.aero, gravity=args.gravity, speed=args.speed,
-                   h=args.step_ms * 1e-3, compile=args.compile, quiet=args.quiet)
+                   h=args.step_ms * 1e-3, compile=args.compile, quiet=args.quiet, untrimmed=args.untrimmed)
     return 0

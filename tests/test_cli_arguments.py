@@ -1,0 +1,94 @@
+"""Flight condition and argument ranges (issue 8, item 5).
+
+Before: ``--speed -15`` "trimmed" with throttle -0.12 and flew backwards, ``--speed 0`` ended in
+a numpy reshape message, and a failed trim silently started "untrimmed, wings level, pitch 0".
+Now every physical argument is range-checked with a message naming the option (nothing is
+created), a trim needing a control outside its limits is an error, and the untrimmed start
+is an explicit ``--untrimmed``.
+"""
+import json
+from pathlib import Path
+
+import pytest
+
+from gkflight.cases.cli import main
+from gkflight.cases.studies.simulate import run_simulation
+
+CASES = Path(__file__).resolve().parents[1] / "cases"
+
+BAD_ARGUMENTS = [
+    ("simulate", "--speed", "-15", "must be > 0 m/s, got -15"),
+    ("simulate", "--speed", "0", "must be > 0 m/s, got 0"),
+    ("simulate", "--speed", "nan", "must be a finite number, got nan"),
+    ("simulate", "--duration", "0", "must be > 0 s, got 0"),
+    ("simulate", "--duration", "inf", "must be a finite number, got inf"),
+    ("simulate", "--step-ms", "-1", "must be > 0 ms, got -1"),
+    ("simulate", "--step-ms", "5000", "must be <= 1000 ms, got 5000"),
+    ("simulate", "--gravity", "-9.81", "must be >= 0 m/s^2, got -9.81"),
+    ("loops", "--k", "-0.35", "must be > 0, got -0.35"),
+    ("loops", "--k", "0", "must be > 0, got 0"),
+    ("loops", "--alpha-mean-deg", "400", "must be <= 180 deg, got 400"),
+    ("loops", "--alpha-amplitude-deg", "-10", "must be >= 0 deg, got -10"),
+    ("loops", "--chord", "0", "must be > 0 m, got 0"),
+    ("loops", "--airspeed", "-15", "must be > 0 m/s, got -15"),
+    ("loops", "--cycles", "0", "must be >= 1, got 0"),
+    ("loops", "--steps-per-cycle", "4", "must be >= 8, got 4"),
+    ("paper", "--duration", "-3", "must be > 0 s, got -3"),
+    ("paper", "--steps-per-cycle", "2.5", "must be an integer, got '2.5'"),
+    ("identify", "--smoothing-deg", "-1", "must be >= 0 deg, got -1"),
+    ("identify", "--max-iter", "0", "must be >= 1, got 0"),
+    ("identify-transient", "--max-iter", "-5", "must be >= 1, got -5"),
+]
+
+
+@pytest.mark.parametrize("study, option, value, message", BAD_ARGUMENTS)
+def test_out_of_range_argument_names_the_option(tmp_path, capsys, study, option, value, message):
+    out = tmp_path / "out"
+    assert main([study, "--out", str(out), "--quiet", option, value]) == 1
+    assert f"gkflight {study}: error: argument {option}: {message}" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_python_api_checks_the_same_ranges():
+    with pytest.raises(ValueError, match=r"^speed: must be > 0 m/s, got -15$"):
+        run_simulation(speed=-15.0)
+    with pytest.raises(ValueError, match=r"^duration: must be > 0 s, got 0$"):
+        run_simulation(duration=0.0)
+
+
+@pytest.fixture(scope="module")
+def small_case(tmp_path_factory):
+    """The default aircraft with 4 strips per wing (fast to build)."""
+    text = (CASES / "aircraft" / "default.toml").read_text().replace("strips = 15", "strips = 4")
+    path = tmp_path_factory.mktemp("case") / "case.toml"
+    path.write_text(text.replace('"../aerofoils/', f'"{CASES / "aerofoils"}/'))
+    return path
+
+
+def test_trim_outside_the_throttle_limit_is_an_error(tmp_path, capsys, small_case):
+    """At 30 m/s the propeller (T = throttle T_max (1 - V / V_zero)) is past its zero-thrust speed
+    and level flight needs throttle -4.3: an error naming the control and its limit, no folder."""
+    out = tmp_path / "out"
+    code = main(["simulate", "--out", str(out), "--aircraft", str(small_case), "--speed", "30",
+                 "--duration", "0.1", "--no-compile", "--quiet"])
+    assert code == 1
+    error = capsys.readouterr().err
+    assert error.startswith("gkflight simulate: error: level-flight trim at 30 m/s")
+    assert "throttle = -4.29" in error and "exceeds the limit [0, 1]" in error and "--untrimmed" in error
+    assert not out.exists()
+
+
+def test_failed_trim_is_an_error_unless_untrimmed(tmp_path, capsys, small_case):
+    """At 5 m/s there is no steady level flight (the trim's Newton fails): formerly a silent
+    untrimmed start, now an error; --untrimmed asks for that start explicitly and says so."""
+    out = tmp_path / "out"
+    argv = ["simulate", "--out", str(out), "--aircraft", str(small_case), "--speed", "5",
+            "--duration", "0.1", "--step-ms", "2", "--no-compile", "--quiet"]
+    assert main(argv) == 1
+    error = capsys.readouterr().err
+    assert "level-flight trim at 5 m/s" in error and "no steady level flight found" in error
+    assert "--untrimmed" in error and not out.exists()
+    assert main(argv + ["--untrimmed"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["start"] == "untrimmed, wings level, pitch 0" and summary["initial_speed_m_s"] == 5
+    assert summary["level_flight_controls"]["pitch_deg"] == 0.0 and summary["steps"] == 50
