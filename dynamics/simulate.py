@@ -30,6 +30,7 @@ import numpy as np
 
 from . import quaternion as quat
 from . import variational as vi
+from .compiled import compile_function
 from .aircraft import ANGLE_NAMES, CONTROLS, Aircraft
 from .airframe import JOINT_NAMES
 
@@ -299,7 +300,7 @@ def chunk_function(aircraft: Aircraft, chunk: int, compile: bool = False, cache_
     if cached is None or cached[0] is not aircraft:
         function = aircraft.rollout_step.mapaccum(f"aircraft_chunk_{int(chunk)}", int(chunk))
         if compile:
-            function = vi.compile_function(function, cache_dir)
+            function = compile_function(function, cache_dir)
         cached = _CHUNK_CACHE[key] = (aircraft, function)
     return cached[1]
 

@@ -94,8 +94,8 @@ rollout(step, n_steps, compile=False, cache_dir=None) -> casadi.Function
     F(x_0[13], thetas[3 n_theta x N], u[n_u x N]) -> (X[13 x N] = x_1..x_N,
     Z[n_z x N], H[2 x N]) via mapaccum (one call for all steps). With
     compile=True the rollout is C-generated, compiled once and cached under
-    ``cache_dir`` (default ~/.cache/gkflight); without a compiler it falls back to
-    the uncompiled Function with a warning.
+    ``cache_dir`` (default ~/.cache/gkflight; dynamics/compiled.py); without a
+    compiler it falls back to the uncompiled Function with a warning.
 
 check_health(health, tol=1e-8, first_step=0) -> None
     Raise RuntimeError naming the first step whose Newton solve did not converge
@@ -132,12 +132,6 @@ How the aircraft (issue 5) plugs in
 
 from __future__ import annotations
 
-import hashlib
-import os
-import shutil
-import subprocess
-import tempfile
-import warnings
 from dataclasses import dataclass
 from typing import Callable, Optional
 
@@ -145,6 +139,7 @@ import casadi as ca
 import numpy as np
 
 from gkflight.dynamics import quaternion as quat
+from gkflight.dynamics.compiled import compile_function
 
 STATE_SIZE = 13
 R_SLICE = slice(0, 3)
@@ -405,55 +400,6 @@ def check_health(health, tol: float = 1e-8, first_step: int = 0) -> None:
                            "Newton diverged); check the inputs or reduce the step size h")
     raise RuntimeError(f"{where}: Newton did not converge (max |DEL residual| = "
                        f"{residual_norm[k]:.3g} > {tol:.1g}); reduce the step size h")
-
-
-def _default_cache_dir() -> str:
-    return os.environ.get("GKFLIGHT_CACHE", os.path.join(os.path.expanduser("~"), ".cache", "gkflight"))
-
-
-#: -O3 -march=native: 15-25% more aircraft steps/s than -O2 (benchmarks/bench_aircraft.py).
-#: The library is cached per machine (``~/.cache/gkflight``), so native code is safe there.
-COMPILE_FLAGS = ("-O3", "-march=native")
-
-
-def compile_function(function: ca.Function, cache_dir: Optional[str] = None) -> ca.Function:
-    """C-generate ``function``, compile it once (gcc/cc, ``COMPILE_FLAGS``) and load it as an external.
-
-    The shared library is cached under ``cache_dir`` by a hash of the flags and the generated code.
-    Falls back to ``function`` (with a warning) when no C compiler is available or the
-    compilation fails.
-    """
-    compiler = shutil.which("gcc") or shutil.which("cc") or shutil.which("clang")
-    if compiler is None:
-        warnings.warn("no C compiler found; using the uncompiled CasADi Function")
-        return function
-    cache_dir = cache_dir or _default_cache_dir()
-    os.makedirs(cache_dir, exist_ok=True)
-    with tempfile.TemporaryDirectory() as tmp:
-        name = function.name()
-        generator = ca.CodeGenerator(f"{name}.c", {"with_header": False})
-        generator.add(function)
-        src_path = generator.generate(tmp + os.sep)
-        with open(src_path) as fh:
-            code = fh.read()
-        key = hashlib.sha1((" ".join(COMPILE_FLAGS) + code).encode()).hexdigest()[:16]
-        lib = os.path.join(cache_dir, f"{name}_{key}.so")
-        if not os.path.exists(lib):
-            src = os.path.join(tmp, f"{name}.c")
-            with open(src, "w") as fh:
-                fh.write(code)
-            tmp_lib = os.path.join(tmp, "lib.so")
-            proc = subprocess.run([compiler, *COMPILE_FLAGS, "-shared", "-fPIC", src, "-o", tmp_lib, "-lm"],
-                                  capture_output=True, text=True)
-            if proc.returncode != 0:  # a compiler without -march=native: portable flags
-                proc = subprocess.run([compiler, "-O2", "-shared", "-fPIC", src, "-o", tmp_lib, "-lm"],
-                                      capture_output=True, text=True)
-            if proc.returncode != 0:
-                warnings.warn(f"C compilation failed ({proc.stderr[:200]}); using the "
-                              "uncompiled CasADi Function")
-                return function
-            shutil.move(tmp_lib, lib)
-    return ca.external(name, lib)
 
 
 def rollout(step: Step, n_steps: int, compile: bool = False,

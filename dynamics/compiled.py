@@ -1,0 +1,174 @@
+"""C compilation of CasADi Functions, cached on disk with verified entries.
+
+``compile_function(f)`` C-generates ``f``, compiles it once (gcc/cc/clang, ``COMPILE_FLAGS``)
+and loads the shared library with ``casadi.external``.  The cache (``$GKFLIGHT_CACHE``, default
+``~/.cache/gkflight``) holds, per entry, ``NAME_KEY.so`` and ``NAME_KEY.so.sha256`` (JSON:
+sha256 and size of the library, flags, compiler), KEY a hash of the flags and the generated
+code.  Entries are written atomically (temporary file in the cache folder, then
+``os.replace``: a reader sees a whole library or none), the library before its record, and one
+process at a time builds an entry (a lock file beside it), so concurrent runs compiling the
+same entry all succeed and compile it once.  Before loading, the library's size and checksum
+are compared with the record (a truncated library loaded by dlopen crashes the process with
+SIGBUS, so this check comes first); on a mismatch, a missing record or a load failure, the
+entry is deleted and rebuilt, with one warning saying so.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import shutil
+import subprocess
+import tempfile
+import time
+import warnings
+from contextlib import contextmanager
+from typing import Optional
+
+import casadi as ca
+
+try:  # POSIX; elsewhere entries are still written atomically, just not locked
+    import fcntl
+except ImportError:  # pragma: no cover
+    fcntl = None
+
+log = logging.getLogger(__name__)
+
+#: -O3 -march=native: 15-25% more aircraft steps/s than -O2 (benchmarks/bench_aircraft.py).
+#: The library is cached per machine (``~/.cache/gkflight``), so native code is safe there.
+COMPILE_FLAGS = ("-O3", "-march=native")
+PORTABLE_FLAGS = ("-O2",)  # for a compiler without -march=native
+
+
+def default_cache_dir() -> str:
+    """``$GKFLIGHT_CACHE``, else ``~/.cache/gkflight``."""
+    return os.environ.get("GKFLIGHT_CACHE", os.path.join(os.path.expanduser("~"), ".cache", "gkflight"))
+
+
+def _sha256(path: str) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _write_atomically(path: str, data: bytes) -> None:
+    """``path`` gets ``data`` whole or not at all (temporary file beside it, then os.replace)."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(path)}.", suffix=".tmp", dir=os.path.dirname(path))
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def entry_problem(lib: str) -> Optional[str]:
+    """Why the cached library ``lib`` must not be loaded (None: it matches its record)."""
+    record_path = lib + ".sha256"
+    try:
+        with open(record_path) as fh:
+            record = json.load(fh)
+        expected_size, expected_sha = int(record["bytes"]), str(record["sha256"])
+    except FileNotFoundError:
+        return "without its checksum record"
+    except (OSError, ValueError, KeyError, TypeError):
+        return f"with an unreadable checksum record {os.path.basename(record_path)}"
+    size = os.path.getsize(lib)
+    if size != expected_size:
+        return f"{size} bytes instead of {expected_size} (truncated or replaced)"
+    if _sha256(lib) != expected_sha:
+        return "not matching its checksum (corrupted)"
+    return None
+
+
+def _remove_entry(lib: str) -> None:
+    for path in (lib, lib + ".sha256"):
+        try:
+            os.unlink(path)
+        except FileNotFoundError:
+            pass
+
+
+@contextmanager
+def _entry_lock(lib: str):
+    """Exclusive lock on ``lib`` (a ``.lock`` file beside it) while it is checked or built."""
+    if fcntl is None:  # pragma: no cover
+        yield
+        return
+    with open(lib + ".lock", "a") as fh:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
+
+
+def _compile(compiler: str, code: str, name: str, lib: str) -> Optional[str]:
+    """Compile ``code`` into the cache entry ``lib`` (+ record); the compiler's error or None."""
+    with tempfile.TemporaryDirectory() as tmp:
+        src, built = os.path.join(tmp, f"{name}.c"), os.path.join(tmp, "lib.so")
+        with open(src, "w") as fh:
+            fh.write(code)
+        for flags in (COMPILE_FLAGS, PORTABLE_FLAGS):
+            proc = subprocess.run([compiler, *flags, "-shared", "-fPIC", src, "-o", built, "-lm"],
+                                  capture_output=True, text=True)
+            if proc.returncode == 0:
+                break
+        else:
+            return proc.stderr[:200]
+        with open(built, "rb") as fh:
+            data = fh.read()
+    _write_atomically(lib, data)  # the library first: a record always describes a whole library
+    record = {"sha256": hashlib.sha256(data).hexdigest(), "bytes": len(data), "flags": list(flags),
+              "compiler": compiler}
+    _write_atomically(lib + ".sha256", (json.dumps(record, indent=1) + "\n").encode())
+    return None
+
+
+def compile_function(function: ca.Function, cache_dir: Optional[str] = None) -> ca.Function:
+    """C-generate ``function``, compile it once (cached, verified) and load it as an external.
+
+    Falls back to ``function`` (with a warning) when no C compiler is available or the
+    compilation fails.  A cache entry that fails verification or loading is deleted and
+    rebuilt, with a warning naming the file and the problem (module docstring).
+    """
+    compiler = shutil.which("gcc") or shutil.which("cc") or shutil.which("clang")
+    if compiler is None:
+        warnings.warn("no C compiler found; using the uncompiled CasADi Function", stacklevel=2)
+        return function
+    cache_dir = cache_dir or default_cache_dir()
+    os.makedirs(cache_dir, exist_ok=True)
+    name = function.name()
+    with tempfile.TemporaryDirectory() as tmp:
+        generator = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+        generator.add(function)
+        with open(generator.generate(tmp + os.sep)) as fh:
+            code = fh.read()
+    key = hashlib.sha1((" ".join(COMPILE_FLAGS) + code).encode()).hexdigest()[:16]
+    lib = os.path.join(cache_dir, f"{name}_{key}.so")
+    with _entry_lock(lib):
+        problem = entry_problem(lib) if os.path.exists(lib) else None
+        if problem is None and os.path.exists(lib):
+            try:
+                loaded = ca.external(name, lib)
+                log.info("loaded %s from the compile cache", lib)
+                return loaded
+            except RuntimeError as error:
+                problem = f"not loadable ({str(error).splitlines()[0][:120]})"
+        if problem is not None:
+            warnings.warn(f"compile cache: {lib} was {problem}; deleted it, rebuilding", stacklevel=2)
+            _remove_entry(lib)
+        start = time.perf_counter()
+        failure = _compile(compiler, code, name, lib)
+        if failure is not None:
+            warnings.warn(f"C compilation failed ({failure}); using the uncompiled CasADi Function", stacklevel=2)
+            return function
+        log.info("built %s in %.1f s", lib, time.perf_counter() - start)
+        return ca.external(name, lib)
