@@ -5,6 +5,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from gkflight.cases.paths import DEFAULT_AIRCRAFT
 from gkflight.dynamics.aerofoil import CoefficientShape, p0, p_update
 from gkflight.dynamics.aircraft import CONTROLS, build_aircraft
 from gkflight.dynamics.airframe import load_aircraft
@@ -78,7 +79,7 @@ def _glide_energy_balance(aero, zero_moment, h, default_aircraft):
     of the interval powers: strip forces times strip velocities plus strip moments times the
     body and wing rotation rates, and fuselage drag), the interval powers and the trajectory."""
     if zero_moment:
-        config = load_aircraft()
+        config = load_aircraft(DEFAULT_AIRCRAFT)
         ac = build_aircraft(config.with_aerofoil(_no_moment(config.wing.aerofoil)), aero=aero, h=h)
     else:
         ac = default_aircraft(aero, h)
@@ -165,7 +166,7 @@ def test_gk_states_follow_the_lag_update(level_flight):
     np.testing.assert_allclose(tr.alpha_rate[1:], wrapped / ac.h, rtol=1e-9, atol=1e-9)
     semichord = ac.semichords()
     for i, name in enumerate(ac.strip_names):
-        params = ac.strips[[s.name for s in ac.strips].index(name.split("[")[0])].aerofoil
+        params = ac.strip_aerofoils[i]
         expected = p_update(tr.p[:-1, i], tr.alpha[:, i], tr.alpha_rate[:, i], tr.U[:, i], semichord[i], ac.h, params)
         np.testing.assert_allclose(tr.p[1:, i], expected, atol=1e-12, err_msg=name)
     assert np.ptp(tr.p) > 0.5  # the states really moved
@@ -173,7 +174,7 @@ def test_gk_states_follow_the_lag_update(level_flight):
 
 def test_step_jacobians_match_finite_differences_post_stall():
     """AD Jacobians of the step (through the Newton rootfinder) vs central differences."""
-    ac = build_aircraft(aero="gk", h=2e-3, newton_tol=1e-14, max_iter=40)
+    ac = build_aircraft(DEFAULT_AIRCRAFT, aero="gk", h=2e-3, newton_tol=1e-14, max_iter=40)
     pitch = math.radians(35)
     c = CONTROLS.pack(throttle=0.6, elevator=math.radians(-12), rudder=math.radians(3),
                       angles=np.radians([5, 10, 15, 3, 12, 20]), rates=np.radians([20, -30, 40, 10, 5, -50]))
@@ -210,16 +211,16 @@ def test_step_jacobians_match_finite_differences_post_stall():
 
 
 @pytest.fixture(scope="module")
-def pitch_up_post_stall():
+def pitch_up_post_stall(level_flight):
     """Default aircraft (GK, h = 1 ms) 0.7 s into the shipped pitch-up: wings at 29 deg, p in [0.005, 1]."""
     from gkflight.cases.paths import PITCH_UP_SCHEDULE
+    from gkflight.dynamics.schedule import node_controls
 
-    ac = build_aircraft(aero="gk", h=1e-3)
-    x0, _ = sim.level_flight_start(ac, 15.0)
-    schedule = sim.ControlSchedule.load(PITCH_UP_SCHEDULE)
+    ac, x0, _ = level_flight("gk", 1e-3)
+    schedule = ControlSchedule.load(PITCH_UP_SCHEDULE)
     k = 700
     tr = sim.simulate(ac, x0, schedule, k * ac.h)
-    controls = sim.node_controls(schedule, k + 1, ac.h)  # row j is node j - 1
+    controls = node_controls(schedule, k + 1, ac.h)  # row j is node j - 1
     return ac, tr.states[k], controls[k], controls[k + 1], controls[k + 2], tr.alpha[k - 1], tr.p[k]
 
 
@@ -265,3 +266,83 @@ def test_defect_detects_a_perturbed_next_state(pitch_up_post_stall, block):
     perturbed[sl] += 1e-6 * np.linspace(1.0, 2.0, sl.stop - sl.start)
     defect = np.array(ac.defect(x, perturbed, cp, c, cn)).ravel()
     assert np.abs(defect).max() > 1e-8
+
+
+@pytest.fixture(scope="module")
+def pitch_up_post_stall(level_flight):
+    """Default aircraft (GK, h = 1 ms) 0.7 s into the shipped pitch-up: wings at 29 deg, p in [0.005, 1]."""
+    from gkflight.cases.paths import PITCH_UP_SCHEDULE
+    from gkflight.dynamics.schedule import node_controls
+
+    ac, x0, _ = level_flight("gk", 1e-3)
+    schedule = ControlSchedule.load(PITCH_UP_SCHEDULE)
+    k = 700
+    tr = sim.simulate(ac, x0, schedule, k * ac.h)
+    controls = node_controls(schedule, k + 1, ac.h)  # row j is node j - 1
+    return ac, tr.states[k], controls[k], controls[k + 1], controls[k + 2], tr.alpha[k - 1], tr.p[k]
+
+
+def test_defect_vanishes_on_the_step_and_its_jacobian_gives_the_step_jacobian(pitch_up_post_stall):
+    """Residual form of the step (DMOC): defect(x, step(x)) = 0; by the implicit function theorem
+    d step/d(x, c) = -(d defect/d x_next)^-1 d defect/d(x, c), compared with AD through Newton."""
+    ac, x, cp, c, cn, alpha, p = pitch_up_post_stall
+    layout = ac.state_layout
+    assert np.degrees(alpha).max() > 25 and p.min() < 0.1 and p.max() > 0.9  # post-stall, separating
+    assert ac.defect.is_a("SXFunction")
+    x_next = np.array(ac.step(x, cp, c, cn)[0]).ravel()
+    defect = np.array(ac.defect(x, x_next, cp, c, cn)).ravel()
+    assert defect.shape == (layout.size,)
+    momentum_scale = ac.multibody.total_mass * np.linalg.norm(x[layout.v])  # |P| ~ 27 N s
+    assert np.abs(defect[7:13]).max() <= 1e-10 * momentum_scale  # DEL rows (Newton to 1e-12)
+    assert np.abs(defect[layout.r]).max() <= 1e-14 and np.abs(defect[layout.q]).max() <= 1e-14
+    assert np.abs(defect[layout.p]).max() <= 1e-14
+    # Jacobians at the solution
+    X, Xn = ca.SX.sym("x", layout.size), ca.SX.sym("x_next", layout.size)
+    Cs = [ca.SX.sym(n, CONTROLS.size) for n in ("cp", "c", "cn")]
+    d = ac.defect(X, Xn, *Cs)
+    inputs = ca.vertcat(X, *Cs)
+    jac = ca.Function("defect_jacobians", [X, Xn, *Cs], [ca.jacobian(d, Xn), ca.jacobian(d, inputs)])
+    J_next, J_in = (np.array(m) for m in jac(x, x_next, cp, c, cn))
+    sigma = np.linalg.svd(J_next, compute_uv=False)
+    assert sigma.min() > 1e-6 * sigma.max()  # nonsingular (measured ratio 7e-5)
+    Xm = ca.MX.sym("x", layout.size)
+    Cm = [ca.MX.sym(n, CONTROLS.size) for n in ("cp", "c", "cn")]
+    step_jac = ca.Function("step_jacobian", [Xm, *Cm], [ca.jacobian(ac.step(Xm, *Cm)[0], ca.vertcat(Xm, *Cm))])
+    J_step = np.array(step_jac(x, cp, c, cn))
+    J_ift = -np.linalg.solve(J_next, J_in)
+    scale = np.abs(J_step).max(axis=0) + 1e-3 * np.abs(J_step).max()
+    assert (np.abs(J_ift - J_step).max(axis=0) / scale).max() < 1e-8
+
+
+@pytest.mark.parametrize("block", ["r", "q", "v", "omega", "p"])
+def test_defect_detects_a_perturbed_next_state(pitch_up_post_stall, block):
+    """A perturbation of any block of x_next gives a defect of the perturbation's size."""
+    ac, x, cp, c, cn, _, _ = pitch_up_post_stall
+    x_next = np.array(ac.step(x, cp, c, cn)[0]).ravel()
+    sl = getattr(ac.state_layout, block)
+    perturbed = x_next.copy()
+    perturbed[sl] += 1e-6 * np.linspace(1.0, 2.0, sl.stop - sl.start)
+    defect = np.array(ac.defect(x, perturbed, cp, c, cn)).ravel()
+    assert np.abs(defect).max() > 1e-8
+
+
+def test_valid_alpha_bounds_and_excursions_per_strip():
+    """A wing section identified on -10..20 deg only: its strips (and only they) carry that range,
+    and alpha beyond it is flagged strip by strip (the simulator's warning builds on this)."""
+    import dataclasses
+
+    config = load_aircraft(DEFAULT_AIRCRAFT)
+    narrow = dataclasses.replace(config.wing.aerofoil, valid_alpha_deg=(-10.0, 20.0))
+    ac = build_aircraft(config.replace(wing=dataclasses.replace(config.wing, aerofoil=narrow)), aero="quasistatic")
+    low, high = ac.valid_alpha_bounds
+    wing = np.array([name.startswith(("left_wing", "right_wing")) for name in ac.strip_names])
+    assert wing.sum() == 2 * config.wing.strips and low.shape == high.shape == (ac.n_strips,)
+    np.testing.assert_allclose(np.degrees(low), np.where(wing, -10.0, -180.0), atol=1e-12)
+    np.testing.assert_allclose(np.degrees(high), np.where(wing, 20.0, 180.0), atol=1e-12)
+    alpha_deg = np.linspace(-40.0, 50.0, 7)[:, None] + np.linspace(0.0, 5.0, ac.n_strips)[None, :]
+    outside = ac.outside_valid_alpha(np.radians(alpha_deg))
+    expected = wing[None, :] & ((alpha_deg < -10.0) | (alpha_deg > 20.0))
+    np.testing.assert_array_equal(outside, expected)
+    assert outside.any() and not outside[:, ~wing].any()
+    with pytest.raises(ValueError, match="strips"):
+        ac.outside_valid_alpha(np.zeros(ac.n_strips - 1))

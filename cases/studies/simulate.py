@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gkflight.cases.paths import PITCH_UP_SCHEDULE
+from gkflight.cases.paths import DEFAULT_AIRCRAFT, PITCH_UP_SCHEDULE
 from gkflight.cases.studies._arguments import Range, positive
 from gkflight.cases.studies._output import moved, output_folder, save_figure, use_headless_backend, write_json
 
@@ -116,7 +116,7 @@ def _run_simulation(out, aircraft_file, duration, schedule_file, aero, gravity, 
     from gkflight.dynamics.airframe import load_aircraft
     from gkflight.dynamics.schedule import ControlSchedule
 
-    config = load_aircraft(aircraft_file)
+    config = load_aircraft(DEFAULT_AIRCRAFT if aircraft_file is None else aircraft_file)
     aircraft = build_aircraft(config, aero=aero, h=h, gravity=gravity)
     schedule_path = Path(schedule_file) if schedule_file else DEFAULT_SCHEDULE
     first = ControlSchedule.load(schedule_path).sample([0.0])[0]
