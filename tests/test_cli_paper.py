@@ -17,3 +17,27 @@ def test_paper_chain_on_reduced_size(tmp_path):
     for stage in ("identify", "identify_transient", "loops", "simulate_gk", "simulate_quasistatic"):
         assert (out / stage / "summary.json").is_file(), stage
     assert (out / "gk_vs_quasistatic.png").stat().st_size > 10_000
+
+
+def test_paper_interrupted_keeps_the_finished_stages(tmp_path, capsys, monkeypatch):
+    """Ctrl-C during the flight stage: exit 130; the identification and loops stages are kept,
+    the top summary and manifest say "interrupted", and no flight folder pretends to exist."""
+    from gkflight.cases.studies import simulate
+
+    def interrupt(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(simulate, "run_simulation", interrupt)
+    out = tmp_path / "paper"
+    assert main(["paper", "--out", str(out), "--quiet", "--duration", "0.2", "--steps-per-cycle", "100"]) == 130
+    assert "gkflight paper: error: interrupted" in capsys.readouterr().err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary == {"study": "paper", "interrupted": True, "error": "interrupted"}
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["status"] == "interrupted"
+    listed = {entry["path"] for entry in manifest["files"]}
+    for stage in ("identify", "identify_transient", "loops"):
+        assert f"{stage}/summary.json" in listed and (out / stage / "summary.json").is_file()
+    assert not any(name.startswith("simulate") for name in listed)
+    assert sorted(p.name for p in out.iterdir()) == ["identify", "identify_transient", "loops", "manifest.json",
+                                                      "summary.json"]

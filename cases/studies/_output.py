@@ -8,6 +8,13 @@ failed or interrupted run keeps what it has, marked ``"failed": true`` or
 ``"interrupted": true`` in ``summary.json``; a run that wrote nothing leaves the target as it
 was.  A target holding another study's results (or files not written by gkflight) is refused
 unless ``overwrite``.
+
+For study authors: the CLI already opens the folder for every study (``gkflight.cases.cli``):
+``run(args)`` writes everything under ``args.out`` and names ``args.out_target`` in messages
+(the folder the user gave).  A study module with ``RESUMABLE = True`` gets the in-place mode,
+its CLI options recorded as the inputs.  The study's Python entry point wraps its writing in
+``with output_folder(out_dir, COMMAND, overwrite=overwrite) as out:`` so that Python callers
+get the same contract; called from the CLI, that inner call just uses the open folder.
 """
 from __future__ import annotations
 
