@@ -27,6 +27,7 @@ STUDY_MODULES = (
     "gkflight.cases.studies.identify_transient",
     "gkflight.cases.studies.simulate",
     "gkflight.cases.studies.paper",
+    "gkflight.cases.studies.cfd_pitching",
 )
 
 EXIT_ERROR = 1
@@ -95,7 +96,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{prefix} unrecognized arguments: {' '.join(unknown)}", file=sys.stderr)
         return EXIT_ERROR
     resumable = bool(getattr(args.module, "RESUMABLE", False))
-    inputs = {k: v for k, v in vars(args).items() if k not in _NOT_INPUTS}
+    # recorded in the manifest; a resumable study decides itself what it can reuse (so its
+    # options are not compared with the previous run's)
+    inputs = None if resumable else {k: v for k, v in vars(args).items() if k not in _NOT_INPUTS}
     args.out_target = args.out
     try:
         with output_folder(args.out, args.command, overwrite=args.overwrite, resumable=resumable,
