@@ -327,7 +327,7 @@ def load_aircraft(path) -> AircraftConfig:
     if not path.is_file():
         raise FileNotFoundError(f"aircraft case file {path} does not exist")
     try:
-        data = tomllib.loads(path.read_text())
+        data = tomllib.loads(path.read_text(encoding="utf-8-sig"))  # a UTF-8 byte-order mark is dropped
     except tomllib.TOMLDecodeError as error:
         raise ValueError(f"{path}: not valid TOML ({error})") from None
     source = str(path)

@@ -22,3 +22,12 @@ def test_aircraft_and_schedule_files_with_a_bom(tmp_path):
                  "--duration", "0.02", "--step-ms", "2", "--no-compile", "--quiet"]) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["steps"] == 10 and summary["strips"] == 18 and summary["start"] == "level flight"
+
+
+def test_aerofoil_file_with_a_bom(tmp_path):
+    aerofoil = _with_bom(tmp_path / "section.json", (CASES / "aerofoils" / "thin_symmetric.json").read_text())
+    out = tmp_path / "out"
+    assert main(["loops", "--out", str(out), "--quiet", "--aerofoil", str(aerofoil), "--k", "0.2", "--cycles", "1",
+                 "--steps-per-cycle", "40"]) == 0
+    assert json.loads((out / "summary.json").read_text())["aerofoil"] == json.loads(
+        (CASES / "aerofoils" / "thin_symmetric.json").read_text())["name"]
