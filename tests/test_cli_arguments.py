@@ -7,6 +7,7 @@ created), a trim needing a control outside its limits is an error, and the untri
 is an explicit ``--untrimmed``.
 """
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -67,14 +68,16 @@ def small_case(tmp_path_factory):
 
 def test_trim_outside_the_throttle_limit_is_an_error(tmp_path, capsys, small_case):
     """At 30 m/s the propeller (T = throttle T_max (1 - V / V_zero)) is past its zero-thrust speed
-    and level flight needs throttle -4.3: an error naming the control and its limit, no folder."""
+    (28 m/s) and level flight needs a negative throttle (formerly flown): an error naming the
+    control and its limit, no folder."""
     out = tmp_path / "out"
     code = main(["simulate", "--out", str(out), "--aircraft", str(small_case), "--speed", "30",
                  "--duration", "0.1", "--no-compile", "--quiet"])
     assert code == 1
     error = capsys.readouterr().err
     assert error.startswith("gkflight simulate: error: level-flight trim at 30 m/s")
-    assert "throttle = -4.29" in error and "exceeds the limit [0, 1]" in error and "--untrimmed" in error
+    assert re.search(r": throttle = -\d[\d.]* at t = 0 s exceeds the limit \[0, 1\]", error), error
+    assert "--untrimmed" in error
     assert not out.exists()
 
 

@@ -234,15 +234,15 @@ def test_cli_simulate_end_to_end(tmp_path):
 
 
 def test_cli_simulate_failure_keeps_trajectory_and_summary(tmp_path):
-    """A physical failure through the study: at 20 m/s with h = 0.4 s the pitch-up excites a
+    """A physical failure through the study: at 15 m/s with h = 0.6 s the pitch-up excites a
     short-period motion far faster than the step (the trimmed start itself is a fixed point),
     until one step calls for more rotation than the quaternion increment can represent
-    (|phi| = 2.6 >= 1).  Exit code 1, the error names the step, and the trajectory up to it and
+    (|phi| = 1.7 >= 1, step 3).  Exit code 1, the error names the step, and the trajectory up to it and
     a summary marked failed are still written."""
     case = _case(tmp_path, DEFAULT_TEXT.replace("strips = 15", "strips = 4"))
     out = tmp_path / "out"
     code = main(["simulate", "--out", str(out), "--aircraft", str(case), "--duration", "3",
-                 "--step-ms", "400", "--speed", "20", "--no-compile", "--quiet"])
+                 "--step-ms", "600", "--speed", "15", "--no-compile", "--quiet"])
     assert code == 1
     summary = json.loads((out / "summary.json").read_text())
     assert summary["failed"] and 0 < summary["steps"] < 7
