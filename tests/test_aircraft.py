@@ -9,7 +9,7 @@ from gkflight.dynamics.aerofoil import CoefficientShape, p0, p_update
 from gkflight.dynamics.aircraft import CONTROLS, build_aircraft
 from gkflight.dynamics.airframe import load_aircraft
 from gkflight.dynamics import simulate as sim
-from gkflight.dynamics.schedule import ControlSchedule
+from gkflight.dynamics.schedule import ControlSchedule, node_controls
 
 
 def _schedule(**columns):
@@ -210,16 +210,15 @@ def test_step_jacobians_match_finite_differences_post_stall():
 
 
 @pytest.fixture(scope="module")
-def pitch_up_post_stall():
+def pitch_up_post_stall(level_flight):
     """Default aircraft (GK, h = 1 ms) 0.7 s into the shipped pitch-up: wings at 29 deg, p in [0.005, 1]."""
     from gkflight.cases.paths import PITCH_UP_SCHEDULE
 
-    ac = build_aircraft(aero="gk", h=1e-3)
-    x0, _ = sim.level_flight_start(ac, 15.0)
-    schedule = sim.ControlSchedule.load(PITCH_UP_SCHEDULE)
+    ac, x0, _ = level_flight("gk", 1e-3)
+    schedule = ControlSchedule.load(PITCH_UP_SCHEDULE)
     k = 700
     tr = sim.simulate(ac, x0, schedule, k * ac.h)
-    controls = sim.node_controls(schedule, k + 1, ac.h)  # row j is node j - 1
+    controls = node_controls(schedule, k + 1, ac.h)  # row j is node j - 1
     return ac, tr.states[k], controls[k], controls[k + 1], controls[k + 2], tr.alpha[k - 1], tr.p[k]
 
 
