@@ -134,8 +134,9 @@ def run_paper(out_dir, duration: float = 3.0, steps_per_cycle: int = 2000, quiet
                    "rms": [{"record": s.name, "role": s.role, "k": s.reduced_frequency, "rms_gk": s.rms_gk,
                             "rms_quasistatic": s.rms_quasistatic} for s in transient.scores]},
         "loops": loops_summary["loops"],
-        "flight": {aero: {key: runs[aero].summary[key] for key in
-                          ("min_pitch_deg", "max_pitch_deg", "altitude_change_m", "max_abs_alpha_deg", "steps_per_s")}
+        "flight": {aero: {**{key: runs[aero].summary[key] for key in
+                             ("min_pitch_deg", "max_pitch_deg", "altitude_change_m", "max_abs_alpha_deg", "steps_per_s")},
+                          "alpha_range_excursions": runs[aero].summary["alpha_range_excursions"]["total"]}
                    for aero in runs},
         "gk_minus_quasistatic": {
             "max_pitch_difference_deg": float(np.abs(gk.euler_deg[:, 1] - quasistatic.euler_deg[:, 1]).max()),
