@@ -38,7 +38,9 @@ class SimulationResult:
 def add_arguments(parser) -> None:
     parser.add_argument("--aircraft", default=None, help="aircraft case file (TOML); default cases/aircraft/default.toml")
     parser.add_argument("--duration", type=float, default=3.0, help="simulated time (s), default 3")
-    parser.add_argument("--schedule", default=None, help="control schedule (JSON/CSV); default cases/schedules/pitch_up.json")
+    parser.add_argument("--schedule", default=None,
+                        help="control schedule (JSON/CSV; degrees or radians, optional rate columns and "
+                             "hermite interpolation: docs/aircraft.md); default cases/schedules/pitch_up.json")
     parser.add_argument("--aero", choices=("gk", "quasistatic", "none"), default="gk", help="aerodynamic model")
     parser.add_argument("--gravity", type=float, default=None, help="gravity (m/s^2), overrides the case file")
     parser.add_argument("--speed", type=float, default=15.0, help="initial airspeed V0 (m/s), default 15")
