@@ -10,7 +10,7 @@ from gkflight.dynamics.aerofoil import CoefficientShape, p0, p_update
 from gkflight.dynamics.aircraft import CONTROLS, build_aircraft
 from gkflight.dynamics.airframe import load_aircraft
 from gkflight.dynamics import simulate as sim
-from gkflight.dynamics.schedule import ControlSchedule
+from gkflight.dynamics.schedule import ControlSchedule, node_controls
 
 
 def _schedule(**columns):
