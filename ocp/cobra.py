@@ -111,18 +111,14 @@ def longitudinal_model(aircraft: Aircraft) -> tuple:
     return model, kept
 
 
-#: Margin (rad, throttle) by which the piecewise-linear controls stay inside the case file's
-#: limits: IPOPT relaxes bounds by 1e-8 relative, and the simulator's limit check has no tolerance.
+#: Margin (rad, rad/s, throttle) by which the design stays inside the case file's limits:
+#: IPOPT relaxes bounds by 1e-8 relative, and the simulator's limit check has no tolerance.
 LIMIT_MARGIN = 1e-7
-#: Margins of the Hermite wing angles (rad) and rates (rad/s): their bounds hold at the OCP's
-#: steps, and between steps the cubic can overshoot by about h^2/8 |s''| (4e-4 rad at h = 10 ms,
-#: |s''| = 35 rad/s^2), which a finer re-simulation's limit check would see (0.06 deg, 0.6 deg/s).
-HERMITE_MARGIN = (1e-3, 1e-2)
 
 
 def symmetric_channels(aircraft: Aircraft) -> list:
     """throttle, elevator (linear); sweep, dihedral, incidence (Hermite, both wings, with rates),
-    bounded by the case file's limits less ``LIMIT_MARGIN`` / ``HERMITE_MARGIN``."""
+    bounded by the case file's limits less ``LIMIT_MARGIN`` (at every time)."""
     config, m = aircraft.config, LIMIT_MARGIN
     flap = math.radians(config.horizontal_tail.flap_limit_deg) - m
     channels = [ControlChannel("throttle", (CONTROLS.throttle,), m, 1.0 - m, nominal=0.5),
@@ -130,11 +126,10 @@ def symmetric_channels(aircraft: Aircraft) -> list:
     limits = config.wing.limits
     for joint in JOINT_NAMES:
         low, high = (math.radians(a) for a in limits.angle_limits_deg(joint))
-        rate = math.radians(limits.rate_limit_deg_s(joint)) - HERMITE_MARGIN[1]
+        rate = math.radians(limits.rate_limit_deg_s(joint)) - m
         targets = tuple(CONTROLS.index(f"{joint}_{side}") for side in ("left", "right"))
         rates = tuple(CONTROLS.index(f"{joint}_{side}_rate") for side in ("left", "right"))
-        angle_margin = HERMITE_MARGIN[0]
-        channels.append(ControlChannel(joint, targets, low + angle_margin, high - angle_margin, nominal=0.5,
+        channels.append(ControlChannel(joint, targets, low + m, high - m, nominal=0.5,
                                        kind="hermite",
                                        rate_targets=rates, rate_lower=-rate, rate_upper=rate,
                                        rate_nominal=rate))

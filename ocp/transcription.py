@@ -111,8 +111,8 @@ class StepModel:
 @dataclass(frozen=True)
 class ControlChannel:
     """One parametrised control: ``targets`` entries of the control vector get its value,
-    ``rate_targets`` (hermite only) its time derivative.  Bounds hold at every step node
-    (hermite: as linear constraint rows, since the cubic can overshoot its node values)."""
+    ``rate_targets`` (hermite only) its time derivative.  Bounds hold at every time (hermite:
+    by linear rows on the Bezier control points, since the cubic can overshoot its node values)."""
 
     name: str
     targets: tuple
@@ -527,21 +527,40 @@ class MultipleShooting:
             extra_lo.append(np.broadcast_to(np.asarray(lo, float), expr.shape[0]))
             extra_hi.append(np.broadcast_to(np.asarray(hi, float), expr.shape[0]))
             extra_names += [name_] if expr.shape[0] == 1 else [f"{name_}[{i}]" for i in range(expr.shape[0])]
-        # Hermite channels: node bounds do not bound the cubic in between, so values and rates
-        # are bounded at every step node by linear rows (constant Jacobian, zero Hessian)
+        # Hermite channels: node bounds do not bound the cubic in between.  On interval i its
+        # Bezier control points are a_i, a_i + T a'_i / 3, a_{i+1} - T a'_{i+1} / 3, a_{i+1}, and
+        # its rate's are a'_i, 3 (a_{i+1} - a_i) / T - a'_i - a'_{i+1}, a'_{i+1}; a curve lies in the
+        # convex hull of its control points, so bounding the inner ones (linear rows, constant
+        # Jacobian) bounds the angle and the rate at every time, for any re-simulation step.
         n_states = len(self.state_steps) * n_x
-        inner = np.array([k for k in range(self.K + 1) if k % self.M])
-        for j, (channel, what) in enumerate(slots):
-            lo, hi = ((channel.lower, channel.upper) if what == "value" else (channel.rate_lower, channel.rate_upper))
-            if not channel.hermite or inner.size == 0 or (np.isinf(lo) and np.isinf(hi)):
+        T, N = self.M * self.h, self.N
+        for channel in self.channels:
+            if not channel.hermite:
                 continue
-            nominal = channel.nominal if what == "value" else channel.rate_nominal
-            rows = self._Q[(inner + 1) * self.n_v + j] @ sps.diags(self.nominal[n_states:] / nominal)
-            A = sps.hstack([sps.csr_matrix((inner.size, n_states)), rows])
-            extra_g.append(ca.mtimes(_csc_dm(A), y))
-            extra_lo.append(np.full(inner.size, lo / nominal))
-            extra_hi.append(np.full(inner.size, hi / nominal))
-            extra_names += [f"control[{channel.name}{'' if what == 'value' else ' rate'}, step {k}]" for k in inner]
+            sl = self._param_slices[channel.name]
+            value_col = lambda i: sl.start + i            # noqa: E731
+            rate_col = lambda i: sl.start + N + 1 + i      # noqa: E731
+            rows = []   # (name, {param column: coefficient}, lower, upper, nominal)
+            for i in range(N):   # building only: three rows per interval
+                rows.append((f"control[{channel.name}, interval {i}, first inner point]",
+                             {value_col(i): 1.0, rate_col(i): T / 3}, channel.lower, channel.upper, channel.nominal))
+                rows.append((f"control[{channel.name}, interval {i}, second inner point]",
+                             {value_col(i + 1): 1.0, rate_col(i + 1): -T / 3}, channel.lower, channel.upper,
+                             channel.nominal))
+                rows.append((f"control[{channel.name} rate, interval {i}, inner point]",
+                             {value_col(i + 1): 3 / T, value_col(i): -3 / T, rate_col(i): -1.0, rate_col(i + 1): -1.0},
+                             channel.rate_lower, channel.rate_upper, channel.rate_nominal))
+            rows = [r for r in rows if np.isfinite(r[2]) or np.isfinite(r[3])]
+            if not rows:
+                continue
+            A = sps.lil_matrix((len(rows), self.n_w))
+            for r, (name_, coefficients, lo, hi, nominal) in enumerate(rows):
+                for col, value in coefficients.items():
+                    A[r, n_states + col] = value * self.nominal[n_states + col] / nominal
+                extra_lo.append(np.array([lo / nominal]))
+                extra_hi.append(np.array([hi / nominal]))
+                extra_names.append(name_)
+            extra_g.append(ca.mtimes(_csc_dm(A.tocsr()), y))
         self.extra_g = ca.vertcat(*extra_g) if extra_g else ca.MX(0, 1)
         self.extra_lbg = np.concatenate(extra_lo) if extra_lo else np.zeros(0)
         self.extra_ubg = np.concatenate(extra_hi) if extra_hi else np.zeros(0)

@@ -213,3 +213,14 @@ def test_controls_at_arbitrary_times_reproduce_the_node_controls():
     spline = CubicHermiteSpline(0.1 * np.arange(5), values["a"], rates["a"])
     np.testing.assert_allclose(ms.controls_at(u, fine)[:, 0], spline(fine), rtol=0, atol=1e-13)
     np.testing.assert_allclose(ms.controls_at(u, fine)[:, 1], spline.derivative()(fine), rtol=0, atol=1e-12)
+
+
+def test_hermite_bounds_hold_at_every_time_not_only_at_the_steps():
+    """Bounds on a Hermite channel constrain its Bezier control points, so the cubic stays
+    inside them between the steps too (a finer re-simulation checks every 1 ms)."""
+    ms = build(SWING_UP, 10, 4, "residual", u_bounds=(-1.2, 1.2))
+    sol = solve(ms, 0.3)
+    assert sol.success
+    fine = ms.controls_at(sol.parameters, np.linspace(0, SWING_T, 4001))[:, 0]
+    assert np.abs(sol.controls[:, 0]).max() > 1.19                 # the bound is active (1.35 free)
+    assert np.all(np.abs(fine) <= 1.2 + 1e-6)                     # IPOPT relaxes bounds by ~1e-8
