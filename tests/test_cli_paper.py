@@ -4,9 +4,10 @@ import json
 from gkflight.cases.cli import main
 
 
-def test_paper_chain_on_reduced_size(tmp_path):
+def test_paper_chain_on_reduced_size(tmp_path, capsys):
     out = tmp_path / "paper"
     assert main(["paper", "--out", str(out), "--quiet", "--duration", "0.6", "--steps-per-cycle", "300"]) == 0
+    assert capsys.readouterr().out == ""  # --quiet
     summary = json.loads((out / "summary.json").read_text())
     # identification meets the accuracy on the shipped polar, delays are positive
     assert summary["quasistatic_fit"]["rms"]["lift"] <= 0.10  # drag-constrained fit (docs/identification.md)

@@ -173,6 +173,8 @@ def add_arguments(parser) -> None:
 
 def run(args) -> int:
     result = run_paper(args.out, duration=args.duration, steps_per_cycle=args.steps_per_cycle, quiet=args.quiet)
+    if args.quiet:
+        return 0
     s = result.summary
     rms = s["quasistatic_fit"]["rms"]
     print(f"paper: quasistatic fit rms cl {rms['lift']:.3f}, cd {rms['drag']:.3f}, cm {rms['moment']:.3f}; "
