@@ -23,7 +23,8 @@ Case (:class:`CfdRun`, written by :func:`write_case` from the dictionary templat
 the log, and resumes from the latest written time; :func:`read_force_history` reads the
 forces of all restarts; :func:`cycle_record` phase-averages the cycles after the first into
 a one-cycle periodic :class:`TimeHistory`; :func:`write_record` writes it as ``NAME.csv`` with
-the sidecar ``NAME.meta.json`` that ``gkflight identify-transient`` reads.
+the sidecar ``NAME.meta.json`` that :func:`gkflight.identification.data.read_record` and
+``gkflight identify-transient`` read.
 """
 from __future__ import annotations
 
@@ -42,7 +43,7 @@ from pathlib import Path
 import numpy as np
 
 from gkflight.dynamics.pitching import PitchingMotion
-from gkflight.identification.data import TimeHistory, read_openfoam_force_coefficients
+from gkflight.identification.data import TimeHistory, read_openfoam_force_coefficients, write_record_metadata
 
 INSTALL_HINT = "apt-get install -y openfoam   (Debian/Ubuntu package, OpenFOAM v1912)"
 KINEMATIC_VISCOSITY_AIR = 1.5e-5  # m^2/s
@@ -912,31 +913,17 @@ def cycle_record(history: TimeHistory, motion: PitchingMotion, discard_cycles: i
     return record, spread
 
 
-SIDECAR_KEYS = ("semichord_m", "airspeed_m_s", "reynolds", "section", "motion", "source")
-
-
-def sidecar_path(record_path) -> Path:
-    """``run.csv`` -> ``run.meta.json``."""
-    path = Path(record_path)
-    return path.with_name(path.stem + ".meta.json")
-
-
 def write_record(record: TimeHistory, path, *, section: str, motion: PitchingMotion, source: str) -> Path:
     """``path`` (CSV ``phase_rad,alpha_deg,cl,cd,cm``, one periodic cycle) and its sidecar
-    ``*.meta.json`` (RULES "Shared formats": semichord_m, airspeed_m_s, reynolds, section,
-    motion, source)."""
+    ``*.meta.json`` (:func:`gkflight.identification.data.write_record_metadata`), so that
+    :func:`gkflight.identification.data.read_record` and ``gkflight identify-transient`` read it."""
     path = Path(path)
     phase = 2 * math.pi * record.time * record.frequency_hz
-    rows = [f"{ph:.10g},{a:.10g},{cl:.8g},{cd:.8g},{cm:.8g}"
+    rows = [f"{ph:.15g},{a:.12g},{cl:.8g},{cd:.8g},{cm:.8g}"
             for ph, a, cl, cd, cm in zip(phase, record.alpha_deg, record.cl, record.cd, record.cm)]
     path.write_text("phase_rad,alpha_deg,cl,cd,cm\n" + "\n".join(rows) + "\n")
-    meta = {"semichord_m": motion.semichord, "airspeed_m_s": motion.airspeed, "reynolds": record.reynolds,
-            "section": section,
-            "motion": {"kind": "sinusoid", "alpha_mean_deg": motion.alpha_mean_deg,
-                       "alpha_amplitude_deg": motion.alpha_amplitude_deg,
-                       "reduced_frequency": motion.reduced_frequency},
-            "source": source}
-    sidecar_path(path).write_text(json.dumps(meta, indent=2) + "\n")
+    write_record_metadata(path, semichord_m=motion.semichord, airspeed_m_s=motion.airspeed, reynolds=record.reynolds,
+                          section=section, motion=motion, source=source)
     return path
 
 
@@ -948,28 +935,6 @@ def write_history_csv(history: TimeHistory, path) -> Path:
             for t, a, cl, cd, m in zip(history.time, history.alpha_deg, history.cl, history.cd, cm)]
     path.write_text("time_s,alpha_deg,cl,cd,cm\n" + "\n".join(rows) + "\n")
     return path
-
-
-def read_record_with_sidecar(path) -> TimeHistory:
-    """A one-cycle record written by :func:`write_record`, metadata from its sidecar."""
-    from gkflight.identification.data import read_time_history_csv
-
-    path = Path(path)
-    meta_path = sidecar_path(path)
-    if not meta_path.is_file():
-        raise FileNotFoundError(f"{path}: sidecar metadata {meta_path.name} not found")
-    meta = json.loads(meta_path.read_text())
-    unknown = sorted(set(meta) - set(SIDECAR_KEYS))
-    if unknown:
-        raise ValueError(f"{meta_path}: unknown key(s) {unknown}; allowed: {list(SIDECAR_KEYS)}")
-    motion = meta.get("motion") or {}
-    k = motion.get("reduced_frequency")
-    if k is None:
-        raise ValueError(f"{meta_path}: field 'motion.reduced_frequency' is needed for a phase record")
-    b, U = float(meta["semichord_m"]), float(meta["airspeed_m_s"])
-    frequency = k * U / (2 * math.pi * b)
-    return read_time_history_csv(path, semichord=b, airspeed=U, frequency_hz=frequency, uniform_phase=True,
-                                 reynolds=meta.get("reynolds"), description=meta.get("source", ""))
 
 
 # ----------------------------------------------------------------------------------------

@@ -14,7 +14,7 @@ from gkflight.cases.cfd import TEMPLATE_DIR
 from gkflight.cases.cli import main
 from gkflight.dynamics.pitching import PitchingMotion, loop_area
 from gkflight.identification import openfoam as of
-from gkflight.identification.data import TimeHistory
+from gkflight.identification.data import RECORD_METADATA_KEYS, TimeHistory, read_record
 
 needs_openfoam = pytest.mark.skipif(not of.openfoam_available(),
                                     reason="OpenFOAM not installed (apt-get install -y openfoam)")
@@ -172,25 +172,12 @@ def test_force_history_of_a_restarted_case_and_its_cycle_record(tmp_path):
     # record + sidecar round trip through the generic CSV reader
     path = of.write_record(record, tmp_path / "run.csv", section="naca0012", motion=motion, source="synthetic")
     meta = json.loads((tmp_path / "run.meta.json").read_text())
-    assert set(meta) == set(of.SIDECAR_KEYS) and meta["motion"]["kind"] == "sinusoid"
-    back = of.read_record_with_sidecar(path)
+    assert set(meta) == set(RECORD_METADATA_KEYS) and meta["motion"]["kind"] == "sinusoid"
+    back = read_record(path)
     assert back.periodic and np.allclose(back.time, record.time, rtol=1e-12, atol=1e-15)
     assert np.allclose(back.cl, record.cl, atol=1e-7) and abs(back.reduced_frequency - 0.35) < 1e-12
     with pytest.raises(ValueError, match="need more than 3 complete"):
         of.cycle_record(history, motion, discard_cycles=3)
-
-
-def test_sidecar_with_unknown_key_is_an_error(tmp_path):
-    run = of.pitching_run(0.35, mesh="smoke")
-    t = np.arange(64) / 64 * run.motion.period
-    record = TimeHistory(time=t, alpha=run.motion.alpha(t), cl=np.zeros(64), cd=np.zeros(64), cm=np.zeros(64),
-                         frequency_hz=1 / run.motion.period, periodic=True)
-    path = of.write_record(record, tmp_path / "r.csv", section="naca0012", motion=run.motion, source="x")
-    meta = json.loads((tmp_path / "r.meta.json").read_text())
-    meta["chord"] = 0.25
-    (tmp_path / "r.meta.json").write_text(json.dumps(meta))
-    with pytest.raises(ValueError, match="r.meta.json: unknown key"):
-        of.read_record_with_sidecar(path)
 
 
 def test_check_mesh_report():
@@ -239,7 +226,7 @@ def test_smoke_study_runs_end_to_end_and_resumes(tmp_path, capsys):
     records = sorted((out / "records").glob("*.csv"))
     assert len(records) == 2
     for path in records:
-        record = of.read_record_with_sidecar(path)
+        record = read_record(path)
         assert record.periodic and len(record) == 128 and np.all(np.isfinite(record.cl))
     assert (out / "loops.png").stat().st_size > 1000 and (out / "polar.png").stat().st_size > 1000
     # a rerun reuses every finished case

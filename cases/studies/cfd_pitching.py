@@ -30,7 +30,7 @@ from gkflight.cases.studies._output import (prepare_output, save_figure, use_hea
                                             write_parameters_if_converged)
 from gkflight.dynamics.pitching import loop_area
 from gkflight.identification import openfoam
-from gkflight.identification.data import TimeHistory
+from gkflight.identification.data import TimeHistory, read_record
 from gkflight.identification.transient import TransientFit, fit_delays, fit_section_to_record
 
 COMMAND = "cfd-pitching"
@@ -158,7 +158,7 @@ def run_cfd_pitching(out_dir, *, section: str = "naca0012", reynolds: float = 3e
                                             f"mesh {run.mesh.name} ({run.mesh.cells} cells), cycles 2..{int(cycles)}")
         openfoam.write_history_csv(case.history, out / "histories" / f"{run.name}.csv")
         pitching_cases.append(case)
-        records.append(openfoam.read_record_with_sidecar(path))  # what a user's identify-transient reads
+        records.append(read_record(path))  # what a user's identify-transient reads
         spreads.append(spread)
     fit_records = [r for r in records if r.reduced_frequency <= fit_max_k + 1e-12]
     scored = [r for r in records if r.reduced_frequency > fit_max_k + 1e-12]
