@@ -5,7 +5,8 @@ Steps (every CFD case resumable under ``OUT/cases/<case>``; a rerun reuses finis
 1. steady sweep (simpleFoam, k-omega SST, wall functions) -> ``polar.csv``;
 2. quasistatic re-identification of the section from the sweep, as the seed did for its CFD:
    c_l = p0 (E a + F) + (1 - p0) A sin(|a| + D), p0 of width w_plus, valid on the swept range
-   (``valid_alpha_deg``);
+   (``valid_alpha_deg``), on the angles that settled (post-stall RANS iterations that keep
+   oscillating have no steady solution: their averages are reported, not fitted);
 3. pitching runs alpha = alpha_mean + amplitude sin(omega t) at each k (pimpleFoam, solid-body
    rotation about c/4), the first cycle discarded, the others phase-averaged ->
    ``records/<case>.csv`` + ``.meta.json`` (one periodic cycle, readable by
@@ -38,10 +39,14 @@ HELP = "OpenFOAM URANS of the pitching section: steady sweep, pitching loops, GK
 SEED_REDUCED_FREQUENCIES = (0.175, 0.35, 0.70, 1.40)
 DEFAULT_STEADY_ALPHA_DEG = (0.0, 4.0, 8.0, 10.0, 12.0, 14.0, 16.0, 18.0, 20.0, 24.0, 28.0)
 FIT_MAX_K = 0.70  # the seed's validity limit of the model
+#: A steady angle whose c_l still oscillates by more than this (std over the last 25% of the
+#: iterations) has no steady solution; its average is not used by the section fit.
+SETTLED_CL_STD = 0.1
 
 # --smoke: the whole chain in about a minute of CFD (very coarse mesh, short runs); numbers are not physics
 SMOKE = {"mesh": "smoke", "steady_alpha_deg": (0.0, 5.0, 10.0, 15.0, 20.0, 25.0), "reduced_frequencies": (0.7, 1.4),
-         "cycles": 2.0, "steady_iterations": 60, "min_steps_per_cycle": 60, "outer_correctors": 2, "max_courant": 10.0}
+         "cycles": 2.0, "steady_iterations": 60, "min_steps_per_cycle": 60, "outer_correctors": 2, "max_courant": 10.0,
+         "settled_cl_std": math.inf}  # 60 iterations settle nothing: every angle is fitted
 
 
 @dataclass(frozen=True)
@@ -72,7 +77,7 @@ def lift_slope(polar, max_alpha_deg: float = 5.0) -> float:
     return float(slope)
 
 
-def plot_polar(polar, fit: TransientFit):
+def plot_polar(polar, fit: TransientFit, settled_cl_std: float = SETTLED_CL_STD):
     import matplotlib.pyplot as plt
     from gkflight.dynamics.aerofoil import p0
 
@@ -80,8 +85,12 @@ def plot_polar(polar, fit: TransientFit):
     alpha = np.radians(np.linspace(min(s.alpha_deg for s in polar), max(s.alpha_deg for s in polar), 300))
     model = np.asarray(fit.model.coefficient(alpha, np.asarray(p0(alpha, params)), params), dtype=float)
     figure, (ax_cl, ax_cd) = plt.subplots(1, 2, figsize=(10, 4))
-    ax_cl.errorbar([s.alpha_deg for s in polar], [s.cl for s in polar], yerr=[s.cl_std for s in polar], fmt="ko",
-                   ms=4, capsize=2, label="steady CFD (+- std of the last iterations)")
+    for chosen, style, label in (([s for s in polar if s.cl_std <= settled_cl_std], "ko", "steady CFD, settled (fitted)"),
+                                 ([s for s in polar if s.cl_std > settled_cl_std], "ks",
+                                  "steady CFD, still oscillating (mean +- std; not fitted)")):
+        if chosen:
+            ax_cl.errorbar([s.alpha_deg for s in chosen], [s.cl for s in chosen], yerr=[s.cl_std for s in chosen],
+                           fmt=style, mfc="none" if style == "ks" else "k", ms=4, capsize=2, label=label)
     ax_cl.plot(np.degrees(alpha), model, "C0-", label="GK quasistatic fit")
     ax_cl.plot(np.degrees(alpha), 2 * math.pi * alpha, "k:", lw=0.8, label="2 pi alpha")
     ax_cl.set_xlabel("alpha (deg)")
@@ -101,13 +110,15 @@ def run_cfd_pitching(out_dir, *, section: str = "naca0012", reynolds: float = 3e
                      reduced_frequencies=SEED_REDUCED_FREQUENCIES, alpha_mean_deg: float = 15.0,
                      alpha_amplitude_deg: float = 10.0, cycles: float = 3.0,
                      steady_alpha_deg=DEFAULT_STEADY_ALPHA_DEG, mesh="coarse", fit_max_k: float = FIT_MAX_K,
-                     processes: int = 1, niceness: int = 0, cases_dir=None, templates=TEMPLATE_DIR,
+                     settled_cl_std: float = SETTLED_CL_STD, processes: int = 1, niceness: int = 0, cases_dir=None,
+                     templates=TEMPLATE_DIR,
                      run_options: dict | None = None, verbose: bool = True, figures: bool = True,
                      smoke: bool = False) -> CfdPitchingResult:
     """Run (or reuse) the steady sweep and the pitching cases, fit t1, t2, write the outputs."""
     if smoke:
-        mesh, steady_alpha_deg, reduced_frequencies, cycles = (SMOKE["mesh"], SMOKE["steady_alpha_deg"],
-                                                               SMOKE["reduced_frequencies"], SMOKE["cycles"])
+        mesh, steady_alpha_deg, reduced_frequencies, cycles, settled_cl_std = (
+            SMOKE["mesh"], SMOKE["steady_alpha_deg"], SMOKE["reduced_frequencies"], SMOKE["cycles"],
+            SMOKE["settled_cl_std"])
         run_options = {**{key: SMOKE[key] for key in ("steady_iterations", "min_steps_per_cycle", "outer_correctors",
                                                       "max_courant")}, **(run_options or {})}
     run_options = dict(run_options or {})
@@ -138,9 +149,14 @@ def run_cfd_pitching(out_dir, *, section: str = "naca0012", reynolds: float = 3e
 
     steady_cases = [solve(run) for run in steady_runs]
     polar = tuple(openfoam.steady_coefficients(case.history) for case in steady_cases)
-    (out / "polar.csv").write_text("alpha_deg,cl,cd,cm,cl_std,iterations\n" + "".join(
-        f"{s.alpha_deg:.6g},{s.cl:.8g},{s.cd:.8g},{s.cm:.8g},{s.cl_std:.4g},{s.iterations}\n" for s in polar))
-    section_model = fit_section_to_record(_polar_record(polar, steady_runs[0]), target="lift", verbose=False)
+    (out / "polar.csv").write_text("alpha_deg,cl,cd,cm,cl_std,iterations,settled\n" + "".join(
+        f"{s.alpha_deg:.6g},{s.cl:.8g},{s.cd:.8g},{s.cm:.8g},{s.cl_std:.4g},{s.iterations},"
+        f"{int(s.cl_std <= settled_cl_std)}\n" for s in polar))
+    settled = [s for s in polar if s.cl_std <= settled_cl_std]
+    if len(settled) < 5:
+        raise RuntimeError(f"only {len(settled)} of {len(polar)} steady angles settled (c_l std <= {settled_cl_std:g}); "
+                           f"the section fit needs 5 (more iterations, other angles, or --settled-cl-std)")
+    section_model = fit_section_to_record(_polar_record(settled, steady_runs[0]), target="lift", verbose=False)
     valid = (steady_alpha_deg[0], steady_alpha_deg[-1])
     section_model = type(section_model)(section_model.parameters.replace(
         valid_alpha_deg=valid, name=f"{section} CFD Re {reynolds:g}",
@@ -185,8 +201,10 @@ def run_cfd_pitching(out_dir, *, section: str = "naca0012", reynolds: float = 3e
                "lift_slope_over_2pi": lift_slope(polar) / (2 * math.pi), "steady_cl_max": steady_cl_max,
                "steady_alpha_cl_max_deg": max(polar, key=lambda s: s.cl).alpha_deg,
                "section_parameters": fit.parameters.to_dict(), "per_k": per_k,
+               "settled_cl_std": settled_cl_std,
                "steady": [{"alpha_deg": s.alpha_deg, "cl": s.cl, "cd": s.cd, "cm": s.cm, "cl_std": s.cl_std,
-                           "wall_time_s": c.wall_time_s, "yplus": c.yplus} for s, c in zip(polar, steady_cases)],
+                           "used_in_section_fit": s.cl_std <= settled_cl_std, "wall_time_s": c.wall_time_s,
+                           "yplus": c.yplus} for s, c in zip(polar, steady_cases)],
                "wall_time_s_total": sum(c.wall_time_s for c in steady_cases + pitching_cases)}
     files = {"summary": write_json(out / "summary.json", summary), "polar": out / "polar.csv"}
     write_parameters_if_converged(fit, out, files)
@@ -195,7 +213,7 @@ def run_cfd_pitching(out_dir, *, section: str = "naca0012", reynolds: float = 3e
 
         use_headless_backend()
         files["loops_figure"] = save_figure(plot_loops(fit, fit_records, scored), out / "loops.png")
-        files["polar_figure"] = save_figure(plot_polar(polar, fit), out / "polar.png")
+        files["polar_figure"] = save_figure(plot_polar(polar, fit, settled_cl_std), out / "polar.png")
     return CfdPitchingResult(fit, polar, tuple(records), tuple(steady_cases + pitching_cases), summary, files)
 
 
@@ -212,6 +230,8 @@ def add_arguments(parser) -> None:
                         help="angles of the steady sweep")
     parser.add_argument("--mesh", default="coarse", choices=list(openfoam.MESH_LEVELS), help="mesh level")
     parser.add_argument("--fit-max-k", type=float, default=FIT_MAX_K, help="fit t1, t2 on k <= this; score the rest")
+    parser.add_argument("--settled-cl-std", type=float, default=SETTLED_CL_STD,
+                        help="steady angles whose c_l oscillates more (std, last 25%% of iterations) are not fitted")
     parser.add_argument("--processes", type=int, default=1, help="MPI processes per case (decomposePar, simple)")
     parser.add_argument("--nice", type=int, default=0, help="run the OpenFOAM programs under nice -n N")
     parser.add_argument("--cases", default=None, metavar="DIR", help="case folder (default OUT/cases; resumable)")
@@ -224,7 +244,8 @@ def run(args) -> int:
                               reduced_frequencies=args.k, alpha_mean_deg=args.alpha_mean_deg,
                               alpha_amplitude_deg=args.alpha_amplitude_deg, cycles=args.cycles,
                               steady_alpha_deg=args.steady_alpha_deg, mesh=args.mesh, fit_max_k=args.fit_max_k,
-                              processes=args.processes, niceness=args.nice, cases_dir=args.cases,
+                              settled_cl_std=args.settled_cl_std, processes=args.processes, niceness=args.nice,
+                              cases_dir=args.cases,
                               verbose=not args.quiet, smoke=args.smoke)
     fit = result.fit
     if not fit.success:
