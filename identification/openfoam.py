@@ -784,7 +784,10 @@ def run_case(run: CfdRun, case_dir, templates, *, engine: OpenFoam | None = None
         timing["segments"].append({"from": resumed_from, "wall_time_s": elapsed, "processes": processes})
         timing_path.write_text(json.dumps(timing, indent=2) + "\n")
     history = read_force_history(case, run)
-    if history.time[-1] < run.end_time * (1 - 1e-6) - (1.0 if run.steady else 0.0):
+    # OpenFOAM stops once t >= end - dt / 2: the last step may fall short by half a step
+    last_step = 1.0 if run.steady else min(run.motion.period / run.min_steps_per_cycle,
+                                             run.max_step_convective * run.chord / run.airspeed)
+    if history.time[-1] < run.end_time - last_step:
         raise CfdRunError(f"{case}: {application} ended at t = {history.time[-1]:.6g} before {run.end_time:.6g}; "
                           f"log log.{application}")
     yplus = read_yplus(case)
@@ -890,7 +893,9 @@ def cycle_record(history: TimeHistory, motion: PitchingMotion, discard_cycles: i
     Returns the record and the cycle-to-cycle spread: max |c_l| difference between the last
     two averaged cycles (0 if only one cycle is averaged)."""
     period = motion.period
-    complete = int(math.floor(history.time[-1] / period * (1 + 1e-9)))
+    # a run may end half a time step short of its last period; the last phase sample lies
+    # T/128 before the period's end, so 0.5% of a period is tolerated without extrapolation
+    complete = int(math.floor(history.time[-1] / period + 0.005))
     cycles = list(range(discard_cycles, complete))
     if not cycles:
         raise ValueError(f"{history.source}: {history.time[-1] / period:.3g} cycles simulated; need more than "
