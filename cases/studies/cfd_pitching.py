@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from gkflight.cases.cfd import TEMPLATE_DIR
+from gkflight.cases.studies._arguments import Range, positive
 from gkflight.cases.studies._output import (prepare_output, save_figure, use_headless_backend, write_json,
                                             write_parameters_if_converged)
 from gkflight.dynamics.pitching import loop_area
@@ -35,6 +36,7 @@ from gkflight.identification.data import TimeHistory, read_record
 from gkflight.identification.transient import TransientFit, fit_delays, fit_section_to_record
 
 COMMAND = "cfd-pitching"
+RESUMABLE = True  # reruns in place into its folder; finished cases are reused (cases/studies/_output.py)
 HELP = "OpenFOAM URANS of the pitching section: steady sweep, pitching loops, GK delays t1, t2"
 SEED_REDUCED_FREQUENCIES = (0.175, 0.35, 0.70, 1.40)
 DEFAULT_STEADY_ALPHA_DEG = (0.0, 4.0, 8.0, 10.0, 12.0, 14.0, 16.0, 18.0, 20.0, 24.0, 28.0)
@@ -220,11 +222,11 @@ def run_cfd_pitching(out_dir, *, section: str = "naca0012", reynolds: float = 3e
 def add_arguments(parser) -> None:
     parser.add_argument("--section", default="naca0012", help="NACA 4-digit section (closed trailing edge)")
     parser.add_argument("--re", type=float, default=3e5, dest="reynolds", help="chord Reynolds number (5e4..5e6)")
-    parser.add_argument("--chord", type=float, default=0.25, help="chord (m); U = Re nu / c with nu = 1.5e-5 m^2/s")
+    parser.add_argument("--chord", type=positive("m"), default=0.25, help="chord (m); U = Re nu / c with nu = 1.5e-5 m^2/s")
     parser.add_argument("--k", type=float, nargs="+", default=list(SEED_REDUCED_FREQUENCIES), dest="k",
                         help="reduced frequencies k = omega b / U of the pitching runs")
-    parser.add_argument("--alpha-mean-deg", type=float, default=15.0)
-    parser.add_argument("--alpha-amplitude-deg", type=float, default=10.0)
+    parser.add_argument("--alpha-mean-deg", type=Range(-180.0, 180.0, unit="deg"), default=15.0)
+    parser.add_argument("--alpha-amplitude-deg", type=Range(0.0, 180.0, unit="deg"), default=10.0)
     parser.add_argument("--cycles", type=float, default=3.0, help="pitching cycles per case (first discarded)")
     parser.add_argument("--steady-alpha-deg", type=float, nargs="+", default=list(DEFAULT_STEADY_ALPHA_DEG),
                         help="angles of the steady sweep")
