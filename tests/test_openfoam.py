@@ -229,6 +229,13 @@ def test_smoke_study_runs_end_to_end_and_resumes(tmp_path, capsys):
         record = read_record(path)
         assert record.periodic and len(record) == 128 and np.all(np.isfinite(record.cl))
     assert (out / "loops.png").stat().st_size > 1000 and (out / "polar.png").stat().st_size > 1000
+    if summary["success"]:  # identify-transient needs nothing but the written files
+        delays = out / "delays"
+        assert main(["identify-transient", "--records", str(records[0]), "--validate", str(records[1]),
+                     "--aerofoil", str(out / "aerofoil.json"), "--target", "lift", "--quiet", "--out", str(delays)]) == 0
+        again = json.loads((delays / "summary.json").read_text())
+        assert abs(again["t1"] - summary["t1"]) < 1e-6 * summary["t1"]
+        assert abs(again["t2"] - summary["t2"]) < 1e-6 * max(summary["t2"], 1.0)
     # a rerun reuses every finished case
     assert main(["cfd-pitching", "--smoke", "--quiet", "--out", str(out)]) == code
     again = json.loads((out / "summary.json").read_text())
