@@ -74,6 +74,8 @@ def test_designed_schedule_replays_the_ocp_exactly(reduced_cobra, tmp_path):
     replay = resimulate(problem.aircraft, problem.x0, loaded, problem.spec.horizon_s)   # full state
     full = problem.full_states(solution.states)     # lateral states 0: the reduction is exact
     assert np.abs(replay.states - full).max() <= 1e-8
+
+
 def test_unreachable_pitch_target_is_reported_by_name(reduced_aircraft):
     spec = CobraSpec(h=0.01, steps_per_interval=10, pitch_target_deg=170.0, pitch_time_s=0.4)
     problem = build_cobra(reduced_aircraft, spec)
