@@ -25,6 +25,7 @@ from gkflight.cases.paths import PITCH_UP_SCHEDULE  # noqa: E402
 from gkflight.dynamics import simulate as sim  # noqa: E402
 from gkflight.dynamics.aircraft import build_aircraft  # noqa: E402
 from gkflight.dynamics.airframe import load_aircraft  # noqa: E402
+from gkflight.ocp.trim import level_flight_start  # noqa: E402
 
 # (wing strips per side, horizontal tail, vertical tail) -> total strips
 STRIP_SPLITS = {10: (3, 2, 2), 20: (7, 4, 2), 40: (15, 6, 4), 80: (32, 10, 6)}
@@ -37,7 +38,7 @@ def measure(config, h=1e-3, steps=3000, chunk=1000, compile=True, cache_dir=None
     build_start = time.perf_counter()
     aircraft = build_aircraft(config, aero="gk", h=h)
     build_time = time.perf_counter() - build_start
-    x0, _ = sim.level_flight_start(aircraft, 15.0)
+    x0, _ = level_flight_start(aircraft, 15.0)
     controls = sim.node_controls(sim.ControlSchedule.load(SCHEDULE), steps, h)
     compile_start = time.perf_counter()
     sim.chunk_function(aircraft, chunk, compile=compile, cache_dir=cache_dir)

@@ -9,6 +9,7 @@ from gkflight.dynamics.aerofoil import CoefficientShape, p0, p_update
 from gkflight.dynamics.aircraft import CONTROLS, build_aircraft
 from gkflight.dynamics.airframe import load_aircraft
 from gkflight.dynamics import simulate as sim
+from gkflight.ocp.trim import level_flight_start
 
 
 def _schedule(**columns):
@@ -23,7 +24,7 @@ def gk_aircraft():
 def test_mirror_symmetry_no_lateral_motion(gk_aircraft):
     """Symmetric wings and controls from a symmetric state: no side velocity, roll or yaw (5 s)."""
     ac = gk_aircraft
-    x0, trim = sim.level_flight_start(ac, 15.0)
+    x0, trim = level_flight_start(ac, 15.0)
     times = [0.0, 0.5, 0.8, 2.0, 2.5, 5.0]
     schedule = _schedule(time_s=times, throttle=[trim[0], trim[0], 1.0, 1.0, 0.4, 0.4],
                          elevator_deg=[math.degrees(trim[1])] * 2 + [-25.0, -25.0, -5.0, -5.0],
@@ -131,8 +132,8 @@ def test_gk_and_quasistatic_coincide_slow_differ_fast():
     h = 4e-3
     gk = build_aircraft(aero="gk", h=h)
     qs = build_aircraft(aero="quasistatic", h=h)
-    x_qs, trim = sim.level_flight_start(qs, 15.0)
-    x_gk, _ = sim.level_flight_start(gk, 15.0)
+    x_qs, trim = level_flight_start(qs, 15.0)
+    x_gk, _ = level_flight_start(gk, 15.0)
     wing = [i for i, n in enumerate(gk.strip_names) if "wing" in n]
     params = gk.strips[0].aerofoil
     elevator = math.degrees(trim[1])
@@ -161,7 +162,7 @@ def test_gk_states_follow_the_lag_update():
     of the interval [t_k, t_{k+1}], recomputed in numpy from the recorded alpha, U and
     alpha_dot; alpha_dot is the wrapped half-step difference of alpha over h."""
     ac = build_aircraft(aero="gk", h=2e-3)
-    x0, trim = sim.level_flight_start(ac, 15.0)
+    x0, trim = level_flight_start(ac, 15.0)
     elevator = math.degrees(trim[1])
     schedule = _schedule(time_s=[0, 0.05, 0.3, 0.6], throttle=[trim[0]] * 4,
                          elevator_deg=[elevator, elevator, -30, -30], incidence_deg=[0, 0, 40, 40],

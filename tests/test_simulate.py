@@ -8,6 +8,7 @@ import pytest
 
 from gkflight.cases.cli import main
 from gkflight.dynamics import simulate as sim
+from gkflight.ocp.trim import level_flight_start
 from gkflight.dynamics.aircraft import CONTROLS, build_aircraft
 from gkflight.dynamics.airframe import DEFAULT_AIRCRAFT_FILE, load_aircraft
 
@@ -157,7 +158,7 @@ def test_schedule_csv_pchip_is_c1_with_consistent_rates(tmp_path):
 @pytest.fixture(scope="module")
 def quasistatic_aircraft():
     ac = build_aircraft(aero="quasistatic", h=5e-3)
-    return ac, *sim.level_flight_start(ac, 15.0)
+    return ac, *level_flight_start(ac, 15.0)
 
 
 def test_newton_failure_mid_run_names_step_and_keeps_trajectory(tmp_path, quasistatic_aircraft):

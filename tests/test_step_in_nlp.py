@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from gkflight.dynamics.aircraft import CONTROLS, build_aircraft
-from gkflight.dynamics import simulate as sim
+from gkflight.ocp.trim import level_flight_start
 
 H_STEP, N_STEPS, PITCH_TARGET_DEG = 0.02, 20, 10.0
 
@@ -16,7 +16,7 @@ H_STEP, N_STEPS, PITCH_TARGET_DEG = 0.02, 20, 10.0
 @pytest.fixture(scope="module")
 def shooting_solution():
     ac = build_aircraft(aero="quasistatic", h=H_STEP)
-    x_start, trim = sim.level_flight_start(ac, 15.0)
+    x_start, trim = level_flight_start(ac, 15.0)
     nx = ac.state_layout.size
     X = ca.MX.sym("X", nx, N_STEPS + 1)
     elevator = ca.MX.sym("elevator", 1, N_STEPS + 2)          # nodes -1..N

@@ -57,6 +57,7 @@ def run_simulation(out_dir=None, aircraft_file=None, duration=3.0, schedule_file
     ``compile`` None: compile (about 30 s once, then cached) only for >= 20,000 steps.
     """
     from gkflight.dynamics import simulate as sim
+    from gkflight.ocp.trim import level_flight_start
     from gkflight.dynamics.aircraft import CONTROLS, build_aircraft
     from gkflight.dynamics.airframe import load_aircraft
 
@@ -67,7 +68,7 @@ def run_simulation(out_dir=None, aircraft_file=None, duration=3.0, schedule_file
     first = sim.ControlSchedule.from_columns(columns, str(schedule_path)).sample([0.0])[0]
     sweep, dihedral, incidence = first[CONTROLS.angles][:3]
     try:
-        x0, trim = sim.level_flight_start(aircraft, speed, sweep=sweep, dihedral=dihedral, incidence=incidence)
+        x0, trim = level_flight_start(aircraft, speed, sweep=sweep, dihedral=dihedral, incidence=incidence)
         start = "level flight"
     except ValueError:
         trim = CONTROLS.pack(angles=first[CONTROLS.angles])
