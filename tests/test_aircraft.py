@@ -9,22 +9,17 @@ from gkflight.dynamics.aerofoil import CoefficientShape, p0, p_update
 from gkflight.dynamics.aircraft import CONTROLS, build_aircraft
 from gkflight.dynamics.airframe import load_aircraft
 from gkflight.dynamics import simulate as sim
+from gkflight.dynamics.schedule import ControlSchedule
 from gkflight.ocp.trim import level_flight_start
 
 
 def _schedule(**columns):
-    return sim.ControlSchedule.from_columns(columns, "<test schedule>")
+    return ControlSchedule.from_columns(columns, "<test schedule>")
 
 
-@pytest.fixture(scope="module")
-def gk_aircraft():
-    return build_aircraft(aero="gk", h=2e-3)
-
-
-def test_mirror_symmetry_no_lateral_motion(gk_aircraft):
+def test_mirror_symmetry_no_lateral_motion(level_flight):
     """Symmetric wings and controls from a symmetric state: no side velocity, roll or yaw (5 s)."""
-    ac = gk_aircraft
-    x0, trim = level_flight_start(ac, 15.0)
+    ac, x0, trim = level_flight("gk", 2e-3)
     times = [0.0, 0.5, 0.8, 2.0, 2.5, 5.0]
     schedule = _schedule(time_s=times, throttle=[trim[0], trim[0], 1.0, 1.0, 0.4, 0.4],
                          elevator_deg=[math.degrees(trim[1])] * 2 + [-25.0, -25.0, -5.0, -5.0],
@@ -45,10 +40,10 @@ def test_mirror_symmetry_no_lateral_motion(gk_aircraft):
     np.testing.assert_allclose(tr.p[:, left], tr.p[:, right], atol=1e-12)
 
 
-def test_momentum_conserved_with_moving_wings_aero_none():
+def test_momentum_conserved_with_moving_wings_aero_none(default_aircraft):
     """aero='none', gravity off, throttle 0: P and H conserved while the wings move
     asymmetrically (through the same rollout code path as the simulator)."""
-    ac = build_aircraft(aero="none", h=5e-3, gravity=0.0)
+    ac = default_aircraft("none", 5e-3, gravity=0.0)
     t = np.linspace(0, 2.0, 21)
     schedule = _schedule(time_s=t, sweep_left_deg=20 * np.sin(3 * t), dihedral_right_deg=30 * np.sin(5 * t),
                          incidence_left_deg=40 * np.sin(4 * t) ** 2, incidence_right_deg=-10 * t)
@@ -77,16 +72,17 @@ def _no_moment(params):
     return params.replace(moment=zero)
 
 
-def _glide_energy_balance(aero, zero_moment, h):
+def _glide_energy_balance(aero, zero_moment, h, default_aircraft):
     """Unpowered pitch-up glide, wings held at fixed (non-zero) joint angles (prescribed wing
     motion would add actuator work, which is not part of this balance).  Returns the change
     of mechanical energy over each step, the work of the aerodynamic loads over it (trapezoid
     of the interval powers: strip forces times strip velocities plus strip moments times the
     body and wing rotation rates, and fuselage drag), the interval powers and the trajectory."""
-    config = load_aircraft()
     if zero_moment:
-        config = config.with_aerofoil(_no_moment(config.wing.aerofoil))
-    ac = build_aircraft(config, aero=aero, h=h)
+        config = load_aircraft()
+        ac = build_aircraft(config.with_aerofoil(_no_moment(config.wing.aerofoil)), aero=aero, h=h)
+    else:
+        ac = default_aircraft(aero, h)
     schedule = _schedule(time_s=[0, 0.3, 0.6, 1.2], throttle=[0, 0, 0, 0], elevator_deg=[-10, -25, -25, -5],
                          incidence_deg=[8] * 4, dihedral_deg=[10] * 4, sweep_deg=[5] * 4)
     x0 = ac.initial_state(position=(0.0, 0.0, -100.0), velocity=(15.0, 0.0, 0.0),
@@ -105,10 +101,10 @@ def _glide_energy_balance(aero, zero_moment, h):
 
 
 @pytest.mark.parametrize("aero, zero_moment", [("gk", True), ("quasistatic", True), ("gk", False)])
-def test_unpowered_glide_energy_balance(aero, zero_moment):
+def test_unpowered_glide_energy_balance(aero, zero_moment, default_aircraft):
     """Delta E per step = work of the aerodynamic loads (O(h^2): 7e-5 of the largest step work
     at h = 2 ms); with c_m = 0 and non-negative drag the energy never increases."""
-    d_energy, work, powers, tr = _glide_energy_balance(aero, zero_moment, 2e-3)
+    d_energy, work, powers, tr = _glide_energy_balance(aero, zero_moment, 2e-3, default_aircraft)
     scale = np.abs(work).max()
     assert np.abs(d_energy - work).max() < 2e-4 * scale
     assert tr.euler_deg[:, 1].max() > 10  # a real manoeuvre
@@ -117,23 +113,21 @@ def test_unpowered_glide_energy_balance(aero, zero_moment):
         assert np.all(d_energy <= 1e-9 * scale)
 
 
-def test_glide_energy_balance_is_second_order():
+def test_glide_energy_balance_is_second_order(default_aircraft):
     """The mismatch of the energy balance is a discretisation error: it falls 4x when h halves."""
     errors = []
     for h in (4e-3, 2e-3):
-        d_energy, work, _, _ = _glide_energy_balance("gk", False, h)
+        d_energy, work, _, _ = _glide_energy_balance("gk", False, h, default_aircraft)
         errors.append(np.abs(d_energy - work).max() / np.abs(work).max())
     assert 3.3 < errors[0] / errors[1] < 4.7, errors
 
 
-def test_gk_and_quasistatic_coincide_slow_differ_fast():
+def test_gk_and_quasistatic_coincide_slow_differ_fast(level_flight):
     """A slow, attached pitch-up (alpha up to ~10 deg, where p0 already drops to ~0.95) flies
     the same with GK and quasistatic strips; a rapid pitch-up through stall does not."""
     h = 4e-3
-    gk = build_aircraft(aero="gk", h=h)
-    qs = build_aircraft(aero="quasistatic", h=h)
-    x_qs, trim = level_flight_start(qs, 15.0)
-    x_gk, _ = level_flight_start(gk, 15.0)
+    gk, x_gk, _ = level_flight("gk", h)
+    qs, x_qs, trim = level_flight("quasistatic", h)
     wing = [i for i, n in enumerate(gk.strip_names) if "wing" in n]
     params = gk.strips[0].aerofoil
     elevator = math.degrees(trim[1])
@@ -157,12 +151,11 @@ def test_gk_and_quasistatic_coincide_slow_differ_fast():
     assert np.abs(a.euler_deg[:, 1] - b.euler_deg[:, 1]).max() > 0.1 * np.ptp(b.euler_deg[:, 1])
 
 
-def test_gk_states_follow_the_lag_update():
+def test_gk_states_follow_the_lag_update(level_flight):
     """Every strip's p_{k+1} = p0* + (p_k - p0*) exp(-h/tau1) with p0* = p0(alpha - tau2 alpha_dot)
     of the interval [t_k, t_{k+1}], recomputed in numpy from the recorded alpha, U and
     alpha_dot; alpha_dot is the wrapped half-step difference of alpha over h."""
-    ac = build_aircraft(aero="gk", h=2e-3)
-    x0, trim = level_flight_start(ac, 15.0)
+    ac, x0, trim = level_flight("gk", 2e-3)
     elevator = math.degrees(trim[1])
     schedule = _schedule(time_s=[0, 0.05, 0.3, 0.6], throttle=[trim[0]] * 4,
                          elevator_deg=[elevator, elevator, -30, -30], incidence_deg=[0, 0, 40, 40],
@@ -215,3 +208,61 @@ def test_step_jacobians_match_finite_differences_post_stall():
     scale = np.abs(J).max(axis=0, initial=0) + 1e-3 * np.abs(J).max()
     rel = np.abs(J - J_fd).max(axis=0) / scale
     assert rel.max() < 1e-6, f"worst column {int(rel.argmax())}: {rel.max():.3g}"
+
+
+@pytest.fixture(scope="module")
+def pitch_up_post_stall():
+    """Default aircraft (GK, h = 1 ms) 0.7 s into the shipped pitch-up: wings at 29 deg, p in [0.005, 1]."""
+    from gkflight.cases.paths import PITCH_UP_SCHEDULE
+
+    ac = build_aircraft(aero="gk", h=1e-3)
+    x0, _ = level_flight_start(ac, 15.0)
+    schedule = sim.ControlSchedule.load(PITCH_UP_SCHEDULE)
+    k = 700
+    tr = sim.simulate(ac, x0, schedule, k * ac.h)
+    controls = sim.node_controls(schedule, k + 1, ac.h)  # row j is node j - 1
+    return ac, tr.states[k], controls[k], controls[k + 1], controls[k + 2], tr.alpha[k - 1], tr.p[k]
+
+
+def test_defect_vanishes_on_the_step_and_its_jacobian_gives_the_step_jacobian(pitch_up_post_stall):
+    """Residual form of the step (DMOC): defect(x, step(x)) = 0; by the implicit function theorem
+    d step/d(x, c) = -(d defect/d x_next)^-1 d defect/d(x, c), compared with AD through Newton."""
+    ac, x, cp, c, cn, alpha, p = pitch_up_post_stall
+    layout = ac.state_layout
+    assert np.degrees(alpha).max() > 25 and p.min() < 0.1 and p.max() > 0.9  # post-stall, separating
+    assert ac.defect.is_a("SXFunction")
+    x_next = np.array(ac.step(x, cp, c, cn)[0]).ravel()
+    defect = np.array(ac.defect(x, x_next, cp, c, cn)).ravel()
+    assert defect.shape == (layout.size,)
+    momentum_scale = ac.multibody.total_mass * np.linalg.norm(x[layout.v])  # |P| ~ 27 N s
+    assert np.abs(defect[7:13]).max() <= 1e-10 * momentum_scale  # DEL rows (Newton to 1e-12)
+    assert np.abs(defect[layout.r]).max() <= 1e-14 and np.abs(defect[layout.q]).max() <= 1e-14
+    assert np.abs(defect[layout.p]).max() <= 1e-14
+    # Jacobians at the solution
+    X, Xn = ca.SX.sym("x", layout.size), ca.SX.sym("x_next", layout.size)
+    Cs = [ca.SX.sym(n, CONTROLS.size) for n in ("cp", "c", "cn")]
+    d = ac.defect(X, Xn, *Cs)
+    inputs = ca.vertcat(X, *Cs)
+    jac = ca.Function("defect_jacobians", [X, Xn, *Cs], [ca.jacobian(d, Xn), ca.jacobian(d, inputs)])
+    J_next, J_in = (np.array(m) for m in jac(x, x_next, cp, c, cn))
+    sigma = np.linalg.svd(J_next, compute_uv=False)
+    assert sigma.min() > 1e-6 * sigma.max()  # nonsingular (measured ratio 7e-5)
+    Xm = ca.MX.sym("x", layout.size)
+    Cm = [ca.MX.sym(n, CONTROLS.size) for n in ("cp", "c", "cn")]
+    step_jac = ca.Function("step_jacobian", [Xm, *Cm], [ca.jacobian(ac.step(Xm, *Cm)[0], ca.vertcat(Xm, *Cm))])
+    J_step = np.array(step_jac(x, cp, c, cn))
+    J_ift = -np.linalg.solve(J_next, J_in)
+    scale = np.abs(J_step).max(axis=0) + 1e-3 * np.abs(J_step).max()
+    assert (np.abs(J_ift - J_step).max(axis=0) / scale).max() < 1e-8
+
+
+@pytest.mark.parametrize("block", ["r", "q", "v", "omega", "p"])
+def test_defect_detects_a_perturbed_next_state(pitch_up_post_stall, block):
+    """A perturbation of any block of x_next gives a defect of the perturbation's size."""
+    ac, x, cp, c, cn, _, _ = pitch_up_post_stall
+    x_next = np.array(ac.step(x, cp, c, cn)[0]).ravel()
+    sl = getattr(ac.state_layout, block)
+    perturbed = x_next.copy()
+    perturbed[sl] += 1e-6 * np.linspace(1.0, 2.0, sl.stop - sl.start)
+    defect = np.array(ac.defect(x, perturbed, cp, c, cn)).ravel()
+    assert np.abs(defect).max() > 1e-8

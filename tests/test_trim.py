@@ -5,19 +5,20 @@ import numpy as np
 import pytest
 
 from gkflight.dynamics import simulate as sim
-from gkflight.dynamics.aircraft import CONTROLS, build_aircraft
+from gkflight.dynamics.schedule import ControlSchedule
+from gkflight.dynamics.aircraft import CONTROLS
 from gkflight.ocp.trim import TrimError, level_flight_start, trim
 
 
 @pytest.fixture(scope="module")
-def gk():
-    return build_aircraft(aero="gk", h=1e-3)
+def gk(default_aircraft):
+    return default_aircraft("gk", 1e-3)
 
 
 @pytest.fixture(scope="module")
-def gk_coarse():
+def gk_coarse(default_aircraft):
     """h = 10 ms: the 20 s flights below cost 2,000 steps instead of 20,000."""
-    return build_aircraft(aero="gk", h=1e-2)
+    return default_aircraft("gk", 1e-2)
 
 
 def fixed_point_residual(aircraft, op):
@@ -70,7 +71,7 @@ def test_trim_flown_20_s_stays_at_the_trim(gk_coarse):
     to 1e-8 (position relative to the advancing trim position)."""
     ac = gk_coarse
     op = trim(ac, 15.0)
-    tr = sim.simulate(ac, op.state, sim.ControlSchedule.constant(op.control), 20.0)
+    tr = sim.simulate(ac, op.state, ControlSchedule.constant(op.control), 20.0)
     expected = np.tile(op.state, (tr.steps + 1, 1))
     expected[:, ac.state_layout.r] += tr.t[:, None] * op.state[ac.state_layout.v]
     assert np.abs(tr.states - expected).max() < 1e-8
