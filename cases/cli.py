@@ -16,6 +16,7 @@ STUDY_MODULES = (
     "gkflight.cases.studies.identify",
     "gkflight.cases.studies.identify_transient",
     "gkflight.cases.studies.simulate",
+    "gkflight.cases.studies.stability",
     "gkflight.cases.studies.paper",
 )
 

@@ -7,11 +7,11 @@
    section (identified shape, seed delays);
 4. fly the default morphing-wing aircraft through the shipped pitch-up manoeuvre with GK and
    with quasistatic aerodynamics, compare them, and check the GK run's left-wingtip alpha
-   spectrum against the model's validity limit k <= 0.70 (seed Sec. 3.3.2).
+   spectrum against the model's validity limit k <= 0.70 (seed Sec. 3.3.2);
+5. trim the aircraft at 15 m/s, linearise it exactly and name its modes (``gkflight stability``).
 
 Each step writes into its own sub-folder of ``--out``; ``summary.json`` at the top collects
-the headline numbers.  The cobra optimal-control design and stability analysis are later
-studies.
+the headline numbers.  The cobra optimal-control design is a later study.
 """
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ import numpy as np
 from gkflight.dynamics.validity import VALIDITY_LIMIT_K, reduced_frequency_spectrum
 
 from ..paths import load_aerofoil
-from . import identify, identify_transient, loops, simulate
+from . import identify, identify_transient, loops, simulate, stability
 from ._output import prepare_output, save_figure, use_headless_backend, write_json
 
 COMMAND = "paper"
@@ -124,6 +124,10 @@ def run_paper(out_dir, duration: float = 3.0, steps_per_cycle: int = 2000, quiet
              amplitude=spectrum.amplitude, k_optimistic=spectrum.k_optimistic,
              k_conservative=spectrum.k_conservative)
 
+    start = stage("stability (trim, exact linearisation, modes at 15 m/s)")
+    stability_summary = stability.run_stability(out / "stability", quiet=quiet).summary
+    timings["stability_s"] = time.perf_counter() - start
+
     summary = {
         "study": "paper",
         "quasistatic_fit": {"rms": quasistatic_fit.rms, "max_error": quasistatic_fit.max_error,
@@ -146,6 +150,7 @@ def run_paper(out_dir, duration: float = 3.0, steps_per_cycle: int = 2000, quiet
                      "k99_optimistic": spectrum.k_containing(0.99, conservative=False),
                      "energy_fraction_above_limit_conservative": spectrum.energy_fraction_above(),
                      "valid": spectrum.is_valid()},
+        "stability": {key: stability_summary[key] for key in ("trim", "modes", "static_margin")},
         "timings": timings,
     }
     write_json(out / "summary.json", summary)

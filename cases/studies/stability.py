@@ -1,0 +1,305 @@
+"""Study ``gkflight stability``: trim, exact linearisation, classified modes, sweeps.
+
+    gkflight stability --out DIR [--aircraft FILE] [--speed V] [--aero gk|quasistatic]
+                       [--step-ms H] [--sweep PARAM=START:STOP:N ...] [--doublet-deg D]
+
+Trims the aircraft in straight level flight at ``--speed`` (pitch, elevator, throttle free;
+gkflight.ocp.trim), linearises the discrete step exactly at the trim (gkflight.ocp.stability),
+names the modes from their shapes and gives the static margin; flies a small elevator
+doublet with the nonlinear simulator and the linear system.  One ``--sweep`` runs a 1-D
+sweep (trim redone at every point; the stability boundary of every mode refined by
+bracketing), two a 2-D map.  PARAM is one of sweep, dihedral, incidence (deg, both wings),
+speed (m/s), com_shift (m, forward).  Writes ``summary.json``, ``eigenvalues.csv``,
+``sweep.csv`` and figures into DIR; the Python entry point is :func:`run_stability`.
+"""
+from __future__ import annotations
+
+import csv
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from gkflight.cases.studies._output import prepare_output, save_figure, use_headless_backend, write_json
+
+COMMAND = "stability"
+HELP = "trim, exact linearisation, modes (short period, phugoid, ...), static margin, sweeps"
+MAIN_MODES = ("short period", "phugoid", "roll subsidence", "spiral", "Dutch roll")
+SHAPE_STATES = ("airspeed", "alpha", "beta", "rot_x", "rot_y", "rot_z", "roll_rate", "pitch_rate", "yaw_rate")
+
+
+@dataclass(frozen=True)
+class StabilityStudyResult:
+    summary: dict
+    operating_point: object
+    system: object
+    modes: list
+    sweep: object
+    files: dict
+
+
+def parse_sweep(text: str) -> tuple:
+    """'PARAM=START:STOP:N' -> (param, start, stop, n); ValueError naming the problem."""
+    from gkflight.ocp.stability_sweep import SWEEP_PARAMETERS
+
+    name, sep, spec = text.partition("=")
+    parts = spec.split(":")
+    if not sep or len(parts) != 3:
+        raise ValueError(f"--sweep {text!r}: expected PARAM=START:STOP:N, e.g. sweep=-20:45:14")
+    if name not in SWEEP_PARAMETERS:
+        raise ValueError(f"--sweep {text!r}: unknown parameter {name!r}; known: {', '.join(SWEEP_PARAMETERS)}")
+    try:
+        start, stop, count = float(parts[0]), float(parts[1]), int(parts[2])
+    except ValueError:
+        raise ValueError(f"--sweep {text!r}: START and STOP must be numbers and N an integer") from None
+    if not (math.isfinite(start) and math.isfinite(stop)) or count < 2 or start == stop:
+        raise ValueError(f"--sweep {text!r}: need finite START != STOP and N >= 2")
+    return name, start, stop, count
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("--aircraft", default=None, help="aircraft case file (TOML); default cases/aircraft/default.toml")
+    parser.add_argument("--speed", type=float, default=15.0, help="trim airspeed (m/s), default 15")
+    parser.add_argument("--aero", choices=("gk", "quasistatic"), default="gk", help="aerodynamic model")
+    parser.add_argument("--step-ms", type=float, default=1.0, help="time step of the discrete system (ms), default 1")
+    parser.add_argument("--sweep", action="append", default=[], metavar="PARAM=START:STOP:N",
+                        help="sweep a parameter (sweep, dihedral, incidence in deg; speed in m/s; com_shift in m); "
+                             "twice for a 2-D map")
+    parser.add_argument("--doublet-deg", type=float, default=1.0, help="elevator doublet amplitude (deg), default 1")
+
+
+def _doublet(aircraft, op, system, amplitude_deg, duration=3.0):
+    """Elevator doublet (0.25 s each way from t = 0.1 s) flown nonlinearly and linearly."""
+    import control
+
+    from gkflight.dynamics.aircraft import CONTROLS
+    from gkflight.dynamics.simulate import rollout_aircraft
+    from gkflight.ocp import stability as st
+
+    n = int(round(duration / aircraft.h))
+    t_nodes = aircraft.h * (np.arange(n + 3) - 1)
+    shape = ((t_nodes >= 0.1) & (t_nodes < 0.35)) * 1.0 - ((t_nodes >= 0.35) & (t_nodes < 0.6))
+    doublet = math.radians(amplitude_deg) * shape
+    controls = np.tile(op.control, (n + 3, 1))
+    controls[:, CONTROLS.elevator] += doublet
+    trajectory = rollout_aircraft(aircraft, op.state, controls, n)
+    nonlinear = st.chart_history(aircraft, op, trajectory.states)[:n]
+    u = np.zeros((system.ninputs, n))
+    u[list(system.input_labels).index("elevator")] = doublet[2:n + 2]
+    linear = np.asarray(control.forced_response(system, T=np.arange(n) * aircraft.h, U=u).outputs).T
+    names = list(system.output_labels)
+    errors = {}
+    for name in ("airspeed", "alpha", "pitch_rate", "rot_y"):
+        i = names.index(name)
+        errors[name] = float(np.abs(nonlinear[:, i] - linear[:, i]).max() / max(np.abs(nonlinear[:, i]).max(), 1e-300))
+    return trajectory.t[:n], nonlinear, linear, names, errors
+
+
+def run_stability(out_dir=None, aircraft_file=None, speed=15.0, aero="gk", h=1e-3, sweeps=(),
+                  doublet_deg=1.0, quiet=True) -> StabilityStudyResult:
+    """Run the study (see module docstring); write outputs into ``out_dir`` if given."""
+    from gkflight.dynamics.aircraft import build_aircraft
+    from gkflight.dynamics.airframe import load_aircraft
+    from gkflight.ocp import stability as st
+    from gkflight.ocp import stability_sweep as sw
+    from gkflight.ocp.trim import trim
+
+    if not (math.isfinite(speed) and speed > 0):
+        raise ValueError(f"--speed must be a positive number of m/s, got {speed}")
+    if not (math.isfinite(h) and 0 < h <= 0.05):
+        raise ValueError(f"--step-ms must be in (0, 50] ms, got {h * 1e3:g}")
+    if not (math.isfinite(doublet_deg) and 0 < doublet_deg <= 10):
+        raise ValueError(f"--doublet-deg must be in (0, 10] deg, got {doublet_deg}")
+    sweeps = [parse_sweep(s) if isinstance(s, str) else tuple(s) for s in sweeps]
+    if len(sweeps) > 2:
+        raise ValueError("at most two --sweep options (one: 1-D sweep, two: 2-D map)")
+    say = (lambda *a: None) if quiet else (lambda *a: print("stability:", *a, flush=True))
+    wall = time.perf_counter()
+    config = load_aircraft(aircraft_file)
+    aircraft = build_aircraft(config, aero=aero, h=h)
+    op = trim(aircraft, speed)
+    system = st.linearise(aircraft, op)
+    modes = st.modes(system)
+    split = st.split(system)
+    margin = st.static_margin(aircraft, op)
+    say(f"trim at {speed:g} m/s: pitch {op.pitch_deg:.3f} deg, elevator {op.elevator_deg:.3f} deg, "
+        f"throttle {op.throttle:.4f}, residual {op.residual:.1e}")
+    for m in modes:
+        if m.name in MAIN_MODES:
+            say(f"  {m.name:16s} s = {m.s.real:+.4f} {m.s.imag:+.4f}j 1/s, wn {m.wn:.3f} rad/s, zeta {m.zeta:.3f}")
+    t, nonlinear, linear, names, errors = _doublet(aircraft, op, system, doublet_deg)
+    say("doublet, max |nonlinear - linear| / max |nonlinear|: "
+        + ", ".join(f"{k} {v:.2%}" for k, v in errors.items()))
+    sweep_result, sweep_summary = None, None
+    progress = None if quiet else (lambda i, n: print(f"\rstability: sweep {i}/{n}", end="", flush=True))
+    base = sw.Condition(speed=speed)
+    if len(sweeps) == 1:
+        name, start, stop, count = sweeps[0]
+        sweep_result = sw.sweep(aircraft, name, np.linspace(start, stop, count), base, progress=progress)
+        sweep_summary = sweep_result.summary()
+        sweep_summary["failed_points"] = [{"value": float(v), "error": p.error}
+                                          for v, p in zip(sweep_result.values, sweep_result.points) if p.error]
+        found = {k: v for k, v in sweep_summary["boundary"].items() if v is not None}
+        sweep_summary["note"] = (", ".join(f"{k} crosses at {name} = {v:.6g}" for k, v in found.items())
+                                 if found else f"no stability boundary of {', '.join(MAIN_MODES)} in "
+                                               f"{name} = [{start:g}, {stop:g}]")
+        if found:
+            sweep_summary["confirmation"] = _confirm(sw, aircraft, base, name, found, (start, stop))
+    elif len(sweeps) == 2:
+        (p1, a1, b1, n1), (p2, a2, b2, n2) = sweeps
+        sweep_result = sw.stability_map(aircraft, (p1, p2), (np.linspace(a1, b1, n1), np.linspace(a2, b2, n2)),
+                                        base, progress=progress)
+        sweep_summary = sweep_result.summary()
+    if progress and sweeps:
+        print()
+    summary = {
+        "aircraft": config.name, "aircraft_file": config.source, "aero": aero, "h_s": h,
+        "trim": op.summary(),
+        "eigenvalues": [[s.real, s.imag] for s in st.continuous_roots(system)],
+        "input_memory_roots": {"count": int(st.memory_roots(system).size),
+                               "max_abs_z": float(np.abs(st.memory_roots(system)).max())},
+        "modes": [m.summary() for m in modes if m.name != "aerodynamic lag"],
+        "aerodynamic_lag_roots": sorted(m.s.real for m in modes if m.name == "aerodynamic lag"),
+        "static_margin": margin.summary(),
+        "longitudinal_lateral_coupling": split.coupling,
+        "doublet": {"amplitude_deg": doublet_deg, "relative_error": errors},
+        "sweep": sweep_summary,
+    }
+    files = {}
+    if out_dir is not None:
+        out = prepare_output(out_dir)
+        files["eigenvalues"] = _write_eigenvalues(out / "eigenvalues.csv", modes)
+        use_headless_backend()
+        files["mode_shapes"] = save_figure(plot_mode_shapes(modes), out / "mode_shapes.png")
+        files["doublet"] = save_figure(plot_doublet(t, nonlinear, linear, names, doublet_deg), out / "doublet.png")
+        files["root_locus"] = save_figure(plot_root_locus(modes, sweep_result), out / "root_locus.png")
+        if sweep_result is not None and len(sweeps) == 1:
+            files["sweep"] = _write_sweep(out / "sweep.csv", sweep_result)
+        if len(sweeps) == 2:
+            files["stability_map"] = save_figure(plot_map(sweep_result), out / "stability_map.png")
+        summary["wall_time_s"] = time.perf_counter() - wall
+        files["summary"] = write_json(out / "summary.json", summary)
+    summary.setdefault("wall_time_s", time.perf_counter() - wall)
+    say(f"done in {summary['wall_time_s']:.1f} s" + (f"; {sweep_summary['note']}" if sweep_summary and "note" in sweep_summary else ""))
+    return StabilityStudyResult(summary, op, system, modes, sweep_result, files)
+
+
+def _confirm(sw, aircraft, base, name, found, bounds):
+    """Trim + linearisation just either side of every boundary: the real part changes sign."""
+    analyser = sw.Analyser(aircraft)
+    delta = 1e-3 * abs(bounds[1] - bounds[0])
+    out = {}
+    for mode, value in found.items():
+        below = analyser.point(base.with_value(name, value - delta)).max_real(mode)
+        above = analyser.point(base.with_value(name, value + delta)).max_real(mode)
+        out[mode] = {"below": [value - delta, below], "above": [value + delta, above],
+                     "sign_change": bool(np.sign(below) != np.sign(above))}
+    return out
+
+
+def _write_eigenvalues(path, modes):
+    with open(path, "w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(["mode", "re_per_s", "im_rad_s", "wn_rad_s", "zeta", "period_s", "time_to_half_or_double_s"])
+        for m in modes:
+            writer.writerow([m.name, m.s.real, m.s.imag, m.wn, m.zeta, m.period_s or "", m.time_to_half_or_double_s or ""])
+    return path
+
+
+def _write_sweep(path, result):
+    with open(path, "w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow([result.parameter, "mode", "re_per_s", "im_rad_s", "static_margin"])
+        for value, point in zip(result.values, result.points):
+            margin = point.static_margin.static_margin if point.static_margin else ""
+            for m in point.modes:
+                if m.name != "aerodynamic lag":
+                    writer.writerow([value, m.name, m.s.real, m.s.imag, margin])
+    return path
+
+
+def plot_mode_shapes(modes):
+    import matplotlib.pyplot as plt
+
+    shown = [m for m in modes if m.name in MAIN_MODES]
+    figure, axes = plt.subplots(1, len(shown), figsize=(3.2 * len(shown), 3.6), sharey=True)
+    for ax, m in zip(np.atleast_1d(axes), shown):
+        values = [abs(m.shape.get(s, 0)) for s in SHAPE_STATES]
+        ax.bar(range(len(SHAPE_STATES)), values, color="C0")
+        ax.set_xticks(range(len(SHAPE_STATES)), SHAPE_STATES, rotation=70, fontsize=7)
+        ax.set_title(f"{m.name}\ns = {m.s.real:.3g} {m.s.imag:+.3g}j", fontsize=8)
+    np.atleast_1d(axes)[0].set_ylabel("|shape| (1 m/s, 1 deg, 1 deg/s)")
+    figure.tight_layout()
+    return figure
+
+
+def plot_doublet(t, nonlinear, linear, names, amplitude_deg):
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(2, 2, figsize=(10, 6), sharex=True)
+    for ax, (name, scale, unit) in zip(axes.ravel(), (("airspeed", 1, "m/s"), ("alpha", 180 / math.pi, "deg"),
+                                                      ("pitch_rate", 180 / math.pi, "deg/s"), ("rot_y", 180 / math.pi, "deg"))):
+        i = names.index(name)
+        ax.plot(t, nonlinear[:, i] * scale, "C3", label="nonlinear")
+        ax.plot(t, linear[:, i] * scale, "k--", label="linear")
+        ax.set_ylabel(f"d {name} ({unit})")
+        ax.grid(True)
+    axes[0, 0].legend()
+    axes[1, 0].set_xlabel("t (s)")
+    axes[1, 1].set_xlabel("t (s)")
+    figure.suptitle(f"{amplitude_deg:g} deg elevator doublet: nonlinear simulator vs exact linear system")
+    figure.tight_layout()
+    return figure
+
+
+def plot_root_locus(modes, sweep_result):
+    import matplotlib.pyplot as plt
+
+    figure, ax = plt.subplots(figsize=(7, 5))
+    if sweep_result is not None and hasattr(sweep_result, "points"):
+        values = np.concatenate([[v] * sum(1 for m in p.modes if m.name in MAIN_MODES)
+                                 for v, p in zip(sweep_result.values, sweep_result.points)])
+        roots = np.concatenate([[m.s for m in p.modes if m.name in MAIN_MODES] for p in sweep_result.points]
+                               + [np.zeros(0)])
+        if roots.size:
+            points = ax.scatter(roots.real, roots.imag, c=values, cmap="viridis", s=14)
+            ax.scatter(roots.real, -roots.imag, c=values, cmap="viridis", s=14)
+            figure.colorbar(points, ax=ax, label=sweep_result.parameter)
+    for m in modes:
+        if m.name in MAIN_MODES:
+            ax.plot([m.s.real] * 2, [m.s.imag, -m.s.imag], "kx")
+            ax.annotate(m.name, (m.s.real, m.s.imag), fontsize=7, xytext=(3, 3), textcoords="offset points")
+    ax.axvline(0, color="0.5", lw=0.8)
+    ax.set_xlabel("Re s (1/s)")
+    ax.set_ylabel("Im s (rad/s)")
+    ax.set_title("roots (x: this trim; dots: sweep)")
+    ax.grid(True)
+    return figure
+
+
+def plot_map(result):
+    import matplotlib.pyplot as plt
+
+    (p1, p2), (v1, v2) = result.parameters, result.values
+    figure, axes = plt.subplots(1, 2, figsize=(11, 4.5))
+    for ax, name in zip(axes, ("short period", "phugoid")):
+        grid = result.max_real[name]
+        mesh = ax.pcolormesh(v2, v1, grid, shading="nearest", cmap="coolwarm",
+                             vmin=-np.nanmax(np.abs(grid)), vmax=np.nanmax(np.abs(grid)))
+        figure.colorbar(mesh, ax=ax, label=f"max Re s, {name} (1/s)")
+        for a, b in result.boundaries[name]:
+            ax.plot(b, a, "k.")
+        ax.set_xlabel(p2)
+        ax.set_ylabel(p1)
+    figure.tight_layout()
+    return figure
+
+
+def run(args) -> int:
+    result = run_stability(out_dir=args.out, aircraft_file=args.aircraft, speed=args.speed, aero=args.aero,
+                           h=args.step_ms * 1e-3, sweeps=args.sweep, doublet_deg=args.doublet_deg, quiet=args.quiet)
+    if args.quiet:
+        return 0
+    print(f"stability: wrote {len(result.files)} files to {args.out}")
+    return 0

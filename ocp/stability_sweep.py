@@ -1,0 +1,201 @@
+"""Stability sweeps: modes as one or two parameters vary, trim redone at every point.
+
+Parameters (``SWEEP_PARAMETERS``): symmetric wing ``sweep``, ``dihedral``, ``incidence``
+(deg, both wings), ``speed`` (m/s) and ``com_shift`` (m, centre of mass moved forward along
+body x by shifting the fuselage mass; the aircraft is rebuilt at every value).  A mode's
+stability boundary is the parameter value where the largest real part among the roots of
+that name crosses zero: bracketed between grid points, then located by Brent's method
+(trim + linearisation + modes at every evaluation), not read off the grid.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import brentq
+
+from gkflight.dynamics.aircraft import Aircraft, build_aircraft
+from gkflight.ocp import stability as st
+from gkflight.ocp.trim import DEFAULT_FREE, OperatingPoint, TrimError, trim
+
+SWEEP_PARAMETERS = {"sweep": "deg", "dihedral": "deg", "incidence": "deg", "speed": "m/s", "com_shift": "m"}
+TRACKED_MODES = ("short period", "phugoid", "roll subsidence", "spiral", "Dutch roll")
+
+
+@dataclass(frozen=True)
+class Condition:
+    """A flight condition: speed, symmetric wing angles (deg) and centre-of-mass shift (m)."""
+
+    speed: float = 15.0
+    sweep: float = 0.0
+    dihedral: float = 0.0
+    incidence: float = 0.0
+    com_shift: float = 0.0
+
+    def with_value(self, parameter: str, value: float) -> "Condition":
+        if parameter not in SWEEP_PARAMETERS:
+            raise ValueError(f"unknown sweep parameter {parameter!r}; known: {', '.join(SWEEP_PARAMETERS)}")
+        return dataclasses.replace(self, **{parameter: float(value)})
+
+
+@dataclass(frozen=True)
+class StabilityPoint:
+    """Trim, classified modes and static margin at one condition."""
+
+    condition: Condition
+    operating_point: OperatingPoint | None     # None: no trim at this condition (see error)
+    modes: tuple
+    static_margin: st.StaticMargin | None
+    error: str | None = None
+
+    @property
+    def roots(self) -> np.ndarray:
+        """Continuous-time roots of every mode (one per conjugate pair)."""
+        return np.array([m.s for m in self.modes])
+
+    def max_real(self, name: str) -> float:
+        """Largest real part among the modes called ``name`` (nan if none)."""
+        values = [m.s.real for m in self.modes if m.name == name]
+        return max(values) if values else float("nan")
+
+
+class Analyser:
+    """Trim + linearise + modes of one aircraft family at any Condition (warm-started trims;
+    com_shift variants built once per value and cached)."""
+
+    def __init__(self, aircraft: Aircraft, free=DEFAULT_FREE):
+        self.aircraft = aircraft
+        self.free = tuple(free)
+        self._variants = {0.0: aircraft}
+        self._guess = None
+
+    def aircraft_for(self, com_shift: float) -> Aircraft:
+        key = round(float(com_shift), 12)
+        if key not in self._variants:
+            base = self.aircraft
+            config = base.config
+            fus = config.fuselage
+            dx = key * config.total_mass_kg / fus.mass.mass_kg
+            com = tuple(np.add(fus.mass.centre_of_mass_m, (dx, 0.0, 0.0)))
+            shifted = config.replace(fuselage=dataclasses.replace(
+                fus, mass=dataclasses.replace(fus.mass, centre_of_mass_m=com)))
+            self._variants[key] = build_aircraft(shifted, aero=base.aero, h=base.h)
+        return self._variants[key]
+
+    def point(self, condition: Condition) -> StabilityPoint:
+        aircraft = self.aircraft_for(condition.com_shift)
+        wing = {f"{joint}_{side}": math.radians(getattr(condition, joint))
+                for joint in ("sweep", "dihedral", "incidence") for side in ("left", "right")}
+        fixed = {k: v for k, v in wing.items() if k not in self.free}
+        try:
+            op = trim(aircraft, condition.speed, free=self.free, fixed=fixed, guess=self._guess)
+        except TrimError as first:
+            try:
+                if self._guess is None:
+                    raise
+                op = trim(aircraft, condition.speed, free=self.free, fixed=fixed)
+            except TrimError:
+                return StabilityPoint(condition, None, (), None, str(first))
+        self._guess = {name: op.values[name] for name in self.free}
+        system = st.linearise(aircraft, op, memory=False)
+        return StabilityPoint(condition, op, tuple(st.modes(system)), st.static_margin(aircraft, op))
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """A 1-D sweep: points per value and the refined stability boundaries per mode."""
+
+    parameter: str
+    values: np.ndarray
+    points: tuple
+    boundaries: dict           # mode -> list of parameter values where its real part crosses 0
+    boundary_points: dict = field(default_factory=dict, repr=False)  # mode -> [(left, right) points]
+
+    def max_real(self, name: str) -> np.ndarray:
+        return np.array([p.max_real(name) for p in self.points])
+
+    def summary(self) -> dict:
+        return {"parameter": self.parameter, "unit": SWEEP_PARAMETERS[self.parameter],
+                "values": self.values.tolist(),
+                "eigenvalues": [[[m.s.real, m.s.imag] for m in p.modes if m.name != "aerodynamic lag"]
+                                for p in self.points],
+                "modes": [[{"name": m.name, "s": [m.s.real, m.s.imag]} for m in p.modes
+                           if m.name != "aerodynamic lag"] for p in self.points],
+                "max_real": {name: self.max_real(name).tolist() for name in TRACKED_MODES},
+                "boundary": {name: (self.boundaries[name][0] if self.boundaries[name] else None)
+                             for name in TRACKED_MODES},
+                "boundaries": {name: self.boundaries[name] for name in TRACKED_MODES}}
+
+
+def _crossings(analyser: Analyser, base: Condition, parameter: str, values, reals, name, xtol):
+    found = []
+    for i in range(len(values) - 1):
+        a, b = reals[i], reals[i + 1]
+        if not (np.isfinite(a) and np.isfinite(b)) or a == 0 or np.sign(a) == np.sign(b):
+            continue
+
+        def g(value):
+            real = analyser.point(base.with_value(parameter, value)).max_real(name)
+            return real if np.isfinite(real) else (a + b) / 2
+        found.append(float(brentq(g, values[i], values[i + 1], xtol=xtol)))
+    return found
+
+
+def sweep(aircraft: Aircraft, parameter: str, values, base: Condition | None = None, free=DEFAULT_FREE,
+          modes=TRACKED_MODES, refine: bool = True, progress=None, analyser: Analyser | None = None) -> SweepResult:
+    """Modes along ``values`` of ``parameter`` from condition ``base``; boundaries refined."""
+    base = base or Condition()
+    values = np.asarray(values, float)
+    base.with_value(parameter, values[0])   # validates the name
+    analyser = analyser or Analyser(aircraft, free)
+    points = []
+    for i, value in enumerate(values):
+        points.append(analyser.point(base.with_value(parameter, value)))
+        if progress:
+            progress(i + 1, len(values))
+    result_points = tuple(points)
+    boundaries = {}
+    span = float(np.ptp(values)) or 1.0
+    for name in modes:
+        reals = np.array([p.max_real(name) for p in result_points])
+        boundaries[name] = _crossings(analyser, base, parameter, values, reals, name, 1e-6 * span) if refine else []
+    return SweepResult(parameter, values, result_points, boundaries)
+
+
+@dataclass(frozen=True)
+class MapResult:
+    """A 2-D map: max real part per mode on the grid, and boundaries along the second
+    parameter for every value of the first."""
+
+    parameters: tuple
+    values: tuple
+    max_real: dict             # mode -> (n1, n2) array
+    boundaries: dict           # mode -> list of (value1, value2) crossing points
+    eigenvalues: list          # [i][j] -> list of (re, im) of the non-lag modes
+
+    def summary(self) -> dict:
+        return {"parameters": list(self.parameters), "values": [v.tolist() for v in self.values],
+                "max_real": {k: np.where(np.isfinite(v), v, None).tolist() for k, v in self.max_real.items()},
+                "boundaries": {k: v for k, v in self.boundaries.items()}, "eigenvalues": self.eigenvalues}
+
+
+def stability_map(aircraft: Aircraft, parameters, values, base: Condition | None = None, free=DEFAULT_FREE,
+                  modes=TRACKED_MODES, refine: bool = True, progress=None) -> MapResult:
+    """2-D map over parameters (p1, p2) at a coarse grid; boundaries refined along p2."""
+    base = base or Condition()
+    (p1, p2), (v1, v2) = parameters, (np.asarray(values[0], float), np.asarray(values[1], float))
+    analyser = Analyser(aircraft, free)
+    grid = {name: np.full((v1.size, v2.size), np.nan) for name in modes}
+    eigen = []
+    boundaries = {name: [] for name in modes}
+    for i, a in enumerate(v1):
+        row = sweep(aircraft, p2, v2, base.with_value(p1, a), free, modes, refine, analyser=analyser)
+        for name in modes:
+            grid[name][i] = row.max_real(name)
+            boundaries[name] += [(float(a), b) for b in row.boundaries[name]]
+        eigen.append([[[m.s.real, m.s.imag] for m in p.modes if m.name != "aerodynamic lag"] for p in row.points])
+        if progress:
+            progress(i + 1, v1.size)
+    return MapResult((p1, p2), (v1, v2), grid, boundaries, eigen)
