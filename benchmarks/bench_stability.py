@@ -19,6 +19,7 @@ import _checkout  # noqa: E402,F401  (gkflight.* -> this checkout)
 
 import numpy as np  # noqa: E402
 
+from gkflight.cases.paths import DEFAULT_AIRCRAFT  # noqa: E402
 from gkflight.dynamics.aircraft import build_aircraft  # noqa: E402
 from gkflight.ocp import stability as st  # noqa: E402
 from gkflight.ocp import stability_sweep as sw  # noqa: E402
@@ -31,7 +32,7 @@ def main(argv=None) -> None:
     parser.add_argument("--aero", default="gk", choices=("gk", "quasistatic"))
     args = parser.parse_args(argv)
     start = time.perf_counter()
-    aircraft = build_aircraft(aero=args.aero, h=1e-3)
+    aircraft = build_aircraft(DEFAULT_AIRCRAFT, aero=args.aero, h=1e-3)
     print(f"build aircraft ({aircraft.n_strips} strips, aero={args.aero}): {time.perf_counter() - start:.2f} s")
     start = time.perf_counter()
     op = trim(aircraft, 15.0)

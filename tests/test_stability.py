@@ -10,7 +10,6 @@ import pytest
 
 from gkflight.dynamics import simulate as sim
 from gkflight.dynamics.aircraft import CONTROLS, build_aircraft
-from gkflight.dynamics.airframe import load_aircraft
 from gkflight.ocp import stability as st
 from gkflight.ocp.trim import trim
 
@@ -235,7 +234,7 @@ def test_pitch_damping_sets_the_phugoid_alpha_swing(coarse):
     assert abs(der["M_V"]) < 1e-9 * abs(der["M_q"])
     predicted = -(der["M_q"] * a_q + der["M_V"] * a_speed) / der["M_alpha"]
     assert abs(predicted - a_alpha) < 0.05 * abs(a_alpha)
-    config = load_aircraft()
+    config = ac.config
     tail = config.horizontal_tail
     k = math.sqrt(2.0)
     near = config.replace(horizontal_tail=dataclasses.replace(

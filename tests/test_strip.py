@@ -6,15 +6,18 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from gkflight.cases.paths import DEFAULT_AIRCRAFT
 from gkflight.dynamics.aerofoil import coefficients, quasistatic_coefficients
 from gkflight.dynamics.aircraft import CONTROLS, build_strips, interval_flow, interval_loads
 from gkflight.dynamics.airframe import load_aircraft
+from gkflight.dynamics.airframe import JOINT_NAMES
+from gkflight.dynamics.multibody import wing_joints
 from gkflight.dynamics.strip import section_coefficients, section_flow, section_loads, wing_strips
 
 
 @pytest.fixture(scope="module")
 def config():
-    return load_aircraft()
+    return load_aircraft(DEFAULT_AIRCRAFT)
 
 
 @pytest.mark.parametrize("alpha_deg", [4.0, 12.0, 35.0, -20.0, 150.0])
@@ -29,7 +32,7 @@ def test_strip_lift_sum_equals_section_lift(config, alpha_deg):
     total_force = np.zeros(3)
     area = 0.0
     for side in (-1, 1):
-        strips = wing_strips(config.wing, side, "w")
+        strips = wing_strips(config.wing, side, "w", wing_index=0 if side < 0 else 1)
         for j in range(strips.count):
             t, n = ca.DM(strips.chord_axis[j]), ca.DM(strips.normal_axis[j])
             air = -v_body
@@ -215,10 +218,11 @@ def test_aerodynamic_power_includes_wing_rotation_rates(default_aircraft):
     k = 0
     for strip_set in aircraft.strips:
         for j in range(strip_set.count):
-            if strip_set.component in ("left_wing", "right_wing"):
+            if strip_set.is_wing:
                 cm = float(quasistatic_coefficients(alpha[k], strip_set.aerofoil)[2])
                 moment = 0.5 * rho * strip_set.chord_m[j] ** 2 * strip_set.width_m[j] * cm * U[k] ** 2
-                relative += moment * rates[2 if strip_set.component == "left_wing" else 5]
+                incidence_rate = rates[wing_joints(strip_set.wing_index)][JOINT_NAMES.index("incidence")]
+                relative += moment * incidence_rate
             k += 1
     assert abs(relative) > 1e-3 * abs(rigid)  # the wing-rate term is far above the tolerance
     assert aero_power[0] == pytest.approx(rigid + relative, rel=1e-12, abs=1e-12)

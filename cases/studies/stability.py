@@ -116,7 +116,9 @@ def run_stability(out_dir=None, aircraft_file=None, speed=15.0, aero="gk", h=1e-
         raise ValueError("at most two --sweep options (one: 1-D sweep, two: 2-D map)")
     say = (lambda *a: None) if quiet else (lambda *a: print("stability:", *a, flush=True))
     wall = time.perf_counter()
-    config = load_aircraft(aircraft_file)
+    from gkflight.cases.paths import DEFAULT_AIRCRAFT
+
+    config = load_aircraft(DEFAULT_AIRCRAFT if aircraft_file is None else aircraft_file)
     aircraft = build_aircraft(config, aero=aero, h=h)
     op = trim(aircraft, speed)
     system = st.linearise(aircraft, op)
