@@ -102,7 +102,7 @@ _CACHE: dict = {}
 
 
 def _jacobians(aircraft: Aircraft) -> ca.Function:
-    """Function (x_ref, c) -> (A, B_prev, B, B_next, J_full) of the chart map at the trim."""
+    """Function (x_ref, c) -> (A, B_prev, B, B_next) of the chart map at the trim (cached)."""
     cached = _CACHE.get(id(aircraft))
     if cached is not None and cached[0] is aircraft:
         return cached[1]
@@ -115,21 +115,21 @@ def _jacobians(aircraft: Aircraft) -> ca.Function:
     x_next = aircraft.step(from_chart(xi, x_ref, n_p), cp, c, cn)[0]
     ref_next = ca.vertcat(x_ref[0:3] + aircraft.h * x_ref[7:10], x_ref[3:])
     xi_next = to_chart(x_next, ref_next, n_p)
-    x_full = ca.MX.sym("x_full", layout.size)
-    full_next = aircraft.step(x_full, c, c, c)[0]
-    jac = ca.Function("chart_step_jacobians", [xi, x_ref, cp, c, cn, x_full],
+    jac = ca.Function("chart_step_jacobians", [xi, x_ref, cp, c, cn],
                       [ca.jacobian(xi_next, xi), ca.jacobian(xi_next, cp), ca.jacobian(xi_next, c),
-                       ca.jacobian(xi_next, cn), ca.jacobian(full_next, x_full)])
-    at_trim = ca.Function("linearisation", [x_ref, c],
-                          jac(ca.DM.zeros(n), x_ref, c, c, c, x_ref), ["x_ref", "c"],
-                          ["A", "B_prev", "B", "B_next", "J_full"])
+                       ca.jacobian(xi_next, cn)])
+    at_trim = ca.Function("linearisation", [x_ref, c], jac(ca.DM.zeros(n), x_ref, c, c, c),
+                          ["x_ref", "c"], ["A", "B_prev", "B", "B_next"])
     _CACHE[id(aircraft)] = (aircraft, at_trim)
     return at_trim
 
 
 def full_state_jacobian(aircraft: Aircraft, op: OperatingPoint) -> np.ndarray:
     """d x_{k+1} / d x_k of the step in its own coordinates (four quaternion components)."""
-    return np.array(_jacobians(aircraft)(op.state, op.control)[4])
+    x = ca.MX.sym("x", aircraft.state_layout.size)
+    c = ca.DM(op.control)
+    jac = ca.Function("full_state_jacobian", [x], [ca.jacobian(aircraft.step(x, c, c, c)[0], x)])
+    return np.array(jac(op.state))
 
 
 # ----------------------------------------------------------------------------------------
@@ -155,7 +155,7 @@ def linearise(aircraft: Aircraft, op: OperatingPoint, position: bool = False, me
     nine channels at node k+1 (INPUT_NAMES, rad / throttle fraction).  Outputs: the chart
     coordinates.
     """
-    A, Bp, Bc, Bn = (np.array(m) for m in _jacobians(aircraft)(op.state, op.control)[:4])
+    A, Bp, Bc, Bn = (np.array(m) for m in _jacobians(aircraft)(op.state, op.control))
     names = list(chart_names(aircraft))
     keep = np.arange(len(names)) if position else np.arange(3, len(names))
     A, Bp, Bc, Bn = A[np.ix_(keep, keep)], Bp[keep], Bc[keep], Bn[keep]
@@ -465,29 +465,45 @@ def mean_aerodynamic_chord(aircraft: Aircraft) -> float:
     return 2.0 / 3.0 * (cr * cr + cr * ct + ct * ct) / (cr + ct)
 
 
-def moment_derivatives(aircraft: Aircraft, op: OperatingPoint) -> dict:
-    """Quasi-steady longitudinal derivatives at the trim (exact AD of the interval loads,
-    GK states at p0, controls and attitude fixed): body force X, Z (N) and pitching moment M
-    about the centre of mass (N m) with respect to alpha (rad), pitch rate q (rad/s) and
-    airspeed V (m/s); keys like ``"M_alpha"``, ``"Z_V"``."""
+_DERIVATIVE_CACHE: dict = {}
+
+
+def _derivative_function(aircraft: Aircraft) -> ca.Function:
+    """Function (x_ref, c) -> d(X, Z, M_cg)/d(alpha, q, V) at the trim (built once per aircraft)."""
+    cached = _DERIVATIVE_CACHE.get(id(aircraft))
+    if cached is not None and cached[0] is aircraft:
+        return cached[1]
     layout = aircraft.state_layout
     d = ca.MX.sym("d", 3)                       # d_alpha, d_q, d_V
-    q = op.state[3:7]
-    vb = np.asarray(quat.rotate_inverse(q, op.state[7:10]), float).ravel()
-    speed, alpha0 = float(np.linalg.norm(vb)), math.atan2(vb[2], vb[0])
-    alpha, V = alpha0 + d[0], speed + d[2]
+    x_ref = ca.MX.sym("x_ref", layout.size)
+    c = ca.MX.sym("c", CONTROLS.size)
+    q = x_ref[3:7]
+    wind = _wind_angles(q, x_ref[7:10], ca)
+    alpha, V = wind[1] + d[0], wind[0] + d[2]
     vb_new = V * ca.vertcat(ca.cos(alpha), 0, ca.sin(alpha))
-    x13 = ca.vertcat(ca.DM(op.state[0:7]), quat.rotate(ca.DM(q), vb_new), 0, d[1], 0)
-    c = op.control
+    x13 = ca.vertcat(x_ref[0:7], quat.rotate(q, vb_new), 0, d[1], 0)
     if layout.n_p:
         x = ca.vertcat(x13, aircraft.p0_of_interval(ca.vertcat(x13, ca.MX.zeros(layout.n_p)), c, c))
     else:
         x = x13
     out = aircraft.interval(x, c, c)
     force, torque = out[2], out[3]
-    com = np.asarray(aircraft.centre_of_mass_body(c[CONTROLS.angles]), float).ravel()
+    com = aircraft.centre_of_mass_body(c[CONTROLS.angles])
     moment_cg = torque[1] - (com[2] * force[0] - com[0] * force[2])
-    jac = np.array(ca.Function("d_loads", [d], [ca.jacobian(ca.vertcat(force[0], force[2], moment_cg), d)])(0), float)
+    jac = ca.jacobian(ca.vertcat(force[0], force[2], moment_cg), d)
+    jac = ca.substitute(jac, d, ca.MX.zeros(3))
+    function = ca.Function("trim_load_derivatives", [x_ref, c], [jac, com])
+    _DERIVATIVE_CACHE[id(aircraft)] = (aircraft, function)
+    return function
+
+
+def moment_derivatives(aircraft: Aircraft, op: OperatingPoint) -> dict:
+    """Quasi-steady longitudinal derivatives at the trim (exact AD of the interval loads,
+    GK states at p0, controls and attitude fixed): body force X, Z (N) and pitching moment M
+    about the centre of mass (N m) with respect to alpha (rad), pitch rate q (rad/s) and
+    airspeed V (m/s); keys like ``"M_alpha"``, ``"Z_V"``."""
+    jac, com = (np.array(v, float) for v in _derivative_function(aircraft)(op.state, op.control))
+    com = com.ravel()
     out = {}
     for row, name in enumerate(("X", "Z", "M")):
         for col, wrt in enumerate(("alpha", "q", "V")):

@@ -198,7 +198,9 @@ def trim(aircraft: Aircraft, speed: float, flight_path_deg: float = 0.0, free=DE
 
     ``free``: names of the trim variables solved for (TRIM_VARIABLES); ``fixed``: values
     (rad, throttle fraction) of others; every variable neither free nor fixed is 0.
-    ``guess``: start values of free variables.  Raises TrimError when no trim exists.
+    ``guess``: start values of free variables; with a guess, Newton's method from it is tried
+    first (sweeps: the previous point) and IPOPT runs only if that does not converge to
+    round-off strictly inside the bounds.  Raises TrimError when no trim exists.
     """
     free = tuple(free)
     fixed = dict(fixed or {})
@@ -221,6 +223,14 @@ def trim(aircraft: Aircraft, speed: float, flight_path_deg: float = 0.0, free=DE
     z0 = np.clip(z0, bounds[:, 0], bounds[:, 1])
     cond = np.array([speed, math.radians(flight_path_deg), altitude])
     solver, newton, point = _build(aircraft, free)
+    if guess is not None:
+        # warm start (sweeps): Newton from the guess; IPOPT only if that does not reach round-off
+        z, newton_iterations = _polish(newton, z0, base, cond, bounds, aircraft.h, max_iter=8)
+        x, c, residual, health = (np.array(v, float).ravel() for v in point(z, base, cond))
+        inside = np.all((z > bounds[:, 0]) & (z < bounds[:, 1]))
+        if inside and np.abs(residual).max() <= RESIDUAL_TOL:
+            return _operating_point(aircraft, speed, flight_path_deg, free, base, z, x, c, residual, health,
+                                    "Newton from the given guess (IPOPT not needed)", 0, newton_iterations, altitude)
     result = solver.solve(z0, lbx=bounds[:, 0], ubx=bounds[:, 1], p=np.concatenate([base, cond]))
     z = np.clip(result.x, bounds[:, 0], bounds[:, 1])
     z, newton_iterations = _polish(newton, z, base, cond, bounds, aircraft.h)
@@ -237,13 +247,19 @@ def trim(aircraft: Aircraft, speed: float, flight_path_deg: float = 0.0, free=DE
                         f"{', '.join(free)}: fixed-point residual {worst:.3g} "
                         f"(worst {aircraft.state_layout.names[row]}); {cause}; {result.message}",
                         result.status, worst, at_limit)
+    return _operating_point(aircraft, speed, flight_path_deg, free, base, z, x, c, residual, health,
+                            f"{result.status}; Newton polish {newton_iterations} iterations",
+                            result.iterations, newton_iterations, altitude)
+
+
+def _operating_point(aircraft, speed, flight_path_deg, free, base, z, x, c, residual, health, status,
+                     iterations, newton_iterations, altitude) -> OperatingPoint:
     values = dict(zip(TRIM_VARIABLES, base))
     values.update(zip(free, z))
     return OperatingPoint(state=x, control=c, speed=float(speed), flight_path_deg=float(flight_path_deg),
-                          free=free, values={k: float(v) for k, v in values.items()}, residual=worst,
-                          step_health=float(health[0]),
-                          status=f"{result.status}; Newton polish {newton_iterations} iterations",
-                          iterations=result.iterations, newton_iterations=newton_iterations,
+                          free=free, values={k: float(v) for k, v in values.items()},
+                          residual=float(np.abs(residual).max()), step_health=float(health[0]), status=status,
+                          iterations=iterations, newton_iterations=newton_iterations,
                           state_names=aircraft.state_layout.names, h=aircraft.h, aero=aircraft.aero,
                           altitude=float(altitude))
 
@@ -275,5 +291,5 @@ def level_flight_start(aircraft: Aircraft, speed: float, altitude: float = 100.0
     for side in ("left", "right"):
         fixed.update({f"sweep_{side}": sweep, f"dihedral_{side}": dihedral, f"incidence_{side}": incidence})
     op = trim(aircraft, speed, free=DEFAULT_FREE, fixed=fixed, altitude=altitude,
-              guess=dict(zip(("pitch", "elevator", "throttle"), guess)))
+              guess=None if tuple(guess) == (0.05, -0.05, 0.3) else dict(zip(("pitch", "elevator", "throttle"), guess)))
     return op.state, op.control

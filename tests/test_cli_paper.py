@@ -14,6 +14,7 @@ def test_paper_chain_on_reduced_size(tmp_path):
     assert [loop["k"] for loop in summary["loops"]] == [0.175, 0.35, 0.7, 1.4]
     assert summary["flight"]["gk"]["max_pitch_deg"] > summary["flight"]["gk"]["min_pitch_deg"]
     assert 0 < summary["validity"]["k99_optimistic"] <= summary["validity"]["k99_conservative"]
-    for stage in ("identify", "identify_transient", "loops", "simulate_gk", "simulate_quasistatic"):
+    for stage in ("identify", "identify_transient", "loops", "simulate_gk", "simulate_quasistatic", "stability"):
         assert (out / stage / "summary.json").is_file(), stage
     assert (out / "gk_vs_quasistatic.png").stat().st_size > 10_000
+    assert {m["name"] for m in summary["stability"]["modes"]} >= {"short period", "phugoid", "Dutch roll"}

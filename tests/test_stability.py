@@ -131,23 +131,29 @@ def test_roots_agree_between_1_ms_and_10_ms(fine, coarse):
 
 
 def test_linear_system_matches_nonlinear_elevator_doublet(fine):
-    """1 deg elevator doublet (0.25 s up, 0.25 s down) flown 3 s by the nonlinear simulator and
-    by the exact linear system: the perturbations agree within 2% (measured 0.2-0.8%)."""
+    """0.2 deg elevator doublet (0.25 s up, 0.25 s down) flown 1.5 s by the nonlinear simulator
+    and by the exact linear system: the perturbations agree within 0.5% (measured 0.03-0.15%,
+    growing linearly with the amplitude: 0.14-0.8% at 1 deg).  The reduced form without control
+    memory is off by 6% in pitch rate: the memory matters."""
     ac, op, system, _ = fine
-    n = 3000
+    n = 1500
     t_nodes = ac.h * (np.arange(n + 3) - 1)
-    doublet = DEG * (((t_nodes >= 0.1) & (t_nodes < 0.35)) * 1.0 - ((t_nodes >= 0.35) & (t_nodes < 0.6)))
+    doublet = 0.2 * DEG * (((t_nodes >= 0.1) & (t_nodes < 0.35)) * 1.0 - ((t_nodes >= 0.35) & (t_nodes < 0.6)))
     controls = np.tile(op.control, (n + 3, 1))
     controls[:, CONTROLS.elevator] += doublet
     _, xi = fly(ac, op, op.state, n, controls)
     u = np.zeros((9, n))
     u[st.INPUT_NAMES.index("elevator")] = doublet[2:n + 2]          # u_k = c_{k+1}
-    linear = np.asarray(control.forced_response(system, T=np.arange(n) * ac.h, U=u).outputs)
     names = list(system.output_labels)
-    for name in ("airspeed", "alpha", "pitch_rate", "rot_y"):
-        i = names.index(name)
-        error = np.abs(xi[:n, i] - linear[i]).max() / np.abs(xi[:n, i]).max()
-        assert error < 0.02, (name, error)
+
+    def errors(linear_system):
+        linear = np.asarray(control.forced_response(linear_system, T=np.arange(n) * ac.h, U=u).outputs)
+        return {name: np.abs(xi[:n, names.index(name)] - linear[names.index(name)]).max()
+                / np.abs(xi[:n, names.index(name)]).max() for name in ("airspeed", "alpha", "pitch_rate", "rot_y")}
+
+    exact = errors(system)
+    assert max(exact.values()) < 0.005, exact
+    assert errors(st.linearise(ac, op, memory=False))["pitch_rate"] > 0.02
     assert np.abs(xi[:n, names.index("beta")]).max() < 1e-12          # symmetric: no lateral motion
 
 

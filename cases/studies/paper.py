@@ -125,7 +125,8 @@ def run_paper(out_dir, duration: float = 3.0, steps_per_cycle: int = 2000, quiet
              k_conservative=spectrum.k_conservative)
 
     start = stage("stability (trim, exact linearisation, modes at 15 m/s)")
-    stability_summary = stability.run_stability(out / "stability", quiet=quiet).summary
+    stability_summary = stability.run_stability(out / "stability", doublet_duration=min(3.0, duration),
+                                                quiet=quiet).summary
     timings["stability_s"] = time.perf_counter() - start
 
     summary = {

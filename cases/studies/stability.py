@@ -97,8 +97,11 @@ def _doublet(aircraft, op, system, amplitude_deg, duration=3.0):
 
 
 def run_stability(out_dir=None, aircraft_file=None, speed=15.0, aero="gk", h=1e-3, sweeps=(),
-                  doublet_deg=1.0, quiet=True) -> StabilityStudyResult:
-    """Run the study (see module docstring); write outputs into ``out_dir`` if given."""
+                  doublet_deg=1.0, doublet_duration=3.0, quiet=True) -> StabilityStudyResult:
+    """Run the study (see module docstring); write outputs into ``out_dir`` if given.
+
+    ``doublet_duration``: seconds of the linear/nonlinear doublet comparison.
+    """
     from gkflight.dynamics.aircraft import build_aircraft
     from gkflight.dynamics.airframe import load_aircraft
     from gkflight.ocp import stability as st
@@ -130,7 +133,7 @@ def run_stability(out_dir=None, aircraft_file=None, speed=15.0, aero="gk", h=1e-
     for m in modes:
         if m.name in MAIN_MODES:
             say(f"  {m.name:16s} s = {m.s.real:+.4f} {m.s.imag:+.4f}j 1/s, wn {m.wn:.3f} rad/s, zeta {m.zeta:.3f}")
-    t, nonlinear, linear, names, errors = _doublet(aircraft, op, system, doublet_deg)
+    t, nonlinear, linear, names, errors = _doublet(aircraft, op, system, doublet_deg, doublet_duration)
     say("doublet, max |nonlinear - linear| / max |nonlinear|: "
         + ", ".join(f"{k} {v:.2%}" for k, v in errors.items()))
     sweep_result, sweep_summary = None, None
