@@ -2,7 +2,8 @@
 
 Run: python benchmarks/bench_stability.py [--points 50] [--aero gk]
 Prints the one-off build time (symbolic Jacobian of the chart map), the warm time of
-trim + linearise (exact discrete system with control memory) + modes (best of 5), the AD
+trim + linearise (exact discrete system with control memory) + modes (best of 5; trim by
+IPOPT from the default guess, and warm-started by Newton from a neighbouring point), the AD
 Jacobian evaluation alone, and a 50-point symmetric wing-sweep sweep (trim redone and warm
 started at every point, boundaries refined).  Default aircraft: GK on 40 strips, h = 1 ms.
 Run it on one core (``taskset -c 0``) for comparable numbers.
@@ -47,7 +48,15 @@ def main(argv=None) -> None:
         system = st.linearise(aircraft, op)
         modes = st.modes(system)
         best = min(best, time.perf_counter() - start)
-    print(f"trim + linearise + modes, warm (best of 5): {best:.3f} s  (target < 1 s)")
+    print(f"trim (IPOPT from the default guess) + linearise + modes, warm (best of 5): {best:.3f} s  (target < 1 s)")
+    guess = {name: op.values[name] for name in op.free}
+    best_started = np.inf
+    for _ in range(5):
+        start = time.perf_counter()
+        op_started = trim(aircraft, 15.1, guess=guess)
+        modes = st.modes(st.linearise(aircraft, op_started))
+        best_started = min(best_started, time.perf_counter() - start)
+    print(f"trim warm-started from a neighbouring point (Newton; sweeps) + linearise + modes: {best_started:.3f} s")
     jac = st._jacobians(aircraft)
     reps = 20
     start = time.perf_counter()
@@ -64,7 +73,7 @@ def main(argv=None) -> None:
             else:
                 st.modes(system)
         print(f"  {name}: {1e3 * (time.perf_counter() - start) / 3:.0f} ms")
-    sp = {m.name: m for m in modes}["short period"]
+    sp = {m.name: m for m in st.modes(system)}["short period"]
     print(f"  (short period s = {sp.s:.4f})")
     start = time.perf_counter()
     result = sw.sweep(aircraft, "sweep", np.linspace(-20, 45, args.points))

@@ -85,3 +85,17 @@ def test_com_shift_variant_moves_the_centre_of_mass(default_aircraft):
     np.testing.assert_allclose(moved - base, [-0.02, 0, 0], atol=1e-12)
     assert analyser.aircraft_for(-0.02) is shifted
     assert math.isclose(shifted.multibody.total_mass, ac.multibody.total_mass)
+
+
+def test_two_sweeps_make_a_map_with_boundaries_along_the_second(tmp_path, default_aircraft):
+    out = tmp_path / "map"
+    assert main(["stability", "--out", str(out), *FAST, "--doublet-deg", "0.2",
+                 "--sweep", "sweep=0:20:2", "--sweep", "dihedral=0:10:2"]) == 0
+    summary = json.loads((out / "summary.json").read_text())["sweep"]
+    assert summary["parameters"] == ["sweep", "dihedral"]
+    assert np.array(summary["max_real"]["spiral"], dtype=float).shape == (2, 2)
+    crossings = summary["boundaries"]["spiral"]
+    assert [a for a, _ in crossings] == [0.0, 20.0]          # one spiral boundary per sweep value
+    one_d = sw.sweep(default_aircraft("quasistatic", 1e-2), "dihedral", [0.0, 10.0], modes=("spiral",))
+    assert crossings[0][1] == pytest.approx(one_d.boundaries["spiral"][0], abs=1e-4)
+    assert (out / "stability_map.png").stat().st_size > 0
