@@ -42,7 +42,7 @@ RIGID_NAMES = ("rot_x", "rot_y", "rot_z", "airspeed", "alpha", "beta", "roll_rat
 INPUT_NAMES = TRIM_CONTROL_NAMES                      # throttle, elevator, rudder, six wing angles
 ANGLE_CHANNELS = INPUT_NAMES[3:]
 MEMORY_PREFIX = "c["
-NEUTRAL_TOL = 1e-7                                    # |z - 1| below which a root is neutral (s = 0)
+NEUTRAL_TOL = 1e-10   # |z - 1| below which a root is neutral (s = 0); true neutral roots sit at 1e-13
 
 # nominal magnitudes of the scaled mode shapes: 1 m, 1 m/s, 1 deg, 1 deg/s, 0.1 for p
 _DEG = math.pi / 180

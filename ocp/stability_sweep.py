@@ -137,8 +137,13 @@ def _crossings(analyser: Analyser, base: Condition, parameter: str, values, real
             continue
 
         def g(value):
-            real = analyser.point(base.with_value(parameter, value)).max_real(name)
-            return real if np.isfinite(real) else (a + b) / 2
+            point = analyser.point(base.with_value(parameter, value))
+            if point.operating_point is None:
+                raise RuntimeError(f"{parameter} = {value:.6g}: no trim while refining the {name} boundary "
+                                   f"({point.error})")
+            real = point.max_real(name)
+            # the mode missing from a trimmed point: its root sits at z = 1 (classified neutral)
+            return real if np.isfinite(real) else 0.0
         found.append(float(brentq(g, values[i], values[i + 1], xtol=xtol)))
     return found
 
