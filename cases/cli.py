@@ -18,6 +18,7 @@ STUDY_MODULES = (
     "gkflight.cases.studies.simulate",
     "gkflight.cases.studies.stability",
     "gkflight.cases.studies.paper",
+    "gkflight.cases.studies.cfd_pitching",
 )
 
 
