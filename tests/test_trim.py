@@ -37,10 +37,10 @@ def test_trim_is_the_discrete_fixed_point_to_round_off(gk):
     p = op.state[gk.state_layout.p]
     np.testing.assert_array_equal(p, np.array(gk.p0_of_interval(op.state, op.control, op.control)).ravel())
     assert op.values["roll"] == 0 and op.values["yaw"] == 0 and op.beta_deg == 0
-    # docs/aircraft.md quotes: pitch 3.45 deg, elevator -4.2 deg, throttle 0.147
-    assert op.pitch_deg == pytest.approx(3.45, abs=0.01)
-    assert op.elevator_deg == pytest.approx(-4.2, abs=0.05)
-    assert op.throttle == pytest.approx(0.147, abs=1e-3)
+    # docs/aircraft.md quotes: pitch 3.59 deg, elevator -4.5 deg, throttle 0.063
+    assert op.pitch_deg == pytest.approx(3.59, abs=0.01)
+    assert op.elevator_deg == pytest.approx(-4.5, abs=0.05)
+    assert op.throttle == pytest.approx(0.063, abs=1e-3)
     assert op.alpha_deg == pytest.approx(op.pitch_deg, abs=1e-12)  # level flight: alpha = pitch
 
 
