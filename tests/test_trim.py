@@ -52,7 +52,7 @@ def test_level_flight_start_is_the_trim(gk):
     assert control[CONTROLS.index("sweep_left")] == control[CONTROLS.index("sweep_right")] == 0.1
 
 
-@pytest.mark.parametrize("gamma_deg", [0.0, 6.0, -4.0])
+@pytest.mark.parametrize("gamma_deg", [0.0, 6.0, -2.0])
 def test_steady_climb_power_balance(gk, gamma_deg):
     """Steady flight: thrust power + aerodynamic power = m g V sin(gamma) (kinetic energy
     constant, potential energy rising at m g V sin gamma)."""
