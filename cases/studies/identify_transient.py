@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gkflight.cases.paths import DEEP_STALL_RUNS, GLASGOW_INDEX, VALIDATION_RUNS
+from gkflight.cases.studies._arguments import count, positive
 from gkflight.cases.studies._output import (prepare_output, save_figure, use_headless_backend, write_json,
                                    write_parameters_if_converged)
 from gkflight.dynamics.aerofoil import AerofoilParameters
@@ -144,12 +145,12 @@ def add_arguments(parser) -> None:
                         help="coefficient compared with the data")
     parser.add_argument("--no-joint", action="store_true",
                         help="keep the re-identified section fixed (fit t1, t2 only)")
-    parser.add_argument("--max-iter", type=int, default=200, help="IPOPT iteration limit of the delay fit")
-    parser.add_argument("--semichord-m", type=float, default=None,
+    parser.add_argument("--max-iter", type=count(1), default=200, help="IPOPT iteration limit of the delay fit")
+    parser.add_argument("--semichord-m", type=positive("m"), default=None,
                         help="semichord b (m) of generic records (overrides their sidecar; Glasgow runs: run index)")
-    parser.add_argument("--airspeed-m-s", type=float, default=None,
+    parser.add_argument("--airspeed-m-s", type=positive("m/s"), default=None,
                         help="airspeed U (m/s) of generic records (overrides their sidecar)")
-    parser.add_argument("--frequency-hz", type=float, default=None,
+    parser.add_argument("--frequency-hz", type=positive("Hz"), default=None,
                         help="pitching frequency of generic records (overrides the sidecar's motion; needed for "
                              "phase_rad records without one)")
     parser.add_argument("--no-radians-check", action="store_true",
@@ -169,7 +170,7 @@ def run(args) -> int:
     fit = result.fit
     if not fit.success:
         print(f"gkflight identify-transient: error: {fit.message} (no aerofoil.json written; see "
-              f"{args.out}/summary.json)", file=sys.stderr)
+              f"{args.out_target}/summary.json)", file=sys.stderr)
         return 1
     if not args.quiet:
         print(f"identify-transient: {fit.message}; t1 = {fit.t1:.3f} [{fit.t1_interval[0]:.3f}, "
@@ -178,5 +179,5 @@ def run(args) -> int:
             k = "k unknown" if s.reduced_frequency is None else f"k {s.reduced_frequency:.3f}"
             print(f"  {s.name} ({s.role}, {k}): rms GK {s.rms_gk:.4f}, "
                   f"quasistatic {s.rms_quasistatic:.4f} ({100 * s.improvement:.0f}% lower)")
-        print(f"wrote {args.out}")
+        print(f"wrote {args.out_target}")
     return 0

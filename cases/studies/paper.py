@@ -7,16 +7,17 @@
    section (identified shape, seed delays);
 4. fly the default morphing-wing aircraft through the shipped pitch-up manoeuvre with GK and
    with quasistatic aerodynamics, compare them, and check the GK run's left-wingtip alpha
-   spectrum against the model's validity limit k <= 0.70 (seed Sec. 3.3.2);
-5. trim the aircraft at 15 m/s, linearise it exactly and name its modes (``gkflight stability``).
+   spectrum against the model's validity limit k <= 0.70 (seed Sec. 3.3.2).
 
 Each step writes into its own sub-folder of ``--out``; ``summary.json`` at the top collects
-the headline numbers.  The cobra optimal-control design is a later study.
+the headline numbers.  A fifth stage trims the aircraft at 15 m/s, linearises it exactly and
+names its modes (``gkflight stability``).  The cobra optimal-control design is a later study.
 """
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -24,7 +25,7 @@ from gkflight.dynamics.validity import VALIDITY_LIMIT_K, reduced_frequency_spect
 
 from ..paths import load_aerofoil
 from . import identify, identify_transient, loops, simulate, stability
-from ._output import prepare_output, save_figure, use_headless_backend, write_json
+from ._output import output_folder, save_figure, use_headless_backend, write_json
 
 COMMAND = "paper"
 HELP = "the whole chain on the shipped data: identification, loops, GK vs quasistatic flight, validity"
@@ -83,9 +84,20 @@ def plot_comparison(gk, quasistatic, tip_name, spectrum):
     return figure
 
 
-def run_paper(out_dir, duration: float = 3.0, steps_per_cycle: int = 2000, quiet: bool = True) -> PaperResult:
-    """Run the chain; every stage writes into a sub-folder of ``out_dir``."""
-    out = prepare_output(out_dir)
+def run_paper(out_dir, duration: float = 3.0, steps_per_cycle: int = 2000, quiet: bool = True,
+              overwrite: bool = False) -> PaperResult:
+    """Run the chain; every stage writes into a sub-folder of ``out_dir``.
+
+    ``out_dir`` follows the output-folder contract (:func:`._output.output_folder`): a failed or
+    interrupted chain keeps the stages it finished, marked in summary.json."""
+    simulate.DURATION.check("duration", duration)
+    loops.STEPS_PER_CYCLE.check("steps_per_cycle", steps_per_cycle)
+    with output_folder(out_dir, COMMAND, overwrite=overwrite) as out:
+        summary = _run_paper(out, duration, steps_per_cycle, quiet)
+    return PaperResult(summary, Path(out_dir))
+
+
+def _run_paper(out, duration, steps_per_cycle, quiet) -> dict:
     timings = {}
 
     def stage(name):
@@ -156,12 +168,13 @@ def run_paper(out_dir, duration: float = 3.0, steps_per_cycle: int = 2000, quiet
         "timings": timings,
     }
     write_json(out / "summary.json", summary)
-    return PaperResult(summary, out)
+    return summary
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("--duration", type=float, default=3.0, help="simulated flight time (s)")
-    parser.add_argument("--steps-per-cycle", type=int, default=2000, help="pitching-loop resolution")
+    parser.add_argument("--duration", type=simulate.DURATION, default=3.0, help="simulated flight time (s, > 0)")
+    parser.add_argument("--steps-per-cycle", type=loops.STEPS_PER_CYCLE, default=2000,
+                        help="pitching-loop resolution (>= 8)")
 
 
 def run(args) -> int:
@@ -177,5 +190,4 @@ def run(args) -> int:
     v = s["validity"]
     print(f"  validity: 99% of the {v['strip']} alpha spectrum below k = {v['k99_conservative']:.3f} "
           f"(conservative; limit {v['limit_k']}) -> {'valid' if v['valid'] else 'BEYOND the GK validity limit'}")
-    print(f"  outputs in {result.out_dir}")
     return 0

@@ -17,11 +17,11 @@ from __future__ import annotations
 import csv
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from gkflight.cases.studies._output import prepare_output, save_figure, use_headless_backend, write_json
+from gkflight.cases.studies._output import moved, output_folder, save_figure, use_headless_backend, write_json
 
 COMMAND = "stability"
 HELP = "trim, exact linearisation, modes (short period, phugoid, ...), static margin, sweeps"
@@ -97,11 +97,21 @@ def _doublet(aircraft, op, system, amplitude_deg, duration=3.0):
 
 
 def run_stability(out_dir=None, aircraft_file=None, speed=15.0, aero="gk", h=1e-3, sweeps=(),
-                  doublet_deg=1.0, doublet_duration=3.0, quiet=True) -> StabilityStudyResult:
-    """Run the study (see module docstring); write outputs into ``out_dir`` if given.
+                  doublet_deg=1.0, doublet_duration=3.0, quiet=True, overwrite=False) -> StabilityStudyResult:
+    """Run the study (see module docstring); write outputs into ``out_dir`` if given (the
+    output-folder contract of :func:`gkflight.cases.studies._output.output_folder`).
 
     ``doublet_duration``: seconds of the linear/nonlinear doublet comparison.
     """
+    if out_dir is None:
+        return _run_stability(None, aircraft_file, speed, aero, h, sweeps, doublet_deg, doublet_duration, quiet)
+    with output_folder(out_dir, COMMAND, overwrite=overwrite) as out:
+        result = _run_stability(out, aircraft_file, speed, aero, h, sweeps, doublet_deg, doublet_duration, quiet)
+    return replace(result, files=moved(result.files, out, out_dir))
+
+
+def _run_stability(out, aircraft_file, speed, aero, h, sweeps, doublet_deg, doublet_duration,
+                   quiet) -> StabilityStudyResult:
     from gkflight.dynamics.aircraft import build_aircraft
     from gkflight.dynamics.airframe import load_aircraft
     from gkflight.ocp import stability as st
@@ -172,8 +182,7 @@ def run_stability(out_dir=None, aircraft_file=None, speed=15.0, aero="gk", h=1e-
         "sweep": sweep_summary,
     }
     files = {}
-    if out_dir is not None:
-        out = prepare_output(out_dir)
+    if out is not None:
         files["eigenvalues"] = _write_eigenvalues(out / "eigenvalues.csv", modes)
         use_headless_backend()
         files["mode_shapes"] = save_figure(plot_mode_shapes(modes), out / "mode_shapes.png")
@@ -306,5 +315,5 @@ def run(args) -> int:
                            h=args.step_ms * 1e-3, sweeps=args.sweep, doublet_deg=args.doublet_deg, quiet=args.quiet)
     if args.quiet:
         return 0
-    print(f"stability: wrote {len(result.files)} files to {args.out}")
+    print(f"stability: wrote {len(result.files)} files to {getattr(args, 'out_target', args.out)}")
     return 0
