@@ -40,6 +40,15 @@ class SimulationError(RuntimeError):
         self.step = step
 
 
+class SimulationInterrupted(KeyboardInterrupt):
+    """Ctrl-C during a rollout; ``trajectory`` holds the steps finished before it."""
+
+    def __init__(self, trajectory=None, step=None):
+        super().__init__("interrupted")
+        self.trajectory = trajectory
+        self.step = step
+
+
 class AlphaRangeWarning(UserWarning):
     """A strip's angle of attack left the range its section's parameters were identified on."""
 
@@ -214,7 +223,8 @@ def rollout_aircraft(aircraft: Aircraft, x0, controls, n_steps: int, chunk: int 
     """Simulate ``n_steps`` steps from x0 with node controls (N+3, 15) (see
     ``schedule.node_controls``).
 
-    Raises SimulationError at the first failed step with the trajectory up to it.
+    Raises SimulationError at the first failed step with the trajectory up to it, and
+    SimulationInterrupted (a KeyboardInterrupt) on Ctrl-C with the chunks finished before it.
     """
     x0 = np.asarray(x0, float).ravel()
     if x0.size != aircraft.state_layout.size:
@@ -238,7 +248,13 @@ def rollout_aircraft(aircraft: Aircraft, x0, controls, n_steps: int, chunk: int 
         m = min(chunk, n_steps - k0)
         idx = np.arange(k0, k0 + chunk)
         idx = np.minimum(idx, n_steps - 1)  # pad the last chunk by repeating its last step
-        out = function(x=x, c_prev=C[:, idx], c=C[:, idx + 1], c_next=C[:, idx + 2])
+        try:
+            out = function(x=x, c_prev=C[:, idx], c=C[:, idx + 1], c_next=C[:, idx + 2])
+        except KeyboardInterrupt:
+            if progress:
+                print(file=sys.stderr)
+            raise SimulationInterrupted(build_flight_trajectory(
+                aircraft, states[:k0 + 1], controls[1:k0 + 2], alpha[:k0], speed[:k0], rate[:k0], t0), k0) from None
         X, H = np.array(out["x_next"])[:, :m], np.array(out["health"])[:, :m]
         states[k0 + 1:k0 + 1 + m] = X.T
         alpha[k0:k0 + m] = np.array(out["alpha"])[:, :m].T

@@ -135,7 +135,7 @@ def _run_simulation(out, aircraft_file, duration, schedule_file, aero, gravity, 
     failure = None
     try:
         trajectory = sim.simulate(aircraft, x0, schedule, duration, compile=compile, progress=not quiet)
-    except sim.SimulationError as error:
+    except (sim.SimulationError, sim.SimulationInterrupted) as error:
         trajectory, failure = error.trajectory, error
     wall = time.perf_counter() - wall_start
     tr = trajectory
@@ -162,7 +162,9 @@ def _run_simulation(out, aircraft_file, duration, schedule_file, aero, gravity, 
                                  "first_time_s": e.first_time_s, "first_alpha_deg": e.first_alpha_deg}
                        for e in excursions}},
         "wall_time_s": wall, "steps_per_s": tr.steps / max(wall, 1e-12), "compiled": bool(compile),
-        "failed": failure is not None, "failure": str(failure) if failure else None,
+        "failed": isinstance(failure, sim.SimulationError),
+        "interrupted": isinstance(failure, sim.SimulationInterrupted),
+        "failure": str(failure) if failure is not None else None,
     }
     files = {}
     if out is not None:
