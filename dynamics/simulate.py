@@ -40,6 +40,15 @@ class SimulationError(RuntimeError):
         self.step = step
 
 
+class SimulationInterrupted(KeyboardInterrupt):
+    """Ctrl-C during a rollout; ``trajectory`` holds the steps finished before it."""
+
+    def __init__(self, trajectory=None, step=None):
+        super().__init__("interrupted")
+        self.trajectory = trajectory
+        self.step = step
+
+
 class AlphaRangeWarning(UserWarning):
     """A strip's angle of attack left the range its section's parameters were identified on."""
 
@@ -214,7 +223,8 @@ def rollout_aircraft(aircraft: Aircraft, x0, controls, n_steps: int, chunk: int 
     """Simulate ``n_steps`` steps from x0 with node controls (N+3, 15) (see
     ``schedule.node_controls``).
 
-    Raises SimulationError at the first failed step with the trajectory up to it.
+    Raises SimulationError at the first failed step with the trajectory up to it, and
+    SimulationInterrupted (a KeyboardInterrupt) on Ctrl-C with the chunks finished before it.
     """
     x0 = np.asarray(x0, float).ravel()
     if x0.size != aircraft.state_layout.size:
@@ -238,7 +248,13 @@ def rollout_aircraft(aircraft: Aircraft, x0, controls, n_steps: int, chunk: int 
         m = min(chunk, n_steps - k0)
         idx = np.arange(k0, k0 + chunk)
         idx = np.minimum(idx, n_steps - 1)  # pad the last chunk by repeating its last step
-        out = function(x=x, c_prev=C[:, idx], c=C[:, idx + 1], c_next=C[:, idx + 2])
+        try:
+            out = function(x=x, c_prev=C[:, idx], c=C[:, idx + 1], c_next=C[:, idx + 2])
+        except KeyboardInterrupt:
+            if progress:
+                print(file=sys.stderr)
+            raise SimulationInterrupted(build_flight_trajectory(
+                aircraft, states[:k0 + 1], controls[1:k0 + 2], alpha[:k0], speed[:k0], rate[:k0], t0), k0) from None
         X, H = np.array(out["x_next"])[:, :m], np.array(out["health"])[:, :m]
         states[k0 + 1:k0 + 1 + m] = X.T
         alpha[k0:k0 + m] = np.array(out["alpha"])[:, :m].T
@@ -295,47 +311,3 @@ def simulate(aircraft: Aircraft, x0, schedule: ControlSchedule, duration: float,
         warn_alpha_range_excursions(alpha_range_excursions(trajectory, strip_sections(aircraft)))
     return trajectory
 
-
-# ----------------------------------------------------------------------------------------
-# starting condition
-# ----------------------------------------------------------------------------------------
-def level_flight_start(aircraft: Aircraft, speed: float, altitude: float = 100.0, sweep: float = 0.0,
-                       dihedral: float = 0.0, incidence: float = 0.0, guess=(0.05, -0.05, 0.3)):
-    """Steady wings-level flight along north at ``speed``: solves for (pitch, elevator, throttle)
-    so that force and pitching moment (with gravity, about O) vanish, with the GK states at
-    their quasistatic value.  x0 is a fixed point of the discrete step (up to the advance of
-    the position by h V); a starting condition for simulations, not the trim study
-    (ocp/trim.py).  Returns (x0, control); ValueError if no solution is found.
-    """
-    import casadi as ca
-
-    unknown = ca.SX.sym("trim", 3)
-    pitch, elevator, throttle = unknown[0], unknown[1], unknown[2]
-    c = ca.SX.zeros(CONTROLS.size)
-    c[CONTROLS.throttle], c[CONTROLS.elevator] = throttle, elevator
-    for i in range(2):
-        c[3 + 3 * i], c[4 + 3 * i], c[5 + 3 * i] = sweep, dihedral, incidence
-    q = quat.from_euler(0.0, pitch, 0.0)
-    base = ca.vertcat(0, 0, -altitude, q, speed, 0, 0, 0, 0, 0)
-    n_p = aircraft.state_layout.n_p
-    p0_fn = aircraft.p0_of_interval
-    x = base if n_p == 0 else ca.vertcat(base, p0_fn(ca.vertcat(base, ca.SX.zeros(n_p)), c, c))
-    out = aircraft.interval(x, c, c)
-    force, torque = out[2], out[3]
-    mass, com, _ = aircraft.multibody.mass_properties(np.array([sweep, dihedral, incidence] * 2))
-    g_body = quat.rotate_inverse(q, ca.DM([0, 0, mass * aircraft.config.environment.gravity_m_s2]))
-    total_force = force + g_body
-    total_torque = torque + ca.cross(ca.DM(com), g_body)
-    res = ca.vertcat(total_force[0], total_force[2], total_torque[1])
-    solver = ca.rootfinder("level_flight", "newton", ca.Function("r", [unknown], [res]),
-                           {"abstol": 1e-10, "max_iter": 50, "error_on_fail": False})
-    sol = np.array(solver(ca.DM(guess))).ravel()
-    check = np.array(ca.Function("c", [unknown], [res])(sol)).ravel()
-    if not np.all(np.isfinite(sol)) or np.abs(check).max() > 1e-6:
-        raise ValueError(f"no steady level flight found at {speed} m/s (residual {np.abs(check).max():.3g})")
-    control = CONTROLS.pack(sol[2], sol[1], 0.0, [sweep, dihedral, incidence] * 2, np.zeros(6))
-    # The trim state itself (v_{-1/2} = (V, 0, 0), omega = 0, p = p0) is a fixed point of the
-    # discrete step: gravity and the loads balance over each whole interval.  (initial_state
-    # would add gravity's half-step impulse alone and start the aircraft slightly unbalanced.)
-    x0 = np.array(ca.Function("trim_state", [unknown], [x])(sol)).ravel()
-    return x0, control

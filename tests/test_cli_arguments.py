@@ -68,15 +68,16 @@ def small_case(tmp_path_factory):
 
 def test_trim_outside_the_throttle_limit_is_an_error(tmp_path, capsys, small_case):
     """At 30 m/s the propeller (T = throttle T_max (1 - V / V_zero)) is past its zero-thrust speed
-    (28 m/s) and level flight needs a negative throttle (formerly flown): an error naming the
-    control and its limit, no folder."""
+    (28 m/s) and level flight would need a negative throttle (formerly flown): the trim (bounded
+    by the limits, gkflight.ocp.trim) ends at the throttle's lower limit, an error naming the
+    control, its limit and the solver status, no folder."""
     out = tmp_path / "out"
     code = main(["simulate", "--out", str(out), "--aircraft", str(small_case), "--speed", "30",
                  "--duration", "0.1", "--no-compile", "--quiet"])
     assert code == 1
     error = capsys.readouterr().err
     assert error.startswith("gkflight simulate: error: level-flight trim at 30 m/s")
-    assert re.search(r": throttle = -\d[\d.]* at t = 0 s exceeds the limit \[0, 1\]", error), error
+    assert re.search(r"controls at their limits: throttle = 0 \(lower limit\); .*ipopt", error), error
     assert "--untrimmed" in error
     assert not out.exists()
 
@@ -89,7 +90,7 @@ def test_failed_trim_is_an_error_unless_untrimmed(tmp_path, capsys, small_case):
             "--duration", "0.1", "--step-ms", "2", "--no-compile", "--quiet"]
     assert main(argv) == 1
     error = capsys.readouterr().err
-    assert "level-flight trim at 5 m/s" in error and "no steady level flight found" in error
+    assert "level-flight trim at 5 m/s" in error and "no trim at 5 m/s" in error and "ipopt" in error
     assert "--untrimmed" in error and not out.exists()
     assert main(argv + ["--untrimmed"]) == 0
     summary = json.loads((out / "summary.json").read_text())

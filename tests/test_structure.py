@@ -24,13 +24,14 @@ from gkflight.dynamics import aircraft as aircraft_module
 from gkflight.dynamics import simulate as sim
 from gkflight.dynamics.aircraft import build_aircraft
 from gkflight.dynamics.schedule import ControlSchedule
+from gkflight.ocp.trim import level_flight_start
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
 def _fly(aircraft, duration=0.4):
     """Level flight at 15 m/s, then a left-dihedral, rudder and elevator input (asymmetric, stalls)."""
-    x0, trim = sim.level_flight_start(aircraft, 15.0)
+    x0, trim = level_flight_start(aircraft, 15.0)
     elevator = math.degrees(trim[1])
     schedule = ControlSchedule.from_columns(
         {"time_s": [0.0, 0.05, 0.25, 0.4], "throttle": [trim[0]] * 4,
