@@ -228,6 +228,10 @@ def test_smoke_study_runs_end_to_end_and_resumes(tmp_path, capsys):
     for path in records:
         record = read_record(path)
         assert record.periodic and len(record) == 128 and np.all(np.isfinite(record.cl))
+    # the mesh pitches as PitchingMotion says: at k = 0.7 the lift follows alpha(t) (a reversed
+    # rotation, nose down for +sin, gives a negative correlation)
+    slow = read_record(records[0])
+    assert slow.reduced_frequency == 0.7 and np.corrcoef(slow.alpha, slow.cl)[0, 1] > 0.5
     assert (out / "loops.png").stat().st_size > 1000 and (out / "polar.png").stat().st_size > 1000
     if summary["success"]:  # identify-transient needs nothing but the written files
         delays = out / "delays"
