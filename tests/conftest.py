@@ -3,15 +3,15 @@
 Building an aircraft (symbolic step, Newton rootfinder) takes about a second and many tests
 fly the same one, so they share it: ``default_aircraft(aero, h, gravity)`` builds
 ``build_aircraft(DEFAULT_AIRCRAFT, aero=aero, h=h, gravity=gravity)`` on first use and returns the same object
-afterwards; ``level_flight(aero, h)`` adds ``simulate.level_flight_start(aircraft, 15 m/s)``.
+afterwards; ``level_flight(aero, h)`` adds ``gkflight.ocp.trim.level_flight_start(aircraft, 15 m/s)``.
 An ``Aircraft`` is a frozen dataclass of CasADi Functions, so sharing it is safe; a test that
 needs a modified case file, other Newton options or a fresh object builds its own.
 """
 import pytest
 
 from gkflight.cases.paths import DEFAULT_AIRCRAFT
-from gkflight.dynamics import simulate as sim
 from gkflight.dynamics.aircraft import build_aircraft
+from gkflight.ocp.trim import level_flight_start
 
 LEVEL_FLIGHT_SPEED = 15.0
 
@@ -39,7 +39,7 @@ def level_flight(default_aircraft):
         key = (aero, float(h))
         if key not in solved:
             aircraft = default_aircraft(aero, h)
-            solved[key] = (aircraft, *sim.level_flight_start(aircraft, LEVEL_FLIGHT_SPEED))
+            solved[key] = (aircraft, *level_flight_start(aircraft, LEVEL_FLIGHT_SPEED))
         return solved[key]
 
     return get

@@ -10,8 +10,8 @@
    spectrum against the model's validity limit k <= 0.70 (seed Sec. 3.3.2).
 
 Each step writes into its own sub-folder of ``--out``; ``summary.json`` at the top collects
-the headline numbers.  The cobra optimal-control design and stability analysis are later
-studies.
+the headline numbers.  A fifth stage trims the aircraft at 15 m/s, linearises it exactly and
+names its modes (``gkflight stability``).  The cobra optimal-control design is a later study.
 """
 from __future__ import annotations
 
@@ -24,7 +24,7 @@ import numpy as np
 from gkflight.dynamics.validity import VALIDITY_LIMIT_K, reduced_frequency_spectrum
 
 from ..paths import load_aerofoil
-from . import identify, identify_transient, loops, simulate
+from . import identify, identify_transient, loops, simulate, stability
 from ._output import output_folder, save_figure, use_headless_backend, write_json
 
 COMMAND = "paper"
@@ -136,6 +136,11 @@ def _run_paper(out, duration, steps_per_cycle, quiet) -> dict:
              amplitude=spectrum.amplitude, k_optimistic=spectrum.k_optimistic,
              k_conservative=spectrum.k_conservative)
 
+    start = stage("stability (trim, exact linearisation, modes at 15 m/s)")
+    stability_summary = stability.run_stability(out / "stability", doublet_duration=min(3.0, duration),
+                                                quiet=quiet).summary
+    timings["stability_s"] = time.perf_counter() - start
+
     summary = {
         "study": "paper",
         "quasistatic_fit": {"rms": quasistatic_fit.rms, "max_error": quasistatic_fit.max_error,
@@ -159,6 +164,7 @@ def _run_paper(out, duration, steps_per_cycle, quiet) -> dict:
                      "k99_optimistic": spectrum.k_containing(0.99, conservative=False),
                      "energy_fraction_above_limit_conservative": spectrum.energy_fraction_above(),
                      "valid": spectrum.is_valid()},
+        "stability": {key: stability_summary[key] for key in ("trim", "modes", "static_margin")},
         "timings": timings,
     }
     write_json(out / "summary.json", summary)

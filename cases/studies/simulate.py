@@ -90,8 +90,8 @@ def run_simulation(out_dir=None, aircraft_file=None, duration=3.0, schedule_file
 
 def _level_flight(aircraft, speed, first, schedule_path, untrimmed):
     """(x0, trim controls, start description): the trim, checked against the controls' limits."""
-    from gkflight.dynamics import simulate as sim
     from gkflight.dynamics.aircraft import CONTROLS
+    from gkflight.ocp.trim import level_flight_start
     from gkflight.dynamics.schedule import check_control_limits
 
     if untrimmed:
@@ -100,7 +100,7 @@ def _level_flight(aircraft, speed, first, schedule_path, untrimmed):
     sweep, dihedral, incidence = first[CONTROLS.angles][:3]
     where = f"level-flight trim at {speed:g} m/s (wing angles of {schedule_path.name} at t = 0)"
     try:
-        x0, trim = sim.level_flight_start(aircraft, speed, sweep=sweep, dihedral=dihedral, incidence=incidence)
+        x0, trim = level_flight_start(aircraft, speed, sweep=sweep, dihedral=dihedral, incidence=incidence)
     except ValueError as error:
         raise ValueError(f"{where}: {error}; pass --untrimmed to start untrimmed") from None
     try:
@@ -135,7 +135,7 @@ def _run_simulation(out, aircraft_file, duration, schedule_file, aero, gravity, 
     failure = None
     try:
         trajectory = sim.simulate(aircraft, x0, schedule, duration, compile=compile, progress=not quiet)
-    except sim.SimulationError as error:
+    except (sim.SimulationError, sim.SimulationInterrupted) as error:
         trajectory, failure = error.trajectory, error
     wall = time.perf_counter() - wall_start
     tr = trajectory
@@ -162,7 +162,9 @@ def _run_simulation(out, aircraft_file, duration, schedule_file, aero, gravity, 
                                  "first_time_s": e.first_time_s, "first_alpha_deg": e.first_alpha_deg}
                        for e in excursions}},
         "wall_time_s": wall, "steps_per_s": tr.steps / max(wall, 1e-12), "compiled": bool(compile),
-        "failed": failure is not None, "failure": str(failure) if failure else None,
+        "failed": isinstance(failure, sim.SimulationError),
+        "interrupted": isinstance(failure, sim.SimulationInterrupted),
+        "failure": str(failure) if failure is not None else None,
     }
     files = {}
     if out is not None:
