@@ -176,7 +176,7 @@ def test_phugoid_fitted_and_spiral_rate_from_the_nonlinear_response(coarse):
     ac, op, system, by_name = coarse
     names = list(system.output_labels)
     # phugoid: +0.3 m/s, 25 s; one damped pair fitted to airspeed and pitch after 3 s
-    tr, xi = fly(ac, op, st.state_from_chart(ac, op, {"airspeed": 0.3}), 2500)
+    tr, xi = _phugoid_flight(ac, op)
     keep = tr.t >= 3.0
     fit = st.fit_damped_modes(tr.t[keep], np.vstack([xi[keep, names.index("airspeed")],
                                                       xi[keep, names.index("rot_y")] / DEG]), pairs=1)
@@ -195,12 +195,23 @@ def test_phugoid_fitted_and_spiral_rate_from_the_nonlinear_response(coarse):
     assert rate == pytest.approx(spiral, rel=0.05)
 
 
+_FLOWN: dict = {}
+
+
+def _phugoid_flight(ac, op, seconds=25.0):
+    """The nonlinear response to +0.3 m/s from the trim ``op`` (flown once per aircraft and trim)."""
+    key = (id(ac), op.state.tobytes(), seconds)
+    if key not in _FLOWN or _FLOWN[key][0] is not ac:
+        _FLOWN[key] = (ac, fly(ac, op, st.state_from_chart(ac, op, {"airspeed": 0.3}), int(round(seconds / ac.h))))
+    return _FLOWN[key][1]
+
+
 def _phugoid_lift_factor(ac, op, system, seconds=25.0):
     """(n, eigen ratio) of the phugoid: n = 2 + (L_alpha / L) Re(d alpha / dV) V from the simulated
     phugoid; omega / omega_Lanchester = wn / (sqrt 2 g / V) from the eigenvalue."""
     names = list(system.output_labels)
     phugoid = {m.name: m for m in st.modes(system)}["phugoid"]
-    tr, xi = fly(ac, op, st.state_from_chart(ac, op, {"airspeed": 0.3}), int(round(seconds / ac.h)))
+    tr, xi = _phugoid_flight(ac, op, seconds)
     keep = tr.t >= 3.0
     fit = st.fit_damped_modes(tr.t[keep], np.vstack([xi[keep, names.index("airspeed")],
                                                       xi[keep, names.index("alpha")],
