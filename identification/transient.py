@@ -117,7 +117,7 @@ def _steps(record: TimeHistory, cycles: int):
     return alpha_mid, rate_mid, h, slice(0, n)
 
 
-def rollout(record: TimeHistory, model: SectionModel, params: AerofoilParameters, cycles: int = 4):
+def rollout_record(record: TimeHistory, model: SectionModel, params: AerofoilParameters, cycles: int = 4):
     """(p, C) at each sample of ``record``, numeric or symbolic in ``params``."""
     alpha, rate, h, scored = _steps(record, cycles)
     symbolic = has_symbolic_entries(params)
@@ -247,7 +247,7 @@ class TransientFit:
 def score_record(record: TimeHistory, model: SectionModel, t1: float, t2: float, role: str,
                  cycles: int = 4, quasistatic_model: SectionModel | None = None) -> RecordScore:
     measured = measured_target(record, model.target)
-    _, gk = rollout(record, model, model.parameters.replace(t1=t1, t2=t2), cycles)
+    _, gk = rollout_record(record, model, model.parameters.replace(t1=t1, t2=t2), cycles)
     quasistatic = quasistatic_prediction(record, quasistatic_model or model)
     return RecordScore(record.name, record.source, role, record.reduced_frequency,
                        float(np.sqrt(np.mean((gk - measured) ** 2))),
@@ -288,7 +288,7 @@ def fit_delays(records, model: SectionModel, *, validation=(), initial=(1.0, 3.0
     params = (_with_shape(model, x[2:]) if joint else model.parameters).replace(t1=x[0], t2=x[1])
     residuals = []
     for record in records:
-        _, predicted = rollout(record, model, params, cycles)
+        _, predicted = rollout_record(record, model, params, cycles)
         residuals.append(predicted - ca.DM(measured_target(record, model.target)))
     residual = ca.vertcat(*residuals)
     all_bounds = list(bounds) + (list(SHAPE_BOUNDS) if joint else [])

@@ -19,7 +19,7 @@ from gkflight.cases.studies._output import (prepare_output, save_figure, use_hea
 from gkflight.dynamics.aerofoil import AerofoilParameters
 from gkflight.identification.data import TimeHistory, read_record
 from gkflight.identification.transient import (TransientFit, identify_delays, measured_target, quasistatic_prediction,
-                                      rollout)
+                                               rollout_record)
 
 COMMAND = "identify-transient"
 HELP = "identify the GK delays t1, t2 from pitching-aerofoil time histories"
@@ -45,7 +45,7 @@ def plot_loops(fit: TransientFit, records, validation):
     figure, axes = plt.subplots(rows, columns, figsize=(4.5 * columns, 3.6 * rows), squeeze=False)
     scores = {(s.name, s.role): s for s in fit.scores}
     for ax, (record, role) in zip(axes.ravel(), everything):
-        _, gk = rollout(record, fit.model, fit.parameters, fit.cycles)
+        _, gk = rollout_record(record, fit.model, fit.parameters, fit.cycles)
         order = np.argsort(record.alpha)
         quasistatic = quasistatic_prediction(record, fit.quasistatic_model or fit.model)
         closed = np.append(np.arange(len(record.alpha)), 0)
@@ -116,7 +116,7 @@ def identify_transient(record_files=DEFAULT_RECORDS, out_dir="identify_transient
     rows = []
     for role, group in (("fit", records), ("validation", validation)):
         for record in group:
-            p, gk = rollout(record, fit.model, fit.parameters, fit.cycles)
+            p, gk = rollout_record(record, fit.model, fit.parameters, fit.cycles)
             qs = quasistatic_prediction(record, fit.quasistatic_model or fit.model)
             measured = measured_target(record, fit.model.target)
             for n in range(len(record)):
