@@ -11,7 +11,9 @@
 
 Each step writes into its own sub-folder of ``--out``; ``summary.json`` at the top collects
 the headline numbers.  A fifth stage trims the aircraft at 15 m/s, linearises it exactly and
-names its modes (``gkflight stability``).  The cobra optimal-control design is a later study.
+names its modes (``gkflight stability``); a sixth designs the quasistatic cobra (``gkflight
+cobra``), warm-started from the shipped pre-solved design (a few IPOPT iterations; ``--fresh``
+solves from the trim rollout), and flies it at 1 ms.
 """
 from __future__ import annotations
 
@@ -24,7 +26,7 @@ import numpy as np
 from gkflight.dynamics.validity import VALIDITY_LIMIT_K, reduced_frequency_spectrum
 
 from ..paths import load_aerofoil
-from . import identify, identify_transient, loops, simulate, stability
+from . import cobra, identify, identify_transient, loops, simulate, stability
 from ._output import output_folder, save_figure, use_headless_backend, write_json
 
 COMMAND = "paper"
@@ -85,7 +87,7 @@ def plot_comparison(gk, quasistatic, tip_name, spectrum):
 
 
 def run_paper(out_dir, duration: float = 3.0, steps_per_cycle: int = 2000, quiet: bool = True,
-              overwrite: bool = False) -> PaperResult:
+              overwrite: bool = False, fresh: bool = False) -> PaperResult:
     """Run the chain; every stage writes into a sub-folder of ``out_dir``.
 
     ``out_dir`` follows the output-folder contract (:func:`._output.output_folder`): a failed or
@@ -93,11 +95,11 @@ def run_paper(out_dir, duration: float = 3.0, steps_per_cycle: int = 2000, quiet
     simulate.DURATION.check("duration", duration)
     loops.STEPS_PER_CYCLE.check("steps_per_cycle", steps_per_cycle)
     with output_folder(out_dir, COMMAND, overwrite=overwrite) as out:
-        summary = _run_paper(out, duration, steps_per_cycle, quiet)
+        summary = _run_paper(out, duration, steps_per_cycle, quiet, fresh)
     return PaperResult(summary, Path(out_dir))
 
 
-def _run_paper(out, duration, steps_per_cycle, quiet) -> dict:
+def _run_paper(out, duration, steps_per_cycle, quiet, fresh=False) -> dict:
     timings = {}
 
     def stage(name):
@@ -141,6 +143,10 @@ def _run_paper(out, duration, steps_per_cycle, quiet) -> dict:
                                                 quiet=quiet).summary
     timings["stability_s"] = time.perf_counter() - start
 
+    start = stage("cobra (quasistatic; from the shipped pre-solved design unless --fresh)")
+    cobra_summary = cobra.run_cobra(out / "cobra", fresh=fresh, quiet=quiet).summary
+    timings["cobra_s"] = time.perf_counter() - start
+
     summary = {
         "study": "paper",
         "quasistatic_fit": {"rms": quasistatic_fit.rms, "max_error": quasistatic_fit.max_error,
@@ -165,6 +171,9 @@ def _run_paper(out, duration, steps_per_cycle, quiet) -> dict:
                      "energy_fraction_above_limit_conservative": spectrum.energy_fraction_above(),
                      "valid": spectrum.is_valid()},
         "stability": {key: stability_summary[key] for key in ("trim", "modes", "static_margin")},
+        "cobra": {key: cobra_summary[key] for key in
+                  ("converged", "solver_status", "iterations", "start", "max_pitch_deg", "final_altitude_change_m",
+                   "final_speed_m_s", "max_defect", "resimulation_error", "resimulation_1ms", "spectrum")},
         "timings": timings,
     }
     write_json(out / "summary.json", summary)
@@ -175,10 +184,13 @@ def add_arguments(parser) -> None:
     parser.add_argument("--duration", type=simulate.DURATION, default=3.0, help="simulated flight time (s, > 0)")
     parser.add_argument("--steps-per-cycle", type=loops.STEPS_PER_CYCLE, default=2000,
                         help="pitching-loop resolution (>= 8)")
+    parser.add_argument("--fresh", action="store_true",
+                        help="design the cobra from scratch (default: from the shipped pre-solved design)")
 
 
 def run(args) -> int:
-    result = run_paper(args.out, duration=args.duration, steps_per_cycle=args.steps_per_cycle, quiet=args.quiet)
+    result = run_paper(args.out, duration=args.duration, steps_per_cycle=args.steps_per_cycle, quiet=args.quiet,
+                       fresh=args.fresh)
     if args.quiet:
         return 0
     s = result.summary
