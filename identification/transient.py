@@ -297,7 +297,9 @@ def fit_delays(records, model: SectionModel, *, validation=(), initial=(1.0, 3.0
     result = solve_nlp("delay_fit", {"x": x, "f": ca.sumsqr(residual)}, np.clip(x0, lower, upper),
                        lbx=lower, ubx=upper, options=ipopt_options(verbose=verbose, max_iter=max_iter))
     status, iterations, success = result.status, result.iterations, result.success
-    x_opt = result.x
+    # IPOPT may return a bound relaxed by its bound_relax_factor (t2 = -1e-8 at t2 >= 0 was
+    # seen), which AerofoilParameters rejects: the solution lies on the bound, so clip to it
+    x_opt = np.clip(result.x, lower, upper)
     t1, t2 = float(x_opt[0]), float(x_opt[1])
     fitted = model if not joint else SectionModel(
         _with_shape(model, [float(v) for v in x_opt[2:]]).replace(valid_alpha_deg=record_coverage_deg(records)),
