@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # runnable from a checkout
+from _timing import best_of  # noqa: E402
 import _checkout  # noqa: E402,F401  (gkflight.* -> this checkout)
 
 import numpy as np  # noqa: E402
@@ -15,24 +16,17 @@ from gkflight.dynamics.aerofoil import coefficients, quasistatic_coefficients, t
 from gkflight.dynamics.pitching import PitchingMotion, simulate_pitching  # noqa: E402
 
 
-def best_of(function, repeats=10):
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return min(times)
 
 
 def main():
     params = thin_symmetric_section()
     alpha = np.random.default_rng(0).uniform(-np.pi, np.pi, 1_000_000)
     p = np.random.default_rng(1).uniform(0, 1, alpha.size)
-    t_coefficients = best_of(lambda: coefficients(alpha, p, params))
-    t_quasistatic = best_of(lambda: quasistatic_coefficients(alpha, params))
+    t_coefficients = best_of(lambda: coefficients(alpha, p, params), repeats=10)
+    t_quasistatic = best_of(lambda: quasistatic_coefficients(alpha, params), repeats=10)
     motion = PitchingMotion(15.0, 10.0, 0.35)
     simulate_pitching(params, motion, cycles=20, steps_per_cycle=2000)  # build + first call
-    t_pitching = best_of(lambda: simulate_pitching(params, motion, cycles=20, steps_per_cycle=2000))
+    t_pitching = best_of(lambda: simulate_pitching(params, motion, cycles=20, steps_per_cycle=2000), repeats=10)
     print(f"cl, cd, cm for 1e6 angles, given p (numpy):     {t_coefficients:.3f} s  (target < 0.2 s)")
     print(f"cl, cd, cm for 1e6 angles, quasistatic (numpy): {t_quasistatic:.3f} s  (target < 0.2 s)")
     print(f"20-cycle pitching run, 2000 steps/cycle:        {t_pitching:.3f} s  (target < 0.5 s, "

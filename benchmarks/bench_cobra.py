@@ -21,6 +21,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # runnable from a checkout
+from _timing import best_of  # noqa: E402
 import _checkout  # noqa: E402,F401
 
 import numpy as np  # noqa: E402
@@ -31,13 +32,6 @@ from gkflight.dynamics.airframe import load_aircraft  # noqa: E402
 from gkflight.ocp.cobra import CobraSpec, build_cobra, design_metrics  # noqa: E402
 
 
-def best_of(function, repeats=3):
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return min(times)
 
 
 def evaluation_times(problem, guess):
