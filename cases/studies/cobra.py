@@ -168,6 +168,16 @@ def run_cobra(out_dir=None, aircraft_file=None, aero="quasistatic", pitch_target
               f"{ms.n_w} variables; start from {guess_source}")
     solution = problem.solve(guess, lam_x=lam_x, lam_g=lam_g, warm_start=lam_g is not None, max_iter=max_iter,
                              verbose=not quiet)
+    polish_iterations, polish_time_s = 0, 0.0
+    iterations, solve_time_s = solution.iterations, solution.solve_time_s
+    if solution.success and lam_g is None:
+        # polish: a primal-dual warm start from the converged point (a few IPOPT iterations)
+        # drives the unscaled defects from about 1e-9 to about 1e-11, so the design replays to
+        # <= 1e-8 over all its steps (a fresh full-size solve alone replayed to 2.2e-8)
+        polished = problem.solve(solution, warm_start=True, max_iter=max_iter, verbose=not quiet)
+        polish_iterations, polish_time_s = polished.iterations, polished.solve_time_s
+        if polished.success:
+            solution = polished
     metrics = design_metrics(problem, solution)
     trajectory = ocp_trajectory(problem, solution)
     # the designed controls as the schedule file, flown by the simulator at the OCP's h and at
@@ -204,9 +214,10 @@ def run_cobra(out_dir=None, aircraft_file=None, aero="quasistatic", pitch_target
         "aircraft": config.name, "aero": aero, "spec": spec.as_dict(),
         "converged": bool(solution.success), "solver_status": solution.status, "solver_message": solution.nlp.message,
         "most_violated_constraint": solution.nlp.most_violated, "max_violation": solution.nlp.max_violation,
-        "iterations": solution.iterations, "solve_time_s": solution.solve_time_s,
+        "iterations": iterations, "solve_time_s": solve_time_s,
+        "polish_iterations": polish_iterations, "polish_time_s": polish_time_s,
         "solve_cpu_s": solution.timing["solve_cpu_s"],
-        "time_per_iteration_s": solution.solve_time_s / max(solution.iterations, 1),
+        "time_per_iteration_s": solve_time_s / max(iterations, 1),
         "compile_time_s": compile_time, "start": guess_source,
         "N": ms.N, "M": ms.M, "h_s": h, "variables": ms.n_w, "objective": solution.objective,
         **metrics, "max_defect": solution.max_defect,
