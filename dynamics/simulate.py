@@ -162,14 +162,9 @@ class StripExcursions:
     first_alpha_deg: float
 
 
-def strip_sections(aircraft: Aircraft) -> tuple:
-    """AerofoilParameters of every strip, in strip order."""
-    return tuple(s.aerofoil for s in aircraft.strips for _ in range(s.count))
-
-
 def alpha_range_excursions(trajectory: FlightTrajectory, sections) -> tuple:
     """StripExcursions of every strip whose alpha leaves its section's valid range
-    (``sections``: AerofoilParameters per strip, e.g. ``strip_sections(aircraft)``)."""
+    (``sections``: AerofoilParameters per strip, e.g. ``aircraft.strip_aerofoils``)."""
     sections = tuple(sections)
     if len(sections) != len(trajectory.strip_names):
         raise ValueError(f"{len(sections)} sections for {len(trajectory.strip_names)} strips")
@@ -305,9 +300,9 @@ def simulate(aircraft: Aircraft, x0, schedule: ControlSchedule, duration: float,
         trajectory = rollout_aircraft(aircraft, x0, controls, n_steps, **rollout_options)
     except SimulationError as error:
         if warn_alpha_range and error.trajectory is not None:
-            warn_alpha_range_excursions(alpha_range_excursions(error.trajectory, strip_sections(aircraft)))
+            warn_alpha_range_excursions(alpha_range_excursions(error.trajectory, aircraft.strip_aerofoils))
         raise
     if warn_alpha_range:
-        warn_alpha_range_excursions(alpha_range_excursions(trajectory, strip_sections(aircraft)))
+        warn_alpha_range_excursions(alpha_range_excursions(trajectory, aircraft.strip_aerofoils))
     return trajectory
 

@@ -35,6 +35,7 @@ import numpy as np
 
 from gkflight.dynamics import quaternion as quat
 from gkflight.dynamics.aircraft import CONTROLS, Aircraft
+from gkflight.ocp._cache import per_aircraft
 from gkflight.ocp.trim import TRIM_CONTROL_NAMES, OperatingPoint
 
 POSITION_NAMES = ("r_north", "r_east", "r_down")
@@ -98,14 +99,9 @@ def chart_names(aircraft: Aircraft) -> tuple:
     return POSITION_NAMES + RIGID_NAMES + aircraft.state_layout.names[aircraft.state_layout.p]
 
 
-_CACHE: dict = {}
-
-
+@per_aircraft
 def _jacobians(aircraft: Aircraft) -> ca.Function:
     """Function (x_ref, c) -> (A, B_prev, B, B_next) of the chart map at the trim (cached)."""
-    cached = _CACHE.get(id(aircraft))
-    if cached is not None and cached[0] is aircraft:
-        return cached[1]
     layout = aircraft.state_layout
     n_p = layout.n_p
     n = 12 + n_p
@@ -120,7 +116,6 @@ def _jacobians(aircraft: Aircraft) -> ca.Function:
                        ca.jacobian(xi_next, cn)])
     at_trim = ca.Function("linearisation", [x_ref, c], jac(ca.DM.zeros(n), x_ref, c, c, c),
                           ["x_ref", "c"], ["A", "B_prev", "B", "B_next"])
-    _CACHE[id(aircraft)] = (aircraft, at_trim)
     return at_trim
 
 
@@ -465,14 +460,9 @@ def mean_aerodynamic_chord(aircraft: Aircraft) -> float:
     return 2.0 / 3.0 * (cr * cr + cr * ct + ct * ct) / (cr + ct)
 
 
-_DERIVATIVE_CACHE: dict = {}
-
-
+@per_aircraft
 def _derivative_function(aircraft: Aircraft) -> ca.Function:
     """Function (x_ref, c) -> d(X, Z, M_cg)/d(alpha, q, V) at the trim (built once per aircraft)."""
-    cached = _DERIVATIVE_CACHE.get(id(aircraft))
-    if cached is not None and cached[0] is aircraft:
-        return cached[1]
     layout = aircraft.state_layout
     d = ca.MX.sym("d", 3)                       # d_alpha, d_q, d_V
     x_ref = ca.MX.sym("x_ref", layout.size)
@@ -492,9 +482,7 @@ def _derivative_function(aircraft: Aircraft) -> ca.Function:
     moment_cg = torque[1] - (com[2] * force[0] - com[0] * force[2])
     jac = ca.jacobian(ca.vertcat(force[0], force[2], moment_cg), d)
     jac = ca.substitute(jac, d, ca.MX.zeros(3))
-    function = ca.Function("trim_load_derivatives", [x_ref, c], [jac, com])
-    _DERIVATIVE_CACHE[id(aircraft)] = (aircraft, function)
-    return function
+    return ca.Function("trim_load_derivatives", [x_ref, c], [jac, com])
 
 
 def moment_derivatives(aircraft: Aircraft, op: OperatingPoint) -> dict:

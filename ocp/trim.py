@@ -26,6 +26,7 @@ import numpy as np
 
 from gkflight.dynamics import quaternion as quat
 from gkflight.dynamics.aircraft import ANGLE_NAMES, CONTROLS, Aircraft
+from gkflight.ocp._cache import per_aircraft
 from gkflight.ocp.nlp import NLPSolver, ipopt_options
 
 ATTITUDE_NAMES = ("yaw", "pitch", "roll")
@@ -139,14 +140,8 @@ def variable_bounds(aircraft: Aircraft, name: str) -> tuple:
 # ----------------------------------------------------------------------------------------
 # symbolic residual (built once per aircraft and free set, cached)
 # ----------------------------------------------------------------------------------------
-_CACHE: dict = {}
-
-
+@per_aircraft
 def _build(aircraft: Aircraft, free: tuple):
-    key = (id(aircraft), free)
-    cached = _CACHE.get(key)
-    if cached is not None and cached[0] is aircraft:
-        return cached[1]
     z = ca.MX.sym("z", len(free))
     base = ca.MX.sym("base", len(TRIM_VARIABLES))   # values of every trim variable
     cond = ca.MX.sym("condition", 3)                 # speed, flight-path angle (rad), altitude
@@ -174,9 +169,7 @@ def _build(aircraft: Aircraft, free: tuple):
     solver = NLPSolver("trim_" + "_".join(free), problem, options=options)
     newton = ca.Function("trim_newton", [z, base, cond], [scaled, ca.jacobian(scaled, z)])
     point = ca.Function("trim_point", [z, base, cond], [x, c, residual, health[0]])
-    built = (solver, newton, point)
-    _CACHE[key] = (aircraft, built)
-    return built
+    return solver, newton, point
 
 
 def _check_names(free, fixed):

@@ -62,7 +62,7 @@ def test_mixed_jump_at_reversed_flow_is_bounded_and_vanishes_with_clipping():
 
 
 def _reference_model(alpha, p, shape, params):
-    """The equations of DESIGN.md section 4 / docs/model.md written out directly (exact model)."""
+    """The equations of docs/model.md written out directly (exact model)."""
     a = (alpha + math.pi) % (2 * math.pi) - math.pi
     a = np.where(a == -math.pi, math.pi, a)  # (-pi, pi]
     a_deg = np.degrees(np.abs(a))

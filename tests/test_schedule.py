@@ -232,4 +232,4 @@ def test_shipped_sections_report_no_excursions(level_flight):
         warnings.simplefilter("error", sim.AlphaRangeWarning)
         tr = sim.simulate(ac, x0, schedule, 0.3)
     assert np.degrees(np.abs(tr.alpha)).max() > 20  # far from attached flow, still inside -180..180
-    assert sim.alpha_range_excursions(tr, sim.strip_sections(ac)) == ()
+    assert sim.alpha_range_excursions(tr, ac.strip_aerofoils) == ()

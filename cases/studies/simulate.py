@@ -139,7 +139,7 @@ def _run_simulation(out, aircraft_file, duration, schedule_file, aero, gravity, 
         trajectory, failure = error.trajectory, error
     wall = time.perf_counter() - wall_start
     tr = trajectory
-    excursions = sim.alpha_range_excursions(tr, sim.strip_sections(aircraft))
+    excursions = sim.alpha_range_excursions(tr, aircraft.strip_aerofoils)
     final = {"t": tr.t[-1], "r": tr.r[-1], "q": tr.q[-1], "euler_deg": tr.euler_deg[-1],
              "v_half": tr.v_half[-1] if tr.steps else tr.v[-1], "omega_half": tr.omega_half[-1] if tr.steps else tr.omega[-1],
              "speed": float(np.linalg.norm(tr.v_half[-1])) if tr.steps else float(np.linalg.norm(tr.v[-1]))}
