@@ -30,6 +30,7 @@ STUDY_MODULES = (
     "gkflight.cases.studies.cobra",
     "gkflight.cases.studies.paper",
     "gkflight.cases.studies.cfd_pitching",
+    "gkflight.cases.studies.montecarlo",
 )
 
 EXIT_ERROR = 1
@@ -101,6 +102,8 @@ def main(argv: list[str] | None = None) -> int:
     # recorded in the manifest; a resumable study decides itself what it can reuse (so its
     # options are not compared with the previous run's)
     inputs = None if resumable else {k: v for k, v in vars(args).items() if k not in _NOT_INPUTS}
+    if resumable and hasattr(args.module, "ENGINE_OPTIONS"):   # recorded and compared, except how it runs
+        inputs = {k: v for k, v in vars(args).items() if k not in _NOT_INPUTS + tuple(args.module.ENGINE_OPTIONS)}
     args.out_target = args.out
     try:
         with output_folder(args.out, args.command, overwrite=args.overwrite, resumable=resumable,

@@ -1,0 +1,1 @@
+"""Campaigns: many independent cases on one engine (serial or dask.distributed), see docs/campaigns.md."""

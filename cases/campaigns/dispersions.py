@@ -1,0 +1,278 @@
+"""Dispersions of a Monte Carlo campaign: what varies between cases, with which distribution.
+
+A dispersion file (JSON, ``docs/campaigns.md``) names dispersions, each a deviation from the
+nominal aircraft or start, with its distribution::
+
+    {"description": "...",
+     "dispersions": {
+        "fuselage_mass_kg": {"distribution": "normal", "sigma": 0.03},
+        "com_offset_m":     {"distribution": "normal", "sigma": [0.004, 0.0, 0.002]},
+        "wing_delays":      {"source": "transient_fit"},
+        "speed_m_s":        {"distribution": "uniform", "low": -0.5, "high": 0.5}}}
+
+Distributions: ``normal`` (``mean``, default 0, and ``sigma``, one per component, or a full
+``covariance`` matrix) and ``uniform`` (``low``, ``high`` per component).  :data:`DISPERSIONS`
+lists every name with its size, unit and meaning.  ``wing_delays`` may instead take
+``{"source": "transient_fit"}``: the Gauss-Newton covariance of the delay fit of the wing
+section (``cases/dispersions/sections/<section>.json``); a section without one is an error
+that says to give a distribution.
+
+A draw (:class:`Draw`) is computed on the client from the campaign seed and the case index
+(``numpy.random.SeedSequence([seed, index])``), so the same seed gives the same cases on any
+executor; a zero ``sigma``/covariance or ``low == high`` gives exactly the mean.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+DISPERSIONS_DIR = Path(__file__).resolve().parent.parent / "dispersions"
+#: the shipped dispersion file of the default aircraft (docs/campaigns.md)
+DEFAULT_DISPERSIONS = DISPERSIONS_DIR / "default.json"
+#: identification uncertainty of shipped sections, <section name>.json
+SECTIONS_DIR = DISPERSIONS_DIR / "sections"
+
+#: name -> (size, unit, meaning).  Each is a deviation from nominal (zero: the nominal case).
+DISPERSIONS = {
+    "fuselage_mass_kg": (1, "kg", "added to the fuselage group's mass (its inertia kept)"),
+    "wing_mass_kg": (1, "kg", "added to each wing's mass (both wings alike)"),
+    "com_offset_m": (3, "m", "fuselage group's centre of mass moved by (x, y, z), body axes (FRD)"),
+    "inertia_scale": (1, "1", "relative change of every inertia tensor (fuselage and wings): factor 1 + value"),
+    "wing_delays": (2, "semichords", "added to the wing section's (t1, t2)"),
+    "pitch_deg": (1, "deg", "initial pitch attitude about the trim's (the velocity kept: an alpha change)"),
+    "roll_deg": (1, "deg", "initial bank angle"),
+    "yaw_deg": (1, "deg", "initial heading (the velocity kept: a sideslip)"),
+    "speed_m_s": (1, "m/s", "initial airspeed change (velocity along the trim's direction)"),
+}
+START_DISPERSIONS = ("pitch_deg", "roll_deg", "yaw_deg", "speed_m_s")
+
+
+@dataclass(frozen=True)
+class Distribution:
+    """``normal`` (mean, covariance) or ``uniform`` (low, high) of a dispersion's components."""
+
+    kind: str
+    mean: tuple = ()
+    covariance: tuple = ()
+    low: tuple = ()
+    high: tuple = ()
+
+    @property
+    def size(self) -> int:
+        return len(self.mean) if self.kind == "normal" else len(self.low)
+
+    def draw(self, rng: np.random.Generator) -> np.ndarray:
+        if self.kind == "normal":
+            mean, cov = np.array(self.mean), np.array(self.covariance)
+            if not cov.any():
+                rng.standard_normal(mean.size)  # keep the stream aligned
+                return mean
+            # Cholesky of a positive semi-definite matrix via eigh (exact zeros stay zero)
+            values, vectors = np.linalg.eigh(cov)
+            factor = vectors * np.sqrt(np.clip(values, 0.0, None))
+            return mean + factor @ rng.standard_normal(mean.size)
+        low, high = np.array(self.low), np.array(self.high)
+        u = rng.random(low.size)
+        return np.where(high > low, low + (high - low) * u, low)
+
+    @property
+    def moments(self) -> tuple:
+        """(mean, covariance) of the distribution."""
+        if self.kind == "normal":
+            return np.array(self.mean), np.array(self.covariance)
+        low, high = np.array(self.low), np.array(self.high)
+        return (low + high) / 2, np.diag((high - low) ** 2 / 12)
+
+
+@dataclass(frozen=True)
+class DispersionSpec:
+    """The dispersions of a campaign: name -> Distribution (names of :data:`DISPERSIONS`)."""
+
+    distributions: tuple = ()          # ((name, Distribution), ...) sorted by name
+    description: str = ""
+    source: str = "<dispersions>"
+
+    def as_dict(self) -> dict:
+        return dict(self.distributions)
+
+    def draw(self, seed: int, index: int) -> "Draw":
+        rng = np.random.default_rng(np.random.SeedSequence([int(seed), int(index)]))
+        values = []
+        for name, distribution in self.distributions:
+            values.append((name, tuple(float(v) for v in distribution.draw(rng))))
+        return Draw(tuple(values))
+
+    def nominal(self) -> "Draw":
+        return Draw(())
+
+
+@dataclass(frozen=True)
+class Draw:
+    """Drawn deviations of one case: ((name, values), ...); absent names are 0."""
+
+    values: tuple = ()
+
+    def get(self, name: str):
+        size = DISPERSIONS[name][0]
+        found = dict(self.values).get(name)
+        if found is None:
+            return 0.0 if size == 1 else (0.0,) * size
+        return found[0] if size == 1 else tuple(found)
+
+    def columns(self) -> dict:
+        """Flat name -> value (vector components suffixed _0, _1, ...), for the cases table."""
+        out = {}
+        for name, values in self.values:
+            if len(values) == 1:
+                out[name] = values[0]
+            else:
+                out.update({f"{name}_{i}": v for i, v in enumerate(values)})
+        return out
+
+
+def _fail(source, where, message):
+    raise ValueError(f"{source}: field '{where}' {message}")
+
+
+def _vector(value, size, source, where):
+    values = [value] * size if isinstance(value, (int, float)) and not isinstance(value, bool) else value
+    if not isinstance(values, list) or len(values) != size or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) for v in values):
+        _fail(source, where, f"must be a finite number or a list of {size} finite numbers, got {value!r}")
+    return tuple(float(v) for v in values)
+
+
+def section_uncertainty(section_name: str) -> dict | None:
+    """The shipped identification uncertainty of a section (``cases/dispersions/sections``), or None."""
+    path = SECTIONS_DIR / f"{section_name}.json"
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def _from_fit(entry, name, source, where, wing_section):
+    if name != "wing_delays":
+        _fail(source, where, "'source' is only known for wing_delays ('transient_fit')")
+    if entry.get("source") != "transient_fit" or set(entry) - {"source", "scale"}:
+        _fail(source, where, "must be {\"source\": \"transient_fit\"} (optional \"scale\") or a distribution")
+    section = None if wing_section is None else wing_section.name
+    record = section_uncertainty(section) if section else None
+    if record is None or "delay_covariance" not in record:
+        _fail(source, where, f"the flown wing section {section!r} has no transient-fit covariance "
+                             f"(in {SECTIONS_DIR}); give a distribution for wing_delays instead")
+    if (abs(record["t1"] - wing_section.t1) > 1e-3 or abs(record["t2"] - wing_section.t2) > 1e-3):
+        _fail(source, where, f"the covariance of section {section!r} belongs to t1 = {record['t1']}, "
+                             f"t2 = {record['t2']}, the flown section has t1 = {wing_section.t1}, "
+                             f"t2 = {wing_section.t2} (regenerate it: python -m gkflight.cases.campaigns.sections)")
+    scale = entry.get("scale", 1.0)
+    if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not scale >= 0:
+        _fail(source, f"{where}.scale", f"must be a number >= 0, got {scale!r}")
+    cov = float(scale) ** 2 * np.array(record["delay_covariance"], float)
+    return Distribution("normal", mean=(0.0, 0.0), covariance=tuple(map(tuple, cov.tolist())))
+
+
+def parse_dispersions(data: dict, source: str = "<dispersions>", wing_section=None) -> DispersionSpec:
+    """DispersionSpec from the JSON object of a dispersion file (errors name file and field);
+    ``wing_section`` (AerofoilParameters) resolves ``{"source": "transient_fit"}``."""
+    if not isinstance(data, dict):
+        raise ValueError(f"{source}: a dispersion file is a JSON object, got {type(data).__name__}")
+    unknown = set(data) - {"description", "dispersions"}
+    if unknown:
+        _fail(source, sorted(unknown)[0], "is unknown (known: description, dispersions)")
+    entries = data.get("dispersions", {})
+    if not isinstance(entries, dict):
+        _fail(source, "dispersions", "must be an object of name -> distribution")
+    distributions = []
+    for name in sorted(entries):
+        where = f"dispersions.{name}"
+        if name not in DISPERSIONS:
+            _fail(source, where, f"is unknown; known: {', '.join(DISPERSIONS)}")
+        size = DISPERSIONS[name][0]
+        entry = entries[name]
+        if not isinstance(entry, dict):
+            _fail(source, where, f"must be an object, got {entry!r}")
+        if "source" in entry:
+            distributions.append((name, _from_fit(entry, name, source, where, wing_section)))
+            continue
+        kind = entry.get("distribution")
+        if kind == "normal":
+            allowed = {"distribution", "mean", "sigma", "covariance"}
+            if ("sigma" in entry) == ("covariance" in entry):
+                _fail(source, where, "needs exactly one of 'sigma' and 'covariance'")
+            mean = _vector(entry.get("mean", 0.0), size, source, f"{where}.mean")
+            if "sigma" in entry:
+                sigma = np.array(_vector(entry["sigma"], size, source, f"{where}.sigma"))
+                if (sigma < 0).any():
+                    _fail(source, f"{where}.sigma", f"must be >= 0, got {entry['sigma']!r}")
+                cov = np.diag(sigma ** 2)
+            else:
+                rows = entry["covariance"]
+                if not isinstance(rows, list) or len(rows) != size:
+                    _fail(source, f"{where}.covariance", f"must be a {size} x {size} matrix")
+                cov = np.array([_vector(row, size, source, f"{where}.covariance[{i}]") for i, row in enumerate(rows)])
+                if not np.allclose(cov, cov.T, rtol=0, atol=1e-15 * max(1.0, np.abs(cov).max())) \
+                        or np.linalg.eigvalsh(cov).min() < -1e-12 * max(1.0, np.abs(cov).max()):
+                    _fail(source, f"{where}.covariance", "must be symmetric positive semi-definite")
+            distribution = Distribution("normal", mean=mean, covariance=tuple(map(tuple, cov.tolist())))
+        elif kind == "uniform":
+            allowed = {"distribution", "low", "high"}
+            for key in ("low", "high"):
+                if key not in entry:
+                    _fail(source, where, f"needs '{key}'")
+            low = _vector(entry["low"], size, source, f"{where}.low")
+            high = _vector(entry["high"], size, source, f"{where}.high")
+            if any(a > b for a, b in zip(low, high)):
+                _fail(source, where, f"needs low <= high, got {list(low)} > {list(high)}")
+            distribution = Distribution("uniform", low=low, high=high)
+        else:
+            _fail(source, f"{where}.distribution", f"must be 'normal' or 'uniform', got {kind!r}")
+        extra = set(entry) - allowed
+        if extra:
+            _fail(source, f"{where}.{sorted(extra)[0]}", f"is unknown for a {kind} distribution")
+        distributions.append((name, distribution))
+    return DispersionSpec(tuple(distributions), str(data.get("description", "")), str(source))
+
+
+def load_dispersions(path, wing_section=None) -> DispersionSpec:
+    """Read a dispersion file (JSON); ValueError naming the file and field."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8-sig"))
+    except json.JSONDecodeError as error:
+        raise ValueError(f"{path}: not valid JSON (line {error.lineno}, column {error.colno}: {error.msg})") from None
+    return parse_dispersions(data, path.name, wing_section)
+
+
+# ----------------------------------------------------------------------------------------
+# applying a draw to the aircraft
+# ----------------------------------------------------------------------------------------
+def _mass(mass, added=0.0, offset=(0.0, 0.0, 0.0), inertia_factor=1.0):
+    return dataclasses.replace(mass, mass_kg=mass.mass_kg + added,
+                               centre_of_mass_m=tuple(np.add(mass.centre_of_mass_m, offset).tolist()),
+                               inertia_kg_m2=tuple((np.asarray(mass.inertia_kg_m2) * inertia_factor).tolist()))
+
+
+def dispersed_config(config, draw: Draw, where: str = "case"):
+    """The aircraft configuration of a draw: masses, centre of mass, inertias, wing delays.
+    An all-zero draw returns ``config`` itself."""
+    factor = 1.0 + draw.get("inertia_scale")
+    d_fuselage, d_wing = draw.get("fuselage_mass_kg"), draw.get("wing_mass_kg")
+    offset = draw.get("com_offset_m")
+    d_t1, d_t2 = draw.get("wing_delays")
+    if not (d_fuselage or d_wing or any(offset) or factor != 1.0 or d_t1 or d_t2):
+        return config
+    fuselage, wing = config.fuselage, config.wing
+    if fuselage.mass.mass_kg + d_fuselage <= 0 or wing.mass.mass_kg + d_wing <= 0 or factor <= 0:
+        raise ValueError(f"{where}: drawn mass or inertia is not positive (fuselage {d_fuselage:+g} kg, "
+                         f"wing {d_wing:+g} kg, inertia factor {factor:g}); narrow the distribution")
+    section = wing.aerofoil
+    if d_t1 or d_t2:
+        if section.t1 + d_t1 <= 0 or section.t2 + d_t2 < 0:
+            raise ValueError(f"{where}: drawn delays t1 = {section.t1 + d_t1:g}, t2 = {section.t2 + d_t2:g} "
+                             "(need t1 > 0, t2 >= 0); narrow the distribution")
+        section = section.replace(t1=section.t1 + d_t1, t2=section.t2 + d_t2)
+    return config.replace(
+        fuselage=dataclasses.replace(fuselage, mass=_mass(fuselage.mass, d_fuselage, offset, factor)),
+        wing=dataclasses.replace(wing, mass=_mass(wing.mass, d_wing, (0.0, 0.0, 0.0), factor), aerofoil=section))

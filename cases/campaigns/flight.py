@@ -1,0 +1,217 @@
+"""Monte Carlo flight cases: one dispersed open-loop flight of a control schedule per case.
+
+:class:`FlightCase` holds everything that defines a flight (aircraft configuration, aero
+model, step, duration, schedule, nominal start, dispersion draw, seed and index, success
+criterion), so it is a self-contained task argument and its :attr:`FlightCase.key` (content
+hash) addresses its result.  :func:`fly_case` is the function applied to each case on a
+worker (or in-process): it takes the aircraft from the worker-level cache (built, or loaded
+from the compile cache, once per process and configuration, not per case), applies the
+start perturbations, flies the schedule open loop (no tracker: the designed controls as
+they are) and returns the case's metrics and a decimated trajectory.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from .dispersions import Draw, dispersed_config
+from .engine import content_hash
+
+#: the pitch is measured in the vertical plane of the start (north-down), so it passes 90 deg
+PITCH_DEFINITION = "angle of the body x axis above the horizon in the north-down plane, atan2(-x_down, x_north)"
+
+
+@dataclass(frozen=True)
+class SuccessCriterion:
+    """A recovered manoeuvre (defaults: the cobra designer's guarantee at 1 ms):
+    maximum pitch >= ``min_max_pitch_deg``, |final pitch - trim pitch| <= ``final_pitch_tol_deg``,
+    final flight-path angle >= ``min_final_flight_path_deg``; a failed step is a failure."""
+
+    min_max_pitch_deg: float = 85.0
+    final_pitch_tol_deg: float = 10.0
+    min_final_flight_path_deg: float = -10.0
+
+    def holds(self, max_pitch_deg, final_pitch_deg, trim_pitch_deg, final_flight_path_deg, failed) -> bool:
+        return bool(not failed and max_pitch_deg >= self.min_max_pitch_deg
+                    and abs(final_pitch_deg - trim_pitch_deg) <= self.final_pitch_tol_deg
+                    and final_flight_path_deg >= self.min_final_flight_path_deg)
+
+
+@dataclass(frozen=True)
+class Start:
+    """The nominal start: the trim state x0 and controls at ``speed_m_s`` (level flight)."""
+
+    speed_m_s: float
+    state: tuple
+    control: tuple
+    pitch_deg: float
+
+
+@dataclass(frozen=True)
+class FlightCase:
+    """One Monte Carlo flight (see module docstring); ``key`` is its content hash."""
+
+    aircraft: object            # AircraftConfig (case-file content + overrides), nominal
+    aero: str
+    h: float
+    duration_s: float
+    schedule: object            # ControlSchedule (absent surfaces filled with the trim's)
+    start: Start
+    draw: Draw
+    seed: int
+    index: int
+    criterion: SuccessCriterion = SuccessCriterion()
+    compile: bool = False
+    record_every: int = 10      # decimation of the returned trajectory (steps)
+
+    @cached_property
+    def key(self) -> str:
+        return content_hash(self)
+
+
+# ----------------------------------------------------------------------------------------
+# worker-level cache: one aircraft (and its compiled rollout) per process and configuration
+# ----------------------------------------------------------------------------------------
+_WORKER_CACHE: dict = {}
+_CACHE_LIMIT = 4
+BUILD_COUNT = {"aircraft": 0}
+
+
+def _cached(key, build):
+    value = _WORKER_CACHE.get(key)
+    if value is None:
+        while len(_WORKER_CACHE) >= _CACHE_LIMIT:  # a dispersed configuration per case must not pile up
+            _WORKER_CACHE.pop(next(iter(_WORKER_CACHE)))
+        value = _WORKER_CACHE[key] = build()
+    return value
+
+
+def worker_aircraft(config, aero: str, h: float):
+    """The aircraft of ``config`` in this process (built once per configuration)."""
+    from gkflight.dynamics.aircraft import build_aircraft
+
+    def build():
+        BUILD_COUNT["aircraft"] += 1
+        return build_aircraft(config, aero=aero, h=h)
+    return _cached(("aircraft", content_hash(config), aero, float(h).hex()), build)
+
+
+def worker_build_count() -> int:
+    """How many aircraft this process has built (for the tests of the worker cache)."""
+    return BUILD_COUNT["aircraft"]
+
+
+def _node_controls(case: FlightCase, n_steps: int):
+    from gkflight.dynamics.schedule import node_controls
+
+    return _cached(("controls", content_hash(case.schedule), n_steps, float(case.h).hex()),
+                   lambda: node_controls(case.schedule, n_steps, case.h))
+
+
+def start_state(aircraft, case: FlightCase) -> np.ndarray:
+    """x0 of the case: the nominal trim state, perturbed by the draw's attitude and speed.
+
+    Attitude: ZYX Euler angles of the trim plus (yaw, pitch, roll) deviations with the inertial
+    velocity kept (so a pitch deviation is an alpha deviation); speed: the velocity scaled to
+    V + dV along its direction.  GK states start at p0 of the perturbed first interval.
+    """
+    from gkflight.dynamics import quaternion as quat
+
+    x0 = np.array(case.start.state, float)
+    d_pitch, d_roll, d_yaw = (math.radians(case.draw.get(n)) for n in ("pitch_deg", "roll_deg", "yaw_deg"))
+    d_speed = case.draw.get("speed_m_s")
+    if not (d_pitch or d_roll or d_yaw or d_speed):
+        return x0
+    layout = aircraft.state_layout
+    yaw, pitch, roll = (float(np.ravel(a)[0]) for a in quat.to_euler(x0[layout.q] / np.linalg.norm(x0[layout.q])))
+    attitude = np.asarray(quat.from_euler(yaw + d_yaw, pitch + d_pitch, roll + d_roll), float).ravel()
+    speed = case.start.speed_m_s
+    if speed + d_speed <= 0:
+        raise ValueError(f"case {case.index}: initial speed {speed + d_speed:g} m/s is not positive")
+    direction = x0[layout.v] / np.linalg.norm(x0[layout.v])
+    control = np.array(case.start.control, float)
+    return aircraft.initial_state(position=x0[layout.r], attitude=attitude, velocity=(speed + d_speed) * direction,
+                                  control=control)
+
+
+def _pitch_in_plane_deg(q) -> np.ndarray:
+    from gkflight.dynamics import quaternion as quat
+
+    nose = np.asarray(quat.rotate(q, np.tile([1.0, 0.0, 0.0], (q.shape[0], 1))))
+    return np.degrees(np.arctan2(-nose[:, 2], nose[:, 0]))
+
+
+def _wingtip_k(trajectory, aircraft) -> float:
+    """Largest conservative k containing 99% of the alpha spectrum of the two wingtip strips."""
+    from gkflight.dynamics.validity import reduced_frequency_spectrum
+
+    ks = []
+    for side in ("left_wing", "right_wing"):
+        names = [n for n in trajectory.strip_names if n.startswith(side)]
+        if not names or trajectory.steps < 4:
+            continue
+        i = trajectory.strip_names.index(names[-1])
+        spectrum = reduced_frequency_spectrum(trajectory.t_half, trajectory.alpha[:, i], trajectory.U[:, i],
+                                              float(aircraft.semichords()[i]))
+        ks.append(spectrum.k_containing(0.99, conservative=True))
+    return max(ks) if ks else float("nan")
+
+
+def fly_case(case: FlightCase) -> dict:
+    """Fly one case; its metrics and decimated trajectory (numbers and arrays only).
+
+    A failed step (SimulationError) is a result, not an error: ``failed`` = True, ``failure``
+    the message, metrics of the flight up to that step.
+    """
+    from gkflight.dynamics import simulate as sim
+
+    config = dispersed_config(case.aircraft, case.draw, f"case {case.index}")
+    aircraft = worker_aircraft(config, case.aero, case.h)
+    n_steps = int(round(case.duration_s / case.h))
+    x0 = start_state(aircraft, case)
+    failure = ""
+    try:
+        trajectory = sim.rollout_aircraft(aircraft, x0, _node_controls(case, n_steps), n_steps,
+                                          compile=case.compile)
+    except sim.SimulationError as error:
+        trajectory, failure = error.trajectory, str(error)
+    layout = aircraft.state_layout
+    tr = trajectory
+    pitch = _pitch_in_plane_deg(tr.q)
+    v_end = tr.v_half[-1] if tr.steps else tr.v[-1]
+    final_path = math.degrees(math.atan2(-v_end[2], math.hypot(v_end[0], v_end[1])))
+    altitude = -tr.r[:, 2]
+    stride = max(1, int(case.record_every))
+    rows = np.arange(0, tr.t.size, stride)
+    failed = bool(failure)
+    return {
+        "index": case.index, "key": case.key, "seed": case.seed,
+        "failed": failed, "failure": failure, "steps": tr.steps,
+        "max_pitch_deg": float(pitch.max()), "final_pitch_deg": float(pitch[-1]),
+        "trim_pitch_deg": case.start.pitch_deg,
+        "final_flight_path_deg": final_path,
+        "altitude_change_m": float(altitude[-1] - altitude[0]),
+        "min_altitude_change_m": float((altitude - altitude[0]).min()),
+        "final_speed_m_s": float(np.linalg.norm(v_end)),
+        "max_wingtip_k": _wingtip_k(tr, aircraft),
+        "success": case.criterion.holds(float(pitch.max()), float(pitch[-1]), case.start.pitch_deg, final_path, failed),
+        "t": tr.t[rows], "north_m": tr.r[rows, 0], "altitude_m": altitude[rows], "pitch_deg": pitch[rows],
+        "speed_m_s": np.linalg.norm(tr.states[rows][:, layout.v], axis=1),
+        "states": tr.states[rows],
+    }
+
+
+def nominal_start(aircraft, speed: float, schedule, schedule_name: str = "schedule") -> Start:
+    """Trimmed level flight at ``speed`` with the schedule's wing angles at t = 0 (the start
+    ``gkflight simulate`` uses); ValueError if there is none within the limits."""
+    from pathlib import Path
+
+    from gkflight.cases.studies.simulate import _level_flight
+
+    x0, trim, _ = _level_flight(aircraft, speed, schedule.sample([0.0])[0], Path(schedule_name), False)
+    pitch = float(_pitch_in_plane_deg(np.asarray(x0)[aircraft.state_layout.q][None, :])[0])
+    return Start(float(speed), tuple(float(v) for v in x0), tuple(float(v) for v in trim), pitch)
