@@ -7,7 +7,9 @@ one run.  The run writes into a fresh hidden folder beside the target
 failed or interrupted run keeps what it has, marked ``"failed": true`` or
 ``"interrupted": true`` in ``summary.json``; a run that wrote nothing leaves the target as it
 was.  A target holding another study's results (or files not written by gkflight) is refused
-unless ``overwrite``.
+unless ``overwrite``.  A run killed without warning (SIGKILL, power loss) is found by the
+next run of the same target (:func:`recover_stale_runs`): its hidden folder becomes a visible
+``NAME.killed-<time>`` with its partial results and a manifest.
 
 For study authors: the CLI already opens the folder for every study (``gkflight.cases.cli``):
 ``run(args)`` writes everything under ``args.out`` and names ``args.out_target`` in messages
@@ -22,7 +24,10 @@ import datetime
 import json
 import os
 import shutil
+import socket
+import sys
 import tempfile
+import time
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
@@ -31,6 +36,8 @@ import numpy as np
 
 MANIFEST = "manifest.json"
 SUMMARY = "summary.json"
+OWNER = ".gkflight-owner.json"  # in a staging folder: which process writes it (stale-run recovery)
+STALE_OLD_AGE_S = 60.0  # a ``.NAME.old-*`` folder older than this is a leftover of a killed swap
 
 # Resolved paths of the folders runs are writing into now: a study called on one of them
 # (by the CLI, which opened the folder already, or by a study calling another into its own
@@ -100,7 +107,64 @@ def check_output_target(target, study: str, *, overwrite: bool = False, resumabl
 
 
 def _run_files(folder: Path) -> list:
-    return sorted(str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file() and p.name != MANIFEST)
+    return sorted(str(p.relative_to(folder)) for p in folder.rglob("*")
+                  if p.is_file() and p.name not in (MANIFEST, OWNER))
+
+
+def _process_alive(owner: dict) -> bool:
+    """False only when ``owner`` ran on this host and its process no longer exists."""
+    if owner.get("host") != socket.gethostname():
+        return True
+    try:
+        os.kill(int(owner["pid"]), 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, KeyError, TypeError, ValueError):
+        return True
+    return True
+
+
+def recover_stale_runs(target, study: str) -> list:
+    """Make visible what runs of ``target`` killed without warning (SIGKILL, power loss) left hidden.
+
+    - ``.NAME.partial-*`` whose writing process is gone: renamed to ``NAME.killed-<UTC time>``
+      with a manifest (status "interrupted"), so its partial results are kept and seen.
+    - ``.NAME.old-*/NAME`` (a kill between the two renames of the final swap): restored as
+      ``NAME`` if that is missing, otherwise removed (the swap had finished).
+    Returns the folders acted on; each is reported on stderr.
+    """
+    path = Path(target)
+    parent = path.parent
+    if not parent.is_dir():
+        return []
+    acted = []
+    for staging in sorted(parent.glob(f".{path.name}.partial-*")):
+        try:
+            owner = json.loads((staging / OWNER).read_text())
+        except (OSError, ValueError):
+            continue  # unknown writer (or one that has not written its record yet): leave it
+        if not isinstance(owner, dict) or _process_alive(owner):
+            continue
+        stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+        visible = parent / f"{path.name}.killed-{stamp}"
+        (staging / OWNER).unlink(missing_ok=True)
+        _finish(staging, owner.get("study", study), "interrupted",
+                f"killed: process {owner.get('pid')} ended without finishing", None, owner.get("started_utc"))
+        os.rename(staging, visible)
+        print(f"note: a run of {path} started {owner.get('started_utc')} was killed before it finished; "
+              f"its partial results are in {visible}", file=sys.stderr)
+        acted.append(visible)
+    for old in sorted(parent.glob(f".{path.name}.old-*")):
+        if time.time() - old.stat().st_mtime < STALE_OLD_AGE_S:
+            continue  # possibly a swap in progress right now
+        kept = old / path.name
+        if kept.is_dir() and not path.exists():
+            os.rename(kept, path)
+            print(f"note: restored {path} from {old} (a run was killed while replacing it)", file=sys.stderr)
+            acted.append(path)
+        shutil.rmtree(old, ignore_errors=True)
+        acted.append(old)
+    return acted
 
 
 def _finish(folder: Path, study: str, status: str, error: str | None, inputs, started: str) -> None:
@@ -176,6 +240,8 @@ def output_folder(target, study: str, *, overwrite: bool = False, resumable: boo
     - A ``target`` already open (the CLI opened it, or a study calls another into its own
       folder) is used as it is: the outer call writes the manifest.
     """
+    if Path(target).resolve() not in _OPEN_FOLDERS:
+        recover_stale_runs(target, study)
     path = check_output_target(target, study, overwrite=overwrite, resumable=resumable, inputs=inputs)
     if path.resolve() in _OPEN_FOLDERS:
         yield path
@@ -190,6 +256,8 @@ def output_folder(target, study: str, *, overwrite: bool = False, resumable: boo
         folder = path
     else:
         folder = Path(tempfile.mkdtemp(prefix=f".{path.name}.partial-", dir=path.parent))
+        write_json(folder / OWNER, {"pid": os.getpid(), "host": socket.gethostname(), "study": study,
+                                    "started_utc": started})
     key = folder.resolve()
     _OPEN_FOLDERS.add(key)
     status, error = "complete", None
@@ -203,6 +271,7 @@ def output_folder(target, study: str, *, overwrite: bool = False, resumable: boo
         raise
     finally:
         _OPEN_FOLDERS.discard(key)
+        (folder / OWNER).unlink(missing_ok=True)
         if status != "complete" and not _run_files(folder) and (folder != path or path in created):
             shutil.rmtree(folder, ignore_errors=True)
             for parent in reversed(created):  # no empty folders left for a run that wrote nothing
