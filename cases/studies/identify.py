@@ -185,5 +185,5 @@ def run(args) -> int:
         return 1
     if not args.quiet:
         print(f"identify: {fit.message}; rms " + ", ".join(f"{k} {v:.4f}" for k, v in fit.rms.items())
-              + f"; w_plus {fit.parameters.w_plus:.3f}, w_minus {fit.parameters.w_minus:.3f}; wrote {args.out_target}")
+              + f"; w_plus {fit.parameters.w_plus:.3f}, w_minus {fit.parameters.w_minus:.3f}")
     return 0

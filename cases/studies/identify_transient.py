@@ -179,5 +179,4 @@ def run(args) -> int:
             k = "k unknown" if s.reduced_frequency is None else f"k {s.reduced_frequency:.3f}"
             print(f"  {s.name} ({s.role}, {k}): rms GK {s.rms_gk:.4f}, "
                   f"quasistatic {s.rms_quasistatic:.4f} ({100 * s.improvement:.0f}% lower)")
-        print(f"wrote {args.out_target}")
     return 0
