@@ -233,3 +233,24 @@ def test_shipped_sections_report_no_excursions(level_flight):
         tr = sim.simulate(ac, x0, schedule, 0.3)
     assert np.degrees(np.abs(tr.alpha)).max() > 20  # far from attached flow, still inside -180..180
     assert sim.alpha_range_excursions(tr, ac.strip_aerofoils) == ()
+
+
+def test_cli_quiet_reports_alpha_excursions_in_one_line(tmp_path, capsys):
+    """``gkflight simulate --quiet``: the per-strip AlphaRangeWarnings become one stderr line
+    naming the strip count, and summary.json still counts every excursion."""
+    from gkflight.cases.cli import main
+
+    case = _narrow_section_case(tmp_path, (-6.0, 5.0))
+    schedule = tmp_path / "pulse.json"
+    schedule.write_text(json.dumps({"time_s": [0, 0.1, 0.25, 0.4], "incidence_deg": [0, 0, 14, 14]}))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        code = main(["simulate", "--aircraft", str(case), "--schedule", str(schedule), "--duration", "0.4",
+                     "--step-ms", "2", "--quiet", "--out", str(tmp_path / "out")])
+    assert code == 0
+    assert not [w for w in caught if issubclass(w.category, sim.AlphaRangeWarning)]
+    strips = json.loads((tmp_path / "out" / "summary.json").read_text())["alpha_range_excursions"]["strips"]
+    assert strips
+    lines = [line for line in capsys.readouterr().err.splitlines() if "valid range" in line]
+    assert lines == [f"gkflight simulate: warning: alpha left the sections' valid range on {len(strips)} "
+                     "strip(s); see alpha_range_excursions in summary.json"]

@@ -14,7 +14,9 @@ The Python entry point is :func:`run_simulation`.
 """
 from __future__ import annotations
 
+import sys
 import time
+import warnings
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -190,7 +192,21 @@ def _run_simulation(out, aircraft_file, duration, schedule_file, aero, gravity, 
 
 
 def run(args) -> int:
-    run_simulation(out_dir=args.out, aircraft_file=args.aircraft, duration=args.duration,
-                   schedule_file=args.schedule, aero=args.aero, gravity=args.gravity, speed=args.speed,
-                   h=args.step_ms * 1e-3, compile=args.compile, quiet=args.quiet, untrimmed=args.untrimmed)
+    from gkflight.dynamics.simulate import AlphaRangeWarning
+
+    caught = []
+    try:
+        with warnings.catch_warnings(record=args.quiet) as recorded:
+            caught = recorded if args.quiet else []
+            run_simulation(out_dir=args.out, aircraft_file=args.aircraft, duration=args.duration,
+                           schedule_file=args.schedule, aero=args.aero, gravity=args.gravity, speed=args.speed,
+                           h=args.step_ms * 1e-3, compile=args.compile, quiet=args.quiet,
+                           untrimmed=args.untrimmed)
+    finally:  # --quiet: one line for the alpha-range warnings instead of one per strip
+        strips = [w for w in caught if issubclass(w.category, AlphaRangeWarning)]
+        for other in (w for w in caught if not issubclass(w.category, AlphaRangeWarning)):
+            warnings.warn_explicit(other.message, other.category, other.filename, other.lineno)
+        if strips:
+            print(f"gkflight simulate: warning: alpha left the sections' valid range on {len(strips)} strip(s); "
+                  "see alpha_range_excursions in summary.json", file=sys.stderr)
     return 0
