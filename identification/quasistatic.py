@@ -347,3 +347,47 @@ def direct_p(polar: Polar, params: AerofoilParameters, min_separation: float = 0
         trailing = abs_deg > 90.0
         result[name] = DirectP(name, alpha[keep], p, np.where(trailing, 180.0 - abs_deg, abs_deg), trailing)
     return result
+
+
+# ----------------------------------------------------------------------------------------
+# Gauss-Newton covariance of a fitted shape (for dispersions; campaign, issue 14)
+# ----------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ShapeCovariance:
+    """Gauss-Newton covariance of the fitted quasistatic shape: cov = s^2 (J^T J)^+ with
+    s^2 = SSE / (m - rank), J the AD Jacobian of the residual at the fit (pseudo-inverse: a
+    direction the data do not determine gets no variance rather than an infinite one).
+    ``names`` as ``"lift.A" .. "moment.H", "w_plus", "w_minus"`` (the order of :func:`pack`).
+    Optimistic like every Gauss-Newton interval (residuals of a polar are correlated) and blind
+    to the fit's constraints (drag >= 0) and bounds."""
+
+    names: tuple
+    covariance: np.ndarray
+    residual_std: float
+    points: int
+    rank: int
+
+    @property
+    def sigma(self) -> np.ndarray:
+        return np.sqrt(np.clip(np.diag(self.covariance), 0.0, None))
+
+    def summary(self) -> dict:
+        return {"names": list(self.names), "covariance": self.covariance.tolist(), "sigma": self.sigma.tolist(),
+                "residual_std": self.residual_std, "points": self.points, "rank": self.rank}
+
+
+def shape_covariance(polar: Polar, params: AerofoilParameters, weights: dict | None = None) -> ShapeCovariance:
+    """ShapeCovariance of ``params`` (e.g. ``fit_quasistatic(polar).parameters``) on ``polar``,
+    at the parameters' own smoothing (the model that was fitted)."""
+    names = tuple(polar.coefficients())
+    theta, _, residual = build_problem(polar, params, params.smoothing_deg, weights)
+    evaluate = ca.Function("shape_residual", [theta], [residual, ca.jacobian(residual, theta)])
+    r, J = (np.array(v) for v in evaluate(pack(params, names)))
+    r = r.ravel()
+    u, s, vt = np.linalg.svd(J, full_matrices=False)
+    keep = s > s[0] * 1e-10
+    rank = int(keep.sum())
+    variance = float(r @ r) / max(r.size - rank, 1)
+    inverse = (vt[keep].T / s[keep] ** 2) @ vt[keep]
+    labels = tuple(f"{name}.{p}" for name in names for p in SHAPE_NAMES) + ("w_plus", "w_minus")
+    return ShapeCovariance(labels, variance * inverse, math.sqrt(variance), int(r.size), rank)

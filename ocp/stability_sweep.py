@@ -6,10 +6,19 @@ body x by shifting the fuselage mass; the aircraft is rebuilt at every value).  
 stability boundary is the parameter value where the largest real part among the roots of
 that name crosses zero: bracketed between grid points, then located by Brent's method
 (trim + linearisation + modes at every evaluation), not read off the grid.
+
+Distributed sweeps: ``sweep(..., executor=E)`` and ``stability_map(..., executor=E)`` map
+independent pieces over ``E.map(function, items) -> list`` (an executor-like object: the
+campaign engine's serial or dask executors in ``gkflight.cases.campaigns.engine``, or any
+object with that method).  A 1-D sweep is split into contiguous runs of grid points (warm
+starts stay within a run) and one task per bracketed boundary; a 2-D map is one task per
+value of its first parameter.  Each task rebuilds the aircraft from its configuration once
+per process (:func:`_worker_analyser`), so tasks are self-contained.
 """
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
 from dataclasses import dataclass, field
 
@@ -148,12 +157,92 @@ def _crossings(analyser: Analyser, base: Condition, parameter: str, values, real
     return found
 
 
+@dataclass(frozen=True)
+class SweepTask:
+    """A self-contained piece of a distributed sweep: the aircraft (configuration, aero, h),
+    the trim's free variables, the base condition and what to compute: ``kind`` "points"
+    (``values`` of ``parameter``), "boundary" (``mode``'s crossing in ``values`` = (a, b)) or
+    "row" (a 1-D sweep of ``parameter`` over ``values``)."""
+
+    config: object
+    aero: str
+    h: float
+    free: tuple
+    base: Condition
+    kind: str
+    parameter: str
+    values: tuple
+    mode: str = ""
+    modes: tuple = TRACKED_MODES
+    refine: bool = True
+    xtol: float = 1e-6
+
+
+_ANALYSERS: dict = {}   # per process: aircraft key -> Analyser (built once, reused by every task)
+
+
+def _worker_analyser(task: SweepTask) -> Analyser:
+    key = (hashlib.sha256(repr(task.config).encode()).hexdigest(), task.aero, float(task.h).hex(), task.free)
+    if key not in _ANALYSERS:
+        if len(_ANALYSERS) >= 4:
+            _ANALYSERS.pop(next(iter(_ANALYSERS)))
+        _ANALYSERS[key] = Analyser(build_aircraft(task.config, aero=task.aero, h=task.h), task.free)
+    return _ANALYSERS[key]
+
+
+def run_sweep_task(task: SweepTask):
+    """Run one SweepTask (on a worker): a tuple of StabilityPoint, a boundary value, or a SweepResult."""
+    analyser = _worker_analyser(task)
+    analyser._guess = None      # every task starts from the default guess: results do not depend on the order
+    if task.kind == "points":
+        return tuple(analyser.point(task.base.with_value(task.parameter, v)) for v in task.values)
+    if task.kind == "boundary":
+        a, b = task.values
+        reals = np.array([analyser.point(task.base.with_value(task.parameter, v)).max_real(task.mode) for v in (a, b)])
+        return _crossings(analyser, task.base, task.parameter, np.array([a, b]), reals, task.mode, task.xtol)
+    if task.kind == "row":
+        return sweep(analyser.aircraft, task.parameter, task.values, task.base, task.free, task.modes, task.refine,
+                     analyser=analyser)
+    raise ValueError(f"unknown sweep task kind {task.kind!r}")
+
+
+def _task(aircraft: Aircraft, free, base, kind, parameter, values, **extra) -> SweepTask:
+    return SweepTask(aircraft.config, aircraft.aero, aircraft.h, tuple(free), base, kind, parameter,
+                     tuple(float(v) for v in values), **extra)
+
+
+def _distributed_sweep(aircraft, parameter, values, base, free, modes, refine, executor, span) -> SweepResult:
+    pieces = max(1, min(len(values), int(getattr(executor, "workers", 1) or 1)))
+    runs = [chunk for chunk in np.array_split(values, pieces) if chunk.size]
+    points = tuple(p for run in executor.map(run_sweep_task, [_task(aircraft, free, base, "points", parameter, run)
+                                                              for run in runs]) for p in run)
+    brackets = []
+    for name in modes if refine else ():
+        reals = np.array([p.max_real(name) for p in points])
+        for i in range(len(values) - 1):
+            a, b = reals[i], reals[i + 1]
+            if np.isfinite(a) and np.isfinite(b) and a != 0 and np.sign(a) != np.sign(b):
+                brackets.append((name, values[i], values[i + 1]))
+    found = executor.map(run_sweep_task, [_task(aircraft, free, base, "boundary", parameter, (a, b), mode=name,
+                                                xtol=1e-6 * span) for name, a, b in brackets])
+    boundaries = {name: [] for name in modes}
+    for (name, _, _), crossing in zip(brackets, found):
+        boundaries[name] += list(crossing)
+    return SweepResult(parameter, values, points, boundaries)
+
+
 def sweep(aircraft: Aircraft, parameter: str, values, base: Condition | None = None, free=DEFAULT_FREE,
-          modes=TRACKED_MODES, refine: bool = True, progress=None, analyser: Analyser | None = None) -> SweepResult:
-    """Modes along ``values`` of ``parameter`` from condition ``base``; boundaries refined."""
+          modes=TRACKED_MODES, refine: bool = True, progress=None, analyser: Analyser | None = None,
+          executor=None) -> SweepResult:
+    """Modes along ``values`` of ``parameter`` from condition ``base``; boundaries refined.
+    ``executor``: compute contiguous runs of points and each boundary as separate tasks
+    (module docstring)."""
     base = base or Condition()
     values = np.asarray(values, float)
     base.with_value(parameter, values[0])   # validates the name
+    span = float(np.ptp(values)) or 1.0
+    if executor is not None:
+        return _distributed_sweep(aircraft, parameter, values, base, tuple(free), tuple(modes), refine, executor, span)
     analyser = analyser or Analyser(aircraft, free)
     points = []
     for i, value in enumerate(values):
@@ -162,7 +251,6 @@ def sweep(aircraft: Aircraft, parameter: str, values, base: Condition | None = N
             progress(i + 1, len(values))
     result_points = tuple(points)
     boundaries = {}
-    span = float(np.ptp(values)) or 1.0
     for name in modes:
         reals = np.array([p.max_real(name) for p in result_points])
         boundaries[name] = _crossings(analyser, base, parameter, values, reals, name, 1e-6 * span) if refine else []
@@ -187,16 +275,23 @@ class MapResult:
 
 
 def stability_map(aircraft: Aircraft, parameters, values, base: Condition | None = None, free=DEFAULT_FREE,
-                  modes=TRACKED_MODES, refine: bool = True, progress=None) -> MapResult:
-    """2-D map over parameters (p1, p2) at a coarse grid; boundaries refined along p2."""
+                  modes=TRACKED_MODES, refine: bool = True, progress=None, executor=None) -> MapResult:
+    """2-D map over parameters (p1, p2) at a coarse grid; boundaries refined along p2.
+    ``executor``: one task per value of p1 (module docstring)."""
     base = base or Condition()
     (p1, p2), (v1, v2) = parameters, (np.asarray(values[0], float), np.asarray(values[1], float))
-    analyser = Analyser(aircraft, free)
     grid = {name: np.full((v1.size, v2.size), np.nan) for name in modes}
     eigen = []
     boundaries = {name: [] for name in modes}
+    if executor is not None:
+        rows = iter(executor.map(run_sweep_task, [_task(aircraft, free, base.with_value(p1, a), "row", p2, v2,
+                                                        modes=tuple(modes), refine=refine) for a in v1]))
+        analyser = None
+    else:
+        rows, analyser = None, Analyser(aircraft, free)
     for i, a in enumerate(v1):
-        row = sweep(aircraft, p2, v2, base.with_value(p1, a), free, modes, refine, analyser=analyser)
+        row = next(rows) if rows is not None else sweep(aircraft, p2, v2, base.with_value(p1, a), free, modes, refine,
+                                                        analyser=analyser)
         for name in modes:
             grid[name][i] = row.max_real(name)
             boundaries[name] += [(float(a), b) for b in row.boundaries[name]]

@@ -176,3 +176,24 @@ def test_a_worker_killed_mid_campaign_still_completes_every_case_once(small, clu
         _assert_bitwise(a, b)
     cluster.client.wait_for_workers(2, timeout=60)   # the nanny restarted the killed worker
     assert store.killed not in cluster.worker_pids().values()
+
+
+def test_stability_sweep_and_map_on_the_engine_match_the_in_process_pass(cluster):
+    """The dihedral sweep's spiral boundary (and every root) is the same computed as tasks on
+    a 2-worker cluster as in the one warm-started in-process pass; a 2-D map row by row too."""
+    from gkflight.dynamics.aircraft import build_aircraft
+    from gkflight.ocp import stability_sweep as sw
+
+    aircraft = build_aircraft(load_aircraft(DEFAULT_AIRCRAFT).with_strips(3, 1, 1), aero="quasistatic", h=1e-2)
+    values = np.linspace(-5.0, 15.0, 5)
+    local = sw.sweep(aircraft, "dihedral", values)
+    remote = sw.sweep(aircraft, "dihedral", values, executor=cluster)
+    assert len(local.boundaries["spiral"]) == 1 and 0 < local.boundaries["spiral"][0] < 10
+    np.testing.assert_allclose(remote.boundaries["spiral"], local.boundaries["spiral"], rtol=0, atol=1e-4)
+    for a, b in zip(local.points, remote.points):
+        np.testing.assert_allclose(np.sort_complex(b.roots), np.sort_complex(a.roots), rtol=1e-7, atol=1e-9)
+    grid = (np.array([-5.0, 10.0]), np.array([14.0, 18.0]))
+    local_map = sw.stability_map(aircraft, ("dihedral", "speed"), grid, refine=False)
+    serial_map = sw.stability_map(aircraft, ("dihedral", "speed"), grid, refine=False, executor=engine.SerialExecutor())
+    for name in sw.TRACKED_MODES:
+        np.testing.assert_allclose(serial_map.max_real[name], local_map.max_real[name], rtol=1e-7, atol=1e-9)

@@ -18,7 +18,11 @@ ZERO = {"fuselage_mass_kg": {"distribution": "normal", "sigma": 0.0},
         "inertia_scale": {"distribution": "normal", "sigma": 0.0},
         "wing_delays": {"distribution": "normal", "sigma": [0.0, 0.0]},
         "pitch_deg": {"distribution": "normal", "sigma": 0.0}, "roll_deg": {"distribution": "normal", "sigma": 0.0},
-        "yaw_deg": {"distribution": "normal", "sigma": 0.0}, "speed_m_s": {"distribution": "uniform", "low": 0, "high": 0}}
+        "yaw_deg": {"distribution": "normal", "sigma": 0.0}, "speed_m_s": {"distribution": "uniform", "low": 0, "high": 0},
+        "wing_shape": {"distribution": "normal", "sigma": 0.0},
+        "gust_amplitude_m_s": {"distribution": "normal", "sigma": 0.0},
+        "gust_length_m": {"distribution": "uniform", "low": 10.0, "high": 10.0},
+        "gust_onset_s": {"distribution": "uniform", "low": 0.1, "high": 0.1}}
 
 
 @pytest.fixture(scope="module")
@@ -47,9 +51,14 @@ def test_all_zero_dispersions_fly_the_nominal_trajectory(config):
     schedule = ControlSchedule.load(PITCH_UP_SCHEDULE, defaults={
         n: float(trim[CONTROLS.index(n)]) for n in ("throttle", "elevator", "rudder")})
     reference = sim.simulate(aircraft, x0, schedule, 0.3)
+    nominal_states = flight.fly_case(nominal)["states"]
+    # the parametric step (nominal parameters, no wind) reproduces the baked step to 1e-9; before
+    # it, the cases fly the baked step itself (bitwise)
+    atol = 1e-9 if flight.parametric_available(aircraft) else 0.0
+    np.testing.assert_allclose(nominal_states, reference.states, rtol=0, atol=atol)
     for case in cases:
         result = flight.fly_case(case)
-        np.testing.assert_array_equal(result["states"], reference.states)
+        np.testing.assert_array_equal(result["states"], nominal_states)
         assert not result["failed"]
     # and a non-zero draw of any one dispersion moves the flight
     for name in ("fuselage_mass_kg", "pitch_deg", "wing_delays"):
@@ -104,7 +113,8 @@ def test_dispersion_file_errors_name_the_file_and_field(tmp_path, entry, message
 
 def test_shipped_default_dispersions_parse():
     spec = dsp.load_dispersions(dsp.DEFAULT_DISPERSIONS, load_aircraft(DEFAULT_AIRCRAFT).wing.aerofoil)
-    assert set(dict(spec.distributions)) == set(dsp.DISPERSIONS)
+    assert {"fuselage_mass_kg", "com_offset_m", "inertia_scale", "wing_delays", "pitch_deg", "speed_m_s"} <= set(
+        dict(spec.distributions))
 
 
 def test_montecarlo_study_resumes_and_extends(config, tmp_path):

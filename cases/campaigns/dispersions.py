@@ -43,11 +43,19 @@ DISPERSIONS = {
     "com_offset_m": (3, "m", "fuselage group's centre of mass moved by (x, y, z), body axes (FRD)"),
     "inertia_scale": (1, "1", "relative change of every inertia tensor (fuselage and wings): factor 1 + value"),
     "wing_delays": (2, "semichords", "added to the wing section's (t1, t2)"),
+    "wing_shape": (26, "1 or rad", "added to the wing section's A..H of lift, drag, moment and w_plus, w_minus "
+                                   "(the quasistatic fit's order; parametric step only)"),
     "pitch_deg": (1, "deg", "initial pitch attitude about the trim's (the velocity kept: an alpha change)"),
     "roll_deg": (1, "deg", "initial bank angle"),
     "yaw_deg": (1, "deg", "initial heading (the velocity kept: a sideslip)"),
     "speed_m_s": (1, "m/s", "initial airspeed change (velocity along the trim's direction)"),
+    "gust_amplitude_m_s": (1, "m/s", "vertical gust amplitude, > 0 an updraft (parametric step only)"),
+    "gust_length_m": (1, "m", "gust length, met at the start speed: duration = length / speed (1-cosine)"),
+    "gust_onset_s": (1, "s", "time the gust starts"),
 }
+GUST_SHAPES = ("1-cosine", "sharp-edged")
+#: the dispersions that need the parametric step (a parameter or wind input of the kernel)
+PARAMETRIC_ONLY = ("wing_shape", "gust_amplitude_m_s", "gust_length_m", "gust_onset_s")
 START_DISPERSIONS = ("pitch_deg", "roll_deg", "yaw_deg", "speed_m_s")
 
 
@@ -95,6 +103,7 @@ class DispersionSpec:
     distributions: tuple = ()          # ((name, Distribution), ...) sorted by name
     description: str = ""
     source: str = "<dispersions>"
+    gust_shape: str = "1-cosine"
 
     def as_dict(self) -> dict:
         return dict(self.distributions)
@@ -152,9 +161,36 @@ def section_uncertainty(section_name: str) -> dict | None:
     return json.loads(path.read_text()) if path.is_file() else None
 
 
+def _shape_from_fit(entry, source, where, wing_section):
+    from gkflight.identification.quasistatic import pack
+
+    if entry.get("source") != "quasistatic_fit" or set(entry) - {"source", "scale"}:
+        _fail(source, where, "must be {\"source\": \"quasistatic_fit\"} (optional \"scale\") or a distribution")
+    section = None if wing_section is None else wing_section.name
+    record = section_uncertainty(section) if section else None
+    if record is None or "shape_covariance" not in record:
+        _fail(source, where, f"the flown wing section {section!r} has no quasistatic-fit covariance (in {SECTIONS_DIR})")
+    if not np.allclose(record["shape"], pack(wing_section, ("lift", "drag", "moment")), rtol=0, atol=1e-9):
+        _fail(source, where, f"the shape covariance of section {section!r} belongs to another shape than the "
+                             "flown one (regenerate it: python -m gkflight.cases.campaigns.sections)")
+    scale = _scale(entry, source, where)
+    cov = scale ** 2 * np.array(record["shape_covariance"], float)
+    return Distribution("normal", mean=(0.0,) * cov.shape[0], covariance=tuple(map(tuple, cov.tolist())))
+
+
+def _scale(entry, source, where):
+    scale = entry.get("scale", 1.0)
+    if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not scale >= 0:
+        _fail(source, f"{where}.scale", f"must be a number >= 0, got {scale!r}")
+    return float(scale)
+
+
 def _from_fit(entry, name, source, where, wing_section):
+    if name == "wing_shape":
+        return _shape_from_fit(entry, source, where, wing_section)
     if name != "wing_delays":
-        _fail(source, where, "'source' is only known for wing_delays ('transient_fit')")
+        _fail(source, where, "'source' is only known for wing_delays ('transient_fit') and wing_shape "
+                             "('quasistatic_fit')")
     if entry.get("source") != "transient_fit" or set(entry) - {"source", "scale"}:
         _fail(source, where, "must be {\"source\": \"transient_fit\"} (optional \"scale\") or a distribution")
     section = None if wing_section is None else wing_section.name
@@ -166,10 +202,7 @@ def _from_fit(entry, name, source, where, wing_section):
         _fail(source, where, f"the covariance of section {section!r} belongs to t1 = {record['t1']}, "
                              f"t2 = {record['t2']}, the flown section has t1 = {wing_section.t1}, "
                              f"t2 = {wing_section.t2} (regenerate it: python -m gkflight.cases.campaigns.sections)")
-    scale = entry.get("scale", 1.0)
-    if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not scale >= 0:
-        _fail(source, f"{where}.scale", f"must be a number >= 0, got {scale!r}")
-    cov = float(scale) ** 2 * np.array(record["delay_covariance"], float)
+    cov = _scale(entry, source, where) ** 2 * np.array(record["delay_covariance"], float)
     return Distribution("normal", mean=(0.0, 0.0), covariance=tuple(map(tuple, cov.tolist())))
 
 
@@ -178,9 +211,12 @@ def parse_dispersions(data: dict, source: str = "<dispersions>", wing_section=No
     ``wing_section`` (AerofoilParameters) resolves ``{"source": "transient_fit"}``."""
     if not isinstance(data, dict):
         raise ValueError(f"{source}: a dispersion file is a JSON object, got {type(data).__name__}")
-    unknown = set(data) - {"description", "dispersions"}
+    unknown = set(data) - {"description", "dispersions", "gust_shape"}
     if unknown:
-        _fail(source, sorted(unknown)[0], "is unknown (known: description, dispersions)")
+        _fail(source, sorted(unknown)[0], "is unknown (known: description, dispersions, gust_shape)")
+    gust_shape = data.get("gust_shape", "1-cosine")
+    if gust_shape not in GUST_SHAPES:
+        _fail(source, "gust_shape", f"must be one of {', '.join(GUST_SHAPES)}, got {gust_shape!r}")
     entries = data.get("dispersions", {})
     if not isinstance(entries, dict):
         _fail(source, "dispersions", "must be an object of name -> distribution")
@@ -232,7 +268,12 @@ def parse_dispersions(data: dict, source: str = "<dispersions>", wing_section=No
         if extra:
             _fail(source, f"{where}.{sorted(extra)[0]}", f"is unknown for a {kind} distribution")
         distributions.append((name, distribution))
-    return DispersionSpec(tuple(distributions), str(data.get("description", "")), str(source))
+    names = {name for name, _ in distributions}
+    if "gust_amplitude_m_s" in names and "gust_onset_s" not in names:
+        _fail(source, "dispersions.gust_onset_s", "is needed with gust_amplitude_m_s (when the gust starts)")
+    if "gust_amplitude_m_s" in names and gust_shape == "1-cosine" and "gust_length_m" not in names:
+        _fail(source, "dispersions.gust_length_m", "is needed with a 1-cosine gust_amplitude_m_s")
+    return DispersionSpec(tuple(distributions), str(data.get("description", "")), str(source), gust_shape)
 
 
 def load_dispersions(path, wing_section=None) -> DispersionSpec:
@@ -254,9 +295,40 @@ def _mass(mass, added=0.0, offset=(0.0, 0.0, 0.0), inertia_factor=1.0):
                                inertia_kg_m2=tuple((np.asarray(mass.inertia_kg_m2) * inertia_factor).tolist()))
 
 
+def parameter_overrides(layout, draw: Draw) -> dict:
+    """{parameter name: value} of the parametric step's layout (``aircraft.parameter_layout``)
+    for a draw: masses, fuselage centre of mass, inertia scales, both wings' section entries."""
+    nominal = dict(zip(layout.names, layout.nominal.tolist()))
+    out = {}
+
+    def add(name, delta):
+        if delta:
+            out[name] = nominal[name] + delta
+    add("fuselage.mass_kg", draw.get("fuselage_mass_kg"))
+    for axis, delta in zip("xyz", draw.get("com_offset_m")):
+        add(f"fuselage.com_{axis}_m", delta)
+    factor = draw.get("inertia_scale")
+    for side in ("left_wing", "right_wing"):
+        add(f"{side}.mass_kg", draw.get("wing_mass_kg"))
+        add(f"{side}.t1", draw.get("wing_delays")[0])
+        add(f"{side}.t2", draw.get("wing_delays")[1])
+        shape = draw.get("wing_shape")
+        names = [f"{c}.{s}" for c in ("lift", "drag", "moment") for s in "ABCDEFGH"] + ["w_plus", "w_minus"]
+        for name, delta in zip(names, shape):
+            add(f"{side}.{name}", delta)
+    for component in ("fuselage", "left_wing", "right_wing"):
+        if factor:
+            out[f"{component}.inertia_scale"] = nominal[f"{component}.inertia_scale"] * (1.0 + factor)
+    return out
+
+
 def dispersed_config(config, draw: Draw, where: str = "case"):
-    """The aircraft configuration of a draw: masses, centre of mass, inertias, wing delays.
-    An all-zero draw returns ``config`` itself."""
+    """The aircraft configuration of a draw: masses, centre of mass, inertias, wing delays
+    (the baked step, before the parametric one).  An all-zero draw returns ``config`` itself."""
+    for name in ("wing_shape", "gust_amplitude_m_s"):   # (gust length and onset matter only with a gust)
+        value = draw.get(name)
+        if any(np.atleast_1d(value)):
+            raise ValueError(f"{where}: dispersion {name} needs the parametric step (gkflight.dynamics.parameters)")
     factor = 1.0 + draw.get("inertia_scale")
     d_fuselage, d_wing = draw.get("fuselage_mass_kg"), draw.get("wing_mass_kg")
     offset = draw.get("com_offset_m")

@@ -18,7 +18,7 @@ from functools import cached_property
 
 import numpy as np
 
-from .dispersions import Draw, dispersed_config
+from .dispersions import Draw, dispersed_config, parameter_overrides
 from .engine import content_hash
 
 #: the pitch is measured in the vertical plane of the start (north-down), so it passes 90 deg
@@ -67,6 +67,7 @@ class FlightCase:
     criterion: SuccessCriterion = SuccessCriterion()
     compile: bool = False
     record_every: int = 10      # decimation of the returned trajectory (steps)
+    gust_shape: str = "1-cosine"
 
     @cached_property
     def key(self) -> str:
@@ -112,7 +113,35 @@ def _node_controls(case: FlightCase, n_steps: int):
                    lambda: node_controls(case.schedule, n_steps, case.h))
 
 
-def start_state(aircraft, case: FlightCase) -> np.ndarray:
+def parametric_available(aircraft) -> bool:
+    """True once the parametric step (parameter and wind inputs, issue 14 item 1) exists."""
+    return hasattr(type(aircraft), "parametric") and hasattr(aircraft, "parameter_layout")
+
+
+def case_parameters(aircraft, case: FlightCase):
+    """The parameter vector of the case's draw (aircraft.parameter_layout)."""
+    return aircraft.parameters(parameter_overrides(aircraft.parameter_layout, case.draw))
+
+
+def case_wind(case: FlightCase, n_steps: int):
+    """(n_steps + 1, 3) interval winds of the case's gust (zeros without one)."""
+    from gkflight.dynamics.wind import Gust, interval_winds
+
+    amplitude = case.draw.get("gust_amplitude_m_s")
+    if not amplitude:
+        return interval_winds(None, n_steps, case.h)
+    onset = case.draw.get("gust_onset_s")
+    if case.gust_shape == "sharp-edged":
+        gust = Gust("sharp-edged", amplitude, onset)
+    else:
+        length = case.draw.get("gust_length_m")
+        if not length > 0:
+            raise ValueError(f"case {case.index}: drawn gust length {length:g} m is not positive")
+        gust = Gust.from_length("1-cosine", amplitude, length, case.start.speed_m_s, onset)
+    return interval_winds(gust, n_steps, case.h)
+
+
+def start_state(aircraft, case: FlightCase, parameters=None) -> np.ndarray:
     """x0 of the case: the nominal trim state, perturbed by the draw's attitude and speed.
 
     Attitude: ZYX Euler angles of the trim plus (yaw, pitch, roll) deviations with the inertial
@@ -125,7 +154,7 @@ def start_state(aircraft, case: FlightCase) -> np.ndarray:
     d_pitch, d_roll, d_yaw = (math.radians(case.draw.get(n)) for n in ("pitch_deg", "roll_deg", "yaw_deg"))
     d_speed = case.draw.get("speed_m_s")
     if not (d_pitch or d_roll or d_yaw or d_speed):
-        return x0
+        return x0      # the nominal trim state (GK states of the nominal sections)
     layout = aircraft.state_layout
     yaw, pitch, roll = (float(np.ravel(a)[0]) for a in quat.to_euler(x0[layout.q] / np.linalg.norm(x0[layout.q])))
     attitude = np.asarray(quat.from_euler(yaw + d_yaw, pitch + d_pitch, roll + d_roll), float).ravel()
@@ -134,8 +163,9 @@ def start_state(aircraft, case: FlightCase) -> np.ndarray:
         raise ValueError(f"case {case.index}: initial speed {speed + d_speed:g} m/s is not positive")
     direction = x0[layout.v] / np.linalg.norm(x0[layout.v])
     control = np.array(case.start.control, float)
+    extra = {} if parameters is None else {"parameters": parameters}
     return aircraft.initial_state(position=x0[layout.r], attitude=attitude, velocity=(speed + d_speed) * direction,
-                                  control=control)
+                                  control=control, **extra)
 
 
 def _pitch_in_plane_deg(q) -> np.ndarray:
@@ -169,14 +199,19 @@ def fly_case(case: FlightCase) -> dict:
     """
     from gkflight.dynamics import simulate as sim
 
-    config = dispersed_config(case.aircraft, case.draw, f"case {case.index}")
-    aircraft = worker_aircraft(config, case.aero, case.h)
     n_steps = int(round(case.duration_s / case.h))
-    x0 = start_state(aircraft, case)
+    aircraft = worker_aircraft(case.aircraft, case.aero, case.h)
+    if parametric_available(aircraft):     # one kernel for every case: dispersions are inputs
+        parameters = case_parameters(aircraft, case)
+        extra = {"parameters": parameters, "wind": case_wind(case, n_steps)}
+    else:                                  # before the parametric step: an aircraft per dispersed configuration
+        aircraft = worker_aircraft(dispersed_config(case.aircraft, case.draw, f"case {case.index}"), case.aero, case.h)
+        parameters, extra = None, {}
+    x0 = start_state(aircraft, case, parameters)
     failure = ""
     try:
         trajectory = sim.rollout_aircraft(aircraft, x0, _node_controls(case, n_steps), n_steps,
-                                          compile=case.compile)
+                                          compile=case.compile, **extra)
     except sim.SimulationError as error:
         trajectory, failure = error.trajectory, str(error)
     layout = aircraft.state_layout

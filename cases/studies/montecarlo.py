@@ -118,13 +118,16 @@ def build_cases(aircraft_file=None, schedule_file=None, dispersions_file=None, r
     n_steps = int(round(duration / h))
     check_control_limits(aircraft, node_controls(schedule, n_steps, h), h * (np.arange(n_steps + 3) - 1),
                          schedule_path.name)
-    physical = any(name not in START_DISPERSIONS for name, _ in spec.distributions)
+    from gkflight.cases.campaigns.flight import parametric_available
+
+    physical = any(name not in START_DISPERSIONS for name, _ in spec.distributions) and not parametric_available(aircraft)
     if compile is None:
         compile = (not physical) and runs * n_steps >= COMPILE_MIN_STEPS
     record_every = max(1, int(round(0.01 / h))) if record_every is None else int(record_every)
     criterion = criterion or SuccessCriterion()
     common = dict(aircraft=config, aero=aero, h=float(h), duration_s=duration, schedule=schedule, start=start,
-                  seed=int(seed), criterion=criterion, compile=bool(compile), record_every=record_every)
+                  seed=int(seed), criterion=criterion, compile=bool(compile), record_every=record_every,
+                  gust_shape=spec.gust_shape)
     nominal = FlightCase(draw=spec.nominal(), index=-1, **common)
     cases = tuple(FlightCase(draw=spec.draw(seed, i), index=i, **common) for i in range(int(runs)))
     return nominal, cases, aircraft, spec

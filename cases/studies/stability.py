@@ -67,6 +67,12 @@ def add_arguments(parser) -> None:
                         help="sweep a parameter (sweep, dihedral, incidence in deg; speed in m/s; com_shift in m); "
                              "twice for a 2-D map")
     parser.add_argument("--doublet-deg", type=float, default=1.0, help="elevator doublet amplitude (deg), default 1")
+    engine = parser.add_mutually_exclusive_group()
+    engine.add_argument("--workers", type=int, default=None,
+                        help="run the sweep's pieces on a local Dask cluster of W worker processes "
+                             "(0: the same pieces serially, in-process); default: one warm-started pass in-process")
+    engine.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                        help="run the sweep's pieces on the dask cluster at ADDRESS (docs/campaigns.md)")
 
 
 def _doublet(aircraft, op, system, amplitude_deg, duration=3.0):
@@ -97,21 +103,32 @@ def _doublet(aircraft, op, system, amplitude_deg, duration=3.0):
 
 
 def run_stability(out_dir=None, aircraft_file=None, speed=15.0, aero="gk", h=1e-3, sweeps=(),
-                  doublet_deg=1.0, doublet_duration=3.0, quiet=True, overwrite=False) -> StabilityStudyResult:
+                  doublet_deg=1.0, doublet_duration=3.0, quiet=True, overwrite=False, workers=None,
+                  scheduler=None, executor=None) -> StabilityStudyResult:
     """Run the study (see module docstring); write outputs into ``out_dir`` if given (the
     output-folder contract of :func:`gkflight.cases.studies._output.output_folder`).
 
-    ``doublet_duration``: seconds of the linear/nonlinear doublet comparison.
+    ``doublet_duration``: seconds of the linear/nonlinear doublet comparison.  ``workers`` /
+    ``scheduler`` (or an engine ``executor``): the sweep or map runs as independent tasks on
+    the campaign engine (docs/campaigns.md); default: one warm-started pass in-process.
     """
+    if executor is None and (workers is not None or scheduler):
+        from gkflight.cases.campaigns.engine import make_executor
+
+        with make_executor(workers, scheduler) as executor:
+            return run_stability(out_dir, aircraft_file, speed, aero, h, sweeps, doublet_deg, doublet_duration,
+                                 quiet, overwrite, executor=executor)
     if out_dir is None:
-        return _run_stability(None, aircraft_file, speed, aero, h, sweeps, doublet_deg, doublet_duration, quiet)
+        return _run_stability(None, aircraft_file, speed, aero, h, sweeps, doublet_deg, doublet_duration, quiet,
+                              executor)
     with output_folder(out_dir, COMMAND, overwrite=overwrite) as out:
-        result = _run_stability(out, aircraft_file, speed, aero, h, sweeps, doublet_deg, doublet_duration, quiet)
+        result = _run_stability(out, aircraft_file, speed, aero, h, sweeps, doublet_deg, doublet_duration, quiet,
+                                executor)
     return replace(result, files=moved(result.files, out, out_dir))
 
 
 def _run_stability(out, aircraft_file, speed, aero, h, sweeps, doublet_deg, doublet_duration,
-                   quiet) -> StabilityStudyResult:
+                   quiet, executor=None) -> StabilityStudyResult:
     from gkflight.dynamics.aircraft import build_aircraft
     from gkflight.dynamics.airframe import load_aircraft
     from gkflight.ocp import stability as st
@@ -151,7 +168,8 @@ def _run_stability(out, aircraft_file, speed, aero, h, sweeps, doublet_deg, doub
     base = sw.Condition(speed=speed)
     if len(sweeps) == 1:
         name, start, stop, count = sweeps[0]
-        sweep_result = sw.sweep(aircraft, name, np.linspace(start, stop, count), base, progress=progress)
+        sweep_result = sw.sweep(aircraft, name, np.linspace(start, stop, count), base, progress=progress,
+                                executor=executor)
         sweep_summary = sweep_result.summary()
         sweep_summary["failed_points"] = [{"value": float(v), "error": p.error}
                                           for v, p in zip(sweep_result.values, sweep_result.points) if p.error]
@@ -164,7 +182,7 @@ def _run_stability(out, aircraft_file, speed, aero, h, sweeps, doublet_deg, doub
     elif len(sweeps) == 2:
         (p1, a1, b1, n1), (p2, a2, b2, n2) = sweeps
         sweep_result = sw.stability_map(aircraft, (p1, p2), (np.linspace(a1, b1, n1), np.linspace(a2, b2, n2)),
-                                        base, progress=progress)
+                                        base, progress=progress, executor=executor)
         sweep_summary = sweep_result.summary()
     if progress and sweeps:
         print()
@@ -180,6 +198,8 @@ def _run_stability(out, aircraft_file, speed, aero, h, sweeps, doublet_deg, doub
         "longitudinal_lateral_coupling": split.coupling,
         "doublet": {"amplitude_deg": doublet_deg, "relative_error": errors},
         "sweep": sweep_summary,
+        "sweep_engine": None if not sweeps else (executor.describe() if executor is not None
+                                                 else "in-process, one warm-started pass"),
     }
     files = {}
     if out is not None:
@@ -312,7 +332,8 @@ def plot_map(result):
 
 def run(args) -> int:
     result = run_stability(out_dir=args.out, aircraft_file=args.aircraft, speed=args.speed, aero=args.aero,
-                           h=args.step_ms * 1e-3, sweeps=args.sweep, doublet_deg=args.doublet_deg, quiet=args.quiet)
+                           h=args.step_ms * 1e-3, sweeps=args.sweep, doublet_deg=args.doublet_deg, quiet=args.quiet,
+                           workers=args.workers, scheduler=args.scheduler)
     if args.quiet:
         return 0
     print(f"stability: wrote {len(result.files)} files to {getattr(args, 'out_target', args.out)}")

@@ -1,0 +1,98 @@
+"""Campaign throughput: a 3 s, 40-strip GK Monte Carlo (default aircraft, h = 1 ms, the shipped
+pitch-up, compiled rollout) on 1 and 2 local Dask workers, side by side; prints cases per
+minute, the speed-up and the engine overhead (scheduling + transfer + storing, against a
+case's run time on the worker).  Targets (issue 14): speed-up >= 1.6x on 2 workers, overhead
+< 5% of a case's run time.
+
+    python benchmarks/bench_campaign.py [--cases 12] [--repeats 2] [--dispersions start|all]
+
+``start``: start-attitude and speed dispersions (one kernel for every case); ``all``: the
+shipped default dispersions.  The first run compiles the rollout (about 45 s, cached).
+"""
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # runnable from a checkout
+import _checkout  # noqa: E402,F401  (gkflight.* -> this checkout)
+
+import numpy as np  # noqa: E402
+
+from gkflight.cases.campaigns import dispersions as dsp  # noqa: E402
+from gkflight.cases.campaigns import engine, flight  # noqa: E402
+from gkflight.cases.paths import PITCH_UP_SCHEDULE  # noqa: E402
+from gkflight.cases.studies.montecarlo import build_cases  # noqa: E402
+
+START = {"pitch_deg": {"distribution": "normal", "sigma": 1.0}, "roll_deg": {"distribution": "normal", "sigma": 1.0},
+         "speed_m_s": {"distribution": "normal", "sigma": 0.5}}
+
+
+def timed_fly_case(case):
+    """fly_case plus its run time on the worker (benchmark only: timing is not a case result)."""
+    start = time.perf_counter()
+    result = flight.fly_case(case)
+    result["compute_s"] = time.perf_counter() - start
+    return result
+
+
+def campaign(cases, executor):
+    folder = tempfile.mkdtemp(prefix="bench_campaign_")
+    try:
+        start = time.perf_counter()
+        run = engine.run_campaign(cases, timed_fly_case, engine.CaseStore(folder), executor)
+        wall = time.perf_counter() - start
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+    compute = np.array([r["compute_s"] for r in run.results])
+    return wall, compute
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--cases", type=int, default=12)
+    parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--dispersions", choices=("start", "all"), default="start")
+    args = parser.parse_args()
+    spec = (dsp.parse_dispersions({"dispersions": START}) if args.dispersions == "start"
+            else dsp.load_dispersions(dsp.DEFAULT_DISPERSIONS))
+    _, cases, aircraft, _ = build_cases(None, PITCH_UP_SCHEDULE, spec, args.cases * (2 * args.repeats + 1), "gk",
+                                        15.0, 3.0, 1e-3, seed=1, compile=True)
+    print(f"bench_campaign: {aircraft.n_strips} strips, GK, h = 1 ms, 3 s ({int(round(3.0 / 1e-3))} steps) per case, "
+          f"compiled, {args.cases} cases per run, dispersions: {args.dispersions}")
+    t = time.perf_counter()
+    flight.fly_case(cases[-1])   # compile (or load) the kernel into the cache
+    print(f"  kernel ready in the client in {time.perf_counter() - t:.1f} s (compiles once, then cached)")
+    batches = [cases[i * args.cases:(i + 1) * args.cases] for i in range(2 * args.repeats)]
+    executors = {1: engine.make_executor(1), 2: engine.make_executor(2)}
+    try:
+        for workers, executor in executors.items():      # warm-up: every worker builds/loads its kernel
+            campaign(cases[-1 - 2 * workers:-1], executor)
+        rates = {1: [], 2: []}
+        overheads = {1: [], 2: []}
+        case_times = []
+        for repeat in range(args.repeats):
+            for j, workers in enumerate((1, 2)):          # side by side: 1, 2, 1, 2, ...
+                wall, compute = campaign(batches[2 * repeat + j], executors[workers])
+                rates[workers].append(60 * len(compute) / wall)
+                # engine time per case: wall time not spent computing, per case, over a case's run time
+                overheads[workers].append((wall * workers - compute.sum()) / len(compute) / compute.mean())
+                case_times.append(compute.mean())
+                print(f"  {workers} worker(s): {len(compute)} cases in {wall:.2f} s = {rates[workers][-1]:.1f} cases/min; "
+                      f"a case runs {compute.mean():.3f} s on a worker; engine overhead "
+                      f"{100 * overheads[workers][-1]:.1f}% of a case")
+    finally:
+        for executor in executors.values():
+            executor.close()
+    r1, r2 = np.mean(rates[1]), np.mean(rates[2])
+    print(f"throughput: 1 worker {r1:.1f} cases/min, 2 workers {r2:.1f} cases/min; speed-up {r2 / r1:.2f}x "
+          f"(target >= 1.6x); engine overhead {100 * np.mean(overheads[1]):.1f}% (1 worker), "
+          f"{100 * np.mean(overheads[2]):.1f}% (2 workers) of a case's {np.mean(case_times):.3f} s (target < 5%)")
+
+
+if __name__ == "__main__":
+    main()
