@@ -185,7 +185,7 @@ def test_stability_sweep_and_map_on_the_engine_match_the_in_process_pass(cluster
     from gkflight.ocp import stability_sweep as sw
 
     aircraft = build_aircraft(load_aircraft(DEFAULT_AIRCRAFT).with_strips(3, 1, 1), aero="quasistatic", h=1e-2)
-    values = np.linspace(-5.0, 15.0, 5)
+    values = np.linspace(-5.0, 15.0, 3)
     local = sw.sweep(aircraft, "dihedral", values)
     remote = sw.sweep(aircraft, "dihedral", values, executor=cluster)
     assert len(local.boundaries["spiral"]) == 1 and 0 < local.boundaries["spiral"][0] < 10

@@ -216,7 +216,7 @@ def run_montecarlo(out_dir, schedule_file, runs=100, dispersions_file=None, work
     """Run the study into ``out_dir`` (resumable, in place).  ``executor`` (an engine executor)
     overrides ``workers``/``scheduler``.  Returns a MonteCarloResult."""
     from gkflight.cases.campaigns.engine import CaseStore, content_hash, make_executor, run_campaign
-    from gkflight.cases.campaigns.flight import fly_case
+    from gkflight.cases.campaigns.flight import fly_case, parametric_available
 
     RUNS.check("runs", runs)
     SPEED.check("speed", speed)
@@ -255,6 +255,8 @@ def run_montecarlo(out_dir, schedule_file, runs=100, dispersions_file=None, work
             "open_loop": "the schedule is flown as designed, no tracker (a closed-loop tracker is future work)",
             "aero": aero, "h_s": h, "duration_s": nominal_case.duration_s, "strips": aircraft.n_strips,
             "speed_m_s": speed, "seed": seed, "runs": len(cases), "compiled": nominal_case.compile,
+            "kernel": ("parametric step: one kernel for every case, dispersions as parameter and wind inputs"
+                       if parametric_available(aircraft) else "baked step: one aircraft per dispersed configuration"),
             "criterion": asdict(nominal_case.criterion), "pitch_definition":
                 "angle of the body x axis above the horizon in the north-down plane (passes 90 deg)",
             "success_count": successes, "success_rate": successes / len(cases),
