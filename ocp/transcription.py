@@ -65,7 +65,9 @@ class StepModel:
 
     ``residual(x, x_next, c_prev, c, c_next) -> r`` (n_x rows), ``step(x, c_prev, c, c_next) ->
     x_next`` (first output).  At least one is needed; ``state_names`` label the residual rows
-    (failure messages name the most violated one).
+    (failure messages name the most violated one).  ``n_params`` > 0: both take a trailing
+    model-parameter input theta (n_params), e.g. a homotopy parameter; the transcription passes
+    it as the NLP parameter p (a value per solve, not a variable), so one build serves every value.
     """
 
     n_x: int
@@ -74,6 +76,7 @@ class StepModel:
     residual: ca.Function | None = None
     step: ca.Function | None = None
     state_names: tuple = ()
+    n_params: int = 0
 
     def __post_init__(self):
         if self.residual is None and self.step is None:
@@ -84,25 +87,34 @@ class StepModel:
             object.__setattr__(self, "state_names", tuple(f"x{i}" for i in range(self.n_x)))
         if len(self.state_names) != self.n_x:
             raise ValueError(f"{len(self.state_names)} state names for {self.n_x} states")
+        if self.n_params < 0:
+            raise ValueError(f"n_params must be >= 0, got {self.n_params}")
+        for function, n_in, what in ((self.residual, 5, "residual"), (self.step, 4, "step")):
+            if function is not None and function.n_in() != n_in + (self.n_params > 0):
+                raise ValueError(f"{what} Function has {function.n_in()} inputs; expected {n_in}"
+                                 + (" + the model parameter" if self.n_params else ""))
+
+    def _params(self, kind):
+        return [kind.sym("theta", self.n_params)] if self.n_params else []
 
     def residual_function(self) -> ca.Function:
-        """R(x, x_next, c_prev, c, c_next); from the explicit step as x_next - F(...) if not given."""
+        """R(x, x_next, c_prev, c, c_next[, theta]); from the explicit step as x_next - F(...) if not given."""
         if self.residual is not None:
             return self.residual
         x, xn = ca.MX.sym("x", self.n_x), ca.MX.sym("x_next", self.n_x)
-        cs = [ca.MX.sym(n, self.n_c) for n in ("c_prev", "c", "c_next")]
+        cs = [ca.MX.sym(n, self.n_c) for n in ("c_prev", "c", "c_next")] + self._params(ca.MX)
         return ca.Function("step_defect", [x, xn, *cs], [xn - self.step(x, *cs)[0]])
 
     def step_function(self) -> ca.Function:
-        """F(x, c_prev, c, c_next) -> x_next; a Newton solve of the residual if no step is given."""
+        """F(x, c_prev, c, c_next[, theta]) -> x_next; a Newton solve of the residual if no step is given."""
         if self.step is not None:
             if self.step.n_out() == 1:
                 return self.step
             x = ca.MX.sym("x", self.n_x)
-            cs = [ca.MX.sym(n, self.n_c) for n in ("c_prev", "c", "c_next")]
+            cs = [ca.MX.sym(n, self.n_c) for n in ("c_prev", "c", "c_next")] + self._params(ca.MX)
             return ca.Function("step_state", [x, *cs], [self.step(x, *cs)[0]])
         xn, x = ca.MX.sym("x_next", self.n_x), ca.MX.sym("x", self.n_x)
-        cs = [ca.MX.sym(n, self.n_c) for n in ("c_prev", "c", "c_next")]
+        cs = [ca.MX.sym(n, self.n_c) for n in ("c_prev", "c", "c_next")] + self._params(ca.MX)
         rf = ca.rootfinder("step_newton", "newton", ca.Function(
             "r", [xn, ca.vertcat(x, *cs)], [self.residual(x, xn, *cs)]), {"abstol": 1e-14, "max_iter": 50})
         return ca.Function("step_from_residual", [x, *cs], [rf(x, ca.vertcat(x, *cs))])
@@ -192,7 +204,8 @@ def _expand_rows(csr: sps.csr_matrix, rows: np.ndarray):
 # stage groups: one kernel, many stages, affine local variables
 # ----------------------------------------------------------------------------------------
 class _StageGroup:
-    """``n_s`` evaluations of one Function r = F(z) at z_s = S_s y + z0_s (y the scaled NLP variables).
+    """``n_s`` evaluations of one Function r = F(z[, theta]) at z_s = S_s y + z0_s (y the scaled
+    NLP variables; theta the model parameter, the same for every stage, not differentiated).
 
     Builds the mapped residual, Jacobian and Lagrangian-Hessian kernels and the constant sparse
     matrices that scatter their non-zeros into the NLP's Jacobian rows and (upper) Hessian.
@@ -204,22 +217,24 @@ class _StageGroup:
         self.name, self.n_s, self.n_y = name, int(n_stages), int(n_y)
         self.n_z = int(function.size1_in(0))
         self.n_r = int(function.size1_out(0))
+        self.n_q = int(function.size1_in(1)) if function.n_in() > 1 else 0
         self.selection, self.offset = selection.tocsr(), np.asarray(offset, float)
         self.row_names = [f"{name}[{label}].{row}" for label in stage_labels for row in row_names]
-        z, lam = ca.SX.sym("z", self.n_z), ca.SX.sym("lam", self.n_r)
+        kind = ca.SX
+        z, lam, q = kind.sym("z", self.n_z), kind.sym("lam", self.n_r), kind.sym("theta", self.n_q)
         try:
-            r = function(z)
-            is_sx = True
+            r = function(z, q) if self.n_q else function(z)
         except Exception:  # MX-only Functions (e.g. through a rootfinder): MX kernels
-            is_sx = False
-        if not is_sx:
-            z, lam = ca.MX.sym("z", self.n_z), ca.MX.sym("lam", self.n_r)
-            r = function(z)
+            kind = ca.MX
+            z, lam, q = kind.sym("z", self.n_z), kind.sym("lam", self.n_r), kind.sym("theta", self.n_q)
+            r = function(z, q) if self.n_q else function(z)
         jac = ca.jacobian(r, z)
         hess = ca.hessian(ca.dot(lam, r), z)[0]
-        self.kernels = (ca.Function(f"{name}_r", [z], [r]), ca.Function(f"{name}_jac", [z], [jac]),
-                        ca.Function(f"{name}_hess", [z, lam], [hess]))
-        self.residual_kernel, self.jacobian_kernel, self.hessian_kernel = (k.map(self.n_s) for k in self.kernels)
+        self.kernels = (ca.Function(f"{name}_r", [z, q], [r]), ca.Function(f"{name}_jac", [z, q], [jac]),
+                        ca.Function(f"{name}_hess", [z, lam, q], [hess]))
+        # theta is the same for every stage: not mapped (reduce_in)
+        self.residual_kernel, self.jacobian_kernel, self.hessian_kernel = (
+            k.map(f"{k.name()}_map", "serial", self.n_s, [k.n_in() - 1], []) for k in self.kernels)
         self.compile_time_s = 0.0
         if compile_kernels:
             from gkflight.dynamics.variational import compile_function
@@ -272,20 +287,23 @@ class _StageGroup:
     def local(self, y):
         return ca.reshape(ca.mtimes(_csc_dm(self.selection), y) + ca.DM(self.offset), self.n_z, self.n_s)
 
-    def residual(self, y):
-        return ca.vec(self.residual_kernel(self.local(y))) * ca.DM(self.row_scale)
+    def _theta(self, theta):
+        return theta[:self.n_q] if self.n_q else ca.DM(0, 1)
 
-    def jacobian_nonzeros(self, y):
-        return ca.vec(self.jacobian_kernel(self.local(y)).nz[:])
+    def residual(self, y, theta):
+        return ca.vec(self.residual_kernel(self.local(y), self._theta(theta))) * ca.DM(self.row_scale)
 
-    def hessian_nonzeros(self, y, lam):
+    def jacobian_nonzeros(self, y, theta):
+        return ca.vec(self.jacobian_kernel(self.local(y), self._theta(theta)).nz[:])
+
+    def hessian_nonzeros(self, y, lam, theta):
         lam_local = ca.reshape(lam * ca.DM(self.row_scale), self.n_r, self.n_s)
-        return ca.vec(self.hessian_kernel(self.local(y), lam_local).nz[:])
+        return ca.vec(self.hessian_kernel(self.local(y), lam_local, self._theta(theta)).nz[:])
 
-    def jacobian_row_norms(self, y_value: np.ndarray) -> np.ndarray:
+    def jacobian_row_norms(self, y_value: np.ndarray, theta_value=()) -> np.ndarray:
         """Row norms of the group's (unscaled-row) Jacobian with respect to y at ``y_value``."""
         z = (self.selection @ y_value + self.offset).reshape(self.n_s, self.n_z).T
-        nz = np.array(self.jacobian_kernel(ca.DM(z)).nonzeros())
+        nz = np.array(self.jacobian_kernel(ca.DM(z), ca.DM(np.asarray(theta_value, float)[:self.n_q])).nonzeros())
         values = nz[self._jac_source] * self._jac_coeff
         sums = np.zeros(self.n_s * self.n_r)
         np.add.at(sums, self._jac_rows, values**2)
@@ -339,7 +357,8 @@ class ShootingSolution:
     steps between them by the explicit step), ``controls`` (K+3, n_c) at nodes -1..K+1,
     ``channel_values`` / ``channel_rates`` {name: (N+1,)} at the interval nodes,
     ``max_defect`` the largest unscaled dynamics residual.  ``y, lam_x, lam_g`` (scaled)
-    warm-start another solve of the same transcription.
+    warm-start another solve of the same transcription; ``model_parameter`` the theta it was
+    solved at (empty without one).
     """
 
     nlp: NLPResult
@@ -356,6 +375,7 @@ class ShootingSolution:
     lam_x: np.ndarray = field(repr=False)
     lam_g: np.ndarray = field(repr=False)
     timing: dict = field(default_factory=dict)
+    model_parameter: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
 
     @property
     def success(self) -> bool:
@@ -385,6 +405,7 @@ class MultipleShooting:
     and ``extra_constraints``: list of (name, callable(view) -> MX, lower, upper) (CasADi AD; keep
     them small).  ``state_lower/upper/nominal`` (n_x) hold at every state variable.
     ``fix_initial_controls``: channel values (and rates) at node 0 fixed to ``base_control``.
+    ``model_parameter``: the default theta of a model with ``n_params`` (``solve`` takes another).
     """
 
     def __init__(self, model: StepModel, channels: Sequence[ControlChannel], base_control,
@@ -393,7 +414,7 @@ class MultipleShooting:
                  constraints: Sequence[NodeConstraint] = (), extra_constraints: Sequence = (),
                  state_lower=None, state_upper=None, state_nominal=None,
                  fix_initial_controls: bool = False, compile_kernels: bool = False,
-                 name: str = "shooting"):
+                 model_parameter=None, name: str = "shooting"):
         if form not in FORMS:
             raise ValueError(f"form must be one of {FORMS}, got {form!r}")
         build_start = time.perf_counter()
@@ -408,6 +429,10 @@ class MultipleShooting:
         self.K = self.N * self.M
         self.h = float(model.h)
         n_x, n_c = model.n_x, model.n_c
+        self.n_theta = int(model.n_params)
+        self.model_parameter = self._theta_value(np.zeros(self.n_theta) if model_parameter is None
+                                                 else model_parameter)
+        self._theta = ca.MX.sym("theta", self.n_theta)
         self.base_control = np.asarray(base_control, float).ravel()
         if self.base_control.size != n_c:
             raise ValueError(f"base_control has {self.base_control.size} entries, the control {n_c}")
@@ -607,19 +632,22 @@ class MultipleShooting:
         rows = rows @ sps.diags(self.nominal[n_states:])
         return sps.hstack([sps.csr_matrix((self.n_v, n_states)), rows]).tocsr()
 
-    def _reduced_to_full(self, function_of_c, n_controls_in: int, n_states_in: int, name: str):
-        """Wrap F(x..., c...) into F(z) with z = [x..., v...], c = base + P v (SX when possible)."""
+    def _reduced_to_full(self, function_of_c, n_controls_in: int, n_states_in: int, name: str, n_params: int = 0):
+        """Wrap F(x..., c...[, theta]) into F(z[, theta]) with z = [x..., v...], c = base + P v
+        (SX when possible)."""
         n_x = self.model.n_x
         n_z = n_states_in * n_x + n_controls_in * self.n_v
-        try:
-            z = ca.SX.sym("z", n_z)
-            args = self._split(z, n_states_in, n_controls_in)
-            r = function_of_c(*args)
-        except Exception:
-            z = ca.MX.sym("z", n_z)
-            args = self._split(z, n_states_in, n_controls_in)
-            r = function_of_c(*args)
-        return ca.Function(name, [z], [r])
+        for kind in (ca.SX, ca.MX):
+            z = kind.sym("z", n_z)
+            theta = [kind.sym("theta", n_params)] if n_params else []
+            args = self._split(z, n_states_in, n_controls_in) + theta
+            try:
+                r = function_of_c(*args)
+                break
+            except Exception:
+                if kind is ca.MX:
+                    raise
+        return ca.Function(name, [z, *theta], [r])
 
     def _split(self, z, n_states_in, n_controls_in):
         n_x = self.model.n_x
@@ -637,7 +665,7 @@ class MultipleShooting:
                 residual = residual.expand()
             except Exception:
                 pass
-            fn = self._reduced_to_full(lambda x, xn, cp, c, cn: residual(x, xn, cp, c, cn), 3, 2, "step_residual")
+            fn = self._reduced_to_full(lambda *args: residual(*args), 3, 2, "step_residual", self.n_theta)
             blocks, labels = [], []
             for k in range(self.K):
                 blocks.append(sps.vstack([self._state_rows(k), self._state_rows(k + 1), self._control_rows(k - 1),
@@ -649,11 +677,12 @@ class MultipleShooting:
             M = self.M
 
             def defect(x, xn, *cs):
+                theta = list(cs[M + 3:])
                 state = x
                 for m in range(M):   # building only: M chained steps of one interval
-                    state = step(state, cs[m], cs[m + 1], cs[m + 2])
+                    state = step(state, cs[m], cs[m + 1], cs[m + 2], *theta)
                 return xn - state
-            fn = self._reduced_to_full(defect, M + 3, 2, "interval_defect")
+            fn = self._reduced_to_full(defect, M + 3, 2, "interval_defect", self.n_theta)
             blocks, labels = [], []
             for i in range(self.N):
                 k0 = i * M
@@ -738,29 +767,37 @@ class MultipleShooting:
             rates[channel.name] = np.asarray(parameters)[sl.start + self.N + 1:sl.stop].copy() if channel.hermite else None
         return values, rates
 
-    def rollout(self, x0, parameters) -> np.ndarray:
+    def _theta_value(self, value) -> np.ndarray:
+        theta = np.asarray(self.model_parameter if value is None else value, float).ravel()
+        if theta.size != self.n_theta or not np.all(np.isfinite(theta)):
+            raise ValueError(f"{self.name}: model parameter needs {self.n_theta} finite values, got {theta}")
+        return theta
+
+    def rollout(self, x0, parameters, model_parameter=None) -> np.ndarray:
         """States (K+1, n_x) of the explicit step under the parametrised controls (one mapaccum)."""
         C = self.node_controls(parameters).T
         F = self.model.step_function().mapaccum("shooting_rollout", self.K)
-        X = np.array(F(np.asarray(x0, float), C[:, :self.K], C[:, 1:self.K + 1], C[:, 2:self.K + 2]))
+        theta = [np.tile(self._theta_value(model_parameter)[:, None], (1, self.K))] if self.n_theta else []
+        X = np.array(F(np.asarray(x0, float), C[:, :self.K], C[:, 1:self.K + 1], C[:, 2:self.K + 2], *theta))
         return np.vstack([np.asarray(x0, float)[None, :], X.T])
 
-    def initial_guess(self, x0, parameters) -> np.ndarray:
+    def initial_guess(self, x0, parameters, model_parameter=None) -> np.ndarray:
         """w from a rollout of the explicit step from x0 under ``parameters``."""
-        return self.pack(self.rollout(x0, parameters), parameters)
+        return self.pack(self.rollout(x0, parameters, model_parameter), parameters)
 
     # -- NLP ------------------------------------------------------------------------------------
-    def _scale_constraints(self, y0: np.ndarray):
+    def _scale_constraints(self, y0: np.ndarray, theta=None):
+        theta = self._theta_value(theta)
         for group in self.groups:
-            norms = group.jacobian_row_norms(y0)
+            norms = group.jacobian_row_norms(y0, theta)
             group.row_scale = 1.0 / np.maximum(norms, 1e-8)
         self._scaled_for = y0.copy()
 
     def nlp_problem(self):
         """(problem dict, derivative Functions, lbg, ubg, names) of the scaled NLP."""
         y = self._y
-        p = ca.MX.sym("p", 0)
-        g_parts = [group.residual(y) for group in self.groups]
+        p = self._theta
+        g_parts = [group.residual(y, p) for group in self.groups]
         n_rows = [group.n_s * group.n_r for group in self.groups]
         offsets = np.concatenate([[0], np.cumsum(n_rows)])
         n_kernel_rows = int(offsets[-1])
@@ -773,7 +810,7 @@ class MultipleShooting:
             r, c, s, a = group.jacobian_scatter(int(row_offset), n_g)
             rows.append(r); cols.append(c); srcs.append(s + src_offset); coeffs.append(a)
             src_offset += group.n_jac_source
-            nz_parts.append(group.jacobian_nonzeros(y))
+            nz_parts.append(group.jacobian_nonzeros(y, p))
         jac_kernel = self._scatter_matrix(np.concatenate(rows), np.concatenate(cols), np.concatenate(srcs),
                                           np.concatenate(coeffs), src_offset, (n_g, self.n_w),
                                           ca.vertcat(*nz_parts))
@@ -786,7 +823,8 @@ class MultipleShooting:
             a, b, s, coeff = group.hessian_scatter()
             a_.append(a); b_.append(b); s_.append(s + src_offset); c_.append(coeff)
             src_offset += group.n_hess_source
-            nz_parts.append(group.hessian_nonzeros(y, lam_g[int(row_offset):int(row_offset) + group.n_s * group.n_r]))
+            nz_parts.append(group.hessian_nonzeros(y, lam_g[int(row_offset):int(row_offset) + group.n_s * group.n_r],
+                                                   p))
         hess_kernel = self._scatter_matrix(np.concatenate(a_), np.concatenate(b_), np.concatenate(s_),
                                            np.concatenate(c_), src_offset, (self.n_w, self.n_w),
                                            ca.vertcat(*nz_parts))
@@ -805,7 +843,7 @@ class MultipleShooting:
         ubg = np.concatenate([hi for _, hi in self._group_bounds] + [self.extra_ubg])
         scale = np.concatenate([group.row_scale for group in self.groups] + [np.ones(len(self.extra_names))])
         names = [n for group in self.groups for n in group.row_names] + self.extra_names
-        return {"x": y, "f": f, "g": g}, functions, lbg * scale, ubg * scale, names
+        return {"x": y, "f": f, "g": g, "p": p}, functions, lbg * scale, ubg * scale, names
 
     @staticmethod
     def _scatter_matrix(rows, cols, sources, coeffs, n_sources, shape, nonzeros):
@@ -828,9 +866,13 @@ class MultipleShooting:
         return self._solvers[key]
 
     def solve(self, guess, *, lam_x=None, lam_g=None, options: dict | None = None, solver: str = "ipopt",
-              scale_constraints: bool = True) -> ShootingSolution:
+              scale_constraints: bool = True, model_parameter=None) -> ShootingSolution:
         """Solve from ``guess`` (w, unscaled; or a ShootingSolution of this transcription to warm
-        start primal and dual: pass IPOPT ``warm_start_init_point='yes'`` in ``options``)."""
+        start primal and dual: pass IPOPT ``warm_start_init_point='yes'`` in ``options``) at the
+        model parameter ``model_parameter`` (default: the one given at construction).  The
+        constraint rows are scaled once, at the first solve's guess and parameter, so that the
+        multipliers of one solve warm-start the next."""
+        theta = self._theta_value(model_parameter)
         if isinstance(guess, ShootingSolution):
             y0, lam_x, lam_g = guess.y, guess.lam_x if lam_x is None else lam_x, guess.lam_g if lam_g is None else lam_g
         else:
@@ -839,15 +881,16 @@ class MultipleShooting:
                 raise ValueError(f"guess has {w0.size} values, the NLP {self.n_w}")
             y0 = w0 / self.nominal
         if scale_constraints and self._scaled_for is None:
-            self._scale_constraints(y0)
+            self._scale_constraints(y0, theta)
         start = time.perf_counter()
         nlp_solver = self.solver(solver, options)
         setup_s = time.perf_counter() - start
         lbg, ubg = self._bounds_scaled()
         lby, uby = self.lbw / self.nominal, self.ubw / self.nominal
         cpu_start = time.process_time()
-        result = nlp_solver.solve(np.clip(y0, lby, uby), lby, uby, lbg, ubg, lam_x0=lam_x, lam_g0=lam_g)
-        return self._solution(result, setup_s, time.process_time() - cpu_start)
+        result = nlp_solver.solve(np.clip(y0, lby, uby), lby, uby, lbg, ubg, p=theta if self.n_theta else None,
+                                  lam_x0=lam_x, lam_g0=lam_g)
+        return self._solution(result, setup_s, time.process_time() - cpu_start, theta)
 
     def _bounds_scaled(self):
         lbg = np.concatenate([lo for lo, _ in self._group_bounds] + [self.extra_lbg])
@@ -855,7 +898,7 @@ class MultipleShooting:
         scale = np.concatenate([group.row_scale for group in self.groups] + [np.ones(len(self.extra_names))])
         return lbg * scale, ubg * scale
 
-    def _solution(self, result: NLPResult, setup_s: float, cpu_s: float) -> ShootingSolution:
+    def _solution(self, result: NLPResult, setup_s: float, cpu_s: float, theta: np.ndarray) -> ShootingSolution:
         w = result.x * self.nominal
         n_states = len(self.state_steps) * self.model.n_x
         u = w[n_states:]
@@ -866,7 +909,7 @@ class MultipleShooting:
         if self.form == "residual":
             states = node_states
         else:
-            states = self._fill_intervals(node_states, u)
+            states = self._fill_intervals(node_states, u, theta)
         values, rates = self.channels_of(u)
         return ShootingSolution(nlp=result, form=self.form, times=self.h * np.arange(self.K + 1), states=states,
                                 controls=self.node_controls(u), channel_values=values, channel_rates=rates,
@@ -874,9 +917,9 @@ class MultipleShooting:
                                 lam_g=result.lam_g, timing={"build_s": self.build_time_s,
                                                             "compile_s": self.compile_time_s,
                                                             "solver_setup_s": setup_s, "solve_s": result.time_s,
-                                                            "solve_cpu_s": cpu_s})
+                                                            "solve_cpu_s": cpu_s}, model_parameter=theta)
 
-    def _fill_intervals(self, node_states, u):
+    def _fill_intervals(self, node_states, u, theta):
         """Nested form: the steps inside each interval from its node state (one mapped rollout)."""
         C = self.node_controls(u).T
         F = self.model.step_function().mapaccum("interval_rollout", self.M).map(self.N)
@@ -885,5 +928,6 @@ class MultipleShooting:
         cp = np.hstack([C[:, s + idx] for s in starts])
         c = np.hstack([C[:, s + idx + 1] for s in starts])
         cn = np.hstack([C[:, s + idx + 2] for s in starts])
-        X = np.array(F(node_states[:-1].T, cp, c, cn))   # n_x x (N M)
+        extra = [np.tile(theta[:, None], (1, self.N * self.M))] if self.n_theta else []
+        X = np.array(F(node_states[:-1].T, cp, c, cn, *extra))   # n_x x (N M)
         return np.vstack([node_states[:1], X.T])

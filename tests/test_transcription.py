@@ -224,3 +224,48 @@ def test_hermite_bounds_hold_at_every_time_not_only_at_the_steps():
     fine = ms.controls_at(sol.parameters, np.linspace(0, SWING_T, 4001))[:, 0]
     assert np.abs(sol.controls[:, 0]).max() > 1.19                 # the bound is active (1.35 free)
     assert np.all(np.abs(fine) <= 1.2 + 1e-6)                     # IPOPT relaxes bounds by ~1e-8
+
+
+def gain_model(h, gain=None):
+    """The double integrator x'' = g u with the gain g a model parameter (gain None) or baked in."""
+    x, xn = ca.SX.sym("x", 2), ca.SX.sym("x_next", 2)
+    cs = [ca.SX.sym(n) for n in ("c_prev", "c", "c_next")]
+    theta = ca.SX.sym("theta")
+    g = theta if gain is None else gain
+    residual = ca.vertcat(xn[0] - x[0] - h / 2 * (x[1] + xn[1]), xn[1] - x[1] - h * g * 0.5 * (cs[1] + cs[2]))
+    inputs = [x, xn, *cs] + ([theta] if gain is None else [])
+    return StepModel(2, 1, h, residual=ca.Function("R", inputs, [residual]), n_params=int(gain is None))
+
+
+@pytest.mark.parametrize("form", ["residual", "nested"])
+def test_model_parameter_is_an_nlp_parameter_of_one_build(form):
+    """A model parameter (here a control gain g) enters every per-step kernel as the NLP
+    parameter: one build solved at g = 1 and then at g = 2 (from the first solution, the same
+    IPOPT instance) gives the separately built problems with g baked in, and the analytic
+    optimum u = (6 - 12 t) / g, J = 12 / g^2."""
+    N, M, h = 5, 4, 1.0 / 20
+    K = N * M
+
+    def problem(model, **kw):
+        channel = ControlChannel("u", (0,), nominal=5.0, kind="hermite")
+        return MultipleShooting(model, [channel], [0.0], N, M, form=form, x_initial=[0.0, 0.0],
+                                objective=energy_objective(h, K, 1.0),
+                                extra_constraints=[("final", lambda v: v.state(K) - ca.DM([1.0, 0.0]), 0.0, 0.0)], **kw)
+    shared = problem(gain_model(h), model_parameter=[1.0])
+    guess = shared.initial_guess([0.0, 0.0], shared.parameters_from_channels({"u": 1.0}))
+    first = shared.solve(guess, options=ipopt_options(tol=1e-10))
+    second = shared.solve(first, model_parameter=[2.0], options=ipopt_options(tol=1e-10))
+    assert first.success and second.success and len(shared._solvers) == 1     # one IPOPT instance
+    np.testing.assert_array_equal(second.model_parameter, [2.0])
+    for gain, solved in ((1.0, first), (2.0, second)):
+        baked = problem(gain_model(h, gain))
+        reference = baked.solve(guess, options=ipopt_options(tol=1e-10))
+        np.testing.assert_allclose(solved.states, reference.states, rtol=0, atol=1e-8)
+        np.testing.assert_allclose(solved.controls, reference.controls, rtol=0, atol=1e-7)
+        assert abs(solved.objective - 12 / gain ** 2) < 0.06 / gain ** 2     # O(h^2): 0.030 at h = 0.05
+    # the rollout takes the parameter too: at g = 2 the same controls reach twice as far
+    roll1 = shared.rollout([0.0, 0.0], first.parameters, [1.0])
+    roll2 = shared.rollout([0.0, 0.0], first.parameters, [2.0])
+    np.testing.assert_allclose(roll2, 2 * roll1, rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match="model parameter"):
+        shared.solve(guess, model_parameter=[1.0, 2.0])
