@@ -385,6 +385,35 @@ def p_update(p, alpha, alpha_rate, airspeed, semichord, step, params: AerofoilPa
     return target + (p - target) * op.exp(-step / tau1)
 
 
+def node_inputs(alpha_before, alpha_after, airspeed_before, airspeed_after, step):
+    """Lag inputs at the node between two samples a step apart (the midpoint rule's inputs):
+
+        alpha = alpha_a + wrap(alpha_b - alpha_a) / 2,   alpha_dot = wrap(alpha_b - alpha_a) / h,
+        U = (U_a + U_b) / 2,
+
+    each second-order accurate at the node for smooth histories (the wrap keeps a pass through
+    +-180 deg a small step; p0 wraps alpha itself).
+    """
+    increment = wrap_angle(_as_input(alpha_after) - _as_input(alpha_before))
+    return (_as_input(alpha_before) + 0.5 * increment, increment / step,
+            0.5 * (_as_input(airspeed_before) + _as_input(airspeed_after)))
+
+
+def lag_step(p, alpha_before, alpha_after, airspeed_before, airspeed_after, semichord, step,
+             params: AerofoilParameters):
+    """The discrete GK lag, written once: p across one step of length h whose inputs are sampled
+    at its two ends, i.e. the exponential midpoint rule
+
+        p_next = p_update(p, alpha_mid, alpha_dot_mid, U_mid, h)   (inputs from :func:`node_inputs`).
+
+    The aircraft applies it on the dual grid (p_{k-1/2} -> p_{k+1/2} from the half-step alpha,
+    U of the intervals either side of t_k), second order in h (docs/model.md, "Discretisation
+    of the lag").
+    """
+    alpha, alpha_rate, airspeed = node_inputs(alpha_before, alpha_after, airspeed_before, airspeed_after, step)
+    return p_update(p, alpha, alpha_rate, airspeed, semichord, step, params)
+
+
 def check_finite_angles(alpha, name: str = "alpha") -> np.ndarray:
     """Raise ValueError naming ``name`` if any angle is not finite."""
     alpha = np.asarray(alpha, dtype=float)

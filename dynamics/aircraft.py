@@ -8,7 +8,8 @@ State x_k (``StateLayout``, size 13 + n_p)::
       q_k (3:7)  attitude quaternion, scalar first, body -> inertial
       v   (7:10) inertial velocity of O over [t_{k-1}, t_k]   (v_{k-1/2})
       w  (10:13) body angular velocity over [t_{k-1}, t_k]    (omega_{k-1/2})
-      p  (13:13+n_p) Goman-Khrabrov separation state of every strip at t_k ]
+      p  (13:13+n_p) Goman-Khrabrov separation state of every strip over [t_{k-1}, t_k]
+                     (p_{k-1/2}, staggered like v) ]
 
 n_p = number of strips for ``aero="gk"``, 0 for "quasistatic" and "none".  Strip
 order: left wing (root -> tip), right wing (root -> tip), horizontal tail (port ->
@@ -42,14 +43,17 @@ and ``StepInputLayout``; ``build_aircraft`` composes small builders (``_force_ca
 
 Aerodynamics of the interval [t_a, t_b] are evaluated at its midpoint: attitude
 q_mid = (q_a + q_b)/|q_a + q_b|, joint angles and rates the mean of the node values,
-velocities the interval's v, omega.  GK update (exact exponential, frozen inputs)::
+velocities the interval's v, omega.  GK update (``aerofoil.lag_step``: the exponential
+midpoint rule on the dual grid, inputs at the node t_k)::
 
-    alpha_dot_k = wrap(alpha_{k+1/2} - alpha_{k-1/2}) / h
-    p_{k+1} = p0* + (p_k - p0*) exp(-h / tau1),  p0* = p0(alpha_{k+1/2} - tau2 alpha_dot_k)
+    alpha_k = alpha_{k-1/2} + wrap(alpha_{k+1/2} - alpha_{k-1/2}) / 2
+    alpha_dot_k = wrap(alpha_{k+1/2} - alpha_{k-1/2}) / h,   U_k = (U_{k-1/2} + U_{k+1/2}) / 2
+    p_{k+1/2} = p0* + (p_{k-1/2} - p0*) exp(-h / tau1),  p0* = p0(alpha_k - tau2 alpha_dot_k)
 
-with tau from U_{k+1/2}; alpha_{k-1/2} is recomputed from x_k.  The loads of the
-interval [t_k, t_{k+1}] use p_{k+1} (so the previous interval, seen from x_{k+1},
-uses exactly the same p and the discrete forces are consistent between steps).
+with tau1, tau2 from U_k; alpha_{k-1/2}, U_{k-1/2} are recomputed from x_k.  The state's p is
+p_{k-1/2}, the separation of the interval [t_{k-1}, t_k]; the loads of [t_k, t_{k+1}] use
+p_{k+1/2} (so the previous interval, seen from x_{k+1}, uses exactly the same p and the
+discrete forces are consistent between steps).  Second order in h (docs/aircraft.md).
 """
 from __future__ import annotations
 
@@ -64,7 +68,7 @@ import numpy as np
 
 from . import quaternion as quat
 from . import variational as vi
-from .aerofoil import p_update, wrap_angle
+from .aerofoil import lag_step, node_inputs
 from .airframe import JOINT_NAMES, AircraftConfig, load_aircraft
 from .multibody import Multibody, RigidComponent, Wing
 from .strip import (fuselage_drag, horizontal_tail_strips, quasistatic_separation,
@@ -177,9 +181,11 @@ CONTROLS = ControlLayout()
 class StepInputLayout:
     """The aircraft's input u of the variational step (``variational.build_step``)::
 
-        u = [surfaces at t_{k-1}, t_k, t_{k+1} (3 each), p_k (n_p), alpha_{k-1/2} (n_p)]
+        u = [surfaces at t_{k-1}, t_k, t_{k+1} (3 each), p_{k-1/2} (n_p), alpha_{k-1/2} (n_p),
+             U_{k-1/2} (n_p)]
 
-    (surfaces = ``c[CONTROLS.surfaces]``; alpha of [t_{k-1}, t_k] feeds alpha-dot of the GK update).
+    (surfaces = ``c[CONTROLS.surfaces]``; alpha and U of [t_{k-1}, t_k] feed the node inputs of
+    the GK update, ``aerofoil.lag_step``).
     """
 
     n_p: int
@@ -206,14 +212,18 @@ class StepInputLayout:
         return slice(self.p.stop, self.p.stop + self.n_p)
 
     @property
-    def size(self) -> int:
-        return self.alpha_prev.stop
+    def airspeed_prev(self) -> slice:
+        return slice(self.alpha_prev.stop, self.alpha_prev.stop + self.n_p)
 
-    def pack(self, c_prev, c, c_next, p, alpha_prev):
-        """u from the node controls, p_k and alpha_{k-1/2} (CasADi)."""
+    @property
+    def size(self) -> int:
+        return self.airspeed_prev.stop
+
+    def pack(self, c_prev, c, c_next, p, alpha_prev, airspeed_prev):
+        """u from the node controls, p_{k-1/2}, alpha_{k-1/2} and U_{k-1/2} (CasADi)."""
         parts = [c_prev[CONTROLS.surfaces], c[CONTROLS.surfaces], c_next[CONTROLS.surfaces]]
         if self.n_p:
-            parts += [p, alpha_prev]
+            parts += [p, alpha_prev, airspeed_prev]
         return ca.vertcat(*parts)
 
 
@@ -378,12 +388,14 @@ class _AeroModel:
 
     def alpha_rates(self, flow, alpha_prev) -> list:
         """alpha_dot_k = wrap(alpha_{k+1/2} - alpha_{k-1/2}) / h of every strip in ``alpha_prev``."""
-        return [wrap_angle(flow.alpha[i] - alpha_prev[i]) / self.h for i in range(len(alpha_prev))]
+        return [node_inputs(alpha_prev[i], flow.alpha[i], 0.0, 0.0, self.h)[1] for i in range(len(alpha_prev))]
 
-    def p_next(self, flow, p_k, rates) -> list:
-        """GK update p_k -> p_{k+1} of every strip (exact exponential, inputs of [t_k, t_{k+1}])."""
-        return [p_update(p_k[i], flow.alpha[i], rates[i], flow.airspeed[i], float(self.semichords[i]), self.h,
-                         self.aerofoils[i]) for i in range(len(p_k))]
+    def p_next(self, flow, p_prev, alpha_prev, airspeed_prev) -> list:
+        """GK update p_{k-1/2} -> p_{k+1/2} of every strip: ``aerofoil.lag_step`` with the inputs
+        at the node t_k from the intervals [t_{k-1}, t_k] (alpha_prev, airspeed_prev) and
+        [t_k, t_{k+1}] (``flow``): the exponential midpoint rule on the dual grid."""
+        return [lag_step(p_prev[i], alpha_prev[i], flow.alpha[i], airspeed_prev[i], flow.airspeed[i],
+                         float(self.semichords[i]), self.h, self.aerofoils[i]) for i in range(len(p_prev))]
 
     def p0(self, flow) -> list:
         return [quasistatic_separation(flow.alpha[i], self.aerofoils[i]) for i in range(self.n_strips)]
@@ -394,22 +406,23 @@ class _AeroModel:
 # ----------------------------------------------------------------------------------------
 def _force_callback(model: _AeroModel, inputs: StepInputLayout):
     """Force callback of the variational step (``variational.ForceCallback``): the loads of an
-    interval; the current interval [t_k, t_{k+1}] is loaded with p_{k+1} from the GK update at
-    its (unknown) half-step velocities, the previous one with p_k."""
+    interval; the current interval [t_k, t_{k+1}] is loaded with p_{k+1/2} from the GK update at
+    its (unknown) half-step velocities, the previous one with the state's p_{k-1/2}."""
     gk = model.aero == "gk"
 
     def force(interval: vi.Interval):
         u = interval.u
         s_prev, s_k, s_next = u[inputs.surfaces_prev], u[inputs.surfaces], u[inputs.surfaces_next]
-        p_k, alpha_prev = u[inputs.p], u[inputs.alpha_prev]
+        p_prev = ca.vertsplit(u[inputs.p])
         flow = model.flow(interval.q_a, interval.q_b, interval.v, interval.omega,
                           interval.theta_a, interval.theta_b)
         if interval.current:
             surfaces = 0.5 * (s_k + s_next)
-            p_values = model.p_next(flow, ca.vertsplit(p_k), model.alpha_rates(flow, ca.vertsplit(alpha_prev))) if gk else None
+            p_values = model.p_next(flow, p_prev, ca.vertsplit(u[inputs.alpha_prev]),
+                                    ca.vertsplit(u[inputs.airspeed_prev])) if gk else None
         else:
             surfaces = 0.5 * (s_prev + s_k)
-            p_values = ca.vertsplit(p_k) if gk else None
+            p_values = p_prev if gk else None
         f_body, torque, _, _ = model.loads(flow, surfaces, p_values)
         return quat.rotate(flow.q_mid, f_body), torque
 
@@ -443,27 +456,31 @@ def _interval_functions(model: _AeroModel, multibody: Multibody, layout: StateLa
         "aircraft_interval", [x, c_prev, c_k],
         [alpha, ca.vertcat(*flow.airspeed), f_body, torque, aero_power, thrust_power, energy], names_in,
         ["alpha", "U", "force_body", "torque_body", "aero_power", "thrust_power", "energy"])
-    alpha_prev_fn = ca.Function("alpha_prev", [x, c_prev, c_k], [alpha], names_in, ["alpha"])
+    alpha_prev_fn = ca.Function("alpha_prev", [x, c_prev, c_k], [alpha, ca.vertcat(*flow.airspeed)], names_in,
+                                ["alpha", "U"])
     p0_fn = ca.Function("p0_of_interval", [x, c_prev, c_k], [ca.vertcat(*model.p0(flow))], names_in, ["p0"])
     return interval_fn, alpha_prev_fn, p0_fn
 
 
 def _gk_update_function(model: _AeroModel, layout: StateLayout) -> ca.Function:
-    """new_interval(x_k, x_next[base], c_k, c_next, alpha_prev) -> (p_next, alpha, U, alpha_rate):
-    the GK update and the strip flow of [t_k, t_{k+1}] seen from (x_k, x_{k+1})."""
+    """new_interval(x_k, x_next[base], c_k, c_next, alpha_prev, U_prev) -> (p_next, alpha, U, alpha_rate):
+    the GK update p_{k-1/2} -> p_{k+1/2} and the strip flow of [t_k, t_{k+1}] seen from (x_k, x_{k+1});
+    alpha_prev, U_prev: the flow of [t_{k-1}, t_k]."""
     x = ca.SX.sym("x", layout.size)
     base_next = ca.SX.sym("x_next", layout.base.stop)
     c_k = ca.SX.sym("c", CONTROLS.size)
     c_next = ca.SX.sym("c_next", CONTROLS.size)
     alpha_prev = ca.SX.sym("alpha_prev", model.n_strips)
+    airspeed_prev = ca.SX.sym("U_prev", model.n_strips)
     flow = model.flow(x[layout.q], base_next[layout.q], base_next[layout.v], base_next[layout.omega],
                       c_k[CONTROLS.theta], c_next[CONTROLS.theta])
     # the same alpha_dot feeds the GK update and the trajectory output
     rates = model.alpha_rates(flow, ca.vertsplit(alpha_prev))
-    p_next = ca.vertcat(*model.p_next(flow, ca.vertsplit(x[layout.p]), rates)) if layout.n_p else ca.SX.zeros(0)
-    return ca.Function("new_interval", [x, base_next, c_k, c_next, alpha_prev],
+    p_next = (ca.vertcat(*model.p_next(flow, ca.vertsplit(x[layout.p]), ca.vertsplit(alpha_prev),
+                                       ca.vertsplit(airspeed_prev))) if layout.n_p else ca.SX.zeros(0))
+    return ca.Function("new_interval", [x, base_next, c_k, c_next, alpha_prev, airspeed_prev],
                        [p_next, ca.vertcat(*flow.alpha), ca.vertcat(*flow.airspeed), ca.vertcat(*rates)],
-                       ["x", "x_next", "c", "c_next", "alpha_prev"], ["p_next", "alpha", "U", "alpha_rate"])
+                       ["x", "x_next", "c", "c_next", "alpha_prev", "U_prev"], ["p_next", "alpha", "U", "alpha_rate"])
 
 
 def _step_functions(layout: StateLayout, inputs: StepInputLayout, integrator_step: vi.Step,
@@ -472,11 +489,12 @@ def _step_functions(layout: StateLayout, inputs: StepInputLayout, integrator_ste
     composed with the GK update of p (see the module docstring)."""
     x = ca.MX.sym("x", layout.size)
     c_prev, c_k, c_next = (ca.MX.sym(n, CONTROLS.size) for n in ("c_prev", "c", "c_next"))
-    alpha_prev = alpha_prev_fn(x=x, c_prev=c_prev, c=c_k)["alpha"]
+    previous = alpha_prev_fn(x=x, c_prev=c_prev, c=c_k)
+    alpha_prev, airspeed_prev = previous["alpha"], previous["U"]
     thetas = ca.vertcat(c_prev[CONTROLS.theta], c_k[CONTROLS.theta], c_next[CONTROLS.theta])
-    u = inputs.pack(c_prev, c_k, c_next, x[layout.p], alpha_prev)
+    u = inputs.pack(c_prev, c_k, c_next, x[layout.p], alpha_prev, airspeed_prev)
     rigid = integrator_step.function(x=x[layout.base], thetas=thetas, u=u)
-    new = new_fn(x=x, x_next=rigid["x_next"], c=c_k, c_next=c_next, alpha_prev=alpha_prev)
+    new = new_fn(x=x, x_next=rigid["x_next"], c=c_k, c_next=c_next, alpha_prev=alpha_prev, U_prev=airspeed_prev)
     x_next = ca.vertcat(rigid["x_next"], new["p_next"])
     names_in = ["x", "c_prev", "c", "c_next"]
     step_fn = ca.Function("aircraft_step", [x, c_prev, c_k, c_next], [x_next, rigid["health"]],
@@ -496,16 +514,17 @@ def _defect_function(layout: StateLayout, inputs: StepInputLayout, residual: vi.
         defect[r]      = r_{k+1} - (r_k + h v_{k+1/2})                       kinematics
         defect[q]      = q_{k+1} - q_k (x) f(h omega_{k+1/2} / 2)             kinematics
         defect[v, w]   = D2 L_d(g_{k-1}, g_k) + F+_{k-1} + D1 L_d(g_k, g_{k+1}) + F-_k   (DEL)
-        defect[p]      = p_{k+1} - p_update(p_k, inputs of [t_k, t_{k+1}])   GK update
+        defect[p]      = p_{k+1/2} - lag_step(p_{k-1/2}, inputs at t_k)       GK update
 
     with v_{k+1/2}, omega_{k+1/2} read from x_next.  Units: m, 1, N s (momentum), 1.
     """
     x = ca.SX.sym("x", layout.size)
     x_next = ca.SX.sym("x_next", layout.size)
     c_prev, c_k, c_next = (ca.SX.sym(n, CONTROLS.size) for n in ("c_prev", "c", "c_next"))
-    alpha_prev = alpha_prev_fn(x=x, c_prev=c_prev, c=c_k)["alpha"]
+    previous = alpha_prev_fn(x=x, c_prev=c_prev, c=c_k)
+    alpha_prev, airspeed_prev = previous["alpha"], previous["U"]
     thetas = ca.vertcat(c_prev[CONTROLS.theta], c_k[CONTROLS.theta], c_next[CONTROLS.theta])
-    u = inputs.pack(c_prev, c_k, c_next, x[layout.p], alpha_prev)
+    u = inputs.pack(c_prev, c_k, c_next, x[layout.p], alpha_prev, airspeed_prev)
     base, base_next = x[layout.base], x_next[layout.base]
     half_step_velocities = ca.vertcat(base_next[layout.v], base_next[layout.omega])
     kinematic = base_next - residual.next_state(w=half_step_velocities, x=base)["x_next"]
@@ -513,7 +532,7 @@ def _defect_function(layout: StateLayout, inputs: StepInputLayout, residual: vi.
                                            z=ca.SX.zeros(residual.n_z))["res"]
     rows = [kinematic[layout.r], kinematic[layout.q], momentum_balance]
     if layout.n_p:
-        gk = new_fn(x=x, x_next=base_next, c=c_k, c_next=c_next, alpha_prev=alpha_prev)
+        gk = new_fn(x=x, x_next=base_next, c=c_k, c_next=c_next, alpha_prev=alpha_prev, U_prev=airspeed_prev)
         rows.append(x_next[layout.p] - gk["p_next"])
     return ca.Function("aircraft_defect", [x, x_next, c_prev, c_k, c_next], [ca.vertcat(*rows)],
                        ["x", "x_next", "c_prev", "c", "c_next"], ["defect"])
@@ -556,8 +575,9 @@ class Aircraft:
           thrust_power, energy) of the interval [t_{k-1}, t_k] described by x_k
           (energy = T + V at the interval midpoint, J)
       p0_of_interval(x, c_prev, c) -> p0: quasistatic p0(alpha) of every strip over that interval
-      new_interval(x, x_next[base], c, c_next, alpha_prev) -> (p_next, alpha, U, alpha_rate):
-          the GK update and the strip flow of [t_k, t_{k+1}] (alpha_prev: alpha of [t_{k-1}, t_k])
+      new_interval(x, x_next[base], c, c_next, alpha_prev, U_prev) -> (p_next, alpha, U, alpha_rate):
+          the GK update p_{k-1/2} -> p_{k+1/2} and the strip flow of [t_k, t_{k+1}] (alpha_prev,
+          U_prev: alpha and U of [t_{k-1}, t_k])
       kinematics(v_body, omega, theta) -> (alpha, U) of every strip for a body held
           at velocity v_body and rate omega with joint angles/rates theta (12)
       centre_of_mass_body(angles[6]) -> com: centre of mass (body frame)

@@ -152,9 +152,10 @@ def test_gk_and_quasistatic_coincide_slow_differ_fast(level_flight):
 
 
 def test_gk_states_follow_the_lag_update(level_flight):
-    """Every strip's p_{k+1} = p0* + (p_k - p0*) exp(-h/tau1) with p0* = p0(alpha - tau2 alpha_dot)
-    of the interval [t_k, t_{k+1}], recomputed in numpy from the recorded alpha, U and
-    alpha_dot; alpha_dot is the wrapped half-step difference of alpha over h."""
+    """Every strip's p_{k+1/2} = p0* + (p_{k-1/2} - p0*) exp(-h/tau1) with p0* = p0(alpha_k - tau2
+    alpha_dot_k) and tau from U_k, the inputs at the node t_k from the recorded half-step alpha, U
+    (alpha_k = alpha_{k-1/2} + wrap(alpha_{k+1/2} - alpha_{k-1/2})/2, U_k the mean), recomputed in
+    numpy; alpha_dot is the wrapped half-step difference of alpha over h (docs/aircraft.md)."""
     ac, x0, trim = level_flight("gk", 2e-3)
     elevator = math.degrees(trim[1])
     schedule = _schedule(time_s=[0, 0.05, 0.3, 0.6], throttle=[trim[0]] * 4,
@@ -164,11 +165,15 @@ def test_gk_states_follow_the_lag_update(level_flight):
     assert np.degrees(np.abs(tr.alpha)).max() > 25
     wrapped = np.angle(np.exp(1j * (tr.alpha[1:] - tr.alpha[:-1])))
     np.testing.assert_allclose(tr.alpha_rate[1:], wrapped / ac.h, rtol=1e-9, atol=1e-9)
+    alpha_node = tr.alpha[:-1] + 0.5 * wrapped
+    speed_node = 0.5 * (tr.U[:-1] + tr.U[1:])
     semichord = ac.semichords()
     for i, name in enumerate(ac.strip_names):
         params = ac.strip_aerofoils[i]
-        expected = p_update(tr.p[:-1, i], tr.alpha[:, i], tr.alpha_rate[:, i], tr.U[:, i], semichord[i], ac.h, params)
-        np.testing.assert_allclose(tr.p[1:, i], expected, atol=1e-12, err_msg=name)
+        # row k of tr.p is p_{k-1/2}; tr.alpha[k], tr.U[k] are of the interval [t_k, t_{k+1}]
+        expected = p_update(tr.p[1:-1, i], alpha_node[:, i], tr.alpha_rate[1:, i], speed_node[:, i], semichord[i],
+                            ac.h, params)
+        np.testing.assert_allclose(tr.p[2:, i], expected, atol=1e-12, err_msg=name)
     assert np.ptp(tr.p) > 0.5  # the states really moved
 
 
