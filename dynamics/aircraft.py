@@ -388,7 +388,11 @@ class _AeroModel:
 
     def alpha_rates(self, flow, alpha_prev) -> list:
         """alpha_dot_k = wrap(alpha_{k+1/2} - alpha_{k-1/2}) / h of every strip in ``alpha_prev``."""
-        return [node_inputs(alpha_prev[i], flow.alpha[i], 0.0, 0.0, self.h)[1] for i in range(len(alpha_prev))]
+        rates = []
+        for before, after in zip(alpha_prev, flow.alpha):
+            _, rate, _ = node_inputs(before, after, 0.0, 0.0, self.h)
+            rates.append(rate)
+        return rates
 
     def p_next(self, flow, p_prev, alpha_prev, airspeed_prev) -> list:
         """GK update p_{k-1/2} -> p_{k+1/2} of every strip: ``aerofoil.lag_step`` with the inputs
