@@ -7,12 +7,13 @@ else in gkflight needs it.
 Case (:class:`CfdRun`, written by :func:`write_case` from the dictionary templates of
 ``cases/cfd/templates``):
 
-* geometry: NACA 4-digit section with the closed trailing edge,
-  y_t = 5 t (0.2969 sqrt(x) - 0.1260 x - 0.3516 x^2 + 0.2843 x^3 - 0.1036 x^4);
+* geometry: a NACA 4-digit section (closed trailing edge) or a Selig/Lednicer coordinate
+  file (:mod:`gkflight.identification.section_geometry`);
 * mesh: a structured C-grid of six blockMesh blocks (upper/lower x front/rear/wake) with
   spline edges through the section, far field at ``farfield_chords`` chords; the first-cell
-  height h1 follows from a target wall y+ (cell centre) with the flat-plate skin friction
-  c_f = 0.026 Re_x^(-1/7) (Schlichting):  y+ = (h1 / 2) u_tau / nu,  u_tau = U sqrt(c_f / 2);
+  height h1 follows from a target mean wall y+ with the flat-plate skin friction
+  c_f = 0.026 Re_c^(-1/7) (Schlichting) calibrated on measured runs:
+  y+_mean = 0.63 (h1 / 2) u_tau / nu,  u_tau = U sqrt(c_f / 2) (:data:`YPLUS_MEAN_OVER_FLAT_PLATE`);
 * physics: incompressible k-omega SST, wall functions (nutkWallFunction, omegaWallFunction),
   free-stream far field; steady angles with simpleFoam, pitching with pimpleFoam and a
   solid-body rotation of the whole mesh about the quarter chord,
@@ -44,6 +45,8 @@ import numpy as np
 
 from gkflight.dynamics.pitching import PitchingMotion
 from gkflight.identification.data import TimeHistory, read_openfoam_force_coefficients, write_record_metadata
+from gkflight.identification.section_geometry import (CoordinateSection, Naca4, SectionFileError,  # noqa: F401
+                                                      distance_to_polyline, is_coordinate_file, section_geometry)
 
 INSTALL_HINT = "apt-get install -y openfoam   (Debian/Ubuntu package, OpenFOAM v1912)"
 KINEMATIC_VISCOSITY_AIR = 1.5e-5  # m^2/s
@@ -123,79 +126,6 @@ def openfoam_available() -> bool:
 
 
 # ----------------------------------------------------------------------------------------
-# geometry: NACA 4-digit sections
-# ----------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Naca4:
-    """NACA MPTT: max camber m = M/100 at p = P/10 chord, thickness t = TT/100 (closed trailing edge)."""
-
-    camber: float
-    camber_position: float
-    thickness: float
-
-    @classmethod
-    def parse(cls, section: str) -> "Naca4":
-        match = re.fullmatch(r"\s*naca\s*-?\s*(\d)(\d)(\d\d)\s*", str(section), re.IGNORECASE)
-        if not match:
-            raise ValueError(f"unknown section {section!r}: expected a NACA 4-digit name such as 'naca0012' "
-                             f"or 'naca2412'")
-        m, p, t = int(match.group(1)) / 100, int(match.group(2)) / 10, int(match.group(3)) / 100
-        if not 0.04 <= t <= 0.30:
-            raise ValueError(f"section {section!r}: thickness {t:.2f} chord outside 0.04..0.30")
-        if m > 0 and not 0.1 <= p <= 0.9:
-            raise ValueError(f"section {section!r}: a cambered section needs its camber position in 0.1..0.9 chord")
-        return cls(m, p, t)
-
-    @property
-    def name(self) -> str:
-        return f"naca{round(self.camber * 100)}{round(self.camber_position * 10)}{round(self.thickness * 100):02d}"
-
-    def half_thickness(self, x):
-        """y_t(x) of the closed-trailing-edge NACA 4-digit formula (x, y_t in chords)."""
-        x = np.asarray(x, dtype=float)
-        return 5 * self.thickness * (0.2969 * np.sqrt(x) - 0.1260 * x - 0.3516 * x ** 2 + 0.2843 * x ** 3
-                                     - 0.1036 * x ** 4)
-
-    def camber_line(self, x):
-        """(y_c, dy_c/dx) in chords."""
-        x = np.asarray(x, dtype=float)
-        m, p = self.camber, self.camber_position
-        if m == 0:
-            return np.zeros_like(x), np.zeros_like(x)
-        front = x < p
-        yc = np.where(front, m / p ** 2 * (2 * p * x - x ** 2), m / (1 - p) ** 2 * (1 - 2 * p + 2 * p * x - x ** 2))
-        slope = np.where(front, 2 * m / p ** 2 * (p - x), 2 * m / (1 - p) ** 2 * (p - x))
-        return yc, slope
-
-    def surface(self, x, upper: bool) -> np.ndarray:
-        """Points (N x 2, chords) of the upper or lower surface at camber-line stations x."""
-        x = np.asarray(x, dtype=float)
-        yt = self.half_thickness(x)
-        yc, slope = self.camber_line(x)
-        theta = np.arctan(slope)
-        sign = 1.0 if upper else -1.0
-        return np.column_stack([x - sign * yt * np.sin(theta), yc + sign * yt * np.cos(theta)])
-
-    def outline(self, n: int = 20001) -> np.ndarray:
-        """Closed dense outline (TE -> upper -> LE -> lower -> TE), cosine-spaced, in chords."""
-        x = 0.5 * (1 - np.cos(np.linspace(0, math.pi, n)))
-        return np.vstack([self.surface(x[::-1], True), self.surface(x[1:], False)])
-
-
-def distance_to_polyline(points, polyline) -> np.ndarray:
-    """Shortest distance of each point (M x 2) to a polyline (N x 2)."""
-    points = np.asarray(points, dtype=float)
-    a, b = polyline[:-1], polyline[1:]
-    ab = b - a
-    length2 = np.maximum(np.sum(ab ** 2, axis=1), 1e-300)
-    result = np.empty(len(points))
-    for i, point in enumerate(points):  # geometry check of a few hundred points, not a time loop
-        s = np.clip(np.sum((point - a) * ab, axis=1) / length2, 0.0, 1.0)
-        result[i] = np.sqrt(np.min(np.sum((a + s[:, None] * ab - point) ** 2, axis=1)))
-    return result
-
-
-# ----------------------------------------------------------------------------------------
 # mesh
 # ----------------------------------------------------------------------------------------
 def skin_friction(reynolds_x):
@@ -203,36 +133,56 @@ def skin_friction(reynolds_x):
     return 0.026 * np.asarray(reynolds_x, dtype=float) ** (-1.0 / 7.0)
 
 
-def first_cell_height(reynolds: float, yplus: float, chord: float = 1.0) -> float:
-    """Wall-cell height h1 (m) whose centre sits at ``yplus`` by the chord-Re flat-plate estimate."""
-    friction_velocity_ratio = math.sqrt(float(skin_friction(reynolds)) / 2)  # u_tau / U
-    return 2.0 * yplus * chord / (reynolds * friction_velocity_ratio)
+#: Measured mean wall y+ (OpenFOAM ``yPlus``, face average over the aerofoil; pitching runs
+#: averaged over their writes after the first cycle) over the flat-plate estimate at x = c:
+#: 0.63 = the mean over the 15 cases of the shipped NACA 0012 Re 3e5 study (11 steady angles
+#: 0..28 deg, 4 pitching runs), range 0.53..0.72 (std 0.055); see docs/cfd.md "Wall y+".
+#: The flat plate overestimates y+ because the wall shear is lower over most of the section
+#: (adverse pressure gradient, separation) than at a zero-gradient plate.
+YPLUS_MEAN_OVER_FLAT_PLATE = 0.63
 
 
-def yplus_estimate(reynolds: float, height: float, chord: float = 1.0, x_over_c=1.0):
-    """y+ of the first cell centre at x / c (default: the chord Reynolds number)."""
+def flat_plate_yplus(reynolds: float, height: float, chord: float = 1.0, x_over_c=1.0):
+    """y+ of a first cell centre at x / c on a turbulent flat plate: (h1 / 2) U sqrt(c_f / 2) / nu."""
     rx = reynolds * np.asarray(x_over_c, dtype=float)
     return 0.5 * height / chord * reynolds * np.sqrt(skin_friction(rx) / 2)
+
+
+def first_cell_height(reynolds: float, yplus: float, chord: float = 1.0,
+                      calibration: float = YPLUS_MEAN_OVER_FLAT_PLATE) -> float:
+    """Wall-cell height h1 (m) whose calibrated mean wall y+ is ``yplus``: the flat-plate
+    height (x = c) for yplus / calibration (calibration 1 = the plain flat-plate estimate)."""
+    friction_velocity_ratio = math.sqrt(float(skin_friction(reynolds)) / 2)  # u_tau / U
+    return 2.0 * yplus / calibration * chord / (reynolds * friction_velocity_ratio)
+
+
+def yplus_estimate(reynolds: float, height: float, chord: float = 1.0, x_over_c=1.0,
+                   calibration: float = YPLUS_MEAN_OVER_FLAT_PLATE):
+    """Estimated mean wall y+ of first cells of height h1: calibration x the flat-plate y+."""
+    return calibration * flat_plate_yplus(reynolds, height, chord, x_over_c)
 
 
 @dataclass(frozen=True)
 class MeshSpec:
     """C-grid resolution: cells per side along the front (LE..split) and rear (split..TE) of
-    the section, along the wake, and normal to the wall; wall y+ target of the first cell."""
+    the section, along the wake, and normal to the wall; target mean wall y+ of the first
+    cell, sized with ``yplus_calibration`` (measured mean y+ / flat-plate estimate; 1.0 is the
+    plain flat-plate sizing of the meshes before the calibration, :data:`FLAT_PLATE_WALL_CELL`)."""
 
     name: str
     surface_front: int
     surface_rear: int
     wake: int
     normal: int
-    wall_yplus: float = 35.0
+    wall_yplus: float = 40.0
     farfield_chords: float = 16.0
     split_x_c: float = 0.3
     leading_edge_ratio: float = 0.15  # LE cell / mean front cell
     trailing_edge_ratio: float = 0.3  # TE cell / mean rear cell
     first_cell_height_c: float | None = None  # overrides wall_yplus when given
-    wall_layer_c: float = 0.2  # wall layer (chords) with a mild normal growth ...
+    wall_layer_c: float | None = None  # wall layer (chords) with a mild normal growth (None: max(0.2, 1.5 n h1)) ...
     wall_layer_fraction: float = 0.5  # ... holding this fraction of the normal cells
+    yplus_calibration: float = YPLUS_MEAN_OVER_FLAT_PLATE
 
     def __post_init__(self):
         for key in ("surface_front", "surface_rear", "wake", "normal"):
@@ -253,6 +203,12 @@ class MeshSpec:
                        surface_rear=round(self.surface_rear * factor), wake=round(self.wake * factor),
                        normal=round(self.normal * factor))
 
+
+#: The wall cell of the meshes before the y+ calibration (the shipped NACA 0012 study and the
+#: mesh-convergence runs): flat-plate y+ 35 at x = c, h1 = 0.0050 c at Re 3e5, measured mean y+
+#: 19..25.  ``replace(MESH_LEVELS["coarse"], **FLAT_PLATE_WALL_CELL)`` with
+#: ``CfdRun(check_wall_yplus=False)`` re-runs those cases.
+FLAT_PLATE_WALL_CELL = {"wall_yplus": 35.0, "yplus_calibration": 1.0, "wall_layer_c": 0.2}
 
 MESH_LEVELS = {
     "smoke": MeshSpec("smoke", 12, 12, 10, 18, farfield_chords=10.0, leading_edge_ratio=0.3),
@@ -306,14 +262,14 @@ def _mean_to_end_expansion(cells: int, end_ratio: float) -> float:
     return (0.5 * (lo + hi)) ** (cells - 1)
 
 
-def block_mesh_dict(section: Naca4, mesh: MeshSpec, chord: float, reynolds: float) -> tuple[str, dict]:
+def block_mesh_dict(section: Naca4 | CoordinateSection, mesh: MeshSpec, chord: float, reynolds: float) -> tuple[str, dict]:
     """blockMeshDict text of the C-grid and a dict describing the mesh (cells, h1, gradings)."""
     c = chord
     R = mesh.farfield_chords * c
     xs = mesh.split_x_c
     dz = SPAN_CHORDS * c
     h1 = (mesh.first_cell_height_c * c if mesh.first_cell_height_c is not None
-          else first_cell_height(reynolds, mesh.wall_yplus, c))
+          else first_cell_height(reynolds, mesh.wall_yplus, c, mesh.yplus_calibration))
     upper_split, lower_split = section.surface([xs], True)[0] * c, section.surface([xs], False)[0] * c
     vertices = [(0.0, 0.0), tuple(upper_split), (c, 0.0), tuple(lower_split),
                 (xs * c - R, 0.0), (upper_split[0], R), (c, R), (lower_split[0], -R), (c, -R),
@@ -328,7 +284,8 @@ def block_mesh_dict(section: Naca4, mesh: MeshSpec, chord: float, reynolds: floa
     # normal direction: a wall layer of ``wall_layer_c`` chords resolved with a mild growth
     # (the boundary layer and the separated shear layer), then a faster growth to the far field
     n_layer = max(2, round(mesh.wall_layer_fraction * mesh.normal))
-    layer = mesh.wall_layer_c * c
+    # the layer must hold its cells at h1 or more (1.5 x: a growth of about 2% per cell at least)
+    layer = (mesh.wall_layer_c * c if mesh.wall_layer_c is not None else max(0.2 * c, 1.5 * n_layer * h1))
     layer_ratio = geometric_ratio(layer, n_layer, h1)
     outer_first = h1 * layer_ratio ** n_layer
     outer_ratio = geometric_ratio(R - layer, mesh.normal - n_layer, outer_first)
@@ -392,14 +349,15 @@ def block_mesh_dict(section: Naca4, mesh: MeshSpec, chord: float, reynolds: floa
     front_back += [f"            ({' '.join(str(v + n) for v in verts)})" for verts, _, _ in blocks]
     lines += ["    frontAndBack", "    {", "        type empty;", "        faces", "        (", *front_back,
               "        );", "    }", ");", "", "mergePatchPairs ();"]
-    info = {"cells": mesh.cells, "first_cell_height_m": h1, "first_cell_height_c": h1 / c,
+    info = {**section.describe(), "cells": mesh.cells, "first_cell_height_m": h1, "first_cell_height_c": h1 / c,
             "farfield_chords": mesh.farfield_chords, "span_m": dz, "leading_edge_cell_c": mesh.leading_edge_ratio * xs / mesh.surface_front, "trailing_edge_cell_c": te_cell / c,
-            "wall_layer_c": mesh.wall_layer_c, "wall_layer_cells": n_layer, "wall_layer_growth_ratio": layer_ratio,
+            "wall_layer_c": layer / c, "wall_layer_cells": n_layer, "wall_layer_growth_ratio": layer_ratio,
             "normal_growth_ratio_outside_layer": outer_ratio,
             "wake_growth_ratio": geometric_ratio(R, mesh.wake, te_cell),
             "yplus_estimate": float(yplus_estimate(reynolds, h1, c)),
-            "yplus_estimate_range": [float(yplus_estimate(reynolds, h1, c, 1.0)),
-                                     float(yplus_estimate(reynolds, h1, c, 0.05))]}
+            "yplus_calibration": YPLUS_MEAN_OVER_FLAT_PLATE,
+            "yplus_flat_plate_range": [float(flat_plate_yplus(reynolds, h1, c, 1.0)),
+                                       float(flat_plate_yplus(reynolds, h1, c, 0.05))]}
     return "\n".join(lines) + "\n", info
 
 
@@ -436,10 +394,15 @@ class CfdRun:
     kinematic_viscosity: float = KINEMATIC_VISCOSITY_AIR
     turbulence_intensity: float = 0.005
     viscosity_ratio: float = 10.0
+    #: False only to re-run a mesh sized before the y+ calibration (FLAT_PLATE_WALL_CELL,
+    #: measured mean y+ about 22); not part of the case (to_dict drops it)
+    check_wall_yplus: bool = True
 
     def __post_init__(self):
         object.__setattr__(self, "mesh", mesh_spec(self.mesh))
-        self.geometry  # unknown section -> ValueError
+        if is_coordinate_file(self.section):  # a coordinate file: its absolute path (the case may run elsewhere)
+            object.__setattr__(self, "section", str(Path(self.section).expanduser().resolve()))
+        self.geometry  # unknown section or bad coordinate file -> ValueError naming it
         low, high = REYNOLDS_RANGE
         if not (math.isfinite(self.reynolds) and low <= self.reynolds <= high):
             raise ValueError(f"CfdRun.reynolds must be in {low:.0e}..{high:.0e} (2-D URANS with wall functions), "
@@ -462,16 +425,19 @@ class CfdRun:
         if self.steady_iterations < 10 or self.min_steps_per_cycle < 20 or self.outer_correctors < 1:
             raise ValueError("CfdRun: steady_iterations >= 10, min_steps_per_cycle >= 20 and outer_correctors "
                              ">= 1 are required")
+        if not math.isfinite(self.mesh.yplus_calibration) or not 0.1 <= self.mesh.yplus_calibration <= 2.0:
+            raise ValueError(f"MeshSpec.yplus_calibration must be in 0.1..2, got {self.mesh.yplus_calibration!r}")
         yplus = self.yplus_estimate
         lo, hi = WALL_FUNCTION_YPLUS_RANGE
-        if not lo <= yplus <= hi:
-            raise ValueError(f"mesh {self.mesh.name!r}: first-cell y+ estimate {yplus:.3g} (Re {self.reynolds:g}, "
+        if self.check_wall_yplus and not lo <= yplus <= hi:
+            raise ValueError(f"mesh {self.mesh.name!r}: first-cell y+ estimate {yplus:.3g} (calibrated mean wall y+, "
+                             f"{YPLUS_MEAN_OVER_FLAT_PLATE:g} x flat plate; Re {self.reynolds:g}, "
                              f"first cell {self.first_cell_height / self.chord:.3g} chord) is outside {lo:g}..{hi:g}, "
                              f"the range of the wall functions; change MeshSpec.wall_yplus or first_cell_height_c")
 
     @property
-    def geometry(self) -> Naca4:
-        return Naca4.parse(self.section)
+    def geometry(self) -> Naca4 | CoordinateSection:
+        return section_geometry(self.section)
 
     @property
     def airspeed(self) -> float:
@@ -485,7 +451,7 @@ class CfdRun:
     def first_cell_height(self) -> float:
         mesh = self.mesh
         return (mesh.first_cell_height_c * self.chord if mesh.first_cell_height_c is not None
-                else first_cell_height(self.reynolds, mesh.wall_yplus, self.chord))
+                else first_cell_height(self.reynolds, mesh.wall_yplus, self.chord, mesh.yplus_calibration))
 
     @property
     def yplus_estimate(self) -> float:
@@ -514,10 +480,13 @@ class CfdRun:
     def to_dict(self) -> dict:
         """The run's fields that matter for its kind (a steady run has no cycles or time step)."""
         data = asdict(self)
+        data.pop("check_wall_yplus")  # a validation switch, not the case
         unused = (PITCHING_ONLY_FIELDS if self.steady else ("steady_iterations",))
         for key in unused:
             data.pop(key)
         data["airspeed_m_s"] = self.airspeed
+        if isinstance(self.geometry, CoordinateSection):  # the file's content, not only its name
+            data["section_sha256"] = self.geometry.sha256
         return data
 
 
@@ -639,7 +608,7 @@ class CaseResult:
     processes: int
     time_steps: int
     reused: bool
-    yplus: dict | None = None  # {"min", "max", "mean"} on the aerofoil, last write
+    yplus: dict | None = None  # measured wall y+ on the aerofoil (measured_yplus)
 
 
 def _log_tail(path: Path, lines: int = 15) -> str:
@@ -723,11 +692,27 @@ def _written_times(case: Path) -> list[float]:
     return sorted(times)
 
 
-def _same_run(spec_path: Path, run: CfdRun) -> bool:
+def _stored_run(spec_path: Path) -> dict | None:
+    """The run of a case folder; cases written before the y+ calibration have no
+    ``mesh.yplus_calibration``: their wall cell was the flat-plate sizing (1.0)."""
     try:
-        return json.loads(spec_path.read_text())["run"] == json.loads(json.dumps(run.to_dict()))
-    except (OSError, ValueError, KeyError):
+        run = json.loads(spec_path.read_text())["run"]
+        run["mesh"].setdefault("yplus_calibration", 1.0)
+        return run
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return None
+
+
+def _same_run(spec_path: Path, run: CfdRun) -> bool:
+    return _stored_run(spec_path) == json.loads(json.dumps(run.to_dict()))
+
+
+def _extends_run(spec_path: Path, run: CfdRun) -> bool:
+    """True if the stored case is ``run`` with fewer cycles: it can be continued to more."""
+    stored, wanted = _stored_run(spec_path), json.loads(json.dumps(run.to_dict()))
+    if stored is None or run.steady or "cycles" not in stored:
         return False
+    return stored["cycles"] < wanted["cycles"] and {**stored, "cycles": wanted["cycles"]} == wanted
 
 
 def run_case(run: CfdRun, case_dir, templates, *, engine: OpenFoam | None = None, processes: int = 1,
@@ -742,14 +727,17 @@ def run_case(run: CfdRun, case_dir, templates, *, engine: OpenFoam | None = None
     case = Path(case_dir)
     spec_path = case / CASE_SPEC
     say = progress or (lambda message: None)
-    if spec_path.exists() and not _same_run(spec_path, run):
-        raise ValueError(f"{case}: holds a different CFD case ({spec_path}); use another folder or remove it")
     finished = case / FINISHED_MARK
+    if spec_path.exists() and _extends_run(spec_path, run):  # more cycles of a case: continue it
+        say(f"{run.name}: extending from {_stored_run(spec_path)['cycles']:g} to {run.cycles:g} cycles")
+        finished.unlink(missing_ok=True)
+    elif spec_path.exists() and not _same_run(spec_path, run):
+        raise ValueError(f"{case}: holds a different CFD case ({spec_path}); use another folder or remove it")
     if finished.exists():
         mark = json.loads(finished.read_text())
         history = read_force_history(case, run)
         return CaseResult(case, run, history, mark["wall_time_s"], mark["cells"], mark["processes"],
-                          mark["time_steps"], True, mark.get("yplus"))
+                          mark["time_steps"], True, measured_yplus(case, run))
     if not spec_path.exists():
         if case.exists() and any(case.iterdir()):
             raise ValueError(f"{case}: folder is not empty and holds no {CASE_SPEC}; choose an empty folder")
@@ -790,7 +778,7 @@ def run_case(run: CfdRun, case_dir, templates, *, engine: OpenFoam | None = None
     if history.time[-1] < run.end_time - last_step:
         raise CfdRunError(f"{case}: {application} ended at t = {history.time[-1]:.6g} before {run.end_time:.6g}; "
                           f"log log.{application}")
-    yplus = read_yplus(case)
+    yplus = measured_yplus(case, run)
     mark = {"wall_time_s": timing["wall_time_s"], "cells": run.mesh.cells, "processes": processes,
             "time_steps": int(len(history)), "yplus": yplus, "end_time": float(history.time[-1])}
     finished.write_text(json.dumps(mark, indent=2) + "\n")
@@ -845,18 +833,34 @@ class _Rows(dict):
         return dict.__getitem__(self, key)
 
 
-def read_yplus(case_dir) -> dict | None:
-    """min/max/mean wall y+ on the aerofoil at the last ``yPlus`` output (None if absent)."""
+def read_yplus_rows(case_dir) -> np.ndarray:
+    """Rows (time, min, max, mean) of wall y+ on the aerofoil at every ``yPlus`` output of every
+    (re)start, by time (a restart's rows replace the later rows of the previous segment)."""
     files = sorted((Path(case_dir) / "postProcessing" / "yPlus").glob("*/yPlus*.dat"),
                    key=lambda f: (float(f.parent.name), f.stat().st_mtime))
-    for path in reversed(files):
-        rows = [line.split() for line in path.read_text(errors="replace").splitlines()
-                if line.strip() and not line.startswith("#")]
-        rows = [r for r in rows if len(r) >= 5 and r[1] == "aerofoil"]
-        if rows:
-            t, _, low, high, mean = rows[-1][:5]
-            return {"time": float(t), "min": float(low), "max": float(high), "mean": float(mean)}
-    return None
+    rows = []
+    for path in files:
+        segment = [line.split() for line in path.read_text(errors="replace").splitlines()
+                   if line.strip() and not line.startswith("#")]
+        segment = [[float(v) for v in (r[0], *r[2:5])] for r in segment if len(r) >= 5 and r[1] == "aerofoil"]
+        if segment:
+            rows = [r for r in rows if r[0] < segment[0][0]] + segment
+    return np.array(rows, dtype=float).reshape(-1, 4)
+
+
+def measured_yplus(case_dir, run: CfdRun) -> dict | None:
+    """Measured wall y+ of a case: the surface mean, min and max of the last output (a steady
+    run) or averaged over the outputs after the first cycle (a pitching run: every quarter
+    cycle); ``mean`` is the statistic the calibrated estimate predicts.  None without output."""
+    rows = read_yplus_rows(case_dir)
+    if not len(rows):
+        return None
+    chosen = rows[-1:] if run.steady else rows[rows[:, 0] > run.motion.period * (1 + 1e-6)]
+    if not len(chosen):
+        chosen = rows[-1:]
+    return {"time": float(chosen[-1, 0]), "writes": int(len(chosen)), "min": float(chosen[:, 1].min()),
+            "max": float(chosen[:, 2].max()), "mean": float(chosen[:, 3].mean()),
+            "estimate": run.yplus_estimate}
 
 
 # ----------------------------------------------------------------------------------------
@@ -885,10 +889,65 @@ def steady_coefficients(history: TimeHistory, fraction: float = 0.25) -> SteadyR
                         n)
 
 
+@dataclass(frozen=True)
+class SteadyShapeFit:
+    """Drag and moment shapes fitted to a steady sweep with the lift fit's p0 (see
+    :func:`fit_drag_and_moment`); ``rms`` and ``max_error`` per coefficient on the fitted angles."""
+
+    parameters: object  # AerofoilParameters
+    rms: dict
+    max_error: dict
+    min_drag: float  # smallest c_d of the fitted model and of its attached and separated branches on the range
+
+
+def fit_drag_and_moment(alpha, cd, cm, params, valid_alpha_deg=None) -> SteadyShapeFit:
+    """c_d and c_m shapes from steady points, with p = p0(alpha) of ``params`` (the lift fit):
+
+        C = p0 (E alpha + F) + (1 - p0) A sin(B |alpha - C| + D),  B, C of ``params`` kept,
+
+    is linear in (E, F, A cos D, A sin D): one linear least-squares solve per coefficient, the
+    global optimum (4 unknowns; the sweep needs >= 4 settled angles inside |alpha| <= 90 deg).
+    Drag: all four >= 0 (non-negative least squares), so that both branches are >= 0 for
+    0 <= alpha <= 90 deg and every p (B = 1, C = 0), as the quasistatic fit requires.  The
+    trailing-edge branch (G, H) is kept: a sweep that stops short of 90 deg says nothing of it."""
+    from gkflight.dynamics.aerofoil import CoefficientShape, mixed, p0
+
+    alpha = np.asarray(alpha, dtype=float)
+    if len(alpha) < 4 or np.any(np.abs(alpha) > math.pi / 2):
+        raise ValueError(f"fit_drag_and_moment needs >= 4 angles within +-90 deg, got {np.degrees(alpha).round(2)}")
+    p = np.asarray(p0(alpha, params), dtype=float)
+    shapes, rms, max_error = {}, {}, {}
+    for name, values in (("drag", np.asarray(cd, dtype=float)), ("moment", np.asarray(cm, dtype=float))):
+        kept = getattr(params, name)
+        unit = {"E": CoefficientShape(0, kept.B, kept.C, 0, 1, 0, 0, 0), "F": CoefficientShape(0, kept.B, kept.C, 0, 0, 1, 0, 0),
+                "sin": CoefficientShape(1, kept.B, kept.C, 0, 0, 0, 0, 0),
+                "cos": CoefficientShape(1, kept.B, kept.C, math.pi / 2, 0, 0, 0, 0)}
+        basis = np.column_stack([np.asarray(mixed(alpha, p, shape, params), dtype=float) for shape in unit.values()])
+        if name == "drag":
+            from scipy.optimize import nnls
+
+            E, F, a_sin, a_cos = nnls(basis, values)[0]
+        else:
+            (E, F, a_sin, a_cos), *_ = np.linalg.lstsq(basis, values, rcond=None)
+        shapes[name] = CoefficientShape(float(math.hypot(a_sin, a_cos)), kept.B, kept.C, float(math.atan2(a_cos, a_sin)),
+                                        float(E), float(F), kept.G, kept.H)
+        error = basis @ [E, F, a_sin, a_cos] - values
+        rms[name], max_error[name] = float(np.sqrt(np.mean(error ** 2))), float(np.max(np.abs(error)))
+    fitted = params.replace(**shapes)
+    low, high = valid_alpha_deg or (float(np.degrees(alpha.min())), float(np.degrees(alpha.max())))
+    grid = np.radians(np.linspace(low, high, 2001))
+    from gkflight.dynamics.aerofoil import attached, separated
+
+    drag_values = [np.asarray(f(grid, fitted.drag, fitted), dtype=float) for f in (attached, separated)]
+    drag_values.append(np.asarray(mixed(grid, p0(grid, fitted), fitted.drag, fitted), dtype=float))
+    return SteadyShapeFit(fitted, rms, max_error, float(min(v.min() for v in drag_values)))
+
+
 def cycle_record(history: TimeHistory, motion: PitchingMotion, discard_cycles: int = 1,
-                 samples: int = 128) -> tuple[TimeHistory, float]:
+                 samples: int = 128, average_last: int | None = None) -> tuple[TimeHistory, float]:
     """Phase average of the complete cycles after the first ``discard_cycles`` (start-up from
-    uniform flow), sampled at t_n = n / (N f), n < N: a periodic one-cycle record.
+    uniform flow; with ``average_last``, only the last that many of them), sampled at
+    t_n = n / (N f), n < N: a periodic one-cycle record.
 
     Returns the record and the cycle-to-cycle spread: max |c_l| difference between the last
     two averaged cycles (0 if only one cycle is averaged)."""
@@ -896,7 +955,7 @@ def cycle_record(history: TimeHistory, motion: PitchingMotion, discard_cycles: i
     # a run may end half a time step short of its last period; the last phase sample lies
     # T/128 before the period's end, so 0.5% of a period is tolerated without extrapolation
     complete = int(math.floor(history.time[-1] / period + 0.005))
-    cycles = list(range(discard_cycles, complete))
+    cycles = list(range(discard_cycles, complete))[-average_last if average_last else None:]
     if not cycles:
         raise ValueError(f"{history.source}: {history.time[-1] / period:.3g} cycles simulated; need more than "
                          f"{discard_cycles} complete cycle(s) (the first is start-up)")
@@ -916,6 +975,19 @@ def cycle_record(history: TimeHistory, motion: PitchingMotion, discard_cycles: i
                          description=f"CFD {history.description}: cycles {cycles[0] + 1}..{cycles[-1] + 1} of "
                                      f"{complete}, phase-averaged")
     return record, spread
+
+
+def cycle_changes(history: TimeHistory, motion: PitchingMotion, samples: int = 128) -> list[dict]:
+    """Cycle-to-cycle change of c_l: for each complete cycle j >= 2 (1-based), the max and rms
+    of c_l(cycle j) - c_l(cycle j - 1) at ``samples`` uniform phases.  Periodicity shows as
+    changes that fall towards zero."""
+    period = motion.period
+    complete = int(math.floor(history.time[-1] / period + 0.005))
+    phase_time = np.arange(samples) * period / samples
+    cycles = [np.interp(j * period + phase_time, history.time, history.cl) for j in range(complete)]
+    return [{"cycle": j + 1, "max_abs_cl_change": float(np.max(np.abs(cycles[j] - cycles[j - 1]))),
+             "rms_cl_change": float(np.sqrt(np.mean((cycles[j] - cycles[j - 1]) ** 2))),
+             "cl_max": float(cycles[j].max())} for j in range(1, complete)]
 
 
 def write_record(record: TimeHistory, path, *, section: str, motion: PitchingMotion, source: str) -> Path:

@@ -10,7 +10,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from gkflight.cases.cfd import TEMPLATE_DIR
+from gkflight.cases.cfd import CFD_DIR, TEMPLATE_DIR
 from gkflight.cases.cli import main
 from gkflight.dynamics.pitching import PitchingMotion, loop_area
 from gkflight.identification import openfoam as of
@@ -19,6 +19,7 @@ from gkflight.identification.data import RECORD_METADATA_KEYS, TimeHistory, read
 needs_openfoam = pytest.mark.skipif(not of.openfoam_available(),
                                     reason="OpenFOAM not installed (apt-get install -y openfoam)")
 cfd = [pytest.mark.cfd, needs_openfoam]
+CFD_SETTINGS = CFD_DIR / "naca0012_re3e5" / "openfoam_settings"
 
 
 # ----------------------------------------------------------------------------------------
@@ -215,10 +216,19 @@ def test_generated_surface_matches_the_naca_formula(tmp_path):
 @pytest.mark.cfd
 @needs_openfoam
 def test_smoke_study_runs_end_to_end_and_resumes(tmp_path, capsys):
+    """The whole chain on a coordinate file (Selig) of NACA 0012: ``--section FILE.dat``."""
+    from gkflight.identification.section_geometry import write_selig
+
+    x = 0.5 * (1 - np.cos(np.linspace(0, math.pi, 101)))
+    naca = of.Naca4.parse("naca0012")
+    section = write_selig(tmp_path / "my_section.dat", np.vstack([naca.surface(x[::-1], True),
+                                                                  naca.surface(x[1:], False)]), "my section")
     out = tmp_path / "smoke"
-    code = main(["cfd-pitching", "--smoke", "--nice", "10", "--quiet", "--out", str(out)])
+    code = main(["cfd-pitching", "--smoke", "--section", str(section), "--nice", "10", "--quiet", "--out", str(out)])
     summary = json.loads((out / "summary.json").read_text())
     assert summary["smoke"] and len(summary["per_k"]) == 2 and len(summary["steady"]) == 6
+    assert summary["section"] == "my section" and summary["section_geometry"]["kind"] == "coordinate file (selig)"
+    assert set(summary["section_fit"]["rms"]) == {"lift", "drag", "moment"}
     assert code == (0 if summary["success"] else 1)
     for case in (out / "cases").iterdir():
         assert (case / "finished.json").exists() and (case / "log.checkMesh").exists()
@@ -241,6 +251,71 @@ def test_smoke_study_runs_end_to_end_and_resumes(tmp_path, capsys):
         assert abs(again["t1"] - summary["t1"]) < 1e-6 * summary["t1"]
         assert abs(again["t2"] - summary["t2"]) < 1e-6 * max(summary["t2"], 1.0)
     # a rerun reuses every finished case
-    assert main(["cfd-pitching", "--smoke", "--quiet", "--out", str(out)]) == code
+    assert main(["cfd-pitching", "--smoke", "--section", str(section), "--quiet", "--out", str(out)]) == code
     again = json.loads((out / "summary.json").read_text())
     assert all(row["reused"] for row in again["per_k"]) and again["t1"] == summary["t1"]
+
+
+# ----------------------------------------------------------------------------------------
+# wall y+: calibrated estimate, measured values, legacy cases; continuing a case
+# ----------------------------------------------------------------------------------------
+def test_calibrated_yplus_check_refuses_the_flat_plate_sized_mesh():
+    from dataclasses import replace
+
+    run = of.steady_run(4.0)  # default levels: calibrated mean y+ 40
+    assert abs(run.yplus_estimate - 40.0) < 1e-9
+    flat_plate = of.flat_plate_yplus(run.reynolds, run.first_cell_height, run.chord)
+    assert abs(run.yplus_estimate / flat_plate - of.YPLUS_MEAN_OVER_FLAT_PLATE) < 1e-12
+    legacy = replace(of.MESH_LEVELS["coarse"], **of.FLAT_PLATE_WALL_CELL)
+    with pytest.raises(ValueError, match=r"y\+ estimate 22.1 \(calibrated mean wall y\+"):
+        of.steady_run(4.0, mesh=legacy)
+    old = of.steady_run(4.0, mesh=legacy, check_wall_yplus=False)
+    assert abs(old.first_cell_height / old.chord - 0.0050377) < 1e-6  # h1 of the shipped study
+    assert "check_wall_yplus" not in old.to_dict()
+
+
+def test_legacy_case_folders_are_recognised_and_not_mistaken_for_new_ones(tmp_path):
+    """A case written before the calibration (no mesh.yplus_calibration) is the flat-plate mesh."""
+    from dataclasses import replace
+
+    shipped = CFD_SETTINGS / "pitch_15pm10_k0.1750_coarse" / "case.json"
+    assert "yplus_calibration" not in json.loads(shipped.read_text())["run"]["mesh"]
+    legacy = replace(of.MESH_LEVELS["coarse"], **of.FLAT_PLATE_WALL_CELL)
+    assert of._same_run(shipped, of.pitching_run(0.175, mesh=legacy, check_wall_yplus=False))
+    assert not of._same_run(shipped, of.pitching_run(0.175))  # same name, other wall cell
+    # more cycles of the same case continue it; anything else is a different case
+    assert of._extends_run(shipped, of.pitching_run(0.175, mesh=legacy, check_wall_yplus=False, cycles=5.0))
+    assert not of._extends_run(shipped, of.pitching_run(0.175, mesh=legacy, check_wall_yplus=False, cycles=2.0))
+    assert not of._extends_run(shipped, of.pitching_run(0.35, mesh=legacy, check_wall_yplus=False, cycles=5.0))
+    assert not of._extends_run(shipped, of.pitching_run(0.175, cycles=5.0))
+
+
+def test_measured_yplus_averages_the_outputs_after_the_first_cycle(tmp_path):
+    run = of.pitching_run(0.35, mesh="smoke")
+    T = run.motion.period
+    rows = [(0.25 * T * j, 1.0 + j, 50.0 + j, 10.0 * j) for j in range(1, 13)]  # every quarter cycle, 3 cycles
+    for start, chunk in ((0, rows[:7]), (rows[5][0], rows[5:])):  # a restart repeats rows 6..7
+        folder = tmp_path / "postProcessing" / "yPlus" / f"{start:.10g}"
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / "yPlus.dat").write_text("# y+ ()\n# Time patch min max average\n" + "".join(
+            f"{t:.10g}\taerofoil\t{a}\t{b}\t{c}\n" for t, a, b, c in chunk))
+    assert len(of.read_yplus_rows(tmp_path)) == 12
+    measured = of.measured_yplus(tmp_path, run)
+    after = [r for r in rows if r[0] > T * (1 + 1e-6)]  # j = 5..12
+    assert measured["writes"] == 8 and measured["mean"] == pytest.approx(np.mean([r[3] for r in after]))
+    assert measured["min"] == 6.0 and measured["max"] == 62.0 and measured["estimate"] == run.yplus_estimate
+    steady = of.measured_yplus(tmp_path, of.steady_run(4.0, mesh="smoke"))
+    assert steady["writes"] == 1 and steady["mean"] == 120.0
+
+
+def test_cycle_changes_measure_the_decay_towards_a_periodic_loop():
+    run = of.pitching_run(1.4, mesh="smoke")
+    motion = run.motion
+    T = motion.period
+    t = np.linspace(0, 6 * T, 6001)
+    cl = 1 + np.sin(motion.angular_frequency * t) + 0.5 * np.exp(-t / T)  # transient decays by e per cycle
+    history = TimeHistory(time=t, alpha=motion.alpha(t), cl=cl, cd=0 * t, cm=0 * t)
+    changes = of.cycle_changes(history, motion)
+    assert [c["cycle"] for c in changes] == [2, 3, 4, 5, 6]
+    ratios = [b["max_abs_cl_change"] / a["max_abs_cl_change"] for a, b in zip(changes, changes[1:])]
+    assert np.allclose(ratios, math.exp(-1), rtol=1e-3)

@@ -70,3 +70,54 @@ def test_identify_transient_reproduces_the_shipped_delays_from_the_shipped_files
     rms = {row["k"]: row["rms_gk"] for row in fit["records"]}
     k_low, k_high = min(rms, key=lambda k: abs(k - 0.175)), min(rms, key=lambda k: abs(k - 1.4))
     assert rms[k_high] / np.ptp(records[1.4].cl) > rms[k_low] / np.ptp(records[0.175].cl)
+
+
+def test_section_file_drag_and_moment_reproduce_the_settled_steady_points():
+    """aerofoil.json carries c_d and c_m fitted to the sweep (not placeholders): its quasistatic
+    model meets the settled steady points, and its drag is non-negative on the valid range."""
+    from gkflight.dynamics.aerofoil import attached, mixed, p0, separated
+
+    params = AerofoilParameters.load_json(SHIPPED / "aerofoil.json")
+    polar = read_polar_csv(SHIPPED / "polar.csv")
+    settled = np.loadtxt(SHIPPED / "polar.csv", delimiter=",", skiprows=1, usecols=6).astype(bool)
+    alpha = polar.alpha[settled]
+    p = np.asarray(p0(alpha, params))
+    for name, measured, bound in (("lift", polar.cl, 0.01), ("drag", polar.cd, 0.02), ("moment", polar.cm, 0.01)):
+        model = np.asarray(mixed(alpha, p, getattr(params, name), params), dtype=float)
+        rms = float(np.sqrt(np.mean((model - measured[settled]) ** 2)))
+        assert rms < bound, (name, rms)
+    grid = np.radians(np.linspace(*params.valid_alpha_deg, 561))
+    for branch in (attached, separated):
+        assert np.min(np.asarray(branch(grid, params.drag, params), dtype=float)) >= -1e-12
+
+
+def test_measured_wall_yplus_agrees_with_the_calibrated_estimate(summary):
+    """The calibration constant is the shipped study's measured mean y+ over the flat-plate value,
+    and every case's measured mean lies within 20% of the calibrated estimate."""
+    cases = summary["steady"] + summary["per_k"]
+    measured = np.array([c["yplus"]["mean"] for c in cases])
+    estimate = np.array([c["yplus"]["estimate"] for c in cases])
+    flat_plate = of.flat_plate_yplus(summary["reynolds"], summary["mesh"]["first_cell_height_m"], summary["chord_m"])
+    assert len(cases) == 15 and np.allclose(estimate, of.YPLUS_MEAN_OVER_FLAT_PLATE * flat_plate)
+    assert abs(np.mean(measured / flat_plate) - of.YPLUS_MEAN_OVER_FLAT_PLATE) < 0.005
+    assert np.all(np.abs(measured / estimate - 1) < 0.2), measured / estimate
+    # the shipped mesh predates the calibration: its wall cells sit below the wall-function range
+    assert np.all(measured < of.WALL_FUNCTION_YPLUS_RANGE[0])
+
+
+def test_the_k140_loop_approaches_a_periodic_cycle(summary):
+    """Eight cycles at k = 1.40: the cycle-to-cycle change of c_l falls from 0.35 (cycle 3 against
+    2) to about 0.02, and the shipped record averages the last two cycles."""
+    row = next(r for r in summary["per_k"] if abs(r["k"] - 1.4) < 1e-9)
+    table = np.loadtxt(SHIPPED / "histories" / f"{row['case']}.csv", delimiter=",", skiprows=1)
+    motion = of.pitching_run(1.4, reynolds=summary["reynolds"], chord=summary["chord_m"]).motion
+    from gkflight.identification.data import TimeHistory
+
+    history = TimeHistory(time=table[:, 0], alpha=np.radians(table[:, 1]), cl=table[:, 2], cd=table[:, 3],
+                          cm=table[:, 4])
+    changes = [c["max_abs_cl_change"] for c in of.cycle_changes(history, motion)]
+    assert row["cycles"] == 8 and len(changes) == 7
+    assert changes[-1] < 0.03 and changes[-1] < 0.1 * changes[1]
+    record, _ = of.cycle_record(history, motion, average_last=2)
+    shipped = read_record(SHIPPED / "records" / f"{row['case']}.csv")
+    assert np.max(np.abs(record.cl - shipped.cl)) < 1e-6

@@ -30,6 +30,7 @@ from gkflight.cases.cfd import TEMPLATE_DIR
 from gkflight.cases.studies._arguments import Range, positive
 from gkflight.cases.studies._output import (prepare_output, save_figure, use_headless_backend, write_json,
                                             write_parameters_if_converged)
+from gkflight.dynamics.aerofoil import mixed, p0
 from gkflight.dynamics.pitching import loop_area
 from gkflight.identification import openfoam
 from gkflight.identification.data import TimeHistory, read_record
@@ -41,6 +42,7 @@ HELP = "OpenFOAM URANS of the pitching section: steady sweep, pitching loops, GK
 SEED_REDUCED_FREQUENCIES = (0.175, 0.35, 0.70, 1.40)
 DEFAULT_STEADY_ALPHA_DEG = (0.0, 4.0, 8.0, 10.0, 12.0, 14.0, 16.0, 18.0, 20.0, 24.0, 28.0)
 FIT_MAX_K = 0.70  # the seed's validity limit of the model
+AVERAGED_CYCLES = 2  # the record of a case: the phase average of its last two complete cycles (never the first)
 #: A steady angle whose c_l still oscillates by more than this (std over the last 25% of the
 #: iterations) has no steady solution; its average is not used by the section fit.
 SETTLED_CL_STD = 0.1
@@ -81,12 +83,11 @@ def lift_slope(polar, max_alpha_deg: float = 5.0) -> float:
 
 def plot_polar(polar, fit: TransientFit, settled_cl_std: float = SETTLED_CL_STD):
     import matplotlib.pyplot as plt
-    from gkflight.dynamics.aerofoil import p0
 
     params = fit.quasistatic_model.parameters if fit.quasistatic_model else fit.model.parameters
     alpha = np.radians(np.linspace(min(s.alpha_deg for s in polar), max(s.alpha_deg for s in polar), 300))
     model = np.asarray(fit.model.coefficient(alpha, np.asarray(p0(alpha, params)), params), dtype=float)
-    figure, (ax_cl, ax_cd) = plt.subplots(1, 2, figsize=(10, 4))
+    figure, (ax_cl, ax_cd, ax_cm) = plt.subplots(1, 3, figsize=(14, 4))
     for chosen, style, label in (([s for s in polar if s.cl_std <= settled_cl_std], "ko", "steady CFD, settled (fitted)"),
                                  ([s for s in polar if s.cl_std > settled_cl_std], "ks",
                                   "steady CFD, still oscillating (mean +- std; not fitted)")):
@@ -100,10 +101,21 @@ def plot_polar(polar, fit: TransientFit, settled_cl_std: float = SETTLED_CL_STD)
     ax_cl.set_ylim(min(-0.2, min(s.cl for s in polar) - 0.2), max(s.cl for s in polar) + 0.4)
     ax_cl.legend(fontsize=8)
     ax_cl.grid(alpha=0.3)
-    ax_cd.plot([s.alpha_deg for s in polar], [s.cd for s in polar], "ko-", ms=4)
-    ax_cd.set_xlabel("alpha (deg)")
-    ax_cd.set_ylabel("c_d")
-    ax_cd.grid(alpha=0.3)
+    fitted = fit.parameters  # the section file: c_d, c_m fitted with the c_l fit's p0
+    p_quasistatic = np.asarray(p0(alpha, fitted))
+    for axis, name, label in ((ax_cd, "drag", "c_d"), (ax_cm, "moment", "c_m")):
+        values = [getattr(s, {"drag": "cd", "moment": "cm"}[name]) for s in polar]
+        settled = [s.cl_std <= settled_cl_std for s in polar]
+        axis.plot([s.alpha_deg for s, ok in zip(polar, settled) if ok], [v for v, ok in zip(values, settled) if ok],
+                  "ko", ms=4, label="steady CFD, settled (fitted)")
+        axis.plot([s.alpha_deg for s, ok in zip(polar, settled) if not ok],
+                  [v for v, ok in zip(values, settled) if not ok], "ks", mfc="none", ms=4, label="still oscillating")
+        axis.plot(np.degrees(alpha), np.asarray(mixed(alpha, p_quasistatic, getattr(fitted, name), fitted), dtype=float),
+                  "C0-", label="GK quasistatic fit")
+        axis.set_xlabel("alpha (deg)")
+        axis.set_ylabel(label)
+        axis.legend(fontsize=8)
+        axis.grid(alpha=0.3)
     figure.tight_layout()
     return figure
 
@@ -124,7 +136,14 @@ def run_cfd_pitching(out_dir, *, section: str = "naca0012", reynolds: float = 3e
         run_options = {**{key: SMOKE[key] for key in ("steady_iterations", "min_steps_per_cycle", "outer_correctors",
                                                       "max_courant")}, **(run_options or {})}
     run_options = dict(run_options or {})
-    reduced_frequencies = sorted(float(k) for k in reduced_frequencies)
+    reduced_frequencies = [float(k) for k in reduced_frequencies]
+    cycles_per_k = [float(c) for c in (cycles if isinstance(cycles, (list, tuple)) else [cycles])]
+    if len(cycles_per_k) == 1:
+        cycles_per_k *= len(reduced_frequencies)
+    if len(cycles_per_k) != len(reduced_frequencies):
+        raise ValueError(f"--cycles: give one number or one per k ({len(reduced_frequencies)}), got {len(cycles_per_k)}")
+    pairs = sorted(zip(reduced_frequencies, cycles_per_k))
+    reduced_frequencies, cycles_per_k = [k for k, _ in pairs], [c for _, c in pairs]
     steady_alpha_deg = sorted(float(a) for a in steady_alpha_deg)
     if not reduced_frequencies or min(reduced_frequencies) <= 0:
         raise ValueError(f"--k: every reduced frequency k must be > 0, got {reduced_frequencies}")
@@ -132,14 +151,16 @@ def run_cfd_pitching(out_dir, *, section: str = "naca0012", reynolds: float = 3e
         raise ValueError(f"--k: no reduced frequency <= {fit_max_k:g} to fit t1, t2 on")
     if len(steady_alpha_deg) < 5:
         raise ValueError(f"--steady-alpha-deg: the section fit needs >= 5 steady angles, got {len(steady_alpha_deg)}")
-    if cycles < 2:
-        raise ValueError(f"--cycles must be >= 2 (the first cycle is start-up), got {cycles}")
+    if min(cycles_per_k) < 2:
+        raise ValueError(f"--cycles must be >= 2 (the first cycle is start-up), got {min(cycles_per_k)}")
     if processes < 1:
         raise ValueError(f"--processes must be >= 1, got {processes}")
     common = dict(section=section, reynolds=reynolds, chord=chord, mesh=mesh, **run_options)
     steady_runs = [openfoam.steady_run(a, **common) for a in steady_alpha_deg]  # bad input fails here, before CFD
     pitching_runs = [openfoam.pitching_run(k, alpha_mean_deg=alpha_mean_deg, alpha_amplitude_deg=alpha_amplitude_deg,
-                                           cycles=cycles, **common) for k in reduced_frequencies]
+                                           cycles=c, **common) for k, c in zip(reduced_frequencies, cycles_per_k)]
+    geometry = steady_runs[0].geometry
+    section_name = geometry.name  # a NACA name, or the name line of a coordinate file
     engine = openfoam.find_openfoam()
     out = prepare_output(out_dir)
     cases_root = Path(cases_dir) if cases_dir is not None else out / "cases"
@@ -160,20 +181,33 @@ def run_cfd_pitching(out_dir, *, section: str = "naca0012", reynolds: float = 3e
                            f"the section fit needs 5 (more iterations, other angles, or --settled-cl-std)")
     section_model = fit_section_to_record(_polar_record(settled, steady_runs[0]), target="lift", verbose=False)
     valid = (steady_alpha_deg[0], steady_alpha_deg[-1])
-    section_model = type(section_model)(section_model.parameters.replace(
-        valid_alpha_deg=valid, name=f"{section} CFD Re {reynolds:g}",
-        description=f"c_l of {section} re-identified from steady OpenFOAM k-omega SST at Re {reynolds:g} "
-                    f"({valid[0]:g}..{valid[1]:g} deg); drag and moment are placeholders"),
+    settled_alpha = np.radians([s.alpha_deg for s in settled])
+    shapes = openfoam.fit_drag_and_moment(settled_alpha, [s.cd for s in settled], [s.cm for s in settled],
+                                          section_model.parameters, valid)
+    lift_params = section_model.parameters
+    lift_error = np.asarray(section_model.coefficient(settled_alpha, p0(settled_alpha, lift_params)),
+                            dtype=float).ravel() - [s.cl for s in settled]
+    section_fit = {"angles_deg": [round(s.alpha_deg, 9) for s in settled],
+                   "rms": {"lift": float(np.sqrt(np.mean(lift_error ** 2))), **shapes.rms},
+                   "max_error": {"lift": float(np.max(np.abs(lift_error))), **shapes.max_error},
+                   "min_drag": shapes.min_drag}
+    section_model = type(section_model)(shapes.parameters.replace(
+        valid_alpha_deg=valid, name=f"{section_name} CFD Re {reynolds:g}",
+        description=f"{section_name} re-identified from steady OpenFOAM k-omega SST at Re {reynolds:g} "
+                    f"({valid[0]:g}..{valid[1]:g} deg, settled angles {', '.join(f'{a:g}' for a in section_fit['angles_deg'])}): "
+                    f"c_l by IPOPT, c_d (non-negative) and c_m by linear least squares with the c_l fit's p0; "
+                    f"trailing-edge branches (|alpha| > 90 deg) are not identified"),
         "lift", True, f"re-identified from the steady CFD sweep ({valid[0]:g}..{valid[1]:g} deg)")
     pitching_cases, records, spreads = [], [], []
     (out / "records").mkdir(exist_ok=True)
     (out / "histories").mkdir(exist_ok=True)
     for run in pitching_runs:
         case = solve(run)
-        record, spread = openfoam.cycle_record(case.history, run.motion, discard_cycles=1)
-        path = openfoam.write_record(record, out / "records" / f"{run.name}.csv", section=section, motion=run.motion,
+        record, spread = openfoam.cycle_record(case.history, run.motion, discard_cycles=1,
+                                               average_last=AVERAGED_CYCLES)
+        path = openfoam.write_record(record, out / "records" / f"{run.name}.csv", section=section_name, motion=run.motion,
                                      source=f"gkflight cfd-pitching: OpenFOAM {engine.version} pimpleFoam k-omega SST, "
-                                            f"mesh {run.mesh.name} ({run.mesh.cells} cells), cycles 2..{int(cycles)}")
+                                            f"mesh {run.mesh.name} ({run.mesh.cells} cells); {record.description}")
         openfoam.write_history_csv(case.history, out / "histories" / f"{run.name}.csv")
         pitching_cases.append(case)
         records.append(read_record(path))  # what a user's identify-transient reads
@@ -189,12 +223,16 @@ def run_cfd_pitching(out_dir, *, section: str = "naca0012", reynolds: float = 3e
                       "rms_gk": score.rms_gk, "rms_quasistatic": score.rms_quasistatic,
                       "cl_max": float(record.cl.max()), "cl_max_over_steady": float(record.cl.max() / steady_cl_max),
                       "loop_area": loop_area(record.alpha, record.cl), "cycle_to_cycle_cl_spread": spread,
+                      "cycle_changes": openfoam.cycle_changes(case.history, case.run.motion),
                       "wall_time_s": case.wall_time_s, "time_steps": case.time_steps,
-                      "wall_time_per_cycle_s": case.wall_time_s / cycles, "yplus": case.yplus,
+                      "cycles": case.run.cycles, "wall_time_per_cycle_s": case.wall_time_s / case.run.cycles,
+                      "yplus": case.yplus,
                       "reused": case.reused})
     mesh_info = openfoam.block_mesh_dict(steady_runs[0].geometry, steady_runs[0].mesh, chord, reynolds)[1]
-    summary = {"section": section, "reynolds": reynolds, "chord_m": chord, "airspeed_m_s": steady_runs[0].airspeed,
-               "alpha_mean_deg": alpha_mean_deg, "alpha_amplitude_deg": alpha_amplitude_deg, "cycles": cycles,
+    summary = {"section": section_name, "section_geometry": geometry.describe(), "reynolds": reynolds, "chord_m": chord, "airspeed_m_s": steady_runs[0].airspeed,
+               "alpha_mean_deg": alpha_mean_deg, "alpha_amplitude_deg": alpha_amplitude_deg,
+               "cycles": cycles_per_k[0] if len(set(cycles_per_k)) == 1 else cycles_per_k,
+               "averaged_cycles": AVERAGED_CYCLES,
                "smoke": smoke, "fit_max_k": fit_max_k, "openfoam_version": engine.version,
                "mesh": {"level": steady_runs[0].mesh.name, **mesh_info}, "run_settings": run_options,
                "t1": fit.t1, "t2": fit.t2, "t1_interval_95": list(fit.t1_interval),
@@ -202,7 +240,7 @@ def run_cfd_pitching(out_dir, *, section: str = "naca0012", reynolds: float = 3e
                "message": fit.message, "lift_slope_per_rad": lift_slope(polar),
                "lift_slope_over_2pi": lift_slope(polar) / (2 * math.pi), "steady_cl_max": steady_cl_max,
                "steady_alpha_cl_max_deg": max(polar, key=lambda s: s.cl).alpha_deg,
-               "section_parameters": fit.parameters.to_dict(), "per_k": per_k,
+               "section_parameters": fit.parameters.to_dict(), "section_fit": section_fit, "per_k": per_k,
                "settled_cl_std": settled_cl_std,
                "steady": [{"alpha_deg": s.alpha_deg, "cl": s.cl, "cd": s.cd, "cm": s.cm, "cl_std": s.cl_std,
                            "used_in_section_fit": s.cl_std <= settled_cl_std, "wall_time_s": c.wall_time_s,
@@ -220,14 +258,17 @@ def run_cfd_pitching(out_dir, *, section: str = "naca0012", reynolds: float = 3e
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("--section", default="naca0012", help="NACA 4-digit section (closed trailing edge)")
+    parser.add_argument("--section", default="naca0012",
+                        help="NACA 4-digit name (closed trailing edge) or a coordinate file FILE.dat (Selig or Lednicer)")
     parser.add_argument("--re", type=float, default=3e5, dest="reynolds", help="chord Reynolds number (5e4..5e6)")
     parser.add_argument("--chord", type=positive("m"), default=0.25, help="chord (m); U = Re nu / c with nu = 1.5e-5 m^2/s")
     parser.add_argument("--k", type=float, nargs="+", default=list(SEED_REDUCED_FREQUENCIES), dest="k",
                         help="reduced frequencies k = omega b / U of the pitching runs")
     parser.add_argument("--alpha-mean-deg", type=Range(-180.0, 180.0, unit="deg"), default=15.0)
     parser.add_argument("--alpha-amplitude-deg", type=Range(0.0, 180.0, unit="deg"), default=10.0)
-    parser.add_argument("--cycles", type=float, default=3.0, help="pitching cycles per case (first discarded)")
+    parser.add_argument("--cycles", type=float, nargs="+", default=[3.0],
+                        help="pitching cycles per case: one number, or one per k (the last two are averaged; "
+                             "more cycles of a finished case continue it)")
     parser.add_argument("--steady-alpha-deg", type=float, nargs="+", default=list(DEFAULT_STEADY_ALPHA_DEG),
                         help="angles of the steady sweep")
     parser.add_argument("--mesh", default="coarse", choices=list(openfoam.MESH_LEVELS), help="mesh level")
