@@ -33,23 +33,36 @@ START = {"pitch_deg": {"distribution": "normal", "sigma": 1.0}, "roll_deg": {"di
 
 
 def timed_fly_case(case):
-    """fly_case plus its run time on the worker (benchmark only: timing is not a case result)."""
-    start = time.perf_counter()
+    """fly_case plus when and where it ran (benchmark only: timing is not a case result)."""
+    import os
+
+    start = time.time()
     result = flight.fly_case(case)
-    result["compute_s"] = time.perf_counter() - start
+    result.update(t_start=start, t_end=time.time(), pid=os.getpid())
     return result
 
 
 def campaign(cases, executor):
+    """(wall time, run time of each case, engine time per case): the engine time is what a
+    worker spends not computing while the campaign runs and it still has cases to do: from the
+    campaign's start to its first case, between its cases (scheduling, transfer of the case
+    and of the result, storing), and from its last case's end to the result stored; the idle
+    tail of a worker that has no case left (load imbalance) is not engine time."""
     folder = tempfile.mkdtemp(prefix="bench_campaign_")
     try:
-        start = time.perf_counter()
+        start = time.time()
         run = engine.run_campaign(cases, timed_fly_case, engine.CaseStore(folder), executor)
-        wall = time.perf_counter() - start
+        wall = time.time() - start
     finally:
         shutil.rmtree(folder, ignore_errors=True)
-    compute = np.array([r["compute_s"] for r in run.results])
-    return wall, compute
+    compute = np.array([r["t_end"] - r["t_start"] for r in run.results])
+    last_end = max(r["t_end"] for r in run.results)
+    gaps = 0.0
+    for pid in {r["pid"] for r in run.results}:
+        runs = sorted((r["t_start"], r["t_end"]) for r in run.results if r["pid"] == pid)
+        gaps += runs[0][0] - start + sum(b[0] - a[1] for a, b in zip(runs, runs[1:]))
+    gaps += (start + wall) - last_end          # the last result's transfer and storing
+    return wall, compute, gaps / len(compute)
 
 
 def main() -> None:
@@ -77,14 +90,15 @@ def main() -> None:
         case_times = []
         for repeat in range(args.repeats):
             for j, workers in enumerate((1, 2)):          # side by side: 1, 2, 1, 2, ...
-                wall, compute = campaign(batches[2 * repeat + j], executors[workers])
+                wall, compute, engine_s = campaign(batches[2 * repeat + j], executors[workers])
                 rates[workers].append(60 * len(compute) / wall)
-                # engine time per case: wall time not spent computing, per case, over a case's run time
-                overheads[workers].append((wall * workers - compute.sum()) / len(compute) / compute.mean())
+                overheads[workers].append(engine_s / compute.mean())
                 case_times.append(compute.mean())
+                idle = (wall * workers - compute.sum()) / len(compute) / compute.mean()
                 print(f"  {workers} worker(s): {len(compute)} cases in {wall:.2f} s = {rates[workers][-1]:.1f} cases/min; "
-                      f"a case runs {compute.mean():.3f} s on a worker; engine overhead "
-                      f"{100 * overheads[workers][-1]:.1f}% of a case")
+                      f"a case runs {compute.mean():.3f} s on a worker; engine time {1e3 * engine_s:.1f} ms per case "
+                      f"= {100 * overheads[workers][-1]:.1f}% of a case (all idle worker time incl. the tail: "
+                      f"{100 * idle:.1f}%)")
     finally:
         for executor in executors.values():
             executor.close()
