@@ -67,9 +67,11 @@ from . import variational as vi
 from .aerofoil import p_update, wrap_angle
 from .airframe import JOINT_NAMES, AircraftConfig, load_aircraft
 from .multibody import Multibody, RigidComponent, Wing
+from .parameters import ParameterLayout
 from .strip import (fuselage_drag, horizontal_tail_strips, quasistatic_separation,
                     section_air_velocity, section_coefficients, section_flow, section_loads,
                     vertical_tail_strips, wing_strips)
+from .wind import WIND_SIZE
 
 AERO_MODES = ("gk", "quasistatic", "none")
 WING_SIDES = ("left", "right")
@@ -177,12 +179,16 @@ CONTROLS = ControlLayout()
 class StepInputLayout:
     """The aircraft's input u of the variational step (``variational.build_step``)::
 
-        u = [surfaces at t_{k-1}, t_k, t_{k+1} (3 each), p_k (n_p), alpha_{k-1/2} (n_p)]
+        u = [surfaces at t_{k-1}, t_k, t_{k+1} (3 each), p_k (n_p), alpha_{k-1/2} (n_p),
+             parameters (n_parameters), wind of [t_{k-1}, t_k] (n_wind), wind of [t_k, t_{k+1}] (n_wind)]
 
-    (surfaces = ``c[CONTROLS.surfaces]``; alpha of [t_{k-1}, t_k] feeds alpha-dot of the GK update).
+    (surfaces = ``c[CONTROLS.surfaces]``; alpha of [t_{k-1}, t_k] feeds alpha-dot of the GK update;
+    parameters (``ParameterLayout``) and winds (inertial, m/s) only in the parametric step).
     """
 
     n_p: int
+    n_parameters: int = 0
+    n_wind: int = 0
     n_surfaces: ClassVar[int] = CONTROLS.surfaces.stop - CONTROLS.surfaces.start
 
     @property
@@ -206,14 +212,30 @@ class StepInputLayout:
         return slice(self.p.stop, self.p.stop + self.n_p)
 
     @property
-    def size(self) -> int:
-        return self.alpha_prev.stop
+    def parameters(self) -> slice:
+        start = self.alpha_prev.stop
+        return slice(start, start + self.n_parameters)
 
-    def pack(self, c_prev, c, c_next, p, alpha_prev):
-        """u from the node controls, p_k and alpha_{k-1/2} (CasADi)."""
+    @property
+    def wind_prev(self) -> slice:
+        return slice(self.parameters.stop, self.parameters.stop + self.n_wind)
+
+    @property
+    def wind(self) -> slice:
+        return slice(self.wind_prev.stop, self.wind_prev.stop + self.n_wind)
+
+    @property
+    def size(self) -> int:
+        return self.wind.stop
+
+    def pack(self, c_prev, c, c_next, p, alpha_prev, extra=None):
+        """u from the node controls, p_k and alpha_{k-1/2} (CasADi); ``extra`` the parametric
+        step's inputs (``_ExtraInputs``: parameters and the two winds)."""
         parts = [c_prev[CONTROLS.surfaces], c[CONTROLS.surfaces], c_next[CONTROLS.surfaces]]
         if self.n_p:
             parts += [p, alpha_prev]
+        if extra is not None and extra.parametric:
+            parts += [extra.parameters, extra.wind_prev, extra.wind]
         return ca.vertcat(*parts)
 
 
@@ -264,6 +286,7 @@ class _IntervalFlow:
     v_body: object
     omega: object
     q_mid: object
+    wind_body: object  # body-frame wind (3) or None (still air)
 
 
 def _midpoint_attitude(q_a, q_b):
@@ -271,13 +294,15 @@ def _midpoint_attitude(q_a, q_b):
     return s / ca.norm_2(s)
 
 
-def interval_flow(strips, q_a, q_b, v, omega, theta_a, theta_b, wind_body=None) -> _IntervalFlow:
-    """Strip kinematics over an interval at its midpoint (see module docstring)."""
+def interval_flow(strips, q_a, q_b, v, omega, theta_a, theta_b, wind=None) -> _IntervalFlow:
+    """Strip kinematics over an interval at its midpoint (see module docstring); ``wind``: the
+    interval's inertial wind (3, uniform over the aircraft) or None (still air)."""
     q_mid = _midpoint_attitude(q_a, q_b)
     v_body = quat.rotate_inverse(q_mid, v)
+    wind_body = None if wind is None else quat.rotate_inverse(q_mid, wind)
     angles = 0.5 * (theta_a[CONTROLS.theta_angles] + theta_b[CONTROLS.theta_angles])
     rates = 0.5 * (theta_a[CONTROLS.theta_rates] + theta_b[CONTROLS.theta_rates])
-    out = _IntervalFlow([], [], [], [], [], [], [], [], [], v_body, omega, q_mid)
+    out = _IntervalFlow([], [], [], [], [], [], [], [], [], v_body, omega, q_mid, wind_body)
     for strip_set in strips:
         rotation, hinge, w_rel = strip_set.placement(angles, rates)
         for j in range(strip_set.count):
@@ -331,7 +356,7 @@ def interval_loads(config, strips, flow: _IntervalFlow, surfaces, p_values, aero
         fus = config.fuselage
         drag_point = ca.DM(fus.drag_point_m)
         drag_velocity = flow.v_body + ca.cross(flow.omega, drag_point)
-        drag = fuselage_drag(-drag_velocity, fus, rho)
+        drag = fuselage_drag(section_air_velocity(flow.v_body, flow.omega, drag_point, 0, flow.wind_body), fus, rho)
         force += drag
         torque += ca.cross(drag_point, drag)
         aero_power += ca.dot(drag, drag_velocity)
@@ -340,7 +365,8 @@ def interval_loads(config, strips, flow: _IntervalFlow, surfaces, p_values, aero
     position = ca.DM(prop.position_m)
     prop_velocity = flow.v_body + ca.cross(flow.omega, position)
     throttle = surfaces[CONTROLS.surface_index("throttle")]
-    thrust = throttle * prop.max_thrust_n * (1 - ca.dot(prop_velocity, axis) / prop.zero_thrust_speed_m_s)
+    inflow = -section_air_velocity(flow.v_body, flow.omega, position, 0, flow.wind_body)  # = prop_velocity in still air
+    thrust = throttle * prop.max_thrust_n * (1 - ca.dot(inflow, axis) / prop.zero_thrust_speed_m_s)
     force += thrust * axis
     torque += ca.cross(position, thrust * axis)
     thrust_power = thrust * ca.dot(axis, prop_velocity)
@@ -356,7 +382,7 @@ class _AeroModel:
     strips: tuple
     aero: str
     h: float
-    wind: object  # DM body-frame wind or None
+    wind: object = None  # the interval's inertial wind (3) or None (still air)
 
     @cached_property
     def aerofoils(self) -> tuple:
@@ -389,10 +415,74 @@ class _AeroModel:
         return [quasistatic_separation(flow.alpha[i], self.aerofoils[i]) for i in range(self.n_strips)]
 
 
+@dataclass(frozen=True)
+class _ExtraInputs:
+    """The parametric Functions' extra inputs: symbols of the parameter vector
+    (``ParameterLayout``) and of the inertial winds of [t_{k-1}, t_k] and [t_k, t_{k+1}];
+    ``layout`` None for the baked Functions (case-file numbers, still air: no extra inputs)."""
+
+    layout: ParameterLayout | None = None
+    parameters: object = None
+    wind_prev: object = None
+    wind: object = None
+
+    @classmethod
+    def symbols(cls, layout: ParameterLayout | None, kind=ca.SX) -> "_ExtraInputs":
+        if layout is None:
+            return cls()
+        return cls(layout, kind.sym("parameters", layout.size), kind.sym("wind_prev", WIND_SIZE),
+                   kind.sym("wind", WIND_SIZE))
+
+    @property
+    def parametric(self) -> bool:
+        return self.layout is not None
+
+    def args(self, *names) -> list:
+        """The symbols ``names`` (of parameters, wind_prev, wind) as a Function's inputs."""
+        return [getattr(self, n) for n in names] if self.parametric else []
+
+    def names(self, *names) -> list:
+        return list(names) if self.parametric else []
+
+    def mass(self):
+        """The mass block of the parameters (None: the multibody's own numbers)."""
+        return self.parameters[self.layout.mass] if self.parametric else None
+
+    def model(self, model: "_AeroModel", wind_name: str) -> "_AeroModel":
+        """``model`` with the sections' layout entries from the parameters and the wind
+        ``wind_name`` (wind_prev or wind) of its interval."""
+        if not self.parametric:
+            return model
+        return dataclasses.replace(model, strips=self.layout.aerofoils(model.strips, self.parameters),
+                                   wind=getattr(self, wind_name))
+
+    def from_step_input(self, u, inputs: StepInputLayout) -> "_ExtraInputs":
+        """The same inputs as seen inside the variational step (slices of its u)."""
+        if not self.parametric:
+            return self
+        return _ExtraInputs(self.layout, u[inputs.parameters], u[inputs.wind_prev], u[inputs.wind])
+
+    def thetas(self, c_prev, c_k, c_next):
+        """thetas of the variational step: per node theta = [joint angles, rates, mass parameters]."""
+        parts = [c[CONTROLS.theta] for c in (c_prev, c_k, c_next)]
+        if self.parametric:
+            parts = [ca.vertcat(p, self.mass()) for p in parts]
+        return ca.vertcat(*parts)
+
+    def keywords(self, *names) -> dict:
+        """{name: symbol} for calling a parametric Function (the interval's wind as ``wind``)."""
+        if not self.parametric:
+            return {}
+        out = {"parameters": self.parameters}
+        for name in names:
+            out["wind"] = getattr(self, name)
+        return out
+
+
 # ----------------------------------------------------------------------------------------
 # builders of the aircraft's Functions
 # ----------------------------------------------------------------------------------------
-def _force_callback(model: _AeroModel, inputs: StepInputLayout):
+def _force_callback(model: _AeroModel, inputs: StepInputLayout, extra: _ExtraInputs):
     """Force callback of the variational step (``variational.ForceCallback``): the loads of an
     interval; the current interval [t_k, t_{k+1}] is loaded with p_{k+1} from the GK update at
     its (unknown) half-step velocities, the previous one with p_k."""
@@ -402,26 +492,28 @@ def _force_callback(model: _AeroModel, inputs: StepInputLayout):
         u = interval.u
         s_prev, s_k, s_next = u[inputs.surfaces_prev], u[inputs.surfaces], u[inputs.surfaces_next]
         p_k, alpha_prev = u[inputs.p], u[inputs.alpha_prev]
-        flow = model.flow(interval.q_a, interval.q_b, interval.v, interval.omega,
-                          interval.theta_a, interval.theta_b)
+        seen = extra.from_step_input(u, inputs).model(model, "wind" if interval.current else "wind_prev")
+        flow = seen.flow(interval.q_a, interval.q_b, interval.v, interval.omega,
+                         interval.theta_a, interval.theta_b)
         if interval.current:
             surfaces = 0.5 * (s_k + s_next)
-            p_values = model.p_next(flow, ca.vertsplit(p_k), model.alpha_rates(flow, ca.vertsplit(alpha_prev))) if gk else None
+            p_values = seen.p_next(flow, ca.vertsplit(p_k), seen.alpha_rates(flow, ca.vertsplit(alpha_prev))) if gk else None
         else:
             surfaces = 0.5 * (s_prev + s_k)
             p_values = ca.vertsplit(p_k) if gk else None
-        f_body, torque, _, _ = model.loads(flow, surfaces, p_values)
+        f_body, torque, _, _ = seen.loads(flow, surfaces, p_values)
         return quat.rotate(flow.q_mid, f_body), torque
 
     return force
 
 
-def _interval_functions(model: _AeroModel, multibody: Multibody, layout: StateLayout):
-    """(interval, alpha_prev, p0_of_interval) Functions of (x, c_prev, c): the interval [t_{k-1}, t_k]
-    described by x_k (g_{k-1} reconstructed from the state's velocities)."""
+def _interval_functions(model: _AeroModel, multibody: Multibody, layout: StateLayout, extra: _ExtraInputs):
+    """(interval, alpha_prev, p0_of_interval) Functions of (x, c_prev, c[, parameters, wind]): the
+    interval [t_{k-1}, t_k] described by x_k (g_{k-1} reconstructed from the state's velocities)."""
     x = ca.SX.sym("x", layout.size)
     c_prev = ca.SX.sym("c_prev", CONTROLS.size)
     c_k = ca.SX.sym("c", CONTROLS.size)
+    model = extra.model(model, "wind")
     r, q, v, w = x[layout.r], x[layout.q], x[layout.v], x[layout.omega]
     q_prev = quat.multiply(q, quat.conjugate(quat.increment(model.h * w / 2)))
     r_prev = r - model.h * v
@@ -434,64 +526,68 @@ def _interval_functions(model: _AeroModel, multibody: Multibody, layout: StateLa
     mb_free = dataclasses.replace(multibody, gravity=0.0)
     th_mid = 0.5 * (th_a + th_b)
     r_mid, q_mid = 0.5 * (r + r_prev), flow.q_mid
-    kinetic = mb_free.lagrangian_expression(r_mid, q_mid, v, w, th_mid)
-    lagrangian = multibody.lagrangian_expression(r_mid, q_mid, v, w, th_mid)
+    kinetic = mb_free.lagrangian_expression(r_mid, q_mid, v, w, th_mid, extra.mass())
+    lagrangian = multibody.lagrangian_expression(r_mid, q_mid, v, w, th_mid, extra.mass())
     energy = 2 * kinetic - lagrangian
     alpha = ca.vertcat(*flow.alpha)
-    names_in = ["x", "c_prev", "c"]
+    args = [x, c_prev, c_k] + extra.args("parameters", "wind")
+    names_in = ["x", "c_prev", "c"] + extra.names("parameters", "wind")
     interval_fn = ca.Function(
-        "aircraft_interval", [x, c_prev, c_k],
+        "aircraft_interval", args,
         [alpha, ca.vertcat(*flow.airspeed), f_body, torque, aero_power, thrust_power, energy], names_in,
         ["alpha", "U", "force_body", "torque_body", "aero_power", "thrust_power", "energy"])
-    alpha_prev_fn = ca.Function("alpha_prev", [x, c_prev, c_k], [alpha], names_in, ["alpha"])
-    p0_fn = ca.Function("p0_of_interval", [x, c_prev, c_k], [ca.vertcat(*model.p0(flow))], names_in, ["p0"])
+    alpha_prev_fn = ca.Function("alpha_prev", args, [alpha], names_in, ["alpha"])
+    p0_fn = ca.Function("p0_of_interval", args, [ca.vertcat(*model.p0(flow))], names_in, ["p0"])
     return interval_fn, alpha_prev_fn, p0_fn
 
 
-def _gk_update_function(model: _AeroModel, layout: StateLayout) -> ca.Function:
-    """new_interval(x_k, x_next[base], c_k, c_next, alpha_prev) -> (p_next, alpha, U, alpha_rate):
-    the GK update and the strip flow of [t_k, t_{k+1}] seen from (x_k, x_{k+1})."""
+def _gk_update_function(model: _AeroModel, layout: StateLayout, extra: _ExtraInputs) -> ca.Function:
+    """new_interval(x_k, x_next[base], c_k, c_next, alpha_prev[, parameters, wind]) -> (p_next, alpha,
+    U, alpha_rate): the GK update and the strip flow of [t_k, t_{k+1}] seen from (x_k, x_{k+1})."""
     x = ca.SX.sym("x", layout.size)
     base_next = ca.SX.sym("x_next", layout.base.stop)
     c_k = ca.SX.sym("c", CONTROLS.size)
     c_next = ca.SX.sym("c_next", CONTROLS.size)
     alpha_prev = ca.SX.sym("alpha_prev", model.n_strips)
+    model = extra.model(model, "wind")
     flow = model.flow(x[layout.q], base_next[layout.q], base_next[layout.v], base_next[layout.omega],
                       c_k[CONTROLS.theta], c_next[CONTROLS.theta])
     # the same alpha_dot feeds the GK update and the trajectory output
     rates = model.alpha_rates(flow, ca.vertsplit(alpha_prev))
     p_next = ca.vertcat(*model.p_next(flow, ca.vertsplit(x[layout.p]), rates)) if layout.n_p else ca.SX.zeros(0)
-    return ca.Function("new_interval", [x, base_next, c_k, c_next, alpha_prev],
+    return ca.Function("new_interval", [x, base_next, c_k, c_next, alpha_prev] + extra.args("parameters", "wind"),
                        [p_next, ca.vertcat(*flow.alpha), ca.vertcat(*flow.airspeed), ca.vertcat(*rates)],
-                       ["x", "x_next", "c", "c_next", "alpha_prev"], ["p_next", "alpha", "U", "alpha_rate"])
+                       ["x", "x_next", "c", "c_next", "alpha_prev"] + extra.names("parameters", "wind"),
+                       ["p_next", "alpha", "U", "alpha_rate"])
 
 
 def _step_functions(layout: StateLayout, inputs: StepInputLayout, integrator_step: vi.Step,
-                    alpha_prev_fn: ca.Function, new_fn: ca.Function):
+                    alpha_prev_fn: ca.Function, new_fn: ca.Function, parameter_layout: ParameterLayout | None):
     """(step, rollout_step) MX Functions: the variational step of the 13 rigid-body entries
     composed with the GK update of p (see the module docstring)."""
     x = ca.MX.sym("x", layout.size)
     c_prev, c_k, c_next = (ca.MX.sym(n, CONTROLS.size) for n in ("c_prev", "c", "c_next"))
-    alpha_prev = alpha_prev_fn(x=x, c_prev=c_prev, c=c_k)["alpha"]
-    thetas = ca.vertcat(c_prev[CONTROLS.theta], c_k[CONTROLS.theta], c_next[CONTROLS.theta])
-    u = inputs.pack(c_prev, c_k, c_next, x[layout.p], alpha_prev)
-    rigid = integrator_step.function(x=x[layout.base], thetas=thetas, u=u)
-    new = new_fn(x=x, x_next=rigid["x_next"], c=c_k, c_next=c_next, alpha_prev=alpha_prev)
+    extra = _ExtraInputs.symbols(parameter_layout, ca.MX)
+    alpha_prev = alpha_prev_fn(x=x, c_prev=c_prev, c=c_k, **extra.keywords("wind_prev"))["alpha"]
+    u = inputs.pack(c_prev, c_k, c_next, x[layout.p], alpha_prev, extra)
+    rigid = integrator_step.function(x=x[layout.base], thetas=extra.thetas(c_prev, c_k, c_next), u=u)
+    new = new_fn(x=x, x_next=rigid["x_next"], c=c_k, c_next=c_next, alpha_prev=alpha_prev, **extra.keywords("wind"))
     x_next = ca.vertcat(rigid["x_next"], new["p_next"])
-    names_in = ["x", "c_prev", "c", "c_next"]
-    step_fn = ca.Function("aircraft_step", [x, c_prev, c_k, c_next], [x_next, rigid["health"]],
-                          names_in, ["x_next", "health"])
-    rollout_fn = ca.Function("aircraft_rollout_step", [x, c_prev, c_k, c_next],
+    args = [x, c_prev, c_k, c_next] + extra.args("parameters", "wind_prev", "wind")
+    names_in = ["x", "c_prev", "c", "c_next"] + extra.names("parameters", "wind_prev", "wind")
+    step_fn = ca.Function("aircraft_step", args, [x_next, rigid["health"]], names_in, ["x_next", "health"])
+    rollout_fn = ca.Function("aircraft_rollout_step", args,
                              [x_next, rigid["health"], new["alpha"], new["U"], new["alpha_rate"]], names_in,
                              ["x_next", "health", "alpha", "U", "alpha_rate"])
     return step_fn, rollout_fn
 
 
 def _defect_function(layout: StateLayout, inputs: StepInputLayout, residual: vi.StepResidual,
-                     alpha_prev_fn: ca.Function, new_fn: ca.Function) -> ca.Function:
-    """SX Function (x, x_next, c_prev, c, c_next) -> defect (layout.size), zero exactly when
-    x_next = step(x, c_prev, c, c_next)[0] (the residual form of the step, rows aligned with
-    the state layout):
+                     alpha_prev_fn: ca.Function, new_fn: ca.Function,
+                     parameter_layout: ParameterLayout | None) -> ca.Function:
+    """SX Function (x, x_next, c_prev, c, c_next[, parameters, wind_prev, wind]) -> defect
+    (layout.size), zero exactly when x_next = step(x, c_prev, c, c_next)[0] (the residual form
+    of the step, rows aligned with the state layout):
 
         defect[r]      = r_{k+1} - (r_k + h v_{k+1/2})                       kinematics
         defect[q]      = q_{k+1} - q_k (x) f(h omega_{k+1/2} / 2)             kinematics
@@ -503,20 +599,22 @@ def _defect_function(layout: StateLayout, inputs: StepInputLayout, residual: vi.
     x = ca.SX.sym("x", layout.size)
     x_next = ca.SX.sym("x_next", layout.size)
     c_prev, c_k, c_next = (ca.SX.sym(n, CONTROLS.size) for n in ("c_prev", "c", "c_next"))
-    alpha_prev = alpha_prev_fn(x=x, c_prev=c_prev, c=c_k)["alpha"]
-    thetas = ca.vertcat(c_prev[CONTROLS.theta], c_k[CONTROLS.theta], c_next[CONTROLS.theta])
-    u = inputs.pack(c_prev, c_k, c_next, x[layout.p], alpha_prev)
+    extra = _ExtraInputs.symbols(parameter_layout, ca.SX)
+    alpha_prev = alpha_prev_fn(x=x, c_prev=c_prev, c=c_k, **extra.keywords("wind_prev"))["alpha"]
+    u = inputs.pack(c_prev, c_k, c_next, x[layout.p], alpha_prev, extra)
     base, base_next = x[layout.base], x_next[layout.base]
     half_step_velocities = ca.vertcat(base_next[layout.v], base_next[layout.omega])
     kinematic = base_next - residual.next_state(w=half_step_velocities, x=base)["x_next"]
-    momentum_balance = residual.constraint(x=base, x_next=base_next, thetas=thetas, u=u,
+    momentum_balance = residual.constraint(x=base, x_next=base_next, thetas=extra.thetas(c_prev, c_k, c_next), u=u,
                                            z=ca.SX.zeros(residual.n_z))["res"]
     rows = [kinematic[layout.r], kinematic[layout.q], momentum_balance]
     if layout.n_p:
-        gk = new_fn(x=x, x_next=base_next, c=c_k, c_next=c_next, alpha_prev=alpha_prev)
+        gk = new_fn(x=x, x_next=base_next, c=c_k, c_next=c_next, alpha_prev=alpha_prev, **extra.keywords("wind"))
         rows.append(x_next[layout.p] - gk["p_next"])
-    return ca.Function("aircraft_defect", [x, x_next, c_prev, c_k, c_next], [ca.vertcat(*rows)],
-                       ["x", "x_next", "c_prev", "c", "c_next"], ["defect"])
+    return ca.Function("aircraft_defect", [x, x_next, c_prev, c_k, c_next] + extra.args("parameters", "wind_prev", "wind"),
+                       [ca.vertcat(*rows)],
+                       ["x", "x_next", "c_prev", "c", "c_next"] + extra.names("parameters", "wind_prev", "wind"),
+                       ["defect"])
 
 
 def _kinematics_function(model: _AeroModel) -> ca.Function:
@@ -530,13 +628,64 @@ def _kinematics_function(model: _AeroModel) -> ca.Function:
                        ["v_body", "omega", "theta"], ["alpha", "U"])
 
 
-def _centre_of_mass_function(multibody: Multibody) -> ca.Function:
-    """centre_of_mass_body(angles) -> com: system centre of mass in the body frame."""
+def _centre_of_mass_function(multibody: Multibody, extra: _ExtraInputs) -> ca.Function:
+    """centre_of_mass_body(angles[, parameters]) -> com: system centre of mass in the body frame."""
     angles = ca.SX.sym("angles", multibody.n_joints)
-    parts = multibody.components_body_frame(angles, ca.SX.zeros(multibody.n_joints))
-    com = sum(m * c for m, c, _, _, _ in parts) / multibody.total_mass
-    return ca.Function("centre_of_mass_body", [angles], [com], ["angles"], ["com"])
+    parts = multibody.components_body_frame(angles, ca.SX.zeros(multibody.n_joints), extra.mass())
+    com = sum(m * c for m, c, _, _, _ in parts) / sum(m for m, _, _, _, _ in parts)
+    return ca.Function("centre_of_mass_body", [angles] + extra.args("parameters"), [com],
+                       ["angles"] + extra.names("parameters"), ["com"])
 
+
+@dataclass(frozen=True)
+class ParametricFunctions:
+    """The aircraft's Functions with the parameters (``Aircraft.parameter_layout``) and the
+    inertial winds (m/s, ``wind.WIND_SIZE``) as inputs (docs/aircraft.md, "Parametric step and wind"):
+
+      step(x, c_prev, c, c_next, parameters, wind_prev, wind) -> (x_next, health)
+      rollout_step(x, c_prev, c, c_next, parameters, wind_prev, wind)
+          -> (x_next, health, alpha, U, alpha_rate)
+      defect(x, x_next, c_prev, c, c_next, parameters, wind_prev, wind) -> defect
+      interval(x, c_prev, c, parameters, wind) -> as ``Aircraft.interval``
+      p0_of_interval(x, c_prev, c, parameters, wind) -> p0
+      new_interval(x, x_next[base], c, c_next, alpha_prev, parameters, wind) -> as ``Aircraft.new_interval``
+      centre_of_mass_body(angles, parameters) -> com
+
+    wind_prev is the wind of [t_{k-1}, t_k] (the interval x_k describes), wind that of
+    [t_k, t_{k+1}]; the one-interval Functions take the wind of their interval as ``wind``.
+    """
+
+    layout: ParameterLayout
+    discrete_lagrangian: vi.DiscreteLagrangian
+    step: ca.Function
+    rollout_step: ca.Function
+    defect: ca.Function
+    interval: ca.Function
+    p0_of_interval: ca.Function
+    new_interval: ca.Function
+    centre_of_mass_body: ca.Function
+
+
+def _build_functions(config: AircraftConfig, multibody: Multibody, strips: tuple, layout: StateLayout,
+                     aero: str, h: float, newton_tol: float, max_iter: int,
+                     parameter_layout: ParameterLayout | None) -> dict:
+    """Every Function of the aircraft: baked (``parameter_layout`` None: the case file's numbers,
+    still air) or parametric (parameters and winds as inputs, ``ParametricFunctions``)."""
+    model = _AeroModel(config, strips, aero, h)
+    extra = _ExtraInputs.symbols(parameter_layout, ca.SX)
+    inputs = StepInputLayout(layout.n_p, parameter_layout.size if extra.parametric else 0,
+                             WIND_SIZE if extra.parametric else 0)
+    dlag = vi.build_discrete_lagrangian(multibody.lagrangian_function(parametric=extra.parametric), h)
+    residual = vi.build_step_residual(dlag, _force_callback(model, inputs, extra), n_u=inputs.size)
+    integrator_step = vi.build_step(residual, newton_tol=newton_tol, max_iter=max_iter)
+    interval_fn, alpha_prev_fn, p0_fn = _interval_functions(model, multibody, layout, extra)
+    new_fn = _gk_update_function(model, layout, extra)
+    step_fn, rollout_fn = _step_functions(layout, inputs, integrator_step, alpha_prev_fn, new_fn, parameter_layout)
+    return dict(step_input_layout=inputs, discrete_lagrangian=dlag, step_residual=residual,
+                integrator_step=integrator_step, step=step_fn, rollout_step=rollout_fn,
+                defect=_defect_function(layout, inputs, residual, alpha_prev_fn, new_fn, parameter_layout),
+                interval=interval_fn, p0_of_interval=p0_fn, new_interval=new_fn,
+                centre_of_mass_body=_centre_of_mass_function(multibody, extra))
 
 # ----------------------------------------------------------------------------------------
 # the aircraft
@@ -562,7 +711,9 @@ class Aircraft:
           at velocity v_body and rate omega with joint angles/rates theta (12)
       centre_of_mass_body(angles[6]) -> com: centre of mass (body frame)
     ``integrator_step`` is the variational step of the 13 rigid-body entries (u in
-    ``step_input_layout``).
+    ``step_input_layout``).  These are built with the case file's numbers in the expression
+    graph and still air; ``parametric`` (built on first use) has the same Functions with the
+    parameters (``parameter_layout``) and the interval winds as inputs.
     """
 
     config: AircraftConfig
@@ -584,6 +735,26 @@ class Aircraft:
     new_interval: ca.Function
     kinematics: ca.Function
     centre_of_mass_body: ca.Function
+    parameter_layout: ParameterLayout
+    newton_tol: float
+    max_iter: int
+
+    @cached_property
+    def parametric(self) -> ParametricFunctions:
+        """The Functions with the parameters and the interval winds as inputs (built once, on
+        first use; docs/aircraft.md, "Parametric step and wind")."""
+        functions = _build_functions(self.config, self.multibody, self.strips, self.state_layout, self.aero,
+                                     self.h, self.newton_tol, self.max_iter, self.parameter_layout)
+        names = [f.name for f in dataclasses.fields(ParametricFunctions) if f.name != "layout"]
+        return ParametricFunctions(layout=self.parameter_layout, **{n: functions[n] for n in names})
+
+    def parameters(self, parameters=None) -> np.ndarray:
+        """The parameter vector: nominal for None, a dict of overrides of it, or a vector (checked)."""
+        if parameters is None:
+            return self.parameter_layout.nominal
+        if isinstance(parameters, dict):
+            return self.parameter_layout.pack(parameters)
+        return self.parameter_layout.check(parameters)
 
     @property
     def strip_names(self) -> tuple:
@@ -632,22 +803,34 @@ class Aircraft:
     # -- initial state ---------------------------------------------------------------
     def initial_state(self, position=(0.0, 0.0, 0.0), attitude=(1.0, 0.0, 0.0, 0.0),
                       velocity=(0.0, 0.0, 0.0), angular_velocity=(0.0, 0.0, 0.0),
-                      control_prev=None, control=None, separation=None) -> np.ndarray:
+                      control_prev=None, control=None, separation=None, parameters=None,
+                      wind=None) -> np.ndarray:
         """x_0 at rest in the given motion: inertial ``velocity`` of O, body ``angular_velocity``.
 
         Discrete momentum matched to the continuous one at t_0 (variational.initial_state);
         the GK states start at their quasistatic value p0(alpha) of the first interval
-        unless ``separation`` (n_strips) is given.
+        unless ``separation`` (n_strips) is given.  ``parameters`` (see ``parameters()``) and
+        ``wind`` (inertial, 3, of the first interval) use the parametric Functions.
         """
         layout = self.state_layout
         control = CONTROLS.pack() if control is None else np.asarray(control, float)
         control_prev = control if control_prev is None else np.asarray(control_prev, float)
+        parametric = parameters is not None or wind is not None
+        theta_prev, theta = control_prev[CONTROLS.theta], control[CONTROLS.theta]
+        dlag = self.discrete_lagrangian
+        if parametric:
+            values = self.parameters(parameters)
+            wind = np.zeros(WIND_SIZE) if wind is None else np.asarray(wind, float).reshape(WIND_SIZE)
+            mass = values[self.parameter_layout.mass]
+            theta_prev, theta = np.concatenate([theta_prev, mass]), np.concatenate([theta, mass])
+            dlag = self.parametric.discrete_lagrangian
         x = np.zeros(layout.size)
-        x[layout.base] = vi.initial_state(self.discrete_lagrangian, position, attitude, velocity, angular_velocity,
-                                          control_prev[CONTROLS.theta], control[CONTROLS.theta])
+        x[layout.base] = vi.initial_state(dlag, position, attitude, velocity, angular_velocity, theta_prev, theta)
         if layout.n_p == 0:
             return x
-        if separation is None:
+        if separation is None and parametric:
+            separation = np.array(self.parametric.p0_of_interval(x, control_prev, control, values, wind)).ravel()
+        elif separation is None:
             separation = np.array(self.p0_of_interval(x, control_prev, control)).ravel()
         x[layout.p] = np.asarray(separation, float).reshape(layout.n_p)
         return x
@@ -693,12 +876,13 @@ def _resolve_config(config, gravity) -> AircraftConfig:
 
 
 def build_aircraft(config: AircraftConfig | str | None = None, aero: str = "gk", h: float = 1e-3,
-                   gravity: float | None = None, newton_tol: float = 1e-12, max_iter: int = 25,
-                   wind_body=None) -> Aircraft:
+                   gravity: float | None = None, newton_tol: float = 1e-12, max_iter: int = 25) -> Aircraft:
     """Assemble the aircraft of ``config`` (AircraftConfig or case-file path; required).
 
     ``aero`` in {"gk", "quasistatic", "none"}; ``h`` the step (s); ``gravity`` overrides
-    the case file.  Builds every expression once (SX) and returns an :class:`Aircraft`.
+    the case file.  Builds every expression once (SX, the case file's numbers baked in, still
+    air) and returns an :class:`Aircraft`; its ``parametric`` Functions take the parameters and
+    the wind as inputs.
     """
     if aero not in AERO_MODES:
         raise ValueError(f"aero must be one of {AERO_MODES}, got {aero!r}")
@@ -709,21 +893,15 @@ def build_aircraft(config: AircraftConfig | str | None = None, aero: str = "gk",
     multibody = build_multibody(config)
     strips = build_strips(config)
     _check_strip_placement(strips, multibody)
-    wind = None if wind_body is None else ca.DM(np.asarray(wind_body, float))
-    model = _AeroModel(config, strips, aero, h, wind)
     layout = StateLayout(tuple(name for s in strips for name in s.strip_names()), aero)
-    inputs = StepInputLayout(layout.n_p)
+    functions = _build_functions(config, multibody, strips, layout, aero, h, newton_tol, max_iter, None)
+    return Aircraft(config=config, aero=aero, h=h, state_layout=layout, control_layout=CONTROLS, strips=strips,
+                    multibody=multibody, kinematics=_kinematics_function(_AeroModel(config, strips, aero, h)),
+                    parameter_layout=ParameterLayout.build(multibody, strips), newton_tol=float(newton_tol),
+                    max_iter=int(max_iter), **functions)
 
-    dlag = vi.build_discrete_lagrangian(multibody.lagrangian_function(), h)
-    residual = vi.build_step_residual(dlag, _force_callback(model, inputs), n_u=inputs.size)
-    integrator_step = vi.build_step(residual, newton_tol=newton_tol, max_iter=max_iter)
-    interval_fn, alpha_prev_fn, p0_fn = _interval_functions(model, multibody, layout)
-    new_fn = _gk_update_function(model, layout)
-    step_fn, rollout_fn = _step_functions(layout, inputs, integrator_step, alpha_prev_fn, new_fn)
-    return Aircraft(
-        config=config, aero=aero, h=h, state_layout=layout, control_layout=CONTROLS, step_input_layout=inputs,
-        strips=strips, multibody=multibody, discrete_lagrangian=dlag, step_residual=residual,
-        integrator_step=integrator_step, step=step_fn, rollout_step=rollout_fn,
-        defect=_defect_function(layout, inputs, residual, alpha_prev_fn, new_fn),
-        interval=interval_fn, p0_of_interval=p0_fn, new_interval=new_fn,
-        kinematics=_kinematics_function(model), centre_of_mass_body=_centre_of_mass_function(multibody))
+
+def aircraft_parameter_layout(config: AircraftConfig | str) -> ParameterLayout:
+    """The parameter layout of the aircraft of ``config`` without building its Functions."""
+    config = _resolve_config(config, None)
+    return ParameterLayout.build(build_multibody(config), build_strips(config))

@@ -41,6 +41,9 @@ from gkflight.dynamics.variational import check_inertia
 
 STANDARD_GRAVITY = 9.80665
 JOINTS_PER_WING = 3  # sweep, dihedral, incidence
+#: Mass parameters of one component (``Multibody.mass_parameters``): mass (kg), centre of mass in
+#: the component frame (m), scale of the inertia tensor about it (1).
+MASS_PARAMETER_NAMES = ("mass_kg", "com_x_m", "com_y_m", "com_z_m", "inertia_scale")
 _MIRROR = np.diag([1.0, -1.0, 1.0])
 
 
@@ -160,23 +163,53 @@ class Multibody:
     def total_mass(self) -> float:
         return self.body.mass + sum(w.component.mass for w in self.wings)
 
-    def components_body_frame(self, joint_angles, joint_rates):
-        """Per component: (mass, c_j, dc_j/dt, I_j in body frame, omega_rel), body frame."""
-        out = [(self.body.mass, ca.DM(self.body.com), ca.DM.zeros(3),
-                ca.DM(self.body.inertia_array), ca.DM.zeros(3))]
-        for i, wing in enumerate(self.wings):
+    @property
+    def components(self) -> tuple:
+        """The rigid components in mass-parameter order: body, then the wings."""
+        return (self.body,) + tuple(w.component for w in self.wings)
+
+    @property
+    def n_mass_parameters(self) -> int:
+        return len(MASS_PARAMETER_NAMES) * len(self.components)
+
+    def nominal_mass_parameters(self) -> np.ndarray:
+        """[mass, com (3), inertia scale 1] of every component (``components`` order)."""
+        return np.concatenate([[c.mass, *c.com, 1.0] for c in self.components])
+
+    def _component_mass(self, mass_parameters):
+        """(mass, com, inertia tensor) of every component: numbers, or from the (symbolic)
+        vector ``mass_parameters`` in ``MASS_PARAMETER_NAMES`` order per component."""
+        if mass_parameters is None:
+            return [(c.mass, ca.DM(c.com), ca.DM(c.inertia_array)) for c in self.components]
+        size = len(MASS_PARAMETER_NAMES)
+        if mass_parameters.numel() != self.n_mass_parameters:
+            raise ValueError(f"mass parameters must have {self.n_mass_parameters} entries, got {mass_parameters.numel()}")
+        out = []
+        for j, component in enumerate(self.components):
+            block = mass_parameters[j * size:(j + 1) * size]
+            out.append((block[0], block[1:4], block[4] * ca.DM(component.inertia_array)))
+        return out
+
+    def components_body_frame(self, joint_angles, joint_rates, mass_parameters=None):
+        """Per component: (mass, c_j, dc_j/dt, I_j in body frame, omega_rel), body frame.
+
+        ``mass_parameters`` (None: the components' own numbers) overrides mass, centre of mass
+        and inertia scale of every component (``nominal_mass_parameters`` layout)."""
+        masses = self._component_mass(mass_parameters)
+        body_mass, body_com, body_inertia = masses[0]
+        out = [(body_mass, body_com, ca.DM.zeros(3), body_inertia, ca.DM.zeros(3))]
+        for i, (wing, (mass, com, inertia)) in enumerate(zip(self.wings, masses[1:])):
             joints = range(wing_joints(i).start, wing_joints(i).stop)
             sweep, dihedral, incidence = (joint_angles[k] for k in joints)
             rates = [joint_rates[k] for k in joints]
             rot = joint_rotation(wing.side, sweep, dihedral, incidence)
             w_rel = joint_angular_velocity(wing.side, sweep, dihedral, incidence, *rates)
-            arm = ca.mtimes(rot, ca.DM(wing.component.com))
+            arm = ca.mtimes(rot, com)
             c = ca.DM(wing.hinge) + arm
-            inertia = ca.mtimes([rot, ca.DM(wing.component.inertia_array), rot.T])
-            out.append((wing.component.mass, c, ca.cross(w_rel, arm), inertia, w_rel))
+            out.append((mass, c, ca.cross(w_rel, arm), ca.mtimes([rot, inertia, rot.T]), w_rel))
         return out
 
-    def lagrangian_expression(self, r, q, v, omega, theta):
+    def lagrangian_expression(self, r, q, v, omega, theta, mass_parameters=None):
         """L = T - V (module docstring, docs/integrator.md "Lagrangian") as a CasADi expression."""
         n = self.n_joints
         if theta.numel() != 2 * n:
@@ -184,29 +217,43 @@ class Multibody:
         joint_angles, joint_rates = theta[:n], theta[n:]
         v_body = quat.rotate_inverse(q, v)
         kinetic = 0
+        total_mass = 0
         gravity_moment = ca.DM.zeros(3)
-        for mass, c, c_dot, inertia, w_rel in self.components_body_frame(joint_angles, joint_rates):
+        for mass, c, c_dot, inertia, w_rel in self.components_body_frame(joint_angles, joint_rates,
+                                                                         mass_parameters):
             u = v_body + ca.cross(omega, c) + c_dot
             w = omega + w_rel
             kinetic += 0.5 * mass * ca.dot(u, u) + 0.5 * ca.dot(w, ca.mtimes(inertia, w))
             gravity_moment += mass * c
-        potential = -self.gravity * (self.total_mass * r[2] + quat.rotate(q, gravity_moment)[2])
+            total_mass += mass
+        if mass_parameters is None:
+            total_mass = self.total_mass
+        potential = -self.gravity * (total_mass * r[2] + quat.rotate(q, gravity_moment)[2])
         return kinetic - potential
 
-    def lagrangian_function(self) -> ca.Function:
-        """casadi.Function L(r[3], q[4], v[3], omega[3], theta[6 n_wings]) -> scalar."""
+    def lagrangian_function(self, parametric: bool = False) -> ca.Function:
+        """casadi.Function L(r[3], q[4], v[3], omega[3], theta[6 n_wings]) -> scalar.
+
+        ``parametric``: theta = [joint angles, joint rates, mass parameters] (the mass
+        parameters appended, ``nominal_mass_parameters`` layout), so that one discrete
+        Lagrangian serves every mass distribution."""
         r, q, v, omega = (ca.SX.sym(n, k) for n, k in (("r", 3), ("q", 4), ("v", 3), ("omega", 3)))
-        theta = ca.SX.sym("theta", self.theta_size)
-        expr = self.lagrangian_expression(r, q, v, omega, theta)
+        theta = ca.SX.sym("theta", self.theta_size + (self.n_mass_parameters if parametric else 0))
+        joints = theta[:self.theta_size]
+        mass = theta[self.theta_size:] if parametric else None
+        expr = self.lagrangian_expression(r, q, v, omega, joints, mass)
         return ca.Function("lagrangian", [r, q, v, omega, theta], [expr],
                            ["r", "q", "v", "omega", "theta"], ["L"])
 
-    def mass_properties(self, joint_angles):
-        """(total mass, centre of mass c (body frame), inertia about O (body frame)), numpy."""
+    def mass_properties(self, joint_angles, mass_parameters=None):
+        """(total mass, centre of mass c (body frame), inertia about O (body frame)), numpy;
+        ``mass_parameters`` as in ``components_body_frame`` (numbers)."""
         angles = ca.DM(np.asarray(joint_angles, float).reshape(self.n_joints))
+        if mass_parameters is not None:
+            mass_parameters = ca.DM(np.asarray(mass_parameters, float).reshape(-1))
         mass, first, inertia_o = 0.0, np.zeros(3), np.zeros((3, 3))
-        for m, c, _, inertia, _ in self.components_body_frame(angles, ca.DM.zeros(self.n_joints)):
-            c = np.array(c).ravel()
+        for m, c, _, inertia, _ in self.components_body_frame(angles, ca.DM.zeros(self.n_joints), mass_parameters):
+            m, c = float(m), np.array(c).ravel()
             mass += m
             first += m * c
             inertia_o += np.array(inertia) + m * (c @ c * np.eye(3) - np.outer(c, c))

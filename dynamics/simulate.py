@@ -29,6 +29,7 @@ from . import variational as vi
 from .aircraft import CONTROLS, Aircraft
 from .compiled import compile_function
 from .schedule import ControlSchedule, check_control_limits, node_controls
+from .wind import interval_winds
 
 
 class SimulationError(RuntimeError):
@@ -116,9 +117,11 @@ class FlightTrajectory:
         return getattr(self, quantity)[:, index]
 
 
-def build_flight_trajectory(aircraft: Aircraft, states, controls, alpha, speed, rate, t0=0.0) -> FlightTrajectory:
+def build_flight_trajectory(aircraft: Aircraft, states, controls, alpha, speed, rate, t0=0.0,
+                            parameters=None) -> FlightTrajectory:
     """FlightTrajectory from states x_0..x_N (N+1, n_x), node controls (N+1, 15) and
-    half-step strip data alpha, U, alpha_rate (N, n_strips)."""
+    half-step strip data alpha, U, alpha_rate (N, n_strips); ``parameters`` (None: nominal)
+    for the centre of mass."""
     layout = aircraft.state_layout
     states = np.asarray(states, float)
     n = states.shape[0] - 1
@@ -133,7 +136,10 @@ def build_flight_trajectory(aircraft: Aircraft, states, controls, alpha, speed, 
     yaw, pitch, roll = quat.to_euler(q / np.linalg.norm(q, axis=1, keepdims=True))
     euler = np.degrees(np.column_stack([yaw, pitch, roll]))
     s = controls[:, CONTROLS.angles]
-    com_body = np.array(aircraft.centre_of_mass_body.map(n + 1)(s.T)).T
+    if parameters is None:
+        com_body = np.array(aircraft.centre_of_mass_body.map(n + 1)(s.T)).T
+    else:
+        com_body = np.array(aircraft.parametric.centre_of_mass_body.map(n + 1)(s.T, parameters)).T
     com = r + quat.rotate(q, com_body)
     return FlightTrajectory(t=t, r=r, q=q, v=v_nodes, omega=w_nodes, euler_deg=euler, com=com, s=s,
                             s_dot=controls[:, CONTROLS.rates], controls=controls,
@@ -200,12 +206,15 @@ def warn_alpha_range_excursions(excursions) -> None:
 _CHUNK_CACHE: dict = {}
 
 
-def chunk_function(aircraft: Aircraft, chunk: int, compile: bool = False, cache_dir=None):
-    """mapaccum of ``aircraft.rollout_step`` over ``chunk`` steps (optionally compiled, cached)."""
-    key = (id(aircraft), int(chunk), bool(compile), str(cache_dir) if compile else None)
+def chunk_function(aircraft: Aircraft, chunk: int, compile: bool = False, cache_dir=None, parametric: bool = False):
+    """mapaccum of ``aircraft.rollout_step`` (``parametric``: of ``aircraft.parametric.rollout_step``,
+    parameters and winds as inputs) over ``chunk`` steps (optionally compiled, cached)."""
+    key = (id(aircraft), int(chunk), bool(compile), str(cache_dir) if compile else None, bool(parametric))
     cached = _CHUNK_CACHE.get(key)
     if cached is None or cached[0] is not aircraft:
-        function = aircraft.rollout_step.mapaccum(f"aircraft_chunk_{int(chunk)}", int(chunk))
+        step = aircraft.parametric.rollout_step if parametric else aircraft.rollout_step
+        name = f"aircraft_{'parametric_' if parametric else ''}chunk_{int(chunk)}"
+        function = step.mapaccum(name, int(chunk))
         if compile:
             function = compile_function(function, cache_dir)
         cached = _CHUNK_CACHE[key] = (aircraft, function)
@@ -214,9 +223,14 @@ def chunk_function(aircraft: Aircraft, chunk: int, compile: bool = False, cache_
 
 def rollout_aircraft(aircraft: Aircraft, x0, controls, n_steps: int, chunk: int = 1000, compile: bool = False,
                      cache_dir=None, progress: bool = False, health_tol: float = 1e-8,
-                     t0: float = 0.0) -> FlightTrajectory:
+                     t0: float = 0.0, parameters=None, wind=None) -> FlightTrajectory:
     """Simulate ``n_steps`` steps from x0 with node controls (N+3, 15) (see
     ``schedule.node_controls``).
+
+    ``parameters`` (vector in ``aircraft.parameter_layout``, or a dict of overrides of the
+    nominal one) and ``wind`` (the (N+1, 3) interval winds of ``wind.interval_winds``, or
+    anything it takes) fly the parametric step (``aircraft.parametric``); None for both flies
+    the baked step.
 
     Raises SimulationError at the first failed step with the trajectory up to it, and
     SimulationInterrupted (a KeyboardInterrupt) on Ctrl-C with the chunks finished before it.
@@ -228,7 +242,11 @@ def rollout_aircraft(aircraft: Aircraft, x0, controls, n_steps: int, chunk: int 
     if controls.shape != (n_steps + 3, CONTROLS.size):
         raise ValueError(f"controls must be ({n_steps + 3}, {CONTROLS.size}), got {controls.shape}")
     chunk = int(max(1, min(chunk, n_steps)))
-    function = chunk_function(aircraft, chunk, compile, cache_dir)
+    parametric = parameters is not None or wind is not None
+    if parametric:
+        parameters = aircraft.parameters(parameters)
+        winds = interval_winds(wind, n_steps, aircraft.h, t0).T
+    function = chunk_function(aircraft, chunk, compile, cache_dir, parametric)
     n_strips = aircraft.n_strips
     states = np.zeros((n_steps + 1, x0.size))
     alpha = np.zeros((n_steps, n_strips))
@@ -243,13 +261,15 @@ def rollout_aircraft(aircraft: Aircraft, x0, controls, n_steps: int, chunk: int 
         m = min(chunk, n_steps - k0)
         idx = np.arange(k0, k0 + chunk)
         idx = np.minimum(idx, n_steps - 1)  # pad the last chunk by repeating its last step
+        extra = dict(parameters=parameters, wind_prev=winds[:, idx], wind=winds[:, idx + 1]) if parametric else {}
         try:
-            out = function(x=x, c_prev=C[:, idx], c=C[:, idx + 1], c_next=C[:, idx + 2])
+            out = function(x=x, c_prev=C[:, idx], c=C[:, idx + 1], c_next=C[:, idx + 2], **extra)
         except KeyboardInterrupt:
             if progress:
                 print(file=sys.stderr)
             raise SimulationInterrupted(build_flight_trajectory(
-                aircraft, states[:k0 + 1], controls[1:k0 + 2], alpha[:k0], speed[:k0], rate[:k0], t0), k0) from None
+                aircraft, states[:k0 + 1], controls[1:k0 + 2], alpha[:k0], speed[:k0], rate[:k0], t0,
+                parameters), k0) from None
         X, H = np.array(out["x_next"])[:, :m], np.array(out["health"])[:, :m]
         states[k0 + 1:k0 + 1 + m] = X.T
         alpha[k0:k0 + m] = np.array(out["alpha"])[:, :m].T
@@ -263,7 +283,7 @@ def rollout_aircraft(aircraft: Aircraft, x0, controls, n_steps: int, chunk: int 
         except RuntimeError as error:
             step = _failed_step(H, X, health_tol, k0)
             traj = build_flight_trajectory(aircraft, states[:step + 1], controls[1:step + 2], alpha[:step],
-                                           speed[:step], rate[:step], t0)
+                                           speed[:step], rate[:step], t0, parameters)
             raise SimulationError(f"simulation failed at step {step} (t = {t0 + step * aircraft.h:.6g} s): "
                                   f"{error}; the trajectory up to that step is kept", traj, step) from None
         x = X[:, -1]
@@ -274,7 +294,7 @@ def rollout_aircraft(aircraft: Aircraft, x0, controls, n_steps: int, chunk: int 
                   f"{k0 / max(elapsed, 1e-9):,.0f} steps/s)", end="", file=sys.stderr, flush=True)
     if progress:
         print(file=sys.stderr)
-    return build_flight_trajectory(aircraft, states, controls[1:n_steps + 2], alpha, speed, rate, t0)
+    return build_flight_trajectory(aircraft, states, controls[1:n_steps + 2], alpha, speed, rate, t0, parameters)
 
 
 def _failed_step(H, X, tol, k0):
