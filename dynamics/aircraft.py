@@ -35,6 +35,13 @@ Jacobians come from CasADi AD through the Newton rootfinder (implicit function t
 Residual form (for transcriptions): ``Aircraft.defect(x_k, x_next, c_prev, c, c_next)`` is zero
 exactly when x_next = step(...)[0] (docs/aircraft.md, "Residual form of the step").
 
+Parametric Functions (``Aircraft.parametric``; docs/aircraft.md, "Parametric step and wind"): the
+same Functions with the dispersed quantities (``parameters.ParameterLayout``) and the inertial
+winds of [t_{k-1}, t_k] and [t_k, t_{k+1}] (``wind``) as inputs,
+``step(x, c_prev, c, c_next, parameters, wind_prev, wind)``; the Functions above are the baked
+ones (the case file's numbers in the graph, still air).  Mass parameters join theta in the
+discrete Lagrangian, the others and the winds join the integrator input u.
+
 Every index into x, c and the integrator input goes through ``StateLayout``, ``ControlLayout``
 and ``StepInputLayout``; ``build_aircraft`` composes small builders (``_force_callback``,
 ``_interval_functions``, ``_gk_update_function``, ``_step_functions``, ``_defect_function``,

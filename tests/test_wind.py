@@ -152,3 +152,22 @@ def test_bad_wind_inputs_are_clear_errors(make, message):
     with pytest.raises(ValueError) as error:
         make()
     assert message in str(error.value)
+
+
+def test_each_interval_sees_the_same_wind_from_both_of_its_steps(level_flight):
+    """A 1-cosine gust (GK): the strip flow of [t_k, t_{k+1}] output by step k (as its current
+    interval, wind row k + 1) equals the flow of that interval seen from x_{k+1} (as the previous
+    interval of step k + 1) with the same row, to rounding; the gust did change the flow."""
+    aircraft, x0, trim = level_flight("gk", 2e-3)
+    n = 100
+    gust = Gust.from_length("1-cosine", 3.0, length_m=1.5, airspeed_m_s=15.0, onset_s=0.04)
+    winds = interval_winds(gust, n, aircraft.h)
+    controls = np.tile(trim, (n + 3, 1))
+    flown = sim.rollout_aircraft(aircraft, x0, controls, n, wind=gust)
+    parameters = aircraft.parameter_layout.nominal
+    seen = aircraft.parametric.interval.map(n)(flown.states[1:].T, controls[1:n + 1].T, controls[2:n + 2].T,
+                                               parameters, winds[1:].T)
+    alpha_seen = np.array(seen[0]).T
+    assert np.abs(alpha_seen - flown.alpha).max() < 1e-10
+    still = sim.rollout_aircraft(aircraft, x0, controls, n)
+    assert np.degrees(np.abs(flown.alpha - still.alpha)).max() > 5.0
