@@ -157,7 +157,9 @@ def test_bad_wind_inputs_are_clear_errors(make, message):
 def test_each_interval_sees_the_same_wind_from_both_of_its_steps(level_flight):
     """A 1-cosine gust (GK): the strip flow of [t_k, t_{k+1}] output by step k (as its current
     interval, wind row k + 1) equals the flow of that interval seen from x_{k+1} (as the previous
-    interval of step k + 1) with the same row, to rounding; the gust did change the flow."""
+    interval of step k + 1) with the same row, to rounding; and the linear momentum balance of
+    every step, P_{k+1} - P_k = h M g e3 + h/2 (F_{k-1/2} + F_{k+1/2}), holds with the forces of
+    ``parametric.interval`` at each interval's own wind (the gust did change the flow)."""
     aircraft, x0, trim = level_flight("gk", 2e-3)
     n = 100
     gust = Gust.from_length("1-cosine", 3.0, length_m=1.5, airspeed_m_s=15.0, onset_s=0.04)
@@ -169,5 +171,12 @@ def test_each_interval_sees_the_same_wind_from_both_of_its_steps(level_flight):
                                                parameters, winds[1:].T)
     alpha_seen = np.array(seen[0]).T
     assert np.abs(alpha_seen - flown.alpha).max() < 1e-10
+    q = flown.states[:, aircraft.state_layout.q]
+    q_mid = (q[:-1] + q[1:]) / np.linalg.norm(q[:-1] + q[1:], axis=1, keepdims=True)
+    force = quat.rotate(q_mid, np.array(seen[2]).T)  # inertial force of [t_k, t_{k+1}], k = 0..n-1
+    momentum = np.array([aircraft.momentum(x, trim, trim)[0] for x in flown.states])
+    weight = aircraft.multibody.total_mass * aircraft.config.environment.gravity_m_s2 * np.array([0.0, 0.0, 1.0])
+    balance = momentum[2:] - momentum[1:-1] - aircraft.h * weight - aircraft.h / 2 * (force[:-1] + force[1:])
+    assert np.abs(balance).max() < 1e-9 * np.abs(momentum).max()
     still = sim.rollout_aircraft(aircraft, x0, controls, n)
     assert np.degrees(np.abs(flown.alpha - still.alpha)).max() > 5.0
