@@ -139,12 +139,13 @@ def test_serial_and_two_worker_cluster_give_bitwise_identical_cases(small, clust
         again = engine.run_campaign(cases[:2], flight.fly_case, engine.CaseStore(tmp_path / "remote"), remote)
     for a, b in zip(serial.results[:2], again.results):
         _assert_bitwise(a, b)
-    # physical dispersions (an aircraft per case until the parametric step lands)
+    # aircraft dispersions (parameter inputs of the same kernel)
     _, physical, _ = small(PHYSICAL, 2, duration=0.2)
     serial = engine.run_campaign(physical, flight.fly_case, engine.CaseStore(tmp_path / "serial2"))
     distributed = engine.run_campaign(physical, flight.fly_case, engine.CaseStore(tmp_path / "dask2"), cluster)
     for a, b in zip(serial.results, distributed.results):
         _assert_bitwise(a, b)
+    assert cluster.client.run(flight.worker_build_count) == builds   # the same kernel: no new aircraft
 
 
 class _KillingStore(engine.CaseStore):

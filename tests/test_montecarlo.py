@@ -33,7 +33,7 @@ def config():
 def _cases(config, dispersions, runs, duration=0.3):
     from gkflight.cases.studies.montecarlo import build_cases
 
-    spec = dsp.parse_dispersions({"dispersions": dispersions}, "<test>")
+    spec = dsp.parse_dispersions({"dispersions": dispersions}, "<test>", config.wing.aerofoil)
     return build_cases(config, PITCH_UP_SCHEDULE, spec, runs, "gk", 15.0, duration, H, 3, record_every=1)
 
 
@@ -52,16 +52,14 @@ def test_all_zero_dispersions_fly_the_nominal_trajectory(config):
         n: float(trim[CONTROLS.index(n)]) for n in ("throttle", "elevator", "rudder")})
     reference = sim.simulate(aircraft, x0, schedule, 0.3)
     nominal_states = flight.fly_case(nominal)["states"]
-    # the parametric step (nominal parameters, no wind) reproduces the baked step to 1e-9; before
-    # it, the cases fly the baked step itself (bitwise)
-    atol = 1e-9 if flight.parametric_available(aircraft) else 0.0
-    np.testing.assert_allclose(nominal_states, reference.states, rtol=0, atol=atol)
+    # the cases fly the parametric step (nominal parameters, no wind): the baked step to 1e-9
+    np.testing.assert_allclose(nominal_states, reference.states, rtol=0, atol=1e-9)
     for case in cases:
         result = flight.fly_case(case)
         np.testing.assert_array_equal(result["states"], nominal_states)
         assert not result["failed"]
     # and a non-zero draw of any one dispersion moves the flight
-    for name in ("fuselage_mass_kg", "pitch_deg", "wing_delays"):
+    for name in ("fuselage_mass_kg", "pitch_deg", "wing_delays", "gust_amplitude_m_s"):
         size = dsp.DISPERSIONS[name][0]
         moved = {**ZERO, name: {"distribution": "normal", "sigma": [0.05] * size if size > 1 else 0.05}}
         _, (case,), _, _ = _cases(config, moved, 1)
@@ -113,8 +111,7 @@ def test_dispersion_file_errors_name_the_file_and_field(tmp_path, entry, message
 
 def test_shipped_default_dispersions_parse():
     spec = dsp.load_dispersions(dsp.DEFAULT_DISPERSIONS, load_aircraft(DEFAULT_AIRCRAFT).wing.aerofoil)
-    assert {"fuselage_mass_kg", "com_offset_m", "inertia_scale", "wing_delays", "pitch_deg", "speed_m_s"} <= set(
-        dict(spec.distributions))
+    assert set(dict(spec.distributions)) == set(dsp.DISPERSIONS) and spec.gust_shape == "1-cosine"
 
 
 def test_montecarlo_study_resumes_and_extends(config, tmp_path):
@@ -140,3 +137,36 @@ def test_montecarlo_study_resumes_and_extends(config, tmp_path):
     # the pitch-up is no cobra: the default criterion (pitch above 85 deg) fails every case
     assert summary["success_count"] == 0
     assert summary["statistics"]["max_pitch_deg"]["max"] < 85
+
+
+def test_parametric_dispersions_reach_one_kernel(config):
+    """On the parametric step every case flies the one nominal aircraft: the draw becomes its
+    parameter vector (layout names) and the gust its interval winds; a gust or a section-shape
+    draw moves the flight, and the aircraft is built once."""
+    nominal, cases, aircraft, _ = _cases(config, {
+        "gust_amplitude_m_s": {"distribution": "uniform", "low": 1.0, "high": 2.0},
+        "gust_length_m": {"distribution": "uniform", "low": 3.0, "high": 3.0},
+        "gust_onset_s": {"distribution": "uniform", "low": 0.05, "high": 0.05},
+        "wing_shape": {"source": "quasistatic_fit"},
+        "com_offset_m": {"distribution": "normal", "sigma": [0.004, 0.0, 0.0]}}, 2)
+    layout = aircraft.parameter_layout
+    case = cases[0]
+    p = flight.case_parameters(aircraft, case)
+    shape = case.draw.get("wing_shape")
+    for side in ("left_wing", "right_wing"):
+        assert p[layout.index(f"{side}.lift.A")] == layout.nominal[layout.index(f"{side}.lift.A")] + shape[0]
+        assert p[layout.index(f"{side}.w_minus")] == layout.nominal[layout.index(f"{side}.w_minus")] + shape[25]
+    assert p[layout.index("fuselage.com_x_m")] == layout.nominal[layout.index("fuselage.com_x_m")] + \
+        case.draw.get("com_offset_m")[0]
+    n = int(round(case.duration_s / case.h))
+    wind = flight.case_wind(case, n)
+    amplitude, duration = case.draw.get("gust_amplitude_m_s"), 3.0 / case.start.speed_m_s
+    assert wind.shape == (n + 1, 3) and np.all(wind[:, :2] == 0)
+    assert -wind[:, 2].min() == pytest.approx(amplitude, rel=1e-3)          # 1-cosine peak, an updraft
+    inside = (np.arange(n + 1) - 0.5) * case.h
+    assert np.all(wind[(inside < 0.05) | (inside > 0.05 + duration), 2] == 0)
+    before = flight.worker_build_count()
+    base = flight.fly_case(nominal)["states"]
+    moved = [flight.fly_case(c)["states"] for c in cases]
+    assert flight.worker_build_count() - before <= 1
+    assert all(np.abs(m - base).max() > 1e-6 for m in moved)

@@ -23,7 +23,6 @@ executor; a zero ``sigma``/covariance or ``low == high`` gives exactly the mean.
 """
 from __future__ import annotations
 
-import dataclasses
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -44,19 +43,16 @@ DISPERSIONS = {
     "inertia_scale": (1, "1", "relative change of every inertia tensor (fuselage and wings): factor 1 + value"),
     "wing_delays": (2, "semichords", "added to the wing section's (t1, t2)"),
     "wing_shape": (26, "1 or rad", "added to the wing section's A..H of lift, drag, moment and w_plus, w_minus "
-                                   "(the quasistatic fit's order; parametric step only)"),
+                                   "(the quasistatic fit's order)"),
     "pitch_deg": (1, "deg", "initial pitch attitude about the trim's (the velocity kept: an alpha change)"),
     "roll_deg": (1, "deg", "initial bank angle"),
     "yaw_deg": (1, "deg", "initial heading (the velocity kept: a sideslip)"),
     "speed_m_s": (1, "m/s", "initial airspeed change (velocity along the trim's direction)"),
-    "gust_amplitude_m_s": (1, "m/s", "vertical gust amplitude, > 0 an updraft (parametric step only)"),
+    "gust_amplitude_m_s": (1, "m/s", "vertical gust amplitude, > 0 an updraft"),
     "gust_length_m": (1, "m", "gust length, met at the start speed: duration = length / speed (1-cosine)"),
     "gust_onset_s": (1, "s", "time the gust starts"),
 }
 GUST_SHAPES = ("1-cosine", "sharp-edged")
-#: the dispersions that need the parametric step (a parameter or wind input of the kernel)
-PARAMETRIC_ONLY = ("wing_shape", "gust_amplitude_m_s", "gust_length_m", "gust_onset_s")
-START_DISPERSIONS = ("pitch_deg", "roll_deg", "yaw_deg", "speed_m_s")
 
 
 @dataclass(frozen=True)
@@ -287,14 +283,8 @@ def load_dispersions(path, wing_section=None) -> DispersionSpec:
 
 
 # ----------------------------------------------------------------------------------------
-# applying a draw to the aircraft
+# a draw as the parametric step's inputs
 # ----------------------------------------------------------------------------------------
-def _mass(mass, added=0.0, offset=(0.0, 0.0, 0.0), inertia_factor=1.0):
-    return dataclasses.replace(mass, mass_kg=mass.mass_kg + added,
-                               centre_of_mass_m=tuple(np.add(mass.centre_of_mass_m, offset).tolist()),
-                               inertia_kg_m2=tuple((np.asarray(mass.inertia_kg_m2) * inertia_factor).tolist()))
-
-
 def parameter_overrides(layout, draw: Draw) -> dict:
     """{parameter name: value} of the parametric step's layout (``aircraft.parameter_layout``)
     for a draw: masses, fuselage centre of mass, inertia scales, both wings' section entries."""
@@ -320,31 +310,3 @@ def parameter_overrides(layout, draw: Draw) -> dict:
         if factor:
             out[f"{component}.inertia_scale"] = nominal[f"{component}.inertia_scale"] * (1.0 + factor)
     return out
-
-
-def dispersed_config(config, draw: Draw, where: str = "case"):
-    """The aircraft configuration of a draw: masses, centre of mass, inertias, wing delays
-    (the baked step, before the parametric one).  An all-zero draw returns ``config`` itself."""
-    for name in ("wing_shape", "gust_amplitude_m_s"):   # (gust length and onset matter only with a gust)
-        value = draw.get(name)
-        if any(np.atleast_1d(value)):
-            raise ValueError(f"{where}: dispersion {name} needs the parametric step (gkflight.dynamics.parameters)")
-    factor = 1.0 + draw.get("inertia_scale")
-    d_fuselage, d_wing = draw.get("fuselage_mass_kg"), draw.get("wing_mass_kg")
-    offset = draw.get("com_offset_m")
-    d_t1, d_t2 = draw.get("wing_delays")
-    if not (d_fuselage or d_wing or any(offset) or factor != 1.0 or d_t1 or d_t2):
-        return config
-    fuselage, wing = config.fuselage, config.wing
-    if fuselage.mass.mass_kg + d_fuselage <= 0 or wing.mass.mass_kg + d_wing <= 0 or factor <= 0:
-        raise ValueError(f"{where}: drawn mass or inertia is not positive (fuselage {d_fuselage:+g} kg, "
-                         f"wing {d_wing:+g} kg, inertia factor {factor:g}); narrow the distribution")
-    section = wing.aerofoil
-    if d_t1 or d_t2:
-        if section.t1 + d_t1 <= 0 or section.t2 + d_t2 < 0:
-            raise ValueError(f"{where}: drawn delays t1 = {section.t1 + d_t1:g}, t2 = {section.t2 + d_t2:g} "
-                             "(need t1 > 0, t2 >= 0); narrow the distribution")
-        section = section.replace(t1=section.t1 + d_t1, t2=section.t2 + d_t2)
-    return config.replace(
-        fuselage=dataclasses.replace(fuselage, mass=_mass(fuselage.mass, d_fuselage, offset, factor)),
-        wing=dataclasses.replace(wing, mass=_mass(wing.mass, d_wing, (0.0, 0.0, 0.0), factor), aerofoil=section))

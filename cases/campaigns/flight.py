@@ -4,10 +4,11 @@
 model, step, duration, schedule, nominal start, dispersion draw, seed and index, success
 criterion), so it is a self-contained task argument and its :attr:`FlightCase.key` (content
 hash) addresses its result.  :func:`fly_case` is the function applied to each case on a
-worker (or in-process): it takes the aircraft from the worker-level cache (built, or loaded
-from the compile cache, once per process and configuration, not per case), applies the
-start perturbations, flies the schedule open loop (no tracker: the designed controls as
-they are) and returns the case's metrics and a decimated trajectory.
+worker (or in-process): it takes the nominal aircraft from the worker-level cache (built, or
+loaded from the compile cache, once per process and configuration, not per case), turns the
+draw into the parametric step's parameter vector and interval winds (one kernel for every
+case), applies the start perturbations, flies the schedule open loop (no tracker: the
+designed controls as they are) and returns the case's metrics and a decimated trajectory.
 """
 from __future__ import annotations
 
@@ -18,7 +19,7 @@ from functools import cached_property
 
 import numpy as np
 
-from .dispersions import Draw, dispersed_config, parameter_overrides
+from .dispersions import Draw, parameter_overrides
 from .engine import content_hash
 
 #: the pitch is measured in the vertical plane of the start (north-down), so it passes 90 deg
@@ -113,11 +114,6 @@ def _node_controls(case: FlightCase, n_steps: int):
                    lambda: node_controls(case.schedule, n_steps, case.h))
 
 
-def parametric_available(aircraft) -> bool:
-    """True once the parametric step (parameter and wind inputs, issue 14 item 1) exists."""
-    return hasattr(type(aircraft), "parametric") and hasattr(aircraft, "parameter_layout")
-
-
 def case_parameters(aircraft, case: FlightCase):
     """The parameter vector of the case's draw (aircraft.parameter_layout)."""
     return aircraft.parameters(parameter_overrides(aircraft.parameter_layout, case.draw))
@@ -163,9 +159,8 @@ def start_state(aircraft, case: FlightCase, parameters=None) -> np.ndarray:
         raise ValueError(f"case {case.index}: initial speed {speed + d_speed:g} m/s is not positive")
     direction = x0[layout.v] / np.linalg.norm(x0[layout.v])
     control = np.array(case.start.control, float)
-    extra = {} if parameters is None else {"parameters": parameters}
     return aircraft.initial_state(position=x0[layout.r], attitude=attitude, velocity=(speed + d_speed) * direction,
-                                  control=control, **extra)
+                                  control=control, parameters=parameters)
 
 
 def _pitch_in_plane_deg(q) -> np.ndarray:
@@ -200,18 +195,13 @@ def fly_case(case: FlightCase) -> dict:
     from gkflight.dynamics import simulate as sim
 
     n_steps = int(round(case.duration_s / case.h))
-    aircraft = worker_aircraft(case.aircraft, case.aero, case.h)
-    if parametric_available(aircraft):     # one kernel for every case: dispersions are inputs
-        parameters = case_parameters(aircraft, case)
-        extra = {"parameters": parameters, "wind": case_wind(case, n_steps)}
-    else:                                  # before the parametric step: an aircraft per dispersed configuration
-        aircraft = worker_aircraft(dispersed_config(case.aircraft, case.draw, f"case {case.index}"), case.aero, case.h)
-        parameters, extra = None, {}
+    aircraft = worker_aircraft(case.aircraft, case.aero, case.h)   # the nominal aircraft: one kernel
+    parameters = case_parameters(aircraft, case)                  # the draw as the step's inputs
     x0 = start_state(aircraft, case, parameters)
     failure = ""
     try:
-        trajectory = sim.rollout_aircraft(aircraft, x0, _node_controls(case, n_steps), n_steps,
-                                          compile=case.compile, **extra)
+        trajectory = sim.rollout_aircraft(aircraft, x0, _node_controls(case, n_steps), n_steps, compile=case.compile,
+                                          parameters=parameters, wind=case_wind(case, n_steps))
     except sim.SimulationError as error:
         trajectory, failure = error.trajectory, str(error)
     layout = aircraft.state_layout

@@ -80,7 +80,7 @@ def add_arguments(parser) -> None:
     group = parser.add_mutually_exclusive_group()
     group.add_argument("--compile", dest="compile", action="store_const", const=True, default=None,
                        help="C-compile the rollout (once per worker, cached); default: campaigns of "
-                            f">= {COMPILE_MIN_STEPS:,} steps without per-case aircraft dispersions")
+                            f">= {COMPILE_MIN_STEPS:,} steps")
     group.add_argument("--no-compile", dest="compile", action="store_const", const=False, help="never compile")
 
 
@@ -96,7 +96,6 @@ def build_cases(aircraft_file=None, schedule_file=None, dispersions_file=None, r
                 duration=None, h=1e-3, seed=1, criterion=None, compile=None, record_every=None):
     """(nominal case, dispersed cases, aircraft, spec): everything a campaign needs, built on
     the client (the nominal trim once; every case a self-contained FlightCase)."""
-    from gkflight.cases.campaigns.dispersions import START_DISPERSIONS
     from gkflight.cases.campaigns.flight import FlightCase, SuccessCriterion, nominal_start
     from gkflight.cases.paths import DEFAULT_AIRCRAFT
     from gkflight.dynamics.aircraft import CONTROLS, build_aircraft
@@ -118,11 +117,8 @@ def build_cases(aircraft_file=None, schedule_file=None, dispersions_file=None, r
     n_steps = int(round(duration / h))
     check_control_limits(aircraft, node_controls(schedule, n_steps, h), h * (np.arange(n_steps + 3) - 1),
                          schedule_path.name)
-    from gkflight.cases.campaigns.flight import parametric_available
-
-    physical = any(name not in START_DISPERSIONS for name, _ in spec.distributions) and not parametric_available(aircraft)
     if compile is None:
-        compile = (not physical) and runs * n_steps >= COMPILE_MIN_STEPS
+        compile = runs * n_steps >= COMPILE_MIN_STEPS
     record_every = max(1, int(round(0.01 / h))) if record_every is None else int(record_every)
     criterion = criterion or SuccessCriterion()
     common = dict(aircraft=config, aero=aero, h=float(h), duration_s=duration, schedule=schedule, start=start,
@@ -216,7 +212,7 @@ def run_montecarlo(out_dir, schedule_file, runs=100, dispersions_file=None, work
     """Run the study into ``out_dir`` (resumable, in place).  ``executor`` (an engine executor)
     overrides ``workers``/``scheduler``.  Returns a MonteCarloResult."""
     from gkflight.cases.campaigns.engine import CaseStore, content_hash, make_executor, run_campaign
-    from gkflight.cases.campaigns.flight import fly_case, parametric_available
+    from gkflight.cases.campaigns.flight import fly_case
 
     RUNS.check("runs", runs)
     SPEED.check("speed", speed)
@@ -255,8 +251,7 @@ def run_montecarlo(out_dir, schedule_file, runs=100, dispersions_file=None, work
             "open_loop": "the schedule is flown as designed, no tracker (a closed-loop tracker is future work)",
             "aero": aero, "h_s": h, "duration_s": nominal_case.duration_s, "strips": aircraft.n_strips,
             "speed_m_s": speed, "seed": seed, "runs": len(cases), "compiled": nominal_case.compile,
-            "kernel": ("parametric step: one kernel for every case, dispersions as parameter and wind inputs"
-                       if parametric_available(aircraft) else "baked step: one aircraft per dispersed configuration"),
+            "kernel": "parametric step: one kernel for every case, the dispersions as its parameter and wind inputs",
             "criterion": asdict(nominal_case.criterion), "pitch_definition":
                 "angle of the body x axis above the horizon in the north-down plane (passes 90 deg)",
             "success_count": successes, "success_rate": successes / len(cases),
