@@ -170,3 +170,14 @@ def test_parametric_dispersions_reach_one_kernel(config):
     moved = [flight.fly_case(c)["states"] for c in cases]
     assert flight.worker_build_count() - before <= 1
     assert all(np.abs(m - base).max() > 1e-6 for m in moved)
+
+
+def test_success_criterion_checks_each_condition():
+    criterion = flight.SuccessCriterion()      # pitch >= 85, final pitch within 10 of trim, final path >= -10
+    assert criterion.holds(90.0, 5.0, 3.6, -5.0, False)
+    assert not criterion.holds(84.9, 5.0, 3.6, -5.0, False)
+    assert not criterion.holds(90.0, 13.7, 3.6, -5.0, False) and not criterion.holds(90.0, -6.5, 3.6, -5.0, False)
+    assert not criterion.holds(90.0, 5.0, 3.6, -10.1, False)
+    assert not criterion.holds(90.0, 5.0, 3.6, -5.0, True)             # a failed step never succeeds
+    lenient = flight.SuccessCriterion(0.0, 20.0, -20.0)
+    assert lenient.holds(3.0, 1.0, 3.6, -2.0, False)
