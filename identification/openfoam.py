@@ -13,7 +13,7 @@ Case (:class:`CfdRun`, written by :func:`write_case` from the dictionary templat
   spline edges through the section, far field at ``farfield_chords`` chords; the first-cell
   height h1 follows from a target mean wall y+ with the flat-plate skin friction
   c_f = 0.026 Re_c^(-1/7) (Schlichting) calibrated on measured runs:
-  y+_mean = 0.63 (h1 / 2) u_tau / nu,  u_tau = U sqrt(c_f / 2) (:data:`YPLUS_MEAN_OVER_FLAT_PLATE`);
+  y+_mean = 1.592 (y+_fp)^0.74,  y+_fp = (h1 / 2) U sqrt(c_f / 2) / nu (:func:`yplus_estimate`);
 * physics: incompressible k-omega SST, wall functions (nutkWallFunction, omegaWallFunction),
   free-stream far field; steady angles with simpleFoam, pitching with pimpleFoam and a
   solid-body rotation of the whole mesh about the quarter chord,
@@ -133,13 +133,16 @@ def skin_friction(reynolds_x):
     return 0.026 * np.asarray(reynolds_x, dtype=float) ** (-1.0 / 7.0)
 
 
-#: Measured mean wall y+ (OpenFOAM ``yPlus``, face average over the aerofoil; pitching runs
-#: averaged over their writes after the first cycle) over the flat-plate estimate at x = c:
-#: 0.63 = the mean over the 15 cases of the shipped NACA 0012 Re 3e5 study (11 steady angles
-#: 0..28 deg, 4 pitching runs), range 0.53..0.72 (std 0.055); see docs/cfd.md "Wall y+".
-#: The flat plate overestimates y+ because the wall shear is lower over most of the section
-#: (adverse pressure gradient, separation) than at a zero-gradient plate.
-YPLUS_MEAN_OVER_FLAT_PLATE = 0.63
+#: Calibrated mean wall y+: y+_mean = YPLUS_COEFFICIENT (y+_fp)^YPLUS_EXPONENT, y+_fp the
+#: flat-plate estimate at x = c (:func:`flat_plate_yplus`); measured = OpenFOAM ``yPlus``, face
+#: average over the aerofoil (pitching runs: averaged over the writes after the first cycle).
+#: Exponent: the geometric mean of the measured y+ ratios of steady 0, 4 and 20 deg between
+#: h1 = 0.0091 c and 0.0050 c (1.36, 1.57, 1.78 for an h1 ratio of 1.81): 0.745, rounded 0.74
+#: (y+ grows slower than h1: the wall function's u_tau drops as the first cell thickens).
+#: Coefficient: the mean measured y+ of the 15 cases of the shipped NACA 0012 Re 3e5 study at
+#: h1 = 0.0050 c (y+_fp = 35), 22.1 = 1.592 x 35^0.74 (range 18.6..25.3).  See docs/cfd.md.
+YPLUS_COEFFICIENT = 1.592
+YPLUS_EXPONENT = 0.74
 
 
 def flat_plate_yplus(reynolds: float, height: float, chord: float = 1.0, x_over_c=1.0):
@@ -148,26 +151,27 @@ def flat_plate_yplus(reynolds: float, height: float, chord: float = 1.0, x_over_
     return 0.5 * height / chord * reynolds * np.sqrt(skin_friction(rx) / 2)
 
 
-def first_cell_height(reynolds: float, yplus: float, chord: float = 1.0,
-                      calibration: float = YPLUS_MEAN_OVER_FLAT_PLATE) -> float:
-    """Wall-cell height h1 (m) whose calibrated mean wall y+ is ``yplus``: the flat-plate
-    height (x = c) for yplus / calibration (calibration 1 = the plain flat-plate estimate)."""
+def first_cell_height(reynolds: float, yplus: float, chord: float = 1.0, coefficient: float = YPLUS_COEFFICIENT,
+                      exponent: float = YPLUS_EXPONENT) -> float:
+    """Wall-cell height h1 (m) whose estimated mean wall y+ is ``yplus``: the flat-plate height
+    (x = c) for y+_fp = (yplus / coefficient)^(1 / exponent) (1, 1: the plain flat-plate sizing)."""
     friction_velocity_ratio = math.sqrt(float(skin_friction(reynolds)) / 2)  # u_tau / U
-    return 2.0 * yplus / calibration * chord / (reynolds * friction_velocity_ratio)
+    flat_plate = (yplus / coefficient) ** (1.0 / exponent)
+    return 2.0 * flat_plate * chord / (reynolds * friction_velocity_ratio)
 
 
 def yplus_estimate(reynolds: float, height: float, chord: float = 1.0, x_over_c=1.0,
-                   calibration: float = YPLUS_MEAN_OVER_FLAT_PLATE):
-    """Estimated mean wall y+ of first cells of height h1: calibration x the flat-plate y+."""
-    return calibration * flat_plate_yplus(reynolds, height, chord, x_over_c)
+                   coefficient: float = YPLUS_COEFFICIENT, exponent: float = YPLUS_EXPONENT):
+    """Estimated mean wall y+ of first cells of height h1: coefficient (y+_fp)^exponent."""
+    return coefficient * flat_plate_yplus(reynolds, height, chord, x_over_c) ** exponent
 
 
 @dataclass(frozen=True)
 class MeshSpec:
     """C-grid resolution: cells per side along the front (LE..split) and rear (split..TE) of
     the section, along the wake, and normal to the wall; target mean wall y+ of the first
-    cell, sized with ``yplus_calibration`` (measured mean y+ / flat-plate estimate; 1.0 is the
-    plain flat-plate sizing of the meshes before the calibration, :data:`FLAT_PLATE_WALL_CELL`)."""
+    cell, sized with y+_mean = ``yplus_calibration`` (y+_fp)^``yplus_exponent`` (1, 1: the plain
+    flat-plate sizing of the meshes before the calibration, :data:`FLAT_PLATE_WALL_CELL`)."""
 
     name: str
     surface_front: int
@@ -182,7 +186,8 @@ class MeshSpec:
     first_cell_height_c: float | None = None  # overrides wall_yplus when given
     wall_layer_c: float | None = None  # wall layer (chords) with a mild normal growth (None: max(0.2, 1.5 n h1)) ...
     wall_layer_fraction: float = 0.5  # ... holding this fraction of the normal cells
-    yplus_calibration: float = YPLUS_MEAN_OVER_FLAT_PLATE
+    yplus_calibration: float = YPLUS_COEFFICIENT
+    yplus_exponent: float = YPLUS_EXPONENT
 
     def __post_init__(self):
         for key in ("surface_front", "surface_rear", "wake", "normal"):
@@ -208,7 +213,7 @@ class MeshSpec:
 #: mesh-convergence runs): flat-plate y+ 35 at x = c, h1 = 0.0050 c at Re 3e5, measured mean y+
 #: 19..25.  ``replace(MESH_LEVELS["coarse"], **FLAT_PLATE_WALL_CELL)`` with
 #: ``CfdRun(check_wall_yplus=False)`` re-runs those cases.
-FLAT_PLATE_WALL_CELL = {"wall_yplus": 35.0, "yplus_calibration": 1.0, "wall_layer_c": 0.2}
+FLAT_PLATE_WALL_CELL = {"wall_yplus": 35.0, "yplus_calibration": 1.0, "yplus_exponent": 1.0, "wall_layer_c": 0.2}
 
 MESH_LEVELS = {
     "smoke": MeshSpec("smoke", 12, 12, 10, 18, farfield_chords=10.0, leading_edge_ratio=0.3),
@@ -269,7 +274,7 @@ def block_mesh_dict(section: Naca4 | CoordinateSection, mesh: MeshSpec, chord: f
     xs = mesh.split_x_c
     dz = SPAN_CHORDS * c
     h1 = (mesh.first_cell_height_c * c if mesh.first_cell_height_c is not None
-          else first_cell_height(reynolds, mesh.wall_yplus, c, mesh.yplus_calibration))
+          else first_cell_height(reynolds, mesh.wall_yplus, c, mesh.yplus_calibration, mesh.yplus_exponent))
     upper_split, lower_split = section.surface([xs], True)[0] * c, section.surface([xs], False)[0] * c
     vertices = [(0.0, 0.0), tuple(upper_split), (c, 0.0), tuple(lower_split),
                 (xs * c - R, 0.0), (upper_split[0], R), (c, R), (lower_split[0], -R), (c, -R),
@@ -355,7 +360,7 @@ def block_mesh_dict(section: Naca4 | CoordinateSection, mesh: MeshSpec, chord: f
             "normal_growth_ratio_outside_layer": outer_ratio,
             "wake_growth_ratio": geometric_ratio(R, mesh.wake, te_cell),
             "yplus_estimate": float(yplus_estimate(reynolds, h1, c)),
-            "yplus_calibration": YPLUS_MEAN_OVER_FLAT_PLATE,
+            "yplus_calibration": [YPLUS_COEFFICIENT, YPLUS_EXPONENT],
             "yplus_flat_plate_range": [float(flat_plate_yplus(reynolds, h1, c, 1.0)),
                                        float(flat_plate_yplus(reynolds, h1, c, 0.05))]}
     return "\n".join(lines) + "\n", info
@@ -425,13 +430,15 @@ class CfdRun:
         if self.steady_iterations < 10 or self.min_steps_per_cycle < 20 or self.outer_correctors < 1:
             raise ValueError("CfdRun: steady_iterations >= 10, min_steps_per_cycle >= 20 and outer_correctors "
                              ">= 1 are required")
-        if not math.isfinite(self.mesh.yplus_calibration) or not 0.1 <= self.mesh.yplus_calibration <= 2.0:
-            raise ValueError(f"MeshSpec.yplus_calibration must be in 0.1..2, got {self.mesh.yplus_calibration!r}")
+        for key, (lo, hi) in (("yplus_calibration", (0.1, 10.0)), ("yplus_exponent", (0.3, 1.5))):
+            value = getattr(self.mesh, key)
+            if not (math.isfinite(value) and lo <= value <= hi):
+                raise ValueError(f"MeshSpec.{key} must be in {lo:g}..{hi:g}, got {value!r}")
         yplus = self.yplus_estimate
         lo, hi = WALL_FUNCTION_YPLUS_RANGE
         if self.check_wall_yplus and not lo <= yplus <= hi:
             raise ValueError(f"mesh {self.mesh.name!r}: first-cell y+ estimate {yplus:.3g} (calibrated mean wall y+, "
-                             f"{YPLUS_MEAN_OVER_FLAT_PLATE:g} x flat plate; Re {self.reynolds:g}, "
+                             f"{YPLUS_COEFFICIENT:g} (flat-plate y+)^{YPLUS_EXPONENT:g}; Re {self.reynolds:g}, "
                              f"first cell {self.first_cell_height / self.chord:.3g} chord) is outside {lo:g}..{hi:g}, "
                              f"the range of the wall functions; change MeshSpec.wall_yplus or first_cell_height_c")
 
@@ -451,7 +458,8 @@ class CfdRun:
     def first_cell_height(self) -> float:
         mesh = self.mesh
         return (mesh.first_cell_height_c * self.chord if mesh.first_cell_height_c is not None
-                else first_cell_height(self.reynolds, mesh.wall_yplus, self.chord, mesh.yplus_calibration))
+                else first_cell_height(self.reynolds, mesh.wall_yplus, self.chord, mesh.yplus_calibration,
+                                       mesh.yplus_exponent))
 
     @property
     def yplus_estimate(self) -> float:
@@ -694,10 +702,11 @@ def _written_times(case: Path) -> list[float]:
 
 def _stored_run(spec_path: Path) -> dict | None:
     """The run of a case folder; cases written before the y+ calibration have no
-    ``mesh.yplus_calibration``: their wall cell was the flat-plate sizing (1.0)."""
+    ``mesh.yplus_calibration`` / ``yplus_exponent``: their wall cell was the flat-plate sizing (1, 1)."""
     try:
         run = json.loads(spec_path.read_text())["run"]
         run["mesh"].setdefault("yplus_calibration", 1.0)
+        run["mesh"].setdefault("yplus_exponent", 1.0)
         return run
     except (OSError, ValueError, KeyError, TypeError, AttributeError):
         return None

@@ -265,7 +265,10 @@ def test_calibrated_yplus_check_refuses_the_flat_plate_sized_mesh():
     run = of.steady_run(4.0)  # default levels: calibrated mean y+ 40
     assert abs(run.yplus_estimate - 40.0) < 1e-9
     flat_plate = of.flat_plate_yplus(run.reynolds, run.first_cell_height, run.chord)
-    assert abs(run.yplus_estimate / flat_plate - of.YPLUS_MEAN_OVER_FLAT_PLATE) < 1e-12
+    assert abs(run.yplus_estimate - of.YPLUS_COEFFICIENT * flat_plate ** of.YPLUS_EXPONENT) < 1e-9
+    for reynolds in (1e5, 3e5, 2e6):  # the sizing inverts the estimate
+        h = of.first_cell_height(reynolds, 55.0, chord=0.25)
+        assert abs(of.yplus_estimate(reynolds, h, chord=0.25) - 55.0) < 1e-9
     legacy = replace(of.MESH_LEVELS["coarse"], **of.FLAT_PLATE_WALL_CELL)
     with pytest.raises(ValueError, match=r"y\+ estimate 22.1 \(calibrated mean wall y\+"):
         of.steady_run(4.0, mesh=legacy)
@@ -275,7 +278,8 @@ def test_calibrated_yplus_check_refuses_the_flat_plate_sized_mesh():
 
 
 def test_legacy_case_folders_are_recognised_and_not_mistaken_for_new_ones(tmp_path):
-    """A case written before the calibration (no mesh.yplus_calibration) is the flat-plate mesh."""
+    """A case written before the calibration (no mesh.yplus_calibration, yplus_exponent) is the
+    flat-plate mesh."""
     from dataclasses import replace
 
     shipped = CFD_SETTINGS / "pitch_15pm10_k0.1750_coarse" / "case.json"

@@ -92,15 +92,26 @@ def test_section_file_drag_and_moment_reproduce_the_settled_steady_points():
 
 
 def test_measured_wall_yplus_agrees_with_the_calibrated_estimate(summary):
-    """The calibration constant is the shipped study's measured mean y+ over the flat-plate value,
-    and every case's measured mean lies within 20% of the calibrated estimate."""
+    """The calibration y+_mean = a (y+_fp)^b is the shipped measurements': b from the paired steady
+    runs at two wall cells, a from the shipped study's mean; every measured case (both wall cells
+    and the verification at the default one) lies within 30% of its estimate (worst: steady 0 deg)."""
+    table = json.loads((SHIPPED / "yplus_calibration.json").read_text())
     cases = summary["steady"] + summary["per_k"]
-    measured = np.array([c["yplus"]["mean"] for c in cases])
-    estimate = np.array([c["yplus"]["estimate"] for c in cases])
     flat_plate = of.flat_plate_yplus(summary["reynolds"], summary["mesh"]["first_cell_height_m"], summary["chord_m"])
-    assert len(cases) == 15 and np.allclose(estimate, of.YPLUS_MEAN_OVER_FLAT_PLATE * flat_plate)
-    assert abs(np.mean(measured / flat_plate) - of.YPLUS_MEAN_OVER_FLAT_PLATE) < 0.005
-    assert np.all(np.abs(measured / estimate - 1) < 0.2), measured / estimate
+    measured = np.array([c["yplus"]["mean"] for c in cases])
+    assert len(cases) == 15 and np.allclose([c["yplus"]["estimate"] for c in cases],
+                                            of.YPLUS_COEFFICIENT * flat_plate ** of.YPLUS_EXPONENT)
+    pairs = table["paired_steady"]
+    ratios = [p["thick"]["mean"] / p["thin"]["mean"] for p in pairs]
+    cells = pairs[0]["thick"]["flat_plate_yplus"] / pairs[0]["thin"]["flat_plate_yplus"]
+    exponent = float(np.mean(np.log(ratios)) / np.log(cells))
+    assert abs(exponent - of.YPLUS_EXPONENT) < 0.01
+    assert abs(np.mean(measured) / flat_plate ** of.YPLUS_EXPONENT - of.YPLUS_COEFFICIENT) < 0.01
+    every = table["cases"]
+    assert len(every) >= 18
+    for row in every:
+        estimate = of.YPLUS_COEFFICIENT * row["flat_plate_yplus"] ** of.YPLUS_EXPONENT
+        assert abs(row["mean"] / estimate - 1) < 0.3, row
     # the shipped mesh predates the calibration: its wall cells sit below the wall-function range
     assert np.all(measured < of.WALL_FUNCTION_YPLUS_RANGE[0])
 
