@@ -153,11 +153,12 @@ def test_cfd_study_with_a_bad_section_file_fails_before_any_cfd(tmp_path, capsys
 @needs_openfoam
 def test_coordinate_file_mesh_passes_check_mesh_and_matches_the_naca_mesh(naca0012_file, tmp_path):
     """blockMesh of the file section: checkMesh passes and every aerofoil mesh point lies within
-    FILE_TOLERANCE_C of the NACA-name mesh's point; a short steady run gives the same forces."""
+    FILE_TOLERANCE_C of the NACA-name mesh's point; a converged steady run (300 iterations; 40
+    unconverged ones amplify the 1e-7 differences to 2.6e-3) gives the same forces to 1e-3."""
     engine = of.find_openfoam()
     cases = {}
     for label, section in (("file", str(naca0012_file)), ("name", "naca0012")):
-        run = of.steady_run(4.0, section=section, mesh="smoke", steady_iterations=40)
+        run = of.steady_run(4.0, section=section, mesh="smoke", steady_iterations=300)
         case = tmp_path / label
         of.write_case(run, case, TEMPLATE_DIR)
         subprocess.run([engine.program("blockMesh")], cwd=case, env=engine.environment, check=True, capture_output=True)
