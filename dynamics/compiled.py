@@ -24,7 +24,7 @@ import tempfile
 import time
 import warnings
 from contextlib import contextmanager
-from typing import Optional
+from typing import Callable, Optional, Sequence
 
 import casadi as ca
 
@@ -110,26 +110,93 @@ def _entry_lock(lib: str):
             fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
 
 
-def _compile(compiler: str, code: str, name: str, lib: str) -> Optional[str]:
-    """Compile ``code`` into the cache entry ``lib`` (+ record); the compiler's error or None."""
+def _compile(compiler: str, units, name: str, lib: str) -> Optional[str]:
+    """Compile the C sources ``units`` ((code, flags) each, compiled in parallel, each falling back to
+    ``PORTABLE_FLAGS``) into the shared library ``lib`` (+ record); the compiler's error or None."""
     with tempfile.TemporaryDirectory() as tmp:
-        src, built = os.path.join(tmp, f"{name}.c"), os.path.join(tmp, "lib.so")
-        with open(src, "w") as fh:
-            fh.write(code)
-        for flags in (COMPILE_FLAGS, PORTABLE_FLAGS):
-            proc = subprocess.run([compiler, *flags, "-shared", "-fPIC", src, "-o", built, "-lm"],
-                                  capture_output=True, text=True)
-            if proc.returncode == 0:
-                break
-        else:
-            return proc.stderr[:200]
+        built = os.path.join(tmp, "lib.so")
+        objects, procs = [], []
+        for i, (code, flags) in enumerate(units):
+            src, obj = os.path.join(tmp, f"{name}_{i}.c"), os.path.join(tmp, f"{name}_{i}.o")
+            with open(src, "w") as fh:
+                fh.write(code)
+            objects.append(obj)
+            procs.append((src, obj, tuple(flags), subprocess.Popen(
+                [compiler, *flags, "-fPIC", "-c", src, "-o", obj], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                text=True)))
+        used = []
+        for src, obj, flags, proc in procs:
+            _, err = proc.communicate()
+            if proc.returncode != 0:
+                flags = PORTABLE_FLAGS
+                retry = subprocess.run([compiler, *flags, "-fPIC", "-c", src, "-o", obj], capture_output=True, text=True)
+                if retry.returncode != 0:
+                    return retry.stderr[:200]
+            used.append(list(flags))
+        link = subprocess.run([compiler, "-shared", *objects, "-o", built, "-lm"], capture_output=True, text=True)
+        if link.returncode != 0:
+            return link.stderr[:200]
         with open(built, "rb") as fh:
             data = fh.read()
     _write_atomically(lib, data)  # the library first: a record always describes a whole library
-    record = {"sha256": hashlib.sha256(data).hexdigest(), "bytes": len(data), "flags": list(flags),
-              "compiler": compiler}
+    record = {"sha256": hashlib.sha256(data).hexdigest(), "bytes": len(data),
+              "flags": used[0] if len(used) == 1 else used, "compiler": compiler}
     _write_atomically(lib + ".sha256", (json.dumps(record, indent=1) + "\n").encode())
     return None
+
+
+def find_compiler() -> Optional[str]:
+    """gcc, cc or clang on the PATH (None: no C compiler)."""
+    return shutil.which("gcc") or shutil.which("cc") or shutil.which("clang")
+
+
+def compile_library(code, name: str, load: Callable[[str], object], cache_dir: Optional[str] = None,
+                    flags: Sequence[str] = COMPILE_FLAGS) -> object:
+    """``load(path)`` of the shared library compiled from the C source ``code`` (cached, verified).
+
+    ``code`` is one C source compiled with ``flags``, or a sequence of (source, flags) units
+    compiled in parallel and linked into one library (e.g. a rarely called large function at a
+    lower optimisation level).  The cache entry is ``NAME_KEY.so``, KEY a hash of the sources and
+    their flags (content-keyed), written atomically under a lock and verified before loading
+    (module docstring); flags fall back to ``PORTABLE_FLAGS``.  Raises RuntimeError when there is
+    no compiler or the compilation fails.
+    """
+    compiler = find_compiler()
+    if compiler is None:
+        raise RuntimeError("no C compiler found (gcc, cc or clang)")
+    cache_dir = cache_dir or default_cache_dir()
+    os.makedirs(cache_dir, exist_ok=True)
+    units = [(code, tuple(flags))] if isinstance(code, str) else [(c, tuple(f)) for c, f in code]
+    key = hashlib.sha1("".join(" ".join(f) + c for c, f in units).encode()).hexdigest()[:16]
+    lib = os.path.join(cache_dir, f"{name}_{key}.so")
+    with _entry_lock(lib):
+        problem = entry_problem(lib) if os.path.exists(lib) else None
+        if problem is None and os.path.exists(lib):
+            try:
+                loaded = load(lib)
+                log.info("loaded %s from the compile cache", lib)
+                return loaded
+            except (RuntimeError, OSError) as error:
+                problem = f"not loadable ({str(error).splitlines()[0][:120]})"
+        if problem is not None:
+            warnings.warn(f"compile cache: {lib} was {problem}; deleted it, rebuilding", stacklevel=3)
+            _remove_entry(lib)
+        start = time.perf_counter()
+        failure = _compile(compiler, units, name, lib)
+        if failure is not None:
+            raise RuntimeError(f"C compilation failed ({failure})")
+        log.info("built %s in %.1f s", lib, time.perf_counter() - start)
+        return load(lib)
+
+
+def generate_code(functions, name: str) -> str:
+    """C source of the CasADi Functions ``functions`` (one file, no header)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        generator = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+        for function in functions:
+            generator.add(function)
+        with open(generator.generate(tmp + os.sep)) as fh:
+            return fh.read()
 
 
 def compile_function(function: ca.Function, cache_dir: Optional[str] = None) -> ca.Function:
@@ -139,36 +206,13 @@ def compile_function(function: ca.Function, cache_dir: Optional[str] = None) -> 
     compilation fails.  A cache entry that fails verification or loading is deleted and
     rebuilt, with a warning naming the file and the problem (module docstring).
     """
-    compiler = shutil.which("gcc") or shutil.which("cc") or shutil.which("clang")
-    if compiler is None:
+    if find_compiler() is None:
         warnings.warn("no C compiler found; using the uncompiled CasADi Function", stacklevel=2)
         return function
-    cache_dir = cache_dir or default_cache_dir()
-    os.makedirs(cache_dir, exist_ok=True)
     name = function.name()
-    with tempfile.TemporaryDirectory() as tmp:
-        generator = ca.CodeGenerator(f"{name}.c", {"with_header": False})
-        generator.add(function)
-        with open(generator.generate(tmp + os.sep)) as fh:
-            code = fh.read()
-    key = hashlib.sha1((" ".join(COMPILE_FLAGS) + code).encode()).hexdigest()[:16]
-    lib = os.path.join(cache_dir, f"{name}_{key}.so")
-    with _entry_lock(lib):
-        problem = entry_problem(lib) if os.path.exists(lib) else None
-        if problem is None and os.path.exists(lib):
-            try:
-                loaded = ca.external(name, lib)
-                log.info("loaded %s from the compile cache", lib)
-                return loaded
-            except RuntimeError as error:
-                problem = f"not loadable ({str(error).splitlines()[0][:120]})"
-        if problem is not None:
-            warnings.warn(f"compile cache: {lib} was {problem}; deleted it, rebuilding", stacklevel=2)
-            _remove_entry(lib)
-        start = time.perf_counter()
-        failure = _compile(compiler, code, name, lib)
-        if failure is not None:
-            warnings.warn(f"C compilation failed ({failure}); using the uncompiled CasADi Function", stacklevel=2)
-            return function
-        log.info("built %s in %.1f s", lib, time.perf_counter() - start)
-        return ca.external(name, lib)
+    code = generate_code([function], name)
+    try:
+        return compile_library(code, name, lambda lib: ca.external(name, lib), cache_dir)
+    except RuntimeError as error:
+        warnings.warn(f"{error}; using the uncompiled CasADi Function", stacklevel=2)
+        return function

@@ -1,8 +1,9 @@
 """Forward simulation of the aircraft: the chunked rollout and the flight-trajectory container.
 
-Rollout (:func:`rollout_aircraft`): the aircraft's ``rollout_step`` mapped over chunks of
-steps with ``Function.mapaccum`` (optionally C-compiled and cached), with a progress line on
-stderr.  A failed Newton solve raises :class:`SimulationError` naming the step; the
+Rollout (:func:`rollout_aircraft`): chunks of steps of the aircraft's ``rollout_step``, by the
+compiled fast kernel (dynamics/fast_rollout.py, the default when compiled) or by the reference
+``Function.mapaccum`` of the step (its CasADi rootfinder; C-compiled and cached, or the CasADi
+VM), with a progress line on stderr; many cases at once: dynamics/batch.py.  A failed Newton solve raises :class:`SimulationError` naming the step; the
 trajectory up to that step is attached to the exception (``error.trajectory``).
 :func:`simulate` flies a :class:`~gkflight.dynamics.schedule.ControlSchedule` (limits
 checked at every node) and warns once per strip (:class:`AlphaRangeWarning`, strip name and
@@ -212,12 +213,70 @@ def chunk_function(aircraft: Aircraft, chunk: int, compile: bool = False, cache_
     return cached[1]
 
 
+KERNELS = ("fast", "reference")
+
+
+def step_inputs(aircraft: Aircraft, controls, n_steps: int, inputs=None) -> dict:
+    """Per-step inputs of ``aircraft.rollout_step`` after x, each (n_steps, n_i): the node controls
+    c_{k-1}, c_k, c_{k+1} (from ``controls`` (N+3, 15)) and the ``inputs`` given by name, (n_i,)
+    (the same every step) or (n_i, n_steps)."""
+    f = aircraft.rollout_step
+    values = {"c_prev": controls[:n_steps], "c": controls[1:n_steps + 1], "c_next": controls[2:n_steps + 2]}
+    inputs = dict(inputs or {})
+    for i in range(1, f.n_in()):
+        name, size = f.name_in(i), f.numel_in(i)
+        if name in values:
+            continue
+        if name not in inputs:
+            raise ValueError(f"the step needs input {name!r} ({size} entries): pass inputs={{{name!r}: ...}}")
+        value = np.asarray(inputs.pop(name), float)
+        if value.shape == (size,):
+            value = np.broadcast_to(value, (n_steps, size))
+        elif value.shape == (size, n_steps):
+            value = value.T
+        else:
+            raise ValueError(f"input {name!r} must be ({size},) or ({size}, {n_steps}), got {value.shape}")
+        values[name] = value
+    if inputs:
+        raise ValueError(f"unknown step input(s) {', '.join(map(repr, inputs))}; the step takes "
+                         f"{', '.join(f.name_in()[1:])}")
+    return {f.name_in(i): values[f.name_in(i)] for i in range(1, f.n_in())}
+
+
+def _reference_chunks(aircraft, chunk, compile, cache_dir, per_step, n_steps):
+    """run(x, k0, m) of the mapaccum chunk (padded by repeating the last step)."""
+    function = chunk_function(aircraft, chunk, compile, cache_dir)
+
+    def run(x, k0, m):
+        idx = np.minimum(np.arange(k0, k0 + chunk), n_steps - 1)
+        out = function(x=x, **{name: value[idx].T for name, value in per_step.items()})
+        return {name: np.array(value)[:, :m] for name, value in out.items()}
+    return run
+
+
+def _fast_chunks(aircraft, cache_dir, per_step):
+    """run(x, k0, m) of the fast kernel, its Jacobian memory carried from chunk to chunk."""
+    from .fast_rollout import fast_kernel
+    kernel = fast_kernel(aircraft, cache_dir)
+    memory = kernel.new_memory(1)
+    names = kernel.kernels.output_names
+
+    def run(x, k0, m):
+        outputs = kernel.rollout(np.asarray(x, float).reshape(1, -1),
+                                 [value[None, k0:k0 + m] for value in per_step.values()], m, memory)
+        return {name: out[0].T for name, out in zip(names, outputs)}
+    return run
+
+
 def rollout_aircraft(aircraft: Aircraft, x0, controls, n_steps: int, chunk: int = 1000, compile: bool = False,
                      cache_dir=None, progress: bool = False, health_tol: float = 1e-8,
-                     t0: float = 0.0) -> FlightTrajectory:
+                     t0: float = 0.0, kernel: str | None = None, inputs=None) -> FlightTrajectory:
     """Simulate ``n_steps`` steps from x0 with node controls (N+3, 15) (see
     ``schedule.node_controls``).
 
+    ``kernel``: "fast" (the default when ``compile``: the compiled chord-Newton driver of
+    dynamics/fast_rollout.py) or "reference" (``mapaccum`` of ``aircraft.rollout_step``, its CasADi
+    rootfinder; compiled or not).  ``inputs``: further inputs of the step by name (``step_inputs``).
     Raises SimulationError at the first failed step with the trajectory up to it, and
     SimulationInterrupted (a KeyboardInterrupt) on Ctrl-C with the chunks finished before it.
     """
@@ -227,8 +286,19 @@ def rollout_aircraft(aircraft: Aircraft, x0, controls, n_steps: int, chunk: int 
     controls = np.asarray(controls, float)
     if controls.shape != (n_steps + 3, CONTROLS.size):
         raise ValueError(f"controls must be ({n_steps + 3}, {CONTROLS.size}), got {controls.shape}")
+    kernel = ("fast" if compile else "reference") if kernel is None else kernel
+    if kernel not in KERNELS:
+        raise ValueError(f"kernel must be one of {KERNELS}, got {kernel!r}")
     chunk = int(max(1, min(chunk, n_steps)))
-    function = chunk_function(aircraft, chunk, compile, cache_dir)
+    per_step = step_inputs(aircraft, controls, n_steps, inputs)
+    run = None
+    if kernel == "fast":
+        try:
+            run = _fast_chunks(aircraft, cache_dir, per_step)
+        except RuntimeError as error:  # no C compiler, or it failed
+            warnings.warn(f"fast rollout unavailable ({error}); using the reference rollout", stacklevel=2)
+    if run is None:
+        run = _reference_chunks(aircraft, chunk, compile, cache_dir, per_step, n_steps)
     n_strips = aircraft.n_strips
     states = np.zeros((n_steps + 1, x0.size))
     alpha = np.zeros((n_steps, n_strips))
@@ -238,23 +308,20 @@ def rollout_aircraft(aircraft: Aircraft, x0, controls, n_steps: int, chunk: int 
     start = time.perf_counter()
     k0 = 0
     x = x0
-    C = controls.T
     while k0 < n_steps:
         m = min(chunk, n_steps - k0)
-        idx = np.arange(k0, k0 + chunk)
-        idx = np.minimum(idx, n_steps - 1)  # pad the last chunk by repeating its last step
         try:
-            out = function(x=x, c_prev=C[:, idx], c=C[:, idx + 1], c_next=C[:, idx + 2])
+            out = run(x, k0, m)
         except KeyboardInterrupt:
             if progress:
                 print(file=sys.stderr)
             raise SimulationInterrupted(build_flight_trajectory(
                 aircraft, states[:k0 + 1], controls[1:k0 + 2], alpha[:k0], speed[:k0], rate[:k0], t0), k0) from None
-        X, H = np.array(out["x_next"])[:, :m], np.array(out["health"])[:, :m]
+        X, H = out["x_next"], out["health"]
         states[k0 + 1:k0 + 1 + m] = X.T
-        alpha[k0:k0 + m] = np.array(out["alpha"])[:, :m].T
-        speed[k0:k0 + m] = np.array(out["U"])[:, :m].T
-        rate[k0:k0 + m] = np.array(out["alpha_rate"])[:, :m].T
+        alpha[k0:k0 + m] = out["alpha"].T
+        speed[k0:k0 + m] = out["U"].T
+        rate[k0:k0 + m] = out["alpha_rate"].T
         try:
             vi.check_health(H, tol=health_tol, first_step=k0)
             if not np.all(np.isfinite(X)):

@@ -348,11 +348,21 @@ def build_step_residual(dlag: DiscreteLagrangian, force: Optional[ForceCallback]
 
 @dataclass(frozen=True)
 class Step:
-    """One differentiable step Function (x_k, thetas, u) -> (x_next, z, health)."""
+    """One differentiable step Function (x_k, thetas, u) -> (x_next, z, health).
+
+    ``at_unknowns(w, x_k, thetas, u) -> (x_next, z, health)`` is the same step with the Newton
+    solution w given (the outputs ``function`` computes from the rootfinder's w), for solvers
+    outside CasADi (dynamics/fast_rollout.py); ``newton_tol``, ``step_tol``, ``max_iter`` are the
+    rootfinder's stopping rules.
+    """
 
     function: ca.Function
     residual: StepResidual
     h: float
+    at_unknowns: Optional[ca.Function] = None
+    newton_tol: float = 1e-15
+    step_tol: float = 1e-12
+    max_iter: int = 30
 
 
 def build_step(residual: StepResidual, newton_tol: float = 1e-15, step_tol: float = 1e-12,
@@ -369,10 +379,26 @@ def build_step(residual: StepResidual, newton_tol: float = 1e-15, step_tol: floa
     x = ca.MX.sym("x_k", STATE_SIZE)
     thetas = ca.MX.sym("thetas", 3 * residual.n_theta)
     u = ca.MX.sym("u", residual.n_u)
-    guess = ca.vertcat(x[V_SLICE], x[W_SLICE], ca.MX.zeros(residual.n_z))
-    w = solver(guess, x, thetas, u)
+    w = solver(newton_guess(x, residual.n_z), x, thetas, u)
+    function = ca.Function("step", [x, thetas, u], step_outputs(residual, w, x, thetas, u),
+                           ["x", "thetas", "u"], ["x_next", "z", "health"])
+    w_given = ca.MX.sym("w", n_w)
+    at_unknowns = ca.Function("step_at_unknowns", [w_given, x, thetas, u],
+                              step_outputs(residual, w_given, x, thetas, u),
+                              ["w", "x", "thetas", "u"], ["x_next", "z", "health"])
+    return Step(function, residual, residual.h, at_unknowns, float(newton_tol), float(step_tol), int(max_iter))
+
+
+def newton_guess(x, n_z: int):
+    """Initial Newton iterate of a step from x_k: [v_{k-1/2}, omega_{k-1/2}, 0 (n_z)]."""
+    return ca.vertcat(x[V_SLICE], x[W_SLICE], type(x).zeros(n_z))
+
+
+def step_outputs(residual: StepResidual, w, x, thetas, u, res=None) -> list:
+    """[x_next, z, health] of the step whose Newton solution is w (MX expressions); ``res``: the
+    residual at w when already computed."""
     x_next = residual.next_state(w, x)
-    res = residual.residual(w, x, thetas, u)
+    res = residual.residual(w, x, thetas, u) if res is None else res
     # |phi|^2, not |phi|: the norm's second derivative is NaN at phi = 0, and a NaN in any output's
     # Hessian poisons exact-Hessian NLPs built on this step (trim at zero rotation rate).
     phi_squared = ca.sumsqr(residual.h * w[UNKNOWN_OMEGA] / 2)
@@ -380,10 +406,7 @@ def build_step(residual: StepResidual, newton_tol: float = 1e-15, step_tol: floa
     # fast_newton returns its initial guess when the residual is NaN, so a NaN input would
     # otherwise give a finite, wrong step that looks converged.
     residual_max = ca.if_else(ca.sumsqr(res) < ca.inf, ca.mmax(ca.fabs(res)), float("nan"))
-    health = ca.vertcat(residual_max, phi_squared)
-    function = ca.Function("step", [x, thetas, u], [x_next, w[UNKNOWN_Z], health],
-                           ["x", "thetas", "u"], ["x_next", "z", "health"])
-    return Step(function, residual, residual.h)
+    return [x_next, w[UNKNOWN_Z], ca.vertcat(residual_max, phi_squared)]
 
 
 def check_health(health, tol: float = 1e-8, first_step: int = 0) -> None:

@@ -1,0 +1,201 @@
+/* Rollout driver of the fast aircraft step (dynamics/fast_rollout.py): a chord Newton loop over
+ * the one-step kernels CasADi generates above this text (fk_param, fk_res, fk_jac, fk_out).
+ *
+ * Per step k of a case, with I_k = (x_k, the step's other inputs at k):
+ *   s = fk_param(I_k): every term of the step that does not depend on the Newton unknowns w
+ *       (the previous interval's loads and momentum, strip geometry at the nodes, ...), and the
+ *       step's guess g_k (the state's velocities);
+ *   first iterate w_0 = 3 (g_k - g_{k-1}) + g_{k-2}, the quadratic extrapolation of the half-step
+ *       velocities (2 g_k - g_{k-1} at the second step of a case, g_k at the first, and g_k when
+ *       the residual at the extrapolated iterate is not finite);
+ *   Newton on R(w, s) = 0 (fk_res) with the Jacobian J = dR/dw (fk_jac) kept from its last
+ *   evaluation (chord Newton, also across steps): a fresh J when there is none, or when an
+ *   iteration reduces max|R| by less than the factor `kappa`; an update with a reused J that does
+ *   not reduce max|R| (or makes it non-finite) is retried from the previous iterate with a
+ *   fresh J.  Stop when max|R| < tol (tested on the residual alone) or the update < step_tol,
+ *   at most max_iter updates.  Converged (max|R| < tol), w takes one more chord update from that
+ *   last residual without evaluating it again (round-off accuracy, as after Newton's quadratic
+ *   last step: the momentum invariants need it).
+ *   outputs = fk_out(w, R, s) once, with the last evaluated residual R (health = [max|R|,
+ *   |phi|^2]): a step that did not converge returns its last iterate with its own residual,
+ *   never reported as converged.
+ * Cases are independent: each starts from its own memory `mem` (zeros: no Jacobian, no previous
+ * guess), so a case flown in a batch gives exactly the numbers it gives alone; passing `mem`
+ * from one chunk to the next makes the result independent of the chunking.
+ */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define FK_MEM_SIZE (FK_NW * FK_NW + 3 * FK_NW + 2)
+
+static int fk_lu(double* a, int* perm) {
+  /* in-place LU with partial pivoting of the column-major FK_NW x FK_NW matrix a; 0 if singular */
+  for (int j = 0; j < FK_NW; ++j) {
+    int p = j;
+    double best = fabs(a[j + j * FK_NW]);
+    for (int i = j + 1; i < FK_NW; ++i) {
+      double v = fabs(a[i + j * FK_NW]);
+      if (v > best) { best = v; p = i; }
+    }
+    if (!(best > 0.0) || !isfinite(best)) return 0;
+    perm[j] = p;
+    if (p != j) {
+      for (int c = 0; c < FK_NW; ++c) {
+        double t = a[j + c * FK_NW]; a[j + c * FK_NW] = a[p + c * FK_NW]; a[p + c * FK_NW] = t;
+      }
+    }
+    double d = a[j + j * FK_NW];
+    for (int i = j + 1; i < FK_NW; ++i) {
+      double l = a[i + j * FK_NW] / d;
+      a[i + j * FK_NW] = l;
+      for (int c = j + 1; c < FK_NW; ++c) a[i + c * FK_NW] -= l * a[j + c * FK_NW];
+    }
+  }
+  return 1;
+}
+
+static void fk_solve(const double* lu, const int* perm, double* b) {
+  for (int j = 0; j < FK_NW; ++j) {
+    int p = perm[j];
+    if (p != j) { double t = b[j]; b[j] = b[p]; b[p] = t; }
+    for (int i = j + 1; i < FK_NW; ++i) b[i] -= lu[i + j * FK_NW] * b[j];
+  }
+  for (int j = FK_NW - 1; j >= 0; --j) {
+    b[j] /= lu[j + j * FK_NW];
+    for (int i = 0; i < j; ++i) b[i] -= lu[i + j * FK_NW] * b[j];
+  }
+}
+
+static double fk_maxabs(const double* r, int n) {
+  /* max |r_i|, NaN when any entry is NaN/inf */
+  double m = 0.0;
+  for (int i = 0; i < n; ++i) {
+    if (!isfinite(r[i])) return NAN;
+    double a = fabs(r[i]);
+    if (a > m) m = a;
+  }
+  return m;
+}
+
+/* Work arrays sized for the largest kernel (sizes from the *_work functions). */
+typedef struct { const casadi_real** arg; casadi_real** res; casadi_int* iw; casadi_real* w; } fk_work_t;
+
+#define FK_MAX_WORK(fn) do { fn(&a1, &r1, &i1, &w1); \
+    a = a1 > a ? a1 : a; r = r1 > r ? r1 : r; i = i1 > i ? i1 : i; w = w1 > w ? w1 : w; } while (0)
+
+static int fk_work_alloc(fk_work_t* wk) {
+  casadi_int a = 0, r = 0, i = 0, w = 0, a1, r1, i1, w1;
+  FK_MAX_WORK(fk_param_work); FK_MAX_WORK(fk_res_work); FK_MAX_WORK(fk_jac_work); FK_MAX_WORK(fk_out_work);
+  wk->arg = (const casadi_real**)malloc(sizeof(casadi_real*) * (a + 1));
+  wk->res = (casadi_real**)malloc(sizeof(casadi_real*) * (r + 1));
+  wk->iw = (casadi_int*)malloc(sizeof(casadi_int) * (i + 1));
+  wk->w = (casadi_real*)malloc(sizeof(casadi_real) * (w + 1));
+  return wk->arg && wk->res && wk->iw && wk->w;
+}
+
+static void fk_work_free(fk_work_t* wk) { free(wk->arg); free(wk->res); free(wk->iw); free(wk->w); }
+
+/* n_cases x n_steps steps.  x0: n_cases x FK_NX.  inputs[i]: n_cases x n_steps x FK_IN_SIZE[i]
+ * (the step's inputs after x, in order).  outputs[j]: n_cases x n_steps x FK_OUT_SIZE[j]
+ * (output 0 is x_next, the next step's x).  mem: n_cases x FK_MEM_SIZE.  stats: n_cases x 4
+ * (+=): Jacobian evaluations, residual evaluations, Newton updates, retried updates.
+ * Returns 0, or -1 when out of memory. */
+CASADI_SYMBOL_EXPORT int fk_rollout(int n_cases, int n_steps, const double* x0, const double* const* inputs,
+                                    double* const* outputs, double* mem, double tol, double step_tol,
+                                    int max_iter, double kappa, long long* stats) {
+  fk_work_t wk;
+  if (!fk_work_alloc(&wk)) { fk_work_free(&wk); return -1; }
+  double* s = (double*)malloc(sizeof(double) * (FK_NS + 1));
+  if (!s) { fk_work_free(&wk); return -1; }
+  double w[FK_NW], g[FK_NW], w_prev[FK_NW], dw[FK_NW], R[FK_NW];
+  const casadi_real* arg_param[FK_NIN + 1];
+  casadi_real* res_out[FK_NOUT];
+  for (int c = 0; c < n_cases; ++c) {
+    double* lu = mem + (size_t)c * FK_MEM_SIZE;
+    double* permd = lu + FK_NW * FK_NW;
+    double* have_lu = permd + FK_NW;
+    double* g_prev = have_lu + 1;       /* g_{k-1} */
+    double* g_prev2 = g_prev + FK_NW;   /* g_{k-2} */
+    double* have_g = g_prev2 + FK_NW;   /* how many of them are known (0, 1, 2) */
+    int perm[FK_NW];
+    for (int i = 0; i < FK_NW; ++i) perm[i] = (int)permd[i];
+    long long* st = stats + 4 * (size_t)c;
+    for (int k = 0; k < n_steps; ++k) {
+      size_t ck = (size_t)c * n_steps + k;
+      const double* x = k == 0 ? x0 + (size_t)c * FK_NX : outputs[0] + (ck - 1) * FK_NX;
+      arg_param[0] = x;
+      for (int i = 0; i < FK_NIN; ++i) arg_param[i + 1] = inputs[i] + ck * FK_IN_SIZE[i];
+      casadi_real* res_param[2] = {s, g};
+      memcpy(wk.arg, arg_param, sizeof(arg_param));
+      memcpy(wk.res, res_param, sizeof(res_param));
+      fk_param(wk.arg, wk.res, wk.iw, wk.w, 0);
+      int fresh = 0, singular = 0;
+#define FK_EVAL(with_jacobian) do { \
+        wk.arg[0] = w; wk.arg[1] = s; wk.res[0] = R; \
+        if (with_jacobian) { \
+          wk.res[1] = lu; fk_jac(wk.arg, wk.res, wk.iw, wk.w, 0); st[0]++; \
+          singular = !fk_lu(lu, perm); *have_lu = singular ? 0.0 : 1.0; fresh = 1; \
+        } else { \
+          fk_res(wk.arg, wk.res, wk.iw, wk.w, 0); st[1]++; fresh = 0; \
+        } } while (0)
+      double r;
+      if (*have_g != 0.0) {
+        if (*have_g >= 2.0) for (int i = 0; i < FK_NW; ++i) w[i] = 3.0 * (g[i] - g_prev[i]) + g_prev2[i];
+        else for (int i = 0; i < FK_NW; ++i) w[i] = 2.0 * g[i] - g_prev[i];
+        FK_EVAL(*have_lu == 0.0);
+        r = fk_maxabs(R, FK_NW);
+        if (!isfinite(r)) { memcpy(w, g, sizeof(w)); FK_EVAL(*have_lu == 0.0); r = fk_maxabs(R, FK_NW); }
+      } else {
+        memcpy(w, g, sizeof(w));
+        FK_EVAL(*have_lu == 0.0);
+        r = fk_maxabs(R, FK_NW);
+      }
+      memcpy(g_prev2, g_prev, sizeof(g));
+      memcpy(g_prev, g, sizeof(g));
+      *have_g = *have_g >= 2.0 ? 2.0 : *have_g + 1.0;
+      int updates = 0;
+      while (isfinite(r) && !(r < tol) && updates < max_iter && !singular) {
+        memcpy(w_prev, w, sizeof(w));
+        for (int i = 0; i < FK_NW; ++i) dw[i] = R[i];
+        fk_solve(lu, perm, dw);
+        for (int i = 0; i < FK_NW; ++i) w[i] -= dw[i];
+        updates++; st[2]++;
+        int was_fresh = fresh;
+        FK_EVAL(0);
+        double r_new = fk_maxabs(R, FK_NW);
+        if (!was_fresh && !(r_new < r)) {
+          /* the reused Jacobian did not help (or gave a non-finite residual): back to w_prev, fresh J */
+          memcpy(w, w_prev, sizeof(w));
+          st[3]++;
+          FK_EVAL(1);
+          r = fk_maxabs(R, FK_NW);
+          continue;
+        }
+        if (!(r_new < tol) && fk_maxabs(dw, FK_NW) < step_tol) { r = r_new; break; }
+        if (isfinite(r_new) && !(r_new < tol) && !(r_new <= kappa * r)) {
+          FK_EVAL(1);  /* slow contraction: a fresh Jacobian at w */
+          r_new = fk_maxabs(R, FK_NW);
+        }
+        r = r_new;
+      }
+#undef FK_EVAL
+      if (r < tol && !singular) {
+        /* converged: one more chord update from the last residual, not evaluated again (it
+           takes the solution from just below tol to round-off, as Newton's quadratic last step
+           does; health keeps the last evaluated residual, which bounds the returned one) */
+        for (int i = 0; i < FK_NW; ++i) dw[i] = R[i];
+        fk_solve(lu, perm, dw);
+        for (int i = 0; i < FK_NW; ++i) w[i] -= dw[i];
+      }
+      for (int j = 0; j < FK_NOUT; ++j) res_out[j] = outputs[j] + ck * FK_OUT_SIZE[j];
+      wk.arg[0] = w; wk.arg[1] = R; wk.arg[2] = s;
+      memcpy(wk.res, res_out, sizeof(res_out));
+      fk_out(wk.arg, wk.res, wk.iw, wk.w, 0);
+    }
+    for (int i = 0; i < FK_NW; ++i) permd[i] = (double)perm[i];
+  }
+  free(s);
+  fk_work_free(&wk);
+  return 0;
+}

@@ -1,0 +1,253 @@
+"""The fast rollout kernel: the aircraft's step flown by a compiled chord-Newton driver loop.
+
+``fast_kernel(aircraft)`` derives three one-step kernels from ``aircraft.rollout_step`` itself
+(no re-derivation: whatever the step's model, inputs and outputs are, they flow through):
+
+1. the call of the variational step (``aircraft.integrator_step.function``, a CasADi rootfinder)
+   inside ``rollout_step`` is replaced by the same step at given Newton unknowns w
+   (``Step.at_unknowns``), so every output of the rollout step becomes an expression of
+   (w, the step's inputs); the DEL residual R(w, inputs) is the step's own residual Function;
+2. ``casadi.extract_parametric`` splits out every term that does not depend on w (the previous
+   interval's momentum and loads, strip geometry at the nodes, ...): computed once per step
+   (``fk_param``) instead of in every Newton iteration;
+3. ``fk_jac(w, s) -> (R, dR/dw, outputs)`` and ``fk_fin(w, s) -> (R, outputs)`` (CSE, SX).
+
+The C driver ``fast_driver.c`` loops over steps and cases (chord Newton with a fresh Jacobian
+when the contraction is slow, convergence tested on the residual alone, the outputs and health
+of the final residual evaluation reused; see its header).  Driver and kernels are one C file,
+compiled once into the verified compile cache (``compiled.compile_library``, keyed on the
+code) and called through ctypes.
+
+``FastKernel.rollout(x0s, inputs, n_steps)`` flies many cases in one call; ``FastChunk`` is a
+drop-in for the ``mapaccum`` chunk of ``simulate.chunk_function`` (same named inputs and
+outputs).  The reference path (``kernel="reference"`` in ``simulate.rollout_aircraft``) is the
+CasADi rootfinder rollout; tests/test_fast_rollout.py keeps the two in agreement.
+"""
+from __future__ import annotations
+
+import ctypes
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Optional
+
+import casadi as ca
+import numpy as np
+
+from . import variational as vi
+from .compiled import COMPILE_FLAGS, compile_library, generate_code
+
+DRIVER_SOURCE = Path(__file__).with_name("fast_driver.c")
+#: -fno-math-errno: sqrt/atan2/... need not set errno (results unchanged), so they inline.
+FAST_FLAGS = COMPILE_FLAGS + ("-fno-math-errno",)
+#: the Jacobian (6 x 6, about 6x the residual's instructions) is evaluated on refreshes only (about
+#: once in 100 steps): -O1 compiles it 10x faster than -O3 (14 s against 150 s, measured)
+JACOBIAN_FLAGS = ("-O1", "-march=native", "-fno-math-errno")
+#: chord Newton: a fresh Jacobian when one iteration reduces max|R| by less than this factor
+#: (0.01: fewest instructions per step on the pitch-up, 3.2 residuals and 0.02 Jacobians per step)
+CONTRACTION = 0.01
+#: per case Jacobian statistics of a rollout: fresh Jacobians, residual evaluations, Newton
+#: updates, updates retried from the previous iterate with a fresh Jacobian
+STAT_NAMES = ("jacobians", "residuals", "updates", "retries")
+
+
+@dataclass(frozen=True)
+class KernelFunctions:
+    """The one-step kernels of ``fast_kernel`` (SX Functions) and the step's interface."""
+
+    param: ca.Function   # (x, other inputs) -> (s, guess)
+    res: ca.Function     # (w, s) -> R
+    jac: ca.Function     # (w, s) -> (R, dR/dw)
+    out: ca.Function     # (w, R, s) -> outputs of rollout_step (health from the given R)
+    input_names: tuple   # rollout_step inputs; the first is the state x
+    input_sizes: tuple
+    output_names: tuple  # rollout_step outputs; the first is x_next
+    output_sizes: tuple
+    n_w: int
+    n_s: int
+    newton_tol: float
+    step_tol: float
+    max_iter: int
+
+
+def _calls_of(outputs, name: str):
+    """(call node, its output nodes) of the Function ``name`` in the MX graph of ``outputs``."""
+    seen, stack, call, used = set(), list(outputs), None, []
+    while stack:
+        node = stack.pop()
+        key = node.__hash__()
+        if key in seen:
+            continue
+        seen.add(key)
+        if node.is_output() and node.dep(0).is_call() and node.dep(0).which_function().name() == name:
+            used.append(node)
+            if call is not None and node.dep(0).__hash__() != call.__hash__():
+                raise ValueError(f"rollout_step calls {name} more than once; the fast kernel needs one solve")
+            call = node.dep(0)
+        for i in range(node.n_dep()):
+            stack.append(node.dep(i))
+    if call is None:
+        raise ValueError(f"rollout_step does not call the variational step {name}")
+    return call, used
+
+
+def derive_kernel(rollout_step: ca.Function, step: vi.Step) -> KernelFunctions:
+    """The kernels of the module docstring from ``rollout_step`` (x, ...) -> (x_next, ...) and the
+    variational step it calls."""
+    if step.at_unknowns is None:
+        raise ValueError("the variational step has no at_unknowns Function (build it with variational.build_step)")
+    f = rollout_step
+    inputs = [ca.MX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
+    outputs = f.call(inputs, True, False)
+    call, used = _calls_of(outputs, step.function.name())
+    x, thetas, u = (call.dep(i) for i in range(call.n_dep()))
+    n_w = step.at_unknowns.size1_in(0)
+    w, residual_given = ca.MX.sym("w", n_w), ca.MX.sym("residual", n_w)
+    at_w = vi.step_outputs(step.residual, w, x, thetas, u, res=residual_given)
+    outputs = ca.graph_substitute(outputs, used, [at_w[node.which_output()] for node in used])
+    residual = step.residual.residual.call([w, x, thetas, u])[0]
+    guess = vi.newton_guess(x, n_w - 6)
+    expanded = ca.Function("fk_all", [w, residual_given] + inputs, [residual, guess] + outputs).expand()
+    w_sx, residual_sx_in = ca.SX.sym("w", n_w), ca.SX.sym("residual", n_w)
+    inputs_sx = [ca.SX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
+    residual_sx, guess_sx, *outputs_sx = expanded.call([w_sx, residual_sx_in] + inputs_sx)
+    outputs_sx = [ca.densify(ca.vec(o)) for o in outputs_sx]
+    sizes = [int(o.numel()) for o in outputs_sx]
+    stacked = ca.vertcat(residual_sx, *outputs_sx)
+    lifted, symbols, parametric = ca.extract_parametric(stacked, ca.vertcat(*[ca.vec(i) for i in inputs_sx]),
+                                                       {"extract_trivial": True})
+    s = ca.vertcat(*symbols) if symbols else ca.SX.sym("s", 0)
+    s_value = ca.vertcat(*parametric) if parametric else ca.SX(0, 1)
+    parts = ca.vertsplit(lifted, np.cumsum([0, n_w] + sizes).tolist())
+    residual_w, outputs_w = ca.densify(parts[0]), [ca.densify(o) for o in parts[1:]]
+    options = {"cse": True}
+    param = ca.Function("fk_param", inputs_sx, [ca.densify(s_value), ca.densify(guess_sx)], options)
+    res = ca.Function("fk_res", [w_sx, s], [residual_w], options)
+    jac = ca.Function("fk_jac", [w_sx, s], [residual_w, ca.densify(ca.jacobian(residual_w, w_sx))], options)
+    out = ca.Function("fk_out", [w_sx, residual_sx_in, s], outputs_w, options)
+    return KernelFunctions(param, res, jac, out, tuple(f.name_in()), tuple(int(f.numel_in(i)) for i in range(f.n_in())),
+                           tuple(f.name_out()), tuple(sizes), n_w, int(s.numel()), step.newton_tol, step.step_tol,
+                           step.max_iter)
+
+
+def kernel_sources(kernels: KernelFunctions) -> list:
+    """The C units (source, flags) of the driver: the per-iteration kernels with the sizes and the
+    driver loop (``FAST_FLAGS``), and the Jacobian, called only on refreshes (``JACOBIAN_FLAGS``)."""
+    code = generate_code([kernels.param, kernels.res, kernels.out], "fast_step")
+    n_in = len(kernels.input_sizes) - 1
+    sizes = "\n".join([
+        f"#define FK_NW {kernels.n_w}", f"#define FK_NX {kernels.input_sizes[0]}",
+        f"#define FK_NS {kernels.n_s}", f"#define FK_NIN {n_in}", f"#define FK_NOUT {len(kernels.output_sizes)}",
+        f"static const int FK_IN_SIZE[{max(n_in, 1)}] = {{{', '.join(map(str, kernels.input_sizes[1:])) or '0'}}};",
+        f"static const int FK_OUT_SIZE[{len(kernels.output_sizes)}] = {{{', '.join(map(str, kernels.output_sizes))}}};",
+        "int fk_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);",
+        "int fk_jac_work(casadi_int* sz_arg, casadi_int* sz_res, casadi_int* sz_iw, casadi_int* sz_w);",
+    ])
+    driver = code + "\n/* ---- sizes and driver (dynamics/fast_driver.c) ---- */\n" + sizes + "\n" + DRIVER_SOURCE.read_text()
+    return [(driver, FAST_FLAGS), (generate_code([kernels.jac], "fast_jacobian"), JACOBIAN_FLAGS)]
+
+
+_DOUBLE_P = ctypes.POINTER(ctypes.c_double)
+
+
+class FastKernel:
+    """A compiled fast-step driver of one aircraft (``fast_kernel``)."""
+
+    def __init__(self, kernels: KernelFunctions, library_path: str, compile_time_s: float):
+        self.kernels = kernels
+        self.library_path = library_path
+        self.compile_time_s = compile_time_s
+        self._lib = ctypes.CDLL(library_path)
+        fn = self._lib.fk_rollout
+        fn.restype = ctypes.c_int
+        fn.argtypes = [ctypes.c_int, ctypes.c_int, _DOUBLE_P, ctypes.POINTER(_DOUBLE_P), ctypes.POINTER(_DOUBLE_P),
+                       _DOUBLE_P, ctypes.c_double, ctypes.c_double, ctypes.c_int, ctypes.c_double,
+                       ctypes.POINTER(ctypes.c_longlong)]
+        self._fn = fn
+
+    @property
+    def memory_size(self) -> int:
+        return self.kernels.n_w * self.kernels.n_w + 3 * self.kernels.n_w + 2
+
+    def new_memory(self, n_cases: int = 1) -> np.ndarray:
+        """Jacobian memory of ``n_cases`` cases (none yet): pass it from chunk to chunk."""
+        return np.zeros((n_cases, self.memory_size))
+
+    def rollout(self, x0s, inputs, n_steps: int, memory=None, stats=None, tol=None, step_tol=None,
+                max_iter=None, contraction: float = CONTRACTION) -> list:
+        """Fly ``n_steps`` steps of each case: x0s (B, n_x), inputs one array (B, n_steps, n_i) per input
+        after x (rollout_step order).  Returns the outputs, one array (B, n_steps, n_o) each
+        (rollout_step order: x_next, health, ...).  ``memory`` (B, memory_size) is updated in place;
+        ``stats`` (B, 4) int64 is incremented (STAT_NAMES)."""
+        k = self.kernels
+        x0s = np.ascontiguousarray(x0s, float)
+        n_cases = x0s.shape[0]
+        if x0s.shape != (n_cases, k.input_sizes[0]):
+            raise ValueError(f"x0 must be ({n_cases}, {k.input_sizes[0]}), got {x0s.shape}")
+        arrays = []
+        for name, size, value in zip(k.input_names[1:], k.input_sizes[1:], inputs):
+            value = np.ascontiguousarray(value, float)
+            if value.shape != (n_cases, n_steps, size):
+                raise ValueError(f"input {name} must be ({n_cases}, {n_steps}, {size}), got {value.shape}")
+            arrays.append(value)
+        if len(arrays) != len(k.input_names) - 1:
+            raise ValueError(f"{len(k.input_names) - 1} inputs needed ({', '.join(k.input_names[1:])})")
+        outputs = [np.empty((n_cases, n_steps, size)) for size in k.output_sizes]
+        memory = self.new_memory(n_cases) if memory is None else memory
+        if memory.shape != (n_cases, self.memory_size) or memory.dtype != float or not memory.flags.c_contiguous:
+            raise ValueError("memory must come from new_memory(n_cases)")
+        stats = np.zeros((n_cases, 4), np.int64) if stats is None else stats
+        if n_steps == 0:
+            return outputs
+        in_ptrs = (_DOUBLE_P * max(len(arrays), 1))(*[a.ctypes.data_as(_DOUBLE_P) for a in arrays])
+        out_ptrs = (_DOUBLE_P * len(outputs))(*[o.ctypes.data_as(_DOUBLE_P) for o in outputs])
+        status = self._fn(n_cases, int(n_steps), x0s.ctypes.data_as(_DOUBLE_P), in_ptrs, out_ptrs,
+                          memory.ctypes.data_as(_DOUBLE_P), k.newton_tol if tol is None else float(tol),
+                          k.step_tol if step_tol is None else float(step_tol),
+                          k.max_iter if max_iter is None else int(max_iter), float(contraction),
+                          stats.ctypes.data_as(ctypes.POINTER(ctypes.c_longlong)))
+        if status != 0:
+            raise MemoryError("fast rollout driver: out of memory")
+        return outputs
+
+
+class FastChunk:
+    """Drop-in for a ``mapaccum`` chunk of ``rollout_step``: ``chunk(x=..., c_prev=..., ...)`` with
+    inputs (n_i, m) -> dict of outputs (n_o, m), carrying the Jacobian memory from call to call."""
+
+    def __init__(self, kernel: FastKernel):
+        self.kernel = kernel
+        self.memory = kernel.new_memory(1)
+        self.stats = np.zeros((1, 4), np.int64)
+
+    def reset(self) -> None:
+        self.memory[:] = 0.0
+
+    def __call__(self, **values):
+        k = self.kernel.kernels
+        x = np.asarray(values[k.input_names[0]], float).reshape(1, -1)
+        columns = [np.atleast_2d(np.asarray(values[name], float)) for name in k.input_names[1:]]
+        m = columns[0].shape[1] if columns else 1
+        outputs = self.kernel.rollout(x, [c.T[None] for c in columns], m, self.memory, self.stats)
+        return {name: out[0].T for name, out in zip(k.output_names, outputs)}
+
+
+def compile_kernel(kernels: KernelFunctions, cache_dir: Optional[str] = None) -> FastKernel:
+    """Compile (or load from the cache) the driver of ``kernels``."""
+    start = time.perf_counter()
+    path = compile_library(kernel_sources(kernels), "fast_step", lambda lib: (ctypes.CDLL(lib), lib)[1], cache_dir, FAST_FLAGS)
+    return FastKernel(kernels, path, time.perf_counter() - start)
+
+
+# id(aircraft) -> (aircraft, cache_dir, FastKernel); the entry holds the aircraft so its id is not reused
+_KERNELS: dict = {}
+
+
+def fast_kernel(aircraft, cache_dir: Optional[str] = None) -> FastKernel:
+    """The compiled fast kernel of ``aircraft`` (built once per aircraft and cache folder)."""
+    key = (id(aircraft), str(cache_dir))
+    cached = _KERNELS.get(key)
+    if cached is None or cached[0] is not aircraft:
+        kernels = derive_kernel(aircraft.rollout_step, aircraft.integrator_step)
+        cached = _KERNELS[key] = (aircraft, compile_kernel(kernels, cache_dir))
+    return cached[1]
