@@ -1,17 +1,26 @@
-"""Benchmark: steps/s of the compiled aircraft rollout (GK on every strip, h = 1 ms).
+"""Benchmark: steps/s of the aircraft rollout, fast kernel against the reference, side by side.
 
 The aircraft flies the shipped pitch-up manoeuvre (cases/schedules/pitch_up.json: through
-stall and back, 3 s), not steady flight: the level-flight start is an exact fixed point of
-the step, where Newton's first guess is already the solution and steps cost less.
+stall and back, 3 s) with GK on every strip at h = 1 ms, not steady flight (the level-flight
+start is an exact fixed point of the step, where every Newton solve is trivial).
 
-Run: python benchmarks/bench_aircraft.py [--quick]
-Prints compile time (first build, then the cached load), steps/s of the compiled and the
-uncompiled (CasADi virtual machine) rollout for the default aircraft and for 10, 20, 40
-and 80 strips.  Single-threaded (one core).
+Printed, all measured in this one run (one process, one core; the machine may be shared: the
+load average is printed and every rate is the best of ``--repeats`` runs, with the spread):
+
+- default aircraft: first compile (fresh cache folder) and cached load of the fast kernel and of
+  the reference rollout (``mapaccum`` of the CasADi-rootfinder step);
+- steps/s at 10, 20, 40 and 80 strips: fast kernel and reference (both compiled), their ratio,
+  and the fast kernel's residual and Jacobian evaluations per step;
+- batch throughput (``dynamics/batch.py``): 8 cases on 1 and on 2 processes;
+- JSBSim's C172 at 1 kHz with output off, when the optional ``jsbsim`` package is installed
+  (``pip install ".[bench]"``), and the ratio to the 40-strip fast rollout.
+
+Run: python benchmarks/bench_aircraft.py [--quick] [--repeats N] [--no-reference]
 """
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import tempfile
 import time
@@ -20,64 +29,151 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # runnable from a checkout
 import _checkout  # noqa: E402,F401  (gkflight.* -> this checkout)
 
+import numpy as np  # noqa: E402
 
 from gkflight.cases.paths import DEFAULT_AIRCRAFT, PITCH_UP_SCHEDULE  # noqa: E402
+from gkflight.dynamics import batch  # noqa: E402
+from gkflight.dynamics import fast_rollout as fr  # noqa: E402
 from gkflight.dynamics import simulate as sim  # noqa: E402
-from gkflight.dynamics.schedule import ControlSchedule, node_controls  # noqa: E402
-from gkflight.dynamics.aircraft import build_aircraft  # noqa: E402
+from gkflight.dynamics.aircraft import CONTROLS, build_aircraft  # noqa: E402
 from gkflight.dynamics.airframe import load_aircraft  # noqa: E402
+from gkflight.dynamics.schedule import ControlSchedule, node_controls  # noqa: E402
 from gkflight.ocp.trim import level_flight_start  # noqa: E402
 
 # (wing strips per side, horizontal tail, vertical tail) -> total strips
 STRIP_SPLITS = {10: (3, 2, 2), 20: (7, 4, 2), 40: (15, 6, 4), 80: (32, 10, 6)}
 
 
-SCHEDULE = PITCH_UP_SCHEDULE
-
-
-def measure(config, h=1e-3, steps=3000, chunk=1000, compile=True, cache_dir=None):
-    build_start = time.perf_counter()
-    aircraft = build_aircraft(config, aero="gk", h=h)
-    build_time = time.perf_counter() - build_start
-    x0, _ = level_flight_start(aircraft, 15.0)
-    controls = node_controls(ControlSchedule.load(SCHEDULE), steps, h)
-    compile_start = time.perf_counter()
-    sim.chunk_function(aircraft, chunk, compile=compile, cache_dir=cache_dir)
-    compile_time = time.perf_counter() - compile_start
-    sim.rollout_aircraft(aircraft, x0, controls[: chunk + 3], chunk, chunk=chunk, compile=compile, cache_dir=cache_dir)
-    wall = float("inf")
-    for _ in range(3):  # best of 3: the machine is shared and noisy
+def rates(run, steps, repeats):
+    """(best, worst) steps/s of ``repeats`` calls of ``run()``."""
+    times = []
+    for _ in range(repeats):
         start = time.perf_counter()
-        sim.rollout_aircraft(aircraft, x0, controls, steps, chunk=chunk, compile=compile, cache_dir=cache_dir)
-        wall = min(wall, time.perf_counter() - start)
-    return aircraft, build_time, compile_time, steps / wall
+        run()
+        times.append(time.perf_counter() - start)
+    return steps / min(times), steps / max(times)
+
+
+def setup(config, steps, h=1e-3):
+    aircraft = build_aircraft(config, aero="gk", h=h)
+    x0, _ = level_flight_start(aircraft, 15.0)
+    controls = node_controls(ControlSchedule.load(PITCH_UP_SCHEDULE), steps, h)
+    return aircraft, x0, controls
+
+
+def compile_times(config, cache_dir, reference=True):
+    """(fast first, fast cached, reference first, reference cached) compile/load times (s)."""
+    out = []
+    for kernel in ("fast", "reference") if reference else ("fast",):
+        for _ in ("first", "cached"):
+            aircraft = build_aircraft(config, aero="gk", h=1e-3)  # a new object: nothing cached in memory
+            start = time.perf_counter()
+            if kernel == "fast":
+                fr.fast_kernel(aircraft, cache_dir)
+            else:
+                sim.chunk_function(aircraft, 1000, compile=True, cache_dir=cache_dir)
+            out.append(time.perf_counter() - start)
+    return out + [float("nan")] * (4 - len(out))
+
+
+def fast_stats(aircraft, x0, controls, steps, cache_dir):
+    kernel = fr.fast_kernel(aircraft, cache_dir)
+    stats = np.zeros((1, 4), np.int64)
+    kernel.rollout(x0[None], [v[None] for v in sim.step_inputs(aircraft, controls, steps).values()], steps,
+                   stats=stats)
+    return stats[0] / steps
+
+
+def jsbsim_rate(steps=20000, repeats=3):
+    """JSBSim C172 (c172x) steps/s at 1 kHz, output off; None when jsbsim is not installed."""
+    try:
+        import jsbsim
+    except ImportError:
+        return None
+    fdm = jsbsim.FGFDMExec(None)
+    fdm.set_debug_level(0)
+    fdm.load_model("c172x")
+    fdm.set_dt(1e-3)
+    fdm["ic/h-sl-ft"] = 3000.0
+    fdm["ic/vc-kts"] = 100.0
+    fdm["ic/gamma-deg"] = 0.0
+    fdm.run_ic()
+    fdm["propulsion/set-running"] = -1
+    fdm["fcs/throttle-cmd-norm"] = 0.6
+    fdm.disable_output()
+    run = fdm.run
+    best = 0.0
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for _ in range(steps):
+            run()
+        best = max(best, steps / (time.perf_counter() - start))
+    return best
+
+
+def batch_throughput(aircraft, x0, controls, steps, cache_dir, n_cases=8):
+    """Total steps/s of ``n_cases`` different cases on 1 and 2 processes."""
+    x0s = np.array([x0] * n_cases)
+    cases = np.array([controls] * n_cases)
+    for b in range(n_cases):
+        cases[b, :, CONTROLS.elevator] *= 1.0 + 0.05 * b
+    out = []
+    for processes in (1, 2):
+        start = time.perf_counter()
+        batch.rollout_batch(aircraft, x0s, cases, steps, processes=processes, cache_dir=cache_dir)
+        out.append(n_cases * steps / (time.perf_counter() - start))
+    return out
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--quick", action="store_true", help="fewer steps")
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--quick", action="store_true", help="1000 steps, 40 strips only in the table")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--no-reference", action="store_true", help="skip the reference rollout (slow compiles)")
     parser.add_argument("--cache-dir", default=None, help="compile cache (default: a fresh temporary folder)")
     args = parser.parse_args(argv)
     steps = 1000 if args.quick else 3000
     cache_dir = args.cache_dir or tempfile.mkdtemp(prefix="gkflight_bench_")
+    reference = not args.no_reference
     base = load_aircraft(DEFAULT_AIRCRAFT)
-    print(f"default aircraft {base.name}: {base.strip_count} strips, h = 1 ms, GK on every strip, "
-          f"pitch-up manoeuvre ({steps} steps)")
-    aircraft, build, compile_first, rate = measure(base, steps=steps, cache_dir=cache_dir)
-    sim._CHUNK_CACHE.clear()
-    _, _, compile_cached, _ = measure(base, steps=1000, cache_dir=cache_dir)
-    _, _, _, rate_vm = measure(base, steps=max(steps // 5, 1000), compile=False)
-    print(f"  build (symbolic) {build:.2f} s, compile {compile_first:.1f} s first, "
-          f"{compile_cached:.2f} s cached ({cache_dir})")
-    print(f"  compiled rollout: {rate:,.0f} steps/s ({rate / 1000:.1f}x real time); "
-          f"uncompiled: {rate_vm:,.0f} steps/s")
-    print("strips  steps/s(compiled)  steps/s(uncompiled)  compile_s")
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; rates are best (worst) of "
+          f"{args.repeats}; default aircraft {base.name}: {base.strip_count} strips, GK, h = 1 ms, "
+          f"pitch-up ({steps} steps); cache {cache_dir}")
+    fast_first, fast_cached, ref_first, ref_cached = compile_times(base, cache_dir, reference)
+    print(f"compile, default aircraft: fast kernel {fast_first:.1f} s first, {fast_cached:.2f} s cached load; "
+          f"reference {ref_first:.1f} s first, {ref_cached:.2f} s cached load")
+    print("strips  fast steps/s (worst)  reference steps/s (worst)  ratio  residuals/step  jacobians/step  "
+          "fast compile_s")
+    fast_40 = None
     for total, (wing, ht, vt) in STRIP_SPLITS.items():
+        if args.quick and total != 40:
+            continue
         config = base.with_strips(wing, ht, vt)
-        sim._CHUNK_CACHE.clear()
-        _, _, ctime, r_c = measure(config, steps=steps, cache_dir=cache_dir)
-        _, _, _, r_u = measure(config, steps=max(steps // 5, 1000), compile=False)
-        print(f"{config.strip_count:6d}  {r_c:17,.0f}  {r_u:19,.0f}  {ctime:9.1f}")
+        aircraft, x0, controls = setup(config, steps)
+        start = time.perf_counter()
+        fr.fast_kernel(aircraft, cache_dir)
+        ctime = time.perf_counter() - start
+        fast = rates(lambda: sim.rollout_aircraft(aircraft, x0, controls, steps, compile=True, cache_dir=cache_dir),
+                     steps, args.repeats)
+        if reference:
+            ref = rates(lambda: sim.rollout_aircraft(aircraft, x0, controls, steps, compile=True, kernel="reference",
+                                                     cache_dir=cache_dir), steps, args.repeats)
+        else:
+            ref = (float("nan"), float("nan"))
+        per_step = fast_stats(aircraft, x0, controls, steps, cache_dir)
+        if total == 40:
+            fast_40, batch_setup = fast[0], (aircraft, x0, controls)
+        print(f"{config.strip_count:6d}  {fast[0]:10,.0f} ({fast[1]:7,.0f})  {ref[0]:15,.0f} ({ref[1]:7,.0f})  "
+              f"{fast[0] / ref[0]:5.2f}  {per_step[1] + per_step[0]:14.2f}  {per_step[0]:14.3f}  {ctime:14.1f}")
+    one, two = batch_throughput(*batch_setup, steps, cache_dir)
+    print(f"batch, 8 cases x {steps} steps at 40 strips: {one:,.0f} steps/s on 1 process, {two:,.0f} steps/s on "
+          f"2 processes ({two / one:.2f}x)")
+    jsb = jsbsim_rate()
+    if jsb is None:
+        print("JSBSim: not installed (pip install jsbsim, or pip install \".[bench]\"); line skipped")
+    else:
+        print(f"JSBSim C172 (c172x) at 1 kHz, output off: {jsb:,.0f} steps/s; the 40-strip GK fast rollout runs at "
+              f"{fast_40 / jsb:.2f}x JSBSim's rate ({jsb / fast_40:.1f}x slower)")
     return 0
 
 

@@ -151,7 +151,7 @@ def find_compiler() -> Optional[str]:
 
 
 def compile_library(code, name: str, load: Callable[[str], object], cache_dir: Optional[str] = None,
-                    flags: Sequence[str] = COMPILE_FLAGS) -> object:
+                    flags: Sequence[str] = COMPILE_FLAGS, key_text: Optional[str] = None) -> object:
     """``load(path)`` of the shared library compiled from the C source ``code`` (cached, verified).
 
     ``code`` is one C source compiled with ``flags``, or a sequence of (source, flags) units
@@ -159,15 +159,23 @@ def compile_library(code, name: str, load: Callable[[str], object], cache_dir: O
     lower optimisation level).  The cache entry is ``NAME_KEY.so``, KEY a hash of the sources and
     their flags (content-keyed), written atomically under a lock and verified before loading
     (module docstring); flags fall back to ``PORTABLE_FLAGS``.  Raises RuntimeError when there is
-    no compiler or the compilation fails.
+    no compiler or the compilation fails.  With ``key_text`` (a complete description of what is
+    compiled, e.g. a serialised Function plus the sources it is turned into) the key is its hash
+    and ``code`` may be a callable returning the sources, called only to build a missing entry
+    (a cache hit then costs no code generation).
     """
     compiler = find_compiler()
     if compiler is None:
         raise RuntimeError("no C compiler found (gcc, cc or clang)")
     cache_dir = cache_dir or default_cache_dir()
     os.makedirs(cache_dir, exist_ok=True)
-    units = [(code, tuple(flags))] if isinstance(code, str) else [(c, tuple(f)) for c, f in code]
-    key = hashlib.sha1("".join(" ".join(f) + c for c, f in units).encode()).hexdigest()[:16]
+    def sources():
+        made = code() if callable(code) else code
+        return [(made, tuple(flags))] if isinstance(made, str) else [(c, tuple(f)) for c, f in made]
+
+    units = None if key_text is not None else sources()
+    text = key_text if key_text is not None else "".join(" ".join(f) + c for c, f in units)
+    key = hashlib.sha1(text.encode()).hexdigest()[:16]
     lib = os.path.join(cache_dir, f"{name}_{key}.so")
     with _entry_lock(lib):
         problem = entry_problem(lib) if os.path.exists(lib) else None
@@ -182,7 +190,7 @@ def compile_library(code, name: str, load: Callable[[str], object], cache_dir: O
             warnings.warn(f"compile cache: {lib} was {problem}; deleted it, rebuilding", stacklevel=3)
             _remove_entry(lib)
         start = time.perf_counter()
-        failure = _compile(compiler, units, name, lib)
+        failure = _compile(compiler, units if units is not None else sources(), name, lib)
         if failure is not None:
             raise RuntimeError(f"C compilation failed ({failure})")
         log.info("built %s in %.1f s", lib, time.perf_counter() - start)

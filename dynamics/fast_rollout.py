@@ -26,6 +26,7 @@ CasADi rootfinder rollout; tests/test_fast_rollout.py keeps the two in agreement
 from __future__ import annotations
 
 import ctypes
+import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -68,6 +69,13 @@ class KernelFunctions:
     newton_tol: float
     step_tol: float
     max_iter: int
+
+    def meta(self) -> dict:
+        """What the driver's caller needs (stored in the library, ``fk_meta``)."""
+        return {"input_names": list(self.input_names), "input_sizes": list(self.input_sizes),
+                "output_names": list(self.output_names), "output_sizes": list(self.output_sizes),
+                "n_w": self.n_w, "n_s": self.n_s, "newton_tol": self.newton_tol, "step_tol": self.step_tol,
+                "max_iter": self.max_iter}
 
 
 def _calls_of(outputs, name: str):
@@ -143,6 +151,8 @@ def kernel_sources(kernels: KernelFunctions) -> list:
         "int fk_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);",
         "int fk_jac_work(casadi_int* sz_arg, casadi_int* sz_res, casadi_int* sz_iw, casadi_int* sz_w);",
     ])
+    meta = json.dumps(kernels.meta()).replace("\\", "\\\\").replace('"', '\\"')
+    sizes += f'\nCASADI_SYMBOL_EXPORT const char* fk_meta(void) {{ return "{meta}"; }}'
     driver = code + "\n/* ---- sizes and driver (dynamics/fast_driver.c) ---- */\n" + sizes + "\n" + DRIVER_SOURCE.read_text()
     return [(driver, FAST_FLAGS), (generate_code([kernels.jac], "fast_jacobian"), JACOBIAN_FLAGS)]
 
@@ -150,14 +160,31 @@ def kernel_sources(kernels: KernelFunctions) -> list:
 _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
 
 
-class FastKernel:
-    """A compiled fast-step driver of one aircraft (``fast_kernel``)."""
+@dataclass(frozen=True)
+class KernelInterface:
+    """Sizes and names of a compiled kernel (``KernelFunctions.meta``, read back from the library)."""
 
-    def __init__(self, kernels: KernelFunctions, library_path: str, compile_time_s: float):
-        self.kernels = kernels
+    input_names: tuple
+    input_sizes: tuple
+    output_names: tuple
+    output_sizes: tuple
+    n_w: int
+    n_s: int
+    newton_tol: float
+    step_tol: float
+    max_iter: int
+
+
+class FastKernel:
+    """A compiled fast-step driver (``fast_kernel``): ``rollout`` flies cases through it."""
+
+    def __init__(self, library_path: str, load_time_s: float = 0.0):
         self.library_path = library_path
-        self.compile_time_s = compile_time_s
+        self.load_time_s = load_time_s
         self._lib = ctypes.CDLL(library_path)
+        self._lib.fk_meta.restype = ctypes.c_char_p
+        meta = json.loads(self._lib.fk_meta().decode())
+        self.kernels = KernelInterface(**{k: tuple(v) if isinstance(v, list) else v for k, v in meta.items()})
         fn = self._lib.fk_rollout
         fn.restype = ctypes.c_int
         fn.argtypes = [ctypes.c_int, ctypes.c_int, _DOUBLE_P, ctypes.POINTER(_DOUBLE_P), ctypes.POINTER(_DOUBLE_P),
@@ -232,11 +259,21 @@ class FastChunk:
         return {name: out[0].T for name, out in zip(k.output_names, outputs)}
 
 
-def compile_kernel(kernels: KernelFunctions, cache_dir: Optional[str] = None) -> FastKernel:
-    """Compile (or load from the cache) the driver of ``kernels``."""
+#: bump when the driver's interface changes (part of the cache key)
+KERNEL_VERSION = "fast-kernel 1"
+
+
+def compile_kernel(rollout_step: ca.Function, step: vi.Step, cache_dir: Optional[str] = None) -> FastKernel:
+    """Compile (or load from the cache) the fast driver of ``rollout_step``.  The cache key is the
+    serialised ``rollout_step`` with the driver source and flags, so a cache hit needs neither the
+    kernel derivation nor code generation (about 0.3 s)."""
     start = time.perf_counter()
-    path = compile_library(kernel_sources(kernels), "fast_step", lambda lib: (ctypes.CDLL(lib), lib)[1], cache_dir, FAST_FLAGS)
-    return FastKernel(kernels, path, time.perf_counter() - start)
+    key_text = "\n".join([KERNEL_VERSION, " ".join(FAST_FLAGS), " ".join(JACOBIAN_FLAGS), DRIVER_SOURCE.read_text(),
+                          step.function.name(), repr((step.newton_tol, step.step_tol, step.max_iter)),
+                          rollout_step.serialize()])
+    path = compile_library(lambda: kernel_sources(derive_kernel(rollout_step, step)), "fast_step",
+                           lambda lib: (ctypes.CDLL(lib).fk_meta, lib)[1], cache_dir, FAST_FLAGS, key_text)
+    return FastKernel(path, time.perf_counter() - start)
 
 
 # id(aircraft) -> (aircraft, cache_dir, FastKernel); the entry holds the aircraft so its id is not reused
@@ -248,6 +285,5 @@ def fast_kernel(aircraft, cache_dir: Optional[str] = None) -> FastKernel:
     key = (id(aircraft), str(cache_dir))
     cached = _KERNELS.get(key)
     if cached is None or cached[0] is not aircraft:
-        kernels = derive_kernel(aircraft.rollout_step, aircraft.integrator_step)
-        cached = _KERNELS[key] = (aircraft, compile_kernel(kernels, cache_dir))
+        cached = _KERNELS[key] = (aircraft, compile_kernel(aircraft.rollout_step, aircraft.integrator_step, cache_dir))
     return cached[1]

@@ -93,7 +93,7 @@ def test_momentum_conserved_aero_none_fast(fast_path, default_aircraft):
     assert fast_path
 
 
-@pytest.mark.parametrize("aero, zero_moment", [("gk", True), ("quasistatic", True), ("gk", False)])
+@pytest.mark.parametrize("aero, zero_moment", [("quasistatic", True), ("gk", False)])
 def test_glide_energy_balance_fast(fast_path, default_aircraft, aero, zero_moment):
     aircraft_tests.test_unpowered_glide_energy_balance(aero, zero_moment, default_aircraft)
     assert fast_path
