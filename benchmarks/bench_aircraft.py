@@ -90,9 +90,14 @@ def jsbsim_rate(steps=20000, repeats=3):
         import jsbsim
     except ImportError:
         return None
-    fdm = jsbsim.FGFDMExec(None)
-    fdm.set_debug_level(0)
-    fdm.load_model("c172x")
+    here = os.getcwd()
+    os.chdir(tempfile.mkdtemp(prefix="gkflight_jsbsim_"))  # the model's output file header lands there
+    try:
+        fdm = jsbsim.FGFDMExec(None)
+        fdm.set_debug_level(0)
+        fdm.load_model("c172x")
+    finally:
+        os.chdir(here)
     fdm.set_dt(1e-3)
     fdm["ic/h-sl-ft"] = 3000.0
     fdm["ic/vc-kts"] = 100.0

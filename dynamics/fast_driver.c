@@ -5,9 +5,9 @@
  *   s = fk_param(I_k): every term of the step that does not depend on the Newton unknowns w
  *       (the previous interval's loads and momentum, strip geometry at the nodes, ...), and the
  *       step's guess g_k (the state's velocities);
- *   first iterate w_0 = 3 (g_k - g_{k-1}) + g_{k-2}, the quadratic extrapolation of the half-step
- *       velocities (2 g_k - g_{k-1} at the second step of a case, g_k at the first, and g_k when
- *       the residual at the extrapolated iterate is not finite);
+ *   first iterate w_0: the polynomial extrapolation of the last FK_HISTORY guesses (quartic:
+ *       w_0 = 5 g_k - 10 g_{k-1} + 10 g_{k-2} - 5 g_{k-3} + g_{k-4}; lower order over the first
+ *       steps of a case; g_k when the residual at the extrapolated iterate is not finite);
  *   Newton on R(w, s) = 0 (fk_res) with the Jacobian J = dR/dw (fk_jac) kept from its last
  *   evaluation (chord Newton, also across steps): a fresh J when there is none, or when an
  *   iteration reduces max|R| by less than the factor `kappa`; an update with a reused J that does
@@ -27,7 +27,10 @@
 #include <stdlib.h>
 #include <string.h>
 
-#define FK_MEM_SIZE (FK_NW * FK_NW + 3 * FK_NW + 2)
+#ifndef FK_HISTORY
+#define FK_HISTORY 6  /* guesses the first iterate extrapolates (set by fast_rollout.HISTORY) */
+#endif
+#define FK_MEM_SIZE (FK_NW * FK_NW + FK_NW + 1 + FK_HISTORY * FK_NW + 1)
 
 static int fk_lu(double* a, int* perm) {
   /* in-place LU with partial pivoting of the column-major FK_NW x FK_NW matrix a; 0 if singular */
@@ -115,9 +118,8 @@ CASADI_SYMBOL_EXPORT int fk_rollout(int n_cases, int n_steps, const double* x0, 
     double* lu = mem + (size_t)c * FK_MEM_SIZE;
     double* permd = lu + FK_NW * FK_NW;
     double* have_lu = permd + FK_NW;
-    double* g_prev = have_lu + 1;       /* g_{k-1} */
-    double* g_prev2 = g_prev + FK_NW;   /* g_{k-2} */
-    double* have_g = g_prev2 + FK_NW;   /* how many of them are known (0, 1, 2) */
+    double* history = have_lu + 1;      /* g_{k-1}, g_{k-2}, ... (FK_HISTORY - 1 of them) */
+    double* have_g = history + FK_HISTORY * FK_NW;  /* how many guesses are known, at most FK_HISTORY - 1 */
     int perm[FK_NW];
     for (int i = 0; i < FK_NW; ++i) perm[i] = (int)permd[i];
     long long* st = stats + 4 * (size_t)c;
@@ -140,9 +142,18 @@ CASADI_SYMBOL_EXPORT int fk_rollout(int n_cases, int n_steps, const double* x0, 
           fk_res(wk.arg, wk.res, wk.iw, wk.w, 0); st[1]++; fresh = 0; \
         } } while (0)
       double r;
-      if (*have_g != 0.0) {
-        if (*have_g >= 2.0) for (int i = 0; i < FK_NW; ++i) w[i] = 3.0 * (g[i] - g_prev[i]) + g_prev2[i];
-        else for (int i = 0; i < FK_NW; ++i) w[i] = 2.0 * g[i] - g_prev[i];
+      int known = (int)*have_g;
+      if (known > 0) {
+        /* the polynomial through g_k and the `known` previous guesses, at the next step:
+           w_0 = sum_j (-1)^j C(n, j + 1) g_{k-j}, n = known + 1 points */
+        int n = known + 1;
+        double coef = 1.0;
+        for (int i = 0; i < FK_NW; ++i) w[i] = 0.0;
+        for (int j = 0; j < n; ++j) {
+          coef = j == 0 ? (double)n : -coef * (double)(n - j) / (double)(j + 1);
+          const double* gj = j == 0 ? g : history + (size_t)(j - 1) * FK_NW;
+          for (int i = 0; i < FK_NW; ++i) w[i] += coef * gj[i];
+        }
         FK_EVAL(*have_lu == 0.0);
         r = fk_maxabs(R, FK_NW);
         if (!isfinite(r)) { memcpy(w, g, sizeof(w)); FK_EVAL(*have_lu == 0.0); r = fk_maxabs(R, FK_NW); }
@@ -151,9 +162,9 @@ CASADI_SYMBOL_EXPORT int fk_rollout(int n_cases, int n_steps, const double* x0, 
         FK_EVAL(*have_lu == 0.0);
         r = fk_maxabs(R, FK_NW);
       }
-      memcpy(g_prev2, g_prev, sizeof(g));
-      memcpy(g_prev, g, sizeof(g));
-      *have_g = *have_g >= 2.0 ? 2.0 : *have_g + 1.0;
+      memmove(history + FK_NW, history, sizeof(double) * FK_NW * (FK_HISTORY - 2));
+      memcpy(history, g, sizeof(g));
+      if (known < FK_HISTORY - 1) *have_g = known + 1;
       int updates = 0;
       while (isfinite(r) && !(r < tol) && updates < max_iter && !singular) {
         memcpy(w_prev, w, sizeof(w));

@@ -47,6 +47,8 @@ JACOBIAN_FLAGS = ("-O1", "-march=native", "-fno-math-errno")
 #: chord Newton: a fresh Jacobian when one iteration reduces max|R| by less than this factor
 #: (0.01: fewest instructions per step on the pitch-up, 3.2 residuals and 0.02 Jacobians per step)
 CONTRACTION = 0.01
+#: guesses the driver's first iterate extrapolates (FK_HISTORY in fast_driver.c)
+HISTORY = 6
 #: per case Jacobian statistics of a rollout: fresh Jacobians, residual evaluations, Newton
 #: updates, updates retried from the previous iterate with a fresh Jacobian
 STAT_NAMES = ("jacobians", "residuals", "updates", "retries")
@@ -138,23 +140,36 @@ def derive_kernel(rollout_step: ca.Function, step: vi.Step) -> KernelFunctions:
                            step.max_iter)
 
 
-def kernel_sources(kernels: KernelFunctions) -> list:
-    """The C units (source, flags) of the driver: the per-iteration kernels with the sizes and the
-    driver loop (``FAST_FLAGS``), and the Jacobian, called only on refreshes (``JACOBIAN_FLAGS``)."""
-    code = generate_code([kernels.param, kernels.res, kernels.out], "fast_step")
+def _prototypes(names) -> str:
+    return "\n".join(
+        f"int {n}(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);\n"
+        f"int {n}_work(casadi_int* sz_arg, casadi_int* sz_res, casadi_int* sz_iw, casadi_int* sz_w);" for n in names)
+
+
+def driver_source(kernels) -> str:
+    """The driver unit: sizes, the kernels' prototypes, ``fk_meta`` and ``fast_driver.c``."""
     n_in = len(kernels.input_sizes) - 1
-    sizes = "\n".join([
+    meta = json.dumps(kernels.meta()).replace("\\", "\\\\").replace('"', '\\"')
+    return "\n".join([
+        "/* fast rollout driver (dynamics/fast_rollout.py, dynamics/fast_driver.c) */",
+        "#define casadi_real double", "#define casadi_int long long int",
+        '#define CASADI_SYMBOL_EXPORT __attribute__ ((visibility ("default")))',
         f"#define FK_NW {kernels.n_w}", f"#define FK_NX {kernels.input_sizes[0]}",
         f"#define FK_NS {kernels.n_s}", f"#define FK_NIN {n_in}", f"#define FK_NOUT {len(kernels.output_sizes)}",
+        f"#define FK_HISTORY {HISTORY}",
         f"static const int FK_IN_SIZE[{max(n_in, 1)}] = {{{', '.join(map(str, kernels.input_sizes[1:])) or '0'}}};",
         f"static const int FK_OUT_SIZE[{len(kernels.output_sizes)}] = {{{', '.join(map(str, kernels.output_sizes))}}};",
-        "int fk_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);",
-        "int fk_jac_work(casadi_int* sz_arg, casadi_int* sz_res, casadi_int* sz_iw, casadi_int* sz_w);",
-    ])
-    meta = json.dumps(kernels.meta()).replace("\\", "\\\\").replace('"', '\\"')
-    sizes += f'\nCASADI_SYMBOL_EXPORT const char* fk_meta(void) {{ return "{meta}"; }}'
-    driver = code + "\n/* ---- sizes and driver (dynamics/fast_driver.c) ---- */\n" + sizes + "\n" + DRIVER_SOURCE.read_text()
-    return [(driver, FAST_FLAGS), (generate_code([kernels.jac], "fast_jacobian"), JACOBIAN_FLAGS)]
+        _prototypes(("fk_param", "fk_res", "fk_jac", "fk_out")),
+        f'CASADI_SYMBOL_EXPORT const char* fk_meta(void) {{ return "{meta}"; }}',
+        DRIVER_SOURCE.read_text()])
+
+
+def kernel_sources(kernels: KernelFunctions) -> list:
+    """The C units (source, flags), compiled in parallel into one library: the per-step kernels
+    (``FAST_FLAGS``), the Jacobian, called only on refreshes (``JACOBIAN_FLAGS``), and the driver."""
+    return [(generate_code([kernels.param, kernels.res, kernels.out], "fast_step"), FAST_FLAGS),
+            (generate_code([kernels.jac], "fast_jacobian"), JACOBIAN_FLAGS),
+            (driver_source(kernels), FAST_FLAGS)]
 
 
 _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
@@ -194,7 +209,7 @@ class FastKernel:
 
     @property
     def memory_size(self) -> int:
-        return self.kernels.n_w * self.kernels.n_w + 3 * self.kernels.n_w + 2
+        return self.kernels.n_w * self.kernels.n_w + self.kernels.n_w + 1 + HISTORY * self.kernels.n_w + 1
 
     def new_memory(self, n_cases: int = 1) -> np.ndarray:
         """Jacobian memory of ``n_cases`` cases (none yet): pass it from chunk to chunk."""
