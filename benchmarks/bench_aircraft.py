@@ -45,13 +45,15 @@ STRIP_SPLITS = {10: (3, 2, 2), 20: (7, 4, 2), 40: (15, 6, 4), 80: (32, 10, 6)}
 
 
 def rates(run, steps, repeats):
-    """(best, worst) steps/s of ``repeats`` calls of ``run()``."""
-    times = []
+    """(best wall, worst wall, best CPU) steps/s of ``repeats`` calls of ``run()``; the CPU-time rate
+    (time.process_time) is what one core delivers when the machine is shared."""
+    walls, cpus = [], []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         run()
-        times.append(time.perf_counter() - start)
-    return steps / min(times), steps / max(times)
+        walls.append(time.perf_counter() - start)
+        cpus.append(time.process_time() - cpu)
+    return steps / min(walls), steps / max(walls), steps / min(cpus)
 
 
 def setup(config, steps, h=1e-3):
@@ -61,8 +63,10 @@ def setup(config, steps, h=1e-3):
     return aircraft, x0, controls
 
 
-def compile_times(config, cache_dir, reference=True):
-    """(fast first, fast cached, reference first, reference cached) compile/load times (s)."""
+def compile_times(config, reference=True):
+    """(fast first, fast cached, reference first, reference cached) compile/load times (s), in a
+    fresh cache folder."""
+    cache_dir = tempfile.mkdtemp(prefix="gkflight_bench_compile_")
     out = []
     for kernel in ("fast", "reference") if reference else ("fast",):
         for _ in ("first", "cached"):
@@ -85,7 +89,8 @@ def fast_stats(aircraft, x0, controls, steps, cache_dir):
 
 
 def jsbsim_rate(steps=20000, repeats=3):
-    """JSBSim C172 (c172x) steps/s at 1 kHz, output off; None when jsbsim is not installed."""
+    """JSBSim C172 (c172x) (wall, CPU) steps/s at 1 kHz, output off, stepped from Python (``run()``
+    per step, as a user drives it); None when jsbsim is not installed."""
     try:
         import jsbsim
     except ImportError:
@@ -107,13 +112,12 @@ def jsbsim_rate(steps=20000, repeats=3):
     fdm["fcs/throttle-cmd-norm"] = 0.6
     fdm.disable_output()
     run = fdm.run
-    best = 0.0
-    for _ in range(repeats):
-        start = time.perf_counter()
+
+    def fly():
         for _ in range(steps):
             run()
-        best = max(best, steps / (time.perf_counter() - start))
-    return best
+    best = rates(fly, steps, repeats)
+    return best[0], best[2]
 
 
 def batch_throughput(aircraft, x0, controls, steps, cache_dir, n_cases=8):
@@ -135,7 +139,8 @@ def main(argv=None):
     parser.add_argument("--quick", action="store_true", help="1000 steps, 40 strips only in the table")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--no-reference", action="store_true", help="skip the reference rollout (slow compiles)")
-    parser.add_argument("--cache-dir", default=None, help="compile cache (default: a fresh temporary folder)")
+    parser.add_argument("--cache-dir", default=None, help="compile cache of the steps/s table (default: a fresh "
+                        "temporary folder; the compile times always use a fresh one)")
     args = parser.parse_args(argv)
     steps = 1000 if args.quick else 3000
     cache_dir = args.cache_dir or tempfile.mkdtemp(prefix="gkflight_bench_")
@@ -144,11 +149,12 @@ def main(argv=None):
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; rates are best (worst) of "
           f"{args.repeats}; default aircraft {base.name}: {base.strip_count} strips, GK, h = 1 ms, "
           f"pitch-up ({steps} steps); cache {cache_dir}")
-    fast_first, fast_cached, ref_first, ref_cached = compile_times(base, cache_dir, reference)
+    fast_first, fast_cached, ref_first, ref_cached = compile_times(base, reference)
     print(f"compile, default aircraft: fast kernel {fast_first:.1f} s first, {fast_cached:.2f} s cached load; "
           f"reference {ref_first:.1f} s first, {ref_cached:.2f} s cached load")
-    print("strips  fast steps/s (worst)  reference steps/s (worst)  ratio  residuals/step  jacobians/step  "
-          "fast compile_s")
+    print("steps/s: wall-clock best (worst) and CPU-time best [cpu]")
+    print("strips  fast: wall (worst) [cpu]          reference: wall (worst) [cpu]      ratio(cpu)  residuals/step  "
+          "jacobians/step  fast compile_s")
     fast_40 = None
     for total, (wing, ht, vt) in STRIP_SPLITS.items():
         if args.quick and total != 40:
@@ -164,12 +170,13 @@ def main(argv=None):
             ref = rates(lambda: sim.rollout_aircraft(aircraft, x0, controls, steps, compile=True, kernel="reference",
                                                      cache_dir=cache_dir), steps, args.repeats)
         else:
-            ref = (float("nan"), float("nan"))
+            ref = (float("nan"),) * 3
         per_step = fast_stats(aircraft, x0, controls, steps, cache_dir)
         if total == 40:
-            fast_40, batch_setup = fast[0], (aircraft, x0, controls)
-        print(f"{config.strip_count:6d}  {fast[0]:10,.0f} ({fast[1]:7,.0f})  {ref[0]:15,.0f} ({ref[1]:7,.0f})  "
-              f"{fast[0] / ref[0]:5.2f}  {per_step[1] + per_step[0]:14.2f}  {per_step[0]:14.3f}  {ctime:14.1f}")
+            fast_40, batch_setup = fast, (aircraft, x0, controls)
+        print(f"{config.strip_count:6d}  {fast[0]:8,.0f} ({fast[1]:7,.0f}) [{fast[2]:7,.0f}]     "
+              f"{ref[0]:8,.0f} ({ref[1]:7,.0f}) [{ref[2]:7,.0f}]   {fast[2] / ref[2]:9.2f}  "
+              f"{per_step[1] + per_step[0]:14.2f}  {per_step[0]:14.3f}  {ctime:14.1f}")
     one, two = batch_throughput(*batch_setup, steps, cache_dir)
     print(f"batch, 8 cases x {steps} steps at 40 strips: {one:,.0f} steps/s on 1 process, {two:,.0f} steps/s on "
           f"2 processes ({two / one:.2f}x)")
@@ -177,8 +184,9 @@ def main(argv=None):
     if jsb is None:
         print("JSBSim: not installed (pip install jsbsim, or pip install \".[bench]\"); line skipped")
     else:
-        print(f"JSBSim C172 (c172x) at 1 kHz, output off: {jsb:,.0f} steps/s; the 40-strip GK fast rollout runs at "
-              f"{fast_40 / jsb:.2f}x JSBSim's rate ({jsb / fast_40:.1f}x slower)")
+        wall, cpu = jsb
+        print(f"JSBSim C172 (c172x) at 1 kHz, output off: {wall:,.0f} steps/s wall [{cpu:,.0f} cpu]; the 40-strip GK "
+              f"fast rollout runs at {fast_40[0] / wall:.2f}x JSBSim's rate wall, {fast_40[2] / cpu:.2f}x cpu")
     return 0
 
 

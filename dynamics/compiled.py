@@ -39,6 +39,17 @@ log = logging.getLogger(__name__)
 #: The library is cached per machine (``~/.cache/gkflight``), so native code is safe there.
 COMPILE_FLAGS = ("-O3", "-march=native")
 PORTABLE_FLAGS = ("-O2",)  # for a compiler without -march=native
+#: Generated C above this size is compiled with ``LARGE_CODE_FLAGS``: gcc's time grows faster than
+#: linearly with the size of one function (a 1.2 MB Jacobian of the 40-strip step: 150 s at -O3,
+#: 14 s at -O1, measured under load), while -O1 code of these straight-line SX functions runs only
+#: about 12% slower than -O3 (fast rollout residual kernel: 52,000 against 58,000 steps/s, CPU time).
+LARGE_CODE_BYTES = 800_000
+LARGE_CODE_FLAGS = ("-O1", "-march=native")
+
+
+def flags_for(code: str) -> tuple:
+    """Compiler flags for generated C ``code``: ``COMPILE_FLAGS``, or ``LARGE_CODE_FLAGS`` when large."""
+    return LARGE_CODE_FLAGS if len(code) > LARGE_CODE_BYTES else COMPILE_FLAGS
 
 
 def default_cache_dir() -> str:
@@ -207,8 +218,11 @@ def generate_code(functions, name: str) -> str:
             return fh.read()
 
 
-def compile_function(function: ca.Function, cache_dir: Optional[str] = None) -> ca.Function:
+def compile_function(function: ca.Function, cache_dir: Optional[str] = None, flags=None) -> ca.Function:
     """C-generate ``function``, compile it once (cached, verified) and load it as an external.
+
+    ``flags``: compiler flags (default ``flags_for`` the generated code: -O3 -march=native, -O1
+    for very large code).
 
     Falls back to ``function`` (with a warning) when no C compiler is available or the
     compilation fails.  A cache entry that fails verification or loading is deleted and
@@ -220,7 +234,8 @@ def compile_function(function: ca.Function, cache_dir: Optional[str] = None) -> 
     name = function.name()
     code = generate_code([function], name)
     try:
-        return compile_library(code, name, lambda lib: ca.external(name, lib), cache_dir)
+        return compile_library(code, name, lambda lib: ca.external(name, lib), cache_dir,
+                               flags_for(code) if flags is None else tuple(flags))
     except RuntimeError as error:
         warnings.warn(f"{error}; using the uncompiled CasADi Function", stacklevel=2)
         return function

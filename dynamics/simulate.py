@@ -28,7 +28,7 @@ import numpy as np
 from . import quaternion as quat
 from . import variational as vi
 from .aircraft import CONTROLS, Aircraft
-from .compiled import compile_function
+from .compiled import COMPILE_FLAGS, compile_function
 from .schedule import ControlSchedule, check_control_limits, node_controls
 
 
@@ -208,7 +208,7 @@ def chunk_function(aircraft: Aircraft, chunk: int, compile: bool = False, cache_
     if cached is None or cached[0] is not aircraft:
         function = aircraft.rollout_step.mapaccum(f"aircraft_chunk_{int(chunk)}", int(chunk))
         if compile:
-            function = compile_function(function, cache_dir)
+            function = compile_function(function, cache_dir, COMPILE_FLAGS)  # -O3, as before the fast kernel
         cached = _CHUNK_CACHE[key] = (aircraft, function)
     return cached[1]
 
