@@ -29,7 +29,7 @@ import ctypes
 import json
 import time
 from dataclasses import dataclass
-from pathlib import Path
+from importlib import resources
 from typing import Optional
 
 import casadi as ca
@@ -38,7 +38,7 @@ import numpy as np
 from . import variational as vi
 from .compiled import COMPILE_FLAGS, compile_library, generate_code
 
-DRIVER_SOURCE = Path(__file__).with_name("fast_driver.c")
+DRIVER_SOURCE = resources.files(__package__).joinpath("fast_driver.c")  # packaged beside this module
 #: -fno-math-errno: sqrt/atan2/... need not set errno (results unchanged), so they inline.
 FAST_FLAGS = COMPILE_FLAGS + ("-fno-math-errno",)
 #: the Jacobian (6 x 6, about 6x the residual's instructions) is evaluated on refreshes only (about
