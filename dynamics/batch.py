@@ -24,14 +24,27 @@ from .schedule import ControlSchedule, check_control_limits, node_controls
 ERRORS = ("raise", "return")
 
 
-def _case_inputs(aircraft, controls, n_cases, n_steps, inputs):
-    """Per-step inputs of every case: one array (B, n_steps, n_i) per input of the step after x."""
+def _case_inputs(aircraft, controls, n_cases, n_steps, inputs, parameters=None, wind=None, t0=0.0):
+    """Per-step inputs of every case: one array (B, n_steps, n_i) per input of the step after x;
+    the controls (B, N+3, 15) and the parameter vectors of the cases (None: baked step)."""
     controls = np.asarray(controls, float)
     if controls.shape == (n_steps + 3, CONTROLS.size):
         controls = np.broadcast_to(controls, (n_cases,) + controls.shape)
     if controls.shape != (n_cases, n_steps + 3, CONTROLS.size):
         raise ValueError(f"controls must be ({n_steps + 3}, {CONTROLS.size}) or ({n_cases}, {n_steps + 3}, "
                          f"{CONTROLS.size}), got {controls.shape}")
+    parametric = parameters is not None or wind is not None
+    case_parameters = [None] * n_cases
+    if parametric:
+        from .wind import interval_winds
+        if parameters is None or isinstance(parameters, dict) or np.ndim(parameters) == 1:
+            case_parameters = [aircraft.parameters(parameters)] * n_cases
+        else:
+            case_parameters = [aircraft.parameters(p) for p in np.asarray(parameters, float)]
+        winds = [None] * n_cases if wind is None else (
+            list(wind) if (not callable(wind) and np.ndim(wind) == 3) else [wind] * n_cases)
+        if len(case_parameters) != n_cases or len(winds) != n_cases:
+            raise ValueError(f"parameters and wind: one for all cases or one per case ({n_cases})")
     extra = dict(inputs or {})
     per_case = []
     for b in range(n_cases):
@@ -41,14 +54,17 @@ def _case_inputs(aircraft, controls, n_cases, n_steps, inputs):
             batched = value.ndim == 3 or (value.ndim == 2 and value.shape[0] == n_cases
                                           and value.shape[1] != n_steps)
             mine[name] = value[b] if batched else value
-        per_case.append(sim.step_inputs(aircraft, controls[b], n_steps, mine))
+        if parametric:
+            w = interval_winds(winds[b], n_steps, aircraft.h, t0)
+            mine.update(parameters=case_parameters[b], wind_prev=w[:n_steps].T, wind=w[1:n_steps + 1].T)
+        per_case.append(sim.step_inputs(aircraft, controls[b], n_steps, mine, parametric))
     names = list(per_case[0])
-    return controls, [np.stack([case[name] for case in per_case]) for name in names]
+    return controls, [np.stack([case[name] for case in per_case]) for name in names], parametric, case_parameters
 
 
-def _fly(aircraft, cache_dir, x0s, arrays, n_steps, chunk):
+def _fly(aircraft, cache_dir, x0s, arrays, n_steps, chunk, parametric=False):
     """Outputs (B, n_steps, n_o) of the cases, flown chunk by chunk in one process."""
-    kernel = fast_kernel(aircraft, cache_dir)
+    kernel = fast_kernel(aircraft, cache_dir, parametric)
     n_cases = x0s.shape[0]
     memory = kernel.new_memory(n_cases)
     outputs = [np.empty((n_cases, n_steps, size)) for size in kernel.kernels.output_sizes]
@@ -73,14 +89,16 @@ def _worker_init(aircraft_args, cache_dir):
 
 
 def _worker_fly(job):
-    x0s, arrays, n_steps, chunk = job
-    return _fly(_WORKER["aircraft"], _WORKER["cache_dir"], x0s, arrays, n_steps, chunk)
+    x0s, arrays, n_steps, chunk, parametric = job
+    return _fly(_WORKER["aircraft"], _WORKER["cache_dir"], x0s, arrays, n_steps, chunk, parametric)
 
 
 def rollout_batch(aircraft: Aircraft, x0s, controls, n_steps: int, processes: int = 1, chunk: int = 1000,
                   cache_dir: Optional[str] = None, health_tol: float = 1e-8, t0: float = 0.0, inputs=None,
-                  errors: str = "raise", aircraft_args=None) -> tuple:
+                  errors: str = "raise", aircraft_args=None, parameters=None, wind=None) -> tuple:
     """Fly B cases of ``n_steps`` steps: x0s (B, n_x); controls (N+3, 15) for all or (B, N+3, 15);
+    ``parameters`` (one vector or dict for all, or (B, n)) and ``wind`` (what ``wind.interval_winds``
+    takes, for all, or (B, N+1, 3)) fly the parametric step, as in ``simulate.rollout_aircraft``;
     ``inputs`` further step inputs by name, (n,) or (n, N) for all or (B, n) / (B, n, N) per case.
 
     Returns one FlightTrajectory per case.  A case whose step fails raises its SimulationError
@@ -97,18 +115,20 @@ def rollout_batch(aircraft: Aircraft, x0s, controls, n_steps: int, processes: in
         raise ValueError(f"x0s must be (B, {aircraft.state_layout.size}), got {x0s.shape}")
     if int(n_steps) < 1:
         raise ValueError(f"n_steps must be >= 1, got {n_steps}")
-    controls, arrays = _case_inputs(aircraft, controls, n_cases, n_steps, inputs)
+    controls, arrays, parametric, case_parameters = _case_inputs(aircraft, controls, n_cases, n_steps, inputs,
+                                                                 parameters, wind, t0)
     chunk = int(max(1, min(chunk, n_steps)))
     processes = int(max(1, min(processes, n_cases)))
     if processes == 1:
-        outputs = _fly(aircraft, cache_dir, x0s, arrays, n_steps, chunk)
+        outputs = _fly(aircraft, cache_dir, x0s, arrays, n_steps, chunk, parametric)
     else:
         fork = "fork" in multiprocessing.get_all_start_methods()
         if not fork and aircraft_args is None:
             raise ValueError("processes > 1 without fork needs aircraft_args = (args, kwargs) of build_aircraft")
-        fast_kernel(aircraft, cache_dir)  # compiled once here; forked workers inherit it
+        fast_kernel(aircraft, cache_dir, parametric)  # compiled once here; forked workers inherit it
         bounds = np.linspace(0, n_cases, processes + 1).round().astype(int)
-        jobs = [(x0s[a:b], [arr[a:b] for arr in arrays], n_steps, chunk) for a, b in zip(bounds[:-1], bounds[1:])]
+        jobs = [(x0s[a:b], [arr[a:b] for arr in arrays], n_steps, chunk, parametric)
+                for a, b in zip(bounds[:-1], bounds[1:])]
         _WORKER.update(aircraft=aircraft, cache_dir=cache_dir)
         try:
             context = multiprocessing.get_context("fork" if fork else "spawn")
@@ -117,18 +137,19 @@ def rollout_batch(aircraft: Aircraft, x0s, controls, n_steps: int, processes: in
         finally:
             _WORKER.clear()
         outputs = [np.concatenate([p[j] for p in parts]) for j in range(len(parts[0]))]
-    names = fast_kernel(aircraft, cache_dir).kernels.output_names
+    names = fast_kernel(aircraft, cache_dir, parametric).kernels.output_names
     results = []
     for b in range(n_cases):
         out = {name: o[b].T for name, o in zip(names, outputs)}
-        result = _trajectory_or_error(aircraft, x0s[b], controls[b], out, n_steps, health_tol, t0, b)
+        result = _trajectory_or_error(aircraft, x0s[b], controls[b], out, n_steps, health_tol, t0, b,
+                                      case_parameters[b])
         if isinstance(result, sim.SimulationError) and errors == "raise":
             raise result
         results.append(result)
     return tuple(results)
 
 
-def _trajectory_or_error(aircraft, x0, controls, out, n_steps, health_tol, t0, case):
+def _trajectory_or_error(aircraft, x0, controls, out, n_steps, health_tol, t0, case, parameters=None):
     """FlightTrajectory of one case, or its SimulationError (the steps before the failed one kept)."""
     X, H = out["x_next"], out["health"]
     states = np.vstack([x0, X.T])
@@ -140,14 +161,14 @@ def _trajectory_or_error(aircraft, x0, controls, out, n_steps, health_tol, t0, c
     except RuntimeError as error:
         step = sim._failed_step(H, X, health_tol, 0)
         traj = sim.build_flight_trajectory(aircraft, states[:step + 1], controls[1:step + 2], out["alpha"].T[:step],
-                                           out["U"].T[:step], out["alpha_rate"].T[:step], t0)
+                                           out["U"].T[:step], out["alpha_rate"].T[:step], t0, parameters)
         failure = sim.SimulationError(f"case {case}: simulation failed at step {step} "
                                       f"(t = {t0 + step * aircraft.h:.6g} s): {error}; the trajectory up to that "
                                       "step is kept", traj, step)
         failure.case = case
         return failure
     return sim.build_flight_trajectory(aircraft, states, controls[1:n_steps + 2], out["alpha"].T, out["U"].T,
-                                       out["alpha_rate"].T, t0)
+                                       out["alpha_rate"].T, t0, parameters)
 
 
 def simulate_batch(aircraft: Aircraft, x0s, schedules, duration: float, check_limits: bool = True,

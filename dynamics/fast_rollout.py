@@ -291,14 +291,19 @@ def compile_kernel(rollout_step: ca.Function, step: vi.Step, cache_dir: Optional
     return FastKernel(path, time.perf_counter() - start)
 
 
-# id(aircraft) -> (aircraft, cache_dir, FastKernel); the entry holds the aircraft so its id is not reused
+# (id(aircraft), cache_dir, parametric) -> (aircraft, FastKernel); the entry holds the aircraft so
+# its id is not reused
 _KERNELS: dict = {}
 
 
-def fast_kernel(aircraft, cache_dir: Optional[str] = None) -> FastKernel:
-    """The compiled fast kernel of ``aircraft`` (built once per aircraft and cache folder)."""
-    key = (id(aircraft), str(cache_dir))
+def fast_kernel(aircraft, cache_dir: Optional[str] = None, parametric: bool = False) -> FastKernel:
+    """The compiled fast kernel of ``aircraft.rollout_step`` (``parametric``: of
+    ``aircraft.parametric.rollout_step``, parameters and winds as inputs), built once per aircraft
+    and cache folder."""
+    key = (id(aircraft), str(cache_dir), bool(parametric))
     cached = _KERNELS.get(key)
     if cached is None or cached[0] is not aircraft:
-        cached = _KERNELS[key] = (aircraft, compile_kernel(aircraft.rollout_step, aircraft.integrator_step, cache_dir))
+        functions = aircraft.parametric if parametric else aircraft
+        cached = _KERNELS[key] = (aircraft, compile_kernel(functions.rollout_step, functions.integrator_step,
+                                                           cache_dir))
     return cached[1]

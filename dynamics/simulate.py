@@ -30,6 +30,7 @@ from . import variational as vi
 from .aircraft import CONTROLS, Aircraft
 from .compiled import COMPILE_FLAGS, compile_function
 from .schedule import ControlSchedule, check_control_limits, node_controls
+from .wind import interval_winds
 
 
 class SimulationError(RuntimeError):
@@ -117,9 +118,11 @@ class FlightTrajectory:
         return getattr(self, quantity)[:, index]
 
 
-def build_flight_trajectory(aircraft: Aircraft, states, controls, alpha, speed, rate, t0=0.0) -> FlightTrajectory:
+def build_flight_trajectory(aircraft: Aircraft, states, controls, alpha, speed, rate, t0=0.0,
+                            parameters=None) -> FlightTrajectory:
     """FlightTrajectory from states x_0..x_N (N+1, n_x), node controls (N+1, 15) and
-    half-step strip data alpha, U, alpha_rate (N, n_strips)."""
+    half-step strip data alpha, U, alpha_rate (N, n_strips); ``parameters`` (None: nominal)
+    for the centre of mass."""
     layout = aircraft.state_layout
     states = np.asarray(states, float)
     n = states.shape[0] - 1
@@ -134,7 +137,10 @@ def build_flight_trajectory(aircraft: Aircraft, states, controls, alpha, speed, 
     yaw, pitch, roll = quat.to_euler(q / np.linalg.norm(q, axis=1, keepdims=True))
     euler = np.degrees(np.column_stack([yaw, pitch, roll]))
     s = controls[:, CONTROLS.angles]
-    com_body = np.array(aircraft.centre_of_mass_body.map(n + 1)(s.T)).T
+    if parameters is None:
+        com_body = np.array(aircraft.centre_of_mass_body.map(n + 1)(s.T)).T
+    else:
+        com_body = np.array(aircraft.parametric.centre_of_mass_body.map(n + 1)(s.T, parameters)).T
     com = r + quat.rotate(q, com_body)
     return FlightTrajectory(t=t, r=r, q=q, v=v_nodes, omega=w_nodes, euler_deg=euler, com=com, s=s,
                             s_dot=controls[:, CONTROLS.rates], controls=controls,
@@ -201,12 +207,15 @@ def warn_alpha_range_excursions(excursions) -> None:
 _CHUNK_CACHE: dict = {}
 
 
-def chunk_function(aircraft: Aircraft, chunk: int, compile: bool = False, cache_dir=None):
-    """mapaccum of ``aircraft.rollout_step`` over ``chunk`` steps (optionally compiled, cached)."""
-    key = (id(aircraft), int(chunk), bool(compile), str(cache_dir) if compile else None)
+def chunk_function(aircraft: Aircraft, chunk: int, compile: bool = False, cache_dir=None, parametric: bool = False):
+    """mapaccum of ``aircraft.rollout_step`` (``parametric``: of ``aircraft.parametric.rollout_step``,
+    parameters and winds as inputs) over ``chunk`` steps (optionally compiled, cached)."""
+    key = (id(aircraft), int(chunk), bool(compile), str(cache_dir) if compile else None, bool(parametric))
     cached = _CHUNK_CACHE.get(key)
     if cached is None or cached[0] is not aircraft:
-        function = aircraft.rollout_step.mapaccum(f"aircraft_chunk_{int(chunk)}", int(chunk))
+        step = aircraft.parametric.rollout_step if parametric else aircraft.rollout_step
+        name = f"aircraft_{'parametric_' if parametric else ''}chunk_{int(chunk)}"
+        function = step.mapaccum(name, int(chunk))
         if compile:
             function = compile_function(function, cache_dir, COMPILE_FLAGS)  # -O3, as before the fast kernel
         cached = _CHUNK_CACHE[key] = (aircraft, function)
@@ -216,11 +225,11 @@ def chunk_function(aircraft: Aircraft, chunk: int, compile: bool = False, cache_
 KERNELS = ("fast", "reference")
 
 
-def step_inputs(aircraft: Aircraft, controls, n_steps: int, inputs=None) -> dict:
-    """Per-step inputs of ``aircraft.rollout_step`` after x, each (n_steps, n_i): the node controls
-    c_{k-1}, c_k, c_{k+1} (from ``controls`` (N+3, 15)) and the ``inputs`` given by name, (n_i,)
-    (the same every step) or (n_i, n_steps)."""
-    f = aircraft.rollout_step
+def step_inputs(aircraft: Aircraft, controls, n_steps: int, inputs=None, parametric: bool = False) -> dict:
+    """Per-step inputs of ``aircraft.rollout_step`` (``parametric``: ``aircraft.parametric.rollout_step``)
+    after x, each (n_steps, n_i): the node controls c_{k-1}, c_k, c_{k+1} (from ``controls``
+    (N+3, 15)) and the ``inputs`` given by name, (n_i,) (the same every step) or (n_i, n_steps)."""
+    f = aircraft.parametric.rollout_step if parametric else aircraft.rollout_step
     values = {"c_prev": controls[:n_steps], "c": controls[1:n_steps + 1], "c_next": controls[2:n_steps + 2]}
     inputs = dict(inputs or {})
     for i in range(1, f.n_in()):
@@ -243,9 +252,9 @@ def step_inputs(aircraft: Aircraft, controls, n_steps: int, inputs=None) -> dict
     return {f.name_in(i): values[f.name_in(i)] for i in range(1, f.n_in())}
 
 
-def _reference_chunks(aircraft, chunk, compile, cache_dir, per_step, n_steps):
+def _reference_chunks(aircraft, chunk, compile, cache_dir, per_step, n_steps, parametric=False):
     """run(x, k0, m) of the mapaccum chunk (padded by repeating the last step)."""
-    function = chunk_function(aircraft, chunk, compile, cache_dir)
+    function = chunk_function(aircraft, chunk, compile, cache_dir, parametric)
 
     def run(x, k0, m):
         idx = np.minimum(np.arange(k0, k0 + chunk), n_steps - 1)
@@ -254,10 +263,10 @@ def _reference_chunks(aircraft, chunk, compile, cache_dir, per_step, n_steps):
     return run
 
 
-def _fast_chunks(aircraft, cache_dir, per_step):
+def _fast_chunks(aircraft, cache_dir, per_step, parametric=False):
     """run(x, k0, m) of the fast kernel, its Jacobian memory carried from chunk to chunk."""
     from .fast_rollout import fast_kernel
-    kernel = fast_kernel(aircraft, cache_dir)
+    kernel = fast_kernel(aircraft, cache_dir, parametric)
     memory = kernel.new_memory(1)
     names = kernel.kernels.output_names
 
@@ -270,13 +279,18 @@ def _fast_chunks(aircraft, cache_dir, per_step):
 
 def rollout_aircraft(aircraft: Aircraft, x0, controls, n_steps: int, chunk: int = 1000, compile: bool = False,
                      cache_dir=None, progress: bool = False, health_tol: float = 1e-8,
-                     t0: float = 0.0, kernel: str | None = None, inputs=None) -> FlightTrajectory:
+                     t0: float = 0.0, kernel: str | None = None, inputs=None, parameters=None,
+                     wind=None) -> FlightTrajectory:
     """Simulate ``n_steps`` steps from x0 with node controls (N+3, 15) (see
     ``schedule.node_controls``).
 
     ``kernel``: "fast" (the default when ``compile``: the compiled chord-Newton driver of
-    dynamics/fast_rollout.py) or "reference" (``mapaccum`` of ``aircraft.rollout_step``, its CasADi
-    rootfinder; compiled or not).  ``inputs``: further inputs of the step by name (``step_inputs``).
+    dynamics/fast_rollout.py) or "reference" (``mapaccum`` of the step, its CasADi rootfinder;
+    compiled or not).  ``parameters`` (vector in ``aircraft.parameter_layout``, or a dict of
+    overrides of the nominal one) and ``wind`` (the (N+1, 3) interval winds of
+    ``wind.interval_winds``, or anything it takes) fly the parametric step
+    (``aircraft.parametric``); None for both flies the baked step.  ``inputs``: further inputs of
+    the step by name (``step_inputs``).
     Raises SimulationError at the first failed step with the trajectory up to it, and
     SimulationInterrupted (a KeyboardInterrupt) on Ctrl-C with the chunks finished before it.
     """
@@ -290,15 +304,21 @@ def rollout_aircraft(aircraft: Aircraft, x0, controls, n_steps: int, chunk: int 
     if kernel not in KERNELS:
         raise ValueError(f"kernel must be one of {KERNELS}, got {kernel!r}")
     chunk = int(max(1, min(chunk, n_steps)))
-    per_step = step_inputs(aircraft, controls, n_steps, inputs)
+    parametric = parameters is not None or wind is not None
+    inputs = dict(inputs or {})
+    if parametric:
+        parameters = aircraft.parameters(parameters)
+        winds = interval_winds(wind, n_steps, aircraft.h, t0)  # row j: wind of [t_{j-1}, t_j]
+        inputs.update(parameters=parameters, wind_prev=winds[:n_steps].T, wind=winds[1:n_steps + 1].T)
+    per_step = step_inputs(aircraft, controls, n_steps, inputs, parametric)
     run = None
     if kernel == "fast":
         try:
-            run = _fast_chunks(aircraft, cache_dir, per_step)
+            run = _fast_chunks(aircraft, cache_dir, per_step, parametric)
         except RuntimeError as error:  # no C compiler, or it failed
             warnings.warn(f"fast rollout unavailable ({error}); using the reference rollout", stacklevel=2)
     if run is None:
-        run = _reference_chunks(aircraft, chunk, compile, cache_dir, per_step, n_steps)
+        run = _reference_chunks(aircraft, chunk, compile, cache_dir, per_step, n_steps, parametric)
     n_strips = aircraft.n_strips
     states = np.zeros((n_steps + 1, x0.size))
     alpha = np.zeros((n_steps, n_strips))
@@ -316,7 +336,8 @@ def rollout_aircraft(aircraft: Aircraft, x0, controls, n_steps: int, chunk: int 
             if progress:
                 print(file=sys.stderr)
             raise SimulationInterrupted(build_flight_trajectory(
-                aircraft, states[:k0 + 1], controls[1:k0 + 2], alpha[:k0], speed[:k0], rate[:k0], t0), k0) from None
+                aircraft, states[:k0 + 1], controls[1:k0 + 2], alpha[:k0], speed[:k0], rate[:k0], t0,
+                parameters), k0) from None
         X, H = out["x_next"], out["health"]
         states[k0 + 1:k0 + 1 + m] = X.T
         alpha[k0:k0 + m] = out["alpha"].T
@@ -330,7 +351,7 @@ def rollout_aircraft(aircraft: Aircraft, x0, controls, n_steps: int, chunk: int 
         except RuntimeError as error:
             step = _failed_step(H, X, health_tol, k0)
             traj = build_flight_trajectory(aircraft, states[:step + 1], controls[1:step + 2], alpha[:step],
-                                           speed[:step], rate[:step], t0)
+                                           speed[:step], rate[:step], t0, parameters)
             raise SimulationError(f"simulation failed at step {step} (t = {t0 + step * aircraft.h:.6g} s): "
                                   f"{error}; the trajectory up to that step is kept", traj, step) from None
         x = X[:, -1]
@@ -341,7 +362,7 @@ def rollout_aircraft(aircraft: Aircraft, x0, controls, n_steps: int, chunk: int 
                   f"{k0 / max(elapsed, 1e-9):,.0f} steps/s)", end="", file=sys.stderr, flush=True)
     if progress:
         print(file=sys.stderr)
-    return build_flight_trajectory(aircraft, states, controls[1:n_steps + 2], alpha, speed, rate, t0)
+    return build_flight_trajectory(aircraft, states, controls[1:n_steps + 2], alpha, speed, rate, t0, parameters)
 
 
 def _failed_step(H, X, tol, k0):

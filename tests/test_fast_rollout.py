@@ -216,3 +216,28 @@ def test_batch_failure_names_the_case_and_step(level_flight):
     assert "case 1" in str(flown[1]) and flown[1].trajectory.steps == 40
     with pytest.raises(sim.SimulationError, match="case 1: simulation failed at step 40"):
         batch.rollout_batch(ac, [x0, x0], np.array([calm, controls]), n)
+
+
+# ---- the parametric step (parameters and wind as inputs) flows through ----------------------
+def test_fast_rollout_of_the_parametric_step_with_a_gust(level_flight):
+    """A heavier fuselage in a 1-cosine updraft: the fast kernel derived from
+    ``aircraft.parametric.rollout_step`` reproduces its reference rollout, and a batch of two
+    parameter vectors equals the two single runs."""
+    from gkflight.dynamics.wind import Gust
+    ac, x0, trim = level_flight("quasistatic", 5e-3)
+    n = 160
+    controls = np.tile(trim, (n + 3, 1))
+    index = ac.parameter_layout.index("fuselage.mass_kg")
+    heavy = ac.parameters()
+    heavy[index] *= 1.2
+    gust = Gust("1-cosine", 3.0, 0.1, 0.3)
+    reference = sim.rollout_aircraft(ac, x0, controls, n, kernel="reference", parameters=heavy, wind=gust)
+    fast = sim.rollout_aircraft(ac, x0, controls, n, compile=True, parameters=heavy, wind=gust)
+    assert np.abs(fast.states - reference.states).max() < 1e-9
+    np.testing.assert_allclose(fast.com, reference.com, rtol=0, atol=1e-9)
+    calm = sim.rollout_aircraft(ac, x0, controls, n, compile=True)
+    assert np.abs(calm.states - fast.states).max() > 1e-2  # the gust and the mass act
+    flown = batch.rollout_batch(ac, [x0, x0], controls, n, parameters=np.array([ac.parameters(), heavy]), wind=gust)
+    np.testing.assert_array_equal(flown[1].states, fast.states)
+    alone = sim.rollout_aircraft(ac, x0, controls, n, compile=True, parameters=ac.parameters(), wind=gust)
+    np.testing.assert_array_equal(flown[0].states, alone.states)
