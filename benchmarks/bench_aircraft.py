@@ -139,6 +139,7 @@ def main(argv=None):
     parser.add_argument("--quick", action="store_true", help="1000 steps, 40 strips only in the table")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--no-reference", action="store_true", help="skip the reference rollout (slow compiles)")
+    parser.add_argument("--no-compile-times", action="store_true", help="skip the first-compile measurements")
     parser.add_argument("--cache-dir", default=None, help="compile cache of the steps/s table (default: a fresh "
                         "temporary folder; the compile times always use a fresh one)")
     args = parser.parse_args(argv)
@@ -149,7 +150,10 @@ def main(argv=None):
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; rates are best (worst) of "
           f"{args.repeats}; default aircraft {base.name}: {base.strip_count} strips, GK, h = 1 ms, "
           f"pitch-up ({steps} steps); cache {cache_dir}")
-    fast_first, fast_cached, ref_first, ref_cached = compile_times(base, reference)
+    if args.no_compile_times:
+        fast_first = fast_cached = ref_first = ref_cached = float("nan")
+    else:
+        fast_first, fast_cached, ref_first, ref_cached = compile_times(base, reference)
     print(f"compile, default aircraft: fast kernel {fast_first:.1f} s first, {fast_cached:.2f} s cached load; "
           f"reference {ref_first:.1f} s first, {ref_cached:.2f} s cached load")
     print("steps/s: wall-clock best (worst) and CPU-time best [cpu]")
