@@ -111,3 +111,34 @@ def test_lagrangian_equals_point_mass_kinetic_energy():
     reference = float(ca.Function("T", [t], [kinetic - potential])(0))
     value = float(L(r, q, v, omega, np.r_[s, s_dot]))
     assert np.isclose(value, reference, rtol=1e-12, atol=1e-12)
+
+
+def test_parametric_lagrangian_equals_the_lagrangian_of_the_changed_components():
+    """Mass parameters appended to theta: at changed values (every component's mass, com and
+    inertia scale, the wings differing) the parametric Lagrangian and mass properties equal those
+    of a multibody built from the changed components; at nominal values, those of the original."""
+    aircraft = make_aircraft(gravity=9.80665)
+    rng = np.random.default_rng(3)
+    r, v, omega = rng.normal(size=3), rng.normal(size=3), rng.normal(size=3)
+    q = rng.normal(size=4); q /= np.linalg.norm(q)
+    theta = np.r_[rng.normal(size=6) * 0.6, rng.normal(size=6)]
+    nominal = aircraft.nominal_mass_parameters()
+    assert nominal.size == aircraft.n_mass_parameters == 15
+    changed = nominal.copy()
+    changes = [(1.2, (0.01, 0.0, -0.02), 0.8), (0.9, (0.02, 0.01, 0.0), 1.3), (1.1, (-0.01, -0.03, 0.01), 0.7)]
+    components = []
+    for j, (component, (factor, offset, scale)) in enumerate(zip(aircraft.components, changes)):
+        changed[5 * j:5 * j + 5] = [factor * component.mass, *(component.com_array + offset), scale]
+        components.append(RigidComponent(component.name, factor * component.mass, component.com_array + offset,
+                                         scale * component.inertia_array))
+    rebuilt = Multibody(components[0], tuple(Wing(c, w.hinge, w.side) for c, w in zip(components[1:], aircraft.wings)),
+                        gravity=aircraft.gravity)
+    parametric = aircraft.lagrangian_function(parametric=True)
+    value = float(parametric(r, q, v, omega, np.r_[theta, changed]))
+    assert value == pytest.approx(float(rebuilt.lagrangian_function()(r, q, v, omega, theta)), rel=1e-14)
+    assert float(parametric(r, q, v, omega, np.r_[theta, nominal])) == pytest.approx(
+        float(aircraft.lagrangian_function()(r, q, v, omega, theta)), rel=1e-14)
+    for a, b in zip(aircraft.mass_properties(theta[:6], changed), rebuilt.mass_properties(theta[:6])):
+        np.testing.assert_allclose(a, b, rtol=1e-14, atol=1e-15)
+    with pytest.raises(ValueError, match="mass parameters must have 15 entries"):
+        aircraft.mass_properties(theta[:6], changed[:5])
