@@ -1,7 +1,14 @@
-"""Benchmark: the quasistatic cobra OCP (ocp.cobra) - build, derivative evaluations, solve.
+"""Benchmark: the cobra OCP (ocp.cobra) - build, derivative evaluations, solve.
 
 Run: python benchmarks/bench_cobra.py [--strips 15,6,4] [--h-ms 10] [--max-iter 500]
                                       [--nested] [--no-scaling] [--compile] [--warm] [--fatrop]
+     python benchmarks/bench_cobra.py --aero gk [--strips 15,6,4] [--quasistatic FILE] [--scales 0.01,...,1]
+
+``--aero gk``: the GK cobra converged cold from the quasistatic solution (``--quasistatic``, a
+solution.npz of the quasistatic cobra of the same sizes; default the shipped one, re-converged
+on the current model first, not timed as part of the GK solve) by the delay homotopy: build
+(aircraft, kernels, solver) and solve reported apart, every homotopy step's iterations and
+time, the time per iteration and where it goes.
 
 Prints N, M, h, variables, build time (symbolic kernels, solver set-up), one evaluation of
 g, jac_g and hess_lag at the initial guess, and for the solve: status, iterations, time per
@@ -40,8 +47,61 @@ def evaluation_times(problem, guess):
     y0 = guess / ms.nominal
     _, functions, _, _, _ = ms.nlp_problem()
     lam = np.ones(solver.n_g)
-    return {"g+jac_g": best_of(lambda: functions["jac_g"](y0, [])),
-            "hess_lag": best_of(lambda: functions["hess_lag"](y0, [], 1.0, lam))}
+    theta = ms.model_parameter
+    return {"g+jac_g": best_of(lambda: functions["jac_g"](y0, theta)),
+            "hess_lag": best_of(lambda: functions["hess_lag"](y0, theta, 1.0, lam))}
+
+
+def gk_main(args, config, spec):
+    """The GK cobra cold from the quasistatic solution by the delay homotopy."""
+    from gkflight.cases.studies.cobra import SHIPPED_SOLUTION, load_warm_start
+    from gkflight.ocp.cobra import guess_from_quasistatic, solve_homotopy
+    qs = build_cobra(build_aircraft(config, aero="quasistatic", h=spec.h), spec)
+    loaded = load_warm_start(args.quasistatic or SHIPPED_SOLUTION, qs)
+    if loaded is None:
+        print("quasistatic solution of other sizes: solving the quasistatic cobra from the trim rollout")
+        qs_solution = qs.solve(max_iter=args.max_iter)
+    else:
+        qs_solution = qs.solve(loaded[0], lam_x=loaded[1], lam_g=loaded[2], warm_start=loaded[2] is not None,
+                               max_iter=args.max_iter)
+    print(f"quasistatic design: {qs_solution.nlp.message}")
+    start = time.perf_counter()
+    aircraft = build_aircraft(config, aero="gk", h=spec.h)
+    aircraft_s = time.perf_counter() - start
+    start = time.perf_counter()
+    problem = build_cobra(aircraft, spec, compile_kernels=args.compile)
+    kernels_s = time.perf_counter() - start
+    ms = problem.transcription
+    guess = guess_from_quasistatic(problem, qs_solution.states, qs_solution.parameters)
+    start = time.perf_counter()
+    ms._scale_constraints(guess / ms.nominal, [spec.homotopy_scales[0]])
+    ms.solver(options=None)
+    setup_s = time.perf_counter() - start
+    print(f"cobra, GK, {aircraft.n_strips} strips: N = {ms.N}, M = {ms.M}, h = {spec.h * 1e3:g} ms, "
+          f"{ms.model.n_x} states per step, {ms.n_w} variables, {ms.solver().n_g} constraints")
+    print(f"build: aircraft {aircraft_s:.1f} s, kernels {kernels_s:.1f} s (compile {ms.compile_time_s:.1f} s), "
+          f"NLP/solver set-up {setup_s:.1f} s")
+    for name, value in evaluation_times(problem, guess).items():
+        print(f"one evaluation of {name}: {value:.3f} s")
+    total, iterations, parts = 0.0, 0, {}
+    start = time.perf_counter()
+
+    def progress(step):
+        print(f"  delay scale {step.delay_scale:g}: {step.status}, {step.iterations} iterations, "
+              f"{step.solve_time_s:.1f} s, max defect {step.max_defect:.2g}", flush=True)
+    solution, steps = solve_homotopy(problem, guess, spec.homotopy_scales, max_iter=args.max_iter, progress=progress)
+    wall = time.perf_counter() - start
+    iterations = sum(s.iterations for s in steps)
+    total = sum(s.solve_time_s for s in steps)
+    print(f"homotopy: {solution.status} in {len(steps)} steps, {iterations} iterations, solve {total:.1f} s "
+          f"({total / max(iterations, 1):.2f} s/iteration; wall {wall:.1f} s with the separation refreshes)")
+    report_solve("last homotopy step", solution)
+    if solution.success:
+        m = design_metrics(problem, solution)
+        print(f"    max pitch {m['max_pitch_deg']:.1f} deg, final altitude change {m['final_altitude_change_m']:+.2f} m, "
+              f"final speed {m['final_speed_m_s']:.2f} m/s")
+    print(f"GK cobra cold from the quasistatic solution: build {aircraft_s + kernels_s + setup_s:.1f} s + "
+          f"solve {wall:.1f} s = {aircraft_s + kernels_s + setup_s + wall:.1f} s")
 
 
 def report_solve(label, solution):
@@ -69,10 +129,16 @@ def main(argv=None):
     parser.add_argument("--compile", action="store_true")
     parser.add_argument("--warm", action="store_true")
     parser.add_argument("--fatrop", action="store_true")
+    parser.add_argument("--aero", choices=("quasistatic", "gk"), default="quasistatic")
+    parser.add_argument("--quasistatic", default=None, help="--aero gk: quasistatic solution.npz to start from")
+    parser.add_argument("--scales", default=None, help="--aero gk: delay scales of the homotopy, e.g. 0.01,0.1,1")
     args = parser.parse_args(argv)
     wing, tail, fin = (int(v) for v in args.strips.split(","))
     config = load_aircraft(DEFAULT_AIRCRAFT).with_strips(wing, tail, fin)
-    spec = CobraSpec(h=args.h_ms * 1e-3, steps_per_interval=args.steps_per_interval)
+    extra = {} if args.scales is None else {"homotopy_scales": tuple(float(v) for v in args.scales.split(","))}
+    spec = CobraSpec(h=args.h_ms * 1e-3, steps_per_interval=args.steps_per_interval, **extra)
+    if args.aero == "gk":
+        return gk_main(args, config, spec)
     start = time.perf_counter()
     aircraft = build_aircraft(config, aero="quasistatic", h=spec.h)
     aircraft_s = time.perf_counter() - start

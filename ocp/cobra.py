@@ -15,6 +15,13 @@ pitch saturates at 90 deg and cannot express it).  States are bounded (|omega| <
 |v| <= 40 m/s, |q_i| <= 1.1): inactive at the solution, but without them the iterates wander
 where the quaternion increment is ill-conditioned.
 
+GK cobra (issue 11; docs/ocp.md): the same problem with the GK separation p of every strip in
+the state (in [0, 1] by the dynamics; the NLP bounds have a margin, SEPARATION_BOUND_MARGIN).
+A homotopy in the delays: t1, t2 of every surface scaled by lambda (``delay_scale``), an NLP
+parameter of one build (:func:`solve_homotopy`), from near 0 (p follows p0: the quasistatic
+limit, started from a converged quasistatic design with p = p0 along it,
+:func:`guess_from_quasistatic`) to 1, each step warm-started primal-dual from the last.
+
 The problem definition is here; the solver is :mod:`gkflight.ocp.transcription`.
 """
 from __future__ import annotations
@@ -58,6 +65,8 @@ class CobraSpec:
     weight_altitude: float = 1.0      # per m^2 of final-altitude change
     weight_sink: float = 1.0          # per (m/s)^2 s of vertical speed after the pitch node
     weight_effort: float = 0.1        # on the normalised control rates, per s
+    #: GK: the delay scales lambda of the homotopy (t1, t2 of every surface times lambda), last 1
+    homotopy_scales: tuple = (0.01, 0.1, 0.3, 0.6, 1.0)
 
     def __post_init__(self):
         for name in ("speed_m_s", "horizon_s", "h", "pitch_time_s", "omega_max", "speed_max"):
@@ -68,6 +77,10 @@ class CobraSpec:
             raise ValueError(f"pitch_target_deg must be in (0, 180), got {self.pitch_target_deg}")
         if self.pitch_time_s >= self.horizon_s:
             raise ValueError(f"pitch_time_s = {self.pitch_time_s} must lie inside the horizon {self.horizon_s} s")
+        scales = tuple(float(v) for v in self.homotopy_scales)
+        if not scales or scales[0] <= 0 or scales[-1] != 1.0 or any(a >= b for a, b in zip(scales, scales[1:])):
+            raise ValueError(f"homotopy_scales must increase from > 0 to 1, got {self.homotopy_scales}")
+        object.__setattr__(self, "homotopy_scales", scales)
 
     @property
     def n_intervals(self) -> int:
@@ -80,7 +93,27 @@ class CobraSpec:
 LATERAL_STATES = ("r_east", "q1", "q3", "v_east", "omega_x", "omega_z")
 
 
-def longitudinal_model(aircraft: Aircraft) -> tuple:
+#: Surfaces whose GK delays the homotopy scales (names of the aircraft's parameter layout).
+DELAY_SURFACES = ("left_wing", "right_wing", "horizontal_tail", "vertical_tail")
+
+
+def delay_scaled_parameters(aircraft: Aircraft, scale):
+    """The aircraft's nominal parameter vector (``aircraft.parameter_layout``) with the delays
+    t1, t2 of every surface multiplied by ``scale`` (a number or a CasADi symbol)."""
+    layout = aircraft.parameter_layout
+    nominal = layout.nominal
+    scaled = [layout.index(f"{surface}.{name}") for surface in DELAY_SURFACES for name in ("t1", "t2")]
+    if isinstance(scale, (ca.SX, ca.MX)):
+        vector = type(scale)(ca.DM(nominal))
+        for i in scaled:   # building only
+            vector[i] = scale * nominal[i]
+        return vector
+    vector = nominal.copy()
+    vector[scaled] *= float(scale)
+    return vector
+
+
+def longitudinal_model(aircraft: Aircraft, delay_homotopy: bool = False) -> tuple:
     """(StepModel, kept indices): the step restricted to symmetric flight.
 
     With mirror-symmetric controls and a symmetric state, the lateral entries (r_east, q1,
@@ -88,6 +121,9 @@ def longitudinal_model(aircraft: Aircraft) -> tuple:
     exactly zero, so the transcription carries only the longitudinal states (and every GK
     state).  Removing the decoupled lateral subspace halves the state and keeps IPOPT from
     regularising the Hessian for lateral directions that never move.
+
+    ``delay_homotopy``: the step takes the delay scale lambda as its model parameter (the
+    aircraft's parametric step at :func:`delay_scaled_parameters`, no wind).
     """
     layout = aircraft.state_layout
     lateral = {layout.index(name) for name in LATERAL_STATES}
@@ -99,17 +135,32 @@ def longitudinal_model(aircraft: Aircraft) -> tuple:
         for j, i in enumerate(kept):   # building only
             full[i] = x[j]
         return full
-    x, xn = ca.SX.sym("x", n), ca.SX.sym("x_next", n)
-    cs = [ca.SX.sym(name, CONTROLS.size) for name in ("c_prev", "c", "c_next")]
-    residual = ca.Function("longitudinal_defect", [x, xn, *cs],
-                           [aircraft.defect(embed(x), embed(xn), *cs)[list(kept)]])
-    xm = ca.MX.sym("x", n)
-    cm = [ca.MX.sym(name, CONTROLS.size) for name in ("c_prev", "c", "c_next")]
-    step = ca.Function("longitudinal_step", [xm, *cm], [aircraft.step(embed(xm), *cm)[0][list(kept)]])
+
+    def functions(kind):
+        x, xn = kind.sym("x", n), kind.sym("x_next", n)
+        cs = [kind.sym(name, CONTROLS.size) for name in ("c_prev", "c", "c_next")]
+        if not delay_homotopy:
+            return x, xn, cs, [], aircraft.defect, aircraft.step
+        scale = kind.sym("delay_scale")
+        parameters, calm = delay_scaled_parameters(aircraft, scale), kind.zeros(3)
+        parametric = aircraft.parametric
+        return (x, xn, cs, [scale], lambda *a: parametric.defect(*a, parameters, calm, calm),
+                lambda *a: parametric.step(*a, parameters, calm, calm))
+    x, xn, cs, theta, defect, _ = functions(ca.SX)
+    residual = ca.Function("longitudinal_defect", [x, xn, *cs, *theta], [defect(embed(x), embed(xn), *cs)[list(kept)]])
+    xm, _, cm, theta_m, _, step_of = functions(ca.MX)
+    step = ca.Function("longitudinal_step", [xm, *cm, *theta_m], [step_of(embed(xm), *cm)[0][list(kept)]])
     model = StepModel(n, CONTROLS.size, aircraft.h, residual=residual, step=step,
-                      state_names=tuple(layout.names[i] for i in kept))
+                      state_names=tuple(layout.names[i] for i in kept), n_params=len(theta))
     return model, kept
 
+
+#: The GK separation p is bounded to [-m, 1 + m].  The update is a convex combination of p and
+#: p0 in [0, 1], so p stays in [0, 1] on the dynamics; bounds at exactly 0 and 1 are degenerate
+#: there (fully separated or attached strips sit on them for many steps, which an interior point
+#: method can only approach: large bound multipliers).  Measured (12 strips, lambda = 0.01 from
+#: the quasistatic design): 43 and 30 iterations with [0, 1], 12 with this margin.
+SEPARATION_BOUND_MARGIN = 0.05
 
 #: Margin (rad, rad/s, throttle) by which the design stays inside the case file's limits:
 #: IPOPT relaxes bounds by 1e-8 relative, and the simulator's limit check has no tolerance.
@@ -153,6 +204,7 @@ class CobraProblem:
     pitch_node_step: int
     trim_pitch: float
     kept_states: tuple          # indices of the aircraft state the transcription carries
+    delay_homotopy: bool = False   # the delay scale lambda is the NLP parameter (GK)
 
     def full_states(self, states) -> np.ndarray:
         """Aircraft states (n, layout.size) from the transcription's (lateral entries 0)."""
@@ -161,37 +213,55 @@ class CobraProblem:
         full[:, list(self.kept_states)] = states
         return full
 
-    def initial_guess(self) -> np.ndarray:
+    @property
+    def gk(self) -> bool:
+        return self.aircraft.state_layout.n_p > 0
+
+    def _theta(self, delay_scale):
+        return [1.0 if delay_scale is None else float(delay_scale)] if self.delay_homotopy else None
+
+    def initial_guess(self, delay_scale=None) -> np.ndarray:
         """A rollout of the trim controls (level flight) from the start."""
         ms = self.transcription
         values = {ch.name: self.trim_control[ch.targets[0]] for ch in ms.channels}
-        return ms.initial_guess(self.x0[list(self.kept_states)], ms.parameters_from_channels(values))
+        return ms.initial_guess(self.x0[list(self.kept_states)], ms.parameters_from_channels(values),
+                                self._theta(delay_scale))
 
     def solve(self, guess=None, *, lam_x=None, lam_g=None, warm_start: bool = False, tol: float = 1e-6,
               constr_viol_tol: float = 1e-10, max_iter: int = 500, verbose: bool = False, solver: str = "ipopt",
-              **ipopt_extra) -> ShootingSolution:
+              delay_scale=None, **ipopt_extra) -> ShootingSolution:
         """Solve from ``guess`` (w array or a ShootingSolution; default the trim rollout);
-        ``warm_start``: IPOPT's warm-start settings for a guess with multipliers."""
+        ``warm_start``: IPOPT's warm-start settings for a guess with multipliers;
+        ``delay_scale``: lambda of the GK delay homotopy (default 1, the real delays)."""
         extra = dict(constr_viol_tol=constr_viol_tol, mu_strategy="adaptive", **ipopt_extra)
         if warm_start:
             extra.update(warm_start_init_point="yes", mu_init=1e-6, warm_start_bound_push=1e-8,
                          warm_start_mult_bound_push=1e-8, warm_start_slack_bound_push=1e-8)
         options = ipopt_options(verbose=verbose, max_iter=max_iter, tol=tol, **extra)
-        return self.transcription.solve(self.initial_guess() if guess is None else guess, lam_x=lam_x,
-                                        lam_g=lam_g, options=options, solver=solver)
+        if delay_scale is not None and not self.delay_homotopy:
+            raise ValueError("delay_scale needs a GK cobra built with delay_homotopy=True")
+        return self.transcription.solve(self.initial_guess(delay_scale) if guess is None else guess, lam_x=lam_x,
+                                        lam_g=lam_g, options=options, solver=solver,
+                                        model_parameter=self._theta(delay_scale))
 
 
 def build_cobra(aircraft: Aircraft, spec: CobraSpec = CobraSpec(), form: str = "residual",
-                compile_kernels: bool = False) -> CobraProblem:
-    """The cobra OCP of ``spec`` on ``aircraft`` (its h must equal spec.h)."""
+                compile_kernels: bool = False, delay_homotopy: bool | None = None) -> CobraProblem:
+    """The cobra OCP of ``spec`` on ``aircraft`` (its h must equal spec.h).  ``delay_homotopy``
+    (default: for GK aerodynamics): the GK delays scaled by an NLP parameter (``solve(...,
+    delay_scale=)``, :func:`solve_homotopy`)."""
     if abs(aircraft.h - spec.h) > 1e-15:
         raise ValueError(f"aircraft step h = {aircraft.h} differs from the cobra's h = {spec.h}")
+    gk = aircraft.state_layout.n_p > 0
+    delay_homotopy = gk if delay_homotopy is None else bool(delay_homotopy)
+    if delay_homotopy and not gk:
+        raise ValueError("delay_homotopy needs GK aerodynamics (aero='gk')")
     layout = aircraft.state_layout
     x0, trim = level_flight_start(aircraft, spec.speed_m_s, altitude=spec.altitude_m)
     trim_pitch = float(pitch_of(x0[layout.q]))
     N, M = spec.n_intervals, spec.steps_per_interval
     K = N * M
-    model, kept = longitudinal_model(aircraft)
+    model, kept = longitudinal_model(aircraft, delay_homotopy)
     n_x = model.n_x
 
     def index(name):
@@ -206,9 +276,9 @@ def build_cobra(aircraft: Aircraft, spec: CobraSpec = CobraSpec(), form: str = "
     lower[i], upper[i] = -spec.omega_max, spec.omega_max
     for name in ("r_north", "r_down"):
         nominal[index(name)] = 10.0
-    if layout.n_p:
+    if layout.n_p:   # GK separation, in [0, 1] on the dynamics (see SEPARATION_BOUND_MARGIN)
         p = [kept.index(i) for i in range(layout.p.start, layout.p.stop)]
-        lower[p], upper[p] = -0.5, 1.5
+        lower[p], upper[p] = -SEPARATION_BOUND_MARGIN, 1.0 + SEPARATION_BOUND_MARGIN
 
     iq0, iq2 = index("q0"), index("q2")
     ivn, ivd = index("v_north"), index("v_down")
@@ -255,8 +325,115 @@ def build_cobra(aircraft: Aircraft, spec: CobraSpec = CobraSpec(), form: str = "
     ms = MultipleShooting(model, view_channels, trim, N, M, form=form, x_initial=x0[list(kept)], objective=objective,
                           constraints=[pitch_reached], extra_constraints=extra, state_lower=lower,
                           state_upper=upper, state_nominal=nominal, fix_initial_controls=True,
-                          compile_kernels=compile_kernels, name="cobra")
-    return CobraProblem(aircraft, spec, ms, x0, trim, pitch_node, trim_pitch, kept)
+                          compile_kernels=compile_kernels, model_parameter=[1.0] if delay_homotopy else None,
+                          name="cobra_gk" if gk else "cobra")
+    return CobraProblem(aircraft, spec, ms, x0, trim, pitch_node, trim_pitch, kept, delay_homotopy)
+
+
+def guess_from_quasistatic(problem: CobraProblem, states, parameters) -> np.ndarray:
+    """GK variables w from a quasistatic design: its (longitudinal) states at every step with
+    p_k = p0 of the interval [t_{k-1}, t_k] along its trajectory (p_0 the trim's), and its
+    control parameters (the two problems must share N, M and channels)."""
+    aircraft, ms = problem.aircraft, problem.transcription
+    layout = aircraft.state_layout
+    states = np.asarray(states, float)
+    if states.shape != (ms.K + 1, len(problem.kept_states) - layout.n_p):
+        raise ValueError(f"quasistatic states have shape {states.shape}; this GK cobra needs "
+                         f"({ms.K + 1}, {len(problem.kept_states) - layout.n_p})")
+    full = np.zeros((ms.K + 1, layout.size))
+    rigid = [i for i in problem.kept_states if i < layout.p.start]
+    full[:, rigid] = states
+    C = ms.node_controls(parameters)
+    p = np.array(aircraft.p0_of_interval.map(ms.K + 1)(full.T, C[:-2].T, C[1:-1].T)).T
+    p[0] = problem.x0[layout.p]
+    full[:, layout.p] = np.clip(p, 0.0, 1.0)
+    return ms.pack(full[:, list(problem.kept_states)], parameters)
+
+
+def refresh_separation(problem: CobraProblem, w, delay_scale=None) -> np.ndarray:
+    """w with the GK states p recomputed along its rigid-body trajectory at ``delay_scale``:
+    the p rows of the defect are p_{k+1} - update(p_k, ...), explicit in p_{k+1}, so one
+    mapaccum over the steps makes them exactly zero (a homotopy step then starts with only the
+    momentum rows off, by the change of the loads)."""
+    ms, layout = problem.transcription, problem.aircraft.state_layout
+    n_x, n_p, K = ms.model.n_x, layout.n_p, ms.K
+    first_p = n_x - n_p                           # p is the tail of the kept state
+    n_states = (K + 1) * n_x
+    w = np.asarray(w, float).copy()
+    X = w[:n_states].reshape(K + 1, n_x)
+    C = ms.node_controls(w[n_states:])
+    residual = ms.model.residual_function()
+    theta = problem._theta(delay_scale) or []
+    p_k, rest = ca.SX.sym("p", n_p), ca.SX.sym("rest", first_p + n_x + 3 * ms.model.n_c + len(theta))
+    x_k = ca.vertcat(rest[:first_p], p_k)
+    x_next = rest[first_p:first_p + n_x]
+    cs = ca.vertsplit(rest[first_p + n_x:first_p + n_x + 3 * ms.model.n_c], ms.model.n_c)
+    p_next = x_next[first_p:] - residual(x_k, x_next, *cs, *[rest[-1]] * len(theta))[first_p:]
+    update = ca.Function("separation_update", [p_k, rest], [p_next]).mapaccum("separation_rollout", K)
+    inputs = np.hstack([X[:-1, :first_p], X[1:], C[:K], C[1:K + 1], C[2:K + 2],
+                        np.tile(theta, (K, 1)) if theta else np.zeros((K, 0))])
+    X[1:, first_p:] = np.array(update(X[0, first_p:], inputs.T)).T
+    w[:n_states] = X.ravel()
+    return w
+
+
+@dataclass(frozen=True)
+class HomotopyStep:
+    """One solve of the delay homotopy."""
+
+    delay_scale: float
+    status: str
+    iterations: int
+    solve_time_s: float
+    max_defect: float
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def solve_homotopy(problem: CobraProblem, guess, scales=None, *, step_max_iter: int = 60, max_halvings: int = 4,
+                   refresh: bool = False, max_iter: int = 500, verbose: bool = False, progress=None,
+                   **solve_options) -> tuple:
+    """(solution, steps): the GK cobra solved along the delay scales ``scales`` (default
+    ``spec.homotopy_scales``, ending at 1), the first from ``guess`` (e.g.
+    :func:`guess_from_quasistatic`; up to ``max_iter`` iterations), every later one warm-started
+    primal-dual from the last converged one (``refresh``: its p recomputed at the new scale,
+    :func:`refresh_separation`).  A step that does not converge within ``step_max_iter``
+    iterations is retried at the midpoint of the last converged scale and its target (at most
+    ``max_halvings`` times in a row; then the failed step is returned, success False).
+    ``progress(step)`` is called after each solve; ``steps`` lists them all (failed tries too)."""
+    if not problem.delay_homotopy:
+        raise ValueError("solve_homotopy needs a GK cobra built with delay_homotopy=True")
+    targets = list(problem.spec.homotopy_scales if scales is None else (float(s) for s in scales))
+    nominal = problem.transcription.nominal
+    steps, converged, converged_scale, halvings = [], None, None, 0
+
+    def record(scale, solution):
+        steps.append(HomotopyStep(scale, solution.status, solution.iterations, solution.solve_time_s,
+                                  solution.max_defect))
+        if progress is not None:
+            progress(steps[-1])
+
+    while targets:
+        scale = targets[0]
+        if converged is None:
+            start = refresh_separation(problem, guess, scale) if refresh else guess
+            solution = problem.solve(start, delay_scale=scale, max_iter=max_iter, verbose=verbose, **solve_options)
+        else:
+            w = converged.y * nominal
+            start = refresh_separation(problem, w, scale) if refresh else w
+            solution = problem.solve(start, lam_x=converged.lam_x, lam_g=converged.lam_g, warm_start=True,
+                                     delay_scale=scale, max_iter=step_max_iter, verbose=verbose, **solve_options)
+        record(scale, solution)
+        if solution.success:
+            converged, converged_scale, halvings = solution, scale, 0
+            targets.pop(0)
+        elif converged is None or halvings >= max_halvings:
+            return solution, tuple(steps)
+        else:
+            halvings += 1
+            targets.insert(0, 0.5 * (converged_scale + scale))
+    return converged, tuple(steps)
 
 
 # ----------------------------------------------------------------------------------------

@@ -12,6 +12,13 @@ and dual, a warm start for another solve), figures (``cobra.png``: pitch, alpha,
 speed, wing angles; ``side_view.png`` with equal axes; ``wingtip_spectrum.png``).
 A failed solve still writes everything, with ``converged: false`` and the most violated
 constraint by name, and exits with code 1.  Python: :func:`run_cobra`.
+
+``--aero gk``: the GK cobra (GK states in the model).  It starts from the shipped pre-solved GK
+design (``cases/cobra/gk_solution.npz``) when its sizes match; otherwise (or ``--fresh``) from
+the quasistatic design (itself from the shipped quasistatic solution) by the delay homotopy of
+:func:`gkflight.ocp.cobra.solve_homotopy`.  It also flies both designs with both models at
+1 ms and writes the comparison (``summary.json`` ``comparison``; ``gk_vs_quasistatic.png`` like
+the seed's Fig. 3.9, ``wingtip_alpha_spectrum.png`` like its Fig. 3.10, ``side_views.png``).
 """
 from __future__ import annotations
 
@@ -27,6 +34,9 @@ from gkflight.cases.studies._output import prepare_output, save_figure, use_head
 COMMAND = "cobra"
 HELP = "design a Pugachev cobra: direct multiple shooting over the variational step (IPOPT)"
 SHIPPED_SOLUTION = Path(__file__).resolve().parent.parent / "cobra" / "quasistatic_solution.npz"
+SHIPPED_GK_SOLUTION = SHIPPED_SOLUTION.with_name("gk_solution.npz")
+#: p below which the wingtip section counts as separated (the seed's mechanism: delayed reattachment)
+SEPARATED_P = 0.5
 
 
 @dataclass(frozen=True)
@@ -37,6 +47,7 @@ class CobraResult:
     solution: object
     trajectory: object
     trajectory_1ms: object
+    flights: dict = None    # GK: {(design, model): FlightTrajectory at 1 ms} of the comparison
 
 
 def add_arguments(parser) -> None:
@@ -50,7 +61,11 @@ def add_arguments(parser) -> None:
     parser.add_argument("--max-iter", type=int, default=500, help="IPOPT iteration limit, default 500")
     group = parser.add_mutually_exclusive_group()
     group.add_argument("--warm-start", default=None, help="solution.npz of an earlier solve to start from")
-    group.add_argument("--fresh", action="store_true", help="start from the trim rollout, not the shipped solution")
+    group.add_argument("--fresh", action="store_true", help="start from the trim rollout, not the shipped solution "
+                       "(--aero gk: the delay homotopy from the quasistatic design)")
+    parser.add_argument("--quasistatic-warm-start", default=None,
+                        help="--aero gk: solution.npz of a quasistatic cobra of the same sizes to start the quasistatic "
+                             "design from (default: the shipped one)")
 
 
 def load_warm_start(path, problem):
@@ -129,29 +144,202 @@ def plot_spectrum(spectrum, tip):
     return figure
 
 
-def run_cobra(out_dir=None, aircraft_file=None, aero="quasistatic", pitch_target_deg=90.0, pitch_time_s=1.2,
-              horizon_s=3.5, h=0.01, steps_per_interval=10, warm_start=None, fresh=False, max_iter=500,
-              quiet=True) -> CobraResult:
-    """Design, verify and write the cobra.  ``warm_start``: a solution.npz (default: the shipped
-    quasistatic solution when its sizes match, unless ``fresh``)."""
+def tip_separation(trajectory, aircraft, tip):
+    """p of the wingtip strip ``tip`` on the intervals [t_{k-1}, t_k] of a flight (the t_half
+    grid): the GK state of a GK flight, p0(alpha) of a quasistatic one."""
+    from gkflight.dynamics.aerofoil import p0
+    index = trajectory.strip_names.index(tip)
+    if trajectory.p.size:
+        return trajectory.p[1:, index]
+    return np.asarray(p0(trajectory.alpha[:, index], aircraft.strip_aerofoils[index]), float)
+
+
+def flight_numbers(trajectory, aircraft, tip) -> dict:
+    """Max pitch, altitude change, final speed, flight path, and the wingtip's time with
+    p < SEPARATED_P (in all and after the pitch peak) of one flight."""
+    from gkflight.ocp.cobra import pitch_of
+    pitch = np.degrees(pitch_of(trajectory.q))
+    peak = int(np.argmax(pitch))
+    separated = tip_separation(trajectory, aircraft, tip) < SEPARATED_P
+    after = trajectory.t_half > trajectory.t[peak]
+    v = trajectory.v_half[-1]
+    return {"max_pitch_deg": float(pitch[peak]), "time_of_max_pitch_s": float(trajectory.t[peak]),
+            "final_pitch_minus_trim_deg": float(pitch[-1] - pitch[0]),
+            "altitude_change_m": float(trajectory.r[0, 2] - trajectory.r[-1, 2]),
+            "min_altitude_change_m": float((trajectory.r[0, 2] - trajectory.r[:, 2]).min()),
+            "final_speed_m_s": float(np.linalg.norm(v)),
+            "final_flight_path_deg": math.degrees(math.atan2(-v[2], v[0])),
+            "tip_time_p_below_half_s": float(trajectory.h * separated.sum()),
+            "tip_time_p_below_half_after_peak_s": float(trajectory.h * (separated & after).sum())}
+
+
+def fly_designs(config, schedules: dict, pairs, spec, duration: float, h: float = 1e-3, aircraft=None) -> tuple:
+    """The design schedules flown at step ``h`` for every (design, model) of ``pairs`` (model
+    "gk" or "quasistatic"), each from its own model's trim (as ``gkflight simulate --schedule``).
+    (flights, failures): {(design, model): FlightTrajectory}, {(design, model): error message}
+    for a flight a limit check or a Newton step stopped (its trajectory up to there kept)."""
     from gkflight.dynamics import simulate as sim
     from gkflight.dynamics.aircraft import build_aircraft
-    from gkflight.dynamics.airframe import load_aircraft
+    from gkflight.ocp.cobra import level_flight_start, resimulate
+    flights, failures = {}, {}
+    for model in sorted({m for _, m in pairs}):
+        fine = (aircraft or {}).get(model) or build_aircraft(config, aero=model, h=h)
+        x0, _ = level_flight_start(fine, spec.speed_m_s, altitude=spec.altitude_m)
+        for design in [d for d, m in pairs if m == model]:
+            schedule = schedules[design]
+            try:
+                flights[design, model] = resimulate(fine, x0, schedule, duration)
+            except sim.SimulationError as error:
+                failures[design, model] = str(error)
+                if error.trajectory is not None and error.trajectory.steps:
+                    flights[design, model] = error.trajectory
+    return flights, failures
+
+
+def compare_designs(flights: dict, failures: dict, aircraft, tip) -> dict:
+    """The comparison numbers of ``fly_designs``: per design and model ``flight_numbers``, and the
+    seed's mechanism for the quasistatic design (GK minus quasistatic flight): the wingtip's time
+    with p < 0.5 after the pitch peak and the final-altitude difference."""
+    table = {}
+    for (design, model), trajectory in flights.items():
+        numbers = flight_numbers(trajectory, aircraft, tip)
+        numbers["failed"] = failures.get((design, model))
+        table.setdefault(f"{design}_design", {})[model] = numbers
+    out = {"tip_strip": tip, "separated_below_p": SEPARATED_P, "flights": table}
+    qs = table.get("quasistatic_design", {})
+    if "gk" in qs and "quasistatic" in qs:
+        out["quasistatic_design_gk_minus_quasistatic"] = {
+            "tip_time_p_below_half_after_peak_s": qs["gk"]["tip_time_p_below_half_after_peak_s"]
+            - qs["quasistatic"]["tip_time_p_below_half_after_peak_s"],
+            "final_altitude_difference_m": qs["gk"]["altitude_change_m"] - qs["quasistatic"]["altitude_change_m"],
+            "max_pitch_difference_deg": qs["gk"]["max_pitch_deg"] - qs["quasistatic"]["max_pitch_deg"]}
+    return out
+
+
+FLIGHT_STYLES = {("quasistatic", "quasistatic"): ("k--", "QS design, flown QS"),
+                 ("quasistatic", "gk"): ("C3-", "QS design, flown GK"),
+                 ("gk", "gk"): ("C0-", "GK design, flown GK"),
+                 ("gk", "quasistatic"): ("C2:", "GK design, flown QS")}
+
+
+def plot_comparison(flights: dict, tip):
+    """Like the seed's Fig. 3.9: pitch, wingtip alpha, altitude, speed, wing angles and the
+    wingtip p against time for both designs flown with both models."""
+    import matplotlib.pyplot as plt
+    from gkflight.ocp.cobra import pitch_of
+    figure, axes = plt.subplots(3, 2, figsize=(11, 10), sharex=True)
+    for key, (style, label) in FLIGHT_STYLES.items():
+        tr = flights.get(key)
+        if tr is None:
+            continue
+        index = tr.strip_names.index(tip)
+        axes[0, 0].plot(tr.t, np.degrees(pitch_of(tr.q)), style, label=label)
+        axes[0, 1].plot(tr.t_half, np.degrees(tr.alpha[:, index]), style, label=label)
+        axes[1, 0].plot(tr.t, tr.r[0, 2] - tr.r[:, 2], style, label=label)
+        axes[1, 1].plot(tr.t_half, np.linalg.norm(tr.v_half, axis=1), style, label=label)
+        if key[1] == "gk":
+            axes[2, 1].plot(tr.t_half, tr.p[1:, index], style, label=label)
+        if key[1] == "quasistatic":
+            for i, name in enumerate(("sweep", "dihedral", "incidence")):
+                axes[2, 0].plot(tr.t, np.degrees(tr.s[:, i]), style, color=f"C{i + 4}",
+                                label=f"{name}, {label.split(',')[0]}")
+    axes[2, 1].axhline(SEPARATED_P, color="0.5", lw=0.8)
+    for ax, ylabel in zip(axes.ravel(), ("pitch (deg)", f"alpha, {tip} (deg)", "altitude change (m)",
+                                          "speed (m/s)", "wing angles (deg)", f"GK p, {tip}")):
+        ax.set_ylabel(ylabel)
+        ax.grid(True)
+        ax.legend(fontsize=7)
+    axes[2, 0].set_xlabel("t (s)")
+    axes[2, 1].set_xlabel("t (s)")
+    figure.suptitle("Cobra: quasistatic and GK designs, each flown with both models (1 ms)")
+    figure.tight_layout()
+    return figure
+
+
+def plot_alpha_spectrum(trajectory, spectrum, tip):
+    """Like the seed's Fig. 3.10: the wingtip alpha against time and its reduced-frequency
+    spectrum, the validity limit k = 0.70 marked."""
+    import matplotlib.pyplot as plt
+    figure, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4))
+    index = trajectory.strip_names.index(tip)
+    a1.plot(trajectory.t_half, np.degrees(trajectory.alpha[:, index]), "C0")
+    a1.set_xlabel("t (s)")
+    a1.set_ylabel(f"alpha, {tip} (deg)")
+    a1.grid(True)
+    a2.semilogy(spectrum.k_conservative[1:], np.degrees(spectrum.amplitude[1:]) + 1e-12, "C3",
+                label="k = b omega / U_min (conservative)")
+    a2.semilogy(spectrum.k_optimistic[1:], np.degrees(spectrum.amplitude[1:]) + 1e-12, "C0", alpha=0.7,
+                label="k = b omega / U_max")
+    a2.axvline(spectrum.limit_k, color="k", lw=1)
+    a2.text(spectrum.limit_k, np.degrees(spectrum.amplitude[1:]).max(), f" k = {spectrum.limit_k:.2f}", fontsize=8)
+    a2.set_xlim(0, 3 * spectrum.limit_k)
+    a2.set_xlabel("reduced frequency k")
+    a2.set_ylabel("alpha amplitude (deg)")
+    a2.legend(fontsize=8)
+    a2.grid(True)
+    figure.suptitle("GK cobra: wingtip angle of attack and its spectrum")
+    figure.tight_layout()
+    return figure
+
+
+def plot_side_views(flights: dict, aircraft, count: int = 10):
+    """Side views (equal axes) of the quasistatic design flown QS and GK and the GK design flown GK."""
+    import matplotlib.pyplot as plt
+    from gkflight.cases.studies.flight_plots import plot_side_view
+    keys = [k for k in (("quasistatic", "quasistatic"), ("quasistatic", "gk"), ("gk", "gk")) if k in flights]
+    figure, axes = plt.subplots(len(keys), 1, figsize=(9, 3.2 * len(keys)), squeeze=False)
+    for ax, key in zip(axes[:, 0], keys):
+        plot_side_view(flights[key], aircraft, count, ax=ax)
+        ax.set_title(FLIGHT_STYLES[key][1], fontsize=9)
+    figure.tight_layout()
+    return figure
+
+
+def _quasistatic_design(config, spec, quasistatic, warm_start, max_iter, quiet):
+    """The quasistatic design the GK cobra compares with (and starts from): ``quasistatic`` (a
+    CobraResult of the same spec) or a run of the quasistatic study (from ``warm_start``, default
+    the shipped solution)."""
+    if quasistatic is not None:
+        return quasistatic
+    if not quiet:
+        print("cobra: the quasistatic design first", flush=True)
+    return run_cobra(None, config, "quasistatic", spec.pitch_target_deg, spec.pitch_time_s, spec.horizon_s, spec.h,
+                     spec.steps_per_interval, warm_start=warm_start, max_iter=max_iter, quiet=quiet)
+
+
+def run_cobra(out_dir=None, aircraft_file=None, aero="quasistatic", pitch_target_deg=90.0, pitch_time_s=1.2,
+              horizon_s=3.5, h=0.01, steps_per_interval=10, warm_start=None, fresh=False, max_iter=500,
+              quiet=True, quasistatic=None, quasistatic_warm_start=None, homotopy_scales=None,
+              fly_fine=True) -> CobraResult:
+    """Design, verify and write the cobra.  ``warm_start``: a solution.npz (default: the shipped
+    solution of ``aero`` when its sizes match, unless ``fresh``).  GK: ``quasistatic`` a
+    CobraResult of the quasistatic cobra of the same spec (default: run it), the start of the
+    homotopy (``homotopy_scales``, default ``CobraSpec.homotopy_scales``) and the comparison."""
+    from gkflight.dynamics import simulate as sim
+    from gkflight.dynamics.aircraft import build_aircraft
+    from gkflight.dynamics.airframe import AircraftConfig, load_aircraft
     from gkflight.cases.paths import DEFAULT_AIRCRAFT
     from gkflight.cases.studies.flight_plots import plot_side_view
-    from gkflight.ocp.cobra import (CobraSpec, build_cobra, design_metrics, design_schedule, level_flight_start,
-                                    ocp_trajectory, pitch_of, resimulate)
+    from gkflight.ocp.cobra import (CobraSpec, build_cobra, design_metrics, design_schedule, guess_from_quasistatic,
+                                    level_flight_start, ocp_trajectory, pitch_of, resimulate, solve_homotopy)
 
+    spec_options = {} if homotopy_scales is None else {"homotopy_scales": tuple(homotopy_scales)}
     spec = CobraSpec(horizon_s=horizon_s, h=h, steps_per_interval=steps_per_interval,
-                     pitch_target_deg=pitch_target_deg, pitch_time_s=pitch_time_s)
-    config = load_aircraft(aircraft_file if aircraft_file is not None else DEFAULT_AIRCRAFT)
+                     pitch_target_deg=pitch_target_deg, pitch_time_s=pitch_time_s, **spec_options)
+    if isinstance(aircraft_file, AircraftConfig):
+        config = aircraft_file
+    else:
+        config = load_aircraft(aircraft_file if aircraft_file is not None else DEFAULT_AIRCRAFT)
     out = prepare_output(out_dir) if out_dir is not None else None
+    gk = aero == "gk"
+    qs_result = _quasistatic_design(config, spec, quasistatic, quasistatic_warm_start, max_iter, quiet) if gk else None
     start = time.perf_counter()
     aircraft = build_aircraft(config, aero=aero, h=h)
     problem = build_cobra(aircraft, spec)
     ms = problem.transcription
     guess, lam_x, lam_g, guess_source = None, None, None, "trim rollout"
-    candidate = warm_start if warm_start is not None else (None if fresh else SHIPPED_SOLUTION)
+    shipped = SHIPPED_GK_SOLUTION if gk else SHIPPED_SOLUTION
+    candidate = warm_start if warm_start is not None else (None if fresh else shipped)
     if candidate is not None and Path(candidate).exists():
         loaded = load_warm_start(candidate, problem)
         if loaded is not None:
@@ -159,17 +347,31 @@ def run_cobra(out_dir=None, aircraft_file=None, aero="quasistatic", pitch_target
             guess_source = str(candidate)
         elif warm_start is not None:
             raise ValueError(f"{warm_start}: warm start has other sizes than this problem (N, M, state)")
-    if guess is None:
+    homotopy = gk and guess is None
+    if homotopy:
+        qs_solution = qs_result.solution
+        guess = guess_from_quasistatic(problem, qs_solution.states, qs_solution.parameters)
+        guess_source = "quasistatic design, delay homotopy"
+    elif guess is None:
         guess = problem.initial_guess()
     ms.solver()  # build the solver (derivative Functions) before timing the solve
     compile_time = time.perf_counter() - start
     if not quiet:
         print(f"cobra: {config.name}, aero={aero}, N = {ms.N} x M = {ms.M} steps of {h * 1e3:g} ms, "
-              f"{ms.n_w} variables; start from {guess_source}")
-    solution = problem.solve(guess, lam_x=lam_x, lam_g=lam_g, warm_start=lam_g is not None, max_iter=max_iter,
-                             verbose=not quiet)
+              f"{ms.n_w} variables; start from {guess_source}", flush=True)
+    homotopy_steps = ()
+    if homotopy:
+        progress = None if quiet else (lambda step: print(
+            f"  delay scale {step.delay_scale:g}: {step.status}, {step.iterations} iterations, "
+            f"{step.solve_time_s:.1f} s", flush=True))
+        solution, homotopy_steps = solve_homotopy(problem, guess, max_iter=max_iter, verbose=False, progress=progress)
+        iterations = sum(step.iterations for step in homotopy_steps)
+        solve_time_s = sum(step.solve_time_s for step in homotopy_steps)
+    else:
+        solution = problem.solve(guess, lam_x=lam_x, lam_g=lam_g, warm_start=lam_g is not None, max_iter=max_iter,
+                                 verbose=not quiet)
+        iterations, solve_time_s = solution.iterations, solution.solve_time_s
     polish_iterations, polish_time_s = 0, 0.0
-    iterations, solve_time_s = solution.iterations, solution.solve_time_s
     if solution.success and lam_g is None:
         # polish: a primal-dual warm start from the converged point (a few IPOPT iterations)
         # drives the unscaled defects from about 1e-9 to about 1e-11, so the design replays to
@@ -189,14 +391,16 @@ def run_cobra(out_dir=None, aircraft_file=None, aero="quasistatic", pitch_target
         error_ocp = float(np.abs(replay.states - problem.full_states(solution.states)).max())
     except (sim.SimulationError, ValueError) as error:   # a failed design may break a limit
         failure_ocp = str(error)
-    fine = build_aircraft(config, aero=aero, h=1e-3)
-    x0_fine, _ = level_flight_start(fine, spec.speed_m_s, altitude=spec.altitude_m)
-    try:
-        trajectory_fine = resimulate(fine, x0_fine, schedule, horizon_s)
-    except sim.SimulationError as error:
-        failure_fine, trajectory_fine = str(error), error.trajectory
-    except ValueError as error:
-        failure_fine = str(error)
+    fine = None
+    if fly_fine:
+        fine = build_aircraft(config, aero=aero, h=1e-3)
+        x0_fine, _ = level_flight_start(fine, spec.speed_m_s, altitude=spec.altitude_m)
+        try:
+            trajectory_fine = resimulate(fine, x0_fine, schedule, horizon_s)
+        except sim.SimulationError as error:
+            failure_fine, trajectory_fine = str(error), error.trajectory
+        except ValueError as error:
+            failure_fine = str(error)
     fine_summary, error_fine = {"failed": failure_fine}, float("nan")
     if trajectory_fine is not None and trajectory_fine.steps:
         pitch_fine = np.degrees(pitch_of(trajectory_fine.q))
@@ -219,6 +423,7 @@ def run_cobra(out_dir=None, aircraft_file=None, aero="quasistatic", pitch_target
         "solve_cpu_s": solution.timing["solve_cpu_s"],
         "time_per_iteration_s": solve_time_s / max(iterations, 1),
         "compile_time_s": compile_time, "start": guess_source,
+        "homotopy": [step.as_dict() for step in homotopy_steps],
         "N": ms.N, "M": ms.M, "h_s": h, "variables": ms.n_w, "objective": solution.objective,
         **metrics, "max_defect": solution.max_defect,
         "resimulation_error": {"ocp_h": error_ocp, "h_1ms": error_fine},
@@ -230,6 +435,25 @@ def run_cobra(out_dir=None, aircraft_file=None, aero="quasistatic", pitch_target
                      "fraction_above_limit_optimistic": spectrum.energy_fraction_above(False),
                      "k99_conservative": spectrum.k_containing(0.99)},
     }
+    flights = None
+    if gk and qs_result is not None:
+        # both designs flown with both models at 1 ms (the seed's comparison, and beyond it)
+        schedules = {"quasistatic": design_schedule(qs_result.problem, qs_result.solution), "gk": schedule}
+        pairs = [("quasistatic", "gk"), ("gk", "quasistatic")]
+        known = {("gk", "gk"): (trajectory_fine, failure_fine),
+                 ("quasistatic", "quasistatic"): (qs_result.trajectory_1ms,
+                                                  qs_result.summary["resimulation_1ms"].get("failed"))}
+        pairs += [key for key, (tr, _) in known.items() if tr is None]
+        flights, failures = fly_designs(config, schedules, pairs, spec, horizon_s, aircraft={"gk": fine})
+        for key, (tr, failed) in known.items():
+            if tr is not None:
+                flights[key] = tr
+                if failed:
+                    failures[key] = failed
+        summary["comparison"] = compare_designs(flights, failures, aircraft, tip)
+        summary["quasistatic_design"] = {key: qs_result.summary[key] for key in
+                                         ("converged", "iterations", "start", "max_pitch_deg",
+                                          "final_altitude_change_m", "resimulation_error")}
     files = {}
     if out is not None:
         files["solution"] = save_solution(out / "solution.npz", problem, solution)
@@ -243,6 +467,15 @@ def run_cobra(out_dir=None, aircraft_file=None, aero="quasistatic", pitch_target
         files["cobra"] = save_figure(plot_cobra(trajectory, trajectory_fine, tip, spec), out / "cobra.png")
         files["side_view"] = save_figure(plot_side_view(trajectory, aircraft, 10), out / "side_view.png")
         files["wingtip_spectrum"] = save_figure(plot_spectrum(spectrum, tip), out / "wingtip_spectrum.png")
+        if flights:
+            files["quasistatic_schedule"] = schedules["quasistatic"].save_csv(
+                out / "quasistatic_schedule.csv", description="quasistatic cobra design compared with the GK one")
+            for (design, model), tr in flights.items():
+                files[f"flight_{design}_design_{model}"] = tr.save_npz(out / f"flight_{design}_design_{model}_1ms.npz")
+            files["gk_vs_quasistatic"] = save_figure(plot_comparison(flights, tip), out / "gk_vs_quasistatic.png")
+            files["wingtip_alpha_spectrum"] = save_figure(plot_alpha_spectrum(trajectory, spectrum, tip),
+                                                          out / "wingtip_alpha_spectrum.png")
+            files["side_views"] = save_figure(plot_side_views(flights, aircraft), out / "side_views.png")
         files["summary"] = write_json(out / "summary.json", summary)
     if not quiet:
         print(f"cobra: {solution.nlp.message}")
@@ -250,7 +483,13 @@ def run_cobra(out_dir=None, aircraft_file=None, aero="quasistatic", pitch_target
               f"{metrics['final_altitude_change_m']:+.2f} m, final speed {metrics['final_speed_m_s']:.2f} m/s; "
               f"re-simulation error {error_ocp:.2g} (OCP h), 1 ms: max pitch "
               f"{fine_summary.get('max_pitch_deg', float('nan')):.1f} deg")
-    result = CobraResult(summary, files, problem, solution, trajectory, trajectory_fine)
+        if "comparison" in summary:
+            for design, rows in summary["comparison"]["flights"].items():
+                for model, row in rows.items():
+                    print(f"  {design} flown {model}: max pitch {row['max_pitch_deg']:.1f} deg, altitude "
+                          f"{row['altitude_change_m']:+.2f} m, final speed {row['final_speed_m_s']:.1f} m/s, "
+                          f"tip p < 0.5 for {row['tip_time_p_below_half_s']:.2f} s")
+    result = CobraResult(summary, files, problem, solution, trajectory, trajectory_fine, flights)
     if not solution.success:
         raise RuntimeError(solution.nlp.message + (f"; outputs in {out}" if out is not None else ""))
     return result
@@ -260,5 +499,5 @@ def run(args) -> int:
     run_cobra(out_dir=args.out, aircraft_file=args.aircraft, aero=args.aero, pitch_target_deg=args.pitch_target_deg,
               pitch_time_s=args.pitch_time_s, horizon_s=args.horizon_s, h=args.step_ms * 1e-3,
               steps_per_interval=args.steps_per_interval, warm_start=args.warm_start, fresh=args.fresh,
-              max_iter=args.max_iter, quiet=args.quiet)
+              max_iter=args.max_iter, quiet=args.quiet, quasistatic_warm_start=args.quasistatic_warm_start)
     return 0

@@ -95,12 +95,16 @@ def outline_body(aircraft: Aircraft, s) -> list:
     return lines
 
 
-def plot_side_view(trajectory: FlightTrajectory, aircraft: Aircraft, count: int = 8):
-    """Side view (north vs altitude, equal axis scales) of the aircraft outline at ``count`` instants."""
+def plot_side_view(trajectory: FlightTrajectory, aircraft: Aircraft, count: int = 8, ax=None):
+    """Side view (north vs altitude, equal axis scales) of the aircraft outline at ``count``
+    instants (into the matplotlib axes ``ax`` if given)."""
     import matplotlib.pyplot as plt
 
     tr = trajectory
-    fig, ax = plt.subplots(figsize=(8, 4))
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(8, 4))
+    else:
+        fig = ax.figure
     ax.plot(tr.r[:, 0], -tr.r[:, 2], color="0.7", lw=1)
     for k in np.linspace(0, tr.steps, max(count, 2)).astype(int):
         for line in outline_body(aircraft, tr.s[k]):

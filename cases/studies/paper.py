@@ -13,7 +13,10 @@ Each step writes into its own sub-folder of ``--out``; ``summary.json`` at the t
 the headline numbers.  A fifth stage trims the aircraft at 15 m/s, linearises it exactly and
 names its modes (``gkflight stability``); a sixth designs the quasistatic cobra (``gkflight
 cobra``), warm-started from the shipped pre-solved design (a few IPOPT iterations; ``--fresh``
-solves from the trim rollout), and flies it at 1 ms.
+solves from the trim rollout), and flies it at 1 ms; a seventh designs the GK cobra (``gkflight
+cobra --aero gk``, from the shipped pre-solved GK design; ``--fresh``: the delay homotopy from the
+quasistatic design of the sixth) and flies both designs with both models at 1 ms (the seed's
+GK-versus-quasistatic comparison, Figs. 3.9-3.10).
 """
 from __future__ import annotations
 
@@ -144,8 +147,14 @@ def _run_paper(out, duration, steps_per_cycle, quiet, fresh=False) -> dict:
     timings["stability_s"] = time.perf_counter() - start
 
     start = stage("cobra (quasistatic; from the shipped pre-solved design unless --fresh)")
-    cobra_summary = cobra.run_cobra(out / "cobra", fresh=fresh, quiet=quiet).summary
+    cobra_result = cobra.run_cobra(out / "cobra", fresh=fresh, quiet=quiet)
+    cobra_summary = cobra_result.summary
     timings["cobra_s"] = time.perf_counter() - start
+
+    start = stage("cobra (GK; from the shipped pre-solved GK design unless --fresh), both designs flown with both models")
+    gk_summary = cobra.run_cobra(out / "cobra_gk", aero="gk", fresh=fresh, quiet=quiet,
+                                 quasistatic=cobra_result).summary
+    timings["cobra_gk_s"] = time.perf_counter() - start
 
     summary = {
         "study": "paper",
@@ -174,6 +183,12 @@ def _run_paper(out, duration, steps_per_cycle, quiet, fresh=False) -> dict:
         "cobra": {key: cobra_summary[key] for key in
                   ("converged", "solver_status", "iterations", "start", "max_pitch_deg", "final_altitude_change_m",
                    "final_speed_m_s", "max_defect", "resimulation_error", "resimulation_1ms", "spectrum")},
+        "cobra_gk": {key: gk_summary[key] for key in
+                     ("converged", "solver_status", "iterations", "start", "homotopy", "max_pitch_deg",
+                      "final_altitude_change_m", "final_speed_m_s", "max_defect", "resimulation_error",
+                      "resimulation_1ms", "spectrum")},
+        "cobra_comparison": gk_summary["comparison"],
+        "cobra_gk_fraction_above_k_limit_conservative": gk_summary["spectrum"]["fraction_above_limit_conservative"],
         "timings": timings,
     }
     write_json(out / "summary.json", summary)

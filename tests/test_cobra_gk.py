@@ -1,0 +1,204 @@
+"""The GK cobra (ocp.cobra with GK states) at reduced size: 12 strips (40 at full size),
+h = 10 ms, N = 35 x M = 10, from the quasistatic design by the delay homotopy.
+
+The delay scale lambda is the NLP parameter of one build: at lambda = 1 its kernels are the
+aircraft's own (baked) defect; the homotopy converges at every scale (tol 1e-6,
+constr_viol_tol 1e-10); the final design meets every requirement of the quasistatic one, keeps
+p in [0, 1] and replays in the simulator at the OCP's step to 1e-8; flown at 1 ms through
+``gkflight simulate`` it passes 85 deg and recovers.  The full-size problem is
+``benchmarks/bench_cobra.py --aero gk`` and the slow test at the end.
+"""
+import json
+import math
+
+import numpy as np
+import pytest
+
+from gkflight.cases.paths import DEFAULT_AIRCRAFT
+from gkflight.dynamics.aircraft import build_aircraft
+from gkflight.dynamics.airframe import load_aircraft
+from gkflight.ocp.cobra import (CobraSpec, build_cobra, delay_scaled_parameters, design_metrics, design_schedule,
+                                guess_from_quasistatic, pitch_of, refresh_separation, resimulate, solve_homotopy)
+
+from test_cobra import check_design, reduced_case_file
+
+REDUCED = CobraSpec(h=0.01, steps_per_interval=10)
+STRIPS = (4, 2, 2)
+
+
+@pytest.fixture(scope="module")
+def config():
+    return load_aircraft(DEFAULT_AIRCRAFT).with_strips(*STRIPS)
+
+
+@pytest.fixture(scope="module")
+def quasistatic_cobra(config):
+    problem = build_cobra(build_aircraft(config, aero="quasistatic", h=REDUCED.h), REDUCED)
+    solution = problem.solve()
+    assert solution.success, solution.nlp.message
+    return problem, solution
+
+
+@pytest.fixture(scope="module")
+def gk_problem(config):
+    return build_cobra(build_aircraft(config, aero="gk", h=REDUCED.h), REDUCED)
+
+
+@pytest.fixture(scope="module")
+def gk_cobra(gk_problem, quasistatic_cobra):
+    _, qs = quasistatic_cobra
+    guess = guess_from_quasistatic(gk_problem, qs.states, qs.parameters)
+    solution, steps = solve_homotopy(gk_problem, guess)
+    return solution, steps, guess
+
+
+def test_delay_scale_one_is_the_aircrafts_own_step(gk_problem, quasistatic_cobra):
+    """The homotopy's kernel at lambda = 1 is the aircraft's baked defect (same numbers), and at
+    lambda < 1 only the GK delays change: the separation update moves, the kinematic rows do not."""
+    problem = gk_problem
+    aircraft, ms = problem.aircraft, problem.transcription
+    _, qs = quasistatic_cobra
+    w = guess_from_quasistatic(problem, qs.states, qs.parameters)
+    n_x = ms.model.n_x
+    X = w[:(ms.K + 1) * n_x].reshape(ms.K + 1, n_x)
+    C = ms.node_controls(w[(ms.K + 1) * n_x:])
+    R = ms.model.residual_function()
+    full = problem.full_states(X)
+    kept = list(problem.kept_states)
+    for k in (5, 118, 240):
+        baked = np.array(aircraft.defect(full[k], full[k + 1], C[k], C[k + 1], C[k + 2])).ravel()[kept]
+        ours = np.array(R(X[k], X[k + 1], C[k], C[k + 1], C[k + 2], 1.0)).ravel()
+        np.testing.assert_allclose(ours, baked, rtol=0, atol=1e-12 * max(1.0, np.abs(baked).max()))
+        half = np.array(R(X[k], X[k + 1], C[k], C[k + 1], C[k + 2], 0.5)).ravel()
+        p_rows = slice(n_x - aircraft.state_layout.n_p, n_x)
+        np.testing.assert_array_equal(half[:5], ours[:5])                     # kinematics (r, q)
+        assert np.abs(half[p_rows] - ours[p_rows]).max() > 1e-6               # the lag moved
+    scaled = delay_scaled_parameters(aircraft, 0.25)
+    layout = aircraft.parameter_layout
+    for surface in ("left_wing", "horizontal_tail"):
+        for name in ("t1", "t2"):
+            i = layout.index(f"{surface}.{name}")
+            assert scaled[i] == pytest.approx(0.25 * layout.nominal[i], rel=1e-15)
+
+
+def test_refreshed_separation_zeroes_the_lag_rows(gk_problem, quasistatic_cobra):
+    """refresh_separation makes the p rows of every step's defect exactly zero (<= 1e-13) at any
+    delay scale, leaving the rigid-body states untouched."""
+    problem = gk_problem
+    ms = problem.transcription
+    _, qs = quasistatic_cobra
+    w = guess_from_quasistatic(problem, qs.states, qs.parameters)
+    n_x, n_p = ms.model.n_x, problem.aircraft.state_layout.n_p
+    R = ms.model.residual_function().map(ms.K)
+    for scale in (0.05, 1.0):
+        fresh = refresh_separation(problem, w, scale)
+        X = fresh[:(ms.K + 1) * n_x].reshape(ms.K + 1, n_x)
+        C = ms.node_controls(fresh[(ms.K + 1) * n_x:])
+        rows = np.array(R(X[:-1].T, X[1:].T, C[:ms.K].T, C[1:ms.K + 1].T, C[2:].T, scale))
+        assert np.abs(rows[n_x - n_p:]).max() <= 1e-13
+        np.testing.assert_array_equal(X[:, :n_x - n_p], w[:(ms.K + 1) * n_x].reshape(ms.K + 1, n_x)[:, :n_x - n_p])
+
+
+def test_gk_cobra_converges_by_the_delay_homotopy(gk_problem, gk_cobra):
+    solution, steps, _ = gk_cobra
+    solved = [s.delay_scale for s in steps if s.status == "Solve_Succeeded"]
+    assert set(REDUCED.homotopy_scales) <= set(solved) and solved[-1] == 1.0, steps
+    assert solved == sorted(solved)                         # a continuation: lambda only grows
+    assert solution.success and solution.status == "Solve_Succeeded", solution.nlp.message
+    np.testing.assert_array_equal(solution.model_parameter, [1.0])
+    m = check_design(gk_problem, solution, REDUCED)
+    assert m["max_pitch_deg"] >= 90.0
+    assert solution.max_defect < 1e-9
+    p = solution.states[:, -gk_problem.aircraft.state_layout.n_p:]
+    assert p.min() >= -1e-8 and p.max() <= 1 + 1e-8                        # bounds [0, 1]
+    assert p.min() < 0.2 and p.max() > 0.99                                 # the wing separates and reattaches
+
+
+def test_gk_design_replays_in_the_simulator(gk_problem, gk_cobra):
+    """The simulator flying the design's schedule at the OCP's h (GK, baked delays) is the OCP's
+    trajectory: one model, one step."""
+    solution = gk_cobra[0]
+    replay = resimulate(gk_problem.aircraft, gk_problem.x0, design_schedule(gk_problem, solution),
+                        REDUCED.horizon_s)
+    assert np.abs(replay.states - gk_problem.full_states(solution.states)).max() <= 1e-8
+
+
+@pytest.fixture(scope="module")
+def gk_study(quasistatic_cobra, gk_problem, gk_cobra, tmp_path_factory):
+    """gkflight cobra --aero gk on the reduced case, warm-started from the solved fixtures."""
+    from gkflight.cases.cli import main
+    from gkflight.cases.studies.cobra import save_solution
+    tmp_path = tmp_path_factory.mktemp("gk_study")
+    qs_problem, qs_solution = quasistatic_cobra
+    case = reduced_case_file(tmp_path)
+    qs_warm = save_solution(tmp_path / "qs.npz", qs_problem, qs_solution)
+    gk_warm = save_solution(tmp_path / "gk.npz", gk_problem, gk_cobra[0])
+    out = tmp_path / "cobra_gk"
+    assert main(["cobra", "--aero", "gk", "--out", str(out), "--aircraft", str(case), "--warm-start", str(gk_warm),
+                 "--quasistatic-warm-start", str(qs_warm), "--quiet"]) == 0
+    return case, out, json.loads((out / "summary.json").read_text())
+
+
+def test_cli_gk_cobra_writes_the_design_and_the_comparison(gk_study):
+    """summary.json holds the GK design (converged warm in a few iterations, replaying to 1e-8),
+    the comparison numbers of both designs flown with both models, and the spectral fraction;
+    the figures and flights are written."""
+    _, out, summary = gk_study
+    assert summary["converged"] and summary["iterations"] <= 10 and summary["aero"] == "gk"
+    assert summary["resimulation_error"]["ocp_h"] <= 1e-8
+    flights = summary["comparison"]["flights"]
+    for design in ("quasistatic_design", "gk_design"):
+        for model in ("gk", "quasistatic"):
+            row = flights[design][model]
+            assert row["failed"] is None, (design, model, row["failed"])
+            for key in ("max_pitch_deg", "altitude_change_m", "final_speed_m_s", "tip_time_p_below_half_s"):
+                assert math.isfinite(row[key]), (design, model, key)
+    assert 0.0 <= summary["spectrum"]["fraction_above_limit_conservative"] <= 1.0
+    for name in ("schedule.csv", "quasistatic_schedule.csv", "gk_vs_quasistatic.png", "wingtip_alpha_spectrum.png",
+                 "side_views.png", "flight_quasistatic_design_gk_1ms.npz", "flight_gk_design_quasistatic_1ms.npz"):
+        assert (out / name).exists(), name
+
+
+def test_quasistatic_design_flown_with_gk_shows_the_seeds_mechanism(gk_study):
+    """The seed's finding, as measured here (docs/ocp.md): the quasistatic design flown with GK
+    keeps the wingtip separated (p < 0.5) longer after the pitch peak (delayed reattachment) and
+    ends lower than flown quasistatic; it also pitches up less (the lag delays the stall-breaking
+    separation that the quasistatic design relies on)."""
+    _, _, summary = gk_study
+    difference = summary["comparison"]["quasistatic_design_gk_minus_quasistatic"]
+    assert difference["tip_time_p_below_half_after_peak_s"] > 0.02
+    assert difference["final_altitude_difference_m"] < -0.5
+    qs_design = summary["comparison"]["flights"]["quasistatic_design"]
+    assert qs_design["quasistatic"]["max_pitch_deg"] >= 85.0
+
+
+def test_gk_design_flown_with_gk_at_1ms_passes_85_deg_and_recovers(gk_study, tmp_path):
+    """gkflight simulate --aero gk flies the GK design's schedule.csv at 1 ms from its own trim:
+    it passes 85 deg and recovers (final pitch within 10 deg of trim, flight path above -10 deg);
+    it is the flight the study reports."""
+    from gkflight.cases.cli import main
+    case, out, summary = gk_study
+    fly = tmp_path / "fly"
+    assert main(["simulate", "--aero", "gk", "--aircraft", str(case), "--schedule", str(out / "schedule.csv"),
+                 "--duration", "3.5", "--step-ms", "1", "--out", str(fly), "--quiet"]) == 0
+    flown = np.load(fly / "trajectory.npz")
+    pitch = np.degrees(pitch_of(flown["q"]))
+    v = flown["v_half"][-1]
+    assert pitch.max() >= 85.0
+    assert abs(pitch[-1] - pitch[0]) <= 10.0
+    assert math.degrees(math.atan2(-v[2], v[0])) > -10.0
+    assert summary["comparison"]["flights"]["gk_design"]["gk"]["max_pitch_deg"] == pytest.approx(pitch.max(), abs=1e-9)
+
+
+@pytest.mark.slow
+def test_full_size_gk_cobra_meets_the_acceptance(tmp_path):
+    """Issue 11 at full size (40 strips, h = 10 ms, N = 35 x M = 10): the delay homotopy from
+    the quasistatic design (itself from the shipped solution)."""
+    from gkflight.cases.studies.cobra import run_cobra
+    summary = run_cobra(tmp_path, aero="gk", fresh=True).summary
+    assert summary["converged"] and summary["solver_status"] == "Solve_Succeeded"
+    assert summary["pitch_at_target_node_deg"] >= 90.0 - 1e-6
+    assert summary["resimulation_error"]["ocp_h"] <= 1e-8
+    flown = summary["resimulation_1ms"]
+    assert flown["max_pitch_deg"] >= 85.0
+    assert abs(flown["final_pitch_minus_trim_deg"]) <= 10.0 and flown["final_flight_path_deg"] > -10.0
