@@ -102,6 +102,9 @@ def gk_main(args, config, spec):
               f"final speed {m['final_speed_m_s']:.2f} m/s")
     print(f"GK cobra cold from the quasistatic solution: build {aircraft_s + kernels_s + setup_s:.1f} s + "
           f"solve {wall:.1f} s = {aircraft_s + kernels_s + setup_s + wall:.1f} s")
+    if args.save and solution.success:
+        from gkflight.cases.studies.cobra import save_solution
+        print(f"saved {save_solution(args.save, problem, solution)}")
 
 
 def report_solve(label, solution):
@@ -132,6 +135,7 @@ def main(argv=None):
     parser.add_argument("--aero", choices=("quasistatic", "gk"), default="quasistatic")
     parser.add_argument("--quasistatic", default=None, help="--aero gk: quasistatic solution.npz to start from")
     parser.add_argument("--scales", default=None, help="--aero gk: delay scales of the homotopy, e.g. 0.01,0.1,1")
+    parser.add_argument("--save", default=None, help="--aero gk: write the converged GK solution.npz here")
     args = parser.parse_args(argv)
     wing, tail, fin = (int(v) for v in args.strips.split(","))
     config = load_aircraft(DEFAULT_AIRCRAFT).with_strips(wing, tail, fin)

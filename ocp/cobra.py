@@ -97,6 +97,11 @@ LATERAL_STATES = ("r_east", "q1", "q3", "v_east", "omega_x", "omega_z")
 DELAY_SURFACES = ("left_wing", "right_wing", "horizontal_tail", "vertical_tail")
 
 
+def has_parametric_step(aircraft: Aircraft) -> bool:
+    """True when the aircraft offers its step with the parameters as inputs (``aircraft.parametric``)."""
+    return hasattr(type(aircraft), "parametric")
+
+
 def delay_scaled_parameters(aircraft: Aircraft, scale):
     """The aircraft's nominal parameter vector (``aircraft.parameter_layout``) with the delays
     t1, t2 of every surface multiplied by ``scale`` (a number or a CasADi symbol)."""
@@ -253,9 +258,11 @@ def build_cobra(aircraft: Aircraft, spec: CobraSpec = CobraSpec(), form: str = "
     if abs(aircraft.h - spec.h) > 1e-15:
         raise ValueError(f"aircraft step h = {aircraft.h} differs from the cobra's h = {spec.h}")
     gk = aircraft.state_layout.n_p > 0
-    delay_homotopy = gk if delay_homotopy is None else bool(delay_homotopy)
+    delay_homotopy = (gk and has_parametric_step(aircraft)) if delay_homotopy is None else bool(delay_homotopy)
     if delay_homotopy and not gk:
         raise ValueError("delay_homotopy needs GK aerodynamics (aero='gk')")
+    if delay_homotopy and not has_parametric_step(aircraft):
+        raise ValueError("delay_homotopy needs the aircraft's parametric step (aircraft.parametric)")
     layout = aircraft.state_layout
     x0, trim = level_flight_start(aircraft, spec.speed_m_s, altitude=spec.altitude_m)
     trim_pitch = float(pitch_of(x0[layout.q]))

@@ -19,6 +19,10 @@ def test_paper_chain_on_reduced_size(tmp_path, capsys):
         assert (out / stage / "summary.json").is_file(), stage
     assert (out / "gk_vs_quasistatic.png").stat().st_size > 10_000
     assert {m["name"] for m in summary["stability"]["modes"]} >= {"short period", "phugoid", "Dutch roll"}
+    # the cobra stages: the quasistatic design, and it flown with GK (the seed's comparison)
+    flown = summary["cobra_comparison"]["flights"]["quasistatic_design"]
+    assert set(flown) >= {"gk", "quasistatic"} and flown["gk"]["failed"] is None
+    assert (out / "cobra_gk" / "gk_vs_quasistatic.png").is_file()
 
 
 def test_paper_interrupted_keeps_the_finished_stages(tmp_path, capsys, monkeypatch):

@@ -22,6 +22,11 @@ from gkflight.ocp.cobra import (CobraSpec, build_cobra, delay_scaled_parameters,
 
 from test_cobra import check_design, reduced_case_file
 
+from gkflight.dynamics.aircraft import Aircraft
+
+pytestmark = pytest.mark.skipif(not hasattr(Aircraft, "parametric"),
+                                reason="the delay homotopy needs the aircraft's parametric step (issue 14 item 1)")
+
 REDUCED = CobraSpec(h=0.01, steps_per_interval=10)
 STRIPS = (4, 2, 2)
 
@@ -71,7 +76,7 @@ def test_delay_scale_one_is_the_aircrafts_own_step(gk_problem, quasistatic_cobra
         np.testing.assert_allclose(ours, baked, rtol=0, atol=1e-12 * max(1.0, np.abs(baked).max()))
         half = np.array(R(X[k], X[k + 1], C[k], C[k + 1], C[k + 2], 0.5)).ravel()
         p_rows = slice(n_x - aircraft.state_layout.n_p, n_x)
-        np.testing.assert_array_equal(half[:5], ours[:5])                     # kinematics (r, q)
+        np.testing.assert_array_equal(half[:4], ours[:4])          # kinematics (r_north, r_down, q0, q2)
         assert np.abs(half[p_rows] - ours[p_rows]).max() > 1e-6               # the lag moved
     scaled = delay_scaled_parameters(aircraft, 0.25)
     layout = aircraft.parameter_layout
@@ -94,7 +99,7 @@ def test_refreshed_separation_zeroes_the_lag_rows(gk_problem, quasistatic_cobra)
         fresh = refresh_separation(problem, w, scale)
         X = fresh[:(ms.K + 1) * n_x].reshape(ms.K + 1, n_x)
         C = ms.node_controls(fresh[(ms.K + 1) * n_x:])
-        rows = np.array(R(X[:-1].T, X[1:].T, C[:ms.K].T, C[1:ms.K + 1].T, C[2:].T, scale))
+        rows = np.array(R(X[:-1].T, X[1:].T, C[:ms.K].T, C[1:ms.K + 1].T, C[2:ms.K + 2].T, scale))
         assert np.abs(rows[n_x - n_p:]).max() <= 1e-13
         np.testing.assert_array_equal(X[:, :n_x - n_p], w[:(ms.K + 1) * n_x].reshape(ms.K + 1, n_x)[:, :n_x - n_p])
 

@@ -295,6 +295,39 @@ def plot_side_views(flights: dict, aircraft, count: int = 10):
     return figure
 
 
+def quasistatic_design_flown_with_gk(quasistatic: "CobraResult", out_dir=None) -> dict:
+    """The seed's comparison for a solved quasistatic cobra alone (no GK design needed): its
+    schedule flown with GK at 1 ms against its quasistatic 1 ms flight; the comparison numbers
+    (``compare_designs``), and with ``out_dir`` the GK flight, ``gk_vs_quasistatic.png`` and
+    ``side_views.png`` in it.  The paper runs this when no GK design is available."""
+    problem = quasistatic.problem
+    spec, config = problem.spec, problem.aircraft.config
+    schedules = {"quasistatic": design_schedule_of(quasistatic)}
+    flights, failures = fly_designs(config, schedules, [("quasistatic", "gk")], spec, spec.horizon_s)
+    if quasistatic.trajectory_1ms is not None:
+        flights[("quasistatic", "quasistatic")] = quasistatic.trajectory_1ms
+    failed = quasistatic.summary["resimulation_1ms"].get("failed")
+    if failed:
+        failures[("quasistatic", "quasistatic")] = failed
+    tip = [n for n in problem.aircraft.strip_names if n.startswith("left_wing")][-1]
+    comparison = compare_designs(flights, failures, problem.aircraft, tip)
+    if out_dir is not None:
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        use_headless_backend()
+        for (design, model), tr in flights.items():
+            tr.save_npz(out / f"flight_{design}_design_{model}_1ms.npz")
+        save_figure(plot_comparison(flights, tip), out / "gk_vs_quasistatic.png")
+        save_figure(plot_side_views(flights, problem.aircraft), out / "side_views.png")
+        write_json(out / "summary.json", {"study": "cobra quasistatic design flown with GK", "comparison": comparison})
+    return comparison
+
+
+def design_schedule_of(result: "CobraResult"):
+    from gkflight.ocp.cobra import design_schedule
+    return design_schedule(result.problem, result.solution)
+
+
 def _quasistatic_design(config, spec, quasistatic, warm_start, max_iter, quiet):
     """The quasistatic design the GK cobra compares with (and starts from): ``quasistatic`` (a
     CobraResult of the same spec) or a run of the quasistatic study (from ``warm_start``, default

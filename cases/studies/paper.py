@@ -16,7 +16,8 @@ cobra``), warm-started from the shipped pre-solved design (a few IPOPT iteration
 solves from the trim rollout), and flies it at 1 ms; a seventh designs the GK cobra (``gkflight
 cobra --aero gk``, from the shipped pre-solved GK design; ``--fresh``: the delay homotopy from the
 quasistatic design of the sixth) and flies both designs with both models at 1 ms (the seed's
-GK-versus-quasistatic comparison, Figs. 3.9-3.10).
+GK-versus-quasistatic comparison, Figs. 3.9-3.10).  Without a shipped GK design (and without
+``--fresh``) the seventh flies the quasistatic design with GK only (``cobra_comparison``).
 """
 from __future__ import annotations
 
@@ -151,10 +152,17 @@ def _run_paper(out, duration, steps_per_cycle, quiet, fresh=False) -> dict:
     cobra_summary = cobra_result.summary
     timings["cobra_s"] = time.perf_counter() - start
 
-    start = stage("cobra (GK; from the shipped pre-solved GK design unless --fresh), both designs flown with both models")
-    gk_summary = cobra.run_cobra(out / "cobra_gk", aero="gk", fresh=fresh, quiet=quiet,
-                                 quasistatic=cobra_result).summary
-    timings["cobra_gk_s"] = time.perf_counter() - start
+    gk_summary = None
+    if fresh or cobra.SHIPPED_GK_SOLUTION.exists():
+        start = stage("cobra (GK; from the shipped pre-solved GK design unless --fresh), both designs, both models")
+        gk_summary = cobra.run_cobra(out / "cobra_gk", aero="gk", fresh=fresh, quiet=quiet,
+                                     quasistatic=cobra_result).summary
+        comparison = gk_summary["comparison"]
+        timings["cobra_gk_s"] = time.perf_counter() - start
+    else:   # no pre-solved GK design shipped: the seed's comparison of the quasistatic design alone
+        start = stage("cobra: the quasistatic design flown with GK (no shipped GK design)")
+        comparison = cobra.quasistatic_design_flown_with_gk(cobra_result, out / "cobra_gk")
+        timings["cobra_gk_s"] = time.perf_counter() - start
 
     summary = {
         "study": "paper",
@@ -183,12 +191,13 @@ def _run_paper(out, duration, steps_per_cycle, quiet, fresh=False) -> dict:
         "cobra": {key: cobra_summary[key] for key in
                   ("converged", "solver_status", "iterations", "start", "max_pitch_deg", "final_altitude_change_m",
                    "final_speed_m_s", "max_defect", "resimulation_error", "resimulation_1ms", "spectrum")},
-        "cobra_gk": {key: gk_summary[key] for key in
+        "cobra_gk": None if gk_summary is None else {key: gk_summary[key] for key in
                      ("converged", "solver_status", "iterations", "start", "homotopy", "max_pitch_deg",
                       "final_altitude_change_m", "final_speed_m_s", "max_defect", "resimulation_error",
                       "resimulation_1ms", "spectrum")},
-        "cobra_comparison": gk_summary["comparison"],
-        "cobra_gk_fraction_above_k_limit_conservative": gk_summary["spectrum"]["fraction_above_limit_conservative"],
+        "cobra_comparison": comparison,
+        "cobra_gk_fraction_above_k_limit_conservative": None if gk_summary is None else
+        gk_summary["spectrum"]["fraction_above_limit_conservative"],
         "timings": timings,
     }
     write_json(out / "summary.json", summary)
