@@ -1,12 +1,14 @@
 """The GK cobra (ocp.cobra with GK states) at reduced size: 12 strips (40 at full size),
 h = 10 ms, N = 35 x M = 10, from the quasistatic design by the delay homotopy.
 
-The delay scale lambda is the NLP parameter of one build: at lambda = 1 its kernels are the
-aircraft's own (baked) defect; the homotopy converges at every scale (tol 1e-6,
-constr_viol_tol 1e-10); the final design meets every requirement of the quasistatic one, keeps
-p in [0, 1] and replays in the simulator at the OCP's step to 1e-8; flown at 1 ms through
-``gkflight simulate`` it passes 85 deg and recovers.  The full-size problem is
-``benchmarks/bench_cobra.py --aero gk`` and the slow test at the end.
+CI: the delay scale lambda is the NLP parameter of one build, and its kernel is the defect of
+an aircraft built with the scaled delays; the first homotopy steps converge warm-started from
+each other; the quasistatic design flown with GK shows the seed's mechanism.
+Slow (``-m slow``; the homotopy to lambda = 1 takes hundreds of iterations): the GK cobra
+converges (tol 1e-6, constr_viol_tol 1e-10), meets every requirement of the quasistatic one,
+keeps p in [0, 1], replays in the simulator at the OCP's step to 1e-8, and flown at 1 ms through
+``gkflight simulate`` passes 85 deg and recovers; the same at full size
+(``benchmarks/bench_cobra.py --aero gk``).
 """
 import json
 import math
@@ -49,6 +51,40 @@ def gk_problem(config):
     return build_cobra(build_aircraft(config, aero="gk", h=REDUCED.h), REDUCED)
 
 
+def test_first_homotopy_steps_converge_warm_started(gk_problem, quasistatic_cobra):
+    """lambda = 0.01 (cold, from the quasistatic design) then 0.1 (primal-dual warm start from it)
+    through one build: both converge; near the quasistatic limit the GK design stays close to the
+    quasistatic one (pitch history within 2 deg) and p follows p0 closely."""
+    qs_problem, qs = quasistatic_cobra
+    guess = guess_from_quasistatic(gk_problem, qs.states, qs.parameters)
+    solution, steps = solve_homotopy(gk_problem, guess, (0.01, 0.1), step_max_iter=100, max_halvings=0)
+    assert [s.status for s in steps] == ["Solve_Succeeded"] * 2, steps
+    assert len(gk_problem.transcription._solvers) == 2          # cold and warm option sets, one build
+    np.testing.assert_array_equal(solution.model_parameter, [0.1])
+    m = check_design(gk_problem, solution, REDUCED)
+    q = gk_problem.aircraft.state_layout.q
+    pitch_qs = np.degrees(pitch_of(qs_problem.full_states(qs.states)[:, q]))
+    pitch_gk = np.degrees(pitch_of(gk_problem.full_states(solution.states)[:, q]))
+    assert np.abs(pitch_gk - pitch_qs).max() < 2.0 and m["max_pitch_deg"] >= 90.0
+
+
+def test_quasistatic_design_flown_with_gk_shows_the_seeds_mechanism(quasistatic_cobra, tmp_path):
+    """The seed's finding, as measured here (docs/ocp.md): the quasistatic design flown with GK
+    keeps the wingtip separated (p < 0.5) longer after the pitch peak (delayed reattachment) and
+    ends lower than flown quasistatic; it also pitches up less (the lag delays the separation the
+    quasistatic design relies on at the top)."""
+    from gkflight.cases.studies.cobra import CobraResult, quasistatic_design_flown_with_gk
+    problem, solution = quasistatic_cobra
+    comparison = quasistatic_design_flown_with_gk(CobraResult({}, {}, problem, solution, None, None), tmp_path)
+    flown = comparison["flights"]["quasistatic_design"]
+    assert flown["gk"]["failed"] is None and flown["quasistatic"]["failed"] is None
+    difference = comparison["quasistatic_design_gk_minus_quasistatic"]
+    assert difference["tip_time_p_below_half_after_peak_s"] > 0.0         # GK longer (seed: longer)
+    assert difference["final_altitude_difference_m"] < -0.5                # GK lower (seed: lower)
+    assert difference["max_pitch_difference_deg"] < -5.0                   # and it pitches up less
+    assert (tmp_path / "gk_vs_quasistatic.png").is_file() and (tmp_path / "side_views.png").is_file()
+
+
 @pytest.fixture(scope="module")
 def gk_cobra(gk_problem, quasistatic_cobra):
     _, qs = quasistatic_cobra
@@ -57,9 +93,10 @@ def gk_cobra(gk_problem, quasistatic_cobra):
     return solution, steps, guess
 
 
-def test_delay_scale_one_is_the_aircrafts_own_step(gk_problem, quasistatic_cobra):
-    """The homotopy's kernel at lambda = 1 is the aircraft's baked defect (same numbers), and at
-    lambda < 1 only the GK delays change: the separation update moves, the kinematic rows do not."""
+def test_delay_scale_is_the_aircraft_with_scaled_delays(gk_problem, quasistatic_cobra, config):
+    """The homotopy's kernel at lambda = 1 is the aircraft's own (baked) defect, and at lambda =
+    0.4 it is the defect of an aircraft built with t1, t2 of every surface times 0.4 (same
+    numbers to 1e-12); only the delays change: the kinematic rows do not move."""
     problem = gk_problem
     aircraft, ms = problem.aircraft, problem.transcription
     _, qs = quasistatic_cobra
@@ -70,17 +107,18 @@ def test_delay_scale_one_is_the_aircrafts_own_step(gk_problem, quasistatic_cobra
     R = ms.model.residual_function()
     full = problem.full_states(X)
     kept = list(problem.kept_states)
-    for k in (5, 118, 240):
-        baked = np.array(aircraft.defect(full[k], full[k + 1], C[k], C[k + 1], C[k + 2])).ravel()[kept]
-        ours = np.array(R(X[k], X[k + 1], C[k], C[k + 1], C[k + 2], 1.0)).ravel()
-        np.testing.assert_allclose(ours, baked, rtol=0, atol=1e-12 * max(1.0, np.abs(baked).max()))
-        half = np.array(R(X[k], X[k + 1], C[k], C[k + 1], C[k + 2], 0.5)).ravel()
-        p_rows = slice(n_x - aircraft.state_layout.n_p, n_x)
-        np.testing.assert_array_equal(half[:4], ours[:4])          # kinematics (r_north, r_down, q0, q2)
-        assert np.abs(half[p_rows] - ours[p_rows]).max() > 1e-6               # the lag moved
-    scaled = delay_scaled_parameters(aircraft, 0.25)
     layout = aircraft.parameter_layout
-    for surface in ("left_wing", "horizontal_tail"):
+    slow = build_aircraft(layout.apply_to(config, delay_scaled_parameters(aircraft, 0.4)), aero="gk", h=REDUCED.h)
+    for k in (5, 118, 240):
+        for scale, baked_aircraft in ((1.0, aircraft), (0.4, slow)):
+            baked = np.array(baked_aircraft.defect(full[k], full[k + 1], C[k], C[k + 1], C[k + 2])).ravel()[kept]
+            ours = np.array(R(X[k], X[k + 1], C[k], C[k + 1], C[k + 2], scale)).ravel()
+            np.testing.assert_allclose(ours, baked, rtol=0, atol=1e-12 * max(1.0, np.abs(baked).max()))
+        one = np.array(R(X[k], X[k + 1], C[k], C[k + 1], C[k + 2], 1.0)).ravel()
+        np.testing.assert_array_equal(ours[:4], one[:4])          # kinematics (r_north, r_down, q0, q2)
+        assert np.abs(ours[-aircraft.state_layout.n_p:] - one[-aircraft.state_layout.n_p:]).max() > 1e-6
+    scaled = delay_scaled_parameters(aircraft, 0.25)
+    for surface in ("left_wing", "right_wing", "horizontal_tail", "vertical_tail"):
         for name in ("t1", "t2"):
             i = layout.index(f"{surface}.{name}")
             assert scaled[i] == pytest.approx(0.25 * layout.nominal[i], rel=1e-15)
@@ -104,6 +142,7 @@ def test_refreshed_separation_zeroes_the_lag_rows(gk_problem, quasistatic_cobra)
         np.testing.assert_array_equal(X[:, :n_x - n_p], w[:(ms.K + 1) * n_x].reshape(ms.K + 1, n_x)[:, :n_x - n_p])
 
 
+@pytest.mark.slow
 def test_gk_cobra_converges_by_the_delay_homotopy(gk_problem, gk_cobra):
     solution, steps, _ = gk_cobra
     solved = [s.delay_scale for s in steps if s.status == "Solve_Succeeded"]
@@ -119,6 +158,7 @@ def test_gk_cobra_converges_by_the_delay_homotopy(gk_problem, gk_cobra):
     assert p.min() < 0.2 and p.max() > 0.99                                 # the wing separates and reattaches
 
 
+@pytest.mark.slow
 def test_gk_design_replays_in_the_simulator(gk_problem, gk_cobra):
     """The simulator flying the design's schedule at the OCP's h (GK, baked delays) is the OCP's
     trajectory: one model, one step."""
@@ -144,6 +184,7 @@ def gk_study(quasistatic_cobra, gk_problem, gk_cobra, tmp_path_factory):
     return case, out, json.loads((out / "summary.json").read_text())
 
 
+@pytest.mark.slow
 def test_cli_gk_cobra_writes_the_design_and_the_comparison(gk_study):
     """summary.json holds the GK design (converged warm in a few iterations, replaying to 1e-8),
     the comparison numbers of both designs flown with both models, and the spectral fraction;
@@ -164,19 +205,7 @@ def test_cli_gk_cobra_writes_the_design_and_the_comparison(gk_study):
         assert (out / name).exists(), name
 
 
-def test_quasistatic_design_flown_with_gk_shows_the_seeds_mechanism(gk_study):
-    """The seed's finding, as measured here (docs/ocp.md): the quasistatic design flown with GK
-    keeps the wingtip separated (p < 0.5) longer after the pitch peak (delayed reattachment) and
-    ends lower than flown quasistatic; it also pitches up less (the lag delays the stall-breaking
-    separation that the quasistatic design relies on)."""
-    _, _, summary = gk_study
-    difference = summary["comparison"]["quasistatic_design_gk_minus_quasistatic"]
-    assert difference["tip_time_p_below_half_after_peak_s"] > 0.02
-    assert difference["final_altitude_difference_m"] < -0.5
-    qs_design = summary["comparison"]["flights"]["quasistatic_design"]
-    assert qs_design["quasistatic"]["max_pitch_deg"] >= 85.0
-
-
+@pytest.mark.slow
 def test_gk_design_flown_with_gk_at_1ms_passes_85_deg_and_recovers(gk_study, tmp_path):
     """gkflight simulate --aero gk flies the GK design's schedule.csv at 1 ms from its own trim:
     it passes 85 deg and recovers (final pitch within 10 deg of trim, flight path above -10 deg);

@@ -303,12 +303,13 @@ def quasistatic_design_flown_with_gk(quasistatic: "CobraResult", out_dir=None) -
     problem = quasistatic.problem
     spec, config = problem.spec, problem.aircraft.config
     schedules = {"quasistatic": design_schedule_of(quasistatic)}
-    flights, failures = fly_designs(config, schedules, [("quasistatic", "gk")], spec, spec.horizon_s)
+    pairs = [("quasistatic", "gk")] + ([("quasistatic", "quasistatic")] if quasistatic.trajectory_1ms is None else [])
+    flights, failures = fly_designs(config, schedules, pairs, spec, spec.horizon_s)
     if quasistatic.trajectory_1ms is not None:
         flights[("quasistatic", "quasistatic")] = quasistatic.trajectory_1ms
-    failed = quasistatic.summary["resimulation_1ms"].get("failed")
-    if failed:
-        failures[("quasistatic", "quasistatic")] = failed
+        failed = quasistatic.summary.get("resimulation_1ms", {}).get("failed")
+        if failed:
+            failures[("quasistatic", "quasistatic")] = failed
     tip = [n for n in problem.aircraft.strip_names if n.startswith("left_wing")][-1]
     comparison = compare_designs(flights, failures, problem.aircraft, tip)
     if out_dir is not None:
@@ -393,6 +394,8 @@ def run_cobra(out_dir=None, aircraft_file=None, aero="quasistatic", pitch_target
         print(f"cobra: {config.name}, aero={aero}, N = {ms.N} x M = {ms.M} steps of {h * 1e3:g} ms, "
               f"{ms.n_w} variables; start from {guess_source}", flush=True)
     homotopy_steps = ()
+    if homotopy and not problem.delay_homotopy:   # no parametric step: one solve at the real delays
+        homotopy, guess_source = False, "quasistatic design (no delay homotopy: no parametric step)"
     if homotopy:
         progress = None if quiet else (lambda step: print(
             f"  delay scale {step.delay_scale:g}: {step.status}, {step.iterations} iterations, "
