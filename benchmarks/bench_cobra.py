@@ -83,7 +83,6 @@ def gk_main(args, config, spec):
           f"NLP/solver set-up {setup_s:.1f} s")
     for name, value in evaluation_times(problem, guess).items():
         print(f"one evaluation of {name}: {value:.3f} s")
-    total, iterations, parts = 0.0, 0, {}
     start = time.perf_counter()
 
     def progress(step):

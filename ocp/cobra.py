@@ -218,10 +218,6 @@ class CobraProblem:
         full[:, list(self.kept_states)] = states
         return full
 
-    @property
-    def gk(self) -> bool:
-        return self.aircraft.state_layout.n_p > 0
-
     def _theta(self, delay_scale):
         return [1.0 if delay_scale is None else float(delay_scale)] if self.delay_homotopy else None
 

@@ -2,9 +2,10 @@
 h = 10 ms, N = 35 x M = 10, from the quasistatic design by the delay homotopy.
 
 CI: the delay scale lambda is the NLP parameter of one build, and its kernel is the defect of
-an aircraft built with the scaled delays; the first homotopy steps converge warm-started from
-each other; the quasistatic design flown with GK shows the seed's mechanism.
-Slow (``-m slow``; the homotopy to lambda = 1 takes hundreds of iterations): the GK cobra
+an aircraft built with the scaled delays; refresh_separation zeroes the lag rows.
+Slow (``-m slow``; the quasistatic design alone takes about 90 iterations, the homotopy to
+lambda = 1 hundreds): the first homotopy steps converge warm-started from each other; the
+quasistatic design flown with GK shows the seed's mechanism (measured signs); the GK cobra
 converges (tol 1e-6, constr_viol_tol 1e-10), meets every requirement of the quasistatic one,
 keeps p in [0, 1], replays in the simulator at the OCP's step to 1e-8, and flown at 1 ms through
 ``gkflight simulate`` passes 85 deg and recovers; the same at full size
@@ -51,6 +52,14 @@ def gk_problem(config):
     return build_cobra(build_aircraft(config, aero="gk", h=REDUCED.h), REDUCED)
 
 
+def perturbed_rollout(problem):
+    """Variables off the dynamics: the trim rollout with random state and control offsets."""
+    w = problem.initial_guess()
+    rng = np.random.default_rng(11)
+    return w * (1 + 0.02 * rng.standard_normal(w.size)) + 1e-3 * rng.standard_normal(w.size)
+
+
+@pytest.mark.slow
 def test_first_homotopy_steps_converge_warm_started(gk_problem, quasistatic_cobra):
     """lambda = 0.01 (cold, from the quasistatic design) then 0.1 (primal-dual warm start from it)
     through one build: both converge; near the quasistatic limit the GK design stays close to the
@@ -68,6 +77,7 @@ def test_first_homotopy_steps_converge_warm_started(gk_problem, quasistatic_cobr
     assert np.abs(pitch_gk - pitch_qs).max() < 2.0 and m["max_pitch_deg"] >= 90.0
 
 
+@pytest.mark.slow
 def test_quasistatic_design_flown_with_gk_shows_the_seeds_mechanism(quasistatic_cobra, tmp_path):
     """The seed's finding, as measured here (docs/ocp.md): the quasistatic design flown with GK
     keeps the wingtip separated (p < 0.5) longer after the pitch peak (delayed reattachment) and
@@ -93,14 +103,13 @@ def gk_cobra(gk_problem, quasistatic_cobra):
     return solution, steps, guess
 
 
-def test_delay_scale_is_the_aircraft_with_scaled_delays(gk_problem, quasistatic_cobra, config):
+def test_delay_scale_is_the_aircraft_with_scaled_delays(gk_problem, config):
     """The homotopy's kernel at lambda = 1 is the aircraft's own (baked) defect, and at lambda =
     0.4 it is the defect of an aircraft built with t1, t2 of every surface times 0.4 (same
     numbers to 1e-12); only the delays change: the kinematic rows do not move."""
     problem = gk_problem
     aircraft, ms = problem.aircraft, problem.transcription
-    _, qs = quasistatic_cobra
-    w = guess_from_quasistatic(problem, qs.states, qs.parameters)
+    w = perturbed_rollout(problem)
     n_x = ms.model.n_x
     X = w[:(ms.K + 1) * n_x].reshape(ms.K + 1, n_x)
     C = ms.node_controls(w[(ms.K + 1) * n_x:])
@@ -124,13 +133,12 @@ def test_delay_scale_is_the_aircraft_with_scaled_delays(gk_problem, quasistatic_
             assert scaled[i] == pytest.approx(0.25 * layout.nominal[i], rel=1e-15)
 
 
-def test_refreshed_separation_zeroes_the_lag_rows(gk_problem, quasistatic_cobra):
+def test_refreshed_separation_zeroes_the_lag_rows(gk_problem):
     """refresh_separation makes the p rows of every step's defect exactly zero (<= 1e-13) at any
     delay scale, leaving the rigid-body states untouched."""
     problem = gk_problem
     ms = problem.transcription
-    _, qs = quasistatic_cobra
-    w = guess_from_quasistatic(problem, qs.states, qs.parameters)
+    w = perturbed_rollout(problem)
     n_x, n_p = ms.model.n_x, problem.aircraft.state_layout.n_p
     R = ms.model.residual_function().map(ms.K)
     for scale in (0.05, 1.0):
