@@ -241,8 +241,8 @@ def plot_comparison(flights: dict, tip):
             axes[2, 1].plot(tr.t_half, tr.p[1:, index], style, label=label)
         if key[1] == "quasistatic":
             for i, name in enumerate(("sweep", "dihedral", "incidence")):
-                axes[2, 0].plot(tr.t, np.degrees(tr.s[:, i]), style, color=f"C{i + 4}",
-                                label=f"{name}, {label.split(',')[0]}")
+                axes[2, 0].plot(tr.t, np.degrees(tr.s[:, i]), linestyle=style.lstrip("Ck0123456789"),
+                                color=f"C{i + 4}", label=f"{name}, {label.split(',')[0]}")
     axes[2, 1].axhline(SEPARATED_P, color="0.5", lw=0.8)
     for ax, ylabel in zip(axes.ravel(), ("pitch (deg)", f"alpha, {tip} (deg)", "altitude change (m)",
                                           "speed (m/s)", "wing angles (deg)", f"GK p, {tip}")):
