@@ -696,6 +696,7 @@ class ParametricFunctions:
     p0_of_interval: ca.Function
     new_interval: ca.Function
     centre_of_mass_body: ca.Function
+    integrator_step: vi.Step  # the variational step rollout_step calls (for dynamics/fast_rollout.py)
 
 
 def _build_functions(config: AircraftConfig, multibody: Multibody, strips: tuple, layout: StateLayout,
