@@ -63,10 +63,10 @@ def setup(config, steps, h=1e-3):
     return aircraft, x0, controls
 
 
-def compile_times(config, reference=True):
+def compile_times(config, reference=True, cache_dir=None):
     """(fast first, fast cached, reference first, reference cached) compile/load times (s), in a
-    fresh cache folder."""
-    cache_dir = tempfile.mkdtemp(prefix="gkflight_bench_compile_")
+    fresh (empty) cache folder."""
+    cache_dir = cache_dir or tempfile.mkdtemp(prefix="gkflight_bench_compile_")
     out = []
     for kernel in ("fast", "reference") if reference else ("fast",):
         for _ in ("first", "cached"):
@@ -141,9 +141,10 @@ def main(argv=None):
     parser.add_argument("--no-reference", action="store_true", help="skip the reference rollout (slow compiles)")
     parser.add_argument("--no-compile-times", action="store_true", help="skip the first-compile measurements")
     parser.add_argument("--cache-dir", default=None, help="compile cache of the steps/s table (default: a fresh "
-                        "temporary folder; the compile times always use a fresh one)")
+                        "temporary folder, also used by the compile times; they always start from an empty one)")
     args = parser.parse_args(argv)
     steps = 1000 if args.quick else 3000
+    fresh = args.cache_dir is None
     cache_dir = args.cache_dir or tempfile.mkdtemp(prefix="gkflight_bench_")
     reference = not args.no_reference
     base = load_aircraft(DEFAULT_AIRCRAFT)
@@ -153,7 +154,7 @@ def main(argv=None):
     if args.no_compile_times:
         fast_first = fast_cached = ref_first = ref_cached = float("nan")
     else:
-        fast_first, fast_cached, ref_first, ref_cached = compile_times(base, reference)
+        fast_first, fast_cached, ref_first, ref_cached = compile_times(base, reference, cache_dir if fresh else None)
     print(f"compile, default aircraft: fast kernel {fast_first:.1f} s first, {fast_cached:.2f} s cached load; "
           f"reference {ref_first:.1f} s first, {ref_cached:.2f} s cached load")
     print("steps/s: wall-clock best (worst) and CPU-time best [cpu]")
