@@ -18,9 +18,8 @@ of the final residual evaluation reused; see its header).  Driver and kernels ar
 compiled once into the verified compile cache (``compiled.compile_library``, keyed on the
 code) and called through ctypes.
 
-``FastKernel.rollout(x0s, inputs, n_steps)`` flies many cases in one call; ``FastChunk`` is a
-drop-in for the ``mapaccum`` chunk of ``simulate.chunk_function`` (same named inputs and
-outputs).  The reference path (``kernel="reference"`` in ``simulate.rollout_aircraft``) is the
+``FastKernel.rollout(x0s, inputs, n_steps)`` flies many cases in one call (the simulator's
+chunks and ``gkflight.dynamics.batch`` both go through it).  The reference path (``kernel="reference"`` in ``simulate.rollout_aircraft``) is the
 CasADi rootfinder rollout; tests/test_fast_rollout.py keeps the two in agreement.
 """
 from __future__ import annotations
@@ -251,27 +250,6 @@ class FastKernel:
         if status != 0:
             raise MemoryError("fast rollout driver: out of memory")
         return outputs
-
-
-class FastChunk:
-    """Drop-in for a ``mapaccum`` chunk of ``rollout_step``: ``chunk(x=..., c_prev=..., ...)`` with
-    inputs (n_i, m) -> dict of outputs (n_o, m), carrying the Jacobian memory from call to call."""
-
-    def __init__(self, kernel: FastKernel):
-        self.kernel = kernel
-        self.memory = kernel.new_memory(1)
-        self.stats = np.zeros((1, 4), np.int64)
-
-    def reset(self) -> None:
-        self.memory[:] = 0.0
-
-    def __call__(self, **values):
-        k = self.kernel.kernels
-        x = np.asarray(values[k.input_names[0]], float).reshape(1, -1)
-        columns = [np.atleast_2d(np.asarray(values[name], float)) for name in k.input_names[1:]]
-        m = columns[0].shape[1] if columns else 1
-        outputs = self.kernel.rollout(x, [c.T[None] for c in columns], m, self.memory, self.stats)
-        return {name: out[0].T for name, out in zip(k.output_names, outputs)}
 
 
 #: bump when the driver's interface changes (part of the cache key)
