@@ -37,11 +37,7 @@ from gkflight.dynamics.airframe import JOINT_NAMES
 
 from .nlp import ipopt_options
 from .transcription import ControlChannel, MultipleShooting, NodeConstraint, ShootingSolution, StepModel
-
-try:  # the trim study's starting condition once it is on main (same signature)
-    from .trim import level_flight_start
-except ImportError:  # pragma: no cover - until ocp/trim.py lands
-    from gkflight.dynamics.simulate import level_flight_start
+from .trim import level_flight_start
 
 
 @dataclass(frozen=True)
