@@ -31,6 +31,22 @@ def reduced_cobra(reduced_aircraft):
     return problem, problem.solve()
 
 
+def check_flown_cobra_recovers(case, schedule, aero, out) -> float:
+    """``gkflight simulate --aero AERO`` flies ``schedule`` at 1 ms from its own trim: it passes
+    85 deg and recovers (final pitch within 10 deg of trim, flight path above -10 deg).  Returns
+    the flown maximum pitch (deg)."""
+    from gkflight.cases.cli import main
+    assert main(["simulate", "--aero", aero, "--aircraft", str(case), "--schedule", str(schedule),
+                 "--duration", "3.5", "--step-ms", "1", "--out", str(out), "--quiet"]) == 0
+    flown = np.load(out / "trajectory.npz")
+    pitch = np.degrees(pitch_of(flown["q"]))
+    v = flown["v_half"][-1]
+    assert pitch.max() >= 85.0
+    assert abs(pitch[-1] - pitch[0]) <= 10.0
+    assert math.degrees(math.atan2(-v[2], v[0])) > -10.0
+    return float(pitch.max())
+
+
 def check_design(problem, solution, spec):
     assert solution.success and solution.status == "Solve_Succeeded", solution.nlp.message
     m = design_metrics(problem, solution)
@@ -126,15 +142,7 @@ def test_cli_cobra_writes_a_design_that_gkflight_simulate_flies(reduced_cobra, t
     assert summary["resimulation_error"]["ocp_h"] <= 1e-8
     for name in ("schedule.csv", "trajectory.npz", "solution.npz", "cobra.png", "side_view.png", "wingtip_spectrum.png"):
         assert (out / name).exists(), name
-    fly = tmp_path / "fly"
-    assert main(["simulate", "--aero", "quasistatic", "--aircraft", str(case), "--schedule", str(out / "schedule.csv"),
-                 "--duration", "3.5", "--step-ms", "1", "--out", str(fly), "--quiet"]) == 0
-    flown = np.load(fly / "trajectory.npz")
-    pitch = np.degrees(pitch_of(flown["q"]))
-    v = flown["v_half"][-1]
-    assert pitch.max() >= 85.0
-    assert abs(pitch[-1] - pitch[0]) <= 10.0
-    assert math.degrees(math.atan2(-v[2], v[0])) > -10.0
+    check_flown_cobra_recovers(case, out / "schedule.csv", "quasistatic", tmp_path / "fly")
 
 
 @pytest.mark.slow

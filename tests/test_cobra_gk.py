@@ -21,9 +21,9 @@ from gkflight.cases.paths import DEFAULT_AIRCRAFT
 from gkflight.dynamics.aircraft import build_aircraft
 from gkflight.dynamics.airframe import load_aircraft
 from gkflight.ocp.cobra import (CobraSpec, build_cobra, delay_scaled_parameters, design_metrics, design_schedule,
-                                guess_from_quasistatic, pitch_of, refresh_separation, resimulate, solve_homotopy)
+                                guess_from_quasistatic, refresh_separation, resimulate, solve_homotopy)
 
-from test_cobra import check_design, reduced_case_file
+from test_cobra import check_design, check_flown_cobra_recovers, reduced_case_file
 
 from gkflight.dynamics.aircraft import Aircraft
 
@@ -215,18 +215,9 @@ def test_gk_design_flown_with_gk_at_1ms_passes_85_deg_and_recovers(gk_study, tmp
     """gkflight simulate --aero gk flies the GK design's schedule.csv at 1 ms from its own trim:
     it passes 85 deg and recovers (final pitch within 10 deg of trim, flight path above -10 deg);
     it is the flight the study reports."""
-    from gkflight.cases.cli import main
     case, out, summary = gk_study
-    fly = tmp_path / "fly"
-    assert main(["simulate", "--aero", "gk", "--aircraft", str(case), "--schedule", str(out / "schedule.csv"),
-                 "--duration", "3.5", "--step-ms", "1", "--out", str(fly), "--quiet"]) == 0
-    flown = np.load(fly / "trajectory.npz")
-    pitch = np.degrees(pitch_of(flown["q"]))
-    v = flown["v_half"][-1]
-    assert pitch.max() >= 85.0
-    assert abs(pitch[-1] - pitch[0]) <= 10.0
-    assert math.degrees(math.atan2(-v[2], v[0])) > -10.0
-    assert summary["comparison"]["flights"]["gk_design"]["gk"]["max_pitch_deg"] == pytest.approx(pitch.max(), abs=1e-9)
+    max_pitch = check_flown_cobra_recovers(case, out / "schedule.csv", "gk", tmp_path / "fly")
+    assert summary["comparison"]["flights"]["gk_design"]["gk"]["max_pitch_deg"] == pytest.approx(max_pitch, abs=1e-9)
 
 
 @pytest.mark.slow
