@@ -25,6 +25,7 @@ CasADi rootfinder rollout; tests/test_fast_rollout.py keeps the two in agreement
 from __future__ import annotations
 
 import ctypes
+import dataclasses
 import json
 import time
 from dataclasses import dataclass
@@ -54,16 +55,12 @@ STAT_NAMES = ("jacobians", "residuals", "updates", "retries")
 
 
 @dataclass(frozen=True)
-class KernelFunctions:
-    """The one-step kernels of ``fast_kernel`` (SX Functions) and the step's interface."""
+class KernelInterface:
+    """Sizes and names of a compiled kernel (stored in the library as ``fk_meta``, read back by ``FastKernel``)."""
 
-    param: ca.Function   # (x, other inputs) -> (s, guess)
-    res: ca.Function     # (w, s) -> R
-    jac: ca.Function     # (w, s) -> (R, dR/dw)
-    out: ca.Function     # (w, R, s) -> outputs of rollout_step (health from the given R)
-    input_names: tuple   # rollout_step inputs; the first is the state x
+    input_names: tuple
     input_sizes: tuple
-    output_names: tuple  # rollout_step outputs; the first is x_next
+    output_names: tuple
     output_sizes: tuple
     n_w: int
     n_s: int
@@ -71,33 +68,16 @@ class KernelFunctions:
     step_tol: float
     max_iter: int
 
-    def meta(self) -> dict:
-        """What the driver's caller needs (stored in the library, ``fk_meta``)."""
-        return {"input_names": list(self.input_names), "input_sizes": list(self.input_sizes),
-                "output_names": list(self.output_names), "output_sizes": list(self.output_sizes),
-                "n_w": self.n_w, "n_s": self.n_s, "newton_tol": self.newton_tol, "step_tol": self.step_tol,
-                "max_iter": self.max_iter}
 
+@dataclass(frozen=True)
+class KernelFunctions:
+    """The one-step kernels of ``fast_kernel`` (SX Functions) and the step's interface."""
 
-def _calls_of(outputs, name: str):
-    """(call node, its output nodes) of the Function ``name`` in the MX graph of ``outputs``."""
-    seen, stack, call, used = set(), list(outputs), None, []
-    while stack:
-        node = stack.pop()
-        key = node.__hash__()
-        if key in seen:
-            continue
-        seen.add(key)
-        if node.is_output() and node.dep(0).is_call() and node.dep(0).which_function().name() == name:
-            used.append(node)
-            if call is not None and node.dep(0).__hash__() != call.__hash__():
-                raise ValueError(f"rollout_step calls {name} more than once; the fast kernel needs one solve")
-            call = node.dep(0)
-        for i in range(node.n_dep()):
-            stack.append(node.dep(i))
-    if call is None:
-        raise ValueError(f"rollout_step does not call the variational step {name}")
-    return call, used
+    param: ca.Function   # (x, other inputs) -> (s, guess)
+    res: ca.Function     # (w, s) -> R
+    jac: ca.Function     # (w, s) -> (R, dR/dw)
+    out: ca.Function     # (w, R, s) -> outputs of rollout_step (health from the given R)
+    interface: KernelInterface  # rollout_step's input/output names and sizes (first: x, x_next), Newton settings
 
 
 def derive_kernel(rollout_step: ca.Function, step: vi.Step) -> KernelFunctions:
@@ -134,9 +114,10 @@ def derive_kernel(rollout_step: ca.Function, step: vi.Step) -> KernelFunctions:
     res = ca.Function("fk_res", [w_sx, s], [residual_w], options)
     jac = ca.Function("fk_jac", [w_sx, s], [residual_w, ca.densify(ca.jacobian(residual_w, w_sx))], options)
     out = ca.Function("fk_out", [w_sx, residual_sx_in, s], outputs_w, options)
-    return KernelFunctions(param, res, jac, out, tuple(f.name_in()), tuple(int(f.numel_in(i)) for i in range(f.n_in())),
-                           tuple(f.name_out()), tuple(sizes), n_w, int(s.numel()), step.newton_tol, step.step_tol,
-                           step.max_iter)
+    interface = KernelInterface(tuple(f.name_in()), tuple(int(f.numel_in(i)) for i in range(f.n_in())),
+                                tuple(f.name_out()), tuple(sizes), n_w, int(s.numel()), step.newton_tol,
+                                step.step_tol, step.max_iter)
+    return KernelFunctions(param, res, jac, out, interface)
 
 
 def _prototypes(names) -> str:
@@ -145,10 +126,10 @@ def _prototypes(names) -> str:
         f"int {n}_work(casadi_int* sz_arg, casadi_int* sz_res, casadi_int* sz_iw, casadi_int* sz_w);" for n in names)
 
 
-def driver_source(kernels) -> str:
+def driver_source(kernels: KernelInterface) -> str:
     """The driver unit: sizes, the kernels' prototypes, ``fk_meta`` and ``fast_driver.c``."""
     n_in = len(kernels.input_sizes) - 1
-    meta = json.dumps(kernels.meta()).replace("\\", "\\\\").replace('"', '\\"')
+    meta = json.dumps(dataclasses.asdict(kernels)).replace("\\", "\\\\").replace('"', '\\"')
     return "\n".join([
         "/* fast rollout driver (dynamics/fast_rollout.py, dynamics/fast_driver.c) */",
         "#define casadi_real double", "#define casadi_int long long int",
@@ -168,25 +149,10 @@ def kernel_sources(kernels: KernelFunctions) -> list:
     (``FAST_FLAGS``), the Jacobian, called only on refreshes (``JACOBIAN_FLAGS``), and the driver."""
     return [(generate_code([kernels.param, kernels.res, kernels.out], "fast_step"), FAST_FLAGS),
             (generate_code([kernels.jac], "fast_jacobian"), JACOBIAN_FLAGS),
-            (driver_source(kernels), FAST_FLAGS)]
+            (driver_source(kernels.interface), FAST_FLAGS)]
 
 
 _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
-
-
-@dataclass(frozen=True)
-class KernelInterface:
-    """Sizes and names of a compiled kernel (``KernelFunctions.meta``, read back from the library)."""
-
-    input_names: tuple
-    input_sizes: tuple
-    output_names: tuple
-    output_sizes: tuple
-    n_w: int
-    n_s: int
-    newton_tol: float
-    step_tol: float
-    max_iter: int
 
 
 class FastKernel:
