@@ -28,8 +28,9 @@ from pathlib import Path
 
 import numpy as np
 
-from gkflight.cases.studies._arguments import Range, count, positive
+from gkflight.cases.studies._arguments import count
 from gkflight.cases.studies._output import output_folder, save_figure, use_headless_backend, write_json
+from gkflight.cases.studies.simulate import DURATION, SPEED, STEP_MS  # the same ranges as gkflight simulate
 
 COMMAND = "montecarlo"
 HELP = "Monte Carlo of a control schedule flown open loop on dispersed aircraft (dask.distributed engine)"
@@ -38,9 +39,6 @@ RESUMABLE = True
 ENGINE_OPTIONS = ("workers", "scheduler", "runs")
 METRICS = ("altitude_change_m", "max_pitch_deg", "final_speed_m_s", "max_wingtip_k",
            "final_pitch_deg", "final_flight_path_deg", "min_altitude_change_m")
-DURATION = positive("s")
-SPEED = positive("m/s")
-STEP_MS = Range(0.0, 1000.0, low_open=True, unit="ms")
 RUNS = count(1)
 WORKERS = count(0)
 COMPILE_MIN_STEPS = 100_000   # compile the rollout when the campaign flies at least this many steps
