@@ -80,6 +80,27 @@ class KernelFunctions:
     interface: KernelInterface  # rollout_step's input/output names and sizes (first: x, x_next), Newton settings
 
 
+def _calls_of(outputs, name: str):
+    """(call node, its output nodes) of the Function ``name`` in the MX graph of ``outputs``."""
+    seen, stack, call, used = set(), list(outputs), None, []
+    while stack:
+        node = stack.pop()
+        key = node.__hash__()
+        if key in seen:
+            continue
+        seen.add(key)
+        if node.is_output() and node.dep(0).is_call() and node.dep(0).which_function().name() == name:
+            used.append(node)
+            if call is not None and node.dep(0).__hash__() != call.__hash__():
+                raise ValueError(f"rollout_step calls {name} more than once; the fast kernel needs one solve")
+            call = node.dep(0)
+        for i in range(node.n_dep()):
+            stack.append(node.dep(i))
+    if call is None:
+        raise ValueError(f"rollout_step does not call the variational step {name}")
+    return call, used
+
+
 def derive_kernel(rollout_step: ca.Function, step: vi.Step) -> KernelFunctions:
     """The kernels of the module docstring from ``rollout_step`` (x, ...) -> (x_next, ...) and the
     variational step it calls."""
