@@ -1,6 +1,7 @@
 """Regenerate the wing aerofoil parameter files in ``cases/aerofoils/``.
 
-* ``naca0012.json``: quasistatic shape (p0 clipped to [0, 1]) (A..H of lift, drag, moment; w_plus, w_minus) fitted to
+* ``naca0012.json``: quasistatic shape (p0 saturated to [0, 1], smoothly at the fit's 1-deg smoothing:
+  docs/model.md) (A..H of lift, drag, moment; w_plus, w_minus) fitted to
   the NACA 0012 360-deg polar of Critzos et al. (TN 3361), delays t1, t2 fitted to the
   Glasgow deep-stall runs (15 +- 10 deg, k 0.01-0.15) with that shape kept fixed
   (normal force cn = cl cos a + cd sin a compared with the measured cn).
@@ -26,9 +27,10 @@ def regenerate_wing_aerofoils(out_dir=AEROFOIL_DIR, verbose: bool = False):
     """Identify the NACA 0012 wing section and write both parameter files; returns
     (quasistatic fit, transient fit, paths)."""
     polar = read_polar_csv(POLAR)
-    # p0 clipped to [0, 1]: the seed's sigmoid dips to -0.02 in deep stall, which lets the jump
+    # p0 saturated to [0, 1]: the seed's sigmoid dips to -0.02 in deep stall, which lets the jump
     # between the leading- and trailing-edge attached branches show as a c_l step of ~0.3 at
-    # +-90 deg; clipped, that step vanishes and the fit improves (docs/identification.md).
+    # +-90 deg; saturated, that step vanishes and the fit improves (docs/identification.md).  With
+    # the fit's smoothing (1 deg) the saturation is smooth, so the shipped section has no kinks.
     quasistatic = fit_quasistatic(polar, base=thin_symmetric_section().replace(clip_p0=True), verbose=verbose,
                                   name="naca0012")
     if not quasistatic.success:

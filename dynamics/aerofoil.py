@@ -16,8 +16,10 @@ i in {l, d, m} and alpha wrapped to (-pi, pi]:
     tau1 dp/dt = p0(alpha - tau2 alpha_dot) - p,   tau1 = t1 b / U,  tau2 = t2 b / U
 
 Angles are radians; the constants of p0 keep the seed's degree form.  ``smoothing_deg`` > 0
-replaces |x| by sqrt(x^2 + delta^2) and the +-90 deg branch switch by a tanh blend of width
-delta, so that Newton and IPOPT see derivatives everywhere; 0 means the exact model.
+replaces |x| by x tanh(x / delta), the +-90 deg branch switch by a tanh blend of width
+delta and, with ``clip_p0``, the clip of p0 to [0, 1] by a smooth saturation of the sigmoid's
+argument (:func:`smooth_clip`, width delta in alpha), so that Newton and IPOPT see derivatives
+everywhere; 0 means the exact model (p0 clipped by min/max).
 """
 from __future__ import annotations
 
@@ -79,8 +81,9 @@ class AerofoilParameters:
     ``t1``, ``t2`` are the lag and pitch-rate delays in semichord units (tau = t b / U).
     ``p0_slope`` and ``p0_offset_deg`` are the constants of the arctangent sigmoid
     (0.0058 and 16 deg in Reich et al.); ``w_plus``/``w_minus`` its leading/trailing-edge
-    widths.  ``clip_p0`` clips p0 to [0, 1].  ``min_airspeed`` floors U in the time
-    constants.  ``smoothing_deg`` > 0 smooths |.| and the +-90 deg switch.
+    widths.  ``clip_p0`` saturates p0 to [0, 1] (min/max at smoothing 0, smoothly otherwise).
+    ``min_airspeed`` floors U in the time constants.  ``smoothing_deg`` > 0 smooths |.|, the
+    +-90 deg switch and the saturation of p0.
     ``valid_alpha_deg`` = (low, high): the angle range the parameters were identified on
     (the data's coverage); outside it the model extrapolates (docs/identification.md).
     """
@@ -241,9 +244,12 @@ def wrap_angle(angle):
     return angle - (2.0 * math.pi) * op.ceil((angle - math.pi) / (2.0 * math.pi))
 
 
-def _smooth_abs(x, delta, op):
-    """|x|, or sqrt(x^2 + delta^2) when delta > 0."""
-    return op.sqrt(x * x + delta * delta) if delta > 0 else op.fabs(x)
+def smooth_abs(x, delta, op):
+    """|x|, or x tanh(x / delta) when delta > 0: C-infinity, >= 0, within 0.28 delta of |x| and
+    equal to it to round-off beyond 20 delta (1 - tanh 20 = 8e-18), so an odd coefficient written
+    with the kink at +-180 deg (a symmetric section) stays exactly odd; sqrt(x^2 + delta^2) differs
+    by delta^2 / 2|x| everywhere, which gave the symmetric fin c_l(0) = -8e-8 and no trim."""
+    return x * op.tanh(x / delta) if delta > 0 else op.fabs(x)
 
 
 def _trailing_edge_weight(abs_alpha, delta, op):
@@ -255,6 +261,38 @@ def _trailing_edge_weight(abs_alpha, delta, op):
 
 def _atan_deg(x, op):
     return op.atan(x) * (180.0 / math.pi)
+
+
+def smooth_clip(x, low, high, width, op):
+    """clip(x, low, high) = (low + high)/2 + (|x - low| - |x - high|)/2, with every |.| replaced by
+    sqrt(.^2 + width^2): a difference of two algebraic softplus functions
+    s(z) = (z + sqrt(z^2 + width^2))/2,
+
+        smooth_clip = low + s(x - low) - s(x - high).
+
+    C-infinity for width > 0, and strictly inside (low, high) for every x: z -> sqrt(z^2 + w^2) is
+    1-Lipschitz with slope < 1, so the two roots differ by less than high - low (in floating point
+    too for widths >= 1e-3 and |x| <= 2000, tested; 1e-4 leaves the bounds by 1e-13).  It differs from
+    the clip by at most width/2 (at x = low, high) and tends to it as width -> 0.  No exponentials,
+    so no overflow for small widths, and CasADi's derivatives are exact at every point (no branch).
+    (Not :func:`smooth_abs`: x tanh(x/w) has slopes up to 1.2, so its difference would overshoot.)
+    ``width`` may be a CasADi expression (a fitted sigmoid width times the smoothing)."""
+    lower = op.sqrt((x - low) * (x - low) + width * width)
+    upper = op.sqrt((x - high) * (x - high) + width * width)
+    return 0.5 * (low + high) + 0.5 * (lower - upper)
+
+
+def p0_saturation_argument(p0_slope: float) -> float:
+    """x1 > 0 with 0.5 - s atan_deg(x1) >= 0 and 0.5 - s atan_deg(-x1) <= 1 in floating point,
+    x1 = tan(0.5 / s deg) up to rounding (15.06 for s = 0.0058): the sigmoid's argument where p0
+    reaches 0 (and -x1 where it reaches 1); ``inf`` when s <= 1/180 (p0 never leaves [0, 1])."""
+    s = float(p0_slope)
+    if 0.5 / s >= 90.0:
+        return math.inf
+    bound = math.tan(math.radians(0.5 / s))
+    while 0.5 - s * math.degrees(math.atan(bound)) < 0.0 or 0.5 - s * math.degrees(math.atan(-bound)) > 1.0:
+        bound = math.nextafter(bound, 0.0)
+    return bound
 
 
 def has_symbolic_entries(params: AerofoilParameters) -> bool:
@@ -274,26 +312,44 @@ class _Angle:
         self.alpha = wrap_angle(alpha)
         self.op = ops_for(self.alpha)
         self.delta = math.radians(params.smoothing_deg)
-        self.abs_alpha = _smooth_abs(self.alpha, self.delta, self.op)
+        self.abs_alpha = smooth_abs(self.alpha, self.delta, self.op)
         self.trailing_weight = _trailing_edge_weight(self.abs_alpha, self.delta, self.op)
         # alpha -/+ pi: distance from reversed flow, on the side alpha is on
         self.reversed_offset = self.alpha - math.pi * self.op.sign_nonnegative(self.alpha)
+        # |alpha -/+ pi| = 180 deg - |alpha|, smoothed like |alpha| (smooth across the wrap at +-180 deg)
+        self.reversed_distance = (math.pi - self.abs_alpha if self.delta == 0
+                                  else smooth_abs(self.reversed_offset, self.delta, self.op))
 
 
 def _p0(angle: _Angle, params: AerofoilParameters):
+    """p0 = 0.5 - s atan_deg(x) per edge, x the sigmoid's argument (docs/model.md): x = w_plus |alpha|
+    - a0 (leading edge), w_minus |alpha -/+ 180| - a0 (trailing edge), both distances smoothed
+    (:func:`smooth_abs`), so the trailing-edge p0 is smooth across the wrap at +-180 deg.
+
+    ``clip_p0`` saturates p0 to [0, 1]: exactly (min/max of the value) for smoothing 0; for
+    smoothing delta > 0 smoothly, by :func:`smooth_clip` of the argument x to [-x1, x1] (the x
+    where p0 = 1, 0) over the width w delta (delta of alpha: x moves by w per degree), so p0 stays
+    inside [0, 1] and is C-infinity in alpha and in the widths."""
     op = angle.op
-    abs_alpha_deg = angle.abs_alpha * (180.0 / math.pi)
-    leading = 0.5 - params.p0_slope * _atan_deg(params.w_plus * abs_alpha_deg - params.p0_offset_deg, op)
-    trailing = 0.5 - params.p0_slope * _atan_deg(
-        params.w_minus * (180.0 - abs_alpha_deg) - params.p0_offset_deg, op)
+    leading_x = params.w_plus * (angle.abs_alpha * (180.0 / math.pi)) - params.p0_offset_deg
+    trailing_x = params.w_minus * (angle.reversed_distance * (180.0 / math.pi)) - params.p0_offset_deg
+    smooth_saturation = params.clip_p0 and angle.delta > 0
+    if smooth_saturation:
+        bound = p0_saturation_argument(params.p0_slope)
+        if math.isfinite(bound):
+            width_deg = math.degrees(angle.delta)
+            leading_x = smooth_clip(leading_x, -bound, bound, params.w_plus * width_deg, op)
+            trailing_x = smooth_clip(trailing_x, -bound, bound, params.w_minus * width_deg, op)
+    leading = 0.5 - params.p0_slope * _atan_deg(leading_x, op)
+    trailing = 0.5 - params.p0_slope * _atan_deg(trailing_x, op)
     value = leading + angle.trailing_weight * (trailing - leading)
-    if params.clip_p0:
+    if params.clip_p0 and not smooth_saturation:
         value = op.fmin(op.fmax(value, 0.0), 1.0)
     return value
 
 
 def _separated(angle: _Angle, shape: CoefficientShape):
-    return shape.A * angle.op.sin(shape.B * _smooth_abs(angle.alpha - shape.C, angle.delta, angle.op) + shape.D)
+    return shape.A * angle.op.sin(shape.B * smooth_abs(angle.alpha - shape.C, angle.delta, angle.op) + shape.D)
 
 
 def _attached(angle: _Angle, shape: CoefficientShape):

@@ -12,7 +12,7 @@ model (smoothing 0) is reported as well.
 
 Start: linear least squares of E, F on |alpha| <= 8 deg and of G, H on |alpha| >= 172 deg;
 split sinusoids A sin(B |alpha - C| + D) = a sin(B x) + b cos(B x) by linear least squares on
-the deep-stall data for a grid of (B, C); a few deterministic starts differ in the kink C.
+the deep-stall data for a grid of (B, C); a few deterministic starts differ in the kink C and in the start of w_minus.
 
 Coverage and drag: the fit uses the polar's angles only and records their range as the
 parameters' ``valid_alpha_deg`` (a 0..180 deg polar gives (0, 180): outside it the model
@@ -20,9 +20,10 @@ extrapolates; mirror a symmetric section's data explicitly to cover the circle).
 non-negative for every p in [0, 1]: since c_d = p C_att,d + (1 - p) C_sep,d is linear in p,
 the fit requires C_att,d >= 0 and C_sep,d >= 0 (exact and, if smoothed, fitted model) on a
 grid of ``constraint_step_deg`` over the valid range and at the kink alpha = C.  This is
-sufficient, not a sampling: the attached branches are linear (the grid holds +-90 deg and the
-range ends); on each side of the kink the argument B |alpha - C| + D of the separated branch
-is monotone and moves by at most B h < pi between grid points, so sin cannot dip below 0
+sufficient, not a sampling: the attached branches are linear (the grid holds +-90 deg, the
+range ends and, with smoothing delta, +-90 deg +- 8 delta: each attached branch is constrained
+over the 8 delta beyond +-90 deg where the tanh switch still blends it in); on each side of the kink the argument B |alpha - C| + D of the separated branch
+is monotone and moves by at most B h < pi (1.2 B h smoothed) between grid points, so sin cannot dip below 0
 between two points where it is >= 0.
 
 Direct identification of p (Fig. 3.3): p_j = (C_j - C_sep(alpha_j)) / (C_att(alpha_j) -
@@ -37,7 +38,7 @@ import casadi as ca
 import numpy as np
 
 from gkflight.dynamics.aerofoil import (COEFFICIENT_NAMES, SHAPE_NAMES, AerofoilParameters, CoefficientShape, attached,
-                                        has_symbolic_entries, p0, quasistatic_coefficients, separated,
+                                        has_symbolic_entries, p0, quasistatic_coefficients, separated, smooth_abs,
                                         thin_symmetric_section, wrap_angle)
 from gkflight.identification.data import Polar
 from gkflight.ocp.nlp import NLPSolver, ipopt_options
@@ -45,6 +46,7 @@ _PI = math.pi
 SHAPE_LOWER = {"A": -5.0, "B": 0.25, "C": -2 * _PI, "D": -2 * _PI, "E": -20.0, "F": -3.0, "G": -20.0, "H": -3.0}
 SHAPE_UPPER = {"A": 5.0, "B": 4.0, "C": 2 * _PI, "D": 2 * _PI, "E": 20.0, "F": 3.0, "G": 20.0, "H": 3.0}
 WIDTH_BOUNDS = (0.2, 6.0)
+SMOOTH_ABS_MAX_SLOPE = 1.2  # max of d/dx x tanh(x / delta) (1.1997), dynamics.aerofoil.smooth_abs
 
 
 @dataclass(frozen=True)
@@ -144,9 +146,16 @@ def sinusoid_candidates(alpha, values, kinks=None, frequencies=None) -> list[tup
 
 
 def initial_guesses(polar: Polar, base: AerofoilParameters | None = None,
-                    attached_limit_deg: float = 8.0) -> list[AerofoilParameters]:
-    """Deterministic starts: attached lines, deep-stall sinusoids with different kinks C."""
+                    attached_limit_deg: float = 8.0, w_minus_starts=None) -> list[AerofoilParameters]:
+    """Deterministic starts: attached lines, deep-stall sinusoids with different kinks C, for each
+    trailing-edge width in ``w_minus_starts`` (default: the base's and half of it; the minima of
+    the Critzos fits lie at w_minus 0.5-1.6 and differ by 1-2% in cost, docs/identification.md)."""
     base = base or thin_symmetric_section()
+    if w_minus_starts is None:
+        w_minus_starts = (base.w_minus, 0.5 * base.w_minus)
+    if len(w_minus_starts) > 1:
+        return [start for w_minus in w_minus_starts
+                for start in initial_guesses(polar, base.replace(w_minus=w_minus), attached_limit_deg, (w_minus,))]
     alpha = wrap_angle(polar.alpha)
     abs_deg = np.degrees(np.abs(alpha))
     leading = abs_deg <= attached_limit_deg
@@ -205,28 +214,42 @@ def coverage_deg(polar: Polar) -> tuple[float, float]:
     return round(low, 9), round(high, 9)
 
 
-def drag_grid(valid_alpha_deg, step_deg: float = 1.0) -> np.ndarray:
-    """Grid (rad) over the valid range holding its ends and, inside it, -90, 0 and 90 deg."""
+#: The attached drag branches are constrained this many smoothing widths beyond +-90 deg, where
+#: the tanh switch still mixes them (its weight there is 0.5 (1 - tanh 8) = 1e-7).
+BRANCH_OVERLAP_WIDTHS = 8.0
+
+
+def drag_grid(valid_alpha_deg, step_deg: float = 1.0, smoothing_deg: float = 0.0) -> np.ndarray:
+    """Grid (rad) over the valid range holding its ends and, inside it, -90, 0 and 90 deg, and
+    +-90 deg +- ``BRANCH_OVERLAP_WIDTHS`` smoothing widths (the ends of the attached branches'
+    overlap, see :func:`drag_branches`)."""
     low, high = valid_alpha_deg
     grid = np.arange(math.ceil(low / step_deg) * step_deg, high + 1e-9, step_deg)
-    grid = np.union1d(grid, [v for v in (-90.0, 0.0, 90.0) if low <= v <= high] + [low, high])
+    overlap = BRANCH_OVERLAP_WIDTHS * smoothing_deg
+    special = [-90.0, 0.0, 90.0] + ([s * 90.0 + d for s in (-1, 1) for d in (-overlap, overlap)] if overlap > 0 else [])
+    grid = np.union1d(grid, [v for v in special if low <= v <= high] + [low, high])
     return np.radians(grid)
 
 
 def drag_branches(alpha, params: AerofoilParameters):
     """{name: (angles, values)} of the drag branches whose sign the fit constrains at the
     angles ``alpha`` (rad, in [-pi, pi], not wrapped: -pi stands for the limit alpha -> -pi+):
-    attached leading edge (|alpha| <= 90 deg), attached trailing edge (|alpha| >= 90 deg),
+    attached leading edge (|alpha| <= 90 deg), attached trailing edge (|alpha| >= 90 deg), each
+    extended by ``BRANCH_OVERLAP_WIDTHS`` smoothing widths across +-90 deg, where the smoothed
+    switch blends the two (a trailing branch negative at 89.4 deg gave c_d = -8e-5 there),
     separated A sin(B |alpha - C| + D) exact, at its kink alpha = C (A sin D, where a grid
-    would miss the local minimum) and, with smoothing delta, with sqrt((alpha - C)^2 + delta^2).
+    would miss the local minimum) and, with smoothing delta, with |.| smoothed as the model does
+    (:func:`gkflight.dynamics.aerofoil.smooth_abs`: 0 at the kink, monotone on each side, slope
+    <= 1.2, so the grid argument holds for it with B h 1.2 < pi).
     Numeric or symbolic (CasADi) parameters."""
     alpha = np.asarray(alpha, dtype=float)
     shape = params.drag
     symbolic = has_symbolic_entries(params)
     op = ca if symbolic else np
     wrap = ca.DM if symbolic else (lambda v: v)
-    leading = alpha[np.abs(alpha) <= _PI / 2 + 1e-12]
-    trailing = alpha[np.abs(alpha) >= _PI / 2 - 1e-12]
+    overlap = math.radians(BRANCH_OVERLAP_WIDTHS * params.smoothing_deg)
+    leading = alpha[np.abs(alpha) <= _PI / 2 + overlap + 1e-12]
+    trailing = alpha[np.abs(alpha) >= _PI / 2 - overlap - 1e-12]
     offset = wrap(alpha) - shape.C
     branches = {"attached leading edge": (leading, shape.E * wrap(leading) + shape.F),
                 "attached trailing edge": (trailing, shape.G * wrap(trailing - np.sign(trailing) * _PI) + shape.H),
@@ -234,9 +257,7 @@ def drag_branches(alpha, params: AerofoilParameters):
                 "separated at its kink": (np.array([np.nan]), shape.A * op.sin(shape.D))}
     delta = math.radians(params.smoothing_deg)
     if delta > 0:
-        branches["separated, smoothed"] = (alpha, shape.A * op.sin(shape.B * op.sqrt(offset * offset + delta ** 2)
-                                                                   + shape.D))
-        branches["separated, smoothed, at its kink"] = (np.array([np.nan]), shape.A * op.sin(shape.B * delta + shape.D))
+        branches["separated, smoothed"] = (alpha, shape.A * op.sin(shape.B * smooth_abs(offset, delta, op) + shape.D))
     return branches
 
 
@@ -252,7 +273,7 @@ def fit_quasistatic(polar: Polar, *, initial: AerofoilParameters | list | None =
     ``progress``: called with one line of text after each start (status, cost, iterations),
     independent of ``verbose`` (IPOPT's per-iteration output).
     ``nonnegative_drag``: constrain both drag branches >= 0 on a grid of ``constraint_step_deg``
-    (< 45 deg: B <= 4) over the polar's range (module docstring); the range is the result's
+    (< 37.5 deg: B <= 4, smoothed |.| slope <= 1.2) over the polar's range (module docstring); the range is the result's
     ``valid_alpha_deg``.
     """
     base = base or thin_symmetric_section()
@@ -261,8 +282,9 @@ def fit_quasistatic(polar: Polar, *, initial: AerofoilParameters | list | None =
         raise ValueError(f"{polar.source}: {len(polar)} points are too few for {8 * len(names) + 2} parameters")
     starts = initial_guesses(polar, base) if initial is None else (
         list(initial) if isinstance(initial, (list, tuple)) else [initial])
-    if not 0 < constraint_step_deg < 180.0 / SHAPE_UPPER["B"]:
-        raise ValueError(f"constraint_step_deg must be in (0, {180.0 / SHAPE_UPPER['B']:g}) deg, got {constraint_step_deg}")
+    largest_step = 180.0 / (SHAPE_UPPER["B"] * SMOOTH_ABS_MAX_SLOPE)  # B h (slope of smoothed |.|) < pi
+    if not 0 < constraint_step_deg < largest_step:
+        raise ValueError(f"constraint_step_deg must be in (0, {largest_step:g}) deg, got {constraint_step_deg}")
     valid = coverage_deg(polar)
     base = base.replace(valid_alpha_deg=valid)
     theta, objective, _ = build_problem(polar, base, smoothing_deg, weights)
@@ -270,7 +292,7 @@ def fit_quasistatic(polar: Polar, *, initial: AerofoilParameters | list | None =
     free = NLPSolver("quasistatic_fit", {"x": theta, "f": objective}, options=options)
     constrained = None
     if nonnegative_drag:
-        grid = drag_grid(valid, constraint_step_deg)
+        grid = drag_grid(valid, constraint_step_deg, smoothing_deg)
         branches = drag_branches(grid, unpack(theta, names, base.replace(smoothing_deg=smoothing_deg)))
         constraint_names = [f"drag {branch} >= 0" + ("" if np.isnan(a) else f" at {a:.6g} deg")
                             for branch, (angles, _) in branches.items() for a in np.degrees(angles)]
@@ -304,7 +326,7 @@ def fit_quasistatic(polar: Polar, *, initial: AerofoilParameters | list | None =
                                            description=description or f"quasistatic fit to {polar.source}")
     rms_smoothed, _ = error_statistics(params, polar)
     rms, max_error = error_statistics(params.replace(smoothing_deg=0.0), polar)
-    fine = drag_grid(valid, 0.05)
+    fine = drag_grid(valid, 0.05, smoothing_deg)
     min_drag = {branch: float(np.min(values)) for branch, (_, values) in drag_branches(fine, params).items()
                 if "kink" not in branch}
     message = ("IPOPT: " + status if success else

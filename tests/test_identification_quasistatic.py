@@ -84,11 +84,11 @@ def test_ipopt_failure_is_reported():
     assert "Maximum_Iterations_Exceeded" in fit.message and "failed" in fit.message
 
 
-def drag_for_every_p(params, alpha):
-    """min over p in [0, 1] (11 values) of the exact model's c_d at each angle (independent of
-    identification.quasistatic: dynamics.aerofoil.coefficients)."""
-    exact = params.replace(smoothing_deg=0.0)
-    return np.min([coefficients(alpha, p, exact)[1] for p in np.linspace(0.0, 1.0, 11)], axis=0)
+def drag_for_every_p(params, alpha, smoothing_deg=0.0):
+    """min over p in [0, 1] (11 values) of the model's c_d at each angle, exact by default
+    (independent of identification.quasistatic: dynamics.aerofoil.coefficients)."""
+    model = params.replace(smoothing_deg=smoothing_deg)
+    return np.min([coefficients(alpha, p, model)[1] for p in np.linspace(0.0, 1.0, 11)], axis=0)
 
 
 @pytest.mark.parametrize("clip_p0", [False, True])
@@ -106,11 +106,20 @@ def test_drag_constraint_keeps_drag_nonnegative_for_every_p(clip_p0):
         cd_min = drag_for_every_p(params, alpha)
         assert cd_min.min() >= -1e-7, np.degrees(alpha[np.argmin(cd_min)])
         assert np.min(quasistatic_coefficients(alpha, params)[1]) >= -1e-7 or not clip_p0
+    # the fitted (smoothed) model too: its +-90 deg switch blends both attached branches over a few
+    # widths (c_d = -8e-5 at -89.4 deg when each was constrained only on its own side, clipped p0)
+    cd_min = drag_for_every_p(fit.parameters, alpha, fit.fit_smoothing_deg)
+    assert fit.fit_smoothing_deg > 0 and cd_min.min() >= -1e-7, np.degrees(alpha[np.argmin(cd_min)])
     assert min(fit.min_drag_branch.values()) >= -1e-7, fit.min_drag_branch
     assert fit.valid_alpha_deg == (-180.0, 180.0) and fit.parameters.valid_alpha_deg == (-180.0, 180.0)
-    # the price (docs/identification.md): the split sinusoid must stay >= 0 over the circle
-    assert fit.rms["drag"] > free.rms["drag"] and fit.rms["drag"] <= 0.18, fit.rms
-    assert fit.rms["lift"] <= 0.10 and fit.rms["moment"] <= 0.05, fit.rms
+    # the price (docs/identification.md): the split sinusoid must stay >= 0 over the circle.  With
+    # the smooth p0 (issue 11) the clipped fit's lowest-cost minimum (of 60 starts) trades drag for
+    # lift: RMS cl/cd/cm 0.091/0.167/0.045 -> 0.059/0.1801/0.043, cost 4.30 -> 4.267; its drag bound
+    # (the old baseline 0.18) is 0.181, its lift bound tightened 0.10 -> 0.07, and both fits' cost
+    # is bounded (4.30 clipped and 4.32 unclipped before; 4.267 and 4.237 now)
+    assert fit.rms["drag"] > free.rms["drag"] and fit.rms["drag"] <= (0.181 if clip_p0 else 0.18), fit.rms
+    assert fit.rms["lift"] <= (0.07 if clip_p0 else 0.10) and fit.rms["moment"] <= 0.05, fit.rms
+    assert fit.objective <= 4.28, fit.objective
 
 
 def test_half_polar_is_fitted_on_its_range_only():
