@@ -36,7 +36,7 @@ def main() -> int:
     args = parser.parse_args()
     polar = read_polar_csv(CRITZOS_POLAR)
     seconds, fit = best_time(lambda: fit_quasistatic(polar), args.repeat)
-    print(f"quasistatic fit, 360-deg Critzos polar ({len(polar)} points, 3 coefficients, 4 starts): "
+    print(f"quasistatic fit, 360-deg Critzos polar ({len(polar)} points, 3 coefficients, {len(fit.starts)} starts): "
           f"{seconds:.2f} s (target < 5 s); {fit.status}; rms "
           + ", ".join(f"{k} {v:.4f}" for k, v in fit.rms.items()))
     records = [read_glasgow_run(glasgow_run_file(run)) for run in RUNS]

@@ -97,5 +97,5 @@ def test_large_polar_fit_shows_progress_even_with_quiet(tmp_path, capsys, monkey
     assert main(["identify", "--out", str(tmp_path / "large"), "--quiet"]) == 0
     captured = capsys.readouterr()
     starts = [line for line in captured.err.splitlines() if line.startswith("quasistatic fit: start ")]
-    assert len(starts) == 4 and "start 4/4: Solve_Succeeded" in starts[-1], captured.err
+    assert len(starts) == 8 and "start 8/8: Solve_Succeeded" in starts[-1], captured.err  # 8 starts since issue 11 (w_minus 1.6, 0.8)
     assert "iter    objective" not in captured.out + captured.err  # no IPOPT iteration table

@@ -2,6 +2,7 @@
 Gauss-Newton covariance of the quasistatic shape predicts the scatter of refits to noisy
 polars; the shipped delay covariance is the transient fit's and feeds ``wing_delays``."""
 import json
+import re
 
 import numpy as np
 import pytest
@@ -56,8 +57,14 @@ def test_wing_delays_from_the_transient_fit(tmp_path):
     identified = AerofoilParameters.load_json(AEROFOIL_DIR / "naca0012.json")
     record = dsp.section_uncertainty(identified.name)
     cov = np.array(record["delay_covariance"])
-    # the 95% intervals the parameter file quotes: t1 6.407 [5.459, 7.354], t2 17.364 [15.347, 19.380]
-    np.testing.assert_allclose(1.96 * np.sqrt(np.diag(cov)), [0.947, 2.016], atol=2e-3)
+    # the 95% intervals the parameter file quotes (its description, written by the fit; t1 6.220
+    # [5.257, 7.184], t2 17.457 [15.418, 19.496] since the smooth model of issue 11): half-widths
+    quoted = re.search(r"t1 ([\d.]+) \[([\d.]+), ([\d.]+)\], t2 ([\d.]+) \[([\d.]+), ([\d.]+)\]",
+                       identified.description)
+    t1, t1_low, t1_high, t2, t2_low, t2_high = (float(v) for v in quoted.groups())
+    np.testing.assert_allclose(1.96 * np.sqrt(np.diag(cov)), [(t1_high - t1_low) / 2, (t2_high - t2_low) / 2],
+                               atol=2e-3)
+    assert (t1, t2) == pytest.approx((identified.t1, identified.t2), abs=1e-3)
     spec = dsp.parse_dispersions({"dispersions": {"wing_delays": {"source": "transient_fit", "scale": 2.0}}},
                                  "<test>", identified)
     np.testing.assert_allclose(dict(spec.distributions)["wing_delays"].moments[1], 4 * cov, rtol=1e-15)
