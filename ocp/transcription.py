@@ -237,9 +237,11 @@ class _StageGroup:
             k.map(f"{k.name()}_map", "serial", self.n_s, [k.n_in() - 1], []) for k in self.kernels)
         self.compile_time_s = 0.0
         if compile_kernels:
+            # the derivative kernels only: IPOPT's set-up differentiates g (nlp_grad, for the
+            # multipliers) and a compiled external has no derivatives; the residual is cheap
+            # (7.8k SX instructions a step against 295k for the Hessian at 12 strips, GK)
             from gkflight.dynamics.variational import compile_function
             start = time.perf_counter()
-            self.residual_kernel = compile_function(self.residual_kernel)
             self.jacobian_kernel = compile_function(self.jacobian_kernel)
             self.hessian_kernel = compile_function(self.hessian_kernel)
             self.compile_time_s = time.perf_counter() - start

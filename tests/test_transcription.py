@@ -177,6 +177,31 @@ def test_control_channels_match_independent_interpolants():
     np.testing.assert_array_equal(values["a"], a) ; np.testing.assert_array_equal(rates["a"], a_rate)
 
 
+def test_compiled_kernels_solve_the_same_problem():
+    """compile_kernels=True (C-compiled Jacobian and Hessian kernels; the residual stays a
+    CasADi Function, which IPOPT's set-up differentiates): the pendulum swing-up with a node
+    constraint solves in the same iterations to the same solution as the uncompiled kernels
+    (before: IPOPT's set-up failed, "Derivatives cannot be calculated for pitch_target_r_map")."""
+    T, gravity_term, target, weight = SWING_UP
+    N, M = 10, 4
+    h, K = T / (N * M), N * M
+    x, c = ca.SX.sym("x", 2), ca.SX.sym("c")
+    near_top = NodeConstraint("swing", ca.Function("f", [x, c], [x[0] - 0.1 * x[1] ** 2]), 1.0, np.inf, steps=[K - 4])
+
+    def problem(compiled):
+        channel = ControlChannel("u", (0,), nominal=5.0, kind="hermite")
+        return MultipleShooting(trapezoid_model(h, gravity_term), [channel], [0.0], N, M, x_initial=[0.0, 0.0],
+                                objective=energy_objective(h, K, weight), constraints=[near_top],
+                                extra_constraints=[("final", lambda v: v.state(K) - ca.DM(target), 0.0, 0.0)],
+                                compile_kernels=compiled)
+    plain, compiled = problem(False), problem(True)
+    assert compiled.compile_time_s > 0 and plain.compile_time_s == 0
+    a, b = solve(plain, 0.5), solve(compiled, 0.5)
+    assert a.success and b.success and a.iterations == b.iterations
+    np.testing.assert_allclose(b.states, a.states, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(b.parameters, a.parameters, rtol=0, atol=1e-9)
+
+
 def test_warm_start_from_a_solution_takes_few_iterations():
     ms = build(SWING_UP, 20, 5, "residual")
     cold = solve(ms, 0.5)
