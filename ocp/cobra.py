@@ -230,10 +230,11 @@ class CobraProblem:
         """Solve from ``guess`` (w array or a ShootingSolution; default the trim rollout);
         ``warm_start``: IPOPT's warm-start settings for a guess with multipliers;
         ``delay_scale``: lambda of the GK delay homotopy (default 1, the real delays)."""
-        extra = dict(constr_viol_tol=constr_viol_tol, mu_strategy="adaptive", **ipopt_extra)
+        extra = dict(constr_viol_tol=constr_viol_tol, mu_strategy="adaptive")
         if warm_start:
             extra.update(warm_start_init_point="yes", mu_init=1e-6, warm_start_bound_push=1e-8,
                          warm_start_mult_bound_push=1e-8, warm_start_slack_bound_push=1e-8)
+        extra.update(ipopt_extra)   # IPOPT options by name override the defaults above
         options = ipopt_options(verbose=verbose, max_iter=max_iter, tol=tol, **extra)
         if delay_scale is not None and not self.delay_homotopy:
             raise ValueError("delay_scale needs a GK cobra built with delay_homotopy=True")
@@ -349,6 +350,22 @@ def guess_from_quasistatic(problem: CobraProblem, states, parameters) -> np.ndar
     return ms.pack(full[:, list(problem.kept_states)], parameters)
 
 
+def guess_from_design(problem: CobraProblem, states, parameters, delay_scale=None) -> np.ndarray:
+    """GK variables w from any cobra design of the same N, M and channels, of any strip count
+    (quasistatic or GK; e.g. a GK design at fewer strips as the start of a full-size solve): its
+    rigid-body (longitudinal) states, the leading columns of ``states``, and its control
+    parameters, with the separation p of this problem's strips rolled out along that trajectory
+    at ``delay_scale`` (:func:`refresh_separation`: the lag rows of the defect exactly 0)."""
+    layout = problem.aircraft.state_layout
+    n_rigid = len(problem.kept_states) - layout.n_p
+    states = np.asarray(states, float)
+    if states.ndim != 2 or states.shape[1] < n_rigid:
+        raise ValueError(f"design states have shape {states.shape}; need (K + 1, >= {n_rigid}) with the "
+                         f"{n_rigid} longitudinal rigid-body states first")
+    w = guess_from_quasistatic(problem, states[:, :n_rigid], parameters)
+    return refresh_separation(problem, w, delay_scale)
+
+
 def refresh_separation(problem: CobraProblem, w, delay_scale=None) -> np.ndarray:
     """w with the GK states p recomputed along its rigid-body trajectory at ``delay_scale``:
     the p rows of the defect are p_{k+1} - update(p_k, ...), explicit in p_{k+1}, so one
@@ -392,7 +409,7 @@ class HomotopyStep:
 
 def solve_homotopy(problem: CobraProblem, guess, scales=None, *, step_max_iter: int = 60, max_halvings: int = 4,
                    refresh: bool = False, max_iter: int = 500, verbose: bool = False, progress=None,
-                   **solve_options) -> tuple:
+                   checkpoint=None, resume=None, **solve_options) -> tuple:
     """(solution, steps): the GK cobra solved along the delay scales ``scales`` (default
     ``spec.homotopy_scales``, ending at 1), the first from ``guess`` (e.g.
     :func:`guess_from_quasistatic`; up to ``max_iter`` iterations), every later one warm-started
@@ -400,18 +417,27 @@ def solve_homotopy(problem: CobraProblem, guess, scales=None, *, step_max_iter: 
     :func:`refresh_separation`).  A step that does not converge within ``step_max_iter``
     iterations is retried at the midpoint of the last converged scale and its target (at most
     ``max_halvings`` times in a row; then the failed step is returned, success False).
-    ``progress(step)`` is called after each solve; ``steps`` lists them all (failed tries too)."""
+    ``progress(step)`` is called after each solve; ``steps`` lists them all (failed tries too).
+    ``checkpoint(step, solution)`` after each solve too (e.g. save it: a long homotopy can be
+    resumed); ``resume``: a converged solution of an earlier run at ``scales[0]`` to resume from
+    (that scale is then not solved again, the next one warm-starts from it)."""
     if not problem.delay_homotopy:
         raise ValueError("solve_homotopy needs a GK cobra built with delay_homotopy=True")
     targets = list(problem.spec.homotopy_scales if scales is None else (float(s) for s in scales))
     nominal = problem.transcription.nominal
     steps, converged, converged_scale, halvings = [], None, None, 0
+    if resume is not None:
+        if not resume.success:
+            raise ValueError(f"the homotopy can resume only from a converged solution, not {resume.status}")
+        converged, converged_scale = resume, targets.pop(0)
 
     def record(scale, solution):
         steps.append(HomotopyStep(scale, solution.status, solution.iterations, solution.solve_time_s,
                                   solution.max_defect))
         if progress is not None:
             progress(steps[-1])
+        if checkpoint is not None:
+            checkpoint(steps[-1], solution)
 
     while targets:
         scale = targets[0]

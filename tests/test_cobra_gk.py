@@ -21,7 +21,8 @@ from gkflight.cases.paths import DEFAULT_AIRCRAFT
 from gkflight.dynamics.aircraft import build_aircraft
 from gkflight.dynamics.airframe import load_aircraft
 from gkflight.ocp.cobra import (CobraSpec, build_cobra, delay_scaled_parameters, design_metrics, design_schedule,
-                                guess_from_quasistatic, refresh_separation, resimulate, solve_homotopy)
+                                guess_from_design, guess_from_quasistatic, refresh_separation, resimulate,
+                                solve_homotopy)
 
 from test_cobra import check_design, check_flown_cobra_recovers, reduced_case_file
 
@@ -147,6 +148,31 @@ def test_refreshed_separation_zeroes_the_lag_rows(gk_problem):
         np.testing.assert_array_equal(X[:, :n_x - n_p], w[:(ms.K + 1) * n_x].reshape(ms.K + 1, n_x)[:, :n_x - n_p])
 
 
+def test_design_of_other_strips_transfers_with_its_lag_rolled_out(gk_problem, config):
+    """guess_from_design: a GK design of another strip count (here 2, 1, 1) becomes a start of
+    this problem (4, 2, 2) with the same rigid-body states and controls and this problem's p
+    rolled out along them: every step's lag rows exactly 0, p in [0, 1], and its momentum rows
+    those of the rigid trajectory (not of the coarse design's p)."""
+    coarse = build_cobra(build_aircraft(config.with_strips(2, 1, 1), aero="gk", h=REDUCED.h), REDUCED)
+    w_coarse = perturbed_rollout(coarse)
+    cms, ms = coarse.transcription, gk_problem.transcription
+    n_coarse, n_x, n_p = cms.model.n_x, ms.model.n_x, gk_problem.aircraft.state_layout.n_p
+    states = w_coarse[:(cms.K + 1) * n_coarse].reshape(cms.K + 1, n_coarse)
+    parameters = w_coarse[(cms.K + 1) * n_coarse:]
+    w = guess_from_design(gk_problem, states, parameters, 1.0)
+    X = w[:(ms.K + 1) * n_x].reshape(ms.K + 1, n_x)
+    np.testing.assert_array_equal(X[:, :n_x - n_p], states[:, :n_x - n_p])
+    np.testing.assert_array_equal(w[(ms.K + 1) * n_x:], parameters)
+    C = ms.node_controls(parameters)
+    rows = np.array(ms.model.residual_function().map(ms.K)(X[:-1].T, X[1:].T, C[:ms.K].T, C[1:ms.K + 1].T,
+                                                             C[2:ms.K + 2].T, 1.0))
+    assert np.abs(rows[n_x - n_p:]).max() <= 1e-13
+    assert X[:, n_x - n_p:].min() >= 0.0 and X[:, n_x - n_p:].max() <= 1.0
+    np.testing.assert_array_equal(X[0, n_x - n_p:], gk_problem.x0[gk_problem.aircraft.state_layout.p])  # trim's p
+    with pytest.raises(ValueError, match="longitudinal rigid-body states"):
+        guess_from_design(gk_problem, states[:, :3], parameters)
+
+
 @pytest.mark.slow
 def test_gk_cobra_converges_by_the_delay_homotopy(gk_problem, gk_cobra):
     solution, steps, _ = gk_cobra
@@ -232,3 +258,45 @@ def test_full_size_gk_cobra_meets_the_acceptance(tmp_path):
     flown = summary["resimulation_1ms"]
     assert flown["max_pitch_deg"] >= 85.0
     assert abs(flown["final_pitch_minus_trim_deg"]) <= 10.0 and flown["final_flight_path_deg"] > -10.0
+
+
+class _FakeSolution:
+    def __init__(self, scale, success):
+        self.success, self.status = success, "Solve_Succeeded" if success else "Maximum_Iterations_Exceeded"
+        self.iterations, self.solve_time_s, self.max_defect = 3, 0.1, 0.0
+        self.y, self.lam_x, self.lam_g, self.scale = np.full(2, scale), None, None, scale
+
+
+class _FakeProblem:
+    """solve_homotopy's view of a problem: solves converge only for steps of lambda <= 0.25."""
+    delay_homotopy = True
+    spec = CobraSpec(homotopy_scales=(0.1, 0.6, 1.0))
+
+    class transcription:
+        nominal = np.ones(2)
+
+    def __init__(self):
+        self.calls = []
+
+    def solve(self, start, lam_x=None, lam_g=None, warm_start=False, delay_scale=None, **options):
+        previous = float(start[0]) if warm_start else 0.0
+        self.calls.append((delay_scale, warm_start))
+        return _FakeSolution(delay_scale, delay_scale - previous <= 0.25 + 1e-12)
+
+
+def test_homotopy_halves_failed_steps_checkpoints_and_resumes():
+    """Step halving between the last converged scale and its target, a checkpoint after every
+    solve (failed tries too), and a resumed run starting warm after the converged scale."""
+    problem, saved = _FakeProblem(), []
+    solution, steps = solve_homotopy(problem, np.zeros(2), checkpoint=lambda step, sol: saved.append(step.delay_scale))
+    assert solution.success and solution.scale == 1.0
+    assert [s.delay_scale for s in steps] == [0.1, 0.6, 0.35, 0.6, 1.0, 0.8, 1.0]
+    assert saved == [s.delay_scale for s in steps]
+    resumed = _FakeProblem()
+    solution, steps = solve_homotopy(resumed, None, (0.6, 0.85, 1.0), resume=_FakeSolution(0.6, True))
+    assert solution.success and [s.delay_scale for s in steps] == [0.85, 1.0]
+    assert resumed.calls == [(0.85, True), (1.0, True)]
+    with pytest.raises(ValueError, match="converged"):
+        solve_homotopy(_FakeProblem(), None, (0.6, 1.0), resume=_FakeSolution(0.6, False))
+    solution, steps = solve_homotopy(_FakeProblem(), np.zeros(2), (0.1, 1.0), max_halvings=1)
+    assert not solution.success and [s.delay_scale for s in steps] == [0.1, 1.0, 0.55]
