@@ -3,12 +3,16 @@
 Run: python benchmarks/bench_cobra.py [--strips 15,6,4] [--h-ms 10] [--max-iter 500]
                                       [--nested] [--no-scaling] [--compile] [--warm] [--fatrop]
      python benchmarks/bench_cobra.py --aero gk [--strips 15,6,4] [--quasistatic FILE] [--scales 0.01,...,1]
+                                      [--design FILE] [--compile] [--save FILE]
 
 ``--aero gk``: the GK cobra converged cold from the quasistatic solution (``--quasistatic``, a
 solution.npz of the quasistatic cobra of the same sizes; default the shipped one, re-converged
 on the current model first, not timed as part of the GK solve) by the delay homotopy: build
 (aircraft, kernels, solver) and solve reported apart, every homotopy step's iterations and
-time, the time per iteration and where it goes.
+time, the time per iteration and where it goes.  ``--design FILE``: start instead from a GK
+design of any strip count (a solution.npz, e.g. one solved at 12 strips) by
+``guess_from_design`` (its rigid-body states and controls, p rolled out on this aircraft), with
+the homotopy scales (default 1: one solve at the real delays); the strip continuation.
 
 Prints N, M, h, variables, build time (symbolic kernels, solver set-up), one evaluation of
 g, jac_g and hess_lag at the initial guess, and for the solve: status, iterations, time per
@@ -73,6 +77,12 @@ def gk_main(args, config, spec):
     kernels_s = time.perf_counter() - start
     ms = problem.transcription
     guess = guess_from_quasistatic(problem, qs_solution.states, qs_solution.parameters)
+    if args.design:
+        from gkflight.ocp.cobra import guess_from_design
+        with np.load(args.design) as data:
+            guess = guess_from_design(problem, data["states"], data["w"][data["states"].size:],
+                                      spec.homotopy_scales[0])
+        print(f"start: the GK design {args.design} ({data['states'].shape[1]} states per step), p rolled out")
     start = time.perf_counter()
     ms._scale_constraints(guess / ms.nominal, [spec.homotopy_scales[0]])
     ms.solver(options=None)
@@ -88,7 +98,12 @@ def gk_main(args, config, spec):
     def progress(step):
         print(f"  delay scale {step.delay_scale:g}: {step.status}, {step.iterations} iterations, "
               f"{step.solve_time_s:.1f} s, max defect {step.max_defect:.2g}", flush=True)
-    solution, steps = solve_homotopy(problem, guess, spec.homotopy_scales, max_iter=args.max_iter, progress=progress)
+    def checkpoint(step, solution):   # every homotopy step on disk (a long run can be resumed from it)
+        if args.save:
+            from gkflight.cases.studies.cobra import save_solution
+            save_solution(Path(args.save).with_suffix(f".lambda{step.delay_scale:g}.npz"), problem, solution)
+    solution, steps = solve_homotopy(problem, guess, spec.homotopy_scales, max_iter=args.max_iter, progress=progress,
+                                     checkpoint=checkpoint)
     wall = time.perf_counter() - start
     iterations = sum(s.iterations for s in steps)
     total = sum(s.solve_time_s for s in steps)
@@ -135,10 +150,13 @@ def main(argv=None):
     parser.add_argument("--quasistatic", default=None, help="--aero gk: quasistatic solution.npz to start from")
     parser.add_argument("--scales", default=None, help="--aero gk: delay scales of the homotopy, e.g. 0.01,0.1,1")
     parser.add_argument("--save", default=None, help="--aero gk: write the converged GK solution.npz here")
+    parser.add_argument("--design", default=None, help="--aero gk: start from this GK design (solution.npz, any strips)")
     args = parser.parse_args(argv)
     wing, tail, fin = (int(v) for v in args.strips.split(","))
     config = load_aircraft(DEFAULT_AIRCRAFT).with_strips(wing, tail, fin)
     extra = {} if args.scales is None else {"homotopy_scales": tuple(float(v) for v in args.scales.split(","))}
+    if args.design and args.scales is None:
+        extra["homotopy_scales"] = (1.0,)
     spec = CobraSpec(h=args.h_ms * 1e-3, steps_per_interval=args.steps_per_interval, **extra)
     if args.aero == "gk":
         return gk_main(args, config, spec)

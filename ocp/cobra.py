@@ -461,6 +461,46 @@ def solve_homotopy(problem: CobraProblem, guess, scales=None, *, step_max_iter: 
     return converged, tuple(steps)
 
 
+def solve_two_phase(problem: CobraProblem, guess, *, delay_scale=None, quasi_newton_iter: int = 600,
+                    max_iter: int = 500, history: int = 20, verbose: bool = False, progress=None,
+                    checkpoint=None, **solve_options) -> tuple:
+    """(solution, steps): the cobra solved at one delay scale (default 1, the real delays) from
+    ``guess`` (e.g. :func:`guess_from_quasistatic`) in two IPOPT runs: a limited-memory
+    quasi-Newton phase (``hessian_approximation=limited-memory``, ``history`` pairs) of up to
+    ``quasi_newton_iter`` iterations, then the exact Hessian, warm-started primal-dual from it at
+    its last barrier parameter (up to ``max_iter`` iterations).  The second phase is skipped only
+    if the first already reports ``Solve_Succeeded``.
+
+    Why (measured on the GK cobra, docs/ocp.md): far from the GK optimum the exact Lagrangian
+    Hessian is strongly indefinite (IPOPT adds 0.1-50 to its diagonal at most iterations), so
+    exact-Hessian steps are short and the iterates wander; the quasi-Newton approximation is
+    positive definite by construction, an iteration costs no Hessian, and it descends steadily;
+    near the optimum the exact Hessian converges where the quasi-Newton one stalls.
+    ``progress(step)`` / ``checkpoint(step, solution)`` after each phase (``HomotopyStep`` records,
+    ``delay_scale`` the scale solved)."""
+    scale = 1.0 if delay_scale is None else float(delay_scale)
+    steps = []
+
+    def record(solution):
+        steps.append(HomotopyStep(scale, solution.status, solution.iterations, solution.solve_time_s,
+                                  solution.max_defect))
+        if progress is not None:
+            progress(steps[-1])
+        if checkpoint is not None:
+            checkpoint(steps[-1], solution)
+    first = problem.solve(guess, delay_scale=scale if problem.delay_homotopy else None, max_iter=quasi_newton_iter,
+                          verbose=verbose, hessian_approximation="limited-memory",
+                          limited_memory_max_history=int(history), **solve_options)
+    record(first)
+    if first.status == "Solve_Succeeded":
+        return first, tuple(steps)
+    mu = first.nlp.stats.get("iterations", {}).get("mu", [1e-6])
+    second = problem.solve(first, warm_start=True, delay_scale=scale if problem.delay_homotopy else None,
+                           max_iter=max_iter, verbose=verbose, mu_init=float(max(mu[-1], 1e-9)), **solve_options)
+    record(second)
+    return second, tuple(steps)
+
+
 # ----------------------------------------------------------------------------------------
 # evaluation of a design
 # ----------------------------------------------------------------------------------------

@@ -300,3 +300,28 @@ def test_homotopy_halves_failed_steps_checkpoints_and_resumes():
         solve_homotopy(_FakeProblem(), None, (0.6, 1.0), resume=_FakeSolution(0.6, False))
     solution, steps = solve_homotopy(_FakeProblem(), np.zeros(2), (0.1, 1.0), max_halvings=1)
     assert not solution.success and [s.delay_scale for s in steps] == [0.1, 1.0, 0.55]
+
+
+def test_two_phase_solve_is_quasi_newton_then_exact_hessian_warm_started():
+    """solve_two_phase: the first IPOPT run with the limited-memory Hessian from the guess, the
+    second with the exact Hessian (no hessian_approximation), warm-started primal-dual from the
+    first's solution at its last barrier parameter; both recorded and checkpointed."""
+    from types import SimpleNamespace
+    from gkflight.ocp.cobra import solve_two_phase
+    calls, saved = [], []
+
+    class Problem:
+        delay_homotopy = True
+
+        def solve(self, start, **options):
+            calls.append((start, options))
+            solution = _FakeSolution(options["delay_scale"], len(calls) == 2)
+            solution.nlp = SimpleNamespace(stats={"iterations": {"mu": [1e-2, 3e-5]}})
+            return solution
+    solution, steps = solve_two_phase(Problem(), "guess", quasi_newton_iter=7, max_iter=9,
+                                      checkpoint=lambda step, sol: saved.append(sol))
+    assert solution.success and [s.status for s in steps] == ["Maximum_Iterations_Exceeded", "Solve_Succeeded"]
+    (start1, first), (start2, second) = calls
+    assert start1 == "guess" and first["hessian_approximation"] == "limited-memory" and first["max_iter"] == 7
+    assert start2 is saved[0] and second["warm_start"] and "hessian_approximation" not in second
+    assert second["mu_init"] == 3e-5 and second["max_iter"] == 9 and second["delay_scale"] == 1.0

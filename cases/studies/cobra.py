@@ -63,6 +63,9 @@ def add_arguments(parser) -> None:
     group.add_argument("--warm-start", default=None, help="solution.npz of an earlier solve to start from")
     group.add_argument("--fresh", action="store_true", help="start from the trim rollout, not the shipped solution "
                        "(--aero gk: the delay homotopy from the quasistatic design)")
+    parser.add_argument("--gk-solver", choices=("two-phase", "homotopy"), default="two-phase",
+                        help="--aero gk from the quasistatic design: quasi-Newton then exact Hessian at the real "
+                             "delays (default), or the homotopy in the delays")
     parser.add_argument("--quasistatic-warm-start", default=None,
                         help="--aero gk: solution.npz of a quasistatic cobra of the same sizes to start the quasistatic "
                              "design from (default: the shipped one)")
@@ -81,16 +84,36 @@ def load_warm_start(path, problem):
 
 
 def save_solution(path, problem, solution) -> Path:
-    ms = problem.transcription
+    """solution.npz: primal (unscaled w) and dual, states, controls, sizes, the strip counts of
+    the design's aircraft (wing per side, horizontal tail, vertical tail) and the model parameter."""
+    ms, config = problem.transcription, problem.aircraft.config
     np.savez_compressed(path, n_w=ms.n_w, w=solution.y * ms.nominal, lam_x=solution.lam_x, lam_g=solution.lam_g,
                         states=solution.states, controls=solution.controls, h=ms.h, n_intervals=ms.N,
-                        steps_per_interval=ms.M)
+                        steps_per_interval=ms.M, status=solution.status,
+                        strips=np.array(design_strips_of(config)),
+                        model_parameter=np.asarray(solution.model_parameter, float))
     return Path(path)
+
+
+def design_strips_of(config) -> tuple:
+    """(wing per side, horizontal tail, vertical tail) strip counts of an AircraftConfig."""
+    return (config.wing.strips, config.horizontal_tail.strips, config.vertical_tail.strips)
+
+
+def saved_strips(path):
+    """The strip counts a solution.npz was designed with (None for files that do not record them)."""
+    with np.load(path) as data:
+        return tuple(int(v) for v in data["strips"]) if "strips" in data.files else None
+
+
+def wingtip(strip_names) -> str:
+    """The left-wing tip strip's name (the last left-wing strip)."""
+    return [n for n in strip_names if n.startswith("left_wing")][-1]
 
 
 def _wingtip_spectrum(trajectory, aircraft):
     from gkflight.dynamics.validity import reduced_frequency_spectrum
-    tip = [n for n in trajectory.strip_names if n.startswith("left_wing")][-1]
+    tip = wingtip(trajectory.strip_names)
     index = trajectory.strip_names.index(tip)
     return tip, reduced_frequency_spectrum(trajectory.t_half, trajectory.alpha[:, index], trajectory.U[:, index],
                                            float(aircraft.semichords()[index]))
@@ -103,15 +126,15 @@ def plot_cobra(trajectory, trajectory_fine, tip, spec):
     figure, axes = plt.subplots(3, 2, figsize=(11, 9), sharex=True)
     runs = [(trajectory, "C0-", "OCP")] + ([] if trajectory_fine is None else [(trajectory_fine, "k--", "re-simulated")])
     for tr, style, label in runs:
-        label = f"{label}, h = {tr.h * 1e3:g} ms"
-        index = tr.strip_names.index(tip)
+        label = f"{label}, h = {tr.h * 1e3:g} ms, {len(tr.strip_names)} strips"
+        index = tr.strip_names.index(wingtip(tr.strip_names))   # the design may have fewer strips
         axes[0, 0].plot(tr.t, np.degrees(pitch_of(tr.q)), style, label=label)
         axes[0, 1].plot(tr.t_half, np.degrees(tr.alpha[:, index]), style, label=label)
         axes[1, 0].plot(tr.t, -tr.r[:, 2] + tr.r[0, 2], style, label=label)
         axes[1, 1].plot(tr.t_half, np.linalg.norm(tr.v_half, axis=1), style, label=label)
     axes[0, 0].axhline(spec.pitch_target_deg, color="C3", lw=0.8)
     axes[0, 0].set_ylabel("pitch 2 atan2(q2, q0) (deg)")
-    axes[0, 1].set_ylabel(f"alpha, {tip} (deg)")
+    axes[0, 1].set_ylabel(f"alpha, left-wing tip {tip} (deg)")
     axes[1, 0].set_ylabel("altitude change (m)")
     axes[1, 1].set_ylabel("speed (m/s)")
     for i, name in enumerate(("sweep", "dihedral", "incidence")):
@@ -344,18 +367,24 @@ def _quasistatic_design(config, spec, quasistatic, warm_start, max_iter, quiet):
 def run_cobra(out_dir=None, aircraft_file=None, aero="quasistatic", pitch_target_deg=90.0, pitch_time_s=1.2,
               horizon_s=3.5, h=0.01, steps_per_interval=10, warm_start=None, fresh=False, max_iter=500,
               quiet=True, quasistatic=None, quasistatic_warm_start=None, homotopy_scales=None,
-              fly_fine=True) -> CobraResult:
+              fly_fine=True, design_strips=None, gk_solver="two-phase") -> CobraResult:
     """Design, verify and write the cobra.  ``warm_start``: a solution.npz (default: the shipped
     solution of ``aero`` when its sizes match, unless ``fresh``).  GK: ``quasistatic`` a
     CobraResult of the quasistatic cobra of the same spec (default: run it), the start of the
-    homotopy (``homotopy_scales``, default ``CobraSpec.homotopy_scales``) and the comparison."""
+    homotopy (``homotopy_scales``, default ``CobraSpec.homotopy_scales``) and the comparison.
+    ``design_strips`` (wing per side, tail, fin): design on the aircraft with these strip counts
+    and fly the design at 1 ms on the full one (default: the strips the GK warm start was designed
+    with, e.g. the shipped GK design's, else the aircraft's own).  ``gk_solver`` (GK from the
+    quasistatic design): "two-phase" (:func:`gkflight.ocp.cobra.solve_two_phase` at the real
+    delays: quasi-Newton, then the exact Hessian) or "homotopy" (the delay homotopy)."""
     from gkflight.dynamics import simulate as sim
     from gkflight.dynamics.aircraft import build_aircraft
     from gkflight.dynamics.airframe import AircraftConfig, load_aircraft
     from gkflight.cases.paths import DEFAULT_AIRCRAFT
     from gkflight.cases.studies.flight_plots import plot_side_view
     from gkflight.ocp.cobra import (CobraSpec, build_cobra, design_metrics, design_schedule, guess_from_quasistatic,
-                                    level_flight_start, ocp_trajectory, pitch_of, resimulate, solve_homotopy)
+                                    level_flight_start, ocp_trajectory, pitch_of, resimulate, solve_homotopy,
+                                    solve_two_phase)
 
     spec_options = {} if homotopy_scales is None else {"homotopy_scales": tuple(homotopy_scales)}
     spec = CobraSpec(horizon_s=horizon_s, h=h, steps_per_interval=steps_per_interval,
@@ -368,12 +397,15 @@ def run_cobra(out_dir=None, aircraft_file=None, aero="quasistatic", pitch_target
     gk = aero == "gk"
     qs_result = _quasistatic_design(config, spec, quasistatic, quasistatic_warm_start, max_iter, quiet) if gk else None
     start = time.perf_counter()
-    aircraft = build_aircraft(config, aero=aero, h=h)
+    shipped = SHIPPED_GK_SOLUTION if gk else SHIPPED_SOLUTION
+    candidate = warm_start if warm_start is not None else (None if fresh else shipped)
+    if design_strips is None and candidate is not None and Path(candidate).exists():
+        design_strips = saved_strips(candidate)
+    design_config = config if design_strips is None else config.with_strips(*design_strips)
+    aircraft = build_aircraft(design_config, aero=aero, h=h)
     problem = build_cobra(aircraft, spec)
     ms = problem.transcription
     guess, lam_x, lam_g, guess_source = None, None, None, "trim rollout"
-    shipped = SHIPPED_GK_SOLUTION if gk else SHIPPED_SOLUTION
-    candidate = warm_start if warm_start is not None else (None if fresh else shipped)
     if candidate is not None and Path(candidate).exists():
         loaded = load_warm_start(candidate, problem)
         if loaded is not None:
@@ -382,10 +414,13 @@ def run_cobra(out_dir=None, aircraft_file=None, aero="quasistatic", pitch_target
         elif warm_start is not None:
             raise ValueError(f"{warm_start}: warm start has other sizes than this problem (N, M, state)")
     homotopy = gk and guess is None
+    if gk_solver not in ("two-phase", "homotopy"):
+        raise ValueError(f"gk_solver must be 'two-phase' or 'homotopy', got {gk_solver!r}")
     if homotopy:
         qs_solution = qs_result.solution
         guess = guess_from_quasistatic(problem, qs_solution.states, qs_solution.parameters)
-        guess_source = "quasistatic design, delay homotopy"
+        guess_source = ("quasistatic design, delay homotopy" if gk_solver == "homotopy" else
+                        "quasistatic design, quasi-Newton then exact Hessian at the real delays")
     elif guess is None:
         guess = problem.initial_guess()
     ms.solver()  # build the solver (derivative Functions) before timing the solve
@@ -400,7 +435,12 @@ def run_cobra(out_dir=None, aircraft_file=None, aero="quasistatic", pitch_target
         progress = None if quiet else (lambda step: print(
             f"  delay scale {step.delay_scale:g}: {step.status}, {step.iterations} iterations, "
             f"{step.solve_time_s:.1f} s", flush=True))
-        solution, homotopy_steps = solve_homotopy(problem, guess, max_iter=max_iter, verbose=False, progress=progress)
+        if gk_solver == "homotopy":
+            solution, homotopy_steps = solve_homotopy(problem, guess, max_iter=max_iter, verbose=False,
+                                                      progress=progress)
+        else:
+            solution, homotopy_steps = solve_two_phase(problem, guess, max_iter=max_iter, verbose=False,
+                                                       progress=progress)
         iterations = sum(step.iterations for step in homotopy_steps)
         solve_time_s = sum(step.solve_time_s for step in homotopy_steps)
     else:
@@ -429,7 +469,7 @@ def run_cobra(out_dir=None, aircraft_file=None, aero="quasistatic", pitch_target
         failure_ocp = str(error)
     fine = None
     if fly_fine:
-        fine = build_aircraft(config, aero=aero, h=1e-3)
+        fine = build_aircraft(config, aero=aero, h=1e-3)   # the full aircraft (its own strips)
         x0_fine, _ = level_flight_start(fine, spec.speed_m_s, altitude=spec.altitude_m)
         try:
             trajectory_fine = resimulate(fine, x0_fine, schedule, horizon_s)
@@ -461,6 +501,7 @@ def run_cobra(out_dir=None, aircraft_file=None, aero="quasistatic", pitch_target
         "compile_time_s": compile_time, "start": guess_source,
         "homotopy": [step.as_dict() for step in homotopy_steps],
         "N": ms.N, "M": ms.M, "h_s": h, "variables": ms.n_w, "objective": solution.objective,
+        "design_strips": list(design_strips_of(design_config)), "flown_strips": list(design_strips_of(config)),
         **metrics, "max_defect": solution.max_defect,
         "resimulation_error": {"ocp_h": error_ocp, "h_1ms": error_fine},
         "resimulation_error_units": {"ocp_h": "max |state difference|", "h_1ms": "max |pitch difference| (deg)"},
@@ -486,7 +527,9 @@ def run_cobra(out_dir=None, aircraft_file=None, aero="quasistatic", pitch_target
                 flights[key] = tr
                 if failed:
                     failures[key] = failed
-        summary["comparison"] = compare_designs(flights, failures, aircraft, tip)
+        flown = fine if fine is not None else build_aircraft(config, aero=aero, h=1e-3)   # full strips
+        flight_tip = wingtip(flown.strip_names)
+        summary["comparison"] = compare_designs(flights, failures, flown, flight_tip)
         summary["quasistatic_design"] = {key: qs_result.summary[key] for key in
                                          ("converged", "iterations", "start", "max_pitch_deg",
                                           "final_altitude_change_m", "resimulation_error")}
@@ -508,10 +551,10 @@ def run_cobra(out_dir=None, aircraft_file=None, aero="quasistatic", pitch_target
                 out / "quasistatic_schedule.csv", description="quasistatic cobra design compared with the GK one")
             for (design, model), tr in flights.items():
                 files[f"flight_{design}_design_{model}"] = tr.save_npz(out / f"flight_{design}_design_{model}_1ms.npz")
-            files["gk_vs_quasistatic"] = save_figure(plot_comparison(flights, tip), out / "gk_vs_quasistatic.png")
+            files["gk_vs_quasistatic"] = save_figure(plot_comparison(flights, flight_tip), out / "gk_vs_quasistatic.png")
             files["wingtip_alpha_spectrum"] = save_figure(plot_alpha_spectrum(trajectory, spectrum, tip),
                                                           out / "wingtip_alpha_spectrum.png")
-            files["side_views"] = save_figure(plot_side_views(flights, aircraft), out / "side_views.png")
+            files["side_views"] = save_figure(plot_side_views(flights, flown), out / "side_views.png")
         files["summary"] = write_json(out / "summary.json", summary)
     if not quiet:
         print(f"cobra: {solution.nlp.message}")
@@ -535,5 +578,6 @@ def run(args) -> int:
     run_cobra(out_dir=args.out, aircraft_file=args.aircraft, aero=args.aero, pitch_target_deg=args.pitch_target_deg,
               pitch_time_s=args.pitch_time_s, horizon_s=args.horizon_s, h=args.step_ms * 1e-3,
               steps_per_interval=args.steps_per_interval, warm_start=args.warm_start, fresh=args.fresh,
-              max_iter=args.max_iter, quiet=args.quiet, quasistatic_warm_start=args.quasistatic_warm_start)
+              max_iter=args.max_iter, quiet=args.quiet, quasistatic_warm_start=args.quasistatic_warm_start,
+              gk_solver=args.gk_solver)
     return 0

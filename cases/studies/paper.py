@@ -192,9 +192,9 @@ def _run_paper(out, duration, steps_per_cycle, quiet, fresh=False) -> dict:
                   ("converged", "solver_status", "iterations", "start", "max_pitch_deg", "final_altitude_change_m",
                    "final_speed_m_s", "max_defect", "resimulation_error", "resimulation_1ms", "spectrum")},
         "cobra_gk": None if gk_summary is None else {key: gk_summary[key] for key in
-                     ("converged", "solver_status", "iterations", "start", "homotopy", "max_pitch_deg",
-                      "final_altitude_change_m", "final_speed_m_s", "max_defect", "resimulation_error",
-                      "resimulation_1ms", "spectrum")},
+                     ("converged", "solver_status", "iterations", "start", "homotopy", "design_strips",
+                      "flown_strips", "max_pitch_deg", "final_altitude_change_m", "final_speed_m_s", "max_defect",
+                      "resimulation_error", "resimulation_1ms", "spectrum")},
         "cobra_comparison": comparison,
         "cobra_gk_fraction_above_k_limit_conservative": None if gk_summary is None else
         gk_summary["spectrum"]["fraction_above_limit_conservative"],
