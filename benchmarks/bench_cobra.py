@@ -7,7 +7,8 @@ Run: python benchmarks/bench_cobra.py [--strips 15,6,4] [--h-ms 10] [--max-iter 
 
 ``--aero gk``: the GK cobra converged cold from the quasistatic solution (``--quasistatic``, a
 solution.npz of the quasistatic cobra of the same sizes; default the shipped one, re-converged
-on the current model first, not timed as part of the GK solve) by the delay homotopy: build
+on the current model first, not timed as part of the GK solve) by ``solve_two_phase``
+(quasi-Newton, then exact Hessian; ``--gk-solver homotopy``: the delay homotopy): build
 (aircraft, kernels, solver) and solve reported apart, every homotopy step's iterations and
 time, the time per iteration and where it goes.  ``--design FILE``: start instead from a GK
 design of any strip count (a solution.npz, e.g. one solved at 12 strips) by
@@ -59,7 +60,7 @@ def evaluation_times(problem, guess):
 def gk_main(args, config, spec):
     """The GK cobra cold from the quasistatic solution by the delay homotopy."""
     from gkflight.cases.studies.cobra import SHIPPED_SOLUTION, load_warm_start
-    from gkflight.ocp.cobra import guess_from_quasistatic, solve_homotopy
+    from gkflight.ocp.cobra import guess_from_quasistatic, solve_homotopy, solve_two_phase
     qs = build_cobra(build_aircraft(config, aero="quasistatic", h=spec.h), spec)
     loaded = load_warm_start(args.quasistatic or SHIPPED_SOLUTION, qs)
     if loaded is None:
@@ -77,14 +78,15 @@ def gk_main(args, config, spec):
     kernels_s = time.perf_counter() - start
     ms = problem.transcription
     guess = guess_from_quasistatic(problem, qs_solution.states, qs_solution.parameters)
+    theta0 = spec.homotopy_scales[0] if args.gk_solver == "homotopy" else 1.0
     if args.design:
         from gkflight.ocp.cobra import guess_from_design
         with np.load(args.design) as data:
             guess = guess_from_design(problem, data["states"], data["w"][data["states"].size:],
-                                      spec.homotopy_scales[0])
+                                      theta0)
         print(f"start: the GK design {args.design} ({data['states'].shape[1]} states per step), p rolled out")
     start = time.perf_counter()
-    ms._scale_constraints(guess / ms.nominal, [spec.homotopy_scales[0]])
+    ms._scale_constraints(guess / ms.nominal, [theta0])
     ms.solver(options=None)
     setup_s = time.perf_counter() - start
     print(f"cobra, GK, {aircraft.n_strips} strips: N = {ms.N}, M = {ms.M}, h = {spec.h * 1e3:g} ms, "
@@ -102,12 +104,16 @@ def gk_main(args, config, spec):
         if args.save:
             from gkflight.cases.studies.cobra import save_solution
             save_solution(Path(args.save).with_suffix(f".lambda{step.delay_scale:g}.npz"), problem, solution)
-    solution, steps = solve_homotopy(problem, guess, spec.homotopy_scales, max_iter=args.max_iter, progress=progress,
-                                     checkpoint=checkpoint)
+    if args.gk_solver == "homotopy":
+        solution, steps = solve_homotopy(problem, guess, spec.homotopy_scales, max_iter=args.max_iter,
+                                         progress=progress, checkpoint=checkpoint)
+    else:   # quasi-Newton, then the exact Hessian, at the real delays
+        solution, steps = solve_two_phase(problem, guess, max_iter=args.max_iter, progress=progress,
+                                          checkpoint=checkpoint)
     wall = time.perf_counter() - start
     iterations = sum(s.iterations for s in steps)
     total = sum(s.solve_time_s for s in steps)
-    print(f"homotopy: {solution.status} in {len(steps)} steps, {iterations} iterations, solve {total:.1f} s "
+    print(f"{args.gk_solver}: {solution.status} in {len(steps)} steps, {iterations} iterations, solve {total:.1f} s "
           f"({total / max(iterations, 1):.2f} s/iteration; wall {wall:.1f} s with the separation refreshes)")
     report_solve("last homotopy step", solution)
     if solution.success:
@@ -150,6 +156,8 @@ def main(argv=None):
     parser.add_argument("--quasistatic", default=None, help="--aero gk: quasistatic solution.npz to start from")
     parser.add_argument("--scales", default=None, help="--aero gk: delay scales of the homotopy, e.g. 0.01,0.1,1")
     parser.add_argument("--save", default=None, help="--aero gk: write the converged GK solution.npz here")
+    parser.add_argument("--gk-solver", choices=("two-phase", "homotopy"), default="two-phase",
+                        help="--aero gk: quasi-Newton then exact Hessian at the real delays, or the delay homotopy")
     parser.add_argument("--design", default=None, help="--aero gk: start from this GK design (solution.npz, any strips)")
     args = parser.parse_args(argv)
     wing, tail, fin = (int(v) for v in args.strips.split(","))

@@ -1,15 +1,18 @@
 """The GK cobra (ocp.cobra with GK states) at reduced size: 12 strips (40 at full size),
-h = 10 ms, N = 35 x M = 10, from the quasistatic design by the delay homotopy.
+h = 10 ms, N = 35 x M = 10, from the quasistatic design.
 
 CI: the delay scale lambda is the NLP parameter of one build, and its kernel is the defect of
-an aircraft built with the scaled delays; refresh_separation zeroes the lag rows.
-Slow (``-m slow``; the quasistatic design alone takes about 90 iterations, the homotopy to
-lambda = 1 hundreds): the first homotopy steps converge warm-started from each other; the
-quasistatic design flown with GK shows the seed's mechanism (measured signs); the GK cobra
-converges (tol 1e-6, constr_viol_tol 1e-10), meets every requirement of the quasistatic one,
-keeps p in [0, 1], replays in the simulator at the OCP's step to 1e-8, and flown at 1 ms through
-``gkflight simulate`` passes 85 deg and recovers; the same at full size
-(``benchmarks/bench_cobra.py --aero gk``).
+an aircraft built with the scaled delays; refresh_separation zeroes the lag rows; a design of
+other strips transfers (guess_from_design); the homotopy's halving, checkpoints and resume and
+the two-phase solve's option sequence (stub problems).
+Slow (``-m slow``; the quasistatic design alone takes about 90 iterations, the GK cobra from it
+600 quasi-Newton + about 140 exact-Hessian iterations): the first homotopy steps converge
+warm-started from each other; the quasistatic design flown with GK shows the seed's mechanism
+(measured signs); the GK cobra (solve_two_phase) converges (tol 1e-6, constr_viol_tol 1e-10),
+meets every requirement of the quasistatic one, keeps p in [0, 1], replays in the simulator at
+the OCP's step to 1e-8, and flown at 1 ms through ``gkflight simulate`` passes 85 deg and
+recovers; the shipped GK design (cases/cobra/gk_solution.npz, 12 strips) through
+``run_cobra`` on the default aircraft; the full size (``benchmarks/bench_cobra.py --aero gk``).
 """
 import json
 import math
@@ -95,9 +98,12 @@ def test_quasistatic_design_flown_with_gk_shows_the_seeds_mechanism(quasistatic_
 
 @pytest.fixture(scope="module")
 def gk_cobra(gk_problem, quasistatic_cobra):
+    """The GK cobra from the quasistatic design at the real delays: quasi-Newton, then the exact
+    Hessian (solve_two_phase; measured at 12 strips: 600 + 141 iterations, docs/ocp.md)."""
+    from gkflight.ocp.cobra import solve_two_phase
     _, qs = quasistatic_cobra
     guess = guess_from_quasistatic(gk_problem, qs.states, qs.parameters)
-    solution, steps = solve_homotopy(gk_problem, guess)
+    solution, steps = solve_two_phase(gk_problem, guess)
     return solution, steps, guess
 
 
@@ -174,11 +180,11 @@ def test_design_of_other_strips_transfers_with_its_lag_rolled_out(gk_problem, co
 
 
 @pytest.mark.slow
-def test_gk_cobra_converges_by_the_delay_homotopy(gk_problem, gk_cobra):
+def test_gk_cobra_converges_from_the_quasistatic_design(gk_problem, gk_cobra):
+    """tol 1e-6, constr_viol_tol 1e-10, Solve_Succeeded at lambda = 1; every requirement of the
+    quasistatic cobra; p in [0, 1]; the wing separates and reattaches."""
     solution, steps, _ = gk_cobra
-    solved = [s.delay_scale for s in steps if s.status == "Solve_Succeeded"]
-    assert set(REDUCED.homotopy_scales) <= set(solved) and solved[-1] == 1.0, steps
-    assert solved == sorted(solved)                         # a continuation: lambda only grows
+    assert steps[-1].status == "Solve_Succeeded" and steps[-1].delay_scale == 1.0, steps
     assert solution.success and solution.status == "Solve_Succeeded", solution.nlp.message
     np.testing.assert_array_equal(solution.model_parameter, [1.0])
     m = check_design(gk_problem, solution, REDUCED)
@@ -325,3 +331,29 @@ def test_two_phase_solve_is_quasi_newton_then_exact_hessian_warm_started():
     assert start1 == "guess" and first["hessian_approximation"] == "limited-memory" and first["max_iter"] == 7
     assert start2 is saved[0] and second["warm_start"] and "hessian_approximation" not in second
     assert second["mu_init"] == 3e-5 and second["max_iter"] == 9 and second["delay_scale"] == 1.0
+
+
+@pytest.mark.slow
+def test_shipped_gk_design_meets_the_acceptance_flown_on_the_full_aircraft(tmp_path):
+    """cases/cobra/gk_solution.npz (designed at 12 strips, docs/ocp.md) through run_cobra on the
+    default aircraft: re-converged warm (Solve_Succeeded, tol 1e-6, constr_viol_tol 1e-10) at its
+    own strips; pitch target, final state and bounds; replayed at the OCP's h to 1e-8; flown at
+    1 ms on the 40-strip aircraft with GK: passes 85 deg and recovers; both designs flown with
+    both models, every comparison number finite."""
+    from gkflight.cases.studies.cobra import SHIPPED_GK_SOLUTION, run_cobra, saved_strips
+    assert saved_strips(SHIPPED_GK_SOLUTION) == STRIPS
+    result = run_cobra(tmp_path / "gk", aero="gk")
+    summary = result.summary
+    assert summary["converged"] and summary["solver_status"] == "Solve_Succeeded" and summary["iterations"] <= 20
+    assert summary["design_strips"] == list(STRIPS) and summary["flown_strips"] == [15, 6, 4]
+    m = check_design(result.problem, result.solution, result.problem.spec)
+    assert m["pitch_at_target_node_deg"] >= 90.0 - 1e-6 and summary["max_defect"] < 1e-9
+    assert summary["resimulation_error"]["ocp_h"] <= 1e-8
+    flown = summary["resimulation_1ms"]
+    assert flown["failed"] is None and flown["max_pitch_deg"] >= 85.0
+    assert abs(flown["final_pitch_minus_trim_deg"]) <= 10.0 and flown["final_flight_path_deg"] > -10.0
+    for design in ("quasistatic_design", "gk_design"):
+        for model in ("gk", "quasistatic"):
+            row = summary["comparison"]["flights"][design][model]
+            assert row["failed"] is None and math.isfinite(row["tip_time_p_below_half_s"]), (design, model)
+    assert 0.0 <= summary["spectrum"]["fraction_above_limit_conservative"] <= 1.0
