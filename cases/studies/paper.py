@@ -21,6 +21,8 @@ GK-versus-quasistatic comparison, Figs. 3.9-3.10).  Without a shipped GK design 
 """
 from __future__ import annotations
 
+import json
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,6 +34,10 @@ from gkflight.dynamics.validity import VALIDITY_LIMIT_K, reduced_frequency_spect
 from ..paths import load_aerofoil
 from . import cobra, identify, identify_transient, loops, simulate, stability
 from ._output import output_folder, save_figure, use_headless_backend, write_json
+
+#: IPOPT iteration limit of the GK cobra warm-started from the shipped design (4 on the model it
+#: was solved on; a changed model may need many more: then it is reported unconverged)
+GK_WARM_MAX_ITER = 60
 
 COMMAND = "paper"
 HELP = "the whole chain on the shipped data: identification, loops, GK vs quasistatic flight, validity"
@@ -155,9 +161,20 @@ def _run_paper(out, duration, steps_per_cycle, quiet, fresh=False) -> dict:
     gk_summary = None
     if fresh or cobra.SHIPPED_GK_SOLUTION.exists():
         start = stage("cobra (GK; from the shipped pre-solved GK design unless --fresh), both designs, both models")
-        gk_summary = cobra.run_cobra(out / "cobra_gk", aero="gk", fresh=fresh, quiet=quiet,
-                                     quasistatic=cobra_result).summary
-        comparison = gk_summary["comparison"]
+        try:   # from the shipped design: a few iterations on the model it was solved on
+            gk_summary = cobra.run_cobra(out / "cobra_gk", aero="gk", fresh=fresh, quiet=quiet,
+                                         quasistatic=cobra_result,
+                                         max_iter=500 if fresh else GK_WARM_MAX_ITER).summary
+        except RuntimeError as error:
+            written = out / "cobra_gk" / "summary.json"
+            if not written.is_file():
+                raise
+            # the design did not re-converge (e.g. the model changed since the shipped design was
+            # solved): everything is written and reported with converged false, not dropped
+            gk_summary = json.loads(written.read_text())
+            print(f"gkflight paper: warning: the GK cobra did not converge ({error}); reported with "
+                  f"converged false; regenerate {cobra.SHIPPED_GK_SOLUTION.name} (docs/ocp.md)", file=sys.stderr)
+        comparison = dict(gk_summary["comparison"], gk_design_converged=bool(gk_summary["converged"]))
         timings["cobra_gk_s"] = time.perf_counter() - start
     else:   # no pre-solved GK design shipped: the seed's comparison of the quasistatic design alone
         start = stage("cobra: the quasistatic design flown with GK (no shipped GK design)")
