@@ -12,9 +12,11 @@ Case (:class:`CfdRun`, written by :func:`write_case` from the dictionary templat
 * mesh: a structured C-grid of six blockMesh blocks (upper/lower x front/rear/wake) with
   spline edges through the section, far field at ``farfield_chords`` chords; the first-cell
   height h1 follows from a target mean wall y+ with the flat-plate skin friction
-  c_f = 0.026 Re_c^(-1/7) (Schlichting) calibrated on measured runs:
-  y+_mean = 1.592 (y+_fp)^0.74,  y+_fp = (h1 / 2) U sqrt(c_f / 2) / nu (:func:`yplus_estimate`);
-* physics: incompressible k-omega SST, wall functions (nutkWallFunction, omegaWallFunction),
+  c_f = 0.026 Re_c^(-1/7) (Schlichting) calibrated on measured runs per wall function
+  (:data:`WALL_FUNCTIONS`): y+_mean = a (y+_fp)^b,  y+_fp = (h1 / 2) U sqrt(c_f / 2) / nu
+  (:func:`yplus_estimate`; Spalding: a = 1.477, b = 0.85);
+* physics: incompressible k-omega SST, wall functions (nutUSpaldingWallFunction by default,
+  or nutkWallFunction; kqRWallFunction, omegaWallFunction),
   free-stream far field; steady angles with simpleFoam, pitching with pimpleFoam and a
   solid-body rotation of the whole mesh about the quarter chord,
   alpha(t) = alpha_mean + amplitude sin(omega t) (the project's :class:`PitchingMotion`);
@@ -133,16 +135,53 @@ def skin_friction(reynolds_x):
     return 0.026 * np.asarray(reynolds_x, dtype=float) ** (-1.0 / 7.0)
 
 
-#: Calibrated mean wall y+: y+_mean = YPLUS_COEFFICIENT (y+_fp)^YPLUS_EXPONENT, y+_fp the
-#: flat-plate estimate at x = c (:func:`flat_plate_yplus`); measured = OpenFOAM ``yPlus``, face
-#: average over the aerofoil (pitching runs: averaged over the writes after the first cycle).
-#: Exponent: the geometric mean of the measured y+ ratios of steady 0, 4 and 20 deg between
-#: h1 = 0.0091 c and 0.0050 c (1.36, 1.57, 1.78 for an h1 ratio of 1.81): 0.745, rounded 0.74
-#: (y+ grows slower than h1: the wall function's u_tau drops as the first cell thickens).
-#: Coefficient: the mean measured y+ of the 15 cases of the shipped NACA 0012 Re 3e5 study at
-#: h1 = 0.0050 c (y+_fp = 35), 22.1 = 1.592 x 35^0.74 (range 18.6..25.3).  See docs/cfd.md.
-YPLUS_COEFFICIENT = 1.592
-YPLUS_EXPONENT = 0.74
+@dataclass(frozen=True)
+class WallFunction:
+    """A wall treatment of the aerofoil patch (``nut`` patch type; k: ``kqRWallFunction``, omega:
+    ``omegaWallFunction``) and its calibrated mean wall y+,
+
+        y+_mean = coefficient (y+_fp)^exponent,  y+_fp the flat-plate estimate at x = c
+        (:func:`flat_plate_yplus`),
+
+    measured = OpenFOAM ``yPlus``, face average over the aerofoil (pitching runs: averaged over
+    the writes after the first cycle).  The ``yPlus`` function object reports the wall function's
+    own y+: from the wall shear (u_tau) for Spalding's law, from k (C_mu^0.25 sqrt(k) y / nu)
+    for ``nutkWallFunction``; so the two laws differ by more than the wall cell."""
+
+    name: str
+    nut: str  # OpenFOAM patch type of nut on the aerofoil
+    coefficient: float
+    exponent: float
+    note: str = ""
+
+    def law(self) -> dict:
+        return {"wall_function": self.name, "nut": self.nut, "coefficient": self.coefficient,
+                "exponent": self.exponent}
+
+
+#: Wall treatments.  "spalding" (the default): Spalding's single law of the wall, valid from the
+#: viscous sublayer to the log layer (y+-insensitive).  Calibration (NACA 0012, Re 3e5, coarse
+#: mesh, steady 0, 4 and 20 deg at h1 = 0.0050 c and 0.0112 c; docs/cfd.md "Wall y+"):
+#: exponent the geometric mean of the three measured y+ ratios, coefficient the mean of the six.
+#: "log": ``nutkWallFunction``, the treatment of the meshes before (log law from k, laminar below
+#: y+ = 11); calibrated on the 15 cases of the first shipped study at h1 = 0.0050 c and the
+#: paired steady runs at 0.0091 c: 1.592 (y+_fp)^0.74.
+WALL_FUNCTIONS = {
+    "spalding": WallFunction("spalding", "nutUSpaldingWallFunction", 1.477, 0.85,
+                             "Spalding's law of the wall, viscous sublayer to log layer (y+-insensitive)"),
+    "log": WallFunction("log", "nutkWallFunction", 1.592, 0.74,
+                        "log law from k (nutkWallFunction), laminar below y+ = 11"),
+}
+DEFAULT_WALL_FUNCTION = "spalding"
+#: The default wall function's law (the coefficient and exponent of :func:`yplus_estimate`).
+YPLUS_COEFFICIENT = WALL_FUNCTIONS[DEFAULT_WALL_FUNCTION].coefficient
+YPLUS_EXPONENT = WALL_FUNCTIONS[DEFAULT_WALL_FUNCTION].exponent
+
+
+def wall_function(name: str) -> WallFunction:
+    if name not in WALL_FUNCTIONS:
+        raise ValueError(f"unknown wall function {name!r}: choose one of {', '.join(WALL_FUNCTIONS)}")
+    return WALL_FUNCTIONS[name]
 
 
 def flat_plate_yplus(reynolds: float, height: float, chord: float = 1.0, x_over_c=1.0):
@@ -170,15 +209,16 @@ def yplus_estimate(reynolds: float, height: float, chord: float = 1.0, x_over_c=
 class MeshSpec:
     """C-grid resolution: cells per side along the front (LE..split) and rear (split..TE) of
     the section, along the wake, and normal to the wall; target mean wall y+ of the first
-    cell, sized with y+_mean = ``yplus_calibration`` (y+_fp)^``yplus_exponent`` (1, 1: the plain
-    flat-plate sizing of the meshes before the calibration, :data:`FLAT_PLATE_WALL_CELL`)."""
+    cell, sized with y+_mean = ``yplus_calibration`` (y+_fp)^``yplus_exponent`` (None: the law of
+    the run's wall function, :data:`WALL_FUNCTIONS`; 1, 1: the plain flat-plate sizing of the
+    meshes before the calibration, :data:`FLAT_PLATE_WALL_CELL`)."""
 
     name: str
     surface_front: int
     surface_rear: int
     wake: int
     normal: int
-    wall_yplus: float = 40.0
+    wall_yplus: float = 36.0
     farfield_chords: float = 16.0
     split_x_c: float = 0.3
     leading_edge_ratio: float = 0.15  # LE cell / mean front cell
@@ -186,8 +226,8 @@ class MeshSpec:
     first_cell_height_c: float | None = None  # overrides wall_yplus when given
     wall_layer_c: float | None = None  # wall layer (chords) with a mild normal growth (None: max(0.2, 1.5 n h1)) ...
     wall_layer_fraction: float = 0.5  # ... holding this fraction of the normal cells
-    yplus_calibration: float = YPLUS_COEFFICIENT
-    yplus_exponent: float = YPLUS_EXPONENT
+    yplus_calibration: float | None = None  # sizing law; None: the run's wall function's
+    yplus_exponent: float | None = None
 
     def __post_init__(self):
         for key in ("surface_front", "surface_rear", "wake", "normal"):
@@ -209,10 +249,10 @@ class MeshSpec:
                        normal=round(self.normal * factor))
 
 
-#: The wall cell of the meshes before the y+ calibration (the shipped NACA 0012 study and the
-#: mesh-convergence runs): flat-plate y+ 35 at x = c, h1 = 0.0050 c at Re 3e5, measured mean y+
-#: 19..25.  ``replace(MESH_LEVELS["coarse"], **FLAT_PLATE_WALL_CELL)`` with
-#: ``CfdRun(check_wall_yplus=False)`` re-runs those cases.
+#: The wall cell of the meshes before the y+ calibration (the first shipped NACA 0012 study and
+#: its mesh-convergence runs, with nutkWallFunction): flat-plate y+ 35 at x = c, h1 = 0.0050 c at
+#: Re 3e5, measured mean y+ 19..25.  ``replace(MESH_LEVELS["coarse"], **FLAT_PLATE_WALL_CELL)`` with
+#: ``CfdRun(wall_function="log", check_wall_yplus=False)`` re-runs those cases.
 FLAT_PLATE_WALL_CELL = {"wall_yplus": 35.0, "yplus_calibration": 1.0, "yplus_exponent": 1.0, "wall_layer_c": 0.2}
 
 MESH_LEVELS = {
@@ -267,14 +307,28 @@ def _mean_to_end_expansion(cells: int, end_ratio: float) -> float:
     return (0.5 * (lo + hi)) ** (cells - 1)
 
 
-def block_mesh_dict(section: Naca4 | CoordinateSection, mesh: MeshSpec, chord: float, reynolds: float) -> tuple[str, dict]:
-    """blockMeshDict text of the C-grid and a dict describing the mesh (cells, h1, gradings)."""
+def mesh_first_cell_height(mesh: MeshSpec, chord: float, reynolds: float,
+                           wall: str | WallFunction = DEFAULT_WALL_FUNCTION) -> float:
+    """h1 (m): ``mesh.first_cell_height_c`` if given, else sized for ``mesh.wall_yplus`` with the
+    mesh's sizing law or, when that is None, the law of the wall function ``wall``."""
+    if mesh.first_cell_height_c is not None:
+        return mesh.first_cell_height_c * chord
+    law = wall if isinstance(wall, WallFunction) else wall_function(wall)
+    coefficient = law.coefficient if mesh.yplus_calibration is None else mesh.yplus_calibration
+    exponent = law.exponent if mesh.yplus_exponent is None else mesh.yplus_exponent
+    return first_cell_height(reynolds, mesh.wall_yplus, chord, coefficient, exponent)
+
+
+def block_mesh_dict(section: Naca4 | CoordinateSection, mesh: MeshSpec, chord: float, reynolds: float,
+                    wall: str | WallFunction = DEFAULT_WALL_FUNCTION) -> tuple[str, dict]:
+    """blockMeshDict text of the C-grid and a dict describing the mesh (cells, h1, gradings, the
+    first-cell sizing and the y+ estimate of the wall function ``wall``)."""
     c = chord
     R = mesh.farfield_chords * c
     xs = mesh.split_x_c
     dz = SPAN_CHORDS * c
-    h1 = (mesh.first_cell_height_c * c if mesh.first_cell_height_c is not None
-          else first_cell_height(reynolds, mesh.wall_yplus, c, mesh.yplus_calibration, mesh.yplus_exponent))
+    law = wall if isinstance(wall, WallFunction) else wall_function(wall)
+    h1 = mesh_first_cell_height(mesh, chord, reynolds, law)
     upper_split, lower_split = section.surface([xs], True)[0] * c, section.surface([xs], False)[0] * c
     vertices = [(0.0, 0.0), tuple(upper_split), (c, 0.0), tuple(lower_split),
                 (xs * c - R, 0.0), (upper_split[0], R), (c, R), (lower_split[0], -R), (c, -R),
@@ -359,8 +413,16 @@ def block_mesh_dict(section: Naca4 | CoordinateSection, mesh: MeshSpec, chord: f
             "wall_layer_c": layer / c, "wall_layer_cells": n_layer, "wall_layer_growth_ratio": layer_ratio,
             "normal_growth_ratio_outside_layer": outer_ratio,
             "wake_growth_ratio": geometric_ratio(R, mesh.wake, te_cell),
-            "yplus_estimate": float(yplus_estimate(reynolds, h1, c)),
-            "yplus_calibration": [YPLUS_COEFFICIENT, YPLUS_EXPONENT],
+            # how h1 was chosen (a given height, or a target mean y+ and the law it was sized with)
+            "first_cell_sizing": ({"first_cell_height_c": mesh.first_cell_height_c}
+                                  if mesh.first_cell_height_c is not None else
+                                  {"target_mean_yplus": mesh.wall_yplus,
+                                   "coefficient": law.coefficient if mesh.yplus_calibration is None
+                                   else mesh.yplus_calibration,
+                                   "exponent": law.exponent if mesh.yplus_exponent is None else mesh.yplus_exponent}),
+            # the estimate of the mean wall y+ of this h1 under the wall function's calibrated law
+            "yplus_estimate": float(yplus_estimate(reynolds, h1, c, 1.0, law.coefficient, law.exponent)),
+            "yplus_law": law.law(),
             "yplus_flat_plate_range": [float(flat_plate_yplus(reynolds, h1, c, 1.0)),
                                        float(flat_plate_yplus(reynolds, h1, c, 0.05))]}
     return "\n".join(lines) + "\n", info
@@ -399,6 +461,8 @@ class CfdRun:
     kinematic_viscosity: float = KINEMATIC_VISCOSITY_AIR
     turbulence_intensity: float = 0.005
     viscosity_ratio: float = 10.0
+    #: aerofoil wall treatment, a key of WALL_FUNCTIONS ("spalding": nutUSpaldingWallFunction)
+    wall_function: str = DEFAULT_WALL_FUNCTION
     #: False only to re-run a mesh sized before the y+ calibration (FLAT_PLATE_WALL_CELL,
     #: measured mean y+ about 22); not part of the case (to_dict drops it)
     check_wall_yplus: bool = True
@@ -430,15 +494,17 @@ class CfdRun:
         if self.steady_iterations < 10 or self.min_steps_per_cycle < 20 or self.outer_correctors < 1:
             raise ValueError("CfdRun: steady_iterations >= 10, min_steps_per_cycle >= 20 and outer_correctors "
                              ">= 1 are required")
+        law = wall_function(self.wall_function)  # unknown name -> ValueError
         for key, (lo, hi) in (("yplus_calibration", (0.1, 10.0)), ("yplus_exponent", (0.3, 1.5))):
             value = getattr(self.mesh, key)
-            if not (math.isfinite(value) and lo <= value <= hi):
+            if value is not None and not (math.isfinite(value) and lo <= value <= hi):
                 raise ValueError(f"MeshSpec.{key} must be in {lo:g}..{hi:g}, got {value!r}")
         yplus = self.yplus_estimate
         lo, hi = WALL_FUNCTION_YPLUS_RANGE
         if self.check_wall_yplus and not lo <= yplus <= hi:
-            raise ValueError(f"mesh {self.mesh.name!r}: first-cell y+ estimate {yplus:.3g} (calibrated mean wall y+, "
-                             f"{YPLUS_COEFFICIENT:g} (flat-plate y+)^{YPLUS_EXPONENT:g}; Re {self.reynolds:g}, "
+            raise ValueError(f"mesh {self.mesh.name!r}: first-cell y+ estimate {yplus:.3g} (calibrated mean wall y+ of "
+                             f"the {law.name!r} wall function, {law.coefficient:g} (flat-plate y+)^{law.exponent:g}; "
+                             f"Re {self.reynolds:g}, "
                              f"first cell {self.first_cell_height / self.chord:.3g} chord) is outside {lo:g}..{hi:g}, "
                              f"the range of the wall functions; change MeshSpec.wall_yplus or first_cell_height_c")
 
@@ -456,14 +522,18 @@ class CfdRun:
 
     @property
     def first_cell_height(self) -> float:
-        mesh = self.mesh
-        return (mesh.first_cell_height_c * self.chord if mesh.first_cell_height_c is not None
-                else first_cell_height(self.reynolds, mesh.wall_yplus, self.chord, mesh.yplus_calibration,
-                                       mesh.yplus_exponent))
+        return mesh_first_cell_height(self.mesh, self.chord, self.reynolds, self.wall_function)
+
+    @property
+    def wall(self) -> WallFunction:
+        return wall_function(self.wall_function)
 
     @property
     def yplus_estimate(self) -> float:
-        return float(yplus_estimate(self.reynolds, self.first_cell_height, self.chord))
+        """Mean wall y+ estimated with the calibrated law of the run's wall function."""
+        law = self.wall
+        return float(yplus_estimate(self.reynolds, self.first_cell_height, self.chord, 1.0, law.coefficient,
+                                    law.exponent))
 
     @property
     def steady(self) -> bool:
@@ -566,7 +636,7 @@ def write_case(run: CfdRun, case_dir, templates, processes: int = 1) -> dict:
         "lift_dir": _vector((-math.sin(alpha), math.cos(alpha), 0.0)), "drag_dir": _vector(wind),
         "airspeed": f"{U:.10g}", "chord": f"{run.chord:.10g}",
         "reference_area": f"{run.chord * SPAN_CHORDS * run.chord:.10g}",
-        "subdomains": processes, "outer_correctors": run.outer_correctors,
+        "subdomains": processes, "outer_correctors": run.outer_correctors, "nut_wall_function": run.wall.nut,
         "ddt": "steadyState" if run.steady else "Euler", "bounded": "bounded " if run.steady else "",
     }
     if run.steady:
@@ -594,7 +664,7 @@ def write_case(run: CfdRun, case_dir, templates, processes: int = 1) -> dict:
         obj = Path(target).name
         cls = FIELD_FILES.get(obj, "dictionary")
         (case / target).write_text(_header(cls, obj) + _fill(source.read_text(), values, source))
-    text, info = block_mesh_dict(run.geometry, run.mesh, run.chord, run.reynolds)
+    text, info = block_mesh_dict(run.geometry, run.mesh, run.chord, run.reynolds, run.wall)
     (case / "system" / "blockMeshDict").write_text(_header("dictionary", "blockMeshDict") + text)
     spec = {"run": run.to_dict(), "mesh": info, "name": run.name}
     (case / CASE_SPEC).write_text(json.dumps(spec, indent=2) + "\n")
@@ -702,11 +772,14 @@ def _written_times(case: Path) -> list[float]:
 
 def _stored_run(spec_path: Path) -> dict | None:
     """The run of a case folder; cases written before the y+ calibration have no
-    ``mesh.yplus_calibration`` / ``yplus_exponent``: their wall cell was the flat-plate sizing (1, 1)."""
+    ``mesh.yplus_calibration`` / ``yplus_exponent``: their wall cell was the flat-plate sizing (1, 1);
+    cases written before the choice of wall function have no ``wall_function``: "log"
+    (nutkWallFunction)."""
     try:
         run = json.loads(spec_path.read_text())["run"]
         run["mesh"].setdefault("yplus_calibration", 1.0)
         run["mesh"].setdefault("yplus_exponent", 1.0)
+        run.setdefault("wall_function", "log")
         return run
     except (OSError, ValueError, KeyError, TypeError, AttributeError):
         return None

@@ -259,39 +259,84 @@ def test_smoke_study_runs_end_to_end_and_resumes(tmp_path, capsys):
 # ----------------------------------------------------------------------------------------
 # wall y+: calibrated estimate, measured values, legacy cases; continuing a case
 # ----------------------------------------------------------------------------------------
-def test_calibrated_yplus_check_refuses_the_flat_plate_sized_mesh():
+def test_calibrated_yplus_check_uses_the_law_of_the_run_wall_function():
     from dataclasses import replace
 
-    run = of.steady_run(4.0)  # default levels: calibrated mean y+ 40
-    assert abs(run.yplus_estimate - 40.0) < 1e-9
+    run = of.steady_run(4.0)  # default: Spalding's wall function, calibrated mean y+ 36
+    assert run.wall_function == "spalding" and run.wall.nut == "nutUSpaldingWallFunction"
+    assert abs(run.yplus_estimate - 36.0) < 1e-9
     flat_plate = of.flat_plate_yplus(run.reynolds, run.first_cell_height, run.chord)
-    assert abs(run.yplus_estimate - of.YPLUS_COEFFICIENT * flat_plate ** of.YPLUS_EXPONENT) < 1e-9
-    for reynolds in (1e5, 3e5, 2e6):  # the sizing inverts the estimate
-        h = of.first_cell_height(reynolds, 55.0, chord=0.25)
-        assert abs(of.yplus_estimate(reynolds, h, chord=0.25) - 55.0) < 1e-9
+    assert abs(run.yplus_estimate - 1.477 * flat_plate ** 0.85) < 1e-9
+    assert abs(run.first_cell_height / run.chord - 0.006164) < 1e-6
+    for reynolds in (1e5, 3e5, 2e6):  # the sizing inverts the estimate, for either law
+        for law in of.WALL_FUNCTIONS.values():
+            h = of.first_cell_height(reynolds, 55.0, 0.25, law.coefficient, law.exponent)
+            assert abs(of.yplus_estimate(reynolds, h, 0.25, 1.0, law.coefficient, law.exponent) - 55.0) < 1e-9
+    # the same target sizes a thicker cell under the log law (its y+ from k reads lower)
+    log = of.steady_run(4.0, wall_function="log")
+    assert log.first_cell_height > 1.5 * run.first_cell_height and abs(log.yplus_estimate - 36.0) < 1e-9
     legacy = replace(of.MESH_LEVELS["coarse"], **of.FLAT_PLATE_WALL_CELL)
-    with pytest.raises(ValueError, match=r"y\+ estimate 22.1 \(calibrated mean wall y\+"):
-        of.steady_run(4.0, mesh=legacy)
-    old = of.steady_run(4.0, mesh=legacy, check_wall_yplus=False)
-    assert abs(old.first_cell_height / old.chord - 0.0050377) < 1e-6  # h1 of the shipped study
+    with pytest.raises(ValueError, match=r"y\+ estimate 22.1 \(calibrated mean wall y\+ of the 'log' wall function"):
+        of.steady_run(4.0, mesh=legacy, wall_function="log")
+    old = of.steady_run(4.0, mesh=legacy, wall_function="log", check_wall_yplus=False)
+    assert abs(old.first_cell_height / old.chord - 0.0050377) < 1e-6  # h1 of the first shipped study
     assert "check_wall_yplus" not in old.to_dict()
+    with pytest.raises(ValueError, match="unknown wall function 'lowRe'"):
+        of.steady_run(4.0, wall_function="lowRe")
+
+
+def test_case_writer_and_mesh_record_name_the_wall_function_and_the_sizing(tmp_path):
+    for name, nut in (("spalding", "nutUSpaldingWallFunction"), ("log", "nutkWallFunction")):
+        run = of.steady_run(4.0, mesh="smoke", wall_function=name)
+        info = of.write_case(run, tmp_path / name, TEMPLATE_DIR)
+        assert f"type            {nut};" in (tmp_path / name / "0" / "nut").read_text()
+        law = of.WALL_FUNCTIONS[name]
+        assert info["yplus_law"] == {"wall_function": name, "nut": nut, "coefficient": law.coefficient,
+                                     "exponent": law.exponent}
+        assert info["first_cell_sizing"] == {"target_mean_yplus": 36.0, "coefficient": law.coefficient,
+                                             "exponent": law.exponent}
+        assert abs(info["yplus_estimate"] - 36.0) < 1e-9
+    given = of.steady_run(4.0, mesh=of.MeshSpec("given", 12, 12, 10, 18, first_cell_height_c=0.006))
+    info = of.block_mesh_dict(given.geometry, given.mesh, given.chord, given.reynolds, given.wall)[1]
+    assert info["first_cell_sizing"] == {"first_cell_height_c": 0.006}
+    assert abs(info["yplus_estimate"] - given.yplus_estimate) < 1e-12
+
+
+def _legacy_case_json(path, run, drop_wall_function=True, drop_calibration=True):
+    spec = run.to_dict()
+    if drop_wall_function:
+        spec.pop("wall_function")
+    if drop_calibration:
+        spec["mesh"].pop("yplus_calibration")
+        spec["mesh"].pop("yplus_exponent")
+    path.write_text(json.dumps({"run": spec}))
+    return path
 
 
 def test_legacy_case_folders_are_recognised_and_not_mistaken_for_new_ones(tmp_path):
     """A case written before the calibration (no mesh.yplus_calibration, yplus_exponent) is the
-    flat-plate mesh."""
+    flat-plate mesh; one written before the wall-function choice (no wall_function) used
+    nutkWallFunction ("log")."""
     from dataclasses import replace
 
-    shipped = CFD_SETTINGS / "pitch_15pm10_k0.1750_coarse" / "case.json"
-    assert "yplus_calibration" not in json.loads(shipped.read_text())["run"]["mesh"]
     legacy = replace(of.MESH_LEVELS["coarse"], **of.FLAT_PLATE_WALL_CELL)
-    assert of._same_run(shipped, of.pitching_run(0.175, mesh=legacy, check_wall_yplus=False))
-    assert not of._same_run(shipped, of.pitching_run(0.175))  # same name, other wall cell
+    old_run = of.pitching_run(0.175, mesh=legacy, wall_function="log", check_wall_yplus=False)
+    shipped = _legacy_case_json(tmp_path / "first_study.json", old_run)
+    assert of._same_run(shipped, old_run)
+    assert not of._same_run(shipped, of.pitching_run(0.175))  # same name, other wall cell and wall function
+    assert not of._same_run(shipped, replace(old_run, wall_function="spalding"))
     # more cycles of the same case continue it; anything else is a different case
-    assert of._extends_run(shipped, of.pitching_run(0.175, mesh=legacy, check_wall_yplus=False, cycles=5.0))
-    assert not of._extends_run(shipped, of.pitching_run(0.175, mesh=legacy, check_wall_yplus=False, cycles=2.0))
-    assert not of._extends_run(shipped, of.pitching_run(0.35, mesh=legacy, check_wall_yplus=False, cycles=5.0))
+    assert of._extends_run(shipped, replace(old_run, cycles=5.0))
+    assert not of._extends_run(shipped, replace(old_run, cycles=2.0))
+    assert not of._extends_run(shipped, of.pitching_run(0.35, mesh=legacy, wall_function="log",
+                                                        check_wall_yplus=False, cycles=5.0))
     assert not of._extends_run(shipped, of.pitching_run(0.175, cycles=5.0))
+    # a calibrated log-law case of the previous version (law stored, no wall_function)
+    calibrated = replace(of.MESH_LEVELS["coarse"], wall_yplus=40.0, yplus_calibration=1.592, yplus_exponent=0.74)
+    previous = of.steady_run(4.0, mesh=calibrated, wall_function="log")
+    stored = _legacy_case_json(tmp_path / "previous.json", previous, drop_calibration=False)
+    assert of._same_run(stored, previous) and not of._same_run(stored, of.steady_run(4.0))
+    assert abs(previous.first_cell_height / previous.chord - 0.0112256) < 1e-6
 
 
 def test_measured_yplus_averages_the_outputs_after_the_first_cycle(tmp_path):

@@ -125,6 +125,7 @@ def run_cfd_pitching(out_dir, *, section: str = "naca0012", reynolds: float = 3e
                      alpha_amplitude_deg: float = 10.0, cycles: float = 3.0,
                      steady_alpha_deg=DEFAULT_STEADY_ALPHA_DEG, mesh="coarse", fit_max_k: float = FIT_MAX_K,
                      settled_cl_std: float = SETTLED_CL_STD, processes: int = 1, niceness: int = 0, cases_dir=None,
+                     wall_function: str = openfoam.DEFAULT_WALL_FUNCTION,
                      templates=TEMPLATE_DIR,
                      run_options: dict | None = None, verbose: bool = True, figures: bool = True,
                      smoke: bool = False) -> CfdPitchingResult:
@@ -155,7 +156,8 @@ def run_cfd_pitching(out_dir, *, section: str = "naca0012", reynolds: float = 3e
         raise ValueError(f"--cycles must be >= 2 (the first cycle is start-up), got {min(cycles_per_k)}")
     if processes < 1:
         raise ValueError(f"--processes must be >= 1, got {processes}")
-    common = dict(section=section, reynolds=reynolds, chord=chord, mesh=mesh, **run_options)
+    common = dict(section=section, reynolds=reynolds, chord=chord, mesh=mesh, wall_function=wall_function,
+                  **run_options)
     steady_runs = [openfoam.steady_run(a, **common) for a in steady_alpha_deg]  # bad input fails here, before CFD
     pitching_runs = [openfoam.pitching_run(k, alpha_mean_deg=alpha_mean_deg, alpha_amplitude_deg=alpha_amplitude_deg,
                                            cycles=c, **common) for k, c in zip(reduced_frequencies, cycles_per_k)]
@@ -228,12 +230,14 @@ def run_cfd_pitching(out_dir, *, section: str = "naca0012", reynolds: float = 3e
                       "cycles": case.run.cycles, "wall_time_per_cycle_s": case.wall_time_s / case.run.cycles,
                       "yplus": case.yplus,
                       "reused": case.reused})
-    mesh_info = openfoam.block_mesh_dict(steady_runs[0].geometry, steady_runs[0].mesh, chord, reynolds)[1]
+    mesh_info = openfoam.block_mesh_dict(steady_runs[0].geometry, steady_runs[0].mesh, chord, reynolds,
+                                         steady_runs[0].wall)[1]
     summary = {"section": section_name, "section_geometry": geometry.describe(), "reynolds": reynolds, "chord_m": chord, "airspeed_m_s": steady_runs[0].airspeed,
                "alpha_mean_deg": alpha_mean_deg, "alpha_amplitude_deg": alpha_amplitude_deg,
                "cycles": cycles_per_k[0] if len(set(cycles_per_k)) == 1 else cycles_per_k,
                "averaged_cycles": AVERAGED_CYCLES,
                "smoke": smoke, "fit_max_k": fit_max_k, "openfoam_version": engine.version,
+               "wall_function": steady_runs[0].wall.law(),
                "mesh": {"level": steady_runs[0].mesh.name, **mesh_info}, "run_settings": run_options,
                "t1": fit.t1, "t2": fit.t2, "t1_interval_95": list(fit.t1_interval),
                "t2_interval_95": list(fit.t2_interval), "success": fit.success, "status": fit.status,
@@ -275,6 +279,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--fit-max-k", type=float, default=FIT_MAX_K, help="fit t1, t2 on k <= this; score the rest")
     parser.add_argument("--settled-cl-std", type=float, default=SETTLED_CL_STD,
                         help="steady angles whose c_l oscillates more (std, last 25%% of iterations) are not fitted")
+    parser.add_argument("--wall-function", default=openfoam.DEFAULT_WALL_FUNCTION, choices=list(openfoam.WALL_FUNCTIONS),
+                        help="aerofoil wall treatment: spalding (nutUSpaldingWallFunction, default) or log "
+                             "(nutkWallFunction, the meshes before)")
     parser.add_argument("--processes", type=int, default=1, help="MPI processes per case (decomposePar, simple)")
     parser.add_argument("--nice", type=int, default=0, help="run the OpenFOAM programs under nice -n N")
     parser.add_argument("--cases", default=None, metavar="DIR", help="case folder (default OUT/cases; resumable)")
@@ -288,7 +295,7 @@ def run(args) -> int:
                               alpha_amplitude_deg=args.alpha_amplitude_deg, cycles=args.cycles,
                               steady_alpha_deg=args.steady_alpha_deg, mesh=args.mesh, fit_max_k=args.fit_max_k,
                               settled_cl_std=args.settled_cl_std, processes=args.processes, niceness=args.nice,
-                              cases_dir=args.cases,
+                              cases_dir=args.cases, wall_function=args.wall_function,
                               verbose=not args.quiet, smoke=args.smoke)
     fit = result.fit
     if not fit.success:
