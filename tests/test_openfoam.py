@@ -128,7 +128,12 @@ def test_cfd_study_bad_arguments_fail_before_any_cfd(tmp_path, capsys):
     assert "5e+04..5e+06" in capsys.readouterr().err
     assert main(["cfd-pitching", "--section", "clarky", "--quiet", "--out", str(tmp_path / "c")]) == 1
     assert "unknown section 'clarky'" in capsys.readouterr().err
-    assert not any((tmp_path / d).exists() for d in "abc")
+    missing = tmp_path / "wing.json"
+    assert main(["cfd-pitching", "--aircraft-section", str(missing), "--quiet", "--out", str(tmp_path / "d")]) == 1
+    assert f"--aircraft-section {missing}: not a readable aerofoil parameter file" in capsys.readouterr().err
+    assert main(["cfd-pitching", "--wall-function", "lowRe", "--quiet", "--out", str(tmp_path / "e")]) == 1
+    assert "invalid choice: 'lowRe'" in capsys.readouterr().err
+    assert not any((tmp_path / d).exists() for d in "abcde")
 
 
 # ----------------------------------------------------------------------------------------

@@ -91,29 +91,37 @@ def test_section_file_drag_and_moment_reproduce_the_settled_steady_points():
         assert np.min(np.asarray(branch(grid, params.drag, params), dtype=float)) >= -1e-12
 
 
-def test_measured_wall_yplus_agrees_with_the_calibrated_estimate(summary):
-    """The calibration y+_mean = a (y+_fp)^b is the shipped measurements': b from the paired steady
-    runs at two wall cells, a from the shipped study's mean; every measured case (both wall cells
-    and the verification at the default one) lies within 30% of its estimate (worst: steady 0 deg)."""
+def test_measured_wall_yplus_is_in_the_wall_function_range_and_agrees_with_the_calibrated_estimate(summary):
+    """The shipped study's wall cell (Spalding's wall function, the default) puts every case's
+    measured mean wall y+ inside the wall-function range 30..300; the calibrated law
+    y+_mean = a (y+_fp)^b is the measurements': b from the paired steady runs at two wall cells,
+    a their mean; every measured case (calibration, shipped study, finer meshes) lies within 15%
+    of its estimate.  The log law's own table (the first shipped study) still holds its law."""
     table = json.loads((SHIPPED / "yplus_calibration.json").read_text())
+    law = of.WALL_FUNCTIONS["spalding"]
+    assert summary["wall_function"]["nut"] == law.nut == "nutUSpaldingWallFunction"
+    assert summary["mesh"]["first_cell_sizing"]["coefficient"] == law.coefficient
     cases = summary["steady"] + summary["per_k"]
-    flat_plate = of.flat_plate_yplus(summary["reynolds"], summary["mesh"]["first_cell_height_m"], summary["chord_m"])
     measured = np.array([c["yplus"]["mean"] for c in cases])
-    assert len(cases) == 15 and np.allclose([c["yplus"]["estimate"] for c in cases],
-                                            of.YPLUS_COEFFICIENT * flat_plate ** of.YPLUS_EXPONENT)
-    pairs = table["paired_steady"]
-    ratios = [p["thick"]["mean"] / p["thin"]["mean"] for p in pairs]
-    cells = pairs[0]["thick"]["flat_plate_yplus"] / pairs[0]["thin"]["flat_plate_yplus"]
-    exponent = float(np.mean(np.log(ratios)) / np.log(cells))
-    assert abs(exponent - of.YPLUS_EXPONENT) < 0.01
-    assert abs(np.mean(measured) / flat_plate ** of.YPLUS_EXPONENT - of.YPLUS_COEFFICIENT) < 0.01
-    every = table["cases"]
-    assert len(every) >= 18
-    for row in every:
-        estimate = of.YPLUS_COEFFICIENT * row["flat_plate_yplus"] ** of.YPLUS_EXPONENT
-        assert abs(row["mean"] / estimate - 1) < 0.3, row
-    # the shipped mesh predates the calibration: its wall cells sit below the wall-function range
-    assert np.all(measured < of.WALL_FUNCTION_YPLUS_RANGE[0])
+    low, high = of.WALL_FUNCTION_YPLUS_RANGE
+    assert len(cases) == 15 and np.all((measured >= low) & (measured <= high)), measured.round(1)
+    flat_plate = of.flat_plate_yplus(summary["reynolds"], summary["mesh"]["first_cell_height_m"], summary["chord_m"])
+    assert np.allclose([c["yplus"]["estimate"] for c in cases], law.coefficient * flat_plate ** law.exponent)
+    for name, bound in (("spalding", 0.15), ("log", 0.3)):
+        rows = table[name]
+        pairs = rows["paired_steady"]
+        ratios = [p["thick"]["mean"] / p["thin"]["mean"] for p in pairs]
+        cells = pairs[0]["thick"]["flat_plate_yplus"] / pairs[0]["thin"]["flat_plate_yplus"]
+        exponent = float(np.mean(np.log(ratios)) / np.log(cells))
+        assert abs(exponent - of.WALL_FUNCTIONS[name].exponent) < 0.01, (name, exponent)
+        if name == "spalding":
+            six = [c for p in pairs for c in (p["thin"], p["thick"])]
+            coefficient = np.mean([c["mean"] / c["flat_plate_yplus"] ** exponent for c in six])
+            assert abs(coefficient - law.coefficient) < 0.01
+            assert len(rows["cases"]) >= 25
+        for row in rows["cases"]:
+            estimate = of.WALL_FUNCTIONS[name].coefficient * row["flat_plate_yplus"] ** of.WALL_FUNCTIONS[name].exponent
+            assert abs(row["mean"] / estimate - 1) < bound, (name, row)
 
 
 def test_the_k140_loop_approaches_a_periodic_cycle(summary):
@@ -132,3 +140,32 @@ def test_the_k140_loop_approaches_a_periodic_cycle(summary):
     record, _ = of.cycle_record(history, motion, average_last=2)
     shipped = read_record(SHIPPED / "records" / f"{row['case']}.csv")
     assert np.max(np.abs(record.cl - shipped.cl)) < 1e-6
+
+
+def test_aircraft_section_file_holds_the_wing_shape_and_the_delays_fitted_with_it(records, summary):
+    """naca0012_cfd_delays.json (``--aircraft-section cases/aerofoils/naca0012_seed_delays.json``)
+    carries the wing section's current quasistatic shape and the t1, t2 that fit the CFD loops
+    with that shape held: refitting from the shipped records reproduces them, and they fit the
+    loops at least as well as the delays fitted with the CFD's own steady shape."""
+    from gkflight.identification.transient import SectionModel, fit_delays, score_record
+
+    wing_path = SHIPPED.parent.parent / "aerofoils" / "naca0012_seed_delays.json"
+    wing = AerofoilParameters.load_json(wing_path)
+    shipped = AerofoilParameters.load_json(SHIPPED / "naca0012_cfd_delays.json")
+    entry = summary["aircraft_section"]
+    assert entry["output"] == "naca0012_cfd_delays.json" and entry["success"]
+    wing_dict, shipped_dict = wing.to_dict(), shipped.to_dict()
+    for key in wing_dict:  # the shape (and every other field) is the wing file's, the delays are not
+        if key not in ("t1", "t2", "name", "description"):
+            assert shipped_dict[key] == wing_dict[key], key
+    assert (shipped.t1, shipped.t2) == (entry["t1"], entry["t2"])
+    fit_records = [r for k, r in sorted(records.items()) if k <= 0.70 + 1e-12]
+    model = SectionModel(wing, "lift", direct=False)
+    refit = fit_delays(fit_records, model)
+    assert refit.success
+    assert abs(refit.t1 - shipped.t1) < 1e-4 * shipped.t1 and abs(refit.t2 - shipped.t2) < 1e-4 * max(shipped.t2, 1.0)
+
+    def cost(t1, t2):
+        return sum(score_record(r, model, t1, t2, "fit").rms_gk ** 2 * len(r) for r in fit_records)
+
+    assert cost(shipped.t1, shipped.t2) <= cost(summary["t1"], summary["t2"]) + 1e-12

@@ -34,7 +34,8 @@ from gkflight.dynamics.aerofoil import mixed, p0
 from gkflight.dynamics.pitching import loop_area
 from gkflight.identification import openfoam
 from gkflight.identification.data import TimeHistory, read_record
-from gkflight.identification.transient import TransientFit, fit_delays, fit_section_to_record
+from gkflight.dynamics.aerofoil import AerofoilParameters
+from gkflight.identification.transient import SectionModel, TransientFit, fit_delays, fit_section_to_record
 
 COMMAND = "cfd-pitching"
 RESUMABLE = True  # reruns in place into its folder; finished cases are reused (cases/studies/_output.py)
@@ -125,7 +126,7 @@ def run_cfd_pitching(out_dir, *, section: str = "naca0012", reynolds: float = 3e
                      alpha_amplitude_deg: float = 10.0, cycles: float = 3.0,
                      steady_alpha_deg=DEFAULT_STEADY_ALPHA_DEG, mesh="coarse", fit_max_k: float = FIT_MAX_K,
                      settled_cl_std: float = SETTLED_CL_STD, processes: int = 1, niceness: int = 0, cases_dir=None,
-                     wall_function: str = openfoam.DEFAULT_WALL_FUNCTION,
+                     wall_function: str = openfoam.DEFAULT_WALL_FUNCTION, aircraft_section=None,
                      templates=TEMPLATE_DIR,
                      run_options: dict | None = None, verbose: bool = True, figures: bool = True,
                      smoke: bool = False) -> CfdPitchingResult:
@@ -156,6 +157,13 @@ def run_cfd_pitching(out_dir, *, section: str = "naca0012", reynolds: float = 3e
         raise ValueError(f"--cycles must be >= 2 (the first cycle is start-up), got {min(cycles_per_k)}")
     if processes < 1:
         raise ValueError(f"--processes must be >= 1, got {processes}")
+    aircraft = None
+    if aircraft_section is not None:  # read before any CFD: a bad file fails here
+        try:
+            aircraft = AerofoilParameters.load_json(aircraft_section)
+        except (OSError, ValueError, KeyError, TypeError) as error:
+            raise ValueError(f"--aircraft-section {aircraft_section}: not a readable aerofoil parameter file "
+                             f"({error})") from error
     common = dict(section=section, reynolds=reynolds, chord=chord, mesh=mesh, wall_function=wall_function,
                   **run_options)
     steady_runs = [openfoam.steady_run(a, **common) for a in steady_alpha_deg]  # bad input fails here, before CFD
@@ -250,7 +258,12 @@ def run_cfd_pitching(out_dir, *, section: str = "naca0012", reynolds: float = 3e
                            "used_in_section_fit": s.cl_std <= settled_cl_std, "wall_time_s": c.wall_time_s,
                            "yplus": c.yplus} for s, c in zip(polar, steady_cases)],
                "wall_time_s_total": sum(c.wall_time_s for c in steady_cases + pitching_cases)}
+    if aircraft is not None:
+        summary["aircraft_section"], aircraft_file = _aircraft_section_delays(
+            aircraft, Path(aircraft_section), fit_records, scored, out, fit)
     files = {"summary": write_json(out / "summary.json", summary), "polar": out / "polar.csv"}
+    if aircraft is not None and aircraft_file is not None:
+        files["aircraft_section"] = aircraft_file
     write_parameters_if_converged(fit, out, files)
     if figures:
         from gkflight.cases.studies.identify_transient import plot_loops
@@ -259,6 +272,41 @@ def run_cfd_pitching(out_dir, *, section: str = "naca0012", reynolds: float = 3e
         files["loops_figure"] = save_figure(plot_loops(fit, fit_records, scored), out / "loops.png")
         files["polar_figure"] = save_figure(plot_polar(polar, fit, settled_cl_std), out / "polar.png")
     return CfdPitchingResult(fit, polar, tuple(records), tuple(steady_cases + pitching_cases), summary, files)
+
+
+def aircraft_section_output(path) -> str:
+    """File name of the aircraft section with the CFD delays: the section file's stem (a
+    ``_seed_delays`` suffix dropped) + ``_cfd_delays.json``."""
+    stem = Path(path).stem
+    return f"{stem.removesuffix('_seed_delays')}_cfd_delays.json"
+
+
+def _aircraft_section_delays(aircraft: AerofoilParameters, path: Path, fit_records, scored, out: Path,
+                             cfd_fit: TransientFit):
+    """t1, t2 refitted on the same CFD loops with the aircraft's own quasistatic shape held (its
+    c_l from its c_l, c_d, c_m shapes; not re-identified), so the delays written with that shape
+    are the ones that fit the loops with it.  Returns the summary entry and the written file
+    (None if the fit did not converge)."""
+    model = SectionModel(aircraft, "lift", direct=False, description=f"aircraft section {path.name} (shape held)")
+    fit = fit_delays(fit_records, model, validation=scored, verbose=False)
+    entry = {"file": str(path), "name": aircraft.name, "t1": fit.t1, "t2": fit.t2,
+             "t1_interval_95": list(fit.t1_interval), "t2_interval_95": list(fit.t2_interval),
+             "success": fit.success, "status": fit.status,
+             "per_k": [{"k": score.reduced_frequency, "role": score.role, "rms_gk": score.rms_gk,
+                        "rms_quasistatic": score.rms_quasistatic} for score in fit.scores],
+             "output": None}
+    target = out / aircraft_section_output(path)
+    if not fit.success:
+        target.unlink(missing_ok=True)
+        return entry, None
+    params = aircraft.replace(
+        t1=fit.t1, t2=fit.t2, name=target.stem,
+        description=(f"{aircraft.name}: the quasistatic shape of {path.name} with t1 = {fit.t1:.3f}, t2 = {fit.t2:.3f} "
+                     f"fitted by gkflight cfd-pitching to the CFD c_l loops at k <= {max(r.reduced_frequency for r in fit_records):g} "
+                     f"with this shape held (the CFD's own steady shape gives t1 = {cfd_fit.t1:.3f}, t2 = {cfd_fit.t2:.3f}); "
+                     f"shape: {aircraft.description}"))
+    entry["output"] = target.name
+    return entry, params.save_json(target)
 
 
 def add_arguments(parser) -> None:
@@ -282,6 +330,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--wall-function", default=openfoam.DEFAULT_WALL_FUNCTION, choices=list(openfoam.WALL_FUNCTIONS),
                         help="aerofoil wall treatment: spalding (nutUSpaldingWallFunction, default) or log "
                              "(nutkWallFunction, the meshes before)")
+    parser.add_argument("--aircraft-section", default=None, metavar="FILE",
+                        help="an aircraft's aerofoil parameter file: t1, t2 are also fitted to the CFD loops with its "
+                             "quasistatic shape held, written as OUT/<stem>_cfd_delays.json")
     parser.add_argument("--processes", type=int, default=1, help="MPI processes per case (decomposePar, simple)")
     parser.add_argument("--nice", type=int, default=0, help="run the OpenFOAM programs under nice -n N")
     parser.add_argument("--cases", default=None, metavar="DIR", help="case folder (default OUT/cases; resumable)")
@@ -296,6 +347,7 @@ def run(args) -> int:
                               steady_alpha_deg=args.steady_alpha_deg, mesh=args.mesh, fit_max_k=args.fit_max_k,
                               settled_cl_std=args.settled_cl_std, processes=args.processes, niceness=args.nice,
                               cases_dir=args.cases, wall_function=args.wall_function,
+                              aircraft_section=args.aircraft_section,
                               verbose=not args.quiet, smoke=args.smoke)
     fit = result.fit
     if not fit.success:
@@ -311,5 +363,11 @@ def run(args) -> int:
             print(f"  k {row['k']:.3f} ({row['role']}): rms GK {row['rms_gk']:.4f}, quasistatic "
                   f"{row['rms_quasistatic']:.4f}; c_l,max {row['cl_max']:.3f} ({row['cl_max_over_steady']:.2f} x steady), "
                   f"loop area {row['loop_area']:.3f}; {row['wall_time_s']:.0f} s")
+        if "aircraft_section" in s:
+            entry = s["aircraft_section"]
+            print(f"  with the shape of {entry['file']} held: t1 = {entry['t1']:.3f} [{entry['t1_interval_95'][0]:.3f}, "
+                  f"{entry['t1_interval_95'][1]:.3f}], t2 = {entry['t2']:.3f} [{entry['t2_interval_95'][0]:.3f}, "
+                  f"{entry['t2_interval_95'][1]:.3f}] ({entry['status']}; "
+                  f"{'wrote ' + entry['output'] if entry['output'] else 'no file written'})")
         print(f"wrote {args.out}")
     return 0
