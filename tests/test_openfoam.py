@@ -261,6 +261,23 @@ def test_smoke_study_runs_end_to_end_and_resumes(tmp_path, capsys):
     assert all(row["reused"] for row in again["per_k"]) and again["t1"] == summary["t1"]
 
 
+@pytest.mark.cfd
+@needs_openfoam
+def test_default_wall_cell_is_in_the_wall_function_range_with_the_thin_aerofoil_lift_slope(tmp_path):
+    """The defaults (coarse mesh, Spalding's wall function, target mean y+ 36) meet both
+    acceptance items at once: steady 4 deg on NACA 0012 at Re 3e5 has a measured mean wall y+
+    in 30..300 (and within 15% of its estimate) and a lift slope c_l / alpha (c_l(0) = 0 by
+    symmetry) within 15% of 2 pi (measured 0.92 x 2 pi, y+ 36)."""
+    run = of.steady_run(4.0)
+    result = of.run_case(run, tmp_path / "a4", TEMPLATE_DIR, niceness=10)
+    steady = of.steady_coefficients(result.history)
+    slope = steady.cl / math.radians(4.0)
+    assert abs(slope / (2 * math.pi) - 1) <= 0.15, slope / (2 * math.pi)
+    low, high = of.WALL_FUNCTION_YPLUS_RANGE
+    assert low <= result.yplus["mean"] <= high, result.yplus
+    assert abs(result.yplus["mean"] / run.yplus_estimate - 1) < 0.15, result.yplus
+
+
 # ----------------------------------------------------------------------------------------
 # wall y+: calibrated estimate, measured values, legacy cases; continuing a case
 # ----------------------------------------------------------------------------------------
