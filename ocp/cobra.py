@@ -407,6 +407,17 @@ class HomotopyStep:
         return asdict(self)
 
 
+def _record_step(steps: list, scale: float, solution, progress, checkpoint) -> None:
+    """Append the HomotopyStep of ``solution`` at ``scale``; call ``progress(step)`` and
+    ``checkpoint(step, solution)`` when given (solve_homotopy and solve_two_phase)."""
+    steps.append(HomotopyStep(scale, solution.status, solution.iterations, solution.solve_time_s,
+                              solution.max_defect))
+    if progress is not None:
+        progress(steps[-1])
+    if checkpoint is not None:
+        checkpoint(steps[-1], solution)
+
+
 def solve_homotopy(problem: CobraProblem, guess, scales=None, *, step_max_iter: int = 60, max_halvings: int = 4,
                    refresh: bool = False, max_iter: int = 500, verbose: bool = False, progress=None,
                    checkpoint=None, resume=None, **solve_options) -> tuple:
@@ -431,14 +442,6 @@ def solve_homotopy(problem: CobraProblem, guess, scales=None, *, step_max_iter: 
             raise ValueError(f"the homotopy can resume only from a converged solution, not {resume.status}")
         converged, converged_scale = resume, targets.pop(0)
 
-    def record(scale, solution):
-        steps.append(HomotopyStep(scale, solution.status, solution.iterations, solution.solve_time_s,
-                                  solution.max_defect))
-        if progress is not None:
-            progress(steps[-1])
-        if checkpoint is not None:
-            checkpoint(steps[-1], solution)
-
     while targets:
         scale = targets[0]
         if converged is None:
@@ -449,7 +452,7 @@ def solve_homotopy(problem: CobraProblem, guess, scales=None, *, step_max_iter: 
             start = refresh_separation(problem, w, scale) if refresh else w
             solution = problem.solve(start, lam_x=converged.lam_x, lam_g=converged.lam_g, warm_start=True,
                                      delay_scale=scale, max_iter=step_max_iter, verbose=verbose, **solve_options)
-        record(scale, solution)
+        _record_step(steps, scale, solution, progress, checkpoint)
         if solution.success:
             converged, converged_scale, halvings = solution, scale, 0
             targets.pop(0)
@@ -481,23 +484,16 @@ def solve_two_phase(problem: CobraProblem, guess, *, delay_scale=None, quasi_new
     scale = 1.0 if delay_scale is None else float(delay_scale)
     steps = []
 
-    def record(solution):
-        steps.append(HomotopyStep(scale, solution.status, solution.iterations, solution.solve_time_s,
-                                  solution.max_defect))
-        if progress is not None:
-            progress(steps[-1])
-        if checkpoint is not None:
-            checkpoint(steps[-1], solution)
     first = problem.solve(guess, delay_scale=scale if problem.delay_homotopy else None, max_iter=quasi_newton_iter,
                           verbose=verbose, hessian_approximation="limited-memory",
                           limited_memory_max_history=int(history), **solve_options)
-    record(first)
+    _record_step(steps, scale, first, progress, checkpoint)
     if first.status == "Solve_Succeeded":
         return first, tuple(steps)
     mu = first.nlp.stats.get("iterations", {}).get("mu", [1e-6])
     second = problem.solve(first, warm_start=True, delay_scale=scale if problem.delay_homotopy else None,
                            max_iter=max_iter, verbose=verbose, mu_init=float(max(mu[-1], 1e-9)), **solve_options)
-    record(second)
+    _record_step(steps, scale, second, progress, checkpoint)
     return second, tuple(steps)
 
 
