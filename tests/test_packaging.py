@@ -9,14 +9,22 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def test_wheel_installs_under_one_namespace(tmp_path):
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q",
-                    "-w", str(tmp_path / "dist"), str(ROOT)], check=True, capture_output=True)
+    built = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q",
+                            "-w", str(tmp_path / "dist"), str(ROOT)], check=True, capture_output=True, text=True)
+    # every data folder is a listed package: setuptools warns about none of them
+    assert "BuildBackendWarning" not in built.stderr, built.stderr[:2000]
     wheel = next((tmp_path / "dist").glob("gkflight-*.whl"))
     names = zipfile.ZipFile(wheel).namelist()
     top = {name.split("/")[0] for name in names}
     assert top == {"gkflight", wheel.name.split("-")[0] + "-" + wheel.name.split("-")[1] + ".dist-info"}
     assert "gkflight/dynamics/aircraft.py" in names and "gkflight/cases/aircraft/default.toml" in names
     assert "gkflight/cases/data/quasistatic/naca0012_critzos_tn3361.csv" in names
+    # the shipped CFD study: records, force histories and the OpenFOAM settings it was run with
+    cfd = "gkflight/cases/cfd/naca0012_re3e5/"
+    assert cfd + "records/pitch_15pm10_k0.1750_coarse.csv" in names
+    assert cfd + "openfoam_settings/steady_alpha+04.00_coarse/system/controlDict" in names
+    assert "gkflight/cases/dispersions/sections/" + (ROOT / "cases/dispersions/sections").iterdir().__next__().name \
+        in names
     # a fresh venv (dependencies from this interpreter's site-packages, gkflight from the wheel)
     env_dir = tmp_path / "venv"
     venv.EnvBuilder(system_site_packages=True, with_pip=True).create(env_dir)
