@@ -111,7 +111,8 @@ def identify(polar_files=DEFAULT_POLARS, out_dir="identify_out", *, mirror_symme
              check_radians: bool = True, progress=None, progress_min_points: int = 0) -> IdentifyResult:
     """Fit the quasistatic model to ``polar_files`` and write the outputs into ``out_dir``.
 
-    ``clip_p0`` fits the model with p0 clipped to [0, 1] (no step at +-90 deg, see docs/model.md).
+    ``clip_p0`` fits the model with p0 saturated to [0, 1] (smoothly over ``smoothing_deg``, a hard clip
+    at 0; no step at +-90 deg, see docs/model.md).
     The parameters' ``valid_alpha_deg`` is the data's angle range (``mirror_symmetric``
     completes 0..180 deg data of a symmetric section to the circle); ``nonnegative_drag``
     constrains both drag branches >= 0 over it; ``progress`` gets one line per start if the
@@ -156,7 +157,8 @@ def add_arguments(parser) -> None:
                         help="model smoothing used in the fit (deg, 0..30)")
     parser.add_argument("--max-iter", type=count(1), default=300, help="IPOPT iteration limit per start")
     parser.add_argument("--clip-p0", action="store_true",
-                        help="clip p0 to [0, 1] (as the shipped wing section does); default: the seed's unclipped p0")
+                        help="saturate p0 to [0, 1] (as the shipped wing section does): smoothly over --smoothing-deg, "
+                             "a hard clip at 0; default: the seed's unsaturated p0")
     parser.add_argument("--unconstrained-drag", action="store_true",
                         help="drop the constraint drag branches >= 0 (the seed's fit: lower rms, but c_d < 0 for "
                              "some p in [0, 1])")
