@@ -1,6 +1,8 @@
 """End-to-end: ``gkflight paper`` on a reduced size runs the whole chain and writes every stage."""
 import json
 
+import pytest
+
 from gkflight.cases.cli import main
 
 
@@ -47,3 +49,36 @@ def test_paper_interrupted_keeps_the_finished_stages(tmp_path, capsys, monkeypat
     assert not any(name.startswith("simulate") for name in listed)
     assert sorted(p.name for p in out.iterdir()) == ["identify", "identify_transient", "loops", "manifest.json",
                                                       "summary.json"]
+
+
+def test_paper_gk_stage_reports_an_unconverged_design_instead_of_dropping_it(tmp_path, capsys, monkeypatch):
+    """The paper's GK cobra stage: run_cobra writes every output and then raises when IPOPT stops
+    unconverged; the stage reads what was written, marks it converged false and warns. A failure
+    that wrote nothing propagates; without a shipped GK design the quasistatic design alone is flown."""
+    from gkflight.cases.studies import cobra, paper
+
+    comparison = {"flights": {"quasistatic_design": {"gk": {"max_pitch_deg": 62.0}}}}
+
+    def unconverged(out_dir, **kwargs):
+        assert kwargs["aero"] == "gk" and kwargs["max_iter"] == paper.GK_WARM_MAX_ITER
+        out_dir.mkdir(parents=True)
+        (out_dir / "summary.json").write_text(json.dumps({"converged": False, "comparison": comparison}))
+        raise RuntimeError(f"Maximum_Iterations_Exceeded; outputs in {out_dir}")
+
+    monkeypatch.setattr(cobra, "run_cobra", unconverged)
+    summary, compared = paper._gk_cobra_stage(tmp_path / "a", cobra_result=None, fresh=False, quiet=True)
+    assert summary["converged"] is False
+    assert compared == dict(comparison, gk_design_converged=False)
+    assert "the GK cobra did not converge (Maximum_Iterations_Exceeded" in capsys.readouterr().err
+
+    def failed_before_writing(out_dir, **kwargs):
+        raise RuntimeError("the aircraft file is broken")
+
+    monkeypatch.setattr(cobra, "run_cobra", failed_before_writing)
+    with pytest.raises(RuntimeError, match="aircraft file is broken"):
+        paper._gk_cobra_stage(tmp_path / "b", cobra_result=None, fresh=False, quiet=True)
+
+    monkeypatch.setattr(cobra, "SHIPPED_GK_SOLUTION", tmp_path / "absent.npz")
+    monkeypatch.setattr(cobra, "quasistatic_design_flown_with_gk", lambda result, out: {"flown": str(out)})
+    assert paper._gk_cobra_stage(tmp_path / "c", cobra_result=None, fresh=False, quiet=True) == \
+        (None, {"flown": str(tmp_path / "c" / "cobra_gk")})

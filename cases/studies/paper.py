@@ -109,6 +109,29 @@ def run_paper(out_dir, duration: float = 3.0, steps_per_cycle: int = 2000, quiet
     return PaperResult(summary, Path(out_dir))
 
 
+def _gk_cobra_stage(out, cobra_result, fresh: bool, quiet: bool):
+    """(GK cobra summary or None, comparison) of the paper's GK cobra stage.
+
+    From the shipped GK design (or fresh): the GK design and both designs flown with both models.
+    A design that does not re-converge (e.g. the model changed since the shipped design was
+    solved) is reported with ``converged`` false, not dropped: ``run_cobra`` has written all its
+    outputs before it raises.  Without a shipped GK design: the quasistatic design flown with GK."""
+    if not (fresh or cobra.SHIPPED_GK_SOLUTION.exists()):
+        return None, cobra.quasistatic_design_flown_with_gk(cobra_result, out / "cobra_gk")
+    try:   # from the shipped design: a few iterations on the model it was solved on
+        gk_summary = cobra.run_cobra(out / "cobra_gk", aero="gk", fresh=fresh, quiet=quiet,
+                                     quasistatic=cobra_result,
+                                     max_iter=500 if fresh else GK_WARM_MAX_ITER).summary
+    except RuntimeError as error:
+        written = out / "cobra_gk" / "summary.json"
+        if not written.is_file():
+            raise
+        gk_summary = json.loads(written.read_text())
+        print(f"gkflight paper: warning: the GK cobra did not converge ({error}); reported with "
+              f"converged false; regenerate {cobra.SHIPPED_GK_SOLUTION.name} (docs/ocp.md)", file=sys.stderr)
+    return gk_summary, dict(gk_summary["comparison"], gk_design_converged=bool(gk_summary["converged"]))
+
+
 def _run_paper(out, duration, steps_per_cycle, quiet, fresh=False) -> dict:
     timings = {}
 
@@ -158,28 +181,11 @@ def _run_paper(out, duration, steps_per_cycle, quiet, fresh=False) -> dict:
     cobra_summary = cobra_result.summary
     timings["cobra_s"] = time.perf_counter() - start
 
-    gk_summary = None
-    if fresh or cobra.SHIPPED_GK_SOLUTION.exists():
-        start = stage("cobra (GK; from the shipped pre-solved GK design unless --fresh), both designs, both models")
-        try:   # from the shipped design: a few iterations on the model it was solved on
-            gk_summary = cobra.run_cobra(out / "cobra_gk", aero="gk", fresh=fresh, quiet=quiet,
-                                         quasistatic=cobra_result,
-                                         max_iter=500 if fresh else GK_WARM_MAX_ITER).summary
-        except RuntimeError as error:
-            written = out / "cobra_gk" / "summary.json"
-            if not written.is_file():
-                raise
-            # the design did not re-converge (e.g. the model changed since the shipped design was
-            # solved): everything is written and reported with converged false, not dropped
-            gk_summary = json.loads(written.read_text())
-            print(f"gkflight paper: warning: the GK cobra did not converge ({error}); reported with "
-                  f"converged false; regenerate {cobra.SHIPPED_GK_SOLUTION.name} (docs/ocp.md)", file=sys.stderr)
-        comparison = dict(gk_summary["comparison"], gk_design_converged=bool(gk_summary["converged"]))
-        timings["cobra_gk_s"] = time.perf_counter() - start
-    else:   # no pre-solved GK design shipped: the seed's comparison of the quasistatic design alone
-        start = stage("cobra: the quasistatic design flown with GK (no shipped GK design)")
-        comparison = cobra.quasistatic_design_flown_with_gk(cobra_result, out / "cobra_gk")
-        timings["cobra_gk_s"] = time.perf_counter() - start
+    start = stage("cobra (GK; from the shipped pre-solved GK design unless --fresh), both designs, both models"
+                  if fresh or cobra.SHIPPED_GK_SOLUTION.exists() else
+                  "cobra: the quasistatic design flown with GK (no shipped GK design)")
+    gk_summary, comparison = _gk_cobra_stage(out, cobra_result, fresh, quiet)
+    timings["cobra_gk_s"] = time.perf_counter() - start
 
     summary = {
         "study": "paper",
