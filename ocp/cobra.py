@@ -525,10 +525,11 @@ def design_schedule(problem: CobraProblem, solution: ShootingSolution):
                                               source="cobra design")
 
 
-def resimulate(aircraft: Aircraft, x0, schedule, duration: float):
-    """Fly ``schedule`` for ``duration`` from x0 with the simulator (limits checked)."""
+def resimulate(aircraft: Aircraft, x0, schedule, duration: float, **rollout_options):
+    """Fly ``schedule`` for ``duration`` from x0 with the simulator (limits checked);
+    ``rollout_options`` as ``simulate.rollout_aircraft`` (e.g. ``compile=True``: the fast kernel)."""
     from gkflight.dynamics import simulate as sim
-    return sim.simulate(aircraft, x0, schedule, duration)
+    return sim.simulate(aircraft, x0, schedule, duration, **rollout_options)
 
 
 def design_metrics(problem: CobraProblem, solution: ShootingSolution) -> dict:

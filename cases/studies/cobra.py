@@ -37,6 +37,11 @@ SHIPPED_SOLUTION = Path(__file__).resolve().parent.parent / "cobra" / "quasistat
 SHIPPED_GK_SOLUTION = SHIPPED_SOLUTION.with_name("gk_solution.npz")
 #: p below which the wingtip section counts as separated (the seed's mechanism: delayed reattachment)
 SEPARATED_P = 0.5
+#: the 1 ms flights of the designs (3,500 steps of the 40-strip aircraft each) through the compiled
+#: fast kernel (dynamics/fast_rollout.py; compiled once per model and h, then cached): about 9 s
+#: each in the CasADi VM. The replay at the OCP's step stays on the reference rollout, which the
+#: OCP's own defects are measured against (``resimulation_error["ocp_h"]``).
+FAST_FLIGHTS = True
 
 
 @dataclass(frozen=True)
@@ -211,7 +216,7 @@ def fly_designs(config, schedules: dict, pairs, spec, duration: float, h: float 
         for design in [d for d, m in pairs if m == model]:
             schedule = schedules[design]
             try:
-                flights[design, model] = resimulate(fine, x0, schedule, duration)
+                flights[design, model] = resimulate(fine, x0, schedule, duration, compile=FAST_FLIGHTS)
             except sim.SimulationError as error:
                 failures[design, model] = str(error)
                 if error.trajectory is not None and error.trajectory.steps:
@@ -472,7 +477,7 @@ def run_cobra(out_dir=None, aircraft_file=None, aero="quasistatic", pitch_target
         fine = build_aircraft(config, aero=aero, h=1e-3)   # the full aircraft (its own strips)
         x0_fine, _ = level_flight_start(fine, spec.speed_m_s, altitude=spec.altitude_m)
         try:
-            trajectory_fine = resimulate(fine, x0_fine, schedule, horizon_s)
+            trajectory_fine = resimulate(fine, x0_fine, schedule, horizon_s, compile=FAST_FLIGHTS)
         except sim.SimulationError as error:
             failure_fine, trajectory_fine = str(error), error.trajectory
         except ValueError as error:
