@@ -27,7 +27,9 @@ def reduced_aircraft():
 
 @pytest.fixture(scope="module")
 def reduced_cobra(reduced_aircraft):
-    problem = build_cobra(reduced_aircraft, REDUCED)
+    # C-compiled derivative kernels (about 30 s once, cached): 0.12 s per iteration against 0.86 s in
+    # the CasADi VM; tests/test_transcription.py shows both give the same iterates
+    problem = build_cobra(reduced_aircraft, REDUCED, compile_kernels=True)
     return problem, problem.solve()
 
 
@@ -94,7 +96,7 @@ def test_designed_schedule_replays_the_ocp_exactly(reduced_cobra, tmp_path):
 
 def test_unreachable_pitch_target_is_reported_by_name(reduced_aircraft):
     spec = CobraSpec(h=0.01, steps_per_interval=10, pitch_target_deg=170.0, pitch_time_s=0.4)
-    problem = build_cobra(reduced_aircraft, spec)
+    problem = build_cobra(reduced_aircraft, spec, compile_kernels=True)   # the kernels of reduced_cobra
     solution = problem.solve(max_iter=60)
     assert not solution.success
     assert solution.nlp.most_violated is not None
