@@ -101,10 +101,10 @@ def _glide_energy_balance(aero, zero_moment, h, default_aircraft):
 
 
 @pytest.mark.parametrize("aero, zero_moment", [("gk", True), ("quasistatic", True), ("gk", False)])
-def test_unpowered_glide_energy_balance(aero, zero_moment, default_aircraft):
+def test_unpowered_glide_energy_balance(aero, zero_moment, default_aircraft, h=2e-3):
     """Delta E per step = work of the aerodynamic loads (O(h^2): 7e-5 of the largest step work
     at h = 2 ms); with c_m = 0 and non-negative drag the energy never increases."""
-    d_energy, work, powers, tr = _glide_energy_balance(aero, zero_moment, 2e-3, default_aircraft)
+    d_energy, work, powers, tr = _glide_energy_balance(aero, zero_moment, h, default_aircraft)
     scale = np.abs(work).max()
     assert np.abs(d_energy - work).max() < 2e-4 * scale
     assert tr.euler_deg[:, 1].max() > 10  # a real manoeuvre

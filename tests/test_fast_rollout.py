@@ -95,7 +95,9 @@ def test_momentum_conserved_aero_none_fast(fast_path, default_aircraft):
 
 @pytest.mark.parametrize("aero, zero_moment", [("quasistatic", True), ("gk", False)])
 def test_glide_energy_balance_fast(fast_path, default_aircraft, aero, zero_moment):
-    aircraft_tests.test_unpowered_glide_energy_balance(aero, zero_moment, default_aircraft)
+    # the default GK aircraft at 1 ms: the kernel the pitch-up tests compile (one compile fewer)
+    h = 2e-3 if zero_moment else 1e-3
+    aircraft_tests.test_unpowered_glide_energy_balance(aero, zero_moment, default_aircraft, h=h)
     assert fast_path
 
 
