@@ -42,8 +42,12 @@ DRIVER_SOURCE = resources.files(__package__).joinpath("fast_driver.c")  # packag
 #: -fno-math-errno: sqrt/atan2/... need not set errno (results unchanged), so they inline.
 FAST_FLAGS = COMPILE_FLAGS + ("-fno-math-errno",)
 #: the Jacobian (6 x 6, about 6x the residual's instructions) is evaluated on refreshes only (about
-#: once in 100 steps): -O1 compiles it 10x faster than -O3 (14 s against 150 s, measured)
-JACOBIAN_FLAGS = ("-O1", "-march=native", "-fno-math-errno")
+#: once in 100 steps): -O1 compiles it 10x faster than -O3 (14 s against 150 s, measured), and
+#: without gcc's dominator optimisations and full redundancy elimination (passes whose time grows
+#: faster than linearly with the size of one straight-line function) 10x faster again: 6.6 s
+#: against 62 s CPU for the 1.4 MB Jacobian of the 40-strip GK step, the same evaluation time
+#: (dynamics/compiled.py ``LARGE_CODE_FLAGS``)
+JACOBIAN_FLAGS = ("-O1", "-fno-tree-dominator-opts", "-fno-tree-fre", "-march=native", "-fno-math-errno")
 #: chord Newton: a fresh Jacobian when one iteration reduces max|R| by less than this factor
 #: (0.01: fewest instructions per step on the pitch-up, 3.2 residuals and 0.02 Jacobians per step)
 CONTRACTION = 0.01
