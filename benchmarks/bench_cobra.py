@@ -57,10 +57,9 @@ def evaluation_times(problem, guess):
             "hess_lag": best_of(lambda: functions["hess_lag"](y0, theta, 1.0, lam))}
 
 
-def gk_main(args, config, spec):
-    """The GK cobra cold from the quasistatic solution by the delay homotopy."""
+def quasistatic_design(args, config, spec):
+    """The quasistatic cobra of these sizes from ``--quasistatic`` (default the shipped one), re-converged."""
     from gkflight.cases.studies.cobra import SHIPPED_SOLUTION, load_warm_start
-    from gkflight.ocp.cobra import guess_from_quasistatic, solve_homotopy, solve_two_phase
     qs = build_cobra(build_aircraft(config, aero="quasistatic", h=spec.h), spec)
     loaded = load_warm_start(args.quasistatic or SHIPPED_SOLUTION, qs)
     if loaded is None:
@@ -70,61 +69,126 @@ def gk_main(args, config, spec):
         qs_solution = qs.solve(loaded[0], lam_x=loaded[1], lam_g=loaded[2], warm_start=loaded[2] is not None,
                                max_iter=args.max_iter)
     print(f"quasistatic design: {qs_solution.nlp.message}")
+    return qs_solution
+
+
+def gk_phase(args, config, spec, label, start_from, quasi_newton_iter, save=None):
+    """One GK solve, timed: build (aircraft, kernels and their compilation, solver set-up), the
+    start (``start_from(problem) -> w``), one evaluation of each derivative, solve_two_phase (or the
+    homotopy) with ``quasi_newton_iter`` quasi-Newton iterations first; returns (problem, solution,
+    times)."""
+    from gkflight.ocp.cobra import solve_homotopy, solve_two_phase
     start = time.perf_counter()
     aircraft = build_aircraft(config, aero="gk", h=spec.h)
     aircraft_s = time.perf_counter() - start
     start = time.perf_counter()
-    problem = build_cobra(aircraft, spec, compile_kernels=args.compile)
+    problem = build_cobra(aircraft, spec, compile_kernels=args.compile, kernel_blocks=kernel_blocks(args),
+                          compile_flags=args.compile_flags.split() if args.compile_flags else None)
     kernels_s = time.perf_counter() - start
     ms = problem.transcription
-    guess = guess_from_quasistatic(problem, qs_solution.states, qs_solution.parameters)
+    print(f"[{label}] kernel sizes (SX instructions of one step): {ms.groups[0].kernel_sizes}", flush=True)
     theta0 = spec.homotopy_scales[0] if args.gk_solver == "homotopy" else 1.0
-    if args.design:
-        from gkflight.ocp.cobra import guess_from_design
-        with np.load(args.design) as data:
-            guess = guess_from_design(problem, data["states"], data["w"][data["states"].size:],
-                                      theta0)
-        print(f"start: the GK design {args.design} ({data['states'].shape[1]} states per step), p rolled out")
+    guess = start_from(problem, theta0)
     start = time.perf_counter()
     ms._scale_constraints(guess / ms.nominal, [theta0])
     ms.solver(options=None)
     setup_s = time.perf_counter() - start
-    print(f"cobra, GK, {aircraft.n_strips} strips: N = {ms.N}, M = {ms.M}, h = {spec.h * 1e3:g} ms, "
+    print(f"[{label}] cobra, GK, {aircraft.n_strips} strips: N = {ms.N}, M = {ms.M}, h = {spec.h * 1e3:g} ms, "
           f"{ms.model.n_x} states per step, {ms.n_w} variables, {ms.solver().n_g} constraints")
-    print(f"build: aircraft {aircraft_s:.1f} s, kernels {kernels_s:.1f} s (compile {ms.compile_time_s:.1f} s), "
-          f"NLP/solver set-up {setup_s:.1f} s")
+    print(f"[{label}] build: aircraft {aircraft_s:.1f} s, kernels {kernels_s:.1f} s (of which C compile "
+          f"{ms.compile_time_s:.1f} s), NLP/solver set-up {setup_s:.1f} s", flush=True)
     for name, value in evaluation_times(problem, guess).items():
-        print(f"one evaluation of {name}: {value:.3f} s")
+        print(f"[{label}] one evaluation of {name}: {value:.3f} s", flush=True)
     start = time.perf_counter()
 
     def progress(step):
-        print(f"  delay scale {step.delay_scale:g}: {step.status}, {step.iterations} iterations, "
+        print(f"[{label}]   delay scale {step.delay_scale:g}: {step.status}, {step.iterations} iterations, "
               f"{step.solve_time_s:.1f} s, max defect {step.max_defect:.2g}", flush=True)
-    def checkpoint(step, solution):   # every homotopy step on disk (a long run can be resumed from it)
-        if args.save:
+
+    def checkpoint(step, solution):   # every solve on disk (a long run can be resumed from it)
+        if save:
             from gkflight.cases.studies.cobra import save_solution
-            save_solution(Path(args.save).with_suffix(f".lambda{step.delay_scale:g}.npz"), problem, solution)
+            save_solution(Path(save).with_suffix(f".step{len(steps_done)}.npz"), problem, solution)
+            steps_done.append(step)
+    steps_done = []
     if args.gk_solver == "homotopy":
         solution, steps = solve_homotopy(problem, guess, spec.homotopy_scales, max_iter=args.max_iter,
                                          progress=progress, checkpoint=checkpoint)
     else:   # quasi-Newton, then the exact Hessian, at the real delays
         solution, steps = solve_two_phase(problem, guess, max_iter=args.max_iter, progress=progress,
-                                          checkpoint=checkpoint)
+                                          checkpoint=checkpoint, quasi_newton_iter=quasi_newton_iter,
+                                          verbose=args.verbose)
     wall = time.perf_counter() - start
     iterations = sum(s.iterations for s in steps)
     total = sum(s.solve_time_s for s in steps)
-    print(f"{args.gk_solver}: {solution.status} in {len(steps)} steps, {iterations} iterations, solve {total:.1f} s "
-          f"({total / max(iterations, 1):.2f} s/iteration; wall {wall:.1f} s with the separation refreshes)")
-    report_solve("last homotopy step", solution)
+    print(f"[{label}] {args.gk_solver}: {solution.status} in {len(steps)} IPOPT runs "
+          f"({', '.join(str(s.iterations) for s in steps)} iterations), solve {total:.1f} s "
+          f"({total / max(iterations, 1):.2f} s/iteration)")
+    report_solve(f"[{label}] last IPOPT run", solution)
     if solution.success:
         m = design_metrics(problem, solution)
-        print(f"    max pitch {m['max_pitch_deg']:.1f} deg, final altitude change {m['final_altitude_change_m']:+.2f} m, "
-              f"final speed {m['final_speed_m_s']:.2f} m/s")
-    print(f"GK cobra cold from the quasistatic solution: build {aircraft_s + kernels_s + setup_s:.1f} s + "
-          f"solve {wall:.1f} s = {aircraft_s + kernels_s + setup_s + wall:.1f} s")
-    if args.save and solution.success:
+        print(f"[{label}]     objective {solution.objective:.4f}, max pitch {m['max_pitch_deg']:.1f} deg, "
+              f"final altitude change {m['final_altitude_change_m']:+.2f} m, final speed {m['final_speed_m_s']:.2f} "
+              f"m/s, largest defect {solution.max_defect:.2g}")
+    build_s = aircraft_s + kernels_s + setup_s
+    print(f"[{label}] total: build {build_s:.1f} s (C compile {ms.compile_time_s:.1f} s) + solve {wall:.1f} s = "
+          f"{build_s + wall:.1f} s", flush=True)
+    if save and solution.success:
         from gkflight.cases.studies.cobra import save_solution
-        print(f"saved {save_solution(args.save, problem, solution)}")
+        print(f"[{label}] saved {save_solution(save, problem, solution)}")
+    return problem, solution, {"build_s": build_s, "compile_s": ms.compile_time_s, "solve_s": wall,
+                               "iterations": iterations}
+
+
+def design_start(states, parameters):
+    from gkflight.ocp.cobra import guess_from_design
+
+    def start_from(problem, theta):
+        start = time.perf_counter()
+        guess = guess_from_design(problem, states, parameters, theta)
+        print(f"start: a GK design with {states.shape[1]} states per step, p rolled out on "
+              f"{problem.aircraft.n_strips} strips ({time.perf_counter() - start:.1f} s)")
+        return guess
+    return start_from
+
+
+def gk_main(args, config, spec):
+    """The GK cobra: from the quasistatic solution (``solve_two_phase``), from a GK design
+    (``--design``: exact Hessian only), or the strip continuation (``--continuation``)."""
+    from gkflight.ocp.cobra import guess_from_quasistatic
+    wall = time.perf_counter()
+    if args.design:
+        with np.load(args.design) as data:
+            states, w = data["states"], data["w"]
+        qn = 0 if args.quasi_newton_iter is None else args.quasi_newton_iter
+        gk_phase(args, config, spec, "design", design_start(states, w[states.size:]), qn, args.save)
+        return
+    coarse = config if not args.continuation else config.with_strips(*(int(v) for v in args.continuation.split(",")))
+    start = time.perf_counter()
+    qs_solution = quasistatic_design(args, coarse, spec)
+    qs_s = time.perf_counter() - start
+    print(f"[quasistatic] {qs_s:.1f} s (build and re-convergence)", flush=True)
+    qn = 600 if args.quasi_newton_iter is None else args.quasi_newton_iter
+    save = args.save if not args.continuation or not args.save else str(Path(args.save).with_suffix(".coarse.npz"))
+    _, solution, first = gk_phase(args, coarse, spec, "GK " + ("coarse" if args.continuation else "cold"),
+                                  lambda problem, theta: guess_from_quasistatic(problem, qs_solution.states,
+                                                                                qs_solution.parameters), qn, save)
+    if not args.continuation:
+        return
+    if not solution.success:
+        print(f"[GK coarse] not converged ({solution.status}); the full problem starts from its last iterate")
+    _, _, second = gk_phase(args, config, spec, "GK full", design_start(solution.states, solution.parameters), 0,
+                            args.save)
+    compile_s = first["compile_s"] + second["compile_s"]
+    total = time.perf_counter() - wall
+    print(f"strip continuation, all phases: {total:.1f} s wall = quasistatic {qs_s:.1f} s + coarse GK "
+          f"{first['build_s'] + first['solve_s']:.1f} s + full GK {second['build_s'] + second['solve_s']:.1f} s; "
+          f"C compile {compile_s:.1f} s, everything else {total - compile_s:.1f} s; iterations "
+          f"{first['iterations']} coarse + {second['iterations']} full", flush=True)
+
+
+def kernel_blocks(args):
+    return args.kernel_blocks if args.kernel_blocks == "auto" else int(args.kernel_blocks)
 
 
 def report_solve(label, solution):
@@ -159,6 +223,15 @@ def main(argv=None):
     parser.add_argument("--gk-solver", choices=("two-phase", "homotopy"), default="two-phase",
                         help="--aero gk: quasi-Newton then exact Hessian at the real delays, or the delay homotopy")
     parser.add_argument("--design", default=None, help="--aero gk: start from this GK design (solution.npz, any strips)")
+    parser.add_argument("--kernel-blocks", default="1",
+                        help="derivative kernels split into this many blocks each, or auto (small C functions)")
+    parser.add_argument("--compile-flags", default=None, help='gcc flags of the kernels, e.g. "-O1"')
+    parser.add_argument("--quasi-newton-iter", type=int, default=None,
+                        help="--aero gk: iterations of the quasi-Newton phase (default 600; 0 with --design)")
+    parser.add_argument("--verbose", action="store_true", help="IPOPT's iteration log")
+    parser.add_argument("--continuation", default=None, metavar="STRIPS",
+                        help="--aero gk: the strip continuation: quasistatic -> GK at these strips (e.g. 4,2,2) by "
+                             "solve_two_phase -> GK at --strips from that design (exact Hessian)")
     args = parser.parse_args(argv)
     wing, tail, fin = (int(v) for v in args.strips.split(","))
     config = load_aircraft(DEFAULT_AIRCRAFT).with_strips(wing, tail, fin)
@@ -172,7 +245,8 @@ def main(argv=None):
     aircraft = build_aircraft(config, aero="quasistatic", h=spec.h)
     aircraft_s = time.perf_counter() - start
     start = time.perf_counter()
-    problem = build_cobra(aircraft, spec, compile_kernels=args.compile)
+    problem = build_cobra(aircraft, spec, compile_kernels=args.compile, kernel_blocks=kernel_blocks(args),
+                          compile_flags=args.compile_flags.split() if args.compile_flags else None)
     kernels_s = time.perf_counter() - start
     ms = problem.transcription
     guess = problem.initial_guess()

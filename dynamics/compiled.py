@@ -121,29 +121,63 @@ def _entry_lock(lib: str):
             fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
 
 
+def compile_jobs() -> int:
+    """Parallel compiler processes for a multi-unit library: ``$GKFLIGHT_COMPILE_JOBS``, else the
+    CPUs this process may run on (``taskset -c 1`` gives 1)."""
+    value = os.environ.get("GKFLIGHT_COMPILE_JOBS")
+    if value:
+        try:
+            jobs = int(value)
+        except ValueError:
+            raise ValueError(f"GKFLIGHT_COMPILE_JOBS must be a positive integer, got {value!r}") from None
+        if jobs < 1:
+            raise ValueError(f"GKFLIGHT_COMPILE_JOBS must be a positive integer, got {value!r}")
+        return jobs
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover
+        return max(1, os.cpu_count() or 1)
+
+
 def _compile(compiler: str, units, name: str, lib: str) -> Optional[str]:
-    """Compile the C sources ``units`` ((code, flags) each, compiled in parallel, each falling back to
-    ``PORTABLE_FLAGS``) into the shared library ``lib`` (+ record); the compiler's error or None."""
+    """Compile the C sources ``units`` ((code, flags) each, at most ``compile_jobs()`` at a time,
+    each falling back to ``PORTABLE_FLAGS``) into the shared library ``lib`` (+ record); the
+    compiler's error or None."""
     with tempfile.TemporaryDirectory() as tmp:
         built = os.path.join(tmp, "lib.so")
-        objects, procs = [], []
+        objects, pending, running, used = [], [], [], {}
         for i, (code, flags) in enumerate(units):
             src, obj = os.path.join(tmp, f"{name}_{i}.c"), os.path.join(tmp, f"{name}_{i}.o")
             with open(src, "w") as fh:
                 fh.write(code)
             objects.append(obj)
-            procs.append((src, obj, tuple(flags), subprocess.Popen(
-                [compiler, *flags, "-fPIC", "-c", src, "-o", obj], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                text=True)))
-        used = []
-        for src, obj, flags, proc in procs:
-            _, err = proc.communicate()
+            pending.append((i, src, obj, tuple(flags)))
+        jobs = compile_jobs()
+
+        def finish(job):
+            i, src, obj, flags, proc = job
+            proc.communicate()
             if proc.returncode != 0:
                 flags = PORTABLE_FLAGS
-                retry = subprocess.run([compiler, *flags, "-fPIC", "-c", src, "-o", obj], capture_output=True, text=True)
+                retry = subprocess.run([compiler, *flags, "-fPIC", "-c", src, "-o", obj], capture_output=True,
+                                       text=True)
                 if retry.returncode != 0:
                     return retry.stderr[:200]
-            used.append(list(flags))
+            used[i] = list(flags)
+            return None
+        while pending or running:
+            while pending and len(running) < jobs:
+                i, src, obj, flags = pending.pop(0)
+                running.append((i, src, obj, flags, subprocess.Popen(
+                    [compiler, *flags, "-fPIC", "-c", src, "-o", obj], stdout=subprocess.PIPE,
+                    stderr=subprocess.PIPE, text=True)))
+            failure = finish(running.pop(0))
+            if failure is not None:
+                for job in running:
+                    job[4].kill()
+                    job[4].communicate()
+                return failure
+        used = [used[i] for i in range(len(objects))]
         link = subprocess.run([compiler, "-shared", *objects, "-o", built, "-lm"], capture_output=True, text=True)
         if link.returncode != 0:
             return link.stderr[:200]

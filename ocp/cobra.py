@@ -244,10 +244,13 @@ class CobraProblem:
 
 
 def build_cobra(aircraft: Aircraft, spec: CobraSpec = CobraSpec(), form: str = "residual",
-                compile_kernels: bool = False, delay_homotopy: bool | None = None) -> CobraProblem:
+                compile_kernels: bool = False, delay_homotopy: bool | None = None, kernel_blocks=1,
+                compile_flags=None) -> CobraProblem:
     """The cobra OCP of ``spec`` on ``aircraft`` (its h must equal spec.h).  ``delay_homotopy``
     (default: for GK aerodynamics): the GK delays scaled by an NLP parameter (``solve(...,
-    delay_scale=)``, :func:`solve_homotopy`)."""
+    delay_scale=)``, :func:`solve_homotopy`).  ``compile_kernels``, ``kernel_blocks``,
+    ``compile_flags``: the derivative kernels C-compiled, split into blocks
+    (:class:`~gkflight.ocp.transcription.MultipleShooting`; "auto" for large aircraft)."""
     if abs(aircraft.h - spec.h) > 1e-15:
         raise ValueError(f"aircraft step h = {aircraft.h} differs from the cobra's h = {spec.h}")
     gk = aircraft.state_layout.n_p > 0
@@ -325,7 +328,8 @@ def build_cobra(aircraft: Aircraft, spec: CobraSpec = CobraSpec(), form: str = "
     ms = MultipleShooting(model, view_channels, trim, N, M, form=form, x_initial=x0[list(kept)], objective=objective,
                           constraints=[pitch_reached], extra_constraints=extra, state_lower=lower,
                           state_upper=upper, state_nominal=nominal, fix_initial_controls=True,
-                          compile_kernels=compile_kernels, model_parameter=[1.0] if delay_homotopy else None,
+                          compile_kernels=compile_kernels, kernel_blocks=kernel_blocks, compile_flags=compile_flags,
+                          model_parameter=[1.0] if delay_homotopy else None,
                           name="cobra_gk" if gk else "cobra")
     return CobraProblem(aircraft, spec, ms, x0, trim, pitch_node, trim_pitch, kept, delay_homotopy)
 
@@ -472,7 +476,8 @@ def solve_two_phase(problem: CobraProblem, guess, *, delay_scale=None, quasi_new
     quasi-Newton phase (``hessian_approximation=limited-memory``, ``history`` pairs) of up to
     ``quasi_newton_iter`` iterations, then the exact Hessian, warm-started primal-dual from it at
     its last barrier parameter (up to ``max_iter`` iterations).  The second phase is skipped only
-    if the first already reports ``Solve_Succeeded``.
+    if the first already reports ``Solve_Succeeded``; ``quasi_newton_iter=0`` skips the first (a
+    start near the optimum, e.g. a design at fewer strips: the exact Hessian alone, cold).
 
     Why (measured on the GK cobra, docs/ocp.md): far from the GK optimum the exact Lagrangian
     Hessian is strongly indefinite (IPOPT adds 0.1-50 to its diagonal at most iterations), so
@@ -483,7 +488,11 @@ def solve_two_phase(problem: CobraProblem, guess, *, delay_scale=None, quasi_new
     ``delay_scale`` the scale solved)."""
     scale = 1.0 if delay_scale is None else float(delay_scale)
     steps = []
-
+    if quasi_newton_iter <= 0:
+        only = problem.solve(guess, delay_scale=scale if problem.delay_homotopy else None, max_iter=max_iter,
+                             verbose=verbose, **solve_options)
+        _record_step(steps, scale, only, progress, checkpoint)
+        return only, tuple(steps)
     first = problem.solve(guess, delay_scale=scale if problem.delay_homotopy else None, max_iter=quasi_newton_iter,
                           verbose=verbose, hessian_approximation="limited-memory",
                           limited_memory_max_history=int(history), **solve_options)

@@ -203,17 +203,66 @@ def _expand_rows(csr: sps.csr_matrix, rows: np.ndarray):
 # ----------------------------------------------------------------------------------------
 # stage groups: one kernel, many stages, affine local variables
 # ----------------------------------------------------------------------------------------
+#: Target size of one derivative-kernel block (SX instructions) when the kernels are split
+#: (``kernel_blocks="auto"``): gcc's time grows faster than linearly with the size of one C
+#: function (9.9 MB, the 12-strip GK Hessian: 277 s at -O1, about 28 s/MB; 1.2 MB: about 12 s/MB),
+#: so blocks of about 1 MB of C each (roughly 28 bytes per instruction) compile at the small-code
+#: rate, in parallel, into one library (docs/ocp.md, "Compiled kernels").
+KERNEL_BLOCK_INSTRUCTIONS = 20_000
+#: gcc flags of split kernels (``compile_flags`` overrides): -O0 compiles a block of 45k
+#: instructions (1.08 MB of C, 12 strips) in 2.2 s against 31.9 s at -O1 and 93.9 s at -O2, and
+#: runs it 2.8x slower than -O1 (0.065 against 0.023 s over 350 steps); over a cold solve of
+#: 40-150 iterations the compile time dominates (docs/ocp.md, "Compiled kernels").
+KERNEL_BLOCK_FLAGS = ("-O0",)
+
+
+def _packed_edges(costs: np.ndarray, target: float) -> list:
+    """Edges 0 = e_0 < ... < e_B = len(costs) of contiguous blocks, each closed before its cost
+    would exceed ``target`` (a block holds at least one item)."""
+    edges, total = [0], 0.0
+    for i, cost in enumerate(np.asarray(costs, float)):
+        if total > 0 and total + cost > target:
+            edges.append(i)
+            total = 0.0
+        total += cost
+    return edges + [len(costs)]
+
+
+class _KernelPiece:
+    """One derivative kernel (or one block of it): ``function`` (mapped over the stages) whose
+    output non-zeros, stage by stage, are the entries (``rows``, ``cols``) of the stage's local
+    Jacobian or Hessian; ``mirror``: Hessian entries of the upper triangle only, each (i, j),
+    i < j, also standing for (j, i)."""
+
+    def __init__(self, function: ca.Function, rows: np.ndarray, cols: np.ndarray, mirror: bool = False,
+                 instructions: int = 0):
+        self.function, self.rows, self.cols, self.mirror = function, rows, cols, mirror
+        self.instructions = int(instructions)   # of one stage (SX)
+
+    @property
+    def n_entries(self) -> int:
+        return int(self.rows.size)
+
+
 class _StageGroup:
     """``n_s`` evaluations of one Function r = F(z[, theta]) at z_s = S_s y + z0_s (y the scaled
     NLP variables; theta the model parameter, the same for every stage, not differentiated).
 
     Builds the mapped residual, Jacobian and Lagrangian-Hessian kernels and the constant sparse
     matrices that scatter their non-zeros into the NLP's Jacobian rows and (upper) Hessian.
+
+    ``kernel_blocks`` (1: one Jacobian and one Hessian kernel; B > 1 or "auto"): the Jacobian
+    split into row blocks (each ``jacobian(r[rows], z)``) and the Hessian into column blocks of
+    its upper triangle (each the Jacobian of the Lagrangian's gradient rows 0..j with respect to
+    the block's columns j, forward over reverse; entries i <= j kept), each its own SX Function,
+    pruned to what its outputs need, so that compiled (``compile_kernels``) every block is a
+    small C function (``KERNEL_BLOCK_INSTRUCTIONS``; "auto" picks the count from the unsplit
+    kernels' sizes).  The blocks give the same derivatives to round-off.
     """
 
     def __init__(self, name: str, function: ca.Function, selection: sps.csr_matrix, offset: np.ndarray,
                  n_stages: int, row_names: Sequence[str], stage_labels: Sequence[str], n_y: int,
-                 compile_kernels: bool = False):
+                 compile_kernels: bool = False, kernel_blocks=1, compile_flags=None):
         self.name, self.n_s, self.n_y = name, int(n_stages), int(n_y)
         self.n_z = int(function.size1_in(0))
         self.n_r = int(function.size1_out(0))
@@ -232,50 +281,166 @@ class _StageGroup:
         hess = ca.hessian(ca.dot(lam, r), z)[0]
         self.kernels = (ca.Function(f"{name}_r", [z, q], [r]), ca.Function(f"{name}_jac", [z, q], [jac]),
                         ca.Function(f"{name}_hess", [z, lam, q], [hess]))
+        self.jac_sparsity = jac.sparsity()
+        self.hess_sparsity = hess.sparsity()
+        sizes = {"residual": self.kernels[0].n_instructions(), "jacobian": self.kernels[1].n_instructions(),
+                 "hessian": self.kernels[2].n_instructions()} if kind is ca.SX else {}
+        if kernel_blocks == "auto":
+            jac_blocks = max(1, round(sizes.get("jacobian", 0) / KERNEL_BLOCK_INSTRUCTIONS))
+            hess_blocks = max(1, round(sizes.get("hessian", 0) / KERNEL_BLOCK_INSTRUCTIONS))
+        else:
+            jac_blocks = hess_blocks = int(kernel_blocks)
+        if (jac_blocks > 1 or hess_blocks > 1) and kind is not ca.SX:
+            raise ValueError(f"{name}: kernel_blocks needs an SX stage Function")
+        if jac_blocks < 1 or hess_blocks < 1:
+            raise ValueError(f"{name}: kernel_blocks must be >= 1 or 'auto', got {kernel_blocks!r}")
         # theta is the same for every stage: not mapped (reduce_in)
-        self.residual_kernel, self.jacobian_kernel, self.hessian_kernel = (
-            k.map(f"{k.name()}_map", "serial", self.n_s, [k.n_in() - 1], []) for k in self.kernels)
+        def mapped(kernel):
+            return kernel.map(f"{kernel.name()}_map", "serial", self.n_s, [kernel.n_in() - 1], [])
+        self.residual_kernel = mapped(self.kernels[0])
+        jr, ji = _sparsity_triplets(self.jac_sparsity)
+        if jac_blocks == 1:
+            self.jacobian_pieces = [_KernelPiece(mapped(self.kernels[1]), jr, ji,
+                                                 instructions=sizes.get("jacobian", 0))]
+        else:
+            self.jacobian_pieces = self._jacobian_blocks(r, z, q, jac_blocks, mapped)
+        hi, hj = _sparsity_triplets(self.hess_sparsity)
+        if hess_blocks == 1:
+            self.hessian_pieces = [_KernelPiece(mapped(self.kernels[2]), hi, hj, instructions=sizes.get("hessian", 0))]
+        else:
+            self.hessian_pieces = self._hessian_blocks(r, z, lam, q, hess_blocks, mapped)
+        #: SX instructions of one stage: residual, Jacobian, Hessian (unsplit) and of every block
+        self.kernel_sizes = dict(sizes, jacobian_blocks=[p.instructions for p in self.jacobian_pieces],
+                                 hessian_blocks=[p.instructions for p in self.hessian_pieces])
         self.compile_time_s = 0.0
         if compile_kernels:
             # the derivative kernels only: IPOPT's set-up differentiates g (nlp_grad, for the
             # multipliers) and a compiled external has no derivatives; the residual is cheap
-            # (7.8k SX instructions a step against 295k for the Hessian at 12 strips, GK)
-            from gkflight.dynamics.variational import compile_function
+            # (8.6k SX instructions a step against 349k for the Hessian at 12 strips, GK)
             start = time.perf_counter()
-            self.jacobian_kernel = compile_function(self.jacobian_kernel)
-            self.hessian_kernel = compile_function(self.hessian_kernel)
+            self._compile(compile_flags)
             self.compile_time_s = time.perf_counter() - start
-        self.jac_sparsity = jac.sparsity()
-        self.hess_sparsity = hess.sparsity()
         self.row_scale = np.ones(self.n_s * self.n_r)
         self._build_scatter()
+
+    @property
+    def jacobian_kernel(self) -> ca.Function:
+        """The (first) mapped Jacobian kernel (one piece unless ``kernel_blocks`` > 1)."""
+        return self.jacobian_pieces[0].function
+
+    @property
+    def hessian_kernel(self) -> ca.Function:
+        return self.hessian_pieces[0].function
+
+    def _jacobian_blocks(self, r, z, q, n_blocks, mapped):
+        """Row blocks of the stage Jacobian of about equal cost (SX instructions of each row's own
+        Jacobian, measured), contiguous."""
+        costs = [ca.Function("row", [z, q], [ca.jacobian(r[i], z)]).n_instructions() for i in range(self.n_r)]
+        pieces = []
+        edges = _packed_edges(costs, sum(costs) / n_blocks)
+        for b, (lo, hi) in enumerate(zip(edges[:-1], edges[1:])):
+            block = ca.jacobian(r[lo:hi], z)
+            br, bi = _sparsity_triplets(block.sparsity())
+            kernel = ca.Function(f"{self.name}_jac{b}", [z, q], [block])
+            pieces.append(_KernelPiece(mapped(kernel), br + lo, bi, instructions=kernel.n_instructions()))
+        return pieces
+
+    def _hessian_blocks(self, r, z, lam, q, n_blocks, mapped):
+        """Column blocks of the upper triangle of the Lagrangian Hessian of about equal cost:
+        block [j0, j1) is the Jacobian of the gradient's rows 0..j1-1 with respect to z[j0:j1]
+        (forward over reverse: one directional derivative per column, which touches only what
+        depends on that variable, so a column's cost is measured: the SX instructions of its
+        own block), of which the entries i <= j are output (a vector)."""
+        gradient = ca.gradient(ca.dot(lam, r), z)
+
+        def block_function(lo, hi, name="column"):
+            block = ca.jacobian(gradient[:hi], ca.vertcat(*[z[j] for j in range(lo, hi)]))
+            rows, cols = _sparsity_triplets(block.sparsity())
+            keep = rows <= cols + lo
+            nz = [int(k) for k in np.flatnonzero(keep)]
+            out = ca.vertcat(*[block.nz[k] for k in nz]) if nz else ca.SX(0, 1)
+            return ca.Function(name, [z, lam, q], [out]), rows[keep], cols[keep] + lo
+        costs = [block_function(j, j + 1)[0].n_instructions() for j in range(self.n_z)]
+        edges = _packed_edges(costs, sum(costs) / n_blocks)
+        pieces = []
+        for b, (lo, hi) in enumerate(zip(edges[:-1], edges[1:])):
+            kernel, rows, cols = block_function(lo, hi, f"{self.name}_hess{b}")
+            pieces.append(_KernelPiece(mapped(kernel), rows, cols, mirror=True, instructions=kernel.n_instructions()))
+        return pieces
+
+    def _compile(self, flags):
+        """C-compile the mapped derivative kernels: one piece as before (``compile_function``), several
+        pieces as one library of one C unit each, compiled in parallel (``compile_library``)."""
+        from gkflight.dynamics.compiled import compile_function, compile_library, find_compiler, generate_code
+        pieces = self.jacobian_pieces + self.hessian_pieces
+        if len(pieces) == 2:
+            for piece in pieces:
+                piece.function = compile_function(piece.function, flags=flags)
+            return
+        if find_compiler() is None:
+            import warnings
+            warnings.warn("no C compiler found; using the uncompiled CasADi kernels", stacklevel=3)
+            return
+        functions = [piece.function for piece in pieces]
+
+        def units():
+            made = []
+            for function in functions:
+                code = generate_code([function], function.name())
+                made.append((code, KERNEL_BLOCK_FLAGS if flags is None else tuple(flags)))
+            return made
+        key = "\n".join([ca.__version__, repr(flags)] + [f.serialize() for f in functions])
+        try:
+            loaded = compile_library(units, f"{self.name}_kernels", lambda lib: [ca.external(f.name(), lib)
+                                                                                 for f in functions],
+                                     key_text=key)
+        except RuntimeError as error:
+            import warnings
+            warnings.warn(f"{error}; using the uncompiled CasADi kernels", stacklevel=3)
+            return
+        for piece, function in zip(pieces, loaded):
+            piece.function = function
 
     # -- constant scatter matrices --------------------------------------------------------
     def _build_scatter(self):
         n_s, n_z, n_r = self.n_s, self.n_z, self.n_r
-        # Jacobian: entry e = (r, i) of stage s; its non-zero index in the mapped output is s nnz + e
-        jr, ji = _sparsity_triplets(self.jac_sparsity)
-        nnz = jr.size
-        stage = np.repeat(np.arange(n_s), nnz)
-        source = np.arange(n_s * nnz)
-        rows = stage * n_r + np.tile(jr, n_s)
-        zrow = stage * n_z + np.tile(ji, n_s)
+        # Jacobian: entry e = (r, i) of stage s in piece b; its index among the kernels' output
+        # non-zeros is offset_b + s n_b + e
+        rows_, zrows, sources, offset = [], [], [], 0
+        for piece in self.jacobian_pieces:
+            n = piece.n_entries
+            stage = np.repeat(np.arange(n_s), n)
+            rows_.append(stage * n_r + np.tile(piece.rows, n_s))
+            zrows.append(stage * n_z + np.tile(piece.cols, n_s))
+            sources.append(offset + np.arange(n_s * n))
+            offset += n_s * n
+        rows, zrow, source = (np.concatenate(a) for a in (rows_, zrows, sources))
+        self.n_jac_source = offset
         origin, cols, vals = _expand_rows(self.selection, zrow)
         self._jac_rows, self._jac_cols = rows[origin], cols
         self._jac_source, self._jac_coeff = source[origin], vals
-        # Hessian: entry e = (i, j) (full symmetric); contributes H_ij S_ia S_jb to (a, b), a <= b kept
-        hi, hj = _sparsity_triplets(self.hess_sparsity)
-        nnzh = hi.size
-        stage = np.repeat(np.arange(n_s), nnzh)
-        source = np.arange(n_s * nnzh)
-        o1, a, va = _expand_rows(self.selection, stage * n_z + np.tile(hi, n_s))
-        jrow = (stage * n_z + np.tile(hj, n_s))[o1]
+        # Hessian: entry e = (i, j) (full symmetric; a mirrored piece's i < j also as (j, i));
+        # contributes H_ij S_ia S_jb to (a, b), a <= b kept
+        his, hjs, sources, offset = [], [], [], 0
+        for piece in self.hessian_pieces:
+            n = piece.n_entries
+            stage = np.repeat(np.arange(n_s), n)
+            i, j, src = stage * n_z + np.tile(piece.rows, n_s), stage * n_z + np.tile(piece.cols, n_s), \
+                offset + np.arange(n_s * n)
+            if piece.mirror:
+                off = i != j
+                i, j, src = np.concatenate([i, j[off]]), np.concatenate([j, i[off]]), np.concatenate([src, src[off]])
+            his.append(i); hjs.append(j); sources.append(src)
+            offset += n_s * n
+        hi, hj, source = (np.concatenate(a) for a in (his, hjs, sources))
+        self.n_hess_source = offset
+        o1, a, va = _expand_rows(self.selection, hi)
+        jrow = hj[o1]
         o2, b, vb = _expand_rows(self.selection, jrow)
         a, va, src = a[o2], va[o2], source[o1][o2]
         keep = a <= b
         self._hess_a, self._hess_b = a[keep], b[keep]
         self._hess_source, self._hess_coeff = src[keep], va[keep] * vb[keep]
-        self.n_jac_source, self.n_hess_source = n_s * nnz, n_s * nnzh
 
     def jacobian_scatter(self, row_offset: int, n_rows: int):
         """(rows, cols, A) so that the group's Jacobian non-zeros (scaled rows) = A @ kernel non-zeros."""
@@ -296,16 +461,19 @@ class _StageGroup:
         return ca.vec(self.residual_kernel(self.local(y), self._theta(theta))) * ca.DM(self.row_scale)
 
     def jacobian_nonzeros(self, y, theta):
-        return ca.vec(self.jacobian_kernel(self.local(y), self._theta(theta)).nz[:])
+        z, q = self.local(y), self._theta(theta)
+        return ca.vertcat(*[ca.vec(piece.function(z, q).nz[:]) for piece in self.jacobian_pieces])
 
     def hessian_nonzeros(self, y, lam, theta):
         lam_local = ca.reshape(lam * ca.DM(self.row_scale), self.n_r, self.n_s)
-        return ca.vec(self.hessian_kernel(self.local(y), lam_local, self._theta(theta)).nz[:])
+        z, q = self.local(y), self._theta(theta)
+        return ca.vertcat(*[ca.vec(piece.function(z, lam_local, q).nz[:]) for piece in self.hessian_pieces])
 
     def jacobian_row_norms(self, y_value: np.ndarray, theta_value=()) -> np.ndarray:
         """Row norms of the group's (unscaled-row) Jacobian with respect to y at ``y_value``."""
-        z = (self.selection @ y_value + self.offset).reshape(self.n_s, self.n_z).T
-        nz = np.array(self.jacobian_kernel(ca.DM(z), ca.DM(np.asarray(theta_value, float)[:self.n_q])).nonzeros())
+        z = ca.DM((self.selection @ y_value + self.offset).reshape(self.n_s, self.n_z).T)
+        q = ca.DM(np.asarray(theta_value, float)[:self.n_q])
+        nz = np.concatenate([np.array(piece.function(z, q).nonzeros()) for piece in self.jacobian_pieces])
         values = nz[self._jac_source] * self._jac_coeff
         sums = np.zeros(self.n_s * self.n_r)
         np.add.at(sums, self._jac_rows, values**2)
@@ -408,6 +576,9 @@ class MultipleShooting:
     them small).  ``state_lower/upper/nominal`` (n_x) hold at every state variable.
     ``fix_initial_controls``: channel values (and rates) at node 0 fixed to ``base_control``.
     ``model_parameter``: the default theta of a model with ``n_params`` (``solve`` takes another).
+    ``compile_kernels``: C-compile the derivative kernels (cached); ``kernel_blocks`` (1, B or
+    "auto"): the dynamics' Jacobian and Hessian kernels split into B blocks each, small C
+    functions (:class:`_StageGroup`); ``compile_flags``: gcc flags (default ``flags_for`` the code).
     """
 
     def __init__(self, model: StepModel, channels: Sequence[ControlChannel], base_control,
@@ -416,7 +587,7 @@ class MultipleShooting:
                  constraints: Sequence[NodeConstraint] = (), extra_constraints: Sequence = (),
                  state_lower=None, state_upper=None, state_nominal=None,
                  fix_initial_controls: bool = False, compile_kernels: bool = False,
-                 model_parameter=None, name: str = "shooting"):
+                 kernel_blocks=1, compile_flags=None, model_parameter=None, name: str = "shooting"):
         if form not in FORMS:
             raise ValueError(f"form must be one of {FORMS}, got {form!r}")
         build_start = time.perf_counter()
@@ -537,7 +708,7 @@ class MultipleShooting:
         self.view = ProblemView(self.h, self.N, self.M, self.state_steps, states, ch_values, ch_rates, C)
 
         # ---- stage groups ----------------------------------------------------------------
-        self.groups = [self._dynamics_group(compile_kernels)]
+        self.groups = [self._dynamics_group(compile_kernels, kernel_blocks, compile_flags)]
         for constraint in constraints:
             self.groups.append(self._node_group(constraint, compile_kernels))
         self._group_bounds = [(np.zeros(self.groups[0].n_s * n_x), np.zeros(self.groups[0].n_s * n_x))]
@@ -659,7 +830,7 @@ class MultipleShooting:
               for j in range(n_controls_in)]
         return xs + cs
 
-    def _dynamics_group(self, compile_kernels):
+    def _dynamics_group(self, compile_kernels, kernel_blocks=1, compile_flags=None):
         n_x, model = self.model.n_x, self.model
         if self.form == "residual":
             residual = model.residual_function()
@@ -694,7 +865,7 @@ class MultipleShooting:
             n_stages = self.N
         selection = sps.vstack(blocks).tocsr()
         return _StageGroup("dynamics", fn, selection, np.zeros(selection.shape[0]), n_stages,
-                           model.state_names, labels, self.n_w, compile_kernels)
+                           model.state_names, labels, self.n_w, compile_kernels, kernel_blocks, compile_flags)
 
     def _node_group(self, constraint: NodeConstraint, compile_kernels):
         steps = self.state_steps if constraint.steps is None else tuple(int(k) for k in constraint.steps)

@@ -266,6 +266,38 @@ def test_full_size_gk_cobra_meets_the_acceptance(tmp_path):
     assert abs(flown["final_pitch_minus_trim_deg"]) <= 10.0 and flown["final_flight_path_deg"] > -10.0
 
 
+def test_split_kernels_give_the_same_derivatives_and_iterations(gk_problem, config):
+    """kernel_blocks: the dynamics' Jacobian in row blocks and the Hessian in column blocks of its
+    upper triangle (forward over reverse), each its own SX Function: the scattered jac_g and
+    hess_lag of the 12-strip GK cobra equal the unsplit kernels' to round-off at a point off the
+    dynamics with random multipliers, on the same sparsity; three exact-Hessian IPOPT iterations
+    from there take the same steps (iterates equal to 1e-10)."""
+    whole = build_cobra(gk_problem.aircraft, REDUCED)   # own builds: the row scaling is set here
+    split = build_cobra(gk_problem.aircraft, REDUCED, kernel_blocks=4)
+    group = split.transcription.groups[0]
+    assert len(group.jacobian_pieces) >= 3 and len(group.hessian_pieces) >= 3
+    assert all(piece.mirror for piece in group.hessian_pieces)
+    assert max(group.kernel_sizes["hessian_blocks"]) < 0.5 * group.kernel_sizes["hessian"]
+    w = perturbed_rollout(gk_problem)
+    values = []
+    for problem in (whole, split):
+        ms = problem.transcription
+        y = w / ms.nominal
+        ms._scale_constraints(y, [1.0])
+        _, functions, _, _, _ = ms.nlp_problem()
+        lam = np.random.default_rng(5).standard_normal(functions["jac_g"].size1_out(0))
+        jac = functions["jac_g"](y, [0.7])[1]
+        hess = functions["hess_lag"](y, [0.7], 0.3, lam)
+        values.append((jac, hess))
+    for a, b in zip(*values):
+        assert a.sparsity() == b.sparsity()
+        a, b = np.array(a.nonzeros()), np.array(b.nonzeros())
+        np.testing.assert_allclose(b, a, rtol=0, atol=1e-13 * np.abs(a).max())
+    runs = [problem.solve(w, max_iter=3) for problem in (whole, split)]
+    assert [r.iterations for r in runs] == [3, 3]
+    np.testing.assert_allclose(runs[1].y, runs[0].y, rtol=0, atol=1e-10 * np.abs(runs[0].y).max())
+
+
 class _FakeSolution:
     def __init__(self, scale, success):
         self.success, self.status = success, "Solve_Succeeded" if success else "Maximum_Iterations_Exceeded"

@@ -35,6 +35,13 @@ COMMAND = "cobra"
 HELP = "design a Pugachev cobra: direct multiple shooting over the variational step (IPOPT)"
 SHIPPED_SOLUTION = Path(__file__).resolve().parent.parent / "cobra" / "quasistatic_solution.npz"
 SHIPPED_GK_SOLUTION = SHIPPED_SOLUTION.with_name("gk_solution.npz")
+#: ``compile_kernels="auto"``: GK designs on more strips than this compile their derivative
+#: kernels (split, -O0; measured at 40 strips: 2.0 s per Hessian against about 14 s uncompiled,
+#: compiled in about 2.5 min once, then cached; at 12 strips 0.39 s against 1.5 s, 42 s to compile)
+COMPILE_ABOVE_STRIPS = 12
+#: GK from the quasistatic design on a larger aircraft: solve_two_phase on these strips (wing per
+#: side, tail, fin) first, then the exact Hessian from that design (docs/ocp.md)
+CONTINUATION_STRIPS = (4, 2, 2)
 #: p below which the wingtip section counts as separated (the seed's mechanism: delayed reattachment)
 SEPARATED_P = 0.5
 #: the 1 ms flights of the designs (3,500 steps of the 40-strip aircraft each) through the compiled
@@ -71,6 +78,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--gk-solver", choices=("two-phase", "homotopy"), default="two-phase",
                         help="--aero gk from the quasistatic design: quasi-Newton then exact Hessian at the real "
                              "delays (default), or the homotopy in the delays")
+    parser.add_argument("--compile-kernels", choices=("auto", "yes", "no"), default="auto",
+                        help="C-compile the per-step derivative kernels, split into small blocks (cached in "
+                             "~/.cache/gkflight); auto: for GK designs on more than %d strips" % COMPILE_ABOVE_STRIPS)
     parser.add_argument("--quasistatic-warm-start", default=None,
                         help="--aero gk: solution.npz of a quasistatic cobra of the same sizes to start the quasistatic "
                              "design from (default: the shipped one)")
@@ -372,7 +382,8 @@ def _quasistatic_design(config, spec, quasistatic, warm_start, max_iter, quiet):
 def run_cobra(out_dir=None, aircraft_file=None, aero="quasistatic", pitch_target_deg=90.0, pitch_time_s=1.2,
               horizon_s=3.5, h=0.01, steps_per_interval=10, warm_start=None, fresh=False, max_iter=500,
               quiet=True, quasistatic=None, quasistatic_warm_start=None, homotopy_scales=None,
-              fly_fine=True, design_strips=None, gk_solver="two-phase") -> CobraResult:
+              fly_fine=True, design_strips=None, gk_solver="two-phase", compile_kernels="auto",
+              continuation_strips=CONTINUATION_STRIPS) -> CobraResult:
     """Design, verify and write the cobra.  ``warm_start``: a solution.npz (default: the shipped
     solution of ``aero`` when its sizes match, unless ``fresh``).  GK: ``quasistatic`` a
     CobraResult of the quasistatic cobra of the same spec (default: run it), the start of the
@@ -381,13 +392,19 @@ def run_cobra(out_dir=None, aircraft_file=None, aero="quasistatic", pitch_target
     and fly the design at 1 ms on the full one (default: the strips the GK warm start was designed
     with, e.g. the shipped GK design's, else the aircraft's own).  ``gk_solver`` (GK from the
     quasistatic design): "two-phase" (:func:`gkflight.ocp.cobra.solve_two_phase` at the real
-    delays: quasi-Newton, then the exact Hessian) or "homotopy" (the delay homotopy)."""
+    delays: quasi-Newton, then the exact Hessian) or "homotopy" (the delay homotopy).
+    ``compile_kernels`` (True, False or "auto": GK on more than ``COMPILE_ABOVE_STRIPS`` strips):
+    the derivative kernels C-compiled in small blocks (``kernel_blocks="auto"``, cached).
+    ``continuation_strips``: GK from the quasistatic design ("two-phase") on an aircraft with
+    more strips than these: the two phases on these strips first, then the exact Hessian from
+    that design on the design aircraft (the strip continuation; None: directly)."""
     from gkflight.dynamics import simulate as sim
     from gkflight.dynamics.aircraft import build_aircraft
     from gkflight.dynamics.airframe import AircraftConfig, load_aircraft
     from gkflight.cases.paths import DEFAULT_AIRCRAFT
     from gkflight.cases.studies.flight_plots import plot_side_view
-    from gkflight.ocp.cobra import (CobraSpec, build_cobra, design_metrics, design_schedule, guess_from_quasistatic,
+    from gkflight.ocp.cobra import (CobraSpec, build_cobra, design_metrics, design_schedule, guess_from_design,
+                                    guess_from_quasistatic,
                                     level_flight_start, ocp_trajectory, pitch_of, resimulate, solve_homotopy,
                                     solve_two_phase)
 
@@ -408,7 +425,10 @@ def run_cobra(out_dir=None, aircraft_file=None, aero="quasistatic", pitch_target
         design_strips = saved_strips(candidate)
     design_config = config if design_strips is None else config.with_strips(*design_strips)
     aircraft = build_aircraft(design_config, aero=aero, h=h)
-    problem = build_cobra(aircraft, spec)
+    if compile_kernels == "auto":
+        compile_kernels = gk and aircraft.n_strips > COMPILE_ABOVE_STRIPS
+    problem = build_cobra(aircraft, spec, compile_kernels=bool(compile_kernels),
+                          kernel_blocks="auto" if compile_kernels else 1)
     ms = problem.transcription
     guess, lam_x, lam_g, guess_source = None, None, None, "trim rollout"
     if candidate is not None and Path(candidate).exists():
@@ -419,6 +439,7 @@ def run_cobra(out_dir=None, aircraft_file=None, aero="quasistatic", pitch_target
         elif warm_start is not None:
             raise ValueError(f"{warm_start}: warm start has other sizes than this problem (N, M, state)")
     homotopy = gk and guess is None
+    coarse_config = None
     if gk_solver not in ("two-phase", "homotopy"):
         raise ValueError(f"gk_solver must be 'two-phase' or 'homotopy', got {gk_solver!r}")
     if homotopy:
@@ -426,6 +447,11 @@ def run_cobra(out_dir=None, aircraft_file=None, aero="quasistatic", pitch_target
         guess = guess_from_quasistatic(problem, qs_solution.states, qs_solution.parameters)
         guess_source = ("quasistatic design, delay homotopy" if gk_solver == "homotopy" else
                         "quasistatic design, quasi-Newton then exact Hessian at the real delays")
+        if gk_solver == "two-phase" and continuation_strips is not None and \
+                aircraft.n_strips > 2 * continuation_strips[0] + continuation_strips[1] + continuation_strips[2]:
+            coarse_config = config.with_strips(*continuation_strips)
+            guess_source = (f"quasistatic design, quasi-Newton then exact Hessian on {list(continuation_strips)} "
+                            f"strips, then the exact Hessian from that design (strip continuation)")
     elif guess is None:
         guess = problem.initial_guess()
     ms.solver()  # build the solver (derivative Functions) before timing the solve
@@ -443,6 +469,25 @@ def run_cobra(out_dir=None, aircraft_file=None, aero="quasistatic", pitch_target
         if gk_solver == "homotopy":
             solution, homotopy_steps = solve_homotopy(problem, guess, max_iter=max_iter, verbose=False,
                                                       progress=progress)
+        elif coarse_config is not None:
+            # the strip continuation: the two phases on the coarse aircraft, then the exact
+            # Hessian alone from that design on the design aircraft (guess_from_design)
+            coarse_aircraft = build_aircraft(coarse_config, aero=aero, h=h)
+            coarse_compiled = compile_kernels if compile_kernels != "auto" else \
+                coarse_aircraft.n_strips > COMPILE_ABOVE_STRIPS
+            coarse = build_cobra(coarse_aircraft, spec, compile_kernels=bool(coarse_compiled),
+                                 kernel_blocks="auto" if coarse_compiled else 1)
+            coarse_guess = guess_from_quasistatic(coarse, qs_solution.states, qs_solution.parameters)
+            coarse_solution, coarse_steps = solve_two_phase(coarse, coarse_guess, max_iter=max_iter, verbose=False,
+                                                            progress=progress)
+            homotopy_steps = coarse_steps
+            if coarse_solution.success:
+                guess = guess_from_design(problem, coarse_solution.states, coarse_solution.parameters)
+                solution, steps = solve_two_phase(problem, guess, quasi_newton_iter=0, max_iter=max_iter,
+                                                  verbose=False, progress=progress)
+                homotopy_steps = coarse_steps + steps
+            else:
+                solution = coarse_solution
         else:
             solution, homotopy_steps = solve_two_phase(problem, guess, max_iter=max_iter, verbose=False,
                                                        progress=progress)
@@ -503,7 +548,8 @@ def run_cobra(out_dir=None, aircraft_file=None, aero="quasistatic", pitch_target
         "polish_iterations": polish_iterations, "polish_time_s": polish_time_s,
         "solve_cpu_s": solution.timing["solve_cpu_s"],
         "time_per_iteration_s": solve_time_s / max(iterations, 1),
-        "compile_time_s": compile_time, "start": guess_source,
+        "compile_time_s": compile_time, "kernel_compile_s": ms.compile_time_s,
+        "kernels_compiled": bool(compile_kernels), "start": guess_source,
         "homotopy": [step.as_dict() for step in homotopy_steps],
         "N": ms.N, "M": ms.M, "h_s": h, "variables": ms.n_w, "objective": solution.objective,
         "design_strips": list(design_strips_of(design_config)), "flown_strips": list(design_strips_of(config)),
@@ -584,5 +630,6 @@ def run(args) -> int:
               pitch_time_s=args.pitch_time_s, horizon_s=args.horizon_s, h=args.step_ms * 1e-3,
               steps_per_interval=args.steps_per_interval, warm_start=args.warm_start, fresh=args.fresh,
               max_iter=args.max_iter, quiet=args.quiet, quasistatic_warm_start=args.quasistatic_warm_start,
-              gk_solver=args.gk_solver)
+              gk_solver=args.gk_solver,
+              compile_kernels={"auto": "auto", "yes": True, "no": False}[args.compile_kernels])
     return 0
