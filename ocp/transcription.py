@@ -387,9 +387,11 @@ class _StageGroup:
             made = []
             for function in functions:
                 code = generate_code([function], function.name())
-                made.append((code, KERNEL_BLOCK_FLAGS if flags is None else tuple(flags)))
+                made.append((code, tuple(used)))
             return made
-        key = "\n".join([ca.__version__, repr(flags)] + [f.serialize() for f in functions])
+        # the key: what is compiled (the serialised Functions), by which CasADi, with which flags
+        used = list(KERNEL_BLOCK_FLAGS if flags is None else flags)
+        key = "\n".join([ca.__version__, repr(used)] + [f.serialize() for f in functions])
         try:
             loaded = compile_library(units, f"{self.name}_kernels", lambda lib: [ca.external(f.name(), lib)
                                                                                  for f in functions],

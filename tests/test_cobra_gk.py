@@ -266,12 +266,13 @@ def test_full_size_gk_cobra_meets_the_acceptance(tmp_path):
     assert abs(flown["final_pitch_minus_trim_deg"]) <= 10.0 and flown["final_flight_path_deg"] > -10.0
 
 
-def test_split_kernels_give_the_same_derivatives_and_iterations(gk_problem, config):
+def test_split_kernels_give_the_same_derivatives_and_iterations(gk_problem):
     """kernel_blocks: the dynamics' Jacobian in row blocks and the Hessian in column blocks of its
     upper triangle (forward over reverse), each its own SX Function: the scattered jac_g and
     hess_lag of the 12-strip GK cobra equal the unsplit kernels' to round-off at a point off the
-    dynamics with random multipliers, on the same sparsity; three exact-Hessian IPOPT iterations
-    from there take the same steps (iterates equal to 1e-10)."""
+    dynamics with random multipliers, on the same sparsity; re-converged primal-dual from the
+    shipped GK design, both take the same IPOPT iterations to the same solution (1e-10)."""
+    from gkflight.cases.studies.cobra import SHIPPED_GK_SOLUTION, load_warm_start
     whole = build_cobra(gk_problem.aircraft, REDUCED)   # own builds: the row scaling is set here
     split = build_cobra(gk_problem.aircraft, REDUCED, kernel_blocks=4)
     group = split.transcription.groups[0]
@@ -286,16 +287,61 @@ def test_split_kernels_give_the_same_derivatives_and_iterations(gk_problem, conf
         ms._scale_constraints(y, [1.0])
         _, functions, _, _, _ = ms.nlp_problem()
         lam = np.random.default_rng(5).standard_normal(functions["jac_g"].size1_out(0))
-        jac = functions["jac_g"](y, [0.7])[1]
-        hess = functions["hess_lag"](y, [0.7], 0.3, lam)
-        values.append((jac, hess))
+        values.append((functions["jac_g"](y, [0.7])[1], functions["hess_lag"](y, [0.7], 0.3, lam)))
     for a, b in zip(*values):
         assert a.sparsity() == b.sparsity()
         a, b = np.array(a.nonzeros()), np.array(b.nonzeros())
+        assert np.abs(a).max() > 0
         np.testing.assert_allclose(b, a, rtol=0, atol=1e-13 * np.abs(a).max())
-    runs = [problem.solve(w, max_iter=3) for problem in (whole, split)]
-    assert [r.iterations for r in runs] == [3, 3]
-    np.testing.assert_allclose(runs[1].y, runs[0].y, rtol=0, atol=1e-10 * np.abs(runs[0].y).max())
+    runs = []
+    for problem in (whole, split):
+        problem.transcription._scaled_for = None     # rows scaled at the shipped design, as a fresh build
+        guess, lam_x, lam_g = load_warm_start(SHIPPED_GK_SOLUTION, problem)
+        runs.append(problem.solve(guess, lam_x=lam_x, lam_g=lam_g, warm_start=True))
+    assert runs[0].success and runs[1].success and runs[0].iterations == runs[1].iterations >= 2
+    scale = np.abs(runs[0].y).max()
+    np.testing.assert_allclose(runs[1].y, runs[0].y, rtol=0, atol=1e-10 * scale)
+
+
+def test_split_kernels_compile_into_one_library(tmp_path, monkeypatch):
+    """compile_kernels with kernel_blocks: every block its own C unit (gcc -O0 by default), at most
+    $GKFLIGHT_COMPILE_JOBS at a time, linked into one cached library whose externals give the SX
+    blocks' numbers; a second build loads it from the cache."""
+    import casadi as ca
+    from gkflight.ocp.transcription import ControlChannel, MultipleShooting, StepModel
+    monkeypatch.setenv("GKFLIGHT_CACHE", str(tmp_path))
+    monkeypatch.setenv("GKFLIGHT_COMPILE_JOBS", "1")
+    h = 0.05
+    x, xn = ca.SX.sym("x", 3), ca.SX.sym("x_next", 3)
+    cs = [ca.SX.sym(n, 1) for n in ("cp", "c", "cn")]
+    res = ca.vertcat(xn[0] - x[0] - h * xn[1], xn[1] - x[1] - h * (ca.sin(xn[0]) * xn[2] + cs[1][0] ** 2),
+                     xn[2] - x[2] - h * ca.cos(x[1] * xn[2]) * cs[2][0])
+    model = StepModel(3, 1, h, residual=ca.Function("R", [x, xn, *cs], [res]))
+
+    def build(compiled):
+        return MultipleShooting(model, [ControlChannel("u", (0,))], [0.0], 4, 3, x_initial=[0.1, 0.2, 0.3],
+                                objective=lambda v: ca.sumsqr(v.state(12)), kernel_blocks=3,
+                                compile_kernels=compiled)
+    plain, compiled = build(False), build(True)
+    assert compiled.compile_time_s > 0 and len(list(tmp_path.glob("dynamics_kernels_*.so"))) == 1
+    pieces = compiled.groups[0].jacobian_pieces + compiled.groups[0].hessian_pieces
+    assert len(pieces) >= 4 and all(p.function.class_name() == "External" for p in pieces)
+    y = np.random.default_rng(2).normal(size=plain.n_w)
+    out = []
+    for ms in (plain, compiled):
+        ms._scale_constraints(y)
+        _, functions, _, _, _ = ms.nlp_problem()
+        lam = np.linspace(-1, 1, functions["jac_g"].size1_out(0))
+        out.append([np.array(functions["jac_g"](y, [])[1].nonzeros()),
+                    np.array(functions["hess_lag"](y, [], 0.5, lam).nonzeros())])
+    for a, b in zip(*out):
+        assert np.abs(a).max() > 0
+        np.testing.assert_allclose(b, a, rtol=0, atol=1e-14 * np.abs(a).max())
+    import json
+    record = json.loads(next(tmp_path.glob("dynamics_kernels_*.so.sha256")).read_text())
+    assert record["flags"] == [["-O0"]] * len(pieces)
+    again = build(True)
+    assert len(list(tmp_path.glob("dynamics_kernels_*.so"))) == 1 and again.compile_time_s < 10
 
 
 class _FakeSolution:
@@ -389,3 +435,25 @@ def test_shipped_gk_design_meets_the_acceptance_flown_on_the_full_aircraft(tmp_p
             row = summary["comparison"]["flights"][design][model]
             assert row["failed"] is None and math.isfinite(row["tip_time_p_below_half_s"]), (design, model)
     assert 0.0 <= summary["spectrum"]["fraction_above_limit_conservative"] <= 1.0
+
+
+@pytest.mark.slow
+def test_shipped_40_strip_gk_design_meets_the_acceptance(tmp_path):
+    """cases/cobra/gk_solution_40.npz (the 40-strip GK design of the strip continuation,
+    docs/ocp.md) through run_cobra as a warm start: designed and flown on the full aircraft,
+    compiled split kernels (auto above 12 strips); re-converged (Solve_Succeeded, tol 1e-6,
+    constr_viol_tol 1e-10); pitch target, final state and bounds; replayed at the OCP's h to
+    1e-8; flown at 1 ms with GK: passes 85 deg and recovers."""
+    from gkflight.cases.studies.cobra import SHIPPED_GK_SOLUTION_40, run_cobra, saved_strips
+    assert saved_strips(SHIPPED_GK_SOLUTION_40) == (15, 6, 4)
+    result = run_cobra(tmp_path / "gk40", aero="gk", warm_start=SHIPPED_GK_SOLUTION_40)
+    summary = result.summary
+    assert summary["converged"] and summary["solver_status"] == "Solve_Succeeded" and summary["iterations"] <= 20
+    assert summary["design_strips"] == [15, 6, 4] == summary["flown_strips"] and summary["variables"] == 16785
+    assert summary["kernels_compiled"]
+    m = check_design(result.problem, result.solution, result.problem.spec)
+    assert m["pitch_at_target_node_deg"] >= 90.0 - 1e-6 and summary["max_defect"] < 1e-9
+    assert summary["resimulation_error"]["ocp_h"] <= 1e-8
+    flown = summary["resimulation_1ms"]
+    assert flown["failed"] is None and flown["max_pitch_deg"] >= 85.0
+    assert abs(flown["final_pitch_minus_trim_deg"]) <= 10.0 and flown["final_flight_path_deg"] > -10.0

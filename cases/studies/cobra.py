@@ -35,6 +35,8 @@ COMMAND = "cobra"
 HELP = "design a Pugachev cobra: direct multiple shooting over the variational step (IPOPT)"
 SHIPPED_SOLUTION = Path(__file__).resolve().parent.parent / "cobra" / "quasistatic_solution.npz"
 SHIPPED_GK_SOLUTION = SHIPPED_SOLUTION.with_name("gk_solution.npz")
+#: the GK design at full size (40 strips; ``--warm-start`` it: compiled kernels, docs/ocp.md)
+SHIPPED_GK_SOLUTION_40 = SHIPPED_SOLUTION.with_name("gk_solution_40.npz")
 #: ``compile_kernels="auto"``: GK designs on more strips than this compile their derivative
 #: kernels (split, -O0; measured at 40 strips: 2.0 s per Hessian against about 14 s uncompiled,
 #: compiled in about 2.5 min once, then cached; at 12 strips 0.39 s against 1.5 s, 42 s to compile)
