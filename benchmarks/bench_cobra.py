@@ -89,6 +89,10 @@ def gk_phase(args, config, spec, label, start_from, quasi_newton_iter, save=None
     print(f"[{label}] kernel sizes (SX instructions of one step): {ms.groups[0].kernel_sizes}", flush=True)
     theta0 = spec.homotopy_scales[0] if args.gk_solver == "homotopy" else 1.0
     guess = start_from(problem, theta0)
+    duals = {}
+    if isinstance(guess, tuple):   # (w, lam_x, lam_g): a primal-dual start
+        guess, lam_x, lam_g = guess
+        duals = dict(lam_x=lam_x, lam_g=lam_g, warm_start=True)
     start = time.perf_counter()
     ms._scale_constraints(guess / ms.nominal, [theta0])
     ms.solver(options=None)
@@ -117,7 +121,7 @@ def gk_phase(args, config, spec, label, start_from, quasi_newton_iter, save=None
     else:   # quasi-Newton, then the exact Hessian, at the real delays
         solution, steps = solve_two_phase(problem, guess, max_iter=args.max_iter, progress=progress,
                                           checkpoint=checkpoint, quasi_newton_iter=quasi_newton_iter,
-                                          verbose=args.verbose)
+                                          verbose=args.verbose, **duals)
     wall = time.perf_counter() - start
     iterations = sum(s.iterations for s in steps)
     total = sum(s.solve_time_s for s in steps)
@@ -140,15 +144,19 @@ def gk_phase(args, config, spec, label, start_from, quasi_newton_iter, save=None
                                "iterations": iterations}
 
 
-def design_start(states, parameters):
-    from gkflight.ocp.cobra import guess_from_design
+def design_start(states, parameters, source=None, solution=None):
+    """Start from a design (``source``, ``solution``: also its multipliers, ``duals_from_design``)."""
+    from gkflight.ocp.cobra import duals_from_design, guess_from_design
 
     def start_from(problem, theta):
         start = time.perf_counter()
         guess = guess_from_design(problem, states, parameters, theta)
         print(f"start: a GK design with {states.shape[1]} states per step, p rolled out on "
-              f"{problem.aircraft.n_strips} strips ({time.perf_counter() - start:.1f} s)")
-        return guess
+              f"{problem.aircraft.n_strips} strips ({time.perf_counter() - start:.1f} s)"
+              + ("; its multipliers carried over" if solution is not None else ""))
+        if solution is None:
+            return guess
+        return (guess, *duals_from_design(problem, guess, source, solution, theta))
     return start_from
 
 
@@ -170,15 +178,17 @@ def gk_main(args, config, spec):
     print(f"[quasistatic] {qs_s:.1f} s (build and re-convergence)", flush=True)
     qn = 600 if args.quasi_newton_iter is None else args.quasi_newton_iter
     save = args.save if not args.continuation or not args.save else str(Path(args.save).with_suffix(".coarse.npz"))
-    _, solution, first = gk_phase(args, coarse, spec, "GK " + ("coarse" if args.continuation else "cold"),
+    coarse_problem, solution, first = gk_phase(args, coarse, spec, "GK " + ("coarse" if args.continuation else "cold"),
                                   lambda problem, theta: guess_from_quasistatic(problem, qs_solution.states,
                                                                                 qs_solution.parameters), qn, save)
     if not args.continuation:
         return
     if not solution.success:
         print(f"[GK coarse] not converged ({solution.status}); the full problem starts from its last iterate")
-    _, _, second = gk_phase(args, config, spec, "GK full", design_start(solution.states, solution.parameters), 0,
-                            args.save)
+    start_from = design_start(solution.states, solution.parameters, *((coarse_problem, solution)
+                                                                        if solution.success and not args.primal_only
+                                                                        else ()))
+    _, _, second = gk_phase(args, config, spec, "GK full", start_from, 0, args.save)
     compile_s = first["compile_s"] + second["compile_s"]
     total = time.perf_counter() - wall
     print(f"strip continuation, all phases: {total:.1f} s wall = quasistatic {qs_s:.1f} s + coarse GK "
@@ -229,6 +239,9 @@ def main(argv=None):
     parser.add_argument("--quasi-newton-iter", type=int, default=None,
                         help="--aero gk: iterations of the quasi-Newton phase (default 600; 0 with --design)")
     parser.add_argument("--verbose", action="store_true", help="IPOPT's iteration log")
+    parser.add_argument("--primal-only", action="store_true",
+                        help="--continuation: start the full problem from the coarse design's primal only "
+                             "(default: its multipliers too, duals_from_design)")
     parser.add_argument("--continuation", default=None, metavar="STRIPS",
                         help="--aero gk: the strip continuation: quasistatic -> GK at these strips (e.g. 4,2,2) by "
                              "solve_two_phase -> GK at --strips from that design (exact Hessian)")

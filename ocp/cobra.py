@@ -370,6 +370,47 @@ def guess_from_design(problem: CobraProblem, states, parameters, delay_scale=Non
     return refresh_separation(problem, w, delay_scale)
 
 
+def duals_from_design(problem: CobraProblem, guess, source: CobraProblem, solution: ShootingSolution,
+                      delay_scale=None) -> tuple:
+    """(lam_x, lam_g) of ``problem`` (scaled, as ``solve`` takes them) from the converged
+    ``solution`` of the cobra ``source`` of the same N, M and channels and any strip count (e.g.
+    the coarse design of the strip continuation, with :func:`guess_from_design`): the multipliers
+    of the rigid-body defect rows (the costates), of the pitch target and the final-state and
+    control rows, and the bound multipliers of the rigid-body states and the controls carry over
+    unscaled (lambda = scaled multiplier x row scale; the variables' nominal scales are the same);
+    those of the separation p are 0.  ``problem``'s rows are scaled at ``guess`` first (as its
+    first solve would)."""
+    ms, src = problem.transcription, source.transcription
+    layout, src_layout = problem.aircraft.state_layout, source.aircraft.state_layout
+    n_rigid = len(problem.kept_states) - layout.n_p
+    if n_rigid != len(source.kept_states) - src_layout.n_p or (ms.N, ms.M, ms.n_u) != (src.N, src.M, src.n_u):
+        raise ValueError("duals_from_design needs two cobras of the same N, M, channels and rigid-body states")
+    if ms._scaled_for is None:
+        ms._scale_constraints(np.asarray(guess, float) / ms.nominal, problem._theta(delay_scale) or [])
+    K, n_x, n_xs = ms.K, ms.model.n_x, src.model.n_x
+    # bound multipliers (of the scaled variables y; same nominal scales for the carried entries)
+    lam_x = np.zeros(ms.n_w)
+    states = lam_x[:(K + 1) * n_x].reshape(K + 1, n_x)
+    states[:, :n_rigid] = solution.lam_x[:(K + 1) * n_xs].reshape(K + 1, n_xs)[:, :n_rigid]
+    lam_x[(K + 1) * n_x:] = solution.lam_x[(K + 1) * n_xs:]
+    # constraint multipliers, unscaled through the source's row scales, rescaled by ours
+    def unscaled_groups(t, lam):
+        parts, offset = [], 0
+        for group in t.groups:
+            n = group.n_s * group.n_r
+            parts.append(lam[offset:offset + n] * group.row_scale)
+            offset += n
+        return parts, lam[offset:]
+    src_parts, src_extra = unscaled_groups(src, solution.lam_g)
+    dynamics = np.zeros((K, n_x))
+    dynamics[:, :n_rigid] = src_parts[0].reshape(K, n_xs)[:, :n_rigid]
+    parts = [dynamics.ravel()] + src_parts[1:]
+    if [p.size for p in parts[1:]] != [g.n_s * g.n_r for g in ms.groups[1:]] or src_extra.size != len(ms.extra_names):
+        raise ValueError("duals_from_design: the two cobras have different constraint rows")
+    lam_g = np.concatenate([part / group.row_scale for part, group in zip(parts, ms.groups)] + [src_extra])
+    return lam_x, lam_g
+
+
 def refresh_separation(problem: CobraProblem, w, delay_scale=None) -> np.ndarray:
     """w with the GK states p recomputed along its rigid-body trajectory at ``delay_scale``:
     the p rows of the defect are p_{k+1} - update(p_k, ...), explicit in p_{k+1}, so one

@@ -344,6 +344,44 @@ def test_split_kernels_compile_into_one_library(tmp_path, monkeypatch):
     assert len(list(tmp_path.glob("dynamics_kernels_*.so"))) == 1 and again.compile_time_s < 10
 
 
+def test_multipliers_of_a_design_of_other_strips_carry_over_unscaled(gk_problem, config):
+    """duals_from_design (the strip continuation's warm start): from the shipped 12-strip GK
+    design's multipliers onto a 4-strip cobra: every carried row's unscaled multiplier (scaled
+    multiplier x row scale) equals the source's (rigid-body defect rows of every step, pitch
+    target, final-state and control rows), the separation rows get 0; the bound multipliers of
+    the rigid-body states and of the controls are the source's, those of p 0."""
+    from types import SimpleNamespace
+    from gkflight.cases.studies.cobra import SHIPPED_GK_SOLUTION, load_warm_start
+    from gkflight.ocp.cobra import duals_from_design
+    source = build_cobra(gk_problem.aircraft, REDUCED)
+    w, lam_x, lam_g = load_warm_start(SHIPPED_GK_SOLUTION, source)
+    source.transcription._scale_constraints(w / source.transcription.nominal, [1.0])
+    n_x = source.transcription.model.n_x
+    design = SimpleNamespace(lam_x=lam_x, lam_g=lam_g, states=w[:(source.transcription.K + 1) * n_x].reshape(-1, n_x),
+                             parameters=w[(source.transcription.K + 1) * n_x:])
+    target = build_cobra(build_aircraft(config.with_strips(1, 1, 1), aero="gk", h=REDUCED.h), REDUCED)
+    guess = guess_from_design(target, design.states, design.parameters)
+    tx, tg = duals_from_design(target, guess, source, design)
+    ms, K = target.transcription, target.transcription.K
+    m = ms.model.n_x
+    n_rigid = m - target.aircraft.state_layout.n_p
+    assert n_rigid == n_x - gk_problem.aircraft.state_layout.n_p and m < n_x
+    def unscaled(t, lam):
+        scale = np.concatenate([g.row_scale for g in t.groups] + [np.ones(len(t.extra_names))])
+        return lam * scale
+    src, ours = unscaled(source.transcription, lam_g), unscaled(ms, tg)
+    rows_src, rows_ours = src[:K * n_x].reshape(K, n_x), ours[:K * m].reshape(K, m)
+    assert np.abs(rows_src[:, :n_rigid]).max() > 0
+    np.testing.assert_allclose(rows_ours[:, :n_rigid], rows_src[:, :n_rigid], rtol=1e-12, atol=0)
+    np.testing.assert_array_equal(rows_ours[:, n_rigid:], 0.0)
+    np.testing.assert_allclose(ours[K * m:], src[K * n_x:], rtol=1e-12, atol=0)
+    assert not np.allclose(ms.groups[0].row_scale[:n_rigid], source.transcription.groups[0].row_scale[:n_rigid])
+    bounds_src, bounds_ours = lam_x[:(K + 1) * n_x].reshape(K + 1, n_x), tx[:(K + 1) * m].reshape(K + 1, m)
+    np.testing.assert_array_equal(bounds_ours[:, :n_rigid], bounds_src[:, :n_rigid])
+    np.testing.assert_array_equal(bounds_ours[:, n_rigid:], 0.0)
+    np.testing.assert_array_equal(tx[(K + 1) * m:], lam_x[(K + 1) * n_x:])
+
+
 class _FakeSolution:
     def __init__(self, scale, success):
         self.success, self.status = success, "Solve_Succeeded" if success else "Maximum_Iterations_Exceeded"

@@ -405,7 +405,8 @@ def run_cobra(out_dir=None, aircraft_file=None, aero="quasistatic", pitch_target
     from gkflight.dynamics.airframe import AircraftConfig, load_aircraft
     from gkflight.cases.paths import DEFAULT_AIRCRAFT
     from gkflight.cases.studies.flight_plots import plot_side_view
-    from gkflight.ocp.cobra import (CobraSpec, build_cobra, design_metrics, design_schedule, guess_from_design,
+    from gkflight.ocp.cobra import (CobraSpec, build_cobra, design_metrics, design_schedule, duals_from_design,
+                                    guess_from_design,
                                     guess_from_quasistatic,
                                     level_flight_start, ocp_trajectory, pitch_of, resimulate, solve_homotopy,
                                     solve_two_phase)
@@ -473,7 +474,8 @@ def run_cobra(out_dir=None, aircraft_file=None, aero="quasistatic", pitch_target
                                                       progress=progress)
         elif coarse_config is not None:
             # the strip continuation: the two phases on the coarse aircraft, then the exact
-            # Hessian alone from that design on the design aircraft (guess_from_design)
+            # Hessian alone from that design and its multipliers on the design aircraft
+            # (guess_from_design, duals_from_design; primal only: not converged in 16 min at 40 strips)
             coarse_aircraft = build_aircraft(coarse_config, aero=aero, h=h)
             coarse_compiled = compile_kernels if compile_kernels != "auto" else \
                 coarse_aircraft.n_strips > COMPILE_ABOVE_STRIPS
@@ -485,8 +487,10 @@ def run_cobra(out_dir=None, aircraft_file=None, aero="quasistatic", pitch_target
             homotopy_steps = coarse_steps
             if coarse_solution.success:
                 guess = guess_from_design(problem, coarse_solution.states, coarse_solution.parameters)
+                lam_x0, lam_g0 = duals_from_design(problem, guess, coarse, coarse_solution)
                 solution, steps = solve_two_phase(problem, guess, quasi_newton_iter=0, max_iter=max_iter,
-                                                  verbose=False, progress=progress)
+                                                  verbose=False, progress=progress, lam_x=lam_x0, lam_g=lam_g0,
+                                                  warm_start=True)
                 homotopy_steps = coarse_steps + steps
             else:
                 solution = coarse_solution
