@@ -3,7 +3,17 @@
 Run: python benchmarks/bench_cobra.py [--strips 15,6,4] [--h-ms 10] [--max-iter 500]
                                       [--nested] [--no-scaling] [--compile] [--warm] [--fatrop]
      python benchmarks/bench_cobra.py --aero gk [--strips 15,6,4] [--quasistatic FILE] [--scales 0.01,...,1]
-                                      [--design FILE] [--compile] [--save FILE]
+                                      [--design FILE] [--compile] [--kernel-blocks auto] [--save FILE]
+     python benchmarks/bench_cobra.py --aero gk --continuation 4,2,2 --compile --kernel-blocks auto
+
+``--continuation STRIPS`` (the issue-11 benchmark, one command): the strip continuation cold from
+the shipped quasistatic solution: the quasistatic design re-converged, the GK cobra at STRIPS by
+``solve_two_phase``, then at ``--strips`` (default the full 40) from that design and its
+multipliers (``guess_from_design``, ``duals_from_design``; ``--primal-only`` without them) by the
+exact Hessian; every phase's build, C compile and solve apart, and the total.
+``--kernel-blocks auto``: the derivative kernels split into small blocks (``--compile``: each its
+own C unit, -O0 by default, ``--compile-flags``); the cache is ``$GKFLIGHT_CACHE`` (set it to a new
+folder for a cold measurement).
 
 ``--aero gk``: the GK cobra converged cold from the quasistatic solution (``--quasistatic``, a
 solution.npz of the quasistatic cobra of the same sizes; default the shipped one, re-converged

@@ -254,11 +254,15 @@ def test_gk_design_flown_with_gk_at_1ms_passes_85_deg_and_recovers(gk_study, tmp
 
 @pytest.mark.slow
 def test_full_size_gk_cobra_meets_the_acceptance(tmp_path):
-    """Issue 11 at full size (40 strips, h = 10 ms, N = 35 x M = 10): the delay homotopy from
-    the quasistatic design (itself from the shipped solution)."""
+    """Issue 11 at full size (40 strips, h = 10 ms, N = 35 x M = 10), cold: the strip continuation
+    from the quasistatic design (itself from the shipped solution): solve_two_phase at 12 strips,
+    then the exact Hessian at 40 from that design and its multipliers, compiled split kernels
+    (about 15 min with an empty kernel cache, docs/ocp.md)."""
     from gkflight.cases.studies.cobra import run_cobra
     summary = run_cobra(tmp_path, aero="gk", fresh=True).summary
     assert summary["converged"] and summary["solver_status"] == "Solve_Succeeded"
+    assert "strip continuation" in summary["start"] and summary["design_strips"] == [15, 6, 4]
+    assert summary["kernels_compiled"] and summary["max_defect"] < 1e-9
     assert summary["pitch_at_target_node_deg"] >= 90.0 - 1e-6
     assert summary["resimulation_error"]["ocp_h"] <= 1e-8
     flown = summary["resimulation_1ms"]

@@ -14,9 +14,13 @@ A failed solve still writes everything, with ``converged: false`` and the most v
 constraint by name, and exits with code 1.  Python: :func:`run_cobra`.
 
 ``--aero gk``: the GK cobra (GK states in the model).  It starts from the shipped pre-solved GK
-design (``cases/cobra/gk_solution.npz``) when its sizes match; otherwise (or ``--fresh``) from
-the quasistatic design (itself from the shipped quasistatic solution) by the delay homotopy of
-:func:`gkflight.ocp.cobra.solve_homotopy`.  It also flies both designs with both models at
+design (``cases/cobra/gk_solution.npz``, 12 strips; ``--warm-start cases/cobra/gk_solution_40.npz``
+the 40-strip one) when its sizes match; otherwise (or ``--fresh``) from the quasistatic design
+(itself from the shipped quasistatic solution) by :func:`gkflight.ocp.cobra.solve_two_phase`
+(``--gk-solver homotopy``: the delay homotopy), on an aircraft of more than 12 strips through
+the strip continuation (``CONTINUATION_STRIPS``: the two phases at 12 strips, then the exact
+Hessian from that design and its multipliers); GK designs above 12 strips solve with compiled
+split derivative kernels (``--compile-kernels``).  It also flies both designs with both models at
 1 ms and writes the comparison (``summary.json`` ``comparison``; ``gk_vs_quasistatic.png`` like
 the seed's Fig. 3.9, ``wingtip_alpha_spectrum.png`` like its Fig. 3.10, ``side_views.png``).
 """
