@@ -496,8 +496,9 @@ def run_cobra(out_dir=None, aircraft_file=None, aero="quasistatic", pitch_target
                                                   verbose=False, progress=progress, lam_x=lam_x0, lam_g=lam_g0,
                                                   warm_start=True)
                 homotopy_steps = coarse_steps + steps
-            else:
-                solution = coarse_solution
+            else:   # the outputs describe the failed coarse design (its own aircraft and sizes)
+                solution, problem, aircraft, design_config = coarse_solution, coarse, coarse_aircraft, coarse_config
+                ms = problem.transcription
         else:
             solution, homotopy_steps = solve_two_phase(problem, guess, max_iter=max_iter, verbose=False,
                                                        progress=progress)
