@@ -4,7 +4,9 @@ h = 10 ms, N = 35 x M = 10, from the quasistatic design.
 CI: the delay scale lambda is the NLP parameter of one build, and its kernel is the defect of
 an aircraft built with the scaled delays; refresh_separation zeroes the lag rows; a design of
 other strips transfers (guess_from_design); the homotopy's halving, checkpoints and resume and
-the two-phase solve's option sequence (stub problems).
+the two-phase solve's option sequence (stub problems); split derivative kernels (kernel_blocks)
+give the unsplit derivatives and IPOPT iterations, and compile into one cached library; a
+coarse design's multipliers carry over unscaled (duals_from_design).
 Slow (``-m slow``; the quasistatic design alone takes about 90 iterations, the GK cobra from it
 600 quasi-Newton + about 140 exact-Hessian iterations): the first homotopy steps converge
 warm-started from each other; the quasistatic design flown with GK shows the seed's mechanism
@@ -12,7 +14,9 @@ warm-started from each other; the quasistatic design flown with GK shows the see
 meets every requirement of the quasistatic one, keeps p in [0, 1], replays in the simulator at
 the OCP's step to 1e-8, and flown at 1 ms through ``gkflight simulate`` passes 85 deg and
 recovers; the shipped GK design (cases/cobra/gk_solution.npz, 12 strips) through
-``run_cobra`` on the default aircraft; the full size (``benchmarks/bench_cobra.py --aero gk``).
+``run_cobra`` on the default aircraft; the shipped 40-strip design (gk_solution_40.npz; about 2
+min with the kernels cached, 5 min compiling them); the full size cold by the strip continuation
+(``run_cobra(fresh=True)``; benchmark: ``benchmarks/bench_cobra.py --aero gk --continuation 4,2,2``).
 """
 import json
 import math
