@@ -457,6 +457,20 @@ def test_two_phase_solve_is_quasi_newton_then_exact_hessian_warm_started():
     assert second["mu_init"] == 3e-5 and second["max_iter"] == 9 and second["delay_scale"] == 1.0
 
 
+def check_design_run(result) -> None:
+    """A run_cobra result meets the issue's acceptance: the design's requirements (check_design),
+    pitch 90 deg at the target node, defects below 1e-9, replayed at the OCP's h to 1e-8, and
+    flown at 1 ms with GK it passes 85 deg and recovers (final pitch within 10 deg of trim,
+    flight path above -10 deg)."""
+    summary = result.summary
+    m = check_design(result.problem, result.solution, result.problem.spec)
+    assert m["pitch_at_target_node_deg"] >= 90.0 - 1e-6 and summary["max_defect"] < 1e-9
+    assert summary["resimulation_error"]["ocp_h"] <= 1e-8
+    flown = summary["resimulation_1ms"]
+    assert flown["failed"] is None and flown["max_pitch_deg"] >= 85.0
+    assert abs(flown["final_pitch_minus_trim_deg"]) <= 10.0 and flown["final_flight_path_deg"] > -10.0
+
+
 @pytest.mark.slow
 def test_shipped_gk_design_meets_the_acceptance_flown_on_the_full_aircraft(tmp_path):
     """cases/cobra/gk_solution.npz (designed at 12 strips, docs/ocp.md) through run_cobra on the
@@ -470,12 +484,7 @@ def test_shipped_gk_design_meets_the_acceptance_flown_on_the_full_aircraft(tmp_p
     summary = result.summary
     assert summary["converged"] and summary["solver_status"] == "Solve_Succeeded" and summary["iterations"] <= 20
     assert summary["design_strips"] == list(STRIPS) and summary["flown_strips"] == [15, 6, 4]
-    m = check_design(result.problem, result.solution, result.problem.spec)
-    assert m["pitch_at_target_node_deg"] >= 90.0 - 1e-6 and summary["max_defect"] < 1e-9
-    assert summary["resimulation_error"]["ocp_h"] <= 1e-8
-    flown = summary["resimulation_1ms"]
-    assert flown["failed"] is None and flown["max_pitch_deg"] >= 85.0
-    assert abs(flown["final_pitch_minus_trim_deg"]) <= 10.0 and flown["final_flight_path_deg"] > -10.0
+    check_design_run(result)
     for design in ("quasistatic_design", "gk_design"):
         for model in ("gk", "quasistatic"):
             row = summary["comparison"]["flights"][design][model]
@@ -497,9 +506,4 @@ def test_shipped_40_strip_gk_design_meets_the_acceptance(tmp_path):
     assert summary["converged"] and summary["solver_status"] == "Solve_Succeeded" and summary["iterations"] <= 20
     assert summary["design_strips"] == [15, 6, 4] == summary["flown_strips"] and summary["variables"] == 16785
     assert summary["kernels_compiled"]
-    m = check_design(result.problem, result.solution, result.problem.spec)
-    assert m["pitch_at_target_node_deg"] >= 90.0 - 1e-6 and summary["max_defect"] < 1e-9
-    assert summary["resimulation_error"]["ocp_h"] <= 1e-8
-    flown = summary["resimulation_1ms"]
-    assert flown["failed"] is None and flown["max_pitch_deg"] >= 85.0
-    assert abs(flown["final_pitch_minus_trim_deg"]) <= 10.0 and flown["final_flight_path_deg"] > -10.0
+    check_design_run(result)
