@@ -528,20 +528,20 @@ def solve_two_phase(problem: CobraProblem, guess, *, delay_scale=None, quasi_new
     ``progress(step)`` / ``checkpoint(step, solution)`` after each phase (``HomotopyStep`` records,
     ``delay_scale`` the scale solved)."""
     scale = 1.0 if delay_scale is None else float(delay_scale)
+    solve_scale = scale if problem.delay_homotopy else None   # a problem without the homotopy takes none
     steps = []
     if quasi_newton_iter <= 0:
-        only = problem.solve(guess, delay_scale=scale if problem.delay_homotopy else None, max_iter=max_iter,
-                             verbose=verbose, **solve_options)
+        only = problem.solve(guess, delay_scale=solve_scale, max_iter=max_iter, verbose=verbose, **solve_options)
         _record_step(steps, scale, only, progress, checkpoint)
         return only, tuple(steps)
-    first = problem.solve(guess, delay_scale=scale if problem.delay_homotopy else None, max_iter=quasi_newton_iter,
+    first = problem.solve(guess, delay_scale=solve_scale, max_iter=quasi_newton_iter,
                           verbose=verbose, hessian_approximation="limited-memory",
                           limited_memory_max_history=int(history), **solve_options)
     _record_step(steps, scale, first, progress, checkpoint)
     if first.status == "Solve_Succeeded":
         return first, tuple(steps)
     mu = first.nlp.stats.get("iterations", {}).get("mu", [1e-6])
-    second = problem.solve(first, warm_start=True, delay_scale=scale if problem.delay_homotopy else None,
+    second = problem.solve(first, warm_start=True, delay_scale=solve_scale,
                            max_iter=max_iter, verbose=verbose, mu_init=float(max(mu[-1], 1e-9)), **solve_options)
     _record_step(steps, scale, second, progress, checkpoint)
     return second, tuple(steps)

@@ -323,15 +323,6 @@ class _StageGroup:
         self.row_scale = np.ones(self.n_s * self.n_r)
         self._build_scatter()
 
-    @property
-    def jacobian_kernel(self) -> ca.Function:
-        """The (first) mapped Jacobian kernel (one piece unless ``kernel_blocks`` > 1)."""
-        return self.jacobian_pieces[0].function
-
-    @property
-    def hessian_kernel(self) -> ca.Function:
-        return self.hessian_pieces[0].function
-
     def _jacobian_blocks(self, r, z, q, n_blocks, mapped):
         """Row blocks of the stage Jacobian of about equal cost (SX instructions of each row's own
         Jacobian, measured), contiguous."""

@@ -481,10 +481,9 @@ def run_cobra(out_dir=None, aircraft_file=None, aero="quasistatic", pitch_target
             # Hessian alone from that design and its multipliers on the design aircraft
             # (guess_from_design, duals_from_design; primal only: not converged in 16 min at 40 strips)
             coarse_aircraft = build_aircraft(coarse_config, aero=aero, h=h)
-            coarse_compiled = compile_kernels if compile_kernels != "auto" else \
-                coarse_aircraft.n_strips > COMPILE_ABOVE_STRIPS
-            coarse = build_cobra(coarse_aircraft, spec, compile_kernels=bool(coarse_compiled),
-                                 kernel_blocks="auto" if coarse_compiled else 1)
+            # compile_kernels is resolved above ("auto": by the design aircraft's strips)
+            coarse = build_cobra(coarse_aircraft, spec, compile_kernels=bool(compile_kernels),
+                                 kernel_blocks="auto" if compile_kernels else 1)
             coarse_guess = guess_from_quasistatic(coarse, qs_solution.states, qs_solution.parameters)
             coarse_solution, coarse_steps = solve_two_phase(coarse, coarse_guess, max_iter=max_iter, verbose=False,
                                                             progress=progress)
