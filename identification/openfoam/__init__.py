@@ -35,7 +35,9 @@ after the first into a one-cycle periodic :class:`TimeHistory`; :func:`write_rec
 from gkflight.identification.openfoam.case import (C_MU, CASE_SPEC, FIELD_FILES, KINEMATIC_VISCOSITY_AIR,
                                                    PITCHING_ONLY_FIELDS, REYNOLDS_RANGE, TRANSITION_FIELDS,
                                                    TRANSITION_MODELS, TURBULENCE_INTENSITY_RANGE, TURBULENCE_MODELS,
-                                                   CfdRun, pitching_run, steady_run,
+                                                   PRESSURE_TOLERANCES, STEADY_SOLVERS, TRANSITION_SETUP,
+                                                   URANS_STEADY_FIELDS, CfdRun, pitching_run, steady_run,
+                                                   steady_urans_run,
                                                    transition_onset_momentum_thickness_reynolds, write_case)
 from gkflight.identification.openfoam.engine import (INSTALL_HINT, PROJECT_DIR_CANDIDATES, CfdRunError, OpenFoam,
                                                      OpenFoamNotFound, find_openfoam, openfoam_available)
@@ -44,13 +46,16 @@ from gkflight.identification.openfoam.mesh import (DEFAULT_WALL_FUNCTION, FLAT_P
                                                    YPLUS_COEFFICIENT, YPLUS_EXPONENT, MeshSpec, WallFunction,
                                                    block_mesh_dict, first_cell_height, flat_plate_yplus,
                                                    geometric_ratio, mesh_first_cell_height, mesh_spec,
-                                                   resolved_wall_mesh, skin_friction, wall_function, yplus_estimate)
+                                                   resolved_wall_mesh, skin_friction, wall_function, yplus_estimate,
+                                                   DEFAULT_RESOLVED_MESH, RESOLVED_MESH_LEVELS, with_farfield)
 from gkflight.identification.openfoam.polymesh import read_patch_points
 from gkflight.identification.openfoam.results import (SteadyGate, SteadyResult, cycle_changes, cycle_record, force_files,
                                                       measured_yplus, read_force_history, read_yplus_rows,
                                                       steady_coefficients, steady_gate, write_history_csv, write_record)
 from gkflight.identification.openfoam.runner import (FINISHED_MARK, FOAM_INVALID_PATH, CaseResult, check_mesh_report, extends_run,
                                                      run_case, same_run, stored_run)
+from gkflight.identification.openfoam.steady_points import (POLAR_COLUMNS, SteadyPoint, polar_csv, run_steady_point,
+                                                    settled_points)
 from gkflight.identification.quasistatic import SteadyShapeFit, fit_drag_and_moment
 from gkflight.identification.section_geometry import (CoordinateSection, Naca4, SectionFileError,
                                                       distance_to_polyline, is_coordinate_file, section_geometry)
@@ -64,11 +69,14 @@ __all__ = [
     "DEFAULT_WALL_FUNCTION", "YPLUS_COEFFICIENT", "YPLUS_EXPONENT", "wall_function", "flat_plate_yplus",
     "first_cell_height", "yplus_estimate", "MeshSpec", "FLAT_PLATE_WALL_CELL", "MESH_LEVELS", "mesh_spec",
     "geometric_ratio", "mesh_first_cell_height", "RESOLVED_WALL_MAX_GROWTH", "RESOLVED_WAKE_ASPECT_RATIO",
-    "resolved_wall_mesh", "block_mesh_dict",
+    "resolved_wall_mesh", "block_mesh_dict", "DEFAULT_RESOLVED_MESH", "RESOLVED_MESH_LEVELS", "with_farfield",
     # case
     "KINEMATIC_VISCOSITY_AIR", "REYNOLDS_RANGE", "CASE_SPEC", "CfdRun", "PITCHING_ONLY_FIELDS", "pitching_run",
     "steady_run", "FIELD_FILES", "write_case", "TURBULENCE_MODELS", "TRANSITION_MODELS", "TURBULENCE_INTENSITY_RANGE",
-    "C_MU", "TRANSITION_FIELDS", "transition_onset_momentum_thickness_reynolds",
+    "C_MU", "TRANSITION_FIELDS", "transition_onset_momentum_thickness_reynolds", "STEADY_SOLVERS",
+    "PRESSURE_TOLERANCES", "TRANSITION_SETUP", "URANS_STEADY_FIELDS", "steady_urans_run",
+    # steady_points
+    "SteadyPoint", "run_steady_point", "settled_points", "POLAR_COLUMNS", "polar_csv",
     # runner
     "FINISHED_MARK", "FOAM_INVALID_PATH", "CaseResult", "check_mesh_report", "stored_run", "same_run", "extends_run", "run_case",
     # results

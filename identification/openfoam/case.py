@@ -21,7 +21,8 @@ from gkflight.identification.section_geometry import CoordinateSection, Naca4, i
 
 __all__ = ["KINEMATIC_VISCOSITY_AIR", "REYNOLDS_RANGE", "CASE_SPEC", "TURBULENCE_MODELS", "TRANSITION_MODELS",
            "TURBULENCE_INTENSITY_RANGE", "C_MU", "transition_onset_momentum_thickness_reynolds", "CfdRun",
-           "PITCHING_ONLY_FIELDS", "pitching_run", "steady_run", "FIELD_FILES", "TRANSITION_FIELDS", "write_case"]
+           "STEADY_SOLVERS", "PRESSURE_TOLERANCES", "TRANSITION_SETUP", "PITCHING_ONLY_FIELDS", "URANS_STEADY_FIELDS",
+           "pitching_run", "steady_run", "steady_urans_run", "FIELD_FILES", "TRANSITION_FIELDS", "write_case"]
 
 KINEMATIC_VISCOSITY_AIR = 1.5e-5  # m^2/s
 REYNOLDS_RANGE = (5e4, 5e6)
@@ -33,6 +34,14 @@ TRANSITION_MODELS = ("kOmegaSSTLM",)
 #: Free-stream turbulence intensity Tu = sqrt(2 k / 3) / U (fraction): 0.01 % .. 10 %.
 TURBULENCE_INTENSITY_RANGE = (1e-4, 0.1)
 C_MU = 0.09  # k-omega: omega = sqrt(k) / (C_mu^0.25 L)
+#: Solvers of a steady angle: simpleFoam (steady RANS iterations) or pimpleFoam (URANS in time,
+#: averaged behind the gate of results.steady_gate; the transition model diverges in simpleFoam).
+STEADY_SOLVERS = ("simpleFoam", "pimpleFoam")
+#: GAMG tolerances (tolerance, relTol) of p and pFinal in PIMPLE.  "tight": the pitching study's;
+#: "loose": the transition trials' (pFinal 1e-7 / relTol 0 took 160-230 GAMG sweeps a step, five
+#: times the cost, for continuity errors already 1e-8).
+PRESSURE_TOLERANCES = {"tight": {"p": (1e-7, 0.01), "pFinal": (1e-7, 0.0)},
+                       "loose": {"p": (1e-6, 0.05), "pFinal": (1e-6, 0.02)}}
 
 
 @dataclass(frozen=True)
@@ -76,6 +85,13 @@ class CfdRun:
     #: free-stream turbulence length scale (chords): omega = sqrt(k) / (C_mu^0.25 L); None: from
     #: viscosity_ratio, omega = k / (viscosity_ratio nu)
     turbulence_length_scale_c: float | None = None
+    #: solver of a steady angle (STEADY_SOLVERS); "pimpleFoam" runs ``convective_times`` c / U of
+    #: URANS from uniform flow, gated over windows of ``averaging_window_convective`` c / U
+    steady_solver: str = "simpleFoam"
+    convective_times: float = 30.0
+    averaging_window_convective: float = 5.0
+    #: a key of PRESSURE_TOLERANCES (PIMPLE runs)
+    pressure_tolerance: str = "tight"
 
     def __post_init__(self):
         object.__setattr__(self, "mesh", mesh_spec(self.mesh))
@@ -106,6 +122,7 @@ class CfdRun:
                              ">= 1 are required")
         law = wall_function(self.wall_function)  # unknown name -> ValueError
         self._check_turbulence(law)
+        self._check_solver()
         for key, (lo, hi) in (("yplus_calibration", (0.1, 10.0)), ("yplus_exponent", (0.3, 1.5))):
             value = getattr(self.mesh, key)
             if value is not None and not (math.isfinite(value) and lo <= value <= hi):
@@ -135,6 +152,42 @@ class CfdRun:
         length = self.turbulence_length_scale_c
         if length is not None and not (math.isfinite(length) and length > 0):
             raise ValueError(f"CfdRun.turbulence_length_scale_c must be finite and > 0 (chords) or None, got {length!r}")
+
+    def _check_solver(self) -> None:
+        if self.steady_solver not in STEADY_SOLVERS:
+            raise ValueError(f"CfdRun.steady_solver must be one of {', '.join(STEADY_SOLVERS)}, got {self.steady_solver!r}")
+        if self.pressure_tolerance not in PRESSURE_TOLERANCES:
+            raise ValueError(f"CfdRun.pressure_tolerance must be one of {', '.join(PRESSURE_TOLERANCES)}, got "
+                             f"{self.pressure_tolerance!r}")
+        window = self.averaging_window_convective
+        if not (math.isfinite(window) and window >= 1.0):
+            raise ValueError(f"CfdRun.averaging_window_convective must be >= 1 convective time (c / U): the gate "
+                             f"averages c_l over windows of that many c / U; got {window!r}")
+        if not (math.isfinite(self.convective_times) and self.convective_times >= 2 * window):
+            raise ValueError(f"CfdRun.convective_times must be >= two averaging windows (2 x {window:g} c / U), got "
+                             f"{self.convective_times!r}")
+
+    @property
+    def urans_steady(self) -> bool:
+        """A steady angle solved as URANS (pimpleFoam) behind the convergence gate."""
+        return self.motion is None and self.steady_solver == "pimpleFoam"
+
+    @property
+    def application(self) -> str:
+        return "simpleFoam" if self.steady and not self.urans_steady else "pimpleFoam"
+
+    @property
+    def convective_time(self) -> float:
+        """c / U (s)."""
+        return self.chord / self.airspeed
+
+    @property
+    def max_time_step(self) -> float:
+        """Largest pimpleFoam step (s): min(T / min_steps_per_cycle, max_step_convective c / U); 1 for simpleFoam."""
+        if self.application == "simpleFoam":
+            return 1.0
+        step = self.max_step_convective * self.convective_time
+        return step if self.steady else min(self.motion.period / self.min_steps_per_cycle, step)
 
     @property
     def geometry(self) -> Naca4 | CoordinateSection:
@@ -173,12 +226,14 @@ class CfdRun:
 
     @property
     def end_time(self) -> float:
+        if self.urans_steady:
+            return self.convective_times * self.convective_time
         return float(self.steady_iterations) if self.steady else self.cycles * self.motion.period
 
     @property
     def name(self) -> str:
         if self.steady:
-            return f"steady_alpha{self.alpha_deg:+06.2f}_{self.mesh.name}"
+            return f"steady_alpha{self.alpha_deg:+06.2f}_{self.mesh.name}{'_urans' if self.urans_steady else ''}"
         m = self.motion
         return (f"pitch_{m.alpha_mean_deg:g}pm{m.alpha_amplitude_deg:g}_k{m.reduced_frequency:.4f}_"
                 f"{self.mesh.name}")
@@ -187,10 +242,14 @@ class CfdRun:
         """The run's fields that matter for its kind (a steady run has no cycles or time step)."""
         data = asdict(self)
         data.pop("check_wall_yplus")  # a validation switch, not the case
-        for key, default in (("turbulence_model", "kOmegaSST"), ("turbulence_length_scale_c", None)):
+        for key, default in (("turbulence_model", "kOmegaSST"), ("turbulence_length_scale_c", None),
+                             ("pressure_tolerance", "tight")):
             if data[key] == default:  # a case written before these options is the same case
                 data.pop(key)
-        unused = (PITCHING_ONLY_FIELDS if self.steady else ("steady_iterations",))
+        if self.urans_steady:
+            unused = ("cycles", "min_steps_per_cycle", "steady_iterations")
+        else:
+            unused = (PITCHING_ONLY_FIELDS if self.steady else ("steady_iterations",)) + URANS_STEADY_FIELDS
         for key in unused:
             data.pop(key)
         data["airspeed_m_s"] = self.airspeed
@@ -200,6 +259,15 @@ class CfdRun:
 
 
 PITCHING_ONLY_FIELDS = ("cycles", "max_courant", "min_steps_per_cycle", "outer_correctors", "max_step_convective")
+#: Fields of a steady angle run as URANS only (dropped from the other runs' case.json).
+URANS_STEADY_FIELDS = ("steady_solver", "convective_times", "averaging_window_convective")
+#: The wall-resolved transition set-up of the steady URANS points (cases/cfd/transition_trials, t06b):
+#: Langtry-Menter on the "resolved" mesh, Tu 0.2 % and L = 0.04 c (0.01 m at c = 0.25 m) at the far
+#: field, pimpleFoam at Co <= 20 and dt <= 0.03 c / U, the loose pressure tolerances.
+TRANSITION_SETUP = {"mesh": "resolved", "wall_function": "low_re", "turbulence_model": "kOmegaSSTLM",
+                    "turbulence_intensity": 0.002, "turbulence_length_scale_c": 0.04, "steady_solver": "pimpleFoam",
+                    "pressure_tolerance": "loose", "max_step_convective": 0.03, "max_courant": 20.0,
+                    "outer_correctors": 3}
 
 
 def pitching_run(reduced_frequency: float, *, alpha_mean_deg: float = 15.0, alpha_amplitude_deg: float = 10.0,
@@ -217,6 +285,11 @@ def pitching_run(reduced_frequency: float, *, alpha_mean_deg: float = 15.0, alph
 
 def steady_run(alpha_deg: float, **options) -> CfdRun:
     return CfdRun(alpha_deg=alpha_deg, **options)
+
+
+def steady_urans_run(alpha_deg: float, **options) -> CfdRun:
+    """A steady angle as URANS on the transition set-up (:data:`TRANSITION_SETUP`); ``options`` override it."""
+    return CfdRun(alpha_deg=alpha_deg, **{**TRANSITION_SETUP, **options})
 
 
 # ----------------------------------------------------------------------------------------
@@ -258,7 +331,7 @@ def _turbulence_values(run: CfdRun, k: float) -> dict:
     """Template values of the turbulence model: the model, its fields, omega and Re_theta,t."""
     transition = run.turbulence_model in TRANSITION_MODELS
     fields = "|".join(("k", "omega") + (TRANSITION_FIELDS if transition else ()))
-    bounded = "bounded " if run.steady else ""
+    bounded = "bounded " if run.application == "simpleFoam" else ""
     schemes = "".join(f"\n    div(phi,{name}) {bounded}Gauss limitedLinear 1;" for name in TRANSITION_FIELDS)
     if run.turbulence_length_scale_c is None:
         omega = k / (run.viscosity_ratio * run.kinematic_viscosity)
@@ -267,6 +340,12 @@ def _turbulence_values(run: CfdRun, k: float) -> dict:
     return {"turbulence_model": run.turbulence_model, "turbulence_fields": fields,
             "transition_schemes": schemes if transition else "", "omega": f"{omega:.8g}",
             "re_theta_t": f"{transition_onset_momentum_thickness_reynolds(run.turbulence_intensity):.8g}"}
+
+
+def _pressure_values(run: CfdRun) -> dict:
+    tolerances = PRESSURE_TOLERANCES[run.pressure_tolerance]
+    return {"p_tolerance": f"{tolerances['p'][0]:g}", "p_rel_tol": f"{tolerances['p'][1]:g}",
+            "p_final_tolerance": f"{tolerances['pFinal'][0]:g}", "p_final_rel_tol": f"{tolerances['pFinal'][1]:g}"}
 
 
 def write_case(run: CfdRun, case_dir, templates, processes: int = 1) -> dict:
@@ -292,15 +371,21 @@ def write_case(run: CfdRun, case_dir, templates, processes: int = 1) -> dict:
         "airspeed": f"{U:.10g}", "chord": f"{run.chord:.10g}",
         "reference_area": f"{run.chord * SPAN_CHORDS * run.chord:.10g}",
         "subdomains": processes, "outer_correctors": run.outer_correctors, "nut_wall_function": run.wall.nut,
-        "ddt": "steadyState" if run.steady else "Euler", "bounded": "bounded " if run.steady else "",
-        **_turbulence_values(run, k),
+        "ddt": "steadyState" if run.application == "simpleFoam" else "Euler",
+        "bounded": "bounded " if run.application == "simpleFoam" else "",
+        **_turbulence_values(run, k), **_pressure_values(run),
     }
-    if run.steady:
+    if run.urans_steady:
+        step, window = run.max_time_step, run.averaging_window_convective * run.convective_time
+        values.update(application="pimpleFoam", end_time=f"{run.end_time:.10g}", delta_t=f"{step / 20:.6g}",
+                      write_control="adjustableRunTime", write_interval=f"{window:.10g}", adjust_time_step="yes",
+                      max_courant=f"{run.max_courant:g}", max_delta_t=f"{step:.6g}")
+    elif run.steady:
         values.update(application="simpleFoam", end_time=run.steady_iterations, delta_t=1,
                       write_control="timeStep", write_interval=max(run.steady_iterations // 4, 1),
                       adjust_time_step="no", max_courant=1, max_delta_t=1)
     else:
-        max_step = min(period / run.min_steps_per_cycle, run.max_step_convective * run.chord / U)
+        max_step = run.max_time_step
         values.update(application="pimpleFoam", end_time=f"{run.end_time:.10g}", delta_t=f"{max_step / 20:.6g}",
                       write_control="adjustableRunTime", write_interval=f"{period / 4:.10g}",
                       adjust_time_step="yes", max_courant=f"{run.max_courant:g}", max_delta_t=f"{max_step:.6g}",
@@ -309,7 +394,7 @@ def write_case(run: CfdRun, case_dir, templates, processes: int = 1) -> dict:
     files = {"0/U": "U", "0/p": "p", "0/k": "k", "0/omega": "omega", "0/nut": "nut",
              "constant/transportProperties": "transportProperties",
              "constant/turbulenceProperties": "turbulenceProperties", "system/fvSchemes": "fvSchemes",
-             "system/fvSolution": "fvSolution.simple" if run.steady else "fvSolution.pimple",
+             "system/fvSolution": "fvSolution.simple" if run.application == "simpleFoam" else "fvSolution.pimple",
              "system/controlDict": "controlDict", "system/decomposeParDict": "decomposeParDict"}
     if not run.steady:
         files["constant/dynamicMeshDict"] = "dynamicMeshDict"

@@ -20,7 +20,7 @@ __all__ = ["SPAN_CHORDS", "WALL_FUNCTION_YPLUS_RANGE", "skin_friction", "WallFun
            "DEFAULT_WALL_FUNCTION", "YPLUS_COEFFICIENT", "YPLUS_EXPONENT", "wall_function", "flat_plate_yplus",
            "first_cell_height", "yplus_estimate", "MeshSpec", "FLAT_PLATE_WALL_CELL", "MESH_LEVELS", "mesh_spec",
            "geometric_ratio", "mesh_first_cell_height", "RESOLVED_WALL_MAX_GROWTH", "RESOLVED_WAKE_ASPECT_RATIO",
-           "resolved_wall_mesh",
+           "resolved_wall_mesh", "RESOLVED_MESH_LEVELS", "DEFAULT_RESOLVED_MESH", "with_farfield",
            "block_mesh_dict"]
 
 WALL_FUNCTION_YPLUS_RANGE = (30.0, 300.0)
@@ -140,6 +140,13 @@ class MeshSpec:
     wall_layer_fraction: float = 0.5  # ... holding this fraction of the normal cells
     yplus_calibration: float | None = None  # sizing law; None: the run's wall function's
     yplus_exponent: float | None = None
+    #: wall-resolved meshes: first normal cell (chords) at the wake outflow, one geometric grading
+    #: from there to the far field (None: the wall grading with RESOLVED_WAKE_ASPECT_RATIO)
+    wake_outflow_cell_c: float | None = None
+    #: accept checkMesh's only failure "High aspect ratio cells" (aspect ratio > 1000): with the far
+    #: field beyond about 30 c the far-field cells above the rear of the section (0.7 c of far-field
+    #: edge over ``surface_rear`` cells, several chords high) exceed it, far from the section
+    accept_high_aspect_ratio: bool = False
 
     def __post_init__(self):
         for key in ("surface_front", "surface_rear", "wake", "normal"):
@@ -175,12 +182,53 @@ MESH_LEVELS = {
 }
 
 
+#: Wall-resolved levels (first cell 1e-4 c: mean wall y+ 0.5-0.65, max 2.1-2.8 at the suction
+#: peak on NACA 0012 at Re 3e5; wall layer 0.05 c of 32 cells, growth 1.14; LE cell 0.00225 c; wake
+#: outflow first normal cell 0.01 c).  "resolved" is the best-behaved mesh of the transition trials
+#: (cases/cfd/transition_trials, t06b, 24,576 cells); "resolved_coarse" and "resolved_fine" scale its
+#: cells along the surface, the wake and normal to the wall by 1/sqrt(2) and sqrt(2) (same wall cell).
+RESOLVED_MESH_LEVELS = {
+    "resolved": MeshSpec("resolved", 48, 112, 32, 64, wall_yplus=1.0, leading_edge_ratio=0.36,
+                         first_cell_height_c=1e-4, wall_layer_c=0.05, wake_outflow_cell_c=0.01),
+}
+DEFAULT_RESOLVED_MESH = "resolved"
+
+
+def _scaled_resolved(factor: float, name: str) -> MeshSpec:
+    base = RESOLVED_MESH_LEVELS[DEFAULT_RESOLVED_MESH]
+    front = round(base.surface_front * factor)
+    # the LE cell stays 0.00225 c: the ratio follows the front count (LE cell = ratio split / front)
+    return replace(base.refined(factor, name), leading_edge_ratio=base.leading_edge_ratio * front / base.surface_front)
+
+
+RESOLVED_MESH_LEVELS["resolved_coarse"] = _scaled_resolved(1 / math.sqrt(2), "resolved_coarse")
+RESOLVED_MESH_LEVELS["resolved_fine"] = _scaled_resolved(math.sqrt(2), "resolved_fine")
+
+
 def mesh_spec(level) -> MeshSpec:
     if isinstance(level, MeshSpec):
         return level
-    if level not in MESH_LEVELS:
-        raise ValueError(f"unknown mesh level {level!r}: choose one of {', '.join(MESH_LEVELS)}")
-    return MESH_LEVELS[level]
+    levels = {**MESH_LEVELS, **RESOLVED_MESH_LEVELS}
+    if level not in levels:
+        raise ValueError(f"unknown mesh level {level!r}: choose one of {', '.join(levels)}")
+    return levels[level]
+
+
+def with_farfield(level, farfield_chords: float, growth: float = 1.2) -> MeshSpec:
+    """``level`` with its far field at ``farfield_chords`` chords: the wake and the outer normal
+    region gain log(R' / R) / log(growth) cells each (the same wall layer, about the same outer
+    growth), and a wake outflow cell scales with R; named ``<level>_ff<R'>``."""
+    base = mesh_spec(level)
+    if math.isclose(farfield_chords, base.farfield_chords):
+        return base
+    extra = round(math.log(farfield_chords / base.farfield_chords) / math.log(growth))
+    layer_cells = max(2, round(base.wall_layer_fraction * base.normal))
+    normal = max(base.normal + extra, layer_cells + 4)
+    outflow = (None if base.wake_outflow_cell_c is None
+               else base.wake_outflow_cell_c * farfield_chords / base.farfield_chords)
+    return replace(base, name=f"{base.name}_ff{farfield_chords:g}", farfield_chords=float(farfield_chords),
+                   wake=max(base.wake + extra, 4), normal=normal, wall_layer_fraction=layer_cells / normal,
+                   wake_outflow_cell_c=outflow, accept_high_aspect_ratio=farfield_chords > base.farfield_chords)
 
 
 def geometric_ratio(length: float, cells: int, first: float) -> float:
@@ -277,7 +325,7 @@ def _c_grid_blocks(mesh: MeshSpec, chord: float, outer: float, normal_expansion:
     uniform (clustering there only makes needle cells of aspect ratio ~1000 that destabilise the
     steady solver).  A grading is (inner, outer): the edge on the section/wake line and the
     far-field edge; the wake blocks' normal edges are (trailing edge, outflow), the outflow one
-    ``outflow_expansion`` (default: the same as at the trailing edge)."""
+    ``outflow_expansion`` (a blockMesh grading; default: the same as at the trailing edge)."""
     front_expansion = _mean_to_end_expansion(mesh.surface_front, mesh.leading_edge_ratio)
     rear_expansion = 1.0 / _mean_to_end_expansion(mesh.surface_rear, mesh.trailing_edge_ratio)
     te_cell = mesh.trailing_edge_ratio * (1 - mesh.split_x_c) * chord / mesh.surface_rear
@@ -361,7 +409,9 @@ def block_mesh_dict(section: Naca4 | CoordinateSection, mesh: MeshSpec, chord: f
                 (c + R, 0.0), (c + R, R), (c + R, -R)]
     normal = _normal_grading(mesh, h1, R, c)
     outflow = None
-    if law.resolved:  # a wall cell carried down the wake line to the outflow would be a needle there
+    if law.resolved and mesh.wake_outflow_cell_c is not None:  # one grading from the outflow cell
+        outflow = _expansion_for_ends(R, mesh.normal, mesh.wake_outflow_cell_c * c)
+    elif law.resolved:  # a wall cell carried down the wake line to the outflow would be a needle there
         last_wake_cell = _wake_last_cell(mesh, c, R)
         outflow = _normal_grading(mesh, max(h1, last_wake_cell / RESOLVED_WAKE_ASPECT_RATIO), R, c)["expansion"]
     blocks, te_cell = _c_grid_blocks(mesh, c, R, normal["expansion"], outflow)

@@ -164,6 +164,8 @@ def stored_run(spec_path: Path) -> dict | None:
         run = json.loads(spec_path.read_text())["run"]
         run["mesh"].setdefault("yplus_calibration", 1.0)
         run["mesh"].setdefault("yplus_exponent", 1.0)
+        run["mesh"].setdefault("wake_outflow_cell_c", None)  # fields added later, their defaults
+        run["mesh"].setdefault("accept_high_aspect_ratio", False)
         run.setdefault("wall_function", "log")
         return run
     except (OSError, ValueError, KeyError, TypeError, AttributeError):
@@ -174,12 +176,21 @@ def same_run(spec_path: Path, run: CfdRun) -> bool:
     return stored_run(spec_path) == json.loads(json.dumps(run.to_dict()))
 
 
+def _length_field(run: CfdRun) -> str | None:
+    """The field that sets how long a run lasts and can grow: cycles (pitching), convective_times
+    (a steady URANS angle); None for simpleFoam."""
+    if run.urans_steady:
+        return "convective_times"
+    return None if run.steady else "cycles"
+
+
 def extends_run(spec_path: Path, run: CfdRun) -> bool:
-    """True if the stored case is ``run`` with fewer cycles: it can be continued to more."""
-    stored, wanted = stored_run(spec_path), json.loads(json.dumps(run.to_dict()))
-    if stored is None or run.steady or "cycles" not in stored:
+    """True if the stored case is ``run`` with fewer cycles (or convective times of a steady
+    URANS angle): it can be continued to more."""
+    stored, wanted, key = stored_run(spec_path), json.loads(json.dumps(run.to_dict())), _length_field(run)
+    if stored is None or key is None or key not in stored:
         return False
-    return stored["cycles"] < wanted["cycles"] and {**stored, "cycles": wanted["cycles"]} == wanted
+    return stored[key] < wanted[key] and {**stored, key: wanted[key]} == wanted
 
 
 def run_case(run: CfdRun, case_dir, templates, *, engine: OpenFoam | None = None, processes: int = 1,
@@ -196,7 +207,8 @@ def run_case(run: CfdRun, case_dir, templates, *, engine: OpenFoam | None = None
     say = progress or (lambda message: None)
     finished = case / FINISHED_MARK
     if spec_path.exists() and extends_run(spec_path, run):  # more cycles of a case: continue it
-        say(f"{run.name}: extending from {stored_run(spec_path)['cycles']:g} to {run.cycles:g} cycles")
+        key = _length_field(run)
+        say(f"{run.name}: extending {key} from {stored_run(spec_path)[key]:g} to {getattr(run, key):g}")
         finished.unlink(missing_ok=True)
     elif spec_path.exists() and not same_run(spec_path, run):
         raise ValueError(f"{case}: holds a different CFD case ({spec_path}); use another folder or remove it")
@@ -219,9 +231,13 @@ def run_case(run: CfdRun, case_dir, templates, *, engine: OpenFoam | None = None
         _execute(engine, [engine.program("blockMesh")], case, "log.blockMesh", niceness)
         _execute(engine, [engine.program("checkMesh")], case, "log.checkMesh", niceness)
         passed, failures = check_mesh_report((case / "log.checkMesh").read_text(errors="replace"))
+        if (not passed and run.mesh.accept_high_aspect_ratio and failures
+                and all(line.startswith("***High aspect ratio cells") for line in failures)):
+            say(f"{run.name}: checkMesh: {failures[0]} (accepted: MeshSpec.accept_high_aspect_ratio)")
+            passed = True
         if not passed:
             raise CfdRunError(f"{case}: checkMesh failed: {'; '.join(failures) or 'no Mesh OK'} (log.checkMesh)")
-    application = "simpleFoam" if run.steady else "pimpleFoam"
+    application = run.application
     solver = [engine.program(application)]
     if processes > 1:
         if not (case / "processor0").exists():
@@ -241,9 +257,7 @@ def run_case(run: CfdRun, case_dir, templates, *, engine: OpenFoam | None = None
         timing_path.write_text(json.dumps(timing, indent=2) + "\n")
     history = read_force_history(case, run)
     # OpenFOAM stops once t >= end - dt / 2: the last step may fall short by half a step
-    last_step = 1.0 if run.steady else min(run.motion.period / run.min_steps_per_cycle,
-                                             run.max_step_convective * run.chord / run.airspeed)
-    if history.time[-1] < run.end_time - last_step:
+    if history.time[-1] < run.end_time - run.max_time_step:
         raise CfdRunError(f"{case}: {application} ended at t = {history.time[-1]:.6g} before {run.end_time:.6g}; "
                           f"log log.{application}")
     yplus = measured_yplus(case, run)

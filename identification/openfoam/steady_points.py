@@ -1,0 +1,102 @@
+"""Steady angles run as URANS behind the convergence gate (:func:`steady_gate`), and the polar
+they make: a point runs ``convective_times`` c / U from uniform flow, then one averaging window
+more at a time until the gate passes or ``max_convective_times`` is reached; a point that does
+not settle is kept as unsteady (mean, amplitude, dominant Strouhal number) and never enters the
+fitted polar (:func:`settled_points`)."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+from gkflight.identification.openfoam.case import CASE_SPEC, CfdRun
+from gkflight.identification.openfoam.results import SteadyGate, steady_gate
+from gkflight.identification.openfoam.runner import run_case, same_run, stored_run
+
+__all__ = ["SteadyPoint", "run_steady_point", "settled_points", "POLAR_COLUMNS", "polar_csv"]
+
+
+@dataclass(frozen=True)
+class SteadyPoint:
+    """One gated steady angle: the gate over its last window, its cost and measured wall y+."""
+
+    alpha_deg: float
+    gate: SteadyGate
+    case_name: str
+    wall_time_s: float
+    time_steps: int
+    cells: int
+    yplus: dict | None
+
+    @property
+    def settled(self) -> bool:
+        return self.gate.settled
+
+    @property
+    def cl(self) -> float:
+        return self.gate.cl
+
+    @property
+    def cd(self) -> float:
+        return self.gate.cd
+
+    @property
+    def cm(self) -> float:
+        return self.gate.cm
+
+    @property
+    def cl_std(self) -> float:
+        """0 for a settled point, infinite otherwise (the pitching study's settled test)."""
+        return 0.0 if self.settled else math.inf
+
+
+def run_steady_point(run: CfdRun, case_dir, templates, *, max_convective_times: float | None = None,
+                     progress=None, **options) -> SteadyPoint:
+    """Run (or reuse, or resume) the steady URANS angle ``run`` and gate it; while the gate fails
+    and the run is shorter than ``max_convective_times`` (default: ``run.convective_times``, no
+    extension), continue it by one averaging window.  ``options`` go to :func:`run_case`."""
+    if not run.urans_steady:
+        raise ValueError(f"{run.name}: run_steady_point needs a steady URANS run (steady_solver='pimpleFoam')")
+    limit = run.convective_times if max_convective_times is None else float(max_convective_times)
+    if limit < run.convective_times:
+        raise ValueError(f"max_convective_times ({limit:g}) must be >= the run's convective_times "
+                         f"({run.convective_times:g})")
+    say = progress or (lambda message: None)
+    spec = Path(case_dir) / CASE_SPEC
+    stored = stored_run(spec) if spec.exists() else None
+    if stored and stored.get("convective_times", 0) > run.convective_times:  # extended by an earlier sweep
+        longer = replace(run, convective_times=min(float(stored["convective_times"]), limit))
+        run = longer if same_run(spec, longer) else run
+    while True:
+        result = run_case(run, case_dir, templates, progress=progress, **options)
+        gate = steady_gate(result.history, run.averaging_window_convective)
+        say(f"{run.name}: c_l {gate.cl:.4f} at {gate.end_convective:.1f} c/U, change over the last window "
+            f"{100 * gate.relative_change:.2f} % ({'settled' if gate.settled else 'not settled'})")
+        if gate.settled or run.convective_times + 1e-9 >= limit:
+            break
+        run = replace(run, convective_times=min(run.convective_times + run.averaging_window_convective, limit))
+    return SteadyPoint(run.alpha_deg, gate, run.name, result.wall_time_s, result.time_steps, result.cells,
+                       result.yplus)
+
+
+def settled_points(points) -> list[SteadyPoint]:
+    """The points that passed the gate (the fitted polar), by angle."""
+    return sorted((p for p in points if p.settled), key=lambda p: p.alpha_deg)
+
+
+POLAR_COLUMNS = ("alpha_deg", "cl", "cd", "cm", "settled", "cl_change_last_window", "cl_amplitude", "strouhal",
+                 "window_convective", "end_convective", "yplus_mean", "yplus_max", "time_steps", "wall_time_s", "case")
+
+
+def polar_csv(points, path) -> Path:
+    """``path``: one row per point (:data:`POLAR_COLUMNS`), settled or not, by angle."""
+    lines = [",".join(POLAR_COLUMNS)]
+    for p in sorted(points, key=lambda p: p.alpha_deg):
+        g, y = p.gate, p.yplus or {}
+        lines.append(f"{p.alpha_deg:g},{g.cl:.6g},{g.cd:.6g},{g.cm:.6g},{int(g.settled)},{g.relative_change:.4g},"
+                     f"{g.cl_amplitude:.4g},{g.strouhal:.4g},{g.window_convective:g},{g.end_convective:.4g},"
+                     f"{y.get('mean', math.nan):.4g},{y.get('max', math.nan):.4g},{p.time_steps},"
+                     f"{p.wall_time_s:.1f},{p.case_name}")
+    path = Path(path)
+    path.write_text("\n".join(lines) + "\n")
+    return path
