@@ -40,7 +40,7 @@ from gkflight.dynamics.aerofoil import AerofoilParameters
 from gkflight.identification.transient import SectionModel, TransientFit, fit_delays, fit_section_to_record
 
 __all__ = ["COMMAND", "RESUMABLE", "HELP", "SEED_REDUCED_FREQUENCIES", "DEFAULT_STEADY_ALPHA_DEG", "FIT_MAX_K",
-           "AVERAGED_CYCLES", "SETTLED_CL_STD", "SMOKE", "FULL_STUDY", "SMOKE_RUN_OPTIONS", "FLAGS", "SweepNotSettled", "CfdPitchingResult", "lift_slope", "plot_polar",
+           "AVERAGED_CYCLES", "SETTLED_CL_STD", "SMOKE", "FULL_STUDY", "SMOKE_RUN_OPTIONS", "FLAGS", "SweepNotSettled", "SETUPS", "MAX_CONVECTIVE_TIMES", "CfdPitchingResult", "lift_slope", "plot_polar",
            "run_cfd_pitching", "aircraft_section_output", "add_arguments", "run"]
 
 COMMAND = "cfd-pitching"
@@ -53,6 +53,8 @@ AVERAGED_CYCLES = 2  # the record of a case: the phase average of its last two c
 #: A steady angle whose c_l still oscillates by more than this (std over the last 25% of the
 #: iterations) has no steady solution; its average is not used by the section fit.
 SETTLED_CL_STD = 0.1
+#: transition set-up: a steady URANS point not settled by then (c / U) is reported unsteady
+MAX_CONVECTIVE_TIMES = 50.0
 
 # --smoke: the whole chain on a very coarse mesh with short runs (it tests the chain; the numbers are not physics)
 SMOKE = {"mesh": "smoke", "steady_alpha_deg": (0.0, 5.0, 10.0, 15.0, 20.0, 25.0), "reduced_frequencies": (0.7, 1.4),
@@ -92,11 +94,24 @@ def _polar_record(polar, run: openfoam.CfdRun) -> TimeHistory:
 
 def lift_slope(polar, max_alpha_deg: float = 5.0) -> float:
     """Least-squares c_l slope (per rad) through the steady points with |alpha| <= max_alpha_deg."""
-    chosen = [s for s in polar if abs(s.alpha_deg) <= max_alpha_deg + 1e-9]
+    chosen = [s for s in polar if abs(s.alpha_deg) <= max_alpha_deg + 1e-9 and _settled(s, math.inf)]
     if len(chosen) < 2:
         return float("nan")
     slope, _ = np.polyfit(np.radians([s.alpha_deg for s in chosen]), [s.cl for s in chosen], 1)
     return float(slope)
+
+
+def _settled(point, settled_cl_std: float) -> bool:
+    """Used by the section fit: a gated URANS point (openfoam.SteadyPoint) that passed its gate,
+    or a simpleFoam point whose c_l std over the last iterations is <= ``settled_cl_std``."""
+    if isinstance(point, openfoam.SteadyPoint):
+        return point.settled
+    return point.cl_std <= settled_cl_std
+
+
+def _spread(point) -> float:
+    """c_l spread of a steady point: the gate's amplitude (URANS) or the iterations' std."""
+    return point.gate.cl_amplitude if isinstance(point, openfoam.SteadyPoint) else point.cl_std
 
 
 def plot_polar(polar, fit: TransientFit, settled_cl_std: float = SETTLED_CL_STD):
@@ -106,11 +121,11 @@ def plot_polar(polar, fit: TransientFit, settled_cl_std: float = SETTLED_CL_STD)
     alpha = np.radians(np.linspace(min(s.alpha_deg for s in polar), max(s.alpha_deg for s in polar), 300))
     model = np.asarray(fit.model.coefficient(alpha, np.asarray(p0(alpha, params)), params), dtype=float)
     figure, (ax_cl, ax_cd, ax_cm) = plt.subplots(1, 3, figsize=(14, 4))
-    for chosen, style, label in (([s for s in polar if s.cl_std <= settled_cl_std], "ko", "steady CFD, settled (fitted)"),
-                                 ([s for s in polar if s.cl_std > settled_cl_std], "ks",
+    for chosen, style, label in (([s for s in polar if _settled(s, settled_cl_std)], "ko", "steady CFD, settled (fitted)"),
+                                 ([s for s in polar if not _settled(s, settled_cl_std)], "ks",
                                   "steady CFD, still oscillating (mean +- std; not fitted)")):
         if chosen:
-            ax_cl.errorbar([s.alpha_deg for s in chosen], [s.cl for s in chosen], yerr=[s.cl_std for s in chosen],
+            ax_cl.errorbar([s.alpha_deg for s in chosen], [s.cl for s in chosen], yerr=[_spread(s) for s in chosen],
                            fmt=style, mfc="none" if style == "ks" else "k", ms=4, capsize=2, label=label)
     ax_cl.plot(np.degrees(alpha), model, "C0-", label="GK quasistatic fit")
     ax_cl.plot(np.degrees(alpha), 2 * math.pi * alpha, "k:", lw=0.8, label="2 pi alpha")
@@ -123,7 +138,7 @@ def plot_polar(polar, fit: TransientFit, settled_cl_std: float = SETTLED_CL_STD)
     p_quasistatic = np.asarray(p0(alpha, fitted))
     for axis, name, label in ((ax_cd, "drag", "c_d"), (ax_cm, "moment", "c_m")):
         values = [getattr(s, {"drag": "cd", "moment": "cm"}[name]) for s in polar]
-        settled = [s.cl_std <= settled_cl_std for s in polar]
+        settled = [_settled(s, settled_cl_std) for s in polar]
         axis.plot([s.alpha_deg for s, ok in zip(polar, settled) if ok], [v for v, ok in zip(values, settled) if ok],
                   "ko", ms=4, label="steady CFD, settled (fitted)")
         axis.plot([s.alpha_deg for s, ok in zip(polar, settled) if not ok],
@@ -186,10 +201,29 @@ def _write_polar(steady_cases, out: Path, settled_cl_std: float) -> tuple:
     return polar
 
 
+#: Set-ups of the study: "wall_function" (simpleFoam steady points, k-omega SST with wall
+#: functions, the first shipped study) and "transition" (gated URANS steady points and pitching
+#: runs on the wall-resolved Langtry-Menter set-up, openfoam.TRANSITION_SETUP).
+SETUPS = ("wall_function", "transition")
+
+
+def _transition_runs(steady_alpha_deg, pitching, common: dict, farfield_chords):
+    """The steady URANS runs and the pitching runs ((k, cycles, motion options) each) of the transition set-up."""
+    mesh = common.pop("mesh")
+    spec = openfoam.mesh_spec(mesh) if farfield_chords is None else openfoam.with_farfield(mesh, farfield_chords)
+    setup = {key: value for key, value in openfoam.TRANSITION_SETUP.items() if key not in ("mesh", "steady_solver")}
+    common = {**setup, **common, "mesh": spec}
+    common.pop("wall_function", None)
+    steady = [openfoam.steady_urans_run(a, **common) for a in steady_alpha_deg]
+    transient = [openfoam.pitching_run(k, cycles=c, wall_function="low_re", **motion, **common)
+                 for k, c, motion in pitching]
+    return steady, transient
+
+
 def _section_from_polar(polar, settled_cl_std: float, valid: tuple, run: openfoam.CfdRun, section_name: str):
     """Quasistatic re-identification from the settled steady angles: c_l by IPOPT, c_d and c_m by
     linear least squares with the c_l fit's p0.  Returns the model and its fit errors."""
-    settled = [s for s in polar if s.cl_std <= settled_cl_std]
+    settled = [s for s in polar if _settled(s, settled_cl_std)]
     if len(settled) < 5:
         raise SweepNotSettled(f"only {len(settled)} of {len(polar)} steady angles settled (c_l std <= "
                               f"{settled_cl_std:g}); the section fit needs 5 (more iterations, other angles, or "
@@ -209,7 +243,7 @@ def _section_from_polar(polar, settled_cl_std: float, valid: tuple, run: openfoa
     angles = ', '.join(f'{a:g}' for a in section_fit['angles_deg'])
     section_model = type(section_model)(shapes.parameters.replace(
         valid_alpha_deg=valid, name=f"{section_name} CFD Re {reynolds:g}",
-        description=f"{section_name} re-identified from steady OpenFOAM k-omega SST at Re {reynolds:g} "
+        description=f"{section_name} re-identified from steady OpenFOAM {run.turbulence_model} at Re {reynolds:g} "
                     f"({valid[0]:g}..{valid[1]:g} deg, settled angles {angles}): "
                     f"c_l by IPOPT, c_d (non-negative) and c_m by linear least squares with the c_l fit's p0; "
                     f"trailing-edge branches (|alpha| > 90 deg) are not identified"),
@@ -256,7 +290,7 @@ def _per_k(records, pitching_cases, spreads, fit: TransientFit, steady_cl_max: f
 def _summary(settings: dict, polar, steady_cases, pitching_cases, per_k, fit: TransientFit, section_fit: dict,
              run: openfoam.CfdRun, engine_version: str) -> dict:
     """summary.json: the inputs (``settings``, in order), the fit, the section fit, per k and per angle."""
-    steady_cl_max = max(s.cl for s in polar)
+    steady_cl_max = max(s.cl for s in polar if _settled(s, settings["settled_cl_std"]))
     mesh_info = openfoam.block_mesh_dict(run.geometry, run.mesh, run.chord, run.reynolds, run.wall)[1]
     cycles_per_k = settings["cycles_per_k"]
     return {"section": settings["section"], "section_geometry": settings["section_geometry"],
@@ -264,7 +298,7 @@ def _summary(settings: dict, polar, steady_cases, pitching_cases, per_k, fit: Tr
             "alpha_amplitude_deg": settings["alpha_amplitude_deg"],
             "cycles": cycles_per_k[0] if len(set(cycles_per_k)) == 1 else cycles_per_k,
             "averaged_cycles": AVERAGED_CYCLES,
-            "smoke": settings["smoke"], "fit_max_k": settings["fit_max_k"], "openfoam_version": engine_version,
+            "setup": settings["setup"], "smoke": settings["smoke"], "fit_max_k": settings["fit_max_k"], "openfoam_version": engine_version,
             "wall_function": run.wall.law(),
             "mesh": {"level": run.mesh.name, **mesh_info}, "run_settings": settings["run_options"],
             "t1": fit.t1, "t2": fit.t2, "t1_interval_95": list(fit.t1_interval),
@@ -274,8 +308,11 @@ def _summary(settings: dict, polar, steady_cases, pitching_cases, per_k, fit: Tr
             "steady_alpha_cl_max_deg": max(polar, key=lambda s: s.cl).alpha_deg,
             "section_parameters": fit.parameters.to_dict(), "section_fit": section_fit, "per_k": per_k,
             "settled_cl_std": settings["settled_cl_std"],
-            "steady": [{"alpha_deg": s.alpha_deg, "cl": s.cl, "cd": s.cd, "cm": s.cm, "cl_std": s.cl_std,
-                        "used_in_section_fit": s.cl_std <= settings["settled_cl_std"], "wall_time_s": c.wall_time_s,
+            "steady": [{"alpha_deg": s.alpha_deg, "cl": s.cl, "cd": s.cd, "cm": s.cm,
+                        **({"cl_amplitude": s.gate.cl_amplitude, "strouhal": s.gate.strouhal,
+                            "cl_change_last_window": s.gate.relative_change, "end_convective": s.gate.end_convective}
+                           if isinstance(s, openfoam.SteadyPoint) else {"cl_std": s.cl_std}),
+                        "used_in_section_fit": _settled(s, settings["settled_cl_std"]), "wall_time_s": c.wall_time_s,
                         "yplus": c.yplus} for s, c in zip(polar, steady_cases)],
             "wall_time_s_total": sum(c.wall_time_s for c in steady_cases + pitching_cases)}
 
@@ -308,7 +345,9 @@ def run_cfd_pitching(out_dir, *, section: str = "naca0012", reynolds: float = 3e
                      wall_function: str = openfoam.DEFAULT_WALL_FUNCTION, aircraft_section=None,
                      templates=TEMPLATE_DIR,
                      run_options: dict | None = None, verbose: bool = True, figures: bool = True,
-                     smoke: bool = False, overwrite: bool = False) -> CfdPitchingResult:
+                     smoke: bool = False, overwrite: bool = False, setup: str = "wall_function",
+                     farfield_chords: float | None = None,
+                     max_convective_times: float = MAX_CONVECTIVE_TIMES) -> CfdPitchingResult:
     """Run (or reuse) the steady sweep and the pitching cases, fit t1, t2, write the outputs.
 
     ``mesh``, ``steady_alpha_deg``, ``reduced_frequencies``, ``cycles`` and ``settled_cl_std``
@@ -316,7 +355,13 @@ def run_cfd_pitching(out_dir, *, section: str = "naca0012", reynolds: float = 3e
     test's (:data:`SMOKE`); a value given is used and checked either way.  ``out_dir`` follows the
     output-folder contract (:func:`gkflight.cases.studies.run_folder.output_folder`) in its in-place
     mode: finished cases in it are reused (each case folder is named by its run), so its inputs are
-    not compared with an earlier run's (the CLI's ``RESUMABLE`` mode)."""
+    not compared with an earlier run's (the CLI's ``RESUMABLE`` mode).
+
+    ``setup`` (:data:`SETUPS`) "transition": the steady angles are gated URANS points
+    (:func:`openfoam.run_steady_point`, continued up to ``max_convective_times`` c / U; only the
+    settled ones are fitted) and every case runs on the wall-resolved Langtry-Menter set-up
+    (``mesh`` a key of ``openfoam.RESOLVED_MESH_LEVELS``, default "resolved"; ``farfield_chords``
+    None keeps its far field)."""
     defaults = SMOKE if smoke else FULL_STUDY
     mesh, steady_alpha_deg, reduced_frequencies, cycles, settled_cl_std = (
         defaults[key] if value is None else value for key, value in (
@@ -327,11 +372,17 @@ def run_cfd_pitching(out_dir, *, section: str = "naca0012", reynolds: float = 3e
                                                                         fit_max_k, processes)
     aircraft = _read_aircraft_section(aircraft_section)
     # load: every run is built (bad input fails here, before CFD), then the engine and the folder
-    common = dict(section=section, reynolds=reynolds, chord=chord, mesh=mesh, wall_function=wall_function,
-                  **run_options)
-    steady_runs = [openfoam.steady_run(a, **common) for a in steady_alpha_deg]
-    pitching_runs = [openfoam.pitching_run(k, alpha_mean_deg=alpha_mean_deg, alpha_amplitude_deg=alpha_amplitude_deg,
-                                           cycles=c, **common) for k, c in zip(reduced_frequencies, cycles_per_k)]
+    if setup not in SETUPS:
+        raise ArgumentError(f"{{setup}} must be one of {', '.join(SETUPS)}, got {setup!r}", setup="setup")
+    common = dict(section=section, reynolds=reynolds, chord=chord, wall_function=wall_function, **run_options,
+                  mesh=openfoam.DEFAULT_RESOLVED_MESH if setup == "transition" and mesh == FULL_STUDY["mesh"] else mesh)
+    motions = [(k, c, {"alpha_mean_deg": alpha_mean_deg, "alpha_amplitude_deg": alpha_amplitude_deg})
+               for k, c in zip(reduced_frequencies, cycles_per_k)]
+    if setup == "transition":
+        steady_runs, pitching_runs = _transition_runs(steady_alpha_deg, motions, common, farfield_chords)
+    else:
+        steady_runs = [openfoam.steady_run(a, **common) for a in steady_alpha_deg]
+        pitching_runs = [openfoam.pitching_run(k, cycles=c, **motion, **common) for k, c, motion in motions]
     geometry = steady_runs[0].geometry
     section_name = geometry.name  # a NACA name, or the name line of a coordinate file
     engine = openfoam.find_openfoam()
@@ -344,8 +395,15 @@ def run_cfd_pitching(out_dir, *, section: str = "naca0012", reynolds: float = 3e
                                      niceness=niceness, progress=say)
 
         # run: the steady sweep and the section it gives, then the pitching cases
-        steady_cases = [solve(run) for run in steady_runs]
-        polar = _write_polar(steady_cases, out, settled_cl_std)
+        if setup == "transition":
+            steady_cases = [openfoam.run_steady_point(run, cases_root / run.name, templates, engine=engine,
+                                                      max_convective_times=max_convective_times, processes=processes,
+                                                      niceness=niceness, progress=say) for run in steady_runs]
+            polar = tuple(steady_cases)
+            openfoam.polar_csv(polar, out / "polar.csv")
+        else:
+            steady_cases = [solve(run) for run in steady_runs]
+            polar = _write_polar(steady_cases, out, settled_cl_std)
         section_model, section_fit = _section_from_polar(polar, settled_cl_std,
                                                          (steady_alpha_deg[0], steady_alpha_deg[-1]),
                                                          steady_runs[0], section_name)
@@ -354,11 +412,11 @@ def run_cfd_pitching(out_dir, *, section: str = "naca0012", reynolds: float = 3e
         fit_records = [r for r in records if r.reduced_frequency <= fit_max_k + 1e-12]
         scored = [r for r in records if r.reduced_frequency > fit_max_k + 1e-12]
         fit = fit_delays(fit_records, section_model, validation=scored, verbose=False)
-        per_k = _per_k(records, pitching_cases, spreads, fit, max(s.cl for s in polar))
+        per_k = _per_k(records, pitching_cases, spreads, fit, max(s.cl for s in polar if _settled(s, settled_cl_std)))
         settings = {"section": section_name, "section_geometry": geometry.describe(), "reynolds": reynolds,
                     "chord_m": chord, "alpha_mean_deg": alpha_mean_deg, "alpha_amplitude_deg": alpha_amplitude_deg,
                     "cycles_per_k": cycles_per_k, "smoke": smoke, "fit_max_k": fit_max_k, "run_options": run_options,
-                    "settled_cl_std": settled_cl_std}
+                    "settled_cl_std": settled_cl_std, "setup": setup}
         summary = _summary(settings, polar, steady_cases, pitching_cases, per_k, fit, section_fit, steady_runs[0],
                            engine.version)
         # write
@@ -417,7 +475,15 @@ def add_arguments(parser) -> None:
                              "more cycles of a finished case continue it)")
     parser.add_argument("--steady-alpha-deg", type=float, nargs="+", default=None,
                         help="angles of the steady sweep")
-    parser.add_argument("--mesh", default=None, choices=list(openfoam.MESH_LEVELS), help="mesh level (default coarse)")
+    parser.add_argument("--mesh", default=None, choices=[*openfoam.MESH_LEVELS, *openfoam.RESOLVED_MESH_LEVELS],
+                        help="mesh level (default coarse; with --setup transition: resolved)")
+    parser.add_argument("--setup", default="wall_function", choices=SETUPS,
+                        help="wall_function (simpleFoam steady points, k-omega SST, wall functions) or transition "
+                             "(gated URANS steady points, Langtry-Menter on a wall-resolved mesh)")
+    parser.add_argument("--farfield-chords", type=float, default=None,
+                        help="transition set-up: far-field distance (chords; default: the mesh's, 16)")
+    parser.add_argument("--max-convective-times", type=float, default=MAX_CONVECTIVE_TIMES,
+                        help="transition set-up: a steady point not settled by then (c / U) is reported unsteady")
     parser.add_argument("--fit-max-k", type=float, default=FIT_MAX_K, help="fit t1, t2 on k <= this; score the rest")
     parser.add_argument("--settled-cl-std", type=float, default=None,
                         help="steady angles whose c_l oscillates more (std, last 25%% of iterations) are not fitted")
@@ -444,7 +510,8 @@ def run(args) -> int:
                                   settled_cl_std=args.settled_cl_std, processes=args.processes, niceness=args.nice,
                                   cases_dir=args.cases, wall_function=args.wall_function,
                                   aircraft_section=args.aircraft_section,
-                                  verbose=not args.quiet, smoke=args.smoke)
+                                  verbose=not args.quiet, smoke=args.smoke, setup=args.setup,
+                                  farfield_chords=args.farfield_chords, max_convective_times=args.max_convective_times)
     except ArgumentError as error:  # the same message with the command line's flags
         raise ValueError(error.with_flags(FLAGS)) from None
     fit = result.fit
