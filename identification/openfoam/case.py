@@ -92,6 +92,11 @@ class CfdRun:
     averaging_window_convective: float = 5.0
     #: a key of PRESSURE_TOLERANCES (PIMPLE runs)
     pressure_tolerance: str = "tight"
+    #: k-omega SST decay control (Spalart and Rumsey 2007): sustaining terms keep the far-field k
+    #: and omega in the free stream, so the turbulence intensity at the section is the given one
+    #: whatever the far-field distance (without them it decays on the way: 0.2 % at the far field
+    #: gives 0.19, 0.17 and 0.15 % at the leading edge with the far field at 16, 40 and 80 c)
+    sustain_freestream_turbulence: bool = False
 
     def __post_init__(self):
         object.__setattr__(self, "mesh", mesh_spec(self.mesh))
@@ -233,17 +238,18 @@ class CfdRun:
     @property
     def name(self) -> str:
         if self.steady:
-            return f"steady_alpha{self.alpha_deg:+06.2f}_{self.mesh.name}{'_urans' if self.urans_steady else ''}"
+            return (f"steady_alpha{self.alpha_deg:+06.2f}_{self.mesh.name}{'_urans' if self.urans_steady else ''}"
+                    f"{'_sustained' if self.sustain_freestream_turbulence else ''}")
         m = self.motion
         return (f"pitch_{m.alpha_mean_deg:g}pm{m.alpha_amplitude_deg:g}_k{m.reduced_frequency:.4f}_"
-                f"{self.mesh.name}")
+                f"{self.mesh.name}{'_sustained' if self.sustain_freestream_turbulence else ''}")
 
     def to_dict(self) -> dict:
         """The run's fields that matter for its kind (a steady run has no cycles or time step)."""
         data = asdict(self)
         data.pop("check_wall_yplus")  # a validation switch, not the case
         for key, default in (("turbulence_model", "kOmegaSST"), ("turbulence_length_scale_c", None),
-                             ("pressure_tolerance", "tight")):
+                             ("pressure_tolerance", "tight"), ("sustain_freestream_turbulence", False)):
             if data[key] == default:  # a case written before these options is the same case
                 data.pop(key)
         if self.urans_steady:
@@ -337,7 +343,10 @@ def _turbulence_values(run: CfdRun, k: float) -> dict:
         omega = k / (run.viscosity_ratio * run.kinematic_viscosity)
     else:
         omega = math.sqrt(k) / (C_MU ** 0.25 * run.turbulence_length_scale_c * run.chord)
+    coefficients = (f"\n    {run.turbulence_model}Coeffs\n    {{\n        decayControl    yes;\n        kInf            {k:.8g};\n"
+                    f"        omegaInf        {omega:.8g};\n    }}" if run.sustain_freestream_turbulence else "")
     return {"turbulence_model": run.turbulence_model, "turbulence_fields": fields,
+            "turbulence_coefficients": coefficients,
             "transition_schemes": schemes if transition else "", "omega": f"{omega:.8g}",
             "re_theta_t": f"{transition_onset_momentum_thickness_reynolds(run.turbulence_intensity):.8g}"}
 

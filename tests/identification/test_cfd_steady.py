@@ -148,3 +148,19 @@ def test_post_stall_point_with_a_short_window_is_reported_unsteady(tmp_path):
     assert "validation" not in summary
     lines = (tmp_path / "out" / "polar.csv").read_text().splitlines()
     assert lines[1].split(",")[4] == "0"
+
+
+def test_sustained_freestream_turbulence_writes_the_decay_control_of_the_far_field_values(tmp_path):
+    run = of.steady_urans_run(8.0, sustain_freestream_turbulence=True)
+    of.write_case(run, tmp_path / "dc", TEMPLATE_DIR)
+    text = (tmp_path / "dc" / "constant" / "turbulenceProperties").read_text()
+    k = 1.5 * (run.turbulence_intensity * run.airspeed) ** 2
+    omega = math.sqrt(k) / (of.C_MU ** 0.25 * run.turbulence_length_scale_c * run.chord)
+    assert "kOmegaSSTLMCoeffs" in text and "decayControl    yes;" in text
+    assert f"kInf            {k:.8g};" in text and f"omegaInf        {omega:.8g};" in text
+    assert f"internalField   uniform {k:.8g};" in (tmp_path / "dc" / "0" / "k").read_text()  # the same far field
+    assert run.name.endswith("_urans_sustained") and run.to_dict()["sustain_freestream_turbulence"] is True
+    plain = of.steady_urans_run(8.0)
+    assert "sustain_freestream_turbulence" not in plain.to_dict()
+    of.write_case(plain, tmp_path / "plain", TEMPLATE_DIR)
+    assert "decayControl" not in (tmp_path / "plain" / "constant" / "turbulenceProperties").read_text()
