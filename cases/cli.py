@@ -42,6 +42,7 @@ STUDY_MODULES = (
     "gkflight.cases.studies.cobra",
     "gkflight.cases.studies.paper",
     "gkflight.cases.studies.cfd_pitching",
+    "gkflight.cases.studies.cfd_steady",
     "gkflight.cases.studies.montecarlo",
     "gkflight.cases.studies.view",
 )

@@ -136,6 +136,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--mesh", default=openfoam.DEFAULT_RESOLVED_MESH, choices=list(openfoam.RESOLVED_MESH_LEVELS))
     parser.add_argument("--max-convective-times", type=float, default=MAX_CONVECTIVE_TIMES,
                         help="a point not settled by then (c / U) is reported unsteady")
+    parser.add_argument("--sustain-freestream-turbulence", action="store_true",
+                        help="k-omega SST decay control: the far-field turbulence reaches the section undecayed")
     parser.add_argument("--nice", type=int, default=0, help="run the OpenFOAM programs under nice -n N")
     parser.add_argument("--cases", default=None, metavar="DIR", help="case folder (default OUT/cases; resumable)")
 
@@ -147,7 +149,8 @@ def run(args) -> int:
     try:
         summary = run_steady_sweep(args.out, alpha_deg=args.alpha_deg, farfield_chords=args.farfield_chords,
                                    mesh=args.mesh, max_convective_times=args.max_convective_times, niceness=args.nice,
-                                   cases_dir=args.cases, verbose=not args.quiet)
+                                   cases_dir=args.cases, verbose=not args.quiet,
+                                   run_options={"sustain_freestream_turbulence": args.sustain_freestream_turbulence})
     except ArgumentError as error:
         raise ValueError(error.with_flags(FLAGS)) from None
     if not args.quiet:

@@ -164,3 +164,18 @@ def test_sustained_freestream_turbulence_writes_the_decay_control_of_the_far_fie
     assert "sustain_freestream_turbulence" not in plain.to_dict()
     of.write_case(plain, tmp_path / "plain", TEMPLATE_DIR)
     assert "decayControl" not in (tmp_path / "plain" / "constant" / "turbulenceProperties").read_text()
+
+
+@pytest.mark.cfd
+@pytest.mark.slow
+@needs_openfoam
+def test_default_transition_setup_at_4_deg_has_the_thin_aerofoil_lift_slope_on_a_resolved_wall(tmp_path):
+    """One gated steady angle on the default set-up (:data:`openfoam.TRANSITION_SETUP`): it settles,
+    c_l / alpha (c_l(0) = 0 by symmetry) is within 10 % of 2 pi, and the measured mean wall y+ is
+    <= 1 (about 10 min of one core)."""
+    run = of.steady_urans_run(4.0)
+    point = of.run_steady_point(run, tmp_path / run.name, TEMPLATE_DIR, max_convective_times=50.0, niceness=19)
+    assert point.settled, point.gate
+    slope = point.cl / math.radians(4.0)
+    assert abs(slope / (2 * math.pi) - 1) <= 0.10, slope / (2 * math.pi)
+    assert point.yplus["mean"] <= 1.0, point.yplus
