@@ -75,7 +75,7 @@ def _point_row(point: openfoam.SteadyPoint) -> dict:
     return {"alpha_deg": point.alpha_deg, "settled": g.settled, "cl": g.cl, "cd": g.cd, "cm": g.cm,
             "cl_change_last_window": g.relative_change, "cl_amplitude": g.cl_amplitude, "strouhal": g.strouhal,
             "window_convective": g.window_convective, "end_convective": g.end_convective, "yplus": point.yplus,
-            "time_steps": point.time_steps, "wall_time_s": point.wall_time_s, "cells": point.cells,
+            "time_steps": point.time_steps, "cpu_time_s": point.cpu_time_s, "wall_time_s": point.wall_time_s, "cells": point.cells,
             "case": point.case_name}
 
 
@@ -112,6 +112,8 @@ def run_steady_sweep(out_dir, *, alpha_deg=DEFAULT_ALPHA_DEG, farfield_chords: f
                    "settled_alpha_deg": [p.alpha_deg for p in settled],
                    "unsettled_alpha_deg": [p.alpha_deg for p in points if not p.settled],
                    "wall_time_s_total": sum(p.wall_time_s for p in points),
+                   "cpu_time_s_total": sum(p.cpu_time_s for p in points),
+                   "cpu_time_s_per_point_mean": float(np.mean([p.cpu_time_s for p in points])),
                    "wall_time_s_per_point_mean": float(np.mean([p.wall_time_s for p in points]))}
         if len(settled) >= 2:
             summary["validation"] = compare_with_reference([p.alpha_deg for p in settled], [p.cl for p in settled])

@@ -51,7 +51,8 @@ from gkflight.identification.openfoam.mesh import (DEFAULT_WALL_FUNCTION, FLAT_P
 from gkflight.identification.openfoam.polymesh import read_patch_points
 from gkflight.identification.openfoam.results import (SteadyGate, SteadyResult, cycle_changes, cycle_record, force_files,
                                                       measured_yplus, read_force_history, read_yplus_rows,
-                                                      steady_coefficients, steady_gate, write_history_csv, write_record)
+                                                      solver_cpu_time, steady_coefficients, steady_gate,
+                                                      write_history_csv, write_record)
 from gkflight.identification.openfoam.runner import (FINISHED_MARK, FOAM_INVALID_PATH, CaseResult, check_mesh_report, extends_run,
                                                      run_case, same_run, stored_run)
 from gkflight.identification.openfoam.steady_points import (POLAR_COLUMNS, SteadyPoint, polar_csv, run_steady_point,
@@ -82,7 +83,7 @@ __all__ = [
     # results
     "force_files", "read_force_history", "read_yplus_rows", "measured_yplus", "SteadyResult",
     "steady_coefficients", "SteadyGate", "steady_gate", "cycle_record", "cycle_changes", "write_record",
-    "write_history_csv",
+    "write_history_csv", "solver_cpu_time",
     # polymesh
     "read_patch_points",
     # kept here for the callers of the single module this package was

@@ -5,6 +5,7 @@ coefficients, the phase-averaged one-cycle record and the files it is written to
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -15,7 +16,8 @@ from gkflight.identification.data import TimeHistory, read_openfoam_force_coeffi
 from gkflight.identification.openfoam.case import CfdRun
 
 __all__ = ["force_files", "read_force_history", "read_yplus_rows", "measured_yplus", "SteadyResult",
-           "steady_coefficients", "SteadyGate", "steady_gate", "cycle_record", "cycle_changes", "write_record", "write_history_csv"]
+           "steady_coefficients", "SteadyGate", "steady_gate", "cycle_record", "cycle_changes", "write_record", "write_history_csv",
+           "solver_cpu_time"]
 
 
 def force_files(case_dir) -> list[Path]:
@@ -74,6 +76,19 @@ def read_yplus_rows(case_dir) -> np.ndarray:
         if segment:
             rows = [r for r in rows if r[0] < segment[0][0]] + segment
     return np.array(rows, dtype=float).reshape(-1, 4)
+
+
+def solver_cpu_time(case_dir, application: str) -> float:
+    """CPU seconds of the solver over all its (re)starts: the sum of the last ``ExecutionTime``
+    of each segment of ``log.<application>`` (segments begin with the ``// gkflight:`` line)."""
+    path = Path(case_dir) / f"log.{application}"
+    if not path.exists():
+        return 0.0
+    total = 0.0
+    for segment in path.read_text(errors="replace").split("// gkflight:"):
+        times = re.findall(r"^ExecutionTime = ([0-9.eE+-]+) s", segment, re.MULTILINE)
+        total += float(times[-1]) if times else 0.0
+    return total
 
 
 def measured_yplus(case_dir, run: CfdRun) -> dict | None:

@@ -10,7 +10,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from gkflight.identification.openfoam.case import CASE_SPEC, CfdRun
-from gkflight.identification.openfoam.results import SteadyGate, steady_gate
+from gkflight.identification.openfoam.results import SteadyGate, solver_cpu_time, steady_gate
 from gkflight.identification.openfoam.runner import run_case, same_run, stored_run
 
 __all__ = ["SteadyPoint", "run_steady_point", "settled_points", "POLAR_COLUMNS", "polar_csv"]
@@ -27,6 +27,7 @@ class SteadyPoint:
     time_steps: int
     cells: int
     yplus: dict | None
+    cpu_time_s: float = math.nan  # the solver's CPU time (all restarts); wall_time_s depends on the load
 
     @property
     def settled(self) -> bool:
@@ -76,7 +77,7 @@ def run_steady_point(run: CfdRun, case_dir, templates, *, max_convective_times: 
             break
         run = replace(run, convective_times=min(run.convective_times + run.averaging_window_convective, limit))
     return SteadyPoint(run.alpha_deg, gate, run.name, result.wall_time_s, result.time_steps, result.cells,
-                       result.yplus)
+                       result.yplus, solver_cpu_time(case_dir, run.application))
 
 
 def settled_points(points) -> list[SteadyPoint]:
@@ -85,7 +86,7 @@ def settled_points(points) -> list[SteadyPoint]:
 
 
 POLAR_COLUMNS = ("alpha_deg", "cl", "cd", "cm", "settled", "cl_change_last_window", "cl_amplitude", "strouhal",
-                 "window_convective", "end_convective", "yplus_mean", "yplus_max", "time_steps", "wall_time_s", "case")
+                 "window_convective", "end_convective", "yplus_mean", "yplus_max", "time_steps", "cpu_time_s", "wall_time_s", "case")
 
 
 def polar_csv(points, path) -> Path:
@@ -95,7 +96,7 @@ def polar_csv(points, path) -> Path:
         g, y = p.gate, p.yplus or {}
         lines.append(f"{p.alpha_deg:g},{g.cl:.6g},{g.cd:.6g},{g.cm:.6g},{int(g.settled)},{g.relative_change:.4g},"
                      f"{g.cl_amplitude:.4g},{g.strouhal:.4g},{g.window_convective:g},{g.end_convective:.4g},"
-                     f"{y.get('mean', math.nan):.4g},{y.get('max', math.nan):.4g},{p.time_steps},"
+                     f"{y.get('mean', math.nan):.4g},{y.get('max', math.nan):.4g},{p.time_steps},{p.cpu_time_s:.1f},"
                      f"{p.wall_time_s:.1f},{p.case_name}")
     path = Path(path)
     path.write_text("\n".join(lines) + "\n")

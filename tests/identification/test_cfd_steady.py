@@ -105,7 +105,7 @@ def test_bad_urans_input_is_a_clear_error(options, message):
 def _point(alpha, cl, settled):
     gate = of.SteadyGate(settled, cl, 0.01, 0.0, cl, 0.0 if settled else 0.05, 0.0 if settled else 0.2,
                          math.nan if settled else 0.4, 5.0, 0.01, 30.0)
-    return of.SteadyPoint(alpha, gate, f"a{alpha:g}", 100.0, 1000, 24576, {"mean": 0.5, "max": 2.0})
+    return of.SteadyPoint(alpha, gate, f"a{alpha:g}", 100.0, 1000, 24576, {"mean": 0.5, "max": 2.0}, 50.0)
 
 
 def test_unsettled_points_are_written_but_never_in_the_fitted_polar(tmp_path):
@@ -179,3 +179,12 @@ def test_default_transition_setup_at_4_deg_has_the_thin_aerofoil_lift_slope_on_a
     slope = point.cl / math.radians(4.0)
     assert abs(slope / (2 * math.pi) - 1) <= 0.10, slope / (2 * math.pi)
     assert point.yplus["mean"] <= 1.0, point.yplus
+
+
+def test_solver_cpu_time_adds_the_last_execution_time_of_every_restart(tmp_path):
+    log = ("\n// gkflight: pimpleFoam (2026-12-24 08:00:00)\nTime = 0.1\nExecutionTime = 10.5 s  ClockTime = 20 s\n"
+           "Time = 0.2\nExecutionTime = 21.25 s  ClockTime = 41 s\n"
+           "\n// gkflight: pimpleFoam (2026-12-24 09:00:00)\nTime = 0.3\nExecutionTime = 4 s  ClockTime = 9 s\n")
+    (tmp_path / "log.pimpleFoam").write_text(log)
+    assert of.solver_cpu_time(tmp_path, "pimpleFoam") == pytest.approx(25.25)
+    assert of.solver_cpu_time(tmp_path, "simpleFoam") == 0.0
