@@ -360,8 +360,8 @@ def run_cfd_pitching(out_dir, *, section: str = "naca0012", reynolds: float = 3e
     ``setup`` (:data:`SETUPS`) "transition": the steady angles are gated URANS points
     (:func:`openfoam.run_steady_point`, continued up to ``max_convective_times`` c / U; only the
     settled ones are fitted) and every case runs on the wall-resolved Langtry-Menter set-up
-    (``mesh`` a key of ``openfoam.RESOLVED_MESH_LEVELS``, default "resolved"; ``farfield_chords``
-    None keeps its far field)."""
+    (``mesh`` a key of ``openfoam.RESOLVED_MESH_LEVELS`` or a MeshSpec, default the set-up's, the
+    "resolved" level with its far field at 80 c; ``farfield_chords`` None keeps the mesh's far field)."""
     defaults = SMOKE if smoke else FULL_STUDY
     mesh, steady_alpha_deg, reduced_frequencies, cycles, settled_cl_std = (
         defaults[key] if value is None else value for key, value in (
@@ -375,7 +375,7 @@ def run_cfd_pitching(out_dir, *, section: str = "naca0012", reynolds: float = 3e
     if setup not in SETUPS:
         raise ArgumentError(f"{{setup}} must be one of {', '.join(SETUPS)}, got {setup!r}", setup="setup")
     common = dict(section=section, reynolds=reynolds, chord=chord, wall_function=wall_function, **run_options,
-                  mesh=openfoam.DEFAULT_RESOLVED_MESH if setup == "transition" and mesh == FULL_STUDY["mesh"] else mesh)
+                  mesh=openfoam.TRANSITION_SETUP["mesh"] if setup == "transition" and mesh == FULL_STUDY["mesh"] else mesh)
     motions = [(k, c, {"alpha_mean_deg": alpha_mean_deg, "alpha_amplitude_deg": alpha_amplitude_deg})
                for k, c in zip(reduced_frequencies, cycles_per_k)]
     if setup == "transition":

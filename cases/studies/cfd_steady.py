@@ -29,7 +29,7 @@ RESUMABLE = True
 HELP = "OpenFOAM steady polar from gated URANS points (transition set-up), compared with measured data"
 DEFAULT_ALPHA_DEG = (0.0, 4.0, 8.0, 10.0, 12.0, 14.0, 16.0)
 #: far field of the default set-up (chords; the far-field study of docs/cfd.md)
-DEFAULT_FARFIELD_CHORDS = 16.0
+DEFAULT_FARFIELD_CHORDS = openfoam.TRANSITION_SETUP["mesh"].farfield_chords
 #: a point that has not settled by then is reported unsteady
 MAX_CONVECTIVE_TIMES = 50.0
 REFERENCE_POLAR = Path(__file__).resolve().parent.parent / "data" / "quasistatic" / "naca0012_sheldahl_klimas_re360000.csv"

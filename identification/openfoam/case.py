@@ -16,7 +16,7 @@ from pathlib import Path
 from gkflight.dynamics.pitching import PitchingMotion
 from gkflight.identification.openfoam.mesh import (DEFAULT_WALL_FUNCTION, MESH_LEVELS, SPAN_CHORDS, MeshSpec,
                                                    WallFunction, block_mesh_dict, mesh_first_cell_height, mesh_spec,
-                                                   wall_function, yplus_estimate)
+                                                   wall_function, with_farfield, yplus_estimate)
 from gkflight.identification.section_geometry import CoordinateSection, Naca4, is_coordinate_file, section_geometry
 
 __all__ = ["KINEMATIC_VISCOSITY_AIR", "REYNOLDS_RANGE", "CASE_SPEC", "TURBULENCE_MODELS", "TRANSITION_MODELS",
@@ -267,10 +267,11 @@ class CfdRun:
 PITCHING_ONLY_FIELDS = ("cycles", "max_courant", "min_steps_per_cycle", "outer_correctors", "max_step_convective")
 #: Fields of a steady angle run as URANS only (dropped from the other runs' case.json).
 URANS_STEADY_FIELDS = ("steady_solver", "convective_times", "averaging_window_convective")
-#: The wall-resolved transition set-up of the steady URANS points (cases/cfd/transition_trials, t06b):
-#: Langtry-Menter on the "resolved" mesh, Tu 0.2 % and L = 0.04 c (0.01 m at c = 0.25 m) at the far
-#: field, pimpleFoam at Co <= 20 and dt <= 0.03 c / U, the loose pressure tolerances.
-TRANSITION_SETUP = {"mesh": "resolved", "wall_function": "low_re", "turbulence_model": "kOmegaSSTLM",
+#: The wall-resolved transition set-up of the steady URANS points: Langtry-Menter on the "resolved"
+#: mesh (trial t06b of cases/cfd/transition_trials) with its far field at 80 c (the far-field study
+#: of docs/cfd.md: 16 c lost 13 % of c_l at 8 deg), Tu 0.2 % and L = 0.04 c (0.01 m at c = 0.25 m) at
+#: the far field, pimpleFoam at Co <= 20 and dt <= 0.03 c / U, the loose pressure tolerances.
+TRANSITION_SETUP = {"mesh": with_farfield("resolved", 80.0), "wall_function": "low_re", "turbulence_model": "kOmegaSSTLM",
                     "turbulence_intensity": 0.002, "turbulence_length_scale_c": 0.04, "steady_solver": "pimpleFoam",
                     "pressure_tolerance": "loose", "max_step_convective": 0.03, "max_courant": 20.0,
                     "outer_correctors": 3}

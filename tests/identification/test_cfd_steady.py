@@ -23,7 +23,7 @@ def _body(text: str) -> str:
 def test_default_resolved_mesh_is_the_trial_mesh_number_for_number(tmp_path):
     """The "resolved" level writes the blockMeshDict of trial t06b (48/112/32/64 cells, h1 1e-4 c,
     wall layer 0.05 c, LE cell 0.00225 c, wake outflow cell 0.01 c) character for character."""
-    run = of.steady_urans_run(8.0)
+    run = of.steady_urans_run(8.0, mesh="resolved")
     info = of.write_case(run, tmp_path / "a8", TEMPLATE_DIR)
     assert _body((tmp_path / "a8" / "system" / "blockMeshDict").read_text()) == \
         _body((TRIAL / "system" / "blockMeshDict").read_text())
@@ -33,7 +33,7 @@ def test_default_resolved_mesh_is_the_trial_mesh_number_for_number(tmp_path):
 
 
 def test_urans_steady_case_writes_the_trial_solver_settings(tmp_path):
-    run = of.steady_urans_run(8.0)
+    run = of.steady_urans_run(8.0, mesh="resolved")
     of.write_case(run, tmp_path / "a8", TEMPLATE_DIR)
     case = tmp_path / "a8"
     control = (case / "system" / "controlDict").read_text()
@@ -66,6 +66,12 @@ def test_simplefoam_and_pitching_cases_are_unchanged_by_the_urans_options(tmp_pa
     final_block = solution.split("pFinal")[1].split("}")[0]
     assert "tolerance        1e-07;" in solution.split("pFinal")[0] and "relTol           0.01;" in solution
     assert "relTol           0;" in final_block
+
+
+def test_default_setup_has_its_far_field_at_80_chords():
+    run = of.steady_urans_run(4.0)
+    assert run.mesh == of.with_farfield("resolved", 80.0) and run.name == "steady_alpha+04.00_resolved_ff80_urans"
+    assert run.turbulence_model == "kOmegaSSTLM" and run.wall.resolved and run.yplus_estimate <= 1.0
 
 
 def test_farfield_meshes_keep_the_wall_and_grow_the_outer_cells():
@@ -151,7 +157,7 @@ def test_post_stall_point_with_a_short_window_is_reported_unsteady(tmp_path):
 
 
 def test_sustained_freestream_turbulence_writes_the_decay_control_of_the_far_field_values(tmp_path):
-    run = of.steady_urans_run(8.0, sustain_freestream_turbulence=True)
+    run = of.steady_urans_run(8.0, mesh="resolved", sustain_freestream_turbulence=True)
     of.write_case(run, tmp_path / "dc", TEMPLATE_DIR)
     text = (tmp_path / "dc" / "constant" / "turbulenceProperties").read_text()
     k = 1.5 * (run.turbulence_intensity * run.airspeed) ** 2
@@ -160,7 +166,7 @@ def test_sustained_freestream_turbulence_writes_the_decay_control_of_the_far_fie
     assert f"kInf            {k:.8g};" in text and f"omegaInf        {omega:.8g};" in text
     assert f"internalField   uniform {k:.8g};" in (tmp_path / "dc" / "0" / "k").read_text()  # the same far field
     assert run.name.endswith("_urans_sustained") and run.to_dict()["sustain_freestream_turbulence"] is True
-    plain = of.steady_urans_run(8.0)
+    plain = of.steady_urans_run(8.0, mesh="resolved")
     assert "sustain_freestream_turbulence" not in plain.to_dict()
     of.write_case(plain, tmp_path / "plain", TEMPLATE_DIR)
     assert "decayControl" not in (tmp_path / "plain" / "constant" / "turbulenceProperties").read_text()
