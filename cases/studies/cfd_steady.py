@@ -21,7 +21,7 @@ from gkflight.identification import openfoam
 from gkflight.identification.tables import ArgumentError
 
 __all__ = ["COMMAND", "RESUMABLE", "HELP", "DEFAULT_ALPHA_DEG", "DEFAULT_FARFIELD_CHORDS", "REFERENCE_POLAR",
-           "MAX_CONVECTIVE_TIMES", "reference_polar", "compare_with_reference", "run_steady_sweep", "farfield_study",
+           "MAX_CONVECTIVE_TIMES", "reference_polar", "compare_with_reference", "run_steady_sweep", "write_sweep", "farfield_study",
            "FLAGS", "add_arguments", "run"]
 
 COMMAND = "cfd-steady"
@@ -104,20 +104,28 @@ def run_steady_sweep(out_dir, *, alpha_deg=DEFAULT_ALPHA_DEG, farfield_chords: f
     with output_folder(out_dir, COMMAND, overwrite=overwrite, resumable=True) as out:
         cases_root = Path(cases_dir) if cases_dir is not None else out / "cases"
         points = _solve_points(runs, cases_root, max_convective_times, niceness, say)
-        openfoam.polar_csv(points, out / "polar.csv")
-        settled = openfoam.settled_points(points)
-        _, mesh_info = openfoam.block_mesh_dict(first.geometry, spec, first.chord, first.reynolds, first.wall)
-        summary = {"setup": first.to_dict(), "mesh": mesh_info,
-                   "max_convective_times": max_convective_times, "points": [_point_row(p) for p in points],
-                   "settled_alpha_deg": [p.alpha_deg for p in settled],
-                   "unsettled_alpha_deg": [p.alpha_deg for p in points if not p.settled],
-                   "wall_time_s_total": sum(p.wall_time_s for p in points),
-                   "cpu_time_s_total": sum(p.cpu_time_s for p in points),
-                   "cpu_time_s_per_point_mean": float(np.mean([p.cpu_time_s for p in points])),
-                   "wall_time_s_per_point_mean": float(np.mean([p.wall_time_s for p in points]))}
-        if len(settled) >= 2:
-            summary["validation"] = compare_with_reference([p.alpha_deg for p in settled], [p.cl for p in settled])
-        write_json(out / "summary.json", summary)
+        summary = write_sweep(out, first, points, max_convective_times)
+    return summary
+
+
+def write_sweep(out: Path, run: openfoam.CfdRun, points, max_convective_times: float) -> dict:
+    """``out/polar.csv`` and ``out/summary.json`` of gated points (``run``: one of their runs, for
+    the set-up and the mesh); returns the summary."""
+    openfoam.polar_csv(points, out / "polar.csv")
+    settled = openfoam.settled_points(points)
+    _, mesh_info = openfoam.block_mesh_dict(run.geometry, run.mesh, run.chord, run.reynolds, run.wall)
+    setup = {key: value for key, value in run.to_dict().items() if key not in ("alpha_deg", "convective_times")}
+    summary = {"setup": setup, "mesh": mesh_info,
+               "max_convective_times": max_convective_times, "points": [_point_row(p) for p in points],
+               "settled_alpha_deg": [p.alpha_deg for p in settled],
+               "unsettled_alpha_deg": [p.alpha_deg for p in points if not p.settled],
+               "wall_time_s_total": sum(p.wall_time_s for p in points),
+               "cpu_time_s_total": sum(p.cpu_time_s for p in points),
+               "cpu_time_s_per_point_mean": float(np.mean([p.cpu_time_s for p in points])),
+               "wall_time_s_per_point_mean": float(np.mean([p.wall_time_s for p in points]))}
+    if len(settled) >= 2:
+        summary["validation"] = compare_with_reference([p.alpha_deg for p in settled], [p.cl for p in settled])
+    write_json(out / "summary.json", summary)
     return summary
 
 
