@@ -194,3 +194,11 @@ def test_solver_cpu_time_adds_the_last_execution_time_of_every_restart(tmp_path)
     (tmp_path / "log.pimpleFoam").write_text(log)
     assert of.solver_cpu_time(tmp_path, "pimpleFoam") == pytest.approx(25.25)
     assert of.solver_cpu_time(tmp_path, "simpleFoam") == 0.0
+
+
+def test_cfd_pitching_refuses_an_unknown_setup_before_any_cfd(tmp_path):
+    from gkflight.cases.studies.cfd_pitching import run_cfd_pitching
+
+    with pytest.raises(ValueError, match=r"setup must be one of wall_function, transition, got 'les'"):
+        run_cfd_pitching(tmp_path / "x", setup="les", verbose=False)
+    assert not (tmp_path / "x").exists()
