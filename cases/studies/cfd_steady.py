@@ -89,9 +89,9 @@ def run_steady_sweep(out_dir, *, alpha_deg=DEFAULT_ALPHA_DEG, farfield_chords: f
                      mesh: str = openfoam.DEFAULT_RESOLVED_MESH, max_convective_times: float = MAX_CONVECTIVE_TIMES,
                      niceness: int = 0, cases_dir=None, run_options: dict | None = None, verbose: bool = True,
                      overwrite: bool = False) -> dict:
-    """The gated steady points at ``alpha_deg`` (resumable), ``polar.csv`` and ``summary.json``;
-    ``farfield_chords`` None keeps the far field of ``mesh``."""
-    alpha_deg = sorted(float(a) for a in alpha_deg)
+    """The gated steady points at ``alpha_deg``, solved in the order given (resumable),
+    ``polar.csv`` and ``summary.json`` (by angle); ``farfield_chords`` None keeps the far field of ``mesh``."""
+    alpha_deg = [float(a) for a in alpha_deg]
     if not alpha_deg:
         raise ArgumentError("{alpha}: give at least one angle", alpha="alpha_deg")
     spec = openfoam.mesh_spec(mesh) if farfield_chords is None else openfoam.with_farfield(mesh, farfield_chords)
@@ -112,6 +112,7 @@ def write_sweep(out: Path, run: openfoam.CfdRun, points, max_convective_times: f
     """``out/polar.csv`` and ``out/summary.json`` of gated points (``run``: one of their runs, for
     the set-up and the mesh); returns the summary."""
     openfoam.polar_csv(points, out / "polar.csv")
+    points = sorted(points, key=lambda p: p.alpha_deg)
     settled = openfoam.settled_points(points)
     _, mesh_info = openfoam.block_mesh_dict(run.geometry, run.mesh, run.chord, run.reynolds, run.wall)
     setup = {key: value for key, value in run.to_dict().items() if key not in ("alpha_deg", "convective_times")}
