@@ -1,9 +1,11 @@
 """One 2-D case (:class:`CfdRun`: section, flow, motion, mesh, solver settings) and its writer
 (:func:`write_case`: the OpenFOAM dictionaries from the templates of ``cases/cfd/templates``).
 
-Physics: incompressible k-omega SST with wall functions, free-stream far field; steady angles
-with simpleFoam, pitching with pimpleFoam and a solid-body rotation of the whole mesh about the
-quarter chord, alpha(t) = alpha_mean + amplitude sin(omega t) (:class:`PitchingMotion`).
+Physics: incompressible k-omega SST with wall functions, or Langtry-Menter transition on a
+wall-resolved mesh (:data:`TRANSITION_SETUP`), free-stream far field; steady angles with simpleFoam
+or as URANS in time (pimpleFoam, gated by the steady-points module), pitching with pimpleFoam and a
+solid-body rotation of the whole mesh about the quarter chord,
+alpha(t) = alpha_mean + amplitude sin(omega t) (:class:`PitchingMotion`).
 """
 from __future__ import annotations
 
