@@ -21,6 +21,11 @@ section models give it):
 These are added to the circulatory (GK) coefficients of the strip.  Pure plunge h = h0 sin(w t)
 gives c_l,nc = -pi b w^2 h0 sin(w t) / U^2.  Everything works on numpy arrays and CasADi
 expressions.
+
+A section pitching in a steady stream (the pitching studies, the transient identification) takes
+its plunge as the aircraft's step does (dynamics/induced.py): h_ddot = w_dot - U alpha_dot with
+w = U sin(alpha) the stream's normal velocity at the pivot, so h_ddot = U (cos(alpha) - 1) alpha_dot
+(zero to first order; it makes U alpha_dot + h_ddot the rate of change of w at any angle).
 """
 from __future__ import annotations
 
@@ -28,10 +33,10 @@ import math
 
 import numpy as np
 
-from .backend import is_symbolic
+from .backend import is_symbolic, ops_for
 
 __all__ = ["QUARTER_CHORD_PIVOT", "noncirculatory_lift", "noncirculatory_moment", "noncirculatory_coefficients",
-           "apparent_mass_per_span"]
+           "apparent_mass_per_span", "pitching_plunge_acceleration", "pitching_coefficients"]
 
 #: Pivot position a (semichords aft of mid-chord) of the quarter chord.
 QUARTER_CHORD_PIVOT = -0.5
@@ -81,3 +86,17 @@ def noncirculatory_coefficients(plunge_acceleration, pitch_rate, pitch_accelerat
 def apparent_mass_per_span(density, semichord):
     """m_a = pi rho b^2 (kg/m): the mass of the circumscribed air cylinder, L_nc = m_a h_ddot in plunge."""
     return math.pi * density * semichord ** 2
+
+
+def pitching_plunge_acceleration(alpha, alpha_rate, airspeed):
+    """h_ddot = U (cos(alpha) - 1) alpha_dot of a section pitching in a steady stream of speed U
+    (w_dot - U alpha_dot with w = U sin(alpha), as the aircraft's step takes it)."""
+    alpha, alpha_rate, speed = _inputs((alpha, alpha_rate, airspeed))
+    return speed * (ops_for(alpha, alpha_rate, speed).cos(alpha) - 1.0) * alpha_rate
+
+
+def pitching_coefficients(alpha, alpha_rate, alpha_acceleration, airspeed, semichord, pivot=QUARTER_CHORD_PIVOT):
+    """(c_l,nc, c_m,nc about c/4) of a section pitching about ``pivot`` in a steady stream
+    (:func:`pitching_plunge_acceleration` as its plunge), added to its GK c_l and c_m."""
+    return noncirculatory_coefficients(pitching_plunge_acceleration(alpha, alpha_rate, airspeed), alpha_rate,
+                                       alpha_acceleration, airspeed, semichord, pivot)

@@ -111,6 +111,9 @@ class AerofoilParameters:
     ``drag_form``: "seed" (the drag shape read as for lift and moment) or "profile" (the drag's
     A, E, F, G, H >= 0 in the profile form, docs/model.md); the drag shape is read in this form
     (its ``form`` is set here), lift and moment always in the seed's.
+    ``added_mass``: t1, t2 were identified with Theodorsen's non-circulatory loads added to the
+    GK coefficients (:mod:`gkflight.dynamics.added_mass`), so the section is meant to be flown with
+    them (the pitching studies default to it; the aircraft's surfaces set it in the case file).
     """
 
     lift: CoefficientShape
@@ -129,6 +132,7 @@ class AerofoilParameters:
     name: str = "unnamed"
     description: str = ""
     drag_form: str = "seed"
+    added_mass: bool = False
 
     def __post_init__(self):
         # Symbolic (CasADi) entries are allowed so that identification can build the model
@@ -153,6 +157,8 @@ class AerofoilParameters:
                 if not is_symbolic(value) and not math.isfinite(value):
                     raise ValueError(f"AerofoilParameters.{coefficient}.{letter} is not finite: {value!r}")
         self._set_shape_forms()
+        if not isinstance(self.added_mass, bool):
+            raise ValueError(f"AerofoilParameters.added_mass must be true or false, got {self.added_mass!r}")
 
         low, high = self.valid_alpha_deg
         if not (-180.0 <= low < high <= 180.0):
@@ -201,6 +207,8 @@ class AerofoilParameters:
         data["angle_unit"] = "rad"
         if self.drag_form == "seed":
             del data["drag_form"]  # absent means the seed's form: files of the seed's form stay as they were
+        if not self.added_mass:
+            del data["added_mass"]  # absent means false: files without added mass stay as they were
         return data
 
     @classmethod

@@ -26,6 +26,14 @@ coefficient itself as one GK coefficient (held in the ``lift`` slot of a section
 C = p (E a + F) + (1 - p) A sin(|a| + D), p0 with width w_plus (leading edge only: the
 records stay below 90 deg); its ``valid_alpha_deg`` is the range of alpha in the records it
 was fitted to.
+
+With ``added_mass`` (:class:`SectionModel`) Theodorsen's non-circulatory load of the measured
+motion is added to the modelled coefficient, C = C_GK(alpha, p) + C_nc (lift: c_l,nc; normal force:
+c_l,nc cos(alpha), the load acting along the lift as in the aircraft's step), with
+:func:`gkflight.dynamics.added_mass.pitching_coefficients` (pitch about the quarter chord, alpha_dot
+and alpha_ddot from the same periodic Fourier fit or finite differences).  It does not depend on
+t1, t2: the delays are fitted to what the circulatory model has to explain.  The quasistatic
+baseline of the scores stays steady (p = p0(alpha), no added mass).
 """
 from __future__ import annotations
 
@@ -35,6 +43,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from gkflight.dynamics.added_mass import pitching_coefficients
 from gkflight.dynamics.aerofoil import (AerofoilParameters, CoefficientShape, coefficients, has_symbolic_entries, mixed, p0,
                                p_update, thin_symmetric_section)
 from gkflight.dynamics.backend import ops_for
@@ -42,7 +51,7 @@ from gkflight.identification.data import TimeHistory
 from gkflight.ocp.nlp import ipopt_options, solve_nlp
 
 __all__ = ["TARGETS", "DELAY_COUNT", "DELAYS", "SHAPE", "SHAPE_BOUNDS", "SectionModel", "measured_target", "alpha_rate",
-           "rollout_record", "quasistatic_prediction", "record_coverage_deg", "fit_section_to_record", "RecordScore",
+           "alpha_acceleration", "noncirculatory_target", "rollout_record", "quasistatic_prediction", "record_coverage_deg", "fit_section_to_record", "RecordScore",
            "TransientFit", "score_record", "AT_BOUND_TOLERANCE", "not_identified", "fit_delays", "identify_delays"]
 
 TARGETS = ("normal", "lift")
@@ -62,13 +71,15 @@ class SectionModel:
     """What is compared with the measured coefficient.
 
     ``direct``: ``parameters.lift`` models the target coefficient itself (re-identified from
-    a record); otherwise the target is built from the section's cl, cd.
+    a record); otherwise the target is built from the section's cl, cd.  ``added_mass``: the
+    non-circulatory load of the motion is added (:func:`noncirculatory_target`).
     """
 
     parameters: AerofoilParameters
     target: str = "normal"
     direct: bool = False
     description: str = ""
+    added_mass: bool = False
 
     def __post_init__(self):
         if self.target not in TARGETS:
@@ -84,6 +95,16 @@ class SectionModel:
             return cl
         op = ops_for(alpha)
         return cl * op.cos(alpha) + cd * op.sin(alpha)  # cn = cl cos a + cd sin a
+
+
+def noncirculatory_target(record: TimeHistory, model: SectionModel) -> np.ndarray:
+    """The target's non-circulatory part at the samples of ``record``: c_l,nc (lift) or
+    c_l,nc cos(alpha) (normal force); zeros without ``model.added_mass``."""
+    if not model.added_mass:
+        return np.zeros(len(record))
+    cl, _ = pitching_coefficients(record.alpha, alpha_rate(record), alpha_acceleration(record), record.airspeed,
+                                  record.semichord)
+    return cl if model.target == "lift" else cl * np.cos(record.alpha)
 
 
 def measured_target(record: TimeHistory, target: str) -> np.ndarray:
@@ -105,6 +126,20 @@ def alpha_rate(record: TimeHistory, harmonics: int = 4) -> np.ndarray:
         omega = 2 * math.pi * record.frequency_hz
         return np.fft.irfft(1j * orders * omega * spectrum, n)
     return np.gradient(record.alpha, record.time)
+
+
+def alpha_acceleration(record: TimeHistory, harmonics: int = 4) -> np.ndarray:
+    """d^2 alpha / dt^2: from the same periodic Fourier fit as :func:`alpha_rate`, or finite
+    differences of its finite-difference rate."""
+    if record.periodic:
+        if record.frequency_hz is None:
+            raise ValueError(f"{record.source}: a periodic record needs frequency_hz")
+        spectrum = np.fft.rfft(record.alpha)
+        orders = np.arange(len(spectrum))
+        spectrum[orders > harmonics] = 0.0
+        omega = 2 * math.pi * record.frequency_hz
+        return np.fft.irfft(-(orders * omega) ** 2 * spectrum, len(record.alpha))
+    return np.gradient(alpha_rate(record), record.time)
 
 
 def _steps(record: TimeHistory, cycles: int):
@@ -139,11 +174,12 @@ def rollout_record(record: TimeHistory, model: SectionModel, params: AerofoilPar
         history.append(p)
         p = p_update(p, alpha[n], rate[n], record.airspeed, record.semichord, h[n], params)
     ps = history[scored]
+    added = noncirculatory_target(record, model)
     if symbolic:
         ps = ca.vertcat(*ps)
-        return ps, model.coefficient(ca.DM(record.alpha), ps, params)
+        return ps, model.coefficient(ca.DM(record.alpha), ps, params) + ca.DM(added)
     ps = np.array([float(v) for v in ps])
-    return ps, np.asarray(model.coefficient(record.alpha, ps, params), dtype=float)
+    return ps, np.asarray(model.coefficient(record.alpha, ps, params), dtype=float) + added
 
 
 def quasistatic_prediction(record: TimeHistory, model: SectionModel) -> np.ndarray:
@@ -162,11 +198,13 @@ def record_coverage_deg(records) -> tuple[float, float]:
 
 
 def fit_section_to_record(record: TimeHistory, target: str = "normal", base: AerofoilParameters | None = None,
-                          verbose: bool = False, max_iter: int = 200) -> SectionModel:
-    """Quasistatic fit of C = p0 (E a + F) + (1 - p0) A sin(|a| + D), w_plus free, by IPOPT."""
+                          verbose: bool = False, max_iter: int = 200, added_mass: bool = False) -> SectionModel:
+    """Quasistatic fit of C = p0 (E a + F) + (1 - p0) A sin(|a| + D), w_plus free, by IPOPT
+    (``added_mass``: to the record less its non-circulatory part, and the model carries it)."""
     base = base or thin_symmetric_section()
     alpha = record.alpha
-    values = measured_target(record, target)
+    values = measured_target(record, target) - noncirculatory_target(
+        record, SectionModel(base, target, added_mass=added_mass))
     low = np.degrees(alpha) <= 10.0
     high = np.degrees(alpha) >= 20.0
     E0, F0 = np.polyfit(alpha[low], values[low], 1) if low.sum() >= 2 else (2 * math.pi, 0.0)
@@ -191,7 +229,7 @@ def fit_section_to_record(record: TimeHistory, target: str = "normal", base: Aer
     return SectionModel(base.replace(lift=lift, w_plus=w_plus, name=f"{target}-force section",
                                      valid_alpha_deg=record_coverage_deg([record]),
                                      description=f"{target} force re-identified from {record.source}"),
-                        target, direct=True, description=f"re-identified from {record.name}")
+                        target, direct=True, description=f"re-identified from {record.name}", added_mass=added_mass)
 
 
 # ----------------------------------------------------------------------------------------
@@ -237,15 +275,16 @@ class TransientFit:
 
     @property
     def parameters(self) -> AerofoilParameters:
-        """The section model with the fitted delays."""
-        return self.model.parameters.replace(t1=self.t1, t2=self.t2)
+        """The section model with the fitted delays (``added_mass`` as they were fitted)."""
+        return self.model.parameters.replace(t1=self.t1, t2=self.t2, added_mass=self.model.added_mass)
 
     def summary(self) -> dict:
         return {"t1": self.t1, "t2": self.t2, "t1_interval_95": list(self.t1_interval),
                 "t2_interval_95": list(self.t2_interval), "covariance": self.covariance,
                 "success": self.success, "status": self.status, "iterations": self.iterations,
                 "message": self.message, "residual_std": self.residual_std, "target": self.model.target,
-                "section": self.model.description or "given aerofoil", "quasi_steady_record": self.quasi_steady_record,
+                "section": self.model.description or "given aerofoil", "added_mass": self.model.added_mass,
+                "quasi_steady_record": self.quasi_steady_record,
                 "rms": {s.name: s.rms_gk for s in self.scores},
                 "rms_quasistatic": {s.name: s.rms_quasistatic for s in self.scores},
                 "records": [{"name": s.name, "source": s.source, "role": s.role, "k": s.reduced_frequency,
@@ -333,7 +372,7 @@ def fit_delays(records, model: SectionModel, *, validation=(), initial=(1.0, 3.0
     fitted = model if not joint else SectionModel(
         _with_shape(model, [float(v) for v in x_opt[SHAPE]]).replace(valid_alpha_deg=record_coverage_deg(records)),
         model.target, True,
-        (model.description + "; shape refitted jointly with t1, t2").strip("; "))
+        (model.description + "; shape refitted jointly with t1, t2").strip("; "), model.added_mass)
     jacobian = ca.Function("jacobian", [x], [residual, ca.jacobian(residual, x)])
     r, J = (np.array(v) for v in jacobian(x_opt))
     m = r.size
@@ -361,19 +400,23 @@ def fit_delays(records, model: SectionModel, *, validation=(), initial=(1.0, 3.0
 
 def identify_delays(records, *, validation=(), aerofoil: AerofoilParameters | None = None, target: str = "normal",
                     quasi_steady: TimeHistory | None = None, joint: bool = True, verbose: bool = False,
-                    **options) -> TransientFit:
+                    added_mass: bool = False, **options) -> TransientFit:
     """t1, t2 with the section given (``aerofoil``, kept fixed) or re-identified: first
     quasistatically from the quasi-steady record (default: the record of lowest reduced
     frequency; this is also the quasistatic baseline of the scores), then, with ``joint``,
-    refitted together with t1, t2 on all fit records."""
+    refitted together with t1, t2 on all fit records.  ``added_mass``: the model adds the
+    non-circulatory load of each record's motion (:class:`SectionModel`)."""
     records = list(records)
+    if not isinstance(added_mass, bool):
+        raise ValueError(f"added_mass must be True or False, got {added_mass!r}")
     if aerofoil is not None:
-        model = SectionModel(aerofoil, target, direct=False, description=f"given aerofoil {aerofoil.name}")
+        model = SectionModel(aerofoil, target, direct=False, description=f"given aerofoil {aerofoil.name}",
+                             added_mass=added_mass)
         source = None
     else:
         if quasi_steady is None:
             quasi_steady = min(records, key=lambda r: r.reduced_frequency if r.reduced_frequency is not None else 1e9)
-        model = fit_section_to_record(quasi_steady, target, verbose=verbose)
+        model = fit_section_to_record(quasi_steady, target, verbose=verbose, added_mass=added_mass)
         source = quasi_steady.name
     return fit_delays(records, model, validation=validation, verbose=verbose, quasi_steady_record=source,
                       joint=joint and aerofoil is None, **options)

@@ -57,7 +57,8 @@ def plot_loops(fit: TransientFit, records, validation):
         closed = np.append(np.arange(len(record.alpha)), 0)
         ax.plot(record.alpha_deg[closed], measured_target(record, fit.model.target)[closed], "k-", lw=1.2,
                 label="measured")
-        ax.plot(record.alpha_deg[closed], gk[closed], "C3-", lw=1.2, label="GK fit")
+        ax.plot(record.alpha_deg[closed], gk[closed], "C3-", lw=1.2,
+                label="GK + added mass fit" if fit.model.added_mass else "GK fit")
         ax.plot(record.alpha_deg[order], quasistatic[order], "C0--", lw=1, label="quasistatic")
         s = scores[(record.name, role)]
         k = f"k = {record.reduced_frequency:.3f}" if record.reduced_frequency is not None else ""
@@ -96,8 +97,12 @@ def plot_error_vs_k(fit: TransientFit):
 def identify_transient(record_files=DEFAULT_RECORDS, out_dir="identify_transient_out", *, validation_files=(),
                        aerofoil_file=None, target: str = "normal", joint: bool = True, verbose: bool = True,
                        figures: bool = True, max_iter: int = 200, record_options: dict | None = None,
-                       overwrite: bool = False) -> IdentifyTransientResult:
+                       overwrite: bool = False, added_mass: bool = False) -> IdentifyTransientResult:
     """Fit t1, t2 to ``record_files`` (scores ``validation_files``) and write the outputs.
+
+    ``added_mass``: the model adds Theodorsen's non-circulatory load of each record's motion
+    (pitch about the quarter chord; :mod:`gkflight.identification.transient`), and the written
+    aerofoil.json says so (``"added_mass": true``).
 
     ``record_options`` (semichord, airspeed, frequency_hz, check_radians) override the sidecar
     metadata of generic records (:func:`gkflight.identification.data.read_record`).
@@ -111,7 +116,7 @@ def identify_transient(record_files=DEFAULT_RECORDS, out_dir="identify_transient
     validation = tuple(read_record(f, **options) for f in validation_files)
     aerofoil = AerofoilParameters.load_json(aerofoil_file) if aerofoil_file else None
     fit = identify_delays(records, validation=validation, aerofoil=aerofoil, target=target, joint=joint,
-                          verbose=verbose, max_iter=max_iter)
+                          verbose=verbose, max_iter=max_iter, added_mass=added_mass)
     with output_folder(out_dir, COMMAND, overwrite=overwrite) as out:
         files = _write_outputs(out, fit, records, validation, record_files, validation_files, aerofoil_file, figures)
     return IdentifyTransientResult(fit, records, validation, moved(files, out, out_dir))
@@ -158,6 +163,9 @@ def add_arguments(parser) -> None:
                         help="coefficient compared with the data")
     parser.add_argument("--no-joint", action="store_true",
                         help="keep the re-identified section fixed (fit t1, t2 only)")
+    parser.add_argument("--added-mass", action="store_true",
+                        help="add Theodorsen's non-circulatory load of the records' motion (pitch about the quarter "
+                             "chord) to the model; aerofoil.json then carries \"added_mass\": true")
     parser.add_argument("--max-iter", type=count(1), default=200, help="IPOPT iteration limit of the delay fit")
     parser.add_argument("--semichord-m", type=positive("m"), default=None,
                         help="semichord b (m) of generic records (overrides their sidecar; Glasgow runs: run index)")
@@ -180,7 +188,8 @@ def run(args) -> int:
     try:
         result = identify_transient(args.records, args.out, validation_files=args.validate or (),
                                     aerofoil_file=args.aerofoil, target=args.target, joint=not args.no_joint,
-                                    verbose=not args.quiet, max_iter=args.max_iter, record_options=record_options)
+                                    verbose=not args.quiet, max_iter=args.max_iter, record_options=record_options,
+                                    added_mass=args.added_mass)
     except ArgumentError as error:  # the same message with the command line's flags
         raise ValueError(error.with_flags(FLAGS)) from None
     fit = result.fit

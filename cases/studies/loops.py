@@ -2,15 +2,21 @@
 
 Reproduces the kind of figures of Pons and Cirak Figs 3.2, 3.3 and 3.5-3.8: one panel per k
 with the GK loop and the quasistatic curve, the p0 sigmoid, and the attached/separated
-components with their quasistatic mix.
+components with their quasistatic mix.  With added mass (``added_mass``; default: the aerofoil
+file's) Theodorsen's non-circulatory c_l and c_m of the pitching motion (about the quarter chord,
+:func:`gkflight.dynamics.added_mass.pitching_coefficients`) are added to the GK loop.
 """
 from __future__ import annotations
 
+import argparse
+import dataclasses
+import math
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from gkflight.dynamics.added_mass import pitching_coefficients
 from gkflight.dynamics.aerofoil import (COEFFICIENT_NAMES, AerofoilParameters, attached, p0,
                                quasistatic_coefficients, separated)
 from gkflight.dynamics.pitching import PitchingHistory, PitchingMotion, cycles_to_periodic, loop_area, simulate_pitching
@@ -22,7 +28,7 @@ from .run_folder import output_folder, save_figure, use_headless_backend, write_
 
 __all__ = ["COMMAND", "HELP", "SEED_REDUCED_FREQUENCIES", "REDUCED_FREQUENCY", "ALPHA_MEAN_DEG",
            "ALPHA_AMPLITUDE_DEG", "CHORD", "AIRSPEED", "CYCLES", "STEPS_PER_CYCLE", "LoopSummary", "LoopsResult",
-           "run_loops", "plot_loops", "plot_p0", "plot_components", "add_arguments", "write_loops", "print_loops",
+           "with_added_mass", "run_loops", "plot_loops", "plot_p0", "plot_components", "add_arguments", "write_loops", "print_loops",
            "run"]
 
 COMMAND = "loops"
@@ -62,13 +68,25 @@ class LoopsResult:
     histories: tuple[PitchingHistory, ...]
     summaries: tuple[LoopSummary, ...]
     wall_time_s: float = field(default=0.0)
+    added_mass: bool = False
+
+
+def with_added_mass(history: PitchingHistory, motion: PitchingMotion) -> PitchingHistory:
+    """``history`` with Theodorsen's non-circulatory c_l, c_m of the sinusoid added
+    (alpha_ddot = -omega^2 (alpha - alpha_mean) exactly)."""
+    alpha_ddot = -motion.angular_frequency ** 2 * (history.alpha - math.radians(motion.alpha_mean_deg))
+    cl, cm = pitching_coefficients(history.alpha, history.alpha_rate, alpha_ddot, motion.airspeed, motion.semichord)
+    return dataclasses.replace(history, cl=history.cl + cl, cm=history.cm + cm)
 
 
 def run_loops(parameters: AerofoilParameters, reduced_frequencies=SEED_REDUCED_FREQUENCIES,
               alpha_mean_deg: float = 15.0, alpha_amplitude_deg: float = 10.0, chord: float = 0.25,
               airspeed: float = 15.0, cycles: int = 6, steps_per_cycle: int = 2000,
-              periodic_tolerance: float = 1e-9) -> LoopsResult:
+              periodic_tolerance: float = 1e-9, added_mass: bool | None = None) -> LoopsResult:
     """Simulate one periodic loop per reduced frequency and summarise it.
+
+    ``added_mass`` (None: ``parameters.added_mass``) adds the non-circulatory loads
+    (:func:`with_added_mass`).
 
     Each k runs at least ``cycles`` periods and as many more as the start-up transient needs
     to decay below ``periodic_tolerance`` in p (:func:`gkflight.dynamics.pitching.cycles_to_periodic`;
@@ -83,6 +101,9 @@ def run_loops(parameters: AerofoilParameters, reduced_frequencies=SEED_REDUCED_F
     AIRSPEED.check("airspeed", airspeed)
     CYCLES.check("cycles", cycles)
     STEPS_PER_CYCLE.check("steps_per_cycle", steps_per_cycle)
+    added_mass = parameters.added_mass if added_mass is None else added_mass
+    if not isinstance(added_mass, bool):
+        raise ValueError(f"added_mass must be True, False or None, got {added_mass!r}")
     start = time.perf_counter()
     motions, histories, summaries = [], [], []
     # quasistatic reference over the motion's range, finely sampled
@@ -92,6 +113,8 @@ def run_loops(parameters: AerofoilParameters, reduced_frequencies=SEED_REDUCED_F
         motion = PitchingMotion(alpha_mean_deg, alpha_amplitude_deg, float(k), chord=chord, airspeed=airspeed)
         cycles_k = max(cycles, cycles_to_periodic(parameters, motion, periodic_tolerance))
         history = simulate_pitching(parameters, motion, cycles=cycles_k, steps_per_cycle=steps_per_cycle)
+        if added_mass:
+            history = with_added_mass(history, motion)
         motions.append(motion)
         histories.append(history)
         summaries.append(LoopSummary(
@@ -105,7 +128,7 @@ def run_loops(parameters: AerofoilParameters, reduced_frequencies=SEED_REDUCED_F
             cycles=cycles_k,
         ))
     return LoopsResult(parameters, tuple(motions), tuple(histories), tuple(summaries),
-                       time.perf_counter() - start)
+                       time.perf_counter() - start, added_mass)
 
 
 # ----------------------------------------------------------------------------------------
@@ -126,7 +149,8 @@ def plot_loops(result: LoopsResult):
         for row, name in enumerate(COEFFICIENT_NAMES):
             axis = axes[row, column]
             axis.plot(grid, quasistatic[row], "k--", lw=1.2, label="quasistatic")
-            axis.plot(history.alpha_deg, dynamic[row], "C3", lw=1.5, label="GK")
+            axis.plot(history.alpha_deg, dynamic[row], "C3", lw=1.5,
+                      label="GK + added mass" if result.added_mass else "GK")
             axis.grid(alpha=0.3)
             if column == 0:
                 axis.set_ylabel(labels[name])
@@ -197,6 +221,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--cycles", type=CYCLES, default=6,
                         help="minimum number of cycles per k (more are run until p is periodic to 1e-9)")
     parser.add_argument("--steps-per-cycle", type=STEPS_PER_CYCLE, default=2000, help="time steps per cycle (>= 8)")
+    parser.add_argument("--added-mass", action=argparse.BooleanOptionalAction, default=None,
+                        help="add Theodorsen's non-circulatory c_l, c_m of the pitching motion (about the quarter "
+                             "chord) to the GK loops (default: the aerofoil file's \"added_mass\")")
 
 
 def write_loops(result: LoopsResult, out_dir, overwrite: bool = False) -> dict:
@@ -229,6 +256,7 @@ def _write_loops(result: LoopsResult, out) -> dict:
         "airspeed_m_s": motion.airspeed,
         "t1": parameters.t1,
         "t2": parameters.t2,
+        "added_mass": result.added_mass,
         "validity_limit_k": VALIDITY_LIMIT_K,
         "loops": [{
             "k": s.reduced_frequency,
@@ -251,7 +279,7 @@ def _write_loops(result: LoopsResult, out) -> dict:
 def print_loops(result: LoopsResult, out_dir) -> None:
     motion = result.motions[0]
     print(f"gkflight loops: {result.parameters.name}, alpha = {motion.alpha_mean_deg:g} +- "
-          f"{motion.alpha_amplitude_deg:g} deg")
+          f"{motion.alpha_amplitude_deg:g} deg{', with added mass' if result.added_mass else ''}")
     print("      k   cl_max  (quasi)  stall delay [deg]  loop area")
     for s in result.summaries:
         print(f"  {s.reduced_frequency:5.3f}  {s.cl_max:7.3f}  {s.cl_max_quasistatic:7.3f}"
@@ -262,7 +290,7 @@ def print_loops(result: LoopsResult, out_dir) -> None:
 def run(args) -> int:
     parameters = load_aerofoil(args.aerofoil)
     result = run_loops(parameters, args.k, args.alpha_mean_deg, args.alpha_amplitude_deg, args.chord,
-                       args.airspeed, args.cycles, args.steps_per_cycle)
+                       args.airspeed, args.cycles, args.steps_per_cycle, added_mass=args.added_mass)
     write_loops(result, args.out)
     if not args.quiet:
         print_loops(result, args.out_target)
