@@ -3,10 +3,14 @@
 * Pure plunge h = h0 sin(w t): c_l,nc = -pi b w^2 h0 sin(w t) / U^2 exactly, numpy and CasADi.
 * The quarter-chord moment equals Theodorsen's moment about the pivot transferred to c/4, and
   one motion described about two pivots gives the same loads.
-* GK + added mass against the shipped CFD loops (NACA 0012, 15 +- 10 deg, Re 3e5): the target
-  (c_l RMS <= 0.45 at k = 1.40, k <= 0.70 no worse than GK alone) is not met by adding the
-  non-circulatory term to today's GK lift; that test is an xfail (strict) that records it, and
-  the improvement that does hold at k = 1.40 is asserted.
+* A section pitching in a steady stream takes the plunge the aircraft's step takes:
+  h_ddot + U alpha_dot is the rate of change of w = U sin(alpha).
+* ``added_mass`` of an aerofoil file: absent when false (files unchanged), read back when true.
+* GK + added mass against the shipped CFD loops (NACA 0012, 15 +- 10 deg, Re 3e5, section
+  naca0012_cfd_delays.json), scored with the loops study: the target (c_l RMS <= 0.45 at
+  k = 1.40, k <= 0.70 no worse than GK alone) is met neither by adding the non-circulatory term
+  to the CFD delays nor with the delays refitted with it on k <= 0.70 (k = 1.40 unseen); that
+  test is an xfail (strict) that records it, and the improvements that do hold are asserted.
 """
 import math
 
@@ -15,11 +19,13 @@ import numpy as np
 import pytest
 
 from gkflight.cases.cfd import CFD_DIR
+from gkflight.cases.studies.loops import run_loops
 from gkflight.dynamics.added_mass import (QUARTER_CHORD_PIVOT, apparent_mass_per_span, noncirculatory_coefficients,
-                                          noncirculatory_lift, noncirculatory_moment)
-from gkflight.dynamics.aerofoil import AerofoilParameters
-from gkflight.dynamics.pitching import PitchingMotion, simulate_pitching
+                                          noncirculatory_lift, noncirculatory_moment, pitching_coefficients,
+                                          pitching_plunge_acceleration)
+from gkflight.dynamics.aerofoil import AerofoilParameters, thin_symmetric_section
 from gkflight.identification.data import read_record
+from gkflight.identification.transient import SectionModel, fit_delays
 
 SHIPPED = CFD_DIR / "naca0012_re3e5"
 
@@ -74,24 +80,63 @@ def test_bad_inputs_raise():
         noncirculatory_lift(1.0, 0.0, 0.0, 10.0, 0.1, float("nan"))
 
 
-def _loop_rms():
-    """{k: (rms GK, rms GK + added mass)} of c_l against the shipped CFD records, the aircraft's
-    CFD-identified delays (naca0012_cfd_delays.json), motion 15 +- 10 deg about c/4; the
-    pitch acceleration by central differences of alpha on the simulated cycle."""
-    params = AerofoilParameters.load_json(SHIPPED / "naca0012_cfd_delays.json")
-    out = {}
-    for path in sorted((SHIPPED / "records").glob("*.csv")):
-        record = read_record(path)
-        motion = PitchingMotion(15.0, 10.0, record.reduced_frequency, chord=0.25, airspeed=record.airspeed)
-        history = simulate_pitching(params, motion, cycles=8, steps_per_cycle=2048)
-        step = history.time[1] - history.time[0]
-        alpha_ddot = np.gradient(np.gradient(history.alpha, step), step)
-        added = noncirculatory_lift(0.0, history.alpha_rate, alpha_ddot, motion.airspeed, motion.semichord)
+def test_pitching_section_plunge_makes_the_rate_of_change_of_the_normal_stream():
+    """h_ddot + U alpha_dot = d/dt (U sin alpha) (the aircraft's h_ddot = w_dot - U alpha_dot), by
+    central differences of a pitching history; to first order in alpha the plunge vanishes."""
+    speed, omega = 18.0, 60.0
+    t = np.linspace(0.0, 0.2, 4001)
+    alpha = np.radians(15.0 + 10.0 * np.sin(omega * t))
+    rate = np.radians(10.0) * omega * np.cos(omega * t)
+    w_dot = np.gradient(speed * np.sin(alpha), t)
+    inner = slice(1, -1)
+    np.testing.assert_allclose((pitching_plunge_acceleration(alpha, rate, speed) + speed * rate)[inner],
+                               w_dot[inner], rtol=0, atol=2e-4 * np.max(np.abs(w_dot)))
+    assert abs(pitching_plunge_acceleration(1e-4, 2.0, speed)) < 1e-7 * speed * 2.0
+    alpha_ddot = 5.0
+    cl, cm = pitching_coefficients(0.3, 2.0, alpha_ddot, speed, 0.125)
+    h_ddot = speed * (math.cos(0.3) - 1.0) * 2.0
+    assert (cl, cm) == pytest.approx(noncirculatory_coefficients(h_ddot, 2.0, alpha_ddot, speed, 0.125), rel=1e-14)
+
+
+def test_aerofoil_files_carry_added_mass_only_when_true(tmp_path):
+    section = thin_symmetric_section()
+    assert "added_mass" not in section.to_dict() and not section.added_mass
+    path = section.replace(added_mass=True).save_json(tmp_path / "with.json")
+    assert AerofoilParameters.load_json(path).added_mass is True
+    data = section.to_dict() | {"added_mass": "yes"}
+    with pytest.raises(ValueError, match="bad.json: AerofoilParameters.added_mass must be true or false, got 'yes'"):
+        AerofoilParameters.from_dict(data, source="bad.json")
+
+
+SECTION_FILE = SHIPPED / "naca0012_cfd_delays.json"
+FIT_MAX_K = 0.70  # as the CFD study: delays fitted on k <= 0.70, k = 1.40 scored unseen
+
+
+def _rms_against(records, params, added_mass):
+    """c_l RMS per record of the loops study's periodic loop (15 +- 10 deg about c/4, the
+    record's U and chord) against the record's phase-averaged CFD cycle."""
+    result = run_loops(params, [r.reduced_frequency for r in records], chord=2 * records[0].semichord,
+                       airspeed=records[0].airspeed, steps_per_cycle=2048, added_mass=added_mass)
+    out = []
+    for record, motion, history in zip(records, result.motions, result.histories):
         phase = np.mod(np.asarray(record.time), motion.period)
-        rms = [float(np.sqrt(np.mean((np.interp(phase, history.time, cl) - record.cl) ** 2)))
-               for cl in (history.cl, history.cl + added)]
-        out[record.reduced_frequency] = tuple(rms)
+        out.append(float(np.sqrt(np.mean((np.interp(phase, history.time, history.cl) - record.cl) ** 2))))
     return out
+
+
+def _loop_rms():
+    """{k: (rms GK, rms GK + added mass, rms GK + added mass with refitted delays)} of c_l against
+    the shipped CFD records with the aircraft's CFD-identified section; the refit: t1, t2 by the
+    transient identification with added mass on, on the loops at k <= 0.70, shape held."""
+    params = AerofoilParameters.load_json(SECTION_FILE)
+    records = sorted((read_record(p) for p in (SHIPPED / "records").glob("*.csv")), key=lambda r: r.reduced_frequency)
+    fit_records = [r for r in records if r.reduced_frequency <= FIT_MAX_K + 1e-12]
+    refit = fit_delays(fit_records, SectionModel(params, "lift", added_mass=True))
+    assert refit.success, refit.message
+    assert refit.parameters.added_mass
+    columns = [_rms_against(records, params, False), _rms_against(records, params, True),
+               _rms_against(records, refit.parameters, True)]
+    return {r.reduced_frequency: tuple(c[i] for c in columns) for i, r in enumerate(records)}
 
 
 @pytest.fixture(scope="module")
@@ -102,15 +147,27 @@ def loop_rms():
 def test_added_mass_reduces_the_k140_lift_error(loop_rms):
     """At k = 1.40 the apparent-mass lift (about 1.9 in c_l peak to peak) is the largest missing
     term: adding it removes at least a third of GK's c_l RMS."""
-    gk, with_added_mass = loop_rms[1.4]
+    gk, with_added_mass, _ = loop_rms[1.4]
     assert with_added_mass < (2 / 3) * gk, loop_rms
 
 
-@pytest.mark.xfail(strict=True, reason="GK + Theodorsen added mass reaches c_l RMS 0.51 at k = 1.40 (target 0.45) "
-                                       "and is slightly worse than GK alone at k = 0.35 and 0.70")
+def test_delays_refitted_with_added_mass_improve_the_fitted_and_the_unseen_loops(loop_rms):
+    """With the non-circulatory load in the model the circulatory delays need not absorb it:
+    refitted on k <= 0.70, they fit k = 0.35 and 0.70 better than GK alone does, and at the unseen
+    k = 1.40 they keep at least the third of the error that added mass removes."""
+    for k in (0.35, 0.70):
+        gk, _, refitted = loop_rms[k]
+        assert refitted < gk, (k, loop_rms)
+    gk, _, refitted = loop_rms[1.4]
+    assert refitted < (2 / 3) * gk, loop_rms
+
+
+@pytest.mark.xfail(strict=True, reason="GK + Theodorsen added mass with the delays refitted on k <= 0.70 reaches c_l "
+                                       "RMS 0.503 at k = 1.40 (target 0.45) and 0.290 at k = 0.175 (GK alone 0.287): "
+                                       "the error left at k = 1.40 is the mean c_l of GK's separation lag")
 def test_added_mass_meets_the_loop_target(loop_rms):
-    _, high = loop_rms[1.4]
+    _, _, high = loop_rms[1.4]
     assert high <= 0.45, loop_rms
-    for k, (gk, with_added_mass) in loop_rms.items():
-        if k <= 0.70 + 1e-12:
-            assert with_added_mass <= gk, (k, loop_rms)
+    for k, (gk, _, refitted) in loop_rms.items():
+        if k <= FIT_MAX_K + 1e-12:
+            assert refitted <= gk, (k, loop_rms)
