@@ -11,7 +11,9 @@ finite differences.  A periodic record (one cycle) is rolled out over ``cycles``
 from p = p0(alpha_0) and the last cycle is scored.  The start-up transient decays by
 exp(-T/tau1) = exp(-2 pi / (k t1)) per cycle: negligible at k = 0.01, but about 4e-3 at
 k = 0.15 with t1 ~ 7.4.  The default cycles = 4 leaves (4e-3)^3 ~ 1e-7 of it in the scored
-cycle (2 cycles left 4e-3, which moved the Glasgow t1 by 0.1%).  The rollout is built symbolically once (CasADi SX) and
+cycle (2 cycles left 4e-3, which moved the Glasgow t1 by 0.1%).  The scores (fit and validation
+records) roll a periodic record out until the transient is below 1e-6 (:func:`scoring_cycles`):
+at high k it decays slowly (exp(-2 pi / (k t1)) is 0.47 per cycle at k = 1.4, t1 = 6).  The rollout is built symbolically once (CasADi SX) and
 
     min_{t1, t2}  sum_records sum_n (C(alpha_n, p_n) - C_n)^2
 
@@ -45,13 +47,14 @@ import numpy as np
 
 from gkflight.dynamics.added_mass import pitching_coefficients
 from gkflight.dynamics.aerofoil import (AerofoilParameters, CoefficientShape, coefficients, has_symbolic_entries, mixed, p0,
-                               p_update, thin_symmetric_section)
+                               p_update, thin_symmetric_section, time_constants)
 from gkflight.dynamics.backend import ops_for
 from gkflight.identification.data import TimeHistory
 from gkflight.ocp.nlp import ipopt_options, solve_nlp
 
 __all__ = ["TARGETS", "DELAY_COUNT", "DELAYS", "SHAPE", "SHAPE_BOUNDS", "SectionModel", "measured_target", "alpha_rate",
-           "alpha_acceleration", "noncirculatory_target", "rollout_record", "quasistatic_prediction", "record_coverage_deg", "fit_section_to_record", "RecordScore",
+           "alpha_acceleration", "noncirculatory_target", "rollout_record", "quasistatic_prediction",
+           "record_coverage_deg", "fit_section_to_record", "RecordScore", "SCORE_PERIODIC_TOLERANCE", "scoring_cycles",
            "TransientFit", "score_record", "AT_BOUND_TOLERANCE", "not_identified", "fit_delays", "identify_delays"]
 
 TARGETS = ("normal", "lift")
@@ -84,6 +87,8 @@ class SectionModel:
     def __post_init__(self):
         if self.target not in TARGETS:
             raise ValueError(f"target must be one of {TARGETS}, got {self.target!r}")
+        if not isinstance(self.added_mass, bool):
+            raise ValueError(f"added_mass must be True or False, got {self.added_mass!r}")
 
     def coefficient(self, alpha, p, params: AerofoilParameters | None = None):
         """The target coefficient at (alpha, p); ``params`` overrides (e.g. symbolic t1, t2)."""
@@ -162,6 +167,22 @@ def _steps(record: TimeHistory, cycles: int):
     return alpha_mid, rate_mid, h, slice(0, n)
 
 
+#: A score's rollout of a periodic record runs until the start-up transient of p is below this.
+SCORE_PERIODIC_TOLERANCE = 1e-6
+
+
+def scoring_cycles(record: TimeHistory, params: AerofoilParameters, cycles: int = 4,
+                   tolerance: float = SCORE_PERIODIC_TOLERANCE) -> int:
+    """Repetitions of ``record`` for its score: at least ``cycles`` and, for a periodic record,
+    enough that the start-up transient of p (decaying as exp(-T / tau1) per cycle, tau1 = t1 b / U,
+    T = 1 / f) is below ``tolerance`` in the last one: 1 + ceil(ln(1 / tolerance) tau1 / T).  The fit
+    itself keeps ``cycles`` (its cost is the one the shipped delays minimise)."""
+    if not record.periodic:
+        return cycles
+    tau1, _ = time_constants(record.airspeed, record.semichord, params)
+    return max(int(cycles), 1 + math.ceil(math.log(1.0 / tolerance) * tau1 * record.frequency_hz))
+
+
 def rollout_record(record: TimeHistory, model: SectionModel, params: AerofoilParameters, cycles: int = 4):
     """(p, C) at each sample of ``record``, numeric or symbolic in ``params``."""
     alpha, rate, h, scored = _steps(record, cycles)
@@ -174,10 +195,11 @@ def rollout_record(record: TimeHistory, model: SectionModel, params: AerofoilPar
         history.append(p)
         p = p_update(p, alpha[n], rate[n], record.airspeed, record.semichord, h[n], params)
     ps = history[scored]
-    added = noncirculatory_target(record, model)
+    added = noncirculatory_target(record, model)  # zeros without added mass
     if symbolic:
         ps = ca.vertcat(*ps)
-        return ps, model.coefficient(ca.DM(record.alpha), ps, params) + ca.DM(added)
+        predicted = model.coefficient(ca.DM(record.alpha), ps, params)
+        return ps, predicted + ca.DM(added) if model.added_mass else predicted
     ps = np.array([float(v) for v in ps])
     return ps, np.asarray(model.coefficient(record.alpha, ps, params), dtype=float) + added
 
@@ -277,6 +299,10 @@ class TransientFit:
     def parameters(self) -> AerofoilParameters:
         """The section model with the fitted delays (``added_mass`` as they were fitted)."""
         return self.model.parameters.replace(t1=self.t1, t2=self.t2, added_mass=self.model.added_mass)
+
+    def record_cycles(self, record: TimeHistory) -> int:
+        """Repetitions of ``record`` its score was rolled out over (:func:`scoring_cycles`)."""
+        return scoring_cycles(record, self.parameters, self.cycles)
 
     def summary(self) -> dict:
         return {"t1": self.t1, "t2": self.t2, "t1_interval_95": list(self.t1_interval),
@@ -389,9 +415,11 @@ def fit_delays(records, model: SectionModel, *, validation=(), initial=(1.0, 3.0
     if success and unidentified:
         success = False
         message = f"t1, t2 not identified: {'; '.join(unidentified)} (IPOPT: {status}); the data do not determine them"
-    scores = tuple([score_record(rec, fitted, t1, t2, "fit", cycles, quasistatic_model) for rec in records]
-                   + [score_record(rec, fitted, t1, t2, "validation", cycles, quasistatic_model)
-                      for rec in validation])
+    delays = fitted.parameters.replace(t1=t1, t2=t2)
+    scores = tuple([score_record(rec, fitted, t1, t2, "fit", scoring_cycles(rec, delays, cycles), quasistatic_model)
+                    for rec in records]
+                   + [score_record(rec, fitted, t1, t2, "validation", scoring_cycles(rec, delays, cycles),
+                                   quasistatic_model) for rec in validation])
     half_t1, half_t2 = half[DELAYS]
     return TransientFit(t1, t2, (t1 - half_t1, t1 + half_t1), (t2 - half_t2, t2 + half_t2), covariance, fitted,
                         scores, success, status, iterations, message, math.sqrt(variance), cycles,
@@ -407,8 +435,6 @@ def identify_delays(records, *, validation=(), aerofoil: AerofoilParameters | No
     refitted together with t1, t2 on all fit records.  ``added_mass``: the model adds the
     non-circulatory load of each record's motion (:class:`SectionModel`)."""
     records = list(records)
-    if not isinstance(added_mass, bool):
-        raise ValueError(f"added_mass must be True or False, got {added_mass!r}")
     if aerofoil is not None:
         model = SectionModel(aerofoil, target, direct=False, description=f"given aerofoil {aerofoil.name}",
                              added_mass=added_mass)

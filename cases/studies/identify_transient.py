@@ -51,7 +51,7 @@ def plot_loops(fit: TransientFit, records, validation):
     figure, axes = plt.subplots(rows, columns, figsize=(4.5 * columns, 3.6 * rows), squeeze=False)
     scores = {(s.name, s.role): s for s in fit.scores}
     for ax, (record, role) in zip(axes.ravel(), everything):
-        _, gk = rollout_record(record, fit.model, fit.parameters, fit.cycles)
+        _, gk = rollout_record(record, fit.model, fit.parameters, fit.record_cycles(record))
         order = np.argsort(record.alpha)
         quasistatic = quasistatic_prediction(record, fit.quasistatic_model or fit.model)
         closed = np.append(np.arange(len(record.alpha)), 0)
@@ -134,7 +134,7 @@ def _write_outputs(out, fit, records, validation, record_files, validation_files
     rows = []
     for role, group in (("fit", records), ("validation", validation)):
         for record in group:
-            p, gk = rollout_record(record, fit.model, fit.parameters, fit.cycles)
+            p, gk = rollout_record(record, fit.model, fit.parameters, fit.record_cycles(record))
             qs = quasistatic_prediction(record, fit.quasistatic_model or fit.model)
             measured = measured_target(record, fit.model.target)
             for n in range(len(record)):

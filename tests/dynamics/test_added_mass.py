@@ -131,17 +131,33 @@ def _loop_rms():
     params = AerofoilParameters.load_json(SECTION_FILE)
     records = sorted((read_record(p) for p in (SHIPPED / "records").glob("*.csv")), key=lambda r: r.reduced_frequency)
     fit_records = [r for r in records if r.reduced_frequency <= FIT_MAX_K + 1e-12]
-    refit = fit_delays(fit_records, SectionModel(params, "lift", added_mass=True))
+    unseen = [r for r in records if r.reduced_frequency > FIT_MAX_K + 1e-12]
+    refit = fit_delays(fit_records, SectionModel(params, "lift", added_mass=True), validation=unseen)
     assert refit.success, refit.message
     assert refit.parameters.added_mass
     columns = [_rms_against(records, params, False), _rms_against(records, params, True),
                _rms_against(records, refit.parameters, True)]
-    return {r.reduced_frequency: tuple(c[i] for c in columns) for i, r in enumerate(records)}
+    return {r.reduced_frequency: tuple(c[i] for c in columns) for i, r in enumerate(records)}, refit
 
 
 @pytest.fixture(scope="module")
-def loop_rms():
+def loops_and_refit():
     return _loop_rms()
+
+
+@pytest.fixture(scope="module")
+def loop_rms(loops_and_refit):
+    return loops_and_refit[0]
+
+
+def test_identification_scores_the_unseen_loop_periodic(loops_and_refit):
+    """The refit's score of the unseen k = 1.40 record (its own rollout along the record's 128
+    samples) is the periodic loop's: the loops study's RMS within 0.01 (four repetitions from
+    p0, the fit's own rollout, leave a tenth of the start-up transient at this k and score 0.04 lower)."""
+    rms, refit = loops_and_refit
+    unseen = [s for s in refit.scores if s.role == "validation"]
+    assert len(unseen) == 1 and unseen[0].reduced_frequency == pytest.approx(1.4)
+    assert unseen[0].rms_gk == pytest.approx(rms[1.4][2], abs=0.01), (unseen[0], rms[1.4])
 
 
 def test_added_mass_reduces_the_k140_lift_error(loop_rms):

@@ -36,7 +36,8 @@ def synthetic_loop(k, added_mass=True, noise=0.02, seed=0):
     cn, ct = cl * np.cos(alpha) + cd * np.sin(alpha), cl * np.sin(alpha) - cd * np.cos(alpha)
     if added_mass:
         b = motion.semichord
-        cn = cn + math.pi * b / AIRSPEED ** 2 * (AIRSPEED * np.cos(alpha) * rate + 0.5 * b * acceleration) * np.cos(alpha)
+        normal = AIRSPEED * np.cos(alpha) * rate + 0.5 * b * acceleration
+        cn = cn + math.pi * b / AIRSPEED ** 2 * normal * np.cos(alpha)
     cn = cn + noise * np.max(np.abs(cn)) * np.random.default_rng(seed).standard_normal(cn.shape)
     return motion, time, alpha, cn, ct
 

@@ -103,7 +103,7 @@ def test_glasgow_deep_stall_gk_beats_quasistatic(deep_stall_records, aerofoil_js
     checked = 0
     for record, score in zip(deep_stall_records, fit.scores):
         rms_gk, rms_quasistatic = _independent_scores(record, fit.parameters, fit.quasistatic_model.parameters,
-                                                      fit.model.direct, fit.cycles)
+                                                      fit.model.direct, fit.record_cycles(record))
         assert score.rms_gk == pytest.approx(rms_gk, rel=1e-9) and score.rms_quasistatic == pytest.approx(
             rms_quasistatic, rel=1e-9), score
         if record.reduced_frequency >= 0.045:  # k = 0.050 (printed 0.0497), 0.100, 0.151
