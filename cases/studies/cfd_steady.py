@@ -79,10 +79,18 @@ def _point_row(point: openfoam.SteadyPoint) -> dict:
             "case": point.case_name}
 
 
-def _solve_points(runs, cases_root: Path, max_convective_times: float, niceness: int, say) -> list:
+def _solve_points(runs, cases_root: Path, max_convective_times: float, niceness: int, say, done=None) -> list:
+    """The gated points of ``runs``: the finished cases first (reused), then the others in the given
+    order; ``done(points)`` after each."""
     engine = openfoam.find_openfoam()
-    return [openfoam.run_steady_point(run, cases_root / run.name, TEMPLATE_DIR, max_convective_times=max_convective_times,
-                                      progress=say, engine=engine, niceness=niceness) for run in runs]
+    finished = [run for run in runs if (cases_root / run.name / openfoam.FINISHED_MARK).exists()]
+    points = []
+    for run in finished + [run for run in runs if run not in finished]:
+        points.append(openfoam.run_steady_point(run, cases_root / run.name, TEMPLATE_DIR, progress=say, engine=engine,
+                                                max_convective_times=max_convective_times, niceness=niceness))
+        if done is not None:
+            done(points)
+    return points
 
 
 def run_steady_sweep(out_dir, *, alpha_deg=DEFAULT_ALPHA_DEG, farfield_chords: float | None = DEFAULT_FARFIELD_CHORDS,
@@ -103,9 +111,12 @@ def run_steady_sweep(out_dir, *, alpha_deg=DEFAULT_ALPHA_DEG, farfield_chords: f
     say = (lambda message: print(message, flush=True)) if verbose else None
     with output_folder(out_dir, COMMAND, overwrite=overwrite, resumable=True) as out:
         cases_root = Path(cases_dir) if cases_dir is not None else out / "cases"
-        points = _solve_points(runs, cases_root, max_convective_times, niceness, say)
-        summary = write_sweep(out, first, points, max_convective_times)
-    return summary
+        summaries = []  # polar.csv and summary.json rewritten as each point finishes
+
+        def write(points):
+            summaries.append(write_sweep(out, first, points, max_convective_times))
+        _solve_points(runs, cases_root, max_convective_times, niceness, say, done=write)
+    return summaries[-1]
 
 
 def write_sweep(out: Path, run: openfoam.CfdRun, points, max_convective_times: float) -> dict:
