@@ -9,7 +9,10 @@
 
 Run ``python -m gkflight.cases.wing_aerofoil`` (writes both files and prints the numbers).
 ``--drag-form profile`` fits the drag form with a profile floor (docs/model.md) instead and writes
-``naca0012_profile_drag.json`` and ``naca0012_profile_drag_seed_delays.json``, leaving the shipped pair alone.
+``naca0012_profile_drag.json``, ``naca0012_profile_drag_seed_delays.json`` and the section the default
+aircraft flies, ``naca0012_cfd_delays.json``: that profile-drag shape with t1, t2 fitted to the shipped
+CFD c_l loops (``cases/cfd/naca0012_re3e5/records``, k <= 0.70 fitted, k = 1.40 scored) with the shape
+held, as ``gkflight cfd-pitching --aircraft-section`` does (docs/cfd.md, docs/identification.md).
 """
 from __future__ import annotations
 
@@ -17,17 +20,25 @@ import argparse
 import sys
 from pathlib import Path
 
+from gkflight.cases.cfd import CFD_DIR
 from gkflight.cases.paths import AEROFOIL_DIR, CRITZOS_POLAR, DEEP_STALL_RUNS, VALIDATION_RUNS
-from gkflight.dynamics.aerofoil import thin_symmetric_section
-from gkflight.identification.data import read_glasgow_run, read_polar_csv
+from gkflight.dynamics.aerofoil import AerofoilParameters, thin_symmetric_section
+from gkflight.identification.data import read_glasgow_run, read_polar_csv, read_record
 from gkflight.identification.quasistatic import fit_quasistatic
 from gkflight.identification.transient import identify_delays
 
-__all__ = ["POLAR", "FILE_STEMS", "regenerate_wing_aerofoils", "main"]
+__all__ = ["POLAR", "FILE_STEMS", "CFD_RECORDS", "CFD_FIT_MAX_K", "CFD_DELAY_STEM", "cfd_delay_section",
+           "regenerate_wing_aerofoils", "main"]
 
 POLAR = CRITZOS_POLAR
 #: The file stem (and section name) written for each drag form.
 FILE_STEMS = {"seed": "naca0012", "profile": "naca0012_profile_drag"}
+#: The phase-averaged CFD loops (NACA 0012, Re 3e5, 15 +- 10 deg; docs/cfd.md) the flown delays are fitted to.
+CFD_RECORDS = CFD_DIR / "naca0012_re3e5" / "records"
+#: Loops up to this reduced frequency are fitted, the rest (k = 1.40) only scored, as in gkflight cfd-pitching.
+CFD_FIT_MAX_K = 0.70
+#: The section the default aircraft flies: the profile-drag shape with the CFD delays.
+CFD_DELAY_STEM = "naca0012_cfd_delays"
 
 
 def regenerate_wing_aerofoils(out_dir=AEROFOIL_DIR, verbose: bool = False, drag_form: str = "seed"):
@@ -66,14 +77,41 @@ def regenerate_wing_aerofoils(out_dir=AEROFOIL_DIR, verbose: bool = False, drag_
                               description=f"NACA 0012 quasistatic shape as {stem}.json, with the seed's delays "
                                           f"t1 = 1, t2 = 3 (Pons and Cirak, 2-D CFD at Re 3e5). Regenerate: {command}")
     paths = (identified.save_json(out / f"{stem}.json"), seed.save_json(out / f"{stem}_seed_delays.json"))
+    if drag_form == "profile":
+        _, flown = cfd_delay_section(seed, f"{stem}_seed_delays.json", command, verbose=verbose)
+        paths += (flown.save_json(out / f"{CFD_DELAY_STEM}.json"),)
     return quasistatic, transient, paths
+
+
+def cfd_delay_section(shape: AerofoilParameters, shape_file: str, command: str, verbose: bool = False):
+    """t1, t2 fitted to the CFD c_l loops at k <= ``CFD_FIT_MAX_K`` (the k = 1.40 loop scored) with the
+    quasistatic shape of ``shape`` held; returns (transient fit, ``shape`` with those delays).  The
+    same fit as ``gkflight identify-transient --aerofoil FILE --target lift`` on those records."""
+    records = [read_record(f) for f in sorted(CFD_RECORDS.glob("*.csv"))]
+    fitted = [r for r in records if r.reduced_frequency <= CFD_FIT_MAX_K]
+    scored = [r for r in records if r.reduced_frequency > CFD_FIT_MAX_K]
+    fit = identify_delays(fitted, validation=scored, aerofoil=shape, target="lift", verbose=verbose)
+    if not fit.success:
+        raise RuntimeError(fit.message)
+    scores = "; ".join(f"k {s.reduced_frequency:.3f} ({s.role}) {s.rms_gk:.3f} against {s.rms_quasistatic:.3f}"
+                       for s in fit.scores)
+    flown = shape.replace(
+        t1=round(fit.t1, 4), t2=round(fit.t2, 4), name=CFD_DELAY_STEM.replace("_", "-"),
+        description=(f"NACA 0012 wing section the default aircraft flies: the profile-drag quasistatic shape of "
+                     f"{shape_file} (Critzos et al. NACA TN 3361) with t1 {fit.t1:.3f} [{fit.t1_interval[0]:.3f}, "
+                     f"{fit.t1_interval[1]:.3f}], t2 {fit.t2:.3f} [{fit.t2_interval[0]:.3f}, {fit.t2_interval[1]:.3f}] "
+                     f"(95%) fitted to the shipped CFD c_l loops (cases/cfd/naca0012_re3e5/records: 2-D URANS, Re 3e5, "
+                     f"15 +- 10 deg) at k <= {CFD_FIT_MAX_K:g} with this shape held, the k = 1.40 loop only scored "
+                     f"(rms c_l GK against quasistatic: {scores}). Regenerate: {command}"))
+    return fit, flown
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--verbose", action="store_true", help="show IPOPT's output")
     parser.add_argument("--drag-form", choices=tuple(FILE_STEMS), default="seed",
-                        help="drag form of the fit (docs/model.md); 'profile' writes naca0012_profile_drag*.json")
+                        help="drag form of the fit (docs/model.md); 'profile' writes naca0012_profile_drag*.json "
+                             "and naca0012_cfd_delays.json (the section the default aircraft flies)")
     args = parser.parse_args()
     quasistatic, transient, paths = regenerate_wing_aerofoils(verbose=args.verbose, drag_form=args.drag_form)
     print("quasistatic rms:", {k: round(v, 4) for k, v in quasistatic.rms.items()},

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from gkflight.cases import paths
-from gkflight.cases.wing_aerofoil import FILE_STEMS, POLAR, regenerate_wing_aerofoils
+from gkflight.cases.wing_aerofoil import CFD_DELAY_STEM, FILE_STEMS, POLAR, regenerate_wing_aerofoils
 from gkflight.dynamics.aerofoil import CoefficientShape, coefficients, quasistatic_coefficients, thin_symmetric_section
 from gkflight.identification.data import ArgumentError, Polar, read_polar_csv
 from gkflight.identification.quasistatic import fit_drag_and_moment, fit_quasistatic
@@ -84,11 +84,14 @@ def test_profile_fit_errors():
 
 
 def test_regeneration_reproduces_the_profile_drag_files(tmp_path):
-    """cases/aerofoils/naca0012_profile_drag*.json are what `python -m gkflight.cases.wing_aerofoil
-    --drag-form profile` writes (the shipped naca0012*.json are not touched by it)."""
+    """cases/aerofoils/naca0012_profile_drag*.json and the section the default aircraft flies,
+    naca0012_cfd_delays.json (that shape with the CFD delays), are what `python -m
+    gkflight.cases.wing_aerofoil --drag-form profile` writes (the seed-form naca0012*.json are not
+    touched by it)."""
     quasistatic, transient, written = regenerate_wing_aerofoils(tmp_path, drag_form="profile")
     assert quasistatic.success and transient.success
-    assert [p.name for p in written] == [f"{FILE_STEMS['profile']}.json", f"{FILE_STEMS['profile']}_seed_delays.json"]
+    assert [p.name for p in written] == [f"{FILE_STEMS['profile']}.json", f"{FILE_STEMS['profile']}_seed_delays.json",
+                                         f"{CFD_DELAY_STEM}.json"]
     for path in written:
         new, shipped = json.loads(path.read_text()), json.loads((paths.AEROFOIL_DIR / path.name).read_text())
         assert shipped["drag_form"] == "profile"
