@@ -4,8 +4,9 @@ A case file (``cases/aircraft/*.toml``, read with Python's ``tomllib``) describe
 airframe: mass properties of the fuselage and the two wings, the wing hinge points and
 joint limits, the wing planform and strips, the horizontal and vertical tail with
 elevator and rudder, the propeller, fuselage drag, air density and gravity.  Every
-field is required, unknown fields are rejected and every number is range-checked; the
-error names the file and the dotted field (``wing.strips``).
+field is required but a few options (the flap and throttle rate limits: absent, unlimited),
+unknown fields are rejected and every number is range-checked; the error names the file and
+the dotted field (``wing.strips``).
 
 Frames and units (docs/integrator.md, "Conventions"): body frame FRD with origin at the
 fuselage reference point O, SI units, angles in degrees only in fields ending in ``_deg``.
@@ -46,6 +47,13 @@ def _option(kind, default, choices=None, doc=""):
     case files written before the option existed keep their meaning."""
     return field(default=default, metadata={"kind": kind, "low": None, "high": None, "low_open": False,
                                             "default": default, "choices": choices, "doc": doc})
+
+
+def _optional_rate(doc=""):
+    """An optional positive rate limit: absent means unlimited (``math.inf``), so case files written
+    before the field existed keep their meaning; given, it must be a finite number > 0."""
+    return field(default=math.inf, metadata={"kind": "float", "low": 0.0, "high": None, "low_open": True,
+                                             "default": math.inf, "doc": doc})
 
 
 def _fail(source, where, message):
@@ -232,7 +240,8 @@ class TailSurfaceConfig:
     The horizontal tail spans +-span/2 in y; the vertical tail spans ``span_m`` upward
     (-z).  ``incidence_deg``: setting angle (nose up for the horizontal tail, nose to
     starboard for the fin).  Flap model: attached-flow effective-alpha shift
-    alpha_eff = alpha + effectiveness * delta (see dynamics/strip.py).
+    alpha_eff = alpha + effectiveness * delta (see dynamics/strip.py).  ``flap_rate_deg_s``:
+    the flap's rate limit (optional; absent: ``math.inf``, unlimited).
     """
 
     root_quarter_chord_m: tuple = _spec("vec3")
@@ -245,6 +254,7 @@ class TailSurfaceConfig:
     flap_chord_fraction: float = _spec("float", 0.0, 1.0, low_open=True)
     flap_effectiveness: float = _spec("float", 0.0, 1.0)
     flap_limit_deg: float = _spec("float", 0.0, 90.0, low_open=True)
+    flap_rate_deg_s: float = _optional_rate("flap deflection rate limit (deg/s); absent: unlimited")
     aerofoil: AerofoilParameters = None
     added_mass: bool = _option("bool", False, doc="Theodorsen's non-circulatory loads on the strips")
 
@@ -253,12 +263,14 @@ class TailSurfaceConfig:
 class PropellerConfig:
     """Propeller: thrust T = throttle T_max (1 - V_axial / V_zero) along ``axis`` at
     ``position_m`` (V_axial: airspeed component along the axis; V_zero: speed of zero
-    thrust, roughly pitch speed).  Throttle in [0, 1]; torque and slipstream neglected."""
+    thrust, roughly pitch speed).  Throttle in [0, 1], changing at most ``throttle_rate_per_s``
+    (optional; absent: ``math.inf``, unlimited); torque and slipstream neglected."""
 
     position_m: tuple = _spec("vec3")
     axis: tuple = _spec("vec3")
     max_thrust_n: float = _spec("float", 0.0)
     zero_thrust_speed_m_s: float = _spec("float", 0.0, low_open=True)
+    throttle_rate_per_s: float = _optional_rate("throttle rate limit (full range per s); absent: unlimited")
 
     def __post_init__(self):
         norm = math.sqrt(sum(a * a for a in self.axis))

@@ -47,7 +47,7 @@ from .trim import level_flight_start
 __all__ = ["DELAY_SURFACES", "LATERAL_STATES", "LIMIT_MARGIN", "SEPARATION_BOUND_MARGIN", "TERMINALS", "TRIM_FIELDS", "TRIM_THROTTLE_MARGIN",
            "CobraProblem", "CobraSpec", "build_cobra", "fixed_point_rows", "delay_scaled_parameters", "duals_from_design", "guess_from_design",
            "guess_from_quasistatic", "has_parametric_step", "longitudinal_model", "pitch_of",
-           "refresh_separation", "symmetric_channels"]
+           "refresh_separation", "surface_channel", "symmetric_channels"]
 
 
 @dataclass(frozen=True)
@@ -212,14 +212,31 @@ SEPARATION_BOUND_MARGIN = 0.05
 LIMIT_MARGIN = 1e-7
 
 
-def symmetric_channels(aircraft: Aircraft) -> list:
-    """throttle, elevator (linear); sweep, dihedral, incidence (Hermite, both wings, with rates),
-    bounded by the case file's limits less ``LIMIT_MARGIN`` (at every time)."""
+def surface_channel(aircraft: Aircraft, name: str) -> ControlChannel:
+    """The linear channel of ``name`` ("throttle", "elevator" or "rudder"), bounded in value and
+    rate by the case file's limits less ``LIMIT_MARGIN`` (an absent rate limit: no rate rows)."""
     config, m = aircraft.config, LIMIT_MARGIN
-    flap = math.radians(config.horizontal_tail.flap_limit_deg) - m
-    channels = [ControlChannel("throttle", (CONTROLS.throttle,), m, 1.0 - m, nominal=0.5),
-                ControlChannel("elevator", (CONTROLS.elevator,), -flap, flap, nominal=0.3)]
-    limits = config.wing.limits
+    if name == "throttle":
+        low, high, nominal, rate = m, 1.0 - m, 0.5, config.propeller.throttle_rate_per_s - m
+    elif name in ("elevator", "rudder"):
+        surface = config.horizontal_tail if name == "elevator" else config.vertical_tail
+        high, nominal = math.radians(surface.flap_limit_deg) - m, 0.3
+        low, rate = -high, math.radians(surface.flap_rate_deg_s) - m
+    else:
+        raise ValueError(f"name must be 'throttle', 'elevator' or 'rudder', got {name!r}")
+    if math.isinf(rate):
+        return ControlChannel(name, (CONTROLS.index(name),), low, high, nominal=nominal)
+    return ControlChannel(name, (CONTROLS.index(name),), low, high, nominal=nominal, rate_lower=-rate,
+                          rate_upper=rate, rate_nominal=rate)
+
+
+def symmetric_channels(aircraft: Aircraft) -> list:
+    """throttle, elevator (linear, :func:`surface_channel`); sweep, dihedral, incidence (Hermite,
+    both wings, with rates), bounded by the case file's angle, rate and throttle limits less
+    ``LIMIT_MARGIN`` (at every time)."""
+    m = LIMIT_MARGIN
+    channels = [surface_channel(aircraft, "throttle"), surface_channel(aircraft, "elevator")]
+    limits = aircraft.config.wing.limits
     for joint in JOINT_NAMES:
         low, high = (math.radians(a) for a in limits.angle_limits_deg(joint))
         rate = math.radians(limits.rate_limit_deg_s(joint)) - m

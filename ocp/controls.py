@@ -3,7 +3,9 @@
 Controls live on the step nodes -1..K+1 of N intervals of M steps (K = N M, step h) and are
 parametrised per interval by *channels* (:class:`ControlChannel`):
 
-* ``linear``: node values u_i at the interval nodes t = i M h, piecewise linear between them;
+* ``linear``: node values u_i at the interval nodes t = i M h, piecewise linear between them
+  (rate (u_{i+1} - u_i) / (M h) on interval i, bounded by linear rows when the channel has
+  finite rate bounds);
 * ``hermite``: value a_i and rate a'_i at the interval nodes, the cubic Hermite interpolant
   in between, whose exact derivative is written into the channel's rate entries.
 
@@ -34,7 +36,9 @@ CHANNEL_KINDS = ("linear", "hermite")
 class ControlChannel:
     """One parametrised control: ``targets`` entries of the control vector get its value,
     ``rate_targets`` (hermite only) its time derivative.  Bounds hold at every time (hermite:
-    by linear rows on the Bezier control points, since the cubic can overshoot its node values)."""
+    by linear rows on the Bezier control points, since the cubic can overshoot its node values);
+    ``rate_lower``/``rate_upper`` bound the rate of either kind (linear: one row per interval,
+    :meth:`ControlParametrisation.bound_rows`; infinite bounds add no rows)."""
 
     name: str
     targets: tuple
@@ -188,13 +192,27 @@ class ControlParametrisation:
                     u_lo[sl.start + self.N + 1] = u_hi[sl.start + self.N + 1] = rate
         return u_lo, u_hi
 
-    def hermite_bound_rows(self, channel: ControlChannel) -> list:
-        """Linear rows bounding a hermite channel at every time: (name, {coefficient: weight},
-        lower, upper, nominal).  On interval i the cubic's Bezier control points are a_i,
+    def bound_rows(self, channel: ControlChannel) -> list:
+        """Linear rows bounding a channel at every time: (name, {coefficient: weight}, lower,
+        upper, nominal).  Rows of infinite bounds are left out."""
+        return self._hermite_rows(channel) if channel.hermite else self._linear_rate_rows(channel)
+
+    def _linear_rate_rows(self, channel: ControlChannel) -> list:
+        """The rate of a linear channel on interval i, (u_{i+1} - u_i) / T (T = M h), within
+        [rate_lower, rate_upper]: one row per interval, the first from node 0 (the trim control
+        when fixed; before the horizon the value is held) to node 1.  Row i divided by the rate
+        nominal like the hermite channels' rate rows."""
+        if not (np.isfinite(channel.rate_lower) or np.isfinite(channel.rate_upper)):
+            return []
+        T, start = self.M * self.h, self.slices[channel.name].start
+        return [(f"control[{channel.name} rate, interval {i}]", {start + i + 1: 1 / T, start + i: -1 / T},
+                 channel.rate_lower, channel.rate_upper, channel.rate_nominal) for i in range(self.N)]
+
+    def _hermite_rows(self, channel: ControlChannel) -> list:
+        """The rows of a hermite channel.  On interval i the cubic's Bezier control points are a_i,
         a_i + T a'_i / 3, a_{i+1} - T a'_{i+1} / 3, a_{i+1}, and its rate's are a'_i,
         3 (a_{i+1} - a_i) / T - a'_i - a'_{i+1}, a'_{i+1}; a curve lies in the convex hull of its
-        control points, so bounding the inner ones bounds the angle and the rate at every time.
-        Rows of infinite bounds are left out."""
+        control points, so bounding the inner ones bounds the angle and the rate at every time."""
         T, N = self.M * self.h, self.N
         sl = self.slices[channel.name]
         value_col = lambda i: sl.start + i            # noqa: E731

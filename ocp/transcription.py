@@ -164,8 +164,8 @@ class MultipleShooting:
         return ProblemView(self.h, self.N, self.M, self.state_steps, states, ch_values, ch_rates, C)
 
     def _small_constraints(self, extra_constraints) -> None:
-        """The extra constraints (CasADi AD of the view) and the hermite channels' bound rows
-        (linear in y, :meth:`~gkflight.ocp.controls.ControlParametrisation.hermite_bound_rows`)."""
+        """The extra constraints (CasADi AD of the view) and the channels' bound rows
+        (linear in y, :meth:`~gkflight.ocp.controls.ControlParametrisation.bound_rows`)."""
         extra_g, extra_lo, extra_hi, extra_names = [], [], [], []
         for name_, builder, lo, hi in extra_constraints:
             expr = ca.vec(builder(self.view))
@@ -175,7 +175,7 @@ class MultipleShooting:
             extra_names += [name_] if expr.shape[0] == 1 else [f"{name_}[{i}]" for i in range(expr.shape[0])]
         n_states = self.variables.n_state_values
         for channel in self.channels:
-            rows = self.controls.hermite_bound_rows(channel) if channel.hermite else []
+            rows = self.controls.bound_rows(channel)
             if not rows:
                 continue
             A = sps.lil_matrix((len(rows), self.n_w))

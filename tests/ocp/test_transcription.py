@@ -12,6 +12,7 @@ import pytest
 from scipy.integrate import solve_bvp
 from scipy.interpolate import CubicHermiteSpline
 
+from gkflight.ocp.controls import ControlParametrisation
 from gkflight.ocp.transcription import ControlChannel, MultipleShooting, NodeConstraint, StepModel
 from gkflight.ocp.nlp import ipopt_options
 
@@ -305,3 +306,47 @@ def test_model_parameter_is_an_nlp_parameter_of_one_build(form):
     np.testing.assert_allclose(roll2, 2 * roll1, rtol=0, atol=1e-12)
     with pytest.raises(ValueError, match="model parameter"):
         shared.solve(guess, model_parameter=[1.0, 2.0])
+
+
+def rate_limited_double_integrator(rate_limit, N=20, M=5):
+    T, gravity_term, _, weight = DOUBLE_INTEGRATOR
+    h, K = T / (N * M), N * M
+    channel = ControlChannel("u", (0,), nominal=5.0, rate_lower=-rate_limit, rate_upper=rate_limit,
+                             rate_nominal=3.0)
+    ms = MultipleShooting(trapezoid_model(h, gravity_term), [channel], [0.0], N, M, x_initial=[0.0, 0.0],
+                          objective=energy_objective(h, K, weight),
+                          extra_constraints=[("final_position", lambda v: v.state(K)[0] - 1.0, 0.0, 0.0)])
+    sol = ms.solve(ms.initial_guess([0.0, 0.0], ms.coefficients_from_channels({"u": 0.0})),
+                   options=ipopt_options(tol=1e-10))
+    return ms, sol
+
+
+def test_linear_rate_rows_are_one_per_interval_and_absent_when_unlimited():
+    params = ControlParametrisation([ControlChannel("u", (0,)), ControlChannel("v", (1,), rate_upper=2.0)],
+                                    [0.0, 0.0], 4, 3, 0.1)
+    assert params.bound_rows(params.channels[0]) == []
+    rows = params.bound_rows(params.channels[1])
+    start = params.slices["v"].start
+    assert len(rows) == 4
+    for i, (_, weights, low, high, nominal) in enumerate(rows):
+        assert sorted(weights) == [start + i, start + i + 1]
+        assert weights[start + i + 1] == -weights[start + i] == pytest.approx(1 / 0.3, rel=1e-15)
+        assert low == -np.inf and high == 2.0 and nominal == 1.0
+
+
+def test_rate_bound_holds_on_every_interval_of_the_double_integrator():
+    """Minimum energy to position 1 at t = 1 (velocity free): u = 3 (1 - t), rate -3; bounded
+    to 2 the linear channel's rate rows are active and hold on every interval."""
+    free_ms, free = rate_limited_double_integrator(np.inf)
+    limited_ms, limited = rate_limited_double_integrator(2.0)
+    assert free.success and limited.success
+    assert limited_ms.extra_g.shape[0] == free_ms.extra_g.shape[0] + 20     # one row per interval
+    h = 1.0 / 100
+    np.testing.assert_allclose(np.diff(free.controls[1:-1:5, 0]) / (5 * h), -3.0, atol=2e-3)   # the closed form's rate
+    rates = np.diff(limited.controls[1:-1:5, 0]) / (5 * h)
+    # IPOPT relaxes bounds by 1e-8 relative (its bound_relax_factor; measured 1.5e-8 here): the
+    # reason the designer's channels stay LIMIT_MARGIN inside the case file's limits
+    assert np.abs(rates).max() <= 2.0 + 1e-7
+    assert np.sum(np.abs(rates) > 2.0 - 1e-6) >= 4                          # active rows
+    assert abs(limited.states[-1][0] - 1.0) < 1e-10
+    assert limited.objective > free.objective * (1 + 1e-3)
