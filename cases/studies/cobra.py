@@ -3,7 +3,7 @@
     gkflight cobra --out DIR [--aircraft FILE] [--aero quasistatic|gk] [--pitch-target-deg X]
                    [--pitch-time-s T1] [--horizon-s T] [--step-ms H] [--steps-per-interval M]
                    [--warm-start FILE | --fresh] [--max-iter N]
-                   [--finish passing|trim] [--trim-speed-band LOW HIGH] [--hold-s S]
+                   [--finish trim|passing] [--trim-speed-band LOW HIGH] [--hold-s S]
 
 Solves the cobra OCP of :mod:`gkflight.ocp.cobra` (IPOPT through ``gkflight.ocp.nlp``),
 re-simulates the designed controls at the OCP's step and at 1 ms, and writes
@@ -13,11 +13,12 @@ and dual, a warm start for another solve), figures (``cobra.png``: pitch, alpha,
 speed, wing angles; ``side_view.png`` with equal axes; ``wingtip_spectrum.png``) and
 ``replay.html`` (the OCP's trajectory and the 1 ms flight in 3-D, docs/replay.md; the 1 ms flight
 in ``replay_1ms.html`` when it is flown on other strips than the design).
-``--finish trim``: the trimmed finish (:class:`gkflight.ocp.cobra.CobraSpec` ``terminal="trim"``:
-the last node a trim of the step, level at a speed in the band, wings at the start trim's and
-still), from the shipped trimmed designs (``SHIPPED_TRIM_SOLUTION``, ``SHIPPED_GK_TRIM_SOLUTION``)
-when present; ``summary.json`` gains ``trim_finish`` and ``hold_1ms`` (the 1 ms flight flown on
-``--hold-s`` with the last controls held) and ``trajectory_hold_1ms.npz`` is written.
+The finish is a trim by default (``--finish trim``, :class:`gkflight.ocp.cobra.CobraSpec`
+``terminal="trim"``: the last node a trim of the step, level at a speed in the band, wings at the
+start trim's and still; the shipped designs have it); ``summary.json`` has ``trim_finish`` and
+``hold_1ms`` (the 1 ms flight flown on ``--hold-s`` with the last controls held) and
+``trajectory_hold_1ms.npz`` is written.  ``--finish passing``: the cobra of the seed (near the
+start trim at the horizon), started from the shipped design without its multipliers.
 A failed solve still writes everything, with ``converged: false`` and the most violated
 constraint by name, and exits with code 1.  Python: :func:`run_cobra` (load, solve with a
 :mod:`gkflight.ocp.strategy`, evaluate with :mod:`gkflight.ocp.evaluation`, write).
@@ -53,7 +54,7 @@ from gkflight.ocp.strategy import (Start, Strategy, design_strips_of, gk_start_d
                                    start_from_file)
 
 __all__ = ["COMMAND", "COMPILE_ABOVE_STRIPS", "CONTINUATION_STRIPS", "FINISHES", "HELP", "SHIPPED_GK_SOLUTION",
-           "SHIPPED_GK_SOLUTION_40", "SHIPPED_GK_TRIM_SOLUTION", "SHIPPED_SOLUTION", "SHIPPED_TRIM_SOLUTION",
+           "SHIPPED_GK_SOLUTION_40", "SHIPPED_SOLUTION",
            "TRIM_SPEED_BAND_M_S", "CobraResult", "add_arguments", "design_schedule_of",
            "load_warm_start", "quasistatic_design_flown_with_gk", "run", "run_cobra", "save_solution",
            "saved_strips"]
@@ -64,9 +65,6 @@ SHIPPED_SOLUTION = Path(__file__).resolve().parent.parent / "cobra" / "quasistat
 SHIPPED_GK_SOLUTION = SHIPPED_SOLUTION.with_name("gk_solution.npz")
 #: the GK design at full size (40 strips; ``--warm-start`` it: compiled kernels, docs/ocp.md)
 SHIPPED_GK_SOLUTION_40 = SHIPPED_SOLUTION.with_name("gk_solution_40.npz")
-#: the designs with the trimmed finish (``--finish trim``; the passing designs start it when absent)
-SHIPPED_TRIM_SOLUTION = SHIPPED_SOLUTION.with_name("quasistatic_trim_solution.npz")
-SHIPPED_GK_TRIM_SOLUTION = SHIPPED_SOLUTION.with_name("gk_trim_solution.npz")
 #: ``--finish trim``: the band of the finishing trim's speed (m/s)
 TRIM_SPEED_BAND_M_S = (13.0, 17.0)
 FINISHES = ("passing", "trim")
@@ -113,9 +111,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--compile-kernels", choices=("auto", "yes", "no"), default="auto",
                         help="C-compile the per-step derivative kernels, split into small blocks (cached in "
                              "~/.cache/gkflight); auto: for GK designs on more than %d strips" % COMPILE_ABOVE_STRIPS)
-    parser.add_argument("--finish", choices=FINISHES, default="passing",
-                        help="the terminal condition: passing (near the start trim at the horizon, default) or trim "
-                             "(the last node is a trim of the step: level, wing rates 0, controls held)")
+    parser.add_argument("--finish", choices=FINISHES, default="trim",
+                        help="the terminal condition: trim (the last node is a trim of the step: level, wing rates 0, "
+                             "controls held; default) or passing (near the start trim at the horizon)")
     parser.add_argument("--trim-speed-band", type=positive("m/s"), nargs=2, default=TRIM_SPEED_BAND_M_S, metavar=("LOW", "HIGH"),
                         help="--finish trim: the band of the finishing trim's speed (m/s), default %g %g"
                              % TRIM_SPEED_BAND_M_S)
@@ -181,11 +179,10 @@ def _finish_options(spec) -> dict:
     return {"finish": spec.terminal, "trim_speed_band_m_s": spec.trim_speed_band_m_s, "hold_s": spec.hold_s}
 
 
-def _shipped(aero: str, finish: str) -> Path:
-    """The shipped design a run starts from: the trimmed-finish one when asked and present, else the passing one."""
-    passing = SHIPPED_GK_SOLUTION if aero == "gk" else SHIPPED_SOLUTION
-    trimmed = SHIPPED_GK_TRIM_SOLUTION if aero == "gk" else SHIPPED_TRIM_SOLUTION
-    return trimmed if finish == "trim" and trimmed.exists() else passing
+def _shipped(aero: str) -> Path:
+    """The shipped design of ``aero`` a run starts from (a trimmed-finish design; the passing
+    finish has the same variables, so it starts from it too, without multipliers)."""
+    return SHIPPED_GK_SOLUTION if aero == "gk" else SHIPPED_SOLUTION
 
 
 def _problem_and_start(config, spec, aero, warm_start, fresh, design_strips, compile_kernels) -> tuple:
@@ -195,7 +192,7 @@ def _problem_and_start(config, spec, aero, warm_start, fresh, design_strips, com
     from gkflight.dynamics.aircraft import build_aircraft
     from gkflight.ocp.cobra import build_cobra
     gk = aero == "gk"
-    shipped = _shipped(aero, spec.terminal)
+    shipped = _shipped(aero)
     candidate = warm_start if warm_start is not None else (None if fresh else shipped)
     if design_strips is None and candidate is not None and Path(candidate).exists():
         design_strips = saved_strips(candidate)
@@ -355,7 +352,7 @@ def run_cobra(out_dir=None, aircraft_file=None, aero="quasistatic", pitch_target
               horizon_s=3.5, h=0.01, steps_per_interval=10, warm_start=None, fresh=False, max_iter=500,
               quiet=True, quasistatic=None, quasistatic_warm_start=None, homotopy_scales=None,
               fly_fine=True, design_strips=None, gk_solver="two-phase", compile_kernels="auto",
-              continuation_strips=CONTINUATION_STRIPS, overwrite=False, finish="passing",
+              continuation_strips=CONTINUATION_STRIPS, overwrite=False, finish="trim",
               trim_speed_band_m_s=TRIM_SPEED_BAND_M_S, hold_s=3.0) -> CobraResult:
     """Design, verify and write the cobra.  ``warm_start``: a solution.npz (default: the shipped
     solution of ``aero`` when its sizes match, unless ``fresh``).  GK: ``quasistatic`` a

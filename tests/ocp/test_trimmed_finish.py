@@ -20,7 +20,7 @@ from tests.helpers.cobra import reduced_quasistatic_aircraft
 
 BAND = (13.0, 17.0)
 REDUCED = CobraSpec(h=0.01, steps_per_interval=10, terminal="trim", trim_speed_band_m_s=BAND)
-SHIPPED = {"quasistatic": "quasistatic_trim_solution.npz", "gk": "gk_trim_solution.npz"}
+SHIPPED = {"quasistatic": "quasistatic_solution.npz", "gk": "gk_solution.npz"}
 
 
 @pytest.fixture(scope="module")
