@@ -35,7 +35,11 @@ class TrackingWeights:
     beta_deg: float = 3.0
     body_rate_deg_s: float = math.degrees(0.05)
     separation: float = 1.0              # GK separation p (dimensionless)
-    control_fraction: float = 0.5        # share of a control's half range per tolerance-sized error
+    #: share of a control's half range per tolerance-sized error.  Cheap surfaces and throttle
+    #: (the saturation, with anti-windup, bounds them) make the law correct with the elevator and
+    #: throttle rather than with the wing joints, whose large corrections stall the wing at high
+    #: alpha (docs/tracking.md, "Weights and gains")
+    control_fraction: float = 4.0
     rate_fraction: float = 1.0           # share of a wing joint's rate limit
     #: along a reference, the ranges are its headroom to the limits (a channel at a limit is
     #: weighted out), floored at this share of the full range

@@ -384,7 +384,8 @@ def load_design(aircraft: Aircraft, path, check: bool = True, compile: bool = Fa
     ``n_intervals``, ``steps_per_interval``, optional ``strips``): its controls as the Hermite
     schedule through the interval nodes, flown from this aircraft's trim at the design's start
     speed and altitude.  DesignError for a file of another strip count, aerodynamic model or
-    aircraft (``check``: its states must follow this aircraft's step at the design's h);
+    aircraft (``check``: its strips must be this aircraft's and its states follow this aircraft's
+    step at the design's h; ``check=False`` flies its controls on this aircraft all the same);
     ``compile`` as :func:`reference_from_schedule`."""
     source = str(path)
     with np.load(path) as data:
@@ -395,7 +396,7 @@ def load_design(aircraft: Aircraft, path, check: bool = True, compile: bool = Fa
         h, N, M = float(data["h"]), int(data["n_intervals"]), int(data["steps_per_interval"])
         strips = tuple(int(v) for v in data["strips"]) if "strips" in data.files else None
         delay_scale = np.asarray(data["model_parameter"], float) if "model_parameter" in data.files else None
-    if strips is not None and strips != _design_strips(aircraft.config):
+    if check and strips is not None and strips != _design_strips(aircraft.config):
         raise DesignError(f"{source}: field strips = {strips} (wing per side, horizontal tail, vertical tail); "
                           f"this aircraft has {_design_strips(aircraft.config)}")
     kept = _longitudinal(aircraft)
