@@ -27,7 +27,7 @@ from gkflight.identification.data import read_glasgow_run, read_polar_csv, read_
 from gkflight.identification.quasistatic import fit_quasistatic
 from gkflight.identification.transient import identify_delays
 
-__all__ = ["POLAR", "FILE_STEMS", "CFD_RECORDS", "CFD_FIT_MAX_K", "CFD_DELAY_STEM", "cfd_delay_section",
+__all__ = ["POLAR", "FILE_STEMS", "CFD_RECORDS", "CFD_FIT_MAX_K", "CFD_DELAY_STEM", "cfd_delay_fit", "cfd_delay_section",
            "regenerate_wing_aerofoils", "main"]
 
 POLAR = CRITZOS_POLAR
@@ -83,16 +83,23 @@ def regenerate_wing_aerofoils(out_dir=AEROFOIL_DIR, verbose: bool = False, drag_
     return quasistatic, transient, paths
 
 
-def cfd_delay_section(shape: AerofoilParameters, shape_file: str, command: str, verbose: bool = False):
+def cfd_delay_fit(shape: AerofoilParameters, verbose: bool = False):
     """t1, t2 fitted to the CFD c_l loops at k <= ``CFD_FIT_MAX_K`` (the k = 1.40 loop scored) with the
-    quasistatic shape of ``shape`` held; returns (transient fit, ``shape`` with those delays).  The
-    same fit as ``gkflight identify-transient --aerofoil FILE --target lift`` on those records."""
+    quasistatic shape of ``shape`` held (a TransientFit).  The same fit as ``gkflight identify-transient
+    --aerofoil FILE --target lift`` on those records, and as ``gkflight cfd-pitching --aircraft-section``."""
     records = [read_record(f) for f in sorted(CFD_RECORDS.glob("*.csv"))]
     fitted = [r for r in records if r.reduced_frequency <= CFD_FIT_MAX_K]
     scored = [r for r in records if r.reduced_frequency > CFD_FIT_MAX_K]
     fit = identify_delays(fitted, validation=scored, aerofoil=shape, target="lift", verbose=verbose)
     if not fit.success:
         raise RuntimeError(fit.message)
+    return fit
+
+
+def cfd_delay_section(shape: AerofoilParameters, shape_file: str, command: str, verbose: bool = False):
+    """(:func:`cfd_delay_fit` of ``shape``, ``shape`` with those delays and a description naming
+    ``shape_file`` and the regeneration ``command``)."""
+    fit = cfd_delay_fit(shape, verbose=verbose)
     scores = "; ".join(f"k {s.reduced_frequency:.3f} ({s.role}) {s.rms_gk:.3f} against {s.rms_quasistatic:.3f}"
                        for s in fit.scores)
     flown = shape.replace(

@@ -8,7 +8,8 @@ import pytest
 
 from gkflight.cases.campaigns import dispersions as dsp
 from gkflight.cases.campaigns import engine, flight
-from gkflight.cases.paths import DEFAULT_AIRCRAFT, PITCH_UP_SCHEDULE
+from gkflight.cases.paths import AEROFOIL_DIR, DEFAULT_AIRCRAFT, PITCH_UP_SCHEDULE
+from gkflight.dynamics.aerofoil import AerofoilParameters
 from gkflight.dynamics.airframe import load_aircraft
 
 H = 2e-3
@@ -103,7 +104,7 @@ def test_drawn_parameters_have_the_configured_covariance():
 def test_dispersion_file_errors_name_the_file_and_field(tmp_path, entry, message):
     path = tmp_path / "bad.json"
     path.write_text(json.dumps({"dispersions": entry}))
-    seed_section = load_aircraft(DEFAULT_AIRCRAFT).wing.aerofoil    # the seed's delays: no covariance
+    seed_section = AerofoilParameters.load_json(AEROFOIL_DIR / "naca0012_seed_delays.json")  # no delay covariance
     with pytest.raises(ValueError, match="bad.json") as error:
         dsp.load_dispersions(path, seed_section)
     assert message in str(error.value)

@@ -170,12 +170,12 @@ def test_designed_schedule_flies_through_the_cli_with_its_node_controls(tmp_path
 
 def _narrow_section_case(tmp_path, valid):
     """4-strip default aircraft whose wing section is only valid on ``valid`` (deg)."""
-    section = json.loads((AEROFOILS / "naca0012_seed_delays.json").read_text())
+    section = json.loads((AEROFOILS / "naca0012_cfd_delays.json").read_text())
     section["valid_alpha_deg"] = list(valid)
     section["name"] = "narrow-range-test"
     (tmp_path / "narrow.json").write_text(json.dumps(section))
     text = DEFAULT_AIRCRAFT.read_text().replace("strips = 15", "strips = 4")
-    text = text.replace('"../aerofoils/naca0012_seed_delays.json"', f'"{tmp_path / "narrow.json"}"')
+    text = text.replace('"../aerofoils/naca0012_cfd_delays.json"', f'"{tmp_path / "narrow.json"}"')
     case = tmp_path / "case.toml"
     case.write_text(text.replace('"../aerofoils/', f'"{AEROFOILS}/'))
     return case

@@ -63,7 +63,7 @@ def test_default_case_file_loads():
     (("axis = [1.0, 0.0, 0.0]", "axis = [1.0, 0.1, 0.0]"), "'propeller.axis' must be a unit vector"),
     (("hinge_point_m = [0.0, 0.06, 0.0]", "hinge_point_m = [0.0, -0.06, 0.0]"), "'wing.hinge_point_m[1]' must be > 0"),
     (("span_m = 1.40", "span_m = 0.10"), "'wing.span_m' must exceed twice the hinge offset"),
-    (('aerofoil_file = "../aerofoils/naca0012_seed_delays.json"', 'aerofoil_file = "../aerofoils/nope.json"'),
+    (('aerofoil_file = "../aerofoils/naca0012_cfd_delays.json"', 'aerofoil_file = "../aerofoils/nope.json"'),
      "'wing.aerofoil_file' names"),
 ])
 def test_bad_case_file_names_file_and_field(tmp_path, edit, message):

@@ -94,14 +94,19 @@ def test_modes_are_classified_from_their_shapes(fine):
     sp, dr, roll = by_name["short period"], by_name["Dutch roll"], by_name["roll subsidence"]
     assert sp.participation["alpha"] + sp.participation["pitch_rate"] > 0.95
     assert dr.participation["beta"] + dr.participation["yaw_rate"] > 0.95
-    assert roll.participation["roll_rate"] > 0.95
+    # roll rate 0.924, GK states 0.072: the wing's lag roots (U / (t1 b) = 21-32 /s with the CFD delay
+    # t1 = 4.73) lie near the roll root (-39 /s), so the lag now shares the roll mode (roll rate 0.992
+    # with the seed's t1 = 1, lag roots beyond -100 /s)
+    assert roll.participation["roll_rate"] > 0.9
+    assert roll.participation["roll_rate"] + roll.participation["gk"] > 0.99
     assert by_name["phugoid"].participation["speed"] + by_name["phugoid"].participation["pitch"] > 0.95
     assert by_name["spiral"].participation["bank_heading"] > 0.95
     # the two fast pairs: the short period is the well-damped one (zeta 0.78), the Dutch roll 0.36
     assert sp.zeta > dr.zeta + 0.3
     assert by_name["spiral"].s.real > 0 and by_name["spiral"].s.imag == 0
     lag = [m for m in ms if m.name == "aerodynamic lag"]
-    assert all(m.participation["gk"] > 0.5 and m.s.real < -50 for m in lag)
+    # slowest: the wing root's U / (t1 b) = 15 / (4.73 x 0.15) = 21 /s (beyond 100 /s with the seed's t1 = 1)
+    assert all(m.participation["gk"] > 0.5 and m.s.real < -15 for m in lag)
 
 
 def test_longitudinal_and_lateral_separate_exactly(fine):

@@ -37,11 +37,12 @@ def test_trim_is_the_discrete_fixed_point_to_round_off(gk):
     p = op.state[gk.state_layout.p]
     np.testing.assert_array_equal(p, np.array(gk.p0_of_interval(op.state, op.control, op.control)).ravel())
     assert op.values["roll"] == 0 and op.values["yaw"] == 0 and op.beta_deg == 0
-    # docs/aircraft.md quotes: pitch 3.60 deg, elevator -4.5 deg, throttle 0.064 (3.59, -4.5, 0.063
-    # with the hard-clipped section before the smooth model of issue 11: measured 3.6022 / 3.5932 deg)
-    assert op.pitch_deg == pytest.approx(3.60, abs=0.01)
-    assert op.elevator_deg == pytest.approx(-4.5, abs=0.05)
-    assert op.throttle == pytest.approx(0.064, abs=1e-3)
+    # docs/aircraft.md quotes: pitch 3.47 deg, elevator -4.25 deg, throttle 0.110 (the profile-drag
+    # section with the CFD delays, measured 3.4654 deg, -4.2543 deg, 0.1105; the seed-form section
+    # flew 3.60 deg, -4.5 deg, 0.064: the profile drag floor nearly doubles the throttle)
+    assert op.pitch_deg == pytest.approx(3.47, abs=0.01)
+    assert op.elevator_deg == pytest.approx(-4.25, abs=0.05)
+    assert op.throttle == pytest.approx(0.110, abs=1e-3)
     assert op.alpha_deg == pytest.approx(op.pitch_deg, abs=1e-12)  # level flight: alpha = pitch
 
 
