@@ -34,10 +34,12 @@ def glasgow_run_file(run) -> Path:
 DEEP_STALL_RUNS = tuple(glasgow_run_file(run) for run in (11012332, 11012432, 11012702, 11012802))
 VALIDATION_RUNS = tuple(glasgow_run_file(run) for run in (11012692, 11012672))
 
-#: The wing section every study uses unless told otherwise: the NACA 0012 quasistatic shape
-#: identified from the Critzos 360-deg polar with the seed's delays t1 = 1, t2 = 3 (identified
-#: at the aircraft's Re 3e5 up to k = 0.70).  ``naca0012.json`` holds the delays identified
-#: from the Glasgow runs (Re 1.4e6, k <= 0.15); see docs/identification.md for the choice.
+#: The section the single-aerofoil studies (``gkflight loops``, the loops stage of ``paper``) use
+#: unless told otherwise: the NACA 0012 quasistatic shape identified from the Critzos 360-deg
+#: polar (the seed's drag form) with the seed's delays t1 = 1, t2 = 3, whose loops are the seed's
+#: figures.  The default aircraft flies ``naca0012_cfd_delays.json`` (profile drag form, delays
+#: fitted to the CFD loops at Re 3e5; its case file names it); ``naca0012.json`` holds the delays
+#: identified from the Glasgow runs (Re 1.4e6, k <= 0.15); see docs/identification.md.
 DEFAULT_AEROFOIL = AEROFOIL_DIR / "naca0012_seed_delays.json"
 IDENTIFIED_AEROFOIL = AEROFOIL_DIR / "naca0012.json"
 

@@ -42,7 +42,7 @@ def test_shape_covariance_predicts_the_scatter_of_refits():
 
 def test_shipped_section_covariances_belong_to_the_shipped_sections():
     polar = read_polar_csv(CRITZOS_POLAR)
-    for name in ("naca0012", "naca0012_seed_delays"):
+    for name in ("naca0012", "naca0012_seed_delays", "naca0012_cfd_delays"):   # the last: the default aircraft's
         section = AerofoilParameters.load_json(AEROFOIL_DIR / f"{name}.json")
         record = dsp.section_uncertainty(section.name)
         assert record is not None, name
@@ -53,8 +53,9 @@ def test_shipped_section_covariances_belong_to_the_shipped_sections():
         AerofoilParameters.load_json(AEROFOIL_DIR / "naca0012_seed_delays.json").name)
 
 
-def test_wing_delays_from_the_transient_fit(tmp_path):
-    identified = AerofoilParameters.load_json(AEROFOIL_DIR / "naca0012.json")
+@pytest.mark.parametrize("name", ["naca0012", "naca0012_cfd_delays"])   # Glasgow fit; CFD fit (the default's)
+def test_wing_delays_from_the_transient_fit(tmp_path, name):
+    identified = AerofoilParameters.load_json(AEROFOIL_DIR / f"{name}.json")
     record = dsp.section_uncertainty(identified.name)
     cov = np.array(record["delay_covariance"])
     # the 95% intervals the parameter file quotes (its description, written by the fit; t1 6.220

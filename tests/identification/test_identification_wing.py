@@ -16,7 +16,7 @@ SEED_DELAYS = AerofoilParameters.load_json(paths.DEFAULT_AEROFOIL)
 
 
 def test_both_parameter_sets_share_the_identified_shape():
-    assert paths.DEFAULT_AEROFOIL.name == "naca0012_seed_delays.json"  # the set the aircraft flies
+    assert paths.DEFAULT_AEROFOIL.name == "naca0012_seed_delays.json"  # the loops study's (the aircraft: CFD delays)
     assert (SEED_DELAYS.t1, SEED_DELAYS.t2) == (1.0, 3.0)
     assert IDENTIFIED.t1 > 0 and IDENTIFIED.t2 > 0 and (IDENTIFIED.t1, IDENTIFIED.t2) != (1.0, 3.0)
     assert SEED_DELAYS.replace(t1=IDENTIFIED.t1, t2=IDENTIFIED.t2, name=IDENTIFIED.name,
