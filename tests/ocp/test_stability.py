@@ -101,7 +101,7 @@ def test_modes_are_classified_from_their_shapes(fine):
     assert roll.participation["roll_rate"] + roll.participation["gk"] > 0.99
     assert by_name["phugoid"].participation["speed"] + by_name["phugoid"].participation["pitch"] > 0.95
     assert by_name["spiral"].participation["bank_heading"] > 0.95
-    # the two fast pairs: the short period is the well-damped one (zeta 0.78), the Dutch roll 0.36
+    # the two fast pairs: the short period is the well-damped one (zeta 0.79), the Dutch roll 0.36
     assert sp.zeta > dr.zeta + 0.3
     assert by_name["spiral"].s.real > 0 and by_name["spiral"].s.imag == 0
     lag = [m for m in ms if m.name == "aerodynamic lag"]
@@ -197,7 +197,7 @@ def test_phugoid_fitted_and_spiral_rate_from_the_nonlinear_response(coarse):
     late = tr.t >= 8.0
     rate = np.polyfit(tr.t[late], np.log(np.abs(tr.euler_deg[late, 2])), 1)[0]
     spiral = by_name["spiral"].s.real
-    assert spiral > 0.03                                  # unstable at neutral wings (0.076 1/s)
+    assert spiral > 0.03                                  # unstable at neutral wings (0.072 1/s)
     assert rate == pytest.approx(spiral, rel=0.05)
 
 
@@ -236,8 +236,8 @@ def test_phugoid_is_070_of_lanchester_because_alpha_drops_with_speed(coarse, spe
     L = L_alpha (alpha - alpha_0) V^2 / V*^2 its restoring force is n L dV / V with
     n = 2 + (L_alpha / L) (d alpha / dV) V, so omega / omega_L = sqrt(n / 2): d alpha and dV
     from the simulated phugoid predict the eigenvalue's ratio within 5%.  (L / L_alpha =
-    3.05 deg at 15 m/s, not the trim alpha 3.59 deg: the tail's trim download moves the
-    aircraft's zero-lift angle to +0.5 deg.)"""
+    2.95 deg at 15 m/s, not the trim alpha 3.47 deg: the tail's trim download moves the
+    aircraft's zero-lift angle to +0.5 deg; measured ratios 0.700, 0.697, 0.695.)"""
     ac = coarse[0]
     op = trim(ac, speed)
     system = st.linearise(ac, op, memory=False)
