@@ -281,8 +281,9 @@ def fly_case(case: FlightCase) -> dict:
     else:
         loop = {"controls": controller.node_controls(n_steps)}
     try:
+        wind = case_wind(case, n_steps)
         trajectory = sim.rollout_aircraft(aircraft, x0, n_steps=n_steps, compile=case.compile, parameters=parameters,
-                                          wind=case_wind(case, n_steps), **loop)
+                                          wind=wind, **loop)
     except sim.SimulationError as error:
         trajectory, failure = error.trajectory, str(error)
     layout = aircraft.state_layout
@@ -297,8 +298,9 @@ def fly_case(case: FlightCase) -> dict:
     success = case.criterion.holds(float(pitch.max()), float(pitch[-1]), case.start.pitch_deg, final_path, failed)
     extra = {}
     if tracked:
-        extra = _tracked_metrics(case, tr, controller, rows)
-        success = success and tr.steps == n_steps and extra["hold_max_pitch_deviation_deg"] <= case.hold_tol_deg \
+        extra = _tracked_metrics(case, tr, controller, rows, wind)
+        # level: the flight path, and the attitude to the air (in a gust the pitch must follow it)
+        success = success and tr.steps == n_steps and extra["hold_max_air_attitude_deviation_deg"] <= case.hold_tol_deg \
             and extra["hold_max_abs_flight_path_deg"] <= case.hold_tol_deg
     return extra | {
         "index": case.index, "key": case.key, "seed": case.seed,
@@ -329,6 +331,7 @@ def unphysical_case(case: FlightCase, aircraft, failure: str) -> dict:
         n_controls = CONTROLS.size
         extra = {"loop": case.loop, "max_pitch_error_deg": nan, "hold_pitch_deg": nan,
                  "hold_max_pitch_deviation_deg": nan, "hold_max_abs_flight_path_deg": nan,
+                 "hold_max_air_attitude_deviation_deg": nan,
                  "t_error": np.zeros(1), "pitch_error_deg": sample, "controls": np.full((1, n_controls), nan),
                  "saturated_s": np.full(n_controls, nan), "max_saturated_s": nan}
     return extra | {"index": case.index, "key": case.key, "seed": case.seed, "failed": True, "failure": failure, "steps": 0,
@@ -337,12 +340,12 @@ def unphysical_case(case: FlightCase, aircraft, failure: str) -> dict:
             "states": np.full((1, aircraft.state_layout.size), nan)}
 
 
-def _tracked_metrics(case: TrackedFlightCase, trajectory, controller, rows) -> dict:
+def _tracked_metrics(case: TrackedFlightCase, trajectory, controller, rows, wind) -> dict:
     """Hold, tracking-error and saturation metrics of a closed-loop campaign's case."""
     from gkflight.cases.studies.tracking_plots import tracking_metrics
 
     hold_start = case.duration_s - case.hold_s
-    metrics = tracking_metrics(trajectory, controller, hold_start)
+    metrics = tracking_metrics(trajectory, controller, hold_start, wind)
     every = max(1, int(case.record_every) // controller.period_steps)
     steps = metrics.pop("error_steps")[::every]
     error = metrics.pop("pitch_error_deg")[::every]

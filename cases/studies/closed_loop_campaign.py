@@ -24,7 +24,8 @@ from gkflight.cases.studies.run_folder import output_folder, save_figure, use_he
 
 __all__ = ["TRACKED_METRICS", "ClosedLoopResult", "build_tracked_cases", "run_closed_loop_montecarlo"]
 
-TRACKED_METRICS = ("max_pitch_error_deg", "hold_max_pitch_deviation_deg", "hold_max_abs_flight_path_deg",
+TRACKED_METRICS = ("max_pitch_error_deg", "hold_max_pitch_deviation_deg", "hold_max_air_attitude_deviation_deg",
+                   "hold_max_abs_flight_path_deg",
                    "max_saturated_s")
 
 

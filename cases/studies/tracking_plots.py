@@ -37,10 +37,13 @@ def reference_nodes(controller, n_steps: int) -> tuple:
     return j * m, rows
 
 
-def tracking_metrics(trajectory, controller, hold_start_s: float) -> dict:
-    """Pitch error to the reference at the controller nodes of the manoeuvre, the hold (pitch to
-    the hold trim's, flight path, from ``hold_start_s``) and the time each control spends at a
-    limit (``controller.limits``)."""
+def tracking_metrics(trajectory, controller, hold_start_s: float, wind=None) -> dict:
+    """Pitch error to the reference at the controller nodes of the manoeuvre, the hold (from
+    ``hold_start_s``: pitch to the hold trim's; flight path; and the attitude to the air, pitch
+    minus the air-relative flight path, to the trim's: in a vertical gust w level flight needs a
+    pitch change of about w / V, which the attitude to the air does not count) and the time each
+    control spends at a limit (``controller.limits``).  ``wind``: (n_steps + 1, 3) NED wind at
+    the nodes (None: still air)."""
     from gkflight.dynamics.layouts import StateLayout
 
     q, v = StateLayout.q, StateLayout.v
@@ -51,6 +54,8 @@ def tracking_metrics(trajectory, controller, hold_start_s: float) -> dict:
     held = trajectory.t >= hold_start_s - 1e-12
     pitch = pitch_deg(trajectory.q)
     path = flight_path_deg(trajectory.states[:, v])
+    air = trajectory.states[:, v] - (0.0 if wind is None else np.asarray(wind, float)[:trajectory.t.size])
+    attitude_to_air = pitch - flight_path_deg(air)
     lower, upper = (np.asarray(a) for a in controller.limits)
     flown = trajectory.controls[1:]                     # the nodes each step ends at
     at_limit = (flown <= lower) | (flown >= upper)
@@ -59,6 +64,8 @@ def tracking_metrics(trajectory, controller, hold_start_s: float) -> dict:
         "hold_pitch_deg": hold_pitch,
         "hold_max_pitch_deviation_deg": float(np.abs(pitch[held] - hold_pitch).max()) if held.any() else math.nan,
         "hold_max_abs_flight_path_deg": float(np.abs(path[held]).max()) if held.any() else math.nan,
+        "hold_max_air_attitude_deviation_deg": (float(np.abs(attitude_to_air[held] - hold_pitch).max())
+                                                if held.any() else math.nan),
         "saturated_s": (at_limit.sum(axis=0) * trajectory.h).tolist(),
         "error_steps": steps, "pitch_error_deg": error,
     }

@@ -194,9 +194,10 @@ def test_bad_input_is_named(aircraft, reference):
     with pytest.raises(tk.DesignError, match=r"gk_solution.npz: field states has shape \(351, 19\); "
                                              r"aero='quasistatic'"):
         tk.load_design(aircraft, COBRA / "gk_solution.npz")
+    other = build_aircraft(load_aircraft(DEFAULT_AIRCRAFT).with_gravity(9.0), aero="quasistatic", h=0.01)
     with pytest.raises(tk.DesignError, match=r"quasistatic_solution.npz: the design's states do not follow this "
                                              r"aircraft's step .* at step \d+"):
-        tk.load_design(aircraft, QS_DESIGN)
+        tk.load_design(other, QS_DESIGN)      # its strips, another aircraft (gravity 9 m/s^2)
 
 
 def test_gk_design_on_its_own_aircraft_at_a_finer_step():
