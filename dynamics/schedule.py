@@ -1,5 +1,5 @@
 """Control schedules: a time table of the aircraft's controls, its interpolation, reading,
-writing and the joint/flap/throttle limit check.  Format (docs/aircraft.md, "Control schedules"):
+writing and the joint/flap/throttle limit check (angles, throttle and rates).  Format (docs/aircraft.md, "Control schedules"):
 
 JSON (object of columns, optional ``"description"`` and ``"interpolation"``) or CSV (header
 row; ``#`` comment lines; ``# interpolation: hermite`` sets the interpolation); a UTF-8 byte
@@ -43,7 +43,7 @@ from .aircraft import ANGLE_NAMES, CONTROLS, Aircraft
 from .airframe import JOINT_NAMES
 
 __all__ = ["INTERPOLATIONS", "SURFACE_NAMES", "SCHEDULE_COLUMNS", "ControlSchedule", "cubic_hermite",
-           "read_schedule_file", "node_controls", "check_control_limits"]
+           "read_schedule_file", "node_controls", "check_control_limits", "check_surface_rates"]
 
 INTERPOLATIONS = ("pchip", "hermite")
 SURFACE_NAMES = ("elevator", "rudder")
@@ -350,8 +350,36 @@ def node_controls(schedule: ControlSchedule, n_steps: int, h: float, t0: float =
     return schedule.sample(t0 + h * (np.arange(n_steps + 3) - 1))
 
 
+def check_surface_rates(aircraft: Aircraft, controls: np.ndarray, times: np.ndarray, source: str) -> None:
+    """ValueError naming ``source``, the column, the step's times and the rate of the first step
+    on which the throttle, elevator or rudder moves faster than the case file's limit
+    (``propeller.throttle_rate_per_s``, ``*.flap_rate_deg_s``; unlimited when absent)."""
+    config = aircraft.config
+    controls, times = np.atleast_2d(controls), np.asarray(times, float)
+    if times.size < 2:
+        return
+    dt = np.diff(times)
+    for column, unit, limit, field_name, scale in (
+            ("throttle", "/s", config.propeller.throttle_rate_per_s, "propeller.throttle_rate_per_s", 1.0),
+            ("elevator", "deg/s", config.horizontal_tail.flap_rate_deg_s, "horizontal_tail.flap_rate_deg_s",
+             180.0 / np.pi),
+            ("rudder", "deg/s", config.vertical_tail.flap_rate_deg_s, "vertical_tail.flap_rate_deg_s", 180.0 / np.pi)):
+        if np.isinf(limit):
+            continue
+        rate = scale * np.diff(controls[:, CONTROLS.index(column)]) / dt
+        bad = np.flatnonzero(np.abs(rate) > limit * (1 + 1e-9) + 1e-9)
+        if bad.size:
+            j = bad[0]
+            name = column if column == "throttle" else f"{column}_deg"
+            raise ValueError(f"{source}: {name} changes at {rate[j]:.6g} {unit} from t = {times[j]:.6g} s to "
+                             f"{times[j + 1]:.6g} s, exceeding the limit {field_name} = {limit:g}")
+
+
 def check_control_limits(aircraft: Aircraft, controls: np.ndarray, times: np.ndarray, source: str) -> None:
-    """ValueError naming ``source``, the control and the time of the first limit violation."""
+    """ValueError naming ``source``, the control and the time of the first limit violation: the
+    angle, throttle and joint-rate limits at every node, and the throttle's and the surfaces'
+    rate limits on every step, (c_{j+1} - c_j) / (t_{j+1} - t_j) of the node controls (what the
+    step flies; piecewise linear in a schedule, so the table's own rates bound them)."""
     config = aircraft.config
     limits = config.wing.limits
     tol = 1e-9
@@ -386,3 +414,4 @@ def check_control_limits(aircraft: Aircraft, controls: np.ndarray, times: np.nda
         bad = np.flatnonzero(np.abs(rate) > rate_limit * (1 + 1e-9) + tol)
         if bad.size:
             fail(f"{name}_rate_deg_s", first(bad), rate[first(bad)], f"wing.limits.{joint}_rate_deg_s = {rate_limit}")
+    check_surface_rates(aircraft, controls, times, source)
