@@ -26,10 +26,13 @@ import numpy as np
 
 from .aerofoil import AerofoilParameters
 
-__all__ = ["JOINT_NAMES", "INDUCED_MODES", "MassProperties", "JointLimits", "WingConfig", "TailSurfaceConfig", "PropellerConfig",
+__all__ = ["JOINT_NAMES", "RATE_LIMIT_FIELDS", "INDUCED_MODES", "MassProperties", "JointLimits", "WingConfig", "TailSurfaceConfig", "PropellerConfig",
            "FuselageConfig", "EnvironmentConfig", "AircraftConfig", "load_aircraft"]
 
 JOINT_NAMES = ("sweep", "dihedral", "incidence")
+#: the optional rate limit of the throttle and of each flap: (table, field) in a case file
+RATE_LIMIT_FIELDS = {"throttle": ("propeller", "throttle_rate_per_s"), "elevator": ("horizontal_tail", "flap_rate_deg_s"),
+                     "rudder": ("vertical_tail", "flap_rate_deg_s")}
 #: ``induced`` of a case file: strip theory alone, or a lifting line over the strips
 INDUCED_MODES = ("none", "lifting-line")
 
@@ -320,6 +323,15 @@ class AircraftConfig:
     @property
     def strip_count(self) -> int:
         return 2 * self.wing.strips + self.horizontal_tail.strips + self.vertical_tail.strips
+
+    def rate_limit(self, control: str) -> float:
+        """The rate limit of ``control`` (a key of ``RATE_LIMIT_FIELDS``) in SI: throttle per s,
+        flaps rad/s; ``math.inf`` when the case file gives none."""
+        if control not in RATE_LIMIT_FIELDS:
+            raise ValueError(f"control must be one of {', '.join(RATE_LIMIT_FIELDS)}, got {control!r}")
+        table, name = RATE_LIMIT_FIELDS[control]
+        value = getattr(getattr(self, table), name)
+        return value if control == "throttle" else math.radians(value)
 
     def replace(self, **changes) -> "AircraftConfig":
         return dataclasses.replace(self, **changes)

@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from .aircraft import ANGLE_NAMES, CONTROLS, Aircraft
-from .airframe import JOINT_NAMES
+from .airframe import JOINT_NAMES, RATE_LIMIT_FIELDS
 
 __all__ = ["INTERPOLATIONS", "SURFACE_NAMES", "SCHEDULE_COLUMNS", "ControlSchedule", "cubic_hermite",
            "read_schedule_file", "node_controls", "check_control_limits", "check_surface_rates"]
@@ -353,26 +353,23 @@ def node_controls(schedule: ControlSchedule, n_steps: int, h: float, t0: float =
 def check_surface_rates(aircraft: Aircraft, controls: np.ndarray, times: np.ndarray, source: str) -> None:
     """ValueError naming ``source``, the column, the step's times and the rate of the first step
     on which the throttle, elevator or rudder moves faster than the case file's limit
-    (``propeller.throttle_rate_per_s``, ``*.flap_rate_deg_s``; unlimited when absent)."""
+    (``airframe.RATE_LIMIT_FIELDS``; unlimited when absent)."""
     config = aircraft.config
     controls, times = np.atleast_2d(controls), np.asarray(times, float)
     if times.size < 2:
         return
-    dt = np.diff(times)
-    for column, unit, limit, field_name, scale in (
-            ("throttle", "/s", config.propeller.throttle_rate_per_s, "propeller.throttle_rate_per_s", 1.0),
-            ("elevator", "deg/s", config.horizontal_tail.flap_rate_deg_s, "horizontal_tail.flap_rate_deg_s",
-             180.0 / np.pi),
-            ("rudder", "deg/s", config.vertical_tail.flap_rate_deg_s, "vertical_tail.flap_rate_deg_s", 180.0 / np.pi)):
+    for control, (table, field_name) in RATE_LIMIT_FIELDS.items():
+        limit = config.rate_limit(control)
         if np.isinf(limit):
             continue
-        rate = scale * np.diff(controls[:, CONTROLS.index(column)]) / dt
+        rate = np.diff(controls[:, CONTROLS.index(control)]) / np.diff(times)
         bad = np.flatnonzero(np.abs(rate) > limit * (1 + 1e-9) + 1e-9)
         if bad.size:
-            j = bad[0]
-            name = column if column == "throttle" else f"{column}_deg"
-            raise ValueError(f"{source}: {name} changes at {rate[j]:.6g} {unit} from t = {times[j]:.6g} s to "
-                             f"{times[j + 1]:.6g} s, exceeding the limit {field_name} = {limit:g}")
+            j, given = bad[0], getattr(getattr(config, table), field_name)
+            name, unit, scale = ("throttle", "/s", 1.0) if control == "throttle" else (f"{control}_deg", "deg/s",
+                                                                                        180.0 / np.pi)
+            raise ValueError(f"{source}: {name} changes at {scale * rate[j]:.6g} {unit} from t = {times[j]:.6g} s to "
+                             f"{times[j + 1]:.6g} s, exceeding the limit {table}.{field_name} = {given:g}")
 
 
 def check_control_limits(aircraft: Aircraft, controls: np.ndarray, times: np.ndarray, source: str) -> None:

@@ -217,13 +217,13 @@ def surface_channel(aircraft: Aircraft, name: str) -> ControlChannel:
     rate by the case file's limits less ``LIMIT_MARGIN`` (an absent rate limit: no rate rows)."""
     config, m = aircraft.config, LIMIT_MARGIN
     if name == "throttle":
-        low, high, nominal, rate = m, 1.0 - m, 0.5, config.propeller.throttle_rate_per_s - m
+        low, high, nominal = m, 1.0 - m, 0.5
     elif name in ("elevator", "rudder"):
         surface = config.horizontal_tail if name == "elevator" else config.vertical_tail
-        high, nominal = math.radians(surface.flap_limit_deg) - m, 0.3
-        low, rate = -high, math.radians(surface.flap_rate_deg_s) - m
+        low, high, nominal = -math.radians(surface.flap_limit_deg) + m, math.radians(surface.flap_limit_deg) - m, 0.3
     else:
         raise ValueError(f"name must be 'throttle', 'elevator' or 'rudder', got {name!r}")
+    rate = config.rate_limit(name) - m
     if math.isinf(rate):
         return ControlChannel(name, (CONTROLS.index(name),), low, high, nominal=nominal)
     return ControlChannel(name, (CONTROLS.index(name),), low, high, nominal=nominal, rate_lower=-rate,

@@ -8,9 +8,13 @@ At controller node t_j (period T = m h) with measured state x:
 ``memory`` holds the APPLIED channels at t_j, t_{j-1} and the wing angles at t_{j-2}, so the
 deviations the gain sees are those of what was flown (anti-windup: a saturated command is
 remembered as saturated; LQR has no integrator to wind up).  ``sat``: every channel to its
-limit (throttle [0, 1], flap limits, joint angle limits of the case file), then the wing-angle
-step ds_{j+1} - ds_j to T x [rate_low, rate_high], the rate-deviation range that keeps the
-reference rate plus the deviation inside the joint rate limits at every node of the period.
+limit (throttle [0, 1], flap limits, joint angle limits of the case file), then the deviation
+step du_{j+1} - du_j of every channel to T x [rate_low, rate_high], the rate-deviation range that
+keeps the reference rate plus the deviation inside the rate limits at every node of the period:
+the joint rate limits for the wing angles, the optional throttle and flap rate limits
+(``AircraftConfig.rate_limit``; infinite when absent: no change) for the others, whose
+reference rate on a step is (c_{k+1} - c_k) / h.  The rate clip comes last, so the flown rates
+always hold; :func:`node_control` clips the values.
 :func:`node_control` gives the control at each step node of the period (first-order hold of
 the deviation, clipped again to every limit: inside the limits at every step).
 
@@ -37,8 +41,8 @@ ROW_FIELDS = ("x_ref", "memory_ref", "u_ref_next", "gain", "rate_low", "rate_hig
 def feedback_law(aircraft: Aircraft, m: int) -> ca.Function:
     """Function (x, x_ref, memory, memory_ref, u_ref_next, gain, rate_low, rate_high) ->
     (u_next, du_next, du_cur, memory_next): the saturated law above for a period of m steps
-    (SX).  ``gain`` (9 x n_z); ``du_next``/``du_cur`` the deviations at t_{j+1}/t_j that
-    :func:`node_control` interpolates."""
+    (SX).  ``gain`` (9 x n_z); ``rate_low``/``rate_high`` (9) per input channel;
+    ``du_next``/``du_cur`` the deviations at t_{j+1}/t_j that :func:`node_control` interpolates."""
     layout = aircraft.state_layout
     E = ca.DM(chart_selection(aircraft))
     S, _, G = channel_maps()
@@ -49,15 +53,22 @@ def feedback_law(aircraft: Aircraft, m: int) -> ca.Function:
     x, x_ref = ca.SX.sym("x", layout.size), ca.SX.sym("x_ref", layout.size)
     memory, memory_ref = ca.SX.sym("memory", 2 * n_in + n_ang), ca.SX.sym("memory_ref", 2 * n_in + n_ang)
     u_ref_next, gain = ca.SX.sym("u_ref_next", n_in), ca.SX.sym("gain", n_in, n_z)
-    rate_low, rate_high = ca.SX.sym("rate_low", n_ang), ca.SX.sym("rate_high", n_ang)
+    rate_low, rate_high = ca.SX.sym("rate_low", n_in), ca.SX.sym("rate_high", n_in)
+    angles = [INPUT_NAMES.index(name) for name in ANGLE_CHANNELS]
+    others = [j for j in range(n_in) if j not in angles]   # throttle, elevator, rudder
     period = m * aircraft.h
     deviation = memory - memory_ref
     z = ca.vertcat(E.T @ to_chart(x, x_ref, layout.n_p), deviation)
     du_cur = deviation[:n_in]
     total = ca.fmin(ca.fmax(u_ref_next - gain @ z, lower), upper)
     du = total - u_ref_next
-    step = ca.fmin(ca.fmax(G @ (du - du_cur) / period, rate_low), rate_high) * period
+    step = ca.fmin(ca.fmax(G @ (du - du_cur) / period, rate_low[angles]), rate_high[angles]) * period
     du = du + G.T @ (G @ du_cur + step - G @ du)
+    # indexing, not a selection matrix: 0 x inf of an unlimited channel would be NaN
+    F = ca.DM(np.eye(n_in)[others])
+    limited = ca.fmin(ca.fmax(du[others], du_cur[others] + period * rate_low[others]),
+                      du_cur[others] + period * rate_high[others])
+    du = du + F.T @ (limited - du[others])
     u_next = u_ref_next + du
     memory_next = ca.vertcat(u_next, memory[:n_in], G @ memory[n_in:2 * n_in])
     return ca.Function("tracking_law", [x, x_ref, memory, memory_ref, u_ref_next, gain, rate_low, rate_high],
@@ -85,10 +96,33 @@ def _channels(controls) -> np.ndarray:
     return np.asarray(controls, float) @ S
 
 
+def _rate_limits(aircraft: Aircraft) -> np.ndarray:
+    """(9,) rate limits of the input channels: the joint rate limits of the wing angles, the
+    case file's optional throttle and flap rate limits (inf when absent) of the others."""
+    _, upper = control_limits(aircraft)
+    return np.array([upper[CONTROLS.index(f"{name}_rate")] if name in ANGLE_CHANNELS
+                     else aircraft.config.rate_limit(name) for name in INPUT_NAMES])
+
+
+def _reference_rates(table, first_nodes, m: int, h: float) -> np.ndarray:
+    """(J, m, 9) reference rates of the input channels on the m steps of each period from node
+    ``first_nodes`` (row node + 1 of ``table``): the wing angles' rate entries at the nodes
+    jm+1..jm+m, the throttle's and flaps' (c_{k+1} - c_k) / h on the steps jm+o-1 -> jm+o."""
+    first = np.asarray(first_nodes)[:, None]
+    value_rows, rate_rows = first + np.arange(1, m + 2)[None, :], first + np.arange(2, m + 2)[None, :]
+    rates = np.empty((first.shape[0], m, len(INPUT_NAMES)))
+    for j, name in enumerate(INPUT_NAMES):
+        if name in ANGLE_CHANNELS:
+            rates[:, :, j] = table[rate_rows, CONTROLS.index(f"{name}_rate")]                # nodes jm+1..jm+m
+        else:
+            rates[:, :, j] = np.diff(table[value_rows, CONTROLS.index(name)], axis=1) / h   # nodes jm..jm+m
+    return rates
+
+
 def law_tables(gains: TrackingGains, n_periods: int, aircraft: Aircraft) -> dict:
     """Per-period inputs of :func:`feedback_law` for ``n_periods`` periods (the reference's, then
     the hold at the final trim): ``gain`` (J, 9, n_z), ``x_ref`` (J, n_x), ``memory_ref`` (J, 24),
-    ``u_ref_next`` (J, 9), ``rate_low``/``rate_high`` (J, 6), and the reference node controls
+    ``u_ref_next`` (J, 9), ``rate_low``/``rate_high`` (J, 9), and the reference node controls
     ``node_controls`` (J m + 3, 15) at t_{-1}..t_{J m + 1} (the hold's trim controls after the
     reference) for :func:`node_control`."""
     gains.check_aircraft(aircraft)
@@ -107,10 +141,8 @@ def law_tables(gains: TrackingGains, n_periods: int, aircraft: Aircraft) -> dict
     memory_ref[hold] = np.concatenate([hold_channels, hold_channels, G @ hold_channels])
     u_ref_next = channels_at((j + 1) * m)
     u_ref_next[hold] = hold_channels
-    lower, upper = control_limits(aircraft)
-    rate_index = [CONTROLS.index(f"{name}_rate") for name in ANGLE_CHANNELS]
-    rmax = upper[rate_index]
-    period_rates = table[(j * m)[:, None] + np.arange(2, m + 2)[None, :]][:, :, rate_index]   # nodes jm+1..jm+m
+    rmax = _rate_limits(aircraft)
+    period_rates = _reference_rates(table, j * m, m, gains.h)
     rate_low, rate_high = (-rmax - period_rates).max(axis=1), (rmax - period_rates).min(axis=1)
     rate_low[hold], rate_high[hold] = -rmax, rmax
     x_ref = gains.reference_states[j * m].copy()

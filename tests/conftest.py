@@ -84,6 +84,7 @@ NOT_QUICK = {
     "test_cli_faults.py::test_a_compile_cache_path_that_is_a_file_says_it_is_the_compile_cache": COMPILES,
     "test_cli_paper.py": SOLVES_OCP,
     "test_closed_loop.py": COMPILES,
+    "test_tracker_rates.py": COMPILES,
     "test_closed_loop_campaign.py": COMPILES,
     "test_cobra.py": SOLVES_OCP,
     "test_control_rates.py::test_reduced_cobra_meets_a_tight_elevator_rate_limit_on_every_interval": SOLVES_OCP,
