@@ -31,28 +31,31 @@ import casadi as ca
 import numpy as np
 
 from .aero_model import AeroModel
-from .aircraft import Aircraft
+from .aircraft import StateLayout, build_multibody, build_strips
+from .airframe import AircraftConfig
 from .layouts import ANGLE_NAMES, CONTROLS
 from . import quaternion as quat
 
-__all__ = ["ActuatorEnergy", "joint_interval_function", "joint_torques", "actuator_energy"]
+__all__ = ["ActuatorEnergy", "joint_interval_function", "joint_torques", "actuator_energy", "flight_actuator_energy"]
 
 
-def joint_interval_function(aircraft: Aircraft) -> ca.Function:
+def joint_interval_function(config: AircraftConfig, aero: str, h: float) -> ca.Function:
     """Function (x, c_prev, c) -> (p, G, Q) (6 each, ANGLE_NAMES order) of the interval
-    [t_{k-1}, t_k] described by x = x_k: dL/ds_dot, dL/ds and Q_aero (module docstring)."""
-    model = AeroModel(aircraft.config, aircraft.strips, aircraft.aero, aircraft.h)
+    [t_{k-1}, t_k] described by x = x_k of the aircraft of ``config`` with aerodynamics ``aero``
+    at step ``h``: dL/ds_dot, dL/ds and Q_aero (module docstring)."""
+    strips = build_strips(config)
+    model = AeroModel(config, strips, aero, h)
     if model.lifting_line or model.added_mass:
         raise ValueError("joint torques need strip theory: the case file's induced = 'lifting-line' and "
                          "added_mass loads are not in the joints' generalised aerodynamic force")
-    layout, h = aircraft.state_layout, aircraft.h
+    layout = StateLayout(tuple(name for s in strips for name in s.strip_names()), aero)
     x, c_prev, c_k = ca.SX.sym("x", layout.size), ca.SX.sym("c_prev", CONTROLS.size), ca.SX.sym("c", CONTROLS.size)
     r, q, v, omega = x[layout.r], x[layout.q], x[layout.v], x[layout.omega]
     q_prev = quat.multiply(q, quat.conjugate(quat.increment(h * omega / 2)))
     th_a, th_b = c_prev[CONTROLS.joints], c_k[CONTROLS.joints]
     theta = ca.SX.sym("theta", th_a.numel())           # joint angles and rates at the midpoint
     q_mid = (q_prev + q) / ca.norm_2(q_prev + q)
-    lagrangian = aircraft.multibody.lagrangian_expression(r - h * v / 2, q_mid, v, omega, theta)
+    lagrangian = build_multibody(config).lagrangian_expression(r - h * v / 2, q_mid, v, omega, theta)
     n = theta.numel() // 2
     grad = ca.gradient(lagrangian, theta)
     mid = 0.5 * (th_a + th_b)
@@ -70,17 +73,18 @@ def joint_interval_function(aircraft: Aircraft) -> ca.Function:
     return ca.Function("joint_interval", [x, c_prev, c_k], [p, G, Q], ["x", "c_prev", "c"], ["p", "G", "Q"])
 
 
-def joint_torques(aircraft: Aircraft, states, controls) -> np.ndarray:
+def joint_torques(config: AircraftConfig, aero: str, h: float, states, controls) -> np.ndarray:
     """(K, 6) joint torques (N m, ANGLE_NAMES order) at the nodes t_0 .. t_{K-1} of a flight of
-    states x_0 .. x_K and node controls c_0 .. c_K (c_{-1} = c_0: held before the start)."""
+    states x_0 .. x_K and node controls c_0 .. c_K (c_{-1} = c_0: held before the start) of the
+    aircraft of ``config`` with aerodynamics ``aero`` at step ``h``."""
     states, controls = np.asarray(states, float), np.asarray(controls, float)
     if states.shape[0] != controls.shape[0] or states.shape[0] < 2:
         raise ValueError(f"states ({states.shape[0]}) and controls ({controls.shape[0]}) must be the same "
                          f"nodes, at least two")
     previous = np.vstack([controls[:1], controls[:-1]])
-    fn = joint_interval_function(aircraft).map(states.shape[0])
+    fn = joint_interval_function(config, aero, h).map(states.shape[0])
     p, G, Q = (np.array(a).T for a in fn(states.T, previous.T, controls.T))
-    return (p[1:] - p[:-1]) / aircraft.h - 0.5 * (G[1:] + G[:-1]) - 0.5 * (Q[1:] + Q[:-1])
+    return (p[1:] - p[:-1]) / h - 0.5 * (G[1:] + G[:-1]) - 0.5 * (Q[1:] + Q[:-1])
 
 
 @dataclass(frozen=True)
@@ -105,12 +109,11 @@ class ActuatorEnergy:
                            for i, name in enumerate(self.joint_names)}}
 
 
-def actuator_energy(aircraft: Aircraft, states, controls) -> ActuatorEnergy:
-    """The joints' torques, power and energy of a flight (states x_0..x_K, node controls
-    c_0..c_K): P_j = tau_j s_dot_j at t_0 .. t_{K-1}, integrated over steps of h."""
-    tau = joint_torques(aircraft, states, controls)
+def actuator_energy(config: AircraftConfig, aero: str, h: float, states, controls) -> ActuatorEnergy:
+    """The joints' torques, power and energy of a flight (as :func:`joint_torques`):
+    P_j = tau_j s_dot_j at t_0 .. t_{K-1}, integrated over steps of h."""
+    tau = joint_torques(config, aero, h, states, controls)
     power = tau * np.asarray(controls, float)[:-1, CONTROLS.rates]
-    h = aircraft.h
     per_joint = np.abs(power).sum(axis=0) * h
     return ActuatorEnergy(joint_names=tuple(ANGLE_NAMES), energy_j=tuple(float(e) for e in per_joint),
                           positive_work_j=tuple(float(w) for w in np.maximum(power, 0.0).sum(axis=0) * h),
@@ -119,3 +122,12 @@ def actuator_energy(aircraft: Aircraft, states, controls) -> ActuatorEnergy:
                           total_energy_j=float(per_joint.sum()),
                           total_peak_power_w=float(np.abs(power).sum(axis=1).max()))
 
+
+def flight_actuator_energy(config: AircraftConfig, trajectory) -> ActuatorEnergy:
+    """:func:`actuator_energy` of a ``simulate.FlightTrajectory`` flown by the aircraft of
+    ``config`` (its aerodynamics and step are the trajectory's); ValueError if the trajectory's
+    strips are not the config's."""
+    names = tuple(name for s in build_strips(config) for name in s.strip_names())
+    if tuple(trajectory.strip_names) != names:
+        raise ValueError(f"the flight has {len(trajectory.strip_names)} strips, the aircraft {len(names)}")
+    return actuator_energy(config, trajectory.aero, trajectory.h, trajectory.states, trajectory.controls)

@@ -372,11 +372,13 @@ def check_surface_rates(aircraft: Aircraft, controls: np.ndarray, times: np.ndar
                              f"{times[j + 1]:.6g} s, exceeding the limit {table}.{field_name} = {given:g}")
 
 
-def check_control_limits(aircraft: Aircraft, controls: np.ndarray, times: np.ndarray, source: str) -> None:
+def check_control_limits(aircraft: Aircraft, controls: np.ndarray, times: np.ndarray, source: str,
+                         surface_rates: bool = True) -> None:
     """ValueError naming ``source``, the control and the time of the first limit violation: the
-    angle, throttle and joint-rate limits at every node, and the throttle's and the surfaces'
-    rate limits on every step, (c_{j+1} - c_j) / (t_{j+1} - t_j) of the node controls (what the
-    step flies; piecewise linear in a schedule, so the table's own rates bound them)."""
+    angle, throttle and joint-rate limits at every node, and (``surface_rates``) the throttle's
+    and the surfaces' rate limits on every step, (c_{j+1} - c_j) / (t_{j+1} - t_j) of the node
+    controls (what the step flies; piecewise linear in a schedule, so the table's own rates
+    bound them)."""
     config = aircraft.config
     limits = config.wing.limits
     tol = 1e-9
@@ -411,4 +413,5 @@ def check_control_limits(aircraft: Aircraft, controls: np.ndarray, times: np.nda
         bad = np.flatnonzero(np.abs(rate) > rate_limit * (1 + 1e-9) + tol)
         if bad.size:
             fail(f"{name}_rate_deg_s", first(bad), rate[first(bad)], f"wing.limits.{joint}_rate_deg_s = {rate_limit}")
-    check_surface_rates(aircraft, controls, times, source)
+    if surface_rates:
+        check_surface_rates(aircraft, controls, times, source)

@@ -439,9 +439,10 @@ def simulate(aircraft: Aircraft, x0, schedule: ControlSchedule | None, duration:
         raise ValueError("simulate flies a schedule open loop or a controller (its own reference) closed "
                          "loop: pass one of schedule, controller (the other None)")
     controls = controller.node_controls(n_steps) if schedule is None else node_controls(schedule, n_steps, aircraft.h)
-    if check_limits:
+    if check_limits:   # a controller's reference may step (to its hold): its law limits the flown rates
         source = controller.source if schedule is None else schedule.source
-        check_control_limits(aircraft, controls, aircraft.h * (np.arange(n_steps + 3) - 1), source)
+        check_control_limits(aircraft, controls, aircraft.h * (np.arange(n_steps + 3) - 1), source,
+                             surface_rates=schedule is not None)
     if controller is not None:
         rollout_options["controller"] = controller
         controls = None

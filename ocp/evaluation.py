@@ -163,8 +163,10 @@ def tip_separation(trajectory, aircraft: Aircraft, tip):
 
 
 def flight_numbers(trajectory, aircraft: Aircraft, tip) -> dict:
-    """Max pitch, altitude change, final speed, flight path, and the wingtip's time with
-    p < SEPARATED_P (in all and after the pitch peak) of one flight."""
+    """Max pitch, altitude change, final speed, flight path, the wingtip's time with
+    p < SEPARATED_P (in all and after the pitch peak) of one flight, and its wing actuators'
+    ``actuators`` (``dynamics.actuator_energy``; None with ``actuators_unavailable`` when
+    ``aircraft`` is not the flown one or its aerodynamics are beyond strip theory)."""
     pitch = np.degrees(pitch_of(trajectory.q))
     peak = int(np.argmax(pitch))
     separated = tip_separation(trajectory, aircraft, tip) < SEPARATED_P
@@ -177,7 +179,16 @@ def flight_numbers(trajectory, aircraft: Aircraft, tip) -> dict:
             "final_speed_m_s": float(np.linalg.norm(v)),
             "final_flight_path_deg": math.degrees(math.atan2(-v[DOWN], v[NORTH])),
             "tip_time_p_below_half_s": float(trajectory.h * separated.sum()),
-            "tip_time_p_below_half_after_peak_s": float(trajectory.h * (separated & after).sum())}
+            "tip_time_p_below_half_after_peak_s": float(trajectory.h * (separated & after).sum()),
+            **_actuator_numbers(trajectory, aircraft)}
+
+
+def _actuator_numbers(trajectory, aircraft: Aircraft) -> dict:
+    from gkflight.dynamics.actuator_energy import flight_actuator_energy
+    try:
+        return {"actuators": flight_actuator_energy(aircraft.config, trajectory).as_dict()}
+    except ValueError as error:
+        return {"actuators": None, "actuators_unavailable": str(error)}
 
 
 def fly_designs(config, schedules: dict, pairs, spec, duration: float, h: float = 1e-3, aircraft=None) -> tuple:
@@ -277,7 +288,7 @@ def _summary_1ms(trajectory, aircraft: Aircraft, failure, ocp_trajectory_, h: fl
     summary.update({"max_pitch_deg": numbers["max_pitch_deg"], "final_pitch_deg": float(pitch_fine[-1]),
                     "final_pitch_minus_trim_deg": numbers["final_pitch_minus_trim_deg"],
                     "final_flight_path_deg": numbers["final_flight_path_deg"],
-                    "final_altitude_change_m": numbers["altitude_change_m"]})
+                    "final_altitude_change_m": numbers["altitude_change_m"], "actuators": numbers["actuators"]})
     return error, summary
 
 

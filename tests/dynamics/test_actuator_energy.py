@@ -12,7 +12,8 @@ import pytest
 
 from gkflight.cases.paths import DEFAULT_AIRCRAFT
 from gkflight.dynamics import simulate as sim
-from gkflight.dynamics.actuator_energy import actuator_energy, joint_interval_function, joint_torques
+from gkflight.dynamics.actuator_energy import (actuator_energy, flight_actuator_energy, joint_interval_function,
+                                               joint_torques)
 from gkflight.dynamics.aircraft import CONTROLS, build_aircraft
 from gkflight.dynamics.airframe import load_aircraft
 from gkflight.dynamics.layouts import ANGLE_NAMES
@@ -28,7 +29,7 @@ def flight(aero, h, throttle=0.0):
     x0 = aircraft.initial_state() if aero == "none" else aircraft.level_flight_state(15.0)
     schedule = ControlSchedule.from_columns({**MOTION, "throttle": [throttle] * len(MOTION["time_s"])}, "<motion>")
     trajectory = sim.simulate(aircraft, x0, schedule, 1.0, check_limits=False, warn_alpha_range=False)
-    return aircraft, trajectory.states, trajectory.controls
+    return aircraft, trajectory
 
 
 def balance(aircraft, states, controls):
@@ -37,17 +38,19 @@ def balance(aircraft, states, controls):
     out = aircraft.interval.map(states.shape[0])(states.T, previous.T, controls.T)
     energy, external = np.array(out[6]).ravel(), np.array(out[4]).ravel() + np.array(out[5]).ravel()
     h = aircraft.h
-    power = (joint_torques(aircraft, states, controls) * controls[:-1, CONTROLS.rates]).sum(axis=1)
+    tau = joint_torques(aircraft.config, aircraft.aero, aircraft.h, states, controls)
+    power = (tau * controls[:-1, CONTROLS.rates]).sum(axis=1)
     return h * power.sum(), energy[-1] - energy[0] - h * 0.5 * (external[1:] + external[:-1]).sum()
 
 
 def test_joint_work_is_the_change_of_mechanical_energy_in_vacuum_to_second_order():
     errors = []
     for h in (1e-3, 5e-4):
-        aircraft, states, controls = flight("none", h)
+        aircraft, trajectory = flight("none", h)
+        states, controls = trajectory.states, trajectory.controls
         work, change = balance(aircraft, states, controls)
         errors.append(abs(work - change))
-        report = actuator_energy(aircraft, states, controls)
+        report = actuator_energy(aircraft.config, aircraft.aero, aircraft.h, states, controls)
         assert abs(change) > 5e-3 and report.total_energy_j > 10 * abs(change)   # most work comes back
         assert errors[-1] < 1e-4 * report.total_energy_j
     assert 3.5 < errors[0] / errors[1] < 4.5, errors
@@ -61,18 +64,19 @@ def quasistatic_flight():
 def test_joint_work_closes_the_energy_balance_with_aerodynamics(quasistatic_flight):
     """Quasistatic strips: without the generalised aerodynamic force Q the balance would be off
     by far more than the discretisation error."""
-    aircraft, states, controls = quasistatic_flight
+    aircraft, trajectory = quasistatic_flight
+    states, controls = trajectory.states, trajectory.controls
     work, change = balance(aircraft, states, controls)
     assert abs(work - change) < 1e-4 * abs(change)                     # measured 4.6e-5 relative
     previous = np.vstack([controls[:1], controls[:-1]])
-    Q = np.array(joint_interval_function(aircraft).map(states.shape[0])(states.T, previous.T, controls.T)[2]).T
+    Q = np.array(joint_interval_function(aircraft.config, aircraft.aero, aircraft.h).map(states.shape[0])(states.T, previous.T, controls.T)[2]).T
     aero_work = aircraft.h * (0.5 * (Q[1:] + Q[:-1]) * controls[:-1, CONTROLS.rates]).sum()
     assert abs(aero_work) > 100 * abs(work - change)
 
 
 def test_symmetric_motion_loads_both_wings_alike_and_reports_per_joint(quasistatic_flight):
-    aircraft, states, controls = quasistatic_flight
-    report = actuator_energy(aircraft, states, controls)
+    aircraft, trajectory = quasistatic_flight
+    report = flight_actuator_energy(aircraft.config, trajectory)
     assert report.joint_names == tuple(ANGLE_NAMES)
     for joint in ("sweep", "dihedral", "incidence"):
         left, right = ANGLE_NAMES.index(f"{joint}_left"), ANGLE_NAMES.index(f"{joint}_right")
@@ -86,6 +90,8 @@ def test_symmetric_motion_loads_both_wings_alike_and_reports_per_joint(quasistat
     assert max(report.peak_power_w) <= report.total_peak_power_w <= sum(report.peak_power_w)
     numbers = report.as_dict()
     assert numbers["energy_j"] == report.total_energy_j and set(numbers["joints"]) == set(ANGLE_NAMES)
+    with pytest.raises(ValueError, match="the flight has 12 strips, the aircraft 40"):
+        flight_actuator_energy(load_aircraft(DEFAULT_AIRCRAFT), trajectory)
 
 
 def test_held_joints_need_no_torque_in_free_fall():
@@ -96,5 +102,5 @@ def test_held_joints_need_no_torque_in_free_fall():
     schedule = ControlSchedule.from_columns({"time_s": [0.0, 1.0], "sweep_deg": [20.0, 20.0],
                                              "dihedral_deg": [10.0, 10.0], "incidence_deg": [30.0, 30.0]}, "<held>")
     trajectory = sim.simulate(aircraft, aircraft.initial_state(), schedule, 0.5, check_limits=False)
-    tau = joint_torques(aircraft, trajectory.states, trajectory.controls)
+    tau = joint_torques(aircraft.config, aircraft.aero, aircraft.h, trajectory.states, trajectory.controls)
     assert np.abs(tau).max() < 1e-9

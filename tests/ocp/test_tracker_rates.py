@@ -4,7 +4,7 @@ controls, with rate limits a quarter above the reference's own peak rates.
 
 Under a saturating disturbance the unlimited tracker moves the elevator and the throttle far
 faster than those limits; the limited one keeps every step within them (and every value within
-its limit); the compiled closed loop flies the law the reference rollout and the test helper fly;
+its limit), also where the reference steps to the hold's trim; the compiled closed loop flies the law the reference rollout and the test helper fly;
 with no disturbance the limited closed loop is still the open-loop flight.
 """
 import dataclasses
@@ -70,7 +70,11 @@ def disturbed(aircraft, reference):
 def test_rate_limits_hold_at_every_step_under_a_saturating_disturbance(free, limited, reference, gains, limits):
     x0, n = disturbed(free, reference), reference.steps + 100
     unlimited = sim.rollout_aircraft(free, x0, None, n, compile=True, controller=gains.controller(free)).controls
-    flown = sim.rollout_aircraft(limited, x0, None, n, compile=True, controller=gains.controller(limited)).controls
+    # simulate checks the reference's limits but for its surface rates: the throttle steps by 0.43
+    # to the hold's trim, which the law spreads over steps within the limit
+    flown = sim.simulate(limited, x0, None, n * limited.h, controller=gains.controller(limited), compile=True,
+                         warn_alpha_range=False).controls
+    assert peak_rates(gains.controller(limited).node_controls(n), free.h)["throttle"] > 4 * limits["throttle"]
     before, after = peak_rates(unlimited, free.h), peak_rates(flown, free.h)
     for name in SURFACES:
         assert before[name] > 1.5 * limits[name], name                 # the limit binds
