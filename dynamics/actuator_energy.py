@@ -84,7 +84,8 @@ def joint_torques(config: AircraftConfig, aero: str, h: float, states, controls)
     previous = np.vstack([controls[:1], controls[:-1]])
     fn = joint_interval_function(config, aero, h).map(states.shape[0])
     p, G, Q = (np.array(a).T for a in fn(states.T, previous.T, controls.T))
-    return (p[1:] - p[:-1]) / h - 0.5 * (G[1:] + G[:-1]) - 0.5 * (Q[1:] + Q[:-1])
+    load = G + Q                                  # node value: the mean of the two intervals'
+    return np.diff(p, axis=0) / h - (load[:-1] + 0.5 * np.diff(load, axis=0))
 
 
 @dataclass(frozen=True)
