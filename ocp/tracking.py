@@ -385,7 +385,9 @@ def load_design(aircraft: Aircraft, path, check: bool = True, compile: bool = Fa
     schedule through the interval nodes, flown from this aircraft's trim at the design's start
     speed and altitude.  DesignError for a file of another strip count, aerodynamic model or
     aircraft (``check``: its strips must be this aircraft's and its states follow this aircraft's
-    step at the design's h; ``check=False`` flies its controls on this aircraft all the same);
+    step at the design's h; ``check=False`` flies its controls on this aircraft all the same, a
+    GK design of another strip count too: the reference is then this aircraft's own flight of
+    the design's controls from its trim at the design's start speed and altitude);
     ``compile`` as :func:`reference_from_schedule`."""
     source = str(path)
     with np.load(path) as data:
@@ -401,6 +403,11 @@ def load_design(aircraft: Aircraft, path, check: bool = True, compile: bool = Fa
                           f"this aircraft has {_design_strips(aircraft.config)}")
     kept = _longitudinal(aircraft)
     K = N * M
+    n_rigid = len(kept) - aircraft.state_layout.n_p
+    if not check and strips is not None and states.ndim == 2 and states.shape[0] == K + 1 \
+            and states.shape[1] >= n_rigid and aircraft.aero == "gk":
+        states = states[:, :n_rigid]         # another strip count: its rigid-body states (speed, altitude)
+        kept = kept[:n_rigid]
     if states.shape != (K + 1, len(kept)):
         raise DesignError(f"{source}: field states has shape {states.shape}; aero={aircraft.aero!r} with "
                           f"{aircraft.state_layout.n_p} GK states needs ({K + 1}, {len(kept)})")
@@ -555,14 +562,15 @@ def is_gains_file(path) -> bool:
 
 
 def gains_from_file(aircraft: Aircraft, path, period_s: float | None = None,
-                    weights: TrackingWeights = TrackingWeights(), compile: bool = False) -> TrackingGains:
+                    weights: TrackingWeights = TrackingWeights(), compile: bool = False,
+                    check: bool = True) -> TrackingGains:
     """The tracker of a file: a saved gains file (checked against ``aircraft``; ``period_s``, if
-    given, must be its period) or a design file (:func:`load_design`, reference flown by the fast
-    kernel when ``compile``, then :func:`tracking_gains`)."""
+    given, must be its period) or a design file (:func:`load_design` with ``check``, reference
+    flown by the fast kernel when ``compile``, then :func:`tracking_gains`)."""
     if is_gains_file(path):
         gains = TrackingGains.load_npz(path, aircraft)
         if period_s is not None and period_steps(aircraft, period_s) != gains.period_steps:
             raise ValueError(f"{path}: gains computed for a controller period of {gains.period_s:g} s, "
                              f"not period_s = {period_s:g} s")
         return gains
-    return tracking_gains(aircraft, load_design(aircraft, path, compile=compile), weights, period_s)
+    return tracking_gains(aircraft, load_design(aircraft, path, check=check, compile=compile), weights, period_s)

@@ -42,7 +42,7 @@ class ClosedLoopResult:
 
 def build_tracked_cases(design, aircraft_file=None, dispersions_file=None, runs=100, aero="gk", h=1e-3, seed=1,
                         criterion=None, compile=None, hold_s=3.0, hold_tol_deg=5.0, period_s=None, noise_file=None,
-                        delay_periods=0):
+                        delay_periods=0, design_check=True):
     """(open cases, closed cases (nominal first in each), aircraft, spec, gains, controller): the
     tracker computed once from ``design`` on the nominal aircraft."""
     from gkflight.cases.campaigns.flight import (Start, SuccessCriterion, TrackedFlightCase, controller_key)
@@ -59,7 +59,7 @@ def build_tracked_cases(design, aircraft_file=None, dispersions_file=None, runs=
     spec = dispersion_spec(dispersions_file, config.wing.aerofoil)
     aircraft = build_aircraft(config, aero=aero, h=h)
     # the reference flown by the fast kernel: the kernel the (compiled) cases fly
-    gains = gains_from_file(aircraft, design, period_s, compile=True)
+    gains = gains_from_file(aircraft, design, period_s, compile=True, check=design_check)
     duration = (gains.reference_states.shape[0] - 1) * h + float(hold_s)
     if compile is None:
         compile = runs * duration / h >= COMPILE_MIN_STEPS
@@ -143,8 +143,10 @@ def _write_replay(out, aircraft, open_results, closed_results):
 def run_closed_loop_montecarlo(out_dir, design, runs=100, dispersions_file=None, workers=None, scheduler=None,
                                aircraft_file=None, aero="gk", h=1e-3, seed=1, criterion=None, compile=None,
                                hold_s=3.0, hold_tol_deg=5.0, period_s=None, noise_file=None, delay_periods=0,
-                               quiet=True, overwrite=False, executor=None) -> ClosedLoopResult:
-    """Run the closed-loop campaign into ``out_dir`` (resumable; module docstring)."""
+                               quiet=True, overwrite=False, executor=None, design_check=True) -> ClosedLoopResult:
+    """Run the closed-loop campaign into ``out_dir`` (resumable; module docstring).  ``design_check``
+    False: a design of another aircraft or strip count is tracked along this aircraft's own
+    flight of its controls (:func:`gkflight.ocp.tracking.load_design` ``check=False``)."""
     from gkflight.cases.campaigns.engine import CaseStore, content_hash, make_executor, run_campaign
     from gkflight.cases.campaigns.flight import fly_case, ship_controller
 
@@ -152,7 +154,7 @@ def run_closed_loop_montecarlo(out_dir, design, runs=100, dispersions_file=None,
     STEP_MS.check("step (h in ms)", h * 1e3)
     HOLD.check("hold_s", hold_s)
     HOLD_TOL.check("hold_tol_deg", hold_tol_deg)
-    inputs = {"closed_loop": True, "design": str(design), "aero": aero,
+    inputs = {"closed_loop": True, "design": str(design), "design_check": bool(design_check), "aero": aero,
               "dispersions": None if dispersions_file is None else str(dispersions_file),
               "aircraft": content_hash(aircraft_file) if hasattr(aircraft_file, "wing") else (
                   None if aircraft_file is None else str(aircraft_file)),
@@ -163,7 +165,7 @@ def run_closed_loop_montecarlo(out_dir, design, runs=100, dispersions_file=None,
         wall_start = time.perf_counter()
         open_cases, closed_cases, aircraft, spec, gains, controller = build_tracked_cases(
             design, aircraft_file, dispersions_file, runs, aero, h, seed, criterion, compile, hold_s, hold_tol_deg,
-            period_s, noise_file, delay_periods)
+            period_s, noise_file, delay_periods, design_check)
         gains_file = gains.save_npz(out / "gains.npz")
         own = executor is None
         executor = make_executor(workers, scheduler, quiet=True) if own else executor

@@ -24,8 +24,7 @@ constraint by name, and exits with code 1.  Python: :func:`run_cobra` (load, sol
 :mod:`gkflight.ocp.strategy`, evaluate with :mod:`gkflight.ocp.evaluation`, write).
 
 ``--aero gk``: the GK cobra (GK states in the model).  It starts from the shipped pre-solved GK
-design (``cases/cobra/gk_solution.npz``, 12 strips; ``--warm-start cases/cobra/gk_solution_40.npz``
-the 40-strip one) when its sizes match; otherwise (or ``--fresh``) from the quasistatic design
+design (``cases/cobra/gk_solution.npz``, 12 strips) when its sizes match; otherwise (or ``--fresh``) from the quasistatic design
 (itself from the shipped quasistatic solution) by :func:`gkflight.ocp.strategy.solve_two_phase`
 (``--gk-solver homotopy``: the delay homotopy), on an aircraft of more than 12 strips through
 the strip continuation (``CONTINUATION_STRIPS``: the two phases at 12 strips, then the exact
@@ -54,7 +53,7 @@ from gkflight.ocp.strategy import (Start, Strategy, design_strips_of, gk_start_d
                                    start_from_file)
 
 __all__ = ["COMMAND", "COMPILE_ABOVE_STRIPS", "CONTINUATION_STRIPS", "FINISHES", "HELP", "SHIPPED_GK_SOLUTION",
-           "SHIPPED_GK_SOLUTION_40", "SHIPPED_SOLUTION",
+           "SHIPPED_SOLUTION",
            "TRIM_SPEED_BAND_M_S", "CobraResult", "add_arguments", "design_schedule_of",
            "load_warm_start", "quasistatic_design_flown_with_gk", "run", "run_cobra", "save_solution",
            "saved_strips"]
@@ -63,8 +62,6 @@ COMMAND = "cobra"
 HELP = "design a Pugachev cobra: direct multiple shooting over the variational step (IPOPT)"
 SHIPPED_SOLUTION = Path(__file__).resolve().parent.parent / "cobra" / "quasistatic_solution.npz"
 SHIPPED_GK_SOLUTION = SHIPPED_SOLUTION.with_name("gk_solution.npz")
-#: the GK design at full size (40 strips; ``--warm-start`` it: compiled kernels, docs/ocp.md)
-SHIPPED_GK_SOLUTION_40 = SHIPPED_SOLUTION.with_name("gk_solution_40.npz")
 #: ``--finish trim``: the band of the finishing trim's speed (m/s)
 TRIM_SPEED_BAND_M_S = (13.0, 17.0)
 FINISHES = ("passing", "trim")

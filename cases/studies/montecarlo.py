@@ -99,6 +99,9 @@ def add_arguments(parser) -> None:
     closed.add_argument("--closed-loop", action="store_true",
                         help="fly --design open and closed loop (time-varying LQR) on the same cases")
     closed.add_argument("--design", default=None, help="design solution.npz of gkflight cobra, or a saved gains.npz")
+    closed.add_argument("--fly-design-controls", action="store_true",
+                        help="--design of another strip count or aircraft: track this aircraft's own flight of its "
+                             "controls (no design check)")
     closed.add_argument("--hold-s", type=HOLD, default=3.0, help="hold at the final trim after the manoeuvre (s), default 3")
     closed.add_argument("--hold-tol-deg", type=HOLD_TOL, default=5.0,
                         help="success: pitch within this of the hold trim's and flight path within it of level "
@@ -342,7 +345,8 @@ def run(args) -> int:
             seed=args.seed, criterion=None if criterion == SuccessCriterion() else criterion, compile=args.compile,
             hold_s=args.hold_s, hold_tol_deg=args.hold_tol_deg,
             period_s=None if args.controller_period_ms is None else args.controller_period_ms * 1e-3,
-            noise_file=args.noise, delay_periods=args.delay_periods, quiet=args.quiet)
+            noise_file=args.noise, delay_periods=args.delay_periods, quiet=args.quiet,
+            design_check=not args.fly_design_controls)
         return 0
     if args.schedule is None:
         raise ValueError("montecarlo needs --schedule (open loop), or --closed-loop with --design")

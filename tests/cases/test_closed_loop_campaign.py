@@ -119,8 +119,8 @@ def test_simulate_track_bad_input(config, gains_file, tmp_path):
     with pytest.raises(tk.DesignError, match=r"quasistatic_solution.npz: the design's states do not follow this "
                                              r"aircraft's step"):
         run_simulation(None, config, aero="quasistatic", h=H, track=QS_DESIGN)
-    with pytest.raises(tk.DesignError, match=r"gk_solution_40.npz: field strips = \(15, 6, 4\).*\(4, 2, 2\)"):
-        run_simulation(None, config, aero="gk", h=H, track=GK_DESIGN.with_name("gk_solution_40.npz"))
+    with pytest.raises(tk.DesignError, match=r"quasistatic_solution.npz: field strips = \(15, 6, 4\).*\(4, 2, 2\)"):
+        run_simulation(None, config, aero="gk", h=H, track=GK_DESIGN.with_name("quasistatic_solution.npz"))
     with pytest.raises(ValueError, match=r"gains computed for another aircraft: strips \(4, 2, 2\)"):
         run_simulation(None, load_aircraft(DEFAULT_AIRCRAFT).with_strips(3, 2, 2), aero="quasistatic", h=H,
                        track=gains_file)

@@ -14,8 +14,7 @@ warm-started from each other; the quasistatic design flown with GK shows the see
 meets every requirement of the quasistatic one, keeps p in [0, 1], replays in the simulator at
 the OCP's step to 1e-8, and flown at 1 ms through ``gkflight simulate`` passes 85 deg and
 recovers; the shipped GK design (cases/cobra/gk_solution.npz, 12 strips) through
-``run_cobra`` on the default aircraft; the shipped 40-strip design (gk_solution_40.npz; about 2
-min with the kernels cached, 5 min compiling them); the full size cold by the strip continuation
+``run_cobra`` on the default aircraft; the full size cold by the strip continuation
 (``run_cobra(fresh=True)``; benchmark: ``benchmarks/bench_cobra.py --aero gk --continuation 4,2,2``).
 """
 import json
@@ -492,20 +491,3 @@ def test_shipped_gk_design_meets_the_acceptance_flown_on_the_full_aircraft(tmp_p
             row = summary["comparison"]["flights"][design][model]
             assert row["failed"] is None and math.isfinite(row["tip_time_p_below_half_s"]), (design, model)
     assert 0.0 <= summary["spectrum"]["fraction_above_limit_conservative"] <= 1.0
-
-
-@pytest.mark.slow
-def test_shipped_40_strip_gk_design_meets_the_acceptance(tmp_path):
-    """cases/cobra/gk_solution_40.npz (the 40-strip GK design of the strip continuation,
-    docs/ocp.md) through run_cobra as a warm start: designed and flown on the full aircraft,
-    compiled split kernels (auto above 12 strips); re-converged (Solve_Succeeded, tol 1e-6,
-    constr_viol_tol 1e-10); pitch target, final state and bounds; replayed at the OCP's h to
-    1e-8; flown at 1 ms with GK: passes 85 deg and recovers."""
-    from gkflight.cases.studies.cobra import SHIPPED_GK_SOLUTION_40, run_cobra, saved_strips
-    assert saved_strips(SHIPPED_GK_SOLUTION_40) == (15, 6, 4)
-    result = run_cobra(tmp_path / "gk40", aero="gk", warm_start=SHIPPED_GK_SOLUTION_40)
-    summary = result.summary
-    assert summary["converged"] and summary["solver_status"] == "Solve_Succeeded" and summary["iterations"] <= 20
-    assert summary["design_strips"] == [15, 6, 4] == summary["flown_strips"] and summary["variables"] == 16785
-    assert summary["kernels_compiled"]
-    check_design_run(result)

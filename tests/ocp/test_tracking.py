@@ -189,8 +189,8 @@ def test_bad_input_is_named(aircraft, reference):
         TrackingWeights(attitude_deg=-1.0)
     with pytest.raises(ValueError, match=r"not positive semidefinite.*negative weight on diagonal entry 1"):
         check_weights(np.diag([1.0, -1.0]), np.eye(1))
-    with pytest.raises(tk.DesignError, match=r"gk_solution_40.npz: field strips = \(15, 6, 4\).*\(4, 2, 2\)"):
-        tk.load_design(aircraft, COBRA / "gk_solution_40.npz")
+    with pytest.raises(tk.DesignError, match=r"quasistatic_solution.npz: field strips = \(15, 6, 4\).*\(4, 2, 2\)"):
+        tk.load_design(aircraft, QS_DESIGN)
     with pytest.raises(tk.DesignError, match=r"gk_solution.npz: field states has shape \(351, 19\); "
                                              r"aero='quasistatic'"):
         tk.load_design(aircraft, COBRA / "gk_solution.npz")
@@ -215,3 +215,20 @@ def test_gk_design_on_its_own_aircraft_at_a_finer_step():
     with pytest.raises(ValueError, match=r"period_s = 0.0125 s is not a whole multiple of the aircraft's step "
                                          r"h = 0.005 s"):
         tk.tracking_gains(aircraft, reference, period_s=0.0125)
+
+
+def test_a_design_of_other_strips_is_flown_as_its_controls():
+    """check=False: the 12-strip GK design on a GK aircraft of other strips is tracked along that
+    aircraft's own flight of the design's controls (its states follow that aircraft's step, from
+    the trim at the design's start speed); check=True refuses it, naming the strips."""
+    other = build_aircraft(load_aircraft(DEFAULT_AIRCRAFT).with_strips(3, 2, 2), aero="gk", h=0.01)
+    with pytest.raises(tk.DesignError, match=r"gk_solution.npz: field strips = \(4, 2, 2\).*\(3, 2, 2\)"):
+        tk.load_design(other, COBRA / "gk_solution.npz")
+    reference = tk.load_design(other, COBRA / "gk_solution.npz", check=False)
+    assert reference.states.shape == (351, other.state_layout.size)
+    K = reference.steps
+    stepped = np.array(other.step.map(K)(reference.states[:-1].T, reference.controls[:K].T,
+                                         reference.controls[1:K + 1].T, reference.controls[2:K + 2].T)[0]).T
+    assert np.abs(stepped - reference.states[1:]).max() <= 1e-8
+    speed = np.linalg.norm(reference.states[0, other.state_layout.v])
+    assert abs(speed - 15.0) <= 1e-9
