@@ -112,7 +112,7 @@ def missing_test_paths(text: str) -> list:
 
 def test_the_test_path_check_catches_a_moved_test():
     text = ("(tests/test_trim.py), `tests/ocp/test_trim.py`, tests/ocp/, tests/helpers/source_rules.py, "
-            "`tests/ocp/test_cobra_gk.py::test_shipped_40_strip_gk_design_meets_the_acceptance`, "
+            "`tests/ocp/test_tracking.py::test_bad_input_is_named`, "
             "tests/ocp/test_trim.py::no_such_test.")
     assert missing_test_paths(text) == ["tests/ocp/test_trim.py::no_such_test", "tests/test_trim.py"]
 
