@@ -70,7 +70,8 @@ def test_gk_and_quasistatic_coincide_slow_differ_fast(level_flight):
     a = sim.simulate(gk, x_gk, slow, 6.0)
     b = sim.simulate(qs, x_qs, slow, 6.0)
     assert np.degrees(np.abs(b.alpha[:, wing])).max() < 12  # attached
-    assert p0(b.alpha[:, wing], params).min() < 0.97  # but p0 is not constant
+    # but p0 is not constant: 0.995 -> 0.975 (0.97 with the seed-form section, w_plus 1.03 against 1.07)
+    assert p0(b.alpha[:, wing], params).min() < 0.98
     pitch_range = np.ptp(b.euler_deg[:, 1])
     assert pitch_range > 20  # a large, slow manoeuvre
     assert np.abs(a.euler_deg[:, 1] - b.euler_deg[:, 1]).max() < 5e-3 * pitch_range
@@ -151,13 +152,14 @@ def test_step_jacobians_match_finite_differences_post_stall():
 
 @pytest.fixture(scope="module")
 def pitch_up_post_stall(level_flight):
-    """Default aircraft (GK, h = 1 ms) 0.7 s into the shipped pitch-up: wings at 29 deg, p in [0.005, 1]."""
+    """Default aircraft (GK, h = 1 ms) 0.75 s into the shipped pitch-up: wings at 30 deg, p in [0.04, 1]
+    (0.7 s with the seed's t1 = 1; the CFD delay t1 = 4.73 separates the flow later)."""
     from gkflight.cases.paths import PITCH_UP_SCHEDULE
     from gkflight.dynamics.schedule import node_controls
 
     ac, x0, _ = level_flight("gk", 1e-3)
     schedule = ControlSchedule.load(PITCH_UP_SCHEDULE)
-    k = 700
+    k = 750
     tr = sim.simulate(ac, x0, schedule, k * ac.h)
     controls = node_controls(schedule, k + 1, ac.h)  # row j is node j - 1
     return ac, tr.states[k], controls[k], controls[k + 1], controls[k + 2], tr.alpha[k - 1], tr.p[k]
