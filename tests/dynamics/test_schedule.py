@@ -149,7 +149,7 @@ def test_designed_schedule_flies_through_the_cli_with_its_node_controls(tmp_path
     h, spacing = 2e-3, 0.05
     t = spacing * np.arange(7)
     c = np.zeros((t.size, CONTROLS.size))
-    c[:, CONTROLS.throttle] = [0.2, 0.2, 0.6, 0.6, 0.4, 0.3, 0.3]
+    c[:, CONTROLS.throttle] = [0.2, 0.2, 0.3, 0.3, 0.25, 0.22, 0.22]   # within the 2.5 /s throttle rate
     c[:, CONTROLS.elevator] = np.radians([-4, -4, -12, -15, -8, -5, -5])
     incidence = np.radians([0, 2, 8, 12, 9, 4, 3])
     rates = np.radians([0, 90, 110, 20, -80, -60, 0])
