@@ -34,7 +34,8 @@ except ImportError:  # pragma: no cover
     fcntl = None
 
 __all__ = ["COMPILE_FLAGS", "PORTABLE_FLAGS", "LARGE_CODE_BYTES", "LARGE_CODE_FLAGS", "flags_for",
-           "default_cache_dir", "entry_problem", "compile_jobs", "find_compiler", "compile_library", "generate_code",
+           "default_cache_dir", "entry_problem", "available_cpus", "compile_jobs", "find_compiler", "compile_library",
+           "generate_code",
            "compile_function"]
 
 log = logging.getLogger(__name__)
@@ -125,22 +126,28 @@ def _entry_lock(lib: str):
             fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
 
 
-def compile_jobs() -> int:
-    """Parallel compiler processes for a multi-unit library: ``$GKFLIGHT_COMPILE_JOBS``, else the
-    CPUs this process may run on (``taskset -c 1`` gives 1)."""
-    value = os.environ.get("GKFLIGHT_COMPILE_JOBS")
+def available_cpus(variable: str | None = None) -> int:
+    """``$VARIABLE`` (a positive integer) when ``variable`` is given and set, else the CPUs this
+    process may run on (``taskset -c 1`` gives 1)."""
+    value = os.environ.get(variable) if variable else None
     if value:
         try:
-            jobs = int(value)
+            count = int(value)
         except ValueError:
-            raise ValueError(f"GKFLIGHT_COMPILE_JOBS must be a positive integer, got {value!r}") from None
-        if jobs < 1:
-            raise ValueError(f"GKFLIGHT_COMPILE_JOBS must be a positive integer, got {value!r}")
-        return jobs
+            raise ValueError(f"{variable} must be a positive integer, got {value!r}") from None
+        if count < 1:
+            raise ValueError(f"{variable} must be a positive integer, got {value!r}")
+        return count
     try:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # pragma: no cover
         return max(1, os.cpu_count() or 1)
+
+
+def compile_jobs() -> int:
+    """Parallel compiler processes for a multi-unit library: ``$GKFLIGHT_COMPILE_JOBS``, else the
+    CPUs this process may run on (``available_cpus``)."""
+    return available_cpus("GKFLIGHT_COMPILE_JOBS")
 
 
 def _compile(compiler: str, units, name: str, lib: str) -> Optional[str]:

@@ -17,8 +17,9 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sps
 
-__all__ = ["KERNEL_BLOCK_FLAGS", "KERNEL_BLOCK_INSTRUCTIONS", "SX_CALL_NODES", "KernelPiece", "StageGroup", "csc_dm",
-           "expand_rows", "packed_edges", "scatter_matrix", "sparsity_triplets", "sx_capable"]
+__all__ = ["KERNEL_BLOCK_FLAGS", "KERNEL_BLOCK_INSTRUCTIONS", "SX_CALL_NODES", "SX_OPTIONS", "KernelPiece",
+           "StageGroup", "csc_dm", "expand_rows", "kernel_threads", "map_stages", "packed_edges", "scatter_matrix",
+           "sparsity_triplets", "sx_capable"]
 
 #: CasADi 3.7 embeds a Function without an SX expansion (a rootfinder, an external) in an SX graph
 #: as a call node (casadi pull request 3941), so with it every Function can be called with SX.
@@ -73,6 +74,12 @@ KERNEL_BLOCK_INSTRUCTIONS = 20_000
 #: the code runs slower, but over a cold solve the compile time dominates (measurements:
 #: docs/ocp.md, "Compiled kernels").
 KERNEL_BLOCK_FLAGS = ("-O0",)
+#: Options of the SX derivative kernels (and their blocks): common subexpressions merged
+#: (``cse``): the same derivatives to round-off in fewer instructions.  The residual is left as
+#: it is: differentiating a merged residual gives a smaller Hessian still, but other round-off,
+#: which on the ill-conditioned cobra KKT systems sends IPOPT along other iterates than the
+#: unsplit and the uncompiled kernels (measurements: docs/ocp.md, "Compiled kernels").
+SX_OPTIONS = {"cse": True}
 
 
 def packed_edges(costs: np.ndarray, target: float) -> list:
@@ -88,19 +95,40 @@ def packed_edges(costs: np.ndarray, target: float) -> list:
 
 
 class KernelPiece:
-    """One derivative kernel (or one block of it): ``function`` (mapped over the stages) whose
-    output non-zeros, stage by stage, are the entries (``rows``, ``cols``) of the stage's local
-    Jacobian or Hessian; ``mirror``: Hessian entries of the upper triangle only, each (i, j),
-    i < j, also standing for (j, i)."""
+    """One derivative kernel (or one block of it): ``stage`` the Function of one stage (an external
+    when compiled) and ``function`` its map over the stages, whose output non-zeros, stage by
+    stage, are the entries (``rows``, ``cols``) of the stage's local Jacobian or Hessian;
+    ``mirror``: Hessian entries of the upper triangle only, each (i, j), i < j, also standing for (j, i)."""
 
-    def __init__(self, function: ca.Function, rows: np.ndarray, cols: np.ndarray, mirror: bool = False,
+    def __init__(self, stage: ca.Function, rows: np.ndarray, cols: np.ndarray, mirror: bool = False,
                  instructions: int = 0):
-        self.function, self.rows, self.cols, self.mirror = function, rows, cols, mirror
+        self.stage, self.rows, self.cols, self.mirror = stage, rows, cols, mirror
+        self.function = None   # the map over the stages (StageGroup)
         self.instructions = int(instructions)   # of one stage (SX)
 
     @property
     def n_entries(self) -> int:
         return int(self.rows.size)
+
+
+def kernel_threads() -> int:
+    """Threads of the mapped derivative kernels: ``$GKFLIGHT_KERNEL_THREADS``, else the CPUs this
+    process may run on (``taskset -c 1`` gives 1; :func:`gkflight.dynamics.compiled.available_cpus`)."""
+    from gkflight.dynamics.compiled import available_cpus
+    return available_cpus("GKFLIGHT_KERNEL_THREADS")
+
+
+def map_stages(kernel: ca.Function, n_stages: int, threads: int = 1) -> ca.Function:
+    """``kernel`` (last input q, the same for every stage) mapped over ``n_stages`` stages: the
+    other inputs and the outputs one column per stage; ``threads`` > 1: CasADi's thread map (the
+    stages shared among that many threads, each with its own work memory)."""
+    name = f"{kernel.name()}_map"
+    if threads <= 1:
+        return kernel.map(name, "serial", n_stages, [kernel.n_in() - 1], [])
+    inner = kernel.map(n_stages, "thread", int(threads))
+    args = [ca.MX.sym(kernel.name_in(i), kernel.size1_in(i), n_stages) for i in range(kernel.n_in() - 1)]
+    q = ca.MX.sym(kernel.name_in(kernel.n_in() - 1), kernel.size1_in(kernel.n_in() - 1))
+    return ca.Function(name, args + [q], inner.call(args + [ca.repmat(q, 1, n_stages)]))
 
 
 class StageGroup:
@@ -121,7 +149,7 @@ class StageGroup:
 
     def __init__(self, name: str, function: ca.Function, selection: sps.csr_matrix, offset: np.ndarray,
                  n_stages: int, row_names: Sequence[str], stage_labels: Sequence[str], n_y: int,
-                 compile_kernels: bool = False, kernel_blocks=1, compile_flags=None):
+                 compile_kernels: bool = False, kernel_blocks=1, compile_flags=None, threads=None):
         self.name, self.n_s, self.n_y = name, int(n_stages), int(n_y)
         self.n_z = int(function.size1_in(0))
         self.n_r = int(function.size1_out(0))
@@ -133,8 +161,10 @@ class StageGroup:
         r = function(z, q) if self.n_q else function(z)
         jac = ca.jacobian(r, z)
         hess = ca.hessian(ca.dot(lam, r), z)[0]
-        self.kernels = (ca.Function(f"{name}_r", [z, q], [r]), ca.Function(f"{name}_jac", [z, q], [jac]),
-                        ca.Function(f"{name}_hess", [z, lam, q], [hess]))
+        options = SX_OPTIONS if kind is ca.SX else {}
+        self.kernels = (ca.Function(f"{name}_r", [z, q], [r]),
+                        ca.Function(f"{name}_jac", [z, q], [jac], options),
+                        ca.Function(f"{name}_hess", [z, lam, q], [hess], options))
         self.jac_sparsity = jac.sparsity()
         self.hess_sparsity = hess.sparsity()
         sizes = {"residual": self.kernels[0].n_instructions(), "jacobian": self.kernels[1].n_instructions(),
@@ -148,21 +178,21 @@ class StageGroup:
             raise ValueError(f"{name}: kernel_blocks needs an SX stage Function")
         if jac_blocks < 1 or hess_blocks < 1:
             raise ValueError(f"{name}: kernel_blocks must be >= 1 or 'auto', got {kernel_blocks!r}")
-        # q is the same for every stage: not mapped (reduce_in)
-        def mapped(kernel):
-            return kernel.map(f"{kernel.name()}_map", "serial", self.n_s, [kernel.n_in() - 1], [])
-        self.residual_kernel = mapped(self.kernels[0])
+        #: threads of the mapped derivative kernels (an MX kernel, e.g. a rootfinder's, stays serial)
+        self.threads = (kernel_threads() if threads is None else int(threads)) if kind is ca.SX else 1
+        if self.threads < 1:
+            raise ValueError(f"{name}: threads must be >= 1, got {threads!r}")
+        self.residual_kernel = map_stages(self.kernels[0], self.n_s)
         jr, ji = sparsity_triplets(self.jac_sparsity)
         if jac_blocks == 1:
-            self.jacobian_pieces = [KernelPiece(mapped(self.kernels[1]), jr, ji,
-                                                 instructions=sizes.get("jacobian", 0))]
+            self.jacobian_pieces = [KernelPiece(self.kernels[1], jr, ji, instructions=sizes.get("jacobian", 0))]
         else:
-            self.jacobian_pieces = self._jacobian_blocks(r, z, q, jac_blocks, mapped)
+            self.jacobian_pieces = self._jacobian_blocks(r, z, q, jac_blocks)
         hi, hj = sparsity_triplets(self.hess_sparsity)
         if hess_blocks == 1:
-            self.hessian_pieces = [KernelPiece(mapped(self.kernels[2]), hi, hj, instructions=sizes.get("hessian", 0))]
+            self.hessian_pieces = [KernelPiece(self.kernels[2], hi, hj, instructions=sizes.get("hessian", 0))]
         else:
-            self.hessian_pieces = self._hessian_blocks(r, z, lam, q, hess_blocks, mapped)
+            self.hessian_pieces = self._hessian_blocks(r, z, lam, q, hess_blocks)
         #: SX instructions of one stage: residual, Jacobian, Hessian (unsplit) and of every block
         self.kernel_sizes = dict(sizes, jacobian_blocks=[p.instructions for p in self.jacobian_pieces],
                                  hessian_blocks=[p.instructions for p in self.hessian_pieces])
@@ -174,10 +204,12 @@ class StageGroup:
             start = time.perf_counter()
             self._compile(compile_flags)
             self.compile_time_s = time.perf_counter() - start
+        for piece in self.jacobian_pieces + self.hessian_pieces:
+            piece.function = map_stages(piece.stage, self.n_s, self.threads)
         self.row_scale = np.ones(self.n_s * self.n_r)
         self._build_scatter()
 
-    def _jacobian_blocks(self, r, z, q, n_blocks, mapped):
+    def _jacobian_blocks(self, r, z, q, n_blocks):
         """Row blocks of the stage Jacobian of about equal cost (SX instructions of each row's own
         Jacobian, measured), contiguous."""
         costs = [ca.Function("row", [z, q], [ca.jacobian(r[i], z)]).n_instructions() for i in range(self.n_r)]
@@ -186,11 +218,11 @@ class StageGroup:
         for b, (lo, hi) in enumerate(zip(edges[:-1], edges[1:])):
             block = ca.jacobian(r[lo:hi], z)
             br, bi = sparsity_triplets(block.sparsity())
-            kernel = ca.Function(f"{self.name}_jac{b}", [z, q], [block])
-            pieces.append(KernelPiece(mapped(kernel), br + lo, bi, instructions=kernel.n_instructions()))
+            kernel = ca.Function(f"{self.name}_jac{b}", [z, q], [block], SX_OPTIONS)
+            pieces.append(KernelPiece(kernel, br + lo, bi, instructions=kernel.n_instructions()))
         return pieces
 
-    def _hessian_blocks(self, r, z, lam, q, n_blocks, mapped):
+    def _hessian_blocks(self, r, z, lam, q, n_blocks):
         """Column blocks of the upper triangle of the Lagrangian Hessian of about equal cost:
         block [j0, j1) is the Jacobian of the gradient's rows 0..j1-1 with respect to z[j0:j1]
         (forward over reverse: one directional derivative per column, which touches only what
@@ -198,43 +230,41 @@ class StageGroup:
         own block), of which the entries i <= j are output (a vector)."""
         gradient = ca.gradient(ca.dot(lam, r), z)
 
-        def block_function(lo, hi, name="column"):
+        def block_function(lo, hi, name="column", options=None):
             block = ca.jacobian(gradient[:hi], ca.vertcat(*[z[j] for j in range(lo, hi)]))
             rows, cols = sparsity_triplets(block.sparsity())
             keep = rows <= cols + lo
             nz = [int(k) for k in np.flatnonzero(keep)]
             out = ca.vertcat(*[block.nz[k] for k in nz]) if nz else ca.SX(0, 1)
-            return ca.Function(name, [z, lam, q], [out]), rows[keep], cols[keep] + lo
+            return ca.Function(name, [z, lam, q], [out], options or {}), rows[keep], cols[keep] + lo
         costs = [block_function(j, j + 1)[0].n_instructions() for j in range(self.n_z)]
         edges = packed_edges(costs, sum(costs) / n_blocks)
         pieces = []
         for b, (lo, hi) in enumerate(zip(edges[:-1], edges[1:])):
-            kernel, rows, cols = block_function(lo, hi, f"{self.name}_hess{b}")
-            pieces.append(KernelPiece(mapped(kernel), rows, cols, mirror=True, instructions=kernel.n_instructions()))
+            kernel, rows, cols = block_function(lo, hi, f"{self.name}_hess{b}", SX_OPTIONS)
+            pieces.append(KernelPiece(kernel, rows, cols, mirror=True, instructions=kernel.n_instructions()))
         return pieces
 
     def _compile(self, flags):
-        """C-compile the mapped derivative kernels: one piece as before (``compile_function``), several
-        pieces as one library of one C unit each, compiled in parallel (``compile_library``)."""
+        """C-compile the stage derivative kernels (mapped afterwards, serially or on threads): one
+        piece as before (``compile_function``), several pieces as one library of one C unit each,
+        compiled in parallel (``compile_library``).  The cache key is what is compiled (the
+        serialised stage Functions, so the same aircraft and channels at any N and M share it),
+        by which CasADi, with which flags."""
         from gkflight.dynamics.compiled import compile_function, compile_library, find_compiler, generate_code
         pieces = self.jacobian_pieces + self.hessian_pieces
         if len(pieces) == 2:
             for piece in pieces:
-                piece.function = compile_function(piece.function, flags=flags)
+                piece.stage = compile_function(piece.stage, flags=flags)
             return
         if find_compiler() is None:
             import warnings
             warnings.warn("no C compiler found; using the uncompiled CasADi kernels", stacklevel=3)
             return
-        functions = [piece.function for piece in pieces]
+        functions = [piece.stage for piece in pieces]
 
         def units():
-            made = []
-            for function in functions:
-                code = generate_code([function], function.name())
-                made.append((code, tuple(used)))
-            return made
-        # the key: what is compiled (the serialised Functions), by which CasADi, with which flags
+            return [(generate_code([function], function.name()), tuple(used)) for function in functions]
         used = list(KERNEL_BLOCK_FLAGS if flags is None else flags)
         key = "\n".join([ca.__version__, repr(used)] + [f.serialize() for f in functions])
         try:
@@ -246,7 +276,7 @@ class StageGroup:
             warnings.warn(f"{error}; using the uncompiled CasADi kernels", stacklevel=3)
             return
         for piece, function in zip(pieces, loaded):
-            piece.function = function
+            piece.stage = function
 
     # -- constant scatter matrices --------------------------------------------------------
     def _build_scatter(self):

@@ -335,7 +335,7 @@ def test_split_kernels_compile_into_one_library(tmp_path, monkeypatch):
     plain, compiled = build(False), build(True)
     assert compiled.compile_time_s > 0 and len(list(tmp_path.glob("dynamics_kernels_*.so"))) == 1
     pieces = compiled.groups[0].jacobian_pieces + compiled.groups[0].hessian_pieces
-    assert len(pieces) >= 4 and all(p.function.class_name() == "External" for p in pieces)
+    assert len(pieces) >= 4 and all(p.stage.class_name() == "External" for p in pieces)
     y = np.random.default_rng(2).normal(size=plain.n_w)
     out = []
     for ms in (plain, compiled):
