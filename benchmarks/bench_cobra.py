@@ -6,6 +6,16 @@ Run: python benchmarks/bench_cobra.py [--strips 15,6,4] [--h-ms 10] [--max-iter 
                                       [--design FILE] [--compile] [--kernel-blocks auto] [--save FILE]
      python benchmarks/bench_cobra.py --aero gk --continuation 4,2,2 --compile --kernel-blocks auto
      python benchmarks/bench_cobra.py --multistart [--strips 15,6,4] [--seeds 0,1] [--save FILE] [--workers N]
+     python benchmarks/bench_cobra.py --compare [--strips 15,6,4] [--compile]
+     python benchmarks/bench_cobra.py --kernels [--aero gk] [--strips 15,6,4] [--flags-list=-O0,-O1]
+
+``--compare``: the quasistatic cobra cold from the trim rollout, today's path (the exact Hessian
+alone on unmerged serial kernels, as ``gkflight cobra --fresh`` ran before) and the default
+strategy on the new kernels (merged common subexpressions; on one thread, on every usable CPU,
+``--compile`` also on the compiled split kernels) side by side in one run: build, solve wall and
+CPU time, the load, iterations, objective.  ``--kernels``: the derivative kernels' sizes, one
+evaluation of each uncompiled (today's, merged, merged on 2 threads) and compiled split at each
+flag set in an empty cache (compile wall and compiler CPU).
 
 ``--multistart``: the quasistatic cobra from every start of ``gkflight.ocp.multistart.default_starts``
 (the trim rollout by the exact Hessian and by ``solve_two_phase`` with 100, 200, 600 quasi-Newton
@@ -48,8 +58,11 @@ benchmarks/RESULTS.md, one section per form (quasistatic, ``--aero gk``, ``--con
 from __future__ import annotations
 
 import argparse
+import os
+import resource
 import sys
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -181,6 +194,7 @@ def gk_main(args, config, spec):
     """The GK cobra: from the quasistatic solution (``solve_two_phase``), from a GK design
     (``--design``: exact Hessian only), or the strip continuation (``--continuation``)."""
     from gkflight.ocp.cobra import guess_from_quasistatic
+    from gkflight.ocp.strategy import GK_QUASI_NEWTON_ITER
     wall = time.perf_counter()
     if args.design:
         with np.load(args.design) as data:
@@ -193,7 +207,7 @@ def gk_main(args, config, spec):
     qs_solution = quasistatic_design(args, coarse, spec)
     qs_s = time.perf_counter() - start
     print(f"[quasistatic] {qs_s:.1f} s (build and re-convergence)", flush=True)
-    qn = 600 if args.quasi_newton_iter is None else args.quasi_newton_iter
+    qn = GK_QUASI_NEWTON_ITER if args.quasi_newton_iter is None else args.quasi_newton_iter
     save = args.save if not args.continuation or not args.save else str(Path(args.save).with_suffix(".coarse.npz"))
     coarse_problem, solution, first = gk_phase(args, coarse, spec, "GK " + ("coarse" if args.continuation else "cold"),
                                   lambda problem, delay_scale: guess_from_quasistatic(problem, qs_solution.states,
@@ -270,6 +284,105 @@ def multistart_main(args, config, spec):
         print(f"saved {path} and {path.with_suffix('.npz')}")
 
 
+# ----------------------------------------------------------------------------------------
+# --compare and --kernels: today's path and the faster one side by side, in one run
+# ----------------------------------------------------------------------------------------
+@contextmanager
+def kernel_options(today: bool, threads: int):
+    """Kernels built inside the block as today's (no merged subexpressions) or the new ones, the
+    derivative maps on ``threads`` threads."""
+    from gkflight.ocp import kernels
+    saved, env = kernels.SX_OPTIONS, os.environ.get("GKFLIGHT_KERNEL_THREADS")
+    kernels.SX_OPTIONS = {} if today else saved
+    os.environ["GKFLIGHT_KERNEL_THREADS"] = str(threads)
+    try:
+        yield
+    finally:
+        kernels.SX_OPTIONS = saved
+        if env is None:
+            os.environ.pop("GKFLIGHT_KERNEL_THREADS")
+        else:
+            os.environ["GKFLIGHT_KERNEL_THREADS"] = env
+
+
+def clock():
+    """(wall, own CPU, children's CPU (the C compiler), 1-min load) now."""
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return time.perf_counter(), time.process_time(), children.ru_utime + children.ru_stime, os.getloadavg()[0]
+
+
+def since(start) -> str:
+    now = clock()
+    return (f"wall {now[0] - start[0]:.1f} s, CPU {now[1] - start[1]:.1f} s" +
+            (f" + compiler {now[2] - start[2]:.1f} s" if now[2] - start[2] > 0.05 else "") +
+            f" (load {start[3]:.1f} -> {now[3]:.1f})")
+
+
+def compare_main(args, config, spec):
+    """The quasistatic cobra cold from the trim rollout: today's path (unmerged serial kernels, the
+    exact Hessian alone, as ``gkflight cobra --fresh`` ran) against the default strategy
+    (quasi-Newton then exact Hessian) on the new kernels, on one thread and on every usable CPU,
+    and (``--compile``) on the compiled split kernels; each build and solve timed in this run."""
+    from gkflight.dynamics.compiled import available_cpus
+    from gkflight.ocp.strategy import Start, Strategy, solve_from_start
+    aircraft = build_aircraft(config, aero="quasistatic", h=spec.h)
+    paths = [("today: exact Hessian, unmerged serial kernels", True, 1, Strategy(rollout_quasi_newton_iter=0), False),
+             ("new: two-phase, merged kernels, 1 thread", False, 1, Strategy(), False)]
+    if available_cpus() > 1:
+        paths.append((f"new: two-phase, merged kernels, {available_cpus()} threads", False, available_cpus(),
+                      Strategy(), False))
+    if args.compile:
+        paths.append(("new: two-phase, compiled split kernels (-O0), 1 thread", False, 1, Strategy(), True))
+    print(f"cobra, quasistatic, {aircraft.n_strips} strips, N = {spec.n_intervals} x M = {spec.steps_per_interval}, "
+          f"h = {spec.h * 1e3:g} ms, from the trim rollout; usable CPUs {available_cpus()}", flush=True)
+    for label, today, threads, strategy, compiled in paths:
+        start = clock()
+        with kernel_options(today, threads):
+            problem = build_cobra(aircraft, spec, compile_kernels=compiled, kernel_blocks="auto" if compiled else 1)
+        problem.transcription.solver()
+        sizes = problem.transcription.groups[0].kernel_sizes
+        print(f"[{label}] build {since(start)}; Hessian kernel {sum(sizes['hessian_blocks'])} instructions a step "
+              f"in {len(sizes['hessian_blocks'])} block(s), C compile {problem.transcription.compile_time_s:.1f} s",
+              flush=True)
+        start = clock()
+        outcome = solve_from_start(problem, Start(), strategy)
+        solution = outcome.solution
+        runs = ", ".join(f"{p.iterations}" for p in outcome.phases) or str(outcome.iterations)
+        print(f"[{label}] solve {since(start)}: {solution.status}, objective {solution.objective:.6g}, "
+              f"iterations {runs} + polish {outcome.polish_iterations}, largest defect {solution.max_defect:.2g}",
+              flush=True)
+
+
+def kernels_main(args, config, spec):
+    """The derivative kernels of ``--aero`` at ``--strips``: today's and the merged ones, their size
+    and one evaluation of jac_g / hess_lag uncompiled (1 and 2 threads), and compiled split at
+    each of ``--flags-list`` in an empty cache (compile wall and compiler CPU, evaluation)."""
+    import tempfile
+    aircraft = build_aircraft(config, aero=args.aero, h=spec.h)
+    print(f"cobra kernels, {args.aero}, {aircraft.n_strips} strips, N = {spec.n_intervals} x M = "
+          f"{spec.steps_per_interval}", flush=True)
+    cases = [("today", True, 1, None), ("merged", False, 1, None), ("merged, 2 threads", False, 2, None)]
+    cases += [(f"merged, split, {flags}", False, 1, flags) for flags in args.flags_list.split(",") if flags]
+    for label, today, threads, flags in cases:
+        start = clock()
+        with tempfile.TemporaryDirectory() as cache, kernel_options(today, threads):
+            saved, os.environ["GKFLIGHT_CACHE"] = os.environ.get("GKFLIGHT_CACHE"), cache
+            try:
+                problem = build_cobra(aircraft, spec, compile_kernels=flags is not None,
+                                      kernel_blocks="auto" if flags is not None else 1,
+                                      compile_flags=flags.split() if flags else None)
+            finally:
+                os.environ.pop("GKFLIGHT_CACHE") if saved is None else os.environ.update(GKFLIGHT_CACHE=saved)
+            built = since(start)
+            ms = problem.transcription
+            sizes = ms.groups[0].kernel_sizes
+            times = evaluation_times(problem, problem.initial_guess())
+        print(f"[{label}] Hessian {sum(sizes['hessian_blocks'])} / Jacobian {sum(sizes['jacobian_blocks'])} "
+              f"instructions a step ({len(sizes['hessian_blocks'])} + {len(sizes['jacobian_blocks'])} blocks); "
+              f"build {built} (C compile {ms.compile_time_s:.1f} s); one g+jac_g {times['g+jac_g']:.3f} s, "
+              f"hess_lag {times['hess_lag']:.3f} s", flush=True)
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--strips", default="15,6,4", help="wing (per side), tail, fin strips; default 15,6,4 (40)")
@@ -292,7 +405,7 @@ def main(argv=None):
                         help="derivative kernels split into this many blocks each, or auto (small C functions)")
     parser.add_argument("--compile-flags", default=None, help='gcc flags of the kernels, e.g. "-O1"')
     parser.add_argument("--quasi-newton-iter", type=int, default=None,
-                        help="--aero gk: iterations of the quasi-Newton phase (default 600; 0 with --design)")
+                        help="--aero gk: iterations of the quasi-Newton phase (default: the library's; 0 with --design)")
     parser.add_argument("--verbose", action="store_true", help="IPOPT's iteration log")
     parser.add_argument("--primal-only", action="store_true",
                         help="--continuation: start the full problem from the coarse design's primal only "
@@ -304,6 +417,11 @@ def main(argv=None):
                         help="the quasistatic cobra from every named start (gkflight.ocp.multistart)")
     parser.add_argument("--seeds", default="0,1", help="--multistart: seeds of the perturbed rollouts")
     parser.add_argument("--workers", type=int, default=0, help="--multistart: Dask workers (0: serially)")
+    parser.add_argument("--compare", action="store_true",
+                        help="quasistatic, from the trim rollout: today's path and the new ones side by side")
+    parser.add_argument("--kernels", action="store_true",
+                        help="the derivative kernels: sizes, evaluations, compile flags (--flags-list)")
+    parser.add_argument("--flags-list", default="-O0,-O1", help="--kernels: comma-separated gcc flags to compile at")
     args = parser.parse_args(argv)
     wing, tail, fin = (int(v) for v in args.strips.split(","))
     config = load_aircraft(DEFAULT_AIRCRAFT).with_strips(wing, tail, fin)
@@ -313,6 +431,10 @@ def main(argv=None):
     spec = CobraSpec(h=args.h_ms * 1e-3, steps_per_interval=args.steps_per_interval, **extra)
     if args.multistart:
         return multistart_main(args, config, spec)
+    if args.compare:
+        return compare_main(args, config, spec)
+    if args.kernels:
+        return kernels_main(args, config, spec)
     if args.aero == "gk":
         return gk_main(args, config, spec)
     start = time.perf_counter()
@@ -362,6 +484,10 @@ def section(argv) -> str:
     """The RESULTS.md section of this command line: one per form of the benchmark."""
     if "--multistart" in argv:
         return "bench_cobra.py --multistart"
+    if "--compare" in argv:
+        return "bench_cobra.py --compare"
+    if "--kernels" in argv:
+        return "bench_cobra.py --kernels" + (" --aero gk" if "gk" in argv else "")
     if "--continuation" in argv:
         return "bench_cobra.py --aero gk --continuation"
     if "--aero=gk" in argv or any(a == "--aero" and b == "gk" for a, b in zip(argv, argv[1:])):

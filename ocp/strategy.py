@@ -25,12 +25,19 @@ from gkflight.dynamics.files import read_npz
 from .cobra import (CobraProblem, build_cobra, duals_from_design, guess_from_design, guess_from_quasistatic,
                     refresh_separation)
 
-__all__ = ["GK_SOLVERS", "SolveOutcome", "SolvePhase", "Start", "Strategy", "design_strips_of", "gk_start_description",
+__all__ = ["GK_QUASI_NEWTON_ITER", "GK_SOLVERS", "ROLLOUT_QUASI_NEWTON_ITER", "SolveOutcome", "SolvePhase", "Start", "Strategy", "design_strips_of", "gk_start_description",
            "load_warm_start", "polish", "save_solution", "saved_strips", "solve_from_start",
            "solve_gk_from_quasistatic", "solve_homotopy", "solve_two_phase", "start_from_file"]
 
 #: strategies of the GK cobra from a quasistatic design
 GK_SOLVERS = ("two-phase", "homotopy")
+#: quasi-Newton iterations before the exact Hessian of a cold solve from the trim rollout
+#: (``Strategy.rollout_quasi_newton_iter``): the exact Hessian alone from the rollout reaches a
+#: far worse local optimum of the quasistatic cobra, in more time (docs/ocp.md, "Speed")
+ROLLOUT_QUASI_NEWTON_ITER = 100
+#: quasi-Newton iterations of the GK two-phase solve from a quasistatic design
+#: (``Strategy.gk_quasi_newton_iter``; on the coarse aircraft of the strip continuation)
+GK_QUASI_NEWTON_ITER = 600
 
 
 @dataclass(frozen=True)
@@ -170,10 +177,26 @@ class Strategy:
     #: a start without multipliers (e.g. a design of another finish) first runs this many
     #: quasi-Newton iterations (solve_two_phase); 0: the exact Hessian alone
     quasi_newton_iter: int = 0
+    #: the trim rollout (``Start()``) when ``quasi_newton_iter`` is 0: this many quasi-Newton
+    #: iterations first (0: the exact Hessian alone)
+    rollout_quasi_newton_iter: int = ROLLOUT_QUASI_NEWTON_ITER
+    #: the GK cobra from a quasistatic design ("two-phase"): quasi-Newton iterations first
+    gk_quasi_newton_iter: int = GK_QUASI_NEWTON_ITER
 
     def __post_init__(self):
         if self.gk_solver not in GK_SOLVERS:
             raise ValueError(f"gk_solver must be 'two-phase' or 'homotopy', got {self.gk_solver!r}")
+        for name in ("quasi_newton_iter", "rollout_quasi_newton_iter", "gk_quasi_newton_iter"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+
+    def start_quasi_newton_iter(self, start: "Start") -> int:
+        """Quasi-Newton iterations before the exact Hessian from ``start`` (0: none): none from a
+        start with multipliers, ``rollout_quasi_newton_iter`` from the trim rollout unless
+        ``quasi_newton_iter`` is set, else ``quasi_newton_iter``."""
+        if start.lam_g is not None:
+            return 0
+        return self.quasi_newton_iter or (self.rollout_quasi_newton_iter if start.w is None else 0)
 
 
 @dataclass(frozen=True)
@@ -214,11 +237,13 @@ def _outcome(problem, solution, phases, start: str, strategy: Strategy, polish_i
 
 def solve_from_start(problem: CobraProblem, start: Start, strategy: Strategy = Strategy()) -> SolveOutcome:
     """One solve from ``start`` (warm-started primal-dual when it has multipliers), then the
-    polish of a converged solve that started without multipliers; without multipliers and with
-    ``strategy.quasi_newton_iter`` > 0, :func:`solve_two_phase` instead of the one solve."""
+    polish of a converged solve that started without multipliers; :func:`solve_two_phase`
+    instead of the one solve when ``strategy.start_quasi_newton_iter(start)`` > 0 (by default
+    from the trim rollout)."""
     guess = problem.initial_guess() if start.w is None else start.w
-    if strategy.quasi_newton_iter > 0 and start.lam_g is None:
-        solution, phases = solve_two_phase(problem, guess, quasi_newton_iter=strategy.quasi_newton_iter,
+    quasi_newton_iter = strategy.start_quasi_newton_iter(start)
+    if quasi_newton_iter > 0:
+        solution, phases = solve_two_phase(problem, guess, quasi_newton_iter=quasi_newton_iter,
                                            max_iter=strategy.max_iter, verbose=strategy.verbose)
         return _outcome(problem, solution, phases, start.description + ", quasi-Newton then exact Hessian", strategy)
     solution = problem.solve(guess, lam_x=start.lam_x, lam_g=start.lam_g, warm_start=start.lam_g is not None,
@@ -244,6 +269,7 @@ def _strip_continuation(problem, quasistatic, strips, strategy, progress) -> tup
                          kernel_blocks="auto" if strategy.compile_kernels else 1)
     coarse_guess = guess_from_quasistatic(coarse, quasistatic.states, quasistatic.control_coefficients)
     coarse_solution, coarse_phases = solve_two_phase(coarse, coarse_guess, max_iter=strategy.max_iter,
+                                                     quasi_newton_iter=strategy.gk_quasi_newton_iter,
                                                      verbose=False, progress=progress)
     if not coarse_solution.success:
         return coarse, coarse_solution, coarse_phases
@@ -284,7 +310,7 @@ def solve_gk_from_quasistatic(problem: CobraProblem, quasistatic, strategy: Stra
         problem, solution, phases = _strip_continuation(problem, quasistatic, strips, strategy, progress)
     else:
         solution, phases = solve_two_phase(problem, guess, max_iter=strategy.max_iter, verbose=False,
-                                           progress=progress)
+                                           quasi_newton_iter=strategy.gk_quasi_newton_iter, progress=progress)
     return _outcome(problem, solution, phases, start, strategy)
 
 
