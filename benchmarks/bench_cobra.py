@@ -405,7 +405,7 @@ def main(argv=None):
                         help="derivative kernels split into this many blocks each, or auto (small C functions)")
     parser.add_argument("--compile-flags", default=None, help='gcc flags of the kernels, e.g. "-O1"')
     parser.add_argument("--quasi-newton-iter", type=int, default=None,
-                        help="--aero gk: iterations of the quasi-Newton phase (default: the library's; 0 with --design)")
+                        help="--aero gk: quasi-Newton iterations (default: the library's; 0 with --design)")
     parser.add_argument("--verbose", action="store_true", help="IPOPT's iteration log")
     parser.add_argument("--primal-only", action="store_true",
                         help="--continuation: start the full problem from the coarse design's primal only "
