@@ -27,7 +27,8 @@ from .cobra import (CobraProblem, build_cobra, duals_from_design, guess_from_des
 
 __all__ = ["GK_QUASI_NEWTON_ITER", "GK_SOLVERS", "ROLLOUT_QUASI_NEWTON_ITER", "SolveOutcome", "SolvePhase", "Start",
            "Strategy", "design_strips_of", "gk_start_description", "load_warm_start", "polish", "save_solution",
-           "saved_strips", "solve_from_start", "solve_gk_from_quasistatic", "solve_homotopy", "solve_two_phase", "start_from_file"]
+           "saved_strips", "solve_from_start", "solve_gk_from_quasistatic", "solve_homotopy", "solve_two_phase",
+           "start_from_file"]
 
 #: strategies of the GK cobra from a quasistatic design
 GK_SOLVERS = ("two-phase", "homotopy")
