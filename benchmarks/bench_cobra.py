@@ -87,6 +87,25 @@ def evaluation_times(problem, guess):
             "hess_lag": best_of(lambda: functions["hess_lag"](y0, model_parameter, 1.0, lam))}
 
 
+def evaluation_cpu_times(problem, guess, repeats=3):
+    """{name: (wall, CPU)} of one evaluation of g+jac_g and hess_lag, each the least of ``repeats``
+    (CPU: this process's, every thread's; on a loaded machine the CPU time is the cost)."""
+    ms = problem.transcription
+    y0, q = guess / ms.nominal, ms.model_parameter
+    _, functions, _, _, _ = ms.nlp_problem()
+    lam = np.ones(ms.solver().n_g)
+    calls = {"g+jac_g": lambda: functions["jac_g"](y0, q), "hess_lag": lambda: functions["hess_lag"](y0, q, 1.0, lam)}
+    out = {}
+    for name, call in calls.items():
+        times = []
+        for _ in range(repeats):
+            wall, cpu = time.perf_counter(), time.process_time()
+            call()
+            times.append((time.perf_counter() - wall, time.process_time() - cpu))
+        out[name] = (min(t[0] for t in times), min(t[1] for t in times))
+    return out
+
+
 def quasistatic_design(args, config, spec):
     """The quasistatic cobra of these sizes from ``--quasistatic`` (default the shipped one), re-converged."""
     from gkflight.cases.studies.cobra import SHIPPED_SOLUTION, load_warm_start
@@ -355,32 +374,40 @@ def compare_main(args, config, spec):
 
 def kernels_main(args, config, spec):
     """The derivative kernels of ``--aero`` at ``--strips``: today's and the merged ones, their size
-    and one evaluation of jac_g / hess_lag uncompiled (1 and 2 threads), and compiled split at
-    each of ``--flags-list`` in an empty cache (compile wall and compiler CPU, evaluation)."""
+    and one evaluation of jac_g / hess_lag uncompiled (1 and 2 threads; not with
+    ``--compiled-only``), and compiled split at each of ``--flags-list`` in an empty cache
+    (compile wall and compiler CPU, evaluation on 1 and 2 threads)."""
     import tempfile
     aircraft = build_aircraft(config, aero=args.aero, h=spec.h)
     print(f"cobra kernels, {args.aero}, {aircraft.n_strips} strips, N = {spec.n_intervals} x M = "
           f"{spec.steps_per_interval}", flush=True)
-    cases = [("today", True, 1, None), ("merged", False, 1, None), ("merged, 2 threads", False, 2, None)]
-    cases += [(f"merged, split, {flags}", False, 1, flags) for flags in args.flags_list.split(",") if flags]
-    for label, today, threads, flags in cases:
-        start = clock()
-        with tempfile.TemporaryDirectory() as cache, kernel_options(today, threads):
-            saved, os.environ["GKFLIGHT_CACHE"] = os.environ.get("GKFLIGHT_CACHE"), cache
-            try:
+    cases = [] if args.compiled_only else [("today", True, 1, None), ("merged", False, 1, None),
+                                           ("merged, 2 threads", False, 2, None)]
+    for flags in (f for f in args.flags_list.split(",") if f):
+        cases += [(f"today, split, {flags}", True, 1, flags), (f"merged, split, {flags}", False, 1, flags),
+                  (f"merged, split, {flags}, 2 threads", False, 2, flags)]
+    saved = os.environ.get("GKFLIGHT_CACHE")
+    with tempfile.TemporaryDirectory() as root:
+        for label, today, threads, flags in cases:
+            # an empty cache per kernel set and flags: the 2-thread case loads the 1-thread library
+            os.environ["GKFLIGHT_CACHE"] = os.path.join(root, f"{today}{flags}")
+            start = clock()
+            with kernel_options(today, threads):
                 problem = build_cobra(aircraft, spec, compile_kernels=flags is not None,
                                       kernel_blocks="auto" if flags is not None else 1,
                                       compile_flags=flags.split() if flags else None)
-            finally:
-                os.environ.pop("GKFLIGHT_CACHE") if saved is None else os.environ.update(GKFLIGHT_CACHE=saved)
             built = since(start)
             ms = problem.transcription
             sizes = ms.groups[0].kernel_sizes
-            times = evaluation_times(problem, problem.initial_guess())
-        print(f"[{label}] Hessian {sum(sizes['hessian_blocks'])} / Jacobian {sum(sizes['jacobian_blocks'])} "
-              f"instructions a step ({len(sizes['hessian_blocks'])} + {len(sizes['jacobian_blocks'])} blocks); "
-              f"build {built} (C compile {ms.compile_time_s:.1f} s); one g+jac_g {times['g+jac_g']:.3f} s, "
-              f"hess_lag {times['hess_lag']:.3f} s", flush=True)
+            times = evaluation_cpu_times(problem, problem.initial_guess())
+            print(f"[{label}] Hessian {sum(sizes['hessian_blocks'])} / Jacobian {sum(sizes['jacobian_blocks'])} "
+                  f"instructions a step ({len(sizes['hessian_blocks'])} + {len(sizes['jacobian_blocks'])} blocks); "
+                  f"build {built} (C compile {ms.compile_time_s:.1f} s); one evaluation (wall / CPU): g+jac_g "
+                  + " s, hess_lag ".join(f"{w:.3f} / {c:.3f}" for w, c in times.values()) + " s", flush=True)
+    if saved is None:
+        os.environ.pop("GKFLIGHT_CACHE")
+    else:
+        os.environ["GKFLIGHT_CACHE"] = saved
 
 
 def main(argv=None):
@@ -422,6 +449,7 @@ def main(argv=None):
     parser.add_argument("--kernels", action="store_true",
                         help="the derivative kernels: sizes, evaluations, compile flags (--flags-list)")
     parser.add_argument("--flags-list", default="-O0,-O1", help="--kernels: comma-separated gcc flags to compile at")
+    parser.add_argument("--compiled-only", action="store_true", help="--kernels: the compiled kernels only")
     args = parser.parse_args(argv)
     wing, tail, fin = (int(v) for v in args.strips.split(","))
     config = load_aircraft(DEFAULT_AIRCRAFT).with_strips(wing, tail, fin)

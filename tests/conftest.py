@@ -105,7 +105,7 @@ NOT_QUICK = {
     "test_identification_wing.py::test_regeneration_reproduces_the_shipped_files": SECONDS,
     "test_multistart.py": SOLVES_OCP,
     "test_kernel_speed.py::test_cached_kernels_equal_fresh_ones_and_serve_every_horizon": COMPILES,
-    "test_kernel_speed.py::test_new_kernels_take_the_old_iterates_on_a_reduced_cobra": SOLVES_OCP,
+    "test_kernel_speed.py::test_new_kernels_reach_the_old_solution_on_a_reduced_cobra": SOLVES_OCP,
     "test_kernel_speed.py::test_default_strategy_from_the_rollout_is_two_phase_and_at_least_as_good": SOLVES_OCP,
     "test_montecarlo.py::test_all_zero_dispersions_fly_the_nominal_trajectory": SECONDS,
     "test_montecarlo.py::test_montecarlo_study_resumes_and_extends": SECONDS,
