@@ -4,9 +4,10 @@ A :class:`StageGroup` holds ``n_s`` evaluations r_s = F(z_s[, q]) of one Functio
 variables z_s = S_s y + z0_s, affine in the scaled NLP variables y (q a model parameter shared
 by every stage, not differentiated).  Built once in SX (MX for Functions SX cannot evaluate, see
 :func:`sx_capable`): the stage residual, its Jacobian and its Lagrangian-Hessian block, each
-``map``-ped over the stages, and the constant sparse matrices that scatter their non-zeros into
-the NLP's Jacobian rows and (upper) Hessian (:func:`scatter_matrix`).  The kernels can be split
-into blocks and C-compiled (docs/ocp.md, "Compiled kernels").
+``map``-ped over the stages (the derivatives on threads, :func:`map_stages`), and the constant
+sparse matrices that scatter their non-zeros into the NLP's Jacobian rows and (upper) Hessian
+(:func:`scatter_matrix`).  The derivative kernels merge common subexpressions (``SX_OPTIONS``),
+can be split into blocks and C-compiled per stage (docs/ocp.md, "Compiled kernels", "Speed").
 """
 from __future__ import annotations
 
@@ -78,7 +79,7 @@ KERNEL_BLOCK_FLAGS = ("-O0",)
 #: (``cse``): the same derivatives to round-off in fewer instructions.  The residual is left as
 #: it is: differentiating a merged residual gives a smaller Hessian still, but other round-off,
 #: which on the ill-conditioned cobra KKT systems sends IPOPT along other iterates than the
-#: unsplit and the uncompiled kernels (measurements: docs/ocp.md, "Compiled kernels").
+#: unsplit and the uncompiled kernels (measurements: docs/ocp.md, "Speed").
 SX_OPTIONS = {"cse": True}
 
 
@@ -98,7 +99,8 @@ class KernelPiece:
     """One derivative kernel (or one block of it): ``stage`` the Function of one stage (an external
     when compiled) and ``function`` its map over the stages, whose output non-zeros, stage by
     stage, are the entries (``rows``, ``cols``) of the stage's local Jacobian or Hessian;
-    ``mirror``: Hessian entries of the upper triangle only, each (i, j), i < j, also standing for (j, i)."""
+    ``mirror``: Hessian entries of the upper triangle only, each (i, j), i < j, also standing for
+    (j, i)."""
 
     def __init__(self, stage: ca.Function, rows: np.ndarray, cols: np.ndarray, mirror: bool = False,
                  instructions: int = 0):
@@ -178,10 +180,12 @@ class StageGroup:
             raise ValueError(f"{name}: kernel_blocks needs an SX stage Function")
         if jac_blocks < 1 or hess_blocks < 1:
             raise ValueError(f"{name}: kernel_blocks must be >= 1 or 'auto', got {kernel_blocks!r}")
-        #: threads of the mapped derivative kernels (an MX kernel, e.g. a rootfinder's, stays serial)
-        self.threads = (kernel_threads() if threads is None else int(threads)) if kind is ca.SX else 1
-        if self.threads < 1:
+        #: threads of the mapped derivative kernels, at most one a stage (an MX kernel, e.g. a
+        #: rootfinder's, stays serial)
+        threads = kernel_threads() if threads is None else int(threads)
+        if threads < 1:
             raise ValueError(f"{name}: threads must be >= 1, got {threads!r}")
+        self.threads = min(threads, self.n_s) if kind is ca.SX else 1
         self.residual_kernel = map_stages(self.kernels[0], self.n_s)
         jr, ji = sparsity_triplets(self.jac_sparsity)
         if jac_blocks == 1:
