@@ -6,8 +6,9 @@ by every stage, not differentiated).  Built once in SX (MX for Functions SX cann
 :func:`sx_capable`): the stage residual, its Jacobian and its Lagrangian-Hessian block, each
 ``map``-ped over the stages (the derivatives on threads, :func:`map_stages`), and the constant
 sparse matrices that scatter their non-zeros into the NLP's Jacobian rows and (upper) Hessian
-(:func:`scatter_matrix`).  The derivative kernels merge common subexpressions (``SX_OPTIONS``),
-can be split into blocks and C-compiled per stage (docs/ocp.md, "Compiled kernels", "Speed").
+(:func:`scatter_matrix`).  Unsplit derivative kernels merge common subexpressions
+(``SX_OPTIONS``); the kernels can be split into blocks and C-compiled per stage (docs/ocp.md,
+"Compiled kernels", "Speed").
 """
 from __future__ import annotations
 
@@ -75,8 +76,8 @@ KERNEL_BLOCK_INSTRUCTIONS = 20_000
 #: the code runs slower, but over a cold solve the compile time dominates (measurements:
 #: docs/ocp.md, "Compiled kernels").
 KERNEL_BLOCK_FLAGS = ("-O0",)
-#: Options of the SX derivative kernels (and their blocks): common subexpressions merged
-#: (``cse``): the same derivatives to round-off in fewer instructions.  The residual is left as
+#: Options of the unsplit SX derivative kernels: common subexpressions merged (``cse``): the
+#: same derivatives to round-off in fewer instructions.  The residual is left as
 #: it is: differentiating a merged residual gives a smaller Hessian still, but other round-off,
 #: which on the ill-conditioned cobra KKT systems sends IPOPT along other iterates than the
 #: unsplit and the uncompiled kernels (measurements: docs/ocp.md, "Speed").
@@ -163,10 +164,8 @@ class StageGroup:
         r = function(z, q) if self.n_q else function(z)
         jac = ca.jacobian(r, z)
         hess = ca.hessian(ca.dot(lam, r), z)[0]
-        options = SX_OPTIONS if kind is ca.SX else {}
-        self.kernels = (ca.Function(f"{name}_r", [z, q], [r]),
-                        ca.Function(f"{name}_jac", [z, q], [jac], options),
-                        ca.Function(f"{name}_hess", [z, lam, q], [hess], options))
+        self.kernels = (ca.Function(f"{name}_r", [z, q], [r]), ca.Function(f"{name}_jac", [z, q], [jac]),
+                        ca.Function(f"{name}_hess", [z, lam, q], [hess]))
         self.jac_sparsity = jac.sparsity()
         self.hess_sparsity = hess.sparsity()
         sizes = {"residual": self.kernels[0].n_instructions(), "jacobian": self.kernels[1].n_instructions(),
@@ -189,12 +188,14 @@ class StageGroup:
         self.residual_kernel = map_stages(self.kernels[0], self.n_s)
         jr, ji = sparsity_triplets(self.jac_sparsity)
         if jac_blocks == 1:
-            self.jacobian_pieces = [KernelPiece(self.kernels[1], jr, ji, instructions=sizes.get("jacobian", 0))]
+            kernel, size = self._merged(self.kernels[1])
+            self.jacobian_pieces = [KernelPiece(kernel, jr, ji, instructions=size)]
         else:
             self.jacobian_pieces = self._jacobian_blocks(r, z, q, jac_blocks)
         hi, hj = sparsity_triplets(self.hess_sparsity)
         if hess_blocks == 1:
-            self.hessian_pieces = [KernelPiece(self.kernels[2], hi, hj, instructions=sizes.get("hessian", 0))]
+            kernel, size = self._merged(self.kernels[2])
+            self.hessian_pieces = [KernelPiece(kernel, hi, hj, instructions=size)]
         else:
             self.hessian_pieces = self._hessian_blocks(r, z, lam, q, hess_blocks)
         #: SX instructions of one stage: residual, Jacobian, Hessian (unsplit) and of every block
@@ -213,6 +214,17 @@ class StageGroup:
         self.row_scale = np.ones(self.n_s * self.n_r)
         self._build_scatter()
 
+    @staticmethod
+    def _merged(kernel: ca.Function) -> tuple:
+        """(kernel, instructions) of an unsplit derivative kernel: with ``SX_OPTIONS`` (merged
+        common subexpressions) when SX.  Split blocks are left unmerged: merging the 40-strip GK
+        blocks costs more CPU than it saves in their -O0 compile and a cold solve's evaluations
+        (docs/ocp.md, "Speed")."""
+        if not kernel.is_a("SXFunction"):
+            return kernel, 0
+        merged = ca.Function(kernel.name(), kernel.sx_in(), kernel.call(kernel.sx_in()), SX_OPTIONS)
+        return merged, merged.n_instructions()
+
     def _jacobian_blocks(self, r, z, q, n_blocks):
         """Row blocks of the stage Jacobian of about equal cost (SX instructions of each row's own
         Jacobian, measured), contiguous."""
@@ -222,7 +234,7 @@ class StageGroup:
         for b, (lo, hi) in enumerate(zip(edges[:-1], edges[1:])):
             block = ca.jacobian(r[lo:hi], z)
             br, bi = sparsity_triplets(block.sparsity())
-            kernel = ca.Function(f"{self.name}_jac{b}", [z, q], [block], SX_OPTIONS)
+            kernel = ca.Function(f"{self.name}_jac{b}", [z, q], [block])
             pieces.append(KernelPiece(kernel, br + lo, bi, instructions=kernel.n_instructions()))
         return pieces
 
@@ -234,18 +246,18 @@ class StageGroup:
         own block), of which the entries i <= j are output (a vector)."""
         gradient = ca.gradient(ca.dot(lam, r), z)
 
-        def block_function(lo, hi, name="column", options=None):
+        def block_function(lo, hi, name="column"):
             block = ca.jacobian(gradient[:hi], ca.vertcat(*[z[j] for j in range(lo, hi)]))
             rows, cols = sparsity_triplets(block.sparsity())
             keep = rows <= cols + lo
             nz = [int(k) for k in np.flatnonzero(keep)]
             out = ca.vertcat(*[block.nz[k] for k in nz]) if nz else ca.SX(0, 1)
-            return ca.Function(name, [z, lam, q], [out], options or {}), rows[keep], cols[keep] + lo
+            return ca.Function(name, [z, lam, q], [out]), rows[keep], cols[keep] + lo
         costs = [block_function(j, j + 1)[0].n_instructions() for j in range(self.n_z)]
         edges = packed_edges(costs, sum(costs) / n_blocks)
         pieces = []
         for b, (lo, hi) in enumerate(zip(edges[:-1], edges[1:])):
-            kernel, rows, cols = block_function(lo, hi, f"{self.name}_hess{b}", SX_OPTIONS)
+            kernel, rows, cols = block_function(lo, hi, f"{self.name}_hess{b}")
             pieces.append(KernelPiece(kernel, rows, cols, mirror=True, instructions=kernel.n_instructions()))
         return pieces
 

@@ -1,8 +1,8 @@
 """The faster derivative kernels and solve strategy give the old answers.
 
 * Kernels (ocp.kernels): the thread map gives the serial map's derivatives bitwise; the merged
-  common subexpressions (``SX_OPTIONS``) the unmerged kernels' to round-off, in fewer
-  instructions; a compiled kernel loaded from the cache equals the freshly built SX kernel, one
+  common subexpressions of unsplit kernels (``SX_OPTIONS``) the unmerged kernels' to round-off,
+  in fewer instructions; a compiled kernel loaded from the cache equals the freshly built SX kernel, one
   library serves every horizon of the same stage function and another stage function gets its own.
 * On a reduced quasistatic cobra (tests/helpers/cobra.py): today's kernels (unmerged, serial)
   and the new ones (merged, on two threads) reach the same solution; from the trim rollout the
@@ -65,7 +65,7 @@ def test_merged_subexpressions_give_the_same_derivatives_in_fewer_instructions(m
     merged = small_transcription(small_model())
     monkeypatch.setattr(kernels, "SX_OPTIONS", {})
     plain = small_transcription(small_model())
-    assert merged.groups[0].kernel_sizes["hessian"] < plain.groups[0].kernel_sizes["hessian"]
+    assert merged.groups[0].kernel_sizes["hessian_blocks"][0] < plain.groups[0].kernel_sizes["hessian_blocks"][0]
     for a, b in zip(derivatives(plain), derivatives(merged)):
         assert np.abs(a).max() > 0
         np.testing.assert_allclose(b, a, rtol=0, atol=1e-14 * np.abs(a).max())
@@ -109,7 +109,8 @@ def test_new_kernels_reach_the_old_solution_on_a_reduced_cobra(short_aircraft):
     with pytest.MonkeyPatch.context() as patch:
         patch.setenv("GKFLIGHT_KERNEL_THREADS", "2")
         new = build_cobra(short_aircraft, SHORT)
-    assert new.transcription.groups[0].kernel_sizes["hessian"] < old.transcription.groups[0].kernel_sizes["hessian"]
+    sizes = [problem.transcription.groups[0].kernel_sizes["hessian_blocks"] for problem in (old, new)]
+    assert sizes[1][0] < sizes[0][0]
     for problem in (old, new):
         runs.append(problem.solve())
     assert runs[0].status == runs[1].status == "Solve_Succeeded"
