@@ -14,8 +14,8 @@ alone on unmerged serial kernels, as ``gkflight cobra --fresh`` ran before) and 
 strategy on the new kernels (merged common subexpressions; on one thread, on every usable CPU,
 ``--compile`` also on the compiled split kernels) side by side in one run: build, solve wall and
 CPU time, the load, iterations, objective.  ``--kernels``: the derivative kernels' sizes, one
-evaluation of each uncompiled (today's, merged, merged on 2 threads) and compiled split at each
-flag set in an empty cache (compile wall and compiler CPU).
+evaluation of each uncompiled (today's, the new merged ones, on 2 threads) and compiled split at
+each flag set in an empty cache (compile wall and compiler CPU).
 
 ``--multistart``: the quasistatic cobra from every start of ``gkflight.ocp.multistart.default_starts``
 (the trim rollout by the exact Hessian and by ``solve_two_phase`` with 100, 200, 600 quasi-Newton
@@ -373,19 +373,19 @@ def compare_main(args, config, spec):
 
 
 def kernels_main(args, config, spec):
-    """The derivative kernels of ``--aero`` at ``--strips``: today's and the merged ones, their size
-    and one evaluation of jac_g / hess_lag uncompiled (1 and 2 threads; not with
+    """The derivative kernels of ``--aero`` at ``--strips``: today's and the new ones (unsplit:
+    merged), their size and one evaluation of jac_g / hess_lag uncompiled (1 and 2 threads; not with
     ``--compiled-only``), and compiled split at each of ``--flags-list`` in an empty cache
     (compile wall and compiler CPU, evaluation on 1 and 2 threads)."""
     import tempfile
     aircraft = build_aircraft(config, aero=args.aero, h=spec.h)
     print(f"cobra kernels, {args.aero}, {aircraft.n_strips} strips, N = {spec.n_intervals} x M = "
           f"{spec.steps_per_interval}", flush=True)
-    cases = [] if args.compiled_only else [("today", True, 1, None), ("merged", False, 1, None),
-                                           ("merged, 2 threads", False, 2, None)]
+    cases = [] if args.compiled_only else [("today", True, 1, None), ("new (merged)", False, 1, None),
+                                           ("new (merged), 2 threads", False, 2, None)]
     for flags in (f for f in args.flags_list.split(",") if f):
-        cases += [(f"today, split, {flags}", True, 1, flags), (f"merged, split, {flags}", False, 1, flags),
-                  (f"merged, split, {flags}, 2 threads", False, 2, flags)]
+        cases += [(f"today, split, {flags}", True, 1, flags), (f"new, split, {flags}", False, 1, flags),
+                  (f"new, split, {flags}, 2 threads", False, 2, flags)]
     saved = os.environ.get("GKFLIGHT_CACHE")
     with tempfile.TemporaryDirectory() as root:
         for label, today, threads, flags in cases:
