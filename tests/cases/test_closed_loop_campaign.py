@@ -118,7 +118,8 @@ def test_simulate_track_bad_input(config, gains_file, tmp_path):
         run_simulation(None, config, aero="quasistatic", h=H, track=gains_file, controller_period_s=0.015)
     with pytest.raises(tk.DesignError, match=r"quasistatic_solution.npz: the design's states do not follow this "
                                              r"aircraft's step"):
-        run_simulation(None, config, aero="quasistatic", h=H, track=QS_DESIGN)
+        run_simulation(None, load_aircraft(DEFAULT_AIRCRAFT).with_gravity(9.0), aero="quasistatic", h=H,
+                       track=QS_DESIGN)          # its strips, another aircraft
     with pytest.raises(tk.DesignError, match=r"quasistatic_solution.npz: field strips = \(15, 6, 4\).*\(4, 2, 2\)"):
         run_simulation(None, config, aero="gk", h=H, track=GK_DESIGN.with_name("quasistatic_solution.npz"))
     with pytest.raises(ValueError, match=r"gains computed for another aircraft: strips \(4, 2, 2\)"):

@@ -19,7 +19,7 @@ def test_mirror_symmetry_no_lateral_motion(level_flight):
     """Symmetric wings and controls from a symmetric state: no side velocity, roll or yaw (5 s)."""
     ac, x0, trim = level_flight("gk", 2e-3)
     times = [0.0, 0.5, 0.8, 2.0, 2.5, 5.0]
-    schedule = schedule_from(time_s=times, throttle=[trim[0], trim[0], 1.0, 1.0, 0.4, 0.4],
+    schedule = schedule_from(time_s=times, throttle=[trim[0], trim[0], 0.8, 0.8, 0.4, 0.4],   # within 2.5 /s
                          elevator_deg=[math.degrees(trim[1])] * 2 + [-25.0, -25.0, -5.0, -5.0],
                          incidence_deg=[0.0, 0.0, 25.0, 25.0, 0.0, 0.0],
                          dihedral_deg=[0.0, 0.0, 20.0, 20.0, -10.0, 0.0],
@@ -76,7 +76,7 @@ def test_gk_and_quasistatic_coincide_slow_differ_fast(level_flight):
     assert pitch_range > 20  # a large, slow manoeuvre
     assert np.abs(a.euler_deg[:, 1] - b.euler_deg[:, 1]).max() < 5e-3 * pitch_range
     assert np.abs(a.p[1:, wing] - p0(a.alpha[:, wing], params)).max() < 0.01  # GK p follows p0
-    fast = schedule_from(time_s=[0, 0.05, 0.35, 0.8, 1.1, 2.0], throttle=[trim[0], trim[0], 1, 1, 0.3, 0.3],
+    fast = schedule_from(time_s=[0, 0.05, 0.35, 0.8, 1.1, 2.0], throttle=[trim[0], trim[0], 0.8, 0.8, 0.3, 0.3],
                      elevator_deg=[elevator, elevator, -30, -30, -3, -3],
                      incidence_deg=[0, 0, 35, 35, 0, 0])
     a = sim.simulate(gk, x_gk, fast, 2.0)
