@@ -47,7 +47,7 @@ from .trim import level_flight_start
 __all__ = ["DELAY_SURFACES", "LATERAL_STATES", "LIMIT_MARGIN", "SEPARATION_BOUND_MARGIN", "TERMINALS", "TRIM_FIELDS", "TRIM_THROTTLE_MARGIN",
            "CobraProblem", "CobraSpec", "build_cobra", "fixed_point_rows", "delay_scaled_parameters", "duals_from_design", "guess_from_design",
            "guess_from_quasistatic", "has_parametric_step", "longitudinal_model", "pitch_of",
-           "refresh_separation", "symmetric_channels"]
+           "refresh_separation", "shooting_model", "symmetric_channels"]
 
 
 @dataclass(frozen=True)
@@ -159,7 +159,12 @@ def delay_scaled_parameters(aircraft: Aircraft, scale):
 
 
 def longitudinal_model(aircraft: Aircraft, delay_homotopy: bool = False) -> tuple:
-    """(StepModel, kept indices): the step restricted to symmetric flight.
+    """(StepModel, kept indices): the step restricted to symmetric flight (:func:`shooting_model`)."""
+    return shooting_model(aircraft, delay_homotopy, lateral=False)
+
+
+def shooting_model(aircraft: Aircraft, delay_homotopy: bool = False, lateral: bool = True) -> tuple:
+    """(StepModel, kept indices): the step of every state (``lateral``), or restricted to symmetric flight.
 
     With mirror-symmetric controls and a symmetric state, the lateral entries (r_east, q1,
     q3, v_east, omega_x, omega_z) and their defect rows (aligned with the state layout) are
@@ -171,8 +176,8 @@ def longitudinal_model(aircraft: Aircraft, delay_homotopy: bool = False) -> tupl
     aircraft's parametric step at :func:`delay_scaled_parameters`, no wind).
     """
     layout = aircraft.state_layout
-    lateral = {layout.index(name) for name in LATERAL_STATES}
-    kept = tuple(i for i in range(layout.size) if i not in lateral)
+    dropped = set() if lateral else {layout.index(name) for name in LATERAL_STATES}
+    kept = tuple(i for i in range(layout.size) if i not in dropped)
     n = len(kept)
 
     def embed(x):

@@ -106,6 +106,36 @@ class ManoeuvreSpec:
         """True when a channel moves the rudder or one wing alone (lateral motion possible)."""
         return _asymmetric(self.controls)
 
+    # the flight numbers the evaluation and the flight studies read, by CobraSpec's names
+    @property
+    def speed_m_s(self) -> float:
+        return self.start.speed_m_s
+
+    @property
+    def altitude_m(self) -> float:
+        return self.start.altitude_m
+
+    @property
+    def horizon_s(self) -> float:
+        return self.time.horizon_s
+
+    @property
+    def h(self) -> float:
+        return self.time.h_s
+
+    @property
+    def steps_per_interval(self) -> int:
+        return self.time.steps_per_interval
+
+    @property
+    def hold_s(self) -> float:
+        """How long the flight studies fly on after the horizon (the trimmed finish's; else 0)."""
+        return self.terminal.hold_s if self.terminal.kind == "trim" else 0.0
+
+    @property
+    def trim_flight_path_deg(self) -> float:
+        return self.terminal.flight_path_deg if self.terminal.kind == "trim" else self.start.flight_path_deg
+
     @classmethod
     def load(cls, path) -> "ManoeuvreSpec":
         """The spec of a TOML file (SpecError naming the file and the key, or a syntax error's line)."""

@@ -49,11 +49,12 @@ QUANTITIES = {q.name: q for q in (
      Quantity("heading", "deg", -360.0, 360.0), Quantity("track", "deg", -360.0, 360.0),
      Quantity("flight_path", "deg", -90.0, 90.0), Quantity("alpha", "deg", -180.0, 180.0),
      Quantity("sideslip", "deg", -90.0, 90.0), Quantity("altitude", "m"), Quantity("north", "m"),
-     Quantity("east", "m"), Quantity("speed", "m/s", 0.0, INF, open_low=True)]
+     Quantity("east", "m"), Quantity("speed", "m/s", 0.0, INF, open_low=True), Quantity("climb_rate", "m/s"),
+     Quantity("roll_rate", "rad/s"), Quantity("pitch_rate", "rad/s"), Quantity("yaw_rate", "rad/s")]
     + [Quantity(n, {"r": "m", "q": "1", "v": "m/s", "o": "rad/s"}[n[0]]) for n in BASE_STATE_NAMES])}
 #: Quantities that stay exactly 0 in symmetric flight from a symmetric start.
-LATERAL_QUANTITIES = ("roll", "heading", "track", "sideslip", "east", "r_east", "q1", "q3", "v_east",
-                      "omega_x", "omega_z")
+LATERAL_QUANTITIES = ("roll", "heading", "track", "sideslip", "east", "roll_rate", "yaw_rate", "r_east", "q1", "q3",
+                      "v_east", "omega_x", "omega_z")
 #: Control channels: a surface, a wing joint on both wings (symmetric), or one wing's joint.
 CHANNEL_NAMES = SURFACE_CONTROLS + JOINT_NAMES + tuple(f"{j}_{s}" for j in JOINT_NAMES for s in WING_SIDES)
 #: Today's cobra: throttle, elevator and the three joints symmetric (the rudder stays at the trim's).

@@ -87,13 +87,25 @@ class StepModel:
 @dataclass(frozen=True)
 class NodeConstraint:
     """``lower <= function(x_k, c_k) <= upper`` at the given step indices (``steps``;
-    None = every step 0..K).  In the nested form only interval-node steps exist."""
+    None = every step 0..K).  In the nested form only interval-node steps exist.
+
+    ``state_offsets`` / ``control_offsets``: the stencil, the function's inputs are the states
+    x_{k+o} and then the controls c_{k+o} of these offsets (default x_k, c_k; e.g. (0, 1) and
+    (-1, 0, 1): the stencil of the step, for rows that need the next interval)."""
 
     name: str
     function: ca.Function
     lower: Sequence[float] | float
     upper: Sequence[float] | float
     steps: Sequence[int] | None = None
+    state_offsets: tuple = (0,)
+    control_offsets: tuple = (0,)
+
+    def __post_init__(self):
+        n_in = len(self.state_offsets) + len(self.control_offsets)
+        if not self.state_offsets or self.function.n_in() != n_in:
+            raise ValueError(f"constraint {self.name!r}: its Function has {self.function.n_in()} inputs, the "
+                             f"stencil {n_in} (at least one state)")
 
 
 

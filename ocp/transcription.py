@@ -242,14 +242,19 @@ class MultipleShooting:
 
     def _node_group(self, constraint: NodeConstraint, compile_kernels) -> StageGroup:
         steps = self.state_steps if constraint.steps is None else tuple(int(k) for k in constraint.steps)
+        states, controls = tuple(constraint.state_offsets), tuple(constraint.control_offsets)
         for k in steps:
-            if not self.variables.has_state(k):
-                raise ValueError(f"constraint {constraint.name!r}: step {k} is not a state variable of the "
-                                 f"{self.form} form")
+            for o in states:
+                if not self.variables.has_state(k + o):
+                    raise ValueError(f"constraint {constraint.name!r}: step {k + o} is not a state variable of the "
+                                     f"{self.form} form")
+            if not all(-1 <= k + o <= self.K + 1 for o in controls):
+                raise ValueError(f"constraint {constraint.name!r}: a control of step {k} lies outside nodes -1..K+1")
         function = constraint.function
-        fn = self._reduced_to_full(lambda x, c: function(x, c), 1, 1, f"{constraint.name}_kernel",
-                                   sx_capable(function))
-        selection = sps.vstack([sps.vstack([self._state_rows(k), self._control_rows(k)]) for k in steps]).tocsr()
+        fn = self._reduced_to_full(lambda *args: function(*args), len(controls), len(states),
+                                   f"{constraint.name}_kernel", sx_capable(function))
+        selection = sps.vstack([sps.vstack([self._state_rows(k + o) for o in states]
+                                           + [self._control_rows(k + o) for o in controls]) for k in steps]).tocsr()
         n_r = int(function.size1_out(0))
         return StageGroup(constraint.name, fn, selection, np.zeros(selection.shape[0]), len(steps),
                           [str(i) for i in range(n_r)], [f"step {k}" for k in steps], self.n_w, compile_kernels)
