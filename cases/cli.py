@@ -40,6 +40,7 @@ STUDY_MODULES = (
     "gkflight.cases.studies.simulate",
     "gkflight.cases.studies.stability",
     "gkflight.cases.studies.cobra",
+    "gkflight.cases.studies.design",
     "gkflight.cases.studies.paper",
     "gkflight.cases.studies.cfd_pitching",
     "gkflight.cases.studies.montecarlo",

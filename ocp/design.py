@@ -40,7 +40,7 @@ from .spec_file import SpecError
 from .transcription import ControlChannel, MultipleShooting, NodeConstraint
 from .trim import level_flight_start
 
-__all__ = ["DesignProblem", "build_design", "event_steps", "manoeuvre_channels", "state_embedding"]
+__all__ = ["DesignBuild", "DesignProblem", "build_design", "event_steps", "manoeuvre_channels", "state_embedding"]
 
 
 @dataclass(frozen=True)
@@ -236,3 +236,26 @@ def build_design(aircraft: Aircraft, spec: ManoeuvreSpec, form: str = "residual"
     pitch_step = next((min(steps[e.name]) for e in spec.events if e.quantity == "pitch"), K)
     trim_pitch = float(pitch_of(x0[layout.q]))
     return DesignProblem(aircraft, spec, ms, x0, trim, pitch_step, trim_pitch, kept, delay_homotopy, steps)
+
+
+@dataclass(frozen=True)
+class DesignBuild:
+    """A picklable builder of a design (for the multistart's executors): the aircraft file, its
+    strip counts (wing per side, tail, fin; None: the file's), the model and the spec file."""
+
+    aircraft_file: str
+    spec_file: str
+    strips: tuple | None = None
+    aero: str = "quasistatic"
+    compile_kernels: bool = False
+
+    def __call__(self) -> DesignProblem:
+        from gkflight.dynamics.aircraft import build_aircraft
+        from gkflight.dynamics.airframe import load_aircraft
+        spec = ManoeuvreSpec.load(self.spec_file)
+        config = load_aircraft(self.aircraft_file)
+        if self.strips is not None:
+            config = config.with_strips(*self.strips)
+        return build_design(build_aircraft(config, aero=self.aero, h=spec.time.h_s), spec,
+                            compile_kernels=self.compile_kernels,
+                            kernel_blocks="auto" if self.compile_kernels else 1)

@@ -1,0 +1,218 @@
+"""Study ``gkflight design``: design the manoeuvre of a spec file by multiple shooting (docs/manoeuvres.md).
+
+    gkflight design SPEC.toml --out DIR [--aero quasistatic|gk] [--aircraft FILE] [--strips W T F]
+                    [--workers N] [--starts all|rollout] [--warm-start FILE] [--max-iter N]
+                    [--compile-kernels auto|yes|no]
+
+Builds the NLP of the spec (:func:`gkflight.ocp.design.build_design`), solves it from every
+start of the multistart (:func:`gkflight.ocp.multistart.multistart`, ``default_starts``: the trim
+rollout by the exact Hessian and by quasi-Newton phases of several lengths, perturbed rollouts,
+``--warm-start`` a previous design; ``--starts rollout``: the trim rollout alone) on the Dask
+engine with ``--workers N`` or serially, keeps the best converged optimum, and evaluates it
+(``ocp/evaluation.py``): the replay at the OCP's step, the 1 ms flight on the full aircraft from
+its own trim, every event checked on both (``ocp/design_checks.py``), the path loads along the
+design.  Writes the cobra study's design files: ``solution.npz`` (primal and dual),
+``schedule.csv`` (flown exactly by ``gkflight simulate --schedule``), ``trajectory.npz``,
+``trajectory_1ms.npz``, ``side_view.png`` and ``summary.json`` with ``optima`` (every start:
+objective, status, start).  Solver logs go to the run folder's ``solver.log``.  No converged
+start: ``summary.json`` says so (``converged`` false, the optima) and the study exits 1.
+Python: :func:`run_design`.
+"""
+from __future__ import annotations
+
+import time
+from contextlib import nullcontext
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+from gkflight.cases.studies.run_folder import moved, output_folder, save_figure, use_headless_backend, write_json
+
+__all__ = ["COMMAND", "COMPILE_ABOVE_STRIPS", "HELP", "STARTS", "DesignResult", "add_arguments", "run", "run_design"]
+
+COMMAND = "design"
+HELP = "design the manoeuvre of a spec file (TOML) by multiple shooting from a multistart (IPOPT)"
+#: ``--starts``: the multistart's default starts, or the trim rollout alone (exact Hessian)
+STARTS = ("all", "rollout")
+#: ``--compile-kernels auto``: GK designs on more strips than this compile their derivative kernels
+COMPILE_ABOVE_STRIPS = 12
+
+
+@dataclass(frozen=True)
+class DesignResult:
+    summary: dict
+    files: dict
+    problem: object
+    solution: object
+    evaluation: object
+    multistart: object
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("spec", help="the manoeuvre spec file (TOML, docs/manoeuvres.md)")
+    parser.add_argument("--aircraft", default=None, help="aircraft case file (TOML); default cases/aircraft/default.toml")
+    parser.add_argument("--aero", choices=("quasistatic", "gk"), default="quasistatic", help="aerodynamic model")
+    parser.add_argument("--strips", type=int, nargs=3, default=None, metavar=("WING", "TAIL", "FIN"),
+                        help="design on these strip counts (wing per side, tail, fin); the 1 ms flight is on the "
+                             "aircraft's own (default: the aircraft's own)")
+    parser.add_argument("--workers", type=int, default=0, help="Dask workers of the multistart (0: serially, default)")
+    parser.add_argument("--starts", choices=STARTS, default="all",
+                        help="all: the multistart's named starts (default); rollout: the trim rollout alone")
+    parser.add_argument("--warm-start", default=None, help="solution.npz of an earlier design of this spec: one more start")
+    parser.add_argument("--max-iter", type=int, default=500, help="IPOPT iteration limit per solve, default 500")
+    parser.add_argument("--compile-kernels", choices=("auto", "yes", "no"), default="auto",
+                        help="C-compile the derivative kernels (cached); auto: GK on more than %d strips"
+                             % COMPILE_ABOVE_STRIPS)
+
+
+def _starts(starts: str, warm_start):
+    from gkflight.ocp.multistart import NamedStart, default_starts
+    if starts == "rollout":
+        named = (NamedStart("trim rollout, exact Hessian"),)
+        return named + ((NamedStart(f"previous design {Path(warm_start).name}", "file", path=str(warm_start)),)
+                        if warm_start else ())
+    return default_starts(previous=warm_start)
+
+
+def _solve(problem, builder, starts, max_iter, workers, quiet):
+    """The multistart (on Dask with ``workers``), progress lines unless ``quiet``."""
+    from gkflight.ocp.multistart import multistart
+    from gkflight.ocp.strategy import Strategy
+
+    def show(o):
+        print(f"  {o.start}: {o.status}, objective {o.objective:.6g}, {o.iterations} iterations, "
+              f"{o.wall_time_s:.1f} s", flush=True)
+    if not workers:
+        return multistart(problem, starts, Strategy(max_iter=max_iter), progress=None if quiet else show)
+    from gkflight.cases.campaigns.engine import make_executor
+    executor = make_executor(workers)
+    try:
+        result = multistart(builder, starts, Strategy(max_iter=max_iter), executor=executor)
+    finally:
+        executor.close()
+    if not quiet:
+        for optimum in result.optima:
+            show(optimum)
+    return result
+
+
+def _checks(problem, solution, evaluation) -> dict:
+    """Events on the OCP's trajectory and on the 1 ms flight, the path loads, the trimmed finish."""
+    from gkflight.ocp.design_checks import event_checks, path_checks
+    from gkflight.ocp.evaluation import trim_finish_numbers
+    spec = problem.spec
+    X = problem.full_states(solution.states)
+    out = {"events": event_checks(spec, X, spec.h, problem.event_steps, spec.h), "path": path_checks(problem, solution)}
+    fine = evaluation.trajectory_1ms
+    if fine is not None and fine.steps:
+        out["events_1ms"] = event_checks(spec, fine.states, 1e-3, problem.event_steps, spec.h)
+        out["events_met_1ms"] = all(e["met"] for e in out["events_1ms"]) and not evaluation.failure_1ms
+    if spec.terminal.kind == "trim":
+        out["trim_finish"] = trim_finish_numbers(problem, solution)
+    return out
+
+
+def _write(out, problem, solution, evaluation, summary) -> dict:
+    from gkflight.cases.studies.flight_plots import plot_side_view
+    from gkflight.ocp.strategy import save_solution
+    ms = problem.transcription
+    files = {"solution": save_solution(out / "solution.npz", problem, solution),
+             "trajectory": evaluation.trajectory.save_npz(out / "trajectory.npz"),
+             "schedule": evaluation.schedule.save_csv(out / "schedule.csv", description=(
+                 f"{problem.spec.name} designed by gkflight design ({problem.aircraft.aero}, h = {ms.h * 1e3:g} ms, "
+                 f"N = {ms.N}, M = {ms.M}); {solution.status}"))}
+    if evaluation.trajectory_1ms is not None:
+        files["trajectory_1ms"] = evaluation.trajectory_1ms.save_npz(out / "trajectory_1ms.npz")
+    use_headless_backend()
+    files["side_view"] = save_figure(plot_side_view(evaluation.trajectory, problem.aircraft, 10), out / "side_view.png")
+    files["summary"] = write_json(out / "summary.json", summary)
+    return files
+
+
+def _summary(spec_file, config, problem, result, solution, evaluation, build_s) -> dict:
+    from gkflight.ocp.strategy import design_strips_of
+    ms = problem.transcription
+    summary = {"study": COMMAND, "spec": problem.spec.name, "spec_file": str(spec_file), "aircraft": config.name,
+               "aero": problem.aircraft.aero, "converged": solution is not None and bool(solution.success),
+               "design_strips": list(design_strips_of(problem.aircraft.config)),
+               "flown_strips": list(design_strips_of(config)), "N": ms.N, "M": ms.M, "h_s": ms.h,
+               "variables": ms.n_w, "build_s": build_s, **result.as_dict()}
+    if solution is None:
+        return summary | {"solver_status": "no start converged"}
+    summary |= {"solver_status": solution.status, "objective": solution.objective, "max_defect": solution.max_defect,
+                **evaluation.metrics,
+                "resimulation_error": {"ocp_h": evaluation.replay_error, "h_1ms": evaluation.error_1ms},
+                "resimulation_error_units": {"ocp_h": "max |state difference|", "h_1ms": "max |pitch difference| (deg)"},
+                "resimulation_1ms": evaluation.summary_1ms, "resimulation_ocp_h_failed": evaluation.replay_failure}
+    return summary | _checks(problem, solution, evaluation)
+
+
+def run_design(spec_file, out_dir=None, aircraft_file=None, aero="quasistatic", strips=None, workers=0, starts="all",
+               warm_start=None, max_iter=500, quiet=True, fly_fine=True, compile_kernels="auto",
+               overwrite=False) -> DesignResult:
+    """Design, verify and write the manoeuvre of ``spec_file`` (module docstring).  ``strips``
+    (wing per side, tail, fin): design on that aircraft, fly at 1 ms on the full one.  ``out_dir``
+    (None: nothing written) follows the output-folder contract; a design without a converged
+    start is written (summary.json ``converged`` false) before the RuntimeError."""
+    from gkflight.cases.paths import DEFAULT_AIRCRAFT
+    from gkflight.dynamics.aircraft import build_aircraft
+    from gkflight.dynamics.airframe import load_aircraft
+    from gkflight.ocp.design import DesignBuild, build_design
+    from gkflight.ocp.evaluation import evaluate_design
+    from gkflight.ocp.manoeuvre import ManoeuvreSpec
+    spec = ManoeuvreSpec.load(spec_file)
+    aircraft_file = str(DEFAULT_AIRCRAFT if aircraft_file is None else aircraft_file)
+    config = load_aircraft(aircraft_file)
+    design_config = config if strips is None else config.with_strips(*strips)
+    began = time.perf_counter()
+    aircraft = build_aircraft(design_config, aero=aero, h=spec.h)
+    if compile_kernels == "auto":
+        compile_kernels = aero == "gk" and aircraft.n_strips > COMPILE_ABOVE_STRIPS
+    problem = build_design(aircraft, spec, compile_kernels=bool(compile_kernels),
+                           kernel_blocks="auto" if compile_kernels else 1)
+    build_s = time.perf_counter() - began
+    builder = DesignBuild(aircraft_file, str(spec_file), None if strips is None else tuple(strips), aero,
+                          bool(compile_kernels))
+    named = _starts(starts, warm_start)
+    folder = nullcontext() if out_dir is None else output_folder(out_dir, COMMAND, overwrite=overwrite)
+    with folder as out:
+        ms = problem.transcription
+        if not quiet:
+            print(f"design {spec.name}: {config.name}, aero={aero}, {aircraft.n_strips} strips, N = {ms.N} x M = "
+                  f"{ms.M} steps of {spec.h * 1e3:g} ms, {ms.n_w} variables, {len(named)} starts"
+                  f"{f' on {workers} workers' if workers else ''}", flush=True)
+        result = _solve(problem, builder, named, max_iter, workers, quiet)
+        solution = result.best_solution
+        evaluation = None if solution is None else evaluate_design(problem, solution, config, fly_fine)
+        summary = _summary(spec_file, config, problem, result, solution, evaluation, build_s)
+        if out is not None:
+            files = (_write(out, problem, solution, evaluation, summary) if solution is not None
+                     else {"summary": write_json(out / "summary.json", summary)})
+        else:
+            files = {}
+        if not quiet:
+            _report(summary)
+        outcome = DesignResult(summary, files, problem, solution, evaluation, result)
+        if solution is None:
+            raise RuntimeError(f"design {spec.name}: no start converged ({', '.join(sorted({o.status for o in result.optima}))})"
+                               + (f"; outputs in {out_dir}" if out is not None else ""))
+    return outcome if out is None else replace(outcome, files=moved(outcome.files, out, out_dir))
+
+
+def _report(summary) -> None:
+    if not summary["converged"]:
+        print(f"design {summary['spec']}: no start converged")
+        return
+    print(f"design {summary['spec']}: best {summary['best_start']}, objective {summary['objective']:.6g}; "
+          f"re-simulation error {summary['resimulation_error']['ocp_h']:.2g} (OCP h)")
+    for name, checks in (("OCP", summary["events"]), ("1 ms", summary.get("events_1ms", []))):
+        for e in checks:
+            values = ", ".join(f"{v:.4g}" for v in e["values"][:3]) + (" ..." if len(e["values"]) > 3 else "")
+            verdict = "met" if e["met"] else f"missed by {e['max_violation']:.3g}"
+            print(f"  {name}: {e['name']} ({e['quantity']}) {values} in [{e['low']:g}, {e['high']:g}]: {verdict}")
+
+
+def run(args) -> int:
+    run_design(args.spec, out_dir=args.out, aircraft_file=args.aircraft, aero=args.aero, strips=args.strips,
+               workers=args.workers, starts=args.starts, warm_start=args.warm_start, max_iter=args.max_iter,
+               quiet=args.quiet, compile_kernels={"auto": "auto", "yes": True, "no": False}[args.compile_kernels])
+    return 0
