@@ -281,6 +281,8 @@ class StateBounds:
     def limit(self, quantity: str) -> float | None:
         """The bound on a state quantity (by its group), or None."""
         groups = {"o": self.omega_max_rad_s, "v": self.velocity_max_m_s, "q": self.quaternion_max}
+        aliases = {"roll_rate": "omega_x", "pitch_rate": "omega_y", "yaw_rate": "omega_z", "climb_rate": "v_down"}
+        quantity = aliases.get(quantity, quantity)
         return groups.get(quantity[0]) if quantity in BASE_STATE_NAMES else None
 
 
