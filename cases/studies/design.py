@@ -1,13 +1,15 @@
 """Study ``gkflight design``: design the manoeuvre of a spec file by multiple shooting (docs/manoeuvres.md).
 
     gkflight design SPEC.toml --out DIR [--aero quasistatic|gk] [--aircraft FILE] [--strips W T F]
-                    [--workers N] [--starts all|rollout] [--warm-start FILE] [--max-iter N]
+                    [--workers N] [--starts all|rollout|warm] [--warm-start FILE] [--max-iter N]
                     [--compile-kernels auto|yes|no]
 
 Builds the NLP of the spec (:func:`gkflight.ocp.design.build_design`), solves it from every
 start of the multistart (:func:`gkflight.ocp.multistart.multistart`, ``default_starts``: the trim
 rollout by the exact Hessian and by quasi-Newton phases of several lengths, perturbed rollouts,
-``--warm-start`` a previous design; ``--starts rollout``: the trim rollout alone) on the Dask
+``--warm-start`` a previous design, e.g. one on fewer strips: a quasistatic state does not
+depend on the strips; ``--starts rollout``: the trim rollout (and the warm start), ``warm``: the
+warm start alone) on the Dask
 engine with ``--workers N`` or serially, keeps the best converged optimum, and evaluates it
 (``ocp/evaluation.py``): the replay at the OCP's step, the 1 ms flight on the full aircraft from
 its own trim, every event checked on both (``ocp/design_checks.py``), the path loads along the
@@ -27,12 +29,15 @@ from pathlib import Path
 
 from gkflight.cases.studies.run_folder import moved, output_folder, save_figure, use_headless_backend, write_json
 
-__all__ = ["COMMAND", "COMPILE_ABOVE_STRIPS", "HELP", "STARTS", "DesignResult", "add_arguments", "run", "run_design"]
+__all__ = ["ARGUMENT_FLAGS", "COMMAND", "COMPILE_ABOVE_STRIPS", "HELP", "STARTS", "DesignResult", "add_arguments", "run", "run_design"]
 
 COMMAND = "design"
 HELP = "design the manoeuvre of a spec file (TOML) by multiple shooting from a multistart (IPOPT)"
-#: ``--starts``: the multistart's default starts, or the trim rollout alone (exact Hessian)
-STARTS = ("all", "rollout")
+#: ``--starts``: the multistart's default starts, the trim rollout alone (exact Hessian; with the
+#: warm start if given), or the warm start alone
+STARTS = ("all", "rollout", "warm")
+#: the library's errors name Python arguments; the CLI shows this study's flags
+ARGUMENT_FLAGS = (("starts='warm' needs a warm_start file", "--starts warm needs --warm-start FILE"),)
 #: ``--compile-kernels auto``: GK designs on more strips than this compile their derivative kernels
 COMPILE_ABOVE_STRIPS = 12
 
@@ -56,7 +61,8 @@ def add_arguments(parser) -> None:
                              "aircraft's own (default: the aircraft's own)")
     parser.add_argument("--workers", type=int, default=0, help="Dask workers of the multistart (0: serially, default)")
     parser.add_argument("--starts", choices=STARTS, default="all",
-                        help="all: the multistart's named starts (default); rollout: the trim rollout alone")
+                        help="all: the multistart's named starts (default); rollout: the trim rollout (and "
+                             "--warm-start); warm: --warm-start alone")
     parser.add_argument("--warm-start", default=None, help="solution.npz of an earlier design of this spec: one more start")
     parser.add_argument("--max-iter", type=int, default=500, help="IPOPT iteration limit per solve, default 500")
     parser.add_argument("--compile-kernels", choices=("auto", "yes", "no"), default="auto",
@@ -66,11 +72,13 @@ def add_arguments(parser) -> None:
 
 def _starts(starts: str, warm_start):
     from gkflight.ocp.multistart import NamedStart, default_starts
-    if starts == "rollout":
-        named = (NamedStart("trim rollout, exact Hessian"),)
-        return named + ((NamedStart(f"previous design {Path(warm_start).name}", "file", path=str(warm_start)),)
-                        if warm_start else ())
-    return default_starts(previous=warm_start)
+    if starts == "all":
+        return default_starts(previous=warm_start)
+    if starts == "warm" and not warm_start:
+        raise ValueError("starts='warm' needs a warm_start file")
+    named = () if starts == "warm" else (NamedStart("trim rollout, exact Hessian"),)
+    return named + ((NamedStart(f"previous design {Path(warm_start).name}", "file", path=str(warm_start)),)
+                    if warm_start else ())
 
 
 def _solve(problem, builder, starts, max_iter, workers, quiet):
@@ -160,6 +168,7 @@ def run_design(spec_file, out_dir=None, aircraft_file=None, aero="quasistatic", 
     from gkflight.ocp.evaluation import evaluate_design
     from gkflight.ocp.manoeuvre import ManoeuvreSpec
     spec = ManoeuvreSpec.load(spec_file)
+    named = _starts(starts, warm_start)
     aircraft_file = str(DEFAULT_AIRCRAFT if aircraft_file is None else aircraft_file)
     config = load_aircraft(aircraft_file)
     design_config = config if strips is None else config.with_strips(*strips)
@@ -172,7 +181,6 @@ def run_design(spec_file, out_dir=None, aircraft_file=None, aero="quasistatic", 
     build_s = time.perf_counter() - began
     builder = DesignBuild(aircraft_file, str(spec_file), None if strips is None else tuple(strips), aero,
                           bool(compile_kernels))
-    named = _starts(starts, warm_start)
     folder = nullcontext() if out_dir is None else output_folder(out_dir, COMMAND, overwrite=overwrite)
     with folder as out:
         ms = problem.transcription
