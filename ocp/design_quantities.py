@@ -94,8 +94,9 @@ def quantity_function(name: str, symmetric: bool = False) -> ca.Function:
 
 
 def event_rows(event: Event, x, symmetric: bool) -> tuple:
-    """(rows, lower, upper) imposing ``event`` on the state x (CasADi; module docstring)."""
-    low, high = event.bounds_si()
+    """(rows, lower, upper) imposing ``event`` on the state x (CasADi; module docstring), within
+    its design bounds (its band shrunk by its ``margin``)."""
+    low, high = event.design_bounds_si()
     _, q, _, _ = rigid_parts(x)
     one_sided = math.isfinite(low) != math.isfinite(high)
     if event.quantity == "pitch" and symmetric and (one_sided or (math.isfinite(low) and high - low < 2 * math.pi)):

@@ -174,7 +174,9 @@ class Event:
     lower: float | None = None
     upper: float | None = None
 
-    VALUES = ("target", "tolerance", "lower", "upper")   # file keys: these + the quantity's suffix
+    margin: float = 0.0
+
+    VALUES = ("target", "tolerance", "lower", "upper", "margin")   # file keys: these + the quantity's suffix
 
     def bounds(self) -> tuple:
         """(low, high) the event admits, file units (+-inf where open)."""
@@ -183,9 +185,19 @@ class Event:
             low, high = max(low, self.target - self.tolerance), min(high, self.target + self.tolerance)
         return low, high
 
+    def design_bounds(self) -> tuple:
+        """:meth:`bounds` shrunk by ``margin`` at each finite end: what the designer imposes, so that
+        a flight of the design at another step (1 ms) still meets :meth:`bounds`."""
+        low, high = self.bounds()
+        return (low + self.margin if math.isfinite(low) else low, high - self.margin if math.isfinite(high) else high)
+
     def bounds_si(self) -> tuple:
         """:meth:`bounds` in SI (radians for angles)."""
         return tuple(math.radians(v) if QUANTITIES[self.quantity].suffix else v for v in self.bounds())
+
+    def design_bounds_si(self) -> tuple:
+        """:meth:`design_bounds` in SI (radians for angles)."""
+        return tuple(math.radians(v) if QUANTITIES[self.quantity].suffix else v for v in self.design_bounds())
 
     def bound_key(self) -> str:
         """The file key of the value that sets the event's bounds (for error messages)."""
@@ -203,15 +215,17 @@ class Event:
             wrong, right = (key, key + unit) if unit else (key + "_deg", key)
             if r.has(wrong):
                 raise r.error(wrong, f"{name} is in {quantity.unit}: use {right}")
-        values = {key: r.get(key + unit, "number", 0.0 if key == "tolerance" else None) for key in cls.VALUES}
+        values = {key: r.get(key + unit, "number", 0.0 if key in ("tolerance", "margin") else None)
+                  for key in cls.VALUES}
         e = cls(r.get("name", "str", f"{name}_{index}"), name, r.get("time_s", "number", None),
                 r.get("window_s", "pair", None), **values)
         if (e.time_s is None) == (e.window_s is None):
             raise r.error("time_s", "give exactly one of time_s and window_s")
         if e.target is None and e.lower is None and e.upper is None:
             raise r.error("target" + unit, "an event needs a target or a lower or upper bound")
-        if e.tolerance < 0:
-            raise r.error("tolerance" + unit, f"must be >= 0, got {e.tolerance:g}")
+        for key in ("tolerance", "margin"):
+            if getattr(e, key) < 0:
+                raise r.error(key + unit, f"must be >= 0, got {getattr(e, key):g}")
         low, high = (-INF if e.lower is None else e.lower), (INF if e.upper is None else e.upper)
         if low > high:
             raise r.error("lower" + unit, f"contradictory bounds: lower {low:g} > upper {high:g}")
@@ -219,6 +233,10 @@ class Event:
             raise r.error("target" + unit, f"target {e.target:g} is outside its own bounds [{low:g}, {high:g}]")
         for key in ("target", "lower", "upper"):
             check_range(r, key + unit, (getattr(e, key),), quantity)
+        design_low, design_high = e.design_bounds()
+        if design_low > design_high:
+            raise r.error("margin" + unit, f"contradictory bounds: a margin of {e.margin:g} leaves no band inside "
+                                           f"[{low:g}, {high:g}]")
         r.finish()
         return e
 
@@ -226,7 +244,7 @@ class Event:
         unit = QUANTITIES[self.quantity].suffix
         table = table_of(self, ("name", "quantity", "time_s", "window_s"))
         return table | {k + unit: v for k in self.VALUES if (v := getattr(self, k)) is not None
-                        and not (k == "tolerance" and v == 0)}
+                        and not (k in ("tolerance", "margin") and v == 0)}
 
 
 @dataclass(frozen=True)
