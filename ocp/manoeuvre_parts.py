@@ -6,6 +6,7 @@ objective, each read from its TOML table with checks that name the key (:class:`
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, fields
 from pathlib import Path
 
@@ -219,6 +220,9 @@ class Event:
                   for key in cls.VALUES}
         e = cls(r.get("name", "str", f"{name}_{index}"), name, r.get("time_s", "number", None),
                 r.get("window_s", "pair", None), **values)
+        if not re.fullmatch(r"[A-Za-z](?:_?[A-Za-z0-9])*", e.name):
+            raise r.error("name", f"{e.name!r}: an event name is letters, digits and single underscores, starting "
+                                  "with a letter (it names the NLP's rows)")
         if (e.time_s is None) == (e.window_s is None):
             raise r.error("time_s", "give exactly one of time_s and window_s")
         if e.target is None and e.lower is None and e.upper is None:

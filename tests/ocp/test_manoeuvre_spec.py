@@ -242,6 +242,7 @@ BAD = [
     ("cobra", _set("controls", "channels", ["throttle", "sweep", "sweep_left"]), "controls.channels[1]", "per wing"),
     ("cobra", _set("controls", "channels", ["throttle", "throttle"]), "controls.channels[1]", "twice"),
     ("cobra", _event(name="pitch_target", quantity="speed", time_s=1.0, lower=5.0), "events[1].name", "used twice"),
+    ("cobra", _event(name="slow-down", quantity="speed", time_s=1.0, lower=5.0), "events[1].name", "single underscores"),
     # a target beyond a limit
     ("cobra", _event(quantity="alpha", time_s=1.0, lower_deg=200.0), "events[1].lower_deg", "beyond its limit"),
     ("cobra", _set("path", {"strip_alpha_deg": [-190.0, 60.0]}), "path.strip_alpha_deg", "beyond its limit"),
