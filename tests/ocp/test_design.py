@@ -216,3 +216,20 @@ def test_asymmetric_spec_carries_every_state_and_its_rudder(aircraft):
     assert any(n.startswith("hinge_force[step") for n in names)
     assert any(n.startswith("trim_fixed_point.q_tangent_z") for n in names)
     assert problem.event_steps["high_alpha"] == (80, 90, 100, 110, 120, 130, 140, 150, 160)
+
+
+def test_gk_spec_carries_the_separation_and_the_delay_scale():
+    from gkflight.cases.paths import DEFAULT_AIRCRAFT
+    from gkflight.dynamics.aircraft import build_aircraft
+    from gkflight.dynamics.airframe import load_aircraft
+    from gkflight.ocp.cobra import SEPARATION_BOUND_MARGIN
+    aircraft = build_aircraft(load_aircraft(DEFAULT_AIRCRAFT).with_strips(2, 1, 1), aero="gk", h=0.01)
+    problem = build_design(aircraft, ManoeuvreSpec.load(MANOEUVRES / "perch.toml"))
+    ms = problem.transcription
+    assert problem.delay_homotopy and ms.n_model_parameters == 1
+    p = [j for j, name in enumerate(ms.model.state_names) if name.startswith("p:")]
+    assert len(p) == aircraft.n_strips
+    second = [ms.model.n_x + j for j in p]          # the first state is the fixed start
+    assert np.all(ms.lbw[second] == -SEPARATION_BOUND_MARGIN) and np.all(ms.ubw[second] == 1 + SEPARATION_BOUND_MARGIN)
+    w = problem.initial_guess()
+    assert np.all(np.isfinite(w))
