@@ -16,7 +16,7 @@ its own trim, every event checked on both (``ocp/design_checks.py``), the path l
 design.  Writes the cobra study's design files: ``solution.npz`` (primal and dual),
 ``schedule.csv`` (flown exactly by ``gkflight simulate --schedule``), ``trajectory.npz``,
 ``trajectory_1ms.npz``, ``side_view.png`` and ``summary.json`` with ``optima`` (every start:
-objective, status, start).  Solver logs go to the run folder's ``solver.log``.  No converged
+objective, status, start).  Solver logs go to the run folder's ``solver.log`` (not with ``--quiet``).  No converged
 start: ``summary.json`` says so (``converged`` false, the optima) and the study exits 1.
 Python: :func:`run_design`.
 """
@@ -89,12 +89,13 @@ def _solve(problem, builder, starts, max_iter, workers, quiet):
     def show(o):
         print(f"  {o.start}: {o.status}, objective {o.objective:.6g}, {o.iterations} iterations, "
               f"{o.wall_time_s:.1f} s", flush=True)
+    strategy = Strategy(max_iter=max_iter, verbose=not quiet)   # IPOPT's log: the run folder's solver.log
     if not workers:
-        return multistart(problem, starts, Strategy(max_iter=max_iter), progress=None if quiet else show)
+        return multistart(problem, starts, strategy, progress=None if quiet else show)
     from gkflight.cases.campaigns.engine import make_executor
     executor = make_executor(workers)
     try:
-        result = multistart(builder, starts, Strategy(max_iter=max_iter), executor=executor)
+        result = multistart(builder, starts, strategy, executor=executor)
     finally:
         executor.close()
     if not quiet:

@@ -20,8 +20,7 @@ def perch_run(tmp_path_factory):
     folder = tmp_path_factory.mktemp("design")
     case = reduced_case_file(folder)
     out = folder / "perch"
-    assert main(["design", str(PERCH), "--aircraft", str(case), "--starts", "rollout", "--out", str(out),
-                 "--quiet"]) == 0
+    assert main(["design", str(PERCH), "--aircraft", str(case), "--starts", "rollout", "--out", str(out)]) == 0
     return case, out, json.loads((out / "summary.json").read_text())
 
 
