@@ -61,6 +61,7 @@ def manoeuvre_channels(aircraft: Aircraft, names) -> list:
         if name in symmetric:
             out.append(symmetric[name])
         elif name == "rudder":
+            # value limit only: the case file has no rudder rate limit yet (then: ocp.cobra's surface channel)
             flap = math.radians(aircraft.config.vertical_tail.flap_limit_deg) - LIMIT_MARGIN
             out.append(ControlChannel("rudder", (CONTROLS.rudder,), -flap, flap, nominal=0.3))
         else:
