@@ -16,7 +16,7 @@ its own trim, every event checked on both (``ocp/design_checks.py``), the path l
 design.  Writes the cobra study's design files: ``solution.npz`` (primal and dual),
 ``schedule.csv`` (flown exactly by ``gkflight simulate --schedule``), ``trajectory.npz``,
 ``trajectory_1ms.npz``, ``side_view.png`` and ``summary.json`` with ``optima`` (every start:
-objective, status, start).  Solver logs go to the run folder's ``solver.log`` (not with ``--quiet``).  No converged
+objective, status, start).  Solver logs go to the run folder's ``solver.log`` (not with ``--quiet``; the Dask workers' runs keep no log).  No converged
 start: ``summary.json`` says so (``converged`` false, the optima) and the study exits 1.
 Python: :func:`run_design`.
 """
@@ -95,7 +95,8 @@ def _solve(problem, builder, starts, max_iter, workers, quiet):
     from gkflight.cases.campaigns.engine import make_executor
     executor = make_executor(workers)
     try:
-        result = multistart(builder, starts, strategy, executor=executor)
+        # a worker process is outside the run folder's solver log: its IPOPT runs stay quiet
+        result = multistart(builder, starts, Strategy(max_iter=max_iter), executor=executor)
     finally:
         executor.close()
     if not quiet:
