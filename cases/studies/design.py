@@ -16,8 +16,8 @@ its own trim, every event checked on both (``ocp/design_checks.py``), the path l
 design.  Writes the cobra study's design files: ``solution.npz`` (primal and dual),
 ``schedule.csv`` (flown exactly by ``gkflight simulate --schedule``), ``trajectory.npz``,
 ``trajectory_1ms.npz``, ``side_view.png`` and ``summary.json`` with ``optima`` (every start:
-objective, status, start).  Solver logs go to the run folder's ``solver.log`` (not with ``--quiet``; the Dask workers' runs keep no log).  No converged
-start: ``summary.json`` says so (``converged`` false, the optima) and the study exits 1.
+objective, status, start).  Solver logs go to the run folder's ``solver.log`` (not with
+``--quiet``; the Dask workers' runs keep no log).  No converged start: ``summary.json`` says so (``converged`` false, the optima) and the study exits 1.
 Python: :func:`run_design`.
 """
 from __future__ import annotations
