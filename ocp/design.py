@@ -30,14 +30,14 @@ import numpy as np
 from gkflight.dynamics.aircraft import CONTROLS, WING_SIDES, Aircraft, StateLayout
 from gkflight.dynamics.layouts import BASE_STATE_NAMES
 
-from .cobra import (LIMIT_MARGIN, SEPARATION_BOUND_MARGIN, CobraProblem, has_parametric_step, pitch_of,
-                    shooting_model, symmetric_channels)
+from .cobra import (SEPARATION_BOUND_MARGIN, CobraProblem, has_parametric_step, pitch_of, shooting_model,
+                    surface_channel, symmetric_channels)
 from .design_loads import hinge_force_function, load_factor_function, strip_alpha_function
 from .design_quantities import ANGLE_QUANTITIES, event_rows, quantity_expression, quantity_function
 from .design_terminal import terminal_rows
 from .manoeuvre import ManoeuvreSpec
 from .spec_file import SpecError
-from .transcription import ControlChannel, MultipleShooting, NodeConstraint
+from .transcription import MultipleShooting, NodeConstraint
 from .trim import level_flight_start
 
 __all__ = ["DesignBuild", "DesignProblem", "build_design", "event_steps", "manoeuvre_channels", "state_embedding"]
@@ -54,16 +54,14 @@ class DesignProblem(CobraProblem):
 def manoeuvre_channels(aircraft: Aircraft, names) -> list:
     """The channels of ``names`` (``controls.channels``): the cobra's symmetric channels
     (:func:`~gkflight.ocp.cobra.symmetric_channels`), one wing's joint as that channel on its
-    wing alone, and the rudder (linear, within the fin's flap limit)."""
+    wing alone, and the rudder (``surface_channel``: linear, within the fin's flap and rate limits)."""
     symmetric = {channel.name: channel for channel in symmetric_channels(aircraft)}
     out = []
     for name in names:
         if name in symmetric:
             out.append(symmetric[name])
         elif name == "rudder":
-            # value limit only: the case file has no rudder rate limit yet (then: ocp.cobra's surface channel)
-            flap = math.radians(aircraft.config.vertical_tail.flap_limit_deg) - LIMIT_MARGIN
-            out.append(ControlChannel("rudder", (CONTROLS.rudder,), -flap, flap, nominal=0.3))
+            out.append(surface_channel(aircraft, "rudder"))
         else:
             joint, side = name.rsplit("_", 1)
             both, i = symmetric[joint], WING_SIDES.index(side)
