@@ -45,9 +45,9 @@ from .transcription import ControlChannel, MultipleShooting, NodeConstraint, Sho
 from .trim import level_flight_start
 
 __all__ = ["DELAY_SURFACES", "LATERAL_STATES", "LIMIT_MARGIN", "SEPARATION_BOUND_MARGIN", "TERMINALS", "TRIM_FIELDS", "TRIM_THROTTLE_MARGIN",
-           "CobraProblem", "CobraSpec", "build_cobra", "fixed_point_rows", "delay_scaled_parameters", "duals_from_design", "guess_from_design",
+           "CobraProblem", "CobraSpec", "build_cobra", "control_effort", "fixed_point_rows", "delay_scaled_parameters", "duals_from_design", "guess_from_design",
            "guess_from_quasistatic", "has_parametric_step", "longitudinal_model", "pitch_of",
-           "refresh_separation", "shooting_model", "surface_channel", "symmetric_channels"]
+           "node_row_reader", "refresh_separation", "shooting_model", "surface_channel", "symmetric_channels"]
 
 
 @dataclass(frozen=True)
@@ -359,13 +359,7 @@ def build_cobra(aircraft: Aircraft, spec: CobraSpec = CobraSpec(), form: str = "
         f = spec.weight_altitude * (x_end[ird] - x0[layout.index("r_down")]) ** 2
         after = [k for k in view.state_steps if k > pitch_node and k % M == 0]
         f += spec.weight_sink * T * sum(view.state(k)[ivd] ** 2 for k in after)
-        effort = 0
-        for channel in view_channels:
-            if channel.hermite:
-                effort += ca.sumsqr(view.channel_rates[channel.name]) / channel.rate_nominal ** 2
-            else:
-                effort += ca.sumsqr(ca.diff(view.channel_values[channel.name])) / (channel.nominal ** 2 * T)
-        return f + spec.weight_effort * T * effort
+        return f + spec.weight_effort * T * control_effort(view, view_channels, T)
 
     view_channels = symmetric_channels(aircraft)
     index_of = {name: index(name) for name in ("q0", "q2", "v_north", "v_down", "omega_y")}
@@ -427,6 +421,30 @@ def fixed_point_rows(aircraft: Aircraft, model: StepModel, kept: tuple, delay_ho
     return ca.Function("fixed_point_rows", [x, c], rows, ["x", "c"], ["q_tangent"] + kept_rows)
 
 
+def control_effort(view, channels, T: float):
+    """The effort sum: over the channels, the squared normalised rates (Hermite: the node rates;
+    linear: the node differences over the interval length T); times T it is the integral."""
+    effort = 0
+    for channel in channels:
+        if channel.hermite:
+            effort += ca.sumsqr(view.channel_rates[channel.name]) / channel.rate_nominal ** 2
+        else:
+            effort += ca.sumsqr(ca.diff(view.channel_values[channel.name])) / (channel.nominal ** 2 * T)
+    return effort
+
+
+def node_row_reader(rows: ca.Function, K: int):
+    """row(view, name): output ``name`` of ``rows`` at node K of a view, with one call of the
+    rows per view (every named row reads the same call)."""
+    calls = {}
+
+    def row(view, name):
+        if id(view) not in calls:
+            calls[id(view)] = rows.call({"x": view.state(K), "c": view.control(K)})
+        return calls[id(view)][name]
+    return row
+
+
 def _trimmed_finish(spec: CobraSpec, K: int, rows: ca.Function, index: dict, channels, trim_control) -> list:
     """The trimmed finish at step K (extra constraints of the view): the last node's state is
     the step's fixed point at the last node's controls (``fixed_point_rows`` = 0: the trim's
@@ -438,12 +456,7 @@ def _trimmed_finish(spec: CobraSpec, K: int, rows: ca.Function, index: dict, cha
     ivn, ivd = index["v_north"], index["v_down"]
     gamma = math.radians(spec.trim_flight_path_deg)
     low, high = spec.trim_speed_band_m_s
-    calls = {}   # one call of the rows per view: every named row reads its output
-
-    def row(view, name):
-        if id(view) not in calls:
-            calls[id(view)] = rows.call({"x": view.state(K), "c": view.control(K)})
-        return calls[id(view)][name]
+    row = node_row_reader(rows, K)
     out = [(f"trim_fixed_point.{name}", lambda v, name=name: row(v, name), 0, 0) for name in rows.name_out()]
     for ch in channels:
         if ch.hermite:

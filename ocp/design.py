@@ -30,7 +30,7 @@ import numpy as np
 from gkflight.dynamics.aircraft import CONTROLS, WING_SIDES, Aircraft, StateLayout
 from gkflight.dynamics.layouts import BASE_STATE_NAMES
 
-from .cobra import (SEPARATION_BOUND_MARGIN, CobraProblem, has_parametric_step, pitch_of, shooting_model,
+from .cobra import (SEPARATION_BOUND_MARGIN, CobraProblem, control_effort, has_parametric_step, pitch_of, shooting_model,
                     surface_channel, symmetric_channels)
 from .design_loads import hinge_force_function, load_factor_function, strip_alpha_function
 from .design_quantities import ANGLE_QUANTITIES, event_rows, quantity_expression, quantity_function
@@ -194,13 +194,7 @@ def _objective(spec: ManoeuvreSpec, x0_full: np.ndarray, embed, channels, K: int
         for name, weight in o.terminal:
             scale = 180 / math.pi if name in ANGLE_QUANTITIES else 1.0
             f += weight * (scale * quantity_expression(name, x_end, symmetric) - references[name]) ** 2
-        effort = 0
-        for channel in channels:
-            if channel.hermite:
-                effort += ca.sumsqr(view.channel_rates[channel.name]) / channel.rate_nominal ** 2
-            else:
-                effort += ca.sumsqr(ca.diff(view.channel_values[channel.name])) / (channel.nominal ** 2 * T)
-        return f + o.effort * T * effort
+        return f + o.effort * T * control_effort(view, channels, T)
     return objective
 
 

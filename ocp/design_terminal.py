@@ -20,7 +20,7 @@ import numpy as np
 from gkflight.dynamics import quaternion as quat
 from gkflight.dynamics.layouts import BASE_STATE_NAMES
 
-from .cobra import TRIM_THROTTLE_MARGIN
+from .cobra import TRIM_THROTTLE_MARGIN, node_row_reader
 from .design_quantities import BODY_X, BODY_Y, BODY_Z, quantity_expression, rigid_parts
 
 __all__ = ["fixed_point_rows", "passing_rows", "terminal_rows", "trim_rows"]
@@ -99,12 +99,7 @@ def trim_rows(spec, rows: ca.Function, embed, channels, trim_control, K: int) ->
     t, symmetric = spec.terminal, not spec.asymmetric
     gamma = math.radians(t.flight_path_deg)
     low, high = t.speed_m_s
-    calls = {}   # one call of the rows per view: every named row reads its output
-
-    def row(view, name):
-        if id(view) not in calls:
-            calls[id(view)] = rows.call({"x": view.state(K), "c": view.control(K)})
-        return calls[id(view)][name]
+    row = node_row_reader(rows, K)
 
     def velocity(view):
         _, _, v, _ = rigid_parts(embed(view.state(K)))
