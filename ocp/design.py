@@ -50,6 +50,18 @@ class DesignProblem(CobraProblem):
 
     event_steps: dict = field(default_factory=dict)
 
+    def initial_guess(self, delay_scale=None) -> np.ndarray:
+        """A rollout of the trim controls from the start, each channel of ``spec.rollout_bias``
+        offset by its bias (the trim rollout when there is none)."""
+        if not self.spec.rollout_bias:
+            return super().initial_guess(delay_scale)
+        ms = self.transcription
+        bias = {name: value if name == "throttle" else math.radians(value) for name, value in self.spec.rollout_bias}
+        values = {ch.name: self.trim_control[target] + bias.get(ch.name, 0.0)
+                  for ch in ms.channels for target, *_ in (ch.targets,)}
+        return ms.initial_guess(self.x0[list(self.kept_states)], ms.coefficients_from_channels(values),
+                                self.model_parameter(delay_scale))
+
 
 def manoeuvre_channels(aircraft: Aircraft, names) -> list:
     """The channels of ``names`` (``controls.channels``): the cobra's symmetric channels

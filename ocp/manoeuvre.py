@@ -74,12 +74,35 @@ def _check_event(r: TableReader, e: Event, timing: Timing, path: PathConstraints
         raise r.error(e.bound_key(), f"{e.quantity} in [{low:g}, {high:g}] is beyond its state bound +-{limit:g}")
 
 
-def _read_scales(r: TableReader) -> tuple:
+def _read_bias(r: TableReader, channels) -> tuple:
+    """``[solver.rollout_bias]``: (channel, offset) pairs, file units (``_deg`` for angle channels)."""
+    out = []
+    for key in list(r.table):
+        name = key.removesuffix("_deg")
+        if name not in channels:
+            raise r.error(key, f"not a control channel of this spec ({', '.join(channels)})")
+        if (name == "throttle") == key.endswith("_deg"):
+            raise r.error(key, f"use {'throttle' if name == 'throttle' else name + '_deg'}")
+        value = r.get(key, "number")
+        if not math.isfinite(value):
+            raise r.error(key, f"must be finite, got {value:g}")
+        out.append((name, value))
+    r.finish()
+    return tuple(out)
+
+
+def _read_solver(r: TableReader, channels) -> tuple:
+    """(homotopy scales, rollout bias) of ``[solver]``."""
     scales = r.get("homotopy_scales", "numbers", HOMOTOPY_SCALES)
     if not scales or scales[0] <= 0 or scales[-1] != 1.0 or any(a >= b for a, b in zip(scales, scales[1:])):
         raise r.error("homotopy_scales", f"must increase from > 0 to 1, got {list(scales)}")
+    bias = _read_bias(r.sub("rollout_bias"), channels)
     r.finish()
-    return scales
+    return scales, bias
+
+
+def _bias_table(bias) -> dict:
+    return {name if name == "throttle" else f"{name}_deg": value for name, value in bias}
 
 
 @dataclass(frozen=True)
@@ -98,6 +121,10 @@ class ManoeuvreSpec:
     terminal: Terminal = Terminal()
     objective: Objective = Objective()
     homotopy_scales: tuple = HOMOTOPY_SCALES
+    #: (channel, offset) added to the trim's control in the trim rollout, the designer's first
+    #: guess (file units): an asymmetric spec's rollout then leaves the symmetric manifold, on
+    #: which a lateral event's gradient vanishes by symmetry
+    rollout_bias: tuple = ()
     description: str = field(default="", compare=False)
     source: str = field(default="<table>", compare=False)
 
@@ -166,9 +193,9 @@ class ManoeuvreSpec:
             events.append(event)
         terminal = Terminal.read(r.sub("terminal"), path)
         objective = Objective.read(r.sub("objective"), timing, None if folder is None else Path(folder))
-        scales = _read_scales(r.sub("solver"))
+        scales, bias = _read_solver(r.sub("solver"), controls)
         r.finish()
-        return cls(name, start, timing, controls, tuple(events), path, bounds, terminal, objective, scales,
+        return cls(name, start, timing, controls, tuple(events), path, bounds, terminal, objective, scales, bias,
                    description, source)
 
     def as_table(self) -> dict:
@@ -179,6 +206,8 @@ class ManoeuvreSpec:
         table |= {"path": table_of(self.path)} if table_of(self.path) else {}
         table |= {"state_bounds": table_of(self.state_bounds), "terminal": table_of(self.terminal),
                   "objective": self.objective.as_table(), "solver": {"homotopy_scales": list(self.homotopy_scales)}}
+        if self.rollout_bias:
+            table["solver"]["rollout_bias"] = _bias_table(self.rollout_bias)
         return table | ({"events": [e.as_table() for e in self.events]} if self.events else {})
 
     def to_toml(self) -> str:
@@ -245,6 +274,7 @@ class ManoeuvreSpec:
                 ("terminal.controls_at_trim", t.kind == "trim" and not t.controls_at_trim,
                  "its last controls are the trim's"),
                 ("objective", bool(o.time or o.tracking or o.terminal), "no time, tracking or terminal terms"),
+                ("solver.rollout_bias", bool(self.rollout_bias), "its first guess is the trim rollout"),
                 ("objective.sink_after_s", o.sink_after_s != getattr(e, "time_s", None), "sink starts at the event")):
             if bad:
                 raise SpecError(self.source, key, f"not expressible as a CobraSpec: {message}")

@@ -7,6 +7,9 @@ two-phase solves, the strip continuation and the polish (docs/ocp.md).
 * :func:`solve_gk_from_quasistatic`: the GK cobra from a quasistatic design (two-phase, on an
   aircraft of many strips through the strip continuation: the two phases on a coarse aircraft,
   then the exact Hessian from that design and its multipliers; or the homotopy);
+* :func:`solve_gk_design`: the GK design of a manoeuvre spec from its quasistatic design (the
+  same strategies; the strip continuation's coarse NLP built by the spec designer,
+  :func:`design_strip_continuation`);
 * :func:`solve_from_start`: one solve from a start (a warm start from a solution file: primal
   and dual), then the polish.
 
@@ -25,9 +28,10 @@ from gkflight.dynamics.files import read_npz
 from .cobra import (CobraProblem, build_cobra, duals_from_design, guess_from_design, guess_from_quasistatic,
                     refresh_separation)
 
-__all__ = ["GK_QUASI_NEWTON_ITER", "GK_SOLVERS", "ROLLOUT_QUASI_NEWTON_ITER", "SolveOutcome", "SolvePhase", "Start",
-           "Strategy", "design_strips_of", "gk_start_description", "load_warm_start", "polish", "save_solution",
-           "saved_strips", "solve_from_start", "solve_gk_from_quasistatic", "solve_homotopy", "solve_two_phase",
+__all__ = ["GK_QUASI_NEWTON_ITER", "GK_SOLVERS", "ROLLOUT_QUASI_NEWTON_ITER", "SolveOutcome", "SolvePhase",
+           "Start", "Strategy", "design_strip_continuation", "design_strips_of", "gk_start_description",
+           "load_warm_start", "polish", "save_solution", "saved_strips", "solve_from_start",
+           "solve_gk_design", "solve_gk_from_quasistatic", "solve_homotopy", "solve_two_phase",
            "start_from_file"]
 
 #: strategies of the GK cobra from a quasistatic design
@@ -312,6 +316,53 @@ def solve_gk_from_quasistatic(problem: CobraProblem, quasistatic, strategy: Stra
     else:
         solution, phases = solve_two_phase(problem, guess, max_iter=strategy.max_iter, verbose=False,
                                            quasi_newton_iter=strategy.gk_quasi_newton_iter, progress=progress)
+    return _outcome(problem, solution, phases, start, strategy)
+
+
+# ----------------------------------------------------------------------------------------
+# GK designs of a manoeuvre spec (the strip continuation through the spec designer)
+# ----------------------------------------------------------------------------------------
+def design_strip_continuation(problem, quasistatic, strips, strategy: Strategy = Strategy(), progress=None) -> tuple:
+    """(problem, solution, phases) of the GK design ``problem`` (a
+    :class:`~gkflight.ocp.design.DesignProblem`) from the converged quasistatic design
+    ``quasistatic`` of the same spec: the two phases on the aircraft of ``strips`` (wing per
+    side, tail, fin; built by ``build_design`` of the same spec), then the exact Hessian alone
+    from that design on ``problem``'s aircraft, with its multipliers when the two NLPs have the
+    same rows (else primal only, e.g. a strip-alpha path band); a failed coarse solve is returned."""
+    from gkflight.dynamics.aircraft import build_aircraft
+    from .design import build_design
+    aircraft = problem.aircraft
+    coarse_aircraft = build_aircraft(aircraft.config.with_strips(*strips), aero=aircraft.aero, h=aircraft.h)
+    coarse = build_design(coarse_aircraft, problem.spec, compile_kernels=strategy.compile_kernels,
+                          kernel_blocks="auto" if strategy.compile_kernels else 1)
+    coarse_guess = guess_from_quasistatic(coarse, quasistatic.states, quasistatic.control_coefficients)
+    coarse_solution, coarse_phases = solve_two_phase(coarse, coarse_guess, max_iter=strategy.max_iter,
+                                                     quasi_newton_iter=strategy.gk_quasi_newton_iter,
+                                                     verbose=strategy.verbose, progress=progress)
+    if not coarse_solution.success:
+        return coarse, coarse_solution, coarse_phases
+    guess = guess_from_design(problem, coarse_solution.states, coarse_solution.control_coefficients)
+    try:
+        lam_x, lam_g = duals_from_design(problem, guess, coarse, coarse_solution)
+    except ValueError:   # rows that depend on the strip count: the primal start alone
+        lam_x = lam_g = None
+    solution, phases = solve_two_phase(problem, guess, quasi_newton_iter=0, max_iter=strategy.max_iter,
+                                       verbose=strategy.verbose, progress=progress, lam_x=lam_x, lam_g=lam_g,
+                                       warm_start=lam_g is not None)
+    return problem, solution, coarse_phases + phases
+
+
+def solve_gk_design(problem, quasistatic, strategy: Strategy = Strategy(), progress=None) -> SolveOutcome:
+    """The GK design of a spec from its converged quasistatic design ``quasistatic`` (a
+    ShootingSolution of the same spec, N, M and channels, any strip count), as the GK cobra's
+    :func:`solve_gk_from_quasistatic`: on an aircraft of more strips than
+    ``strategy.continuation_strips`` by :func:`design_strip_continuation`, else (fewer strips,
+    the homotopy, no parametric step) by :func:`solve_gk_from_quasistatic` itself."""
+    strips = _continuation_strips(problem, strategy)
+    if strips is None or not problem.delay_homotopy:
+        return solve_gk_from_quasistatic(problem, quasistatic, strategy, progress)
+    start = gk_start_description(problem, strategy)
+    problem, solution, phases = design_strip_continuation(problem, quasistatic, strips, strategy, progress)
     return _outcome(problem, solution, phases, start, strategy)
 
 

@@ -2,7 +2,7 @@
 
     gkflight design SPEC.toml --out DIR [--aero quasistatic|gk] [--aircraft FILE] [--strips W T F]
                     [--workers N] [--starts all|rollout|warm] [--warm-start FILE] [--max-iter N]
-                    [--compile-kernels auto|yes|no]
+                    [--compile-kernels auto|yes|no] [--quasistatic-warm-start FILE]
 
 Builds the NLP of the spec (:func:`gkflight.ocp.design.build_design`), solves it from every
 start of the multistart (:func:`gkflight.ocp.multistart.multistart`, ``default_starts``: the trim
@@ -13,9 +13,16 @@ warm start alone) on the Dask
 engine with ``--workers N`` or serially, keeps the best converged optimum, and evaluates it
 (``ocp/evaluation.py``): the replay at the OCP's step, the 1 ms flight on the full aircraft from
 its own trim, every event checked on both (``ocp/design_checks.py``), the path loads along the
-design.  Writes the cobra study's design files: ``solution.npz`` (primal and dual),
+design.  ``--aero gk`` (without ``--warm-start``, a GK design of the same sizes): the quasistatic
+design first (the multistart of ``--starts``, with ``--quasistatic-warm-start``), then the GK
+design from it by the library's strategy (:func:`gkflight.ocp.strategy.solve_gk_design`: on more
+than 4 + 2 + 2 strips the strip continuation, two phases on those strips, then the exact Hessian
+on the design aircraft); the summary's ``optima`` is that one path, ``gk_phases`` its IPOPT runs
+and ``quasistatic_design`` the quasistatic multistart.  Writes the cobra study's design files: ``solution.npz`` (primal and dual),
 ``schedule.csv`` (flown exactly by ``gkflight simulate --schedule``), ``trajectory.npz``,
-``trajectory_1ms.npz``, ``side_view.png`` and ``summary.json`` with ``optima`` (every start:
+``trajectory_1ms.npz``, ``side_view.png``, ``design.png`` (``design_plots.plot_design``: ground
+track, altitude, heading and track, angles, each wing's joints, the surfaces, with the events)
+and ``summary.json`` with ``optima`` (every start:
 objective, status, start).  Solver logs go to the run folder's ``solver.log`` (not with
 ``--quiet``; the Dask workers' runs keep no log).  No converged start: ``summary.json`` says so (``converged`` false, the optima) and the study exits 1.
 Python: :func:`run_design`.
@@ -29,7 +36,8 @@ from pathlib import Path
 
 from gkflight.cases.studies.run_folder import moved, output_folder, save_figure, use_headless_backend, write_json
 
-__all__ = ["ARGUMENT_FLAGS", "COMMAND", "COMPILE_ABOVE_STRIPS", "HELP", "STARTS", "DesignResult", "add_arguments", "run", "run_design"]
+__all__ = ["ARGUMENT_FLAGS", "COMMAND", "COMPILE_ABOVE_STRIPS", "CONTINUATION_STRIPS", "HELP", "STARTS", "DesignResult",
+           "add_arguments", "run", "run_design"]
 
 COMMAND = "design"
 HELP = "design the manoeuvre of a spec file (TOML) by multiple shooting from a multistart (IPOPT)"
@@ -40,6 +48,9 @@ STARTS = ("all", "rollout", "warm")
 ARGUMENT_FLAGS = (("starts='warm' needs a warm_start file", "--starts warm needs --warm-start FILE"),)
 #: ``--compile-kernels auto``: GK designs on more strips than this compile their derivative kernels
 COMPILE_ABOVE_STRIPS = 12
+#: GK from the quasistatic design on more strips than these (wing per side, tail, fin): the two
+#: phases on these strips first, then the exact Hessian on the design aircraft (the cobra's)
+CONTINUATION_STRIPS = (4, 2, 2)
 
 
 @dataclass(frozen=True)
@@ -64,6 +75,9 @@ def add_arguments(parser) -> None:
                         help="all: the multistart's named starts (default); rollout: the trim rollout (and "
                              "--warm-start); warm: --warm-start alone")
     parser.add_argument("--warm-start", default=None, help="solution.npz of an earlier design of this spec: one more start")
+    parser.add_argument("--quasistatic-warm-start", default=None,
+                        help="--aero gk: solution.npz of a quasistatic design of this spec to start the quasistatic "
+                             "design from (with --starts warm: that design alone)")
     parser.add_argument("--max-iter", type=int, default=500, help="IPOPT iteration limit per solve, default 500")
     parser.add_argument("--compile-kernels", choices=("auto", "yes", "no"), default="auto",
                         help="C-compile the derivative kernels (cached); auto: GK on more than %d strips"
@@ -105,6 +119,37 @@ def _solve(problem, builder, starts, max_iter, workers, quiet):
     return result
 
 
+def _solve_gk(problem, quasistatic, max_iter, quiet, continuation_strips=CONTINUATION_STRIPS):
+    """The GK design from the quasistatic one by the library's strategy
+    (:func:`gkflight.ocp.strategy.solve_gk_design`: two phases on the continuation strips, then
+    the exact Hessian on the design aircraft), as a one-start MultistartResult."""
+    import math
+    from gkflight.ocp.multistart import MultistartResult, Optimum
+    from gkflight.ocp.strategy import Strategy, gk_start_description, solve_gk_design
+    strategy = Strategy(max_iter=max_iter, continuation_strips=continuation_strips, verbose=not quiet)
+    progress = None if quiet else (lambda step: print(f"  GK: {step.status}, {step.iterations} iterations, "
+                                                      f"{step.solve_time_s:.1f} s", flush=True))
+    began = time.perf_counter()
+    if not quiet:
+        print(f"design: GK from the quasistatic design ({gk_start_description(problem, strategy)})", flush=True)
+    outcome = solve_gk_design(problem, quasistatic, strategy, progress)
+    wall, solution = time.perf_counter() - began, outcome.solution
+    converged = solution.status == "Solve_Succeeded" and outcome.problem is problem
+    objective = float(solution.objective) if math.isfinite(solution.objective) else math.nan
+    optimum = Optimum(outcome.start, solution.status, converged, objective,
+                      outcome.iterations + outcome.polish_iterations, outcome.solve_time_s + outcome.polish_time_s,
+                      wall, float(solution.max_defect), float(solution.nlp.max_violation), solution.nlp.most_violated)
+    return MultistartResult((optimum,), 0 if converged else None, solution if converged else None, wall), outcome
+
+
+def _gk_numbers(quasistatic_summary: dict, outcome) -> dict:
+    """summary.json's record of the GK path: its IPOPT runs and the quasistatic design it started from."""
+    keys = ("design_strips", "optima", "best_start", "best_objective", "wall_time_s", "build_s", "objective",
+            "solver_status")
+    return {"gk_phases": [phase.as_dict() for phase in outcome.phases],
+            "quasistatic_design": {k: quasistatic_summary[k] for k in keys if k in quasistatic_summary}}
+
+
 def _checks(problem, solution, evaluation) -> dict:
     """Events on the OCP's trajectory and on the 1 ms flight, the path loads, the trimmed finish."""
     from gkflight.ocp.design_checks import event_checks, path_checks
@@ -122,6 +167,7 @@ def _checks(problem, solution, evaluation) -> dict:
 
 
 def _write(out, problem, solution, evaluation, summary) -> dict:
+    from gkflight.cases.studies.design_plots import plot_design
     from gkflight.cases.studies.flight_plots import plot_side_view
     from gkflight.ocp.strategy import save_solution
     ms = problem.transcription
@@ -134,6 +180,8 @@ def _write(out, problem, solution, evaluation, summary) -> dict:
         files["trajectory_1ms"] = evaluation.trajectory_1ms.save_npz(out / "trajectory_1ms.npz")
     use_headless_backend()
     files["side_view"] = save_figure(plot_side_view(evaluation.trajectory, problem.aircraft, 10), out / "side_view.png")
+    files["design"] = save_figure(plot_design(evaluation.trajectory, evaluation.trajectory_1ms, problem.aircraft,
+                                              problem.spec), out / "design.png")
     files["summary"] = write_json(out / "summary.json", summary)
     return files
 
@@ -158,9 +206,12 @@ def _summary(spec_file, config, problem, result, solution, evaluation, build_s) 
 
 def run_design(spec_file, out_dir=None, aircraft_file=None, aero="quasistatic", strips=None, workers=0, starts="all",
                warm_start=None, max_iter=500, quiet=True, fly_fine=True, compile_kernels="auto",
-               overwrite=False) -> DesignResult:
+               overwrite=False, quasistatic_warm_start=None, continuation_strips=CONTINUATION_STRIPS) -> DesignResult:
     """Design, verify and write the manoeuvre of ``spec_file`` (module docstring).  ``strips``
-    (wing per side, tail, fin): design on that aircraft, fly at 1 ms on the full one.  ``out_dir``
+    (wing per side, tail, fin): design on that aircraft, fly at 1 ms on the full one.  GK without
+    ``warm_start``: the quasistatic design first (the multistart of ``starts``, with
+    ``quasistatic_warm_start``), then the GK design from it (:func:`_solve_gk`; on an aircraft of
+    more strips than ``continuation_strips`` through the strip continuation on those).  ``out_dir``
     (None: nothing written) follows the output-folder contract; a design without a converged
     start is written (summary.json ``converged`` false) before the RuntimeError."""
     from gkflight.cases.paths import DEFAULT_AIRCRAFT
@@ -170,7 +221,8 @@ def run_design(spec_file, out_dir=None, aircraft_file=None, aero="quasistatic", 
     from gkflight.ocp.evaluation import evaluate_design
     from gkflight.ocp.manoeuvre import ManoeuvreSpec
     spec = ManoeuvreSpec.load(spec_file)
-    named = _starts(starts, warm_start)
+    from_quasistatic = aero == "gk" and warm_start is None   # the quasistatic design, then GK from it
+    named = () if from_quasistatic else _starts(starts, warm_start)
     aircraft_file = str(DEFAULT_AIRCRAFT if aircraft_file is None else aircraft_file)
     config = load_aircraft(aircraft_file)
     design_config = config if strips is None else config.with_strips(*strips)
@@ -188,12 +240,21 @@ def run_design(spec_file, out_dir=None, aircraft_file=None, aero="quasistatic", 
         ms = problem.transcription
         if not quiet:
             print(f"design {spec.name}: {config.name}, aero={aero}, {aircraft.n_strips} strips, N = {ms.N} x M = "
-                  f"{ms.M} steps of {spec.h * 1e3:g} ms, {ms.n_w} variables, {len(named)} starts"
+                  f"{ms.M} steps of {spec.h * 1e3:g} ms, {ms.n_w} variables, "
+                  f"{'from the quasistatic design' if from_quasistatic else f'{len(named)} starts'}"
                   f"{f' on {workers} workers' if workers else ''}", flush=True)
-        result = _solve(problem, builder, named, max_iter, workers, quiet)
+        quasistatic = None
+        if from_quasistatic:
+            quasistatic = run_design(spec_file, None, aircraft_file, "quasistatic", strips, workers, starts,
+                                     quasistatic_warm_start, max_iter, quiet, fly_fine=False)
+            result, gk_outcome = _solve_gk(problem, quasistatic.solution, max_iter, quiet, continuation_strips)
+        else:
+            result, gk_outcome = _solve(problem, builder, named, max_iter, workers, quiet), None
         solution = result.best_solution
         evaluation = None if solution is None else evaluate_design(problem, solution, config, fly_fine)
         summary = _summary(spec_file, config, problem, result, solution, evaluation, build_s)
+        if quasistatic is not None:
+            summary |= _gk_numbers(quasistatic.summary, gk_outcome)
         if out is not None:
             files = (_write(out, problem, solution, evaluation, summary) if solution is not None
                      else {"summary": write_json(out / "summary.json", summary)})
@@ -224,5 +285,6 @@ def _report(summary) -> None:
 def run(args) -> int:
     run_design(args.spec, out_dir=args.out, aircraft_file=args.aircraft, aero=args.aero, strips=args.strips,
                workers=args.workers, starts=args.starts, warm_start=args.warm_start, max_iter=args.max_iter,
-               quiet=args.quiet, compile_kernels={"auto": "auto", "yes": True, "no": False}[args.compile_kernels])
+               quiet=args.quiet, compile_kernels={"auto": "auto", "yes": True, "no": False}[args.compile_kernels],
+               quasistatic_warm_start=args.quasistatic_warm_start)
     return 0

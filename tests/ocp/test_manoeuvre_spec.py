@@ -290,6 +290,15 @@ BAD = [
     ("cobra", _delete("start", "speed_m_s"), "start.speed_m_s", "required"),
     ("cobra", _delete("terminal", "kind"), "terminal.kind", "required"),
     ("heading_reversal", _delete("terminal", "speed_m_s"), "terminal.speed_m_s", "required"),
+    # the rollout bias: a channel of the spec, in its unit
+    ("perch", _set("solver", "rollout_bias", {"rudder_deg": 1.0}), "solver.rollout_bias.rudder_deg",
+     "not a control channel"),
+    ("heading_reversal", _set("solver", "rollout_bias", {"rudder": 1.0}), "solver.rollout_bias.rudder",
+     "use rudder_deg"),
+    ("heading_reversal", _set("solver", "rollout_bias", {"throttle_deg": 0.1}), "solver.rollout_bias.throttle_deg",
+     "use throttle"),
+    ("heading_reversal", _set("solver", "rollout_bias", {"rudder_deg": "2"}), "solver.rollout_bias.rudder_deg",
+     "expected a number"),
 ]
 
 
