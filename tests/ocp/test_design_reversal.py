@@ -6,8 +6,9 @@ asymmetric spec.
 * Mirror symmetry: the plain trim rollout (no bias) keeps every lateral state exactly 0, so the
   designer's first guess needs the spec's rollout bias to leave the symmetric manifold; with it
   the guess turns (heading beyond 90 deg at the horizon).
-* The shipped design breaks the symmetry for real: the two wings' joints differ, the rudder
-  moves, and the heading and track at the horizon are 180 +- 5 deg on the OCP and at 1 ms.
+* The shipped design breaks the symmetry for real: the two wings' joints differ by tens of
+  degrees, and the heading and track at the horizon are 180 +- 5 deg on the OCP and at 1 ms
+  (the rudder is free in the NLP; the optimum barely uses it).
 * A design on the reduced aircraft (2 + 1 + 1 strips) converges from the shipped one and meets
   the heading events (slow).
 """
@@ -82,8 +83,7 @@ def test_shipped_reversal_breaks_the_symmetry_for_real():
         C = data["controls"]
     for joint in ("sweep", "dihedral", "incidence"):
         difference = C[:, CONTROLS.index(f"{joint}_left")] - C[:, CONTROLS.index(f"{joint}_right")]
-        assert np.degrees(np.abs(difference).max()) > 1.0, joint
-    assert np.degrees(np.ptp(C[:, CONTROLS.rudder])) > 1.0
+        assert np.degrees(np.abs(difference).max()) > 10.0, joint
 
 
 @pytest.mark.slow
