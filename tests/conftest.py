@@ -102,6 +102,8 @@ NOT_QUICK = {
     "test_design.py::test_specs_the_designer_cannot_build_are_refused_by_key": SECONDS,
     "test_design.py::test_load_factor_and_hinge_forces_at_a_trim": SECONDS,
     "test_design.py::test_gk_spec_carries_the_separation_and_the_delay_scale": SECONDS,
+    "test_design_reversal.py::test_reversal_nlp_frees_the_rudder_and_each_wing": SECONDS,
+    "test_design_reversal.py::test_plain_rollout_is_symmetric_and_the_biased_one_turns": SECONDS,
     "test_shipped_designs.py::test_shipped_design_replays_meets_its_path_and_flies_its_events_at_1_ms": SOLVES_OCP,
     "test_design_cli.py": SOLVES_OCP,
     "test_control_rates.py::test_reduced_cobra_meets_a_tight_elevator_rate_limit_on_every_interval": SOLVES_OCP,
