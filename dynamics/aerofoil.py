@@ -17,6 +17,8 @@ i in {l, d, m} and alpha wrapped to (-pi, pi]:
     p0      = 0.5 - slope atan_deg(w_plus |alpha|_deg - offset_deg)             |alpha| <= 90
             = 0.5 - slope atan_deg(w_minus (180 - |alpha|_deg) - offset_deg)    |alpha| >  90
     tau1 dp/dt = p0(alpha - tau2 alpha_dot) - p,   tau1 = t1 b / U,  tau2 = t2 b / U
+    gk_drive "lag" | "pade" (docs/model.md; :mod:`gkflight.dynamics.angle_lag`): tau1 dp/dt = p0(alpha_d) - p
+    with alpha_d a (0, 1) or (1, 1) Pade approximant of alpha(t - tau2) in place of its Taylor expansion
 
 Angles are radians; the constants of p0 keep the seed's degree form.  ``smoothing_deg`` > 0
 replaces |x| by x tanh(x / delta), the +-90 deg branch switch by a tanh blend of width
@@ -37,7 +39,7 @@ import numpy as np
 
 from .backend import is_symbolic, ops_for
 
-__all__ = ["COEFFICIENT_NAMES", "SHAPE_NAMES", "DRAG_FORMS", "PROFILE_NONNEGATIVE", "CoefficientShape",
+__all__ = ["COEFFICIENT_NAMES", "SHAPE_NAMES", "DRAG_FORMS", "GK_DRIVES", "PROFILE_NONNEGATIVE", "CoefficientShape",
            "AerofoilParameters", "thin_symmetric_section",
            "wrap_angle", "smooth_abs", "smooth_clip", "p0_saturation_argument", "has_symbolic_entries", "p0",
            "separated", "attached", "mixed", "coefficients", "quasistatic_coefficients", "time_constants", "p_target",
@@ -47,6 +49,9 @@ COEFFICIENT_NAMES = ("lift", "drag", "moment")
 SHAPE_NAMES = ("A", "B", "C", "D", "E", "F", "G", "H")
 #: Forms of the drag coefficient: "seed" (Eq. 3.3 as for lift and moment) or "profile" (docs/model.md).
 DRAG_FORMS = ("seed", "profile")
+#: What drives the lag of p: "taylor" p0(alpha - tau2 alpha_dot) (Goman-Khrabrov), or p0(alpha_d) of a
+#: lagged angle, "lag" and "pade" (:mod:`gkflight.dynamics.angle_lag`).
+GK_DRIVES = ("taylor", "lag", "pade")
 #: The letters of a "profile" drag shape that must be >= 0 (amplitudes, floors and sin^2 factors).
 PROFILE_NONNEGATIVE = ("A", "E", "F", "G", "H")
 
@@ -114,6 +119,8 @@ class AerofoilParameters:
     ``added_mass``: t1, t2 were identified with Theodorsen's non-circulatory loads added to the
     GK coefficients (:mod:`gkflight.dynamics.added_mass`), so the section is meant to be flown with
     them (the pitching studies default to it; the aircraft's surfaces set it in the case file).
+    ``gk_drive``: the lag's target p0(alpha - tau2 alpha_dot) ("taylor", the seed's) or p0(alpha_d) of a
+    lagged angle ("lag", "pade"; t2 > 0; docs/model.md).
     """
 
     lift: CoefficientShape
@@ -133,6 +140,7 @@ class AerofoilParameters:
     description: str = ""
     drag_form: str = "seed"
     added_mass: bool = False
+    gk_drive: str = "taylor"
 
     def __post_init__(self):
         # Symbolic (CasADi) entries are allowed so that identification can build the model
@@ -159,6 +167,12 @@ class AerofoilParameters:
         self._set_shape_forms()
         if not isinstance(self.added_mass, bool):
             raise ValueError(f"AerofoilParameters.added_mass must be true or false, got {self.added_mass!r}")
+        if self.gk_drive not in GK_DRIVES:
+            raise ValueError(f"AerofoilParameters.gk_drive must be one of {', '.join(map(repr, GK_DRIVES))}, "
+                             f"got {self.gk_drive!r}")
+        if self.gk_drive != "taylor" and not is_symbolic(self.t2) and not self.t2 > 0:
+            raise ValueError(f"AerofoilParameters.t2 must be > 0 with gk_drive {self.gk_drive!r} (the angle's lag time), "
+                             f"got {self.t2!r}")
 
         low, high = self.valid_alpha_deg
         if not (-180.0 <= low < high <= 180.0):
@@ -209,6 +223,8 @@ class AerofoilParameters:
             del data["drag_form"]  # absent means the seed's form: files of the seed's form stay as they were
         if not self.added_mass:
             del data["added_mass"]  # absent means false: files without added mass stay as they were
+        if self.gk_drive == "taylor":
+            del data["gk_drive"]  # absent means the seed's drive: files stay as they were
         return data
 
     @classmethod

@@ -5,8 +5,9 @@ midpoint (docs/model.md, "Discretisation of the lag"),
 
     p_{n+1} = p0* + (p_n - p0*) exp(-h / tau1),   p0* = p0(alpha_{n+1/2} - tau2 alpha_dot_{n+1/2}),
 
-which is second-order accurate and stable for any step.  The whole rollout is one CasADi
-``mapaccum`` call; Python only builds it.
+which is second-order accurate and stable for any step; with ``gk_drive`` "lag" or "pade" the lagged
+angle x rides along (:func:`gkflight.dynamics.angle_lag.lag_drive_update`, the same inputs).
+The whole rollout is one CasADi ``mapaccum`` call; Python only builds it.
 """
 from __future__ import annotations
 
@@ -18,9 +19,10 @@ import casadi as ca
 import numpy as np
 
 from .aerofoil import AerofoilParameters, check_finite_angles, coefficients, p0, p_update, time_constants
+from .angle_lag import lag_drive_update, uses_angle_lag
 
-__all__ = ["PitchingMotion", "PitchingHistory", "simulate_lag", "cycles_to_periodic", "simulate_pitching",
-           "simulate_prescribed", "loop_area"]
+__all__ = ["PitchingMotion", "PitchingHistory", "simulate_lag", "simulate_lag_states", "cycles_to_periodic",
+           "simulate_pitching", "simulate_prescribed", "loop_area"]
 
 
 @dataclass(frozen=True)
@@ -98,9 +100,30 @@ def _lag_rollout(params: AerofoilParameters, steps: int) -> ca.Function:
     return one_step.mapaccum("gk_lag_rollout", steps, [0], [0])
 
 
+@lru_cache(maxsize=16)
+def _drive_rollout(params: AerofoilParameters, steps: int) -> ca.Function:
+    """As :func:`_lag_rollout` for the lagged-angle drives: the state (p, x) (2 x N out)."""
+    state = ca.SX.sym("state", 2)
+    inputs = ca.SX.sym("inputs", 4)
+    step = ca.SX.sym("h")
+    alpha_mid, alpha_rate_mid, airspeed, semichord = (inputs[i] for i in range(4))
+    p_next, x_next = lag_drive_update(state[0], state[1], alpha_mid, alpha_rate_mid, airspeed, semichord, step,
+                                      params)
+    one_step = ca.Function("gk_drive_step", [state, inputs, step], [ca.vertcat(p_next, x_next)])
+    return one_step.mapaccum("gk_drive_rollout", steps, [0], [0])
+
+
 def simulate_lag(params: AerofoilParameters, time, alpha_mid, alpha_rate_mid, airspeed, semichord,
                  p_initial=None) -> np.ndarray:
     """p at the uniform grid ``time`` (N+1) from midpoint inputs (N each); one compiled call."""
+    return simulate_lag_states(params, time, alpha_mid, alpha_rate_mid, airspeed, semichord, p_initial)[0]
+
+
+def simulate_lag_states(params: AerofoilParameters, time, alpha_mid, alpha_rate_mid, airspeed, semichord,
+                        p_initial=None, lagged_angle_initial=None):
+    """(p, x) at the uniform grid ``time`` (N+1 each) from midpoint inputs (N each); x, the lagged angle
+    of the "lag" and "pade" drives, is None for the Taylor drive and starts at ``lagged_angle_initial``
+    (default: alpha(t_0), the first step's alpha_mid - alpha_rate_mid h / 2)."""
     time = np.asarray(time, dtype=float)
     steps = time.size - 1
     if steps < 1:
@@ -121,8 +144,13 @@ def simulate_lag(params: AerofoilParameters, time, alpha_mid, alpha_rate_mid, ai
                         np.full(alpha_mid.shape, semichord)])
     if p_initial is None:
         p_initial = float(p0(alpha_mid[0], params))
-    p_after = np.asarray(_lag_rollout(params, steps)(p_initial, inputs, step[0])).ravel()
-    return np.concatenate([[p_initial], p_after])
+    if not uses_angle_lag(params):
+        p_after = np.asarray(_lag_rollout(params, steps)(p_initial, inputs, step[0])).ravel()
+        return np.concatenate([[p_initial], p_after]), None
+    if lagged_angle_initial is None:
+        lagged_angle_initial = float(alpha_mid[0] - 0.5 * step[0] * alpha_rate_mid[0])
+    after = np.asarray(_drive_rollout(params, steps)([p_initial, lagged_angle_initial], inputs, step[0]))
+    return np.concatenate([[p_initial], after[0]]), np.concatenate([[lagged_angle_initial], after[1]])
 
 
 def _history(params, time, alpha, alpha_rate, p, periodicity_error=float("nan")) -> PitchingHistory:
@@ -135,10 +163,18 @@ def cycles_to_periodic(params: AerofoilParameters, motion: PitchingMotion, toler
 
     At constant U the lag is linear in p with a constant tau1 = t1 b / max(U, U_min), so two
     solutions approach each other as exp(-t / tau1); |p| <~ 1.1, so n cycles with
-    exp(-(n - 1) T / tau1) <= tolerance leave the last one periodic to ``tolerance``.
+    exp(-(n - 1) T / tau1) <= tolerance leave the last one periodic to ``tolerance``.  The
+    lagged-angle drives add x, whose start-up error (at most the amplitude A; twice that in alpha_d
+    of "pade") decays at least as fast as exp(-t / tau2) and reaches p through p0's slope (at most
+    s (180/pi)^2 max(w) per rad): the slower of the two rates with that bound, and one cycle more
+    for the two rates' resonance t exp(-t / tau).
     """
-    tau1, _ = time_constants(motion.airspeed, motion.semichord, params)
-    return 2 + max(0, math.ceil(math.log(1.1 / tolerance) * tau1 / motion.period))
+    tau1, tau2 = time_constants(motion.airspeed, motion.semichord, params)
+    if not uses_angle_lag(params):
+        return 2 + max(0, math.ceil(math.log(1.1 / tolerance) * tau1 / motion.period))
+    slope = params.p0_slope * math.degrees(1.0) ** 2 * max(params.w_plus, params.w_minus)
+    bound = 1.1 + 2.0 * slope * math.radians(motion.alpha_amplitude_deg)
+    return 3 + max(0, math.ceil(math.log(bound / tolerance) * max(tau1, tau2) / motion.period))
 
 
 def simulate_pitching(params: AerofoilParameters, motion: PitchingMotion, cycles: int = 6,

@@ -36,6 +36,11 @@ c_l,nc cos(alpha), the load acting along the lift as in the aircraft's step), wi
 and alpha_ddot from the same periodic Fourier fit or finite differences).  It does not depend on
 t1, t2: the delays are fitted to what the circulatory model has to explain.  The quasistatic
 baseline of the scores stays steady (p = p0(alpha), no added mass).
+
+With the section's ``gk_drive`` "lag" or "pade" the rollout carries the lagged angle x as well
+(:func:`gkflight.dynamics.angle_lag.lag_drive_update`, the same midpoint inputs; x starts at alpha_0);
+its start-up transient decays with tau2 = t2 b / U (or tau2 / 2), so the periodic repetitions count
+the slower of tau1, tau2, and t2 is bounded below by 0.01 (a lag needs a time).
 """
 from __future__ import annotations
 
@@ -48,11 +53,13 @@ import numpy as np
 from gkflight.dynamics.added_mass import pitching_coefficients
 from gkflight.dynamics.aerofoil import (AerofoilParameters, CoefficientShape, coefficients, has_symbolic_entries, mixed, p0,
                                p_update, thin_symmetric_section, time_constants)
+from gkflight.dynamics.angle_lag import lag_drive_update, uses_angle_lag
 from gkflight.dynamics.backend import ops_for
 from gkflight.identification.data import TimeHistory
 from gkflight.ocp.nlp import ipopt_options, solve_nlp
 
-__all__ = ["TARGETS", "DELAY_COUNT", "DELAYS", "SHAPE", "SHAPE_BOUNDS", "SectionModel", "measured_target", "alpha_rate",
+__all__ = ["TARGETS", "DELAY_COUNT", "DELAYS", "SHAPE", "SHAPE_BOUNDS", "DELAY_BOUNDS", "delay_bounds", "SectionModel",
+           "measured_target", "alpha_rate",
            "alpha_acceleration", "noncirculatory_target", "rollout_record", "quasistatic_prediction",
            "record_coverage_deg", "fit_section_to_record", "RecordScore", "SCORE_PERIODIC_TOLERANCE", "scoring_cycles",
            "TransientFit", "score_record", "AT_BOUND_TOLERANCE", "not_identified", "fit_delays", "identify_delays"]
@@ -64,6 +71,14 @@ DELAYS = slice(0, DELAY_COUNT)
 SHAPE = slice(DELAY_COUNT, None)
 #: Bounds of the re-identified section shape (A, D, E, F, w_plus).
 SHAPE_BOUNDS = ((0.0, 5.0), (-math.pi, math.pi), (0.0, 20.0), (-1.0, 1.0), (0.2, 6.0))
+#: Default bounds of (t1, t2) per ``gk_drive``: the lag drive needs t2 > 0 (t2 = 0 is the Taylor drive undelayed).
+DELAY_BOUNDS = {"taylor": ((0.01, 50.0), (0.0, 50.0)), "lag": ((0.01, 50.0), (0.01, 50.0)),
+                "pade": ((0.01, 50.0), (0.01, 50.0))}
+
+
+def delay_bounds(params: AerofoilParameters) -> tuple:
+    """The default bounds of (t1, t2) of a section (:data:`DELAY_BOUNDS` of its ``gk_drive``)."""
+    return DELAY_BOUNDS[params.gk_drive]
 
 
 # ----------------------------------------------------------------------------------------
@@ -179,8 +194,9 @@ def scoring_cycles(record: TimeHistory, params: AerofoilParameters, cycles: int 
     itself keeps ``cycles`` (its cost is the one the shipped delays minimise)."""
     if not record.periodic:
         return cycles
-    tau1, _ = time_constants(record.airspeed, record.semichord, params)
-    return max(int(cycles), 1 + math.ceil(math.log(1.0 / tolerance) * tau1 * record.frequency_hz))
+    tau1, tau2 = time_constants(record.airspeed, record.semichord, params)
+    tau = max(tau1, tau2) if uses_angle_lag(params) else tau1  # the lag drive: alpha_d's transient too
+    return max(int(cycles), 1 + math.ceil(math.log(1.0 / tolerance) * tau * record.frequency_hz))
 
 
 def rollout_record(record: TimeHistory, model: SectionModel, params: AerofoilParameters, cycles: int = 4):
@@ -189,11 +205,17 @@ def rollout_record(record: TimeHistory, model: SectionModel, params: AerofoilPar
     symbolic = has_symbolic_entries(params)
     if symbolic:  # the model dispatches on alpha: CasADi operations need CasADi inputs
         alpha, rate = [ca.DM(v) for v in alpha], [ca.DM(v) for v in rate]
-    p = p0(record.alpha[0] if not symbolic else ca.DM(record.alpha[0]), params)
+    lagged_angle = record.alpha[0] if not symbolic else ca.DM(record.alpha[0])
+    p = p0(lagged_angle, params)
     history = []
+    lagged = uses_angle_lag(params)
     for n in range(len(alpha)):
         history.append(p)
-        p = p_update(p, alpha[n], rate[n], record.airspeed, record.semichord, h[n], params)
+        if lagged:
+            p, lagged_angle = lag_drive_update(p, lagged_angle, alpha[n], rate[n], record.airspeed, record.semichord, h[n],
+                                          params)
+        else:
+            p = p_update(p, alpha[n], rate[n], record.airspeed, record.semichord, h[n], params)
     ps = history[scored]
     added = noncirculatory_target(record, model)  # zeros without added mass
     if symbolic:
@@ -361,15 +383,16 @@ def not_identified(values: dict, half_widths: dict, bounds: dict) -> list[str]:
 
 
 def fit_delays(records, model: SectionModel, *, validation=(), initial=(1.0, 3.0), cycles: int = 4,
-               bounds=((0.01, 50.0), (0.0, 50.0)), joint: bool = False,
+               bounds=None, joint: bool = False,
                quasistatic_model: SectionModel | None = None, verbose: bool = False, max_iter: int = 200,
                quasi_steady_record: str | None = None) -> TransientFit:
     """Fit t1, t2 to ``records`` (validation records are only scored).
 
     ``joint``: also refit the re-identified section shape (A, D, E, F, w_plus of a direct
     model) together with the delays.  Scores compare with ``quasistatic_model`` (default: the
-    section before this fit), p = p0(alpha).
+    section before this fit), p = p0(alpha).  ``bounds`` of (t1, t2): default :func:`delay_bounds`.
     """
+    bounds = delay_bounds(model.parameters) if bounds is None else bounds
     records = list(records)
     if not records:
         raise ValueError("fit_delays needs at least one record")
@@ -428,13 +451,16 @@ def fit_delays(records, model: SectionModel, *, validation=(), initial=(1.0, 3.0
 
 def identify_delays(records, *, validation=(), aerofoil: AerofoilParameters | None = None, target: str = "normal",
                     quasi_steady: TimeHistory | None = None, joint: bool = True, verbose: bool = False,
-                    added_mass: bool = False, **options) -> TransientFit:
+                    added_mass: bool = False, gk_drive: str | None = None, **options) -> TransientFit:
     """t1, t2 with the section given (``aerofoil``, kept fixed) or re-identified: first
     quasistatically from the quasi-steady record (default: the record of lowest reduced
     frequency; this is also the quasistatic baseline of the scores), then, with ``joint``,
     refitted together with t1, t2 on all fit records.  ``added_mass``: the model adds the
-    non-circulatory load of each record's motion (:class:`SectionModel`)."""
+    non-circulatory load of each record's motion (:class:`SectionModel`); ``gk_drive`` (None: the
+    aerofoil's, "taylor" for a re-identified section) the lag's drive."""
     records = list(records)
+    if gk_drive is not None and aerofoil is not None:
+        aerofoil = aerofoil.replace(gk_drive=gk_drive)
     if aerofoil is not None:
         model = SectionModel(aerofoil, target, direct=False, description=f"given aerofoil {aerofoil.name}",
                              added_mass=added_mass)
@@ -442,7 +468,8 @@ def identify_delays(records, *, validation=(), aerofoil: AerofoilParameters | No
     else:
         if quasi_steady is None:
             quasi_steady = min(records, key=lambda r: r.reduced_frequency if r.reduced_frequency is not None else 1e9)
-        model = fit_section_to_record(quasi_steady, target, verbose=verbose, added_mass=added_mass)
+        base = thin_symmetric_section() if gk_drive is None else thin_symmetric_section().replace(gk_drive=gk_drive)
+        model = fit_section_to_record(quasi_steady, target, base=base, verbose=verbose, added_mass=added_mass)
         source = quasi_steady.name
     return fit_delays(records, model, validation=validation, verbose=verbose, quasi_steady_record=source,
                       joint=joint and aerofoil is None, **options)

@@ -86,6 +86,7 @@ NOT_QUICK = {
     "test_added_mass.py::test_delays_refitted_with_added_mass_improve_the_fitted_and_the_unseen_loops": SECONDS,
     "test_added_mass.py::test_added_mass_meets_the_loop_target": SECONDS,
     "test_added_mass.py::test_identification_scores_the_unseen_loop_periodic": SECONDS,
+    "test_taylor_drive_unchanged.py": SECONDS,
     "test_identification_added_mass.py": SECONDS,
     "test_loops_added_mass.py::test_loops_cli_added_mass_flag": SECONDS,
     "test_cli_arguments.py::test_failed_trim_is_an_error_unless_untrimmed": SECONDS,

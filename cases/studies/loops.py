@@ -4,7 +4,9 @@ Reproduces the kind of figures of Pons and Cirak Figs 3.2, 3.3 and 3.5-3.8: one 
 with the GK loop and the quasistatic curve, the p0 sigmoid, and the attached/separated
 components with their quasistatic mix.  With added mass (``added_mass``; default: the aerofoil
 file's) Theodorsen's non-circulatory c_l and c_m of the pitching motion (about the quarter chord,
-:func:`gkflight.dynamics.added_mass.pitching_coefficients`) are added to the GK loop.
+:func:`gkflight.dynamics.added_mass.pitching_coefficients`) are added to the GK loop.  ``gk_drive``
+(default: the aerofoil file's) chooses the lag's drive, "taylor" p0(alpha - tau2 alpha_dot) or "lag"
+p0(alpha_d) with the lagged angle (docs/model.md, "The drive of the lag").
 """
 from __future__ import annotations
 
@@ -17,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gkflight.dynamics.added_mass import pitching_coefficients
-from gkflight.dynamics.aerofoil import (COEFFICIENT_NAMES, AerofoilParameters, attached, p0,
+from gkflight.dynamics.aerofoil import (COEFFICIENT_NAMES, GK_DRIVES, AerofoilParameters, attached, p0,
                                quasistatic_coefficients, separated)
 from gkflight.dynamics.pitching import PitchingHistory, PitchingMotion, cycles_to_periodic, loop_area, simulate_pitching
 from gkflight.dynamics.validity import VALIDITY_LIMIT_K  # k <= 0.70, Pons and Cirak Sec. 3.2.5
@@ -82,11 +84,13 @@ def with_added_mass(history: PitchingHistory, motion: PitchingMotion) -> Pitchin
 def run_loops(parameters: AerofoilParameters, reduced_frequencies=SEED_REDUCED_FREQUENCIES,
               alpha_mean_deg: float = 15.0, alpha_amplitude_deg: float = 10.0, chord: float = 0.25,
               airspeed: float = 15.0, cycles: int = 6, steps_per_cycle: int = 2000,
-              periodic_tolerance: float = 1e-9, added_mass: bool | None = None) -> LoopsResult:
+              periodic_tolerance: float = 1e-9, added_mass: bool | None = None,
+              gk_drive: str | None = None) -> LoopsResult:
     """Simulate one periodic loop per reduced frequency and summarise it.
 
     ``added_mass`` (None: ``parameters.added_mass``) adds the non-circulatory loads
-    (:func:`with_added_mass`).
+    (:func:`with_added_mass`); ``gk_drive`` (None: ``parameters.gk_drive``) sets the lag's drive
+    (the result's ``parameters`` carry it).
 
     Each k runs at least ``cycles`` periods and as many more as the start-up transient needs
     to decay below ``periodic_tolerance`` in p (:func:`gkflight.dynamics.pitching.cycles_to_periodic`;
@@ -104,6 +108,10 @@ def run_loops(parameters: AerofoilParameters, reduced_frequencies=SEED_REDUCED_F
     added_mass = parameters.added_mass if added_mass is None else added_mass
     if not isinstance(added_mass, bool):
         raise ValueError(f"added_mass must be True, False or None, got {added_mass!r}")
+    if gk_drive is not None:
+        if gk_drive not in GK_DRIVES:
+            raise ValueError(f"gk_drive must be one of {', '.join(map(repr, GK_DRIVES))} or None, got {gk_drive!r}")
+        parameters = parameters.replace(gk_drive=gk_drive)
     start = time.perf_counter()
     motions, histories, summaries = [], [], []
     # quasistatic reference over the motion's range, finely sampled
@@ -224,6 +232,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--added-mass", action=argparse.BooleanOptionalAction, default=None,
                         help="add Theodorsen's non-circulatory c_l, c_m of the pitching motion (about the quarter "
                              "chord) to the GK loops (default: the aerofoil file's \"added_mass\")")
+    parser.add_argument("--gk-drive", choices=GK_DRIVES, default=None,
+                        help="the lag's drive: taylor, p0(alpha - tau2 alpha_dot), or lag, p0 of the lagged angle "
+                             "tau2 d(alpha_d)/dt = alpha - alpha_d (default: the aerofoil file's \"gk_drive\")")
 
 
 def write_loops(result: LoopsResult, out_dir, overwrite: bool = False) -> dict:
@@ -257,6 +268,7 @@ def _write_loops(result: LoopsResult, out) -> dict:
         "t1": parameters.t1,
         "t2": parameters.t2,
         "added_mass": result.added_mass,
+        "gk_drive": parameters.gk_drive,
         "validity_limit_k": VALIDITY_LIMIT_K,
         "loops": [{
             "k": s.reduced_frequency,
@@ -279,7 +291,8 @@ def _write_loops(result: LoopsResult, out) -> dict:
 def print_loops(result: LoopsResult, out_dir) -> None:
     motion = result.motions[0]
     print(f"gkflight loops: {result.parameters.name}, alpha = {motion.alpha_mean_deg:g} +- "
-          f"{motion.alpha_amplitude_deg:g} deg{', with added mass' if result.added_mass else ''}")
+          f"{motion.alpha_amplitude_deg:g} deg{', with added mass' if result.added_mass else ''}"
+          f"{', lag drive' if result.parameters.gk_drive == 'lag' else ''}")
     print("      k   cl_max  (quasi)  stall delay [deg]  loop area")
     for s in result.summaries:
         print(f"  {s.reduced_frequency:5.3f}  {s.cl_max:7.3f}  {s.cl_max_quasistatic:7.3f}"
@@ -290,7 +303,8 @@ def print_loops(result: LoopsResult, out_dir) -> None:
 def run(args) -> int:
     parameters = load_aerofoil(args.aerofoil)
     result = run_loops(parameters, args.k, args.alpha_mean_deg, args.alpha_amplitude_deg, args.chord,
-                       args.airspeed, args.cycles, args.steps_per_cycle, added_mass=args.added_mass)
+                       args.airspeed, args.cycles, args.steps_per_cycle, added_mass=args.added_mass,
+                       gk_drive=args.gk_drive)
     write_loops(result, args.out)
     if not args.quiet:
         print_loops(result, args.out_target)
