@@ -31,7 +31,7 @@ import casadi as ca
 import numpy as np
 
 from .aero_model import AeroModel
-from .aircraft import StateLayout, build_multibody, build_strips
+from .aircraft import build_multibody, build_strips, state_layout_of
 from .airframe import AircraftConfig
 from .layouts import ANGLE_NAMES, CONTROLS
 from . import quaternion as quat
@@ -48,7 +48,7 @@ def joint_interval_function(config: AircraftConfig, aero: str, h: float) -> ca.F
     if model.lifting_line or model.added_mass:
         raise ValueError("joint torques need strip theory: the case file's induced = 'lifting-line' and "
                          "added_mass loads are not in the joints' generalised aerodynamic force")
-    layout = StateLayout(tuple(name for s in strips for name in s.strip_names()), aero)
+    layout = state_layout_of(strips, aero)
     x, c_prev, c_k = ca.SX.sym("x", layout.size), ca.SX.sym("c_prev", CONTROLS.size), ca.SX.sym("c", CONTROLS.size)
     r, q, v, omega = x[layout.r], x[layout.q], x[layout.v], x[layout.omega]
     q_prev = quat.multiply(q, quat.conjugate(quat.increment(h * omega / 2)))

@@ -15,6 +15,7 @@ import numpy as np
 
 from . import quaternion as quat
 from .aerofoil import lag_step, node_inputs
+from .angle_lag import lag_drive_step, uses_angle_lag
 from .airframe import AircraftConfig
 from .induced import (added_mass_loads, carry_through_loads, circulation_residual, effective_flow,
                       lifting_line_count, strip_circulation)
@@ -204,12 +205,37 @@ class AeroModel:
             rates.append(rate)
         return rates
 
-    def p_next(self, flow, p_prev, alpha_prev, airspeed_prev) -> list:
-        """GK update p_{k-1/2} -> p_{k+1/2} of every strip: ``aerofoil.lag_step`` with the inputs
+    @cached_property
+    def lagged(self) -> tuple:
+        """Indices of the strips whose section has a lagged-angle drive (``angle_lag``); none
+        without GK."""
+        return tuple(i for i, params in enumerate(self.aerofoils) if uses_angle_lag(params)) if self.aero == "gk" else ()
+
+    def gk_next(self, flow, p_prev, alpha_prev, airspeed_prev, lag_prev=()) -> tuple:
+        """(p_{k+1/2} of every strip, x_{k+1/2} of every lagged strip): the GK update with the inputs
         at the node t_k from the intervals [t_{k-1}, t_k] (alpha_prev, airspeed_prev) and
-        [t_k, t_{k+1}] (``flow``): the exponential midpoint rule on the dual grid."""
-        return [lag_step(p_prev[i], alpha_prev[i], flow.alpha[i], airspeed_prev[i], flow.airspeed[i],
-                         float(self.semichords[i]), self.h, self.aerofoils[i]) for i in range(len(p_prev))]
+        [t_k, t_{k+1}] (``flow``), the exponential midpoint rule on the dual grid: ``aerofoil.lag_step``
+        (Taylor drive) or ``angle_lag.lag_drive_step`` from the lagged angles ``lag_prev`` x_{k-1/2}."""
+        lag_of = dict(zip(self.lagged, lag_prev))
+        p_next, lag_next = [], []
+        for i in range(len(p_prev)):
+            args = (alpha_prev[i], flow.alpha[i], airspeed_prev[i], flow.airspeed[i], float(self.semichords[i]), self.h,
+                    self.aerofoils[i])
+            if i in lag_of:
+                p, x = lag_drive_step(p_prev[i], lag_of[i], *args)
+                lag_next.append(x)
+            else:
+                p = lag_step(p_prev[i], *args)
+            p_next.append(p)
+        return p_next, lag_next
+
+    def p_next(self, flow, p_prev, alpha_prev, airspeed_prev, lag_prev=()) -> list:
+        """p_{k+1/2} of every strip (:meth:`gk_next`)."""
+        return self.gk_next(flow, p_prev, alpha_prev, airspeed_prev, lag_prev)[0]
+
+    def lag_rest(self, flow) -> list:
+        """The lagged angles at rest in the flow of an interval: x = alpha of every lagged strip."""
+        return [flow.alpha[i] for i in self.lagged]
 
     def p0(self, flow) -> list:
         return [quasistatic_separation(flow.alpha[i], self.aerofoils[i]) for i in range(self.n_strips)]

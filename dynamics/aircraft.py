@@ -38,7 +38,9 @@ midpoint rule on the dual grid, inputs at the node t_k)::
     alpha_dot_k = wrap(alpha_{k+1/2} - alpha_{k-1/2}) / h,   U_k = (U_{k-1/2} + U_{k+1/2}) / 2
     p_{k+1/2} = p0* + (p_{k-1/2} - p0*) exp(-h / tau1),  p0* = p0(alpha_k - tau2 alpha_dot_k)
 
-with tau1, tau2 from U_k; alpha_{k-1/2}, U_{k-1/2} are recomputed from x_k.  The state's p is
+with tau1, tau2 from U_k; alpha_{k-1/2}, U_{k-1/2} are recomputed from x_k.  A section with a
+lagged-angle drive (``gk_drive`` "lag" or "pade") has p0* = p0(alpha_d) of its strips' lagged
+angles x_{k-1/2} -> x_{k+1/2}, more state entries (``StateLayout.lag``; ``angle_lag.lag_drive_step``).  The state's p is
 p_{k-1/2}, the separation of the interval [t_{k-1}, t_k]; the loads of [t_k, t_{k+1}] use
 p_{k+1/2} (so the previous interval, seen from x_{k+1}, uses exactly the same p and the
 discrete forces are consistent between steps).  Second order in h (docs/aircraft.md).
@@ -57,6 +59,7 @@ from . import quaternion as quat
 from . import variational as vi
 from .aero_model import AeroModel, IntervalFlow, interval_flow, interval_loads
 from .aircraft_functions import ParametricFunctions, build_functions, kinematics_function
+from .angle_lag import uses_angle_lag
 from .airframe import AircraftConfig, load_aircraft
 from .induced import check_lifting_line_layout
 from .layouts import (AERO_MODES, ANGLE_NAMES, BASE_STATE_NAMES, CONTROL_NAMES, CONTROLS, RATE_NAMES,
@@ -69,7 +72,7 @@ from .wind import WIND_SIZE
 __all__ = ["AERO_MODES", "WING_SIDES", "WINGS", "SURFACE_CONTROLS", "ANGLE_NAMES", "RATE_NAMES", "CONTROL_NAMES",
            "BASE_STATE_NAMES", "StateLayout", "ControlLayout", "CONTROLS", "StepInputLayout", "IntervalFlow",
            "interval_flow", "interval_loads", "ParametricFunctions", "Aircraft", "build_multibody", "build_strips",
-           "strip_semichords", "build_aircraft", "aircraft_parameter_layout"]
+           "strip_semichords", "state_layout_of", "build_aircraft", "aircraft_parameter_layout"]
 
 
 def build_multibody(config: AircraftConfig, gravity: float | None = None) -> Multibody:
@@ -88,6 +91,14 @@ def build_strips(config: AircraftConfig) -> tuple:
     """Strip sets in state order: the wings (``WINGS`` order), horizontal tail, vertical tail."""
     wings = tuple(wing_strips(config.wing, side, name, wing_index=i) for i, (name, side) in enumerate(WINGS))
     return wings + (horizontal_tail_strips(config.horizontal_tail), vertical_tail_strips(config.vertical_tail))
+
+
+def state_layout_of(strips, aero: str) -> StateLayout:
+    """The state layout of ``strips`` with aerodynamics ``aero``: every strip's p, and a lagged angle for
+    every strip whose section has a lagged-angle drive (``angle_lag.uses_angle_lag``)."""
+    names = tuple(name for s in strips for name in s.strip_names())
+    lagged = tuple(name for s in strips if uses_angle_lag(s.aerofoil) for name in s.strip_names())
+    return StateLayout(names, aero, lagged)
 
 
 def _check_strip_placement(strips, multibody: Multibody) -> None:
@@ -117,10 +128,11 @@ class Aircraft:
       interval(x, c_prev, c) -> (alpha, U, force_body, torque_body, aero_power,
           thrust_power, energy) of the interval [t_{k-1}, t_k] described by x_k
           (energy = T + V at the interval midpoint, J)
-      p0_of_interval(x, c_prev, c) -> p0: quasistatic p0(alpha) of every strip over that interval
-      new_interval(x, x_next[base], c, c_next, alpha_prev, U_prev) -> (p_next, alpha, U, alpha_rate):
-          the GK update p_{k-1/2} -> p_{k+1/2} and the strip flow of [t_k, t_{k+1}] (alpha_prev,
-          U_prev: alpha and U of [t_{k-1}, t_k])
+      p0_of_interval(x, c_prev, c) -> p0: quasistatic p0(alpha) of every strip over that interval,
+          then (lagged-angle drives) the lagged angles at rest, alpha: the GK states ``layout.gk`` at rest
+      new_interval(x, x_next[base], c, c_next, alpha_prev, U_prev) -> (p_next, alpha, U, alpha_rate,
+          gk_next): the GK update p_{k-1/2} -> p_{k+1/2} and the strip flow of [t_k, t_{k+1}]
+          (alpha_prev, U_prev: alpha and U of [t_{k-1}, t_k]); gk_next the state's ``layout.gk``
       kinematics(v_body, omega, joints) -> (alpha, U) of every strip for a body held
           at velocity v_body and rate omega with joint angles and rates ``joints`` (12)
       centre_of_mass_body(angles[6]) -> com: centre of mass (body frame)
@@ -223,7 +235,7 @@ class Aircraft:
 
         Discrete momentum matched to the continuous one at t_0 (variational.initial_state);
         the GK states start at their quasistatic value p0(alpha) of the first interval
-        unless ``separation`` (n_strips) is given.  ``parameters`` (see ``parameters()``) and
+        unless ``separation`` (n_strips) is given, lagged angles (``layout.lag``) at that interval's alpha.  ``parameters`` (see ``parameters()``) and
         ``wind`` (inertial, 3, of the first interval) use the parametric Functions.
         """
         layout = self.state_layout
@@ -242,11 +254,13 @@ class Aircraft:
         x[layout.base] = vi.initial_state(dlag, position, attitude, velocity, angular_velocity, theta_prev, theta)
         if layout.n_p == 0:
             return x
-        if separation is None and parametric:
-            separation = np.array(self.parametric.p0_of_interval(x, control_prev, control, values, wind)).ravel()
-        elif separation is None:
-            separation = np.array(self.p0_of_interval(x, control_prev, control)).ravel()
-        x[layout.p] = np.asarray(separation, float).reshape(layout.n_p)
+        if parametric:
+            rest = np.array(self.parametric.p0_of_interval(x, control_prev, control, values, wind)).ravel()
+        else:
+            rest = np.array(self.p0_of_interval(x, control_prev, control)).ravel()
+        x[layout.gk] = rest  # p0 and the lagged angles at rest
+        if separation is not None:
+            x[layout.p] = np.asarray(separation, float).reshape(layout.n_p)
         return x
 
     def level_flight_state(self, speed, pitch=0.0, altitude=100.0, control=None) -> np.ndarray:
@@ -303,7 +317,7 @@ def build_aircraft(config: AircraftConfig | str | None = None, aero: str = "gk",
     _check_strip_placement(strips, multibody)
     if config.induced == "lifting-line":
         check_lifting_line_layout(config, strips)
-    layout = StateLayout(tuple(name for s in strips for name in s.strip_names()), aero)
+    layout = state_layout_of(strips, aero)
     functions = build_functions(config, multibody, strips, layout, aero, h, newton_tol, max_iter, None)
     return Aircraft(config=config, aero=aero, h=h, state_layout=layout, control_layout=CONTROLS, strips=strips,
                     multibody=multibody, kinematics=kinematics_function(AeroModel(config, strips, aero, h)),

@@ -104,7 +104,7 @@ def _interval_inputs(model: AeroModel, inputs: StepInputLayout, extra: ExtraInpu
     if interval.current:
         surfaces = 0.5 * (s_k + s_next)
         p_values = seen.p_next(flow, p_prev, ca.vertsplit(u[inputs.alpha_prev]),
-                               ca.vertsplit(u[inputs.airspeed_prev])) if gk else None
+                               ca.vertsplit(u[inputs.airspeed_prev]), ca.vertsplit(u[inputs.lag])) if gk else None
     else:
         surfaces = 0.5 * (s_prev + s_k)
         p_values = p_prev if gk else None
@@ -177,7 +177,9 @@ def _induced_callbacks(model: AeroModel, inputs: StepInputLayout, extra: ExtraIn
 
 def _interval_functions(model: AeroModel, multibody: Multibody, layout: StateLayout, extra: ExtraInputs):
     """(interval, alpha_prev, p0_of_interval) Functions of (x, c_prev, c[, parameters, wind]): the
-    interval [t_{k-1}, t_k] described by x_k (g_{k-1} reconstructed from the state's velocities)."""
+    interval [t_{k-1}, t_k] described by x_k (g_{k-1} reconstructed from the state's velocities);
+    p0_of_interval gives the GK states at rest in that flow (``layout.gk``: p0, then x = alpha of
+    the lagged strips)."""
     x = ca.SX.sym("x", layout.size)
     c_prev = ca.SX.sym("c_prev", CONTROLS.size)
     c_k = ca.SX.sym("c", CONTROLS.size)
@@ -213,7 +215,8 @@ def _interval_functions(model: AeroModel, multibody: Multibody, layout: StateLay
         residual = model.circulation_residual(effective, surfaces, p_values)
         interval_fn = _solved_interval_function(args, names_in, gamma, residual, outputs, names_out)
     alpha_prev_fn = ca.Function("alpha_prev", args, [alpha, ca.vertcat(*flow.airspeed)], names_in, ["alpha", "U"])
-    p0_fn = ca.Function("p0_of_interval", args, [ca.vertcat(*model.p0(flow))], names_in, ["p0"])
+    rest = model.p0(flow) + (model.lag_rest(flow) if layout.n_lag else [])  # the GK states at rest
+    p0_fn = ca.Function("p0_of_interval", args, [ca.vertcat(*rest)], names_in, ["p0"])
     return interval_fn, alpha_prev_fn, p0_fn
 
 
@@ -235,8 +238,9 @@ def _solved_interval_function(args, names_in, gamma, residual, outputs, names_ou
 
 def _gk_update_function(model: AeroModel, layout: StateLayout, extra: ExtraInputs) -> ca.Function:
     """new_interval(x_k, x_next[base], c_k, c_next, alpha_prev, U_prev[, parameters, wind]) -> (p_next,
-    alpha, U, alpha_rate): the GK update p_{k-1/2} -> p_{k+1/2} and the strip flow of [t_k, t_{k+1}]
-    seen from (x_k, x_{k+1}); alpha_prev, U_prev: the flow of [t_{k-1}, t_k]."""
+    alpha, U, alpha_rate, gk_next): the GK update p_{k-1/2} -> p_{k+1/2} and the strip flow of
+    [t_k, t_{k+1}] seen from (x_k, x_{k+1}); alpha_prev, U_prev: the flow of [t_{k-1}, t_k]; gk_next
+    the state's GK entries (``layout.gk``: p_next, then the lagged angles)."""
     x = ca.SX.sym("x", layout.size)
     base_next = ca.SX.sym("x_next", layout.base.stop)
     c_k = ca.SX.sym("c", CONTROLS.size)
@@ -248,13 +252,16 @@ def _gk_update_function(model: AeroModel, layout: StateLayout, extra: ExtraInput
                       c_k[CONTROLS.joints], c_next[CONTROLS.joints])
     # the same alpha_dot feeds the GK update and the trajectory output
     rates = model.alpha_rates(flow, ca.vertsplit(alpha_prev))
-    p_next = (ca.vertcat(*model.p_next(flow, ca.vertsplit(x[layout.p]), ca.vertsplit(alpha_prev),
-                                       ca.vertsplit(airspeed_prev))) if layout.n_p else ca.SX.zeros(0))
+    p_list, lag_list = (model.gk_next(flow, ca.vertsplit(x[layout.p]), ca.vertsplit(alpha_prev),
+                                      ca.vertsplit(airspeed_prev), ca.vertsplit(x[layout.lag]))
+                        if layout.n_p else ([], []))
+    p_next = ca.vertcat(*p_list) if layout.n_p else ca.SX.zeros(0)
+    gk_next = ca.vertcat(p_next, *lag_list)
     return ca.Function("new_interval",
                        [x, base_next, c_k, c_next, alpha_prev, airspeed_prev] + extra.args("parameters", "wind"),
-                       [p_next, ca.vertcat(*flow.alpha), ca.vertcat(*flow.airspeed), ca.vertcat(*rates)],
+                       [p_next, ca.vertcat(*flow.alpha), ca.vertcat(*flow.airspeed), ca.vertcat(*rates), gk_next],
                        ["x", "x_next", "c", "c_next", "alpha_prev", "U_prev"] + extra.names("parameters", "wind"),
-                       ["p_next", "alpha", "U", "alpha_rate"])
+                       ["p_next", "alpha", "U", "alpha_rate", "gk_next"])
 
 
 def _step_functions(layout: StateLayout, inputs: StepInputLayout, integrator_step: vi.Step,
@@ -266,11 +273,11 @@ def _step_functions(layout: StateLayout, inputs: StepInputLayout, integrator_ste
     extra = ExtraInputs.symbols(parameter_layout, ca.MX)
     previous = alpha_prev_fn(x=x, c_prev=c_prev, c=c_k, **extra.keywords("wind_prev"))
     alpha_prev, airspeed_prev = previous["alpha"], previous["U"]
-    u = inputs.pack(c_prev, c_k, c_next, x[layout.p], alpha_prev, airspeed_prev, extra)
+    u = inputs.pack(c_prev, c_k, c_next, x[layout.p], alpha_prev, airspeed_prev, extra, x[layout.lag])
     rigid = integrator_step.function(x=x[layout.base], thetas=extra.thetas(c_prev, c_k, c_next), u=u)
     new = new_fn(x=x, x_next=rigid["x_next"], c=c_k, c_next=c_next, alpha_prev=alpha_prev, U_prev=airspeed_prev,
                  **extra.keywords("wind"))
-    x_next = ca.vertcat(rigid["x_next"], new["p_next"])
+    x_next = ca.vertcat(rigid["x_next"], new["gk_next"] if layout.n_lag else new["p_next"])
     args = [x, c_prev, c_k, c_next] + extra.args("parameters", "wind_prev", "wind")
     names_in = ["x", "c_prev", "c", "c_next"] + extra.names("parameters", "wind_prev", "wind")
     step_fn = ca.Function("aircraft_step", args, [x_next, rigid["health"]], names_in, ["x_next", "health"])
@@ -291,6 +298,7 @@ def _defect_function(layout: StateLayout, inputs: StepInputLayout, residual: vi.
         defect[q]      = q_{k+1} - q_k (x) f(h omega_{k+1/2} / 2)             kinematics
         defect[v, omega] = D2 L_d(g_{k-1}, g_k) + F+_{k-1} + D1 L_d(g_k, g_{k+1}) + F-_k   (DEL)
         defect[p]      = p_{k+1/2} - lag_step(p_{k-1/2}, inputs at t_k)       GK update
+        defect[lag]    = x_{k+1/2} - lag_drive_step(...)[1]                   lagged angles (rad)
 
     with v_{k+1/2}, omega_{k+1/2} read from x_next.  Units: m, 1, N s (momentum), 1.
     """
@@ -300,7 +308,7 @@ def _defect_function(layout: StateLayout, inputs: StepInputLayout, residual: vi.
     extra = ExtraInputs.symbols(parameter_layout, ca.SX)
     previous = alpha_prev_fn(x=x, c_prev=c_prev, c=c_k, **extra.keywords("wind_prev"))
     alpha_prev, airspeed_prev = previous["alpha"], previous["U"]
-    u = inputs.pack(c_prev, c_k, c_next, x[layout.p], alpha_prev, airspeed_prev, extra)
+    u = inputs.pack(c_prev, c_k, c_next, x[layout.p], alpha_prev, airspeed_prev, extra, x[layout.lag])
     base, base_next = x[layout.base], x_next[layout.base]
     half_step_velocities = ca.vertcat(base_next[layout.v], base_next[layout.omega])
     kinematic = base_next - residual.next_state(half_step_velocities, base)
@@ -310,7 +318,7 @@ def _defect_function(layout: StateLayout, inputs: StepInputLayout, residual: vi.
     if layout.n_p:
         gk = new_fn(x=x, x_next=base_next, c=c_k, c_next=c_next, alpha_prev=alpha_prev, U_prev=airspeed_prev,
                     **extra.keywords("wind"))
-        rows.append(x_next[layout.p] - gk["p_next"])
+        rows.append(x_next[layout.gk] - gk["gk_next"] if layout.n_lag else x_next[layout.p] - gk["p_next"])
     return ca.Function("aircraft_defect", [x, x_next, c_prev, c_k, c_next] + extra.args("parameters", "wind_prev", "wind"),
                        [ca.vertcat(*rows)],
                        ["x", "x_next", "c_prev", "c", "c_next"] + extra.names("parameters", "wind_prev", "wind"),
@@ -384,8 +392,11 @@ def build_functions(config: AircraftConfig, multibody: Multibody, strips: tuple,
     still air) or parametric (parameters and winds as inputs, ``ParametricFunctions``)."""
     model = AeroModel(config, strips, aero, h)
     extra = ExtraInputs.symbols(parameter_layout, ca.SX)
+    if tuple(layout.strip_names[i] for i in model.lagged) != layout.lagged[: layout.n_lag]:
+        raise ValueError(f"the state layout's lagged strips {layout.lagged} are not the strips with a lagged-angle "
+                         f"drive of the sections")
     inputs = StepInputLayout(layout.n_p, parameter_layout.size if extra.parametric else 0,
-                             WIND_SIZE if extra.parametric else 0)
+                             WIND_SIZE if extra.parametric else 0, layout.n_lag)
     dlag = vi.build_discrete_lagrangian(multibody.lagrangian_function(parametric=extra.parametric), h)
     if model.lifting_line or model.added_mass:
         callbacks = _induced_callbacks(model, inputs, extra)

@@ -8,9 +8,13 @@ State x_k, size 13 + n_p::
       v   (7:10) inertial velocity of O over [t_{k-1}, t_k]   (v_{k-1/2})
       omega (10:13) body angular velocity over [t_{k-1}, t_k]  (omega_{k-1/2})
       p  (13:13+n_p) Goman-Khrabrov separation state of every strip over [t_{k-1}, t_k]
-                     (p_{k-1/2}, staggered like v) ]
+                     (p_{k-1/2}, staggered like v)
+      lag (13+n_p:13+n_p+n_lag) the lagged angle x_{k-1/2} (rad) of every strip whose section has a
+                     lagged-angle drive (``gk_drive`` "lag" or "pade", ``angle_lag``), in strip order ]
 
-n_p = number of strips for ``aero="gk"``, 0 for "quasistatic" and "none".  Strip order: left
+n_p = number of strips for ``aero="gk"``, 0 for "quasistatic" and "none"; n_lag = number of
+``lagged`` strips for ``aero="gk"`` (0 with the Taylor drive: the state is then as before).  The GK
+states p and lag together are ``gk`` (the state's tail after ``base``).  Strip order: left
 wing (root -> tip), right wing (root -> tip), horizontal tail (port -> starboard), vertical tail
 (root -> tip); ``Aircraft.strip_names``.
 
@@ -55,11 +59,17 @@ BASE_STATE_NAMES = ("r_north", "r_east", "r_down", "q0", "q1", "q2", "q3",
 class StateLayout:
     """Names and slices of the aircraft state vector (see module docstring).
 
-    The slices ``r, q, v, omega`` also address the 13 rigid-body entries alone (``base``).
+    The slices ``r, q, v, omega`` also address the 13 rigid-body entries alone (``base``);
+    ``lagged`` names the strips that carry a lagged angle (a subset of ``strip_names``, in order).
     """
 
     strip_names: tuple
     aero: str
+    lagged: tuple = ()
+
+    def __post_init__(self):
+        if [n for n in self.strip_names if n in self.lagged] != list(self.lagged):
+            raise ValueError(f"StateLayout.lagged must be strip names in strip order, got {self.lagged!r}")
 
     r: ClassVar[slice] = vi.R_SLICE
     q: ClassVar[slice] = vi.Q_SLICE
@@ -76,12 +86,30 @@ class StateLayout:
         return slice(self.base.stop, self.base.stop + self.n_p)
 
     @property
+    def n_lag(self) -> int:
+        return len(self.lagged) if self.aero == "gk" else 0
+
+    @property
+    def lag(self) -> slice:
+        return slice(self.p.stop, self.p.stop + self.n_lag)
+
+    @property
+    def n_gk(self) -> int:
+        """The GK states: separations and lagged angles."""
+        return self.n_p + self.n_lag
+
+    @property
+    def gk(self) -> slice:
+        return slice(self.base.stop, self.base.stop + self.n_gk)
+
+    @property
     def size(self) -> int:
-        return self.base.stop + self.n_p
+        return self.base.stop + self.n_gk
 
     @property
     def names(self) -> tuple:
-        return BASE_STATE_NAMES + tuple(f"p:{name}" for name in self.strip_names[: self.n_p])
+        return (BASE_STATE_NAMES + tuple(f"p:{name}" for name in self.strip_names[: self.n_p])
+                + tuple(f"lag:{name}" for name in self.lagged[: self.n_lag]))
 
     def index(self, name: str) -> int:
         try:
@@ -147,8 +175,8 @@ class StepInputLayout:
     """The aircraft's input u of the variational step (``variational.build_step``)::
 
         u = [surfaces at t_{k-1}, t_k, t_{k+1} (3 each), p_{k-1/2} (n_p), alpha_{k-1/2} (n_p),
-             U_{k-1/2} (n_p), parameters (n_parameters), wind of [t_{k-1}, t_k] (n_wind),
-             wind of [t_k, t_{k+1}] (n_wind)]
+             U_{k-1/2} (n_p), lagged angles x_{k-1/2} (n_lag), parameters (n_parameters),
+             wind of [t_{k-1}, t_k] (n_wind), wind of [t_k, t_{k+1}] (n_wind)]
 
     (surfaces = ``c[CONTROLS.surfaces]``; alpha and U of [t_{k-1}, t_k] feed the node inputs of
     the GK update, ``aerofoil.lag_step``; parameters (``ParameterLayout``) and winds (inertial,
@@ -158,6 +186,7 @@ class StepInputLayout:
     n_p: int
     n_parameters: int = 0
     n_wind: int = 0
+    n_lag: int = 0
     n_surfaces: ClassVar[int] = CONTROLS.surfaces.stop - CONTROLS.surfaces.start
 
     @property
@@ -185,8 +214,12 @@ class StepInputLayout:
         return slice(self.alpha_prev.stop, self.alpha_prev.stop + self.n_p)
 
     @property
+    def lag(self) -> slice:
+        return slice(self.airspeed_prev.stop, self.airspeed_prev.stop + self.n_lag)
+
+    @property
     def parameters(self) -> slice:
-        start = self.airspeed_prev.stop
+        start = self.lag.stop
         return slice(start, start + self.n_parameters)
 
     @property
@@ -201,12 +234,15 @@ class StepInputLayout:
     def size(self) -> int:
         return self.wind.stop
 
-    def pack(self, c_prev, c, c_next, p, alpha_prev, airspeed_prev, extra=None):
-        """u from the node controls, p_{k-1/2}, alpha_{k-1/2} and U_{k-1/2} (CasADi); ``extra`` the
-        parametric step's inputs (``aircraft_functions.ExtraInputs``: parameters and the two winds)."""
+    def pack(self, c_prev, c, c_next, p, alpha_prev, airspeed_prev, extra=None, lag=None):
+        """u from the node controls, p_{k-1/2}, alpha_{k-1/2}, U_{k-1/2} and the lagged angles
+        x_{k-1/2} (``lag``; CasADi); ``extra`` the parametric step's inputs
+        (``aircraft_functions.ExtraInputs``: parameters and the two winds)."""
         parts = [c_prev[CONTROLS.surfaces], c[CONTROLS.surfaces], c_next[CONTROLS.surfaces]]
         if self.n_p:
             parts += [p, alpha_prev, airspeed_prev]
+        if self.n_lag:
+            parts += [lag]
         if extra is not None and extra.parametric:
             parts += [extra.parameters, extra.wind_prev, extra.wind]
         return ca.vertcat(*parts)

@@ -332,6 +332,7 @@ class TransientFit:
                 "success": self.success, "status": self.status, "iterations": self.iterations,
                 "message": self.message, "residual_std": self.residual_std, "target": self.model.target,
                 "section": self.model.description or "given aerofoil", "added_mass": self.model.added_mass,
+                "gk_drive": self.model.parameters.gk_drive,
                 "quasi_steady_record": self.quasi_steady_record,
                 "rms": {s.name: s.rms_gk for s in self.scores},
                 "rms_quasistatic": {s.name: s.rms_quasistatic for s in self.scores},

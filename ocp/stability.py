@@ -121,14 +121,14 @@ def from_chart(xi, x_ref, n_p: int):
 
 
 def chart_names(aircraft: Aircraft) -> tuple:
-    return POSITION_NAMES + RIGID_NAMES + aircraft.state_layout.names[aircraft.state_layout.p]
+    return POSITION_NAMES + RIGID_NAMES + aircraft.state_layout.names[aircraft.state_layout.gk]
 
 
 @per_aircraft
 def chart_jacobians(aircraft: Aircraft) -> ca.Function:
     """Function (x_ref, c) -> (A, B_prev, B, B_next) of the chart map at the trim (cached)."""
     layout = aircraft.state_layout
-    n_p = layout.n_p
+    n_p = layout.n_gk  # every GK state (p, lagged angles) is a chart coordinate
     n = CHART_P_START + n_p
     xi = ca.MX.sym("xi", n)
     x_ref = ca.MX.sym("x_ref", layout.size)
@@ -267,16 +267,17 @@ def _mirror_partner(name: str, names: list) -> tuple:
     if name.endswith("_left") or name.endswith("_right"):
         joint, side = name.rsplit("_", 1)
         return prefix + f"{joint}_{'right' if side == 'left' else 'left'}", 1
-    match = re.match(r"^p:(\w+)\[(\d+)\]$", name)
+    match = re.match(r"^(p|lag):(\w+)\[(\d+)\]$", name)
     if match:
-        group, index = match.group(1), int(match.group(2))
+        kind, group, index = match.group(1), match.group(2), int(match.group(3))
         if group in ("left_wing", "right_wing"):
             other = "right_wing" if group == "left_wing" else "left_wing"
-            return f"p:{other}[{index}]", 1
+            return f"{kind}:{other}[{index}]", 1
         if group == "horizontal_tail":
-            count = sum(1 for n in names if n.startswith("p:horizontal_tail["))
-            return f"p:horizontal_tail[{count - 1 - index}]", 1
-        return name, 1          # fin strips: p is even in the section alpha (symmetric section)
+            count = sum(1 for n in names if n.startswith(f"{kind}:horizontal_tail["))
+            return f"{kind}:horizontal_tail[{count - 1 - index}]", 1
+        # fin strips: p is even in the section alpha (symmetric section), a lagged angle odd like alpha
+        return name, 1 if kind == "p" else -1
     raise ValueError(f"no mirror image known for state {name!r}")
 
 
@@ -501,8 +502,8 @@ def _derivative_function(aircraft: Aircraft) -> ca.Function:
     alpha, V = wind[1] + d[0], wind[0] + d[2]
     vb_new = V * ca.vertcat(ca.cos(alpha), 0, ca.sin(alpha))
     x13 = ca.vertcat(x_ref[layout.r], q, quat.rotate(q, vb_new), 0, d[1], 0)
-    if layout.n_p:
-        x = ca.vertcat(x13, aircraft.p0_of_interval(ca.vertcat(x13, ca.MX.zeros(layout.n_p)), c, c))
+    if layout.n_gk:
+        x = ca.vertcat(x13, aircraft.p0_of_interval(ca.vertcat(x13, ca.MX.zeros(layout.n_gk)), c, c))
     else:
         x = x13
     out = aircraft.interval(x=x, c_prev=c, c=c)
@@ -549,7 +550,7 @@ def chart_history(aircraft: Aircraft, op: OperatingPoint, states, position: bool
     """States x_0..x_N of a simulated history as chart deviations from the trim (rows), in the
     order of :func:`linearise`'s physical states; the trim position advances by h v* per step."""
     states = np.atleast_2d(np.asarray(states, float))
-    n_p = aircraft.state_layout.n_p
+    n_p = aircraft.state_layout.n_gk
     out = []
     ref = op.state.copy()
     for k, x in enumerate(states):
@@ -567,4 +568,4 @@ def state_from_chart(aircraft: Aircraft, op: OperatingPoint, deviation: dict) ->
         if name not in names:
             raise ValueError(f"unknown chart coordinate {name!r}; known: {', '.join(names[:CHART_P_START])}, p:<strip>")
         xi[names.index(name)] = value
-    return np.array(from_chart(ca.DM(xi), ca.DM(op.state), aircraft.state_layout.n_p), float).ravel()
+    return np.array(from_chart(ca.DM(xi), ca.DM(op.state), aircraft.state_layout.n_gk), float).ravel()

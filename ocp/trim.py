@@ -156,8 +156,8 @@ def _build(aircraft: Aircraft, free: tuple):
     v = speed * ca.vertcat(ca.cos(gamma), 0, -ca.sin(gamma))
     x13 = ca.vertcat(0, 0, -altitude, q, v, ca.MX.zeros(3))
     layout = aircraft.state_layout
-    if layout.n_p:
-        p_star = aircraft.p0_of_interval(ca.vertcat(x13, ca.MX.zeros(layout.n_p)), c, c)
+    if layout.n_gk:  # the GK states at rest: p0 (and the lagged angles of a lagged-angle drive)
+        p_star = aircraft.p0_of_interval(ca.vertcat(x13, ca.MX.zeros(layout.n_gk)), c, c)
         x = ca.vertcat(x13, p_star)
     else:
         x = x13

@@ -16,7 +16,7 @@ from gkflight.cases.paths import DEEP_STALL_RUNS, GLASGOW_INDEX, VALIDATION_RUNS
 from gkflight.cases.studies.arguments import count, positive
 from gkflight.cases.studies.run_folder import (moved, output_folder, save_figure, use_headless_backend, write_json,
                                    write_parameters_if_converged)
-from gkflight.dynamics.aerofoil import AerofoilParameters
+from gkflight.dynamics.aerofoil import GK_DRIVES, AerofoilParameters
 from gkflight.identification.data import ArgumentError, TimeHistory, read_record
 from gkflight.identification.transient import (TransientFit, identify_delays, measured_target, quasistatic_prediction,
                                                rollout_record)
@@ -97,12 +97,14 @@ def plot_error_vs_k(fit: TransientFit):
 def identify_transient(record_files=DEFAULT_RECORDS, out_dir="identify_transient_out", *, validation_files=(),
                        aerofoil_file=None, target: str = "normal", joint: bool = True, verbose: bool = True,
                        figures: bool = True, max_iter: int = 200, record_options: dict | None = None,
-                       overwrite: bool = False, added_mass: bool = False) -> IdentifyTransientResult:
+                       overwrite: bool = False, added_mass: bool = False,
+                       gk_drive: str | None = None) -> IdentifyTransientResult:
     """Fit t1, t2 to ``record_files`` (scores ``validation_files``) and write the outputs.
 
     ``added_mass``: the model adds Theodorsen's non-circulatory load of each record's motion
     (pitch about the quarter chord; :mod:`gkflight.identification.transient`), and the written
-    aerofoil.json says so (``"added_mass": true``).
+    aerofoil.json says so (``"added_mass": true``).  ``gk_drive`` (None: the aerofoil file's, "taylor"
+    for a re-identified section) is the lag's drive fitted with and written (docs/model.md).
 
     ``record_options`` (semichord, airspeed, frequency_hz, check_radians) override the sidecar
     metadata of generic records (:func:`gkflight.identification.data.read_record`).
@@ -116,7 +118,7 @@ def identify_transient(record_files=DEFAULT_RECORDS, out_dir="identify_transient
     validation = tuple(read_record(f, **options) for f in validation_files)
     aerofoil = AerofoilParameters.load_json(aerofoil_file) if aerofoil_file else None
     fit = identify_delays(records, validation=validation, aerofoil=aerofoil, target=target, joint=joint,
-                          verbose=verbose, max_iter=max_iter, added_mass=added_mass)
+                          verbose=verbose, max_iter=max_iter, added_mass=added_mass, gk_drive=gk_drive)
     with output_folder(out_dir, COMMAND, overwrite=overwrite) as out:
         files = _write_outputs(out, fit, records, validation, record_files, validation_files, aerofoil_file, figures)
     return IdentifyTransientResult(fit, records, validation, moved(files, out, out_dir))
@@ -166,6 +168,10 @@ def add_arguments(parser) -> None:
     parser.add_argument("--added-mass", action="store_true",
                         help="add Theodorsen's non-circulatory load of the records' motion (pitch about the quarter "
                              "chord) to the model; aerofoil.json then carries \"added_mass\": true")
+    parser.add_argument("--gk-drive", choices=GK_DRIVES, default=None,
+                        help="the lag's drive fitted with: taylor p0(alpha - tau2 alpha_dot), or p0 of a lagged "
+                             "angle, lag ((0,1) Pade) or pade ((1,1) all-pass) (default: the --aerofoil file's, "
+                             "taylor when re-identified); aerofoil.json carries it")
     parser.add_argument("--max-iter", type=count(1), default=200, help="IPOPT iteration limit of the delay fit")
     parser.add_argument("--semichord-m", type=positive("m"), default=None,
                         help="semichord b (m) of generic records (overrides their sidecar; Glasgow runs: run index)")
@@ -189,7 +195,7 @@ def run(args) -> int:
         result = identify_transient(args.records, args.out, validation_files=args.validate or (),
                                     aerofoil_file=args.aerofoil, target=args.target, joint=not args.no_joint,
                                     verbose=not args.quiet, max_iter=args.max_iter, record_options=record_options,
-                                    added_mass=args.added_mass)
+                                    added_mass=args.added_mass, gk_drive=args.gk_drive)
     except ArgumentError as error:  # the same message with the command line's flags
         raise ValueError(error.with_flags(FLAGS)) from None
     fit = result.fit
