@@ -60,6 +60,8 @@ _DEG = math.pi / 180
 def nominal_magnitude(name: str) -> float:
     if name.startswith("p") and ":" in name:
         return 0.1
+    if name.startswith("lag:"):  # a lagged angle of attack (rad), as alpha
+        return _DEG
     if name in ("rot_x", "rot_y", "rot_z", "alpha", "beta"):
         return _DEG
     if name.endswith("_rate"):
@@ -71,7 +73,7 @@ def nominal_magnitude(name: str) -> float:
 # chart
 # ----------------------------------------------------------------------------------------
 #: Slices of the chart coordinates xi (module docstring): position, rotation, (airspeed, alpha,
-#: beta), body rates, then the n_p separation states from CHART_P_START.
+#: beta), body rates, then the GK states (separations p, lagged angles) from CHART_P_START.
 CHART_POSITION, CHART_ROTATION, CHART_WIND, CHART_RATES = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12)
 CHART_P_START = CHART_RATES.stop
 #: The step state's slices (aircraft.StateLayout; p follows the rigid-body entries)
@@ -371,7 +373,7 @@ def _group_of(name: str) -> str:
     for group, members in GROUPS.items():
         if name in members:
             return group
-    return "gk" if name.startswith("p") and ":" in name else "other"
+    return "gk" if (name.startswith("p") or name.startswith("lag")) and ":" in name else "other"
 
 
 @dataclass(frozen=True)

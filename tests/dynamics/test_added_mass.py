@@ -8,9 +8,11 @@
 * ``added_mass`` of an aerofoil file: absent when false (files unchanged), read back when true.
 * GK + added mass against the shipped CFD loops (NACA 0012, 15 +- 10 deg, Re 3e5, section
   naca0012_cfd_delays.json), scored with the loops study: the target (c_l RMS <= 0.45 at
-  k = 1.40, k <= 0.70 no worse than GK alone) is met neither by adding the non-circulatory term
-  to the CFD delays nor with the delays refitted with it on k <= 0.70 (k = 1.40 unseen); that
-  test is an xfail (strict) that records it, and the improvements that do hold are asserted.
+  k = 1.40, k <= 0.70 no worse than GK alone) is met with the (1,1) Pade drive of the delayed angle
+  (``gk_drive = "pade"``) and the delays refitted with added mass on k <= 0.70 (k = 1.40 unseen),
+  the shipped naca0012_cfd_delays_pade_added_mass.json; the Taylor drive (GK's) and the (0,1) lag
+  drive, refitted alike, miss it (strict xfails that record by how much), and the improvements
+  that do hold are asserted.
 """
 import math
 
@@ -23,7 +25,7 @@ from gkflight.cases.studies.loops import run_loops
 from gkflight.dynamics.added_mass import (QUARTER_CHORD_PIVOT, apparent_mass_per_span, noncirculatory_coefficients,
                                           noncirculatory_lift, noncirculatory_moment, pitching_coefficients,
                                           pitching_plunge_acceleration)
-from gkflight.dynamics.aerofoil import AerofoilParameters, thin_symmetric_section
+from gkflight.dynamics.aerofoil import GK_DRIVES, AerofoilParameters, thin_symmetric_section
 from gkflight.identification.data import read_record
 from gkflight.identification.transient import SectionModel, fit_delays
 
@@ -109,6 +111,8 @@ def test_aerofoil_files_carry_added_mass_only_when_true(tmp_path):
 
 
 SECTION_FILE = SHIPPED / "naca0012_cfd_delays.json"
+#: The shipped section of the target: the (1,1) Pade drive with added mass, delays refitted on k <= 0.70.
+PADE_SECTION_FILE = SHIPPED / "naca0012_cfd_delays_pade_added_mass.json"
 FIT_MAX_K = 0.70  # as the CFD study: delays fitted on k <= 0.70, k = 1.40 scored unseen
 
 
@@ -126,38 +130,48 @@ def _rms_against(records, params, added_mass):
 
 def _loop_rms():
     """{k: (rms GK, rms GK + added mass, rms GK + added mass with refitted delays)} of c_l against
-    the shipped CFD records with the aircraft's CFD-identified section; the refit: t1, t2 by the
-    transient identification with added mass on, on the loops at k <= 0.70, shape held."""
+    the shipped CFD records with the aircraft's CFD-identified section, and the refits by drive: t1, t2
+    by the transient identification with added mass on, on the loops at k <= 0.70, shape held,
+    for the Taylor drive (the refit of the table) and the lagged-angle drives "lag" and "pade"
+    ({drive: (fit, rms per k)})."""
     params = AerofoilParameters.load_json(SECTION_FILE)
     records = sorted((read_record(p) for p in (SHIPPED / "records").glob("*.csv")), key=lambda r: r.reduced_frequency)
     fit_records = [r for r in records if r.reduced_frequency <= FIT_MAX_K + 1e-12]
     unseen = [r for r in records if r.reduced_frequency > FIT_MAX_K + 1e-12]
-    refit = fit_delays(fit_records, SectionModel(params, "lift", added_mass=True), validation=unseen)
-    assert refit.success, refit.message
-    assert refit.parameters.added_mass
-    columns = [_rms_against(records, params, False), _rms_against(records, params, True),
-               _rms_against(records, refit.parameters, True)]
-    return {r.reduced_frequency: tuple(c[i] for c in columns) for i, r in enumerate(records)}, refit
+    refits = {}
+    for drive in GK_DRIVES:
+        refit = fit_delays(fit_records, SectionModel(params.replace(gk_drive=drive), "lift", added_mass=True),
+                           validation=unseen)
+        assert refit.success, (drive, refit.message)
+        assert refit.parameters.added_mass and refit.parameters.gk_drive == drive
+        rms = _rms_against(records, refit.parameters, True)
+        refits[drive] = (refit, {r.reduced_frequency: rms[i] for i, r in enumerate(records)})
+    columns = [_rms_against(records, params, False), _rms_against(records, params, True)]
+    taylor = refits["taylor"][1]
+    return ({r.reduced_frequency: (columns[0][i], columns[1][i], taylor[r.reduced_frequency])
+             for i, r in enumerate(records)}, refits)
 
 
 @pytest.fixture(scope="module")
-def loops_and_refit():
+def loops_and_refits():
     return _loop_rms()
 
 
 @pytest.fixture(scope="module")
-def loop_rms(loops_and_refit):
-    return loops_and_refit[0]
+def loop_rms(loops_and_refits):
+    return loops_and_refits[0]
 
 
-def test_identification_scores_the_unseen_loop_periodic(loops_and_refit):
+def test_identification_scores_the_unseen_loop_periodic(loops_and_refits):
     """The refit's score of the unseen k = 1.40 record (its own rollout along the record's 128
     samples) is the periodic loop's: the loops study's RMS within 0.01 (four repetitions from
-    p0, the fit's own rollout, leave a tenth of the start-up transient at this k and score 0.04 lower)."""
-    rms, refit = loops_and_refit
-    unseen = [s for s in refit.scores if s.role == "validation"]
-    assert len(unseen) == 1 and unseen[0].reduced_frequency == pytest.approx(1.4)
-    assert unseen[0].rms_gk == pytest.approx(rms[1.4][2], abs=0.01), (unseen[0], rms[1.4])
+    p0, the fit's own rollout, leave a tenth of the start-up transient at this k and score 0.04 lower);
+    for every drive."""
+    _, refits = loops_and_refits
+    for drive, (refit, rms) in refits.items():
+        unseen = [s for s in refit.scores if s.role == "validation"]
+        assert len(unseen) == 1 and unseen[0].reduced_frequency == pytest.approx(1.4)
+        assert unseen[0].rms_gk == pytest.approx(rms[1.4], abs=0.01), (drive, unseen[0], rms)
 
 
 def test_added_mass_reduces_the_k140_lift_error(loop_rms):
@@ -178,12 +192,46 @@ def test_delays_refitted_with_added_mass_improve_the_fitted_and_the_unseen_loops
     assert refitted < (2 / 3) * gk, loop_rms
 
 
+def _meets_target(loop_rms, refitted: dict):
+    """The target: c_l RMS <= 0.45 at k = 1.40, and at each k <= 0.70 no worse than GK alone."""
+    assert refitted[1.4] <= 0.45, (refitted, loop_rms)
+    for k, (gk, _, _) in loop_rms.items():
+        if k <= FIT_MAX_K + 1e-12:
+            assert refitted[k] <= gk, (k, refitted, loop_rms)
+
+
+def test_added_mass_meets_the_loop_target(loop_rms, loops_and_refits):
+    """GK + added mass with the (1,1) Pade drive of the delayed angle, delays refitted on k <= 0.70,
+    meets the target at every k (k = 1.40 unseen); the shipped section is that refit."""
+    refit, rms = loops_and_refits[1]["pade"]
+    _meets_target(loop_rms, rms)
+    shipped = AerofoilParameters.load_json(PADE_SECTION_FILE)
+    assert shipped.gk_drive == "pade" and shipped.added_mass
+    assert (shipped.t1, shipped.t2) == pytest.approx((refit.t1, refit.t2), rel=1e-6)
+    assert shipped.replace(t1=refit.t1, t2=refit.t2, name="", description="") == refit.parameters.replace(
+        name="", description="")
+
+
 @pytest.mark.xfail(strict=True, reason="GK + Theodorsen added mass with the delays refitted on k <= 0.70 reaches c_l "
                                        "RMS 0.503 at k = 1.40 (target 0.45) and 0.290 at k = 0.175 (GK alone 0.287): "
                                        "the error left at k = 1.40 is the mean c_l of GK's separation lag")
-def test_added_mass_meets_the_loop_target(loop_rms):
-    _, _, high = loop_rms[1.4]
-    assert high <= 0.45, loop_rms
-    for k, (gk, _, refitted) in loop_rms.items():
-        if k <= FIT_MAX_K + 1e-12:
-            assert refitted <= gk, (k, loop_rms)
+def test_taylor_drive_with_added_mass_meets_the_loop_target(loop_rms, loops_and_refits):
+    _meets_target(loop_rms, loops_and_refits[1]["taylor"][1])
+
+
+@pytest.mark.xfail(strict=True, reason="the (0,1) Pade drive (a first-order lag of the angle) with added mass, delays "
+                                       "refitted on k <= 0.70, reaches 0.225 at k = 1.40 but 0.2896 at k = 0.175, "
+                                       "against GK alone 0.2874")
+def test_lag_drive_with_added_mass_meets_the_loop_target(loop_rms, loops_and_refits):
+    _meets_target(loop_rms, loops_and_refits[1]["lag"][1])
+
+
+def test_the_lagged_drives_meet_the_k140_bound(loops_and_refits):
+    """Both lagged-angle drives bring the unseen k = 1.40 loop under the 0.45 bound, and improve k = 0.35
+    and 0.70 over the Taylor drive's refit."""
+    refits = loops_and_refits[1]
+    for drive in ("lag", "pade"):
+        rms = refits[drive][1]
+        assert rms[1.4] <= 0.45, (drive, rms)
+        for k in (0.35, 0.70):
+            assert rms[k] < refits["taylor"][1][k], (drive, k, rms)
