@@ -91,6 +91,8 @@ NOT_QUICK = {
     "test_added_mass.py::test_identification_scores_the_unseen_loop_periodic": SECONDS,
     "test_taylor_drive_unchanged.py": SECONDS,
     "test_angle_lag_aircraft.py": SECONDS,
+    "test_gk_drive_cli.py::test_loops_cli_gk_drive_flag": SECONDS,
+    "test_gk_drive_cli.py::test_identify_transient_cli_recovers_the_delays_of_a_lagged_drive": SECONDS,
     "test_identification_added_mass.py": SECONDS,
     "test_loops_added_mass.py::test_loops_cli_added_mass_flag": SECONDS,
     "test_cli_arguments.py::test_failed_trim_is_an_error_unless_untrimmed": SECONDS,
