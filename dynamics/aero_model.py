@@ -231,7 +231,8 @@ class AeroModel:
 
     def p_next(self, flow, p_prev, alpha_prev, airspeed_prev, lag_prev=()) -> list:
         """p_{k+1/2} of every strip (:meth:`gk_next`)."""
-        return self.gk_next(flow, p_prev, alpha_prev, airspeed_prev, lag_prev)[0]
+        p_next, _ = self.gk_next(flow, p_prev, alpha_prev, airspeed_prev, lag_prev)
+        return p_next
 
     def lag_rest(self, flow) -> list:
         """The lagged angles at rest in the flow of an interval: x = alpha of every lagged strip."""

@@ -107,8 +107,8 @@ def _drive_rollout(params: AerofoilParameters, steps: int) -> ca.Function:
     inputs = ca.SX.sym("inputs", 4)
     step = ca.SX.sym("h")
     alpha_mid, alpha_rate_mid, airspeed, semichord = (inputs[i] for i in range(4))
-    p_next, x_next = lag_drive_update(state[0], state[1], alpha_mid, alpha_rate_mid, airspeed, semichord, step,
-                                      params)
+    p_state, x_state = ca.vertsplit(state)
+    p_next, x_next = lag_drive_update(p_state, x_state, alpha_mid, alpha_rate_mid, airspeed, semichord, step, params)
     one_step = ca.Function("gk_drive_step", [state, inputs, step], [ca.vertcat(p_next, x_next)])
     return one_step.mapaccum("gk_drive_rollout", steps, [0], [0])
 
@@ -116,7 +116,8 @@ def _drive_rollout(params: AerofoilParameters, steps: int) -> ca.Function:
 def simulate_lag(params: AerofoilParameters, time, alpha_mid, alpha_rate_mid, airspeed, semichord,
                  p_initial=None) -> np.ndarray:
     """p at the uniform grid ``time`` (N+1) from midpoint inputs (N each); one compiled call."""
-    return simulate_lag_states(params, time, alpha_mid, alpha_rate_mid, airspeed, semichord, p_initial)[0]
+    p, _ = simulate_lag_states(params, time, alpha_mid, alpha_rate_mid, airspeed, semichord, p_initial)
+    return p
 
 
 def simulate_lag_states(params: AerofoilParameters, time, alpha_mid, alpha_rate_mid, airspeed, semichord,
@@ -149,8 +150,8 @@ def simulate_lag_states(params: AerofoilParameters, time, alpha_mid, alpha_rate_
         return np.concatenate([[p_initial], p_after]), None
     if lagged_angle_initial is None:
         lagged_angle_initial = float(alpha_mid[0] - 0.5 * step[0] * alpha_rate_mid[0])
-    after = np.asarray(_drive_rollout(params, steps)([p_initial, lagged_angle_initial], inputs, step[0]))
-    return np.concatenate([[p_initial], after[0]]), np.concatenate([[lagged_angle_initial], after[1]])
+    p_after, x_after = np.asarray(_drive_rollout(params, steps)([p_initial, lagged_angle_initial], inputs, step[0]))
+    return np.concatenate([[p_initial], p_after]), np.concatenate([[lagged_angle_initial], x_after])
 
 
 def _history(params, time, alpha, alpha_rate, p, periodicity_error=float("nan")) -> PitchingHistory:

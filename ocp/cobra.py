@@ -176,6 +176,9 @@ def shooting_model(aircraft: Aircraft, delay_homotopy: bool = False, lateral: bo
     aircraft's parametric step at :func:`delay_scaled_parameters`, no wind).
     """
     layout = aircraft.state_layout
+    if layout.n_lag:  # the designer's warm starts and bounds take p as the state's tail
+        raise ValueError(f"the designer does not take lagged-angle drives (gk_drive 'lag' or 'pade') yet: strips "
+                         f"{layout.lagged[0]}.. carry lagged angles; design with sections of gk_drive 'taylor'")
     dropped = set() if lateral else {layout.index(name) for name in LATERAL_STATES}
     kept = tuple(i for i in range(layout.size) if i not in dropped)
     n = len(kept)

@@ -148,6 +148,7 @@ LITERAL_INDICES = {
     "dynamics/parameters.py: bound": "a parameter's (lower bound, exclusive) pair",
     "dynamics/pitching.py: alpha": "time samples of a pitching motion (periodic closure)",
     "dynamics/pitching.py: alpha_mid": "time samples of a pitching motion (the first)",
+    "dynamics/pitching.py: alpha_rate_mid": "time samples of a pitching motion (the first)",
     "dynamics/pitching.py: fine": "time samples (midpoints)",
     "dynamics/pitching.py: step": "the one step size (an array of one)",
     "dynamics/pitching.py: time[]": "time samples of the last cycle (first)",

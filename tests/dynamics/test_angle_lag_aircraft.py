@@ -93,3 +93,10 @@ def test_trim_is_the_fixed_point_with_the_lagged_angles_at_alpha(lagged_aircraft
     np.testing.assert_allclose(op.state[layout.lag], alpha[lagged], rtol=0, atol=1e-14)
     x_next = np.array(aircraft.step(x=op.state, c_prev=op.control, c=op.control, c_next=op.control)["x_next"]).ravel()
     assert np.max(np.abs(x_next[layout.gk] - op.state[layout.gk])) < 1e-12
+
+
+def test_the_designer_refuses_lagged_angles_by_name(lagged_aircraft):
+    from gkflight.ocp.cobra import longitudinal_model
+
+    with pytest.raises(ValueError, match=r"the designer does not take lagged-angle drives .*left_wing\[0\]"):
+        longitudinal_model(lagged_aircraft)
