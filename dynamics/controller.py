@@ -17,7 +17,11 @@ noise n_j of a standard deviation per state entry (given per state group ``r, q,
 or per state name, in SI units; the quaternion's noise is added to its components, so a
 standard deviation s is a rotation of about 2 s rad), drawn per controller period from
 ``numpy.random.default_rng(seed)``, and a delay of ``delay_periods`` whole controller periods:
-the law at t_j sees y_{j-d} (y_0 before that).
+the law at t_j sees y_{j-d} (y_0 before that) and, in the first ``measured`` entries of its row,
+what that measurement is compared with from the row of the measured period j - d (row 0 before
+t_d; a tracker's reference state at the measurement's time), the rest of the row from row j.
+So a delayed measurement of a flight on the reference is no error: without a disturbance the
+delayed loop flies the reference exactly as the undelayed one does.
 
 :class:`ClosedLoop` is one rollout's controller state (law memory, the node controls of the
 current period, the ring of delayed measurements), the same memory for the compiled driver
@@ -125,6 +129,8 @@ class FeedbackController:
     limits: tuple = ()
     sensing: Sensing = field(default_factory=Sensing)
     source: str = "<controller>"
+    #: leading entries of a row that go with the measurement (module docstring)
+    measured: int = 0
 
     def __post_init__(self):
         m = int(self.period_steps)
@@ -137,6 +143,9 @@ class FeedbackController:
         if self.rows.ndim != 2 or self.rows.shape[0] < 1 or self.reference.ndim != 2 \
                 or self.reference.shape[1] != CONTROLS.size or self.reference.shape[0] < 2:
             raise ValueError(f"{self.source}: rows must be (n_periods, n_row), reference (n_nodes >= 2, 15)")
+        if not 0 <= int(self.measured) <= self.rows.shape[1]:
+            raise ValueError(f"{self.source}: measured = {self.measured} must be in [0, {self.rows.shape[1]}] "
+                             f"(entries of a row)")
 
     @property
     def period_s(self) -> float:
@@ -238,7 +247,7 @@ class ClosedLoop:
         p = ctypes.POINTER(ctypes.c_double)
         noise = self.noise
         args = (law, work, self.k, self.controller.period_steps, self.delay, self.rows.shape[0],
-                self.rows.shape[1], self.rows.ctypes.data_as(p), self.reference.shape[0], 0,
+                self.rows.shape[1], int(self.controller.measured), self.rows.ctypes.data_as(p), self.reference.shape[0], 0,
                 self.reference.ctypes.data_as(p), self.n_lmem, 0 if noise is None else noise.shape[1],
                 None if noise is None else noise.ctypes.data_as(p), self.cmem.shape[1],
                 self.cmem.ctypes.data_as(p), *(list(input_names).index(n) for n in self.CONTROL_INPUTS))
@@ -259,7 +268,9 @@ class ClosedLoop:
                 self.noise[b, j] if self.noise is not None and j < self.noise.shape[1] else 0.0)
             y = ring[max(j - self.delay, 0) % (self.delay + 1)]
             nodes = np.minimum(j * m + np.arange(1, m + 1) + 1, self.reference.shape[0] - 1)
-            row = self.rows[min(j, self.rows.shape[0] - 1)]
+            last = self.rows.shape[0] - 1
+            row = self.rows[min(j, last)].copy()
+            row[:c.measured] = self.rows[min(max(j - self.delay, 0), last), :c.measured]
             controls, memory = c.law(y, row, self.reference[nodes].T, self.cmem[b, :self.n_lmem])
             window[2:] = np.array(controls).T
             self.cmem[b, :self.n_lmem] = np.array(memory).ravel()

@@ -229,9 +229,11 @@ CASADI_SYMBOL_EXPORT int fk_rollout(int n_cases, int n_steps, const double* x0, 
  * with kg = j period, per case:
  *   y_j = x_kg + noise[j] (noise: n_cases x n_noise x FK_NX, none when NULL or j >= n_noise),
  *   kept in a ring of delay + 1 measurements; the law sees y_{max(j - delay, 0)};
- *   (c at nodes kg+1 .. kg+period, memory) = law(y, rows[min(j, n_rows - 1)], the reference
- *   controls at those nodes (ref: n_ref nodes from t_-1, ref_stride doubles per case, 0 when
- *   shared; the last node held beyond), memory).
+ *   (c at nodes kg+1 .. kg+period, memory) = law(y, row, the reference controls at those nodes
+ *   (ref: n_ref nodes from t_-1, ref_stride doubles per case, 0 when shared; the last node held
+ *   beyond), memory), row = rows[min(j, n_rows - 1)] but for its first n_measured entries (what
+ *   the measurement is compared with), which come from the row of the measured period,
+ *   rows[min(max(j - delay, 0), n_rows - 1)].
  * The case's controller memory cmem (cmem_size doubles, set by the caller before the first step:
  * law memory n_lmem | node controls t_{jm-1} .. t_{jm+period} | ring (delay + 1) x FK_NX) carries
  * from chunk to chunk.  The step's control inputs i_prev, i_c, i_next are overwritten with the
@@ -245,7 +247,8 @@ CASADI_SYMBOL_EXPORT int fk_rollout_closed(int n_cases, int n_steps, const doubl
                                            double* const* outputs, double* mem, double tol, double step_tol,
                                            int max_iter, double kappa, long long* stats, void* law_ptr,
                                            void* law_work_ptr, int k_start, int period, int delay, int n_rows,
-                                           int row_size, const double* rows, int n_ref, long long ref_stride,
+                                           int row_size, int n_measured, const double* rows, int n_ref,
+                                           long long ref_stride,
                                            const double* ref, int n_lmem, int n_noise, const double* noise,
                                            int cmem_size, double* cmem, int i_prev, int i_c, int i_next) {
   fk_law_t law = (fk_law_t)law_ptr;
@@ -262,8 +265,9 @@ CASADI_SYMBOL_EXPORT int fk_rollout_closed(int n_cases, int n_steps, const doubl
   double* c_ref = (double*)malloc(sizeof(double) * (size_t)nc * period);
   double* lmem_next = (double*)malloc(sizeof(double) * (n_lmem + 1));
   double* y = (double*)malloc(sizeof(double) * FK_NX);
+  double* row = (double*)malloc(sizeof(double) * (row_size + 1));
   int status = 0;
-  if (!s || !l_arg || !l_res || !l_iw || !l_w || !c_ref || !lmem_next || !y) status = -1;
+  if (!s || !l_arg || !l_res || !l_iw || !l_w || !c_ref || !lmem_next || !y || !row) status = -1;
   const double* in[FK_NIN + 1];
   double* out[FK_NOUT];
   for (int c = 0; c < n_cases && status == 0; ++c) {
@@ -297,7 +301,9 @@ CASADI_SYMBOL_EXPORT int fk_rollout_closed(int n_cases, int n_steps, const doubl
           if (node > n_ref - 1) node = n_ref - 1;
           memcpy(c_ref + (size_t)(q - 1) * nc, my_ref + (size_t)node * nc, sizeof(double) * nc);
         }
-        l_arg[0] = y; l_arg[1] = rows + (size_t)(j < n_rows ? j : n_rows - 1) * row_size;
+        memcpy(row, rows + (size_t)(j < n_rows ? j : n_rows - 1) * row_size, sizeof(double) * row_size);
+        memcpy(row, rows + (size_t)(seen < n_rows ? seen : n_rows - 1) * row_size, sizeof(double) * n_measured);
+        l_arg[0] = y; l_arg[1] = row;
         l_arg[2] = c_ref; l_arg[3] = lmem;
         l_res[0] = window + 2 * (size_t)nc; l_res[1] = lmem_next;
         if (law(l_arg, l_res, l_iw, l_w, 0)) { status = -2; break; }
@@ -312,7 +318,7 @@ CASADI_SYMBOL_EXPORT int fk_rollout_closed(int n_cases, int n_steps, const doubl
     }
     for (int i = 0; i < FK_NW; ++i) permd[i] = (double)perm[i];
   }
-  free(s); free(l_arg); free(l_res); free(l_iw); free(l_w); free(c_ref); free(lmem_next); free(y);
+  free(s); free(l_arg); free(l_res); free(l_iw); free(l_w); free(c_ref); free(lmem_next); free(y); free(row);
   fk_work_free(&wk);
   return status;
 }

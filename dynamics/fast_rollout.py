@@ -219,7 +219,8 @@ class FastKernel:
         closed = self._lib.fk_rollout_closed
         closed.restype = ctypes.c_int
         closed.argtypes = fn.argtypes + [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int, ctypes.c_int, ctypes.c_int,
-                                         ctypes.c_int, ctypes.c_int, _DOUBLE_P, ctypes.c_int, ctypes.c_longlong,
+                                         ctypes.c_int, ctypes.c_int, ctypes.c_int, _DOUBLE_P, ctypes.c_int,
+                                         ctypes.c_longlong,
                                          _DOUBLE_P, ctypes.c_int, ctypes.c_int, _DOUBLE_P, ctypes.c_int, _DOUBLE_P,
                                          ctypes.c_int, ctypes.c_int, ctypes.c_int]
         self._closed = closed
@@ -282,7 +283,7 @@ class FastKernel:
 
 
 #: bump when the driver's interface changes (part of the cache key)
-KERNEL_VERSION = "fast-kernel 2"   # 2: fk_rollout_closed
+KERNEL_VERSION = "fast-kernel 3"   # 2: fk_rollout_closed; 3: its n_measured
 
 
 def compile_kernel(rollout_step: ca.Function, step: vi.Step, cache_dir: Optional[str] = None) -> FastKernel:

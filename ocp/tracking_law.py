@@ -184,4 +184,4 @@ def tracking_controller(gains: TrackingGains, aircraft: Aircraft, sensing: Sensi
                               reference=tables["node_controls"], memory=tables["memory_ref"][0].copy(),
                               period_steps=gains.period_steps, h=gains.h, state_names=tuple(gains.state_names),
                               limits=tuple(control_limits(aircraft)), sensing=sensing or Sensing(),
-                              source=gains.source)
+                              source=gains.source, measured=aircraft.state_layout.size)

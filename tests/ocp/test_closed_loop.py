@@ -55,6 +55,12 @@ def test_nominal_closed_loop_fast_rollout_is_the_open_loop_flight(aircraft, refe
     opened = sim.rollout_aircraft(aircraft, reference.states[0], reference.controls, reference.steps, compile=True)
     assert np.abs(closed.states - opened.states).max() <= 1e-9
     assert np.abs(closed.controls - opened.controls).max() <= 1e-9
+    # a delayed measurement of a flight on the reference is compared with the reference at its own
+    # time, so it is no error either (compared with the reference at t_j, the reference's own motion
+    # over the delay was fed back: 65 to 92 deg off in pitch with one period of delay)
+    delayed = sim.rollout_aircraft(aircraft, reference.states[0], None, reference.steps, compile=True,
+                                   controller=gains.controller(aircraft, Sensing(delay_periods=1)), chunk=77)
+    assert np.abs(delayed.states - opened.states).max() <= 1e-9
     # the feedback is live: a perturbed start gets other controls than the reference's
     moved = sim.rollout_aircraft(aircraft, _perturbed(aircraft, reference), None, 50, compile=True,
                                  controller=controller)
@@ -72,20 +78,28 @@ def test_nominal_closed_loop_on_the_gk_design():
     assert np.abs(closed.states - reference.states).max() <= 1e-9
 
 
-@pytest.mark.xfail(strict=True, reason="on the current aircraft (profile-drag CFD-delay section, rate limits) the compiled and the Python closed loops of the reduced quasistatic aircraft flying the 40-strip design's controls differ by 0.29 (period h) and 4.4e-6 (2h) against 1e-7: not yet diagnosed (a second root of the implicit step is the suspect)")
 def test_fast_closed_loop_equals_the_reference_closed_loop(aircraft, reference, gains):
     x0 = _perturbed(aircraft, reference)
     n = reference.steps + 40                                                   # into the hold
     # the two rollouts differ by their Newton tolerances (open loop about 2e-9 here); exact sensing
-    # damps that, a noisy loop delayed by two periods amplifies it (bounds: 1e-8 and 1e-7)
-    noisy = sensing_from_spec(aircraft.state_layout, {"omega": 0.02, "v": 0.05, "r_down": 0.1}, delay_periods=2,
+    # damps that, a noisy delayed loop amplifies it (bounds: 1e-8 and 1e-7).  The noisy loop must
+    # still track, or it amplifies any difference exponentially: with two periods of delay the
+    # hold's closed loop is unstable (spectral radius 1.12 at 10 ms), and at a 10 ms controller
+    # the default gains turn noise of 0.05 m/s into elevator commands beyond its 300 deg/s limit
+    # (the saturated loop departs by 70 deg).  On such a flight a 1e-12 change of the start grows
+    # to 0.3, so no two solvers agree on it.  One period of delay and sensors a fifth as noisy
+    # (0.004 rad/s, 0.01 m/s, 0.02 m) track within 0.1 deg, and there a 1e-12 change stays 1e-12.
+    noisy = sensing_from_spec(aircraft.state_layout, {"omega": 0.004, "v": 0.01, "r_down": 0.02}, delay_periods=1,
                               seed=7)
+    flights = []
     for sensing, bound in ((Sensing(), 1e-8), (noisy, 1e-7)):
         controller = gains.controller(aircraft, sensing)
         fast = sim.rollout_aircraft(aircraft, x0, None, n, compile=True, controller=controller, chunk=61)
         ref = sim.rollout_aircraft(aircraft, x0, None, n, kernel="reference", controller=controller)
         assert np.abs(fast.states - ref.states).max() <= bound
         assert np.abs(fast.controls - ref.controls).max() <= 100 * bound      # through gains of order 100
+        flights.append(fast.states)
+    assert np.abs(flights[0] - flights[1]).max() > 1e-4                      # the noise and the delay act
     # the reference closed loop is the test helper's closed loop of ocp.tracking_law (exact sensing)
     states, controls = fly_closed_loop(aircraft, gains, x0, reference.steps // gains.period_steps)
     ref = sim.rollout_aircraft(aircraft, x0, None, reference.steps, kernel="reference",
