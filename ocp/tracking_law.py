@@ -28,6 +28,7 @@ import numpy as np
 
 from gkflight.dynamics.aircraft import CONTROLS, Aircraft
 from gkflight.dynamics.controller import FeedbackController, Sensing
+from gkflight.dynamics.schedule import check_surface_rates
 from gkflight.ocp.stability import ANGLE_CHANNELS, INPUT_NAMES, to_chart
 from gkflight.ocp.stability import channel_maps
 from gkflight.ocp.tracking import TrackingGains, chart_selection, control_limits, memory_names
@@ -174,7 +175,13 @@ def controller_law(aircraft: Aircraft, m: int, n_z: int) -> ca.Function:
 def tracking_controller(gains: TrackingGains, aircraft: Aircraft, sensing: Sensing | None = None) -> FeedbackController:
     """The tracker of ``gains`` as a FeedbackController: one row per period of the reference, then
     the hold row (held for every later period), the reference node controls then the hold's
-    trim controls; ``sensing`` what it measures (default: the exact state)."""
+    trim controls; ``sensing`` what it measures (default: the exact state).  ValueError naming the
+    control and the step when the reference itself moves a surface or the throttle faster than
+    the aircraft's rate limit (the law's rate range would be empty there); the step from the
+    reference's last node to the hold's trim is the law's to spread, not checked."""
+    K = gains.n_periods * gains.period_steps
+    check_surface_rates(aircraft, gains.reference_controls[:K + 2], gains.h * (np.arange(K + 2) - 1),
+                        f"{gains.source} (the tracked reference)")
     tables = law_tables(gains, gains.n_periods + 1, aircraft)
     rows = np.hstack([tables[name].reshape(tables[name].shape[0], -1, order="C") if name != "gain"
                       else tables[name].transpose(0, 2, 1).reshape(tables[name].shape[0], -1)
