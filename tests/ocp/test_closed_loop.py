@@ -87,8 +87,9 @@ def test_fast_closed_loop_equals_the_reference_closed_loop(aircraft, reference, 
     # hold's closed loop is unstable (spectral radius 1.12 at 10 ms), and at a 10 ms controller
     # the default gains turn noise of 0.05 m/s into elevator commands beyond its 300 deg/s limit
     # (the saturated loop departs by 70 deg).  On such a flight a 1e-12 change of the start grows
-    # to 0.3, so no two solvers agree on it.  One period of delay and sensors a fifth as noisy
-    # (0.004 rad/s, 0.01 m/s, 0.02 m) track within 0.1 deg, and there a 1e-12 change stays 1e-12.
+    # to 0.05, so no two solvers agree on it (docs/tracking.md).  One period of delay and sensors
+    # a fifth as noisy (0.004 rad/s, 0.01 m/s, 0.02 m) track within 0.1 deg, and there a 1e-12
+    # change stays 1e-12 (measured: the rollouts differ by 1.7e-10 at 10 ms, 3.7e-11 at 20 ms).
     noisy = sensing_from_spec(aircraft.state_layout, {"omega": 0.004, "v": 0.01, "r_down": 0.02}, delay_periods=1,
                               seed=7)
     flights = []
