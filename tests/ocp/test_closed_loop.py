@@ -16,6 +16,8 @@ from gkflight.dynamics import batch
 from gkflight.dynamics import simulate as sim
 from gkflight.dynamics.aircraft import build_aircraft
 from gkflight.dynamics.airframe import load_aircraft
+from gkflight.dynamics.layouts import CONTROLS
+from gkflight.dynamics.schedule import check_control_limits
 from gkflight.dynamics.controller import Sensing, sensing_from_spec
 from gkflight.ocp import tracking as tk
 from tests.helpers.closed_loop import QS_DESIGN, fly_closed_loop, reduced_quasistatic_aircraft
@@ -119,6 +121,10 @@ def test_every_control_within_its_limits_under_a_saturating_disturbance(aircraft
     at_limit = (flown == lower) | (flown == upper)
     ref = controller.node_controls(n)[1:n + 2]
     assert at_limit.sum() > ((ref == lower) | (ref == upper)).sum() + 20       # the disturbance saturates
+    # and the case file's surface and throttle rate limits (300 deg/s, 2.5 /s) hold on every step
+    check_control_limits(aircraft, flown, aircraft.h * np.arange(n + 1), "the flown controls")
+    elevator = np.abs(np.diff(flown[:, CONTROLS.index("elevator")])) / aircraft.h
+    assert np.sum(elevator >= aircraft.config.rate_limit("elevator") * (1 - 1e-9)) >= 20   # riding it
 
 
 def test_batch_closed_loop_is_each_case_alone(aircraft, reference, gains):
