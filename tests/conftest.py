@@ -107,6 +107,7 @@ NOT_QUICK = {
     "test_design.py::test_cobra_spec_with_the_trimmed_finish_gives_that_nlp": SECONDS,
     "test_design.py::test_asymmetric_spec_carries_every_state_and_its_rudder": SECONDS,
     "test_design.py::test_specs_the_designer_cannot_build_are_refused_by_key": SECONDS,
+    "test_quasistatic_design_on_gk.py": SECONDS,
     "test_design.py::test_load_factor_and_hinge_forces_at_a_trim": SECONDS,
     "test_design.py::test_gk_spec_carries_the_separation_and_the_delay_scale": SECONDS,
     "test_shipped_designs.py::test_shipped_design_replays_meets_its_path_and_flies_its_events_at_1_ms": SOLVES_OCP,

@@ -272,10 +272,12 @@ LITERAL_INDICES = {
     "ocp/strategy.py: targets": "the next delay scale of the homotopy",
     "ocp/tracking.py: A": "the one period's matrix of a time-invariant linearisation",
     "ocp/tracking.py: B": "the one period's matrix of a time-invariant linearisation",
-    "ocp/tracking.py: controls": TIME_ROWS,
+    "ocp/design_reference.py: C": TIME_ROWS,
+    "ocp/design_reference.py: controls": TIME_ROWS,
+    "ocp/design_reference.py: full": TIME_ROWS,
+    "ocp/design_reference.py: states": TIME_ROWS,
     "ocp/tracking.py: out_of": "rows of a selection matrix after the first",
     "ocp/tracking.py: rates": "stencil weight rows (nodes), not controls",
-    "ocp/tracking.py: states": TIME_ROWS,
     "ocp/tracking.py: value_w": "stencil weights (du_{j+1}, du_j, du_{j-1}) of a node",
     "ocp/tracking.py: values": "stencil weight rows (nodes), not controls",
     "ocp/tracking.py: w": "the first period's weight matrix",
@@ -335,7 +337,7 @@ def test_literal_index_rule_catches_a_state_index_in_an_unlisted_module(tmp_path
                      "n = x.shape[0]\n")
     found = _literal_indices_in(probe, "ocp/probe.py")
     assert set(found) == {"ocp/probe.py: state", "ocp/probe.py: controls", "ocp/probe.py: step()"}
-    assert "ocp/tracking.py: controls" in LITERAL_INDICES  # listed there, not here
+    assert "ocp/design_reference.py: controls" in LITERAL_INDICES  # listed there, not here
     with pytest.raises(AssertionError) as failure:
         _assert_literal_indices_listed({**_found_literal_indices(), **found})
     assert all(f"ocp/probe.py: {name}: line" in str(failure.value) for name in ("state", "controls", "step()"))
