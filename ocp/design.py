@@ -63,13 +63,11 @@ class DesignProblem(CobraProblem):
                                 self.model_parameter(delay_scale))
 
 
-def manoeuvre_channels(aircraft: Aircraft, names, reserve_deg: float | tuple = 0.0) -> list:
+def manoeuvre_channels(aircraft: Aircraft, names) -> list:
     """The channels of ``names`` (``controls.channels``): the cobra's symmetric channels
-    (:func:`~gkflight.ocp.cobra.symmetric_channels`, the wing angles ``reserve_deg`` inside their
-    limits), one wing's joint as that channel on its wing alone, and the rudder
-    (``surface_channel``: linear, within the fin's flap and rate limits)."""
-    reserve = tuple(map(math.radians, reserve_deg)) if isinstance(reserve_deg, tuple) else math.radians(reserve_deg)
-    symmetric = {channel.name: channel for channel in symmetric_channels(aircraft, reserve)}
+    (:func:`~gkflight.ocp.cobra.symmetric_channels`), one wing's joint as that channel on its
+    wing alone, and the rudder (``surface_channel``: linear, within the fin's flap and rate limits)."""
+    symmetric = {channel.name: channel for channel in symmetric_channels(aircraft)}
     out = []
     for name in names:
         if name in symmetric:
@@ -230,7 +228,7 @@ def build_design(aircraft: Aircraft, spec: ManoeuvreSpec, form: str = "residual"
     embed = state_embedding(aircraft, kept)
     names = [layout.names[i] for i in kept]
     lower, upper, nominal = _state_bounds(spec, names)
-    channels = manoeuvre_channels(aircraft, spec.controls, spec.wing_angle_reserve_deg)
+    channels = manoeuvre_channels(aircraft, spec.controls)
     constraints, steps = _event_constraints(spec, model.n_x, embed)
     constraints += _path_constraints(spec, aircraft, model.n_x, embed, K)
     extra = terminal_rows(spec, aircraft, model, kept, embed, channels, trim, x0, K, delay_homotopy)

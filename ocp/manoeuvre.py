@@ -30,20 +30,7 @@ __all__ = ["QUANTITIES", "LATERAL_QUANTITIES", "CHANNEL_NAMES", "COBRA_CHANNELS"
            "StateBounds", "Terminal", "Tracking", "Objective", "ManoeuvreSpec"]
 
 
-def _read_reserve(r: TableReader):
-    """``controls.wing_angle_reserve_deg``: one value or [sweep, dihedral, incidence], each in [0, 10) deg
-    (as ``CobraSpec.wing_angle_reserve_deg``; one value when all three are equal)."""
-    key = "wing_angle_reserve_deg"
-    value = r.table.get(key, 0.0)
-    values = r.get(key, "numbers") if isinstance(value, list) else (r.get(key, "number", 0.0),) * 3
-    if len(values) != 3 or not all(math.isfinite(v) and 0 <= v < 10 for v in values):
-        raise r.error(key, f"one value or [sweep, dihedral, incidence], each in [0, 10) deg, got {value!r}")
-    return values[0] if len(set(values)) == 1 else tuple(values)
-
-
 def _read_controls(r: TableReader) -> tuple:
-    """(channels, wing angle reserve) of ``[controls]``."""
-    reserve = _read_reserve(r)
     channels = r.get("channels", "strings")
     if not channels:
         raise r.error("channels", "needs at least one control channel")
@@ -55,7 +42,7 @@ def _read_controls(r: TableReader) -> tuple:
         if name in JOINT_NAMES and any(f"{name}_{side}" in channels for side in WING_SIDES):
             raise r.error(f"channels[{i}]", f"{name!r} moves both wings and cannot also be given per wing")
     r.finish()
-    return channels, reserve
+    return channels
 
 
 def _asymmetric(channels) -> bool:
@@ -138,9 +125,6 @@ class ManoeuvreSpec:
     #: guess (file units): an asymmetric spec's rollout then leaves the symmetric manifold, on
     #: which a lateral event's gradient vanishes by symmetry
     rollout_bias: tuple = ()
-    #: the wing angles kept this far (deg; one value or per joint) inside the joint limits
-    #: (``controls.wing_angle_reserve_deg``, as ``CobraSpec.wing_angle_reserve_deg``)
-    wing_angle_reserve_deg: float | tuple = 0.0
     description: str = field(default="", compare=False)
     source: str = field(default="<table>", compare=False)
 
@@ -197,7 +181,7 @@ class ManoeuvreSpec:
         r = TableReader(source, data)
         name, description = r.get("name", "str", Path(source).stem), r.get("description", "str", "")
         start, timing = Start.read(r.sub("start")), Timing.read(r.sub("time"))
-        controls, reserve = _read_controls(r.sub("controls"))
+        controls = _read_controls(r.sub("controls"))
         path = PathConstraints.read(r.sub("path"), start)
         bounds = r.sub("state_bounds").build(StateBounds)
         events = []
@@ -212,16 +196,13 @@ class ManoeuvreSpec:
         scales, bias = _read_solver(r.sub("solver"), controls)
         r.finish()
         return cls(name, start, timing, controls, tuple(events), path, bounds, terminal, objective, scales, bias,
-                   reserve, description, source)
+                   description, source)
 
     def as_table(self) -> dict:
         """The file's tables (:meth:`from_table` of it gives an equal spec)."""
         table = {"name": self.name} | ({"description": self.description} if self.description else {})
         table |= {"start": table_of(self.start), "time": self.time.as_table(),
                   "controls": {"channels": list(self.controls)}}
-        if self.wing_angle_reserve_deg != 0.0:
-            reserve = self.wing_angle_reserve_deg
-            table["controls"]["wing_angle_reserve_deg"] = list(reserve) if isinstance(reserve, tuple) else reserve
         table |= {"path": table_of(self.path)} if table_of(self.path) else {}
         table |= {"state_bounds": table_of(self.state_bounds), "terminal": table_of(self.terminal),
                   "objective": self.objective.as_table(), "solver": {"homotopy_scales": list(self.homotopy_scales)}}

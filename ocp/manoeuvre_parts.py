@@ -76,8 +76,7 @@ COBRA_KEYS = {"speed_m_s": ("start", "speed_m_s"), "altitude_m": ("start", "alti
               "weight_sink": ("objective", "sink"), "weight_effort": ("objective", "effort"),
               "terminal": ("terminal", "kind"), "trim_speed_band_m_s": ("terminal", "speed_m_s"),
               "trim_flight_path_deg": ("terminal", "flight_path_deg"),
-              "trim_fixed_point_tol": ("terminal", "fixed_point_tol"), "hold_s": ("terminal", "hold_s"),
-              "wing_angle_reserve_deg": ("controls", "wing_angle_reserve_deg")}
+              "trim_fixed_point_tol": ("terminal", "fixed_point_tol"), "hold_s": ("terminal", "hold_s")}
 
 
 def check_range(r: TableReader, key: str, values, quantity: Quantity) -> None:

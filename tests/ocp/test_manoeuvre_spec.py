@@ -128,21 +128,6 @@ def test_every_cobra_spec_field_has_its_key():
     assert mapped == {f.name for f in dataclasses.fields(CobraSpec)}
 
 
-@pytest.mark.parametrize("reserve", [2.0, (1.0, 2.0, 3.0)])
-def test_wing_angle_reserve_survives_spec_and_toml_and_narrows_the_joints(reserve):
-    from gkflight.ocp.design import manoeuvre_channels
-    from tests.helpers.cobra import reduced_quasistatic_aircraft
-    cobra = CobraSpec(wing_angle_reserve_deg=reserve)
-    spec = ManoeuvreSpec.from_cobra_spec(cobra)
-    again = ManoeuvreSpec.from_table(tomllib.loads(spec.to_toml()))
-    assert again == spec and again.cobra_spec() == cobra
-    aircraft = reduced_quasistatic_aircraft()
-    plain, narrow = (manoeuvre_channels(aircraft, spec.controls, r) for r in (0.0, reserve))
-    wanted = reserve if isinstance(reserve, tuple) else (reserve,) * 3
-    for a, b, r in zip(plain[2:], narrow[2:], wanted):   # the three joints after throttle and elevator
-        assert math.degrees(b.lower - a.lower) == pytest.approx(r) and math.degrees(a.upper - b.upper) == pytest.approx(r)
-
-
 def test_any_cobra_spec_survives_spec_and_toml():
     cobra = CobraSpec(speed_m_s=14.0, altitude_m=80.0, horizon_s=3.0, h=0.005, steps_per_interval=8,
                       pitch_target_deg=80.0 + 1 / 3, pitch_time_s=1.0, final_pitch_tol_deg=2.0,
@@ -305,9 +290,6 @@ BAD = [
     ("cobra", _delete("start", "speed_m_s"), "start.speed_m_s", "required"),
     ("cobra", _delete("terminal", "kind"), "terminal.kind", "required"),
     ("heading_reversal", _delete("terminal", "speed_m_s"), "terminal.speed_m_s", "required"),
-    ("cobra", _set("controls", "wing_angle_reserve_deg", 12.0), "controls.wing_angle_reserve_deg", "[0, 10) deg"),
-    ("cobra", _set("controls", "wing_angle_reserve_deg", [1.0, 2.0]), "controls.wing_angle_reserve_deg",
-     "[sweep, dihedral, incidence]"),
     # the rollout bias: a channel of the spec, in its unit
     ("perch", _set("solver", "rollout_bias", {"rudder_deg": 1.0}), "solver.rollout_bias.rudder_deg",
      "not a control channel"),
