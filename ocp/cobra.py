@@ -81,9 +81,8 @@ class CobraSpec:
     trim_fixed_point_tol: float = 1e-9     # max |step(x, c, c, c) - x - [h v, 0]| a design must reach
     hold_s: float = 3.0                    # the flight studies fly on this long after the horizon
     #: the design keeps its wing angles this far inside the case file's joint limits: authority
-    #: left for the tracker's feedback (docs/tracking.md, "A reserve for the feedback"); one
-    #: value for every joint or (sweep, dihedral, incidence)
-    wing_angle_reserve_deg: float | tuple = 0.0
+    #: left for the tracker's feedback (docs/tracking.md, "A reserve for the feedback")
+    wing_angle_reserve_deg: float = 0.0
 
     def __post_init__(self):
         for name in ("speed_m_s", "horizon_s", "h", "pitch_time_s", "omega_max", "speed_max"):
@@ -98,12 +97,8 @@ class CobraSpec:
         if not scales or scales[0] <= 0 or scales[-1] != 1.0 or any(a >= b for a, b in zip(scales, scales[1:])):
             raise ValueError(f"homotopy_scales must increase from > 0 to 1, got {self.homotopy_scales}")
         object.__setattr__(self, "homotopy_scales", scales)
-        reserve = self.wing_angle_reserve_deg
-        values = tuple(float(v) for v in reserve) if isinstance(reserve, (tuple, list)) else (float(reserve),) * 3
-        if len(values) != 3 or not all(math.isfinite(v) and 0 <= v < 10 for v in values):
-            raise ValueError(f"wing_angle_reserve_deg must be one value or (sweep, dihedral, incidence), each in "
-                             f"[0, 10) deg, got {reserve}")
-        object.__setattr__(self, "wing_angle_reserve_deg", values[0] if len(set(values)) == 1 else values)
+        if not (math.isfinite(self.wing_angle_reserve_deg) and 0 <= self.wing_angle_reserve_deg < 10):
+            raise ValueError(f"wing_angle_reserve_deg must be in [0, 10), got {self.wing_angle_reserve_deg}")
         if self.terminal not in TERMINALS:
             raise ValueError(f"terminal must be one of {TERMINALS}, got {self.terminal!r}")
         if self.terminal == "trim":
@@ -126,7 +121,7 @@ class CobraSpec:
     def as_dict(self) -> dict:
         """The options; the passing finish leaves out the trimmed finish's fields (as before they existed)."""
         out = asdict(self)
-        if self.wing_angle_reserve_deg == 0.0:
+        if self.wing_angle_reserve_deg == 0:
             out.pop("wing_angle_reserve_deg")          # as before the option existed
         if self.terminal == "passing":
             for name in ("terminal",) + TRIM_FIELDS:
@@ -250,11 +245,10 @@ def surface_channel(aircraft: Aircraft, name: str) -> ControlChannel:
                           rate_upper=rate, rate_nominal=rate)
 
 
-def symmetric_channels(aircraft: Aircraft, reserve_rad: float | tuple = 0.0) -> list:
+def symmetric_channels(aircraft: Aircraft, reserve_rad: float = 0.0) -> list:
     """throttle, elevator (linear, :func:`surface_channel`); sweep, dihedral, incidence (Hermite,
     both wings, with rates), bounded by the case file's angle, rate and throttle limits less
-    ``LIMIT_MARGIN`` (at every time), the angles also less ``reserve_rad`` at both ends (one value,
-    or one per joint in JOINT_NAMES order)."""
+    ``LIMIT_MARGIN`` (at every time), the angles also less ``reserve_rad`` at both ends."""
     m = LIMIT_MARGIN
     channels = [surface_channel(aircraft, "throttle"), surface_channel(aircraft, "elevator")]
     limits = aircraft.config.wing.limits
@@ -263,8 +257,7 @@ def symmetric_channels(aircraft: Aircraft, reserve_rad: float | tuple = 0.0) -> 
         rate = math.radians(limits.rate_limit_deg_s(joint)) - m
         targets = tuple(CONTROLS.index(f"{joint}_{side}") for side in ("left", "right"))
         rates = tuple(CONTROLS.index(f"{joint}_{side}_rate") for side in ("left", "right"))
-        r = reserve_rad[JOINT_NAMES.index(joint)] if isinstance(reserve_rad, tuple) else reserve_rad
-        channels.append(ControlChannel(joint, targets, low + m + r, high - m - r, nominal=0.5,
+        channels.append(ControlChannel(joint, targets, low + m + reserve_rad, high - m - reserve_rad, nominal=0.5,
                                        kind="hermite",
                                        rate_targets=rates, rate_lower=-rate, rate_upper=rate,
                                        rate_nominal=rate))
@@ -378,9 +371,7 @@ def build_cobra(aircraft: Aircraft, spec: CobraSpec = CobraSpec(), form: str = "
         f += spec.weight_sink * T * sum(view.state(k)[ivd] ** 2 for k in after)
         return f + spec.weight_effort * T * control_effort(view, view_channels, T)
 
-    reserve = spec.wing_angle_reserve_deg
-    view_channels = symmetric_channels(aircraft, tuple(map(math.radians, reserve)) if isinstance(reserve, tuple)
-                                       else math.radians(reserve))
+    view_channels = symmetric_channels(aircraft, math.radians(spec.wing_angle_reserve_deg))
     index_of = {name: index(name) for name in ("q0", "q2", "v_north", "v_down", "omega_y")}
     extra = (_passing_finish(spec, K, index_of, trim_pitch) if spec.terminal == "passing" else
              _trimmed_finish(spec, K, fixed_point_rows(aircraft, model, kept, delay_homotopy), index_of, view_channels,

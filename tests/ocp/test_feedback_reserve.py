@@ -55,20 +55,9 @@ def test_reserve_shrinks_only_the_wing_angle_bounds(aircraft):
 def test_spec_records_and_checks_the_reserve():
     assert "wing_angle_reserve_deg" not in SPEC.as_dict()          # summaries as before the option
     assert RESERVED.as_dict()["wing_angle_reserve_deg"] == RESERVE_DEG
-    for bad in (-1.0, 10.0, math.nan, (5.0, 0.0), (5.0, -1.0, 0.0)):
+    for bad in (-1.0, 10.0, math.nan):
         with pytest.raises(ValueError, match="wing_angle_reserve_deg"):
             CobraSpec(wing_angle_reserve_deg=bad)
-    assert CobraSpec(wing_angle_reserve_deg=(2.0, 2.0, 2.0)).wing_angle_reserve_deg == 2.0
-    assert CobraSpec(wing_angle_reserve_deg=[5, 0, 0]).wing_angle_reserve_deg == (5.0, 0.0, 0.0)
-
-
-def test_a_reserve_per_joint_shrinks_that_joint_only(aircraft):
-    plain = {c.name: c for c in symmetric_channels(aircraft)}
-    sweep_only = {c.name: c for c in symmetric_channels(aircraft, (math.radians(RESERVE_DEG), 0.0, 0.0))}
-    assert sweep_only["sweep"].lower == pytest.approx(plain["sweep"].lower + math.radians(RESERVE_DEG), abs=1e-15)
-    assert sweep_only["sweep"].upper == pytest.approx(plain["sweep"].upper - math.radians(RESERVE_DEG), abs=1e-15)
-    for joint in ("dihedral", "incidence"):
-        assert sweep_only[joint] == plain[joint]
 
 
 def test_reserved_design_keeps_its_wing_angles_inside_the_reserve_which_binds(aircraft):
