@@ -80,9 +80,6 @@ class CobraSpec:
     trim_flight_path_deg: float = 0.0
     trim_fixed_point_tol: float = 1e-9     # max |step(x, c, c, c) - x - [h v, 0]| a design must reach
     hold_s: float = 3.0                    # the flight studies fly on this long after the horizon
-    #: the design keeps its wing angles this far inside the case file's joint limits: authority
-    #: left for the tracker's feedback (docs/tracking.md, "A reserve for the feedback")
-    wing_angle_reserve_deg: float = 0.0
 
     def __post_init__(self):
         for name in ("speed_m_s", "horizon_s", "h", "pitch_time_s", "omega_max", "speed_max"):
@@ -97,8 +94,6 @@ class CobraSpec:
         if not scales or scales[0] <= 0 or scales[-1] != 1.0 or any(a >= b for a, b in zip(scales, scales[1:])):
             raise ValueError(f"homotopy_scales must increase from > 0 to 1, got {self.homotopy_scales}")
         object.__setattr__(self, "homotopy_scales", scales)
-        if not (math.isfinite(self.wing_angle_reserve_deg) and 0 <= self.wing_angle_reserve_deg < 10):
-            raise ValueError(f"wing_angle_reserve_deg must be in [0, 10), got {self.wing_angle_reserve_deg}")
         if self.terminal not in TERMINALS:
             raise ValueError(f"terminal must be one of {TERMINALS}, got {self.terminal!r}")
         if self.terminal == "trim":
@@ -121,8 +116,6 @@ class CobraSpec:
     def as_dict(self) -> dict:
         """The options; the passing finish leaves out the trimmed finish's fields (as before they existed)."""
         out = asdict(self)
-        if self.wing_angle_reserve_deg == 0:
-            out.pop("wing_angle_reserve_deg")          # as before the option existed
         if self.terminal == "passing":
             for name in ("terminal",) + TRIM_FIELDS:
                 out.pop(name)
@@ -245,10 +238,10 @@ def surface_channel(aircraft: Aircraft, name: str) -> ControlChannel:
                           rate_upper=rate, rate_nominal=rate)
 
 
-def symmetric_channels(aircraft: Aircraft, reserve_rad: float = 0.0) -> list:
+def symmetric_channels(aircraft: Aircraft) -> list:
     """throttle, elevator (linear, :func:`surface_channel`); sweep, dihedral, incidence (Hermite,
     both wings, with rates), bounded by the case file's angle, rate and throttle limits less
-    ``LIMIT_MARGIN`` (at every time), the angles also less ``reserve_rad`` at both ends."""
+    ``LIMIT_MARGIN`` (at every time)."""
     m = LIMIT_MARGIN
     channels = [surface_channel(aircraft, "throttle"), surface_channel(aircraft, "elevator")]
     limits = aircraft.config.wing.limits
@@ -257,7 +250,7 @@ def symmetric_channels(aircraft: Aircraft, reserve_rad: float = 0.0) -> list:
         rate = math.radians(limits.rate_limit_deg_s(joint)) - m
         targets = tuple(CONTROLS.index(f"{joint}_{side}") for side in ("left", "right"))
         rates = tuple(CONTROLS.index(f"{joint}_{side}_rate") for side in ("left", "right"))
-        channels.append(ControlChannel(joint, targets, low + m + reserve_rad, high - m - reserve_rad, nominal=0.5,
+        channels.append(ControlChannel(joint, targets, low + m, high - m, nominal=0.5,
                                        kind="hermite",
                                        rate_targets=rates, rate_lower=-rate, rate_upper=rate,
                                        rate_nominal=rate))
@@ -371,7 +364,7 @@ def build_cobra(aircraft: Aircraft, spec: CobraSpec = CobraSpec(), form: str = "
         f += spec.weight_sink * T * sum(view.state(k)[ivd] ** 2 for k in after)
         return f + spec.weight_effort * T * control_effort(view, view_channels, T)
 
-    view_channels = symmetric_channels(aircraft, math.radians(spec.wing_angle_reserve_deg))
+    view_channels = symmetric_channels(aircraft)
     index_of = {name: index(name) for name in ("q0", "q2", "v_north", "v_down", "omega_y")}
     extra = (_passing_finish(spec, K, index_of, trim_pitch) if spec.terminal == "passing" else
              _trimmed_finish(spec, K, fixed_point_rows(aircraft, model, kept, delay_homotopy), index_of, view_channels,
