@@ -26,10 +26,13 @@ class TrackingWeights:
     """Bryson's rule: each tracked coordinate weighted 1 / tolerance^2, each input channel
     1 / (control_fraction x half its range)^2 and each wing-angle rate 1 / (rate_fraction x its
     rate limit)^2 (SI; ``_deg`` in degrees).  Defaults: the cobra's terminal tolerances
-    (pitch 3 deg, flight path 3 deg, speed 1.5 m/s, pitch rate 0.05 rad/s)."""
+    (flight path 3 deg, speed 1.5 m/s, pitch rate 0.05 rad/s), the attitude at half its pitch
+    tolerance (1.5 deg: docs/tracking.md, "Weights and gains")."""
 
     altitude_m: float = 1.0
-    attitude_deg: float = 3.0            # rot_x, rot_y, rot_z of the tangent chart
+    #: rot_x, rot_y, rot_z of the tangent chart: half the cobra's pitch tolerance, because the
+    #: campaign's first failure is a pitch short of its target in an early updraft
+    attitude_deg: float = 1.5
     airspeed_m_s: float = 1.5
     alpha_deg: float = 3.0
     beta_deg: float = 3.0
@@ -56,8 +59,9 @@ class TrackingWeights:
 
     @classmethod
     def from_cobra_spec(cls, spec, **overrides) -> "TrackingWeights":
-        """Tolerances from a CobraSpec's terminal tolerances (pitch, flight path, speed, pitch rate)."""
-        values = dict(attitude_deg=spec.final_pitch_tol_deg, alpha_deg=spec.final_path_tol_deg,
+        """Tolerances from a CobraSpec's terminal tolerances (flight path, speed, pitch rate; the
+        attitude at half the pitch tolerance, as the defaults)."""
+        values = dict(attitude_deg=0.5 * spec.final_pitch_tol_deg, alpha_deg=spec.final_path_tol_deg,
                       beta_deg=spec.final_path_tol_deg, airspeed_m_s=spec.final_speed_tol_m_s,
                       body_rate_deg_s=math.degrees(spec.final_pitch_rate_tol))
         values.update(overrides)

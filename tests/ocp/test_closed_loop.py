@@ -20,6 +20,7 @@ from gkflight.dynamics.layouts import CONTROLS
 from gkflight.dynamics.schedule import check_control_limits
 from gkflight.dynamics.controller import Sensing, sensing_from_spec
 from gkflight.ocp import tracking as tk
+from gkflight.ocp.riccati import TrackingWeights
 from tests.helpers.closed_loop import QS_DESIGN, fly_closed_loop, reduced_quasistatic_aircraft
 
 COBRA = QS_DESIGN.parent
@@ -80,7 +81,11 @@ def test_nominal_closed_loop_on_the_gk_design():
     assert np.abs(closed.states - reference.states).max() <= 1e-9
 
 
-def test_fast_closed_loop_equals_the_reference_closed_loop(aircraft, reference, gains):
+def test_fast_closed_loop_equals_the_reference_closed_loop(aircraft, reference):
+    # the attitude at 3 deg (the earlier default): with the default 1.5 deg the one-period-delayed
+    # noisy loop below sits nearer its delay margin (tracks within 0.66 deg, not 0.09) and
+    # amplifies the rollouts' Newton-tolerance difference to 4.7e-6 (docs/tracking.md)
+    gains = tk.tracking_gains(aircraft, reference, TrackingWeights(attitude_deg=3.0))
     x0 = _perturbed(aircraft, reference)
     n = reference.steps + 40                                                   # into the hold
     # the two rollouts differ by their Newton tolerances (open loop about 2e-9 here); exact sensing
