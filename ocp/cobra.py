@@ -286,22 +286,42 @@ class CobraProblem:
         return ms.initial_guess(self.x0[list(self.kept_states)], ms.coefficients_from_channels(values),
                                 self.model_parameter(delay_scale))
 
+    def ipopt_constraint_tolerance(self, constr_viol_tol: float, guess, delay_scale=None) -> float:
+        """IPOPT's constr_viol_tol on the scaled rows (g_scaled = s g) such that every row meets
+        ``constr_viol_tol`` unscaled: ``constr_viol_tol min(1, min s)``.  The rows are scaled at
+        ``guess`` first when they are not yet (as the first solve would)."""
+        ms = self.transcription
+        if not ms.constraints_scaled:
+            y0 = guess.y if isinstance(guess, ShootingSolution) else np.asarray(guess, float).ravel() / ms.nominal[
+                :np.size(guess)]
+            if y0.size != ms.n_w:   # the transcription's solve names the wrong size
+                return float(constr_viol_tol)
+            ms.scale_constraints(y0, self.model_parameter(delay_scale))
+        return float(constr_viol_tol) * min(1.0, float(ms.row_scale().min()))
+
     def solve(self, guess=None, *, lam_x=None, lam_g=None, warm_start: bool = False, tol: float = 1e-6,
               constr_viol_tol: float = 1e-10, max_iter: int = 500, verbose: bool = False, solver: str = "ipopt",
               delay_scale=None, **ipopt_extra) -> ShootingSolution:
         """Solve from ``guess`` (w array or a ShootingSolution; default the trim rollout);
         ``warm_start``: IPOPT's warm-start settings for a guess with multipliers;
-        ``delay_scale``: lambda of the GK delay homotopy (default 1, the real delays)."""
-        extra = dict(constr_viol_tol=constr_viol_tol, mu_strategy="adaptive")
+        ``delay_scale``: lambda of the GK delay homotopy (default 1, the real delays).
+
+        ``constr_viol_tol`` holds on every row unscaled (:meth:`ipopt_constraint_tolerance`), and
+        no bound is relaxed (IPOPT's ``bound_relax_factor`` 0): with the relaxation an active
+        inequality row (the pitch target, a band, a limit row) converges onto its bound moved
+        out by the tolerance, so the requirement itself fails by it."""
+        if delay_scale is not None and not self.delay_homotopy:
+            raise ValueError("delay_scale needs a GK cobra built with delay_homotopy=True")
+        if guess is None:
+            guess = self.initial_guess(delay_scale)
+        extra = dict(constr_viol_tol=self.ipopt_constraint_tolerance(constr_viol_tol, guess, delay_scale),
+                     bound_relax_factor=0.0, mu_strategy="adaptive")
         if warm_start:
             extra.update(warm_start_init_point="yes", mu_init=1e-6, warm_start_bound_push=1e-8,
                          warm_start_mult_bound_push=1e-8, warm_start_slack_bound_push=1e-8)
         extra.update(ipopt_extra)   # IPOPT options by name override the defaults above
         options = ipopt_options(verbose=verbose, max_iter=max_iter, tol=tol, **extra)
-        if delay_scale is not None and not self.delay_homotopy:
-            raise ValueError("delay_scale needs a GK cobra built with delay_homotopy=True")
-        return self.transcription.solve(self.initial_guess(delay_scale) if guess is None else guess, lam_x=lam_x,
-                                        lam_g=lam_g, options=options, solver=solver,
+        return self.transcription.solve(guess, lam_x=lam_x, lam_g=lam_g, options=options, solver=solver,
                                         model_parameter=self.model_parameter(delay_scale))
 
 

@@ -30,7 +30,6 @@ def reduced_cobra(reduced_aircraft):
     return problem, problem.solve()
 
 
-@pytest.mark.xfail(strict=True, reason="on the current aircraft the reduced cobra's max pitch is 89.99999998855 deg against the exact bound 90.0 (the pitch row holds to constr_viol_tol in q, not in degrees): the check needs the solver's tolerance, decided later")
 def test_reduced_cobra_converges_and_meets_every_requirement(reduced_cobra):
     problem, solution = reduced_cobra
     m = check_design(problem, solution, REDUCED)
@@ -61,11 +60,11 @@ def test_unreachable_pitch_target_is_reported_by_name(reduced_aircraft):
     assert solution.status in solution.nlp.message and solution.nlp.most_violated in solution.nlp.message
 
 
-@pytest.mark.xfail(strict=True, reason="on the current aircraft the reduced cobra from the shipped 40-strip design takes 361 iterations (bound 10) and its replay meets a second root of the implicit step (0.29 off at step 77)")
 def test_cli_cobra_writes_a_design_that_gkflight_simulate_flies(reduced_cobra, tmp_path):
-    """gkflight cobra (warm-started from the solved fixture) writes summary.json with the issue's
-    keys and schedule.csv; gkflight simulate flies it at 1 ms from its own trim: it passes 85 deg
-    and recovers (final pitch within 10 deg of trim, flight path above -10 deg)."""
+    """gkflight cobra --finish passing (the fixture's problem; the CLI's default finish is the
+    trim), warm-started from the solved fixture, writes summary.json with the issue's keys and
+    schedule.csv; gkflight simulate flies it at 1 ms from its own trim: it passes 85 deg and
+    recovers (final pitch within 10 deg of trim, flight path above -10 deg)."""
     import json
     from gkflight.cases.cli import main
     from gkflight.cases.studies.cobra import save_solution
@@ -74,7 +73,7 @@ def test_cli_cobra_writes_a_design_that_gkflight_simulate_flies(reduced_cobra, t
     warm = save_solution(tmp_path / "solution.npz", problem, solution)
     out = tmp_path / "cobra"
     assert main(["cobra", "--out", str(out), "--aircraft", str(case), "--step-ms", "10", "--steps-per-interval", "10",
-                 "--warm-start", str(warm), "--quiet"]) == 0
+                 "--warm-start", str(warm), "--finish", "passing", "--quiet"]) == 0
     summary = json.loads((out / "summary.json").read_text())
     for key in ("converged", "solver_status", "iterations", "solve_time_s", "compile_time_s", "max_pitch_deg",
                 "final_altitude_change_m", "final_speed_m_s", "max_defect", "resimulation_error", "spectrum"):

@@ -91,7 +91,6 @@ def cobra_designs():
     return (free_problem, free_solution), (problem, problem.solve(free_solution.y * free_problem.transcription.nominal))
 
 
-@pytest.mark.xfail(strict=True, reason="on the current aircraft the tightly rate-limited reduced cobra's largest defect is 1.056e-9 against 1e-9")
 def test_reduced_cobra_meets_a_tight_elevator_rate_limit_on_every_interval(cobra_designs):
     (free_problem, free), (problem, limited) = cobra_designs
     assert free.success and limited.success and limited.status == "Solve_Succeeded"
