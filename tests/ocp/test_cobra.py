@@ -34,7 +34,9 @@ def test_reduced_cobra_converges_and_meets_every_requirement(reduced_cobra):
     problem, solution = reduced_cobra
     m = check_design(problem, solution, REDUCED)
     assert m["max_pitch_deg"] >= 90.0
-    assert solution.max_defect < 1e-9
+    # the target itself, exactly: IPOPT's bound relaxation would leave the active row at -constr_viol_tol
+    assert m["pitch_at_target_node_deg"] >= 90.0
+    assert solution.max_defect < 1e-9 and solution.max_defect <= 1e-10     # constr_viol_tol, unscaled
 
 
 def test_designed_schedule_replays_the_ocp_exactly(reduced_cobra, tmp_path):

@@ -104,4 +104,5 @@ def test_reduced_cobra_meets_a_tight_elevator_rate_limit_on_every_interval(cobra
     assert np.abs(steps).max() <= limit - LIMIT_MARGIN + 1e-9
     n_rows = problem.transcription.extra_g.shape[0] - free_problem.transcription.extra_g.shape[0]
     assert n_rows == REDUCED.n_intervals
-    assert limited.max_defect < 1e-9
+    # the solve's constr_viol_tol (1e-10) holds on the unscaled defect rows (CobraProblem.solve)
+    assert limited.max_defect < 1e-9 and limited.max_defect <= 1e-10
