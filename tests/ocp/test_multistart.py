@@ -1,7 +1,8 @@
 """The multistart of the cobra (gkflight.ocp.multistart) on a small cobra: 2 + 1 + 1 strips,
-h = 20 ms, N = 10 x M = 5 (1 s), 45 deg at 0.4 s.  This problem has at least two local optima
-from these starts (objective about 1.88 from the trim rollout, about 0.32 from one perturbed
-rollout), so the minimum over the starts is not the first start's."""
+h = 20 ms, N = 10 x M = 5 (1 s), 45 deg at 0.4 s.  This problem has at least three local optima
+from these starts (objective 2.0238 from the trim rollout, 0.29605 from the perturbed rollout of
+seed 4, 4.1514 from that of seed 2), so the minimum over the starts is neither the first start's
+nor the last's."""
 from __future__ import annotations
 
 import json
@@ -20,8 +21,8 @@ from tests.helpers.cobra import check_design
 SMALL = CobraSpec(horizon_s=1.0, h=0.02, steps_per_interval=5, pitch_target_deg=45.0, pitch_time_s=0.4)
 BUILD = CobraBuild(str(DEFAULT_AIRCRAFT), (2, 1, 1), "quasistatic", SMALL)
 STARTS = (NamedStart("trim rollout, 30 quasi-Newton", quasi_newton_iter=30),
-          NamedStart("seed 0", "perturbed", 30, seed=0, perturbation=0.3),
-          NamedStart("seed 1", "perturbed", 30, seed=1, perturbation=0.3))
+          NamedStart("seed 4", "perturbed", 30, seed=4, perturbation=0.3),
+          NamedStart("seed 2", "perturbed", 30, seed=2, perturbation=0.3))
 
 
 def _comparable(optimum) -> tuple:
@@ -40,7 +41,6 @@ def serial(problem) -> MultistartResult:
     return multistart(problem, STARTS)
 
 
-@pytest.mark.xfail(strict=True, reason="on the current aircraft the reduced cobra's starts reach one optimum (2.02378 from each), so 'distinct optima' fails; the full-size multistart reaches 19.63 ... 0.1037 (cases/cobra/quasistatic_solution.json)")
 def test_multistart_returns_the_minimum_over_its_starts(serial, problem):
     objectives = [o.objective for o in serial.optima]
     assert [o.start for o in serial.optima] == [s.name for s in STARTS]
@@ -49,7 +49,7 @@ def test_multistart_returns_the_minimum_over_its_starts(serial, problem):
     assert serial.best_optimum.objective == min(objectives)
     # distinct optima were reached, and the best is not the trim rollout's
     assert max(objectives) > 2 * min(objectives)
-    assert serial.best != 0
+    assert serial.best != 0 and serial.best != len(objectives) - 1
     assert serial.best_solution.objective == serial.best_optimum.objective
     check_design(problem, serial.best_solution, SMALL)   # the best meets every requirement of the spec
     for o in serial.optima:
