@@ -465,6 +465,9 @@ def node_row_reader(rows: ca.Function, K: int):
     return row
 
 
+_FIXED_POINT_ROW = "trim_fixed_point."   # the names of the trimmed finish's fixed-point rows: this + the output's
+
+
 def _trimmed_finish(spec: CobraSpec, K: int, rows: ca.Function, index: dict, channels, trim_control) -> list:
     """The trimmed finish at step K (extra constraints of the view): the last node's state is
     the step's fixed point at the last node's controls (``fixed_point_rows`` = 0: the trim's
@@ -477,7 +480,7 @@ def _trimmed_finish(spec: CobraSpec, K: int, rows: ca.Function, index: dict, cha
     gamma = math.radians(spec.trim_flight_path_deg)
     low, high = spec.trim_speed_band_m_s
     row = node_row_reader(rows, K)
-    out = [(f"trim_fixed_point.{name}", lambda v, name=name: row(v, name), 0, 0) for name in rows.name_out()]
+    out = [(f"{_FIXED_POINT_ROW}{name}", lambda v, name=name: row(v, name), 0, 0) for name in rows.name_out()]
     for ch in channels:
         if ch.hermite:
             angle = float(trim_control[ch.targets[0]])
@@ -555,8 +558,9 @@ def duals_from_design(problem: CobraProblem, guess, source: CobraProblem, soluti
     src_parts, src_extra = src.multipliers_by_group(solution.lam_g)
     dynamics = np.zeros((K, n_x))
     dynamics[:, :n_rigid] = src_parts[0].reshape(K, n_xs)[:, :n_rigid]
-    if list(src.extra_names) != list(ms.extra_names):   # the trimmed finish's p rows: by name, the others 0
-        by_name = dict(zip(src.extra_names, src_extra))
+    if list(src.extra_names) != list(ms.extra_names):   # other strips: by name, but the p rows of the trimmed finish 0
+        separation = {f"{_FIXED_POINT_ROW}{src_layout.names[i]}" for i in range(src_layout.p.start, src_layout.p.stop)}
+        by_name = {name: lam for name, lam in zip(src.extra_names, src_extra) if name not in separation}
         src_extra = np.array([by_name.get(name, 0.0) for name in ms.extra_names])
     try:
         lam_g = ms.multipliers_from_groups([dynamics.ravel()] + src_parts[1:], src_extra)

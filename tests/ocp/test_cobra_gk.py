@@ -40,6 +40,8 @@ pytestmark = pytest.mark.skipif(not hasattr(Aircraft, "parametric"),
 
 REDUCED = CobraSpec(h=0.01, steps_per_interval=10)
 STRIPS = (4, 2, 2)
+#: the problem of the shipped GK design (cases/cobra/gk_solution.json: 12 strips, the trimmed finish)
+SHIPPED_GK_SPEC = CobraSpec(h=0.01, steps_per_interval=10, terminal="trim", trim_speed_band_m_s=(13.0, 17.0))
 
 
 @pytest.fixture(scope="module")
@@ -354,23 +356,25 @@ def test_split_kernels_compile_into_one_library(tmp_path, monkeypatch):
     assert len(list(tmp_path.glob("dynamics_kernels_*.so"))) == 1 and again.compile_time_s < 10
 
 
-@pytest.mark.xfail(strict=True, reason="the 12-strip GK design file it starts from is now the trimmed-finish design of the current aircraft; the passing-finish coarse problem gets no warm start from it (start_from_file returns None)")
 def test_multipliers_of_a_design_of_other_strips_carry_over_unscaled(gk_problem, config):
     """duals_from_design (the strip continuation's warm start): from the shipped 12-strip GK
-    design's multipliers onto a 4-strip cobra: every carried row's unscaled multiplier (scaled
-    multiplier x row scale) equals the source's (rigid-body defect rows of every step, pitch
-    target, final-state and control rows), the separation rows get 0; the bound multipliers of
-    the rigid-body states and of the controls are the source's, those of p 0."""
+    design's multipliers (its trimmed finish) onto a 4-strip cobra of that finish: every carried
+    row's unscaled multiplier (scaled multiplier x row scale) equals the source's (rigid-body
+    defect rows of every step, pitch target, the trimmed finish's rigid-body and control rows,
+    by name), the separation rows get 0 (the defect's and the fixed point's, also where a strip
+    name, such as left_wing[0], is in both); the bound multipliers of the rigid-body states and
+    of the controls are the source's, those of p 0."""
     from types import SimpleNamespace
     from gkflight.cases.studies.cobra import SHIPPED_GK_SOLUTION, load_warm_start
     from gkflight.ocp.cobra import duals_from_design
-    source = build_cobra(gk_problem.aircraft, REDUCED)
+    source = build_cobra(gk_problem.aircraft, SHIPPED_GK_SPEC)   # the shipped design's problem
     w, lam_x, lam_g = load_warm_start(SHIPPED_GK_SOLUTION, source)
+    assert lam_g is not None and np.abs(lam_g).max() > 0
     source.transcription.scale_constraints(w / source.transcription.nominal, [1.0])
     n_x = source.transcription.model.n_x
     design = SimpleNamespace(lam_x=lam_x, lam_g=lam_g, states=w[:(source.transcription.K + 1) * n_x].reshape(-1, n_x),
                              control_coefficients=w[(source.transcription.K + 1) * n_x:])
-    target = build_cobra(build_aircraft(config.with_strips(1, 1, 1), aero="gk", h=REDUCED.h), REDUCED)
+    target = build_cobra(build_aircraft(config.with_strips(1, 1, 1), aero="gk", h=REDUCED.h), SHIPPED_GK_SPEC)
     guess = guess_from_design(target, design.states, design.control_coefficients)
     tx, tg = duals_from_design(target, guess, source, design)
     ms, K = target.transcription, target.transcription.K
@@ -385,7 +389,16 @@ def test_multipliers_of_a_design_of_other_strips_carry_over_unscaled(gk_problem,
     assert np.abs(rows_src[:, :n_rigid]).max() > 0
     np.testing.assert_allclose(rows_ours[:, :n_rigid], rows_src[:, :n_rigid], rtol=1e-12, atol=0)
     np.testing.assert_array_equal(rows_ours[:, n_rigid:], 0.0)
-    np.testing.assert_allclose(ours[K * m:], src[K * n_x:], rtol=1e-12, atol=0)
+    n_node = sum(g.n_s * g.n_r for g in ms.groups[1:])             # the pitch target
+    assert n_node == sum(g.n_s * g.n_r for g in source.transcription.groups[1:]) > 0
+    np.testing.assert_allclose(ours[K * m:K * m + n_node], src[K * n_x:K * n_x + n_node], rtol=1e-12, atol=0)
+    by_name = dict(zip(source.transcription.extra_names, src[K * n_x + n_node:]))
+    separation = [name for name in ms.extra_names if ".p:" in name]
+    shared = [name for name in separation if name in by_name]
+    assert len(separation) == 4 and shared and any(by_name[name] != 0 for name in shared)
+    for name, value in zip(ms.extra_names, ours[K * m + n_node:]):
+        assert value == 0.0 if name in separation else abs(value - by_name[name]) <= 1e-12 * abs(by_name[name]), name
+    assert np.abs([by_name[name] for name in ms.extra_names if name not in separation]).max() > 0
     assert not np.allclose(ms.groups[0].row_scale[:n_rigid], source.transcription.groups[0].row_scale[:n_rigid])
     bounds_src, bounds_ours = lam_x[:(K + 1) * n_x].reshape(K + 1, n_x), tx[:(K + 1) * m].reshape(K + 1, m)
     np.testing.assert_array_equal(bounds_ours[:, :n_rigid], bounds_src[:, :n_rigid])
