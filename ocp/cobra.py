@@ -132,6 +132,7 @@ class CobraSpec:
 TERMINALS = ("passing", "trim")
 #: the CobraSpec fields of the trimmed finish
 TRIM_FIELDS = ("trim_speed_band_m_s", "trim_flight_path_deg", "trim_fixed_point_tol", "hold_s")
+_FIXED_POINT_ROW = "trim_fixed_point."   # the trimmed finish's fixed-point rows: this + fixed_point_rows' output name
 #: the trimmed finish's throttle lies in [m, 1 - m]: feedback about the trim keeps authority in
 #: both directions (an optimum otherwise rides the limit, and the tracker's hold saturates)
 TRIM_THROTTLE_MARGIN = 0.02
@@ -297,16 +298,14 @@ class CobraProblem:
                                 self.model_parameter(delay_scale))
 
     def ipopt_constraint_tolerance(self, constr_viol_tol: float, guess, delay_scale=None) -> float:
-        """IPOPT's constr_viol_tol on the scaled rows (g_scaled = s g) such that every row meets
-        ``constr_viol_tol`` unscaled: ``constr_viol_tol min(1, min s)``.  The rows are scaled at
-        ``guess`` first when they are not yet (as the first solve would)."""
+        """IPOPT's constr_viol_tol on the scaled rows (g_scaled = s g) for ``constr_viol_tol`` on every row
+        unscaled: times min(1, min s); the rows are scaled at ``guess`` first (as the first solve would)."""
         ms = self.transcription
         if not ms.constraints_scaled:
-            y0 = guess.y if isinstance(guess, ShootingSolution) else np.asarray(guess, float).ravel() / ms.nominal[
-                :np.size(guess)]
-            if y0.size != ms.n_w:   # the transcription's solve names the wrong size
+            w = None if isinstance(guess, ShootingSolution) else np.asarray(guess, float).ravel()
+            if w is not None and w.size != ms.n_w:   # the transcription's solve names the wrong size
                 return float(constr_viol_tol)
-            ms.scale_constraints(y0, self.model_parameter(delay_scale))
+            ms.scale_constraints(guess.y if w is None else w / ms.nominal, self.model_parameter(delay_scale))
         return float(constr_viol_tol) * min(1.0, float(ms.row_scale().min()))
 
     def solve(self, guess=None, *, lam_x=None, lam_g=None, warm_start: bool = False, tol: float = 1e-6,
@@ -316,14 +315,12 @@ class CobraProblem:
         ``warm_start``: IPOPT's warm-start settings for a guess with multipliers;
         ``delay_scale``: lambda of the GK delay homotopy (default 1, the real delays).
 
-        ``constr_viol_tol`` holds on every row unscaled (:meth:`ipopt_constraint_tolerance`), and
-        no bound is relaxed (IPOPT's ``bound_relax_factor`` 0): with the relaxation an active
-        inequality row (the pitch target, a band, a limit row) converges onto its bound moved
-        out by the tolerance, so the requirement itself fails by it."""
+        ``constr_viol_tol`` holds on every row unscaled (:meth:`ipopt_constraint_tolerance`); no bound
+        is relaxed (IPOPT's ``bound_relax_factor`` 0: relaxed, an active inequality row, such as the
+        pitch target, converges onto its bound moved out by the tolerance)."""
         if delay_scale is not None and not self.delay_homotopy:
             raise ValueError("delay_scale needs a GK cobra built with delay_homotopy=True")
-        if guess is None:
-            guess = self.initial_guess(delay_scale)
+        guess = self.initial_guess(delay_scale) if guess is None else guess
         extra = dict(constr_viol_tol=self.ipopt_constraint_tolerance(constr_viol_tol, guess, delay_scale),
                      bound_relax_factor=0.0, mu_strategy="adaptive")
         if warm_start:
@@ -473,9 +470,6 @@ def node_row_reader(rows: ca.Function, K: int):
             calls[id(view)] = rows.call({"x": view.state(K), "c": view.control(K)})
         return calls[id(view)][name]
     return row
-
-
-_FIXED_POINT_ROW = "trim_fixed_point."   # the names of the trimmed finish's fixed-point rows: this + the output's
 
 
 def _trimmed_finish(spec: CobraSpec, K: int, rows: ca.Function, index: dict, channels, trim_control) -> list:
