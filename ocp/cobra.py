@@ -304,32 +304,23 @@ class CobraProblem:
         return ms.initial_guess(self.x0[list(self.kept_states)], ms.coefficients_from_channels(values),
                                 self.model_parameter(delay_scale))
 
-    def ipopt_constraint_tolerance(self, constr_viol_tol: float, guess, delay_scale=None) -> float:
-        """IPOPT's constr_viol_tol on the scaled rows (g_scaled = s g) for ``constr_viol_tol`` on every row
-        unscaled: times min(1, min s); the rows are scaled at ``guess`` first (as the first solve would)."""
-        ms = self.transcription
-        if not ms.constraints_scaled:
-            w = None if isinstance(guess, ShootingSolution) else np.asarray(guess, float).ravel()
-            if w is not None and w.size != ms.n_w:   # the transcription's solve names the wrong size
-                return float(constr_viol_tol)
-            ms.scale_constraints(guess.y if w is None else w / ms.nominal, self.model_parameter(delay_scale))
-        return float(constr_viol_tol) * min(1.0, float(ms.row_scale().min()))
-
     def solve(self, guess=None, *, lam_x=None, lam_g=None, warm_start: bool = False, tol: float = 1e-6,
               constr_viol_tol: float = 1e-10, max_iter: int = 500, verbose: bool = False, solver: str = "ipopt",
               delay_scale=None, **ipopt_extra) -> ShootingSolution:
         """Solve from ``guess`` (w array or a ShootingSolution; default the trim rollout);
         ``warm_start``: IPOPT's warm-start settings for a guess with multipliers;
-        ``delay_scale``: lambda of the GK delay homotopy (default 1, the real delays).
-
-        ``constr_viol_tol`` holds on every row unscaled (:meth:`ipopt_constraint_tolerance`); no bound
-        is relaxed (IPOPT's ``bound_relax_factor`` 0: relaxed, an active inequality row, such as the
-        pitch target, converges onto its bound moved out by the tolerance)."""
+        ``delay_scale``: lambda of the GK delay homotopy (default 1, the real delays).  ``constr_viol_tol``
+        holds on every row unscaled: IPOPT's on the scaled rows (g_scaled = s g) is it times min(1, min s).
+        No bound is relaxed (``bound_relax_factor`` 0: relaxed, an active row such as the pitch target
+        converges onto its bound moved out by the tolerance)."""
         if delay_scale is not None and not self.delay_homotopy:
             raise ValueError("delay_scale needs a GK cobra built with delay_homotopy=True")
-        guess = self.initial_guess(delay_scale) if guess is None else guess
-        extra = dict(constr_viol_tol=self.ipopt_constraint_tolerance(constr_viol_tol, guess, delay_scale),
-                     bound_relax_factor=0.0, mu_strategy="adaptive")
+        guess, ms = self.initial_guess(delay_scale) if guess is None else guess, self.transcription
+        if not ms.constraints_scaled and (isinstance(guess, ShootingSolution) or np.size(guess) == ms.n_w):
+            ms.scale_constraints(guess.y if isinstance(guess, ShootingSolution) else np.ravel(guess) / ms.nominal,
+                                 self.model_parameter(delay_scale))   # at the guess, as the first solve would
+        extra = dict(constr_viol_tol=constr_viol_tol * min(1.0, float(ms.row_scale().min())), bound_relax_factor=0.0,
+                     mu_strategy="adaptive")
         if warm_start:
             extra.update(warm_start_init_point="yes", mu_init=1e-6, warm_start_bound_push=1e-8,
                          warm_start_mult_bound_push=1e-8, warm_start_slack_bound_push=1e-8)
