@@ -125,6 +125,7 @@ class CobraSpec:
 TERMINALS = ("passing", "trim")
 #: the CobraSpec fields of the trimmed finish
 TRIM_FIELDS = ("trim_speed_band_m_s", "trim_flight_path_deg", "trim_fixed_point_tol", "hold_s")
+_FIXED_POINT_ROW = "trim_fixed_point."   # the trimmed finish's fixed-point rows: this + fixed_point_rows' output name
 #: the trimmed finish's throttle lies in [m, 1 - m]: feedback about the trim keeps authority in
 #: both directions (an optimum otherwise rides the limit, and the tracker's hold saturates)
 TRIM_THROTTLE_MARGIN = 0.02
@@ -294,17 +295,24 @@ class CobraProblem:
               delay_scale=None, **ipopt_extra) -> ShootingSolution:
         """Solve from ``guess`` (w array or a ShootingSolution; default the trim rollout);
         ``warm_start``: IPOPT's warm-start settings for a guess with multipliers;
-        ``delay_scale``: lambda of the GK delay homotopy (default 1, the real delays)."""
-        extra = dict(constr_viol_tol=constr_viol_tol, mu_strategy="adaptive")
+        ``delay_scale``: lambda of the GK delay homotopy (default 1, the real delays).  ``constr_viol_tol``
+        holds on every row unscaled: IPOPT's on the scaled rows (g_scaled = s g) is it times min(1, min s).
+        No bound is relaxed (``bound_relax_factor`` 0: relaxed, an active row such as the pitch target
+        converges onto its bound moved out by the tolerance)."""
+        if delay_scale is not None and not self.delay_homotopy:
+            raise ValueError("delay_scale needs a GK cobra built with delay_homotopy=True")
+        guess, ms = self.initial_guess(delay_scale) if guess is None else guess, self.transcription
+        if not ms.constraints_scaled and (isinstance(guess, ShootingSolution) or np.size(guess) == ms.n_w):
+            ms.scale_constraints(guess.y if isinstance(guess, ShootingSolution) else np.ravel(guess) / ms.nominal,
+                                 self.model_parameter(delay_scale))   # at the guess, as the first solve would
+        extra = dict(constr_viol_tol=constr_viol_tol * min(1.0, float(ms.row_scale().min())), bound_relax_factor=0.0,
+                     mu_strategy="adaptive")
         if warm_start:
             extra.update(warm_start_init_point="yes", mu_init=1e-6, warm_start_bound_push=1e-8,
                          warm_start_mult_bound_push=1e-8, warm_start_slack_bound_push=1e-8)
         extra.update(ipopt_extra)   # IPOPT options by name override the defaults above
         options = ipopt_options(verbose=verbose, max_iter=max_iter, tol=tol, **extra)
-        if delay_scale is not None and not self.delay_homotopy:
-            raise ValueError("delay_scale needs a GK cobra built with delay_homotopy=True")
-        return self.transcription.solve(self.initial_guess(delay_scale) if guess is None else guess, lam_x=lam_x,
-                                        lam_g=lam_g, options=options, solver=solver,
+        return self.transcription.solve(guess, lam_x=lam_x, lam_g=lam_g, options=options, solver=solver,
                                         model_parameter=self.model_parameter(delay_scale))
 
 
@@ -460,7 +468,7 @@ def _trimmed_finish(spec: CobraSpec, K: int, rows: ca.Function, index: dict, cha
     gamma = math.radians(spec.trim_flight_path_deg)
     low, high = spec.trim_speed_band_m_s
     row = node_row_reader(rows, K)
-    out = [(f"trim_fixed_point.{name}", lambda v, name=name: row(v, name), 0, 0) for name in rows.name_out()]
+    out = [(f"{_FIXED_POINT_ROW}{name}", lambda v, name=name: row(v, name), 0, 0) for name in rows.name_out()]
     for ch in channels:
         if ch.hermite:
             angle = float(trim_control[ch.targets[0]])
@@ -538,8 +546,9 @@ def duals_from_design(problem: CobraProblem, guess, source: CobraProblem, soluti
     src_parts, src_extra = src.multipliers_by_group(solution.lam_g)
     dynamics = np.zeros((K, n_x))
     dynamics[:, :n_rigid] = src_parts[0].reshape(K, n_xs)[:, :n_rigid]
-    if list(src.extra_names) != list(ms.extra_names):   # the trimmed finish's p rows: by name, the others 0
-        by_name = dict(zip(src.extra_names, src_extra))
+    if list(src.extra_names) != list(ms.extra_names):   # other strips: by name, but the p rows of the trimmed finish 0
+        separation = {f"{_FIXED_POINT_ROW}{src_layout.names[i]}" for i in range(src_layout.p.start, src_layout.p.stop)}
+        by_name = {name: lam for name, lam in zip(src.extra_names, src_extra) if name not in separation}
         src_extra = np.array([by_name.get(name, 0.0) for name in ms.extra_names])
     try:
         lam_g = ms.multipliers_from_groups([dynamics.ravel()] + src_parts[1:], src_extra)
