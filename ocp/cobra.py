@@ -80,10 +80,6 @@ class CobraSpec:
     trim_flight_path_deg: float = 0.0
     trim_fixed_point_tol: float = 1e-9     # max |step(x, c, c, c) - x - [h v, 0]| a design must reach
     hold_s: float = 3.0                    # the flight studies fly on this long after the horizon
-    #: the design keeps its wing angles this far inside the case file's joint limits: authority
-    #: left for the tracker's feedback (docs/tracking.md, "A reserve for the feedback"); one
-    #: value for every joint or (sweep, dihedral, incidence)
-    wing_angle_reserve_deg: float | tuple = 0.0
 
     def __post_init__(self):
         for name in ("speed_m_s", "horizon_s", "h", "pitch_time_s", "omega_max", "speed_max"):
@@ -98,12 +94,6 @@ class CobraSpec:
         if not scales or scales[0] <= 0 or scales[-1] != 1.0 or any(a >= b for a, b in zip(scales, scales[1:])):
             raise ValueError(f"homotopy_scales must increase from > 0 to 1, got {self.homotopy_scales}")
         object.__setattr__(self, "homotopy_scales", scales)
-        reserve = self.wing_angle_reserve_deg
-        values = tuple(float(v) for v in reserve) if isinstance(reserve, (tuple, list)) else (float(reserve),) * 3
-        if len(values) != 3 or not all(math.isfinite(v) and 0 <= v < 10 for v in values):
-            raise ValueError(f"wing_angle_reserve_deg must be one value or (sweep, dihedral, incidence), each in "
-                             f"[0, 10) deg, got {reserve}")
-        object.__setattr__(self, "wing_angle_reserve_deg", values[0] if len(set(values)) == 1 else values)
         if self.terminal not in TERMINALS:
             raise ValueError(f"terminal must be one of {TERMINALS}, got {self.terminal!r}")
         if self.terminal == "trim":
@@ -126,8 +116,6 @@ class CobraSpec:
     def as_dict(self) -> dict:
         """The options; the passing finish leaves out the trimmed finish's fields (as before they existed)."""
         out = asdict(self)
-        if self.wing_angle_reserve_deg == 0.0:
-            out.pop("wing_angle_reserve_deg")          # as before the option existed
         if self.terminal == "passing":
             for name in ("terminal",) + TRIM_FIELDS:
                 out.pop(name)
@@ -137,6 +125,7 @@ class CobraSpec:
 TERMINALS = ("passing", "trim")
 #: the CobraSpec fields of the trimmed finish
 TRIM_FIELDS = ("trim_speed_band_m_s", "trim_flight_path_deg", "trim_fixed_point_tol", "hold_s")
+_FIXED_POINT_ROW = "trim_fixed_point."   # the trimmed finish's fixed-point rows: this + fixed_point_rows' output name
 #: the trimmed finish's throttle lies in [m, 1 - m]: feedback about the trim keeps authority in
 #: both directions (an optimum otherwise rides the limit, and the tracker's hold saturates)
 TRIM_THROTTLE_MARGIN = 0.02
@@ -250,11 +239,10 @@ def surface_channel(aircraft: Aircraft, name: str) -> ControlChannel:
                           rate_upper=rate, rate_nominal=rate)
 
 
-def symmetric_channels(aircraft: Aircraft, reserve_rad: float | tuple = 0.0) -> list:
+def symmetric_channels(aircraft: Aircraft) -> list:
     """throttle, elevator (linear, :func:`surface_channel`); sweep, dihedral, incidence (Hermite,
     both wings, with rates), bounded by the case file's angle, rate and throttle limits less
-    ``LIMIT_MARGIN`` (at every time), the angles also less ``reserve_rad`` at both ends (one value,
-    or one per joint in JOINT_NAMES order)."""
+    ``LIMIT_MARGIN`` (at every time)."""
     m = LIMIT_MARGIN
     channels = [surface_channel(aircraft, "throttle"), surface_channel(aircraft, "elevator")]
     limits = aircraft.config.wing.limits
@@ -263,8 +251,7 @@ def symmetric_channels(aircraft: Aircraft, reserve_rad: float | tuple = 0.0) -> 
         rate = math.radians(limits.rate_limit_deg_s(joint)) - m
         targets = tuple(CONTROLS.index(f"{joint}_{side}") for side in ("left", "right"))
         rates = tuple(CONTROLS.index(f"{joint}_{side}_rate") for side in ("left", "right"))
-        r = reserve_rad[JOINT_NAMES.index(joint)] if isinstance(reserve_rad, tuple) else reserve_rad
-        channels.append(ControlChannel(joint, targets, low + m + r, high - m - r, nominal=0.5,
+        channels.append(ControlChannel(joint, targets, low + m, high - m, nominal=0.5,
                                        kind="hermite",
                                        rate_targets=rates, rate_lower=-rate, rate_upper=rate,
                                        rate_nominal=rate))
@@ -308,17 +295,24 @@ class CobraProblem:
               delay_scale=None, **ipopt_extra) -> ShootingSolution:
         """Solve from ``guess`` (w array or a ShootingSolution; default the trim rollout);
         ``warm_start``: IPOPT's warm-start settings for a guess with multipliers;
-        ``delay_scale``: lambda of the GK delay homotopy (default 1, the real delays)."""
-        extra = dict(constr_viol_tol=constr_viol_tol, mu_strategy="adaptive")
+        ``delay_scale``: lambda of the GK delay homotopy (default 1, the real delays).  ``constr_viol_tol``
+        holds on every row unscaled: IPOPT's on the scaled rows (g_scaled = s g) is it times min(1, min s).
+        No bound is relaxed (``bound_relax_factor`` 0: relaxed, an active row such as the pitch target
+        converges onto its bound moved out by the tolerance)."""
+        if delay_scale is not None and not self.delay_homotopy:
+            raise ValueError("delay_scale needs a GK cobra built with delay_homotopy=True")
+        guess, ms = self.initial_guess(delay_scale) if guess is None else guess, self.transcription
+        if not ms.constraints_scaled and (isinstance(guess, ShootingSolution) or np.size(guess) == ms.n_w):
+            ms.scale_constraints(guess.y if isinstance(guess, ShootingSolution) else np.ravel(guess) / ms.nominal,
+                                 self.model_parameter(delay_scale))   # at the guess, as the first solve would
+        extra = dict(constr_viol_tol=constr_viol_tol * min(1.0, float(ms.row_scale().min())), bound_relax_factor=0.0,
+                     mu_strategy="adaptive")
         if warm_start:
             extra.update(warm_start_init_point="yes", mu_init=1e-6, warm_start_bound_push=1e-8,
                          warm_start_mult_bound_push=1e-8, warm_start_slack_bound_push=1e-8)
         extra.update(ipopt_extra)   # IPOPT options by name override the defaults above
         options = ipopt_options(verbose=verbose, max_iter=max_iter, tol=tol, **extra)
-        if delay_scale is not None and not self.delay_homotopy:
-            raise ValueError("delay_scale needs a GK cobra built with delay_homotopy=True")
-        return self.transcription.solve(self.initial_guess(delay_scale) if guess is None else guess, lam_x=lam_x,
-                                        lam_g=lam_g, options=options, solver=solver,
+        return self.transcription.solve(guess, lam_x=lam_x, lam_g=lam_g, options=options, solver=solver,
                                         model_parameter=self.model_parameter(delay_scale))
 
 
@@ -378,9 +372,7 @@ def build_cobra(aircraft: Aircraft, spec: CobraSpec = CobraSpec(), form: str = "
         f += spec.weight_sink * T * sum(view.state(k)[ivd] ** 2 for k in after)
         return f + spec.weight_effort * T * control_effort(view, view_channels, T)
 
-    reserve = spec.wing_angle_reserve_deg
-    view_channels = symmetric_channels(aircraft, tuple(map(math.radians, reserve)) if isinstance(reserve, tuple)
-                                       else math.radians(reserve))
+    view_channels = symmetric_channels(aircraft)
     index_of = {name: index(name) for name in ("q0", "q2", "v_north", "v_down", "omega_y")}
     extra = (_passing_finish(spec, K, index_of, trim_pitch) if spec.terminal == "passing" else
              _trimmed_finish(spec, K, fixed_point_rows(aircraft, model, kept, delay_homotopy), index_of, view_channels,
@@ -476,7 +468,7 @@ def _trimmed_finish(spec: CobraSpec, K: int, rows: ca.Function, index: dict, cha
     gamma = math.radians(spec.trim_flight_path_deg)
     low, high = spec.trim_speed_band_m_s
     row = node_row_reader(rows, K)
-    out = [(f"trim_fixed_point.{name}", lambda v, name=name: row(v, name), 0, 0) for name in rows.name_out()]
+    out = [(f"{_FIXED_POINT_ROW}{name}", lambda v, name=name: row(v, name), 0, 0) for name in rows.name_out()]
     for ch in channels:
         if ch.hermite:
             angle = float(trim_control[ch.targets[0]])
@@ -554,8 +546,9 @@ def duals_from_design(problem: CobraProblem, guess, source: CobraProblem, soluti
     src_parts, src_extra = src.multipliers_by_group(solution.lam_g)
     dynamics = np.zeros((K, n_x))
     dynamics[:, :n_rigid] = src_parts[0].reshape(K, n_xs)[:, :n_rigid]
-    if list(src.extra_names) != list(ms.extra_names):   # the trimmed finish's p rows: by name, the others 0
-        by_name = dict(zip(src.extra_names, src_extra))
+    if list(src.extra_names) != list(ms.extra_names):   # other strips: by name, but the p rows of the trimmed finish 0
+        separation = {f"{_FIXED_POINT_ROW}{src_layout.names[i]}" for i in range(src_layout.p.start, src_layout.p.stop)}
+        by_name = {name: lam for name, lam in zip(src.extra_names, src_extra) if name not in separation}
         src_extra = np.array([by_name.get(name, 0.0) for name in ms.extra_names])
     try:
         lam_g = ms.multipliers_from_groups([dynamics.ravel()] + src_parts[1:], src_extra)
