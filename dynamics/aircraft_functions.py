@@ -127,7 +127,7 @@ def _force_callback(model: AeroModel, inputs: StepInputLayout, extra: ExtraInput
 class _InducedCallbacks:
     """Callbacks of a step with the lifting line and/or added mass (``dynamics/induced.py``): the
     Newton unknowns gain the circulations of both intervals as offsets from strip theory's
-    (``induced.strip_circulation``: the zero guess is strip theory), z = [v, omega,
+    (``induced.strip_circulation`` at the state's p: the zero guess is strip theory), z = [v, omega,
     Gamma_{k-1/2} - Gamma_strip, Gamma_{k+1/2} - Gamma_strip], and the node t_k gains the
     added-mass load."""
 
@@ -137,21 +137,43 @@ class _InducedCallbacks:
     n_extra: int
 
 
+def _lifting_line_interval(model: AeroModel, inputs: StepInputLayout, extra: ExtraInputs, interval: vi.Interval,
+                           before=None) -> tuple:
+    """(seen, flow, surfaces, p_values, effective) of an interval of a step; ``before``: this tuple of
+    the previous interval, for the current one.
+
+    With the lifting line the circulations are strip theory's at the state's p_{k-1/2} plus the
+    step's offsets; with GK the current interval's p_{k+1/2} is the GK update driven by the
+    effective angles and airspeeds of both intervals (docs/aero_extensions.md, "Separation state").
+    """
+    n = model.n_circulations
+    gk = model.aero == "gk"
+    seen, flow, surfaces, p_values = _interval_inputs(model, inputs, extra, interval)
+    effective = None
+    if n:
+        p_state = ca.vertsplit(interval.u[inputs.p]) if gk else seen.p0(flow)
+        offset = interval.extra[n:] if interval.current else interval.extra[:n]
+        effective = seen.effective(flow, seen.strip_circulation(flow, surfaces, p_state) + offset)
+        p_values = p_state
+        if gk and interval.current:
+            p_values = seen.p_next(effective, p_state, before[4].alpha, before[4].airspeed)
+    return seen, flow, surfaces, p_values, effective
+
+
 def _induced_callbacks(model: AeroModel, inputs: StepInputLayout, extra: ExtraInputs) -> _InducedCallbacks:
     n = model.n_circulations
-    seen_intervals = {}  # id(interval) -> its inputs: each interval's flow is built once
+    built = {}  # (id(u), current) -> the interval's inputs: each interval's flow is built once
 
     def prepared(interval):
-        key = id(interval)
-        if key not in seen_intervals:
-            seen, flow, surfaces, p_values = _interval_inputs(model, inputs, extra, interval)
-            effective = None
-            if n:
-                p_values = seen.p0(flow) if p_values is None else p_values  # p of the geometric angle
-                offset = interval.extra[n:] if interval.current else interval.extra[:n]
-                effective = seen.effective(flow, seen.strip_circulation(flow, surfaces, p_values) + offset)
-            seen_intervals[key] = (interval, seen, flow, surfaces, p_values, effective)
-        return seen_intervals[key][1:]
+        key = (id(interval.u), interval.current)
+        if key not in built:
+            before = None
+            if interval.current:
+                if (id(interval.u), False) not in built:
+                    raise RuntimeError("the step's callbacks saw the current interval before the previous one")
+                before = built[(id(interval.u), False)][1]
+            built[key] = (interval, _lifting_line_interval(model, inputs, extra, interval, before))
+        return built[key][1]
 
     def force(interval):
         seen, flow, surfaces, p_values, effective = prepared(interval)
@@ -173,6 +195,33 @@ def _induced_callbacks(model: AeroModel, inputs: StepInputLayout, extra: ExtraIn
         return quat.rotate(current.q_a, f_body), torque
 
     return _InducedCallbacks(force, extra_residual if n else None, node_force if model.added_mass else None, 2 * n)
+
+
+def _effective_separation_function(model: AeroModel, layout: StateLayout, inputs: StepInputLayout,
+                                   extra: ExtraInputs) -> ca.Function:
+    """p_next(x, x_next[base], c_prev, c, c_next, circulations[, parameters, wind_prev, wind]): the
+    lifting line step's p_{k+1/2}, the GK update at the effective angles (``_lifting_line_interval``),
+    from the step's solved circulation offsets (its output ``z``)."""
+    x = ca.SX.sym("x", layout.size)
+    base_next = ca.SX.sym("x_next", layout.base.stop)
+    c_prev, c_k, c_next = (ca.SX.sym(n, CONTROLS.size) for n in ("c_prev", "c", "c_next"))
+    offsets = ca.SX.sym("circulations", 2 * model.n_circulations)
+    h = model.h
+    r, q, v, omega = x[layout.r], x[layout.q], x[layout.v], x[layout.omega]
+    q_prev = quat.multiply(q, quat.conjugate(quat.increment(h * omega / 2)))
+    zeros = ca.SX.zeros(inputs.n_p)  # the GK node inputs of u are not used by the effective update
+    u = inputs.pack(c_prev, c_k, c_next, x[layout.p], zeros, zeros, extra)
+    theta = extra.thetas(c_prev, c_k, c_next)
+    size = theta.numel() // 3
+    th = [theta[i * size:(i + 1) * size] for i in range(3)]
+    previous = vi.Interval(r - h * v, q_prev, r, q, v, omega, th[0], th[1], u, offsets, h, False)
+    current = vi.Interval(r, q, base_next[layout.r], base_next[layout.q], base_next[layout.v],
+                          base_next[layout.omega], th[1], th[2], u, offsets, h, True)
+    before = _lifting_line_interval(model, inputs, extra, previous)
+    p_next = _lifting_line_interval(model, inputs, extra, current, before)[3]
+    names = ["x", "x_next", "c_prev", "c", "c_next", "circulations"] + extra.names("parameters", "wind_prev", "wind")
+    return ca.Function("effective_separation", [x, base_next, c_prev, c_k, c_next, offsets]
+                       + extra.args("parameters", "wind_prev", "wind"), [ca.vertcat(*p_next)], names, ["p_next"])
 
 
 def _interval_functions(model: AeroModel, multibody: Multibody, layout: StateLayout, extra: ExtraInputs):
@@ -213,14 +262,25 @@ def _interval_functions(model: AeroModel, multibody: Multibody, layout: StateLay
         residual = model.circulation_residual(effective, surfaces, p_values)
         interval_fn = _solved_interval_function(args, names_in, gamma, residual, outputs, names_out)
     alpha_prev_fn = ca.Function("alpha_prev", args, [alpha, ca.vertcat(*flow.airspeed)], names_in, ["alpha", "U"])
-    p0_fn = ca.Function("p0_of_interval", args, [ca.vertcat(*model.p0(flow))], names_in, ["p0"])
+    if model.lifting_line and layout.n_p:
+        # steady GK flight: p = p0 of the effective angle, with the circulations solved at that p
+        gamma = ca.SX.sym("gamma", model.n_circulations)
+        effective = model.effective(flow, gamma)
+        separation = model.p0(effective)
+        residual = model.circulation_residual(effective, surfaces, separation)
+        p0_fn = _solved_interval_function(args, names_in, gamma, residual, [ca.vertcat(*separation)], ["p0"],
+                                          "p0_of_interval")
+    else:
+        p0_fn = ca.Function("p0_of_interval", args, [ca.vertcat(*model.p0(flow))], names_in, ["p0"])
     return interval_fn, alpha_prev_fn, p0_fn
 
 
-def _solved_interval_function(args, names_in, gamma, residual, outputs, names_out) -> ca.Function:
-    """aircraft_interval with the lifting line: the circulations of the interval from a Newton
-    rootfinder on their residual (exact derivatives by the implicit-function theorem), started
-    from strip theory (Gamma = 1/2 U c c_l at the geometric angle: minus the residual at Gamma = 0)."""
+def _solved_interval_function(args, names_in, gamma, residual, outputs, names_out,
+                              name: str = "aircraft_interval") -> ca.Function:
+    """An interval Function with the lifting line (aircraft_interval, p0_of_interval): the
+    circulations of the interval from a Newton rootfinder on their residual (exact derivatives by
+    the implicit-function theorem), started from strip theory (Gamma = 1/2 U c c_l at the geometric
+    angle: minus the residual at Gamma = 0)."""
     zero = ca.substitute(residual, gamma, ca.SX.zeros(gamma.numel()))
     guess = ca.Function("circulation_guess", args, [-zero])
     equations = ca.Function("circulation_residual", [gamma, ca.vertcat(*[ca.vec(a) for a in args])],
@@ -230,7 +290,7 @@ def _solved_interval_function(args, names_in, gamma, residual, outputs, names_ou
     values = ca.Function("interval_at_circulation", [gamma] + args, outputs)
     mx = [ca.MX.sym(name, a.sparsity()) for name, a in zip(names_in, args)]
     solved = solver(guess(*mx), ca.vertcat(*[ca.vec(a) for a in mx]))
-    return ca.Function("aircraft_interval", mx, values(solved, *mx), names_in, names_out)
+    return ca.Function(name, mx, values.call([solved] + mx), names_in, names_out)
 
 
 def _gk_update_function(model: AeroModel, layout: StateLayout, extra: ExtraInputs) -> ca.Function:
@@ -258,9 +318,12 @@ def _gk_update_function(model: AeroModel, layout: StateLayout, extra: ExtraInput
 
 
 def _step_functions(layout: StateLayout, inputs: StepInputLayout, integrator_step: vi.Step,
-                    alpha_prev_fn: ca.Function, new_fn: ca.Function, parameter_layout: ParameterLayout | None):
+                    alpha_prev_fn: ca.Function, new_fn: ca.Function, parameter_layout: ParameterLayout | None,
+                    separation_fn: ca.Function | None = None):
     """(step, rollout_step) MX Functions: the variational step of the 13 rigid-body entries
-    composed with the GK update of p (see the module docstring)."""
+    composed with the GK update of p (see the module docstring); ``separation_fn``: the lifting
+    line's GK update at the effective angles (``_effective_separation_function``), instead of
+    ``new_fn``'s p_next."""
     x = ca.MX.sym("x", layout.size)
     c_prev, c_k, c_next = (ca.MX.sym(n, CONTROLS.size) for n in ("c_prev", "c", "c_next"))
     extra = ExtraInputs.symbols(parameter_layout, ca.MX)
@@ -270,7 +333,11 @@ def _step_functions(layout: StateLayout, inputs: StepInputLayout, integrator_ste
     rigid = integrator_step.function(x=x[layout.base], thetas=extra.thetas(c_prev, c_k, c_next), u=u)
     new = new_fn(x=x, x_next=rigid["x_next"], c=c_k, c_next=c_next, alpha_prev=alpha_prev, U_prev=airspeed_prev,
                  **extra.keywords("wind"))
-    x_next = ca.vertcat(rigid["x_next"], new["p_next"])
+    p_next = new["p_next"]
+    if separation_fn is not None:
+        p_next = separation_fn(x, rigid["x_next"], c_prev, c_k, c_next, rigid["z"],
+                               *extra.args("parameters", "wind_prev", "wind"))
+    x_next = ca.vertcat(rigid["x_next"], p_next)
     args = [x, c_prev, c_k, c_next] + extra.args("parameters", "wind_prev", "wind")
     names_in = ["x", "c_prev", "c", "c_next"] + extra.names("parameters", "wind_prev", "wind")
     step_fn = ca.Function("aircraft_step", args, [x_next, rigid["health"]], names_in, ["x_next", "health"])
@@ -396,7 +463,10 @@ def build_functions(config: AircraftConfig, multibody: Multibody, strips: tuple,
     integrator_step = vi.build_step(residual, newton_tol=newton_tol, max_iter=max_iter)
     interval_fn, alpha_prev_fn, p0_fn = _interval_functions(model, multibody, layout, extra)
     new_fn = _gk_update_function(model, layout, extra)
-    step_fn, rollout_fn = _step_functions(layout, inputs, integrator_step, alpha_prev_fn, new_fn, parameter_layout)
+    separation_fn = (_effective_separation_function(model, layout, inputs, extra)
+                     if model.lifting_line and layout.n_p else None)
+    step_fn, rollout_fn = _step_functions(layout, inputs, integrator_step, alpha_prev_fn, new_fn, parameter_layout,
+                                          separation_fn)
     if model.lifting_line:
         defect = _solved_defect_function(step_fn, layout)
     else:

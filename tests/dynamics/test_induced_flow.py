@@ -120,6 +120,31 @@ def test_trim_and_linearisation_work_with_the_lifting_line():
     assert 0.0 < margin_ll.static_margin < margin.static_margin, (margin, margin_ll)
 
 
+@pytest.mark.slow
+def test_gk_separation_is_driven_by_the_effective_angle():
+    """GK with the lifting line, trimmed at 12 m/s: the trim's p (``p0_of_interval``: p0 of the
+    effective angle, circulations solved at that p) is a fixed point of the step, and it differs
+    from p0 of the geometric angle by the induced angle's share; the geometric GK update
+    (``new_interval``) would move p away from it."""
+    from gkflight.dynamics.strip import quasistatic_separation
+    from gkflight.ocp.trim import trim
+
+    aircraft = build_aircraft(LIFTING_LINE.with_strips(6, 4, 2), aero="gk")
+    op = trim(aircraft, 12.0)
+    assert op.residual < 1e-9
+    x, c = op.state, op.control
+    layout = aircraft.state_layout
+    x_next = np.array(aircraft.step(x, c, c, c)[0]).ravel()
+    np.testing.assert_allclose(x_next[layout.p], x[layout.p], rtol=0, atol=1e-12)
+    alpha, airspeed = (np.array(v).ravel() for v in aircraft.interval(x, c, c)[:2])
+    aerofoils = [s.aerofoil for s in aircraft.strips for _ in range(s.count)]
+    geometric = np.array([float(quasistatic_separation(a, f)) for a, f in zip(alpha, aerofoils)])
+    assert np.max(np.abs(x[layout.p] - geometric)) > 5e-3
+    strip_theory = aircraft.new_interval(x=x, x_next=x_next[layout.base], c=c, c_next=c, alpha_prev=alpha,
+                                         U_prev=airspeed)["p_next"]
+    assert np.max(np.abs(np.array(strip_theory).ravel() - x[layout.p])) > 1e-4
+
+
 def test_step_derivatives_with_the_lifting_line_and_added_mass_match_finite_differences():
     """d x_next / d(x, c_next) of the step with the lifting line and added mass on every surface
     (the Newton unknowns include the circulations; derivatives by the implicit-function theorem)
