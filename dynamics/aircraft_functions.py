@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import casadi as ca
 
@@ -137,10 +138,20 @@ class _InducedCallbacks:
     n_extra: int
 
 
+class _IntervalInputs(NamedTuple):
+    """The inputs of an interval's loads in a step with the lifting line and/or added mass."""
+
+    seen: AeroModel
+    flow: object
+    surfaces: object
+    p_values: object
+    effective: object
+
+
 def _lifting_line_interval(model: AeroModel, inputs: StepInputLayout, extra: ExtraInputs, interval: vi.Interval,
-                           before=None) -> tuple:
-    """(seen, flow, surfaces, p_values, effective) of an interval of a step; ``before``: this tuple of
-    the previous interval, for the current one.
+                           before: _IntervalInputs | None = None) -> _IntervalInputs:
+    """The loads' inputs of an interval of a step; ``before``: those of the previous interval, for
+    the current one.
 
     With the lifting line the circulations are strip theory's at the state's p_{k-1/2} plus the
     step's offsets; with GK the current interval's p_{k+1/2} is the GK update driven by the
@@ -156,24 +167,26 @@ def _lifting_line_interval(model: AeroModel, inputs: StepInputLayout, extra: Ext
         effective = seen.effective(flow, seen.strip_circulation(flow, surfaces, p_state) + offset)
         p_values = p_state
         if gk and interval.current:
-            p_values = seen.p_next(effective, p_state, before[4].alpha, before[4].airspeed)
-    return seen, flow, surfaces, p_values, effective
+            p_values = seen.p_next(effective, p_state, before.effective.alpha, before.effective.airspeed)
+    return _IntervalInputs(seen, flow, surfaces, p_values, effective)
 
 
 def _induced_callbacks(model: AeroModel, inputs: StepInputLayout, extra: ExtraInputs) -> _InducedCallbacks:
     n = model.n_circulations
     built = {}  # (id(u), current) -> the interval's inputs: each interval's flow is built once
+    alive = []  # the intervals seen, kept so that their ids stay unique
 
     def prepared(interval):
         key = (id(interval.u), interval.current)
         if key not in built:
             before = None
             if interval.current:
-                if (id(interval.u), False) not in built:
+                before = built.get((id(interval.u), False))
+                if before is None:
                     raise RuntimeError("the step's callbacks saw the current interval before the previous one")
-                before = built[(id(interval.u), False)][1]
-            built[key] = (interval, _lifting_line_interval(model, inputs, extra, interval, before))
-        return built[key][1]
+            alive.append(interval)
+            built[key] = _lifting_line_interval(model, inputs, extra, interval, before)
+        return built[key]
 
     def force(interval):
         seen, flow, surfaces, p_values, effective = prepared(interval)
@@ -190,8 +203,8 @@ def _induced_callbacks(model: AeroModel, inputs: StepInputLayout, extra: ExtraIn
         return ca.vertcat(*rows)
 
     def node_force(previous, current):
-        seen, flow_prev = prepared(previous)[:2]
-        f_body, torque = seen.node_loads(flow_prev, prepared(current)[1])
+        before = prepared(previous)
+        f_body, torque = before.seen.node_loads(before.flow, prepared(current).flow)
         return quat.rotate(current.q_a, f_body), torque
 
     return _InducedCallbacks(force, extra_residual if n else None, node_force if model.added_mass else None, 2 * n)
@@ -213,12 +226,12 @@ def _effective_separation_function(model: AeroModel, layout: StateLayout, inputs
     u = inputs.pack(c_prev, c_k, c_next, x[layout.p], zeros, zeros, extra)
     theta = extra.thetas(c_prev, c_k, c_next)
     size = theta.numel() // 3
-    th = [theta[i * size:(i + 1) * size] for i in range(3)]
-    previous = vi.Interval(r - h * v, q_prev, r, q, v, omega, th[0], th[1], u, offsets, h, False)
+    theta_prev, theta_k, theta_next = ca.vertsplit(theta, [0, size, 2 * size, 3 * size])
+    previous = vi.Interval(r - h * v, q_prev, r, q, v, omega, theta_prev, theta_k, u, offsets, h, False)
     current = vi.Interval(r, q, base_next[layout.r], base_next[layout.q], base_next[layout.v],
-                          base_next[layout.omega], th[1], th[2], u, offsets, h, True)
+                          base_next[layout.omega], theta_k, theta_next, u, offsets, h, True)
     before = _lifting_line_interval(model, inputs, extra, previous)
-    p_next = _lifting_line_interval(model, inputs, extra, current, before)[3]
+    p_next = _lifting_line_interval(model, inputs, extra, current, before).p_values
     names = ["x", "x_next", "c_prev", "c", "c_next", "circulations"] + extra.names("parameters", "wind_prev", "wind")
     return ca.Function("effective_separation", [x, base_next, c_prev, c_k, c_next, offsets]
                        + extra.args("parameters", "wind_prev", "wind"), [ca.vertcat(*p_next)], names, ["p_next"])

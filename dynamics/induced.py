@@ -147,9 +147,9 @@ def linear_response(config, strips) -> np.ndarray:
     """K = J^-1, J = dR/dGamma of the lifting line at zero joint angles, Gamma = 0, for the case file's
     quasistatic sections (15 m/s, alpha 2 deg): Gamma = K Gamma_strip is the linearised lifting
     line's answer to strip theory's circulations (numeric, N x N, the carry-through last)."""
-    entry = _RESPONSE_CACHE.get(id(strips))
-    if entry is not None and entry[0] is strips and entry[1] is config:
-        return entry[2]
+    kept_strips, kept_config, matrix = _RESPONSE_CACHE.get(id(strips), (None, None, None))
+    if kept_strips is strips and kept_config is config:
+        return matrix
     sets = tuple(strips) + (carry_through_strip(config),)
     columns = [ll.strip_set_columns(s, np.zeros(6)) for s in sets]
     points, t, n = (np.hstack([c[k] for c in columns]) for k in range(3))

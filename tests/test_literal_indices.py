@@ -112,8 +112,6 @@ LITERAL_INDICES = {
     "dynamics/aircraft.py: bounds": "(low, high) columns of the strips' valid angle ranges",
     "dynamics/aircraft_functions.py: args": "the step's input symbols: x first, x_next inserted after it",
     "dynamics/aircraft_functions.py: names": "the step's input names: x first, x_next inserted after it",
-    "dynamics/aircraft_functions.py: prepared()": "a prepared interval's (seen, flow, surfaces, p, effective): its flow",
-    "dynamics/aircraft_functions.py: seen_intervals[]": "a cached (interval, seen, flow, ...) tuple after its interval",
     "dynamics/airframe.py: values": "a (low, high) pair of a case-file range",
     "dynamics/batch.py: aircraft_args": "the (args, kwargs) of build_aircraft",
     "dynamics/batch.py: bounds": "chunk edges over the cases",
