@@ -140,43 +140,9 @@ def _lift_coefficients(strips, surfaces, p_values, alpha, surface_index):
     return out
 
 
-_RESPONSE_CACHE = {}  # id(strips) -> (strips, config, matrix): the objects kept, so that ids stay unique
-
-
-def linear_response(config, strips) -> np.ndarray:
-    """K = J^-1, J = dR/dGamma of the lifting line at zero joint angles, Gamma = 0, for the case file's
-    quasistatic sections (15 m/s, alpha 2 deg): Gamma = K Gamma_strip is the linearised lifting
-    line's answer to strip theory's circulations (numeric, N x N, the carry-through last)."""
-    kept_strips, kept_config, matrix = _RESPONSE_CACHE.get(id(strips), (None, None, None))
-    if kept_strips is strips and kept_config is config:
-        return matrix
-    sets = tuple(strips) + (carry_through_strip(config),)
-    columns = [ll.strip_set_columns(s, np.zeros(6)) for s in sets]
-    points, t, n = (np.hstack([c[k] for c in columns]) for k in range(3))
-    direction = ll.trailing_direction(TRAILING)
-    shoes = ll.horseshoes(points, t, n, np.concatenate([s.chord_m for s in sets]),
-                          np.concatenate([s.width_m for s in sets]), control_points=CONTROL_POINTS,
-                          direction=direction, wake_core_fraction=WAKE_CORE_FRACTION, surfaces=_surface_labels(strips))
-    alpha = np.radians(2.0)
-    air = -15.0 * np.array([[np.cos(alpha)], [0.0], [np.sin(alpha)]])
-    gamma = ca.SX.sym("gamma", shoes.count)
-    sections = [config.wing.aerofoil if s.is_wing or s.component == "fuselage" and s.name == "carry_through"
-                else getattr(config, s.name).aerofoil for s in sets for _ in range(s.count)]
-
-    def lift(a):
-        return ca.vertcat(*[section_coefficients(a[i], quasistatic_separation(a[i], f), f)[0]
-                            for i, f in enumerate(sections)])
-    residual = ll.circulation_residual(gamma, shoes, np.repeat(air, shoes.count, axis=1), lift, direction)
-    matrix = np.linalg.inv(np.array(ca.evalf(ca.substitute(ca.jacobian(residual, gamma), gamma,
-                                                           ca.DM.zeros(shoes.count)))))
-    _RESPONSE_CACHE[id(strips)] = (strips, config, matrix)
-    return matrix
-
-
 def strip_circulation(config, strips, flow, surfaces, p_values, surface_index):
-    """The base of the step's circulation unknowns (column, the carry-through last): strip theory's
-    1/2 U c c_l(alpha) at the geometric flow, times the linear response K (``linear_response``), so
-    that the zero guess is the linear lifting line and the Newton solve starts close to its root."""
+    """Strip theory's circulations 1/2 U c c_l(alpha) at the geometric flow (column, the carry-through
+    last): the offset of the step's circulation unknowns, so that their zero guess is strip theory."""
     cl = _lift_coefficients(strips, surfaces, p_values, flow.alpha, surface_index)
     carry = carry_through_strip(config)
     air = section_air_velocity(flow.v_body, flow.omega, ca.DM(carry.quarter_chord_m[0]), 0, flow.wind_body)
@@ -184,8 +150,7 @@ def strip_circulation(config, strips, flow, surfaces, p_values, surface_index):
     cl.append(section_coefficients(alpha_c, quasistatic_separation(alpha_c, carry.aerofoil), carry.aerofoil)[0])
     speed = list(flow.airspeed) + [speed_c]
     chord = np.concatenate([s.chord_m for s in strips] + [carry.chord_m])
-    strip_theory = ca.vertcat(*[0.5 * speed[i] * float(chord[i]) * cl[i] for i in range(len(cl))])
-    return ca.mtimes(ca.DM(linear_response(config, strips)), strip_theory)
+    return ca.vertcat(*[0.5 * speed[i] * float(chord[i]) * cl[i] for i in range(len(cl))])
 
 
 def circulation_residual(config, strips, effective: EffectiveFlow, surfaces, p_values, surface_index):
