@@ -45,9 +45,9 @@ from .transcription import ControlChannel, MultipleShooting, NodeConstraint, Sho
 from .trim import level_flight_start
 
 __all__ = ["DELAY_SURFACES", "LATERAL_STATES", "LIMIT_MARGIN", "SEPARATION_BOUND_MARGIN", "TERMINALS", "TRIM_FIELDS", "TRIM_THROTTLE_MARGIN",
-           "CobraProblem", "CobraSpec", "build_cobra", "fixed_point_rows", "delay_scaled_parameters", "duals_from_design", "guess_from_design",
+           "CobraProblem", "CobraSpec", "build_cobra", "control_effort", "fixed_point_rows", "delay_scaled_parameters", "duals_from_design", "guess_from_design",
            "guess_from_quasistatic", "has_parametric_step", "longitudinal_model", "pitch_of",
-           "refresh_separation", "symmetric_channels"]
+           "node_row_reader", "refresh_separation", "shooting_model", "surface_channel", "symmetric_channels"]
 
 
 @dataclass(frozen=True)
@@ -80,6 +80,9 @@ class CobraSpec:
     trim_flight_path_deg: float = 0.0
     trim_fixed_point_tol: float = 1e-9     # max |step(x, c, c, c) - x - [h v, 0]| a design must reach
     hold_s: float = 3.0                    # the flight studies fly on this long after the horizon
+    #: the design keeps its wing angles this far inside the case file's joint limits: authority
+    #: left for the tracker's feedback (docs/tracking.md, "A reserve for the feedback")
+    wing_angle_reserve_deg: float = 0.0
 
     def __post_init__(self):
         for name in ("speed_m_s", "horizon_s", "h", "pitch_time_s", "omega_max", "speed_max"):
@@ -94,6 +97,8 @@ class CobraSpec:
         if not scales or scales[0] <= 0 or scales[-1] != 1.0 or any(a >= b for a, b in zip(scales, scales[1:])):
             raise ValueError(f"homotopy_scales must increase from > 0 to 1, got {self.homotopy_scales}")
         object.__setattr__(self, "homotopy_scales", scales)
+        if not (math.isfinite(self.wing_angle_reserve_deg) and 0 <= self.wing_angle_reserve_deg < 10):
+            raise ValueError(f"wing_angle_reserve_deg must be in [0, 10), got {self.wing_angle_reserve_deg}")
         if self.terminal not in TERMINALS:
             raise ValueError(f"terminal must be one of {TERMINALS}, got {self.terminal!r}")
         if self.terminal == "trim":
@@ -116,6 +121,8 @@ class CobraSpec:
     def as_dict(self) -> dict:
         """The options; the passing finish leaves out the trimmed finish's fields (as before they existed)."""
         out = asdict(self)
+        if self.wing_angle_reserve_deg == 0:
+            out.pop("wing_angle_reserve_deg")          # as before the option existed
         if self.terminal == "passing":
             for name in ("terminal",) + TRIM_FIELDS:
                 out.pop(name)
@@ -159,7 +166,12 @@ def delay_scaled_parameters(aircraft: Aircraft, scale):
 
 
 def longitudinal_model(aircraft: Aircraft, delay_homotopy: bool = False) -> tuple:
-    """(StepModel, kept indices): the step restricted to symmetric flight.
+    """(StepModel, kept indices): the step restricted to symmetric flight (:func:`shooting_model`)."""
+    return shooting_model(aircraft, delay_homotopy, lateral=False)
+
+
+def shooting_model(aircraft: Aircraft, delay_homotopy: bool = False, lateral: bool = True) -> tuple:
+    """(StepModel, kept indices): the step of every state (``lateral``), or restricted to symmetric flight.
 
     With mirror-symmetric controls and a symmetric state, the lateral entries (r_east, q1,
     q3, v_east, omega_x, omega_z) and their defect rows (aligned with the state layout) are
@@ -171,8 +183,8 @@ def longitudinal_model(aircraft: Aircraft, delay_homotopy: bool = False) -> tupl
     aircraft's parametric step at :func:`delay_scaled_parameters`, no wind).
     """
     layout = aircraft.state_layout
-    lateral = {layout.index(name) for name in LATERAL_STATES}
-    kept = tuple(i for i in range(layout.size) if i not in lateral)
+    dropped = set() if lateral else {layout.index(name) for name in LATERAL_STATES}
+    kept = tuple(i for i in range(layout.size) if i not in dropped)
     n = len(kept)
 
     def embed(x):
@@ -212,20 +224,37 @@ SEPARATION_BOUND_MARGIN = 0.05
 LIMIT_MARGIN = 1e-7
 
 
-def symmetric_channels(aircraft: Aircraft) -> list:
-    """throttle, elevator (linear); sweep, dihedral, incidence (Hermite, both wings, with rates),
-    bounded by the case file's limits less ``LIMIT_MARGIN`` (at every time)."""
+def surface_channel(aircraft: Aircraft, name: str) -> ControlChannel:
+    """The linear channel of ``name`` ("throttle", "elevator" or "rudder"), bounded in value and
+    rate by the case file's limits less ``LIMIT_MARGIN`` (an absent rate limit: no rate rows)."""
     config, m = aircraft.config, LIMIT_MARGIN
-    flap = math.radians(config.horizontal_tail.flap_limit_deg) - m
-    channels = [ControlChannel("throttle", (CONTROLS.throttle,), m, 1.0 - m, nominal=0.5),
-                ControlChannel("elevator", (CONTROLS.elevator,), -flap, flap, nominal=0.3)]
-    limits = config.wing.limits
+    if name == "throttle":
+        low, high, nominal = m, 1.0 - m, 0.5
+    elif name in ("elevator", "rudder"):
+        surface = config.horizontal_tail if name == "elevator" else config.vertical_tail
+        low, high, nominal = -math.radians(surface.flap_limit_deg) + m, math.radians(surface.flap_limit_deg) - m, 0.3
+    else:
+        raise ValueError(f"name must be 'throttle', 'elevator' or 'rudder', got {name!r}")
+    rate = config.rate_limit(name) - m
+    if math.isinf(rate):
+        return ControlChannel(name, (CONTROLS.index(name),), low, high, nominal=nominal)
+    return ControlChannel(name, (CONTROLS.index(name),), low, high, nominal=nominal, rate_lower=-rate,
+                          rate_upper=rate, rate_nominal=rate)
+
+
+def symmetric_channels(aircraft: Aircraft, reserve_rad: float = 0.0) -> list:
+    """throttle, elevator (linear, :func:`surface_channel`); sweep, dihedral, incidence (Hermite,
+    both wings, with rates), bounded by the case file's angle, rate and throttle limits less
+    ``LIMIT_MARGIN`` (at every time), the angles also less ``reserve_rad`` at both ends."""
+    m = LIMIT_MARGIN
+    channels = [surface_channel(aircraft, "throttle"), surface_channel(aircraft, "elevator")]
+    limits = aircraft.config.wing.limits
     for joint in JOINT_NAMES:
         low, high = (math.radians(a) for a in limits.angle_limits_deg(joint))
         rate = math.radians(limits.rate_limit_deg_s(joint)) - m
         targets = tuple(CONTROLS.index(f"{joint}_{side}") for side in ("left", "right"))
         rates = tuple(CONTROLS.index(f"{joint}_{side}_rate") for side in ("left", "right"))
-        channels.append(ControlChannel(joint, targets, low + m, high - m, nominal=0.5,
+        channels.append(ControlChannel(joint, targets, low + m + reserve_rad, high - m - reserve_rad, nominal=0.5,
                                        kind="hermite",
                                        rate_targets=rates, rate_lower=-rate, rate_upper=rate,
                                        rate_nominal=rate))
@@ -337,15 +366,9 @@ def build_cobra(aircraft: Aircraft, spec: CobraSpec = CobraSpec(), form: str = "
         f = spec.weight_altitude * (x_end[ird] - x0[layout.index("r_down")]) ** 2
         after = [k for k in view.state_steps if k > pitch_node and k % M == 0]
         f += spec.weight_sink * T * sum(view.state(k)[ivd] ** 2 for k in after)
-        effort = 0
-        for channel in view_channels:
-            if channel.hermite:
-                effort += ca.sumsqr(view.channel_rates[channel.name]) / channel.rate_nominal ** 2
-            else:
-                effort += ca.sumsqr(ca.diff(view.channel_values[channel.name])) / (channel.nominal ** 2 * T)
-        return f + spec.weight_effort * T * effort
+        return f + spec.weight_effort * T * control_effort(view, view_channels, T)
 
-    view_channels = symmetric_channels(aircraft)
+    view_channels = symmetric_channels(aircraft, math.radians(spec.wing_angle_reserve_deg))
     index_of = {name: index(name) for name in ("q0", "q2", "v_north", "v_down", "omega_y")}
     extra = (_passing_finish(spec, K, index_of, trim_pitch) if spec.terminal == "passing" else
              _trimmed_finish(spec, K, fixed_point_rows(aircraft, model, kept, delay_homotopy), index_of, view_channels,
@@ -405,6 +428,30 @@ def fixed_point_rows(aircraft: Aircraft, model: StepModel, kept: tuple, delay_ho
     return ca.Function("fixed_point_rows", [x, c], rows, ["x", "c"], ["q_tangent"] + kept_rows)
 
 
+def control_effort(view, channels, T: float):
+    """The effort sum: over the channels, the squared normalised rates (Hermite: the node rates;
+    linear: the node differences over the interval length T); times T it is the integral."""
+    effort = 0
+    for channel in channels:
+        if channel.hermite:
+            effort += ca.sumsqr(view.channel_rates[channel.name]) / channel.rate_nominal ** 2
+        else:
+            effort += ca.sumsqr(ca.diff(view.channel_values[channel.name])) / (channel.nominal ** 2 * T)
+    return effort
+
+
+def node_row_reader(rows: ca.Function, K: int):
+    """row(view, name): output ``name`` of ``rows`` at node K of a view, with one call of the
+    rows per view (every named row reads the same call)."""
+    calls = {}
+
+    def row(view, name):
+        if id(view) not in calls:
+            calls[id(view)] = rows.call({"x": view.state(K), "c": view.control(K)})
+        return calls[id(view)][name]
+    return row
+
+
 def _trimmed_finish(spec: CobraSpec, K: int, rows: ca.Function, index: dict, channels, trim_control) -> list:
     """The trimmed finish at step K (extra constraints of the view): the last node's state is
     the step's fixed point at the last node's controls (``fixed_point_rows`` = 0: the trim's
@@ -416,12 +463,7 @@ def _trimmed_finish(spec: CobraSpec, K: int, rows: ca.Function, index: dict, cha
     ivn, ivd = index["v_north"], index["v_down"]
     gamma = math.radians(spec.trim_flight_path_deg)
     low, high = spec.trim_speed_band_m_s
-    calls = {}   # one call of the rows per view: every named row reads its output
-
-    def row(view, name):
-        if id(view) not in calls:
-            calls[id(view)] = rows.call({"x": view.state(K), "c": view.control(K)})
-        return calls[id(view)][name]
+    row = node_row_reader(rows, K)
     out = [(f"trim_fixed_point.{name}", lambda v, name=name: row(v, name), 0, 0) for name in rows.name_out()]
     for ch in channels:
         if ch.hermite:

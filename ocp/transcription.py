@@ -164,8 +164,8 @@ class MultipleShooting:
         return ProblemView(self.h, self.N, self.M, self.state_steps, states, ch_values, ch_rates, C)
 
     def _small_constraints(self, extra_constraints) -> None:
-        """The extra constraints (CasADi AD of the view) and the hermite channels' bound rows
-        (linear in y, :meth:`~gkflight.ocp.controls.ControlParametrisation.hermite_bound_rows`)."""
+        """The extra constraints (CasADi AD of the view) and the channels' bound rows
+        (linear in y, :meth:`~gkflight.ocp.controls.ControlParametrisation.bound_rows`)."""
         extra_g, extra_lo, extra_hi, extra_names = [], [], [], []
         for name_, builder, lo, hi in extra_constraints:
             expr = ca.vec(builder(self.view))
@@ -175,7 +175,7 @@ class MultipleShooting:
             extra_names += [name_] if expr.shape[0] == 1 else [f"{name_}[{i}]" for i in range(expr.shape[0])]
         n_states = self.variables.n_state_values
         for channel in self.channels:
-            rows = self.controls.hermite_bound_rows(channel) if channel.hermite else []
+            rows = self.controls.bound_rows(channel)
             if not rows:
                 continue
             A = sps.lil_matrix((len(rows), self.n_w))
@@ -242,14 +242,19 @@ class MultipleShooting:
 
     def _node_group(self, constraint: NodeConstraint, compile_kernels) -> StageGroup:
         steps = self.state_steps if constraint.steps is None else tuple(int(k) for k in constraint.steps)
+        states, controls = tuple(constraint.state_offsets), tuple(constraint.control_offsets)
         for k in steps:
-            if not self.variables.has_state(k):
-                raise ValueError(f"constraint {constraint.name!r}: step {k} is not a state variable of the "
-                                 f"{self.form} form")
+            for o in states:
+                if not self.variables.has_state(k + o):
+                    raise ValueError(f"constraint {constraint.name!r}: step {k + o} is not a state variable of the "
+                                     f"{self.form} form")
+            if not all(-1 <= k + o <= self.K + 1 for o in controls):
+                raise ValueError(f"constraint {constraint.name!r}: a control of step {k} lies outside nodes -1..K+1")
         function = constraint.function
-        fn = self._reduced_to_full(lambda x, c: function(x, c), 1, 1, f"{constraint.name}_kernel",
-                                   sx_capable(function))
-        selection = sps.vstack([sps.vstack([self._state_rows(k), self._control_rows(k)]) for k in steps]).tocsr()
+        fn = self._reduced_to_full(lambda *args: function(*args), len(controls), len(states),
+                                   f"{constraint.name}_kernel", sx_capable(function))
+        selection = sps.vstack([sps.vstack([self._state_rows(k + o) for o in states]
+                                           + [self._control_rows(k + o) for o in controls]) for k in steps]).tocsr()
         n_r = int(function.size1_out(0))
         return StageGroup(constraint.name, fn, selection, np.zeros(selection.shape[0]), len(steps),
                           [str(i) for i in range(n_r)], [f"step {k}" for k in steps], self.n_w, compile_kernels)

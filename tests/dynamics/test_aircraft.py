@@ -19,7 +19,7 @@ def test_mirror_symmetry_no_lateral_motion(level_flight):
     """Symmetric wings and controls from a symmetric state: no side velocity, roll or yaw (5 s)."""
     ac, x0, trim = level_flight("gk", 2e-3)
     times = [0.0, 0.5, 0.8, 2.0, 2.5, 5.0]
-    schedule = schedule_from(time_s=times, throttle=[trim[0], trim[0], 1.0, 1.0, 0.4, 0.4],
+    schedule = schedule_from(time_s=times, throttle=[trim[0], trim[0], 0.8, 0.8, 0.4, 0.4],   # within 2.5 /s
                          elevator_deg=[math.degrees(trim[1])] * 2 + [-25.0, -25.0, -5.0, -5.0],
                          incidence_deg=[0.0, 0.0, 25.0, 25.0, 0.0, 0.0],
                          dihedral_deg=[0.0, 0.0, 20.0, 20.0, -10.0, 0.0],
@@ -70,12 +70,13 @@ def test_gk_and_quasistatic_coincide_slow_differ_fast(level_flight):
     a = sim.simulate(gk, x_gk, slow, 6.0)
     b = sim.simulate(qs, x_qs, slow, 6.0)
     assert np.degrees(np.abs(b.alpha[:, wing])).max() < 12  # attached
-    assert p0(b.alpha[:, wing], params).min() < 0.97  # but p0 is not constant
+    # but p0 is not constant: 0.995 -> 0.975 (0.97 with the seed-form section, w_plus 1.03 against 1.07)
+    assert p0(b.alpha[:, wing], params).min() < 0.98
     pitch_range = np.ptp(b.euler_deg[:, 1])
     assert pitch_range > 20  # a large, slow manoeuvre
     assert np.abs(a.euler_deg[:, 1] - b.euler_deg[:, 1]).max() < 5e-3 * pitch_range
     assert np.abs(a.p[1:, wing] - p0(a.alpha[:, wing], params)).max() < 0.01  # GK p follows p0
-    fast = schedule_from(time_s=[0, 0.05, 0.35, 0.8, 1.1, 2.0], throttle=[trim[0], trim[0], 1, 1, 0.3, 0.3],
+    fast = schedule_from(time_s=[0, 0.05, 0.35, 0.8, 1.1, 2.0], throttle=[trim[0], trim[0], 0.8, 0.8, 0.3, 0.3],
                      elevator_deg=[elevator, elevator, -30, -30, -3, -3],
                      incidence_deg=[0, 0, 35, 35, 0, 0])
     a = sim.simulate(gk, x_gk, fast, 2.0)
@@ -151,13 +152,14 @@ def test_step_jacobians_match_finite_differences_post_stall():
 
 @pytest.fixture(scope="module")
 def pitch_up_post_stall(level_flight):
-    """Default aircraft (GK, h = 1 ms) 0.7 s into the shipped pitch-up: wings at 29 deg, p in [0.005, 1]."""
+    """Default aircraft (GK, h = 1 ms) 0.75 s into the shipped pitch-up: wings at 30 deg, p in [0.04, 1]
+    (0.7 s with the seed's t1 = 1; the CFD delay t1 = 4.73 separates the flow later)."""
     from gkflight.cases.paths import PITCH_UP_SCHEDULE
     from gkflight.dynamics.schedule import node_controls
 
     ac, x0, _ = level_flight("gk", 1e-3)
     schedule = ControlSchedule.load(PITCH_UP_SCHEDULE)
-    k = 700
+    k = 750
     tr = sim.simulate(ac, x0, schedule, k * ac.h)
     controls = node_controls(schedule, k + 1, ac.h)  # row j is node j - 1
     return ac, tr.states[k], controls[k], controls[k + 1], controls[k + 2], tr.alpha[k - 1], tr.p[k]
