@@ -7,7 +7,11 @@
  *       step's guess g_k (the state's velocities);
  *   first iterate w_0: the polynomial extrapolation of the last FK_HISTORY guesses (quartic:
  *       w_0 = 5 g_k - 10 g_{k-1} + 10 g_{k-2} - 5 g_{k-3} + g_{k-4}; lower order over the first
- *       steps of a case; g_k when the residual at the extrapolated iterate is not finite);
+ *       steps of a case; g_k when the residual at the extrapolated iterate is not finite).
+ *       The guess's first 6 entries are the state's velocities, i.e. the previous step's solution;
+ *       its further entries (unknowns the state does not carry, such as a lifting line's
+ *       circulations) are replaced by the previous step's solution w_{k-1} (FK_NFREE: how many
+ *       are carried), so every entry extrapolates the solutions of the last steps;
  *   Newton on R(w, s) = 0 (fk_res) with the Jacobian J = dR/dw (fk_jac) kept from its last
  *   evaluation (chord Newton, also across steps): a fresh J when there is none, or when an
  *   iteration reduces max|R| by less than the factor `kappa`; an update with a reused J that does
@@ -31,6 +35,9 @@
 #define FK_HISTORY 6  /* guesses the first iterate extrapolates (set by fast_rollout.HISTORY) */
 #endif
 #define FK_MEM_SIZE (FK_NW * FK_NW + FK_NW + 1 + FK_HISTORY * FK_NW + 1)
+/* the Newton unknowns the state carries (its velocities): the guess's further entries come from
+   the previous solution, kept in the last row of the history (rows 0 .. FK_HISTORY - 2 are guesses) */
+#define FK_NFREE 6
 
 static int fk_lu(double* a, int* perm) {
   /* in-place LU with partial pivoting of the column-major FK_NW x FK_NW matrix a; 0 if singular */
@@ -125,6 +132,9 @@ static void fk_step(fk_work_t* wk, double* s, const double* x, const double* con
     } } while (0)
   double r;
   int known = (int)*have_g;
+  double* last = history + (size_t)(FK_HISTORY - 1) * FK_NW;  /* w of the previous step */
+  if (known > 0)
+    for (int i = FK_NFREE; i < FK_NW; ++i) g[i] = last[i];
   if (known > 0) {
     /* the polynomial through g_k and the `known` previous guesses, at the next step:
        w_0 = sum_j (-1)^j C(n, j + 1) g_{k-j}, n = known + 1 points */
@@ -181,6 +191,7 @@ static void fk_step(fk_work_t* wk, double* s, const double* x, const double* con
     fk_solve(lu, perm, dw);
     for (int i = 0; i < FK_NW; ++i) w[i] -= dw[i];
   }
+  memcpy(last, w, sizeof(w));
   for (int j = 0; j < FK_NOUT; ++j) res_out[j] = out[j];
   wk->arg[0] = w; wk->arg[1] = R; wk->arg[2] = s;
   memcpy(wk->res, res_out, sizeof(res_out));
@@ -205,7 +216,7 @@ CASADI_SYMBOL_EXPORT int fk_rollout(int n_cases, int n_steps, const double* x0, 
     double* lu = mem + (size_t)c * FK_MEM_SIZE;
     double* permd = lu + FK_NW * FK_NW;
     double* have_lu = permd + FK_NW;
-    double* history = have_lu + 1;      /* g_{k-1}, g_{k-2}, ... (FK_HISTORY - 1 of them) */
+    double* history = have_lu + 1;      /* g_{k-1}, g_{k-2}, ... (FK_HISTORY - 1 of them), w_{k-1} */
     double* have_g = history + FK_HISTORY * FK_NW;  /* how many guesses are known, at most FK_HISTORY - 1 */
     int perm[FK_NW];
     for (int i = 0; i < FK_NW; ++i) perm[i] = (int)permd[i];
