@@ -16,7 +16,7 @@ import numpy as np
 from . import quaternion as quat
 from .aerofoil import lag_step, node_inputs
 from .airframe import AircraftConfig
-from .induced import (added_mass_loads, carry_through_loads, circulation_residual, effective_flow,
+from .induced import (added_mass_loads, carry_through_loads, circulation_residual, effective_flow, influence,
                       lifting_line_count, strip_circulation)
 from .layouts import CONTROLS
 from .strip import (fuselage_drag, quasistatic_separation, section_air_velocity, section_coefficients,
@@ -182,9 +182,16 @@ class AeroModel:
         """Circulations of one interval's lifting line (0 without it)."""
         return lifting_line_count(self.strips) if self.lifting_line else 0
 
-    def effective(self, flow, gamma):
-        """The lifting line's ``induced.EffectiveFlow`` of ``flow`` at the circulations ``gamma``."""
-        return effective_flow(self.config, self.strips, flow, gamma)
+    def effective(self, flow, gamma, at=None):
+        """The lifting line's ``induced.EffectiveFlow`` of ``flow`` at the circulations ``gamma``,
+        with the influence ``at`` (``node_influence``; None: at the interval's own geometry)."""
+        return effective_flow(self.config, self.strips, flow, gamma, at)
+
+    def node_influence(self, joints):
+        """The lifting line's ``induced.Influence`` at the strip geometry of the joint angles of
+        ``joints`` (``c[CONTROLS.joints]`` of a node)."""
+        identity, zero = ca.DM([1, 0, 0, 0]), ca.DM.zeros(3)
+        return influence(self.config, self.strips, self.flow(identity, identity, zero, zero, joints, joints))
 
     def strip_circulation(self, flow, surfaces, p_values):
         return strip_circulation(self.config, self.strips, flow, surfaces, p_values, CONTROLS.surface_index)

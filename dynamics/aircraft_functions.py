@@ -146,6 +146,7 @@ class _IntervalInputs(NamedTuple):
     surfaces: object
     p_values: object
     effective: object
+    influence: object = None  # the lifting line's influence of the step (at the node t_k)
 
 
 def _lifting_line_interval(model: AeroModel, inputs: StepInputLayout, extra: ExtraInputs, interval: vi.Interval,
@@ -154,21 +155,23 @@ def _lifting_line_interval(model: AeroModel, inputs: StepInputLayout, extra: Ext
     the current one.
 
     With the lifting line the circulations are strip theory's at the state's p_{k-1/2} plus the
-    step's offsets; with GK the current interval's p_{k+1/2} is the GK update driven by the
+    step's offsets, and both intervals see the influence of the strip geometry at the node t_k
+    (built once per step, with the previous interval); with GK the current interval's p_{k+1/2} is the GK update driven by the
     effective angles and airspeeds of both intervals (docs/aero_extensions.md, "Separation state").
     """
     n = model.n_circulations
     gk = model.aero == "gk"
     seen, flow, surfaces, p_values = _interval_inputs(model, inputs, extra, interval)
-    effective = None
+    effective = at = None
     if n:
+        at = before.influence if before is not None else seen.node_influence(interval.theta_b)
         p_state = ca.vertsplit(interval.u[inputs.p]) if gk else seen.p0(flow)
         offset = interval.extra[n:] if interval.current else interval.extra[:n]
-        effective = seen.effective(flow, seen.strip_circulation(flow, surfaces, p_state) + offset)
+        effective = seen.effective(flow, seen.strip_circulation(flow, surfaces, p_state) + offset, at)
         p_values = p_state
         if gk and interval.current:
             p_values = seen.p_next(effective, p_state, before.effective.alpha, before.effective.airspeed)
-    return _IntervalInputs(seen, flow, surfaces, p_values, effective)
+    return _IntervalInputs(seen, flow, surfaces, p_values, effective, at)
 
 
 def _induced_callbacks(model: AeroModel, inputs: StepInputLayout, extra: ExtraInputs) -> _InducedCallbacks:
@@ -189,7 +192,7 @@ def _induced_callbacks(model: AeroModel, inputs: StepInputLayout, extra: ExtraIn
         return built[key]
 
     def force(interval):
-        seen, flow, surfaces, p_values, effective = prepared(interval)
+        seen, flow, surfaces, p_values, effective, _ = prepared(interval)
         f_body, torque, _, _ = seen.loads(flow, surfaces, p_values, effective)
         return quat.rotate(flow.q_mid, f_body), torque
 
@@ -198,7 +201,7 @@ def _induced_callbacks(model: AeroModel, inputs: StepInputLayout, extra: ExtraIn
         # the Newton solve's one tolerance asks the same relative accuracy of both
         rows = []
         for interval in (previous, current):
-            seen, _, surfaces, p_values, effective = prepared(interval)
+            seen, _, surfaces, p_values, effective, _ = prepared(interval)
             rows.append(interval.h * seen.circulation_residual(effective, surfaces, p_values))
         return ca.vertcat(*rows)
 
@@ -253,9 +256,10 @@ def _interval_functions(model: AeroModel, multibody: Multibody, layout: StateLay
     p_values = ca.vertsplit(x[layout.p]) if layout.n_p else None
     effective = gamma = None
     if model.lifting_line:
+        at = model.node_influence(th_b)  # as the step's previous interval: the geometry at t_k
         gamma = ca.SX.sym("gamma", model.n_circulations)
         p_values = model.p0(flow) if p_values is None else p_values
-        effective = model.effective(flow, gamma)
+        effective = model.effective(flow, gamma, at)
     f_body, torque, aero_power, thrust_power = model.loads(flow, surfaces, p_values, effective)
     # mechanical energy at the interval midpoint: T from the gravity-free Lagrangian
     mb_free = dataclasses.replace(multibody, gravity=0.0)
@@ -278,7 +282,7 @@ def _interval_functions(model: AeroModel, multibody: Multibody, layout: StateLay
     if model.lifting_line and layout.n_p:
         # steady GK flight: p = p0 of the effective angle, with the circulations solved at that p
         gamma = ca.SX.sym("gamma", model.n_circulations)
-        effective = model.effective(flow, gamma)
+        effective = model.effective(flow, gamma, at)
         separation = model.p0(effective)
         residual = model.circulation_residual(effective, surfaces, separation)
         p0_fn = _solved_interval_function(args, names_in, gamma, residual, [ca.vertcat(*separation)], ["p0"],

@@ -2,9 +2,11 @@
  * the one-step kernels CasADi generates above this text (fk_param, fk_res, fk_jac, fk_out).
  *
  * Per step k of a case, with I_k = (x_k, the step's other inputs at k):
- *   s = fk_param(I_k): every term of the step that does not depend on the Newton unknowns w
+ *   s = fk_param(I_k, G): every term of the step that does not depend on the Newton unknowns w
  *       (the previous interval's loads and momentum, strip geometry at the nodes, ...), and the
- *       step's guess g_k (the state's velocities);
+ *       step's guess g_k (the state's velocities); G = fk_geom(key), the terms of the FK_KEY_N
+ *       entries key of input FK_KEY_IN alone (a lifting line's influence coefficients of the node
+ *       joint angles), evaluated only when key differs from the last step's (bit for bit);
  *   first iterate w_0: the polynomial extrapolation of the last FK_HISTORY guesses (quartic:
  *       w_0 = 5 g_k - 10 g_{k-1} + 10 g_{k-2} - 5 g_{k-3} + g_{k-4}; lower order over the first
  *       steps of a case; g_k when the residual at the extrapolated iterate is not finite).
@@ -34,7 +36,7 @@
 #ifndef FK_HISTORY
 #define FK_HISTORY 6  /* guesses the first iterate extrapolates (set by fast_rollout.HISTORY) */
 #endif
-#define FK_MEM_SIZE (FK_NW * FK_NW + FK_NW + 1 + FK_HISTORY * FK_NW + 1)
+#define FK_MEM_SIZE (FK_NW * FK_NW + FK_NW + 1 + FK_HISTORY * FK_NW + 1 + FK_NG + FK_KEY_N + 1)
 /* the Newton unknowns the state carries (its velocities): the guess's further entries come from
    the previous solution, kept in the last row of the history (rows 0 .. FK_HISTORY - 2 are guesses) */
 #define FK_NFREE 6
@@ -96,7 +98,7 @@ typedef struct { const casadi_real** arg; casadi_real** res; casadi_int* iw; cas
 
 static int fk_work_alloc(fk_work_t* wk) {
   casadi_int a = 0, r = 0, i = 0, w = 0, a1, r1, i1, w1;
-  FK_MAX_WORK(fk_param_work); FK_MAX_WORK(fk_res_work); FK_MAX_WORK(fk_jac_work); FK_MAX_WORK(fk_out_work);
+  FK_MAX_WORK(fk_param_work); FK_MAX_WORK(fk_geom_work); FK_MAX_WORK(fk_res_work); FK_MAX_WORK(fk_jac_work); FK_MAX_WORK(fk_out_work);
   wk->arg = (const casadi_real**)malloc(sizeof(casadi_real*) * (a + 1));
   wk->res = (casadi_real**)malloc(sizeof(casadi_real*) * (r + 1));
   wk->iw = (casadi_int*)malloc(sizeof(casadi_int) * (i + 1));
@@ -113,10 +115,27 @@ static void fk_step(fk_work_t* wk, double* s, const double* x, const double* con
                     double* lu, int* perm, double* have_lu, double* history, double* have_g, double tol,
                     double step_tol, int max_iter, double kappa, long long* st) {
   double w[FK_NW], g[FK_NW], w_prev[FK_NW], dw[FK_NW], R[FK_NW];
-  const casadi_real* arg_param[FK_NIN + 1];
+  const casadi_real* arg_param[FK_NIN + 2];
   casadi_real* res_out[FK_NOUT];
+  /* the cached part G, its key and whether they are known: after the history (FK_MEM_SIZE) */
+  double* geom = have_g + 1;
+  double* key = geom + FK_NG;
+  double* have_geom = key + FK_KEY_N;
+  if (FK_NG > 0) {
+    const double* now = in[FK_KEY_IN] + FK_KEY_OFF;
+    if (*have_geom == 0.0 || memcmp(now, key, sizeof(double) * FK_KEY_N) != 0) {
+      const casadi_real* arg_geom[1] = {now};
+      casadi_real* res_geom[1] = {geom};
+      memcpy(wk->arg, arg_geom, sizeof(arg_geom));
+      memcpy(wk->res, res_geom, sizeof(res_geom));
+      fk_geom(wk->arg, wk->res, wk->iw, wk->w, 0);
+      memcpy(key, now, sizeof(double) * FK_KEY_N);
+      *have_geom = 1.0;
+    }
+  }
   arg_param[0] = x;
   for (int i = 0; i < FK_NIN; ++i) arg_param[i + 1] = in[i];
+  arg_param[FK_NIN + 1] = geom;
   casadi_real* res_param[2] = {s, g};
   memcpy(wk->arg, arg_param, sizeof(arg_param));
   memcpy(wk->res, res_param, sizeof(res_param));

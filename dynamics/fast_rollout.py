@@ -9,7 +9,9 @@
    (z, the step's inputs); the DEL residual R(z, inputs) is the step's own residual Function;
 2. ``casadi.extract_parametric`` splits out every term that does not depend on z (the previous
    interval's momentum and loads, strip geometry at the nodes, ...): computed once per step
-   (``fk_param``) instead of in every Newton iteration;
+   (``fk_param``) instead of in every Newton iteration; with ``cached`` (an input's entries, the
+   lifting line's node joint angles) the terms of those entries alone again (``fk_geom``: the
+   influence coefficients), which the driver evaluates only when the entries change;
 3. ``fk_jac(z, s) -> (R, dR/dz, outputs)`` and ``fk_fin(z, s) -> (R, outputs)`` (CSE, SX).
 
 The C driver ``fast_driver.c`` loops over steps and cases (chord Newton with a fresh Jacobian
@@ -40,6 +42,7 @@ import numpy as np
 from . import variational as vi
 from .cache import aircraft_cache
 from .compiled import COMPILE_FLAGS, compile_library, generate_code
+from .layouts import CONTROLS
 
 __all__ = ["DRIVER_SOURCE", "FAST_FLAGS", "JACOBIAN_FLAGS", "CONTRACTION", "HISTORY", "STAT_NAMES", "KernelInterface",
            "KernelFunctions", "derive_kernel", "driver_source", "kernel_sources", "FastKernel", "KERNEL_VERSION",
@@ -77,13 +80,18 @@ class KernelInterface:
     newton_tol: float
     step_tol: float
     max_iter: int
+    n_g: int = 0            # size of fk_geom's output (0: no cached part)
+    key_input: int = 0      # fk_geom's input: entries key_offset .. + key_size of input key_input (after x)
+    key_offset: int = 0
+    key_size: int = 0
 
 
 @dataclass(frozen=True)
 class KernelFunctions:
     """The one-step kernels of ``fast_kernel`` (SX Functions) and the step's interface."""
 
-    param: ca.Function   # (x, other inputs) -> (s, guess)
+    param: ca.Function   # (x, other inputs, g) -> (s, guess)
+    geom: ca.Function    # (key) -> g: the part of s of the cached input entries alone
     res: ca.Function     # (z, s) -> R
     jac: ca.Function     # (z, s) -> (R, dR/dz)
     out: ca.Function     # (z, R, s) -> outputs of rollout_step (health from the given R)
@@ -111,9 +119,10 @@ def _calls_of(outputs, name: str):
     return call, used
 
 
-def derive_kernel(rollout_step: ca.Function, step: vi.Step) -> KernelFunctions:
+def derive_kernel(rollout_step: ca.Function, step: vi.Step, cached: tuple | None = None) -> KernelFunctions:
     """The kernels of the module docstring from ``rollout_step`` (x, ...) -> (x_next, ...) and the
-    variational step it calls."""
+    variational step it calls; ``cached`` = (input name, slice): the entries whose terms fk_geom
+    computes (None: fk_geom has no output)."""
     if step.at_unknowns is None:
         raise ValueError("the variational step has no at_unknowns Function (build it with variational.build_step)")
     f = rollout_step
@@ -141,14 +150,25 @@ def derive_kernel(rollout_step: ca.Function, step: vi.Step) -> KernelFunctions:
     parts = ca.vertsplit(lifted, np.cumsum([0, n_z] + sizes).tolist())
     residual_z, outputs_z = ca.densify(parts[0]), [ca.densify(o) for o in parts[1:]]
     options = {"cse": True}
-    param = ca.Function("fk_param", inputs_sx, [ca.densify(s_value), ca.densify(guess_sx)], options)
+    key_input, key = 0, slice(0, 0)
+    if cached is not None:
+        key_input, key = f.name_in().index(cached[0]), cached[1]
+    key_sx = inputs_sx[key_input][key]
+    g_symbols, g_values = [], []
+    if cached is not None:
+        s_value, g_symbols, g_values = ca.extract_parametric(ca.densify(s_value), key_sx, {"extract_trivial": True})
+    g = ca.vertcat(*g_symbols) if g_symbols else ca.SX.sym("g", 0)
+    g_value = ca.vertcat(*g_values) if g_values else ca.SX(0, 1)
+    geom = ca.Function("fk_geom", [key_sx], [ca.densify(g_value)], options)
+    param = ca.Function("fk_param", inputs_sx + [g], [ca.densify(s_value), ca.densify(guess_sx)], options)
     res = ca.Function("fk_res", [z_sx, s], [residual_z], options)
     jac = ca.Function("fk_jac", [z_sx, s], [residual_z, ca.densify(ca.jacobian(residual_z, z_sx))], options)
     out = ca.Function("fk_out", [z_sx, residual_sx_in, s], outputs_z, options)
     interface = KernelInterface(tuple(f.name_in()), tuple(int(f.numel_in(i)) for i in range(f.n_in())),
                                 tuple(f.name_out()), tuple(sizes), n_z, int(s.numel()), step.newton_tol,
-                                step.step_tol, step.max_iter)
-    return KernelFunctions(param, res, jac, out, interface)
+                                step.step_tol, step.max_iter, int(g.numel()), max(key_input - 1, 0),
+                                int(key.start or 0), int(key_sx.numel()))
+    return KernelFunctions(param, geom, res, jac, out, interface)
 
 
 #: the library's ``fk_meta`` names the Newton unknowns' size ``n_w`` (libraries in the compile cache
@@ -182,9 +202,11 @@ def driver_source(kernels: KernelInterface) -> str:
         f"#define FK_NW {kernels.n_z}", f"#define FK_NX {kernels.input_sizes[0]}",
         f"#define FK_NS {kernels.n_s}", f"#define FK_NIN {n_in}", f"#define FK_NOUT {len(kernels.output_sizes)}",
         f"#define FK_HISTORY {HISTORY}",
+        f"#define FK_NG {kernels.n_g}", f"#define FK_KEY_IN {kernels.key_input}",
+        f"#define FK_KEY_OFF {kernels.key_offset}", f"#define FK_KEY_N {kernels.key_size}",
         f"static const int FK_IN_SIZE[{max(n_in, 1)}] = {{{', '.join(map(str, kernels.input_sizes[1:])) or '0'}}};",
         f"static const int FK_OUT_SIZE[{len(kernels.output_sizes)}] = {{{', '.join(map(str, kernels.output_sizes))}}};",
-        _prototypes(("fk_param", "fk_res", "fk_jac", "fk_out")),
+        _prototypes(("fk_param", "fk_geom", "fk_res", "fk_jac", "fk_out")),
         f'CASADI_SYMBOL_EXPORT const char* fk_meta(void) {{ return "{meta}"; }}',
         DRIVER_SOURCE.read_text()])
 
@@ -192,7 +214,7 @@ def driver_source(kernels: KernelInterface) -> str:
 def kernel_sources(kernels: KernelFunctions) -> list:
     """The C units (source, flags), compiled in parallel into one library: the per-step kernels
     (``FAST_FLAGS``), the Jacobian, called only on refreshes (``JACOBIAN_FLAGS``), and the driver."""
-    return [(generate_code([kernels.param, kernels.res, kernels.out], "fast_step"), FAST_FLAGS),
+    return [(generate_code([kernels.param, kernels.geom, kernels.res, kernels.out], "fast_step"), FAST_FLAGS),
             (generate_code([kernels.jac], "fast_jacobian"), JACOBIAN_FLAGS),
             (driver_source(kernels.interface), FAST_FLAGS)]
 
@@ -227,7 +249,8 @@ class FastKernel:
 
     @property
     def memory_size(self) -> int:
-        return self.kernels.n_z * self.kernels.n_z + self.kernels.n_z + 1 + HISTORY * self.kernels.n_z + 1
+        k = self.kernels
+        return k.n_z * k.n_z + k.n_z + 1 + HISTORY * k.n_z + 1 + k.n_g + k.key_size + 1
 
     def new_memory(self, n_cases: int = 1) -> np.ndarray:
         """Jacobian memory of ``n_cases`` cases (none yet): pass it from chunk to chunk."""
@@ -283,18 +306,19 @@ class FastKernel:
 
 
 #: bump when the driver's interface changes (part of the cache key)
-KERNEL_VERSION = "fast-kernel 3"   # 2: fk_rollout_closed; 3: its n_measured
+KERNEL_VERSION = "fast-kernel 4"   # 2: fk_rollout_closed; 3: its n_measured; 4: fk_geom
 
 
-def compile_kernel(rollout_step: ca.Function, step: vi.Step, cache_dir: Optional[str] = None) -> FastKernel:
-    """Compile (or load from the cache) the fast driver of ``rollout_step``.  The cache key is the
-    serialised ``rollout_step`` with the driver source and flags, so a cache hit needs neither the
-    kernel derivation nor code generation."""
+def compile_kernel(rollout_step: ca.Function, step: vi.Step, cache_dir: Optional[str] = None,
+                   cached: tuple | None = None) -> FastKernel:
+    """Compile (or load from the cache) the fast driver of ``rollout_step`` (``cached``: as in
+    ``derive_kernel``).  The cache key is the serialised ``rollout_step`` with the driver source
+    and flags, so a cache hit needs neither the kernel derivation nor code generation."""
     start = time.perf_counter()
     key_text = "\n".join([KERNEL_VERSION, " ".join(FAST_FLAGS), " ".join(JACOBIAN_FLAGS), DRIVER_SOURCE.read_text(),
                           step.function.name(), repr((step.newton_tol, step.step_tol, step.max_iter)),
-                          rollout_step.serialize()])
-    path = compile_library(lambda: kernel_sources(derive_kernel(rollout_step, step)), "fast_step",
+                          repr(cached), rollout_step.serialize()])
+    path = compile_library(lambda: kernel_sources(derive_kernel(rollout_step, step, cached)), "fast_step",
                            lambda lib: (ctypes.CDLL(lib).fk_meta, lib)[1], cache_dir, FAST_FLAGS, key_text)
     return FastKernel(path, time.perf_counter() - start)
 
@@ -302,8 +326,11 @@ def compile_kernel(rollout_step: ca.Function, step: vi.Step, cache_dir: Optional
 def fast_kernel(aircraft, cache_dir: Optional[str] = None, parametric: bool = False) -> FastKernel:
     """The compiled fast kernel of ``aircraft.rollout_step`` (``parametric``: of
     ``aircraft.parametric.rollout_step``, parameters and winds as inputs), built once per aircraft
-    object and cache folder (``cache.aircraft_cache``)."""
+    object and cache folder (``cache.aircraft_cache``).  With the lifting line the influence
+    coefficients (functions of the node joint angles, ``c[CONTROLS.angles]``) are cached:
+    recomputed only on steps where those angles change."""
     def build():
         functions = aircraft.parametric if parametric else aircraft
-        return compile_kernel(functions.rollout_step, functions.integrator_step, cache_dir)
+        cached = ("c", CONTROLS.angles) if aircraft.config.induced == "lifting-line" else None
+        return compile_kernel(functions.rollout_step, functions.integrator_step, cache_dir, cached)
     return aircraft_cache(aircraft, ("fast_kernel", str(cache_dir), bool(parametric)), build)

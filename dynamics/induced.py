@@ -40,7 +40,7 @@ from .added_mass import noncirculatory_coefficients
 from .strip import StripSet, quasistatic_separation, section_air_velocity, section_coefficients, section_flow
 
 __all__ = ["CONTROL_POINTS", "TRAILING", "WAKE_CORE_FRACTION", "carry_through_strip", "check_lifting_line_layout", "EffectiveFlow",
-           "lifting_line_count", "effective_flow", "strip_circulation", "circulation_residual", "carry_through_loads",
+           "lifting_line_count", "Influence", "influence", "effective_flow", "strip_circulation", "circulation_residual", "carry_through_loads",
            "added_mass_loads"]
 
 #: control points and trailing legs of the aircraft's lifting line (docs/aero_extensions.md)
@@ -106,24 +106,43 @@ class EffectiveFlow:
     carry_separation: object  # the carry-through's p0 of its geometric angle
 
 
-def effective_flow(config, strips, flow, gamma) -> EffectiveFlow:
-    """The strips' flow with the induced velocity of the circulations ``gamma`` (column, strips then
-    the carry-through); ``flow``: the interval's ``aero_model.IntervalFlow``."""
+@dataclass(frozen=True)
+class Influence:
+    """The lifting line at one geometry: its horseshoes (strips then the carry-through) and the
+    induced velocity per unit circulation along each control point's chord and normal axes
+    (``lifting_line.projected_influence``: W_t, W_n)."""
+
+    shoes: object
+    projected: tuple
+
+
+def influence(config, strips, geometry) -> Influence:
+    """The influence of the strips at the points and axes of ``geometry`` (an
+    ``aero_model.IntervalFlow``: the geometry of its joint angles), with the carry-through."""
     carry = carry_through_strip(config)
-    point = ca.DM(carry.quarter_chord_m[0])
-    air = list(flow.air_velocity)
-    air.append(section_air_velocity(flow.v_body, flow.omega, point, 0, flow.wind_body))
     chord = np.concatenate([s.chord_m for s in strips] + [carry.chord_m])
     width = np.concatenate([s.width_m for s in strips] + [carry.width_m])
-    shoes = ll.horseshoes(ca.horzcat(*flow.point, point), ca.horzcat(*flow.chord_axis, ca.DM(carry.chord_axis[0])),
-                          ca.horzcat(*flow.normal_axis, ca.DM(carry.normal_axis[0])), chord, width,
+    shoes = ll.horseshoes(ca.horzcat(*geometry.point, ca.DM(carry.quarter_chord_m[0])),
+                          ca.horzcat(*geometry.chord_axis, ca.DM(carry.chord_axis[0])),
+                          ca.horzcat(*geometry.normal_axis, ca.DM(carry.normal_axis[0])), chord, width,
                           control_points=CONTROL_POINTS, direction=ll.trailing_direction(TRAILING),
                           wake_core_fraction=WAKE_CORE_FRACTION, surfaces=_surface_labels(strips))
-    direction = ll.trailing_direction(TRAILING)
-    matrices = ll.influence_matrices(shoes, shoes.control, direction)
-    alpha, speed, v_t, v_n = ll.effective_flow(shoes, ca.horzcat(*air), ll.induced_velocity(matrices, gamma), gamma)
+    matrices = ll.influence_matrices(shoes, shoes.control, ll.trailing_direction(TRAILING))
+    return Influence(shoes, ll.projected_influence(matrices, shoes.chord_axis, shoes.normal_axis))
+
+
+def effective_flow(config, strips, flow, gamma, at: Influence | None = None) -> EffectiveFlow:
+    """The strips' flow with the induced velocity of the circulations ``gamma`` (column, strips then
+    the carry-through); ``flow``: the interval's ``aero_model.IntervalFlow``; ``at``: the
+    influence to use (None: that of the interval's own geometry)."""
+    at = influence(config, strips, flow) if at is None else at
+    carry = carry_through_strip(config)
+    point = ca.DM(carry.quarter_chord_m[0])
+    air = section_air_velocity(flow.v_body, flow.omega, point, 0, flow.wind_body)
+    carry_alpha, _, carry_t, carry_n = section_flow(air, ca.DM(carry.chord_axis[0]), ca.DM(carry.normal_axis[0]))
+    alpha, speed, v_t, v_n = ll.projected_flow(at.shoes, ca.horzcat(*flow.v_t, carry_t), ca.horzcat(*flow.v_n, carry_n),
+                                               at.projected, gamma)
     split = [ca.horzsplit(ca.reshape(row, 1, -1)) for row in (alpha, speed, v_t, v_n)]
-    carry_alpha = section_flow(air[-1], ca.DM(carry.chord_axis[0]), ca.DM(carry.normal_axis[0]))[0]
     return EffectiveFlow(*split, gamma, point, quasistatic_separation(carry_alpha, carry.aerofoil))
 
 

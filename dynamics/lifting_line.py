@@ -50,7 +50,7 @@ from .backend import is_symbolic
 from .strip import AIRSPEED_FLOOR
 
 __all__ = ["CONTROL_POINTS", "TRAILING", "CORE_FRACTION", "Horseshoes", "LiftingLineSolution",
-           "horseshoes", "strip_set_columns", "trailing_direction", "influence_matrices", "induced_velocity",
+           "horseshoes", "strip_set_columns", "trailing_direction", "influence_matrices", "induced_velocity", "projected_influence", "projected_flow",
            "effective_flow", "circulation_residual", "solve_circulation", "kutta_joukowski_forces"]
 
 CONTROL_POINTS = ("bound", "three_quarter")
@@ -352,6 +352,41 @@ def induced_velocity(matrices, gamma):
         g = ca.reshape(gamma, -1, 1) if is_symbolic(gamma) else ca.DM(np.ravel(gamma))
         return ca.vertcat(*[ca.mtimes(w, g).T for w in matrices])
     return np.vstack([w @ np.ravel(gamma) for w in matrices])
+
+
+def projected_influence(matrices, chord_axis, normal_axis):
+    """(W_t, W_n), N x N: the influence (W_x, W_y, W_z) at N control points projected on their
+    chord and normal axes t_i, n_i (3 x N), W_t[i, j] = t_i . w_ij, so that the induced part of
+    V_t, V_n is one product each (:func:`projected_flow`)."""
+    count = int(matrices[0].shape[0])
+    t, n = _broadcast(_columns(chord_axis, "chord_axis", count), count), \
+        _broadcast(_columns(normal_axis, "normal_axis", count), count)
+    if is_symbolic(t, n, *matrices):
+        def weights(a, k):
+            return ca.repmat(ca.reshape(a[k, :], count, 1), 1, count)
+        return tuple(sum(weights(a, k) * matrices[k] for k in range(3)) for a in (t, n))
+    return tuple(sum(np.asarray(a)[k][:, None] * matrices[k] for k in range(3)) for a in (t, n))
+
+
+def projected_flow(shoes: Horseshoes, v_t, v_n, projected, gamma):
+    """(alpha, U, V_t, V_n) per strip (rows) from the geometric V_t, V_n (rows) and the
+    projected influence (W_t, W_n) of :func:`projected_influence`: V_t + W_t Gamma,
+    V_n + W_n Gamma (+ Gamma / (pi c) for ``"three_quarter"``): :func:`effective_flow` with
+    the product taken after the projection (equal to round-off at the same axes)."""
+    count = shoes.count
+    if is_symbolic(v_t, v_n, gamma, *projected):
+        shoes = _casadi_shoes(shoes)
+        g = ca.reshape(gamma, -1, 1) if is_symbolic(gamma) else ca.DM(np.ravel(gamma))
+        w_t, w_n = (ca.reshape(ca.mtimes(w, g), 1, count) for w in projected)
+    else:
+        g = np.ravel(gamma)
+        w_t, w_n = (w @ g for w in projected)
+    v_t, v_n = _row(v_t, count) + w_t, _row(v_n, count) + w_n
+    if shoes.formulation == "three_quarter":
+        v_n = v_n + _row(gamma, count) / (math.pi * shoes.chord)
+    speed = _sqrt(v_t * v_t + v_n * v_n + AIRSPEED_FLOOR ** 2)
+    atan2 = ca.atan2 if is_symbolic(v_n, v_t) else np.arctan2
+    return atan2(v_n, -v_t), speed, v_t, v_n
 
 
 def effective_flow(shoes: Horseshoes, air_velocity, induced, gamma):

@@ -4,6 +4,7 @@ the step's derivatives are exact, added mass has Theodorsen's plunge load, bad i
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import re
 from pathlib import Path
@@ -143,6 +144,32 @@ def test_gk_separation_is_driven_by_the_effective_angle():
     strip_theory = aircraft.new_interval(x=x, x_next=x_next[layout.base], c=c, c_next=c, alpha_prev=alpha,
                                          U_prev=airspeed)["p_next"]
     assert np.max(np.abs(np.array(strip_theory).ravel() - x[layout.p])) > 1e-4
+
+
+@pytest.mark.slow
+def test_fast_rollout_with_the_lifting_line_reproduces_the_reference_through_a_wing_ramp():
+    """GK with the lifting line (6, 4, 2 strips), the pitch-up's first half second from 0.05 s:
+    the compiled driver (circulations extrapolated from the last steps' solutions, the influence
+    coefficients recomputed only on steps whose node joint angles change) gives every state of the
+    CasADi rootfinder's rollout to 1e-9, and the same states in chunks of 37 steps."""
+    from gkflight.cases.paths import PITCH_UP_SCHEDULE
+    from gkflight.dynamics import simulate as sim
+    from gkflight.dynamics.schedule import ControlSchedule, node_controls
+    from gkflight.ocp.trim import level_flight_start
+
+    aircraft = build_aircraft(LIFTING_LINE.with_strips(6, 4, 2), aero="gk")
+    x0, _ = level_flight_start(aircraft, 15.0)
+    spec = json.loads(PITCH_UP_SCHEDULE.read_text())
+    columns = {k: v for k, v in spec.items() if k != "description"}
+    columns["time_s"] = [0.0] + [t - 0.45 for t in spec["time_s"][1:]]  # the ramps from 0.05 s
+    n = 500
+    controls = node_controls(ControlSchedule.from_columns(columns, "<early pitch-up>"), n, aircraft.h)
+    assert np.ptp(controls[:, CONTROLS.angles]) > 0.3  # the wings move
+    reference = sim.rollout_aircraft(aircraft, x0, controls, n, kernel="reference")
+    fast = sim.rollout_aircraft(aircraft, x0, controls, n, compile=True, kernel="fast", chunk=n)
+    pieces = sim.rollout_aircraft(aircraft, x0, controls, n, compile=True, kernel="fast", chunk=37)
+    assert np.abs(fast.states - reference.states).max() < 1e-9
+    np.testing.assert_array_equal(fast.states, pieces.states)
 
 
 def test_step_derivatives_with_the_lifting_line_and_added_mass_match_finite_differences():

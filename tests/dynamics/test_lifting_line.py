@@ -225,6 +225,29 @@ def test_symbolic_geometry_matches_numpy_and_has_exact_derivatives():
     assert np.linalg.norm(jacobian[:, 0]) > 1e-3  # sweep moves the residual
 
 
+def test_projected_influence_gives_the_effective_flow_of_the_full_induced_velocity():
+    """V_t + W_t Gamma, V_n + W_n Gamma (the influence projected on the strips' axes first) is the
+    effective flow of V + W Gamma to round-off, numeric and symbolic, with the 3/4-chord self-wash."""
+    angles = np.radians([15.0, 5.0, 3.0, 10.0, -5.0, 2.0])
+    _, shoes = default_wings(angles)
+    direction = ll.trailing_direction("body")
+    velocity = np.broadcast_to(freestream(math.radians(6.0), 15.0), (3, shoes.count))
+    gamma = np.linspace(0.2, 0.5, shoes.count)
+    matrices = ll.influence_matrices(shoes, shoes.control, direction)
+    full = ll.effective_flow(shoes, velocity, ll.induced_velocity(matrices, gamma), gamma)
+    projected = ll.projected_influence(matrices, shoes.chord_axis, shoes.normal_axis)
+    v_t = np.sum(velocity * shoes.chord_axis, axis=0)
+    v_n = np.sum(velocity * shoes.normal_axis, axis=0)
+    for got, want in zip(ll.projected_flow(shoes, v_t, v_n, projected, gamma), full):
+        np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-13)
+    g = ca.SX.sym("gamma", shoes.count)
+    symbolic = ll.projected_flow(shoes, ca.DM(v_t).T, ca.DM(v_n).T,
+                                 tuple(ca.DM(w) for w in projected), g)
+    values = ca.Function("flow", [g], list(symbolic))(gamma)
+    for got, want in zip(values, full):
+        np.testing.assert_allclose(np.asarray(got).ravel(), want, rtol=1e-13, atol=1e-13)
+
+
 def test_regularised_kernel_is_finite_and_differentiable_on_vortex_lines():
     points, t, n, chord, width, span_axis = planar_wing(SPAN, lambda y: np.full(y.shape, CHORD), 4)
     shoes = ll.horseshoes(points, t, n, chord, width)
