@@ -1,9 +1,16 @@
 """Fast rollout (``simulate(..., compile=True)``) of the default aircraft (40 strips, GK, h = 1 ms,
 pitch-up schedule from level trim at 15 m/s) with strip theory and with the lifting line
 (``induced = "lifting-line"``), side by side: steps/s (wall, best and worst of the repeats, and
-CPU), the first compile, the Newton solve's size and its Jacobian and residual evaluations per step.
+CPU), the first compile, the Newton solve's size, its Jacobian and residual evaluations per step,
+and the SX instructions of the compiled kernels (per step: fk_param, fk_geom when the node joint
+angles change, fk_res per residual, fk_jac per Jacobian, fk_out once).
 
-    python benchmarks/bench_induced.py [--repeats 3] [--duration 3] [--cache-dir DIR]
+``--designer`` (instead of the rollouts): the GK cobra transcription (40 strips, h = 10 ms, ``ocp.cobra.build_cobra``) with
+and without the lifting line: its per-stage kernels' SX instructions (residual, Jacobian, Hessian of
+the Lagrangian) and their ratio; ``--evaluate`` adds one Hessian evaluation (CPU s, uncompiled) at
+the initial guess.
+
+    python benchmarks/bench_induced.py [--repeats 3] [--duration 3] [--cache-dir DIR] [--designer [--evaluate]]
 """
 from __future__ import annotations
 
@@ -20,7 +27,8 @@ from gkflight.cases.paths import DEFAULT_AIRCRAFT, PITCH_UP_SCHEDULE
 from gkflight.dynamics import simulate as sim
 from gkflight.dynamics.aircraft import build_aircraft
 from gkflight.dynamics.airframe import load_aircraft
-from gkflight.dynamics.fast_rollout import STAT_NAMES, fast_kernel
+from gkflight.dynamics.layouts import CONTROLS
+from gkflight.dynamics.fast_rollout import STAT_NAMES, derive_kernel, fast_kernel
 from gkflight.dynamics.schedule import ControlSchedule, node_controls
 from gkflight.ocp.trim import level_flight_start
 
@@ -45,7 +53,34 @@ def measure(induced: str, duration: float, repeats: int, cache_dir: str) -> dict
     kernel.rollout(x0.reshape(1, -1), [value[None] for value in per_step.values()], steps, stats=stats)
     return dict(strips=aircraft.n_strips, unknowns=6 + aircraft.step_residual.n_extra, best=steps / min(wall),
                 worst=steps / max(wall), cpu=steps / min(cpu), first=first,
-                per_step=dict(zip(STAT_NAMES, stats[0] / steps)))
+                per_step=dict(zip(STAT_NAMES, stats[0] / steps)), sizes=kernel_sizes(aircraft, per_step))
+
+
+def kernel_sizes(aircraft, per_step) -> dict:
+    """SX instructions of the fast kernels, and the share of steps whose node joint angles change
+    (fk_geom's evaluations)."""
+    cached = ("c", CONTROLS.angles) if aircraft.config.induced == "lifting-line" else None
+    kernels = derive_kernel(aircraft.rollout_step, aircraft.integrator_step, cached)
+    c = per_step["c"][:, CONTROLS.angles]
+    moving = float(np.mean(np.any(np.diff(c, axis=0) != 0, axis=1))) if cached else 0.0
+    return dict(param=kernels.param.n_instructions(), geom=kernels.geom.n_instructions(),
+                res=kernels.res.n_instructions(), jac=kernels.jac.n_instructions(),
+                out=kernels.out.n_instructions(), moving=moving)
+
+
+def designer(induced: str, evaluate: bool) -> dict:
+    """Per-stage kernel sizes of the GK cobra transcription (and one Hessian evaluation)."""
+    from bench_cobra import evaluation_cpu_times
+    from gkflight.ocp.cobra import CobraSpec, build_cobra
+
+    spec = CobraSpec()
+    start = time.process_time()
+    problem = build_cobra(build_aircraft(load_aircraft(DEFAULT_AIRCRAFT).replace(induced=induced), aero="gk",
+                                         h=spec.h), spec)
+    out = dict(problem.transcription.groups[0].kernel_sizes, build=time.process_time() - start)
+    if evaluate:
+        out["hess_cpu"] = evaluation_cpu_times(problem, problem.initial_guess(), repeats=1)["hess_lag"][1]
+    return out
 
 
 def main(argv=None):
@@ -53,19 +88,49 @@ def main(argv=None):
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--duration", type=float, default=3.0, help="simulated seconds per rollout")
     parser.add_argument("--cache-dir", default=None, help="compile cache (default: a fresh temporary folder)")
+    parser.add_argument("--designer", action="store_true", help="the cobra transcription's kernel sizes instead")
+    parser.add_argument("--evaluate", action="store_true", help="with --designer: one Hessian evaluation each")
     args = parser.parse_args(argv)
     cache_dir = args.cache_dir or tempfile.mkdtemp(prefix="gkflight_bench_induced_")
+    if args.designer:
+        return design_costs(args.evaluate)
     with recorded("fast rollout with the lifting line"):
         print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; default aircraft, GK, h = 1 ms, "
               f"pitch-up {args.duration:g} s; rates: best (worst) of {args.repeats} wall, best CPU; "
               f"first call includes the compile")
         print("induced        strips  Newton unknowns  steps/s wall (worst)   steps/s cpu   first call s   "
               "per step: Jacobians  residuals")
+        results = {}
         for induced in ("none", "lifting-line"):
-            r = measure(induced, args.duration, args.repeats, cache_dir)
+            r = results[induced] = measure(induced, args.duration, args.repeats, cache_dir)
             print(f"{induced:13s}  {r['strips']:6d}  {r['unknowns']:15d}  {r['best']:10,.0f} ({r['worst']:7,.0f})  "
                   f"{r['cpu']:12,.0f}  {r['first']:13.1f}   {r['per_step']['jacobians']:19.3f}  "
                   f"{r['per_step']['residuals']:9.2f}", flush=True)
+        print("kernel instructions: fk_param  fk_geom (steps with moving joints)  fk_res  fk_jac  fk_out;  "
+              "per step (param + moving geom + residuals res + Jacobians jac + out)")
+        for induced, r in results.items():
+            z, n = r["sizes"], r["per_step"]
+            total = z["param"] + z["moving"] * z["geom"] + n["residuals"] * z["res"] + n["jacobians"] * z["jac"] + z["out"]
+            print(f"{induced:13s}  {z['param']:8,d}  {z['geom']:8,d} ({z['moving']:.3f})  {z['res']:8,d}  {z['jac']:9,d}  "
+                  f"{z['out']:7,d};  {total:11,.0f}", flush=True)
+        print(f"lifting line / strip theory: steps/s (best CPU) {results['lifting-line']['cpu'] / results['none']['cpu']:.3f}")
+
+
+def design_costs(evaluate: bool) -> None:
+    """The ``--designer`` run, its own section of RESULTS.md."""
+    with recorded("the lifting line in the designer"):
+        print("GK cobra (40 strips, h = 10 ms): per-stage kernel instructions residual  Jacobian  Hessian;  "
+              "build CPU s" + (";  one Hessian evaluation CPU s" if evaluate else ""))
+        stages = {}
+        for induced in ("none", "lifting-line"):
+            d = stages[induced] = designer(induced, evaluate)
+            extra = f";  {d['hess_cpu']:.2f}" if evaluate else ""
+            print(f"{induced:13s}  {d['residual']:10,d}  {d['jacobian']:11,d}  {d['hessian']:12,d};  "
+                  f"{d['build']:.0f}{extra}", flush=True)
+        ratio = stages["lifting-line"]["hessian"] / stages["none"]["hessian"]
+        print(f"Hessian kernel, lifting line / strip theory: {ratio:.2f}"
+              + (f" (evaluation {stages['lifting-line']['hess_cpu'] / stages['none']['hess_cpu']:.2f})"
+                 if evaluate else ""))
 
 
 if __name__ == "__main__":

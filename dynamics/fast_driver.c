@@ -13,7 +13,8 @@
  *       The guess's first 6 entries are the state's velocities, i.e. the previous step's solution;
  *       its further entries (unknowns the state does not carry, such as a lifting line's
  *       circulations) are replaced by the previous step's solution w_{k-1} (FK_NFREE: how many
- *       are carried), so every entry extrapolates the solutions of the last steps;
+ *       are carried), so every entry extrapolates the solutions of the last steps; a step that
+ *       does not converge from there is solved once more from g_k itself (such unknowns only);
  *   Newton on R(w, s) = 0 (fk_res) with the Jacobian J = dR/dw (fk_jac) kept from its last
  *   evaluation (chord Newton, also across steps): a fresh J when there is none, or when an
  *   iteration reduces max|R| by less than the factor `kappa`; an update with a reused J that does
@@ -37,9 +38,12 @@
 #define FK_HISTORY 6  /* guesses the first iterate extrapolates (set by fast_rollout.HISTORY) */
 #endif
 #define FK_MEM_SIZE (FK_NW * FK_NW + FK_NW + 1 + FK_HISTORY * FK_NW + 1 + FK_NG + FK_KEY_N + 1)
-/* the Newton unknowns the state carries (its velocities): the guess's further entries come from
-   the previous solution, kept in the last row of the history (rows 0 .. FK_HISTORY - 2 are guesses) */
+/* FK_NFREE: the Newton unknowns the state carries (its velocities; set by fast_rollout.py): the
+   guess's further entries come from the previous solution, kept in the last row of the history
+   (rows 0 .. FK_HISTORY - 2 are guesses) */
+#ifndef FK_NFREE
 #define FK_NFREE 6
+#endif
 
 static int fk_lu(double* a, int* perm) {
   /* in-place LU with partial pivoting of the column-major FK_NW x FK_NW matrix a; 0 if singular */
@@ -152,6 +156,8 @@ static void fk_step(fk_work_t* wk, double* s, const double* x, const double* con
   double r;
   int known = (int)*have_g;
   double* last = history + (size_t)(FK_HISTORY - 1) * FK_NW;  /* w of the previous step */
+  double g0[FK_NW];
+  memcpy(g0, g, sizeof(g0));
   if (known > 0)
     for (int i = FK_NFREE; i < FK_NW; ++i) g[i] = last[i];
   if (known > 0) {
@@ -176,7 +182,8 @@ static void fk_step(fk_work_t* wk, double* s, const double* x, const double* con
   memmove(history + FK_NW, history, sizeof(double) * FK_NW * (FK_HISTORY - 2));
   memcpy(history, g, sizeof(g));
   if (known < FK_HISTORY - 1) *have_g = known + 1;
-  int updates = 0;
+  int updates = 0, retried = 0;
+newton:
   while (isfinite(r) && !(r < tol) && updates < max_iter && !singular) {
     memcpy(w_prev, w, sizeof(w));
     for (int i = 0; i < FK_NW; ++i) dw[i] = R[i];
@@ -200,6 +207,18 @@ static void fk_step(fk_work_t* wk, double* s, const double* x, const double* con
       r_new = fk_maxabs(R, FK_NW);
     }
     r = r_new;
+  }
+  if (!(r < tol) && !retried && FK_NW > FK_NFREE && known > 0) {
+    /* not converged from the extrapolated solutions: once more from the step's own guess g_k
+       (unknowns the state does not carry at their guess: a lifting line's strip-theory
+       circulations) with a fresh Jacobian.  A lifting line past the stall has several roots, and
+       the branch the extrapolation follows can end in a fold, where no root is near. */
+    retried = 1;
+    memcpy(w, g0, sizeof(w));
+    FK_EVAL(1);
+    r = fk_maxabs(R, FK_NW);
+    updates = 0;
+    goto newton;
   }
 #undef FK_EVAL
   if (r < tol && !singular) {

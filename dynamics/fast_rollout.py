@@ -41,10 +41,10 @@ import numpy as np
 
 from . import variational as vi
 from .cache import aircraft_cache
-from .compiled import COMPILE_FLAGS, compile_library, generate_code
+from .compiled import COMPILE_FLAGS, LARGE_CODE_BYTES, LARGE_CODE_FLAGS, compile_library, generate_code
 from .layouts import CONTROLS
 
-__all__ = ["DRIVER_SOURCE", "FAST_FLAGS", "JACOBIAN_FLAGS", "CONTRACTION", "HISTORY", "STAT_NAMES", "KernelInterface",
+__all__ = ["DRIVER_SOURCE", "FAST_FLAGS", "JACOBIAN_FLAGS", "CONTRACTION", "CONTRACTION_EXTRA", "HISTORY", "STAT_NAMES", "KernelInterface",
            "KernelFunctions", "derive_kernel", "driver_source", "kernel_sources", "FastKernel", "KERNEL_VERSION",
            "compile_kernel", "fast_kernel"]
 
@@ -60,6 +60,10 @@ JACOBIAN_FLAGS = ("-O1", "-fno-tree-dominator-opts", "-fno-tree-fre", "-march=na
 #: chord Newton: a fresh Jacobian when one iteration reduces max|R| by less than this factor
 #: (0.01: the fewest instructions per step on the pitch-up manoeuvre, benchmarks/bench_aircraft.py)
 CONTRACTION = 0.01
+#: the same for a step with more unknowns than the state's velocities (a lifting line's circulations:
+#: its Jacobian and LU cost some 20 residuals, so slower contraction is accepted before a refresh;
+#: 0.1 needed the fewest Jacobians and residuals on the pitch-up at 40 strips)
+CONTRACTION_EXTRA = 0.1
 #: guesses the driver's first iterate extrapolates (FK_HISTORY in fast_driver.c)
 HISTORY = 6
 #: per case Jacobian statistics of a rollout: fresh Jacobians, residual evaluations, Newton
@@ -201,7 +205,7 @@ def driver_source(kernels: KernelInterface) -> str:
         '#define CASADI_SYMBOL_EXPORT __attribute__ ((visibility ("default")))',
         f"#define FK_NW {kernels.n_z}", f"#define FK_NX {kernels.input_sizes[0]}",
         f"#define FK_NS {kernels.n_s}", f"#define FK_NIN {n_in}", f"#define FK_NOUT {len(kernels.output_sizes)}",
-        f"#define FK_HISTORY {HISTORY}",
+        f"#define FK_HISTORY {HISTORY}", f"#define FK_NFREE {vi.UNKNOWN_EXTRA.start}",
         f"#define FK_NG {kernels.n_g}", f"#define FK_KEY_IN {kernels.key_input}",
         f"#define FK_KEY_OFF {kernels.key_offset}", f"#define FK_KEY_N {kernels.key_size}",
         f"static const int FK_IN_SIZE[{max(n_in, 1)}] = {{{', '.join(map(str, kernels.input_sizes[1:])) or '0'}}};",
@@ -214,7 +218,10 @@ def driver_source(kernels: KernelInterface) -> str:
 def kernel_sources(kernels: KernelFunctions) -> list:
     """The C units (source, flags), compiled in parallel into one library: the per-step kernels
     (``FAST_FLAGS``), the Jacobian, called only on refreshes (``JACOBIAN_FLAGS``), and the driver."""
-    return [(generate_code([kernels.param, kernels.geom, kernels.res, kernels.out], "fast_step"), FAST_FLAGS),
+    step = generate_code([kernels.param, kernels.geom, kernels.res, kernels.out], "fast_step")
+    # a lifting line's per-step units are large: -O1, as for any large generated code (compiled.py)
+    step_flags = FAST_FLAGS if len(step) <= LARGE_CODE_BYTES else LARGE_CODE_FLAGS + ("-fno-math-errno",)
+    return [(step, step_flags),
             (generate_code([kernels.jac], "fast_jacobian"), JACOBIAN_FLAGS),
             (driver_source(kernels.interface), FAST_FLAGS)]
 
@@ -257,14 +264,17 @@ class FastKernel:
         return np.zeros((n_cases, self.memory_size))
 
     def rollout(self, x0s, inputs, n_steps: int, memory=None, stats=None, tol=None, step_tol=None,
-                max_iter=None, contraction: float = CONTRACTION, loop=None) -> list:
+                max_iter=None, contraction: float | None = None, loop=None) -> list:
         """Fly ``n_steps`` steps of each case: x0s (B, n_x), inputs one array (B, n_steps, n_i) per input
         after x (rollout_step order).  Returns the outputs, one array (B, n_steps, n_o) each
         (rollout_step order: x_next, health, ...).  ``memory`` (B, memory_size) is updated in place;
         ``stats`` (B, 4) int64 is incremented (STAT_NAMES).  ``loop``: a
         ``controller.ClosedLoop`` (the feedback law makes the node controls; the control inputs
-        are overwritten with the flown ones, its memory carried from call to call)."""
+        are overwritten with the flown ones, its memory carried from call to call).  ``contraction``:
+        the driver's kappa (None: ``CONTRACTION``, or ``CONTRACTION_EXTRA`` with extra unknowns)."""
         k = self.kernels
+        if contraction is None:
+            contraction = CONTRACTION if k.n_z == vi.UNKNOWN_EXTRA.start else CONTRACTION_EXTRA
         x0s = np.ascontiguousarray(x0s, float)
         n_cases = x0s.shape[0]
         if x0s.shape != (n_cases, k.input_sizes[0]):
