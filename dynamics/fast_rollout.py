@@ -156,7 +156,8 @@ def derive_kernel(rollout_step: ca.Function, step: vi.Step, cached: tuple | None
     options = {"cse": True}
     key_input, key = 0, slice(0, 0)
     if cached is not None:
-        key_input, key = f.name_in().index(cached[0]), cached[1]
+        name, key = cached
+        key_input = f.name_in().index(name)
     key_sx = inputs_sx[key_input][key]
     g_symbols, g_values = [], []
     if cached is not None:

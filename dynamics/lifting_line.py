@@ -358,7 +358,8 @@ def projected_influence(matrices, chord_axis, normal_axis):
     """(W_t, W_n), N x N: the influence (W_x, W_y, W_z) at N control points projected on their
     chord and normal axes t_i, n_i (3 x N), W_t[i, j] = t_i . w_ij, so that the induced part of
     V_t, V_n is one product each (:func:`projected_flow`)."""
-    count = int(matrices[0].shape[0])
+    w_x, _, _ = matrices
+    count = int(w_x.shape[0])
     t, n = _broadcast(_columns(chord_axis, "chord_axis", count), count), \
         _broadcast(_columns(normal_axis, "normal_axis", count), count)
     if is_symbolic(t, n, *matrices):

@@ -138,7 +138,6 @@ LITERAL_INDICES = {
     "dynamics/induced.py: pitch_rates": "the section pitch rate at the (previous, current) node",
     "dynamics/induced.py: quarter_chord_m": "the one strip row of the carry-through strip set",
     "dynamics/induced.py: section_coefficients()": "the (c_l, c_d, c_m) of a section: c_l",
-    "dynamics/induced.py: section_flow()": "the (alpha, U, V_t, V_n) of a section: alpha",
     "dynamics/induced.py: width_m": "the one strip row of the carry-through strip set",
     "dynamics/multibody.py: masses": "(mass, com, inertia) per body: the fuselage first, then the wings",
     "dynamics/multibody.py: rz": "a column (body axis) of a joint rotation matrix",
