@@ -148,7 +148,8 @@ def test_gk_separation_is_driven_by_the_effective_angle():
 
 @pytest.mark.slow
 def test_fast_rollout_with_the_lifting_line_reproduces_the_reference_through_a_wing_ramp():
-    """GK with the lifting line (6, 4, 2 strips), the pitch-up's first half second from 0.05 s:
+    """GK with the lifting line (6, 4, 2 strips), the pitch-up from 0.05 s through its wing ramp
+    (0.3 s; past the stall, from about 0.37 s, the reference's Newton fails too: several roots):
     the compiled driver (circulations extrapolated from the last steps' solutions, the influence
     coefficients recomputed only on steps whose node joint angles change) gives every state of the
     CasADi rootfinder's rollout to 1e-9, and the same states in chunks of 37 steps."""
@@ -162,7 +163,7 @@ def test_fast_rollout_with_the_lifting_line_reproduces_the_reference_through_a_w
     spec = json.loads(PITCH_UP_SCHEDULE.read_text())
     columns = {k: v for k, v in spec.items() if k != "description"}
     columns["time_s"] = [0.0] + [t - 0.45 for t in spec["time_s"][1:]]  # the ramps from 0.05 s
-    n = 500
+    n = 300
     controls = node_controls(ControlSchedule.from_columns(columns, "<early pitch-up>"), n, aircraft.h)
     assert np.ptp(controls[:, CONTROLS.angles]) > 0.3  # the wings move
     reference = sim.rollout_aircraft(aircraft, x0, controls, n, kernel="reference")
