@@ -2,12 +2,19 @@
  * the one-step kernels CasADi generates above this text (fk_param, fk_res, fk_jac, fk_out).
  *
  * Per step k of a case, with I_k = (x_k, the step's other inputs at k):
- *   s = fk_param(I_k): every term of the step that does not depend on the Newton unknowns w
+ *   s = fk_param(I_k, G): every term of the step that does not depend on the Newton unknowns w
  *       (the previous interval's loads and momentum, strip geometry at the nodes, ...), and the
- *       step's guess g_k (the state's velocities);
+ *       step's guess g_k (the state's velocities); G = fk_geom(key), the terms of the FK_KEY_N
+ *       entries key of input FK_KEY_IN alone (a lifting line's influence coefficients of the node
+ *       joint angles), evaluated only when key differs from the last step's (bit for bit);
  *   first iterate w_0: the polynomial extrapolation of the last FK_HISTORY guesses (quartic:
  *       w_0 = 5 g_k - 10 g_{k-1} + 10 g_{k-2} - 5 g_{k-3} + g_{k-4}; lower order over the first
- *       steps of a case; g_k when the residual at the extrapolated iterate is not finite);
+ *       steps of a case; g_k when the residual at the extrapolated iterate is not finite).
+ *       The guess's first 6 entries are the state's velocities, i.e. the previous step's solution;
+ *       its further entries (unknowns the state does not carry, such as a lifting line's
+ *       circulations) are replaced by the previous step's solution w_{k-1} (FK_NFREE: how many
+ *       are carried), so every entry extrapolates the solutions of the last steps; a step that
+ *       does not converge from there is solved once more from g_k itself (such unknowns only);
  *   Newton on R(w, s) = 0 (fk_res) with the Jacobian J = dR/dw (fk_jac) kept from its last
  *   evaluation (chord Newton, also across steps): a fresh J when there is none, or when an
  *   iteration reduces max|R| by less than the factor `kappa`; an update with a reused J that does
@@ -30,7 +37,13 @@
 #ifndef FK_HISTORY
 #define FK_HISTORY 6  /* guesses the first iterate extrapolates (set by fast_rollout.HISTORY) */
 #endif
-#define FK_MEM_SIZE (FK_NW * FK_NW + FK_NW + 1 + FK_HISTORY * FK_NW + 1)
+#define FK_MEM_SIZE (FK_NW * FK_NW + FK_NW + 1 + FK_HISTORY * FK_NW + 1 + FK_NG + FK_KEY_N + 1)
+/* FK_NFREE: the Newton unknowns the state carries (its velocities; set by fast_rollout.py): the
+   guess's further entries come from the previous solution, kept in the last row of the history
+   (rows 0 .. FK_HISTORY - 2 are guesses) */
+#ifndef FK_NFREE
+#define FK_NFREE 6
+#endif
 
 static int fk_lu(double* a, int* perm) {
   /* in-place LU with partial pivoting of the column-major FK_NW x FK_NW matrix a; 0 if singular */
@@ -89,7 +102,7 @@ typedef struct { const casadi_real** arg; casadi_real** res; casadi_int* iw; cas
 
 static int fk_work_alloc(fk_work_t* wk) {
   casadi_int a = 0, r = 0, i = 0, w = 0, a1, r1, i1, w1;
-  FK_MAX_WORK(fk_param_work); FK_MAX_WORK(fk_res_work); FK_MAX_WORK(fk_jac_work); FK_MAX_WORK(fk_out_work);
+  FK_MAX_WORK(fk_param_work); FK_MAX_WORK(fk_geom_work); FK_MAX_WORK(fk_res_work); FK_MAX_WORK(fk_jac_work); FK_MAX_WORK(fk_out_work);
   wk->arg = (const casadi_real**)malloc(sizeof(casadi_real*) * (a + 1));
   wk->res = (casadi_real**)malloc(sizeof(casadi_real*) * (r + 1));
   wk->iw = (casadi_int*)malloc(sizeof(casadi_int) * (i + 1));
@@ -106,10 +119,27 @@ static void fk_step(fk_work_t* wk, double* s, const double* x, const double* con
                     double* lu, int* perm, double* have_lu, double* history, double* have_g, double tol,
                     double step_tol, int max_iter, double kappa, long long* st) {
   double w[FK_NW], g[FK_NW], w_prev[FK_NW], dw[FK_NW], R[FK_NW];
-  const casadi_real* arg_param[FK_NIN + 1];
+  const casadi_real* arg_param[FK_NIN + 2];
   casadi_real* res_out[FK_NOUT];
+  /* the cached part G, its key and whether they are known: after the history (FK_MEM_SIZE) */
+  double* geom = have_g + 1;
+  double* key = geom + FK_NG;
+  double* have_geom = key + FK_KEY_N;
+  if (FK_NG > 0) {
+    const double* now = in[FK_KEY_IN] + FK_KEY_OFF;
+    if (*have_geom == 0.0 || memcmp(now, key, sizeof(double) * FK_KEY_N) != 0) {
+      const casadi_real* arg_geom[1] = {now};
+      casadi_real* res_geom[1] = {geom};
+      memcpy(wk->arg, arg_geom, sizeof(arg_geom));
+      memcpy(wk->res, res_geom, sizeof(res_geom));
+      fk_geom(wk->arg, wk->res, wk->iw, wk->w, 0);
+      memcpy(key, now, sizeof(double) * FK_KEY_N);
+      *have_geom = 1.0;
+    }
+  }
   arg_param[0] = x;
   for (int i = 0; i < FK_NIN; ++i) arg_param[i + 1] = in[i];
+  arg_param[FK_NIN + 1] = geom;
   casadi_real* res_param[2] = {s, g};
   memcpy(wk->arg, arg_param, sizeof(arg_param));
   memcpy(wk->res, res_param, sizeof(res_param));
@@ -125,6 +155,11 @@ static void fk_step(fk_work_t* wk, double* s, const double* x, const double* con
     } } while (0)
   double r;
   int known = (int)*have_g;
+  double* last = history + (size_t)(FK_HISTORY - 1) * FK_NW;  /* w of the previous step */
+  double g0[FK_NW];
+  memcpy(g0, g, sizeof(g0));
+  if (known > 0)
+    for (int i = FK_NFREE; i < FK_NW; ++i) g[i] = last[i];
   if (known > 0) {
     /* the polynomial through g_k and the `known` previous guesses, at the next step:
        w_0 = sum_j (-1)^j C(n, j + 1) g_{k-j}, n = known + 1 points */
@@ -147,7 +182,8 @@ static void fk_step(fk_work_t* wk, double* s, const double* x, const double* con
   memmove(history + FK_NW, history, sizeof(double) * FK_NW * (FK_HISTORY - 2));
   memcpy(history, g, sizeof(g));
   if (known < FK_HISTORY - 1) *have_g = known + 1;
-  int updates = 0;
+  int updates = 0, retried = 0;
+newton:
   while (isfinite(r) && !(r < tol) && updates < max_iter && !singular) {
     memcpy(w_prev, w, sizeof(w));
     for (int i = 0; i < FK_NW; ++i) dw[i] = R[i];
@@ -172,6 +208,18 @@ static void fk_step(fk_work_t* wk, double* s, const double* x, const double* con
     }
     r = r_new;
   }
+  if (!(r < tol) && !retried && FK_NW > FK_NFREE && known > 0) {
+    /* not converged from the extrapolated solutions: once more from the step's own guess g_k
+       (unknowns the state does not carry at their guess: a lifting line's strip-theory
+       circulations) with a fresh Jacobian.  A lifting line past the stall has several roots, and
+       the branch the extrapolation follows can end in a fold, where no root is near. */
+    retried = 1;
+    memcpy(w, g0, sizeof(w));
+    FK_EVAL(1);
+    r = fk_maxabs(R, FK_NW);
+    updates = 0;
+    goto newton;
+  }
 #undef FK_EVAL
   if (r < tol && !singular) {
     /* converged: one more chord update from the last residual, not evaluated again (it
@@ -181,6 +229,7 @@ static void fk_step(fk_work_t* wk, double* s, const double* x, const double* con
     fk_solve(lu, perm, dw);
     for (int i = 0; i < FK_NW; ++i) w[i] -= dw[i];
   }
+  memcpy(last, w, sizeof(w));
   for (int j = 0; j < FK_NOUT; ++j) res_out[j] = out[j];
   wk->arg[0] = w; wk->arg[1] = R; wk->arg[2] = s;
   memcpy(wk->res, res_out, sizeof(res_out));
@@ -205,7 +254,7 @@ CASADI_SYMBOL_EXPORT int fk_rollout(int n_cases, int n_steps, const double* x0, 
     double* lu = mem + (size_t)c * FK_MEM_SIZE;
     double* permd = lu + FK_NW * FK_NW;
     double* have_lu = permd + FK_NW;
-    double* history = have_lu + 1;      /* g_{k-1}, g_{k-2}, ... (FK_HISTORY - 1 of them) */
+    double* history = have_lu + 1;      /* g_{k-1}, g_{k-2}, ... (FK_HISTORY - 1 of them), w_{k-1} */
     double* have_g = history + FK_HISTORY * FK_NW;  /* how many guesses are known, at most FK_HISTORY - 1 */
     int perm[FK_NW];
     for (int i = 0; i < FK_NW; ++i) perm[i] = (int)permd[i];

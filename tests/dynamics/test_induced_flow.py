@@ -4,6 +4,7 @@ the step's derivatives are exact, added mass has Theodorsen's plunge load, bad i
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import re
 from pathlib import Path
@@ -118,6 +119,58 @@ def test_trim_and_linearisation_work_with_the_lifting_line():
     assert 0.55 * slope < slope_ll < 0.85 * slope, (slope, slope_ll)
     assert ratio_ll < 0.8 * ratio, (ratio, ratio_ll)
     assert 0.0 < margin_ll.static_margin < margin.static_margin, (margin, margin_ll)
+
+
+@pytest.mark.slow
+def test_gk_separation_is_driven_by_the_effective_angle():
+    """GK with the lifting line, trimmed at 12 m/s: the trim's p (``p0_of_interval``: p0 of the
+    effective angle, circulations solved at that p) is a fixed point of the step, and it differs
+    from p0 of the geometric angle by the induced angle's share; the geometric GK update
+    (``new_interval``) would move p away from it."""
+    from gkflight.dynamics.strip import quasistatic_separation
+    from gkflight.ocp.trim import trim
+
+    aircraft = build_aircraft(LIFTING_LINE.with_strips(6, 4, 2), aero="gk")
+    op = trim(aircraft, 12.0)
+    assert op.residual < 1e-9
+    x, c = op.state, op.control
+    layout = aircraft.state_layout
+    x_next = np.array(aircraft.step(x, c, c, c)[0]).ravel()
+    np.testing.assert_allclose(x_next[layout.p], x[layout.p], rtol=0, atol=1e-12)
+    alpha, airspeed = (np.array(v).ravel() for v in aircraft.interval(x, c, c)[:2])
+    aerofoils = [s.aerofoil for s in aircraft.strips for _ in range(s.count)]
+    geometric = np.array([float(quasistatic_separation(a, f)) for a, f in zip(alpha, aerofoils)])
+    assert np.max(np.abs(x[layout.p] - geometric)) > 5e-3
+    strip_theory = aircraft.new_interval(x=x, x_next=x_next[layout.base], c=c, c_next=c, alpha_prev=alpha,
+                                         U_prev=airspeed)["p_next"]
+    assert np.max(np.abs(np.array(strip_theory).ravel() - x[layout.p])) > 1e-4
+
+
+@pytest.mark.slow
+def test_fast_rollout_with_the_lifting_line_reproduces_the_reference_through_a_wing_ramp():
+    """GK with the lifting line (6, 4, 2 strips), the pitch-up from 0.05 s through its wing ramp
+    (0.3 s; past the stall, from about 0.37 s, the reference's Newton fails too: several roots):
+    the compiled driver (circulations extrapolated from the last steps' solutions, the influence
+    coefficients recomputed only on steps whose node joint angles change) gives every state of the
+    CasADi rootfinder's rollout to 1e-9, and the same states in chunks of 37 steps."""
+    from gkflight.cases.paths import PITCH_UP_SCHEDULE
+    from gkflight.dynamics import simulate as sim
+    from gkflight.dynamics.schedule import ControlSchedule, node_controls
+    from gkflight.ocp.trim import level_flight_start
+
+    aircraft = build_aircraft(LIFTING_LINE.with_strips(6, 4, 2), aero="gk")
+    x0, _ = level_flight_start(aircraft, 15.0)
+    spec = json.loads(PITCH_UP_SCHEDULE.read_text())
+    columns = {k: v for k, v in spec.items() if k != "description"}
+    columns["time_s"] = [0.0] + [t - 0.45 for t in spec["time_s"][1:]]  # the ramps from 0.05 s
+    n = 300
+    controls = node_controls(ControlSchedule.from_columns(columns, "<early pitch-up>"), n, aircraft.h)
+    assert np.ptp(controls[:, CONTROLS.angles]) > 0.3  # the wings move
+    reference = sim.rollout_aircraft(aircraft, x0, controls, n, kernel="reference")
+    fast = sim.rollout_aircraft(aircraft, x0, controls, n, compile=True, kernel="fast", chunk=n)
+    pieces = sim.rollout_aircraft(aircraft, x0, controls, n, compile=True, kernel="fast", chunk=37)
+    assert np.abs(fast.states - reference.states).max() < 1e-9
+    np.testing.assert_array_equal(fast.states, pieces.states)
 
 
 def test_step_derivatives_with_the_lifting_line_and_added_mass_match_finite_differences():
