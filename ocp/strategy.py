@@ -28,7 +28,7 @@ from gkflight.dynamics.files import read_npz
 from .cobra import (CobraProblem, build_cobra, duals_from_design, guess_from_design, guess_from_quasistatic,
                     refresh_separation)
 
-__all__ = ["GK_QUASI_NEWTON_ITER", "GK_SOLVERS", "ROLLOUT_QUASI_NEWTON_ITER", "SolveOutcome", "SolvePhase",
+__all__ = ["COMPILE_ABOVE_STRIPS", "CONTINUATION_STRIPS", "GK_QUASI_NEWTON_ITER", "GK_SOLVERS", "ROLLOUT_QUASI_NEWTON_ITER", "SolveOutcome", "SolvePhase",
            "Start", "Strategy", "design_strip_continuation", "design_strips_of", "gk_start_description",
            "load_warm_start", "polish", "save_solution", "saved_strips", "solve_from_start",
            "solve_gk_design", "solve_gk_from_quasistatic", "solve_homotopy", "solve_two_phase",
@@ -43,6 +43,13 @@ ROLLOUT_QUASI_NEWTON_ITER = 100
 #: quasi-Newton iterations of the GK two-phase solve from a quasistatic design
 #: (``Strategy.gk_quasi_newton_iter``; on the coarse aircraft of the strip continuation)
 GK_QUASI_NEWTON_ITER = 600
+#: GK from the quasistatic design on a larger aircraft: solve_two_phase on these strips (wing per
+#: side, tail, fin) first, then the exact Hessian from that design (docs/ocp.md)
+CONTINUATION_STRIPS = (4, 2, 2)
+#: ``compile_kernels="auto"`` of the studies: GK designs on more strips than this compile their
+#: derivative kernels (split, -O0): above it an uncompiled Hessian costs several times a compiled
+#: one, and the compile (once, then cached) pays for itself within a solve (docs/ocp.md)
+COMPILE_ABOVE_STRIPS = 12
 
 
 @dataclass(frozen=True)
@@ -176,7 +183,7 @@ class Strategy:
 
     max_iter: int = 500
     gk_solver: str = "two-phase"
-    continuation_strips: tuple | None = (4, 2, 2)
+    continuation_strips: tuple | None = CONTINUATION_STRIPS
     compile_kernels: bool = False
     verbose: bool = False
     #: a start without multipliers (e.g. a design of another finish) first runs this many
@@ -263,25 +270,34 @@ def _continuation_strips(problem: CobraProblem, strategy: Strategy):
     return strips if problem.aircraft.n_strips > 2 * strips[0] + strips[1] + strips[2] else None
 
 
-def _strip_continuation(problem, quasistatic, strips, strategy, progress) -> tuple:
-    """(problem, solution, phases): the two phases on the aircraft of ``strips``, then the exact
-    Hessian alone from that design and its multipliers on the design aircraft (primal only
-    converges far slower at many strips); a failed coarse solve is returned as the outcome."""
+def _strip_continuation(problem, quasistatic, strips, strategy, progress, build=build_cobra, verbose=False,
+                        duals_optional=False) -> tuple:
+    """(problem, solution, phases): the two phases on the aircraft of ``strips`` (its NLP by
+    ``build`` of ``problem.spec``), then the exact Hessian alone from that design and its
+    multipliers on the design aircraft (primal only converges far slower at many strips; with
+    ``duals_optional`` primal only when the two NLPs' rows differ); a failed coarse solve is
+    returned as the outcome."""
     from gkflight.dynamics.aircraft import build_aircraft
     aircraft = problem.aircraft
     coarse_aircraft = build_aircraft(aircraft.config.with_strips(*strips), aero=aircraft.aero, h=aircraft.h)
-    coarse = build_cobra(coarse_aircraft, problem.spec, compile_kernels=strategy.compile_kernels,
-                         kernel_blocks="auto" if strategy.compile_kernels else 1)
+    coarse = build(coarse_aircraft, problem.spec, compile_kernels=strategy.compile_kernels,
+                   kernel_blocks="auto" if strategy.compile_kernels else 1)
     coarse_guess = guess_from_quasistatic(coarse, quasistatic.states, quasistatic.control_coefficients)
     coarse_solution, coarse_phases = solve_two_phase(coarse, coarse_guess, max_iter=strategy.max_iter,
                                                      quasi_newton_iter=strategy.gk_quasi_newton_iter,
-                                                     verbose=False, progress=progress)
+                                                     verbose=verbose, progress=progress)
     if not coarse_solution.success:
         return coarse, coarse_solution, coarse_phases
     guess = guess_from_design(problem, coarse_solution.states, coarse_solution.control_coefficients)
-    lam_x, lam_g = duals_from_design(problem, guess, coarse, coarse_solution)
+    try:
+        lam_x, lam_g = duals_from_design(problem, guess, coarse, coarse_solution)
+    except ValueError:   # rows that depend on the strip count: the primal start alone
+        if not duals_optional:
+            raise
+        lam_x = lam_g = None
     solution, phases = solve_two_phase(problem, guess, quasi_newton_iter=0, max_iter=strategy.max_iter,
-                                       verbose=False, progress=progress, lam_x=lam_x, lam_g=lam_g, warm_start=True)
+                                       verbose=verbose, progress=progress, lam_x=lam_x, lam_g=lam_g,
+                                       warm_start=lam_g is not None)
     return problem, solution, coarse_phases + phases
 
 
@@ -325,31 +341,12 @@ def solve_gk_from_quasistatic(problem: CobraProblem, quasistatic, strategy: Stra
 def design_strip_continuation(problem, quasistatic, strips, strategy: Strategy = Strategy(), progress=None) -> tuple:
     """(problem, solution, phases) of the GK design ``problem`` (a
     :class:`~gkflight.ocp.design.DesignProblem`) from the converged quasistatic design
-    ``quasistatic`` of the same spec: the two phases on the aircraft of ``strips`` (wing per
-    side, tail, fin; built by ``build_design`` of the same spec), then the exact Hessian alone
-    from that design on ``problem``'s aircraft, with its multipliers when the two NLPs have the
+    ``quasistatic`` of the same spec: the cobra's strip continuation with the coarse NLP built by
+    ``build_design`` of the same spec, its multipliers carried over when the two NLPs have the
     same rows (else primal only, e.g. a strip-alpha path band); a failed coarse solve is returned."""
-    from gkflight.dynamics.aircraft import build_aircraft
     from .design import build_design
-    aircraft = problem.aircraft
-    coarse_aircraft = build_aircraft(aircraft.config.with_strips(*strips), aero=aircraft.aero, h=aircraft.h)
-    coarse = build_design(coarse_aircraft, problem.spec, compile_kernels=strategy.compile_kernels,
-                          kernel_blocks="auto" if strategy.compile_kernels else 1)
-    coarse_guess = guess_from_quasistatic(coarse, quasistatic.states, quasistatic.control_coefficients)
-    coarse_solution, coarse_phases = solve_two_phase(coarse, coarse_guess, max_iter=strategy.max_iter,
-                                                     quasi_newton_iter=strategy.gk_quasi_newton_iter,
-                                                     verbose=strategy.verbose, progress=progress)
-    if not coarse_solution.success:
-        return coarse, coarse_solution, coarse_phases
-    guess = guess_from_design(problem, coarse_solution.states, coarse_solution.control_coefficients)
-    try:
-        lam_x, lam_g = duals_from_design(problem, guess, coarse, coarse_solution)
-    except ValueError:   # rows that depend on the strip count: the primal start alone
-        lam_x = lam_g = None
-    solution, phases = solve_two_phase(problem, guess, quasi_newton_iter=0, max_iter=strategy.max_iter,
-                                       verbose=strategy.verbose, progress=progress, lam_x=lam_x, lam_g=lam_g,
-                                       warm_start=lam_g is not None)
-    return problem, solution, coarse_phases + phases
+    return _strip_continuation(problem, quasistatic, strips, strategy, progress, build=build_design,
+                               verbose=strategy.verbose, duals_optional=True)
 
 
 def solve_gk_design(problem, quasistatic, strategy: Strategy = Strategy(), progress=None) -> SolveOutcome:

@@ -48,11 +48,11 @@ from gkflight.cases.studies.cobra_plots import (plot_alpha_spectrum, plot_cobra,
 from gkflight.dynamics.validity import wingtip_strip
 from gkflight.ocp.evaluation import compare_designs, compare_gk_with_quasistatic, design_schedule, evaluate_design, \
     fly_designs, fly_with_hold, hold_numbers, trim_finish_numbers
-from gkflight.ocp.strategy import (Start, Strategy, design_strips_of, gk_start_description, load_warm_start,
-                                   save_solution, saved_strips, solve_from_start, solve_gk_from_quasistatic,
-                                   start_from_file)
+from gkflight.ocp.strategy import (COMPILE_ABOVE_STRIPS, CONTINUATION_STRIPS, Start, Strategy, design_strips_of,
+                                   gk_start_description, load_warm_start, save_solution, saved_strips,
+                                   solve_from_start, solve_gk_from_quasistatic, start_from_file)
 
-__all__ = ["COMMAND", "COMPILE_ABOVE_STRIPS", "CONTINUATION_STRIPS", "FINISHES", "HELP", "SHIPPED_GK_SOLUTION",
+__all__ = ["COMMAND", "FINISHES", "HELP", "SHIPPED_GK_SOLUTION",
            "SHIPPED_SOLUTION",
            "TRIM_SPEED_BAND_M_S", "CobraResult", "add_arguments", "design_schedule_of",
            "load_warm_start", "quasistatic_design_flown_with_gk", "run", "run_cobra", "save_solution",
@@ -69,13 +69,6 @@ FINISHES = ("passing", "trim")
 #: quasi-Newton iterations first (the exact Hessian alone from the passing quasistatic design
 #: stalled with growing multipliers; quasi-Newton then exact Hessian converged, docs/ocp.md)
 TRIM_QUASI_NEWTON_ITER = 300
-#: ``compile_kernels="auto"``: GK designs on more strips than this compile their derivative
-#: kernels (split, -O0): above it an uncompiled Hessian costs several times a compiled one, and
-#: the compile (once, then cached) pays for itself within a solve (docs/ocp.md)
-COMPILE_ABOVE_STRIPS = 12
-#: GK from the quasistatic design on a larger aircraft: solve_two_phase on these strips (wing per
-#: side, tail, fin) first, then the exact Hessian from that design (docs/ocp.md)
-CONTINUATION_STRIPS = (4, 2, 2)
 
 
 @dataclass(frozen=True)

@@ -35,8 +35,9 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from gkflight.cases.studies.run_folder import moved, output_folder, save_figure, use_headless_backend, write_json
+from gkflight.ocp.strategy import COMPILE_ABOVE_STRIPS, CONTINUATION_STRIPS
 
-__all__ = ["ARGUMENT_FLAGS", "COMMAND", "COMPILE_ABOVE_STRIPS", "CONTINUATION_STRIPS", "HELP", "STARTS", "DesignResult",
+__all__ = ["ARGUMENT_FLAGS", "COMMAND", "HELP", "STARTS", "DesignResult",
            "add_arguments", "run", "run_design"]
 
 COMMAND = "design"
@@ -46,11 +47,6 @@ HELP = "design the manoeuvre of a spec file (TOML) by multiple shooting from a m
 STARTS = ("all", "rollout", "warm")
 #: the library's errors name Python arguments; the CLI shows this study's flags
 ARGUMENT_FLAGS = (("starts='warm' needs a warm_start file", "--starts warm needs --warm-start FILE"),)
-#: ``--compile-kernels auto``: GK designs on more strips than this compile their derivative kernels
-COMPILE_ABOVE_STRIPS = 12
-#: GK from the quasistatic design on more strips than these (wing per side, tail, fin): the two
-#: phases on these strips first, then the exact Hessian on the design aircraft (the cobra's)
-CONTINUATION_STRIPS = (4, 2, 2)
 
 
 @dataclass(frozen=True)
