@@ -16,7 +16,9 @@ the node controls), at the node t_k between I_k and I_{k+1}:
 
     tau_k = (p(I_{k+1}) - p(I_k)) / h - (G(I_k) + G(I_{k+1})) / 2 - (Q(I_k) + Q(I_{k+1})) / 2
 
-with p = dL/ds_dot, G = dL/ds; the power of joint j is P_j = tau_j s_dot_j at the node.  The
+with p = dL/ds_dot, G = dL/ds; the power of joint j is P_j = tau_j s_dot_j at the node
+(``joint_node_function``: tau_k and P_k as an SX Function of the node's stencil, the one
+definition both the report and the designer's torque and power limits use).  The
 actuator energy is the integral of |P_j| (a servo spends energy braking too), summed over the
 six joints; ``positive_work_j`` is the integral of max(P_j, 0).  Checked against the energy
 balance: with the aerodynamics off the joints' work is the change of T + V, with them on that
@@ -36,7 +38,8 @@ from .airframe import AircraftConfig
 from .layouts import ANGLE_NAMES, CONTROLS
 from . import quaternion as quat
 
-__all__ = ["ActuatorEnergy", "joint_interval_function", "joint_torques", "actuator_energy", "flight_actuator_energy"]
+__all__ = ["ActuatorEnergy", "joint_interval_function", "joint_node_function", "joint_torques", "joint_torques_and_power",
+           "actuator_energy", "flight_actuator_energy"]
 
 
 def joint_interval_function(config: AircraftConfig, aero: str, h: float) -> ca.Function:
@@ -73,19 +76,41 @@ def joint_interval_function(config: AircraftConfig, aero: str, h: float) -> ca.F
     return ca.Function("joint_interval", [x, c_prev, c_k], [p, G, Q], ["x", "c_prev", "c"], ["p", "G", "Q"])
 
 
-def joint_torques(config: AircraftConfig, aero: str, h: float, states, controls) -> np.ndarray:
-    """(K, 6) joint torques (N m, ANGLE_NAMES order) at the nodes t_0 .. t_{K-1} of a flight of
-    states x_0 .. x_K and node controls c_0 .. c_K (c_{-1} = c_0: held before the start) of the
-    aircraft of ``config`` with aerodynamics ``aero`` at step ``h``."""
+def joint_node_function(config: AircraftConfig, aero: str, h: float) -> ca.Function:
+    """SX Function (x_k, x_{k+1}, c_{k-1}, c_k, c_{k+1}) -> (tau, power) (6 each, ANGLE_NAMES
+    order; N m, W) at the node t_k between the intervals described by x_k and x_{k+1} (module
+    docstring): tau_k = (p_{k+1} - p_k) / h - (G_k + G_{k+1}) / 2 - (Q_k + Q_{k+1}) / 2,
+    P_k = tau_k s_dot_k (the node's joint rates)."""
+    interval = joint_interval_function(config, aero, h)
+    x, x_next = (ca.SX.sym(n, interval.size1_in(0)) for n in ("x", "x_next"))
+    c_prev, c_k, c_next = (ca.SX.sym(n, CONTROLS.size) for n in ("c_prev", "c", "c_next"))
+    p_a, g_a, q_a = interval(x, c_prev, c_k)
+    p_b, g_b, q_b = interval(x_next, c_k, c_next)
+    tau = (p_b - p_a) / h - 0.5 * (g_a + g_b) - 0.5 * (q_a + q_b)
+    return ca.Function("joint_node", [x, x_next, c_prev, c_k, c_next], [tau, tau * c_k[CONTROLS.rates]],
+                       ["x", "x_next", "c_prev", "c", "c_next"], ["tau", "power"])
+
+
+def joint_torques_and_power(config: AircraftConfig, aero: str, h: float, states, controls) -> tuple:
+    """((K, 6) joint torques (N m), (K, 6) powers (W)), ANGLE_NAMES order, at the nodes
+    t_0 .. t_{K-1} of a flight of states x_0 .. x_K and node controls c_0 .. c_K (c_{-1} = c_0:
+    held before the start) of the aircraft of ``config`` with aerodynamics ``aero`` at step
+    ``h`` (:func:`joint_node_function` at every node)."""
     states, controls = np.asarray(states, float), np.asarray(controls, float)
     if states.shape[0] != controls.shape[0] or states.shape[0] < 2:
         raise ValueError(f"states ({states.shape[0]}) and controls ({controls.shape[0]}) must be the same "
                          f"nodes, at least two")
-    previous = np.vstack([controls[:1], controls[:-1]])
-    fn = joint_interval_function(config, aero, h).map(states.shape[0])
-    p, G, Q = (np.array(a).T for a in fn(states.T, previous.T, controls.T))
-    load = G + Q                                  # node value: the mean of the two intervals'
-    return np.diff(p, axis=0) / h - (load[:-1] + 0.5 * np.diff(load, axis=0))
+    previous = np.vstack([controls[:1], controls[:-2]])
+    fn = joint_node_function(config, aero, h).map(states.shape[0] - 1)
+    tau, power = fn(states[:-1].T, states[1:].T, previous.T, controls[:-1].T, controls[1:].T)
+    return np.array(tau).T, np.array(power).T
+
+
+def joint_torques(config: AircraftConfig, aero: str, h: float, states, controls) -> np.ndarray:
+    """(K, 6) joint torques (N m, ANGLE_NAMES order) at the nodes t_0 .. t_{K-1}
+    (:func:`joint_torques_and_power`)."""
+    tau, _ = joint_torques_and_power(config, aero, h, states, controls)
+    return tau
 
 
 @dataclass(frozen=True)
@@ -111,10 +136,9 @@ class ActuatorEnergy:
 
 
 def actuator_energy(config: AircraftConfig, aero: str, h: float, states, controls) -> ActuatorEnergy:
-    """The joints' torques, power and energy of a flight (as :func:`joint_torques`):
+    """The joints' torques, power and energy of a flight (as :func:`joint_torques_and_power`):
     P_j = tau_j s_dot_j at t_0 .. t_{K-1}, integrated over steps of h."""
-    tau = joint_torques(config, aero, h, states, controls)
-    power = tau * np.asarray(controls, float)[:-1, CONTROLS.rates]
+    tau, power = joint_torques_and_power(config, aero, h, states, controls)
     per_joint = np.abs(power).sum(axis=0) * h
     return ActuatorEnergy(joint_names=tuple(ANGLE_NAMES), energy_j=tuple(float(e) for e in per_joint),
                           positive_work_j=tuple(float(w) for w in np.maximum(power, 0.0).sum(axis=0) * h),

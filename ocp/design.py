@@ -12,7 +12,8 @@ the channels and models of :mod:`gkflight.ocp.cobra`):
 * the channels of ``controls.channels`` (:func:`manoeuvre_channels`), within the case file's limits;
 * state bounds (``[state_bounds]``, the altitude floor as the bound on r_down);
 * events as node constraints at their interval nodes (:func:`~gkflight.ocp.design_quantities.event_rows`);
-* path constraints as node constraints at every step (:mod:`gkflight.ocp.design_loads`);
+* path constraints as node constraints at every step (:mod:`gkflight.ocp.design_loads`; the
+  wing joints' torque and power ``dynamics.actuator_energy.joint_node_function``);
 * the terminal condition (:mod:`gkflight.ocp.design_terminal`) and the objective.
 
 Today's cobra spec (``cases/manoeuvres/cobra.toml``) gives the NLP of ``build_cobra`` row for row.
@@ -27,8 +28,9 @@ from dataclasses import dataclass, field, replace
 import casadi as ca
 import numpy as np
 
+from gkflight.dynamics.actuator_energy import joint_node_function
 from gkflight.dynamics.aircraft import CONTROLS, WING_SIDES, Aircraft, StateLayout
-from gkflight.dynamics.layouts import BASE_STATE_NAMES
+from gkflight.dynamics.layouts import ANGLE_NAMES, BASE_STATE_NAMES
 
 from .cobra import (SEPARATION_BOUND_MARGIN, CobraProblem, control_effort, has_parametric_step, pitch_of, shooting_model,
                     surface_channel, symmetric_channels)
@@ -181,6 +183,29 @@ def _path_constraints(spec: ManoeuvreSpec, aircraft: Aircraft, n_x: int, embed, 
         out.append(NodeConstraint("hinge_force", ca.Function("hinge_force", [x, x_next, c_prev, c, c_next],
                                                              [squared]), -np.inf, p.hinge_force_max_n ** 2,
                                   tuple(range(K)), state_offsets=(0, 1), control_offsets=(-1, 0, 1)))
+    return out + _joint_constraints(spec, aircraft, (x, x_next, c_prev, c, c_next), embed, K)
+
+
+def _joint_constraints(spec: ManoeuvreSpec, aircraft: Aircraft, stencil: tuple, embed, K: int) -> list:
+    """NodeConstraints |tau_j| <= limit and |P_j| <= limit of ``path.joint_torque_max_n_m`` and
+    ``path.joint_power_max_w`` at nodes 0..K-1 (the hinge force's stencil), on both wings' joints."""
+    limited = [(name, key, dict(limits)) for name, key in (("joint_torque", "joint_torque_max_n_m"),
+                                                            ("joint_power", "joint_power_max_w"))
+               if (limits := getattr(spec.path, key)) is not None]
+    if not limited:
+        return []
+    x, x_next, c_prev, c, c_next = stencil
+    try:
+        node = joint_node_function(aircraft.config, aircraft.aero, aircraft.h)
+    except ValueError as error:
+        raise SpecError(spec.source, f"path.{limited[0][1]}", str(error)) from None
+    values = dict(zip(("joint_torque", "joint_power"), node(embed(x), embed(x_next), c_prev, c, c_next)))
+    out = []
+    for name, _, limits in limited:
+        rows = [ANGLE_NAMES.index(f"{joint}_{side}") for side in WING_SIDES for joint in limits]
+        bound = np.array([limits[joint] for side in WING_SIDES for joint in limits])
+        out.append(NodeConstraint(name, ca.Function(name, [x, x_next, c_prev, c, c_next], [values[name][rows]]),
+                                  -bound, bound, tuple(range(K)), state_offsets=(0, 1), control_offsets=(-1, 0, 1)))
     return out
 
 

@@ -22,7 +22,7 @@ from .cobra import CobraProblem, pitch_of
 from .problem import ShootingSolution
 from .trim import level_flight_start
 
-__all__ = ["FAST_FLIGHTS", "SEPARATED_P", "DesignEvaluation", "compare_designs", "compare_gk_with_quasistatic",
+__all__ = ["FAST_FLIGHTS", "SEPARATED_P", "DesignEvaluation", "actuator_numbers", "compare_designs", "compare_gk_with_quasistatic",
            "design_metrics", "design_schedule", "evaluate_design", "flight_numbers", "fly_designs",
            "fixed_point_residual", "fly_with_hold", "hold_numbers", "ocp_trajectory", "resimulate", "tip_separation", "trim_finish_numbers"]
 
@@ -180,10 +180,12 @@ def flight_numbers(trajectory, aircraft: Aircraft, tip) -> dict:
             "final_flight_path_deg": math.degrees(math.atan2(-v[DOWN], v[NORTH])),
             "tip_time_p_below_half_s": float(trajectory.h * separated.sum()),
             "tip_time_p_below_half_after_peak_s": float(trajectory.h * (separated & after).sum()),
-            **_actuator_numbers(trajectory, aircraft)}
+            **actuator_numbers(trajectory, aircraft)}
 
 
-def _actuator_numbers(trajectory, aircraft: Aircraft) -> dict:
+def actuator_numbers(trajectory, aircraft: Aircraft) -> dict:
+    """{"actuators": the wing joints' energy, peak power and torque of a flight of ``aircraft``
+    (``ActuatorEnergy.as_dict``)}, or None with ``actuators_unavailable`` saying why."""
     from gkflight.dynamics.actuator_energy import flight_actuator_energy
     try:
         return {"actuators": flight_actuator_energy(aircraft.config, trajectory).as_dict()}

@@ -20,14 +20,14 @@ from pathlib import Path
 from gkflight.dynamics.airframe import JOINT_NAMES
 from gkflight.dynamics.layouts import WING_SIDES
 
-from .manoeuvre_parts import (CHANNEL_NAMES, COBRA_CHANNELS, COBRA_KEYS, HOMOTOPY_SCALES, LATERAL_QUANTITIES,
-                              QUANTITIES, TERMINAL_KINDS, Event, Objective, PathConstraints, Quantity, Start,
+from .manoeuvre_parts import (CHANNEL_NAMES, COBRA_CHANNELS, COBRA_KEYS, HOMOTOPY_SCALES, JOINT_LIMIT_KEYS,
+                              LATERAL_QUANTITIES, QUANTITIES, TERMINAL_KINDS, Event, Objective, PathConstraints, Quantity, Start,
                               StateBounds, Terminal, Timing, Tracking)
 from .spec_file import SpecError, TableReader, table_of, toml_text
 
 __all__ = ["QUANTITIES", "LATERAL_QUANTITIES", "CHANNEL_NAMES", "COBRA_CHANNELS", "TERMINAL_KINDS",
-           "HOMOTOPY_SCALES", "COBRA_KEYS", "Quantity", "Start", "Timing", "Event", "PathConstraints",
-           "StateBounds", "Terminal", "Tracking", "Objective", "ManoeuvreSpec"]
+           "HOMOTOPY_SCALES", "COBRA_KEYS", "JOINT_LIMIT_KEYS", "Quantity", "Start", "Timing", "Event",
+           "PathConstraints", "StateBounds", "Terminal", "Tracking", "Objective", "ManoeuvreSpec"]
 
 
 def _read_controls(r: TableReader) -> tuple:
@@ -203,7 +203,7 @@ class ManoeuvreSpec:
         table = {"name": self.name} | ({"description": self.description} if self.description else {})
         table |= {"start": table_of(self.start), "time": self.time.as_table(),
                   "controls": {"channels": list(self.controls)}}
-        table |= {"path": table_of(self.path)} if table_of(self.path) else {}
+        table |= {"path": self.path.as_table()} if self.path.as_table() else {}
         table |= {"state_bounds": table_of(self.state_bounds), "terminal": table_of(self.terminal),
                   "objective": self.objective.as_table(), "solver": {"homotopy_scales": list(self.homotopy_scales)}}
         if self.rollout_bias:

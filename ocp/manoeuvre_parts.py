@@ -16,8 +16,9 @@ from gkflight.dynamics.layouts import BASE_STATE_NAMES, SURFACE_CONTROLS, WING_S
 from .spec_file import TableReader, spec_field, table_of
 
 __all__ = ["QUANTITIES", "LATERAL_QUANTITIES", "CHANNEL_NAMES", "COBRA_CHANNELS", "TERMINAL_KINDS",
-           "HOMOTOPY_SCALES", "COBRA_KEYS", "Quantity", "Start", "Timing", "Event", "PathConstraints",
-           "StateBounds", "Terminal", "Tracking", "Objective", "check_range", "read_tracking"]
+           "HOMOTOPY_SCALES", "COBRA_KEYS", "JOINT_LIMIT_KEYS", "Quantity", "Start", "Timing", "Event",
+           "PathConstraints", "StateBounds", "Terminal", "Tracking", "Objective", "check_range", "read_joint_limits",
+           "read_tracking"]
 
 INF = math.inf
 
@@ -61,6 +62,8 @@ CHANNEL_NAMES = SURFACE_CONTROLS + JOINT_NAMES + tuple(f"{j}_{s}" for j in JOINT
 #: Today's cobra: throttle, elevator and the three joints symmetric (the rudder stays at the trim's).
 COBRA_CHANNELS = ("throttle", "elevator") + JOINT_NAMES
 TERMINAL_KINDS = ("passing", "trim", "none")
+#: ``[path]`` tables of per-joint limits (joint name -> limit, on both wings): torque (N m), power (W)
+JOINT_LIMIT_KEYS = ("joint_torque_max_n_m", "joint_power_max_w")
 HOMOTOPY_SCALES = (0.01, 0.1, 0.3, 0.6, 1.0)
 #: CobraSpec field -> (table, key) of the same value in a spec; the cobra's pitch event
 #: (pitch_target_deg, pitch_time_s, also sink_after_s) and homotopy_scales are mapped apart.
@@ -254,7 +257,9 @@ class Event:
 @dataclass(frozen=True)
 class PathConstraints:
     """Bounds at every step: load factor (g), body and strip alpha, altitude floor (m), speed band
-    (m/s), force through each wing-root hinge (N).  None: not constrained."""
+    (m/s), force through each wing-root hinge (N), and per wing joint (``JOINT_LIMIT_KEYS``:
+    (joint, limit) pairs in JOINT_NAMES order, each on both wings) the actuator torque (N m) and
+    mechanical power (W).  None: not constrained."""
 
     load_factor_min: float | None = spec_field("number", None)
     load_factor_max: float | None = spec_field("positive", None)
@@ -263,10 +268,12 @@ class PathConstraints:
     altitude_min_m: float | None = spec_field("number", None)
     speed_m_s: tuple | None = spec_field("pair", None)
     hinge_force_max_n: float | None = spec_field("positive", None)
+    joint_torque_max_n_m: tuple | None = None
+    joint_power_max_w: tuple | None = None
 
     @classmethod
     def read(cls, r: TableReader, start: Start) -> "PathConstraints":
-        p = cls(**r.fields(cls))
+        p = cls(**r.fields(cls), **{key: read_joint_limits(r, key) for key in JOINT_LIMIT_KEYS})
         steady = math.cos(math.radians(start.flight_path_deg))   # the start's load factor
         low, high = (-INF if p.load_factor_min is None else p.load_factor_min), p.load_factor_max or INF
         if low > high:
@@ -284,6 +291,11 @@ class PathConstraints:
                                             f"{start.altitude_m:g} m")
         r.finish()
         return p
+
+    def as_table(self) -> dict:
+        """The file's ``[path]`` table (the joint limits as sub-tables joint -> limit)."""
+        table = table_of(self, [f.name for f in fields(self) if f.name not in JOINT_LIMIT_KEYS])
+        return table | {key: dict(limits) for key in JOINT_LIMIT_KEYS if (limits := getattr(self, key)) is not None}
 
     def band(self, quantity: str) -> tuple | None:
         """The path band (file units) on an event quantity, or None."""
@@ -419,3 +431,23 @@ def read_tracking(r: TableReader, folder: Path | None) -> Tracking:
         raise r.error("reference", f"{file} has no column {', '.join(missing)}")
     r.finish()
     return tracking
+
+
+def read_joint_limits(r: TableReader, key: str) -> tuple | None:
+    """``[path.<key>]``: joint name (JOINT_NAMES) -> a positive limit on both wings, as (joint,
+    limit) pairs in JOINT_NAMES order; None when the key is absent."""
+    if not r.has(key):
+        return None
+    if not isinstance(r.table[key], dict):
+        raise r.error(key, f"expected a table of joint limits ({', '.join(f'{j} = ...' for j in JOINT_NAMES)}), "
+                           f"got {r.table[key]!r}")
+    limits = r.sub(key)
+    if not limits.table:
+        raise r.error(key, f"names no joint (known: {', '.join(JOINT_NAMES)}); leave the key out for no limit")
+    for name in limits.table:
+        if name not in JOINT_NAMES:
+            raise limits.error(name, f"unknown joint {name!r}; known: {', '.join(JOINT_NAMES)} (each limit holds "
+                                     f"on both wings)")
+    out = tuple((name, limits.get(name, "positive")) for name in JOINT_NAMES if name in limits.table)
+    limits.finish()
+    return out

@@ -147,12 +147,14 @@ def _gk_numbers(quasistatic_summary: dict, outcome) -> dict:
 
 
 def _checks(problem, solution, evaluation) -> dict:
-    """Events on the OCP's trajectory and on the 1 ms flight, the path loads, the trimmed finish."""
+    """Events on the OCP's trajectory and on the 1 ms flight, the path loads, the design's
+    actuator energy and per-joint peaks at the OCP's step, the trimmed finish."""
     from gkflight.ocp.design_checks import event_checks, path_checks
-    from gkflight.ocp.evaluation import trim_finish_numbers
+    from gkflight.ocp.evaluation import actuator_numbers, trim_finish_numbers
     spec = problem.spec
     X = problem.full_states(solution.states)
-    out = {"events": event_checks(spec, X, spec.h, problem.event_steps, spec.h), "path": path_checks(problem, solution)}
+    out = {"events": event_checks(spec, X, spec.h, problem.event_steps, spec.h), "path": path_checks(problem, solution),
+           **actuator_numbers(evaluation.trajectory, problem.aircraft)}     # the design's own, at the OCP's step
     fine = evaluation.trajectory_1ms
     if fine is not None and fine.steps:
         out["events_1ms"] = event_checks(spec, fine.states, 1e-3, problem.event_steps, spec.h)

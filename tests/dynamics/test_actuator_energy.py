@@ -13,7 +13,7 @@ import pytest
 from gkflight.cases.paths import DEFAULT_AIRCRAFT
 from gkflight.dynamics import simulate as sim
 from gkflight.dynamics.actuator_energy import (actuator_energy, flight_actuator_energy, joint_interval_function,
-                                               joint_torques)
+                                               joint_node_function, joint_torques)
 from gkflight.dynamics.aircraft import CONTROLS, build_aircraft
 from gkflight.dynamics.airframe import load_aircraft
 from gkflight.dynamics.layouts import ANGLE_NAMES
@@ -92,6 +92,31 @@ def test_symmetric_motion_loads_both_wings_alike_and_reports_per_joint(quasistat
     assert numbers["energy_j"] == report.total_energy_j and set(numbers["joints"]) == set(ANGLE_NAMES)
     with pytest.raises(ValueError, match="the flight has 12 strips, the aircraft 40"):
         flight_actuator_energy(load_aircraft(DEFAULT_AIRCRAFT), trajectory)
+
+
+def test_node_function_is_the_discrete_torque_and_the_reports_numbers(quasistatic_flight):
+    """The symbolic node torque and power (the designer's limits) against the discrete
+    Euler-Lagrange torque assembled here from the intervals' p, G and Q (module docstring), and
+    the report's per-joint peaks, energy and positive work against them, to 1e-12."""
+    aircraft, trajectory = quasistatic_flight
+    states, controls = trajectory.states, trajectory.controls
+    h, K = aircraft.h, states.shape[0] - 1
+    previous = np.vstack([controls[:1], controls[:-1]])          # c_{-1} = c_0
+    interval = joint_interval_function(aircraft.config, aircraft.aero, h).map(K + 1)
+    p, G, Q = (np.array(a).T for a in interval(states.T, previous.T, controls.T))
+    expected = (p[1:] - p[:-1]) / h - 0.5 * (G[1:] + G[:-1]) - 0.5 * (Q[1:] + Q[:-1])
+    node = joint_node_function(aircraft.config, aircraft.aero, h).map(K)
+    tau, power = (np.array(a).T for a in node(states[:-1].T, states[1:].T, previous[:-1].T, controls[:-1].T,
+                                              controls[1:].T))
+    scale = np.abs(expected).max()
+    assert scale > 1.0                                            # N m: the joints are loaded
+    np.testing.assert_allclose(tau, expected, rtol=0, atol=1e-12 * scale)
+    np.testing.assert_array_equal(power, tau * controls[:-1, CONTROLS.rates])
+    report = actuator_energy(aircraft.config, aircraft.aero, h, states, controls)
+    np.testing.assert_allclose(report.peak_torque_n_m, np.abs(tau).max(axis=0), rtol=1e-12, atol=0)
+    np.testing.assert_allclose(report.peak_power_w, np.abs(power).max(axis=0), rtol=1e-12, atol=0)
+    np.testing.assert_allclose(report.energy_j, h * np.abs(power).sum(axis=0), rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(report.positive_work_j, h * np.maximum(power, 0).sum(axis=0), rtol=1e-12, atol=1e-15)
 
 
 def test_held_joints_need_no_torque_in_free_fall():

@@ -290,6 +290,20 @@ BAD = [
     ("cobra", _delete("start", "speed_m_s"), "start.speed_m_s", "required"),
     ("cobra", _delete("terminal", "kind"), "terminal.kind", "required"),
     ("heading_reversal", _delete("terminal", "speed_m_s"), "terminal.speed_m_s", "required"),
+    # the joints' torque and power limits: positive, per known joint, as a table
+    ("perch", _set("path", "joint_torque_max_n_m", {"sweep": -1.0}), "path.joint_torque_max_n_m.sweep", "positive"),
+    ("perch", _set("path", "joint_power_max_w", {"dihedral": 0.0}), "path.joint_power_max_w.dihedral", "positive"),
+    ("perch", _set("path", "joint_power_max_w", {"dihedral": math.inf}), "path.joint_power_max_w.dihedral",
+     "positive"),
+    ("perch", _set("path", "joint_torque_max_n_m", {"incidence": "2"}), "path.joint_torque_max_n_m.incidence",
+     "expected a number"),
+    ("perch", _set("path", "joint_torque_max_n_m", {"twist": 1.0}), "path.joint_torque_max_n_m.twist",
+     "unknown joint 'twist'"),
+    ("heading_reversal", _set("path", "joint_power_max_w", {"sweep_left": 5.0}), "path.joint_power_max_w.sweep_left",
+     "unknown joint"),
+    ("perch", _set("path", "joint_power_max_w", 5.0), "path.joint_power_max_w", "expected a table of joint limits"),
+    ("perch", _set("path", "joint_torque_max_n_m", {}), "path.joint_torque_max_n_m", "names no joint"),
+    ("perch", _set("path", "joint_torque_n_m", {"sweep": 1.0}), "path.joint_torque_n_m", "unknown key"),
     # the rollout bias: a channel of the spec, in its unit
     ("perch", _set("solver", "rollout_bias", {"rudder_deg": 1.0}), "solver.rollout_bias.rudder_deg",
      "not a control channel"),
@@ -342,6 +356,26 @@ def test_free_final_time_spec(tmp_path):
     with pytest.raises(SpecError) as error:
         spec.cobra_spec()
     assert error.value.key == "time.free_final_time"
+
+
+def test_joint_limits_are_optional_and_round_trip_in_joint_order(tmp_path):
+    data = _table("perch")
+    assert ManoeuvreSpec.from_table(data).path.joint_torque_max_n_m is None       # absent: no limit
+    data["path"]["joint_torque_max_n_m"] = {"incidence": 1.5, "sweep": 3}
+    data["path"]["joint_power_max_w"] = {"dihedral": 8.0}
+    spec = ManoeuvreSpec.from_table(data)
+    assert spec.path.joint_torque_max_n_m == (("sweep", 3.0), ("incidence", 1.5))
+    assert spec.path.joint_power_max_w == (("dihedral", 8.0),)
+    file = tmp_path / "limited.toml"
+    file.write_text(spec.to_toml(), encoding="utf-8")
+    again = ManoeuvreSpec.load(file)
+    assert again == spec
+    _assert_equal_fields(again, spec)
+    cobra = _table("cobra")
+    cobra["path"] = {"joint_power_max_w": {"sweep": 5.0}}
+    with pytest.raises(SpecError) as error:
+        ManoeuvreSpec.from_table(cobra).cobra_spec()   # a CobraSpec has no path constraints
+    assert error.value.key == "path"
 
 
 def test_syntax_and_missing_files_name_the_file(tmp_path):
