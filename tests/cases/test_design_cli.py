@@ -36,6 +36,11 @@ def test_perch_design_meets_its_spec_on_the_ocp(perch_run):
     assert path["load_factor_max"] <= 8.0 + 1e-6
     assert max(path["hinge_force_max_n"]) <= 80.0 + 1e-6
     assert path["altitude_min_m"] >= 97.0 - 1e-6
+    joints = summary["actuators"]["joints"]           # the design's own report, beside its path peaks
+    for name, report in joints.items():
+        assert report["peak_torque_n_m"] == pytest.approx(path["joint_torque_max_n_m"][name], rel=1e-12)
+        assert report["peak_power_w"] == pytest.approx(path["joint_power_max_w"][name], rel=1e-12)
+    assert summary["actuators"]["energy_j"] > 0 and len(joints) == 6
     assert summary["resimulation_error"]["ocp_h"] <= 1e-8
     for name in ("solution.npz", "schedule.csv", "trajectory.npz", "trajectory_1ms.npz", "side_view.png"):
         assert (out / name).exists(), name

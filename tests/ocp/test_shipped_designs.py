@@ -60,6 +60,9 @@ def test_shipped_design_replays_meets_its_path_and_flies_its_events_at_1_ms(name
         assert path["load_factor_max"] <= p.load_factor_max + 1e-6
     if p.hinge_force_max_n is not None:
         assert max(path["hinge_force_max_n"]) <= p.hinge_force_max_n + 1e-6
+    for key in ("joint_torque_max_n_m", "joint_power_max_w"):
+        for joint, limit in getattr(p, key) or ():
+            assert max(path[key][f"{joint}_{side}"] for side in ("left", "right")) <= limit * (1 + 1e-6), (key, joint)
     if p.altitude_min_m is not None:
         assert path["altitude_min_m"] >= p.altitude_min_m - 1e-6
     if p.body_alpha_deg is not None:
