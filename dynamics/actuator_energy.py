@@ -38,8 +38,8 @@ from .airframe import AircraftConfig
 from .layouts import ANGLE_NAMES, CONTROLS
 from . import quaternion as quat
 
-__all__ = ["ActuatorEnergy", "joint_interval_function", "joint_node_function", "joint_torques", "joint_torques_and_power",
-           "actuator_energy", "flight_actuator_energy"]
+__all__ = ["ActuatorEnergy", "joint_interval_function", "joint_node_function", "joint_torques",
+           "joint_torques_and_power", "actuator_energy", "flight_actuator_energy"]
 
 
 def joint_interval_function(config: AircraftConfig, aero: str, h: float) -> ca.Function:

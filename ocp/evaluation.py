@@ -5,7 +5,9 @@ The designed controls become a Hermite schedule through the interval nodes
 (:func:`design_schedule`), flown by the simulator exactly as ``gkflight simulate --schedule``
 does: at the OCP's step from the OCP's start (its states to round-off, :func:`evaluate_design`)
 and at 1 ms on the full aircraft from its own trim.  :func:`compare_gk_with_quasistatic` flies
-both designs with both models (the seed's comparison).
+both designs with both models (the seed's comparison).  Pitch and flight path are the spec
+quantities the events use (:func:`flight_angle_deg`): correct in 3-D, the pitch of symmetric
+flight beyond 90 deg.
 """
 from __future__ import annotations
 
@@ -14,17 +16,20 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from gkflight.dynamics.aircraft import Aircraft
-from gkflight.dynamics.quaternion import DOWN, NORTH
+from gkflight.dynamics.aircraft import Aircraft, StateLayout
+from gkflight.dynamics.layouts import BASE_STATE_NAMES
+from gkflight.dynamics.quaternion import DOWN
 from gkflight.dynamics.validity import wingtip_spectrum, wingtip_strip
 
-from .cobra import CobraProblem, pitch_of
+from .cobra import CobraProblem
+from .design_quantities import quantity_function
 from .problem import ShootingSolution
 from .trim import level_flight_start
 
-__all__ = ["FAST_FLIGHTS", "SEPARATED_P", "DesignEvaluation", "actuator_numbers", "compare_designs", "compare_gk_with_quasistatic",
-           "design_metrics", "design_schedule", "evaluate_design", "flight_numbers", "fly_designs",
-           "fixed_point_residual", "fly_with_hold", "hold_numbers", "ocp_trajectory", "resimulate", "tip_separation", "trim_finish_numbers"]
+__all__ = ["FAST_FLIGHTS", "SEPARATED_P", "DesignEvaluation", "actuator_numbers", "compare_designs",
+           "compare_gk_with_quasistatic", "design_metrics", "design_schedule", "evaluate_design", "flight_angle_deg",
+           "flight_numbers", "fly_designs", "fixed_point_residual", "fly_with_hold", "hold_numbers", "is_symmetric",
+           "ocp_trajectory", "resimulate", "tip_separation", "trim_finish_numbers"]
 
 #: p below which the wingtip section counts as separated (the seed's mechanism: delayed reattachment)
 SEPARATED_P = 0.5
@@ -33,6 +38,27 @@ SEPARATED_P = 0.5
 #: The replay at the OCP's step stays on the reference rollout, which the OCP's own defects are
 #: measured against (``replay_error``).
 FAST_FLIGHTS = True
+
+
+# ----------------------------------------------------------------------------------------
+# pitch and flight path
+# ----------------------------------------------------------------------------------------
+def flight_angle_deg(name: str, values, symmetric: bool = True) -> np.ndarray:
+    """The ``name`` angle in degrees, "pitch" of attitudes (n, 4) or "flight_path" of inertial
+    velocities (n, 3), as the spec's events measure it (``design_quantities.quantity_function``):
+    pitch 2 atan2(q2, q0) of symmetric flight (beyond 90 deg) when ``symmetric``, else the ZYX
+    Euler pitch; flight path atan2(-v_down, |v_horizontal|) = asin(climb rate / speed), whatever
+    the heading."""
+    values = np.atleast_2d(np.asarray(values, float))
+    base = np.zeros((len(BASE_STATE_NAMES), values.shape[0]))
+    base[{"pitch": StateLayout.q, "flight_path": StateLayout.v}[name]] = values.T
+    return np.array(quantity_function(name, symmetric).map(values.shape[0])(base)).ravel()
+
+
+def is_symmetric(spec) -> bool:
+    """True when the flight of ``spec`` is symmetric: a CobraSpec, or a ManoeuvreSpec without a
+    rudder or per-wing channel (``ManoeuvreSpec.asymmetric``)."""
+    return not getattr(spec, "asymmetric", False)
 
 
 # ----------------------------------------------------------------------------------------
@@ -74,17 +100,15 @@ def design_metrics(problem: CobraProblem, solution: ShootingSolution) -> dict:
     """Pitch, altitude, speed and final-state numbers of a solved design (OCP trajectory)."""
     X = problem.full_states(solution.states)
     layout = problem.aircraft.state_layout
-    q = X[:, layout.q]
-    pitch = np.degrees(pitch_of(q))
     v = X[:, layout.v]
+    pitch = flight_angle_deg("pitch", X[:, layout.q], is_symmetric(problem.spec))
     r_down = X[:, layout.index("r_down")]
-    final_v = v[-1]
     return {"max_pitch_deg": float(pitch.max()), "time_of_max_pitch_s": float(solution.times[np.argmax(pitch)]),
             "pitch_at_target_node_deg": float(pitch[problem.pitch_node_step]),
             "final_pitch_deg": float(pitch[-1]), "trim_pitch_deg": math.degrees(problem.trim_pitch),
             "final_pitch_rate_rad_s": float(X[-1, layout.index("omega_y")]),
-            "final_flight_path_deg": math.degrees(math.atan2(-final_v[DOWN], final_v[NORTH])),
-            "final_speed_m_s": float(np.linalg.norm(final_v)),
+            "final_flight_path_deg": float(flight_angle_deg("flight_path", v[-1])[0]),
+            "final_speed_m_s": float(np.linalg.norm(v[-1])),
             "final_altitude_change_m": float(r_down[0] - r_down[-1]),
             "min_altitude_change_m": float((r_down[0] - r_down).min()),
             "max_abs_omega_rad_s": float(np.abs(X[:, layout.omega]).max()),
@@ -116,7 +140,7 @@ def trim_finish_numbers(problem: CobraProblem, solution: ShootingSolution) -> di
     return {"fixed_point_residual": fixed_point_residual(problem.aircraft, x, c),
             "max_abs_final_wing_rate_rad_s": float(np.abs(c[CONTROLS.rates]).max()),
             "speed_m_s": float(np.linalg.norm(v)),
-            "flight_path_deg": math.degrees(math.atan2(-v[DOWN], v[NORTH])),
+            "flight_path_deg": float(flight_angle_deg("flight_path", v)[0]),
             "throttle": float(c[CONTROLS.throttle]), "elevator_deg": math.degrees(c[CONTROLS.elevator]), **angles}
 
 
@@ -135,13 +159,15 @@ def fly_with_hold(aircraft: Aircraft, schedule, spec, hold_s: float | None = Non
         return error.trajectory, str(error)
 
 
-def hold_numbers(trajectory, horizon_s: float, level_pitch_deg: float, flight_path_deg: float = 0.0) -> dict:
+def hold_numbers(trajectory, horizon_s: float, level_pitch_deg: float, flight_path_deg: float = 0.0,
+                 symmetric: bool = True) -> dict:
     """The hold after the horizon of a flight: the largest |pitch - level_pitch_deg| and
-    |flight path - flight_path_deg| (deg) from ``horizon_s`` on, and the altitude change over it."""
+    |flight path - flight_path_deg| (deg) from ``horizon_s`` on, and the altitude change over it
+    (:func:`flight_angle_deg`; ``symmetric``: the flight is symmetric)."""
     held = trajectory.t >= horizon_s - 1e-9
-    pitch = np.degrees(pitch_of(trajectory.q))[held]
+    pitch = flight_angle_deg("pitch", trajectory.q, symmetric)[held]
     v = trajectory.v_half[trajectory.t_half >= horizon_s - 1e-9]   # the intervals of the hold
-    path = np.degrees(np.arctan2(-v[:, DOWN], v[:, NORTH]))
+    path = flight_angle_deg("flight_path", v)
     r_down = trajectory.r[held, DOWN]
     return {"hold_s": float(trajectory.t[-1] - horizon_s), "level_pitch_deg": float(level_pitch_deg),
             "max_pitch_deviation_deg": float(np.abs(pitch - level_pitch_deg).max()),
@@ -162,12 +188,13 @@ def tip_separation(trajectory, aircraft: Aircraft, tip):
     return np.asarray(p0(trajectory.alpha[:, index], aircraft.strip_aerofoils[index]), float)
 
 
-def flight_numbers(trajectory, aircraft: Aircraft, tip) -> dict:
-    """Max pitch, altitude change, final speed, flight path, the wingtip's time with
-    p < SEPARATED_P (in all and after the pitch peak) of one flight, and its wing actuators'
-    ``actuators`` (``dynamics.actuator_energy``; None with ``actuators_unavailable`` when
-    ``aircraft`` is not the flown one or its aerodynamics are beyond strip theory)."""
-    pitch = np.degrees(pitch_of(trajectory.q))
+def flight_numbers(trajectory, aircraft: Aircraft, tip, symmetric: bool = True) -> dict:
+    """Max pitch, altitude change, final speed, flight path (:func:`flight_angle_deg`;
+    ``symmetric``: the flight is symmetric), the wingtip's time with p < SEPARATED_P (in all and
+    after the pitch peak) of one flight, and its wing actuators' ``actuators``
+    (``dynamics.actuator_energy``; None with ``actuators_unavailable`` when ``aircraft`` is not
+    the flown one or its aerodynamics are beyond strip theory)."""
+    pitch = flight_angle_deg("pitch", trajectory.q, symmetric)
     peak = int(np.argmax(pitch))
     separated = tip_separation(trajectory, aircraft, tip) < SEPARATED_P
     after = trajectory.t_half > trajectory.t[peak]
@@ -177,7 +204,7 @@ def flight_numbers(trajectory, aircraft: Aircraft, tip) -> dict:
             "altitude_change_m": float(trajectory.r[0, DOWN] - trajectory.r[-1, DOWN]),
             "min_altitude_change_m": float((trajectory.r[0, DOWN] - trajectory.r[:, DOWN]).min()),
             "final_speed_m_s": float(np.linalg.norm(v)),
-            "final_flight_path_deg": math.degrees(math.atan2(-v[DOWN], v[NORTH])),
+            "final_flight_path_deg": float(flight_angle_deg("flight_path", v)[0]),
             "tip_time_p_below_half_s": float(trajectory.h * separated.sum()),
             "tip_time_p_below_half_after_peak_s": float(trajectory.h * (separated & after).sum()),
             **actuator_numbers(trajectory, aircraft)}
@@ -215,13 +242,13 @@ def fly_designs(config, schedules: dict, pairs, spec, duration: float, h: float 
     return flights, failures
 
 
-def compare_designs(flights: dict, failures: dict, aircraft: Aircraft, tip) -> dict:
+def compare_designs(flights: dict, failures: dict, aircraft: Aircraft, tip, symmetric: bool = True) -> dict:
     """The comparison numbers of ``fly_designs``: per design and model ``flight_numbers``, and the
     seed's mechanism for the quasistatic design (GK minus quasistatic flight): the wingtip's time
     with p < 0.5 after the pitch peak and the final-altitude difference."""
     table = {}
     for (design, model), trajectory in flights.items():
-        numbers = flight_numbers(trajectory, aircraft, tip)
+        numbers = flight_numbers(trajectory, aircraft, tip, symmetric)
         numbers["failed"] = failures.get((design, model))
         table.setdefault(f"{design}_design", {})[model] = numbers
     out = {"tip_strip": tip, "separated_below_p": SEPARATED_P, "flights": table}
@@ -276,17 +303,17 @@ def _fly_1ms(problem: CobraProblem, schedule, flown_config, h: float = 1e-3) -> 
         return fine, None, str(error)
 
 
-def _summary_1ms(trajectory, aircraft: Aircraft, failure, ocp_trajectory_, h: float) -> tuple:
+def _summary_1ms(trajectory, aircraft: Aircraft, failure, ocp_trajectory_, h: float, symmetric: bool) -> tuple:
     """(error_1ms, summary_1ms) of a 1 ms flight against the OCP's trajectory (pitch at its nodes)."""
     summary, error = {"failed": failure}, float("nan")
     if trajectory is None or not trajectory.steps:
         return error, summary
-    pitch_fine = np.degrees(pitch_of(trajectory.q))
+    pitch_fine = flight_angle_deg("pitch", trajectory.q, symmetric)
     stride = int(round(h / 1e-3))
-    pitch_ocp = np.degrees(pitch_of(ocp_trajectory_.q))
+    pitch_ocp = flight_angle_deg("pitch", ocp_trajectory_.q, symmetric)
     common = min(pitch_ocp.size, (pitch_fine.size - 1) // stride + 1)
     error = float(np.abs(pitch_fine[::stride][:common] - pitch_ocp[:common]).max())
-    numbers = flight_numbers(trajectory, aircraft, wingtip_strip(trajectory.strip_names))
+    numbers = flight_numbers(trajectory, aircraft, wingtip_strip(trajectory.strip_names), symmetric)
     summary.update({"max_pitch_deg": numbers["max_pitch_deg"], "final_pitch_deg": float(pitch_fine[-1]),
                     "final_pitch_minus_trim_deg": numbers["final_pitch_minus_trim_deg"],
                     "final_flight_path_deg": numbers["final_flight_path_deg"],
@@ -312,7 +339,8 @@ def evaluate_design(problem: CobraProblem, solution: ShootingSolution, flown_con
     fine, trajectory_fine, failure_fine = None, None, None
     if fly_fine:
         fine, trajectory_fine, failure_fine = _fly_1ms(problem, schedule, flown_config or problem.aircraft.config)
-    error_fine, summary_fine = _summary_1ms(trajectory_fine, fine, failure_fine, trajectory, problem.spec.h)
+    error_fine, summary_fine = _summary_1ms(trajectory_fine, fine, failure_fine, trajectory, problem.spec.h,
+                                            is_symmetric(problem.spec))
     tip, spectrum = wingtip_spectrum(trajectory, problem.aircraft.semichords())
     return DesignEvaluation(metrics, trajectory, schedule, replay_error, replay_failure, trajectory_fine,
                             failure_fine, error_fine, summary_fine, tip, spectrum, fine)
@@ -337,4 +365,4 @@ def compare_gk_with_quasistatic(config, gk: DesignEvaluation, quasistatic_schedu
                 failures[key] = failed
     flown = gk.aircraft_1ms if gk.aircraft_1ms is not None else build_aircraft(config, aero="gk", h=1e-3)
     tip = wingtip_strip(flown.strip_names)
-    return flights, failures, flown, tip, compare_designs(flights, failures, flown, tip)
+    return flights, failures, flown, tip, compare_designs(flights, failures, flown, tip, is_symmetric(spec))

@@ -21,8 +21,8 @@ from gkflight.dynamics.airframe import JOINT_NAMES
 from gkflight.dynamics.layouts import WING_SIDES
 
 from .manoeuvre_parts import (CHANNEL_NAMES, COBRA_CHANNELS, COBRA_KEYS, HOMOTOPY_SCALES, JOINT_LIMIT_KEYS,
-                              LATERAL_QUANTITIES, QUANTITIES, TERMINAL_KINDS, Event, Objective, PathConstraints, Quantity, Start,
-                              StateBounds, Terminal, Timing, Tracking)
+                              LATERAL_QUANTITIES, QUANTITIES, TERMINAL_KINDS, Event, Objective, PathConstraints,
+                              Quantity, Start, StateBounds, Terminal, Timing, Tracking)
 from .spec_file import SpecError, TableReader, table_of, toml_text
 
 __all__ = ["QUANTITIES", "LATERAL_QUANTITIES", "CHANNEL_NAMES", "COBRA_CHANNELS", "TERMINAL_KINDS",

@@ -116,6 +116,7 @@ NOT_QUICK = {
     "test_shipped_designs.py::test_shipped_design_replays_meets_its_path_and_flies_its_events_at_1_ms": SOLVES_OCP,
     "test_design_cli.py": SOLVES_OCP,
     "test_joint_limits.py": SOLVES_OCP,
+    "test_evaluation_angles.py::test_trimmed_finish_heading_south_is_level_and_the_same_fixed_point": SECONDS,
     "test_control_rates.py::test_reduced_cobra_meets_a_tight_elevator_rate_limit_on_every_interval": SOLVES_OCP,
     "test_trimmed_finish.py::test_trimmed_finish_ends_at_the_steps_fixed_point": SOLVES_OCP,
     "test_cobra_gk.py::test_delay_scale_is_the_aircraft_with_scaled_delays": SECONDS,
