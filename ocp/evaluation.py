@@ -107,7 +107,7 @@ def design_metrics(problem: CobraProblem, solution: ShootingSolution) -> dict:
             "pitch_at_target_node_deg": float(pitch[problem.pitch_node_step]),
             "final_pitch_deg": float(pitch[-1]), "trim_pitch_deg": math.degrees(problem.trim_pitch),
             "final_pitch_rate_rad_s": float(X[-1, layout.index("omega_y")]),
-            "final_flight_path_deg": float(flight_angle_deg("flight_path", v[-1])[0]),
+            "final_flight_path_deg": flight_angle_deg("flight_path", v[-1]).item(),
             "final_speed_m_s": float(np.linalg.norm(v[-1])),
             "final_altitude_change_m": float(r_down[0] - r_down[-1]),
             "min_altitude_change_m": float((r_down[0] - r_down).min()),
@@ -140,7 +140,7 @@ def trim_finish_numbers(problem: CobraProblem, solution: ShootingSolution) -> di
     return {"fixed_point_residual": fixed_point_residual(problem.aircraft, x, c),
             "max_abs_final_wing_rate_rad_s": float(np.abs(c[CONTROLS.rates]).max()),
             "speed_m_s": float(np.linalg.norm(v)),
-            "flight_path_deg": float(flight_angle_deg("flight_path", v)[0]),
+            "flight_path_deg": flight_angle_deg("flight_path", v).item(),
             "throttle": float(c[CONTROLS.throttle]), "elevator_deg": math.degrees(c[CONTROLS.elevator]), **angles}
 
 
@@ -204,7 +204,7 @@ def flight_numbers(trajectory, aircraft: Aircraft, tip, symmetric: bool = True) 
             "altitude_change_m": float(trajectory.r[0, DOWN] - trajectory.r[-1, DOWN]),
             "min_altitude_change_m": float((trajectory.r[0, DOWN] - trajectory.r[:, DOWN]).min()),
             "final_speed_m_s": float(np.linalg.norm(v)),
-            "final_flight_path_deg": float(flight_angle_deg("flight_path", v)[0]),
+            "final_flight_path_deg": flight_angle_deg("flight_path", v).item(),
             "tip_time_p_below_half_s": float(trajectory.h * separated.sum()),
             "tip_time_p_below_half_after_peak_s": float(trajectory.h * (separated & after).sum()),
             **actuator_numbers(trajectory, aircraft)}

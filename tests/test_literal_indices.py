@@ -226,6 +226,8 @@ LITERAL_INDICES = {
     "ocp/controls.py: r": "a bound row (name, coefficients, lower, upper, nominal)",
     "ocp/controls.py: rate_targets": "the first control a channel drives (a CONTROLS index)",
     "ocp/controls.py: targets": "the first control a channel drives (a CONTROLS index)",
+    "dynamics/actuator_energy.py: controls": TIME_ROWS,
+    "dynamics/actuator_energy.py: states": TIME_ROWS,
     "ocp/evaluation.py: C": TIME_ROWS,
     "ocp/evaluation.py: alpha": TIME_ROWS,
     "ocp/evaluation.py: p": TIME_ROWS,
