@@ -40,7 +40,7 @@ from gkflight.dynamics.aircraft import CONTROLS, Aircraft
 from gkflight.dynamics.airframe import JOINT_NAMES
 from gkflight.dynamics.quaternion import symmetric_pitch as pitch_of  # pitch of symmetric flight (beyond 90 deg)
 
-from .nlp import ipopt_options
+from .nlp import ipopt_options, scaled_constraint_tolerance
 from .transcription import ControlChannel, MultipleShooting, NodeConstraint, ShootingSolution, StepModel
 from .trim import level_flight_start
 
@@ -296,17 +296,18 @@ class CobraProblem:
         """Solve from ``guess`` (w array or a ShootingSolution; default the trim rollout);
         ``warm_start``: IPOPT's warm-start settings for a guess with multipliers;
         ``delay_scale``: lambda of the GK delay homotopy (default 1, the real delays).  ``constr_viol_tol``
-        holds on every row unscaled: IPOPT's on the scaled rows (g_scaled = s g) is it times min(1, min s).
-        No bound is relaxed (``bound_relax_factor`` 0: relaxed, an active row such as the pitch target
-        converges onto its bound moved out by the tolerance)."""
+        holds on every row unscaled, or at the row's round-off level where that is larger
+        (:func:`~gkflight.ocp.nlp.scaled_constraint_tolerance`).  No bound is relaxed
+        (``bound_relax_factor`` 0: relaxed, an active row such as the pitch target converges onto its
+        bound moved out by the tolerance)."""
         if delay_scale is not None and not self.delay_homotopy:
             raise ValueError("delay_scale needs a GK cobra built with delay_homotopy=True")
         guess, ms = self.initial_guess(delay_scale) if guess is None else guess, self.transcription
-        if not ms.constraints_scaled and (isinstance(guess, ShootingSolution) or np.size(guess) == ms.n_w):
-            ms.scale_constraints(guess.y if isinstance(guess, ShootingSolution) else np.ravel(guess) / ms.nominal,
-                                 self.model_parameter(delay_scale))   # at the guess, as the first solve would
-        extra = dict(constr_viol_tol=constr_viol_tol * min(1.0, float(ms.row_scale().min())), bound_relax_factor=0.0,
-                     mu_strategy="adaptive")
+        y = guess.y if isinstance(guess, ShootingSolution) else np.ravel(guess) / ms.nominal
+        if not ms.constraints_scaled and y.size == ms.n_w:
+            ms.scale_constraints(y, self.model_parameter(delay_scale))   # at the guess, as the first solve would
+        extra = dict(constr_viol_tol=scaled_constraint_tolerance(constr_viol_tol, ms.row_scale(), y),
+                     bound_relax_factor=0.0, mu_strategy="adaptive")
         if warm_start:
             extra.update(warm_start_init_point="yes", mu_init=1e-6, warm_start_bound_push=1e-8,
                          warm_start_mult_bound_push=1e-8, warm_start_slack_bound_push=1e-8)

@@ -34,8 +34,8 @@ from typing import Sequence
 import casadi as ca
 import numpy as np
 
-__all__ = ["ACCEPTED_STATUSES", "NLPResult", "NLPSolver", "constraint_violation", "ipopt_options", "solve_nlp",
-           "solver_log"]
+__all__ = ["ACCEPTED_STATUSES", "NLPResult", "NLPSolver", "ROUND_OFF_FACTOR", "constraint_violation", "ipopt_options",
+           "scaled_constraint_tolerance", "solve_nlp", "solver_log"]
 
 ACCEPTED_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
@@ -72,6 +72,25 @@ def ipopt_options(verbose: bool = False, max_iter: int = 3000, tol: float = 1e-9
     options.update({f"ipopt.{key}": value for key, value in extra.items()})
     options.update(nlpsol_options)
     return options
+
+
+#: the round-off level of a row of unit Jacobian norm at variables y: this times eps max(1, |y|inf)
+#: (round-off in y moves the row by about eps |y|; the factor covers the sums of the row's terms)
+ROUND_OFF_FACTOR = 100.0
+
+
+def scaled_constraint_tolerance(constr_viol_tol: float, row_scale, y) -> float:
+    """IPOPT's ``constr_viol_tol`` on rows scaled by ``row_scale`` (g_scaled = s g, each of unit
+    Jacobian norm) at the scaled variables ``y``: ``constr_viol_tol`` min(1, min s), so every
+    row holds it unscaled, but never below the rows' round-off level ROUND_OFF_FACTOR eps
+    max(1, |y|inf) (rows in large units, e.g. a force in N, have s << 1; the tolerance would sink
+    below what any scaled row can reach and IPOPT stop at its acceptable level).  A row then holds
+    max(constr_viol_tol, round-off / s) unscaled."""
+    scale = np.asarray(row_scale, float)
+    strict = float(constr_viol_tol) * min(1.0, float(scale.min())) if scale.size else float(constr_viol_tol)
+    y = np.asarray(y, float)
+    round_off = ROUND_OFF_FACTOR * np.finfo(float).eps * max(1.0, float(np.abs(y).max()) if y.size else 1.0)
+    return max(strict, round_off)
 
 
 @dataclass(frozen=True)
