@@ -135,3 +135,42 @@ def test_solver_logs_go_to_the_run_folder_unless_verbose(tmp_path, capfd, monkey
         assert table in log and "EXIT: Optimal Solution Found" in log
         manifest = (out / "manifest.json").read_text()
         assert SOLVER_LOG in manifest
+
+
+def test_constraint_tolerance_stops_at_the_rows_round_off_level():
+    """scaled_constraint_tolerance: constr_viol_tol x min(1, min row scale) holds every row
+    unscaled, but a row in large units (scale 1e-6, as a hinge force in N) sinks it below what
+    the scaled rows can reach.  A chain x_{k+1} = x_k + h (u_k + sin x_k) of magnitude 1e3 (its
+    rows of unit Jacobian norm, round-off about 1e-13): with the strict tolerance IPOPT does not
+    report Solve_Succeeded; with the rule's (the round-off floor) it does, and every row holds
+    max(constr_viol_tol, round-off / s) unscaled."""
+    from gkflight.ocp.nlp import ROUND_OFF_FACTOR, scaled_constraint_tolerance
+    n, h, tol = 40, 0.01, 1e-10
+    x, u = ca.SX.sym("x", n + 1), ca.SX.sym("u", n)
+    rows = [x[0] - 1000.0] + [x[k + 1] - x[k] - h * (u[k] + ca.sin(x[k])) for k in range(n)]
+    rows.append(1e6 * (x[n] - x[n - 1]))                                      # a row in large units
+    g = ca.vertcat(*rows)
+    z = ca.vertcat(x, u)
+    norms = np.linalg.norm(np.array(ca.Function("j", [z], [ca.jacobian(g, z)])(np.full(2 * n + 1, 1000.0))), axis=1)
+    scale = 1.0 / norms
+    problem = {"x": z, "f": ca.sumsqr(u) + (x[n] - 1001.0) ** 2, "g": g * ca.DM(scale)}
+    lbg = np.zeros(n + 2)
+    lbg[-1] = -np.inf
+    ubg = np.zeros(n + 2)
+    ubg[-1] = 1e6 * scale[-1]                                                 # inactive: x_n - x_{n-1} <= 1
+    x0 = np.concatenate([np.full(n + 1, 1000.0), np.zeros(n)])
+    assert scale.min() < 1e-6 and scale[:-1].min() > 0.5
+    strict = tol * min(1.0, scale.min())
+    rule = scaled_constraint_tolerance(tol, scale, x0)
+    assert strict < 1e-16 and rule == pytest.approx(ROUND_OFF_FACTOR * np.finfo(float).eps * 1000.0)
+    assert scaled_constraint_tolerance(tol, scale[:-1], np.ones(3)) == tol * scale[:-1].min()   # no floor needed
+    results = {}
+    for name, value in (("strict", strict), ("rule", rule)):
+        results[name] = solve_nlp("chain", problem, x0, lbg=lbg, ubg=ubg,
+                                  options=ipopt_options(max_iter=100, tol=1e-8, constr_viol_tol=value,
+                                                        bound_relax_factor=0.0))
+    assert results["strict"].status != "Solve_Succeeded"
+    result = results["rule"]
+    assert result.status == "Solve_Succeeded"
+    unscaled = np.abs(np.array(ca.Function("g", [z], [g])(result.x)).ravel()[:-1])
+    assert unscaled.max() <= max(tol, rule / scale[:-1].min())
