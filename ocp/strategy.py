@@ -368,7 +368,10 @@ def solve_gk_design(problem, quasistatic, strategy: Strategy = Strategy(), progr
 # ----------------------------------------------------------------------------------------
 def load_warm_start(path, problem: CobraProblem):
     """(w, lam_x, lam_g) from a solution.npz of a transcription of the same sizes, else None
-    (multipliers None when the constraint rows differ)."""
+    (multipliers None when the constraint rows differ).  The saved lam_g is of the saved solve's
+    scaled rows: with its ``row_scale`` it is unscaled and scaled by ``problem``'s row scales,
+    set at w first if unset (as the first solve from w would), so the warm start is the saved
+    point's KKT point on this problem too (files without ``row_scale``: lam_g as saved)."""
     data = read_npz(path, required=("n_w", "w", "lam_x", "lam_g"), finite=("w",), what="warm-start file")
     ms = problem.transcription
     if int(data["n_w"]) != ms.n_w:
@@ -376,6 +379,10 @@ def load_warm_start(path, problem: CobraProblem):
     lam_x, lam_g = data["lam_x"], data["lam_g"]
     if lam_x.size != ms.n_w or lam_g.size != ms.solver().n_g:
         lam_x, lam_g = None, None
+    elif "row_scale" in data and data["row_scale"].size == lam_g.size:
+        if not ms.constraints_scaled:
+            ms.scale_constraints(data["w"] / ms.nominal, problem.model_parameter())
+        lam_g = lam_g * data["row_scale"] / ms.row_scale()
     return data["w"], lam_x, lam_g
 
 
@@ -393,10 +400,12 @@ def start_from_file(path, problem: CobraProblem, strict: bool = False) -> Start 
 
 
 def save_solution(path, problem: CobraProblem, solution) -> Path:
-    """solution.npz: primal (unscaled w) and dual, states, controls, sizes, the strip counts of
-    the design's aircraft (wing per side, horizontal tail, vertical tail) and the model parameter."""
+    """solution.npz: primal (unscaled w) and dual (of the scaled rows, with their ``row_scale``),
+    states, controls, sizes, the strip counts of the design's aircraft (wing per side, horizontal
+    tail, vertical tail) and the model parameter."""
     ms, config = problem.transcription, problem.aircraft.config
     np.savez_compressed(path, n_w=ms.n_w, w=solution.y * ms.nominal, lam_x=solution.lam_x, lam_g=solution.lam_g,
+                        row_scale=ms.row_scale(),
                         states=solution.states, controls=solution.controls, h=ms.h, n_intervals=ms.N,
                         steps_per_interval=ms.M, status=solution.status,
                         strips=np.array(design_strips_of(config)),

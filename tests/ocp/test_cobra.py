@@ -99,3 +99,29 @@ def test_full_size_cobra_from_scratch_meets_the_acceptance(tmp_path):
     flown = summary["resimulation_1ms"]
     assert flown["max_pitch_deg"] >= 85.0
     assert abs(flown["final_pitch_minus_trim_deg"]) <= 10.0 and flown["final_flight_path_deg"] > -10.0
+
+
+def test_a_saved_design_warm_starts_a_fresh_problem_at_its_kkt_point(reduced_cobra, reduced_aircraft, tmp_path):
+    """save_solution / load_warm_start: the fixture's rows were scaled at the trim rollout, a
+    fresh build's at the loaded design; the multipliers, unscaled by the saved row scales and
+    scaled by the fresh ones, make the loaded point the same KKT point (dual infeasibility
+    grad f + J^T lam_g + lam_x as the converged solve's, below tol 1e-6; the saved scaled lam_g
+    as is would not be), and the warm re-solve converges in a few iterations."""
+    from gkflight.ocp.strategy import load_warm_start, save_solution
+    problem, solution = reduced_cobra
+    path = save_solution(tmp_path / "solution.npz", problem, solution)
+    fresh = build_cobra(reduced_aircraft, REDUCED, compile_kernels=True)
+    w, lam_x, lam_g = load_warm_start(path, fresh)
+    ms = fresh.transcription
+    assert ms.constraints_scaled and np.abs(ms.row_scale() / problem.transcription.row_scale() - 1).max() > 1e-3
+    np.testing.assert_allclose(lam_g * ms.row_scale(), solution.lam_g * problem.transcription.row_scale(), rtol=1e-12)
+    _, functions, _, _, _ = ms.nlp_problem()
+    y = w / ms.nominal
+
+    def dual_infeasibility(multipliers):
+        jacobian = functions["jac_g"](y, [])[1]
+        return float(np.abs(np.array(functions["grad_f"](y, [])[1]).ravel() + np.array(jacobian.T @ multipliers).ravel()
+                            + lam_x).max())
+    assert dual_infeasibility(lam_g) <= 1e-6 < dual_infeasibility(solution.lam_g)
+    again = fresh.solve(w, lam_x=lam_x, lam_g=lam_g, warm_start=True)
+    assert again.status == "Solve_Succeeded" and again.iterations <= 5
