@@ -148,3 +148,50 @@ def test_shipped_trimmed_design_holds_level_closed_loop(aero):
     hold = _hold_flights(aero, closed=True)["closed"]
     assert hold["max_pitch_deviation_deg"] <= 2.0, hold
     assert hold["max_flight_path_deviation_deg"] <= 2.0, hold
+
+
+def _finish_rows_along_the_dynamics(problem, w):
+    """(names, matrix): the pitch target's and the trimmed finish's active rows as functions of
+    the free control coefficients through the dynamics (d rows/du + d rows/dx dx/du, dx/du =
+    -D_x^-1 D_u of the defect rows, node 0 fixed), each row normalised."""
+    import scipy.sparse as sps
+    import scipy.sparse.linalg as spla
+    ms = problem.transcription
+    y = w / ms.nominal
+    ms.scale_constraints(y, problem.model_parameter())
+    _, functions, lbg, ubg, names = ms.nlp_problem()
+    g, jacobian = functions["jac_g"](y, problem.model_parameter())
+    g, jacobian = np.array(g).ravel(), sps.csc_matrix(jacobian.sparse())
+    n_x, n_states, n_defect = ms.model.n_x, ms.variables.n_state_values, ms.K * ms.model.n_x
+    low, high = ms.lbw / ms.nominal, ms.ubw / ms.nominal
+    assert np.all(low[:n_x] == high[:n_x])                                    # node 0 fixed
+    free = np.arange(n_states, ms.n_w)
+    free = free[(low[free] < high[free]) & (y[free] - low[free] > 1e-7) & (high[free] - y[free] > 1e-7)]
+    states = np.arange(n_x, n_states)
+    dx_du = -spla.splu(jacobian[:n_defect][:, states].tocsc()).solve(jacobian[:n_defect][:, free].toarray())
+    active = (np.abs(g - lbg) < 1e-8) | (np.abs(g - ubg) < 1e-8)
+    rows = [i for i, name in enumerate(names) if active[i] and (name.startswith("trim_") or name.startswith("pitch"))]
+    matrix = jacobian[rows][:, states] @ dx_du + jacobian[rows][:, free].toarray()
+    norms = np.linalg.norm(matrix, axis=1)
+    return [names[i] for i in rows], matrix / np.where(norms > 1e-12 * norms.max(), norms, np.inf)[:, None]
+
+
+@pytest.mark.xfail(strict=True, reason="in symmetric flight the right wing's p is the left wing's and the fin's "
+                   "stays at the start trim's along every trajectory: their fixed-point rows repeat the left "
+                   "wing's or vanish (7 of the 16 at 12 strips, 22 of the 44 at 40); at 40 strips the 18 others "
+                   "reach singular values of 3e-10 as well (docs/ocp.md)")
+def test_trimmed_finish_rows_are_independent_along_the_dynamics():
+    """LICQ of the trimmed finish: at the shipped 12-strip GK design (cases/cobra/gk_solution.npz),
+    the pitch target's and the finish's active rows, as functions of the free control
+    coefficients through the dynamics, have full rank (smallest singular value of the normalised
+    rows above 1e-6).  Without it IPOPT's KKT matrix is singular and its multipliers for those
+    rows undetermined."""
+    from gkflight.cases.studies.cobra import SHIPPED_GK_SOLUTION
+    aircraft = build_aircraft(load_aircraft(DEFAULT_AIRCRAFT).with_strips(4, 2, 2), aero="gk", h=REDUCED.h)
+    problem = build_cobra(aircraft, REDUCED)
+    with np.load(SHIPPED_GK_SOLUTION) as data:
+        w = data["w"]
+    names, matrix = _finish_rows_along_the_dynamics(problem, w)
+    assert sum(name.startswith("trim_fixed_point.p:") for name in names) == aircraft.n_strips
+    singular = np.linalg.svd(matrix, compute_uv=False)
+    assert singular.min() > 1e-6, f"{np.sum(singular < 1e-12)} of {len(names)} rows dependent"
