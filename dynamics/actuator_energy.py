@@ -45,8 +45,8 @@ def joint_interval_function(config: AircraftConfig, aero: str, h: float) -> ca.F
     at step ``h``: dL/ds_dot, dL/ds and Q_aero (module docstring)."""
     strips = build_strips(config)
     model = AeroModel(config, strips, aero, h)
-    if model.lifting_line or model.added_mass:
-        raise ValueError("joint torques need strip theory: the case file's induced = 'lifting-line' and "
+    if model.lifting_line or model.unsteady or model.added_mass:
+        raise ValueError(f"joint torques need strip theory: the case file's induced = {config.induced!r} and "
                          "added_mass loads are not in the joints' generalised aerodynamic force")
     layout = state_layout_of(strips, aero)
     x, c_prev, c_k = ca.SX.sym("x", layout.size), ca.SX.sym("c_prev", CONTROLS.size), ca.SX.sym("c", CONTROLS.size)

@@ -18,7 +18,7 @@ from .aerofoil import lag_step, node_inputs
 from .angle_lag import lag_drive_step, uses_angle_lag
 from .airframe import AircraftConfig
 from .induced import (added_mass_loads, carry_through_loads, circulation_residual, effective_flow, influence,
-                      lifting_line_count, strip_circulation)
+                      lifting_line_count, relaxed_circulation, strip_circulation)
 from .layouts import CONTROLS
 from .strip import (fuselage_drag, quasistatic_separation, section_air_velocity, section_coefficients,
                     section_flow, section_loads, strip_semichords)
@@ -175,13 +175,18 @@ class AeroModel:
         return self.aero != "none" and self.config.induced == "lifting-line"
 
     @property
+    def unsteady(self) -> bool:
+        """The case file's ``induced = "unsteady-lifting-line"``: the circulations in the state."""
+        return self.aero != "none" and self.config.induced == "unsteady-lifting-line"
+
+    @property
     def added_mass(self) -> bool:
         return self.aero != "none" and any(s.added_mass for s in self.strips)
 
     @property
     def n_circulations(self) -> int:
-        """Circulations of one interval's lifting line (0 without it)."""
-        return lifting_line_count(self.strips) if self.lifting_line else 0
+        """Circulations of one interval's lifting line, steady or unsteady (0 without it)."""
+        return lifting_line_count(self.strips) if self.lifting_line or self.unsteady else 0
 
     def effective(self, flow, gamma, at=None):
         """The lifting line's ``induced.EffectiveFlow`` of ``flow`` at the circulations ``gamma``,
@@ -199,6 +204,11 @@ class AeroModel:
 
     def circulation_residual(self, effective, surfaces, p_values):
         return circulation_residual(self.config, self.strips, effective, surfaces, p_values, CONTROLS.surface_index)
+
+    def relaxed_circulation(self, effective, surfaces, p_values):
+        """The unsteady lifting line's Gamma_{k+1/2} from the interval of ``effective`` (``induced``)."""
+        return relaxed_circulation(self.config, self.strips, effective, surfaces, p_values, CONTROLS.surface_index,
+                                   self.h)
 
     def node_loads(self, previous, current):
         """Added-mass (force, torque) in the body frame at the node between two intervals."""

@@ -61,7 +61,7 @@ from .aero_model import AeroModel, IntervalFlow, interval_flow, interval_loads
 from .aircraft_functions import ParametricFunctions, build_functions, kinematics_function
 from .angle_lag import uses_angle_lag
 from .airframe import AircraftConfig, load_aircraft
-from .induced import check_lifting_line_layout
+from .induced import check_lifting_line_layout, circulation_names
 from .layouts import (AERO_MODES, ANGLE_NAMES, BASE_STATE_NAMES, CONTROL_NAMES, CONTROLS, RATE_NAMES,
                       SURFACE_CONTROLS, WING_SIDES, WINGS, ControlLayout, StateLayout, StepInputLayout)
 from .multibody import Multibody, RigidComponent, Wing
@@ -93,12 +93,14 @@ def build_strips(config: AircraftConfig) -> tuple:
     return wings + (horizontal_tail_strips(config.horizontal_tail), vertical_tail_strips(config.vertical_tail))
 
 
-def state_layout_of(strips, aero: str) -> StateLayout:
-    """The state layout of ``strips`` with aerodynamics ``aero``: every strip's p, and a lagged angle for
-    every strip whose section has a lagged-angle drive (``angle_lag.uses_angle_lag``)."""
+def state_layout_of(strips, aero: str, induced: str = "none") -> StateLayout:
+    """The state layout of ``strips`` with aerodynamics ``aero``: every strip's p, a lagged angle for
+    every strip whose section has a lagged-angle drive (``angle_lag.uses_angle_lag``), and with
+    ``induced = "unsteady-lifting-line"`` the circulation of every horseshoe (``induced.circulation_names``)."""
     names = tuple(name for s in strips for name in s.strip_names())
     lagged = tuple(name for s in strips if uses_angle_lag(s.aerofoil) for name in s.strip_names())
-    return StateLayout(names, aero, lagged)
+    circulations = circulation_names(strips) if induced == "unsteady-lifting-line" else ()
+    return StateLayout(names, aero, lagged, circulations)
 
 
 def _check_strip_placement(strips, multibody: Multibody) -> None:
@@ -252,7 +254,7 @@ class Aircraft:
             dlag = self.parametric.discrete_lagrangian
         x = np.zeros(layout.size)
         x[layout.base] = vi.initial_state(dlag, position, attitude, velocity, angular_velocity, theta_prev, theta)
-        if layout.n_p == 0:
+        if layout.n_gk == 0:
             return x
         if parametric:
             rest = np.array(self.parametric.p0_of_interval(x, control_prev, control, values, wind)).ravel()
@@ -315,9 +317,9 @@ def build_aircraft(config: AircraftConfig | str | None = None, aero: str = "gk",
     multibody = build_multibody(config)
     strips = build_strips(config)
     _check_strip_placement(strips, multibody)
-    if config.induced == "lifting-line":
+    if config.induced in ("lifting-line", "unsteady-lifting-line"):
         check_lifting_line_layout(config, strips)
-    layout = state_layout_of(strips, aero)
+    layout = state_layout_of(strips, aero, config.induced)
     functions = build_functions(config, multibody, strips, layout, aero, h, newton_tol, max_iter, None)
     return Aircraft(config=config, aero=aero, h=h, state_layout=layout, control_layout=CONTROLS, strips=strips,
                     multibody=multibody, kinematics=kinematics_function(AeroModel(config, strips, aero, h)),

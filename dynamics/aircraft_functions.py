@@ -16,6 +16,7 @@ from . import quaternion as quat
 from . import variational as vi
 from .aero_model import AeroModel
 from .airframe import AircraftConfig
+from .induced import check_circulation_lag
 from .layouts import CONTROLS, StateLayout, StepInputLayout
 from .multibody import Multibody
 from .parameters import ParameterLayout
@@ -147,6 +148,7 @@ class _IntervalInputs(NamedTuple):
     p_values: object
     effective: object
     influence: object = None  # the lifting line's influence of the step (at the node t_k)
+    gamma_next: object = None  # the unsteady lifting line's Gamma_{k+1/2} (from the previous interval)
 
 
 def _lifting_line_interval(model: AeroModel, inputs: StepInputLayout, extra: ExtraInputs, interval: vi.Interval,
@@ -155,27 +157,35 @@ def _lifting_line_interval(model: AeroModel, inputs: StepInputLayout, extra: Ext
     the current one.
 
     With the lifting line the circulations are strip theory's at the state's p_{k-1/2} plus the
-    step's offsets, and both intervals see the influence of the strip geometry at the node t_k
-    (built once per step, with the previous interval); with GK the current interval's p_{k+1/2} is the GK update driven by the
+    step's offsets; with the unsteady lifting line the state's Gamma_{k-1/2} (previous interval) and
+    its relaxed Gamma_{k+1/2} (current: ``induced.relaxed_circulation``, explicit).  Both intervals
+    see the influence of the strip geometry at the node t_k (built once per step, with the previous
+    interval); with GK the current interval's p_{k+1/2} is the GK update driven by the
     effective angles and airspeeds of both intervals (docs/aero_extensions.md, "Separation state").
     """
     n = model.n_circulations
     gk = model.aero == "gk"
     seen, flow, surfaces, p_values = _interval_inputs(model, inputs, extra, interval)
-    effective = at = None
+    effective = at = gamma_next = None
     if n:
         at = before.influence if before is not None else seen.node_influence(interval.theta_b)
         p_state = ca.vertsplit(interval.u[inputs.p]) if gk else seen.p0(flow)
-        offset = interval.extra[n:] if interval.current else interval.extra[:n]
-        effective = seen.effective(flow, seen.strip_circulation(flow, surfaces, p_state) + offset, at)
+        if model.unsteady:
+            gamma = before.gamma_next if interval.current else interval.u[inputs.gamma]
+        else:
+            offset = interval.extra[n:] if interval.current else interval.extra[:n]
+            gamma = seen.strip_circulation(flow, surfaces, p_state) + offset
+        effective = seen.effective(flow, gamma, at)
         p_values = p_state
         if gk and interval.current:
             p_values = seen.p_next(effective, p_state, before.effective.alpha, before.effective.airspeed)
-    return _IntervalInputs(seen, flow, surfaces, p_values, effective, at)
+        if model.unsteady and not interval.current:
+            gamma_next = seen.relaxed_circulation(effective, surfaces, p_values)
+    return _IntervalInputs(seen, flow, surfaces, p_values, effective, at, gamma_next)
 
 
 def _induced_callbacks(model: AeroModel, inputs: StepInputLayout, extra: ExtraInputs) -> _InducedCallbacks:
-    n = model.n_circulations
+    n = model.n_circulations if model.lifting_line else 0  # the unsteady lifting line adds no unknowns
     built = {}  # (id(u), current) -> the interval's inputs: each interval's flow is built once
     alive = []  # the intervals seen, kept so that their ids stay unique
 
@@ -192,7 +202,7 @@ def _induced_callbacks(model: AeroModel, inputs: StepInputLayout, extra: ExtraIn
         return built[key]
 
     def force(interval):
-        seen, flow, surfaces, p_values, effective, _ = prepared(interval)
+        seen, flow, surfaces, p_values, effective, _, _ = prepared(interval)
         f_body, torque, _, _ = seen.loads(flow, surfaces, p_values, effective)
         return quat.rotate(flow.q_mid, f_body), torque
 
@@ -201,7 +211,7 @@ def _induced_callbacks(model: AeroModel, inputs: StepInputLayout, extra: ExtraIn
         # the Newton solve's one tolerance asks the same relative accuracy of both
         rows = []
         for interval in (previous, current):
-            seen, _, surfaces, p_values, effective, _ = prepared(interval)
+            seen, _, surfaces, p_values, effective, _, _ = prepared(interval)
             rows.append(interval.h * seen.circulation_residual(effective, surfaces, p_values))
         return ca.vertcat(*rows)
 
@@ -217,16 +227,17 @@ def _effective_separation_function(model: AeroModel, layout: StateLayout, inputs
                                    extra: ExtraInputs) -> ca.Function:
     """p_next(x, x_next[base], c_prev, c, c_next, circulations[, parameters, wind_prev, wind]): the
     lifting line step's p_{k+1/2}, the GK update at the effective angles (``_lifting_line_interval``),
-    from the step's solved circulation offsets (its output ``z``)."""
+    from the step's solved circulation offsets (its output ``z``); with the unsteady lifting line
+    (no offsets) the state's tail after ``base``: p_{k+1/2} (GK) and the relaxed Gamma_{k+1/2}."""
     x = ca.SX.sym("x", layout.size)
     base_next = ca.SX.sym("x_next", layout.base.stop)
     c_prev, c_k, c_next = (ca.SX.sym(n, CONTROLS.size) for n in ("c_prev", "c", "c_next"))
-    offsets = ca.SX.sym("circulations", 2 * model.n_circulations)
+    offsets = ca.SX.sym("circulations", 2 * model.n_circulations if model.lifting_line else 0)
     h = model.h
     r, q, v, omega = x[layout.r], x[layout.q], x[layout.v], x[layout.omega]
     q_prev = quat.multiply(q, quat.conjugate(quat.increment(h * omega / 2)))
     zeros = ca.SX.zeros(inputs.n_p)  # the GK node inputs of u are not used by the effective update
-    u = inputs.pack(c_prev, c_k, c_next, x[layout.p], zeros, zeros, extra)
+    u = inputs.pack(c_prev, c_k, c_next, x[layout.p], zeros, zeros, extra, x[layout.lag], x[layout.gamma])
     theta = extra.thetas(c_prev, c_k, c_next)
     size = theta.numel() // 3
     theta_prev, theta_k, theta_next = ca.vertsplit(theta, [0, size, 2 * size, 3 * size])
@@ -234,10 +245,12 @@ def _effective_separation_function(model: AeroModel, layout: StateLayout, inputs
     current = vi.Interval(r, q, base_next[layout.r], base_next[layout.q], base_next[layout.v],
                           base_next[layout.omega], theta_k, theta_next, u, offsets, h, True)
     before = _lifting_line_interval(model, inputs, extra, previous)
-    p_next = _lifting_line_interval(model, inputs, extra, current, before).p_values
+    p_next = _lifting_line_interval(model, inputs, extra, current, before).p_values if layout.n_p else []
+    tail = ca.vertcat(*p_next, before.gamma_next) if model.unsteady else ca.vertcat(*p_next)
     names = ["x", "x_next", "c_prev", "c", "c_next", "circulations"] + extra.names("parameters", "wind_prev", "wind")
     return ca.Function("effective_separation", [x, base_next, c_prev, c_k, c_next, offsets]
-                       + extra.args("parameters", "wind_prev", "wind"), [ca.vertcat(*p_next)], names, ["p_next"])
+                       + extra.args("parameters", "wind_prev", "wind"), [tail], names,
+                       ["gk_next" if model.unsteady else "p_next"])
 
 
 def _interval_functions(model: AeroModel, multibody: Multibody, layout: StateLayout, extra: ExtraInputs):
@@ -257,9 +270,9 @@ def _interval_functions(model: AeroModel, multibody: Multibody, layout: StateLay
     surfaces = 0.5 * (c_prev[CONTROLS.surfaces] + c_k[CONTROLS.surfaces])
     p_values = ca.vertsplit(x[layout.p]) if layout.n_p else None
     effective = gamma = None
-    if model.lifting_line:
+    if model.n_circulations:
         at = model.node_influence(th_b)  # as the step's previous interval: the geometry at t_k
-        gamma = ca.SX.sym("gamma", model.n_circulations)
+        gamma = x[layout.gamma] if model.unsteady else ca.SX.sym("gamma", model.n_circulations)
         p_values = model.p0(flow) if p_values is None else p_values
         effective = model.effective(flow, gamma, at)
     f_body, torque, aero_power, thrust_power = model.loads(flow, surfaces, p_values, effective)
@@ -275,19 +288,22 @@ def _interval_functions(model: AeroModel, multibody: Multibody, layout: StateLay
     names_in = ["x", "c_prev", "c"] + extra.names("parameters", "wind")
     outputs = [alpha, ca.vertcat(*flow.airspeed), f_body, torque, aero_power, thrust_power, energy]
     names_out = ["alpha", "U", "force_body", "torque_body", "aero_power", "thrust_power", "energy"]
-    if gamma is None:
+    if gamma is None or model.unsteady:  # the unsteady lifting line: the state's circulations
         interval_fn = ca.Function("aircraft_interval", args, outputs, names_in, names_out)
     else:
         residual = model.circulation_residual(effective, surfaces, p_values)
         interval_fn = _solved_interval_function(args, names_in, gamma, residual, outputs, names_out)
     alpha_prev_fn = ca.Function("alpha_prev", args, [alpha, ca.vertcat(*flow.airspeed)], names_in, ["alpha", "U"])
-    if model.lifting_line and layout.n_p and not layout.n_lag:
+    if (model.lifting_line and layout.n_p and not layout.n_lag) or model.unsteady:
         # steady GK flight: p = p0 of the effective angle, with the circulations solved at that p
+        # (quasistatic: p0 of the geometric angle); the unsteady lifting line's state adds them
         gamma = ca.SX.sym("gamma", model.n_circulations)
         effective = model.effective(flow, gamma, at)
-        separation = model.p0(effective)
+        separation = model.p0(effective) if layout.n_p else model.p0(flow)
         residual = model.circulation_residual(effective, surfaces, separation)
-        p0_fn = _solved_interval_function(args, names_in, gamma, residual, [ca.vertcat(*separation)], ["p0"],
+        rest = ca.vertcat(*separation) if layout.n_p else ca.SX(0, 1)
+        p0_fn = _solved_interval_function(args, names_in, gamma, residual,
+                                          [ca.vertcat(rest, gamma) if model.unsteady else rest], ["p0"],
                                           "p0_of_interval")
     else:
         rest = model.p0(flow) + (model.lag_rest(flow) if layout.n_lag else [])  # the GK states at rest
@@ -353,7 +369,8 @@ def _step_functions(layout: StateLayout, inputs: StepInputLayout, integrator_ste
     extra = ExtraInputs.symbols(parameter_layout, ca.MX)
     previous = alpha_prev_fn(x=x, c_prev=c_prev, c=c_k, **extra.keywords("wind_prev"))
     alpha_prev, airspeed_prev = previous["alpha"], previous["U"]
-    u = inputs.pack(c_prev, c_k, c_next, x[layout.p], alpha_prev, airspeed_prev, extra, x[layout.lag])
+    u = inputs.pack(c_prev, c_k, c_next, x[layout.p], alpha_prev, airspeed_prev, extra, x[layout.lag],
+                    x[layout.gamma])
     rigid = integrator_step.function(x=x[layout.base], thetas=extra.thetas(c_prev, c_k, c_next), u=u)
     new = new_fn(x=x, x_next=rigid["x_next"], c=c_k, c_next=c_next, alpha_prev=alpha_prev, U_prev=airspeed_prev,
                  **extra.keywords("wind"))
@@ -373,7 +390,7 @@ def _step_functions(layout: StateLayout, inputs: StepInputLayout, integrator_ste
 
 def _defect_function(layout: StateLayout, inputs: StepInputLayout, residual: vi.StepResidual,
                      alpha_prev_fn: ca.Function, new_fn: ca.Function,
-                     parameter_layout: ParameterLayout | None) -> ca.Function:
+                     parameter_layout: ParameterLayout | None, tail_fn: ca.Function | None = None) -> ca.Function:
     """SX Function (x, x_next, c_prev, c, c_next[, parameters, wind_prev, wind]) -> defect
     (layout.size), zero exactly when x_next = step(x, c_prev, c, c_next)[0] (the residual form
     of the step, rows aligned with the state layout):
@@ -383,8 +400,11 @@ def _defect_function(layout: StateLayout, inputs: StepInputLayout, residual: vi.
         defect[v, omega] = D2 L_d(g_{k-1}, g_k) + F+_{k-1} + D1 L_d(g_k, g_{k+1}) + F-_k   (DEL)
         defect[p]      = p_{k+1/2} - lag_step(p_{k-1/2}, inputs at t_k)       GK update
         defect[lag]    = x_{k+1/2} - lag_drive_step(...)[1]                   lagged angles (rad)
+        defect[gamma]  = Gamma_{k+1/2} - relaxed_circulation(...)             unsteady lifting line (m^2/s)
 
-    with v_{k+1/2}, omega_{k+1/2} read from x_next.  Units: m, 1, N s (momentum), 1.
+    with v_{k+1/2}, omega_{k+1/2} read from x_next.  Units: m, 1, N s (momentum), 1.  ``tail_fn``: the
+    unsteady lifting line's update of the tail (``_effective_separation_function``: p at the effective
+    angles, the relaxed circulations), explicit, so the defect stays an SX residual.
     """
     x = ca.SX.sym("x", layout.size)
     x_next = ca.SX.sym("x_next", layout.size)
@@ -392,14 +412,18 @@ def _defect_function(layout: StateLayout, inputs: StepInputLayout, residual: vi.
     extra = ExtraInputs.symbols(parameter_layout, ca.SX)
     previous = alpha_prev_fn(x=x, c_prev=c_prev, c=c_k, **extra.keywords("wind_prev"))
     alpha_prev, airspeed_prev = previous["alpha"], previous["U"]
-    u = inputs.pack(c_prev, c_k, c_next, x[layout.p], alpha_prev, airspeed_prev, extra, x[layout.lag])
+    u = inputs.pack(c_prev, c_k, c_next, x[layout.p], alpha_prev, airspeed_prev, extra, x[layout.lag],
+                    x[layout.gamma])
     base, base_next = x[layout.base], x_next[layout.base]
     half_step_velocities = ca.vertcat(base_next[layout.v], base_next[layout.omega])
     kinematic = base_next - residual.next_state(half_step_velocities, base)
     momentum_balance = residual.constraint(x=base, x_next=base_next, thetas=extra.thetas(c_prev, c_k, c_next), u=u,
                                            z=ca.SX.zeros(residual.n_extra))["res"]
     rows = [kinematic[layout.r], kinematic[layout.q], momentum_balance]
-    if layout.n_p:
+    if tail_fn is not None:
+        rows.append(x_next[layout.gk] - tail_fn(x, base_next, c_prev, c_k, c_next, ca.SX(0, 1),
+                                                *extra.args("parameters", "wind_prev", "wind")))
+    elif layout.n_p:
         gk = new_fn(x=x, x_next=base_next, c=c_k, c_next=c_next, alpha_prev=alpha_prev, U_prev=airspeed_prev,
                     **extra.keywords("wind"))
         rows.append(x_next[layout.gk] - gk["gk_next"] if layout.n_lag else x_next[layout.p] - gk["p_next"])
@@ -469,6 +493,19 @@ class ParametricFunctions:
     integrator_step: vi.Step  # the variational step rollout_step calls (for dynamics/fast_rollout.py)
 
 
+def _check_unsteady(config: AircraftConfig, model: AeroModel, layout: StateLayout) -> None:
+    """The unsteady lifting line's state carries every horseshoe's circulation; its time constant is
+    positive; it does not take lagged-angle drives yet."""
+    check_circulation_lag(config)
+    if layout.n_gamma != model.n_circulations:
+        raise ValueError(f"the state layout carries {layout.n_gamma} circulations, the unsteady lifting line has "
+                         f"{model.n_circulations} horseshoes")
+    if layout.n_lag:
+        raise ValueError(f"{config.source or '<aircraft>'}: field 'induced' = 'unsteady-lifting-line' does not take "
+                         f"lagged-angle drives (gk_drive 'lag' or 'pade') yet: strips {layout.lagged[0]}.. carry "
+                         "lagged angles")
+
+
 def build_functions(config: AircraftConfig, multibody: Multibody, strips: tuple, layout: StateLayout,
                     aero: str, h: float, newton_tol: float, max_iter: int,
                     parameter_layout: ParameterLayout | None) -> dict:
@@ -479,10 +516,12 @@ def build_functions(config: AircraftConfig, multibody: Multibody, strips: tuple,
     if tuple(layout.strip_names[i] for i in model.lagged) != layout.lagged[: layout.n_lag]:
         raise ValueError(f"the state layout's lagged strips {layout.lagged} are not the strips with a lagged-angle "
                          f"drive of the sections")
+    if model.unsteady:
+        _check_unsteady(config, model, layout)
     inputs = StepInputLayout(layout.n_p, parameter_layout.size if extra.parametric else 0,
-                             WIND_SIZE if extra.parametric else 0, layout.n_lag)
+                             WIND_SIZE if extra.parametric else 0, layout.n_lag, layout.n_gamma)
     dlag = vi.build_discrete_lagrangian(multibody.lagrangian_function(parametric=extra.parametric), h)
-    if model.lifting_line or model.added_mass:
+    if model.lifting_line or model.unsteady or model.added_mass:
         callbacks = _induced_callbacks(model, inputs, extra)
         residual = vi.build_step_residual(dlag, callbacks.force, n_u=inputs.size, n_extra=callbacks.n_extra,
                                           extra_residual=callbacks.extra_residual, node_force=callbacks.node_force)
@@ -492,13 +531,14 @@ def build_functions(config: AircraftConfig, multibody: Multibody, strips: tuple,
     interval_fn, alpha_prev_fn, p0_fn = _interval_functions(model, multibody, layout, extra)
     new_fn = _gk_update_function(model, layout, extra)
     separation_fn = (_effective_separation_function(model, layout, inputs, extra)
-                     if model.lifting_line and layout.n_p and not layout.n_lag else None)
+                     if (model.lifting_line and layout.n_p and not layout.n_lag) or model.unsteady else None)
     step_fn, rollout_fn = _step_functions(layout, inputs, integrator_step, alpha_prev_fn, new_fn, parameter_layout,
                                           separation_fn)
     if model.lifting_line:
         defect = _solved_defect_function(step_fn, layout)
     else:
-        defect = _defect_function(layout, inputs, residual, alpha_prev_fn, new_fn, parameter_layout)
+        defect = _defect_function(layout, inputs, residual, alpha_prev_fn, new_fn, parameter_layout,
+                                  separation_fn if model.unsteady else None)
     return dict(step_input_layout=inputs, discrete_lagrangian=dlag, step_residual=residual,
                 integrator_step=integrator_step, step=step_fn, rollout_step=rollout_fn,
                 defect=defect,

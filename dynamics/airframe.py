@@ -26,15 +26,19 @@ import numpy as np
 
 from .aerofoil import AerofoilParameters
 
-__all__ = ["JOINT_NAMES", "RATE_LIMIT_FIELDS", "INDUCED_MODES", "MassProperties", "JointLimits", "WingConfig", "TailSurfaceConfig", "PropellerConfig",
+__all__ = ["JOINT_NAMES", "RATE_LIMIT_FIELDS", "INDUCED_MODES", "CIRCULATION_LAG", "MassProperties", "JointLimits", "WingConfig", "TailSurfaceConfig", "PropellerConfig",
            "FuselageConfig", "EnvironmentConfig", "AircraftConfig", "load_aircraft"]
 
 JOINT_NAMES = ("sweep", "dihedral", "incidence")
 #: the optional rate limit of the throttle and of each flap: (table, field) in a case file
 RATE_LIMIT_FIELDS = {"throttle": ("propeller", "throttle_rate_per_s"), "elevator": ("horizontal_tail", "flap_rate_deg_s"),
                      "rudder": ("vertical_tail", "flap_rate_deg_s")}
-#: ``induced`` of a case file: strip theory alone, or a lifting line over the strips
-INDUCED_MODES = ("none", "lifting-line")
+#: ``induced`` of a case file: strip theory alone, a lifting line over the strips (circulations solved
+#: in the step), or the unsteady lifting line (circulations carried in the state and relaxed in time)
+INDUCED_MODES = ("none", "lifting-line", "unsteady-lifting-line")
+#: default ``circulation_lag`` (semichords of travel): the faster exponent of Jones's approximation of
+#: Wagner's function, 1 - 0.165 exp(-0.0455 s) - 0.335 exp(-0.3 s), 1 / 0.3 (docs/aero_extensions.md)
+CIRCULATION_LAG = 1.0 / 0.3
 
 
 # ----------------------------------------------------------------------------------------
@@ -315,6 +319,9 @@ class AircraftConfig:
     propeller: PropellerConfig = _table(PropellerConfig)
     source: str = ""
     induced: str = _option("str", "none", INDUCED_MODES, doc="finite-wing induced flow (docs/aero_extensions.md)")
+    circulation_lag: float = field(default=CIRCULATION_LAG, metadata={
+        "kind": "float", "low": 0.0, "high": None, "low_open": True, "default": CIRCULATION_LAG,
+        "doc": "the unsteady lifting line's circulation lag tau = circulation_lag b / U (semichords)"})
 
     @property
     def total_mass_kg(self) -> float:

@@ -30,6 +30,7 @@ with the accelerations from the velocity differences of the two intervals of the
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import casadi as ca
@@ -40,7 +41,8 @@ from .added_mass import noncirculatory_coefficients
 from .strip import StripSet, quasistatic_separation, section_air_velocity, section_coefficients, section_flow
 
 __all__ = ["CONTROL_POINTS", "TRAILING", "WAKE_CORE_FRACTION", "carry_through_strip", "check_lifting_line_layout", "EffectiveFlow",
-           "lifting_line_count", "Influence", "influence", "effective_flow", "strip_circulation", "circulation_residual", "carry_through_loads",
+           "lifting_line_count", "Influence", "influence", "effective_flow", "strip_circulation", "circulation_residual",
+           "circulation_names", "check_circulation_lag", "relaxed_circulation", "carry_through_loads",
            "added_mass_loads"]
 
 #: control points and trailing legs of the aircraft's lifting line (docs/aero_extensions.md)
@@ -89,7 +91,7 @@ def check_lifting_line_layout(config, strips) -> None:
         for index in sorted(range(len(names)), reverse=True):  # strip numbers -> strip names
             message = message.replace(f"strip {index} ", f"strip {names[index]} ").replace(
                 f"strips {index} and", f"strips {names[index]} and").replace(f"and {index} ", f"and {names[index]} ")
-        raise ValueError(f"{config.source or '<aircraft>'}: field 'induced' = 'lifting-line' cannot be used with "
+        raise ValueError(f"{config.source or '<aircraft>'}: field 'induced' = {config.induced!r} cannot be used with "
                          f"this strip layout: {message}") from None
 
 
@@ -172,16 +174,62 @@ def strip_circulation(config, strips, flow, surfaces, p_values, surface_index):
     return ca.vertcat(*[0.5 * speed[i] * float(chord[i]) * cl[i] for i in range(len(cl))])
 
 
-def circulation_residual(config, strips, effective: EffectiveFlow, surfaces, p_values, surface_index):
-    """R = Gamma - 1/2 U c c_l(alpha) of every horseshoe (column): the strips at their p and flap,
-    the carry-through with the wing's quasistatic section."""
+def _bound_circulations(config, strips, effective: EffectiveFlow, surfaces, p_values, surface_index) -> list:
+    """1/2 U c c_l(alpha) of every horseshoe at its effective flow (Kutta-Joukowski: the circulation
+    of the section's lift): the strips at their p and flap, the carry-through with the wing's
+    quasistatic section."""
     count = len(effective.alpha) - 1
     cl = _lift_coefficients(strips, surfaces, p_values, effective.alpha, surface_index)
     carry = carry_through_strip(config)
     cl.append(section_coefficients(effective.alpha[count], effective.carry_separation, carry.aerofoil)[0])
     chord = np.concatenate([s.chord_m for s in strips] + [carry.chord_m])
+    return [0.5 * effective.airspeed[i] * float(chord[i]) * cl[i] for i in range(count + 1)]
+
+
+def circulation_residual(config, strips, effective: EffectiveFlow, surfaces, p_values, surface_index):
+    """R = Gamma - 1/2 U c c_l(alpha) of every horseshoe (column): the strips at their p and flap,
+    the carry-through with the wing's quasistatic section."""
     gamma = ca.vertsplit(effective.gamma)
-    return ca.vertcat(*[gamma[i] - 0.5 * effective.airspeed[i] * float(chord[i]) * cl[i] for i in range(count + 1)])
+    bound = _bound_circulations(config, strips, effective, surfaces, p_values, surface_index)
+    return ca.vertcat(*[gamma[i] - bound[i] for i in range(len(bound))])
+
+
+def circulation_names(strips) -> tuple:
+    """The horseshoes of the lifting line by name (the state's ``gamma:`` entries): the strips, then
+    the carry-through."""
+    return tuple(name for s in strips for name in s.strip_names()) + ("carry_through[0]",)
+
+
+def check_circulation_lag(config) -> float:
+    """The unsteady lifting line's ``circulation_lag`` (semichords) as a float, or a ValueError naming
+    the case file and the field when it is not a finite number > 0."""
+    lag = config.circulation_lag
+    if isinstance(lag, bool) or not isinstance(lag, (int, float)) or not (math.isfinite(lag) and lag > 0):
+        raise ValueError(f"{config.source or '<aircraft>'}: field 'circulation_lag' = {lag!r} must be a finite "
+                         "number > 0 (the circulations' time constant tau = circulation_lag b / U, in semichords)")
+    return float(lag)
+
+
+def relaxed_circulation(config, strips, effective: EffectiveFlow, surfaces, p_values, surface_index, h):
+    """Gamma_{k+1/2} of every horseshoe (column) from the interval [t_{k-1}, t_k] (``effective``: its
+    flow at the state's Gamma_{k-1/2}, p_values its p) by the exponential Euler step of
+
+        tau dGamma/dt = Gamma* - Gamma,   Gamma* = 1/2 U c c_l(alpha_eff),   tau = circulation_lag b / U,
+
+    Gamma_{k+1/2} = Gamma* + (Gamma_{k-1/2} - Gamma*) exp(-h / tau), with Gamma*, U and the induced
+    flow at the interval's Gamma_{k-1/2} (explicit: no circulation unknown in the step).  The fixed
+    point Gamma = Gamma* is the steady lifting line's R = 0.  A first-order lag of the bound
+    circulation toward its Kutta-Joukowski value, with the time constant of the circulatory lift's
+    build-up behind a step change of the angle (Wagner; ``airframe.CIRCULATION_LAG``)."""
+    lag = check_circulation_lag(config)
+    bound = _bound_circulations(config, strips, effective, surfaces, p_values, surface_index)
+    chord = np.concatenate([s.chord_m for s in strips] + [carry_through_strip(config).chord_m])
+    gamma = ca.vertsplit(effective.gamma)
+    out = []
+    for i, target in enumerate(bound):
+        decay = ca.exp(-h * effective.airspeed[i] / (lag * 0.5 * float(chord[i])))
+        out.append(target + (gamma[i] - target) * decay)
+    return ca.vertcat(*out)
 
 
 def carry_through_loads(config, effective: EffectiveFlow, density):

@@ -10,11 +10,15 @@ State x_k, size 13 + n_p::
       p  (13:13+n_p) Goman-Khrabrov separation state of every strip over [t_{k-1}, t_k]
                      (p_{k-1/2}, staggered like v)
       lag (13+n_p:13+n_p+n_lag) the lagged angle x_{k-1/2} (rad) of every strip whose section has a
-                     lagged-angle drive (``gk_drive`` "lag" or "pade", ``angle_lag``), in strip order ]
+                     lagged-angle drive (``gk_drive`` "lag" or "pade", ``angle_lag``), in strip order
+      gamma (.. + n_gamma) the circulation Gamma_{k-1/2} (m^2/s) of every horseshoe of the unsteady
+                     lifting line (``induced = "unsteady-lifting-line"``: the strips, then the
+                     carry-through; ``induced.relaxed_circulation``), staggered like v ]
 
 n_p = number of strips for ``aero="gk"``, 0 for "quasistatic" and "none"; n_lag = number of
-``lagged`` strips for ``aero="gk"`` (0 with the Taylor drive: the state is then as before).  The GK
-states p and lag together are ``gk`` (the state's tail after ``base``).  Strip order: left
+``lagged`` strips for ``aero="gk"`` (0 with the Taylor drive: the state is then as before); n_gamma =
+number of horseshoes with the unsteady lifting line (0 otherwise).  The aerodynamic states p, lag and
+gamma together are ``gk`` (the state's tail after ``base``).  Strip order: left
 wing (root -> tip), right wing (root -> tip), horizontal tail (port -> starboard), vertical tail
 (root -> tip); ``Aircraft.strip_names``.
 
@@ -60,12 +64,14 @@ class StateLayout:
     """Names and slices of the aircraft state vector (see module docstring).
 
     The slices ``r, q, v, omega`` also address the 13 rigid-body entries alone (``base``);
-    ``lagged`` names the strips that carry a lagged angle (a subset of ``strip_names``, in order).
+    ``lagged`` names the strips that carry a lagged angle (a subset of ``strip_names``, in order);
+    ``circulations`` the horseshoes whose circulation the state carries (the unsteady lifting line).
     """
 
     strip_names: tuple
     aero: str
     lagged: tuple = ()
+    circulations: tuple = ()
 
     def __post_init__(self):
         if [n for n in self.strip_names if n in self.lagged] != list(self.lagged):
@@ -94,9 +100,17 @@ class StateLayout:
         return slice(self.p.stop, self.p.stop + self.n_lag)
 
     @property
+    def n_gamma(self) -> int:
+        return len(self.circulations) if self.aero != "none" else 0
+
+    @property
+    def gamma(self) -> slice:
+        return slice(self.lag.stop, self.lag.stop + self.n_gamma)
+
+    @property
     def n_gk(self) -> int:
-        """The GK states: separations and lagged angles."""
-        return self.n_p + self.n_lag
+        """The aerodynamic states after ``base``: separations, lagged angles and circulations."""
+        return self.n_p + self.n_lag + self.n_gamma
 
     @property
     def gk(self) -> slice:
@@ -109,7 +123,8 @@ class StateLayout:
     @property
     def names(self) -> tuple:
         return (BASE_STATE_NAMES + tuple(f"p:{name}" for name in self.strip_names[: self.n_p])
-                + tuple(f"lag:{name}" for name in self.lagged[: self.n_lag]))
+                + tuple(f"lag:{name}" for name in self.lagged[: self.n_lag])
+                + tuple(f"gamma:{name}" for name in self.circulations[: self.n_gamma]))
 
     def index(self, name: str) -> int:
         try:
@@ -175,7 +190,8 @@ class StepInputLayout:
     """The aircraft's input u of the variational step (``variational.build_step``)::
 
         u = [surfaces at t_{k-1}, t_k, t_{k+1} (3 each), p_{k-1/2} (n_p), alpha_{k-1/2} (n_p),
-             U_{k-1/2} (n_p), lagged angles x_{k-1/2} (n_lag), parameters (n_parameters),
+             U_{k-1/2} (n_p), lagged angles x_{k-1/2} (n_lag), circulations Gamma_{k-1/2} (n_gamma),
+             parameters (n_parameters),
              wind of [t_{k-1}, t_k] (n_wind), wind of [t_k, t_{k+1}] (n_wind)]
 
     (surfaces = ``c[CONTROLS.surfaces]``; alpha and U of [t_{k-1}, t_k] feed the node inputs of
@@ -187,6 +203,7 @@ class StepInputLayout:
     n_parameters: int = 0
     n_wind: int = 0
     n_lag: int = 0
+    n_gamma: int = 0
     n_surfaces: ClassVar[int] = CONTROLS.surfaces.stop - CONTROLS.surfaces.start
 
     @property
@@ -218,8 +235,12 @@ class StepInputLayout:
         return slice(self.airspeed_prev.stop, self.airspeed_prev.stop + self.n_lag)
 
     @property
+    def gamma(self) -> slice:
+        return slice(self.lag.stop, self.lag.stop + self.n_gamma)
+
+    @property
     def parameters(self) -> slice:
-        start = self.lag.stop
+        start = self.gamma.stop
         return slice(start, start + self.n_parameters)
 
     @property
@@ -234,15 +255,17 @@ class StepInputLayout:
     def size(self) -> int:
         return self.wind.stop
 
-    def pack(self, c_prev, c, c_next, p, alpha_prev, airspeed_prev, extra=None, lag=None):
-        """u from the node controls, p_{k-1/2}, alpha_{k-1/2}, U_{k-1/2} and the lagged angles
-        x_{k-1/2} (``lag``; CasADi); ``extra`` the parametric step's inputs
-        (``aircraft_functions.ExtraInputs``: parameters and the two winds)."""
+    def pack(self, c_prev, c, c_next, p, alpha_prev, airspeed_prev, extra=None, lag=None, gamma=None):
+        """u from the node controls, p_{k-1/2}, alpha_{k-1/2}, U_{k-1/2}, the lagged angles
+        x_{k-1/2} (``lag``) and the circulations Gamma_{k-1/2} (``gamma``; CasADi); ``extra`` the
+        parametric step's inputs (``aircraft_functions.ExtraInputs``: parameters and the two winds)."""
         parts = [c_prev[CONTROLS.surfaces], c[CONTROLS.surfaces], c_next[CONTROLS.surfaces]]
         if self.n_p:
             parts += [p, alpha_prev, airspeed_prev]
         if self.n_lag:
             parts += [lag]
+        if self.n_gamma:
+            parts += [gamma]
         if extra is not None and extra.parametric:
             parts += [extra.parameters, extra.wind_prev, extra.wind]
         return ca.vertcat(*parts)
