@@ -28,7 +28,7 @@ from gkflight.dynamics import simulate as sim
 from gkflight.dynamics.aircraft import build_aircraft
 from gkflight.dynamics.airframe import load_aircraft
 from gkflight.dynamics.layouts import CONTROLS
-from gkflight.dynamics.fast_rollout import STAT_NAMES, derive_kernel, fast_kernel
+from gkflight.dynamics.fast_rollout import INFLUENCE_CACHED, STAT_NAMES, derive_kernel, fast_kernel
 from gkflight.dynamics.schedule import ControlSchedule, node_controls
 from gkflight.ocp.trim import level_flight_start
 
@@ -59,7 +59,7 @@ def measure(induced: str, duration: float, repeats: int, cache_dir: str) -> dict
 def kernel_sizes(aircraft, per_step) -> dict:
     """SX instructions of the fast kernels, and the share of steps whose node joint angles change
     (fk_geom's evaluations)."""
-    cached = ("c", CONTROLS.angles) if aircraft.config.induced == "lifting-line" else None
+    cached = ("c", CONTROLS.angles) if aircraft.config.induced in INFLUENCE_CACHED else None
     kernels = derive_kernel(aircraft.rollout_step, aircraft.integrator_step, cached)
     c = per_step["c"][:, CONTROLS.angles]
     moving = float(np.mean(np.any(np.diff(c, axis=0) != 0, axis=1))) if cached else 0.0

@@ -44,7 +44,7 @@ from .cache import aircraft_cache
 from .compiled import COMPILE_FLAGS, LARGE_CODE_BYTES, LARGE_CODE_FLAGS, compile_library, generate_code
 from .layouts import CONTROLS
 
-__all__ = ["DRIVER_SOURCE", "FAST_FLAGS", "JACOBIAN_FLAGS", "CONTRACTION", "CONTRACTION_EXTRA", "HISTORY", "STAT_NAMES", "KernelInterface",
+__all__ = ["DRIVER_SOURCE", "FAST_FLAGS", "JACOBIAN_FLAGS", "CONTRACTION", "CONTRACTION_EXTRA", "INFLUENCE_CACHED", "HISTORY", "STAT_NAMES", "KernelInterface",
            "KernelFunctions", "derive_kernel", "driver_source", "kernel_sources", "FastKernel", "KERNEL_VERSION",
            "compile_kernel", "fast_kernel"]
 
@@ -64,6 +64,8 @@ CONTRACTION = 0.01
 #: its Jacobian and LU cost some 20 residuals, so slower contraction is accepted before a refresh;
 #: 0.1 needed the fewest Jacobians and residuals on the pitch-up at 40 strips)
 CONTRACTION_EXTRA = 0.1
+#: the ``induced`` options whose influence coefficients (node joint angles alone) fk_geom caches
+INFLUENCE_CACHED = ("lifting-line", "unsteady-lifting-line")
 #: guesses the driver's first iterate extrapolates (FK_HISTORY in fast_driver.c)
 HISTORY = 6
 #: per case Jacobian statistics of a rollout: fresh Jacobians, residual evaluations, Newton
@@ -342,6 +344,6 @@ def fast_kernel(aircraft, cache_dir: Optional[str] = None, parametric: bool = Fa
     recomputed only on steps where those angles change."""
     def build():
         functions = aircraft.parametric if parametric else aircraft
-        cached = ("c", CONTROLS.angles) if aircraft.config.induced == "lifting-line" else None
+        cached = ("c", CONTROLS.angles) if aircraft.config.induced in INFLUENCE_CACHED else None
         return compile_kernel(functions.rollout_step, functions.integrator_step, cache_dir, cached)
     return aircraft_cache(aircraft, ("fast_kernel", str(cache_dir), bool(parametric)), build)
