@@ -149,6 +149,8 @@ def derive_kernel(rollout_step: ca.Function, step: vi.Step, cached: tuple | None
     outputs_sx = [ca.densify(ca.vec(o)) for o in outputs_sx]
     sizes = [int(o.numel()) for o in outputs_sx]
     stacked = ca.vertcat(residual_sx, *outputs_sx)
+    if cached is not None:  # the lifting line's step builds its influence and flows in more than one place
+        stacked = ca.cse(stacked)
     lifted, symbols, parametric = ca.extract_parametric(stacked, ca.vertcat(*[ca.vec(i) for i in inputs_sx]),
                                                        {"extract_trivial": True})
     s = ca.vertcat(*symbols) if symbols else ca.SX.sym("s", 0)
@@ -319,7 +321,7 @@ class FastKernel:
 
 
 #: bump when the driver's interface changes (part of the cache key)
-KERNEL_VERSION = "fast-kernel 4"   # 2: fk_rollout_closed; 3: its n_measured; 4: fk_geom
+KERNEL_VERSION = "fast-kernel 5"   # 2: fk_rollout_closed; 3: its n_measured; 4: fk_geom; 5: cached kernels CSE'd
 
 
 def compile_kernel(rollout_step: ca.Function, step: vi.Step, cache_dir: Optional[str] = None,
