@@ -62,6 +62,8 @@ def nominal_magnitude(name: str) -> float:
         return 0.1
     if name.startswith("lag:"):  # a lagged angle of attack (rad), as alpha
         return _DEG
+    if name.startswith("gamma:"):  # a circulation (m^2/s; about 0.5 on a wing strip at 15 m/s)
+        return 0.1
     if name in ("rot_x", "rot_y", "rot_z", "alpha", "beta"):
         return _DEG
     if name.endswith("_rate"):
@@ -269,7 +271,7 @@ def _mirror_partner(name: str, names: list) -> tuple:
     if name.endswith("_left") or name.endswith("_right"):
         joint, side = name.rsplit("_", 1)
         return prefix + f"{joint}_{'right' if side == 'left' else 'left'}", 1
-    match = re.match(r"^(p|lag):(\w+)\[(\d+)\]$", name)
+    match = re.match(r"^(p|lag|gamma):(\w+)\[(\d+)\]$", name)
     if match:
         kind, group, index = match.group(1), match.group(2), int(match.group(3))
         if group in ("left_wing", "right_wing"):
@@ -278,7 +280,10 @@ def _mirror_partner(name: str, names: list) -> tuple:
         if group == "horizontal_tail":
             count = sum(1 for n in names if n.startswith(f"{kind}:horizontal_tail["))
             return f"{kind}:horizontal_tail[{count - 1 - index}]", 1
-        # fin strips: p is even in the section alpha (symmetric section), a lagged angle odd like alpha
+        if group == "carry_through":  # on the plane of symmetry: its circulation is even
+            return name, 1
+        # fin strips: p is even in the section alpha (symmetric section), a lagged angle and a
+        # circulation odd like alpha
         return name, 1 if kind == "p" else -1
     raise ValueError(f"no mirror image known for state {name!r}")
 
@@ -373,7 +378,7 @@ def _group_of(name: str) -> str:
     for group, members in GROUPS.items():
         if name in members:
             return group
-    return "gk" if (name.startswith("p") or name.startswith("lag")) and ":" in name else "other"
+    return "gk" if name.startswith(("p", "lag", "gamma")) and ":" in name else "other"
 
 
 @dataclass(frozen=True)

@@ -66,6 +66,7 @@ BROWSER = "starts a headless browser"
 #: (every parametrisation) -> why. File names, not paths: a module may move between folders.
 NOT_QUICK = {
     "test_induced_flow.py::test_trim_and_linearisation_work_with_the_lifting_line": SECONDS,
+    "test_unsteady_lifting_line.py": SECONDS,
     "test_induced_flow.py::test_symmetric_flight_gives_exactly_symmetric_lift_and_no_rolling_moment": SECONDS,
     "test_induced_flow.py::test_step_derivatives_with_the_lifting_line_and_added_mass_match_finite_differences": SECONDS,
     "test_induced_flow.py::test_options_off_leave_the_step_unchanged": SECONDS,
