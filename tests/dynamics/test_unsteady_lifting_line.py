@@ -210,7 +210,8 @@ def test_the_40_strip_pitch_up_flies_to_its_end():
     assert np.degrees(np.max(fast.alpha[:, : 2 * aircraft.config.wing.strips])) > 40.0  # deep stall
     assert np.min(fast.states[:, layout.p]) < 0.1
     start, steps = 800, 100
-    window = sim.rollout_aircraft(aircraft, fast.states[start], controls[start:], steps, kernel="reference")
+    window = sim.rollout_aircraft(aircraft, fast.states[start], controls[start:start + steps + 3], steps,
+                                  kernel="reference")
     np.testing.assert_allclose(window.states, fast.states[start:start + steps + 1], rtol=0, atol=1e-9)
 
 
