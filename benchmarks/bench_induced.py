@@ -1,16 +1,17 @@
 """Fast rollout (``simulate(..., compile=True)``) of the default aircraft (40 strips, GK, h = 1 ms,
-pitch-up schedule from level trim at 15 m/s) with strip theory and with the lifting line
-(``induced = "lifting-line"``), side by side: steps/s (wall, best and worst of the repeats, and
-CPU), the first compile, the Newton solve's size, its Jacobian and residual evaluations per step,
-and the SX instructions of the compiled kernels (per step: fk_param, fk_geom when the node joint
-angles change, fk_res per residual, fk_jac per Jacobian, fk_out once).
+pitch-up schedule from level trim at 15 m/s) with strip theory, the lifting line
+(``induced = "lifting-line"``) and the unsteady lifting line (``"unsteady-lifting-line"``), side by
+side: steps/s (wall, best and worst of the repeats, and CPU), the first compile, the Newton solve's
+size, its Jacobian and residual evaluations per step, the SX instructions of the compiled kernels
+(per step: fk_param, fk_geom when the node joint angles change, fk_res per residual, fk_jac per
+Jacobian, fk_out once), and whether the whole pitch-up (3 s, into the deep stall) flies.
 
 ``--designer`` (instead of the rollouts): the GK cobra transcription (40 strips, h = 10 ms, ``ocp.cobra.build_cobra``) with
 and without the lifting line: its per-stage kernels' SX instructions (residual, Jacobian, Hessian of
 the Lagrangian) and their ratio; ``--evaluate`` adds one Hessian evaluation (CPU s, uncompiled) at
 the initial guess.
 
-    python benchmarks/bench_induced.py [--repeats 3] [--duration 3] [--cache-dir DIR] [--designer [--evaluate]]
+    python benchmarks/bench_induced.py [--repeats 3] [--duration 0.8] [--cache-dir DIR] [--designer [--evaluate]]
 """
 from __future__ import annotations
 
@@ -33,6 +34,15 @@ from gkflight.dynamics.schedule import ControlSchedule, node_controls
 from gkflight.ocp.trim import level_flight_start
 
 
+def whole_pitch_up(aircraft, x0, schedule, cache_dir) -> str:
+    """"to the end" or "fails at step k" for the whole 3 s pitch-up, compiled."""
+    try:
+        sim.simulate(aircraft, x0, schedule, float(schedule.time_s[-1]), compile=True, cache_dir=cache_dir)
+    except sim.SimulationError as error:
+        return f"fails at step {error.step}"
+    return "to the end"
+
+
 def measure(induced: str, duration: float, repeats: int, cache_dir: str) -> dict:
     aircraft = build_aircraft(load_aircraft(DEFAULT_AIRCRAFT).replace(induced=induced), aero="gk", h=1e-3)
     x0, _ = level_flight_start(aircraft, 15.0)
@@ -53,7 +63,8 @@ def measure(induced: str, duration: float, repeats: int, cache_dir: str) -> dict
     kernel.rollout(x0.reshape(1, -1), [value[None] for value in per_step.values()], steps, stats=stats)
     return dict(strips=aircraft.n_strips, unknowns=6 + aircraft.step_residual.n_extra, best=steps / min(wall),
                 worst=steps / max(wall), cpu=steps / min(cpu), first=first,
-                per_step=dict(zip(STAT_NAMES, stats[0] / steps)), sizes=kernel_sizes(aircraft, per_step))
+                per_step=dict(zip(STAT_NAMES, stats[0] / steps)), sizes=kernel_sizes(aircraft, per_step),
+                whole=whole_pitch_up(aircraft, x0, schedule, cache_dir))
 
 
 def kernel_sizes(aircraft, per_step) -> dict:
@@ -86,7 +97,8 @@ def designer(induced: str, evaluate: bool) -> dict:
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--duration", type=float, default=3.0, help="simulated seconds per rollout")
+    parser.add_argument("--duration", type=float, default=0.8,
+                        help="simulated seconds per timed rollout (the steady lifting line fails past 0.85 s)")
     parser.add_argument("--cache-dir", default=None, help="compile cache (default: a fresh temporary folder)")
     parser.add_argument("--designer", action="store_true", help="the cobra transcription's kernel sizes instead")
     parser.add_argument("--evaluate", action="store_true", help="with --designer: one Hessian evaluation each")
@@ -98,22 +110,23 @@ def main(argv=None):
         print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; default aircraft, GK, h = 1 ms, "
               f"pitch-up {args.duration:g} s; rates: best (worst) of {args.repeats} wall, best CPU; "
               f"first call includes the compile")
-        print("induced        strips  Newton unknowns  steps/s wall (worst)   steps/s cpu   first call s   "
-              "per step: Jacobians  residuals")
+        print("induced                strips  Newton unknowns  steps/s wall (worst)   steps/s cpu   first call s   "
+              "per step: Jacobians  residuals   whole pitch-up")
         results = {}
-        for induced in ("none", "lifting-line"):
+        for induced in ("none", "lifting-line", "unsteady-lifting-line"):
             r = results[induced] = measure(induced, args.duration, args.repeats, cache_dir)
-            print(f"{induced:13s}  {r['strips']:6d}  {r['unknowns']:15d}  {r['best']:10,.0f} ({r['worst']:7,.0f})  "
+            print(f"{induced:21s}  {r['strips']:6d}  {r['unknowns']:15d}  {r['best']:10,.0f} ({r['worst']:7,.0f})  "
                   f"{r['cpu']:12,.0f}  {r['first']:13.1f}   {r['per_step']['jacobians']:19.3f}  "
-                  f"{r['per_step']['residuals']:9.2f}", flush=True)
+                  f"{r['per_step']['residuals']:9.2f}   {r['whole']}", flush=True)
         print("kernel instructions: fk_param  fk_geom (steps with moving joints)  fk_res  fk_jac  fk_out;  "
               "per step (param + moving geom + residuals res + Jacobians jac + out)")
         for induced, r in results.items():
             z, n = r["sizes"], r["per_step"]
             total = z["param"] + z["moving"] * z["geom"] + n["residuals"] * z["res"] + n["jacobians"] * z["jac"] + z["out"]
-            print(f"{induced:13s}  {z['param']:8,d}  {z['geom']:8,d} ({z['moving']:.3f})  {z['res']:8,d}  {z['jac']:9,d}  "
+            print(f"{induced:21s}  {z['param']:8,d}  {z['geom']:8,d} ({z['moving']:.3f})  {z['res']:8,d}  {z['jac']:9,d}  "
                   f"{z['out']:7,d};  {total:11,.0f}", flush=True)
-        print(f"lifting line / strip theory: steps/s (best CPU) {results['lifting-line']['cpu'] / results['none']['cpu']:.3f}")
+        for induced in ("lifting-line", "unsteady-lifting-line"):
+            print(f"{induced} / strip theory: steps/s (best CPU) {results[induced]['cpu'] / results['none']['cpu']:.3f}")
 
 
 def design_costs(evaluate: bool) -> None:

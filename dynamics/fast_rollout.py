@@ -222,13 +222,20 @@ def driver_source(kernels: KernelInterface) -> str:
 
 def kernel_sources(kernels: KernelFunctions) -> list:
     """The C units (source, flags), compiled in parallel into one library: the per-step kernels
-    (``FAST_FLAGS``), the Jacobian, called only on refreshes (``JACOBIAN_FLAGS``), and the driver."""
-    step = generate_code([kernels.param, kernels.geom, kernels.res, kernels.out], "fast_step")
-    # a lifting line's per-step units are large: -O1, as for any large generated code (compiled.py)
-    step_flags = FAST_FLAGS if len(step) <= LARGE_CODE_BYTES else LARGE_CODE_FLAGS + ("-fno-math-errno",)
-    return [(step, step_flags),
-            (generate_code([kernels.jac], "fast_jacobian"), JACOBIAN_FLAGS),
-            (driver_source(kernels.interface), FAST_FLAGS)]
+    (``FAST_FLAGS``), the influence, the Jacobian, called only on refreshes (``JACOBIAN_FLAGS``), and
+    the driver."""
+    def flags(code):  # a lifting line's units can be large: -O1, as for any large generated code (compiled.py)
+        return FAST_FLAGS if len(code) <= LARGE_CODE_BYTES else LARGE_CODE_FLAGS + ("-fno-math-errno",)
+
+    # the influence (fk_geom, on steps with moving joints) in its own unit, and the per-step kernels
+    # split when large, so that their size does not lower the optimisation of the kernels every step
+    # and iteration calls
+    units = [generate_code([kernels.param, kernels.res, kernels.out], "fast_step")]
+    if len(units[0]) > LARGE_CODE_BYTES:
+        units = [generate_code([kernels.param], "fast_step"), generate_code([kernels.res, kernels.out], "fast_newton")]
+    units.append(generate_code([kernels.geom], "fast_geometry"))
+    return [(unit, flags(unit)) for unit in units] + [
+        (generate_code([kernels.jac], "fast_jacobian"), JACOBIAN_FLAGS), (driver_source(kernels.interface), FAST_FLAGS)]
 
 
 _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
@@ -321,7 +328,7 @@ class FastKernel:
 
 
 #: bump when the driver's interface changes (part of the cache key)
-KERNEL_VERSION = "fast-kernel 5"   # 2: fk_rollout_closed; 3: its n_measured; 4: fk_geom; 5: cached kernels CSE'd
+KERNEL_VERSION = "fast-kernel 5"   # 2: fk_rollout_closed; 3: its n_measured; 4: fk_geom; 5: cached kernels CSE'd, fk_geom's own unit
 
 
 def compile_kernel(rollout_step: ca.Function, step: vi.Step, cache_dir: Optional[str] = None,
