@@ -126,7 +126,8 @@ def main(argv=None):
             print(f"{induced:21s}  {z['param']:8,d}  {z['geom']:8,d} ({z['moving']:.3f})  {z['res']:8,d}  {z['jac']:9,d}  "
                   f"{z['out']:7,d};  {total:11,.0f}", flush=True)
         for induced in ("lifting-line", "unsteady-lifting-line"):
-            print(f"{induced} / strip theory: steps/s (best CPU) {results[induced]['cpu'] / results['none']['cpu']:.3f}")
+            ratio = results[induced]["cpu"] / results["none"]["cpu"]
+            print(f"{induced} / strip theory: steps/s (best CPU) {ratio:.3f}")
 
 
 def design_costs(evaluate: bool) -> None:

@@ -44,7 +44,8 @@ from .cache import aircraft_cache
 from .compiled import COMPILE_FLAGS, LARGE_CODE_BYTES, LARGE_CODE_FLAGS, compile_library, generate_code
 from .layouts import CONTROLS
 
-__all__ = ["DRIVER_SOURCE", "FAST_FLAGS", "JACOBIAN_FLAGS", "CONTRACTION", "CONTRACTION_EXTRA", "INFLUENCE_CACHED", "HISTORY", "STAT_NAMES", "KernelInterface",
+__all__ = ["DRIVER_SOURCE", "FAST_FLAGS", "JACOBIAN_FLAGS", "CONTRACTION", "CONTRACTION_EXTRA", "INFLUENCE_CACHED",
+           "HISTORY", "STAT_NAMES", "KernelInterface",
            "KernelFunctions", "derive_kernel", "driver_source", "kernel_sources", "FastKernel", "KERNEL_VERSION",
            "compile_kernel", "fast_kernel"]
 

@@ -14,6 +14,11 @@ and its loads are the section loads at (alpha_i, U_i, V_t,i, V_n,i): the lift is
 flow, which gives the induced drag.  The separation state p stays driven by the geometric angle
 (as for the flap); c_l, c_d, c_m are evaluated at the effective angle.
 
+Unsteady lifting line (``induced = "unsteady-lifting-line"``): the circulations are the state's
+Gamma_{k-1/2} (``StateLayout.gamma``), relaxed across each step toward 1/2 U c c_l(alpha_eff) with
+tau = circulation_lag b / U (``relaxed_circulation``): no circulation unknowns in the step, and the
+same fixed point as the residual above.
+
 Carry-through: the wings' quarter-chord line runs through their hinges, so one body-fixed strip
 of root chord between the hinges (the wing's section at p0 of its geometric angle, lift only) closes the bound
 line across the fuselage at every joint angle; without it the roots shed a strong trailing pair

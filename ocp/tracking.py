@@ -58,6 +58,10 @@ GAINS_FORMAT = "gkflight-tracking-gains-1"
 # ----------------------------------------------------------------------------------------
 def tracked_names(aircraft: Aircraft) -> tuple:
     """Names of xi: the chart coordinates less UNTRACKED."""
+    if aircraft.state_layout.n_gamma:  # the chart maps below carry p only
+        raise ValueError(f"the tracker does not take induced = {aircraft.config.induced!r} yet (its circulations, "
+                         "the state's gamma: entries, are not in the tracking chart): track with 'none' or "
+                         "'lifting-line'")
     return tuple(n for n in chart_names(aircraft) if n not in UNTRACKED)
 
 

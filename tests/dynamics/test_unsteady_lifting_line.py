@@ -114,8 +114,8 @@ def test_symmetric_flight_stays_exactly_symmetric():
     c = CONTROLS.symmetric(throttle=0.2, elevator=-0.05, sweep=math.radians(20), dihedral=math.radians(10),
                            incidence=math.radians(5))
     pitch = math.radians(6.0)
-    x = aircraft.initial_state(position=(0.0, 0.0, -100.0), attitude=(math.cos(pitch / 2), 0.0, math.sin(pitch / 2), 0.0),
-                               velocity=(15.0, 0.0, 0.0), control=c)
+    x = aircraft.initial_state(position=(0.0, 0.0, -100.0), velocity=(15.0, 0.0, 0.0), control=c,
+                               attitude=(math.cos(pitch / 2), 0.0, math.sin(pitch / 2), 0.0))
     x[layout.gamma] *= 0.8  # away from rest: the circulations relax
     out = aircraft.interval(x, c, c)
     force, torque = np.array(out[2]).ravel(), np.array(out[3]).ravel()
@@ -213,6 +213,14 @@ def test_the_40_strip_pitch_up_flies_to_its_end():
     window = sim.rollout_aircraft(aircraft, fast.states[start], controls[start:start + steps + 3], steps,
                                   kernel="reference")
     np.testing.assert_allclose(window.states, fast.states[start:start + steps + 1], rtol=0, atol=1e-9)
+
+
+def test_the_tracker_refuses_the_circulations(built):
+    """The tracker's chart carries p only: it names the option it cannot take."""
+    from gkflight.ocp.tracking import tracked_names
+
+    with pytest.raises(ValueError, match=r"the tracker does not take induced = 'unsteady-lifting-line' yet"):
+        tracked_names(built("quasistatic")[0])
 
 
 def test_bad_circulation_lag_and_unsupported_drives_raise_clear_errors(tmp_path):
