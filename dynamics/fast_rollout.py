@@ -231,9 +231,9 @@ def kernel_sources(kernels: KernelFunctions) -> list:
     # the influence (fk_geom, on steps with moving joints) in its own unit, and the per-step kernels
     # split when large, so that their size does not lower the optimisation of the kernels every step
     # and iteration calls
-    units = [generate_code([kernels.param, kernels.res, kernels.out], "fast_step")]
-    if len(units[0]) > LARGE_CODE_BYTES:
-        units = [generate_code([kernels.param], "fast_step"), generate_code([kernels.res, kernels.out], "fast_newton")]
+    step = generate_code([kernels.param, kernels.res, kernels.out], "fast_step")
+    units = [step] if len(step) <= LARGE_CODE_BYTES else [
+        generate_code([kernels.param], "fast_step"), generate_code([kernels.res, kernels.out], "fast_newton")]
     units.append(generate_code([kernels.geom], "fast_geometry"))
     return [(unit, flags(unit)) for unit in units] + [
         (generate_code([kernels.jac], "fast_jacobian"), JACOBIAN_FLAGS), (driver_source(kernels.interface), FAST_FLAGS)]

@@ -214,11 +214,11 @@ def build_design(aircraft: Aircraft, spec: ManoeuvreSpec, form: str = "residual"
                  delay_homotopy: bool | None = None, kernel_blocks=1, compile_flags=None) -> DesignProblem:
     """The NLP of ``spec`` on ``aircraft`` (module docstring); options as ``build_cobra``'s.
     SpecError (naming the key) for what the aircraft or the designer cannot do."""
-    spec.check_aircraft(aircraft)
-    _check_supported(spec)
     if aircraft.state_layout.n_gamma:  # warm starts and bounds take p as the state's tail; h beyond its stable range
         raise ValueError(f"the designer does not take induced = {aircraft.config.induced!r} yet (the circulations in "
                          "the state); design with 'none' or 'lifting-line'")
+    spec.check_aircraft(aircraft)
+    _check_supported(spec)
     gk = aircraft.state_layout.n_p > 0
     delay_homotopy = (gk and has_parametric_step(aircraft)) if delay_homotopy is None else bool(delay_homotopy)
     if delay_homotopy and not (gk and has_parametric_step(aircraft)):

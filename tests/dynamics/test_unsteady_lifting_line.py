@@ -139,7 +139,6 @@ def test_symmetric_flight_stays_exactly_symmetric():
     assert np.max(np.abs(final[fin])) <= 1e-12
 
 
-@pytest.mark.slow
 def test_trim_and_linearisation_see_the_circulation_modes(built):
     """Quasistatic, 6/4/2 strips, level trim at 15 m/s: ``linearise`` takes the gamma: coordinates
     and has finite eigenvalues; the circulations' own block (rigid body frozen) relaxes, every mode
