@@ -82,7 +82,8 @@ def test_the_relaxation_converges_at_first_order_in_h():
     """Quasistatic, 4/2/2 strips, level trim with the circulations halved: the state at T = 24 ms
     (the circulations relax with tau of a few ms, the body starts to pitch) at h = 1, 1/2, 1/4 ms
     against h = 1/16 ms.  The step is explicit and first order in Gamma (the target at the start of
-    the step; the state's Gamma_{k-1/2} is staggered by h/2): the errors halve with h."""
+    the step; the state's Gamma_{k-1/2} is staggered by h/2): the errors halve with h (measured:
+    Gamma 1.20e-3, 5.56e-4, 2.37e-4 m^2/s; omega 9.6e-4, 4.5e-4, 1.9e-4 rad/s)."""
     config = BASE.with_strips(4, 2, 2).replace(induced="unsteady-lifting-line")
     duration = 0.024
     finals = {}
@@ -98,10 +99,11 @@ def test_the_relaxation_converges_at_first_order_in_h():
     rates = [np.max(np.abs(finals[h][layout.omega] - fine[layout.omega])) for h in (1e-3, 5e-4, 2.5e-4)]
     gamma_change = np.max(np.abs(fine[layout.gamma] - x0[layout.gamma]))
     assert errors[0] > 1e-4 * gamma_change  # a real relaxation, resolved
-    for coarse, finer in zip(errors, errors[1:]):
-        assert 1.6 < coarse / finer < 2.5, errors
-    for coarse, finer in zip(rates, rates[1:]):
-        assert 1.6 < coarse / finer < 2.5, rates
+    # first order against a reference of h/16 of the coarsest: e(h) - e(h_ref) ~ h - h_ref, so the
+    # ratios of successive errors are 15/7 and 7/3 (a second-order step would give 255/63 and 63/15)
+    for values in (errors, rates):
+        ratios = [coarse / finer for coarse, finer in zip(values, values[1:])]
+        np.testing.assert_allclose(ratios, [15 / 7, 7 / 3], rtol=0.05, err_msg=str(values))
 
 
 def test_symmetric_flight_stays_exactly_symmetric():
@@ -192,7 +194,7 @@ def _rigid_roots(aircraft, op) -> tuple:
 def test_the_40_strip_pitch_up_flies_to_its_end():
     """The default aircraft (40 strips), GK, h = 1 ms, the shipped pitch-up from the 15 m/s trim
     (3 s; the wing strips reach 45 deg, fully separated, where the steady lifting line's circulation
-    problem has several roots and its compiled rollout fails at step 857): the compiled fast rollout
+    problem has several roots and its compiled rollout fails at step 857-882): the compiled fast rollout
     flies every step (a DEL residual above 1e-8 would stop it) with finite circulations, the wing's stall
     included, and reproduces the CasADi rootfinder's rollout to 1e-9 through the stall."""
     from gkflight.cases.paths import PITCH_UP_SCHEDULE
