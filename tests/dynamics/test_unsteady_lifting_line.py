@@ -68,6 +68,14 @@ def test_fixed_point_of_the_step_is_the_steady_lifting_lines_trim(built, aero):
     a, b = unsteady.interval(x, c, c), steady.interval(reference.state, c, c)
     for k in (2, 3):
         np.testing.assert_allclose(np.array(a[k]).ravel(), np.array(b[k]).ravel(), rtol=0, atol=1e-9)
+    # the parametric step (nominal parameters, still air) is the baked one, away from rest too
+    moved = x.copy()
+    moved[layout.gamma] *= 0.9
+    calm = np.zeros(3)
+    baked = np.array(unsteady.step(moved, c, c, c)[0]).ravel()
+    parametric = np.array(unsteady.parametric.step(moved, c, c, c, unsteady.parameters(), calm, calm)[0]).ravel()
+    np.testing.assert_allclose(parametric, baked, rtol=0, atol=1e-12)
+    assert np.max(np.abs(baked[layout.gamma] - moved[layout.gamma])) > 1e-4
 
 
 def relaxed_state(aircraft, scale=0.5):
