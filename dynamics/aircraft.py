@@ -131,7 +131,8 @@ class Aircraft:
           thrust_power, energy) of the interval [t_{k-1}, t_k] described by x_k
           (energy = T + V at the interval midpoint, J)
       p0_of_interval(x, c_prev, c) -> p0: quasistatic p0(alpha) of every strip over that interval,
-          then (lagged-angle drives) the lagged angles at rest, alpha: the GK states ``layout.gk`` at rest
+          then (lagged-angle drives) the lagged angles at rest, alpha, then (unsteady lifting line) the
+          steady circulations: the states ``layout.gk`` at rest
       new_interval(x, x_next[base], c, c_next, alpha_prev, U_prev) -> (p_next, alpha, U, alpha_rate,
           gk_next): the GK update p_{k-1/2} -> p_{k+1/2} and the strip flow of [t_k, t_{k+1}]
           (alpha_prev, U_prev: alpha and U of [t_{k-1}, t_k]); gk_next the state's ``layout.gk``
