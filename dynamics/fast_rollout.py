@@ -44,7 +44,8 @@ from .cache import aircraft_cache
 from .compiled import COMPILE_FLAGS, LARGE_CODE_BYTES, LARGE_CODE_FLAGS, compile_library, generate_code
 from .layouts import CONTROLS
 
-__all__ = ["DRIVER_SOURCE", "FAST_FLAGS", "JACOBIAN_FLAGS", "CONTRACTION", "CONTRACTION_EXTRA", "HISTORY", "STAT_NAMES", "KernelInterface",
+__all__ = ["DRIVER_SOURCE", "FAST_FLAGS", "JACOBIAN_FLAGS", "CONTRACTION", "CONTRACTION_EXTRA", "INFLUENCE_CACHED",
+           "HISTORY", "STAT_NAMES", "KernelInterface",
            "KernelFunctions", "derive_kernel", "driver_source", "kernel_sources", "FastKernel", "KERNEL_VERSION",
            "compile_kernel", "fast_kernel"]
 
@@ -64,6 +65,8 @@ CONTRACTION = 0.01
 #: its Jacobian and LU cost some 20 residuals, so slower contraction is accepted before a refresh;
 #: 0.1 needed the fewest Jacobians and residuals on the pitch-up at 40 strips)
 CONTRACTION_EXTRA = 0.1
+#: the ``induced`` options whose influence coefficients (node joint angles alone) fk_geom caches
+INFLUENCE_CACHED = ("lifting-line", "unsteady-lifting-line")
 #: guesses the driver's first iterate extrapolates (FK_HISTORY in fast_driver.c)
 HISTORY = 6
 #: per case Jacobian statistics of a rollout: fresh Jacobians, residual evaluations, Newton
@@ -147,6 +150,8 @@ def derive_kernel(rollout_step: ca.Function, step: vi.Step, cached: tuple | None
     outputs_sx = [ca.densify(ca.vec(o)) for o in outputs_sx]
     sizes = [int(o.numel()) for o in outputs_sx]
     stacked = ca.vertcat(residual_sx, *outputs_sx)
+    if cached is not None:  # the lifting line's step builds its influence and flows in more than one place
+        stacked = ca.cse(stacked)
     lifted, symbols, parametric = ca.extract_parametric(stacked, ca.vertcat(*[ca.vec(i) for i in inputs_sx]),
                                                        {"extract_trivial": True})
     s = ca.vertcat(*symbols) if symbols else ca.SX.sym("s", 0)
@@ -218,13 +223,20 @@ def driver_source(kernels: KernelInterface) -> str:
 
 def kernel_sources(kernels: KernelFunctions) -> list:
     """The C units (source, flags), compiled in parallel into one library: the per-step kernels
-    (``FAST_FLAGS``), the Jacobian, called only on refreshes (``JACOBIAN_FLAGS``), and the driver."""
-    step = generate_code([kernels.param, kernels.geom, kernels.res, kernels.out], "fast_step")
-    # a lifting line's per-step units are large: -O1, as for any large generated code (compiled.py)
-    step_flags = FAST_FLAGS if len(step) <= LARGE_CODE_BYTES else LARGE_CODE_FLAGS + ("-fno-math-errno",)
-    return [(step, step_flags),
-            (generate_code([kernels.jac], "fast_jacobian"), JACOBIAN_FLAGS),
-            (driver_source(kernels.interface), FAST_FLAGS)]
+    (``FAST_FLAGS``), the influence, the Jacobian, called only on refreshes (``JACOBIAN_FLAGS``), and
+    the driver."""
+    def flags(code):  # a lifting line's units can be large: -O1, as for any large generated code (compiled.py)
+        return FAST_FLAGS if len(code) <= LARGE_CODE_BYTES else LARGE_CODE_FLAGS + ("-fno-math-errno",)
+
+    # the influence (fk_geom, on steps with moving joints) in its own unit, and the per-step kernels
+    # split when large, so that their size does not lower the optimisation of the kernels every step
+    # and iteration calls
+    step = generate_code([kernels.param, kernels.res, kernels.out], "fast_step")
+    units = [step] if len(step) <= LARGE_CODE_BYTES else [
+        generate_code([kernels.param], "fast_step"), generate_code([kernels.res, kernels.out], "fast_newton")]
+    units.append(generate_code([kernels.geom], "fast_geometry"))
+    return [(unit, flags(unit)) for unit in units] + [
+        (generate_code([kernels.jac], "fast_jacobian"), JACOBIAN_FLAGS), (driver_source(kernels.interface), FAST_FLAGS)]
 
 
 _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
@@ -317,7 +329,7 @@ class FastKernel:
 
 
 #: bump when the driver's interface changes (part of the cache key)
-KERNEL_VERSION = "fast-kernel 4"   # 2: fk_rollout_closed; 3: its n_measured; 4: fk_geom
+KERNEL_VERSION = "fast-kernel 5"   # 2: fk_rollout_closed; 3: its n_measured; 4: fk_geom; 5: cached kernels CSE'd, fk_geom's own unit
 
 
 def compile_kernel(rollout_step: ca.Function, step: vi.Step, cache_dir: Optional[str] = None,
@@ -342,6 +354,6 @@ def fast_kernel(aircraft, cache_dir: Optional[str] = None, parametric: bool = Fa
     recomputed only on steps where those angles change."""
     def build():
         functions = aircraft.parametric if parametric else aircraft
-        cached = ("c", CONTROLS.angles) if aircraft.config.induced == "lifting-line" else None
+        cached = ("c", CONTROLS.angles) if aircraft.config.induced in INFLUENCE_CACHED else None
         return compile_kernel(functions.rollout_step, functions.integrator_step, cache_dir, cached)
     return aircraft_cache(aircraft, ("fast_kernel", str(cache_dir), bool(parametric)), build)
