@@ -180,6 +180,9 @@ def shooting_model(aircraft: Aircraft, delay_homotopy: bool = False, lateral: bo
     if layout.n_lag:  # the designer's warm starts and bounds take p as the state's tail
         raise ValueError(f"the designer does not take lagged-angle drives (gk_drive 'lag' or 'pade') yet: strips "
                          f"{layout.lagged[0]}.. carry lagged angles; design with sections of gk_drive 'taylor'")
+    if layout.n_gamma:  # the explicit circulation step is unstable at the designer's h (docs/aero_extensions.md)
+        raise ValueError(f"the designer does not take induced = {aircraft.config.induced!r} yet (circulations in "
+                         "the state); design with induced 'none' or 'lifting-line'")
     dropped = set() if lateral else {layout.index(name) for name in LATERAL_STATES}
     kept = tuple(i for i in range(layout.size) if i not in dropped)
     n = len(kept)

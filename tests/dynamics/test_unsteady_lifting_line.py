@@ -237,6 +237,9 @@ def test_the_tracker_and_the_spec_designer_refuse_the_circulations(built):
     spec = ManoeuvreSpec.load(DEFAULT_AIRCRAFT.parent.parent / "manoeuvres" / "cobra.toml")
     with pytest.raises(ValueError, match=r"the designer does not take induced = 'unsteady-lifting-line' yet"):
         build_design(aircraft, spec)
+    from gkflight.ocp.cobra import CobraSpec, build_cobra
+    with pytest.raises(ValueError, match=r"the designer does not take induced = 'unsteady-lifting-line' yet"):
+        build_cobra(aircraft, CobraSpec(h=aircraft.h))
 
 
 def test_bad_circulation_lag_and_unsupported_drives_raise_clear_errors(tmp_path):
