@@ -1,7 +1,7 @@
 """Benchmark: tracking gains along the 40-strip GK cobra design, and the closed-loop fast rollout
 against the open-loop one, side by side in one run.
 
-Run: python benchmarks/bench_tracking.py [--design cases/cobra/gk_solution.npz] [--hold-s 3] [--repeats 3]
+Run: python benchmarks/bench_tracking.py [--design cases/cobra/gk_solution_40.npz] [--hold-s 3] [--repeats 3]
 
 1. Gains (``ocp.tracking.tracking_gains``) on the aircraft at the design's own step (h = 10 ms):
    the linearisation along the 3.5 s design (exact Jacobians of the step and the chart, built
@@ -30,7 +30,7 @@ from gkflight.dynamics import simulate as sim
 from gkflight.dynamics.aircraft import build_aircraft
 from gkflight.ocp import tracking as tk
 
-DESIGN = DEFAULT_AIRCRAFT.parent.parent / "cobra" / "gk_solution.npz"
+DESIGN = DEFAULT_AIRCRAFT.parent.parent / "cobra" / "gk_solution_40.npz"
 
 
 def main(argv=None) -> None:
@@ -41,7 +41,7 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
 
     coarse = build_aircraft(DEFAULT_AIRCRAFT, aero="gk", h=0.01)
-    reference = tk.load_design(coarse, args.design, check=False)   # the 12-strip design flown by 40 strips
+    reference = tk.load_design(coarse, args.design, check=False)   # a design of fewer strips: its controls flown
     start = time.perf_counter()
     gains = tk.tracking_gains(coarse, reference)
     elapsed = time.perf_counter() - start
