@@ -20,7 +20,8 @@ from tests.helpers.cobra import reduced_quasistatic_aircraft
 
 BAND = (13.0, 17.0)
 REDUCED = CobraSpec(h=0.01, steps_per_interval=10, terminal="trim", trim_speed_band_m_s=BAND)
-SHIPPED = {"quasistatic": "quasistatic_solution.npz", "gk": "gk_solution.npz"}
+SHIPPED = {"quasistatic": "quasistatic_solution.npz", "gk": "gk_solution.npz", "gk40": "gk_solution_40.npz"}
+MODEL = {"quasistatic": "quasistatic", "gk": "gk", "gk40": "gk"}
 
 
 @pytest.fixture(scope="module")
@@ -99,7 +100,7 @@ def test_trimmed_finish_ends_at_the_steps_fixed_point(trimmed_cobra):
 
 
 def _hold_flights(aero: str, closed: bool):
-    """The shipped trimmed design of ``aero`` flown at 1 ms on its own aircraft (its strips): open loop with
+    """The shipped trimmed design ``aero`` (a key of SHIPPED) flown at 1 ms on its own aircraft (its strips): open loop with
     its last controls held for 3 s, and (``closed``) with the tracker's default gains (its hold:
     the level trim at the reference's final speed and wing angles); the hold's numbers."""
     from gkflight.cases.studies.cobra import SHIPPED_SOLUTION
@@ -113,7 +114,7 @@ def _hold_flights(aero: str, closed: bool):
     with np.load(path) as data:
         states, controls = data["states"], data["controls"]
         h, N, M = float(data["h"]), int(data["n_intervals"]), int(data["steps_per_interval"])
-    aircraft = build_aircraft(load_aircraft(DEFAULT_AIRCRAFT).with_strips(*saved_strips(path)), aero=aero, h=1e-3)
+    aircraft = build_aircraft(load_aircraft(DEFAULT_AIRCRAFT).with_strips(*saved_strips(path)), aero=MODEL[aero], h=1e-3)
     nodes = M * np.arange(N + 1)
     schedule = ControlSchedule.from_node_controls(h * nodes, controls[nodes + 1], "hermite", source=str(path))
     level = math.degrees(float(pitch_of(np.array([states[-1, 2], 0.0, states[-1, 3], 0.0]))))
@@ -131,7 +132,7 @@ def _hold_flights(aero: str, closed: bool):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("aero", ["quasistatic", "gk"])
+@pytest.mark.parametrize("aero", sorted(SHIPPED))
 def test_shipped_trimmed_design_holds_level_open_loop(aero):
     """Flown nominally at 1 ms with the last controls held for 3 s, pitch and flight path stay
     within 5 deg of the design's level trim."""
@@ -141,7 +142,7 @@ def test_shipped_trimmed_design_holds_level_open_loop(aero):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("aero", ["quasistatic", "gk"])
+@pytest.mark.parametrize("aero", sorted(SHIPPED))
 def test_shipped_trimmed_design_holds_level_closed_loop(aero):
     """The same flight with the tracker (time-varying LQR, then the LQR of the final trim):
     within 2 deg of level in pitch and flight path through the hold."""
