@@ -41,6 +41,8 @@ from gkflight.dynamics.airframe import JOINT_NAMES
 from gkflight.dynamics.quaternion import symmetric_pitch as pitch_of  # pitch of symmetric flight (beyond 90 deg)
 
 from .nlp import ipopt_options, scaled_constraint_tolerance
+from .state_reduction import (FIXED_POINT_ROW, LATERAL_STATES, carried_states, embed_states, n_carried_rigid,
+                              state_embedding)
 from .transcription import ControlChannel, MultipleShooting, NodeConstraint, ShootingSolution, StepModel
 from .trim import level_flight_start
 
@@ -125,13 +127,9 @@ class CobraSpec:
 TERMINALS = ("passing", "trim")
 #: the CobraSpec fields of the trimmed finish
 TRIM_FIELDS = ("trim_speed_band_m_s", "trim_flight_path_deg", "trim_fixed_point_tol", "hold_s")
-_FIXED_POINT_ROW = "trim_fixed_point."   # the trimmed finish's fixed-point rows: this + fixed_point_rows' output name
 #: the trimmed finish's throttle lies in [m, 1 - m]: feedback about the trim keeps authority in
 #: both directions (an optimum otherwise rides the limit, and the tracker's hold saturates)
 TRIM_THROTTLE_MARGIN = 0.02
-
-
-LATERAL_STATES = ("r_east", "q1", "q3", "v_east", "omega_x", "omega_z")
 
 
 #: Surfaces whose GK delays the homotopy scales (names of the aircraft's parameter layout).
@@ -159,19 +157,25 @@ def delay_scaled_parameters(aircraft: Aircraft, scale):
     return vector
 
 
-def longitudinal_model(aircraft: Aircraft, delay_homotopy: bool = False) -> tuple:
+def longitudinal_model(aircraft: Aircraft, delay_homotopy: bool = False, mirror: bool = True) -> tuple:
     """(StepModel, kept indices): the step restricted to symmetric flight (:func:`shooting_model`)."""
-    return shooting_model(aircraft, delay_homotopy, lateral=False)
+    return shooting_model(aircraft, delay_homotopy, lateral=False, mirror=mirror)
 
 
-def shooting_model(aircraft: Aircraft, delay_homotopy: bool = False, lateral: bool = True) -> tuple:
+def shooting_model(aircraft: Aircraft, delay_homotopy: bool = False, lateral: bool = True,
+                   mirror: bool = True) -> tuple:
     """(StepModel, kept indices): the step of every state (``lateral``), or restricted to symmetric flight.
 
     With mirror-symmetric controls and a symmetric state, the lateral entries (r_east, q1,
     q3, v_east, omega_x, omega_z) and their defect rows (aligned with the state layout) are
-    exactly zero, so the transcription carries only the longitudinal states (and every GK
-    state).  Removing the decoupled lateral subspace halves the state and keeps IPOPT from
-    regularising the Hessian for lateral directions that never move.
+    exactly zero, and every GK state p equals its mirror image's (right wing = left wing, the
+    tail's starboard half = its port half), so the transcription carries only the longitudinal
+    states and (``mirror``; False: every p, the layout of design files saved before) one p of
+    each mirror pair (:mod:`gkflight.ocp.state_reduction`): the step sees the full state, the
+    duplicates copied from their images, and its rows of the carried states are kept.  Removing
+    the decoupled lateral subspace halves the state and keeps IPOPT from regularising the
+    Hessian for lateral directions that never move; the mirror duplicates' rows repeat their
+    images' (the trimmed finish's fixed-point rows too).
 
     ``delay_homotopy``: the step takes the delay scale lambda as its model parameter (the
     aircraft's parametric step at :func:`delay_scaled_parameters`, no wind).
@@ -183,15 +187,8 @@ def shooting_model(aircraft: Aircraft, delay_homotopy: bool = False, lateral: bo
     if layout.n_gamma:  # the explicit circulation step is unstable at the designer's h (docs/aero_extensions.md)
         raise ValueError(f"the designer does not take induced = {aircraft.config.induced!r} yet (circulations in "
                          "the state); design with induced 'none' or 'lifting-line'")
-    dropped = set() if lateral else {layout.index(name) for name in LATERAL_STATES}
-    kept = tuple(i for i in range(layout.size) if i not in dropped)
-    n = len(kept)
-
-    def embed(x):
-        full = type(x).zeros(layout.size)
-        for j, i in enumerate(kept):   # building only
-            full[i] = x[j]
-        return full
+    kept = carried_states(layout, lateral, mirror)
+    n, embed = len(kept), state_embedding(layout, kept)
 
     def functions(kind):
         x, xn = kind.sym("x", n), kind.sym("x_next", n)
@@ -276,11 +273,9 @@ class CobraProblem:
     delay_homotopy: bool = False   # the delay scale lambda is the NLP parameter (GK)
 
     def full_states(self, states) -> np.ndarray:
-        """Aircraft states (n, layout.size) from the transcription's (lateral entries 0)."""
-        states = np.atleast_2d(states)
-        full = np.zeros((states.shape[0], self.aircraft.state_layout.size))
-        full[:, list(self.kept_states)] = states
-        return full
+        """Aircraft states (n, layout.size) from the transcription's (lateral entries 0, mirror
+        duplicates of p copied, :func:`~gkflight.ocp.state_reduction.embed_states`)."""
+        return embed_states(self.aircraft.state_layout, self.kept_states, states)
 
     def model_parameter(self, delay_scale=None):
         """The transcription's model parameter at ``delay_scale`` (default 1; None without the homotopy)."""
@@ -322,12 +317,13 @@ class CobraProblem:
 
 def build_cobra(aircraft: Aircraft, spec: CobraSpec = CobraSpec(), form: str = "residual",
                 compile_kernels: bool = False, delay_homotopy: bool | None = None, kernel_blocks=1,
-                compile_flags=None) -> CobraProblem:
+                compile_flags=None, mirror: bool = True) -> CobraProblem:
     """The cobra OCP of ``spec`` on ``aircraft`` (its h must equal spec.h).  ``delay_homotopy``
     (default: for GK aerodynamics): the GK delays scaled by an NLP parameter (``solve(...,
     delay_scale=)``, :func:`gkflight.ocp.strategy.solve_homotopy`).  ``compile_kernels``, ``kernel_blocks``,
     ``compile_flags``: the derivative kernels C-compiled, split into blocks
-    (:class:`~gkflight.ocp.transcription.MultipleShooting`; "auto" for large aircraft)."""
+    (:class:`~gkflight.ocp.transcription.MultipleShooting`; "auto" for large aircraft).  ``mirror``
+    False: every GK state p carried (:func:`shooting_model`; the layout of files saved before)."""
     if abs(aircraft.h - spec.h) > 1e-15:
         raise ValueError(f"aircraft step h = {aircraft.h} differs from the cobra's h = {spec.h}")
     gk = aircraft.state_layout.n_p > 0
@@ -341,7 +337,7 @@ def build_cobra(aircraft: Aircraft, spec: CobraSpec = CobraSpec(), form: str = "
     trim_pitch = float(pitch_of(x0[layout.q]))
     N, M = spec.n_intervals, spec.steps_per_interval
     K = N * M
-    model, kept = longitudinal_model(aircraft, delay_homotopy)
+    model, kept = longitudinal_model(aircraft, delay_homotopy, mirror)
     n_x = model.n_x
 
     def index(name):
@@ -357,7 +353,7 @@ def build_cobra(aircraft: Aircraft, spec: CobraSpec = CobraSpec(), form: str = "
     for name in ("r_north", "r_down"):
         nominal[index(name)] = 10.0
     if layout.n_p:   # GK separation, in [0, 1] on the dynamics (see SEPARATION_BOUND_MARGIN)
-        p = [kept.index(i) for i in range(layout.p.start, layout.p.stop)]
+        p = [j for j, i in enumerate(kept) if layout.p.start <= i < layout.p.stop]
         lower[p], upper[p] = -SEPARATION_BOUND_MARGIN, 1.0 + SEPARATION_BOUND_MARGIN
 
     iq0, iq2, ivd, ird = index("q0"), index("q2"), index("v_down"), index("r_down")
@@ -421,8 +417,9 @@ def fixed_point_rows(aircraft: Aircraft, model: StepModel, kept: tuple, delay_ho
     identically and are left out; the quaternion's two rows, q - q (x) f(h omega / 2), are
     replaced by their tangent combination q0 R[q2] - q2 R[q0] (= -sin of the pitch increment for
     a unit q: zero iff omega_y = 0, at any pitch); the momentum (DEL) rows of v_north, v_down,
-    omega_y and the GK rows (p = p0(alpha): independent of the delays, so lambda = 1) follow.
-    Row names: ``fixed_point_rows.name_out()``."""
+    omega_y and the GK rows of the carried p (p = p0(alpha): independent of the delays, so
+    lambda = 1; a mirror duplicate's would repeat its image's) follow.  Row names:
+    ``fixed_point_rows.name_out()``."""
     layout, n = aircraft.state_layout, model.n_x
     names = [layout.names[i] for i in kept]
     x, c = ca.SX.sym("x", n), ca.SX.sym("c", model.n_c)
@@ -472,7 +469,7 @@ def _trimmed_finish(spec: CobraSpec, K: int, rows: ca.Function, index: dict, cha
     gamma = math.radians(spec.trim_flight_path_deg)
     low, high = spec.trim_speed_band_m_s
     row = node_row_reader(rows, K)
-    out = [(f"{_FIXED_POINT_ROW}{name}", lambda v, name=name: row(v, name), 0, 0) for name in rows.name_out()]
+    out = [(f"{FIXED_POINT_ROW}{name}", lambda v, name=name: row(v, name), 0, 0) for name in rows.name_out()]
     for ch in channels:
         if ch.hermite:
             angle = float(trim_control[ch.targets[0]])
@@ -493,9 +490,9 @@ def guess_from_quasistatic(problem: CobraProblem, states, control_coefficients) 
     aircraft, ms = problem.aircraft, problem.transcription
     layout = aircraft.state_layout
     states = np.asarray(states, float)
-    if states.shape != (ms.K + 1, len(problem.kept_states) - layout.n_p):
-        raise ValueError(f"quasistatic states have shape {states.shape}; this GK cobra needs "
-                         f"({ms.K + 1}, {len(problem.kept_states) - layout.n_p})")
+    n_rigid = n_carried_rigid(layout, problem.kept_states)
+    if states.shape != (ms.K + 1, n_rigid):
+        raise ValueError(f"quasistatic states have shape {states.shape}; this GK cobra needs ({ms.K + 1}, {n_rigid})")
     full = np.zeros((ms.K + 1, layout.size))
     rigid = [i for i in problem.kept_states if i < layout.p.start]
     full[:, rigid] = states
@@ -512,8 +509,7 @@ def guess_from_design(problem: CobraProblem, states, control_coefficients, delay
     rigid-body (longitudinal) states, the leading columns of ``states``, and its control
     parameters, with the separation p of this problem's strips rolled out along that trajectory
     at ``delay_scale`` (:func:`refresh_separation`: the lag rows of the defect exactly 0)."""
-    layout = problem.aircraft.state_layout
-    n_rigid = len(problem.kept_states) - layout.n_p
+    n_rigid = n_carried_rigid(problem.aircraft.state_layout, problem.kept_states)
     states = np.asarray(states, float)
     if states.ndim != 2 or states.shape[1] < n_rigid:
         raise ValueError(f"design states have shape {states.shape}; need (K + 1, >= {n_rigid}) with the "
@@ -535,8 +531,8 @@ def duals_from_design(problem: CobraProblem, guess, source: CobraProblem, soluti
     first solve would)."""
     ms, src = problem.transcription, source.transcription
     layout, src_layout = problem.aircraft.state_layout, source.aircraft.state_layout
-    n_rigid = len(problem.kept_states) - layout.n_p
-    if n_rigid != len(source.kept_states) - src_layout.n_p or (ms.N, ms.M, ms.n_coefficients) != (src.N, src.M, src.n_coefficients):
+    n_rigid = n_carried_rigid(layout, problem.kept_states)
+    if n_rigid != n_carried_rigid(src_layout, source.kept_states) or (ms.N, ms.M, ms.n_coefficients) != (src.N, src.M, src.n_coefficients):
         raise ValueError("duals_from_design needs two cobras of the same N, M, channels and rigid-body states")
     if not ms.constraints_scaled:
         ms.scale_constraints(np.asarray(guess, float) / ms.nominal, problem.model_parameter(delay_scale))
@@ -551,7 +547,7 @@ def duals_from_design(problem: CobraProblem, guess, source: CobraProblem, soluti
     dynamics = np.zeros((K, n_x))
     dynamics[:, :n_rigid] = src_parts[0].reshape(K, n_xs)[:, :n_rigid]
     if list(src.extra_names) != list(ms.extra_names):   # other strips: by name, but the p rows of the trimmed finish 0
-        separation = {f"{_FIXED_POINT_ROW}{src_layout.names[i]}" for i in range(src_layout.p.start, src_layout.p.stop)}
+        separation = {f"{FIXED_POINT_ROW}{src_layout.names[i]}" for i in range(src_layout.p.start, src_layout.p.stop)}
         by_name = {name: lam for name, lam in zip(src.extra_names, src_extra) if name not in separation}
         src_extra = np.array([by_name.get(name, 0.0) for name in ms.extra_names])
     try:
@@ -566,9 +562,10 @@ def refresh_separation(problem: CobraProblem, w, delay_scale=None) -> np.ndarray
     the p rows of the defect are p_{k+1} - update(p_k, ...), explicit in p_{k+1}, so one
     mapaccum over the steps makes them exactly zero (a homotopy step then starts with only the
     momentum rows off, by the change of the loads)."""
-    ms, layout = problem.transcription, problem.aircraft.state_layout
-    n_x, n_p, K = ms.model.n_x, layout.n_p, ms.K
-    first_p = n_x - n_p                           # p is the tail of the kept state
+    ms, K = problem.transcription, problem.transcription.K
+    n_x = ms.model.n_x
+    first_p = n_carried_rigid(problem.aircraft.state_layout, problem.kept_states)   # p is the tail of the kept state
+    n_p = n_x - first_p
     n_states = (K + 1) * n_x
     w = np.asarray(w, float).copy()
     X = w[:n_states].reshape(K + 1, n_x)

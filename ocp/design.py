@@ -6,7 +6,8 @@ the channels and models of :mod:`gkflight.ocp.cobra`):
 
 * the start: the level trim at the start speed and altitude (``ocp.trim.level_flight_start``),
   fixed as the first node with its controls;
-* the model: the step restricted to symmetric flight for a symmetric spec, every state for an
+* the model: the step restricted to symmetric flight for a symmetric spec (the longitudinal
+  states, one GK state p of each mirror pair: ``cobra.shooting_model``), every state for an
   asymmetric one (rudder or per-wing channels), with the GK delay homotopy's scale as the model
   parameter when the aircraft is GK;
 * the channels of ``controls.channels`` (:func:`manoeuvre_channels`), within the case file's limits;
@@ -39,10 +40,11 @@ from .design_quantities import ANGLE_QUANTITIES, event_rows, quantity_expression
 from .design_terminal import terminal_rows
 from .manoeuvre import ManoeuvreSpec
 from .spec_file import SpecError
+from .state_reduction import state_embedding
 from .transcription import MultipleShooting, NodeConstraint
 from .trim import level_flight_start
 
-__all__ = ["DesignBuild", "DesignProblem", "build_design", "event_steps", "manoeuvre_channels", "state_embedding"]
+__all__ = ["DesignBuild", "DesignProblem", "build_design", "event_steps", "manoeuvre_channels"]
 
 
 @dataclass(frozen=True)
@@ -81,16 +83,6 @@ def manoeuvre_channels(aircraft: Aircraft, names) -> list:
             both, i = symmetric[joint], WING_SIDES.index(side)
             out.append(replace(both, name=name, targets=(both.targets[i],), rate_targets=(both.rate_targets[i],)))
     return out
-
-
-def state_embedding(aircraft: Aircraft, kept: tuple):
-    """x -> the aircraft's full state (lateral entries 0) of a transcription state of ``kept`` entries
-    (SX or MX)."""
-    size = aircraft.state_layout.size
-    if tuple(kept) == tuple(range(size)):
-        return lambda x: x
-    slot = {i: j for j, i in enumerate(kept)}
-    return lambda x: ca.vertcat(*[x[slot[i]] if i in slot else 0 for i in range(size)])
 
 
 def event_steps(spec: ManoeuvreSpec, index: int) -> tuple:
@@ -236,7 +228,8 @@ def _objective(spec: ManoeuvreSpec, x0_full: np.ndarray, embed, channels, K: int
 
 
 def build_design(aircraft: Aircraft, spec: ManoeuvreSpec, form: str = "residual", compile_kernels: bool = False,
-                 delay_homotopy: bool | None = None, kernel_blocks=1, compile_flags=None) -> DesignProblem:
+                 delay_homotopy: bool | None = None, kernel_blocks=1, compile_flags=None,
+                 mirror: bool = True) -> DesignProblem:
     """The NLP of ``spec`` on ``aircraft`` (module docstring); options as ``build_cobra``'s.
     SpecError (naming the key) for what the aircraft or the designer cannot do."""
     if aircraft.state_layout.n_gamma:  # warm starts and bounds take p as the state's tail; h beyond its stable range
@@ -252,8 +245,8 @@ def build_design(aircraft: Aircraft, spec: ManoeuvreSpec, form: str = "residual"
     x0, trim = level_flight_start(aircraft, spec.start.speed_m_s, altitude=spec.start.altitude_m)
     N, M = spec.time.n_intervals, spec.time.steps_per_interval
     K = N * M
-    model, kept = shooting_model(aircraft, delay_homotopy, lateral=spec.asymmetric)
-    embed = state_embedding(aircraft, kept)
+    model, kept = shooting_model(aircraft, delay_homotopy, lateral=spec.asymmetric, mirror=mirror)
+    embed = state_embedding(layout, kept)
     names = [layout.names[i] for i in kept]
     lower, upper, nominal = _state_bounds(spec, names)
     channels = manoeuvre_channels(aircraft, spec.controls)

@@ -15,11 +15,11 @@ import numpy as np
 from gkflight.dynamics import simulate as sim
 from gkflight.dynamics.aircraft import CONTROLS, Aircraft, build_aircraft
 from gkflight.dynamics.schedule import ControlSchedule, node_controls
-from gkflight.ocp.cobra import LATERAL_STATES
 from gkflight.ocp.stability import ANGLE_CHANNELS
+from gkflight.ocp.state_reduction import carried_states, embed_states, n_carried_rigid, saved_layout
 from gkflight.ocp.trim import OperatingPoint, TrimError, trim
 
-__all__ = ["DEFECT_TOL", "DesignError", "Reference", "reference_from_schedule", "design_strips", "longitudinal_indices",
+__all__ = ["DEFECT_TOL", "DesignError", "Reference", "reference_from_schedule", "design_strips",
            "load_design", "quasistatic_design_reference", "final_trim", "angles_of"]
 
 DEFECT_TOL = 1e-6                       # max |step(x_k) - x_{k+1}| of a design on its own aircraft
@@ -62,12 +62,6 @@ def design_strips(config) -> tuple:
     return (config.wing.strips, config.horizontal_tail.strips, config.vertical_tail.strips)
 
 
-def longitudinal_indices(aircraft: Aircraft) -> list:
-    layout = aircraft.state_layout
-    lateral = {layout.index(name) for name in LATERAL_STATES}
-    return [i for i in range(layout.size) if i not in lateral]
-
-
 def _check_design_defect(aircraft: Aircraft, states, controls, h: float, source: str) -> None:
     """DesignError unless the design's states satisfy the step of ``aircraft`` at the design's h."""
     twin = aircraft if abs(aircraft.h - h) <= 1e-15 else build_aircraft(
@@ -85,7 +79,8 @@ def _check_design_defect(aircraft: Aircraft, states, controls, h: float, source:
 
 def load_design(aircraft: Aircraft, path, check: bool = True, compile: bool = False) -> Reference:
     """The reference of a design file (``solution.npz``: ``states``, ``controls``, ``h``,
-    ``n_intervals``, ``steps_per_interval``, optional ``strips``): its controls as the Hermite
+    ``n_intervals``, ``steps_per_interval``, optional ``strips``; ``states`` in any carried layout,
+    told by their count: :func:`~gkflight.ocp.state_reduction.saved_layout`): its controls as the Hermite
     schedule through the interval nodes, flown from this aircraft's trim at the design's start
     speed and altitude.  DesignError for a file of another strip count, aerodynamic model or
     aircraft (``check``: its strips must be this aircraft's and its states follow this aircraft's
@@ -106,28 +101,27 @@ def load_design(aircraft: Aircraft, path, check: bool = True, compile: bool = Fa
     if check and strips is not None and strips != design_strips(aircraft.config):
         raise DesignError(f"{source}: field strips = {strips} (wing per side, horizontal tail, vertical tail); "
                           f"this aircraft has {design_strips(aircraft.config)}")
-    kept = longitudinal_indices(aircraft)
-    K = N * M
-    if check and aircraft.aero == "gk" and states.shape == (K + 1, len(kept) - aircraft.state_layout.n_p):
+    layout, K = aircraft.state_layout, N * M
+    symmetric = carried_states(layout, lateral=False)
+    n_rigid = n_carried_rigid(layout, symmetric)
+    if check and aircraft.aero == "gk" and states.shape == (K + 1, n_rigid):
         return quasistatic_design_reference(aircraft, path, check, compile)
-    n_rigid = len(kept) - aircraft.state_layout.n_p
+    kept = saved_layout(layout, states.shape[1]) if states.ndim == 2 else None   # by its state count
     if not check and strips is not None and states.ndim == 2 and states.shape[0] == K + 1 \
             and states.shape[1] >= n_rigid and aircraft.aero == "gk":
         states = states[:, :n_rigid]         # another strip count: its rigid-body states (speed, altitude)
-        kept = kept[:n_rigid]
-    if states.shape != (K + 1, len(kept)):
+        kept = symmetric[:n_rigid]
+    if kept is None or states.shape[0] != K + 1:
         raise DesignError(f"{source}: field states has shape {states.shape}; aero={aircraft.aero!r} with "
-                          f"{aircraft.state_layout.n_p} GK states needs ({K + 1}, {len(kept)})")
+                          f"{layout.n_p} GK states needs ({K + 1}, {len(symmetric)})")
     if controls.shape != (K + 3, CONTROLS.size):
         raise DesignError(f"{source}: field controls has shape {controls.shape}, expected ({K + 3}, {CONTROLS.size})")
     if delay_scale is not None and delay_scale.size and not np.allclose(delay_scale, 1.0):
         raise DesignError(f"{source}: field model_parameter = {delay_scale.tolist()}: designed at a GK delay "
                           f"scale other than 1 (an unfinished homotopy step)")
-    full = np.zeros((K + 1, aircraft.state_layout.size))
-    full[:, kept] = states
+    full = embed_states(layout, kept, states)
     if check:
         _check_design_defect(aircraft, full, controls, h, source)
-    layout = aircraft.state_layout
     nodes = M * np.arange(N + 1)
     schedule = ControlSchedule.from_node_controls(h * nodes, controls[nodes + 1], "hermite", source=source)
     start = trim(aircraft, float(np.linalg.norm(full[0, layout.v])), fixed=angles_of(controls[1]),

@@ -7,8 +7,9 @@ of the step at the last node and its controls, reduced to independent rows.  The
 vanish identically.  The quaternion rows q - q (x) f(h omega / 2) are replaced by the vector part
 of conj(q) (x) R[q] = -|q|^2 h omega / 2 (for a unit q: zero iff omega = 0, at any attitude), one
 component per rotation the model carries (pitch alone in symmetric flight: q0 R[q2] - q2 R[q0]).
-The momentum rows of the carried velocities and rates and the GK rows follow (p = p0(alpha),
-independent of the delays, so the delay scale is 1).  The fixed point does not depend on heading.
+The momentum rows of the carried velocities and rates and the GK rows of the carried p follow
+(p = p0(alpha), independent of the delays, so the delay scale is 1; in symmetric flight one p of
+each mirror pair is carried, a duplicate's row would repeat its image's).  The fixed point does not depend on heading.
 """
 from __future__ import annotations
 
@@ -22,6 +23,7 @@ from gkflight.dynamics.layouts import BASE_STATE_NAMES
 
 from .cobra import TRIM_THROTTLE_MARGIN, node_row_reader
 from .design_quantities import BODY_X, BODY_Y, BODY_Z, quantity_expression, rigid_parts
+from .state_reduction import FIXED_POINT_ROW
 
 __all__ = ["fixed_point_rows", "passing_rows", "terminal_rows", "trim_rows"]
 
@@ -104,7 +106,7 @@ def trim_rows(spec, rows: ca.Function, embed, channels, trim_control, K: int) ->
     def velocity(view):
         _, _, v, _ = rigid_parts(embed(view.state(K)))
         return v
-    out = [(f"trim_fixed_point.{name}", lambda v, name=name: row(v, name), 0, 0) for name in rows.name_out()]
+    out = [(f"{FIXED_POINT_ROW}{name}", lambda v, name=name: row(v, name), 0, 0) for name in rows.name_out()]
     for ch in channels:
         if ch.hermite:
             target, *_ = ch.targets

@@ -42,7 +42,7 @@ __all__ = ["channel_maps", "ANGLE_CHANNELS", "CHART_POSITION", "CHART_P_START", 
            "GROUPS", "INPUT_NAMES", "LATERAL_GROUPS", "LONGITUDINAL_GROUPS", "MEMORY_PREFIX", "MODE_ORDER", "Mode",
            "NEUTRAL_TOL", "POSITION_NAMES", "RIGID_NAMES", "StaticMargin", "SymmetricSplit", "chart_history",
            "chart_jacobians", "chart_names", "continuous_roots", "find_mode", "from_chart", "full_state_jacobian",
-           "linearise", "mean_aerodynamic_chord", "memory_roots", "modes", "moment_derivatives",
+           "linearise", "mean_aerodynamic_chord", "memory_roots", "mirror_partner", "modes", "moment_derivatives",
            "nominal_magnitude", "physical_block", "split", "state_from_chart", "state_names", "static_margin",
            "to_chart"]
 
@@ -260,7 +260,7 @@ _MIRROR_SIGN = {"r_north": 1, "r_east": -1, "r_down": 1, "rot_x": -1, "rot_y": 1
                 "throttle": 1, "elevator": 1, "rudder": -1}
 
 
-def _mirror_partner(name: str, names: list) -> tuple:
+def mirror_partner(name: str, names: list) -> tuple:
     """(partner name, sign) of ``name`` under the mirror y -> -y (see docs/stability.md)."""
     prefix = ""
     match = re.match(r"^(c\[k(?:-\d)?\]:)(.*)$", name)
@@ -297,7 +297,7 @@ def _symmetry_basis(names: list):
     for i, name in enumerate(names):
         if i in done:
             continue
-        partner, sign = _mirror_partner(name, names)
+        partner, sign = mirror_partner(name, names)
         j = index[partner]
         done.update({i, j})
         if i == j:

@@ -27,6 +27,7 @@ from gkflight.dynamics.files import read_npz
 
 from .cobra import (CobraProblem, build_cobra, duals_from_design, guess_from_design, guess_from_quasistatic,
                     refresh_separation)
+from .state_reduction import FIXED_POINT_ROW, fold_matrix, picked_columns, saved_layout, state_sources
 
 __all__ = ["COMPILE_ABOVE_STRIPS", "CONTINUATION_STRIPS", "GK_QUASI_NEWTON_ITER", "GK_SOLVERS", "ROLLOUT_QUASI_NEWTON_ITER", "SolveOutcome", "SolvePhase",
            "Start", "Strategy", "design_strip_continuation", "design_strips_of", "gk_start_description",
@@ -371,19 +372,76 @@ def load_warm_start(path, problem: CobraProblem):
     (multipliers None when the constraint rows differ).  The saved lam_g is of the saved solve's
     scaled rows: with its ``row_scale`` it is unscaled and scaled by ``problem``'s row scales,
     set at w first if unset (as the first solve from w would), so the warm start is the saved
-    point's KKT point on this problem too (files without ``row_scale``: lam_g as saved)."""
+    point's KKT point on this problem too (files without ``row_scale``: lam_g as saved).  A file
+    of symmetric flight saved with every GK state p (before the mirror duplicates were dropped,
+    :mod:`gkflight.ocp.state_reduction`) is mapped onto the problem's layout: its carried states'
+    values, and the multipliers of a duplicate's rows and bounds added to its image's (the
+    duplicate's row is its image's in symmetric flight, so the sum keeps the KKT point)."""
     data = read_npz(path, required=("n_w", "w", "lam_x", "lam_g"), finite=("w",), what="warm-start file")
     ms = problem.transcription
+    w, lam_x, lam_g = data["w"], data["lam_x"], data["lam_g"]
+    rescale = "row_scale" in data and data["row_scale"].size == lam_g.size
+    if rescale:
+        lam_g = lam_g * data["row_scale"]          # the saved rows' unscaled multipliers
     if int(data["n_w"]) != ms.n_w:
-        return None
-    lam_x, lam_g = data["lam_x"], data["lam_g"]
-    if lam_x.size != ms.n_w or lam_g.size != ms.solver().n_g:
-        lam_x, lam_g = None, None
-    elif "row_scale" in data and data["row_scale"].size == lam_g.size:
+        mapped = _onto_carried_layout(problem, w, lam_x, lam_g)
+        if mapped is None:
+            return None
+        w, lam_x, lam_g = mapped
+    if lam_x is None or lam_g is None or lam_x.size != ms.n_w or lam_g.size != ms.solver().n_g:
+        return w, None, None
+    if rescale:
         if not ms.constraints_scaled:
-            ms.scale_constraints(data["w"] / ms.nominal, problem.model_parameter())
-        lam_g = lam_g * data["row_scale"] / ms.row_scale()
-    return data["w"], lam_x, lam_g
+            ms.scale_constraints(w / ms.nominal, problem.model_parameter())
+        lam_g = lam_g / ms.row_scale()
+    return w, lam_x, lam_g
+
+
+def _onto_carried_layout(problem: CobraProblem, w, lam_x, lam_g):
+    """(w, lam_x, lam_g) of a saved point of another carried layout of the same problem
+    (``saved_layout`` by its state count) on ``problem``'s; None when no layout maps (other N,
+    M, channels or states); the multipliers None when their sizes do not fit that layout."""
+    ms, layout, kept = problem.transcription, problem.aircraft.state_layout, problem.kept_states
+    n_steps = len(ms.variables.state_steps)
+    n_saved, rest = divmod(w.size - ms.n_coefficients, n_steps)
+    saved = saved_layout(layout, n_saved) if rest == 0 and n_saved > 0 else None
+    if saved is None or saved == kept or any(i not in saved for i in kept):
+        return None
+    pick, fold = picked_columns(saved, kept), fold_matrix(layout, saved, kept)
+
+    def mapped(v, states):
+        return np.concatenate([states(v[:n_steps * n_saved].reshape(n_steps, n_saved)).ravel(), v[n_steps * n_saved:]])
+    w_mapped = mapped(w, lambda X: X[:, pick])
+    lam_x = mapped(lam_x, lambda X: X @ fold.T) if lam_x.size == w.size else None
+    return w_mapped, lam_x, _folded_rows(problem, saved, fold, lam_g)
+
+
+def _folded_rows(problem: CobraProblem, saved: tuple, fold: np.ndarray, lam_g):
+    """Row multipliers of the saved layout ``saved`` on ``problem``'s rows: the dynamics rows
+    folded by ``fold`` (per stage), the node constraints' as saved, the small rows by name (a
+    mirror duplicate's fixed-point row added to its image's); None when the sizes differ."""
+    ms, layout, kept = problem.transcription, problem.aircraft.state_layout, problem.kept_states
+    n_s, n_saved = ms.groups[0].n_s, len(saved)
+    n_node = sum(group.n_s * group.n_r for group in ms.groups[1:])
+    names = list(ms.extra_names)
+    separation = [n for n in names if n.startswith(FIXED_POINT_ROW + "p:")]   # the fixed point's p rows, in a block
+    saved_names = names
+    if separation:
+        start = names.index(separation[0])
+        saved_names = (names[:start] + [FIXED_POINT_ROW + layout.names[i] for i in saved
+                                        if layout.names[i].startswith("p:")] + names[start + len(separation):])
+    if lam_g.size != n_s * n_saved + n_node + len(saved_names):
+        return None
+    sources = state_sources(layout, kept)
+    slot = {name: j for j, name in enumerate(names)}
+    extra = np.zeros(len(names))
+    for name, value in zip(saved_names, lam_g[n_s * n_saved + n_node:]):
+        state = name[len(FIXED_POINT_ROW):]
+        if name.startswith(FIXED_POINT_ROW + "p:"):
+            name = FIXED_POINT_ROW + layout.names[kept[sources[layout.index(state)]]]
+        extra[slot[name]] += value
+    dynamics = lam_g[:n_s * n_saved].reshape(n_s, n_saved) @ fold.T
+    return np.concatenate([dynamics.ravel(), lam_g[n_s * n_saved:n_s * n_saved + n_node], extra])
 
 
 def start_from_file(path, problem: CobraProblem, strict: bool = False) -> Start | None:

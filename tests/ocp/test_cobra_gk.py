@@ -368,6 +368,7 @@ def test_multipliers_of_a_design_of_other_strips_carry_over_unscaled(gk_problem,
     from types import SimpleNamespace
     from gkflight.cases.studies.cobra import SHIPPED_GK_SOLUTION, load_warm_start
     from gkflight.ocp.cobra import duals_from_design
+    from gkflight.ocp.state_reduction import n_carried_rigid
     source = build_cobra(gk_problem.aircraft, SHIPPED_GK_SPEC)   # the shipped design's problem
     w, lam_x, lam_g = load_warm_start(SHIPPED_GK_SOLUTION, source)
     assert lam_g is not None and np.abs(lam_g).max() > 0
@@ -380,8 +381,8 @@ def test_multipliers_of_a_design_of_other_strips_carry_over_unscaled(gk_problem,
     tx, tg = duals_from_design(target, guess, source, design)
     ms, K = target.transcription, target.transcription.K
     m = ms.model.n_x
-    n_rigid = m - target.aircraft.state_layout.n_p
-    assert n_rigid == n_x - gk_problem.aircraft.state_layout.n_p and m < n_x
+    n_rigid = n_carried_rigid(target.aircraft.state_layout, target.kept_states)
+    assert n_rigid == n_carried_rigid(gk_problem.aircraft.state_layout, gk_problem.kept_states) == 7 and m < n_x
     def unscaled(t, lam):
         scale = np.concatenate([g.row_scale for g in t.groups] + [np.ones(len(t.extra_names))])
         return lam * scale
@@ -396,7 +397,7 @@ def test_multipliers_of_a_design_of_other_strips_carry_over_unscaled(gk_problem,
     by_name = dict(zip(source.transcription.extra_names, src[K * n_x + n_node:]))
     separation = [name for name in ms.extra_names if ".p:" in name]
     shared = [name for name in separation if name in by_name]
-    assert len(separation) == 4 and shared and any(by_name[name] != 0 for name in shared)
+    assert len(separation) == 3 and shared      # 1 + 1 wing strips (one carried), 1 tail, 1 fin and any(by_name[name] != 0 for name in shared)
     for name, value in zip(ms.extra_names, ours[K * m + n_node:]):
         assert value == 0.0 if name in separation else abs(value - by_name[name]) <= 1e-12 * abs(by_name[name]), name
     assert np.abs([by_name[name] for name in ms.extra_names if name not in separation]).max() > 0

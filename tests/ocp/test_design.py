@@ -21,7 +21,8 @@ from gkflight.dynamics import quaternion as quat
 from gkflight.dynamics.aircraft import CONTROLS
 from gkflight.dynamics.layouts import BASE_STATE_NAMES
 from gkflight.ocp.cobra import CobraSpec, build_cobra
-from gkflight.ocp.design import build_design, state_embedding
+from gkflight.ocp.design import build_design
+from gkflight.ocp.state_reduction import state_embedding
 from gkflight.ocp.design_loads import hinge_force_function, load_factor_function, wing_interval
 from gkflight.ocp.design_quantities import event_rows, quantity_function
 from gkflight.ocp.manoeuvre import Event, ManoeuvreSpec, Terminal
@@ -184,7 +185,7 @@ def test_embedding_of_the_symmetric_state_puts_zeros_in_the_lateral_entries(airc
     kept = tuple(i for i in range(layout.size) if layout.names[i] not in ("r_east", "q1", "q3", "v_east",
                                                                           "omega_x", "omega_z"))
     x = np.arange(1.0, len(kept) + 1)
-    full = np.array(ca.evalf(state_embedding(aircraft, kept)(ca.DM(x)))).ravel()
+    full = np.array(ca.evalf(state_embedding(layout, kept)(ca.DM(x)))).ravel()
     assert np.all(full[[layout.index(n) for n in ("r_east", "q1", "q3")]] == 0)
     np.testing.assert_array_equal(full[list(kept)], x)
 

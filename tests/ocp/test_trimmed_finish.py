@@ -187,11 +187,13 @@ def test_trimmed_finish_rows_are_independent_along_the_dynamics():
     rows above 1e-6).  Without it IPOPT's KKT matrix is singular and its multipliers for those
     rows undetermined."""
     from gkflight.cases.studies.cobra import SHIPPED_GK_SOLUTION
+    from gkflight.ocp.state_reduction import separation_mirrors
+    from gkflight.ocp.strategy import load_warm_start
     aircraft = build_aircraft(load_aircraft(DEFAULT_AIRCRAFT).with_strips(4, 2, 2), aero="gk", h=REDUCED.h)
     problem = build_cobra(aircraft, REDUCED)
-    with np.load(SHIPPED_GK_SOLUTION) as data:
-        w = data["w"]
+    w, _, _ = load_warm_start(SHIPPED_GK_SOLUTION, problem)      # saved with every p: mapped onto the carried ones
     names, matrix = _finish_rows_along_the_dynamics(problem, w)
-    assert sum(name.startswith("trim_fixed_point.p:") for name in names) == aircraft.n_strips
+    carried = aircraft.n_strips - len(separation_mirrors(aircraft.state_layout))
+    assert carried == 7 and sum(name.startswith("trim_fixed_point.p:") for name in names) == carried
     singular = np.linalg.svd(matrix, compute_uv=False)
     assert singular.min() > 1e-6, f"{np.sum(singular < 1e-12)} of {len(names)} rows dependent"
