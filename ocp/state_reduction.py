@@ -35,7 +35,8 @@ def separation_mirrors(layout) -> dict:
     names = list(layout.names)
     out = {}
     for i in range(layout.p.start, layout.p.stop):
-        j = names.index(mirror_partner(names[i], names)[0])
+        partner, _ = mirror_partner(names[i], names)
+        j = names.index(partner)
         if j < i:
             out[i] = j
     return out

@@ -421,15 +421,15 @@ def _folded_rows(problem: CobraProblem, saved: tuple, fold: np.ndarray, lam_g):
     folded by ``fold`` (per stage), the node constraints' as saved, the small rows by name (a
     mirror duplicate's fixed-point row added to its image's); None when the sizes differ."""
     ms, layout, kept = problem.transcription, problem.aircraft.state_layout, problem.kept_states
-    n_s, n_saved = ms.groups[0].n_s, len(saved)
-    n_node = sum(group.n_s * group.n_r for group in ms.groups[1:])
+    dynamics_group, *node_groups = ms.groups
+    n_s, n_saved = dynamics_group.n_s, len(saved)
+    n_node = sum(group.n_s * group.n_r for group in node_groups)
     names = list(ms.extra_names)
-    separation = [n for n in names if n.startswith(FIXED_POINT_ROW + "p:")]   # the fixed point's p rows, in a block
+    block = [j for j, n in enumerate(names) if n.startswith(FIXED_POINT_ROW + "p:")]   # the fixed point's p rows
     saved_names = names
-    if separation:
-        start = names.index(separation[0])
-        saved_names = (names[:start] + [FIXED_POINT_ROW + layout.names[i] for i in saved
-                                        if layout.names[i].startswith("p:")] + names[start + len(separation):])
+    if block:
+        saved_names = (names[:min(block)] + [FIXED_POINT_ROW + layout.names[i] for i in saved
+                                             if layout.names[i].startswith("p:")] + names[max(block) + 1:])
     if lam_g.size != n_s * n_saved + n_node + len(saved_names):
         return None
     sources = state_sources(layout, kept)

@@ -38,12 +38,12 @@ def test_gk_perch_by_the_strip_continuation_converges_and_meets_its_spec(gk_perc
     quasistatic = summary["quasistatic_design"]
     assert quasistatic["solver_status"] == "Solve_Succeeded"
     assert [o["start"] for o in quasistatic["optima"]] == ["trim rollout, exact Hessian"]
-    # the GK states: the separation of all 12 strips, inside [0, 1] along the design
+    # the GK states: the separation of all 12 strips (7 carried: one of each mirror pair), inside [0, 1]
     problem, solution = result.problem, result.solution
     names = problem.transcription.model.state_names
-    p = [j for j, name in enumerate(names) if name.startswith("p:")]
-    assert len(p) == problem.aircraft.n_strips == 12
-    assert np.all(solution.states[:, p] >= -1e-6) and np.all(solution.states[:, p] <= 1 + 1e-6)
+    assert sum(name.startswith("p:") for name in names) == 7 and problem.aircraft.n_strips == 12
+    p = problem.full_states(solution.states)[:, problem.aircraft.state_layout.p]
+    assert p.shape[1] == 12 and np.all(p >= -1e-6) and np.all(p <= 1 + 1e-6)
     for event in summary["events"] + summary["events_1ms"]:
         assert event["met"], event
     assert summary["events_met_1ms"]

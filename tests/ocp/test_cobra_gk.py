@@ -29,6 +29,7 @@ from gkflight.dynamics.airframe import load_aircraft
 from gkflight.ocp.cobra import (CobraSpec, build_cobra, delay_scaled_parameters, guess_from_design,
                                 guess_from_quasistatic, refresh_separation)
 from gkflight.ocp.evaluation import design_metrics, design_schedule, resimulate
+from gkflight.ocp.state_reduction import n_carried_rigid
 from gkflight.ocp.strategy import solve_homotopy
 
 from tests.helpers.cobra import check_design, check_flown_cobra_recovers, reduced_case_file
@@ -60,6 +61,11 @@ def quasistatic_cobra(config):
 @pytest.fixture(scope="module")
 def gk_problem(config):
     return build_cobra(build_aircraft(config, aero="gk", h=REDUCED.h), REDUCED)
+
+
+def carried_separation(problem) -> int:
+    """How many GK states p the transcription carries (the state's tail; one of each mirror pair)."""
+    return problem.transcription.model.n_x - n_carried_rigid(problem.aircraft.state_layout, problem.kept_states)
 
 
 def perturbed_rollout(problem):
@@ -135,7 +141,8 @@ def test_delay_scale_is_the_aircraft_with_scaled_delays(gk_problem, config):
             np.testing.assert_allclose(ours, baked, rtol=0, atol=1e-12 * max(1.0, np.abs(baked).max()))
         one = np.array(R(X[k], X[k + 1], C[k], C[k + 1], C[k + 2], 1.0)).ravel()
         np.testing.assert_array_equal(ours[:4], one[:4])          # kinematics (r_north, r_down, q0, q2)
-        assert np.abs(ours[-aircraft.state_layout.n_p:] - one[-aircraft.state_layout.n_p:]).max() > 1e-6
+        n_p = carried_separation(problem)
+        assert np.abs(ours[-n_p:] - one[-n_p:]).max() > 1e-6
     scaled = delay_scaled_parameters(aircraft, 0.25)
     for surface in ("left_wing", "right_wing", "horizontal_tail", "vertical_tail"):
         for name in ("t1", "t2"):
@@ -149,7 +156,8 @@ def test_refreshed_separation_zeroes_the_lag_rows(gk_problem):
     problem = gk_problem
     ms = problem.transcription
     w = perturbed_rollout(problem)
-    n_x, n_p = ms.model.n_x, problem.aircraft.state_layout.n_p
+    n_x, n_p = ms.model.n_x, carried_separation(problem)
+    assert n_p == 7                                   # 12 strips: 4 + 1 + 2 carried
     R = ms.model.residual_function().map(ms.K)
     for scale in (0.05, 1.0):
         fresh = refresh_separation(problem, w, scale)
@@ -168,7 +176,7 @@ def test_design_of_other_strips_transfers_with_its_lag_rolled_out(gk_problem, co
     coarse = build_cobra(build_aircraft(config.with_strips(2, 1, 1), aero="gk", h=REDUCED.h), REDUCED)
     w_coarse = perturbed_rollout(coarse)
     cms, ms = coarse.transcription, gk_problem.transcription
-    n_coarse, n_x, n_p = cms.model.n_x, ms.model.n_x, gk_problem.aircraft.state_layout.n_p
+    n_coarse, n_x, n_p = cms.model.n_x, ms.model.n_x, carried_separation(gk_problem)
     states = w_coarse[:(cms.K + 1) * n_coarse].reshape(cms.K + 1, n_coarse)
     parameters = w_coarse[(cms.K + 1) * n_coarse:]
     w = guess_from_design(gk_problem, states, parameters, 1.0)
@@ -180,7 +188,7 @@ def test_design_of_other_strips_transfers_with_its_lag_rolled_out(gk_problem, co
                                                              C[2:ms.K + 2].T, 1.0))
     assert np.abs(rows[n_x - n_p:]).max() <= 1e-13
     assert X[:, n_x - n_p:].min() >= 0.0 and X[:, n_x - n_p:].max() <= 1.0
-    np.testing.assert_array_equal(X[0, n_x - n_p:], gk_problem.x0[gk_problem.aircraft.state_layout.p])  # trim's p
+    np.testing.assert_array_equal(X[0, n_x - n_p:], gk_problem.x0[list(gk_problem.kept_states)][n_x - n_p:])  # trim's p
     with pytest.raises(ValueError, match="longitudinal rigid-body states"):
         guess_from_design(gk_problem, states[:, :3], parameters)
 
@@ -196,7 +204,7 @@ def test_gk_cobra_converges_from_the_quasistatic_design(gk_problem, gk_cobra):
     m = check_design(gk_problem, solution, REDUCED)
     assert m["max_pitch_deg"] >= 90.0
     assert solution.max_defect < 1e-9
-    p = solution.states[:, -gk_problem.aircraft.state_layout.n_p:]
+    p = gk_problem.full_states(solution.states)[:, gk_problem.aircraft.state_layout.p]   # every strip's
     assert p.min() >= -1e-8 and p.max() <= 1 + 1e-8                        # bounds [0, 1]
     assert p.min() < 0.2 and p.max() > 0.99                                 # the wing separates and reattaches
 
@@ -368,7 +376,6 @@ def test_multipliers_of_a_design_of_other_strips_carry_over_unscaled(gk_problem,
     from types import SimpleNamespace
     from gkflight.cases.studies.cobra import SHIPPED_GK_SOLUTION, load_warm_start
     from gkflight.ocp.cobra import duals_from_design
-    from gkflight.ocp.state_reduction import n_carried_rigid
     source = build_cobra(gk_problem.aircraft, SHIPPED_GK_SPEC)   # the shipped design's problem
     w, lam_x, lam_g = load_warm_start(SHIPPED_GK_SOLUTION, source)
     assert lam_g is not None and np.abs(lam_g).max() > 0
