@@ -8,6 +8,7 @@ Run: python benchmarks/bench_cobra.py [--strips 15,6,4] [--h-ms 10] [--max-iter 
      python benchmarks/bench_cobra.py --multistart [--strips 15,6,4] [--seeds 0,1] [--save FILE] [--workers N]
      python benchmarks/bench_cobra.py --compare [--strips 15,6,4] [--compile]
      python benchmarks/bench_cobra.py --kernels [--aero gk] [--strips 15,6,4] [--flags-list=-O0,-O1]
+     python benchmarks/bench_cobra.py --layouts [--strips 4,2,2] [--compile]
 
 ``--compare``: the quasistatic cobra cold from the trim rollout, today's path (the exact Hessian
 alone on unmerged serial kernels, as ``gkflight cobra --fresh`` ran before) and the default
@@ -15,7 +16,11 @@ strategy on the new kernels (merged common subexpressions; on one thread, on eve
 ``--compile`` also on the compiled split kernels) side by side in one run: build, solve wall and
 CPU time, the load, iterations, objective.  ``--kernels``: the derivative kernels' sizes, one
 evaluation of each uncompiled (today's, the new merged ones, on 2 threads) and compiled split at
-each flag set in an empty cache (compile wall and compiler CPU).
+each flag set in an empty cache (compile wall and compiler CPU).  ``--layouts``: the GK cobra's
+carried state in symmetric flight side by side, every GK state p (the layout before) and one of
+each mirror pair (``ocp.state_reduction``): states a node, variables, the dynamics' Hessian and
+Jacobian instructions a step, one evaluation of jac_g / hess_lag (uncompiled; ``--compile`` also
+the compiled split kernels).
 
 ``--multistart``: the quasistatic cobra from every start of ``gkflight.ocp.multistart.default_starts``
 (the trim rollout by the exact Hessian and by ``solve_two_phase`` with 100, 200, 600 quasi-Newton
@@ -410,6 +415,27 @@ def kernels_main(args, config, spec):
         os.environ["GKFLIGHT_CACHE"] = saved
 
 
+def layouts_main(args, config, spec):
+    """The GK cobra with every p carried and with one of each mirror pair, side by side (module docstring)."""
+    aircraft = build_aircraft(config, aero="gk", h=spec.h)
+    print(f"cobra carried layouts, gk, {aircraft.n_strips} strips, N = {spec.n_intervals} x M = "
+          f"{spec.steps_per_interval}", flush=True)
+    for compiled in (False, True) if args.compile else (False,):
+        for mirror in (False, True):
+            label = ("one p of each mirror pair" if mirror else "every p") + (", compiled split" if compiled else "")
+            start = clock()
+            problem = build_cobra(aircraft, spec, compile_kernels=compiled, kernel_blocks="auto" if compiled else 1,
+                                  mirror=mirror)
+            built = since(start)
+            ms = problem.transcription
+            sizes = ms.groups[0].kernel_sizes
+            times = evaluation_cpu_times(problem, problem.initial_guess())
+            print(f"[{label}] {ms.model.n_x} states a node, {ms.n_w} variables; Hessian "
+                  f"{sum(sizes['hessian_blocks'])} / Jacobian {sum(sizes['jacobian_blocks'])} instructions a step; "
+                  f"build {built}; one evaluation (wall / CPU): g+jac_g "
+                  + " s, hess_lag ".join(f"{w:.4f} / {c:.4f}" for w, c in times.values()) + " s", flush=True)
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--strips", default="15,6,4", help="wing (per side), tail, fin strips; default 15,6,4 (40)")
@@ -450,6 +476,8 @@ def main(argv=None):
                         help="the derivative kernels: sizes, evaluations, compile flags (--flags-list)")
     parser.add_argument("--flags-list", default="-O0,-O1", help="--kernels: comma-separated gcc flags to compile at")
     parser.add_argument("--compiled-only", action="store_true", help="--kernels: the compiled kernels only")
+    parser.add_argument("--layouts", action="store_true",
+                        help="GK: every p carried and one of each mirror pair side by side (kernel sizes, evaluations)")
     args = parser.parse_args(argv)
     wing, tail, fin = (int(v) for v in args.strips.split(","))
     config = load_aircraft(DEFAULT_AIRCRAFT).with_strips(wing, tail, fin)
@@ -463,6 +491,8 @@ def main(argv=None):
         return compare_main(args, config, spec)
     if args.kernels:
         return kernels_main(args, config, spec)
+    if args.layouts:
+        return layouts_main(args, config, spec)
     if args.aero == "gk":
         return gk_main(args, config, spec)
     start = time.perf_counter()
@@ -514,6 +544,8 @@ def section(argv) -> str:
         return "bench_cobra.py --multistart"
     if "--compare" in argv:
         return "bench_cobra.py --compare"
+    if "--layouts" in argv:
+        return "bench_cobra.py --layouts"
     if "--kernels" in argv:
         return "bench_cobra.py --kernels" + (" --aero gk" if "gk" in argv else "")
     if "--continuation" in argv:

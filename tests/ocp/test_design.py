@@ -229,7 +229,7 @@ def test_gk_spec_carries_the_separation_and_the_delay_scale():
     ms = problem.transcription
     assert problem.delay_homotopy and ms.n_model_parameters == 1
     p = [j for j, name in enumerate(ms.model.state_names) if name.startswith("p:")]
-    assert len(p) == aircraft.n_strips
+    assert len(p) == aircraft.n_strips - 2 == 4     # symmetric: the right wing's 2 are the left wing's
     second = [ms.model.n_x + j for j in p]          # the first state is the fixed start
     assert np.all(ms.lbw[second] == -SEPARATION_BOUND_MARGIN) and np.all(ms.ubw[second] == 1 + SEPARATION_BOUND_MARGIN)
     w = problem.initial_guess()
