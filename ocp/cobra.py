@@ -42,7 +42,7 @@ from gkflight.dynamics.quaternion import symmetric_pitch as pitch_of  # pitch of
 
 from .nlp import ipopt_options, scaled_constraint_tolerance
 from .state_reduction import (FIXED_POINT_ROW, LATERAL_STATES, carried_states, embed_states, n_carried_rigid,
-                              state_embedding)
+                              saved_layout, state_embedding)
 from .transcription import ControlChannel, MultipleShooting, NodeConstraint, ShootingSolution, StepModel
 from .trim import level_flight_start
 
@@ -274,8 +274,13 @@ class CobraProblem:
 
     def full_states(self, states) -> np.ndarray:
         """Aircraft states (n, layout.size) from the transcription's (lateral entries 0, mirror
-        duplicates of p copied, :func:`~gkflight.ocp.state_reduction.embed_states`)."""
-        return embed_states(self.aircraft.state_layout, self.kept_states, states)
+        duplicates of p copied, :func:`~gkflight.ocp.state_reduction.embed_states`), or from a
+        saved design's states of another carried layout (told by their count, ``saved_layout``)."""
+        layout, states = self.aircraft.state_layout, np.atleast_2d(states)
+        kept = self.kept_states if states.shape[1] == len(self.kept_states) else saved_layout(layout, states.shape[1])
+        if kept is None:
+            raise ValueError(f"states have {states.shape[1]} columns; this problem carries {len(self.kept_states)}")
+        return embed_states(layout, kept, states)
 
     def model_parameter(self, delay_scale=None):
         """The transcription's model parameter at ``delay_scale`` (default 1; None without the homotopy)."""

@@ -85,6 +85,8 @@ def test_carried_layout_gives_the_same_nlp_at_a_symmetric_point(aircraft, proble
     full = embed_states(layout, new.kept_states, w[:n_new].reshape(K + 1, 14))
     w_old = np.concatenate([full[:, list(old.kept_states)].ravel(), w[n_new:]])
     assert w_old.size == n_old + new.transcription.n_coefficients
+    np.testing.assert_array_equal(new.full_states(w_old[:n_old].reshape(K + 1, 19)), full)   # a saved design's states
+    np.testing.assert_array_equal(old.full_states(w_old[:n_old].reshape(K + 1, 19)), full)
     f_old, g_old = _nlp_values(old, w_old, 0.7)
     f_new, g_new = _nlp_values(new, w, 0.7)
     assert f_new == pytest.approx(f_old, rel=1e-12, abs=0)
