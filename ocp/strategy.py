@@ -27,7 +27,7 @@ from gkflight.dynamics.files import read_npz
 
 from .cobra import (CobraProblem, build_cobra, duals_from_design, guess_from_design, guess_from_quasistatic,
                     refresh_separation)
-from .state_reduction import FIXED_POINT_ROW, fold_matrix, picked_columns, saved_layout, state_sources
+from .state_reduction import FIXED_POINT_ROW, carried_states, fold_matrix, picked_columns, state_sources
 
 __all__ = ["COMPILE_ABOVE_STRIPS", "CONTINUATION_STRIPS", "GK_QUASI_NEWTON_ITER", "GK_SOLVERS", "ROLLOUT_QUASI_NEWTON_ITER", "SolveOutcome", "SolvePhase",
            "Start", "Strategy", "design_strip_continuation", "design_strips_of", "gk_start_description",
@@ -398,14 +398,13 @@ def load_warm_start(path, problem: CobraProblem):
 
 
 def _onto_carried_layout(problem: CobraProblem, w, lam_x, lam_g):
-    """(w, lam_x, lam_g) of a saved point of another carried layout of the same problem
-    (``saved_layout`` by its state count) on ``problem``'s; None when no layout maps (other N,
-    M, channels or states); the multipliers None when their sizes do not fit that layout."""
+    """(w, lam_x, lam_g) of a saved point of the symmetric problem that carried every p on
+    ``problem``'s carried layout; None for any other size (other N, M, channels or states); the
+    multipliers None when their sizes do not fit that layout."""
     ms, layout, kept = problem.transcription, problem.aircraft.state_layout, problem.kept_states
-    n_steps = len(ms.variables.state_steps)
-    n_saved, rest = divmod(w.size - ms.n_coefficients, n_steps)
-    saved = saved_layout(layout, n_saved) if rest == 0 and n_saved > 0 else None
-    if saved is None or saved == kept or any(i not in saved for i in kept):
+    saved = carried_states(layout, lateral=False, mirror=False)
+    n_steps, n_saved = len(ms.variables.state_steps), len(saved)
+    if saved == kept or any(i not in saved for i in kept) or w.size != n_steps * n_saved + ms.n_coefficients:
         return None
     pick, fold = picked_columns(saved, kept), fold_matrix(layout, saved, kept)
 

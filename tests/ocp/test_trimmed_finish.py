@@ -176,10 +176,11 @@ def _finish_rows_along_the_dynamics(problem, w):
     return [names[i] for i in rows], matrix / np.where(norms > 1e-12 * norms.max(), norms, np.inf)[:, None]
 
 
-@pytest.mark.xfail(strict=True, reason="in symmetric flight the right wing's p is the left wing's and the fin's "
-                   "stays at the start trim's along every trajectory: their fixed-point rows repeat the left "
-                   "wing's or vanish (7 of the 16 at 12 strips, 22 of the 44 at 40); at 40 strips the 18 others "
-                   "reach singular values of 3e-10 as well (docs/ocp.md)")
+@pytest.mark.xfail(strict=True, reason="in symmetric flight the fin's p stays at the start trim's along every "
+                   "trajectory: its fixed-point rows vanish as functions of the controls (2 of the 11 at 12 "
+                   "strips, without them the smallest singular value is 5.7e-4; 4 of the 26 at 40; the mirror "
+                   "duplicates' repeated rows are gone with their states); "
+                   "at 40 strips the 18 others reach singular values of 3e-10 as well (docs/ocp.md)")
 def test_trimmed_finish_rows_are_independent_along_the_dynamics():
     """LICQ of the trimmed finish: at the shipped 12-strip GK design (cases/cobra/gk_solution.npz),
     the pitch target's and the finish's active rows, as functions of the free control
