@@ -545,7 +545,8 @@ def section(argv) -> str:
     if "--compare" in argv:
         return "bench_cobra.py --compare"
     if "--layouts" in argv:
-        return "bench_cobra.py --layouts"
+        strips = next((b for a, b in zip(argv, argv[1:]) if a == "--strips"), "15,6,4")
+        return f"bench_cobra.py --layouts --strips {strips}"
     if "--kernels" in argv:
         return "bench_cobra.py --kernels" + (" --aero gk" if "gk" in argv else "")
     if "--continuation" in argv:

@@ -105,12 +105,15 @@ def test_carried_layout_gives_the_same_nlp_at_a_symmetric_point(aircraft, proble
 
 
 @pytest.mark.slow
-def test_shipped_design_saved_with_every_p_reconverges_on_the_carried_layout(problems):
+def test_shipped_design_saved_with_every_p_reconverges_on_the_carried_layout(problems, tmp_path):
     """cases/cobra/gk_solution.npz (19 states a node) loads onto the 14-state layout with its
     multipliers (a duplicate's added to its image's) and re-converges primal-dual in at most 3
-    iterations to its objective (1e-8 relative)."""
+    iterations to its objective (1e-8 relative); saved in the new layout, the design file is the
+    same reference to track as the shipped one (load_design: its states pass the step check with
+    the duplicates rebuilt, the flight of its controls the shipped file's to 1e-9)."""
     from gkflight.cases.studies.cobra import SHIPPED_GK_SOLUTION
-    from gkflight.ocp.strategy import load_warm_start
+    from gkflight.ocp.design_reference import load_design
+    from gkflight.ocp.strategy import load_warm_start, save_solution
     with np.load(SHIPPED_GK_SOLUTION) as data:
         assert data["states"].shape[1] == 19
     _, new = problems
@@ -120,3 +123,9 @@ def test_shipped_design_saved_with_every_p_reconverges_on_the_carried_layout(pro
     solution = new.solve(w, lam_x=lam_x, lam_g=lam_g, warm_start=True)
     assert solution.status == "Solve_Succeeded" and solution.iterations <= 3, solution.iterations
     assert solution.objective == pytest.approx(0.07016527919827865, rel=1e-8)      # gk_solution.json best_objective
+    saved = save_solution(tmp_path / "carried.npz", new, solution)
+    with np.load(saved) as data:
+        assert data["states"].shape[1] == 14
+    shipped, ours = load_design(new.aircraft, SHIPPED_GK_SOLUTION), load_design(new.aircraft, saved)
+    assert ours.states.shape == shipped.states.shape == (351, new.aircraft.state_layout.size)
+    np.testing.assert_allclose(ours.states, shipped.states, rtol=0, atol=1e-9)
