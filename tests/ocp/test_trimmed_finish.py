@@ -177,10 +177,11 @@ def _finish_rows_along_the_dynamics(problem, w):
     return [names[i] for i in rows], matrix / np.where(norms > 1e-12 * norms.max(), norms, np.inf)[:, None]
 
 
-@pytest.mark.xfail(strict=True, reason="in symmetric flight the right wing's p is the left wing's and the fin's "
-                   "stays at the start trim's along every trajectory: their fixed-point rows repeat the left "
-                   "wing's or vanish (7 of the 16 at 12 strips, 22 of the 44 at 40); at 40 strips the 18 others "
-                   "reach singular values of 3e-10 as well (docs/ocp.md)")
+@pytest.mark.xfail(strict=True, reason="in symmetric flight the fin's p stays at the start trim's along every "
+                   "trajectory: its fixed-point rows vanish as functions of the controls (2 of the 11 at 12 "
+                   "strips, without them the smallest singular value is 5.7e-4; 4 of the 26 at 40; the mirror "
+                   "duplicates' repeated rows are gone with their states); "
+                   "at 40 strips the 18 others reach singular values of 3e-10 as well (docs/ocp.md)")
 def test_trimmed_finish_rows_are_independent_along_the_dynamics():
     """LICQ of the trimmed finish: at the shipped 12-strip GK design (cases/cobra/gk_solution.npz),
     the pitch target's and the finish's active rows, as functions of the free control
@@ -188,11 +189,13 @@ def test_trimmed_finish_rows_are_independent_along_the_dynamics():
     rows above 1e-6).  Without it IPOPT's KKT matrix is singular and its multipliers for those
     rows undetermined."""
     from gkflight.cases.studies.cobra import SHIPPED_GK_SOLUTION
+    from gkflight.ocp.state_reduction import separation_mirrors
+    from gkflight.ocp.strategy import load_warm_start
     aircraft = build_aircraft(load_aircraft(DEFAULT_AIRCRAFT).with_strips(4, 2, 2), aero="gk", h=REDUCED.h)
     problem = build_cobra(aircraft, REDUCED)
-    with np.load(SHIPPED_GK_SOLUTION) as data:
-        w = data["w"]
+    w, _, _ = load_warm_start(SHIPPED_GK_SOLUTION, problem)      # saved with every p: mapped onto the carried ones
     names, matrix = _finish_rows_along_the_dynamics(problem, w)
-    assert sum(name.startswith("trim_fixed_point.p:") for name in names) == aircraft.n_strips
+    carried = aircraft.n_strips - len(separation_mirrors(aircraft.state_layout))
+    assert carried == 7 and sum(name.startswith("trim_fixed_point.p:") for name in names) == carried
     singular = np.linalg.svd(matrix, compute_uv=False)
     assert singular.min() > 1e-6, f"{np.sum(singular < 1e-12)} of {len(names)} rows dependent"
