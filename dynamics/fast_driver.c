@@ -6,7 +6,9 @@
  *       (the previous interval's loads and momentum, strip geometry at the nodes, ...), and the
  *       step's guess g_k (the state's velocities); G = fk_geom(key), the terms of the FK_KEY_N
  *       entries key of input FK_KEY_IN alone (a lifting line's influence coefficients of the node
- *       joint angles), evaluated only when key differs from the last step's (bit for bit);
+ *       joint angles), evaluated only when key differs from the last step's (bit for bit); the
+ *       last 2 FK_PAIR_N^2 entries of G (a lifting line's projected influence W_t, W_n) are
+ *       computed by the loop fk_influence (fast_influence.c) from fk_geom's second output;
  *   first iterate w_0: the polynomial extrapolation of the last FK_HISTORY guesses (quartic:
  *       w_0 = 5 g_k - 10 g_{k-1} + 10 g_{k-2} - 5 g_{k-3} + g_{k-4}; lower order over the first
  *       steps of a case; g_k when the residual at the extrapolated iterate is not finite).
@@ -128,11 +130,14 @@ static void fk_step(fk_work_t* wk, double* s, const double* x, const double* con
   if (FK_NG > 0) {
     const double* now = in[FK_KEY_IN] + FK_KEY_OFF;
     if (*have_geom == 0.0 || memcmp(now, key, sizeof(double) * FK_KEY_N) != 0) {
+      double pairs[FK_PAIR_NP + 1];
       const casadi_real* arg_geom[1] = {now};
-      casadi_real* res_geom[1] = {geom};
+      casadi_real* res_geom[2] = {geom, pairs};
       memcpy(wk->arg, arg_geom, sizeof(arg_geom));
       memcpy(wk->res, res_geom, sizeof(res_geom));
       fk_geom(wk->arg, wk->res, wk->iw, wk->w, 0);
+      if (FK_PAIR_N > 0)  /* the W_t, W_n entries at the end of G (fast_influence.c) */
+        fk_influence(pairs, geom + FK_NG - 2 * FK_PAIR_N * FK_PAIR_N, geom + FK_NG - FK_PAIR_N * FK_PAIR_N);
       memcpy(key, now, sizeof(double) * FK_KEY_N);
       *have_geom = 1.0;
     }

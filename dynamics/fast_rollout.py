@@ -31,6 +31,7 @@ from __future__ import annotations
 import ctypes
 import dataclasses
 import json
+import math
 import time
 from dataclasses import dataclass
 from importlib import resources
@@ -44,14 +45,19 @@ from .cache import aircraft_cache
 from .compiled import COMPILE_FLAGS, LARGE_CODE_BYTES, LARGE_CODE_FLAGS, compile_library, generate_code
 from .layouts import CONTROLS
 
-__all__ = ["DRIVER_SOURCE", "FAST_FLAGS", "JACOBIAN_FLAGS", "CONTRACTION", "CONTRACTION_EXTRA", "INFLUENCE_CACHED",
+__all__ = ["DRIVER_SOURCE", "INFLUENCE_SOURCE", "INFLUENCE_FLAGS", "FAST_FLAGS", "JACOBIAN_FLAGS", "CONTRACTION", "CONTRACTION_EXTRA", "INFLUENCE_CACHED",
            "HISTORY", "STAT_NAMES", "KernelInterface",
            "KernelFunctions", "derive_kernel", "driver_source", "kernel_sources", "FastKernel", "KERNEL_VERSION",
-           "compile_kernel", "fast_kernel"]
+           "compile_kernel", "fast_kernel", "influence_source", "influence_pairs_function"]
 
 DRIVER_SOURCE = resources.files(__package__).joinpath("fast_driver.c")  # packaged beside this module
+#: the lifting line's influence as one loop over the pairs (fk_influence, its own unit)
+INFLUENCE_SOURCE = resources.files(__package__).joinpath("fast_influence.c")
 #: -fno-math-errno: sqrt/atan2/... need not set errno (results unchanged), so they inline.
 FAST_FLAGS = COMPILE_FLAGS + ("-fno-math-errno",)
+#: fk_influence: every operation of the SX expressions in their order (no fused multiply-adds),
+#: so that the loop gives the CasADi VM's numbers
+INFLUENCE_FLAGS = FAST_FLAGS + ("-ffp-contract=off",)
 #: the Jacobian (6 x 6, several times the residual's instructions) is evaluated on refreshes only
 #: (rarely: see ``CONTRACTION``), so it is compiled for compile time: -O1, and without gcc's dominator
 #: optimisations and full redundancy elimination (passes whose time grows faster than linearly with
@@ -91,6 +97,8 @@ class KernelInterface:
     key_input: int = 0      # fk_geom's input: entries key_offset .. + key_size of input key_input (after x)
     key_offset: int = 0
     key_size: int = 0
+    n_pair: int = 0         # horseshoes of fk_influence (0: none): g ends with its W_t, W_n (n_pair^2 each)
+    n_pair_inputs: int = 0  # size of fk_geom's second output, fk_influence's input
 
 
 @dataclass(frozen=True)
@@ -98,7 +106,7 @@ class KernelFunctions:
     """The one-step kernels of ``fast_kernel`` (SX Functions) and the step's interface."""
 
     param: ca.Function   # (x, other inputs, g) -> (s, guess)
-    geom: ca.Function    # (key) -> g: the part of s of the cached input entries alone
+    geom: ca.Function    # (key) -> (g without the pairs' W_t, W_n; fk_influence's input)
     res: ca.Function     # (z, s) -> R
     jac: ca.Function     # (z, s) -> (R, dR/dz)
     out: ca.Function     # (z, R, s) -> outputs of rollout_step (health from the given R)
@@ -126,10 +134,13 @@ def _calls_of(outputs, name: str):
     return call, used
 
 
-def derive_kernel(rollout_step: ca.Function, step: vi.Step, cached: tuple | None = None) -> KernelFunctions:
+def derive_kernel(rollout_step: ca.Function, step: vi.Step, cached: tuple | None = None,
+                  pairs: ca.Function | None = None) -> KernelFunctions:
     """The kernels of the module docstring from ``rollout_step`` (x, ...) -> (x_next, ...) and the
     variational step it calls; ``cached`` = (input name, slice): the entries whose terms fk_geom
-    computes (None: fk_geom has no output)."""
+    computes (None: fk_geom has no output); ``pairs``: (key) -> (p, W_t, W_n) of
+    ``induced.influence_pairs``, whose W entries among those terms fk_influence computes
+    (``_pair_split``)."""
     if step.at_unknowns is None:
         raise ValueError("the variational step has no at_unknowns Function (build it with variational.build_step)")
     f = rollout_step
@@ -169,7 +180,10 @@ def derive_kernel(rollout_step: ca.Function, step: vi.Step, cached: tuple | None
         s_value, g_symbols, g_values = ca.extract_parametric(ca.densify(s_value), key_sx, {"extract_trivial": True})
     g = ca.vertcat(*g_symbols) if g_symbols else ca.SX.sym("g", 0)
     g_value = ca.vertcat(*g_values) if g_values else ca.SX(0, 1)
-    geom = ca.Function("fk_geom", [key_sx], [ca.densify(g_value)], options)
+    g, g_value, pair_value, n_pair, (replaced, by) = _pair_split(g, g_value, key_sx, pairs)
+    if replaced:
+        s_value = ca.substitute(s_value, ca.vertcat(*replaced), ca.vertcat(*by))
+    geom = ca.Function("fk_geom", [key_sx], [ca.densify(g_value), ca.densify(pair_value)], options)
     param = ca.Function("fk_param", inputs_sx + [g], [ca.densify(s_value), ca.densify(guess_sx)], options)
     res = ca.Function("fk_res", [z_sx, s], [residual_z], options)
     jac = ca.Function("fk_jac", [z_sx, s], [residual_z, ca.densify(ca.jacobian(residual_z, z_sx))], options)
@@ -177,8 +191,50 @@ def derive_kernel(rollout_step: ca.Function, step: vi.Step, cached: tuple | None
     interface = KernelInterface(tuple(f.name_in()), tuple(int(f.numel_in(i)) for i in range(f.n_in())),
                                 tuple(f.name_out()), tuple(sizes), n_z, int(s.numel()), step.newton_tol,
                                 step.step_tol, step.max_iter, int(g.numel()), max(key_input - 1, 0),
-                                int(key.start or 0), int(key_sx.numel()))
+                                int(key.start or 0), int(key_sx.numel()), n_pair, int(pair_value.numel()))
     return KernelFunctions(param, geom, res, jac, out, interface)
+
+
+def _pair_split(g, g_value, key, pairs):
+    """(g, the values of its first part, fk_influence's input, its horseshoes, substitution): ``g``
+    (the cached terms' symbols, ``g_value`` their expressions of ``key``) reordered as [terms
+    fk_geom computes, W_t, W_n of ``pairs`` (row-major)].  A term that is an entry W (their values
+    agree bit for bit at three keys: the same SX operations) takes its W slot; a term that is -W
+    (the step's products simplify W Gamma with W = -X to -(X Gamma)) is replaced by -(its slot)
+    in fk_param (the substitution (symbols, expressions)), exact since negation is.  Without
+    ``pairs``, or when no term is an entry, g is returned as it is."""
+    empty = ca.SX(0, 1)
+    if pairs is None or g.numel() == 0:
+        return g, g_value, empty, 0, ([], [])
+    p_value, w_t, w_n = pairs(key)
+    count = int(round(math.sqrt(w_t.numel())))
+    terms = ca.Function("terms", [key], [g_value])
+    entries = ca.Function("entries", [key], [ca.vertcat(w_t, w_n)])
+    keys = np.random.default_rng(0).uniform(-0.5, 0.5, (3, key.numel()))
+    t_num = np.column_stack([np.array(terms(k)).ravel() for k in keys])
+    e_num = np.column_stack([np.array(entries(k)).ravel() for k in keys])
+    where = {}
+    for sign in (1.0, -1.0):
+        for m, row in enumerate(sign * e_num):
+            where.setdefault(row.tobytes(), []).append((m, sign))
+    slots = [ca.SX.sym(f"w_{m}") for m in range(2 * count * count)]
+    taken, rest, replaced, by = set(), [], [], []
+    for k, row in enumerate(t_num):
+        found = where.get(row.tobytes(), [])
+        if len(found) == 1 and found[0][0] not in taken and np.any(row != 0.0):
+            m, sign = found[0]
+            taken.add(m)
+            if sign > 0:
+                slots[m] = g[k]
+            else:
+                replaced.append(g[k])
+                by.append(-slots[m])
+        else:
+            rest.append(k)
+    if len(rest) == g.numel():
+        return g, g_value, empty, 0, ([], [])
+    return (ca.vertcat(*[g[k] for k in rest], *slots), ca.vertcat(*[g_value[k] for k in rest]), p_value, count,
+            (replaced, by))
 
 
 #: the library's ``fk_meta`` names the Newton unknowns' size ``n_w`` (libraries in the compile cache
@@ -214,6 +270,8 @@ def driver_source(kernels: KernelInterface) -> str:
         f"#define FK_HISTORY {HISTORY}", f"#define FK_NFREE {vi.UNKNOWN_EXTRA.start}",
         f"#define FK_NG {kernels.n_g}", f"#define FK_KEY_IN {kernels.key_input}",
         f"#define FK_KEY_OFF {kernels.key_offset}", f"#define FK_KEY_N {kernels.key_size}",
+        f"#define FK_PAIR_N {kernels.n_pair}", f"#define FK_PAIR_NP {kernels.n_pair_inputs}",
+        "void fk_influence(const double* p, double* w_t, double* w_n);",
         f"static const int FK_IN_SIZE[{max(n_in, 1)}] = {{{', '.join(map(str, kernels.input_sizes[1:])) or '0'}}};",
         f"static const int FK_OUT_SIZE[{len(kernels.output_sizes)}] = {{{', '.join(map(str, kernels.output_sizes))}}};",
         _prototypes(("fk_param", "fk_geom", "fk_res", "fk_jac", "fk_out")),
@@ -236,7 +294,14 @@ def kernel_sources(kernels: KernelFunctions) -> list:
         generate_code([kernels.param], "fast_step"), generate_code([kernels.res, kernels.out], "fast_newton")]
     units.append(generate_code([kernels.geom], "fast_geometry"))
     return [(unit, flags(unit)) for unit in units] + [
-        (generate_code([kernels.jac], "fast_jacobian"), JACOBIAN_FLAGS), (driver_source(kernels.interface), FAST_FLAGS)]
+        (generate_code([kernels.jac], "fast_jacobian"), JACOBIAN_FLAGS), (driver_source(kernels.interface), FAST_FLAGS),
+        (influence_source(kernels.interface), INFLUENCE_FLAGS)]
+
+
+def influence_source(kernels: KernelInterface) -> str:
+    """The unit of ``fk_influence`` for ``kernels.n_pair`` horseshoes (none: an empty function)."""
+    return "\n".join([f"#define FK_PAIR_N {kernels.n_pair}", f"#define FK_FOUR_PI {4.0 * math.pi!r}",
+                      INFLUENCE_SOURCE.read_text()])
 
 
 _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
@@ -329,19 +394,20 @@ class FastKernel:
 
 
 #: bump when the driver's interface changes (part of the cache key)
-KERNEL_VERSION = "fast-kernel 5"   # 2: fk_rollout_closed; 3: its n_measured; 4: fk_geom; 5: cached kernels CSE'd, fk_geom's own unit
+KERNEL_VERSION = "fast-kernel 6"   # 2: fk_rollout_closed; 3: its n_measured; 4: fk_geom; 5: cached kernels CSE'd, fk_geom's own unit; 6: fk_influence
 
 
 def compile_kernel(rollout_step: ca.Function, step: vi.Step, cache_dir: Optional[str] = None,
-                   cached: tuple | None = None) -> FastKernel:
-    """Compile (or load from the cache) the fast driver of ``rollout_step`` (``cached``: as in
-    ``derive_kernel``).  The cache key is the serialised ``rollout_step`` with the driver source
+                   cached: tuple | None = None, pairs: ca.Function | None = None) -> FastKernel:
+    """Compile (or load from the cache) the fast driver of ``rollout_step`` (``cached``, ``pairs``: as
+    in ``derive_kernel``).  The cache key is the serialised ``rollout_step`` with the driver source
     and flags, so a cache hit needs neither the kernel derivation nor code generation."""
     start = time.perf_counter()
     key_text = "\n".join([KERNEL_VERSION, " ".join(FAST_FLAGS), " ".join(JACOBIAN_FLAGS), DRIVER_SOURCE.read_text(),
-                          step.function.name(), repr((step.newton_tol, step.step_tol, step.max_iter)),
-                          repr(cached), rollout_step.serialize()])
-    path = compile_library(lambda: kernel_sources(derive_kernel(rollout_step, step, cached)), "fast_step",
+                          INFLUENCE_SOURCE.read_text(), step.function.name(),
+                          repr((step.newton_tol, step.step_tol, step.max_iter)), repr(cached),
+                          "" if pairs is None else pairs.serialize(), rollout_step.serialize()])
+    path = compile_library(lambda: kernel_sources(derive_kernel(rollout_step, step, cached, pairs)), "fast_step",
                            lambda lib: (ctypes.CDLL(lib).fk_meta, lib)[1], cache_dir, FAST_FLAGS, key_text)
     return FastKernel(path, time.perf_counter() - start)
 
@@ -354,6 +420,22 @@ def fast_kernel(aircraft, cache_dir: Optional[str] = None, parametric: bool = Fa
     recomputed only on steps where those angles change."""
     def build():
         functions = aircraft.parametric if parametric else aircraft
-        cached = ("c", CONTROLS.angles) if aircraft.config.induced in INFLUENCE_CACHED else None
-        return compile_kernel(functions.rollout_step, functions.integrator_step, cache_dir, cached)
+        cached = pairs = None
+        if aircraft.config.induced in INFLUENCE_CACHED:
+            cached, pairs = ("c", CONTROLS.angles), influence_pairs_function(aircraft)
+        return compile_kernel(functions.rollout_step, functions.integrator_step, cache_dir, cached, pairs)
     return aircraft_cache(aircraft, ("fast_kernel", str(cache_dir), bool(parametric)), build)
+
+
+def influence_pairs_function(aircraft) -> ca.Function:
+    """(key) -> (p, W_t, W_n) (``induced.influence_pairs``) of the lifting line at the node joint
+    angles key = c[CONTROLS.angles] (the other controls zero: the influence depends on the angles
+    alone, which ``derive_kernel``'s match of the terms checks)."""
+    from .aero_model import AeroModel
+    from .induced import influence_pairs
+
+    key = ca.SX.sym("key", len(range(CONTROLS.size)[CONTROLS.angles]))
+    c = ca.SX.zeros(CONTROLS.size)
+    c[CONTROLS.angles] = key
+    model = AeroModel(aircraft.config, aircraft.strips, aircraft.aero, aircraft.h)
+    return ca.Function("influence_pairs", [key], list(influence_pairs(model.node_influence(c[CONTROLS.joints]))))

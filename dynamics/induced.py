@@ -46,7 +46,7 @@ from .added_mass import noncirculatory_coefficients
 from .strip import StripSet, quasistatic_separation, section_air_velocity, section_coefficients, section_flow
 
 __all__ = ["CONTROL_POINTS", "TRAILING", "WAKE_CORE_FRACTION", "carry_through_strip", "check_lifting_line_layout", "EffectiveFlow",
-           "lifting_line_count", "Influence", "influence", "effective_flow", "strip_circulation", "circulation_residual",
+           "lifting_line_count", "Influence", "influence", "influence_pairs", "effective_flow", "strip_circulation", "circulation_residual",
            "circulation_names", "check_circulation_lag", "relaxed_circulation", "carry_through_loads",
            "added_mass_loads"]
 
@@ -136,6 +136,13 @@ def influence(config, strips, geometry) -> Influence:
                           wake_core_fraction=WAKE_CORE_FRACTION, surfaces=_surface_labels(strips))
     matrices = ll.influence_matrices(shoes, shoes.control, ll.trailing_direction(TRAILING))
     return Influence(shoes, ll.projected_influence(matrices, shoes.chord_axis, shoes.normal_axis))
+
+
+def influence_pairs(at: Influence) -> tuple:
+    """(p, W_t, W_n) of ``at`` as columns: ``lifting_line.pair_inputs`` and the projected influence
+    row-major (i N + j), for the fast rollout's loop over the pairs (dynamics/fast_influence.c)."""
+    w_t, w_n = at.projected
+    return (ll.pair_inputs(at.shoes, ll.trailing_direction(TRAILING)), ca.vec(ca.SX(w_t).T), ca.vec(ca.SX(w_n).T))
 
 
 def effective_flow(config, strips, flow, gamma, at: Influence | None = None) -> EffectiveFlow:

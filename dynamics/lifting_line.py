@@ -50,7 +50,7 @@ from .backend import is_symbolic
 from .strip import AIRSPEED_FLOOR
 
 __all__ = ["CONTROL_POINTS", "TRAILING", "CORE_FRACTION", "Horseshoes", "LiftingLineSolution",
-           "horseshoes", "strip_set_columns", "trailing_direction", "influence_matrices", "induced_velocity", "projected_influence", "projected_flow",
+           "horseshoes", "strip_set_columns", "trailing_direction", "influence_matrices", "induced_velocity", "projected_influence", "projected_flow", "pair_inputs",
            "effective_flow", "circulation_residual", "solve_circulation", "kutta_joukowski_forces"]
 
 CONTROL_POINTS = ("bound", "three_quarter")
@@ -344,6 +344,33 @@ def influence_matrices(shoes: Horseshoes, points, direction, exclude_self_bound:
         for k in range(3):
             rows[k].append(velocity[k, :])
     return tuple(ca.vertcat(*row) if symbolic else np.vstack(row) for row in rows)
+
+
+def pair_inputs(shoes: Horseshoes, direction):
+    """The per-horseshoe terms of :func:`influence_matrices` at the control points (formulation
+    ``"three_quarter"``, a constant ``direction`` u), for a loop over the pairs (i, j) that evaluates
+    the same operations in the same order (``fast_influence.c``): one column
+    [X (3 N), t (3 N), n (3 N), A (3 N), B (3 N) (column-major 3 x N), |B - A|^2 (N), delta^2 (N),
+    the legs' core (N x N, row i: at control point i), u (3)]."""
+    if shoes.formulation != "three_quarter" or is_symbolic(direction):
+        raise ValueError("pair_inputs takes the three_quarter formulation with a constant trailing direction")
+    shoes = _casadi_shoes(shoes)
+    count = shoes.count
+    start, end = shoes.bound_start, shoes.bound_end
+    length2 = _dot(end - start, end - start)
+    core2 = shoes.core_fraction ** 2 * length2
+    wake2 = shoes.wake_core_fraction ** 2 * shoes.chord ** 2
+    labels = np.asarray(shoes.surfaces) if shoes.surfaces is not None else None
+    legs = []
+    for i in range(count):
+        leg_core2 = core2
+        if shoes.wake_core_fraction > 0:
+            across = np.ones(count) if labels is None else (labels != labels[i]).astype(float)
+            leg_core2 = core2 + wake2 * ca.DM(across).T
+        legs.append(ca.vec(leg_core2))
+    columns = [ca.vec(getattr(shoes, name)) for name in ("control", "chord_axis", "normal_axis", "bound_start",
+                                                         "bound_end")]
+    return ca.vertcat(*columns, ca.vec(length2), ca.vec(core2), *legs, ca.DM(np.asarray(direction, float).ravel()))
 
 
 def induced_velocity(matrices, gamma):
