@@ -262,3 +262,37 @@ def test_bad_circulation_lag_and_unsupported_drives_raise_clear_errors(tmp_path)
     with pytest.raises(ValueError, match=r"field 'induced' = 'unsteady-lifting-line' does not take lagged-angle "
                                          r"drives \(gk_drive 'lag' or 'pade'\) yet: strips left_wing\[0\]"):
         build_aircraft(lagged, aero="gk")
+
+
+def test_the_compiled_influence_loop_equals_the_reference_with_joints_moving_and_still():
+    """GK, 6/4/2 strips, from level trim: the left wing's incidence ramps over steps 20-60, then
+    everything holds, then the right wing's sweep ramps over steps 100-140 (asymmetric joints; the
+    node angles move on some steps and are still on others).  The compiled driver computes the
+    influence by its loop over the pairs (fk_influence, every non-constant W_t, W_n entry of the
+    cached terms) only on steps whose angles move, and flies every state of the CasADi rootfinder's
+    rollout to 1e-9, in one chunk and in chunks of 23 steps."""
+    from gkflight.dynamics.fast_rollout import fast_kernel
+    from gkflight.dynamics.induced import lifting_line_count
+    from gkflight.ocp.trim import level_flight_start
+
+    aircraft = build_aircraft(UNSTEADY.with_strips(*SMALL), aero="gk")
+    x0, c0 = level_flight_start(aircraft, 15.0)
+    n, h = 180, aircraft.h
+    controls = np.tile(c0, (n + 3, 1))
+    angles, rates = np.arange(CONTROLS.size)[CONTROLS.angles], np.arange(CONTROLS.size)[CONTROLS.rates]
+    for joint, (start, stop), amount in ((2, (20, 60), math.radians(4.0)), (3, (100, 140), math.radians(-6.0))):
+        ramp = np.clip((np.arange(n + 3) - start) / (stop - start), 0.0, 1.0)
+        controls[:, angles[joint]] += amount * ramp
+        controls[:, rates[joint]] += np.gradient(amount * ramp, h)
+    moving = np.any(np.diff(controls[:, CONTROLS.angles], axis=0) != 0, axis=1)
+    assert 0.2 < moving.mean() < 0.8
+    kernel = fast_kernel(aircraft)
+    assert kernel.kernels.n_pair == lifting_line_count(aircraft.strips)
+    # the loop computes the W entries; fk_geom keeps a few terms of the wings' rotations
+    assert kernel.kernels.n_g - 2 * kernel.kernels.n_pair ** 2 < 0.1 * 2 * kernel.kernels.n_pair ** 2
+    reference = sim.rollout_aircraft(aircraft, x0, controls, n, kernel="reference")
+    fast = sim.rollout_aircraft(aircraft, x0, controls, n, compile=True, kernel="fast", chunk=n)
+    pieces = sim.rollout_aircraft(aircraft, x0, controls, n, compile=True, kernel="fast", chunk=23)
+    assert np.ptp(reference.states[:, aircraft.state_layout.gamma]) > 1e-3
+    np.testing.assert_allclose(fast.states, reference.states, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(fast.states, pieces.states)
