@@ -220,9 +220,8 @@ def _pair_split(g, g_value, key, pairs):
     slots = [ca.SX.sym(f"w_{m}") for m in range(2 * count * count)]
     taken, rest, replaced, by = set(), [], [], []
     for k, row in enumerate(t_num):
-        found = where.get(row.tobytes(), [])
-        if len(found) == 1 and found[0][0] not in taken and np.any(row != 0.0):
-            m, sign = found[0]
+        (m, sign), *others = where.get(row.tobytes(), [(None, 0.0)])
+        if m is not None and not others and m not in taken and np.any(row != 0.0):
             taken.add(m)
             if sign > 0:
                 slots[m] = g[k]
