@@ -11,12 +11,19 @@ and without the lifting line: its per-stage kernels' SX instructions (residual, 
 the Lagrangian) and their ratio; ``--evaluate`` adds one Hessian evaluation (CPU s, uncompiled) at
 the initial guess.
 
-    python benchmarks/bench_induced.py [--repeats 3] [--duration 0.8] [--cache-dir DIR] [--designer [--evaluate]]
+``--before PYTHON``: each model is measured first by PYTHON (the interpreter of another checkout,
+main's code, running its own ``bench_induced.measure``), then by this checkout, side by side.
+
+    python benchmarks/bench_induced.py [--repeats 3] [--duration 0.8] [--cache-dir DIR] [--models none,...]
+                                       [--before PYTHON] [--designer [--evaluate]]
 """
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import subprocess
+import sys
 import tempfile
 import time
 
@@ -67,6 +74,19 @@ def measure(induced: str, duration: float, repeats: int, cache_dir: str) -> dict
                 whole=whole_pitch_up(aircraft, x0, schedule, cache_dir))
 
 
+def before(python: str, induced: str, duration: float, repeats: int) -> dict:
+    """``measure`` by another checkout's code (its interpreter ``python``, its own compile cache)."""
+    code = ("import json, sys, tempfile; sys.path.insert(0, sys.argv[1]); import bench_induced as b; "
+            "print(json.dumps(b.measure(sys.argv[2], float(sys.argv[3]), int(sys.argv[4]), "
+            "tempfile.mkdtemp(prefix='gkflight_bench_before_'))))")
+    where = subprocess.run([python, "-c", "import gkflight.dynamics as d, os; print(os.path.realpath(d.__file__))"],
+                           capture_output=True, text=True, check=True).stdout.strip()
+    benchmarks = os.path.join(os.path.dirname(os.path.dirname(where)), "benchmarks")  # checkout/dynamics/__init__.py
+    out = subprocess.run([python, "-c", code, benchmarks, induced, str(duration), str(repeats)], capture_output=True,
+                         text=True, check=True, stdin=subprocess.DEVNULL).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
 def kernel_sizes(aircraft, per_step) -> dict:
     """SX instructions of the fast kernels, and the share of steps whose node joint angles change
     (fk_geom's evaluations)."""
@@ -100,6 +120,10 @@ def main(argv=None):
     parser.add_argument("--duration", type=float, default=0.8,
                         help="simulated seconds per timed rollout (the steady lifting line fails past 0.85 s)")
     parser.add_argument("--cache-dir", default=None, help="compile cache (default: a fresh temporary folder)")
+    parser.add_argument("--models", default="none,lifting-line,unsteady-lifting-line",
+                        help="the induced options measured, comma-separated")
+    parser.add_argument("--before", default=None,
+                        help="the Python of another checkout: each model measured by its code first")
     parser.add_argument("--designer", action="store_true", help="the cobra transcription's kernel sizes instead")
     parser.add_argument("--evaluate", action="store_true", help="with --designer: one Hessian evaluation each")
     args = parser.parse_args(argv)
@@ -113,21 +137,26 @@ def main(argv=None):
         print("induced                strips  Newton unknowns  steps/s wall (worst)   steps/s cpu   first call s   "
               "per step: Jacobians  residuals   whole pitch-up")
         results = {}
-        for induced in ("none", "lifting-line", "unsteady-lifting-line"):
-            r = results[induced] = measure(induced, args.duration, args.repeats, cache_dir)
-            print(f"{induced:21s}  {r['strips']:6d}  {r['unknowns']:15d}  {r['best']:10,.0f} ({r['worst']:7,.0f})  "
+        for induced in args.models.split(","):
+            for label in (("before", "after") if args.before else ("",)):
+                r = results[(induced, label)] = (before(args.before, induced, args.duration, args.repeats)
+                                                 if label == "before" else
+                                                 measure(induced, args.duration, args.repeats, cache_dir))
+                print(f"{(induced + ' ' + label).strip():21s}  {r['strips']:6d}  {r['unknowns']:15d}  {r['best']:10,.0f} ({r['worst']:7,.0f})  "
                   f"{r['cpu']:12,.0f}  {r['first']:13.1f}   {r['per_step']['jacobians']:19.3f}  "
-                  f"{r['per_step']['residuals']:9.2f}   {r['whole']}", flush=True)
+                      f"{r['per_step']['residuals']:9.2f}   {r['whole']}", flush=True)
         print("kernel instructions: fk_param  fk_geom (steps with moving joints)  fk_res  fk_jac  fk_out;  "
               "per step (param + moving geom + residuals res + Jacobians jac + out)")
-        for induced, r in results.items():
+        for (induced, label), r in results.items():
             z, n = r["sizes"], r["per_step"]
+            induced = (induced + " " + label).strip()
             total = z["param"] + z["moving"] * z["geom"] + n["residuals"] * z["res"] + n["jacobians"] * z["jac"] + z["out"]
             print(f"{induced:21s}  {z['param']:8,d}  {z['geom']:8,d} ({z['moving']:.3f})  {z['res']:8,d}  {z['jac']:9,d}  "
                   f"{z['out']:7,d};  {total:11,.0f}", flush=True)
-        for induced in ("lifting-line", "unsteady-lifting-line"):
-            ratio = results[induced]["cpu"] / results["none"]["cpu"]
-            print(f"{induced} / strip theory: steps/s (best CPU) {ratio:.3f}")
+        for (induced, label), r in results.items():
+            if induced != "none" and ("none", label) in results:
+                ratio = r["cpu"] / results[("none", label)]["cpu"]
+                print(f"{(induced + ' ' + label).strip()} / strip theory: steps/s (best CPU) {ratio:.3f}")
 
 
 def design_costs(evaluate: bool) -> None:

@@ -350,7 +350,7 @@ def pair_inputs(shoes: Horseshoes, direction):
     """The per-horseshoe terms of :func:`influence_matrices` at the control points (formulation
     ``"three_quarter"``, a constant ``direction`` u), for a loop over the pairs (i, j) that evaluates
     the same operations in the same order (``fast_influence.c``): one column
-    [X (3 N), t (3 N), n (3 N), A (3 N), B (3 N) (column-major 3 x N), |B - A|^2 (N), delta^2 (N),
+    [X (3 N), t (3 N), n (3 N), A (3 N), B (3 N) (3 x N row-major: all x, all y, all z), |B - A|^2 (N), delta^2 (N),
     the legs' core (N x N, row i: at control point i), u (3)]."""
     if shoes.formulation != "three_quarter" or is_symbolic(direction):
         raise ValueError("pair_inputs takes the three_quarter formulation with a constant trailing direction")
@@ -368,8 +368,8 @@ def pair_inputs(shoes: Horseshoes, direction):
             across = np.ones(count) if labels is None else (labels != labels[i]).astype(float)
             leg_core2 = core2 + wake2 * ca.DM(across).T
         legs.append(ca.vec(leg_core2))
-    columns = [ca.vec(getattr(shoes, name)) for name in ("control", "chord_axis", "normal_axis", "bound_start",
-                                                         "bound_end")]
+    columns = [ca.vec(getattr(shoes, name).T) for name in ("control", "chord_axis", "normal_axis", "bound_start",
+                                                           "bound_end")]
     return ca.vertcat(*columns, ca.vec(length2), ca.vec(core2), *legs, ca.DM(np.asarray(direction, float).ravel()))
 
 
