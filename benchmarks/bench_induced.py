@@ -4,7 +4,8 @@ pitch-up schedule from level trim at 15 m/s) with strip theory, the lifting line
 side: steps/s (wall, best and worst of the repeats, and CPU), the first compile, the Newton solve's
 size, its Jacobian and residual evaluations per step, the SX instructions of the compiled kernels
 (per step: fk_param, fk_geom when the node joint angles change, fk_res per residual, fk_jac per
-Jacobian, fk_out once), and whether the whole pitch-up (3 s, into the deep stall) flies.
+Jacobian, fk_out once; fk_geom without the influence entries that the compiled loop fk_influence
+computes, N^2 pairs of horseshoes, not SX instructions), and whether the whole pitch-up (3 s, into the deep stall) flies.
 
 ``--designer`` (instead of the rollouts): the GK cobra transcription (40 strips, h = 10 ms, ``ocp.cobra.build_cobra``) with
 and without the lifting line: its per-stage kernels' SX instructions (residual, Jacobian, Hessian of
@@ -36,7 +37,8 @@ from gkflight.dynamics import simulate as sim
 from gkflight.dynamics.aircraft import build_aircraft
 from gkflight.dynamics.airframe import load_aircraft
 from gkflight.dynamics.layouts import CONTROLS
-from gkflight.dynamics.fast_rollout import INFLUENCE_CACHED, STAT_NAMES, derive_kernel, fast_kernel
+from gkflight.dynamics.fast_rollout import (INFLUENCE_CACHED, STAT_NAMES, derive_kernel, fast_kernel,
+                                            influence_pairs_function)
 from gkflight.dynamics.schedule import ControlSchedule, node_controls
 from gkflight.ocp.trim import level_flight_start
 
@@ -74,15 +76,16 @@ def measure(induced: str, duration: float, repeats: int, cache_dir: str) -> dict
                 whole=whole_pitch_up(aircraft, x0, schedule, cache_dir))
 
 
-def before(python: str, induced: str, duration: float, repeats: int) -> dict:
-    """``measure`` by another checkout's code (its interpreter ``python``, its own compile cache)."""
-    code = ("import json, sys, tempfile; sys.path.insert(0, sys.argv[1]); import bench_induced as b; "
-            "print(json.dumps(b.measure(sys.argv[2], float(sys.argv[3]), int(sys.argv[4]), "
-            "tempfile.mkdtemp(prefix='gkflight_bench_before_'))))")
+def before(python: str, induced: str, duration: float, repeats: int, cache_dir: str) -> dict:
+    """``measure`` by another checkout's code (its interpreter ``python``; the compile cache is keyed
+    on the code, so it can be shared)."""
+    code = ("import json, sys; sys.path.insert(0, sys.argv[1]); import bench_induced as b; "
+            "print(json.dumps(b.measure(sys.argv[2], float(sys.argv[3]), int(sys.argv[4]), sys.argv[5])))")
     where = subprocess.run([python, "-c", "import gkflight.dynamics as d, os; print(os.path.realpath(d.__file__))"],
                            capture_output=True, text=True, check=True).stdout.strip()
     benchmarks = os.path.join(os.path.dirname(os.path.dirname(where)), "benchmarks")  # checkout/dynamics/__init__.py
-    out = subprocess.run([python, "-c", code, benchmarks, induced, str(duration), str(repeats)], capture_output=True,
+    out = subprocess.run([python, "-c", code, benchmarks, induced, str(duration), str(repeats), cache_dir],
+                         capture_output=True,
                          text=True, check=True, stdin=subprocess.DEVNULL).stdout
     return json.loads(out.strip().splitlines()[-1])
 
@@ -91,7 +94,8 @@ def kernel_sizes(aircraft, per_step) -> dict:
     """SX instructions of the fast kernels, and the share of steps whose node joint angles change
     (fk_geom's evaluations)."""
     cached = ("c", CONTROLS.angles) if aircraft.config.induced in INFLUENCE_CACHED else None
-    kernels = derive_kernel(aircraft.rollout_step, aircraft.integrator_step, cached)
+    pairs = influence_pairs_function(aircraft) if cached else None  # fk_geom without the W entries fk_influence computes
+    kernels = derive_kernel(aircraft.rollout_step, aircraft.integrator_step, cached, pairs)
     c = per_step["c"][:, CONTROLS.angles]
     moving = float(np.mean(np.any(np.diff(c, axis=0) != 0, axis=1))) if cached else 0.0
     return dict(param=kernels.param.n_instructions(), geom=kernels.geom.n_instructions(),
@@ -139,7 +143,7 @@ def main(argv=None):
         results = {}
         for induced in args.models.split(","):
             for label in (("before", "after") if args.before else ("",)):
-                r = results[(induced, label)] = (before(args.before, induced, args.duration, args.repeats)
+                r = results[(induced, label)] = (before(args.before, induced, args.duration, args.repeats, cache_dir)
                                                  if label == "before" else
                                                  measure(induced, args.duration, args.repeats, cache_dir))
                 print(f"{(induced + ' ' + label).strip():21s}  {r['strips']:6d}  {r['unknowns']:15d}  {r['best']:10,.0f} ({r['worst']:7,.0f})  "

@@ -11,7 +11,11 @@
    interval's momentum and loads, strip geometry at the nodes, ...): computed once per step
    (``fk_param``) instead of in every Newton iteration; with ``cached`` (an input's entries, the
    lifting line's node joint angles) the terms of those entries alone again (``fk_geom``: the
-   influence coefficients), which the driver evaluates only when the entries change;
+   influence coefficients), which the driver evaluates only when the entries change; with
+   ``pairs`` (the lifting line's influence, ``induced.influence_pairs``) the terms that are its
+   W_t, W_n entries come from ``fk_influence`` (``fast_influence.c``, one vectorised loop over the
+   pairs with the SX operations in their order: the same numbers) and fk_geom keeps the
+   per-horseshoe geometry;
 3. ``fk_jac(z, s) -> (R, dR/dz, outputs)`` and ``fk_fin(z, s) -> (R, outputs)`` (CSE, SX).
 
 The C driver ``fast_driver.c`` loops over steps and cases (chord Newton with a fresh Jacobian
