@@ -21,7 +21,8 @@ from gkflight.dynamics import quaternion as quat
 from gkflight.dynamics.aircraft import CONTROLS
 from gkflight.dynamics.layouts import BASE_STATE_NAMES
 from gkflight.ocp.cobra import CobraSpec, build_cobra
-from gkflight.ocp.design import build_design, state_embedding
+from gkflight.ocp.design import build_design
+from gkflight.ocp.state_reduction import state_embedding
 from gkflight.ocp.design_loads import hinge_force_function, load_factor_function, wing_interval
 from gkflight.ocp.design_quantities import event_rows, quantity_function
 from gkflight.ocp.manoeuvre import Event, ManoeuvreSpec, Terminal
@@ -184,7 +185,7 @@ def test_embedding_of_the_symmetric_state_puts_zeros_in_the_lateral_entries(airc
     kept = tuple(i for i in range(layout.size) if layout.names[i] not in ("r_east", "q1", "q3", "v_east",
                                                                           "omega_x", "omega_z"))
     x = np.arange(1.0, len(kept) + 1)
-    full = np.array(ca.evalf(state_embedding(aircraft, kept)(ca.DM(x)))).ravel()
+    full = np.array(ca.evalf(state_embedding(layout, kept)(ca.DM(x)))).ravel()
     assert np.all(full[[layout.index(n) for n in ("r_east", "q1", "q3")]] == 0)
     np.testing.assert_array_equal(full[list(kept)], x)
 
@@ -228,7 +229,7 @@ def test_gk_spec_carries_the_separation_and_the_delay_scale():
     ms = problem.transcription
     assert problem.delay_homotopy and ms.n_model_parameters == 1
     p = [j for j, name in enumerate(ms.model.state_names) if name.startswith("p:")]
-    assert len(p) == aircraft.n_strips
+    assert len(p) == aircraft.n_strips - 2 == 4     # symmetric: the right wing's 2 are the left wing's
     second = [ms.model.n_x + j for j in p]          # the first state is the fixed start
     assert np.all(ms.lbw[second] == -SEPARATION_BOUND_MARGIN) and np.all(ms.ubw[second] == 1 + SEPARATION_BOUND_MARGIN)
     w = problem.initial_guess()

@@ -20,7 +20,8 @@ from tests.helpers.cobra import reduced_quasistatic_aircraft
 
 BAND = (13.0, 17.0)
 REDUCED = CobraSpec(h=0.01, steps_per_interval=10, terminal="trim", trim_speed_band_m_s=BAND)
-SHIPPED = {"quasistatic": "quasistatic_solution.npz", "gk": "gk_solution.npz"}
+SHIPPED = {"quasistatic": "quasistatic_solution.npz", "gk": "gk_solution.npz", "gk40": "gk_solution_40.npz"}
+MODEL = {"quasistatic": "quasistatic", "gk": "gk", "gk40": "gk"}
 
 
 @pytest.fixture(scope="module")
@@ -99,7 +100,7 @@ def test_trimmed_finish_ends_at_the_steps_fixed_point(trimmed_cobra):
 
 
 def _hold_flights(aero: str, closed: bool):
-    """The shipped trimmed design of ``aero`` flown at 1 ms on its own aircraft (its strips): open loop with
+    """The shipped trimmed design ``aero`` (a key of SHIPPED) flown at 1 ms on its own aircraft (its strips): open loop with
     its last controls held for 3 s, and (``closed``) with the tracker's default gains (its hold:
     the level trim at the reference's final speed and wing angles); the hold's numbers."""
     from gkflight.cases.studies.cobra import SHIPPED_SOLUTION
@@ -113,7 +114,7 @@ def _hold_flights(aero: str, closed: bool):
     with np.load(path) as data:
         states, controls = data["states"], data["controls"]
         h, N, M = float(data["h"]), int(data["n_intervals"]), int(data["steps_per_interval"])
-    aircraft = build_aircraft(load_aircraft(DEFAULT_AIRCRAFT).with_strips(*saved_strips(path)), aero=aero, h=1e-3)
+    aircraft = build_aircraft(load_aircraft(DEFAULT_AIRCRAFT).with_strips(*saved_strips(path)), aero=MODEL[aero], h=1e-3)
     nodes = M * np.arange(N + 1)
     schedule = ControlSchedule.from_node_controls(h * nodes, controls[nodes + 1], "hermite", source=str(path))
     level = math.degrees(float(pitch_of(np.array([states[-1, 2], 0.0, states[-1, 3], 0.0]))))
@@ -131,7 +132,7 @@ def _hold_flights(aero: str, closed: bool):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("aero", ["quasistatic", "gk"])
+@pytest.mark.parametrize("aero", sorted(SHIPPED))
 def test_shipped_trimmed_design_holds_level_open_loop(aero):
     """Flown nominally at 1 ms with the last controls held for 3 s, pitch and flight path stay
     within 5 deg of the design's level trim."""
@@ -141,7 +142,7 @@ def test_shipped_trimmed_design_holds_level_open_loop(aero):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("aero", ["quasistatic", "gk"])
+@pytest.mark.parametrize("aero", sorted(SHIPPED))
 def test_shipped_trimmed_design_holds_level_closed_loop(aero):
     """The same flight with the tracker (time-varying LQR, then the LQR of the final trim):
     within 2 deg of level in pitch and flight path through the hold."""
@@ -176,10 +177,11 @@ def _finish_rows_along_the_dynamics(problem, w):
     return [names[i] for i in rows], matrix / np.where(norms > 1e-12 * norms.max(), norms, np.inf)[:, None]
 
 
-@pytest.mark.xfail(strict=True, reason="in symmetric flight the right wing's p is the left wing's and the fin's "
-                   "stays at the start trim's along every trajectory: their fixed-point rows repeat the left "
-                   "wing's or vanish (7 of the 16 at 12 strips, 22 of the 44 at 40); at 40 strips the 18 others "
-                   "reach singular values of 3e-10 as well (docs/ocp.md)")
+@pytest.mark.xfail(strict=True, reason="in symmetric flight the fin's p stays at the start trim's along every "
+                   "trajectory: its fixed-point rows vanish as functions of the controls (2 of the 11 at 12 "
+                   "strips, without them the smallest singular value is 5.7e-4; 4 of the 26 at 40; the mirror "
+                   "duplicates' repeated rows are gone with their states); "
+                   "at 40 strips the 18 others reach singular values of 3e-10 as well (docs/ocp.md)")
 def test_trimmed_finish_rows_are_independent_along_the_dynamics():
     """LICQ of the trimmed finish: at the shipped 12-strip GK design (cases/cobra/gk_solution.npz),
     the pitch target's and the finish's active rows, as functions of the free control
@@ -187,11 +189,13 @@ def test_trimmed_finish_rows_are_independent_along_the_dynamics():
     rows above 1e-6).  Without it IPOPT's KKT matrix is singular and its multipliers for those
     rows undetermined."""
     from gkflight.cases.studies.cobra import SHIPPED_GK_SOLUTION
+    from gkflight.ocp.state_reduction import separation_mirrors
+    from gkflight.ocp.strategy import load_warm_start
     aircraft = build_aircraft(load_aircraft(DEFAULT_AIRCRAFT).with_strips(4, 2, 2), aero="gk", h=REDUCED.h)
     problem = build_cobra(aircraft, REDUCED)
-    with np.load(SHIPPED_GK_SOLUTION) as data:
-        w = data["w"]
+    w, _, _ = load_warm_start(SHIPPED_GK_SOLUTION, problem)      # saved with every p: mapped onto the carried ones
     names, matrix = _finish_rows_along_the_dynamics(problem, w)
-    assert sum(name.startswith("trim_fixed_point.p:") for name in names) == aircraft.n_strips
+    carried = aircraft.n_strips - len(separation_mirrors(aircraft.state_layout))
+    assert carried == 7 and sum(name.startswith("trim_fixed_point.p:") for name in names) == carried
     singular = np.linalg.svd(matrix, compute_uv=False)
     assert singular.min() > 1e-6, f"{np.sum(singular < 1e-12)} of {len(names)} rows dependent"
