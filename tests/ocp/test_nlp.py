@@ -70,7 +70,17 @@ def _interrupting_problem(after_evaluations: int, n: int = 30):
     return {"x": z, "f": objective(z)}, objective
 
 
-def test_ctrl_c_inside_the_solver_interrupts_the_solve():
+@pytest.fixture
+def ctrl_c_reaches_python():
+    """SIGINT with Python's default handler for the test: a suite started in the background by a
+    non-interactive shell inherits SIGINT ignored, where Ctrl-C cannot reach the process at all."""
+    import signal
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
+def test_ctrl_c_inside_the_solver_interrupts_the_solve(ctrl_c_reaches_python):
     """SIGINT during IPOPT stops it at the end of the iteration and raises KeyboardInterrupt
     (not a NonIpopt_Exception_Thrown result the caller would go on with)."""
     problem, objective = _interrupting_problem(after_evaluations=40)
@@ -85,7 +95,7 @@ def test_ctrl_c_inside_the_solver_interrupts_the_solve():
     assert result.success
 
 
-def test_ctrl_c_inside_a_studys_solve_ends_the_run_interrupted(tmp_path, capsys, monkeypatch):
+def test_ctrl_c_inside_a_studys_solve_ends_the_run_interrupted(tmp_path, capsys, monkeypatch, ctrl_c_reaches_python):
     """Through the CLI: exit 130, the partial results kept and marked interrupted."""
     import json
     from pathlib import Path
