@@ -5,7 +5,7 @@ Run: python benchmarks/bench_cobra.py [--strips 15,6,4] [--h-ms 10] [--max-iter 
      python benchmarks/bench_cobra.py --aero gk [--strips 15,6,4] [--quasistatic FILE] [--scales 0.01,...,1]
                                       [--design FILE] [--compile] [--kernel-blocks auto] [--save FILE]
      python benchmarks/bench_cobra.py --aero gk --continuation 4,2,2 --compile --kernel-blocks auto
-     python benchmarks/bench_cobra.py --multistart [--strips 15,6,4] [--seeds 0,1] [--save FILE] [--workers N]
+     python benchmarks/bench_cobra.py --multistart [--strips 15,6,4] [--seeds 0,1] [--save FILE] [--workers N] [--finish trim]
      python benchmarks/bench_cobra.py --compare [--strips 15,6,4] [--compile]
      python benchmarks/bench_cobra.py --kernels [--aero gk] [--strips 15,6,4] [--flags-list=-O0,-O1]
      python benchmarks/bench_cobra.py --layouts [--strips 4,2,2] [--compile]
@@ -27,7 +27,8 @@ the compiled split kernels).
 iterations and with 200 at limited-memory histories 5, 10 and 50, perturbed rollouts of ``--seeds``,
 the shipped design warm-started): every optimum's
 objective, status, iterations, times, largest defect and constraint violation, and the best
-converged one (``--save FILE``: its solution.npz, ``FILE`` with ``.json`` the optima).
+converged one (``--save FILE``: its solution.npz, ``FILE`` with ``.json`` the optima).  ``--finish trim``:
+the cobra with the trimmed finish of the shipped designs (its own RESULTS.md section).
 ``--workers N`` maps the starts on the campaign engine's Dask executor (0: serially).
 
 ``--continuation STRIPS`` (the GK cobra's cold-start benchmark, one command): the strip continuation cold from
@@ -476,6 +477,9 @@ def main(argv=None):
                         help="the derivative kernels: sizes, evaluations, compile flags (--flags-list)")
     parser.add_argument("--flags-list", default="-O0,-O1", help="--kernels: comma-separated gcc flags to compile at")
     parser.add_argument("--compiled-only", action="store_true", help="--kernels: the compiled kernels only")
+    parser.add_argument("--finish", choices=("passing", "trim"), default="passing",
+                        help="the cobra's finish: the seed's passing one (default) or a trim of the step in the "
+                             "shipped designs' speed band")
     parser.add_argument("--layouts", action="store_true",
                         help="GK: every p carried and one of each mirror pair side by side (kernel sizes, evaluations)")
     args = parser.parse_args(argv)
@@ -484,6 +488,9 @@ def main(argv=None):
     extra = {} if args.scales is None else {"homotopy_scales": tuple(float(v) for v in args.scales.split(","))}
     if args.design and args.scales is None:
         extra["homotopy_scales"] = (1.0,)
+    if args.finish == "trim":
+        from gkflight.cases.studies.cobra import TRIM_SPEED_BAND_M_S
+        extra.update(terminal="trim", trim_speed_band_m_s=TRIM_SPEED_BAND_M_S)
     spec = CobraSpec(h=args.h_ms * 1e-3, steps_per_interval=args.steps_per_interval, **extra)
     if args.multistart:
         return multistart_main(args, config, spec)
@@ -541,7 +548,7 @@ def main(argv=None):
 def section(argv) -> str:
     """The RESULTS.md section of this command line: one per form of the benchmark."""
     if "--multistart" in argv:
-        return "bench_cobra.py --multistart"
+        return "bench_cobra.py --multistart" + (" --finish trim" if "trim" in argv else "")
     if "--compare" in argv:
         return "bench_cobra.py --compare"
     if "--layouts" in argv:
