@@ -485,13 +485,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     wing, tail, fin = (int(v) for v in args.strips.split(","))
     config = load_aircraft(DEFAULT_AIRCRAFT).with_strips(wing, tail, fin)
-    extra = {} if args.scales is None else {"homotopy_scales": tuple(float(v) for v in args.scales.split(","))}
-    if args.design and args.scales is None:
-        extra["homotopy_scales"] = (1.0,)
-    if args.finish == "trim":
-        from gkflight.cases.studies.cobra import TRIM_SPEED_BAND_M_S
-        extra.update(terminal="trim", trim_speed_band_m_s=TRIM_SPEED_BAND_M_S)
-    spec = CobraSpec(h=args.h_ms * 1e-3, steps_per_interval=args.steps_per_interval, **extra)
+    spec = cobra_spec(args)
     if args.multistart:
         return multistart_main(args, config, spec)
     if args.compare:
@@ -543,6 +537,17 @@ def main(argv=None):
             report_solve("fatrop (CasADi derivatives, no structure detection)", fat)
         except RuntimeError as error:
             print(f"fatrop: failed to build/solve: {str(error).splitlines()[0]}")
+
+
+def cobra_spec(args) -> CobraSpec:
+    """The cobra of the command line: step, interval, homotopy scales and finish."""
+    extra = {} if args.scales is None else {"homotopy_scales": tuple(float(v) for v in args.scales.split(","))}
+    if args.design and args.scales is None:
+        extra["homotopy_scales"] = (1.0,)
+    if args.finish == "trim":
+        from gkflight.cases.studies.cobra import TRIM_SPEED_BAND_M_S
+        extra.update(terminal="trim", trim_speed_band_m_s=TRIM_SPEED_BAND_M_S)
+    return CobraSpec(h=args.h_ms * 1e-3, steps_per_interval=args.steps_per_interval, **extra)
 
 
 def section(argv) -> str:
