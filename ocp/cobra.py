@@ -48,7 +48,7 @@ from .trim import level_flight_start
 
 __all__ = ["DELAY_SURFACES", "LATERAL_STATES", "LIMIT_MARGIN", "SEPARATION_BOUND_MARGIN", "TERMINALS", "TRIM_FIELDS", "TRIM_THROTTLE_MARGIN",
            "CobraProblem", "CobraSpec", "build_cobra", "control_effort", "fixed_point_rows", "delay_scaled_parameters", "duals_from_design", "guess_from_design",
-           "guess_from_quasistatic", "has_parametric_step", "longitudinal_model", "pitch_of",
+           "check_designable", "guess_from_quasistatic", "has_parametric_step", "longitudinal_model", "pitch_of",
            "node_row_reader", "refresh_separation", "shooting_model", "surface_channel", "symmetric_channels"]
 
 
@@ -162,6 +162,19 @@ def longitudinal_model(aircraft: Aircraft, delay_homotopy: bool = False, mirror:
     return shooting_model(aircraft, delay_homotopy, lateral=False, mirror=mirror)
 
 
+def check_designable(aircraft: Aircraft) -> None:
+    """ValueError for the state groups the designers cannot take yet: lagged GK drive angles (the
+    warm starts and bounds take p as the state's tail) and the unsteady lifting line's
+    circulations (its explicit step is unstable at the designer's h, docs/aero_extensions.md)."""
+    layout = aircraft.state_layout
+    if layout.n_lag:
+        raise ValueError(f"the designer does not take lagged-angle drives (gk_drive 'lag' or 'pade') yet: strips "
+                         f"{layout.lagged[0]}.. carry lagged angles; design with sections of gk_drive 'taylor'")
+    if layout.n_gamma:
+        raise ValueError(f"the designer does not take induced = {aircraft.config.induced!r} yet (circulations in "
+                         "the state); design with induced 'none' or 'lifting-line'")
+
+
 def shooting_model(aircraft: Aircraft, delay_homotopy: bool = False, lateral: bool = True,
                    mirror: bool = True) -> tuple:
     """(StepModel, kept indices): the step of every state (``lateral``), or restricted to symmetric flight.
@@ -181,12 +194,7 @@ def shooting_model(aircraft: Aircraft, delay_homotopy: bool = False, lateral: bo
     aircraft's parametric step at :func:`delay_scaled_parameters`, no wind).
     """
     layout = aircraft.state_layout
-    if layout.n_lag:  # the designer's warm starts and bounds take p as the state's tail
-        raise ValueError(f"the designer does not take lagged-angle drives (gk_drive 'lag' or 'pade') yet: strips "
-                         f"{layout.lagged[0]}.. carry lagged angles; design with sections of gk_drive 'taylor'")
-    if layout.n_gamma:  # the explicit circulation step is unstable at the designer's h (docs/aero_extensions.md)
-        raise ValueError(f"the designer does not take induced = {aircraft.config.induced!r} yet (circulations in "
-                         "the state); design with induced 'none' or 'lifting-line'")
+    check_designable(aircraft)
     kept = carried_states(layout, lateral, mirror)
     n, embed = len(kept), state_embedding(layout, kept)
 

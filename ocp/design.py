@@ -33,8 +33,8 @@ from gkflight.dynamics.actuator_energy import joint_node_function
 from gkflight.dynamics.aircraft import CONTROLS, WING_SIDES, Aircraft, StateLayout
 from gkflight.dynamics.layouts import ANGLE_NAMES, BASE_STATE_NAMES
 
-from .cobra import (SEPARATION_BOUND_MARGIN, CobraProblem, control_effort, has_parametric_step, pitch_of, shooting_model,
-                    surface_channel, symmetric_channels)
+from .cobra import (SEPARATION_BOUND_MARGIN, CobraProblem, check_designable, control_effort, has_parametric_step,
+                    pitch_of, shooting_model, surface_channel, symmetric_channels)
 from .design_loads import hinge_force_function, load_factor_function, strip_alpha_function
 from .design_quantities import ANGLE_QUANTITIES, event_rows, quantity_expression, quantity_function
 from .design_terminal import terminal_rows
@@ -232,9 +232,7 @@ def build_design(aircraft: Aircraft, spec: ManoeuvreSpec, form: str = "residual"
                  mirror: bool = True) -> DesignProblem:
     """The NLP of ``spec`` on ``aircraft`` (module docstring); options as ``build_cobra``'s.
     SpecError (naming the key) for what the aircraft or the designer cannot do."""
-    if aircraft.state_layout.n_gamma:  # warm starts and bounds take p as the state's tail; h beyond its stable range
-        raise ValueError(f"the designer does not take induced = {aircraft.config.induced!r} yet (the circulations in "
-                         "the state); design with 'none' or 'lifting-line'")
+    check_designable(aircraft)
     spec.check_aircraft(aircraft)
     _check_supported(spec)
     gk = aircraft.state_layout.n_p > 0
