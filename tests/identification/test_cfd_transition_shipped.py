@@ -42,8 +42,8 @@ def test_shipped_polar_is_gated_and_its_summary_says_which_points_settled():
                 {k: v for k, v in recomputed[key].items() if v is not None}, rel=1e-5, abs=1e-5)  # csv: 6 digits
 
 
-#: What the shipped polar measures (the sweep still running at 0 deg): settled c_l(8) = 0.880
-#: (+3.0 %), c_l(10) = 0.996 (+1.6 %); 4 deg unsteady (amplitude 0.12); c_l,max 1.224 at 14 deg (+24.8 % against 0.981), the
+#: What the shipped polar measures: settled c_l(8) = 0.880
+#: (+3.0 %), c_l(10) = 0.996 (+1.6 %); 0 and 4 deg unsteady (amplitude 0.12); c_l,max 1.224 at 14 deg (+24.8 % against 0.981), the
 #: stall between 14 (settled, 1.224) and 16 deg (settled, 0.592): 4 deg later than the table's 10 deg.
 NOT_YET = ("shipped polar: c_l(8) = 0.880 (+3.0 % vs 0.854), 4 deg unsteady (no settled point); c_l,max 1.224 at "
            "14 deg (+24.8 % vs 0.981) and the stall 4 deg late (16 deg: 0.592): the transition model stalls late")
