@@ -17,7 +17,8 @@ from . import quaternion as quat
 from .aerofoil import lag_step, node_inputs
 from .angle_lag import lag_drive_step, uses_angle_lag
 from .airframe import AircraftConfig
-from .induced import (added_mass_loads, carry_through_loads, circulation_residual, effective_flow, influence,
+from .induced import (added_mass_loads, carry_through_loads, circulation_preconditioner, circulation_residual,
+                      effective_flow, influence,
                       lifting_line_count, relaxed_circulation, strip_circulation)
 from .layouts import CONTROLS
 from .strip import (fuselage_drag, quasistatic_separation, section_air_velocity, section_coefficients,
@@ -208,7 +209,13 @@ class AeroModel:
     def relaxed_circulation(self, effective, surfaces, p_values):
         """The unsteady lifting line's Gamma_{k+1/2} from the interval of ``effective`` (``induced``)."""
         return relaxed_circulation(self.config, self.strips, effective, surfaces, p_values, CONTROLS.surface_index,
-                                   self.h)
+                                   self.h, self.circulation_preconditioner)
+
+    @cached_property
+    def circulation_preconditioner(self) -> np.ndarray:
+        """``induced.circulation_preconditioner`` of the strips at zero joint angles (numeric)."""
+        still = ca.DM.zeros(CONTROLS.joints.stop - CONTROLS.joints.start)
+        return circulation_preconditioner(self.config, self.strips, self.node_influence(still), self.h)
 
     def node_loads(self, previous, current):
         """Added-mass (force, torque) in the body frame at the node between two intervals."""

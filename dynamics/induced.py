@@ -47,7 +47,8 @@ from .strip import StripSet, quasistatic_separation, section_air_velocity, secti
 
 __all__ = ["CONTROL_POINTS", "TRAILING", "WAKE_CORE_FRACTION", "carry_through_strip", "check_lifting_line_layout", "EffectiveFlow",
            "lifting_line_count", "Influence", "influence", "influence_pairs", "effective_flow", "strip_circulation", "circulation_residual",
-           "circulation_names", "check_circulation_lag", "relaxed_circulation", "carry_through_loads",
+           "circulation_names", "check_circulation_lag", "CIRCULATION_REFERENCE_SPEED_M_S", "CIRCULATION_REFERENCE_SLOPE",
+           "circulation_preconditioner", "relaxed_circulation", "carry_through_loads",
            "added_mass_loads"]
 
 #: control points and trailing legs of the aircraft's lifting line (docs/aero_extensions.md)
@@ -222,26 +223,51 @@ def check_circulation_lag(config) -> float:
     return float(lag)
 
 
-def relaxed_circulation(config, strips, effective: EffectiveFlow, surfaces, p_values, surface_index, h):
+#: speed at which the circulation step's preconditioner is the exact linearly implicit step of the
+#: attached lifting line (``circulation_preconditioner``); faster flight makes the step stiffer
+CIRCULATION_REFERENCE_SPEED_M_S = 25.0
+#: the lift slope of the preconditioner (thin aerofoil, /rad)
+CIRCULATION_REFERENCE_SLOPE = 2.0 * math.pi
+
+
+def circulation_preconditioner(config, strips, at: Influence, h) -> np.ndarray:
+    """P = (I + A K0)^-1 of the unsteady lifting line's step: K0 = -dGamma*/dGamma of the influence
+    ``at`` (numeric; the strips at zero joint angles) with the lift slope 2 pi,
+
+        K0 = 1/2 diag(c) a0 (-W_n - diag(1 / (pi c))),   A = diag(1 - exp(-h U_ref / tau(U_ref))),
+
+    U_ref = ``CIRCULATION_REFERENCE_SPEED_M_S``: the linearly implicit Euler matrix of the
+    attached lifting line at U_ref, frozen.  Any P keeps the fixed point; P -> I as h -> 0."""
+    lag = check_circulation_lag(config)
+    chord = np.concatenate([s.chord_m for s in strips] + [carry_through_strip(config).chord_m])
+    _, w_n = at.projected
+    w_n = np.array(ca.DM(w_n))
+    stiffness = -0.5 * CIRCULATION_REFERENCE_SLOPE * chord[:, None] * (w_n + np.diag(1.0 / (math.pi * chord)))
+    relax = 1.0 - np.exp(-float(h) * CIRCULATION_REFERENCE_SPEED_M_S / (lag * 0.5 * chord))
+    return np.linalg.inv(np.eye(chord.size) + relax[:, None] * stiffness)
+
+
+def relaxed_circulation(config, strips, effective: EffectiveFlow, surfaces, p_values, surface_index, h,
+                        preconditioner):
     """Gamma_{k+1/2} of every horseshoe (column) from the interval [t_{k-1}, t_k] (``effective``: its
-    flow at the state's Gamma_{k-1/2}, p_values its p) by the exponential Euler step of
+    flow at the state's Gamma_{k-1/2}, p_values its p) by a preconditioned exponential Euler step of
 
         tau dGamma/dt = Gamma* - Gamma,   Gamma* = 1/2 U c c_l(alpha_eff),   tau = circulation_lag b / U,
 
-    Gamma_{k+1/2} = Gamma* + (Gamma_{k-1/2} - Gamma*) exp(-h / tau), with Gamma*, U and the induced
-    flow at the interval's Gamma_{k-1/2} (explicit: no circulation unknown in the step).  The fixed
-    point Gamma = Gamma* is the steady lifting line's R = 0.  A first-order lag of the bound
-    circulation toward its Kutta-Joukowski value, with the time constant of the circulatory lift's
-    build-up behind a step change of the angle (Wagner; ``airframe.CIRCULATION_LAG``)."""
+    Gamma_{k+1/2} = Gamma_{k-1/2} + P [(1 - exp(-h / tau)) (Gamma* - Gamma_{k-1/2})], with Gamma*, U
+    and the induced flow at the interval's Gamma_{k-1/2} (no circulation unknown in the step) and
+    P = ``circulation_preconditioner``: without it (P = I) the spanwise modes of the induced flow,
+    relaxing at (1 + k_j) / tau, make the step unstable once (1 - e)(1 + k_max) > 2.  The fixed point
+    Gamma = Gamma* is the steady lifting line's R = 0.  A first-order lag of the bound circulation
+    toward its Kutta-Joukowski value, with the time constant of the circulatory lift's build-up
+    behind a step change of the angle (Wagner; ``airframe.CIRCULATION_LAG``)."""
     lag = check_circulation_lag(config)
     bound = _bound_circulations(config, strips, effective, surfaces, p_values, surface_index)
     chord = np.concatenate([s.chord_m for s in strips] + [carry_through_strip(config).chord_m])
     gamma = ca.vertsplit(effective.gamma)
-    out = []
-    for i, target in enumerate(bound):
-        decay = ca.exp(-h * effective.airspeed[i] / (lag * 0.5 * float(chord[i])))
-        out.append(target + (gamma[i] - target) * decay)
-    return ca.vertcat(*out)
+    change = [(target - gamma[i]) * (1.0 - ca.exp(-h * effective.airspeed[i] / (lag * 0.5 * float(chord[i]))))
+              for i, target in enumerate(bound)]
+    return effective.gamma + ca.mtimes(ca.DM(preconditioner), ca.vertcat(*change))
 
 
 def carry_through_loads(config, effective: EffectiveFlow, density):

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 
+import casadi as ca
 import numpy as np
 import pytest
 
@@ -90,8 +91,8 @@ def test_the_relaxation_converges_at_first_order_in_h():
     """Quasistatic, 4/2/2 strips, level trim with the circulations halved: the state at T = 24 ms
     (the circulations relax with tau of a few ms, the body starts to pitch) at h = 1, 1/2, 1/4 ms
     against h = 1/16 ms.  The step is explicit and first order in Gamma (the target at the start of
-    the step; the state's Gamma_{k-1/2} is staggered by h/2): the errors halve with h (measured:
-    Gamma 1.20e-3, 5.56e-4, 2.37e-4 m^2/s; omega 9.6e-4, 4.5e-4, 1.9e-4 rad/s)."""
+    the step, the preconditioner I + O(h); the state's Gamma_{k-1/2} is staggered by h/2): the errors
+    halve with h (measured: Gamma 1.62e-3, 7.8e-4, 3.4e-4 m^2/s; omega 1.23e-3, 5.9e-4, 2.5e-4 rad/s)."""
     config = BASE.with_strips(4, 2, 2).replace(induced="unsteady-lifting-line")
     duration = 0.024
     finals = {}
@@ -112,6 +113,40 @@ def test_the_relaxation_converges_at_first_order_in_h():
     for values in (errors, rates):
         ratios = [coarse / finer for coarse, finer in zip(values, values[1:])]
         np.testing.assert_allclose(ratios, [15 / 7, 7 / 3], rtol=0.05, err_msg=str(values))
+
+
+def circulation_block(aircraft, speed):
+    """(the step's dGamma_{k+1/2}/dGamma_{k-1/2} at the level trim at ``speed``, its preconditioner P)."""
+    from gkflight.dynamics.aero_model import AeroModel
+
+    op = trim(aircraft, speed)
+    x, c = op.state, op.control
+    xs = ca.MX.sym("x", x.size)
+    jacobian = ca.Function("J", [xs], [ca.jacobian(aircraft.step(xs, c, c, c)[0], xs)])(x).full()
+    rows = np.arange(x.size)[aircraft.state_layout.gamma]
+    model = AeroModel(aircraft.config, aircraft.strips, "quasistatic", aircraft.h)
+    return jacobian[np.ix_(rows, rows)], model.circulation_preconditioner
+
+
+def spectral_radius(matrix) -> float:
+    return float(np.max(np.abs(np.linalg.eigvals(matrix))))
+
+
+@pytest.mark.parametrize("strips", [SMALL, pytest.param(None, marks=pytest.mark.slow)], ids=["6-4-2", "40"])
+def test_the_circulation_step_is_stable_at_the_designers_h(strips):
+    """Quasistatic, h = 10 ms, level trims at 11, 15 and 22 m/s: the circulations' map across a step
+    (their block of the step's Jacobian) has spectral radius < 1 with the preconditioner, and the
+    spanwise modes of the induced flow make the unpreconditioned map P = I (its block
+    I - P^-1 (I - J)) unstable at 15 and 22 m/s (measured at 6/4/2 strips: 0.74, 0.66, 0.53 against
+    0.69, 1.21, 2.03; at 40 strips 0.74, 0.66, 0.53 against 6.5 at 15 m/s)."""
+    config = UNSTEADY if strips is None else UNSTEADY.with_strips(*strips)
+    aircraft = build_aircraft(config, aero="quasistatic", h=0.01)
+    for speed in (11.0, 15.0, 22.0):
+        block, preconditioner = circulation_block(aircraft, speed)
+        assert spectral_radius(block) < 0.8, speed
+        explicit = np.eye(len(block)) - np.linalg.solve(preconditioner, np.eye(len(block)) - block)
+        if speed > 12.0:
+            assert spectral_radius(explicit) > 1.1, speed
 
 
 def test_symmetric_flight_stays_exactly_symmetric():
