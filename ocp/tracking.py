@@ -37,19 +37,22 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from gkflight.dynamics.aircraft import CONTROLS, Aircraft
+from gkflight.dynamics.aircraft import CONTROLS, Aircraft, build_aircraft
 from gkflight.ocp.design_reference import (DesignError, Reference, design_strips, final_trim, load_design,
                                            reference_from_schedule)
 from gkflight.ocp.riccati import TrackingWeights, infinite_horizon, riccati_recursion
+from gkflight.ocp.state_reduction import saved_layout
 from gkflight.ocp.stability import ANGLE_CHANNELS, INPUT_NAMES, channel_maps, chart_names, from_chart, to_chart
 from gkflight.ocp.trim import OperatingPoint
 
-__all__ = ["UNTRACKED", "Reference", "TrackingGains", "DesignError", "control_limits",
+__all__ = ["UNTRACKED", "CIRCULATION_FEEDBACK", "rest_circulation_jacobians", "circulation_estimates",
+           "fold_circulations", "design_reference", "strip_theory_design_reference", "Reference", "TrackingGains", "DesignError", "control_limits",
            "tracked_names", "memory_names", "chart_selection", "period_steps", "node_weights", "period_map",
            "step_jacobians", "chart_jacobians", "linearise_along", "linearise_trim", "weight_matrices",
            "reference_from_schedule", "load_design", "final_trim", "tracking_gains", "is_gains_file", "gains_from_file"]
 
 UNTRACKED = ("r_north", "r_east")       # chart coordinates that never feed back (translation)
+CIRCULATION_FEEDBACK = ("at_rest", "measured")   # the unsteady lifting line's circulations in the law
 GAINS_FORMAT = "gkflight-tracking-gains-1"
 
 
@@ -58,10 +61,6 @@ GAINS_FORMAT = "gkflight-tracking-gains-1"
 # ----------------------------------------------------------------------------------------
 def tracked_names(aircraft: Aircraft) -> tuple:
     """Names of xi: the chart coordinates less UNTRACKED."""
-    if aircraft.state_layout.n_gamma:  # the chart maps below carry p only
-        raise ValueError(f"the tracker does not take induced = {aircraft.config.induced!r} yet (its circulations, "
-                         "the state's gamma: entries, are not in the tracking chart): track with 'none' or "
-                         "'lifting-line'")
     return tuple(n for n in chart_names(aircraft) if n not in UNTRACKED)
 
 
@@ -134,7 +133,7 @@ def period_map(aircraft: Aircraft, m: int) -> ca.Function:
     :func:`linearise_along` differentiates; finite differences of it check the Jacobians); ``controls`` (15 x (m+2)) the
     reference node controls at t_j - h .. t_{j+1}, ``du`` the channel deviation at t_{j+1}."""
     layout = aircraft.state_layout
-    n_p = layout.n_p
+    n_gk = layout.n_gk        # every aerodynamic state: p, lagged angles, circulations
     E = ca.DM(chart_selection(aircraft))
     S, R, G = (ca.DM(a) for a in channel_maps())
     n_in, n_ang = len(INPUT_NAMES), len(ANGLE_CHANNELS)
@@ -152,10 +151,10 @@ def period_map(aircraft: Aircraft, m: int) -> ca.Function:
         dv = float(value_w[o, 0]) * du + float(value_w[o, 1]) * u_cur + float(value_w[o, 2]) * u_prev
         dr = sum(float(rate_w[o, i]) * angles[i] for i in range(4)) / period
         nodes.append(window[:, o] + S @ dv + R @ dr)
-    x = from_chart(E @ xi, x_ref, n_p)
+    x = from_chart(E @ xi, x_ref, n_gk)
     for k in range(m):       # building only
         x, _ = aircraft.step(x, nodes[k], nodes[k + 1], nodes[k + 2])
-    xi_next = E.T @ to_chart(x, x_ref_next, n_p)
+    xi_next = E.T @ to_chart(x, x_ref_next, n_gk)
     return ca.Function("tracking_period_map", [xi, memory, du, x_ref, x_ref_next, window],
                        [xi_next, ca.vertcat(du, u_cur, G @ u_prev)],
                        ["xi", "memory", "du", "x_ref", "x_ref_next", "controls"], ["xi_next", "memory_next"])
@@ -179,8 +178,8 @@ def chart_jacobians(aircraft: Aircraft) -> ca.Function:
     layout = aircraft.state_layout
     E = ca.DM(chart_selection(aircraft))
     xi, x, x_ref = ca.SX.sym("xi", E.shape[1]), ca.SX.sym("x", layout.size), ca.SX.sym("x_ref", layout.size)
-    into = ca.substitute(ca.jacobian(from_chart(E @ xi, x_ref, layout.n_p), xi), xi, ca.DM.zeros(xi.shape))
-    out_of = ca.substitute(ca.jacobian(E.T @ to_chart(x, x_ref, layout.n_p), x), x, x_ref)
+    into = ca.substitute(ca.jacobian(from_chart(E @ xi, x_ref, layout.n_gk), xi), xi, ca.DM.zeros(xi.shape))
+    out_of = ca.substitute(ca.jacobian(E.T @ to_chart(x, x_ref, layout.n_gk), x), x, x_ref)
     return ca.Function("chart_jacobians", [x_ref], [into, out_of], ["x_ref"], ["into", "out_of"])
 
 
@@ -241,6 +240,56 @@ def linearise_along(aircraft: Aircraft, states, controls, m: int, jacobians: tup
     jac = np.concatenate([xi_rows, memory_rows], axis=1)
     n_z = jac.shape[1]
     return jac[:, :, :n_z], jac[:, :, n_z:]
+
+
+def rest_circulation_jacobians(aircraft: Aircraft) -> ca.Function:
+    """Function (x, c_prev, c) -> (D_x, D_prev, D_c): the exact Jacobians of the circulations at
+    rest of the interval x describes (``aircraft.p0_of_interval``'s gamma entries: the steady
+    lifting line's solve, by the implicit-function theorem), a function of the rigid-body state
+    and the controls only."""
+    layout = aircraft.state_layout
+    start = layout.gamma.start - layout.gk.start
+    x = ca.MX.sym("x", layout.size)
+    c_prev, c = ca.MX.sym("c_prev", CONTROLS.size), ca.MX.sym("c", CONTROLS.size)
+    gamma = aircraft.p0_of_interval(x, c_prev, c)[start:start + layout.n_gamma]
+    return ca.Function("rest_circulation_jacobians", [x, c_prev, c],
+                       [ca.jacobian(gamma, v) for v in (x, c_prev, c)], ["x", "c_prev", "c"],
+                       ["D_x", "D_prev", "D_c"])
+
+
+def circulation_estimates(aircraft: Aircraft, states, controls, m: int, chart=None) -> np.ndarray:
+    """S (J, n_gamma, n_z) at the controller nodes t_j = j m h, j < J = K / m, of ``states`` (node controls
+    ``controls`` from t_-1): the circulations at rest of the measured flow as linear functions of
+    the other error coordinates, dGamma = S_j z (S_j 0 on the circulations' own coordinates):
+    the quasi-steady estimate that replaces the unmeasurable circulations in the law.  ``chart``:
+    this aircraft's :func:`chart_jacobians` (built when None)."""
+    states, controls = np.asarray(states, float), np.asarray(controls, float)
+    nodes = m * np.arange((states.shape[0] - 1) // m)      # the nodes of the J periods' gains
+    J = nodes.size
+    chart = chart_jacobians(aircraft) if chart is None else chart
+    into = _stacked(chart.map(J)(states[nodes].T)[0], J)
+    D_x, D_prev, D_c = (_stacked(v, J) for v in rest_circulation_jacobians(aircraft).map(J)(
+        states[nodes].T, controls[nodes].T, controls[nodes + 1].T))
+    L, _ = _node_maps(m, aircraft.h)
+    n_memory = len(memory_names())
+    memory = D_prev @ L[0][:, :n_memory] + D_c @ L[1][:, :n_memory]       # nodes t_j - h, t_j: no du_{j+1}
+    S = np.concatenate([D_x @ into, memory], axis=2)
+    S[:, :, _circulation_coordinates(aircraft)] = 0.0                    # at rest: no function of themselves
+    return S
+
+
+def _circulation_coordinates(aircraft: Aircraft) -> list:
+    return [i for i, name in enumerate(tracked_names(aircraft)) if name.startswith("gamma:")]
+
+
+def fold_circulations(aircraft: Aircraft, gains, S) -> np.ndarray:
+    """The gains (J, 9, n_z) with the circulations' columns folded into the others through their
+    quasi-steady estimates S (:func:`circulation_estimates`): K_j T_j, T_j the identity with the
+    circulation rows replaced by S_j, so the law's circulation columns are 0 (not fed back)."""
+    index = _circulation_coordinates(aircraft)
+    T = np.tile(np.eye(gains.shape[2]), (gains.shape[0], 1, 1))
+    T[:, index, :] = S
+    return np.asarray(gains) @ T
 
 
 def _trim_reference(aircraft: Aircraft, op: OperatingPoint, m: int) -> tuple:
@@ -404,12 +453,18 @@ class TrackingGains:
 
 
 def tracking_gains(aircraft: Aircraft, reference: Reference, weights: TrackingWeights = TrackingWeights(),
-                   period_s: float | None = None, hold: OperatingPoint | None = None) -> TrackingGains:
+                   period_s: float | None = None, hold: OperatingPoint | None = None,
+                   circulations: str = "at_rest") -> TrackingGains:
     """Time-varying LQR gains along ``reference`` (module docstring).  ``period_s``: the controller
     period, a whole multiple of the aircraft's step (default the design's h, else the step);
-    ``hold``: the final trim (default :func:`final_trim`)."""
+    ``hold``: the final trim (default :func:`final_trim`); ``circulations`` (the unsteady lifting
+    line's): "at_rest", not fed back, their gains folded into the others' through their quasi-steady
+    estimates (:func:`fold_circulations`), or "measured", fed back like p."""
     if not isinstance(weights, TrackingWeights):
         raise TypeError(f"weights must be a TrackingWeights, got {type(weights).__name__}")
+    if circulations not in CIRCULATION_FEEDBACK:
+        raise ValueError(f"circulations must be one of {', '.join(map(repr, CIRCULATION_FEEDBACK))}, "
+                         f"got {circulations!r}")
     if abs(reference.h - aircraft.h) > 1e-15:
         raise ValueError(f"{reference.source}: the reference is at h = {reference.h:g} s, "
                          f"the aircraft at {aircraft.h:g} s")
@@ -421,6 +476,11 @@ def tracking_gains(aircraft: Aircraft, reference: Reference, weights: TrackingWe
     A, B = linearise_along(aircraft, reference.states, reference.controls, m, jacobians)
     weights_along = weight_matrices(aircraft, weights, m, reference.controls if weights.headroom else None, A.shape[0])
     gains, _ = riccati_recursion(A, B, *weights_along, hold_cost)
+    if aircraft.state_layout.n_gamma and circulations == "at_rest":
+        hold_gain = fold_circulations(aircraft, hold_gain[None], circulation_estimates(
+            aircraft, *_trim_reference(aircraft, hold, m), m, jacobians[1]))[0]
+        gains = fold_circulations(aircraft, gains, circulation_estimates(
+            aircraft, reference.states, reference.controls, m, jacobians[1]))
     return TrackingGains(h=aircraft.h, period_steps=m, aero=aircraft.aero, strips=design_strips(aircraft.config),
                          state_names=aircraft.state_layout.names,
                          coordinates=tracked_names(aircraft) + memory_names(), inputs=tuple(INPUT_NAMES),
@@ -436,11 +496,42 @@ def is_gains_file(path) -> bool:
         return "format" in data.files and str(data["format"]) == GAINS_FORMAT
 
 
+def strip_theory_design_reference(aircraft: Aircraft, path, check: bool = True, compile: bool = False) -> Reference:
+    """A design without circulations (strip theory: every shipped design) tracked by an unsteady-
+    lifting-line ``aircraft``: the design's flight on this aircraft's strip-theory twin (same case
+    file with induced "none", strips, aero and h; ``check``/``compile`` as :func:`load_design`) with
+    each horseshoe's circulation at rest along it (``aircraft.p0_of_interval``), the design's own p
+    kept.  The reference is not a flight of this aircraft: the feedback has to make it fly the
+    strip-theory manoeuvre (the induced flow is a model mismatch)."""
+    layout = aircraft.state_layout
+    twin = build_aircraft(aircraft.config.replace(induced="none"), aero=aircraft.aero, h=aircraft.h,
+                          newton_tol=aircraft.newton_tol, max_iter=aircraft.max_iter)
+    flight = load_design(twin, path, check=check, compile=compile)
+    K, C = flight.steps, flight.controls
+    full = np.zeros((K + 1, layout.size))
+    full[:, [layout.index(name) for name in twin.state_layout.names]] = flight.states
+    rest = np.array(aircraft.p0_of_interval.map(K + 1)(full.T, C[:-2].T, C[1:-1].T)).T
+    full[:, layout.gamma] = rest[:, layout.gamma.start - layout.gk.start:]
+    return Reference(full, C, aircraft.h, flight.design_h,
+                     f"{path} (its strip-theory flight, each circulation at rest along it)")
+
+
+def design_reference(aircraft: Aircraft, path, check: bool = True, compile: bool = False) -> Reference:
+    """The reference of a design file: :func:`load_design`, or with ``check`` on an unsteady-lifting-
+    line aircraft a design whose states carry no circulations: :func:`strip_theory_design_reference`."""
+    if check and aircraft.state_layout.n_gamma:
+        with np.load(path) as data:
+            states = np.asarray(data["states"]) if "states" in data.files else None
+        if states is not None and states.ndim == 2 and saved_layout(aircraft.state_layout, states.shape[1]) is None:
+            return strip_theory_design_reference(aircraft, path, check, compile)
+    return load_design(aircraft, path, check=check, compile=compile)
+
+
 def gains_from_file(aircraft: Aircraft, path, period_s: float | None = None,
                     weights: TrackingWeights = TrackingWeights(), compile: bool = False,
                     check: bool = True) -> TrackingGains:
     """The tracker of a file: a saved gains file (checked against ``aircraft``; ``period_s``, if
-    given, must be its period) or a design file (:func:`load_design` with ``check``, reference
+    given, must be its period) or a design file (:func:`design_reference` with ``check``, the reference
     flown by the fast kernel when ``compile``, then :func:`tracking_gains`)."""
     if is_gains_file(path):
         gains = TrackingGains.load_npz(path, aircraft)
@@ -448,4 +539,4 @@ def gains_from_file(aircraft: Aircraft, path, period_s: float | None = None,
             raise ValueError(f"{path}: gains computed for a controller period of {gains.period_s:g} s, "
                              f"not period_s = {period_s:g} s")
         return gains
-    return tracking_gains(aircraft, load_design(aircraft, path, check=check, compile=compile), weights, period_s)
+    return tracking_gains(aircraft, design_reference(aircraft, path, check=check, compile=compile), weights, period_s)

@@ -59,7 +59,7 @@ def feedback_law(aircraft: Aircraft, m: int) -> ca.Function:
     others = [j for j in range(n_in) if j not in angles]   # throttle, elevator, rudder
     period = m * aircraft.h
     deviation = memory - memory_ref
-    z = ca.vertcat(E.T @ to_chart(x, x_ref, layout.n_p), deviation)
+    z = ca.vertcat(E.T @ to_chart(x, x_ref, layout.n_gk), deviation)
     du_cur = deviation[:n_in]
     total = ca.fmin(ca.fmax(u_ref_next - gain @ z, lower), upper)
     du = total - u_ref_next
