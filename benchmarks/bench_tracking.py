@@ -1,5 +1,7 @@
 """Benchmark: tracking gains along the 40-strip GK cobra design, and the closed-loop fast rollout
-against the open-loop one, side by side in one run.
+against the open-loop one, side by side in one run, on the default aircraft with strip theory and
+with the unsteady lifting line (``induced = "unsteady-lifting-line"``: the circulations in the
+state, folded out of the law; docs/tracking.md, "Circulations").
 
 Run: python benchmarks/bench_tracking.py [--design cases/cobra/gk_solution_40.npz] [--hold-s 3] [--repeats 3]
 
@@ -14,6 +16,7 @@ Run: python benchmarks/bench_tracking.py [--design cases/cobra/gk_solution_40.np
    from the Newton work of another flight), best of ``--repeats``; the ratios are closed-loop
    steps/s over open-loop steps/s.  Compile times are excluded (the kernel and the law are
    compiled, or loaded from the compile cache, before timing).
+Both aircraft fly the design's controls as their own reference (``load_design(check=False)``).
 Run it on one core (``taskset -c 0``) for comparable numbers.  Recorded in benchmarks/RESULTS.md.
 """
 from __future__ import annotations
@@ -28,31 +31,28 @@ from _timing import best_of, recorded
 from gkflight.cases.paths import DEFAULT_AIRCRAFT
 from gkflight.dynamics import simulate as sim
 from gkflight.dynamics.aircraft import build_aircraft
+from gkflight.dynamics.airframe import load_aircraft
 from gkflight.ocp import tracking as tk
 
 DESIGN = DEFAULT_AIRCRAFT.parent.parent / "cobra" / "gk_solution_40.npz"
+INDUCED = ("none", "unsteady-lifting-line")     # strip theory, then the circulations in the state
 
 
-def main(argv=None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--design", default=str(DESIGN))
-    parser.add_argument("--hold-s", type=float, default=3.0)
-    parser.add_argument("--repeats", type=int, default=3)
-    args = parser.parse_args(argv)
-
-    coarse = build_aircraft(DEFAULT_AIRCRAFT, aero="gk", h=0.01)
+def measure(config, label: str, args) -> dict:
+    """Gains at h = 10 ms and 1 ms and the three flights of the module docstring on ``config``."""
+    coarse = build_aircraft(config, aero="gk", h=0.01)
     reference = tk.load_design(coarse, args.design, check=False)   # a design of fewer strips: its controls flown
     start = time.perf_counter()
     gains = tk.tracking_gains(coarse, reference)
     elapsed = time.perf_counter() - start
-    print(f"gains along {Path(args.design).name} ({coarse.n_strips} strips, GK, h = 10 ms, {gains.n_periods} "
-          f"periods, z of {gains.gains.shape[2]}): {elapsed:.2f} s including the Jacobians (target < 5 s)")
-
-    aircraft = build_aircraft(DEFAULT_AIRCRAFT, aero="gk", h=1e-3)
+    print(f"[{label}] gains along {Path(args.design).name} ({coarse.n_strips} strips, GK, h = 10 ms, "
+          f"{gains.n_periods} periods, z of {gains.gains.shape[2]}): {elapsed:.2f} s including the Jacobians "
+          f"(target < 5 s)")
+    aircraft = build_aircraft(config, aero="gk", h=1e-3)
     reference = tk.load_design(aircraft, args.design, check=False, compile=True)   # compiles the fast kernel
     start = time.perf_counter()
     fine = tk.tracking_gains(aircraft, reference)
-    print(f"gains at h = 1 ms, controller every {fine.period_s * 1e3:g} ms ({fine.n_periods} periods): "
+    print(f"[{label}] gains at h = 1 ms, controller every {fine.period_s * 1e3:g} ms ({fine.n_periods} periods): "
           f"{time.perf_counter() - start:.2f} s")
     controller = fine.controller(aircraft)
     n = reference.steps + int(round(args.hold_s / aircraft.h))
@@ -61,7 +61,8 @@ def main(argv=None) -> None:
     closed = sim.rollout_aircraft(aircraft, x0, None, n, compile=True, controller=controller)   # compiles the law
     flown = np.vstack([controls[:1], closed.controls, closed.controls[-1:]])       # nodes t_-1 .. t_{n+1}
     same = sim.rollout_aircraft(aircraft, x0, flown, n, compile=True)
-    print(f"open loop with the flown controls is the closed-loop flight: {np.array_equal(same.states, closed.states)}")
+    print(f"[{label}] open loop with the flown controls is the closed-loop flight: "
+          f"{np.array_equal(same.states, closed.states)}")
     flights = {"open loop": lambda: sim.rollout_aircraft(aircraft, x0, controls, n, compile=True),
                "open loop, flown controls": lambda: sim.rollout_aircraft(aircraft, x0, flown, n, compile=True),
                "closed loop": lambda: sim.rollout_aircraft(aircraft, x0, None, n, compile=True,
@@ -69,10 +70,25 @@ def main(argv=None) -> None:
     rates = {}
     for name, fly in flights.items():
         rates[name] = n / best_of(fly, args.repeats)
-        print(f"{name}: {n} steps ({reference.steps} manoeuvre + {args.hold_s:g} s hold) at h = 1 ms, "
+        print(f"[{label}] {name}: {n} steps ({reference.steps} manoeuvre + {args.hold_s:g} s hold) at h = 1 ms, "
               f"{aircraft.n_strips} strips: {rates[name]:,.0f} steps/s (best of {args.repeats})")
-    print(f"closed / open loop: {rates['closed loop'] / rates['open loop']:.3f} (target >= 0.67); closed / open "
-          f"loop on the same flight: {rates['closed loop'] / rates['open loop, flown controls']:.3f}")
+    print(f"[{label}] closed / open loop: {rates['closed loop'] / rates['open loop']:.3f} (target >= 0.67); "
+          f"closed / open loop on the same flight: {rates['closed loop'] / rates['open loop, flown controls']:.3f}")
+    return {"gains_s": elapsed, **rates}
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--design", default=str(DESIGN))
+    parser.add_argument("--hold-s", type=float, default=3.0)
+    parser.add_argument("--repeats", type=int, default=3)
+    args = parser.parse_args(argv)
+    base = load_aircraft(DEFAULT_AIRCRAFT)
+    results = {induced: measure(base.replace(induced=induced), induced, args) for induced in INDUCED}
+    none, unsteady = (results[induced] for induced in INDUCED)
+    print(f"unsteady lifting line / strip theory: gains time {unsteady['gains_s'] / none['gains_s']:.2f}x, "
+          f"closed-loop rate {unsteady['closed loop'] / none['closed loop']:.3f}, open-loop rate "
+          f"{unsteady['open loop'] / none['open loop']:.3f}")
 
 
 if __name__ == "__main__":

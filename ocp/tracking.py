@@ -7,7 +7,8 @@ Coordinates.  The error at controller node t_j = j T (T = m h, ``period_steps`` 
     z_j = [xi_j, c[k]:<channel> (9), c[k-1]:<channel> (9), c[k-2]:<angle> (6)]
 
 xi_j the chart of ``ocp.stability`` (``to_chart``: rotation in the tangent chart of the
-reference attitude, airspeed/alpha/beta, body rates, GK states p) of x(t_j) about the
+reference attitude, airspeed/alpha/beta, body rates, the aerodynamic states: p, lagged angles,
+circulations) of x(t_j) about the
 reference x_ref(t_j), with the altitude r_down kept and r_north, r_east dropped (the step is
 invariant to horizontal translation: they never feed back); the memory holds the deviations
 du of the applied input channels (throttle, elevator, rudder, six wing angles) from the
@@ -25,7 +26,9 @@ the step's by the implicit function theorem on its residual form (exact AD of
 
 Gains: ``riccati.riccati_recursion`` backward from the infinite-horizon cost of the final
 trim (``riccati.infinite_horizon`` there: the hold gain), weights by Bryson's rule
-(``riccati.TrackingWeights``) with the wing-angle rates penalised through the cross term.
+(``riccati.TrackingWeights``) with the wing-angle rates penalised through the cross term.  The
+unsteady lifting line's circulations are not fed back: their gains are folded into the other
+coordinates' through the circulations at rest of the measured flow (:func:`fold_circulations`).
 """
 from __future__ import annotations
 
@@ -45,11 +48,11 @@ from gkflight.ocp.state_reduction import saved_layout
 from gkflight.ocp.stability import ANGLE_CHANNELS, INPUT_NAMES, channel_maps, chart_names, from_chart, to_chart
 from gkflight.ocp.trim import OperatingPoint
 
-__all__ = ["UNTRACKED", "CIRCULATION_FEEDBACK", "rest_circulation_jacobians", "circulation_estimates",
-           "fold_circulations", "design_reference", "strip_theory_design_reference", "Reference", "TrackingGains", "DesignError", "control_limits",
+__all__ = ["UNTRACKED", "CIRCULATION_FEEDBACK", "Reference", "TrackingGains", "DesignError", "control_limits",
            "tracked_names", "memory_names", "chart_selection", "period_steps", "node_weights", "period_map",
            "step_jacobians", "chart_jacobians", "linearise_along", "linearise_trim", "weight_matrices",
-           "reference_from_schedule", "load_design", "final_trim", "tracking_gains", "is_gains_file", "gains_from_file"]
+           "circulation_estimates", "fold_circulations", "reference_from_schedule", "load_design", "design_reference",
+           "strip_theory_design_reference", "final_trim", "tracking_gains", "is_gains_file", "gains_from_file"]
 
 UNTRACKED = ("r_north", "r_east")       # chart coordinates that never feed back (translation)
 CIRCULATION_FEEDBACK = ("at_rest", "measured")   # the unsteady lifting line's circulations in the law
@@ -242,39 +245,22 @@ def linearise_along(aircraft: Aircraft, states, controls, m: int, jacobians: tup
     return jac[:, :, :n_z], jac[:, :, n_z:]
 
 
-def rest_circulation_jacobians(aircraft: Aircraft) -> ca.Function:
-    """Function (x, c_prev, c) -> (D_x, D_prev, D_c): the exact Jacobians of the circulations at
-    rest of the interval x describes (``aircraft.p0_of_interval``'s gamma entries: the steady
-    lifting line's solve, by the implicit-function theorem), a function of the rigid-body state
-    and the controls only."""
-    layout = aircraft.state_layout
-    start = layout.gamma.start - layout.gk.start
-    x = ca.MX.sym("x", layout.size)
-    c_prev, c = ca.MX.sym("c_prev", CONTROLS.size), ca.MX.sym("c", CONTROLS.size)
-    gamma = aircraft.p0_of_interval(x, c_prev, c)[start:start + layout.n_gamma]
-    return ca.Function("rest_circulation_jacobians", [x, c_prev, c],
-                       [ca.jacobian(gamma, v) for v in (x, c_prev, c)], ["x", "c_prev", "c"],
-                       ["D_x", "D_prev", "D_c"])
+def circulation_estimates(aircraft: Aircraft, A) -> np.ndarray:
+    """S (..., n_gamma, n_z) of the period maps' Jacobians A (..., n_z, n_z): the circulations that the
+    linearised period leaves in place with the other error coordinates z_o given,
 
+        Gamma = A_gg Gamma + A_go z_o   ->   dGamma = S_j z = (I - A_gg)^-1 A_go z_o
 
-def circulation_estimates(aircraft: Aircraft, states, controls, m: int, chart=None) -> np.ndarray:
-    """S (J, n_gamma, n_z) at the controller nodes t_j = j m h, j < J = K / m, of ``states`` (node controls
-    ``controls`` from t_-1): the circulations at rest of the measured flow as linear functions of
-    the other error coordinates, dGamma = S_j z (S_j 0 on the circulations' own coordinates):
-    the quasi-steady estimate that replaces the unmeasurable circulations in the law.  ``chart``:
-    this aircraft's :func:`chart_jacobians` (built when None)."""
-    states, controls = np.asarray(states, float), np.asarray(controls, float)
-    nodes = m * np.arange((states.shape[0] - 1) // m)      # the nodes of the J periods' gains
-    J = nodes.size
-    chart = chart_jacobians(aircraft) if chart is None else chart
-    into = _stacked(chart.map(J)(states[nodes].T)[0], J)
-    D_x, D_prev, D_c = (_stacked(v, J) for v in rest_circulation_jacobians(aircraft).map(J)(
-        states[nodes].T, controls[nodes].T, controls[nodes + 1].T))
-    L, _ = _node_maps(m, aircraft.h)
-    n_memory = len(memory_names())
-    memory = D_prev @ L[0][:, :n_memory] + D_c @ L[1][:, :n_memory]       # nodes t_j - h, t_j: no du_{j+1}
-    S = np.concatenate([D_x @ into, memory], axis=2)
-    S[:, :, _circulation_coordinates(aircraft)] = 0.0                    # at rest: no function of themselves
+    (S_j 0 on the circulations' own coordinates): their quasi-steady estimate from the measured
+    flow, which replaces the unmeasurable circulations in the law.  At m = 1 this is the exact
+    derivative of the circulations at rest of the interval (``aircraft.p0_of_interval``: the
+    relaxation's fixed point is the steady lifting line's solve), at the state's p."""
+    A = np.asarray(A, float)
+    index = _circulation_coordinates(aircraft)
+    others = [i for i in range(A.shape[-1]) if i not in index]
+    rows = A[..., index, :]
+    S = np.zeros(rows.shape)
+    S[..., others] = np.linalg.solve(np.eye(len(index)) - rows[..., index], rows[..., others])
     return S
 
 
@@ -283,12 +269,12 @@ def _circulation_coordinates(aircraft: Aircraft) -> list:
 
 
 def fold_circulations(aircraft: Aircraft, gains, S) -> np.ndarray:
-    """The gains (J, 9, n_z) with the circulations' columns folded into the others through their
+    """The gains (..., 9, n_z) with the circulations' columns folded into the others through their
     quasi-steady estimates S (:func:`circulation_estimates`): K_j T_j, T_j the identity with the
     circulation rows replaced by S_j, so the law's circulation columns are 0 (not fed back)."""
     index = _circulation_coordinates(aircraft)
-    T = np.tile(np.eye(gains.shape[2]), (gains.shape[0], 1, 1))
-    T[:, index, :] = S
+    T = np.broadcast_to(np.eye(np.shape(gains)[-1]), np.shape(S)[:-2] + (np.shape(gains)[-1],) * 2).copy()
+    T[..., index, :] = S
     return np.asarray(gains) @ T
 
 
@@ -477,10 +463,8 @@ def tracking_gains(aircraft: Aircraft, reference: Reference, weights: TrackingWe
     weights_along = weight_matrices(aircraft, weights, m, reference.controls if weights.headroom else None, A.shape[0])
     gains, _ = riccati_recursion(A, B, *weights_along, hold_cost)
     if aircraft.state_layout.n_gamma and circulations == "at_rest":
-        hold_gain = fold_circulations(aircraft, hold_gain[None], circulation_estimates(
-            aircraft, *_trim_reference(aircraft, hold, m), m, jacobians[1]))[0]
-        gains = fold_circulations(aircraft, gains, circulation_estimates(
-            aircraft, reference.states, reference.controls, m, jacobians[1]))
+        hold_gain = fold_circulations(aircraft, hold_gain, circulation_estimates(aircraft, A_hold))
+        gains = fold_circulations(aircraft, gains, circulation_estimates(aircraft, A))
     return TrackingGains(h=aircraft.h, period_steps=m, aero=aircraft.aero, strips=design_strips(aircraft.config),
                          state_names=aircraft.state_layout.names,
                          coordinates=tracked_names(aircraft) + memory_names(), inputs=tuple(INPUT_NAMES),

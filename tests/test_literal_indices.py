@@ -269,6 +269,7 @@ LITERAL_INDICES = {
     "ocp/stability_sweep.py: values": "the two parameters' sweep values",
     "ocp/strategy.py: strips": "the (wing, tail, fin) strip counts of the continuation",
     "ocp/strategy.py: targets": "the next delay scale of the homotopy",
+    "ocp/tracking.py: C": TIME_ROWS,
     "ocp/tracking.py: A": "the one period's matrix of a time-invariant linearisation",
     "ocp/tracking.py: B": "the one period's matrix of a time-invariant linearisation",
     "ocp/design_reference.py: C": TIME_ROWS,

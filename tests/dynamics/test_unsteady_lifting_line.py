@@ -259,16 +259,13 @@ def test_the_40_strip_pitch_up_flies_to_its_end():
     np.testing.assert_allclose(window.states, fast.states[start:start + steps + 1], rtol=0, atol=1e-9)
 
 
-def test_the_tracker_and_the_spec_designer_refuse_the_circulations(built):
-    """The tracker's chart carries p only, the designer's warm starts and bounds take p as the
-    state's tail: both name the option they cannot take."""
+def test_the_spec_designer_refuses_the_circulations(built):
+    """The designer's warm starts and bounds take p as the state's tail: it names the option it
+    cannot take (the tracker takes them: tests/ocp/test_tracking_unsteady.py)."""
     from gkflight.ocp.design import build_design
     from gkflight.ocp.manoeuvre import ManoeuvreSpec
-    from gkflight.ocp.tracking import tracked_names
 
     aircraft = built("quasistatic")[0]
-    with pytest.raises(ValueError, match=r"the tracker does not take induced = 'unsteady-lifting-line' yet"):
-        tracked_names(aircraft)
     spec = ManoeuvreSpec.load(DEFAULT_AIRCRAFT.parent.parent / "manoeuvres" / "cobra.toml")
     with pytest.raises(ValueError, match=r"the designer does not take induced = 'unsteady-lifting-line' yet"):
         build_design(aircraft, spec)
