@@ -7,6 +7,8 @@ circulations) is tracked on the lifting-line aircraft along its strip-theory fli
 at rest along it, closer than its controls fly open loop.  Few strips (6/4/2), quasistatic, h = 10 ms."""
 from __future__ import annotations
 
+import dataclasses
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -165,3 +167,28 @@ def test_a_strip_theory_design_is_tracked_on_the_lifting_line_aircraft_closer_th
     assert end["open"][0] > 0.2 and np.degrees(end["open"][1:4]).max() > 1.0
     assert end["closed"][0] < 0.5 * end["open"][0]
     assert np.degrees(end["closed"][1:4]).max() < 0.5 * np.degrees(end["open"][1:4]).max()
+
+
+def test_a_lagged_gk_drive_is_tracked_with_its_lagged_angles_in_the_chart():
+    """The lagged drive's angles (``lag:`` group) are chart coordinates like p: the gains are finite,
+    the hold's closed loop is stable and holds the trim from an offset start far closer than open loop."""
+    wing = dataclasses.replace(BASE.wing, aerofoil=BASE.wing.aerofoil.replace(gk_drive="lag"))
+    aircraft = build_aircraft(BASE.replace(wing=wing), aero="gk", h=H)
+    layout = aircraft.state_layout
+    assert layout.n_lag == 12
+    op = trim(aircraft, 15.0)
+    reference = tk.reference_from_schedule(aircraft, op.state, ControlSchedule.constant(op.control), 1.0)
+    gains = tk.tracking_gains(aircraft, reference)
+    assert sum(name.startswith("lag:") for name in gains.coordinates) == 12
+    assert np.all(np.isfinite(gains.gains))
+    A, B = tk.linearise_trim(aircraft, op, gains.period_steps)
+    assert max(abs(np.linalg.eigvals(A - B @ gains.hold_gain))) < 1.0
+    x0 = reference.states[0].copy()
+    x0[layout.v] *= 16.0 / 15.0
+    x0[layout.omega] = (0.2, 0.3, -0.2)
+    n = reference.steps
+    closed = sim.rollout_aircraft(aircraft, x0, None, n, controller=gains.controller(aircraft))
+    opened = sim.rollout_aircraft(aircraft, x0, reference.controls, n)
+    errors = {name: _attitude_error_deg(flight.states, op.state, layout.n_gk)
+              for name, flight in (("closed", closed), ("open", opened))}
+    assert errors["open"] > 1.0 and errors["closed"] < 0.2 * errors["open"]   # measured 0.25 against 2.16 deg
