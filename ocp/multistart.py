@@ -22,18 +22,22 @@ thread and process executors give identical optima.  ``executor``: anything with
 ``map(function, items) -> list`` in order (the campaign engine's Dask executor, a
 ``concurrent.futures`` pool); None runs serially.  With an executor pass a picklable builder of
 the problem (:class:`CobraBuild`) instead of the built problem: each worker thread or process
-builds it once (a transcription is not safe to share across threads).
+builds it once (a transcription is not safe to share across threads).  ``log_dir``: each start's
+IPOPT log in its own file there, ``solver_start<i>.log`` (a worker process does not share the
+caller's open :func:`~gkflight.ocp.nlp.solver_log`).
 """
 from __future__ import annotations
 
 import math
 import threading
 import time
-from dataclasses import asdict, dataclass, field
+from contextlib import nullcontext
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
+from .nlp import solver_log
 from .strategy import Start, Strategy, polish, save_solution, solve_from_start, solve_two_phase, start_from_file
 
 __all__ = ["GUESSES", "CobraBuild", "MultistartResult", "MultistartTask", "NamedStart", "Optimum", "default_starts",
@@ -164,10 +168,16 @@ class MultistartTask:
     start: NamedStart
     strategy: Strategy
     index: int = 0
+    log_dir: str | None = None
 
     @property
     def key(self) -> str:   # the Dask executor's task key (the problem is not content-addressable)
         return f"start{self.index}"
+
+    @property
+    def log_path(self) -> Path | None:
+        """The start's own IPOPT log (``log_dir``), or None: the caller's open solver log, if any."""
+        return None if self.log_dir is None else Path(self.log_dir) / f"solver_{self.key}.log"
 
 
 _BUILT: dict = {}          # (builder, thread) -> problem: one build per thread of each process
@@ -241,7 +251,8 @@ def solve_named_start(task: MultistartTask) -> tuple:
     ``Invalid_Start``."""
     problem = _problem_of(task.problem)   # a worker's build is not the start's time
     began = time.perf_counter()
-    solution, iterations, solve_time = _run(problem, task.start, task.strategy)
+    with nullcontext() if task.log_path is None else solver_log(task.log_path):
+        solution, iterations, solve_time = _run(problem, task.start, task.strategy)
     wall = time.perf_counter() - began
     if solution is None:
         return Optimum(task.start.name, "Invalid_Start", False, math.nan, 0, 0.0, wall, math.nan, math.nan,
@@ -258,11 +269,13 @@ def _best(optima) -> int | None:
     return min(converged, key=lambda i: optima[i].objective) if converged else None
 
 
-def multistart(problem, starts, strategy: Strategy = Strategy(), executor=None, progress=None) -> MultistartResult:
+def multistart(problem, starts, strategy: Strategy = Strategy(), executor=None, progress=None,
+               log_dir=None) -> MultistartResult:
     """Solve ``problem`` (a CobraProblem, or a picklable builder of one; a builder with an
     executor) from every start of ``starts`` (NamedStart, names unique) through ``executor.map`` (None:
     serially, in order); ``progress(optimum)`` after each start of a serial run.  A built
-    problem whose rows are already scaled (it was solved before) keeps that scaling."""
+    problem whose rows are already scaled (it was solved before) keeps that scaling; ``log_dir``
+    (an existing folder): every start's IPOPT log there (module docstring)."""
     starts = tuple(starts)
     names = [s.name for s in starts]
     if len(set(names)) != len(names):
@@ -275,7 +288,12 @@ def multistart(problem, starts, strategy: Strategy = Strategy(), executor=None, 
             raise ValueError("multistart: with an executor pass a builder of the problem (CobraBuild), not a "
                              "built one: a built problem is not safe to share across threads or processes")
         _problem_of(problem)   # rows scaled at the trim rollout before any solve
-    tasks = [MultistartTask(problem, start, strategy, i) for i, start in enumerate(starts)]
+    if log_dir is not None and not Path(log_dir).is_dir():
+        raise ValueError(f"multistart: log_dir {str(log_dir)!r} is not a folder")
+    if log_dir is not None:
+        strategy = replace(strategy, verbose=True)
+        log_dir = str(Path(log_dir).resolve())
+    tasks = [MultistartTask(problem, start, strategy, i, log_dir) for i, start in enumerate(starts)]
     if executor is None:
         results = []
         for task in tasks:

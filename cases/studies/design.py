@@ -91,7 +91,7 @@ def _starts(starts: str, warm_start):
                     if warm_start else ())
 
 
-def _solve(problem, builder, starts, max_iter, workers, quiet):
+def _solve(problem, builder, starts, max_iter, workers, quiet, log_dir=None):
     """The multistart (on Dask with ``workers``), progress lines unless ``quiet``."""
     from gkflight.ocp.multistart import multistart
     from gkflight.ocp.strategy import Strategy
@@ -105,8 +105,8 @@ def _solve(problem, builder, starts, max_iter, workers, quiet):
     from gkflight.cases.campaigns.engine import make_executor
     executor = make_executor(workers)
     try:
-        # a worker process is outside the run folder's solver log: its IPOPT runs stay quiet
-        result = multistart(builder, starts, Strategy(max_iter=max_iter), executor=executor)
+        # a worker process is outside the run folder's solver log: each start logs to its own file there
+        result = multistart(builder, starts, Strategy(max_iter=max_iter), executor=executor, log_dir=log_dir)
     finally:
         executor.close()
     if not quiet:
@@ -247,7 +247,7 @@ def run_design(spec_file, out_dir=None, aircraft_file=None, aero="quasistatic", 
                                      quasistatic_warm_start, max_iter, quiet, fly_fine=False)
             result, gk_outcome = _solve_gk(problem, quasistatic.solution, max_iter, quiet, continuation_strips)
         else:
-            result, gk_outcome = _solve(problem, builder, named, max_iter, workers, quiet), None
+            result, gk_outcome = _solve(problem, builder, named, max_iter, workers, quiet, out), None
         solution = result.best_solution
         evaluation = None if solution is None else evaluate_design(problem, solution, config, fly_fine)
         summary = _summary(spec_file, config, problem, result, solution, evaluation, build_s)

@@ -6,6 +6,7 @@ nor the last's."""
 from __future__ import annotations
 
 import json
+import re
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 
 import numpy as np
@@ -104,15 +105,27 @@ def test_thread_pool_gives_the_serial_optima(problem, serial):
     assert threaded.best == serial.best
 
 
-def test_process_pool_gives_the_serial_optima(serial):
+def test_process_pool_gives_the_serial_optima(serial, tmp_path, capfd):
     """Each process builds the problem from the picklable builder; the rows are scaled at the
     trim rollout in every process, so a start's optimum does not depend on where it ran or
-    which starts ran before it there."""
+    which starts ran before it there.  With ``log_dir`` each start's IPOPT log is its own file
+    there, with its iterations, and nothing reaches the terminal."""
     starts = STARTS[1:]
     with ProcessPoolExecutor(max_workers=2) as pool:
-        pooled = multistart(BUILD, starts, executor=pool)
+        pooled = multistart(BUILD, starts, executor=pool, log_dir=tmp_path)
     by_name = {o.start: _comparable(o) for o in serial.optima}
     assert [_comparable(o) for o in pooled.optima] == [by_name[s.name] for s in starts]
+    captured = capfd.readouterr()
+    assert "iter" not in captured.out and "Ipopt" not in captured.out + captured.err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["solver_start0.log", "solver_start1.log"]
+    for index, optimum in enumerate(pooled.optima):
+        text = (tmp_path / f"solver_start{index}.log").read_text()
+        # both phases of the start (quasi-Newton, exact Hessian) and the polish: IPOPT's tables, whose
+        # iteration counts add up to the start's
+        counts = re.findall(r"Number of Iterations\.+:\s*(\d+)", text)
+        assert len(counts) >= 2 and sum(map(int, counts)) == optimum.iterations
+    with pytest.raises(ValueError, match="not a folder"):
+        multistart(BUILD, starts, log_dir=tmp_path / "missing")
 
 
 def test_named_starts_are_checked():
