@@ -1,4 +1,4 @@
-"""The aircraft's discrete step Function inside casadi.nlpsol: a tiny direct multiple-shooting
+"""The aircraft's discrete step Function inside an NLP (solved through ``ocp.nlp``): a tiny direct multiple-shooting
 problem (elevator only, quasistatic aerodynamics) that IPOPT solves with exact Hessians, and
 whose trajectory, re-simulated step by step with ``aircraft.step``, is the same trajectory."""
 import math
@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 
 from gkflight.dynamics.aircraft import CONTROLS
+from gkflight.ocp.nlp import ipopt_options, solve_nlp
+from gkflight.ocp.state_reduction import LATERAL_STATES
 
 H_STEP, N_STEPS, PITCH_TARGET_DEG = 0.02, 20, 10.0
 
@@ -15,13 +17,14 @@ H_STEP, N_STEPS, PITCH_TARGET_DEG = 0.02, 20, 10.0
 @pytest.fixture(scope="module")
 def shooting_solution(level_flight):
     ac, x_start, trim = level_flight("quasistatic", H_STEP)
-    nx = ac.state_layout.size
+    layout = ac.state_layout
+    nx = layout.size
     X = ca.MX.sym("X", nx, N_STEPS + 1)
     elevator = ca.MX.sym("elevator", 1, N_STEPS + 2)          # nodes -1..N
     e_col = np.zeros((CONTROLS.size, 1)); e_col[CONTROLS.elevator] = 1
     C = ca.repmat(ca.DM(trim - trim[CONTROLS.elevator] * e_col.ravel()), 1, N_STEPS + 2) + ca.mtimes(ca.DM(e_col), elevator)
     X_next, _ = ac.step.map(N_STEPS)(X[:, :N_STEPS], C[:, :N_STEPS], C[:, 1:N_STEPS + 1], C[:, 2:])
-    pitch_end = 2 * ca.atan2(X[5, N_STEPS], X[3, N_STEPS])
+    pitch_end = 2 * ca.atan2(X[layout.index("q2"), N_STEPS], X[layout.index("q0"), N_STEPS])  # level wings
     g = ca.vertcat(ca.vec(X[:, 1:] - X_next), pitch_end - math.radians(PITCH_TARGET_DEG))
     f = ca.sumsqr(ca.diff(elevator, 1, 1)) / H_STEP
     w = ca.vertcat(ca.vec(X), ca.vec(elevator))
@@ -37,22 +40,22 @@ def shooting_solution(level_flight):
     for k in range(N_STEPS):
         Xg.append(np.array(ac.step(Xg[-1], Cg[:, k], Cg[:, k + 1], Cg[:, k + 2])[0]).ravel())
     w0 = np.concatenate([np.array(Xg).ravel(), el_guess])
-    solver = ca.nlpsol("shooting", "ipopt", {"x": w, "f": f, "g": g},
-                       {"ipopt.print_level": 0, "print_time": False, "ipopt.tol": 1e-10,
-                        "ipopt.hessian_approximation": "exact", "ipopt.max_iter": 50})
-    sol = solver(x0=w0, lbx=lbx, ubx=ubx, lbg=0, ubg=0)
-    W = np.array(sol["x"]).ravel()
+    result = solve_nlp("shooting", {"x": w, "f": f, "g": g}, w0, lbx=lbx, ubx=ubx, lbg=0, ubg=0,
+                       options=ipopt_options(max_iter=50, tol=1e-10, hessian_approximation="exact"))
+    W = result.x
     return ac, x_start, W[:n_el].reshape((nx, N_STEPS + 1), order="F"), np.array(
-        ca.Function("c", [elevator], [C])(W[n_el:])), solver.stats()
+        ca.Function("c", [elevator], [C])(W[n_el:])), result
 
 
 def test_ipopt_converges_and_meets_the_pitch_target(shooting_solution):
-    ac, _, X, _, stats = shooting_solution
-    assert stats["success"], stats["return_status"]
-    assert stats["iter_count"] < 30
-    pitch_end = 2 * math.atan2(X[5, -1], X[3, -1])
+    ac, _, X, _, result = shooting_solution
+    layout = ac.state_layout
+    assert result.success and result.status == "Solve_Succeeded", result.message
+    assert result.iterations < 30
+    pitch_end = 2 * math.atan2(X[layout.index("q2"), -1], X[layout.index("q0"), -1])
     assert abs(math.degrees(pitch_end) - PITCH_TARGET_DEG) < 1e-8
-    assert np.abs(X[[1, 4, 6, 8, 10, 12]]).max() < 1e-12           # symmetric: no lateral motion
+    lateral = [layout.index(name) for name in LATERAL_STATES]
+    assert np.abs(X[lateral]).max() < 1e-12           # symmetric: no lateral motion
 
 
 def test_resimulated_trajectory_agrees_step_for_step(shooting_solution):
@@ -63,7 +66,7 @@ def test_resimulated_trajectory_agrees_step_for_step(shooting_solution):
         x = np.array(x_next).ravel()
         assert np.array(health).ravel()[0] < 1e-8
         np.testing.assert_allclose(x, X[:, k + 1], rtol=0, atol=1e-9)
-    np.testing.assert_allclose(np.linalg.norm(X[3:7], axis=0), 1.0, atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(X[ac.state_layout.q], axis=0), 1.0, atol=1e-12)
 
 
 def test_step_second_derivatives_are_finite_at_zero_rotation(default_aircraft):
