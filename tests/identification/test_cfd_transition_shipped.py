@@ -46,7 +46,8 @@ def test_shipped_polar_is_gated_and_its_summary_says_which_points_settled():
 #: (+3.0 %), c_l(10) = 0.996 (+1.6 %); 0 and 4 deg unsteady (amplitude 0.12); c_l,max 1.224 at 14 deg (+24.8 % against 0.981), the
 #: stall between 14 (settled, 1.224) and 16 deg (settled, 0.592): 4 deg later than the table's 10 deg.
 NOT_YET = ("shipped polar: c_l(8) = 0.880 (+3.0 % vs 0.854), 4 deg unsteady (no settled point); c_l,max 1.224 at "
-           "14 deg (+24.8 % vs 0.981) and the stall 4 deg late (16 deg: 0.592): the transition model stalls late")
+           "14 deg (+24.8 % vs 0.981) and the stall 4 deg late (16 deg: 0.592) on the medium mesh, which is not converged "
+           "there: the fine mesh stalls by 14 deg (c_l 1.001, docs/cfd.md, mesh convergence)")
 
 
 @pytest.mark.xfail(strict=True, reason=NOT_YET)
