@@ -201,7 +201,7 @@ def gk_phase(args, config, spec, label, start_from, quasi_newton_iter, save=None
 
 def design_start(states, parameters, source=None, solution=None):
     """Start from a design (``source``, ``solution``: also its multipliers, ``duals_from_design``)."""
-    from gkflight.ocp.cobra import duals_from_design, guess_from_design
+    from gkflight.ocp.warm_start import duals_from_design, guess_from_design
 
     def start_from(problem, delay_scale):
         start = time.perf_counter()
@@ -218,7 +218,7 @@ def design_start(states, parameters, source=None, solution=None):
 def gk_main(args, config, spec):
     """The GK cobra: from the quasistatic solution (``solve_two_phase``), from a GK design
     (``--design``: exact Hessian only), or the strip continuation (``--continuation``)."""
-    from gkflight.ocp.cobra import guess_from_quasistatic
+    from gkflight.ocp.warm_start import guess_from_quasistatic
     from gkflight.ocp.strategy import GK_QUASI_NEWTON_ITER
     wall = time.perf_counter()
     if args.design:

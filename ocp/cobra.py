@@ -23,7 +23,9 @@ the state (in [0, 1] by the dynamics; the NLP bounds have a margin, SEPARATION_B
 A homotopy in the delays: t1, t2 of every surface scaled by lambda (``delay_scale``), an NLP
 parameter of one build (:func:`gkflight.ocp.strategy.solve_homotopy`), from near 0 (p follows p0: the quasistatic
 limit, started from a converged quasistatic design with p = p0 along it,
-:func:`guess_from_quasistatic`) to 1, each step warm-started primal-dual from the last.
+:func:`gkflight.ocp.warm_start.guess_from_quasistatic`) to 1, each step warm-started primal-dual from the last.
+With the unsteady lifting line (``induced = "unsteady-lifting-line"``) the state carries the
+circulations too: explicit states like p, bounded loosely (:func:`aerodynamic_state_bounds`).
 
 The problem definition is here; the solver is :mod:`gkflight.ocp.transcription`, the solve
 strategies :mod:`gkflight.ocp.strategy` and the evaluation of a design :mod:`gkflight.ocp.evaluation`.
@@ -41,15 +43,15 @@ from gkflight.dynamics.airframe import JOINT_NAMES
 from gkflight.dynamics.quaternion import symmetric_pitch as pitch_of  # pitch of symmetric flight (beyond 90 deg)
 
 from .nlp import ipopt_options, scaled_constraint_tolerance
-from .state_reduction import (FIXED_POINT_ROW, LATERAL_STATES, carried_states, embed_states, n_carried_rigid,
-                              saved_layout, state_embedding)
+from .state_reduction import FIXED_POINT_ROW, LATERAL_STATES, carried_states, embed_states, saved_layout, state_embedding
 from .transcription import ControlChannel, MultipleShooting, NodeConstraint, ShootingSolution, StepModel
 from .trim import level_flight_start
 
-__all__ = ["DELAY_SURFACES", "LATERAL_STATES", "LIMIT_MARGIN", "SEPARATION_BOUND_MARGIN", "TERMINALS", "TRIM_FIELDS", "TRIM_THROTTLE_MARGIN",
-           "CobraProblem", "CobraSpec", "build_cobra", "control_effort", "fixed_point_rows", "delay_scaled_parameters", "duals_from_design", "guess_from_design",
-           "check_designable", "guess_from_quasistatic", "has_parametric_step", "longitudinal_model", "pitch_of",
-           "node_row_reader", "refresh_separation", "shooting_model", "surface_channel", "symmetric_channels"]
+__all__ = ["CIRCULATION_BOUND_LIFT", "CIRCULATION_NOMINAL_M2_S", "DELAY_SURFACES", "LATERAL_STATES", "LIMIT_MARGIN",
+           "SEPARATION_BOUND_MARGIN", "TERMINALS", "TRIM_FIELDS", "TRIM_THROTTLE_MARGIN",
+           "CobraProblem", "CobraSpec", "aerodynamic_state_bounds", "build_cobra", "control_effort", "fixed_point_rows",
+           "delay_scaled_parameters", "check_designable", "has_parametric_step", "longitudinal_model", "pitch_of",
+           "node_row_reader", "shooting_model", "surface_channel", "symmetric_channels"]
 
 
 @dataclass(frozen=True)
@@ -164,15 +166,11 @@ def longitudinal_model(aircraft: Aircraft, delay_homotopy: bool = False, mirror:
 
 def check_designable(aircraft: Aircraft) -> None:
     """ValueError for the state groups the designers cannot take yet: lagged GK drive angles (the
-    warm starts and bounds take p as the state's tail) and the unsteady lifting line's
-    circulations (its explicit step is unstable at the designer's h, docs/aero_extensions.md)."""
+    warm starts, bounds and the mirror reduction do not know them)."""
     layout = aircraft.state_layout
     if layout.n_lag:
         raise ValueError(f"the designer does not take lagged-angle drives (gk_drive 'lag' or 'pade') yet: strips "
                          f"{layout.lagged[0]}.. carry lagged angles; design with sections of gk_drive 'taylor'")
-    if layout.n_gamma:
-        raise ValueError(f"the designer does not take induced = {aircraft.config.induced!r} yet (circulations in "
-                         "the state); design with induced 'none' or 'lifting-line'")
 
 
 def shooting_model(aircraft: Aircraft, delay_homotopy: bool = False, lateral: bool = True,
@@ -223,6 +221,38 @@ def shooting_model(aircraft: Aircraft, delay_homotopy: bool = False, lateral: bo
 #: method can only approach: large bound multipliers).  Measured (12 strips, lambda = 0.01 from
 #: the quasistatic design): 43 and 30 iterations with [0, 1], 12 with this margin.
 SEPARATION_BOUND_MARGIN = 0.05
+
+#: The unsteady lifting line's circulations: the NLP variables' scale (a wing strip's Gamma in
+#: level flight at 15 m/s, m^2/s), and their bound |Gamma_i| <= 1/2 V_max c_i C with this C (a
+#: section lift coefficient no strip reaches: inactive, it keeps the iterates off wild flows)
+CIRCULATION_NOMINAL_M2_S = 0.5
+CIRCULATION_BOUND_LIFT = 3.0
+
+
+def aerodynamic_state_bounds(aircraft: Aircraft, names, speed_max: float) -> tuple:
+    """(lower, upper, nominal) of the carried states ``names`` that are aerodynamic states: p in
+    [-m, 1 + m] (SEPARATION_BOUND_MARGIN), Gamma within the Kutta-Joukowski bound of
+    CIRCULATION_BOUND_LIFT at ``speed_max`` on its horseshoe's chord, scaled by
+    CIRCULATION_NOMINAL_M2_S; the other states unbounded (+-inf, nominal 1)."""
+    n = len(names)
+    lower, upper, nominal = np.full(n, -np.inf), np.full(n, np.inf), np.ones(n)
+    chords = dict(zip(aircraft.state_layout.circulations, _horseshoe_chords(aircraft)))
+    for j, name in enumerate(names):
+        if name.startswith("p:"):
+            lower[j], upper[j] = -SEPARATION_BOUND_MARGIN, 1.0 + SEPARATION_BOUND_MARGIN
+        elif name.startswith("gamma:"):
+            bound = 0.5 * speed_max * chords[name[len("gamma:"):]] * CIRCULATION_BOUND_LIFT
+            lower[j], upper[j], nominal[j] = -bound, bound, CIRCULATION_NOMINAL_M2_S
+    return lower, upper, nominal
+
+
+def _horseshoe_chords(aircraft: Aircraft) -> np.ndarray:
+    """The chord (m) of every horseshoe of the unsteady lifting line: the strips', then the
+    carry-through's (the wing's root chord); empty without it."""
+    if not aircraft.state_layout.n_gamma:
+        return np.zeros(0)
+    return np.concatenate([s.chord_m for s in aircraft.strips] + [[aircraft.config.wing.root_chord_m]])
+
 
 #: Margin (rad, rad/s, throttle) by which the design stays inside the case file's limits:
 #: IPOPT relaxes bounds by 1e-8 relative, and the simulator's limit check has no tolerance.
@@ -355,7 +385,7 @@ def build_cobra(aircraft: Aircraft, spec: CobraSpec = CobraSpec(), form: str = "
 
     def index(name):
         return kept.index(layout.index(name))
-    lower, upper, nominal = np.full(n_x, -np.inf), np.full(n_x, np.inf), np.ones(n_x)
+    lower, upper, nominal = aerodynamic_state_bounds(aircraft, [layout.names[i] for i in kept], spec.speed_max)
     for name in ("q0", "q2"):
         lower[index(name)], upper[index(name)] = -spec.quaternion_max, spec.quaternion_max
     for name in ("v_north", "v_down"):
@@ -365,9 +395,6 @@ def build_cobra(aircraft: Aircraft, spec: CobraSpec = CobraSpec(), form: str = "
     lower[i], upper[i] = -spec.omega_max, spec.omega_max
     for name in ("r_north", "r_down"):
         nominal[index(name)] = 10.0
-    if layout.n_p:   # GK separation, in [0, 1] on the dynamics (see SEPARATION_BOUND_MARGIN)
-        p = [j for j, i in enumerate(kept) if layout.p.start <= i < layout.p.stop]
-        lower[p], upper[p] = -SEPARATION_BOUND_MARGIN, 1.0 + SEPARATION_BOUND_MARGIN
 
     iq0, iq2, ivd, ird = index("q0"), index("q2"), index("v_down"), index("r_down")
     pitch_node = int(round(spec.pitch_time_s / (spec.h * M))) * M
@@ -430,9 +457,9 @@ def fixed_point_rows(aircraft: Aircraft, model: StepModel, kept: tuple, delay_ho
     identically and are left out; the quaternion's two rows, q - q (x) f(h omega / 2), are
     replaced by their tangent combination q0 R[q2] - q2 R[q0] (= -sin of the pitch increment for
     a unit q: zero iff omega_y = 0, at any pitch); the momentum (DEL) rows of v_north, v_down,
-    omega_y and the GK rows of the carried p (p = p0(alpha): independent of the delays, so
-    lambda = 1; a mirror duplicate's would repeat its image's) follow.  Row names:
-    ``fixed_point_rows.name_out()``."""
+    omega_y and the rows of the carried aerodynamic states follow: p = p0(alpha) (independent of
+    the delays, so lambda = 1; a mirror duplicate's would repeat its image's) and the circulations
+    at rest, Gamma = Gamma*.  Row names: ``fixed_point_rows.name_out()``."""
     layout, n = aircraft.state_layout, model.n_x
     names = [layout.names[i] for i in kept]
     x, c = ca.SX.sym("x", n), ca.SX.sym("c", model.n_c)
@@ -441,7 +468,7 @@ def fixed_point_rows(aircraft: Aircraft, model: StepModel, kept: tuple, delay_ho
         shift[names.index(r)] = aircraft.h * x[names.index(v)]
     r = model.residual(x, x + shift, c, c, c, *([1.0] if delay_homotopy else []))
     iq0, iq2 = names.index("q0"), names.index("q2")
-    kept_rows = ["v_north", "v_down", "omega_y"] + [name for name in names if name.startswith("p:")]
+    kept_rows = ["v_north", "v_down", "omega_y"] + [name for name in names if name.startswith(("p:", "gamma:"))]
     rows = [x[iq0] * r[iq2] - x[iq2] * r[iq0]] + [r[names.index(name)] for name in kept_rows]
     return ca.Function("fixed_point_rows", [x, c], rows, ["x", "c"], ["q_tangent"] + kept_rows)
 
@@ -494,105 +521,3 @@ def _trimmed_finish(spec: CobraSpec, K: int, rows: ca.Function, index: dict, cha
             ("trim_throttle", lambda v: v.channel_values["throttle"][v.n_intervals], TRIM_THROTTLE_MARGIN,
              1.0 - TRIM_THROTTLE_MARGIN)]
     return out
-
-
-def guess_from_quasistatic(problem: CobraProblem, states, control_coefficients) -> np.ndarray:
-    """GK variables w from a quasistatic design: its (longitudinal) states at every step with
-    p_k = p0 of the interval [t_{k-1}, t_k] along its trajectory (p_0 the trim's), and its
-    control coefficients (the two problems must share N, M and channels)."""
-    aircraft, ms = problem.aircraft, problem.transcription
-    layout = aircraft.state_layout
-    states = np.asarray(states, float)
-    n_rigid = n_carried_rigid(layout, problem.kept_states)
-    if states.shape != (ms.K + 1, n_rigid):
-        raise ValueError(f"quasistatic states have shape {states.shape}; this GK cobra needs ({ms.K + 1}, {n_rigid})")
-    full = np.zeros((ms.K + 1, layout.size))
-    rigid = [i for i in problem.kept_states if i < layout.p.start]
-    full[:, rigid] = states
-    C = ms.node_controls(control_coefficients)
-    p = np.array(aircraft.p0_of_interval.map(ms.K + 1)(full.T, C[:-2].T, C[1:-1].T)).T
-    p[0] = problem.x0[layout.p]
-    full[:, layout.p] = np.clip(p, 0.0, 1.0)
-    return ms.pack(full[:, list(problem.kept_states)], control_coefficients)
-
-
-def guess_from_design(problem: CobraProblem, states, control_coefficients, delay_scale=None) -> np.ndarray:
-    """GK variables w from any cobra design of the same N, M and channels, of any strip count
-    (quasistatic or GK; e.g. a GK design at fewer strips as the start of a full-size solve): its
-    rigid-body (longitudinal) states, the leading columns of ``states``, and its control
-    parameters, with the separation p of this problem's strips rolled out along that trajectory
-    at ``delay_scale`` (:func:`refresh_separation`: the lag rows of the defect exactly 0)."""
-    n_rigid = n_carried_rigid(problem.aircraft.state_layout, problem.kept_states)
-    states = np.asarray(states, float)
-    if states.ndim != 2 or states.shape[1] < n_rigid:
-        raise ValueError(f"design states have shape {states.shape}; need (K + 1, >= {n_rigid}) with the "
-                         f"{n_rigid} longitudinal rigid-body states first")
-    w = guess_from_quasistatic(problem, states[:, :n_rigid], control_coefficients)
-    return refresh_separation(problem, w, delay_scale)
-
-
-def duals_from_design(problem: CobraProblem, guess, source: CobraProblem, solution: ShootingSolution,
-                      delay_scale=None) -> tuple:
-    """(lam_x, lam_g) of ``problem`` (scaled, as ``solve`` takes them) from the converged
-    ``solution`` of the cobra ``source`` of the same N, M and channels and any strip count (e.g.
-    the coarse design of the strip continuation, with :func:`guess_from_design`): the multipliers
-    of the rigid-body defect rows (the costates), of the pitch target and the final-state and
-    control rows, and the bound multipliers of the rigid-body states and the controls carry over
-    unscaled (lambda = scaled multiplier x row scale; the variables' nominal scales are the same);
-    those of the separation p are 0 (also the trimmed finish's fixed-point rows of p, matched by
-    name).  ``problem``'s rows are scaled at ``guess`` first (as its
-    first solve would)."""
-    ms, src = problem.transcription, source.transcription
-    layout, src_layout = problem.aircraft.state_layout, source.aircraft.state_layout
-    n_rigid = n_carried_rigid(layout, problem.kept_states)
-    if n_rigid != n_carried_rigid(src_layout, source.kept_states) or (ms.N, ms.M, ms.n_coefficients) != (src.N, src.M, src.n_coefficients):
-        raise ValueError("duals_from_design needs two cobras of the same N, M, channels and rigid-body states")
-    if not ms.constraints_scaled:
-        ms.scale_constraints(np.asarray(guess, float) / ms.nominal, problem.model_parameter(delay_scale))
-    K, n_x, n_xs = ms.K, ms.model.n_x, src.model.n_x
-    # bound multipliers (of the scaled variables y; same nominal scales for the carried entries)
-    lam_x = np.zeros(ms.n_w)
-    states = lam_x[:(K + 1) * n_x].reshape(K + 1, n_x)
-    states[:, :n_rigid] = solution.lam_x[:(K + 1) * n_xs].reshape(K + 1, n_xs)[:, :n_rigid]
-    lam_x[(K + 1) * n_x:] = solution.lam_x[(K + 1) * n_xs:]
-    # constraint multipliers, unscaled through the source's row scales, rescaled by ours
-    src_parts, src_extra = src.multipliers_by_group(solution.lam_g)
-    dynamics = np.zeros((K, n_x))
-    dynamics[:, :n_rigid] = src_parts[0].reshape(K, n_xs)[:, :n_rigid]
-    if list(src.extra_names) != list(ms.extra_names):   # other strips: by name, but the p rows of the trimmed finish 0
-        separation = {f"{FIXED_POINT_ROW}{src_layout.names[i]}" for i in range(src_layout.p.start, src_layout.p.stop)}
-        by_name = {name: lam for name, lam in zip(src.extra_names, src_extra) if name not in separation}
-        src_extra = np.array([by_name.get(name, 0.0) for name in ms.extra_names])
-    try:
-        lam_g = ms.multipliers_from_groups([dynamics.ravel()] + src_parts[1:], src_extra)
-    except ValueError:
-        raise ValueError("duals_from_design: the two cobras have different constraint rows") from None
-    return lam_x, lam_g
-
-
-def refresh_separation(problem: CobraProblem, w, delay_scale=None) -> np.ndarray:
-    """w with the GK states p recomputed along its rigid-body trajectory at ``delay_scale``:
-    the p rows of the defect are p_{k+1} - update(p_k, ...), explicit in p_{k+1}, so one
-    mapaccum over the steps makes them exactly zero (a homotopy step then starts with only the
-    momentum rows off, by the change of the loads)."""
-    ms, K = problem.transcription, problem.transcription.K
-    n_x = ms.model.n_x
-    first_p = n_carried_rigid(problem.aircraft.state_layout, problem.kept_states)   # p is the tail of the kept state
-    n_p = n_x - first_p
-    n_states = (K + 1) * n_x
-    w = np.asarray(w, float).copy()
-    X = w[:n_states].reshape(K + 1, n_x)
-    C = ms.node_controls(w[n_states:])
-    residual = ms.model.residual_function()
-    scale = problem.model_parameter(delay_scale) or []
-    p_k, rest = ca.SX.sym("p", n_p), ca.SX.sym("rest", first_p + n_x + 3 * ms.model.n_c + len(scale))
-    x_k = ca.vertcat(rest[:first_p], p_k)
-    x_next = rest[first_p:first_p + n_x]
-    cs = ca.vertsplit(rest[first_p + n_x:first_p + n_x + 3 * ms.model.n_c], ms.model.n_c)
-    p_next = x_next[first_p:] - residual(x_k, x_next, *cs, *[rest[-1]] * len(scale))[first_p:]
-    update = ca.Function("separation_update", [p_k, rest], [p_next]).mapaccum("separation_rollout", K)
-    inputs = np.hstack([X[:-1, :first_p], X[1:], C[:K], C[1:K + 1], C[2:K + 2],
-                        np.tile(scale, (K, 1)) if scale else np.zeros((K, 0))])
-    X[1:, first_p:] = np.array(update(X[0, first_p:], inputs.T)).T
-    w[:n_states] = X.ravel()
-    return w

@@ -7,7 +7,7 @@ the channels and models of :mod:`gkflight.ocp.cobra`):
 * the start: the level trim at the start speed and altitude (``ocp.trim.level_flight_start``),
   fixed as the first node with its controls;
 * the model: the step restricted to symmetric flight for a symmetric spec (the longitudinal
-  states, one GK state p of each mirror pair: ``cobra.shooting_model``), every state for an
+  states, one aerodynamic state (p, Gamma) of each mirror pair: ``cobra.shooting_model``), every state for an
   asymmetric one (rudder or per-wing channels), with the GK delay homotopy's scale as the model
   parameter when the aircraft is GK;
 * the channels of ``controls.channels`` (:func:`manoeuvre_channels`), within the case file's limits;
@@ -33,7 +33,7 @@ from gkflight.dynamics.actuator_energy import joint_node_function
 from gkflight.dynamics.aircraft import CONTROLS, WING_SIDES, Aircraft, StateLayout
 from gkflight.dynamics.layouts import ANGLE_NAMES, BASE_STATE_NAMES
 
-from .cobra import (SEPARATION_BOUND_MARGIN, CobraProblem, check_designable, control_effort, has_parametric_step,
+from .cobra import (CobraProblem, aerodynamic_state_bounds, check_designable, control_effort, has_parametric_step,
                     pitch_of, shooting_model, surface_channel, symmetric_channels)
 from .design_loads import hinge_force_function, load_factor_function, strip_alpha_function
 from .design_quantities import ANGLE_QUANTITIES, event_rows, quantity_expression, quantity_function
@@ -114,15 +114,13 @@ def _check_supported(spec: ManoeuvreSpec) -> None:
             raise SpecError(spec.source, key, f"not supported by the designer: {reason}")
 
 
-def _state_bounds(spec: ManoeuvreSpec, names: list) -> tuple:
-    """(lower, upper, nominal) of every transcription state (as the cobra's; the altitude floor on r_down)."""
-    n = len(names)
-    lower, upper, nominal = np.full(n, -np.inf), np.full(n, np.inf), np.ones(n)
+def _state_bounds(spec: ManoeuvreSpec, aircraft: Aircraft, names: list) -> tuple:
+    """(lower, upper, nominal) of every transcription state (as the cobra's: the aerodynamic states'
+    ``cobra.aerodynamic_state_bounds``; the altitude floor on r_down)."""
     b = spec.state_bounds
+    lower, upper, nominal = aerodynamic_state_bounds(aircraft, names, b.velocity_max_m_s)
     for j, name in enumerate(names):
-        if name.startswith("p:"):   # GK separation, in [0, 1] on the dynamics (SEPARATION_BOUND_MARGIN)
-            lower[j], upper[j] = -SEPARATION_BOUND_MARGIN, 1.0 + SEPARATION_BOUND_MARGIN
-        elif name.startswith("q"):
+        if name.startswith("q"):
             lower[j], upper[j] = -b.quaternion_max, b.quaternion_max
         elif name.startswith("v_"):
             lower[j], upper[j], nominal[j] = -b.velocity_max_m_s, b.velocity_max_m_s, spec.start.speed_m_s
@@ -246,7 +244,7 @@ def build_design(aircraft: Aircraft, spec: ManoeuvreSpec, form: str = "residual"
     model, kept = shooting_model(aircraft, delay_homotopy, lateral=spec.asymmetric, mirror=mirror)
     embed = state_embedding(layout, kept)
     names = [layout.names[i] for i in kept]
-    lower, upper, nominal = _state_bounds(spec, names)
+    lower, upper, nominal = _state_bounds(spec, aircraft, names)
     channels = manoeuvre_channels(aircraft, spec.controls)
     constraints, steps = _event_constraints(spec, model.n_x, embed)
     constraints += _path_constraints(spec, aircraft, model.n_x, embed, K)

@@ -166,7 +166,8 @@ def quasistatic_design_reference(aircraft: Aircraft, path, check: bool = True, c
     p = np.array(aircraft.p0_of_interval.map(K + 1)(full.T, C[:-2].T, C[1:-1].T)).T
     start = trim(aircraft, float(np.linalg.norm(full[0, layout.v])), fixed=angles_of(C[1]),
                  altitude=-float(full[0, layout.index("r_down")]))
-    full[:, layout.p] = np.clip(p, 0.0, 1.0)
+    full[:, layout.gk] = p            # the aerodynamic states at rest (p0; with the unsteady lifting line, Gamma)
+    full[:, layout.p] = np.clip(full[:, layout.p], 0.0, 1.0)
     full[0] = start.state
     return Reference(full, C, aircraft.h, flight.design_h,
                      f"{path} (its quasistatic flight, each strip's separation at p0 along it)")

@@ -7,9 +7,10 @@ of the step at the last node and its controls, reduced to independent rows.  The
 vanish identically.  The quaternion rows q - q (x) f(h omega / 2) are replaced by the vector part
 of conj(q) (x) R[q] = -|q|^2 h omega / 2 (for a unit q: zero iff omega = 0, at any attitude), one
 component per rotation the model carries (pitch alone in symmetric flight: q0 R[q2] - q2 R[q0]).
-The momentum rows of the carried velocities and rates and the GK rows of the carried p follow
-(p = p0(alpha), independent of the delays, so the delay scale is 1; in symmetric flight one p of
-each mirror pair is carried, a duplicate's row would repeat its image's).  The fixed point does not depend on heading.
+The momentum rows of the carried velocities and rates and the rows of the carried aerodynamic
+states follow: the GK p (p = p0(alpha), independent of the delays, so the delay scale is 1) and the
+unsteady lifting line's circulations (at rest, Gamma = Gamma*); in symmetric flight one of each
+mirror pair is carried, a duplicate's row would repeat its image's.  The fixed point does not depend on heading.
 """
 from __future__ import annotations
 
@@ -48,7 +49,7 @@ def fixed_point_rows(aircraft, model, kept: tuple, delay_homotopy: bool = False)
     tangent_rows = [tangent[TANGENTS[name]] for name in rates]
     tangent_names = ["q_tangent"] if rates == ["omega_y"] else [f"q_tangent_{name[-1]}" for name in rates]
     kept_rows = ([name for name in names if name.startswith("v_")] + rates
-                 + [name for name in names if name.startswith("p:")])
+                 + [name for name in names if name.startswith(("p:", "gamma:"))])
     rows = tangent_rows + [residual[names.index(name)] for name in kept_rows]
     return ca.Function("fixed_point_rows", [x, c], rows, ["x", "c"], tangent_names + kept_rows)
 

@@ -2,12 +2,15 @@
 
 An asymmetric problem carries every state.  In symmetric flight (mirror-symmetric controls from
 a symmetric state) the lateral states (r_east, q1, q3, v_east, omega_x, omega_z) are exactly 0
-and the GK separation p of every strip equals its mirror image's (the right wing's strip i the
-left wing's strip i, the horizontal tail's strip n-1-i its strip i:
-:func:`~gkflight.ocp.stability.mirror_partner`), so the transcription carries neither: of each
-mirror pair of p the first in the state (left wing, the tail's port half), and the fin's p (its
-own mirror image).  :func:`state_embedding` rebuilds the aircraft state: the lateral entries 0,
-each mirror duplicate a copy of its image, so the full state is that of the symmetric flight.
+and every aerodynamic state of a strip (the GK separation p, the unsteady lifting line's
+circulation Gamma) equals its mirror image's (the right wing's strip i the left wing's strip i,
+the horizontal tail's strip n-1-i its strip i: :func:`~gkflight.ocp.stability.mirror_partner`),
+so the transcription carries neither: of each mirror pair the first in the state (left wing,
+the tail's port half), and the states that are their own image and even (the fin's p, the
+carry-through's Gamma).  The fin's circulations are their own image and odd (they flip sign in the
+mirror), so they vanish in symmetric flight like the lateral states (:func:`odd_states`).
+:func:`state_embedding` rebuilds the aircraft state: the lateral entries and the odd ones 0, each
+mirror duplicate a copy of its image, so the full state is that of the symmetric flight.
 
 Design files saved before the mirror duplicates were dropped carry every p: :func:`saved_layout`
 tells their layout by the state count, :func:`picked_columns` and :func:`fold_matrix` map their
@@ -22,7 +25,7 @@ import numpy as np
 from .stability import mirror_partner
 
 __all__ = ["FIXED_POINT_ROW", "LATERAL_STATES", "carried_states", "embed_states", "fold_matrix", "n_carried_rigid",
-           "picked_columns", "saved_layout", "separation_mirrors", "state_embedding", "state_sources"]
+           "odd_states", "picked_columns", "saved_layout", "separation_mirrors", "state_embedding", "state_sources"]
 
 LATERAL_STATES = ("r_east", "q1", "q3", "v_east", "omega_x", "omega_z")
 #: the trimmed finish's fixed-point rows: this + the fixed-point output's name (a carried state's)
@@ -30,11 +33,12 @@ FIXED_POINT_ROW = "trim_fixed_point."
 
 
 def separation_mirrors(layout) -> dict:
-    """{index of a mirror duplicate's p: index of its image's p}: of each mirror pair of GK
-    states, the later in the state maps to the earlier (the fin's p is its own image: none)."""
+    """{index of a mirror duplicate: index of its image}: of each mirror pair of aerodynamic states
+    (GK p, circulations Gamma), the later in the state maps to the earlier (a state that is its own
+    image, the fin's p and Gamma and the carry-through's Gamma: none)."""
     names = list(layout.names)
     out = {}
-    for i in range(layout.p.start, layout.p.stop):
+    for i in _paired(layout):
         partner, _ = mirror_partner(names[i], names)
         j = names.index(partner)
         if j < i:
@@ -42,18 +46,32 @@ def separation_mirrors(layout) -> dict:
     return out
 
 
+def odd_states(layout) -> tuple:
+    """Indices of the aerodynamic states that are their own mirror image with a sign flip (the fin's
+    circulations): 0 in symmetric flight, like the lateral states."""
+    names = list(layout.names)
+    return tuple(i for i in _paired(layout) if mirror_partner(names[i], names) == (names[i], -1))
+
+
+def _paired(layout) -> tuple:
+    """The aerodynamic states the mirror maps strip by strip: p and Gamma (a lagged angle is not reduced)."""
+    return tuple(range(layout.p.start, layout.p.stop)) + tuple(range(layout.gamma.start, layout.gamma.stop))
+
+
 def carried_states(layout, lateral: bool = True, mirror: bool = True) -> tuple:
     """Indices of the aircraft state a transcription carries: every state (``lateral``), else
-    the longitudinal ones and (``mirror``) of the GK states p only one of each mirror pair."""
+    the longitudinal ones (the lateral states and the odd circulations, :func:`odd_states`, are 0)
+    and (``mirror``) of the aerodynamic states only one of each mirror pair."""
     if lateral:
         return tuple(range(layout.size))
-    dropped = {layout.index(name) for name in LATERAL_STATES} | (set(separation_mirrors(layout)) if mirror else set())
+    dropped = ({layout.index(name) for name in LATERAL_STATES} | set(odd_states(layout))
+               | (set(separation_mirrors(layout)) if mirror else set()))
     return tuple(i for i in range(layout.size) if i not in dropped)
 
 
 def state_sources(layout, kept) -> tuple:
     """For every aircraft state its entry in the carried state of ``kept`` (a dropped mirror
-    duplicate: its image's entry), None where the state is 0 (the lateral states)."""
+    duplicate: its image's entry), None where the state is 0 (the lateral and odd states)."""
     slot = {i: j for j, i in enumerate(kept)}
     mirrors = separation_mirrors(layout)
     return tuple(slot[i] if i in slot else slot.get(mirrors.get(i)) for i in range(layout.size))

@@ -18,22 +18,23 @@ Every strategy returns a :class:`SolveOutcome`; files of designs are :func:`save
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from gkflight.dynamics.files import read_npz
 
-from .cobra import (CobraProblem, build_cobra, duals_from_design, guess_from_design, guess_from_quasistatic,
-                    refresh_separation)
-from .state_reduction import FIXED_POINT_ROW, carried_states, fold_matrix, picked_columns, state_sources
+from .cobra import CobraProblem, build_cobra
+from .warm_start import duals_from_design, guess_from_design, guess_from_quasistatic, refresh_separation
+from .state_reduction import (FIXED_POINT_ROW, carried_states, embed_states, fold_matrix, picked_columns, saved_layout,
+                              state_sources)
 
 __all__ = ["COMPILE_ABOVE_STRIPS", "CONTINUATION_STRIPS", "GK_QUASI_NEWTON_ITER", "GK_SOLVERS", "ROLLOUT_QUASI_NEWTON_ITER", "SolveOutcome", "SolvePhase",
            "Start", "Strategy", "design_strip_continuation", "design_strips_of", "gk_start_description",
            "load_warm_start", "polish", "save_solution", "saved_strips", "solve_from_start",
            "solve_gk_design", "solve_gk_from_quasistatic", "solve_homotopy", "solve_two_phase",
-           "start_from_file"]
+           "start_from_file", "start_without_circulations"]
 
 #: strategies of the GK cobra from a quasistatic design
 GK_SOLVERS = ("two-phase", "homotopy")
@@ -376,7 +377,9 @@ def load_warm_start(path, problem: CobraProblem):
     of symmetric flight saved with every GK state p (before the mirror duplicates were dropped,
     :mod:`gkflight.ocp.state_reduction`) is mapped onto the problem's layout: its carried states'
     values, and the multipliers of a duplicate's rows and bounds added to its image's (the
-    duplicate's row is its image's in symmetric flight, so the sum keeps the KKT point)."""
+    duplicate's row is its image's in symmetric flight, so the sum keeps the KKT point).  A design
+    without the circulations of ``problem``'s unsteady lifting line (its strips, N, M and channels)
+    gives its primal start alone (:func:`start_without_circulations`)."""
     data = read_npz(path, required=("n_w", "w", "lam_x", "lam_g"), finite=("w",), what="warm-start file")
     ms = problem.transcription
     w, lam_x, lam_g = data["w"], data["lam_x"], data["lam_g"]
@@ -386,7 +389,8 @@ def load_warm_start(path, problem: CobraProblem):
     if int(data["n_w"]) != ms.n_w:
         mapped = _onto_carried_layout(problem, w, lam_x, lam_g)
         if mapped is None:
-            return None
+            other = start_without_circulations(problem, w, data["states"]) if "states" in data else None
+            return None if other is None else (other, None, None)
         w, lam_x, lam_g = mapped
     if lam_x is None or lam_g is None or lam_x.size != ms.n_w or lam_g.size != ms.solver().n_g:
         return w, None, None
@@ -395,6 +399,25 @@ def load_warm_start(path, problem: CobraProblem):
             ms.scale_constraints(w / ms.nominal, problem.model_parameter())
         lam_g = lam_g / ms.row_scale()
     return w, lam_x, lam_g
+
+
+def start_without_circulations(problem: CobraProblem, w, states):
+    """Variables w of ``problem`` (with the unsteady lifting line's circulations) from a saved design
+    of the same N, M, channels and strips without them (``w``, its ``states`` at every step in any
+    carried layout, :func:`~gkflight.ocp.state_reduction.saved_layout`): its rigid-body states and
+    controls, p and Gamma rolled out along them (``guess_from_design``: a design of another model,
+    whose multipliers are not this problem's); None for any other design."""
+    ms, layout = problem.transcription, problem.aircraft.state_layout
+    states = np.asarray(states, float)
+    if not layout.n_gamma or states.ndim != 2 or states.shape[0] != ms.K + 1:
+        return None
+    without = replace(layout, circulations=())
+    saved = saved_layout(without, states.shape[1])
+    n_saved_states = len(ms.variables.state_steps) * states.shape[1]
+    if saved is None or w.size != n_saved_states + ms.n_coefficients:
+        return None
+    rigid = [i for i in problem.kept_states if i < layout.p.start]
+    return guess_from_design(problem, embed_states(without, saved, states)[:, rigid], w[n_saved_states:])
 
 
 def _onto_carried_layout(problem: CobraProblem, w, lam_x, lam_g):

@@ -206,7 +206,7 @@ def _summary(config, aero, spec, outcome, evaluation, compile_time, compiled) ->
     problem, solution, ms = outcome.problem, outcome.solution, outcome.problem.transcription
     spectrum = evaluation.spectrum
     return {
-        "aircraft": config.name, "aero": aero, "spec": spec.as_dict(),
+        "aircraft": config.name, "aero": aero, "induced": config.induced, "spec": spec.as_dict(),
         "converged": bool(solution.success), "solver_status": solution.status, "solver_message": solution.nlp.message,
         "most_violated_constraint": solution.nlp.most_violated, "max_violation": solution.nlp.max_violation,
         "iterations": outcome.iterations, "solve_time_s": outcome.solve_time_s,

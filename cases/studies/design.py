@@ -188,7 +188,8 @@ def _summary(spec_file, config, problem, result, solution, evaluation, build_s) 
     from gkflight.ocp.strategy import design_strips_of
     ms = problem.transcription
     summary = {"study": COMMAND, "spec": problem.spec.name, "spec_file": str(spec_file), "aircraft": config.name,
-               "aero": problem.aircraft.aero, "converged": solution is not None and bool(solution.success),
+               "aero": problem.aircraft.aero, "induced": problem.aircraft.config.induced,
+               "converged": solution is not None and bool(solution.success),
                "design_strips": list(design_strips_of(problem.aircraft.config)),
                "flown_strips": list(design_strips_of(config)), "N": ms.N, "M": ms.M, "h_s": ms.h,
                "variables": ms.n_w, "build_s": build_s, **result.as_dict()}

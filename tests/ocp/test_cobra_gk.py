@@ -26,8 +26,8 @@ import pytest
 from gkflight.cases.paths import DEFAULT_AIRCRAFT
 from gkflight.dynamics.aircraft import build_aircraft
 from gkflight.dynamics.airframe import load_aircraft
-from gkflight.ocp.cobra import (CobraSpec, build_cobra, delay_scaled_parameters, guess_from_design,
-                                guess_from_quasistatic, refresh_separation)
+from gkflight.ocp.cobra import CobraSpec, build_cobra, delay_scaled_parameters
+from gkflight.ocp.warm_start import guess_from_design, guess_from_quasistatic, refresh_separation
 from gkflight.ocp.evaluation import design_metrics, design_schedule, resimulate
 from gkflight.ocp.state_reduction import n_carried_rigid
 from gkflight.ocp.strategy import solve_homotopy
@@ -375,7 +375,7 @@ def test_multipliers_of_a_design_of_other_strips_carry_over_unscaled(gk_problem,
     of the controls are the source's, those of p 0."""
     from types import SimpleNamespace
     from gkflight.cases.studies.cobra import SHIPPED_GK_SOLUTION, load_warm_start
-    from gkflight.ocp.cobra import duals_from_design
+    from gkflight.ocp.warm_start import duals_from_design
     source = build_cobra(gk_problem.aircraft, SHIPPED_GK_SPEC)   # the shipped design's problem
     w, lam_x, lam_g = load_warm_start(SHIPPED_GK_SOLUTION, source)
     assert lam_g is not None and np.abs(lam_g).max() > 0
