@@ -9,6 +9,7 @@ Run: python benchmarks/bench_cobra.py [--strips 15,6,4] [--h-ms 10] [--max-iter 
      python benchmarks/bench_cobra.py --compare [--strips 15,6,4] [--compile]
      python benchmarks/bench_cobra.py --kernels [--aero gk] [--strips 15,6,4] [--flags-list=-O0,-O1]
      python benchmarks/bench_cobra.py --layouts [--strips 4,2,2] [--compile]
+     python benchmarks/bench_cobra.py --induced none,unsteady-lifting-line [--aero gk] [--strips 15,6,4] [--compile]
 
 ``--compare``: the quasistatic cobra cold from the trim rollout, today's path (the exact Hessian
 alone on unmerged serial kernels, as ``gkflight cobra --fresh`` ran before) and the default
@@ -21,6 +22,13 @@ carried state in symmetric flight side by side, every GK state p (the layout bef
 each mirror pair (``ocp.state_reduction``): states a node, variables, the dynamics' Hessian and
 Jacobian instructions a step, one evaluation of jac_g / hess_lag (uncompiled; ``--compile`` also
 the compiled split kernels).
+
+``--induced LIST``: the cobra (``--aero``) on the aircraft with each of the induced-flow models of
+LIST (``AircraftConfig.induced``; ``MODEL:frozen-influence``, a diagnostic: the lifting line's influence
+held at the zero-joint-angle geometry) side by side in one run: the carried states a node, variables,
+the dynamics' Hessian and Jacobian instructions a step, aircraft and kernel build, C compile
+(``--compile``: split, -O0) and solver set-up times, one evaluation of jac_g / hess_lag (wall / CPU)
+at each problem's trim rollout, and each model's cost against the first one's.
 
 ``--multistart``: the quasistatic cobra from every start of ``gkflight.ocp.multistart.default_starts``
 (the trim rollout by the exact Hessian and by ``solve_two_phase`` with 100, 200, 600 quasi-Newton
@@ -437,6 +445,69 @@ def layouts_main(args, config, spec):
                   + " s, hess_lag ".join(f"{w:.4f} / {c:.4f}" for w, c in times.values()) + " s", flush=True)
 
 
+#: ``--induced`` label suffix of the diagnostic: the lifting line's influence held at the zero-joint-angle
+#: geometry (not a model of the aircraft: what the influence's joint dependence costs)
+FROZEN = "frozen-influence"
+
+
+@contextmanager
+def frozen_influence(active: bool):
+    """While ``active``, aircraft built (and their parametric steps) see the lifting line's influence at
+    the zero-joint-angle geometry, whatever the node's joint angles (a diagnostic of ``--induced``)."""
+    if not active:
+        yield
+        return
+    import casadi as ca
+    from gkflight.dynamics.aero_model import AeroModel
+    from gkflight.dynamics.layouts import CONTROLS
+    original = AeroModel.node_influence
+    still = ca.DM.zeros(CONTROLS.joints.stop - CONTROLS.joints.start)
+    AeroModel.node_influence = lambda self, joints: original(self, still)
+    try:
+        yield
+    finally:
+        AeroModel.node_influence = original
+
+
+def induced_main(args, config, spec):
+    """The cobra with each induced-flow model of ``--induced`` side by side (module docstring)."""
+    models = [m for m in args.induced.split(",") if m]
+    print(f"cobra with the induced-flow models {', '.join(models)}, {args.aero}, strips {args.strips}, "
+          f"N = {spec.n_intervals} x M = {spec.steps_per_interval}" + (", compiled split (-O0)" if args.compile
+                                                                        else ", uncompiled"), flush=True)
+    rows = []
+    for label in models:
+        induced, _, diagnostic = label.partition(":")
+        with frozen_influence(diagnostic == FROZEN):
+            start = clock()
+            aircraft = build_aircraft(config.replace(induced=induced), aero=args.aero, h=spec.h)
+            aircraft_s = since(start)
+            start = clock()
+            problem = build_cobra(aircraft, spec, compile_kernels=args.compile,
+                                  kernel_blocks="auto" if args.compile else 1)
+            built = since(start)
+        ms = problem.transcription
+        start = clock()
+        guess = problem.initial_guess()
+        ms.scale_constraints(guess / ms.nominal, ms.model_parameter)
+        ms.solver()
+        setup = since(start)
+        sizes = ms.groups[0].kernel_sizes
+        times = evaluation_cpu_times(problem, guess)
+        rows.append((label, times))
+        print(f"[{label}] {ms.model.n_x} states a node ({aircraft.state_layout.n_gamma} circulations in the "
+              f"aircraft's state), {ms.n_w} variables, {ms.solver().n_g} constraints; Hessian "
+              f"{sizes.get('hessian', 0)} / Jacobian {sizes.get('jacobian', 0)} / residual {sizes.get('residual', 0)} "
+              f"instructions a step (merged or split: {sum(sizes['hessian_blocks'])} in {len(sizes['hessian_blocks'])} "
+              f"/ {sum(sizes['jacobian_blocks'])} in {len(sizes['jacobian_blocks'])} blocks); aircraft {aircraft_s}, "
+              f"kernels {built} (C compile {ms.compile_time_s:.1f} s), set-up {setup}; one evaluation (wall / CPU): "
+              f"g+jac_g " + " s, hess_lag ".join(f"{w:.4f} / {c:.4f}" for w, c in times.values()) + " s", flush=True)
+    first, reference = rows[0]
+    for induced, times in rows[1:]:
+        print(f"{induced} against {first} (CPU): g+jac_g {times['g+jac_g'][1] / reference['g+jac_g'][1]:.2f}x, "
+              f"hess_lag {times['hess_lag'][1] / reference['hess_lag'][1]:.2f}x", flush=True)
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--strips", default="15,6,4", help="wing (per side), tail, fin strips; default 15,6,4 (40)")
@@ -480,6 +551,8 @@ def main(argv=None):
     parser.add_argument("--finish", choices=("passing", "trim"), default="passing",
                         help="the cobra's finish: the seed's passing one (default) or a trim of the step in the "
                              "shipped designs' speed band")
+    parser.add_argument("--induced", default=None, metavar="LIST",
+                        help="the induced-flow models side by side, e.g. none,unsteady-lifting-line")
     parser.add_argument("--layouts", action="store_true",
                         help="GK: every p carried and one of each mirror pair side by side (kernel sizes, evaluations)")
     args = parser.parse_args(argv)
@@ -494,6 +567,8 @@ def main(argv=None):
         return kernels_main(args, config, spec)
     if args.layouts:
         return layouts_main(args, config, spec)
+    if args.induced:
+        return induced_main(args, config, spec)
     if args.aero == "gk":
         return gk_main(args, config, spec)
     start = time.perf_counter()
@@ -556,6 +631,10 @@ def section(argv) -> str:
         return "bench_cobra.py --multistart" + (" --finish trim" if "trim" in argv else "")
     if "--compare" in argv:
         return "bench_cobra.py --compare"
+    if "--induced" in argv:
+        strips = next((b for a, b in zip(argv, argv[1:]) if a == "--strips"), "15,6,4")
+        aero = "gk" if "gk" in argv else "quasistatic"
+        return f"bench_cobra.py --induced --aero {aero} --strips {strips}" + (" --compile" if "--compile" in argv else "")
     if "--layouts" in argv:
         strips = next((b for a, b in zip(argv, argv[1:]) if a == "--strips"), "15,6,4")
         return f"bench_cobra.py --layouts --strips {strips}"

@@ -207,7 +207,8 @@ def shooting_model(aircraft: Aircraft, delay_homotopy: bool = False, lateral: bo
         return (x, xn, cs, [scale], lambda *a: parametric.defect(*a, parameters, calm, calm),
                 lambda *a: parametric.step(*a, parameters, calm, calm))
     x, xn, cs, delay_scale, defect, _ = functions(ca.SX)
-    residual = ca.Function("longitudinal_defect", [x, xn, *cs, *delay_scale], [defect(embed(x), embed(xn), *cs)[list(kept)]])
+    residual = ca.Function("longitudinal_defect", [x, xn, *cs, *delay_scale], [defect(embed(x), embed(xn), *cs)[list(kept)]],
+                           {"cse": True})
     xm, _, cm, delay_scale_m, _, step_of = functions(ca.MX)
     step = ca.Function("longitudinal_step", [xm, *cm, *delay_scale_m], [step_of(embed(xm), *cm)[0][list(kept)]])
     model = StepModel(n, CONTROLS.size, aircraft.h, residual=residual, step=step,

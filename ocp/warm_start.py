@@ -20,18 +20,20 @@ __all__ = ["duals_from_design", "guess_from_design", "guess_from_quasistatic", "
 
 def guess_from_quasistatic(problem, states, control_coefficients) -> np.ndarray:
     """Variables w of ``problem`` (a CobraProblem) from a quasistatic design: its (longitudinal)
-    states at every step with the aerodynamic states of the interval [t_{k-1}, t_k] at rest along
-    its trajectory (p_k = p0, Gamma_k the steady circulations; those of x_0 the trim's), and its
-    control coefficients (the two problems must share N, M and channels)."""
+    rigid-body states at every step (the leading columns of ``states``; a design with the unsteady
+    lifting line has its circulations after them) with the aerodynamic states of the interval
+    [t_{k-1}, t_k] at rest along its trajectory (p_k = p0, Gamma_k the steady circulations; those of
+    x_0 the trim's), and its control coefficients (the two problems must share N, M and channels)."""
     aircraft, ms = problem.aircraft, problem.transcription
     layout = aircraft.state_layout
     states = np.asarray(states, float)
     n_rigid = n_carried_rigid(layout, problem.kept_states)
-    if states.shape != (ms.K + 1, n_rigid):
-        raise ValueError(f"quasistatic states have shape {states.shape}; this cobra needs ({ms.K + 1}, {n_rigid})")
+    if states.ndim != 2 or states.shape[0] != ms.K + 1 or states.shape[1] < n_rigid:
+        raise ValueError(f"quasistatic states have shape {states.shape}; this cobra needs ({ms.K + 1}, {n_rigid}) "
+                         "rigid-body states first")
     full = np.zeros((ms.K + 1, layout.size))
     rigid = [i for i in problem.kept_states if i < layout.p.start]
-    full[:, rigid] = states
+    full[:, rigid] = states[:, :n_rigid]
     if layout.n_gk:
         C = ms.node_controls(control_coefficients)
         full[:, layout.gk] = np.array(aircraft.p0_of_interval.map(ms.K + 1)(full.T, C[:-2].T, C[1:-1].T)).T

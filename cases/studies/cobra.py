@@ -33,6 +33,11 @@ split derivative kernels (``--compile-kernels``).  It also flies both designs wi
 1 ms and writes the comparison (``summary.json`` ``comparison``; ``gk_vs_quasistatic.png`` like
 the seed's Fig. 3.9, ``wingtip_alpha_spectrum.png`` like its Fig. 3.10, ``side_views.png``;
 ``replay_designs.html``: the four flights in 3-D).
+
+An aircraft file with ``induced = "unsteady-lifting-line"`` designs with the circulations in the
+state (docs/ocp.md, "The unsteady lifting line"); the shipped designs have none, so they start it
+from their rigid-body states and controls with p and the circulations rolled out along them, without
+multipliers (``ocp.strategy.start_without_circulations``; ``--finish trim``: quasi-Newton first).
 """
 from __future__ import annotations
 

@@ -259,22 +259,24 @@ def test_the_40_strip_pitch_up_flies_to_its_end():
     np.testing.assert_allclose(window.states, fast.states[start:start + steps + 1], rtol=0, atol=1e-9)
 
 
-def test_the_tracker_and_the_spec_designer_refuse_the_circulations(built):
-    """The tracker's chart carries p only, the designer's warm starts and bounds take p as the
-    state's tail: both name the option they cannot take."""
-    from gkflight.ocp.design import build_design
-    from gkflight.ocp.manoeuvre import ManoeuvreSpec
+def test_the_tracker_refuses_the_circulations_and_the_designers_carry_them(built):
+    """The tracker's chart carries p only: it names the option it cannot take.  The designers
+    (the cobra's and the spec designer's shooting model) take the circulations: in symmetric flight
+    one of each mirror pair (the left wing's, the tail's port half, the carry-through's; the fin's are
+    odd, 0), their defect rows beside the rigid-body ones (designs: tests/ocp/test_cobra_unsteady.py)."""
+    from gkflight.ocp.cobra import check_designable, shooting_model
     from gkflight.ocp.tracking import tracked_names
 
     aircraft = built("quasistatic")[0]
     with pytest.raises(ValueError, match=r"the tracker does not take induced = 'unsteady-lifting-line' yet"):
         tracked_names(aircraft)
-    spec = ManoeuvreSpec.load(DEFAULT_AIRCRAFT.parent.parent / "manoeuvres" / "cobra.toml")
-    with pytest.raises(ValueError, match=r"the designer does not take induced = 'unsteady-lifting-line' yet"):
-        build_design(aircraft, spec)
-    from gkflight.ocp.cobra import CobraSpec, build_cobra
-    with pytest.raises(ValueError, match=r"the designer does not take induced = 'unsteady-lifting-line' yet"):
-        build_cobra(aircraft, CobraSpec(h=aircraft.h))
+    check_designable(aircraft)
+    model, kept = shooting_model(aircraft, lateral=False)
+    wing, tail, _ = SMALL
+    assert [name for name in model.state_names if name.startswith("gamma:")] == (
+        [f"gamma:left_wing[{i}]" for i in range(wing)] + [f"gamma:horizontal_tail[{i}]" for i in range(tail // 2)]
+        + ["gamma:carry_through[0]"])
+    assert model.n_x == 7 + wing + tail // 2 + 1 and model.residual.size1_out(0) == model.n_x
 
 
 def test_bad_circulation_lag_and_unsupported_drives_raise_clear_errors(tmp_path):

@@ -1,5 +1,6 @@
-"""Checks shared by the quasistatic and the GK cobra tests (test_cobra, test_cobra_gk): a design
-meets every requirement, a flown design recovers, and the reduced case file both fly."""
+"""Checks shared by the quasistatic and the GK cobra tests (test_cobra, test_cobra_gk, test_design,
+test_cobra_unsteady): a design meets every requirement, a flown design recovers, the reduced case
+file both fly, and a spec's NLP is the cobra's."""
 import math
 
 import numpy as np
@@ -75,3 +76,32 @@ def reduced_case_file(tmp_path):
     path = tmp_path / "reduced.toml"
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+def assert_same_nlp(cobra, design):
+    """The two problems have the same NLP: row names, variable bounds and scales, the trim rollout,
+    the scaled row bounds, and bitwise the same objective gradient, Jacobian and Lagrangian Hessian
+    at a point near it."""
+    a, b = cobra.transcription, design.transcription
+    _, fa, _, _, names_a = a.nlp_problem()
+    _, fb, _, _, names_b = b.nlp_problem()
+    assert names_a == names_b
+    for name in ("lbw", "ubw", "nominal"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    w0 = cobra.initial_guess()
+    np.testing.assert_array_equal(w0, design.initial_guess())
+    a.scale_constraints(w0 / a.nominal)
+    b.scale_constraints(w0 / b.nominal)
+    for bounds_a, bounds_b in zip(a.scaled_constraint_bounds(), b.scaled_constraint_bounds()):
+        np.testing.assert_array_equal(bounds_a, bounds_b)
+    rng = np.random.default_rng(0)
+    y = w0 / a.nominal * (1 + 1e-3 * rng.standard_normal(a.n_w))
+    lam = rng.standard_normal(len(names_a))
+    for key, args in (("grad_f", (y, [])), ("jac_g", (y, [])), ("hess_lag", (y, [], 1.0, lam))):
+        out_a, out_b = fa[key](*args), fb[key](*args)
+        out_a, out_b = (out if isinstance(out, (list, tuple)) else [out] for out in (out_a, out_b))
+        for value_a, value_b in zip(out_a, out_b):
+            assert value_a.sparsity() == value_b.sparsity()
+            np.testing.assert_array_equal(value_a.full(), value_b.full())
+    a.reset_constraint_scaling()
+    b.reset_constraint_scaling()

@@ -28,7 +28,7 @@ from gkflight.ocp.design_quantities import event_rows, quantity_function
 from gkflight.ocp.manoeuvre import Event, ManoeuvreSpec, Terminal
 from gkflight.ocp.spec_file import SpecError
 from gkflight.ocp.trim import level_flight_start
-from tests.helpers.cobra import reduced_quasistatic_aircraft
+from tests.helpers.cobra import assert_same_nlp, reduced_quasistatic_aircraft
 
 MANOEUVRES = CASES_DIR / "manoeuvres"
 COBRA = MANOEUVRES / "cobra.toml"
@@ -46,32 +46,6 @@ def _pair(aircraft, trimmed: bool, **build):
         return (build_cobra(aircraft, CobraSpec(terminal="trim", trim_speed_band_m_s=TRIM_BAND), **build),
                 build_design(aircraft, spec.with_terminal(Terminal("trim", speed_m_s=TRIM_BAND)), **build))
     return build_cobra(aircraft, CobraSpec(), **build), build_design(aircraft, spec, **build)
-
-
-def assert_same_nlp(cobra, design):
-    a, b = cobra.transcription, design.transcription
-    _, fa, _, _, names_a = a.nlp_problem()
-    _, fb, _, _, names_b = b.nlp_problem()
-    assert names_a == names_b
-    for name in ("lbw", "ubw", "nominal"):
-        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
-    w0 = cobra.initial_guess()
-    np.testing.assert_array_equal(w0, design.initial_guess())
-    a.scale_constraints(w0 / a.nominal)
-    b.scale_constraints(w0 / b.nominal)
-    for bounds_a, bounds_b in zip(a.scaled_constraint_bounds(), b.scaled_constraint_bounds()):
-        np.testing.assert_array_equal(bounds_a, bounds_b)
-    rng = np.random.default_rng(0)
-    y = w0 / a.nominal * (1 + 1e-3 * rng.standard_normal(a.n_w))
-    lam = rng.standard_normal(len(names_a))
-    for key, args in (("grad_f", (y, [])), ("jac_g", (y, [])), ("hess_lag", (y, [], 1.0, lam))):
-        out_a, out_b = fa[key](*args), fb[key](*args)
-        out_a, out_b = (out if isinstance(out, (list, tuple)) else [out] for out in (out_a, out_b))
-        for value_a, value_b in zip(out_a, out_b):
-            assert value_a.sparsity() == value_b.sparsity()
-            np.testing.assert_array_equal(value_a.full(), value_b.full())
-    a.reset_constraint_scaling()
-    b.reset_constraint_scaling()
 
 
 def assert_same_solution(cobra, design):

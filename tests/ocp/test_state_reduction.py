@@ -1,5 +1,6 @@
-"""The carried state of symmetric flight (ocp.state_reduction): one GK state p of each mirror
-pair, the duplicates rebuilt from their images.  On the reduced GK aircraft (4 + 4 wing, 2 tail,
+"""The carried state of symmetric flight (ocp.state_reduction): one aerodynamic state (GK p,
+unsteady lifting line's Gamma) of each mirror pair, the duplicates rebuilt from their images, the
+fin's odd circulations 0.  On the reduced GK aircraft (4 + 4 wing, 2 tail,
 2 fin strips) and the shipped 12-strip GK design's problem (the trimmed finish): the state count
 per node drops by the 5 duplicates exactly; at a symmetric point the NLP's objective and every
 remaining row equal those of the layout that carried every p (1e-12), and each dropped row equals
@@ -11,11 +12,12 @@ import numpy as np
 import pytest
 
 from gkflight.cases.paths import DEFAULT_AIRCRAFT
-from gkflight.dynamics.aircraft import Aircraft, build_aircraft
+from gkflight.dynamics.aircraft import CONTROLS, Aircraft, build_aircraft
 from gkflight.dynamics.airframe import load_aircraft
 from gkflight.ocp.cobra import CobraSpec, build_cobra
-from gkflight.ocp.state_reduction import (carried_states, embed_states, fold_matrix, saved_layout, separation_mirrors,
-                                          state_embedding, state_sources)
+from gkflight.ocp.state_reduction import (carried_states, embed_states, fold_matrix, odd_states, saved_layout,
+                                          separation_mirrors, state_embedding, state_sources)
+from gkflight.ocp.trim import level_flight_start
 
 pytestmark = pytest.mark.skipif(not hasattr(Aircraft, "parametric"), reason="the GK cobra needs the parametric step")
 
@@ -130,3 +132,55 @@ def test_shipped_design_saved_with_every_p_reconverges_on_the_carried_layout(pro
         reference = load_design(new.aircraft, path)       # its states pass the step check, duplicates rebuilt
         assert reference.states.shape == (351, new.aircraft.state_layout.size)
         assert np.abs(reference.states - new.full_states(states)).max() <= 1e-8, path
+
+
+@pytest.fixture(scope="module")
+def unsteady():
+    """The reduced GK aircraft with the unsteady lifting line (13 circulations in its state)."""
+    config = load_aircraft(DEFAULT_AIRCRAFT).with_strips(4, 2, 2).replace(induced="unsteady-lifting-line")
+    return build_aircraft(config, aero="gk", h=SPEC.h)
+
+
+def test_the_mirror_reduction_of_the_circulations_is_exact(unsteady):
+    """One circulation of each mirror pair is carried (the right wing's Gamma is the left wing's, the
+    tail's starboard half its port half), the carry-through's (even) too, and the fin's (odd: its
+    Gamma flips sign in the mirror) none: 20 states a node.  At a symmetric point off the dynamics
+    (wings swept, dihedral, incidence and their rates moving), every row of the aircraft's defect
+    the reduction drops is its image's row (duplicates) or 0 (lateral and odd states) to 1e-12 of
+    the largest, so the carried rows vanish exactly when the whole defect does; and the step keeps a
+    symmetric state symmetric (duplicates equal to their images, lateral states and the fin's Gamma
+    0, 1e-12)."""
+    layout = unsteady.state_layout
+    names = layout.names
+    mirrors = {names[i]: names[j] for i, j in separation_mirrors(layout).items()}
+    assert {k: v for k, v in mirrors.items() if k.startswith("gamma:")} == {
+        **{f"gamma:right_wing[{i}]": f"gamma:left_wing[{i}]" for i in range(4)},
+        "gamma:horizontal_tail[1]": "gamma:horizontal_tail[0]"}
+    assert [names[i] for i in odd_states(layout)] == ["gamma:vertical_tail[0]", "gamma:vertical_tail[1]"]
+    kept = carried_states(layout, lateral=False)
+    assert [names[i] for i in kept if names[i].startswith("gamma:")] == [
+        *(f"gamma:left_wing[{i}]" for i in range(4)), "gamma:horizontal_tail[0]", "gamma:carry_through[0]"]
+    assert len(kept) == 7 + 7 + 6 and saved_layout(layout, len(kept)) == kept
+    zero = [layout.index(name) for name in ("r_east", "q1", "q3", "v_east", "omega_x", "omega_z")] + list(
+        odd_states(layout))
+    assert all(state_sources(layout, kept)[i] is None for i in zero)
+
+    x0, _ = level_flight_start(unsteady, 15.0)
+    c = CONTROLS.symmetric(throttle=0.3, elevator=-0.05, sweep=0.2, dihedral=0.1, incidence=0.05,
+                           sweep_rate=0.5, dihedral_rate=-0.3, incidence_rate=0.4)
+    rng = np.random.default_rng(5)
+    x, x_next = (x0[list(kept)] * (1 + 0.05 * rng.standard_normal(len(kept))) for _ in range(2))
+    full, full_next = embed_states(layout, kept, np.vstack([x, x_next]))
+    defect = np.array(unsteady.defect(full, full_next, c, c, c)).ravel()
+    scale = np.abs(defect).max()
+    assert np.abs(defect[list(kept)]).max() > 1e-3                     # off the dynamics: a real comparison
+    for duplicate, image in separation_mirrors(layout).items():
+        assert abs(defect[duplicate] - defect[image]) <= 1e-12 * scale, names[duplicate]
+    assert np.abs(defect[zero]).max() <= 1e-12 * scale
+
+    stepped = np.array(unsteady.step(full, c, c, c)[0]).ravel()
+    assert np.abs(stepped[layout.gamma]).max() > 0.1
+    for duplicate, image in separation_mirrors(layout).items():
+        assert abs(stepped[duplicate] - stepped[image]) <= 1e-12, names[duplicate]
+    assert np.abs(stepped[zero]).max() <= 1e-12
+    np.testing.assert_allclose(embed_states(layout, kept, stepped[list(kept)])[0], stepped, rtol=0, atol=1e-12)

@@ -1,0 +1,104 @@
+"""Designing with the unsteady lifting line (``induced = "unsteady-lifting-line"``: the circulations
+Gamma in the state, docs/ocp.md "The unsteady lifting line"): the reduced quasistatic aircraft
+(4 + 4 wing, 2 tail, 2 fin strips), h = 10 ms, a short cobra (40 deg at 0.8 s, 1.5 s) with the
+trimmed finish.
+
+The design converges, carries one circulation of each mirror pair, replays in the simulator at its
+h to 1e-8, ends at the step's fixed point with its circulations at rest (the steady lifting line's,
+solved independently); a design file without circulations starts the problem with them rolled out
+along its flight (here: the design's own, recovered to 1e-8); the spec designer builds the cobra's
+NLP, circulations included.
+"""
+import numpy as np
+import pytest
+
+from gkflight.cases.paths import CASES_DIR, DEFAULT_AIRCRAFT
+from gkflight.dynamics.aircraft import build_aircraft
+from gkflight.dynamics.airframe import load_aircraft
+from gkflight.ocp.cobra import CobraSpec, build_cobra
+from gkflight.ocp.design import build_design
+from gkflight.ocp.evaluation import design_metrics, design_schedule, resimulate, trim_finish_numbers
+from gkflight.ocp.manoeuvre import ManoeuvreSpec, Terminal
+from gkflight.ocp.strategy import load_warm_start
+from tests.helpers.cobra import assert_same_nlp
+
+BAND = (13.0, 17.0)
+SHORT = CobraSpec(h=0.01, steps_per_interval=10, horizon_s=1.5, pitch_time_s=0.8, pitch_target_deg=40.0,
+                  terminal="trim", trim_speed_band_m_s=BAND)
+CARRIED_CIRCULATIONS = [f"gamma:left_wing[{i}]" for i in range(4)] + ["gamma:horizontal_tail[0]",
+                                                                      "gamma:carry_through[0]"]
+
+
+@pytest.fixture(scope="module")
+def aircraft():
+    config = load_aircraft(DEFAULT_AIRCRAFT).with_strips(4, 2, 2).replace(induced="unsteady-lifting-line")
+    return build_aircraft(config, aero="quasistatic", h=SHORT.h)
+
+
+@pytest.fixture(scope="module")
+def designed(aircraft):
+    problem = build_cobra(aircraft, SHORT)
+    return problem, problem.solve(max_iter=500)
+
+
+@pytest.mark.slow
+def test_reduced_design_converges_replays_and_finishes_with_its_circulations_at_rest(designed):
+    problem, solution = designed
+    assert solution.status == "Solve_Succeeded", solution.nlp.message
+    names = problem.transcription.model.state_names
+    assert [name for name in names if name.startswith("gamma:")] == CARRIED_CIRCULATIONS
+    metrics = design_metrics(problem, solution)
+    assert metrics["pitch_at_target_node_deg"] >= SHORT.pitch_target_deg - 1e-6
+    ms = problem.transcription
+    w = solution.y * ms.nominal
+    assert np.all(w >= ms.lbw - 1e-8) and np.all(w <= ms.ubw + 1e-8)
+    # the flight: the simulator's step at h from the start, circulations and all
+    full = problem.full_states(solution.states)
+    replay = resimulate(problem.aircraft, problem.x0, design_schedule(problem, solution), SHORT.horizon_s)
+    assert np.abs(replay.states - full).max() <= 1e-8
+    layout = problem.aircraft.state_layout
+    gamma = full[:, layout.gamma]
+    assert np.abs(gamma - gamma[0]).max() > 0.1                       # the circulations move
+    # the finish: the step's fixed point, its circulations the steady lifting line's there
+    finish = trim_finish_numbers(problem, solution)
+    assert finish["fixed_point_residual"] <= 1e-9 and finish["max_abs_final_wing_rate_rad_s"] <= 1e-9
+    assert BAND[0] - 1e-8 <= finish["speed_m_s"] <= BAND[1] + 1e-8
+    c_end = solution.controls[-2]
+    at_rest = np.array(problem.aircraft.p0_of_interval(full[-1], c_end, c_end)).ravel()
+    np.testing.assert_allclose(gamma[-1], at_rest, rtol=0, atol=1e-8)
+    assert np.abs(gamma[-1] - gamma[0]).max() > 1e-3                  # another trim than the start's
+
+
+@pytest.mark.slow
+def test_a_design_file_without_circulations_starts_with_them_rolled_out(designed, tmp_path):
+    """The design saved without its circulations (its rigid-body states and controls alone, as a
+    design of strip theory is) loads as a primal start whose circulations are rolled out along its
+    flight: the design's own to 1e-8, with no multipliers (they are another model's)."""
+    problem, solution = designed
+    ms, layout = problem.transcription, problem.aircraft.state_layout
+    names = ms.model.state_names
+    rigid = [j for j, name in enumerate(names) if not name.startswith("gamma:")]
+    assert len(rigid) == 7
+    w = solution.y * ms.nominal
+    states = solution.states[:, rigid]
+    without = np.concatenate([states.ravel(), w[(ms.K + 1) * ms.model.n_x:]])
+    path = tmp_path / "without.npz"
+    np.savez_compressed(path, n_w=without.size, w=without, lam_x=np.zeros(without.size), lam_g=np.zeros(3),
+                        states=states)
+    loaded, lam_x, lam_g = load_warm_start(path, problem)
+    assert lam_x is None and lam_g is None and layout.n_gamma == 13
+    np.testing.assert_allclose(loaded, w, rtol=0, atol=1e-8)
+    gamma = [j for j, name in enumerate(names) if name.startswith("gamma:")]
+    flight = solution.states[:, gamma]
+    assert np.abs(flight - flight[0]).max() > 0.1       # not at rest along the flight: a real roll-out
+
+
+@pytest.mark.slow
+def test_the_spec_designer_builds_the_cobras_nlp_with_circulations(aircraft):
+    """The cobra spec with the trimmed finish on the aircraft with circulations: build_design gives
+    build_cobra's NLP (rows, bounds and scales of the circulations, derivatives bitwise)."""
+    spec = ManoeuvreSpec.load(CASES_DIR / "manoeuvres" / "cobra.toml").with_terminal(Terminal("trim", speed_m_s=BAND))
+    cobra = build_cobra(aircraft, CobraSpec(terminal="trim", trim_speed_band_m_s=BAND))
+    design = build_design(aircraft, spec)
+    assert [n for n in design.transcription.model.state_names if n.startswith("gamma:")] == CARRIED_CIRCULATIONS
+    assert_same_nlp(cobra, design)
