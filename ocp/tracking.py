@@ -7,7 +7,8 @@ Coordinates.  The error at controller node t_j = j T (T = m h, ``period_steps`` 
     z_j = [xi_j, c[k]:<channel> (9), c[k-1]:<channel> (9), c[k-2]:<angle> (6)]
 
 xi_j the chart of ``ocp.stability`` (``to_chart``: rotation in the tangent chart of the
-reference attitude, airspeed/alpha/beta, body rates, GK states p) of x(t_j) about the
+reference attitude, airspeed/alpha/beta, body rates, the aerodynamic states: p, lagged angles,
+circulations) of x(t_j) about the
 reference x_ref(t_j), with the altitude r_down kept and r_north, r_east dropped (the step is
 invariant to horizontal translation: they never feed back); the memory holds the deviations
 du of the applied input channels (throttle, elevator, rudder, six wing angles) from the
@@ -25,7 +26,9 @@ the step's by the implicit function theorem on its residual form (exact AD of
 
 Gains: ``riccati.riccati_recursion`` backward from the infinite-horizon cost of the final
 trim (``riccati.infinite_horizon`` there: the hold gain), weights by Bryson's rule
-(``riccati.TrackingWeights``) with the wing-angle rates penalised through the cross term.
+(``riccati.TrackingWeights``) with the wing-angle rates penalised through the cross term.  The
+unsteady lifting line's circulations are not fed back: their gains are folded into the other
+coordinates' through the circulations at rest of the measured flow (:func:`fold_circulations`).
 """
 from __future__ import annotations
 
@@ -37,19 +40,22 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from gkflight.dynamics.aircraft import CONTROLS, Aircraft
+from gkflight.dynamics.aircraft import CONTROLS, Aircraft, build_aircraft
 from gkflight.ocp.design_reference import (DesignError, Reference, design_strips, final_trim, load_design,
                                            reference_from_schedule)
 from gkflight.ocp.riccati import TrackingWeights, infinite_horizon, riccati_recursion
+from gkflight.ocp.state_reduction import saved_layout
 from gkflight.ocp.stability import ANGLE_CHANNELS, INPUT_NAMES, channel_maps, chart_names, from_chart, to_chart
 from gkflight.ocp.trim import OperatingPoint
 
-__all__ = ["UNTRACKED", "Reference", "TrackingGains", "DesignError", "control_limits",
+__all__ = ["UNTRACKED", "CIRCULATION_FEEDBACK", "Reference", "TrackingGains", "DesignError", "control_limits",
            "tracked_names", "memory_names", "chart_selection", "period_steps", "node_weights", "period_map",
            "step_jacobians", "chart_jacobians", "linearise_along", "linearise_trim", "weight_matrices",
-           "reference_from_schedule", "load_design", "final_trim", "tracking_gains", "is_gains_file", "gains_from_file"]
+           "circulation_estimates", "fold_circulations", "reference_from_schedule", "load_design", "design_reference",
+           "strip_theory_design_reference", "final_trim", "tracking_gains", "is_gains_file", "gains_from_file"]
 
 UNTRACKED = ("r_north", "r_east")       # chart coordinates that never feed back (translation)
+CIRCULATION_FEEDBACK = ("at_rest", "measured")   # the unsteady lifting line's circulations in the law
 GAINS_FORMAT = "gkflight-tracking-gains-1"
 
 
@@ -58,10 +64,6 @@ GAINS_FORMAT = "gkflight-tracking-gains-1"
 # ----------------------------------------------------------------------------------------
 def tracked_names(aircraft: Aircraft) -> tuple:
     """Names of xi: the chart coordinates less UNTRACKED."""
-    if aircraft.state_layout.n_gamma:  # the chart maps below carry p only
-        raise ValueError(f"the tracker does not take induced = {aircraft.config.induced!r} yet (its circulations, "
-                         "the state's gamma: entries, are not in the tracking chart): track with 'none' or "
-                         "'lifting-line'")
     return tuple(n for n in chart_names(aircraft) if n not in UNTRACKED)
 
 
@@ -134,7 +136,7 @@ def period_map(aircraft: Aircraft, m: int) -> ca.Function:
     :func:`linearise_along` differentiates; finite differences of it check the Jacobians); ``controls`` (15 x (m+2)) the
     reference node controls at t_j - h .. t_{j+1}, ``du`` the channel deviation at t_{j+1}."""
     layout = aircraft.state_layout
-    n_p = layout.n_p
+    n_gk = layout.n_gk        # every aerodynamic state: p, lagged angles, circulations
     E = ca.DM(chart_selection(aircraft))
     S, R, G = (ca.DM(a) for a in channel_maps())
     n_in, n_ang = len(INPUT_NAMES), len(ANGLE_CHANNELS)
@@ -152,10 +154,10 @@ def period_map(aircraft: Aircraft, m: int) -> ca.Function:
         dv = float(value_w[o, 0]) * du + float(value_w[o, 1]) * u_cur + float(value_w[o, 2]) * u_prev
         dr = sum(float(rate_w[o, i]) * angles[i] for i in range(4)) / period
         nodes.append(window[:, o] + S @ dv + R @ dr)
-    x = from_chart(E @ xi, x_ref, n_p)
+    x = from_chart(E @ xi, x_ref, n_gk)
     for k in range(m):       # building only
         x, _ = aircraft.step(x, nodes[k], nodes[k + 1], nodes[k + 2])
-    xi_next = E.T @ to_chart(x, x_ref_next, n_p)
+    xi_next = E.T @ to_chart(x, x_ref_next, n_gk)
     return ca.Function("tracking_period_map", [xi, memory, du, x_ref, x_ref_next, window],
                        [xi_next, ca.vertcat(du, u_cur, G @ u_prev)],
                        ["xi", "memory", "du", "x_ref", "x_ref_next", "controls"], ["xi_next", "memory_next"])
@@ -179,8 +181,8 @@ def chart_jacobians(aircraft: Aircraft) -> ca.Function:
     layout = aircraft.state_layout
     E = ca.DM(chart_selection(aircraft))
     xi, x, x_ref = ca.SX.sym("xi", E.shape[1]), ca.SX.sym("x", layout.size), ca.SX.sym("x_ref", layout.size)
-    into = ca.substitute(ca.jacobian(from_chart(E @ xi, x_ref, layout.n_p), xi), xi, ca.DM.zeros(xi.shape))
-    out_of = ca.substitute(ca.jacobian(E.T @ to_chart(x, x_ref, layout.n_p), x), x, x_ref)
+    into = ca.substitute(ca.jacobian(from_chart(E @ xi, x_ref, layout.n_gk), xi), xi, ca.DM.zeros(xi.shape))
+    out_of = ca.substitute(ca.jacobian(E.T @ to_chart(x, x_ref, layout.n_gk), x), x, x_ref)
     return ca.Function("chart_jacobians", [x_ref], [into, out_of], ["x_ref"], ["into", "out_of"])
 
 
@@ -241,6 +243,39 @@ def linearise_along(aircraft: Aircraft, states, controls, m: int, jacobians: tup
     jac = np.concatenate([xi_rows, memory_rows], axis=1)
     n_z = jac.shape[1]
     return jac[:, :, :n_z], jac[:, :, n_z:]
+
+
+def circulation_estimates(aircraft: Aircraft, A) -> np.ndarray:
+    """S (..., n_gamma, n_z) of the period maps' Jacobians A (..., n_z, n_z): the circulations that the
+    linearised period leaves in place with the other error coordinates z_o given,
+
+        Gamma = A_gg Gamma + A_go z_o   ->   dGamma = S_j z = (I - A_gg)^-1 A_go z_o
+
+    (S_j 0 on the circulations' own coordinates): their quasi-steady estimate from the measured
+    flow, which replaces the unmeasurable circulations in the law.  At m = 1 this is the exact
+    derivative of the circulations at rest of the interval (``aircraft.p0_of_interval``: the
+    relaxation's fixed point is the steady lifting line's solve), at the state's p."""
+    A = np.asarray(A, float)
+    index = _circulation_coordinates(aircraft)
+    others = [i for i in range(A.shape[-1]) if i not in index]
+    rows = A[..., index, :]
+    S = np.zeros(rows.shape)
+    S[..., others] = np.linalg.solve(np.eye(len(index)) - rows[..., index], rows[..., others])
+    return S
+
+
+def _circulation_coordinates(aircraft: Aircraft) -> list:
+    return [i for i, name in enumerate(tracked_names(aircraft)) if name.startswith("gamma:")]
+
+
+def fold_circulations(aircraft: Aircraft, gains, S) -> np.ndarray:
+    """The gains (..., 9, n_z) with the circulations' columns folded into the others through their
+    quasi-steady estimates S (:func:`circulation_estimates`): K_j T_j, T_j the identity with the
+    circulation rows replaced by S_j, so the law's circulation columns are 0 (not fed back)."""
+    index = _circulation_coordinates(aircraft)
+    T = np.broadcast_to(np.eye(np.shape(gains)[-1]), np.shape(S)[:-2] + (np.shape(gains)[-1],) * 2).copy()
+    T[..., index, :] = S
+    return np.asarray(gains) @ T
 
 
 def _trim_reference(aircraft: Aircraft, op: OperatingPoint, m: int) -> tuple:
@@ -404,12 +439,18 @@ class TrackingGains:
 
 
 def tracking_gains(aircraft: Aircraft, reference: Reference, weights: TrackingWeights = TrackingWeights(),
-                   period_s: float | None = None, hold: OperatingPoint | None = None) -> TrackingGains:
+                   period_s: float | None = None, hold: OperatingPoint | None = None,
+                   circulations: str = "at_rest") -> TrackingGains:
     """Time-varying LQR gains along ``reference`` (module docstring).  ``period_s``: the controller
     period, a whole multiple of the aircraft's step (default the design's h, else the step);
-    ``hold``: the final trim (default :func:`final_trim`)."""
+    ``hold``: the final trim (default :func:`final_trim`); ``circulations`` (the unsteady lifting
+    line's): "at_rest", not fed back, their gains folded into the others' through their quasi-steady
+    estimates (:func:`fold_circulations`), or "measured", fed back like p."""
     if not isinstance(weights, TrackingWeights):
         raise TypeError(f"weights must be a TrackingWeights, got {type(weights).__name__}")
+    if circulations not in CIRCULATION_FEEDBACK:
+        raise ValueError(f"circulations must be one of {', '.join(map(repr, CIRCULATION_FEEDBACK))}, "
+                         f"got {circulations!r}")
     if abs(reference.h - aircraft.h) > 1e-15:
         raise ValueError(f"{reference.source}: the reference is at h = {reference.h:g} s, "
                          f"the aircraft at {aircraft.h:g} s")
@@ -421,6 +462,9 @@ def tracking_gains(aircraft: Aircraft, reference: Reference, weights: TrackingWe
     A, B = linearise_along(aircraft, reference.states, reference.controls, m, jacobians)
     weights_along = weight_matrices(aircraft, weights, m, reference.controls if weights.headroom else None, A.shape[0])
     gains, _ = riccati_recursion(A, B, *weights_along, hold_cost)
+    if aircraft.state_layout.n_gamma and circulations == "at_rest":
+        hold_gain = fold_circulations(aircraft, hold_gain, circulation_estimates(aircraft, A_hold))
+        gains = fold_circulations(aircraft, gains, circulation_estimates(aircraft, A))
     return TrackingGains(h=aircraft.h, period_steps=m, aero=aircraft.aero, strips=design_strips(aircraft.config),
                          state_names=aircraft.state_layout.names,
                          coordinates=tracked_names(aircraft) + memory_names(), inputs=tuple(INPUT_NAMES),
@@ -436,11 +480,42 @@ def is_gains_file(path) -> bool:
         return "format" in data.files and str(data["format"]) == GAINS_FORMAT
 
 
+def strip_theory_design_reference(aircraft: Aircraft, path, check: bool = True, compile: bool = False) -> Reference:
+    """A design without circulations (strip theory: every shipped design) tracked by an unsteady-
+    lifting-line ``aircraft``: the design's flight on this aircraft's strip-theory twin (same case
+    file with induced "none", strips, aero and h; ``check``/``compile`` as :func:`load_design`) with
+    each horseshoe's circulation at rest along it (``aircraft.p0_of_interval``), the design's own p
+    kept.  The reference is not a flight of this aircraft: the feedback has to make it fly the
+    strip-theory manoeuvre (the induced flow is a model mismatch)."""
+    layout = aircraft.state_layout
+    twin = build_aircraft(aircraft.config.replace(induced="none"), aero=aircraft.aero, h=aircraft.h,
+                          newton_tol=aircraft.newton_tol, max_iter=aircraft.max_iter)
+    flight = load_design(twin, path, check=check, compile=compile)
+    K, C = flight.steps, flight.controls
+    full = np.zeros((K + 1, layout.size))
+    full[:, [layout.index(name) for name in twin.state_layout.names]] = flight.states
+    rest = np.array(aircraft.p0_of_interval.map(K + 1)(full.T, C[:-2].T, C[1:-1].T)).T
+    full[:, layout.gamma] = rest[:, layout.gamma.start - layout.gk.start:]
+    return Reference(full, C, aircraft.h, flight.design_h,
+                     f"{path} (its strip-theory flight, each circulation at rest along it)")
+
+
+def design_reference(aircraft: Aircraft, path, check: bool = True, compile: bool = False) -> Reference:
+    """The reference of a design file: :func:`load_design`, or with ``check`` on an unsteady-lifting-
+    line aircraft a design whose states carry no circulations: :func:`strip_theory_design_reference`."""
+    if check and aircraft.state_layout.n_gamma:
+        with np.load(path) as data:
+            states = np.asarray(data["states"]) if "states" in data.files else None
+        if states is not None and states.ndim == 2 and saved_layout(aircraft.state_layout, states.shape[1]) is None:
+            return strip_theory_design_reference(aircraft, path, check, compile)
+    return load_design(aircraft, path, check=check, compile=compile)
+
+
 def gains_from_file(aircraft: Aircraft, path, period_s: float | None = None,
                     weights: TrackingWeights = TrackingWeights(), compile: bool = False,
                     check: bool = True) -> TrackingGains:
     """The tracker of a file: a saved gains file (checked against ``aircraft``; ``period_s``, if
-    given, must be its period) or a design file (:func:`load_design` with ``check``, reference
+    given, must be its period) or a design file (:func:`design_reference` with ``check``, the reference
     flown by the fast kernel when ``compile``, then :func:`tracking_gains`)."""
     if is_gains_file(path):
         gains = TrackingGains.load_npz(path, aircraft)
@@ -448,4 +523,4 @@ def gains_from_file(aircraft: Aircraft, path, period_s: float | None = None,
             raise ValueError(f"{path}: gains computed for a controller period of {gains.period_s:g} s, "
                              f"not period_s = {period_s:g} s")
         return gains
-    return tracking_gains(aircraft, load_design(aircraft, path, check=check, compile=compile), weights, period_s)
+    return tracking_gains(aircraft, design_reference(aircraft, path, check=check, compile=compile), weights, period_s)

@@ -259,17 +259,14 @@ def test_the_40_strip_pitch_up_flies_to_its_end():
     np.testing.assert_allclose(window.states, fast.states[start:start + steps + 1], rtol=0, atol=1e-9)
 
 
-def test_the_tracker_refuses_the_circulations_and_the_designers_carry_them(built):
-    """The tracker's chart carries p only: it names the option it cannot take.  The designers
-    (the cobra's and the spec designer's shooting model) take the circulations: in symmetric flight
-    one of each mirror pair (the left wing's, the tail's port half, the carry-through's; the fin's are
-    odd, 0), their defect rows beside the rigid-body ones (designs: tests/ocp/test_cobra_unsteady.py)."""
+def test_the_designers_carry_the_circulations(built):
+    """The designers (the cobra's and the spec designer's shooting model) take the circulations: in
+    symmetric flight one of each mirror pair (the left wing's, the tail's port half, the
+    carry-through's; the fin's are odd, 0), their defect rows beside the rigid-body ones (designs:
+    tests/ocp/test_cobra_unsteady.py; the tracker: tests/ocp/test_tracking_unsteady.py)."""
     from gkflight.ocp.cobra import check_designable, shooting_model
-    from gkflight.ocp.tracking import tracked_names
 
     aircraft = built("quasistatic")[0]
-    with pytest.raises(ValueError, match=r"the tracker does not take induced = 'unsteady-lifting-line' yet"):
-        tracked_names(aircraft)
     check_designable(aircraft)
     model, kept = shooting_model(aircraft, lateral=False)
     wing, tail, _ = SMALL
