@@ -6,8 +6,9 @@ trimmed finish.
 The design converges, carries one circulation of each mirror pair, replays in the simulator at its
 h to 1e-8, ends at the step's fixed point with its circulations at rest (the steady lifting line's,
 solved independently); a design file without circulations starts the problem with them rolled out
-along its flight (here: the design's own, recovered to 1e-8); the spec designer builds the cobra's
-NLP, circulations included.
+along its flight (here: the design's own, recovered to 1e-8), and the design's own file warm-starts
+it at its KKT point and flies as a design; the spec designer builds the cobra's NLP, circulations
+included.
 """
 import numpy as np
 import pytest
@@ -19,7 +20,8 @@ from gkflight.ocp.cobra import CobraSpec, build_cobra
 from gkflight.ocp.design import build_design
 from gkflight.ocp.evaluation import design_metrics, design_schedule, resimulate, trim_finish_numbers
 from gkflight.ocp.manoeuvre import ManoeuvreSpec, Terminal
-from gkflight.ocp.strategy import load_warm_start
+from gkflight.ocp.design_reference import load_design
+from gkflight.ocp.strategy import load_warm_start, save_solution
 from tests.helpers.cobra import assert_same_nlp
 
 BAND = (13.0, 17.0)
@@ -67,6 +69,24 @@ def test_reduced_design_converges_replays_and_finishes_with_its_circulations_at_
     at_rest = np.array(problem.aircraft.p0_of_interval(full[-1], c_end, c_end)).ravel()
     np.testing.assert_allclose(gamma[-1], at_rest, rtol=0, atol=1e-8)
     assert np.abs(gamma[-1] - gamma[0]).max() > 1e-3                  # another trim than the start's
+
+
+@pytest.mark.slow
+def test_the_design_file_with_circulations_warm_starts_and_flies(designed, tmp_path):
+    """solution.npz of the design (its carried circulations beside the rigid-body states) is the
+    same KKT point for a fresh solve (converged in at most 2 iterations, the objective to 1e-8), and
+    as a design file its states follow the aircraft's step with the duplicates rebuilt and its
+    flight is its states (1e-8)."""
+    problem, solution = designed
+    path = save_solution(tmp_path / "solution.npz", problem, solution)
+    with np.load(path) as data:
+        assert data["states"].shape == (problem.transcription.K + 1, 7 + len(CARRIED_CIRCULATIONS))
+    w, lam_x, lam_g = load_warm_start(path, problem)
+    again = problem.solve(w, lam_x=lam_x, lam_g=lam_g, warm_start=True)
+    assert again.status == "Solve_Succeeded" and again.iterations <= 2, again.iterations
+    assert again.objective == pytest.approx(solution.objective, rel=1e-8)
+    reference = load_design(problem.aircraft, path)
+    assert np.abs(reference.states - problem.full_states(solution.states)).max() <= 1e-8
 
 
 @pytest.mark.slow
