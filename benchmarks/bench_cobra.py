@@ -9,6 +9,7 @@ Run: python benchmarks/bench_cobra.py [--strips 15,6,4] [--h-ms 10] [--max-iter 
      python benchmarks/bench_cobra.py --compare [--strips 15,6,4] [--compile]
      python benchmarks/bench_cobra.py --kernels [--aero gk] [--strips 15,6,4] [--flags-list=-O0,-O1]
      python benchmarks/bench_cobra.py --layouts [--strips 4,2,2] [--compile]
+     python benchmarks/bench_cobra.py --induced none,unsteady-lifting-line [--aero gk] [--strips 15,6,4] [--compile]
 
 ``--compare``: the quasistatic cobra cold from the trim rollout, today's path (the exact Hessian
 alone on unmerged serial kernels, as ``gkflight cobra --fresh`` ran before) and the default
@@ -21,6 +22,13 @@ carried state in symmetric flight side by side, every GK state p (the layout bef
 each mirror pair (``ocp.state_reduction``): states a node, variables, the dynamics' Hessian and
 Jacobian instructions a step, one evaluation of jac_g / hess_lag (uncompiled; ``--compile`` also
 the compiled split kernels).
+
+``--induced LIST``: the cobra (``--aero``) on the aircraft with each of the induced-flow models of
+LIST (``AircraftConfig.induced``; ``MODEL:frozen-influence``, a diagnostic: the lifting line's influence
+held at the zero-joint-angle geometry) side by side in one run: the carried states a node, variables,
+the dynamics' Hessian and Jacobian instructions a step, aircraft and kernel build, C compile
+(``--compile``: split, -O0) and solver set-up times, one evaluation of jac_g / hess_lag (wall / CPU)
+at each problem's trim rollout, and each model's cost against the first one's.
 
 ``--multistart``: the quasistatic cobra from every start of ``gkflight.ocp.multistart.default_starts``
 (the trim rollout by the exact Hessian and by ``solve_two_phase`` with 100, 200, 600 quasi-Newton
@@ -65,7 +73,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import resource
 import sys
 import time
 from contextlib import contextmanager
@@ -73,6 +80,7 @@ from pathlib import Path
 
 import numpy as np
 
+from _cobra_kernels import clock, evaluation_cpu_times, induced_main, since
 from _timing import best_of, recorded
 
 from gkflight.dynamics.aircraft import build_aircraft
@@ -91,25 +99,6 @@ def evaluation_times(problem, guess):
     model_parameter = ms.model_parameter
     return {"g+jac_g": best_of(lambda: functions["jac_g"](y0, model_parameter)),
             "hess_lag": best_of(lambda: functions["hess_lag"](y0, model_parameter, 1.0, lam))}
-
-
-def evaluation_cpu_times(problem, guess, repeats=3):
-    """{name: (wall, CPU)} of one evaluation of g+jac_g and hess_lag, each the least of ``repeats``
-    (CPU: this process's, every thread's; on a loaded machine the CPU time is the cost)."""
-    ms = problem.transcription
-    y0, q = guess / ms.nominal, ms.model_parameter
-    _, functions, _, _, _ = ms.nlp_problem()
-    lam = np.ones(ms.solver().n_g)
-    calls = {"g+jac_g": lambda: functions["jac_g"](y0, q), "hess_lag": lambda: functions["hess_lag"](y0, q, 1.0, lam)}
-    out = {}
-    for name, call in calls.items():
-        times = []
-        for _ in range(repeats):
-            wall, cpu = time.perf_counter(), time.process_time()
-            call()
-            times.append((time.perf_counter() - wall, time.process_time() - cpu))
-        out[name] = (min(t[0] for t in times), min(t[1] for t in times))
-    return out
 
 
 def quasistatic_design(args, config, spec):
@@ -201,7 +190,7 @@ def gk_phase(args, config, spec, label, start_from, quasi_newton_iter, save=None
 
 def design_start(states, parameters, source=None, solution=None):
     """Start from a design (``source``, ``solution``: also its multipliers, ``duals_from_design``)."""
-    from gkflight.ocp.cobra import duals_from_design, guess_from_design
+    from gkflight.ocp.warm_start import duals_from_design, guess_from_design
 
     def start_from(problem, delay_scale):
         start = time.perf_counter()
@@ -218,7 +207,7 @@ def design_start(states, parameters, source=None, solution=None):
 def gk_main(args, config, spec):
     """The GK cobra: from the quasistatic solution (``solve_two_phase``), from a GK design
     (``--design``: exact Hessian only), or the strip continuation (``--continuation``)."""
-    from gkflight.ocp.cobra import guess_from_quasistatic
+    from gkflight.ocp.warm_start import guess_from_quasistatic
     from gkflight.ocp.strategy import GK_QUASI_NEWTON_ITER
     wall = time.perf_counter()
     if args.design:
@@ -328,19 +317,6 @@ def kernel_options(today: bool, threads: int):
             os.environ.pop("GKFLIGHT_KERNEL_THREADS")
         else:
             os.environ["GKFLIGHT_KERNEL_THREADS"] = env
-
-
-def clock():
-    """(wall, own CPU, children's CPU (the C compiler), 1-min load) now."""
-    children = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return time.perf_counter(), time.process_time(), children.ru_utime + children.ru_stime, os.getloadavg()[0]
-
-
-def since(start) -> str:
-    now = clock()
-    return (f"wall {now[0] - start[0]:.1f} s, CPU {now[1] - start[1]:.1f} s" +
-            (f" + compiler {now[2] - start[2]:.1f} s" if now[2] - start[2] > 0.05 else "") +
-            f" (load {start[3]:.1f} -> {now[3]:.1f})")
 
 
 def compare_main(args, config, spec):
@@ -480,20 +456,18 @@ def main(argv=None):
     parser.add_argument("--finish", choices=("passing", "trim"), default="passing",
                         help="the cobra's finish: the seed's passing one (default) or a trim of the step in the "
                              "shipped designs' speed band")
+    parser.add_argument("--induced", default=None, metavar="LIST",
+                        help="the induced-flow models side by side, e.g. none,unsteady-lifting-line")
     parser.add_argument("--layouts", action="store_true",
                         help="GK: every p carried and one of each mirror pair side by side (kernel sizes, evaluations)")
     args = parser.parse_args(argv)
     wing, tail, fin = (int(v) for v in args.strips.split(","))
     config = load_aircraft(DEFAULT_AIRCRAFT).with_strips(wing, tail, fin)
     spec = cobra_spec(args)
-    if args.multistart:
-        return multistart_main(args, config, spec)
-    if args.compare:
-        return compare_main(args, config, spec)
-    if args.kernels:
-        return kernels_main(args, config, spec)
-    if args.layouts:
-        return layouts_main(args, config, spec)
+    for form, run in (("multistart", multistart_main), ("compare", compare_main), ("kernels", kernels_main),
+                      ("layouts", layouts_main), ("induced", induced_main)):
+        if getattr(args, form):
+            return run(args, config, spec)
     if args.aero == "gk":
         return gk_main(args, config, spec)
     start = time.perf_counter()
@@ -556,6 +530,10 @@ def section(argv) -> str:
         return "bench_cobra.py --multistart" + (" --finish trim" if "trim" in argv else "")
     if "--compare" in argv:
         return "bench_cobra.py --compare"
+    if "--induced" in argv:
+        strips = next((b for a, b in zip(argv, argv[1:]) if a == "--strips"), "15,6,4")
+        aero = "gk" if "gk" in argv else "quasistatic"
+        return f"bench_cobra.py --induced --aero {aero} --strips {strips}" + (" --compile" if "--compile" in argv else "")
     if "--layouts" in argv:
         strips = next((b for a, b in zip(argv, argv[1:]) if a == "--strips"), "15,6,4")
         return f"bench_cobra.py --layouts --strips {strips}"
