@@ -138,7 +138,7 @@ def test_the_circulation_step_is_stable_at_the_designers_h(strips):
     (their block of the step's Jacobian) has spectral radius < 1 with the preconditioner, and the
     spanwise modes of the induced flow make the unpreconditioned map P = I (its block
     I - P^-1 (I - J)) unstable at 15 and 22 m/s (measured at 6/4/2 strips: 0.74, 0.66, 0.53 against
-    0.69, 1.21, 2.03; at 40 strips 0.74, 0.66, 0.53 against 6.5 at 15 m/s)."""
+    0.69, 1.21, 2.03; at 40 strips 0.74, 0.66, 0.53 against 3.22, 4.58, 6.64)."""
     config = UNSTEADY if strips is None else UNSTEADY.with_strips(*strips)
     aircraft = build_aircraft(config, aero="quasistatic", h=0.01)
     for speed in (11.0, 15.0, 22.0):
