@@ -76,6 +76,11 @@ def carry_through_strip(config) -> StripSet:
                     width_m=np.array([2.0 * hinge[1]]), aerofoil=wing.aerofoil)
 
 
+def _horseshoe_chords(config, strips) -> np.ndarray:
+    """The chord of every horseshoe: the strips, then the carry-through."""
+    return np.concatenate([s.chord_m for s in strips] + [carry_through_strip(config).chord_m])
+
+
 def lifting_line_count(strips) -> int:
     """Horseshoes of the lifting line: every strip plus the carry-through."""
     return sum(s.count for s in strips) + 1
@@ -128,7 +133,7 @@ def influence(config, strips, geometry) -> Influence:
     """The influence of the strips at the points and axes of ``geometry`` (an
     ``aero_model.IntervalFlow``: the geometry of its joint angles), with the carry-through."""
     carry = carry_through_strip(config)
-    chord = np.concatenate([s.chord_m for s in strips] + [carry.chord_m])
+    chord = _horseshoe_chords(config, strips)
     width = np.concatenate([s.width_m for s in strips] + [carry.width_m])
     shoes = ll.horseshoes(ca.horzcat(*geometry.point, ca.DM(carry.quarter_chord_m[0])),
                           ca.horzcat(*geometry.chord_axis, ca.DM(carry.chord_axis[0])),
@@ -183,7 +188,7 @@ def strip_circulation(config, strips, flow, surfaces, p_values, surface_index):
     alpha_c, speed_c, _, _ = section_flow(air, ca.DM(carry.chord_axis[0]), ca.DM(carry.normal_axis[0]))
     cl.append(section_coefficients(alpha_c, quasistatic_separation(alpha_c, carry.aerofoil), carry.aerofoil)[0])
     speed = list(flow.airspeed) + [speed_c]
-    chord = np.concatenate([s.chord_m for s in strips] + [carry.chord_m])
+    chord = _horseshoe_chords(config, strips)
     return ca.vertcat(*[0.5 * speed[i] * float(chord[i]) * cl[i] for i in range(len(cl))])
 
 
@@ -195,7 +200,7 @@ def _bound_circulations(config, strips, effective: EffectiveFlow, surfaces, p_va
     cl = _lift_coefficients(strips, surfaces, p_values, effective.alpha, surface_index)
     carry = carry_through_strip(config)
     cl.append(section_coefficients(effective.alpha[count], effective.carry_separation, carry.aerofoil)[0])
-    chord = np.concatenate([s.chord_m for s in strips] + [carry.chord_m])
+    chord = _horseshoe_chords(config, strips)
     return [0.5 * effective.airspeed[i] * float(chord[i]) * cl[i] for i in range(count + 1)]
 
 
@@ -239,7 +244,7 @@ def circulation_preconditioner(config, strips, at: Influence, h) -> np.ndarray:
     U_ref = ``CIRCULATION_REFERENCE_SPEED_M_S``: the linearly implicit Euler matrix of the
     attached lifting line at U_ref, frozen.  Any P keeps the fixed point; P -> I as h -> 0."""
     lag = check_circulation_lag(config)
-    chord = np.concatenate([s.chord_m for s in strips] + [carry_through_strip(config).chord_m])
+    chord = _horseshoe_chords(config, strips)
     _, w_n = at.projected
     w_n = np.array(ca.DM(w_n))
     stiffness = -0.5 * CIRCULATION_REFERENCE_SLOPE * chord[:, None] * (w_n + np.diag(1.0 / (math.pi * chord)))
@@ -263,7 +268,7 @@ def relaxed_circulation(config, strips, effective: EffectiveFlow, surfaces, p_va
     behind a step change of the angle (Wagner; ``airframe.CIRCULATION_LAG``)."""
     lag = check_circulation_lag(config)
     bound = _bound_circulations(config, strips, effective, surfaces, p_values, surface_index)
-    chord = np.concatenate([s.chord_m for s in strips] + [carry_through_strip(config).chord_m])
+    chord = _horseshoe_chords(config, strips)
     gamma = ca.vertsplit(effective.gamma)
     change = [(target - gamma[i]) * (1.0 - ca.exp(-h * effective.airspeed[i] / (lag * 0.5 * float(chord[i]))))
               for i, target in enumerate(bound)]
