@@ -4,7 +4,7 @@ from __future__ import annotations
 from pathlib import Path
 
 __all__ = ["CASES_DIR", "DATA_DIR", "AEROFOIL_DIR", "AIRCRAFT_DIR", "SCHEDULE_DIR", "TRANSIENT_DIR", "GLASGOW_INDEX",
-           "CRITZOS_POLAR", "DEFAULT_AIRCRAFT", "PITCH_UP_SCHEDULE", "glasgow_run_file", "DEEP_STALL_RUNS",
+           "CRITZOS_POLAR", "DEFAULT_AIRCRAFT", "LIFTING_LINE_AIRCRAFT", "PITCH_UP_SCHEDULE", "glasgow_run_file", "DEEP_STALL_RUNS",
            "VALIDATION_RUNS", "DEFAULT_AEROFOIL", "IDENTIFIED_AEROFOIL", "load_aerofoil"]
 
 CASES_DIR = Path(__file__).resolve().parent
@@ -20,6 +20,8 @@ GLASGOW_INDEX = TRANSIENT_DIR / "glasgow_runs_index.csv"
 CRITZOS_POLAR = DATA_DIR / "quasistatic" / "naca0012_critzos_tn3361.csv"
 #: The default aircraft case file (the 1.4 m demonstrator of docs/aircraft.md).
 DEFAULT_AIRCRAFT = AIRCRAFT_DIR / "default.toml"
+#: The default aircraft with the unsteady lifting line (a variant of ``DEFAULT_AIRCRAFT``).
+LIFTING_LINE_AIRCRAFT = AIRCRAFT_DIR / "lifting_line.toml"
 #: The pitch-up manoeuvre every flight study and benchmark flies unless told otherwise.
 PITCH_UP_SCHEDULE = SCHEDULE_DIR / "pitch_up.json"
 

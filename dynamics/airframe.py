@@ -370,22 +370,55 @@ def _load_aerofoil(case_path: Path, relative: str, where: str) -> AerofoilParame
     return AerofoilParameters.load_json(path)
 
 
-def load_aircraft(path) -> AircraftConfig:
-    """Read the case file ``path`` into an AircraftConfig (the shipped one:
-    ``gkflight.cases.paths.DEFAULT_AIRCRAFT``).
+_AEROFOIL_FIELDS = ("wing", "horizontal_tail", "vertical_tail")
 
-    Aerofoil files are resolved relative to the case file.  Raises ValueError naming the
-    file and field for any missing, unknown or out-of-range field.
-    """
-    if path is None:
-        raise TypeError("load_aircraft needs a case-file path (the shipped one: gkflight.cases.paths.DEFAULT_AIRCRAFT)")
-    path = Path(path)
+
+def _merged(base: dict, over: dict) -> dict:
+    """``over``'s fields over ``base``'s, table by table (a variant's sub-table replaces only the fields it sets)."""
+    out = dict(base)
+    for key, value in over.items():
+        out[key] = _merged(base[key], value) if isinstance(value, dict) and isinstance(base.get(key), dict) else value
+    return out
+
+
+def _read_case_table(path: Path, chain: tuple) -> dict:
+    """The case file's table, with ``base = "OTHER.toml"`` (a variant: OTHER's fields, this file's over
+    them) resolved recursively.  Aerofoil files stay relative to the file that names them, so each
+    level's are made absolute before merging."""
     if not path.is_file():
-        raise FileNotFoundError(f"aircraft case file {path} does not exist")
+        named = f" (the base of {chain[-1]})" if chain else ""
+        raise FileNotFoundError(f"aircraft case file {path}{named} does not exist")
+    if path.resolve() in chain:
+        raise ValueError(f"{path}: field 'base' makes a cycle ({' -> '.join(str(p) for p in chain + (path,))})")
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8-sig"))  # a UTF-8 byte-order mark is dropped
     except tomllib.TOMLDecodeError as error:
         raise ValueError(f"{path}: not valid TOML ({error})") from None
+    for part in _AEROFOIL_FIELDS if chain else ():  # the named file's own stay as written (summaries quote them)
+        table = data.get(part)
+        if isinstance(table, dict) and isinstance(table.get("aerofoil_file"), str):
+            table["aerofoil_file"] = str((path.parent / table["aerofoil_file"]).resolve())
+    if "base" not in data:
+        return data
+    base = data.pop("base")
+    if not isinstance(base, str):
+        raise ValueError(f"{path}: field 'base' must be the path of another case file (a string), not {base!r}")
+    return _merged(_read_case_table(path.parent / base, chain + (path.resolve(),)), data)
+
+
+def load_aircraft(path) -> AircraftConfig:
+    """Read the case file ``path`` into an AircraftConfig (the shipped one:
+    ``gkflight.cases.paths.DEFAULT_AIRCRAFT``).
+
+    Aerofoil files are resolved relative to the case file that names them.  A variant names
+    ``base = "OTHER.toml"`` (relative to itself) and sets only the fields it changes; its
+    sub-tables replace only the fields they set.  Raises ValueError naming the file and field
+    for any missing, unknown or out-of-range field.
+    """
+    if path is None:
+        raise TypeError("load_aircraft needs a case-file path (the shipped one: gkflight.cases.paths.DEFAULT_AIRCRAFT)")
+    path = Path(path)
+    data = _read_case_table(path, ())
     source = str(path)
     config = _build(AircraftConfig, data, source, "", extra={"source": source})
     wing = dataclasses.replace(config.wing, aerofoil=_load_aerofoil(path, config.wing.aerofoil_file, "wing.aerofoil_file"))

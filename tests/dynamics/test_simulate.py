@@ -6,7 +6,7 @@ import re
 import numpy as np
 import pytest
 
-from gkflight.cases.paths import DEFAULT_AIRCRAFT
+from gkflight.cases.paths import DEFAULT_AIRCRAFT, LIFTING_LINE_AIRCRAFT
 from gkflight.cases.cli import main
 from gkflight.dynamics import simulate as sim
 from gkflight.dynamics.schedule import ControlSchedule
@@ -83,6 +83,43 @@ def test_missing_aerofoil_file_is_named(tmp_path):
     path.write_text(DEFAULT_TEXT)  # relative aerofoil path does not exist next to tmp
     with pytest.raises(ValueError, match="wing.aerofoil_file"):
         load_aircraft(path)
+
+
+def test_a_variant_case_file_is_its_base_with_its_own_fields_over_it(tmp_path):
+    """``base = "..."``: every field the variant does not set is the base's, sub-tables field by
+    field; the variant's aerofoil files are relative to the variant, the base's to the base."""
+    base = load_aircraft(DEFAULT_AIRCRAFT)
+    shipped = load_aircraft(LIFTING_LINE_AIRCRAFT)
+    assert shipped.induced == "unsteady-lifting-line" and base.induced == "none"
+    assert shipped.wing.aerofoil == base.wing.aerofoil and shipped.wing.strips == base.wing.strips
+    (tmp_path / "sections").mkdir()
+    section = DEFAULT_AIRCRAFT.parent.parent / "aerofoils" / "thin_symmetric.json"
+    (tmp_path / "sections" / "wing.json").write_text(section.read_text())
+    variant = tmp_path / "variant.toml"
+    variant.write_text(f'base = "{DEFAULT_AIRCRAFT}"\n[wing]\nstrips = 5\naerofoil_file = "sections/wing.json"\n'
+                       '[wing.limits]\nsweep_rate_deg_s = 100.0\n')
+    config = load_aircraft(variant)
+    assert config.wing.strips == 5 and config.wing.limits.sweep_rate_deg_s == 100.0
+    assert config.wing.limits.dihedral_rate_deg_s == base.wing.limits.dihedral_rate_deg_s
+    assert config.wing.span_m == base.wing.span_m and config.name == base.name
+    assert config.wing.aerofoil == load_aircraft(DEFAULT_AIRCRAFT).horizontal_tail.aerofoil  # the variant's file
+    assert config.horizontal_tail.aerofoil == base.horizontal_tail.aerofoil
+    # the base's aerofoil files are named absolutely in the variant's config: the rest is the base
+    assert config.replace(wing=base.wing, horizontal_tail=base.horizontal_tail, vertical_tail=base.vertical_tail,
+                          source=base.source) == base
+
+
+@pytest.mark.parametrize("text, message", [
+    ('base = "missing.toml"\n', "missing.toml (the base of"),
+    ('base = "variant.toml"\n', "field 'base' makes a cycle"),
+    ("base = 3\n", "field 'base' must be the path of another case file"),
+])
+def test_a_bad_base_is_named(tmp_path, text, message):
+    variant = tmp_path / "variant.toml"
+    variant.write_text(text)
+    with pytest.raises((ValueError, FileNotFoundError)) as error:
+        load_aircraft(variant)
+    assert message in str(error.value) and str(variant) in str(error.value)
 
 
 @pytest.fixture(scope="module")
