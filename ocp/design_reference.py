@@ -129,18 +129,19 @@ def load_design(aircraft: Aircraft, path, check: bool = True, compile: bool = Fa
     return reference_from_schedule(aircraft, start.state, schedule, K * h, source, design_h=h, compile=compile)
 
 
-def final_trim(aircraft: Aircraft, reference: Reference) -> OperatingPoint:
+def final_trim(aircraft: Aircraft, reference: Reference, guess: dict | None = None) -> OperatingPoint:
     """Level trim at the reference's final speed and altitude (pitch, elevator, throttle free):
     the hold after the manoeuvre.  Wing angles: the reference's final ones if a trim exists
-    there, else its initial ones (a design that ends with its wings still moving)."""
+    there, else its initial ones (a design that ends with its wings still moving).  ``guess``:
+    ``trim``'s (start values of the free variables, Newton's method from them first)."""
     layout = aircraft.state_layout
     x = reference.states[-1]
     speed, altitude = float(np.linalg.norm(x[layout.v])), -float(x[layout.index("r_down")])
     final, start = (reference.controls[row] for row in (-2, 1))     # nodes K and 0
     try:
-        return trim(aircraft, speed, fixed=angles_of(final), altitude=altitude)
+        return trim(aircraft, speed, fixed=angles_of(final), altitude=altitude, guess=guess)
     except TrimError:
-        return trim(aircraft, speed, fixed=angles_of(start), altitude=altitude)
+        return trim(aircraft, speed, fixed=angles_of(start), altitude=altitude, guess=guess)
 
 
 def angles_of(control) -> dict:

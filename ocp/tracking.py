@@ -41,8 +41,10 @@ import casadi as ca
 import numpy as np
 
 from gkflight.dynamics.aircraft import CONTROLS, Aircraft, build_aircraft
+from gkflight.dynamics.cache import per_aircraft
 from gkflight.ocp.design_reference import (DesignError, Reference, design_strips, final_trim, load_design,
                                            reference_from_schedule)
+from gkflight.ocp.hold_trim import hold_trim
 from gkflight.ocp.riccati import TrackingWeights, infinite_horizon, riccati_recursion
 from gkflight.ocp.state_reduction import saved_layout
 from gkflight.ocp.stability import ANGLE_CHANNELS, INPUT_NAMES, channel_maps, chart_names, from_chart, to_chart
@@ -163,21 +165,26 @@ def period_map(aircraft: Aircraft, m: int) -> ca.Function:
                        ["xi", "memory", "du", "x_ref", "x_ref_next", "controls"], ["xi_next", "memory_next"])
 
 
+@per_aircraft
 def step_jacobians(aircraft: Aircraft) -> ca.Function:
     """Function (x, x_next, c_prev, c, c_next) -> (D_x, D_next, D_prev, D_c, D_cnext): exact AD
     Jacobians of the residual form ``aircraft.defect`` (SX), zero exactly on the step; by the
     implicit function theorem dx_next/d(.) = -D_next^-1 D_(.), the derivative of the step's
-    Newton solve (``stability.linearise`` differentiates the rootfinder: the same to round-off)."""
+    Newton solve (``stability.linearise`` differentiates the rootfinder: the same to round-off).
+    The residual's common subexpressions are merged before differentiation (``ca.cse``: the
+    lifting line's influence is built twice in the step), the same derivatives to round-off in
+    fewer instructions; built once per aircraft object (``dynamics.cache.per_aircraft``)."""
     f = aircraft.defect
     args = [ca.SX.sym(f.name_in(i), f.size_in(i)) for i in range(f.n_in())]
-    defect = f(*args)
+    defect = ca.cse(f(*args))
     return ca.Function("defect_jacobians", args, [ca.jacobian(defect, v) for v in args],
                        [f.name_in(i) for i in range(f.n_in())], ["D_x", "D_next", "D_prev", "D_c", "D_cnext"])
 
 
+@per_aircraft
 def chart_jacobians(aircraft: Aircraft) -> ca.Function:
     """Function (x_ref) -> (into, out_of): d from_chart(E xi, x_ref)/d xi at xi = 0 (n_x x n_xi)
-    and d E' to_chart(x, x_ref)/dx at x = x_ref (n_xi x n_x)."""
+    and d E' to_chart(x, x_ref)/dx at x = x_ref (n_xi x n_x); built once per aircraft object."""
     layout = aircraft.state_layout
     E = ca.DM(chart_selection(aircraft))
     xi, x, x_ref = ca.SX.sym("xi", E.shape[1]), ca.SX.sym("x", layout.size), ca.SX.sym("x_ref", layout.size)
@@ -443,9 +450,10 @@ def tracking_gains(aircraft: Aircraft, reference: Reference, weights: TrackingWe
                    circulations: str = "at_rest") -> TrackingGains:
     """Time-varying LQR gains along ``reference`` (module docstring).  ``period_s``: the controller
     period, a whole multiple of the aircraft's step (default the design's h, else the step);
-    ``hold``: the final trim (default :func:`final_trim`); ``circulations`` (the unsteady lifting
-    line's): "at_rest", not fed back, their gains folded into the others' through their quasi-steady
-    estimates (:func:`fold_circulations`), or "measured", fed back like p."""
+    ``hold``: the final trim (default :func:`final_trim`, started from ``hold_trim.hold_guess``);
+    ``circulations`` (the unsteady lifting line's): "at_rest", not fed back, their gains folded into
+    the others' through their quasi-steady estimates (:func:`fold_circulations`), or "measured", fed
+    back like p."""
     if not isinstance(weights, TrackingWeights):
         raise TypeError(f"weights must be a TrackingWeights, got {type(weights).__name__}")
     if circulations not in CIRCULATION_FEEDBACK:
@@ -455,8 +463,9 @@ def tracking_gains(aircraft: Aircraft, reference: Reference, weights: TrackingWe
         raise ValueError(f"{reference.source}: the reference is at h = {reference.h:g} s, "
                          f"the aircraft at {aircraft.h:g} s")
     m = period_steps(aircraft, reference.design_h if period_s is None else period_s)
-    hold = final_trim(aircraft, reference) if hold is None else hold
-    jacobians = (step_jacobians(aircraft), chart_jacobians(aircraft))          # built once, used twice
+    step_jac, chart_jac = step_jacobians(aircraft), chart_jacobians(aircraft)     # cached per aircraft
+    jacobians = (step_jac, chart_jac)
+    hold = hold_trim(aircraft, reference, step_jac) if hold is None else hold
     A_hold, B_hold = linearise_trim(aircraft, hold, m, jacobians)
     hold_gain, hold_cost = infinite_horizon(A_hold, B_hold, *(w[0] for w in weight_matrices(aircraft, weights, m)))
     A, B = linearise_along(aircraft, reference.states, reference.controls, m, jacobians)

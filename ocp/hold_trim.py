@@ -1,0 +1,103 @@
+"""The tracker's hold trim from a warm start (docs/tracking.md, "Performance").
+
+The hold is the level trim at the reference's final speed and altitude
+(``design_reference.final_trim``): the discrete step's fixed point.  ``trim`` finds it by IPOPT from
+a fixed guess, each iteration differentiating the step's rootfinder, which is costly with many
+aerodynamic states (the unsteady lifting line's circulations).  The same fixed point solves the
+step's residual form at rest,
+
+    R(y) = defect(x(y), x(y) + [h v, 0], c(y), c(y), c(y)) = 0,
+    y = (pitch, elevator, throttle, aerodynamic states),  x(y) = (0, 0, -altitude, q(pitch), v, 0, .),
+
+whose exact Jacobian dR/dy = (D_x + D_next) dx/dy + (D_prev + D_c + D_cnext) dc/dy comes from the
+tracker's ``step_jacobians`` (SX, cheap to evaluate).  Gauss-Newton on it from the reference's final
+pitch and controls, the aerodynamic states at rest there (``aircraft.p0_of_interval``), gives ``trim``
+a guess: ``trim`` then checks it by Newton's method on the step itself (IPOPT
+only if that does not reach round-off), so the trim is the one ``trim`` accepts either way.
+"""
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from gkflight.dynamics import quaternion as quat
+from gkflight.dynamics.aircraft import CONTROLS, Aircraft
+from gkflight.dynamics.cache import per_aircraft
+from gkflight.ocp.design_reference import Reference, angles_of, final_trim
+from gkflight.ocp.trim import DEFAULT_FREE, RESIDUAL_TOL, OperatingPoint
+
+__all__ = ["GUESS_TOL", "hold_guess", "hold_trim"]
+
+GUESS_TOL = 1e-10        # max |R| (state units) of a residual-form solve handed to trim as its guess
+MAX_ITERATIONS = 30
+FREE_CONTROLS = tuple(name for name in DEFAULT_FREE if name in CONTROLS.names)    # elevator, throttle
+N_FREE = len(DEFAULT_FREE)
+
+
+@per_aircraft
+def _rest_state(aircraft: Aircraft) -> ca.Function:
+    """(y, speed, altitude) -> (x, dx/dy): the level state of y = (DEFAULT_FREE, aerodynamic states),
+    as ``trim`` builds it (wings level, heading north, no rates)."""
+    layout = aircraft.state_layout
+    y = ca.SX.sym("y", N_FREE + layout.n_gk)
+    speed, altitude = ca.SX.sym("speed"), ca.SX.sym("altitude")
+    x = ca.SX.zeros(layout.size)
+    x[layout.index("r_down")] = -altitude
+    x[layout.q] = quat.from_euler(0, y[DEFAULT_FREE.index("pitch")], 0)
+    x[layout.index("v_north")] = speed
+    x[layout.gk] = y[N_FREE:]
+    return ca.Function("hold_rest_state", [y, speed, altitude], [x, ca.jacobian(x, y)])
+
+
+def hold_guess(aircraft: Aircraft, reference: Reference, step_jacobians: ca.Function) -> dict | None:
+    """Start values of ``final_trim``'s free variables (DEFAULT_FREE) from Gauss-Newton on the
+    residual form R(y) = 0 (module docstring), from the reference's final pitch and controls, the
+    aerodynamic states at rest; None when it does not reach GUESS_TOL (``trim`` then starts from its own)."""
+    layout = aircraft.state_layout
+    x_end, final = reference.states[-1], reference.controls[-2]          # node K
+    speed, altitude = float(np.linalg.norm(x_end[layout.v])), -float(x_end[layout.index("r_down")])
+    free_y = [DEFAULT_FREE.index(name) for name in FREE_CONTROLS]
+    free_c = [CONTROLS.index(name) for name in FREE_CONTROLS]
+    base = np.zeros(CONTROLS.size)
+    for name, value in angles_of(final).items():
+        base[CONTROLS.index(name)] = value
+    _, pitch, _ = quat.to_euler(x_end[layout.q])
+    y = np.zeros(N_FREE + layout.n_gk)
+    y[DEFAULT_FREE.index("pitch")], y[free_y] = float(pitch), final[free_c]
+    dc = np.zeros((CONTROLS.size, y.size))
+    dc[free_c, free_y] = 1.0
+    state = _rest_state(aircraft)
+    c = base.copy()
+    c[free_c] = y[free_y]
+    y[N_FREE:] = np.array(aircraft.p0_of_interval(state(y, speed, altitude)[0], c, c)).ravel()   # at rest
+
+    def evaluate(y):
+        x, dx = (np.array(v) for v in state(y, speed, altitude))
+        x, c = x.ravel(), base.copy()
+        c[free_c] = y[free_y]
+        x_next = x.copy()
+        x_next[layout.r] += aircraft.h * x[layout.v]
+        return np.array(aircraft.defect(x, x_next, c, c, c)).ravel(), (x, x_next, c, dx)
+
+    r, point = evaluate(y)
+    for _ in range(MAX_ITERATIONS):
+        if not np.all(np.isfinite(r)) or np.abs(r).max() <= 0.1 * RESIDUAL_TOL:
+            break
+        x, x_next, c, dx = point
+        D_x, D_next, D_prev, D_c, D_cnext = (np.array(v) for v in step_jacobians(x, x_next, c, c, c))
+        dy = np.linalg.lstsq((D_x + D_next) @ dx + (D_prev + D_c + D_cnext) @ dc, -r, rcond=None)[0]
+        for scale in 0.5 ** np.arange(8):            # backtracking: max |R| must fall
+            trial, trial_point = evaluate(y + scale * dy)
+            if np.abs(trial).max() < np.abs(r).max():
+                break
+        else:
+            break
+        y, r, point = y + scale * dy, trial, trial_point
+    if not np.abs(r).max() <= GUESS_TOL:
+        return None
+    return {name: float(y[i]) for i, name in enumerate(DEFAULT_FREE)}
+
+
+def hold_trim(aircraft: Aircraft, reference: Reference, step_jacobians: ca.Function) -> OperatingPoint:
+    """``final_trim`` started from :func:`hold_guess`: the same trim, fewer costly iterations."""
+    return final_trim(aircraft, reference, guess=hold_guess(aircraft, reference, step_jacobians))
