@@ -4,6 +4,7 @@ with the unsteady lifting line (``induced = "unsteady-lifting-line"``: the circu
 state, folded out of the law; docs/tracking.md, "Circulations").
 
 Run: python benchmarks/bench_tracking.py [--design cases/cobra/gk_solution_40.npz] [--hold-s 3] [--repeats 3]
+                                         [--before PYTHON]
 
 1. Gains (``ocp.tracking.tracking_gains``) on the aircraft at the design's own step (h = 10 ms):
    the linearisation along the 3.5 s design (exact Jacobians of the step and the chart, built
@@ -17,11 +18,17 @@ Run: python benchmarks/bench_tracking.py [--design cases/cobra/gk_solution_40.np
    steps/s over open-loop steps/s.  Compile times are excluded (the kernel and the law are
    compiled, or loaded from the compile cache, before timing).
 Both aircraft fly the design's controls as their own reference (``load_design(check=False)``).
+``--before PYTHON``: the gains (1. and the 1 ms ones) of each aircraft are first timed by another
+checkout's code (PYTHON: the interpreter of that checkout's editable install, running this script's
+timing), printed beside this checkout's.
 Run it on one core (``taskset -c 0``) for comparable numbers.  Recorded in benchmarks/RESULTS.md.
 """
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import subprocess
 import time
 from pathlib import Path
 
@@ -38,22 +45,43 @@ DESIGN = DEFAULT_AIRCRAFT.parent.parent / "cobra" / "gk_solution_40.npz"
 INDUCED = ("none", "unsteady-lifting-line")     # strip theory, then the circulations in the state
 
 
+def timed_gains(config, design, h: float) -> tuple:
+    """(aircraft, reference, gains, seconds of ``tracking_gains``) at step ``h`` on a fresh aircraft
+    (the design's controls flown by the fast kernel below 10 ms)."""
+    aircraft = build_aircraft(config, aero="gk", h=h)
+    reference = tk.load_design(aircraft, design, check=False, compile=h < 0.01)   # its controls flown
+    start = time.perf_counter()
+    gains = tk.tracking_gains(aircraft, reference)
+    return aircraft, reference, gains, time.perf_counter() - start
+
+
+def gains_seconds(induced: str, design: str) -> dict:
+    """Seconds of the gains at 10 ms and 1 ms on the default aircraft with ``induced`` (``--before``)."""
+    config = load_aircraft(DEFAULT_AIRCRAFT).replace(induced=induced)
+    return {"coarse": timed_gains(config, design, 0.01)[3], "fine": timed_gains(config, design, 1e-3)[3]}
+
+
+def before(python: str, induced: str, design: str) -> dict:
+    """:func:`gains_seconds` by another checkout's code (its interpreter ``python``), this script's timing."""
+    code = ("import json, sys; sys.path.insert(0, sys.argv[1]); import bench_tracking as b; "
+            "print(json.dumps(b.gains_seconds(sys.argv[2], sys.argv[3])))")
+    out = subprocess.run([python, "-c", code, os.path.dirname(os.path.abspath(__file__)), induced, design],
+                         capture_output=True, text=True, check=True, stdin=subprocess.DEVNULL).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
 def measure(config, label: str, args) -> dict:
     """Gains at h = 10 ms and 1 ms and the three flights of the module docstring on ``config``."""
-    coarse = build_aircraft(config, aero="gk", h=0.01)
-    reference = tk.load_design(coarse, args.design, check=False)   # a design of fewer strips: its controls flown
-    start = time.perf_counter()
-    gains = tk.tracking_gains(coarse, reference)
-    elapsed = time.perf_counter() - start
+    old = before(args.before, config.induced, args.design) if args.before else None
+    coarse, _, gains, elapsed = timed_gains(config, args.design, 0.01)
+    if old:
+        print(f"[{label}] before ({args.before}): gains at h = 10 ms {old['coarse']:.2f} s, at 1 ms {old['fine']:.2f} s")
     print(f"[{label}] gains along {Path(args.design).name} ({coarse.n_strips} strips, GK, h = 10 ms, "
           f"{gains.n_periods} periods, z of {gains.gains.shape[2]}): {elapsed:.2f} s including the Jacobians "
           f"(target < 5 s)")
-    aircraft = build_aircraft(config, aero="gk", h=1e-3)
-    reference = tk.load_design(aircraft, args.design, check=False, compile=True)   # compiles the fast kernel
-    start = time.perf_counter()
-    fine = tk.tracking_gains(aircraft, reference)
+    aircraft, reference, fine, fine_s = timed_gains(config, args.design, 1e-3)      # compiles the fast kernel
     print(f"[{label}] gains at h = 1 ms, controller every {fine.period_s * 1e3:g} ms ({fine.n_periods} periods): "
-          f"{time.perf_counter() - start:.2f} s")
+          f"{fine_s:.2f} s")
     controller = fine.controller(aircraft)
     n = reference.steps + int(round(args.hold_s / aircraft.h))
     controls = controller.node_controls(n)
@@ -82,6 +110,7 @@ def main(argv=None) -> None:
     parser.add_argument("--design", default=str(DESIGN))
     parser.add_argument("--hold-s", type=float, default=3.0)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--before", default=None, help="the Python of another checkout: its gains timed first")
     args = parser.parse_args(argv)
     base = load_aircraft(DEFAULT_AIRCRAFT)
     results = {induced: measure(base.replace(induced=induced), induced, args) for induced in INDUCED}

@@ -11,9 +11,9 @@ step's residual form at rest,
 
 whose exact Jacobian dR/dy = (D_x + D_next) dx/dy + (D_prev + D_c + D_cnext) dc/dy comes from the
 tracker's ``step_jacobians`` (SX, cheap to evaluate).  Gauss-Newton on it from the reference's final
-pitch and controls, the aerodynamic states at rest there (``aircraft.p0_of_interval``), gives ``trim``
-a guess: ``trim`` then checks it by Newton's method on the step itself (IPOPT
-only if that does not reach round-off), so the trim is the one ``trim`` accepts either way.
+pitch and controls (inside their bounds, the aerodynamic states at rest at every iterate) gives
+``trim`` a guess: ``trim`` then checks it by Newton's method on the step itself (IPOPT only if that
+does not reach round-off), so the trim is the one ``trim`` accepts either way.
 """
 from __future__ import annotations
 
@@ -24,7 +24,7 @@ from gkflight.dynamics import quaternion as quat
 from gkflight.dynamics.aircraft import CONTROLS, Aircraft
 from gkflight.dynamics.cache import per_aircraft
 from gkflight.ocp.design_reference import Reference, angles_of, final_trim
-from gkflight.ocp.trim import DEFAULT_FREE, RESIDUAL_TOL, OperatingPoint
+from gkflight.ocp.trim import DEFAULT_FREE, RESIDUAL_TOL, OperatingPoint, variable_bounds
 
 __all__ = ["GUESS_TOL", "hold_guess", "hold_trim"]
 
@@ -50,9 +50,11 @@ def _rest_state(aircraft: Aircraft) -> ca.Function:
 
 
 def hold_guess(aircraft: Aircraft, reference: Reference, step_jacobians: ca.Function) -> dict | None:
-    """Start values of ``final_trim``'s free variables (DEFAULT_FREE) from Gauss-Newton on the
-    residual form R(y) = 0 (module docstring), from the reference's final pitch and controls, the
-    aerodynamic states at rest; None when it does not reach GUESS_TOL (``trim`` then starts from its own)."""
+    """Start values of ``final_trim``'s free variables f (DEFAULT_FREE) from Gauss-Newton on the
+    residual form R = 0 (module docstring) with the aerodynamic states g at rest at every iterate
+    (``aircraft.p0_of_interval``, as ``trim`` puts them) and their derivative by the implicit function
+    theorem on R's own rows, dg/df = -R_g^-1 R_f; from the reference's final pitch and controls.
+    None when it does not reach GUESS_TOL (``trim`` then starts from its own guess)."""
     layout = aircraft.state_layout
     x_end, final = reference.states[-1], reference.controls[-2]          # node K
     speed, altitude = float(np.linalg.norm(x_end[layout.v])), -float(x_end[layout.index("r_down")])
@@ -62,40 +64,45 @@ def hold_guess(aircraft: Aircraft, reference: Reference, step_jacobians: ca.Func
     for name, value in angles_of(final).items():
         base[CONTROLS.index(name)] = value
     _, pitch, _ = quat.to_euler(x_end[layout.q])
-    y = np.zeros(N_FREE + layout.n_gk)
-    y[DEFAULT_FREE.index("pitch")], y[free_y] = float(pitch), final[free_c]
-    dc = np.zeros((CONTROLS.size, y.size))
+    free = np.zeros(N_FREE)
+    free[DEFAULT_FREE.index("pitch")], free[free_y] = float(pitch), final[free_c]
+    dc = np.zeros((CONTROLS.size, N_FREE + layout.n_gk))
     dc[free_c, free_y] = 1.0
-    state = _rest_state(aircraft)
-    c = base.copy()
-    c[free_c] = y[free_y]
-    y[N_FREE:] = np.array(aircraft.p0_of_interval(state(y, speed, altitude)[0], c, c)).ravel()   # at rest
+    state, gk, rigid = _rest_state(aircraft), np.arange(layout.size)[layout.gk], np.arange(layout.size)[layout.base]
+    low, high = np.array([variable_bounds(aircraft, name) for name in DEFAULT_FREE]).T
 
-    def evaluate(y):
-        x, dx = (np.array(v) for v in state(y, speed, altitude))
-        x, c = x.ravel(), base.copy()
-        c[free_c] = y[free_y]
+    def evaluate(free):
+        c = base.copy()
+        c[free_c] = free[free_y]
+        x = np.array(state(np.concatenate([free, np.zeros(layout.n_gk)]), speed, altitude)[0]).ravel()
+        if layout.n_gk:        # (a quasistatic aircraft's p0 is no state)
+            x[layout.gk] = np.array(aircraft.p0_of_interval(x, c, c)).ravel()
         x_next = x.copy()
         x_next[layout.r] += aircraft.h * x[layout.v]
-        return np.array(aircraft.defect(x, x_next, c, c, c)).ravel(), (x, x_next, c, dx)
+        return np.array(aircraft.defect(x, x_next, c, c, c)).ravel(), (x, x_next, c)
 
-    r, point = evaluate(y)
-    for _ in range(MAX_ITERATIONS):
+    r, point = evaluate(free)
+    for _ in range(MAX_ITERATIONS):       # to round-off: trim's check then takes no Newton step
         if not np.all(np.isfinite(r)) or np.abs(r).max() <= 0.1 * RESIDUAL_TOL:
             break
-        x, x_next, c, dx = point
+        x, x_next, c = point
+        dx = np.array(state(np.concatenate([free, x[layout.gk]]), speed, altitude)[1])
         D_x, D_next, D_prev, D_c, D_cnext = (np.array(v) for v in step_jacobians(x, x_next, c, c, c))
-        dy = np.linalg.lstsq((D_x + D_next) @ dx + (D_prev + D_c + D_cnext) @ dc, -r, rcond=None)[0]
-        for scale in 0.5 ** np.arange(8):            # backtracking: max |R| must fall
-            trial, trial_point = evaluate(y + scale * dy)
+        jac = (D_x + D_next) @ dx + (D_prev + D_c + D_cnext) @ dc
+        J_f, J_g = jac[:, :N_FREE], jac[:, N_FREE:]
+        reduced = J_f - J_g @ np.linalg.solve(J_g[gk], J_f[gk])      # along g at rest
+        step = np.linalg.lstsq(reduced[rigid], -r[rigid], rcond=None)[0]
+        for scale in 0.5 ** np.arange(8):            # backtracking inside the bounds: max |R| must fall
+            trial_free = np.clip(free + scale * step, low, high)
+            trial, trial_point = evaluate(trial_free)
             if np.abs(trial).max() < np.abs(r).max():
                 break
         else:
             break
-        y, r, point = y + scale * dy, trial, trial_point
+        free, r, point = trial_free, trial, trial_point
     if not np.abs(r).max() <= GUESS_TOL:
         return None
-    return {name: float(y[i]) for i, name in enumerate(DEFAULT_FREE)}
+    return {name: float(free[i]) for i, name in enumerate(DEFAULT_FREE)}
 
 
 def hold_trim(aircraft: Aircraft, reference: Reference, step_jacobians: ca.Function) -> OperatingPoint:

@@ -104,6 +104,7 @@ NOT_QUICK = {
     "test_closed_loop.py": COMPILES,
     "test_tracker_rates.py": COMPILES,
     "test_tracking_unsteady.py": SECONDS,
+    "test_tracking_jacobians.py": SECONDS,
     "test_closed_loop_campaign.py": COMPILES,
     "test_cobra.py": SOLVES_OCP,
     "test_design.py::test_cobra_spec_gives_the_cobra_nlp_and_its_solution": SOLVES_OCP,
