@@ -75,7 +75,8 @@ def measure(config, label: str, args) -> dict:
     old = before(args.before, config.induced, args.design) if args.before else None
     coarse, _, gains, elapsed = timed_gains(config, args.design, 0.01)
     if old:
-        print(f"[{label}] before ({args.before}): gains at h = 10 ms {old['coarse']:.2f} s, at 1 ms {old['fine']:.2f} s")
+        print(f"[{label}] before ({args.before}): gains at h = 10 ms {old['coarse']:.2f} s, "
+              f"at 1 ms {old['fine']:.2f} s")
     print(f"[{label}] gains along {Path(args.design).name} ({coarse.n_strips} strips, GK, h = 10 ms, "
           f"{gains.n_periods} periods, z of {gains.gains.shape[2]}): {elapsed:.2f} s including the Jacobians "
           f"(target < 5 s)")

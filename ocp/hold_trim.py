@@ -36,7 +36,7 @@ N_FREE = len(DEFAULT_FREE)
 
 @per_aircraft
 def _rest_state(aircraft: Aircraft) -> ca.Function:
-    """(y, speed, altitude) -> (x, dx/dy): the level state of y = (DEFAULT_FREE, aerodynamic states),
+    """(y, speed, altitude) -> (x, dx_dy): the level state of y = (DEFAULT_FREE, aerodynamic states),
     as ``trim`` builds it (wings level, heading north, no rates)."""
     layout = aircraft.state_layout
     y = ca.SX.sym("y", N_FREE + layout.n_gk)
@@ -46,7 +46,8 @@ def _rest_state(aircraft: Aircraft) -> ca.Function:
     x[layout.q] = quat.from_euler(0, y[DEFAULT_FREE.index("pitch")], 0)
     x[layout.index("v_north")] = speed
     x[layout.gk] = y[N_FREE:]
-    return ca.Function("hold_rest_state", [y, speed, altitude], [x, ca.jacobian(x, y)])
+    return ca.Function("hold_rest_state", [y, speed, altitude], [x, ca.jacobian(x, y)], ["y", "speed", "altitude"],
+                       ["x", "dx_dy"])
 
 
 def hold_guess(aircraft: Aircraft, reference: Reference, step_jacobians: ca.Function) -> dict | None:
@@ -74,7 +75,8 @@ def hold_guess(aircraft: Aircraft, reference: Reference, step_jacobians: ca.Func
     def evaluate(free):
         c = base.copy()
         c[free_c] = free[free_y]
-        x = np.array(state(np.concatenate([free, np.zeros(layout.n_gk)]), speed, altitude)[0]).ravel()
+        y = np.concatenate([free, np.zeros(layout.n_gk)])
+        x = np.array(state(y=y, speed=speed, altitude=altitude)["x"]).ravel()
         if layout.n_gk:        # (a quasistatic aircraft's p0 is no state)
             x[layout.gk] = np.array(aircraft.p0_of_interval(x, c, c)).ravel()
         x_next = x.copy()
@@ -86,7 +88,7 @@ def hold_guess(aircraft: Aircraft, reference: Reference, step_jacobians: ca.Func
         if not np.all(np.isfinite(r)) or np.abs(r).max() <= 0.1 * RESIDUAL_TOL:
             break
         x, x_next, c = point
-        dx = np.array(state(np.concatenate([free, x[layout.gk]]), speed, altitude)[1])
+        dx = np.array(state(y=np.concatenate([free, x[layout.gk]]), speed=speed, altitude=altitude)["dx_dy"])
         D_x, D_next, D_prev, D_c, D_cnext = (np.array(v) for v in step_jacobians(x, x_next, c, c, c))
         jac = (D_x + D_next) @ dx + (D_prev + D_c + D_cnext) @ dc
         J_f, J_g = jac[:, :N_FREE], jac[:, N_FREE:]
