@@ -11,8 +11,8 @@ step's residual form at rest,
 
 whose exact Jacobian dR/dy = (D_x + D_next) dx/dy + (D_prev + D_c + D_cnext) dc/dy comes from the
 tracker's ``step_jacobians`` (SX, cheap to evaluate).  Gauss-Newton on it from the reference's final
-pitch and controls (inside their bounds, the aerodynamic states at rest at every iterate) gives
-``trim`` a guess: ``trim`` then checks it by Newton's method on the step itself (IPOPT only if that
+pitch and controls (inside their bounds; the aerodynamic states at rest, then by Newton's steps)
+gives ``trim`` a guess: ``trim`` then checks it by Newton's method on the step itself (IPOPT only if that
 does not reach round-off), so the trim is the one ``trim`` accepts either way.
 """
 from __future__ import annotations
@@ -52,10 +52,11 @@ def _rest_state(aircraft: Aircraft) -> ca.Function:
 
 def hold_guess(aircraft: Aircraft, reference: Reference, step_jacobians: ca.Function) -> dict | None:
     """Start values of ``final_trim``'s free variables f (DEFAULT_FREE) from Gauss-Newton on the
-    residual form R = 0 (module docstring) with the aerodynamic states g at rest at every iterate
-    (``aircraft.p0_of_interval``, as ``trim`` puts them) and their derivative by the implicit function
-    theorem on R's own rows, dg/df = -R_g^-1 R_f; from the reference's final pitch and controls.
-    None when it does not reach GUESS_TOL (``trim`` then starts from its own guess)."""
+    residual form R = 0 (module docstring), from the reference's final pitch and controls with the
+    aerodynamic states g at rest (``aircraft.p0_of_interval``, as ``trim`` puts them): g's own rows
+    eliminated, R_g dg = -(R_f df + R), and each trial's g that Newton step, or at rest again when
+    the step does not reduce max |R| (far from the root).  None when it does not reach GUESS_TOL
+    (``trim`` then starts from its own guess)."""
     layout = aircraft.state_layout
     x_end, final = reference.states[-1], reference.controls[-2]          # node K
     speed, altitude = float(np.linalg.norm(x_end[layout.v])), -float(x_end[layout.index("r_down")])
@@ -72,13 +73,14 @@ def hold_guess(aircraft: Aircraft, reference: Reference, step_jacobians: ca.Func
     state, gk, rigid = _rest_state(aircraft), np.arange(layout.size)[layout.gk], np.arange(layout.size)[layout.base]
     low, high = np.array([variable_bounds(aircraft, name) for name in DEFAULT_FREE]).T
 
-    def evaluate(free):
+    def evaluate(free, g=None):
+        """(R, point) at f = ``free`` and g (None: at rest)."""
         c = base.copy()
         c[free_c] = free[free_y]
         y = np.concatenate([free, np.zeros(layout.n_gk)])
         x = np.array(state(y=y, speed=speed, altitude=altitude)["x"]).ravel()
         if layout.n_gk:        # (a quasistatic aircraft's p0 is no state)
-            x[layout.gk] = np.array(aircraft.p0_of_interval(x, c, c)).ravel()
+            x[layout.gk] = np.array(aircraft.p0_of_interval(x, c, c)).ravel() if g is None else g
         x_next = x.copy()
         x_next[layout.r] += aircraft.h * x[layout.v]
         return np.array(aircraft.defect(x, x_next, c, c, c)).ravel(), (x, x_next, c)
@@ -92,13 +94,20 @@ def hold_guess(aircraft: Aircraft, reference: Reference, step_jacobians: ca.Func
         D_x, D_next, D_prev, D_c, D_cnext = (np.array(v) for v in step_jacobians(x, x_next, c, c, c))
         jac = (D_x + D_next) @ dx + (D_prev + D_c + D_cnext) @ dc
         J_f, J_g = jac[:, :N_FREE], jac[:, N_FREE:]
-        reduced = J_f - J_g @ np.linalg.solve(J_g[gk], J_f[gk])      # along g at rest
-        step = np.linalg.lstsq(reduced[rigid], -r[rigid], rcond=None)[0]
+        rest = np.linalg.solve(J_g[gk], np.column_stack([J_f[gk], r[gk]]))   # g's rows eliminated
+        reduced, offset = J_f - J_g @ rest[:, :N_FREE], r - J_g @ rest[:, N_FREE]
+        step = np.linalg.lstsq(reduced[rigid], -offset[rigid], rcond=None)[0]
+        newton_g = x[layout.gk] - rest[:, :N_FREE] @ step - rest[:, N_FREE]
         for scale in 0.5 ** np.arange(8):            # backtracking inside the bounds: max |R| must fall
             trial_free = np.clip(free + scale * step, low, high)
-            trial, trial_point = evaluate(trial_free)
-            if np.abs(trial).max() < np.abs(r).max():
-                break
+            # g by Newton's step (cheap, quadratic near the root), else at rest (the rest solve: robust)
+            for g in (x[layout.gk] + scale * (newton_g - x[layout.gk]), None):
+                trial, trial_point = evaluate(trial_free, g)
+                if np.abs(trial).max() < np.abs(r).max():
+                    break
+            else:
+                continue
+            break
         else:
             break
         free, r, point = trial_free, trial, trial_point
