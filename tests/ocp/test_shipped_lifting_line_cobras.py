@@ -1,0 +1,66 @@
+"""The shipped cobras designed with induced flow (``cases/cobra/lifting_line_18/``: the unsteady
+lifting line on 18 strips, ``cases/aircraft/lifting_line_18_strips.toml``, the trimmed finish):
+each replays at its h to <= 1e-8, reaches 90 deg pitch at the target node, finishes at the step's
+fixed point with the circulations at rest, and, flown at 1 ms with its last controls held for
+3 s, stays within 5 deg of level (docs/ocp.md, "The unsteady lifting line")."""
+import math
+
+import numpy as np
+import pytest
+
+from gkflight.cases.paths import AIRCRAFT_DIR, CASES_DIR
+from gkflight.dynamics.aircraft import build_aircraft
+from gkflight.dynamics.airframe import load_aircraft
+from gkflight.dynamics.schedule import ControlSchedule
+from gkflight.ocp.cobra import CobraSpec, pitch_of
+from gkflight.ocp.design_reference import load_design
+from gkflight.ocp.evaluation import fixed_point_residual, fly_with_hold, hold_numbers
+from gkflight.ocp.state_reduction import carried_states, embed_states, saved_layout
+
+AIRCRAFT = AIRCRAFT_DIR / "lifting_line_18_strips.toml"
+DESIGNS = CASES_DIR / "cobra" / "lifting_line_18"
+SHIPPED = ("quasistatic",)
+SPEC = CobraSpec(h=0.01, steps_per_interval=10, terminal="trim", trim_speed_band_m_s=(13.0, 17.0))
+
+
+def _design(aero):
+    with np.load(DESIGNS / f"{aero}_solution.npz") as data:
+        return {k: data[k] for k in ("states", "controls", "h", "n_intervals", "steps_per_interval")}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("aero", SHIPPED)
+def test_shipped_lifting_line_cobra_replays_and_finishes_at_rest(aero):
+    design = _design(aero)
+    h, N, M = float(design["h"]), int(design["n_intervals"]), int(design["steps_per_interval"])
+    aircraft = build_aircraft(load_aircraft(AIRCRAFT), aero=aero, h=h)
+    layout = aircraft.state_layout
+    assert layout.n_gamma > 0                                           # the circulations are states
+    full = embed_states(layout, saved_layout(layout, design["states"].shape[1]), design["states"])
+    reference = load_design(aircraft, DESIGNS / f"{aero}_solution.npz", check=True)
+    assert np.abs(reference.states - full).max() <= 1e-8               # the simulator's flight at h
+    node = int(round(SPEC.pitch_time_s / h))
+    q = full[node, layout.q]
+    assert math.degrees(float(pitch_of(np.array([q[0], 0.0, q[2], 0.0])))) >= 90.0 - 1e-6
+    final = design["controls"][N * M + 1]
+    assert fixed_point_residual(aircraft, full[-1], final) <= SPEC.trim_fixed_point_tol   # Gamma = Gamma* too
+    assert 13.0 - 1e-6 <= np.linalg.norm(full[-1, layout.v]) <= 17.0 + 1e-6
+    assert carried_states(layout, lateral=False)                       # the symmetric layout exists
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("aero", SHIPPED)
+def test_shipped_lifting_line_cobra_holds_level_at_1ms(aero):
+    design = _design(aero)
+    h, N, M = float(design["h"]), int(design["n_intervals"]), int(design["steps_per_interval"])
+    aircraft = build_aircraft(load_aircraft(AIRCRAFT), aero=aero, h=1e-3)
+    nodes = M * np.arange(N + 1)
+    schedule = ControlSchedule.from_node_controls(h * nodes, design["controls"][nodes + 1], "hermite")
+    states = design["states"]
+    level = math.degrees(float(pitch_of(np.array([states[-1, 2], 0.0, states[-1, 3], 0.0]))))
+    flight, failure = fly_with_hold(aircraft, schedule, SPEC)
+    assert failure is None, failure
+    assert flight.euler_deg[: int(round(SPEC.horizon_s / 1e-3)), 1].max() >= 85.0     # the cobra at 1 ms
+    hold = hold_numbers(flight, SPEC.horizon_s, level)
+    assert hold["max_pitch_deviation_deg"] <= 5.0, hold
+    assert hold["max_flight_path_deviation_deg"] <= 5.0, hold
