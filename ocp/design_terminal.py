@@ -10,7 +10,8 @@ component per rotation the model carries (pitch alone in symmetric flight: q0 R[
 The momentum rows of the carried velocities and rates and the rows of the carried aerodynamic
 states follow: the GK p (p = p0(alpha), independent of the delays, so the delay scale is 1) and the
 unsteady lifting line's circulations (at rest, Gamma = Gamma*); in symmetric flight one of each
-mirror pair is carried, a duplicate's row would repeat its image's.  The fixed point does not depend on heading.
+mirror pair is carried, a duplicate's row would repeat its image's.  With the lateral states
+carried the vertical tail's p rows are left out (SIDESLIP_SEPARATION: degenerate at a trim).  The fixed point does not depend on heading.
 """
 from __future__ import annotations
 
@@ -26,7 +27,14 @@ from .cobra import TRIM_THROTTLE_MARGIN, node_row_reader
 from .design_quantities import BODY_X, BODY_Y, BODY_Z, quantity_expression, rigid_parts
 from .state_reduction import FIXED_POINT_ROW
 
-__all__ = ["fixed_point_rows", "passing_rows", "terminal_rows", "trim_rows"]
+__all__ = ["SIDESLIP_SEPARATION", "fixed_point_rows", "passing_rows", "terminal_rows", "trim_rows"]
+
+#: p of the strips whose angle of attack is the sideslip's: at a trim (no sideslip) their p0 is
+#: stationary (a symmetric section), so the row p = p0(alpha) has no gradient but in p itself,
+#: which the step's own row already fixes: with every state carried it is degenerate (IPOPT's
+#: multipliers diverge) and is left out; those strips' loads do not depend on their p there but
+#: for a small drag term, and p reaches p0 along the step within its own time constant
+SIDESLIP_SEPARATION = "p:vertical_tail"
 
 #: the quaternion tangent component of each body rate
 TANGENTS = {"omega_x": BODY_X, "omega_y": BODY_Y, "omega_z": BODY_Z}
@@ -48,8 +56,10 @@ def fixed_point_rows(aircraft, model, kept: tuple, delay_homotopy: bool = False)
     rates = [name for name in ("omega_x", "omega_y", "omega_z") if name in names]
     tangent_rows = [tangent[TANGENTS[name]] for name in rates]
     tangent_names = ["q_tangent"] if rates == ["omega_y"] else [f"q_tangent_{name[-1]}" for name in rates]
+    lateral = "omega_x" in names
     kept_rows = ([name for name in names if name.startswith("v_")] + rates
-                 + [name for name in names if name.startswith(("p:", "gamma:"))])
+                 + [name for name in names if name.startswith(("p:", "gamma:"))
+                    and not (lateral and name.startswith(SIDESLIP_SEPARATION))])
     rows = tangent_rows + [residual[names.index(name)] for name in kept_rows]
     return ca.Function("fixed_point_rows", [x, c], rows, ["x", "c"], tangent_names + kept_rows)
 

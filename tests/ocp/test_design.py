@@ -208,3 +208,41 @@ def test_gk_spec_carries_the_separation_and_the_delay_scale():
     assert np.all(ms.lbw[second] == -SEPARATION_BOUND_MARGIN) and np.all(ms.ubw[second] == 1 + SEPARATION_BOUND_MARGIN)
     w = problem.initial_guess()
     assert np.all(np.isfinite(w))
+
+
+def test_asymmetric_gk_trim_leaves_out_the_degenerate_fin_separation_rows():
+    """With every state carried, the fixed point's row p = p0(alpha) of a vertical-tail strip has,
+    at a level trim (no sideslip), a gradient in that p alone (p0 stationary at the fin's
+    alpha = 0), so with the step's own row of that p it is degenerate: it is left out, and the
+    rows kept vanish at the trim and have full row rank in (x, c)."""
+    import casadi as ca
+    from gkflight.cases.paths import DEFAULT_AIRCRAFT
+    from gkflight.dynamics.aircraft import build_aircraft
+    from gkflight.dynamics.airframe import load_aircraft
+    from gkflight.ocp.cobra import shooting_model
+    from gkflight.ocp.design_terminal import SIDESLIP_SEPARATION, fixed_point_rows
+    from gkflight.ocp.trim import level_flight_start
+    aircraft = build_aircraft(load_aircraft(DEFAULT_AIRCRAFT).with_strips(2, 1, 1), aero="gk", h=0.01)
+    model, kept = shooting_model(aircraft, True, lateral=True)
+    names = [aircraft.state_layout.names[i] for i in kept]
+    x0, trim = level_flight_start(aircraft, 13.0, altitude=100.0)
+    x, c = x0[list(kept)], np.asarray(trim, float)
+    rows = fixed_point_rows(aircraft, model, kept, True)
+    fin = [name for name in names if name.startswith(SIDESLIP_SEPARATION)]
+    assert fin and not any(name in rows.name_out() for name in fin)
+    assert sum(name.startswith("p:") for name in rows.name_out()) == aircraft.n_strips - len(fin)
+    xs, cs = ca.SX.sym("x", model.n_x), ca.SX.sym("c", model.n_c)
+    kept_rows = ca.vertcat(*rows.call([xs, cs]))
+    r = np.concatenate([np.array(v, float).ravel() for v in rows.call([x, c])])
+    assert np.abs(r).max() <= 1e-10
+    jac = np.array(ca.Function("j", [xs, cs], [ca.jacobian(kept_rows, ca.vertcat(xs, cs))])(x, c), float)
+    assert np.linalg.matrix_rank(jac, tol=1e-9 * np.abs(jac).max()) == jac.shape[0]
+    # the left-out row: the step's residual of the fin's p at the fixed point, a gradient in its p alone
+    shift = ca.SX.zeros(model.n_x)
+    for r_name, v_name in (("r_north", "v_north"), ("r_east", "v_east"), ("r_down", "v_down")):
+        shift[names.index(r_name)] = aircraft.h * xs[names.index(v_name)]
+    residual = model.residual(xs, xs + shift, cs, cs, cs, 1.0)
+    for name in fin:
+        j = names.index(name)
+        gradient = np.array(ca.Function("g", [xs, cs], [ca.jacobian(residual[j], xs)])(x, c), float).ravel()
+        assert abs(gradient[j]) > 0.1 and np.abs(np.delete(gradient, j)).max() <= 1e-12 * abs(gradient[j]), name
