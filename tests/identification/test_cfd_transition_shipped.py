@@ -48,14 +48,15 @@ def test_shipped_polar_is_gated_and_its_summary_says_which_points_settled(level)
 #: What the shipped polars measure.  Medium (``polar/``): settled c_l(8) = 0.880 (+3.0 %), c_l(10) = 0.996
 #: (+1.6 %); 0 and 4 deg unsteady (amplitude 0.12); c_l,max 1.224 at 14 deg (+24.8 % against 0.981), the stall
 #: between 14 (settled, 1.224) and 16 deg (settled, 0.592): 4 deg later than the table's 10 deg; not mesh-converged
-#: there.  Fine (``mesh_fine/``, 8-14 deg): c_l(8) = 0.874 (+2.3 %), c_l(10) 1.039, c_l,max 1.146 at 12 deg
-#: (+16.8 %), stalled at 14 deg (1.001, shedding): the stall 2 deg after the table's.
+#: there.  Fine (``mesh_fine/``, 4-14 deg): c_l(4) = 0.480 (+9.2 %, its mean settled, shedding +-0.095),
+#: c_l(8) = 0.874 (+2.3 %), c_l(10) 1.039, c_l,max 1.146 at 12 deg (+16.8 %), stalled at 14 deg (1.001,
+#: shedding): the stall 2 deg after the table's.
 NOT_YET = {
     "polar": ("medium level: c_l(8) = 0.880 (+3.0 % vs 0.854), 4 deg unsteady (no settled point); c_l,max 1.224 at "
               "14 deg (+24.8 % vs 0.981) and the stall 4 deg late (16 deg: 0.592), not mesh-converged there: the fine "
               "level stalls by 14 deg (docs/cfd.md, mesh convergence)"),
-    "mesh_fine": ("fine level: c_l(8) = 0.874 (+2.3 %), no 4 deg point yet; c_l,max 1.146 at 12 deg (+16.8 % vs "
-                  "0.981, bound 15 %), the stall at 12 deg (2 deg after the table's: within its bound)"),
+    "mesh_fine": ("fine level: c_l,max 1.146 at 12 deg (+16.8 % vs 0.981, bound 15 %), the stall at 12 deg (2 deg "
+                  "after the table's: within its bound)"),
 }
 
 
@@ -65,7 +66,7 @@ def _levels_expected_to_fail(test):
 
 
 #: Which validation tests each level fails today (strict: a level that starts passing must be moved out).
-EXPECTED_FAILURES = {"polar": ("lift", "maximum"), "mesh_fine": ("lift", "maximum")}
+EXPECTED_FAILURES = {"polar": ("lift", "maximum"), "mesh_fine": ("maximum",)}
 
 
 @pytest.mark.parametrize("level", _levels_expected_to_fail("lift"))
