@@ -60,13 +60,14 @@ NOT_YET = {
 }
 
 
-def _levels_expected_to_fail(test):
-    return [pytest.param(level, marks=pytest.mark.xfail(strict=True, reason=NOT_YET[level])) for level in LEVELS
-            if test in EXPECTED_FAILURES[level]] + [level for level in LEVELS if test not in EXPECTED_FAILURES[level]]
-
-
 #: Which validation tests each level fails today (strict: a level that starts passing must be moved out).
 EXPECTED_FAILURES = {"polar": ("lift", "maximum"), "mesh_fine": ("maximum",)}
+
+
+def _levels_expected_to_fail(test):
+    """LEVELS, each marked a strict xfail where it fails ``test`` today."""
+    return [pytest.param(level, marks=pytest.mark.xfail(strict=True, reason=NOT_YET[level]))
+            if test in EXPECTED_FAILURES[level] else level for level in LEVELS]
 
 
 @pytest.mark.parametrize("level", _levels_expected_to_fail("lift"))

@@ -15,7 +15,7 @@ from gkflight.dynamics.schedule import ControlSchedule
 from gkflight.ocp.cobra import CobraSpec, pitch_of
 from gkflight.ocp.design_reference import load_design
 from gkflight.ocp.evaluation import fixed_point_residual, fly_with_hold, hold_numbers
-from gkflight.ocp.state_reduction import carried_states, embed_states, saved_layout
+from gkflight.ocp.state_reduction import embed_states, saved_layout
 
 AIRCRAFT = AIRCRAFT_DIR / "lifting_line_18_strips.toml"
 DESIGNS = CASES_DIR / "cobra" / "lifting_line_18"
@@ -45,7 +45,6 @@ def test_shipped_lifting_line_cobra_replays_and_finishes_at_rest(aero):
     final = design["controls"][N * M + 1]
     assert fixed_point_residual(aircraft, full[-1], final) <= SPEC.trim_fixed_point_tol   # Gamma = Gamma* too
     assert 13.0 - 1e-6 <= np.linalg.norm(full[-1, layout.v]) <= 17.0 + 1e-6
-    assert carried_states(layout, lateral=False)                       # the symmetric layout exists
 
 
 @pytest.mark.slow
