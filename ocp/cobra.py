@@ -8,7 +8,7 @@ horizon the aircraft is back in trimmed level flight: pitch within ``final_pitch
 the trim's, pitch rate below ``final_pitch_rate_tol``, flight-path angle within
 ``final_path_tol_deg``, speed within ``final_speed_tol_m_s`` of the start (the passing finish).  The trimmed finish
 (``terminal="trim"``, docs/ocp.md): the last node is the step's fixed point at its controls
-(:func:`fixed_point_rows`), the wings at the start trim's angles and still, level at a speed in
+(:func:`gkflight.ocp.fixed_point.fixed_point_rows`), the wings at the start trim's angles and still, level at a speed in
 ``trim_speed_band_m_s``.  Minimised: final-altitude deviation, sink after the pitch node,
 control effort.
 
@@ -42,6 +42,7 @@ from gkflight.dynamics.aircraft import CONTROLS, Aircraft
 from gkflight.dynamics.airframe import JOINT_NAMES
 from gkflight.dynamics.quaternion import symmetric_pitch as pitch_of  # pitch of symmetric flight (beyond 90 deg)
 
+from .fixed_point import fixed_point_rows
 from .nlp import ipopt_options, scaled_constraint_tolerance
 from .state_reduction import FIXED_POINT_ROW, LATERAL_STATES, carried_states, embed_states, saved_layout, state_embedding
 from .transcription import ControlChannel, MultipleShooting, NodeConstraint, ShootingSolution, StepModel
@@ -49,7 +50,7 @@ from .trim import level_flight_start
 
 __all__ = ["CIRCULATION_BOUND_LIFT", "CIRCULATION_NOMINAL_M2_S", "DELAY_SURFACES", "LATERAL_STATES", "LIMIT_MARGIN",
            "SEPARATION_BOUND_MARGIN", "TERMINALS", "TRIM_FIELDS", "TRIM_THROTTLE_MARGIN",
-           "CobraProblem", "CobraSpec", "aerodynamic_state_bounds", "build_cobra", "control_effort", "fixed_point_rows",
+           "CobraProblem", "CobraSpec", "aerodynamic_state_bounds", "build_cobra", "control_effort",
            "delay_scaled_parameters", "check_designable", "has_parametric_step", "longitudinal_model", "pitch_of",
            "node_row_reader", "shooting_model", "surface_channel", "symmetric_channels"]
 
@@ -449,29 +450,6 @@ def _passing_finish(spec: CobraSpec, K: int, index: dict, trim_pitch: float) -> 
             ("final_pitch_rate", lambda v: v.state(K)[iwy], -spec.final_pitch_rate_tol, spec.final_pitch_rate_tol),
             ("final_flight_path", final_path, -tol_path, tol_path),
             ("final_speed", final_speed, -spec.final_speed_tol_m_s, spec.final_speed_tol_m_s)]
-
-
-def fixed_point_rows(aircraft: Aircraft, model: StepModel, kept: tuple, delay_homotopy: bool = False) -> ca.Function:
-    """SX Function (x, c) -> r of the longitudinal step's fixed point: the defect
-    R(x, x + [h v, 0], c, c, c) (the trim of ``ocp.trim``: the step maps x to itself but for the
-    advance h v of the position) reduced to independent rows.  The position rows vanish
-    identically and are left out; the quaternion's two rows, q - q (x) f(h omega / 2), are
-    replaced by their tangent combination q0 R[q2] - q2 R[q0] (= -sin of the pitch increment for
-    a unit q: zero iff omega_y = 0, at any pitch); the momentum (DEL) rows of v_north, v_down,
-    omega_y and the rows of the carried aerodynamic states follow: p = p0(alpha) (independent of
-    the delays, so lambda = 1; a mirror duplicate's would repeat its image's) and the circulations
-    at rest, Gamma = Gamma*.  Row names: ``fixed_point_rows.name_out()``."""
-    layout, n = aircraft.state_layout, model.n_x
-    names = [layout.names[i] for i in kept]
-    x, c = ca.SX.sym("x", n), ca.SX.sym("c", model.n_c)
-    shift = ca.SX.zeros(n)
-    for r, v in (("r_north", "v_north"), ("r_down", "v_down")):
-        shift[names.index(r)] = aircraft.h * x[names.index(v)]
-    r = model.residual(x, x + shift, c, c, c, *([1.0] if delay_homotopy else []))
-    iq0, iq2 = names.index("q0"), names.index("q2")
-    kept_rows = ["v_north", "v_down", "omega_y"] + [name for name in names if name.startswith(("p:", "gamma:"))]
-    rows = [x[iq0] * r[iq2] - x[iq2] * r[iq0]] + [r[names.index(name)] for name in kept_rows]
-    return ca.Function("fixed_point_rows", [x, c], rows, ["x", "c"], ["q_tangent"] + kept_rows)
 
 
 def control_effort(view, channels, T: float):

@@ -2,16 +2,7 @@
 "Terminal condition"): ``passing`` (near the start's trim), ``trim`` (a trim of the step) or
 ``none``.  Rows are (name, builder(view), lower, upper), the transcription's extra constraints.
 
-The trimmed finish's fixed point (:func:`fixed_point_rows`): the defect R(x, x + [h v, 0], c, c, c)
-of the step at the last node and its controls, reduced to independent rows.  The position rows
-vanish identically.  The quaternion rows q - q (x) f(h omega / 2) are replaced by the vector part
-of conj(q) (x) R[q] = -|q|^2 h omega / 2 (for a unit q: zero iff omega = 0, at any attitude), one
-component per rotation the model carries (pitch alone in symmetric flight: q0 R[q2] - q2 R[q0]).
-The momentum rows of the carried velocities and rates and the rows of the carried aerodynamic
-states follow: the GK p (p = p0(alpha), independent of the delays, so the delay scale is 1) and the
-unsteady lifting line's circulations (at rest, Gamma = Gamma*); in symmetric flight one of each
-mirror pair is carried, a duplicate's row would repeat its image's.  With the lateral states
-carried the vertical tail's p rows are left out (SIDESLIP_SEPARATION: degenerate at a trim).  The fixed point does not depend on heading.
+The trimmed finish's fixed point: :func:`gkflight.ocp.fixed_point.fixed_point_rows`.
 """
 from __future__ import annotations
 
@@ -24,45 +15,11 @@ from gkflight.dynamics import quaternion as quat
 from gkflight.dynamics.layouts import BASE_STATE_NAMES
 
 from .cobra import TRIM_THROTTLE_MARGIN, node_row_reader
-from .design_quantities import BODY_X, BODY_Y, BODY_Z, quantity_expression, rigid_parts
+from .design_quantities import quantity_expression, rigid_parts
+from .fixed_point import fixed_point_rows
 from .state_reduction import FIXED_POINT_ROW
 
-__all__ = ["SIDESLIP_SEPARATION", "fixed_point_rows", "passing_rows", "terminal_rows", "trim_rows"]
-
-#: p of the strips whose angle of attack is the sideslip's: at a trim (no sideslip) their p0 is
-#: stationary (a symmetric section), so the row p = p0(alpha) has no gradient but in p itself,
-#: which the step's own row already fixes: with every state carried it is degenerate (IPOPT's
-#: multipliers diverge) and is left out; those strips' loads do not depend on their p there but
-#: for a small drag term, and p reaches p0 along the step within its own time constant
-SIDESLIP_SEPARATION = "p:vertical_tail"
-
-#: the quaternion tangent component of each body rate
-TANGENTS = {"omega_x": BODY_X, "omega_y": BODY_Y, "omega_z": BODY_Z}
-
-
-def fixed_point_rows(aircraft, model, kept: tuple, delay_homotopy: bool = False) -> ca.Function:
-    """SX Function (x, c) -> the independent rows of the step's fixed point (module docstring);
-    row names ``fixed_point_rows.name_out()``."""
-    layout, n = aircraft.state_layout, model.n_x
-    names = [layout.names[i] for i in kept]
-    x, c = ca.SX.sym("x", n), ca.SX.sym("c", model.n_c)
-    shift = ca.SX.zeros(n)
-    for r, v in (("r_north", "v_north"), ("r_east", "v_east"), ("r_down", "v_down")):
-        if r in names:
-            shift[names.index(r)] = aircraft.h * x[names.index(v)]
-    residual = model.residual(x, x + shift, c, c, c, *([1.0] if delay_homotopy else []))
-    full = lambda v: ca.vertcat(*[v[names.index(q)] if q in names else 0 for q in ("q0", "q1", "q2", "q3")])  # noqa: E731
-    tangent = quat.multiply(quat.conjugate(full(x)), full(residual))[quat.Q_VECTOR]
-    rates = [name for name in ("omega_x", "omega_y", "omega_z") if name in names]
-    tangent_rows = [tangent[TANGENTS[name]] for name in rates]
-    tangent_names = ["q_tangent"] if rates == ["omega_y"] else [f"q_tangent_{name[-1]}" for name in rates]
-    lateral = "omega_x" in names
-    kept_rows = ([name for name in names if name.startswith("v_")] + rates
-                 + [name for name in names if name.startswith(("p:", "gamma:"))
-                    and not (lateral and name.startswith(SIDESLIP_SEPARATION))])
-    rows = tangent_rows + [residual[names.index(name)] for name in kept_rows]
-    return ca.Function("fixed_point_rows", [x, c], rows, ["x", "c"], tangent_names + kept_rows)
-
+__all__ = ["passing_rows", "terminal_rows", "trim_rows"]
 
 def _start_pitch(x0, symmetric: bool) -> float:
     """The start trim's pitch (rad): 2 atan2(q2, q0) in symmetric flight (as ``pitch_of``), else ZYX Euler."""

@@ -27,6 +27,7 @@ from gkflight.dynamics.files import read_npz
 
 from .cobra import CobraProblem, build_cobra
 from .warm_start import duals_from_design, guess_from_design, guess_from_quasistatic, refresh_separation
+from .fixed_point import SIDESLIP_SEPARATION
 from .state_reduction import (FIXED_POINT_ROW, carried_states, embed_states, fold_matrix, picked_columns, saved_layout,
                               state_sources)
 
@@ -441,7 +442,8 @@ def _onto_carried_layout(problem: CobraProblem, w, lam_x, lam_g):
 def _folded_rows(problem: CobraProblem, saved: tuple, fold: np.ndarray, lam_g):
     """Row multipliers of the saved layout ``saved`` on ``problem``'s rows: the dynamics rows
     folded by ``fold`` (per stage), the node constraints' as saved, the small rows by name (a
-    mirror duplicate's fixed-point row added to its image's); None when the sizes differ."""
+    mirror duplicate's fixed-point row added to its image's, the fin's p rows of a file saved with
+    them dropped); None when the sizes differ."""
     ms, layout, kept = problem.transcription, problem.aircraft.state_layout, problem.kept_states
     dynamics_group, *node_groups = ms.groups
     n_s, n_saved = dynamics_group.n_s, len(saved)
@@ -452,6 +454,8 @@ def _folded_rows(problem: CobraProblem, saved: tuple, fold: np.ndarray, lam_g):
     if block:
         saved_names = (names[:min(block)] + [FIXED_POINT_ROW + layout.names[i] for i in saved
                                              if layout.names[i].startswith("p:")] + names[max(block) + 1:])
+        if lam_g.size != n_s * n_saved + n_node + len(saved_names):   # saved after the fin's p rows were left out
+            saved_names = [name for name in saved_names if not name.startswith(FIXED_POINT_ROW + SIDESLIP_SEPARATION)]
     if lam_g.size != n_s * n_saved + n_node + len(saved_names):
         return None
     sources = state_sources(layout, kept)
@@ -459,6 +463,8 @@ def _folded_rows(problem: CobraProblem, saved: tuple, fold: np.ndarray, lam_g):
     extra = np.zeros(len(names))
     for name, value in zip(saved_names, lam_g[n_s * n_saved + n_node:]):
         state = name[len(FIXED_POINT_ROW):]
+        if state.startswith(SIDESLIP_SEPARATION):     # a row the problem leaves out (its multiplier is dropped)
+            continue
         if name.startswith(FIXED_POINT_ROW + "p:"):
             name = FIXED_POINT_ROW + layout.names[kept[sources[layout.index(state)]]]
         extra[slot[name]] += value

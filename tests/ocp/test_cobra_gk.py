@@ -404,7 +404,7 @@ def test_multipliers_of_a_design_of_other_strips_carry_over_unscaled(gk_problem,
     by_name = dict(zip(source.transcription.extra_names, src[K * n_x + n_node:]))
     separation = [name for name in ms.extra_names if ".p:" in name]
     shared = [name for name in separation if name in by_name]
-    assert len(separation) == 3 and shared      # 1 + 1 wing strips (one carried), 1 tail, 1 fin and any(by_name[name] != 0 for name in shared)
+    assert len(separation) == 2 and shared      # 1 + 1 wing strips (one carried), 1 tail; the fin's is left out
     for name, value in zip(ms.extra_names, ours[K * m + n_node:]):
         assert value == 0.0 if name in separation else abs(value - by_name[name]) <= 1e-12 * abs(by_name[name]), name
     assert np.abs([by_name[name] for name in ms.extra_names if name not in separation]).max() > 0

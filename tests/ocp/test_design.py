@@ -220,7 +220,7 @@ def test_asymmetric_gk_trim_leaves_out_the_degenerate_fin_separation_rows():
     from gkflight.dynamics.aircraft import build_aircraft
     from gkflight.dynamics.airframe import load_aircraft
     from gkflight.ocp.cobra import shooting_model
-    from gkflight.ocp.design_terminal import SIDESLIP_SEPARATION, fixed_point_rows
+    from gkflight.ocp.fixed_point import SIDESLIP_SEPARATION, fixed_point_rows
     from gkflight.ocp.trim import level_flight_start
     aircraft = build_aircraft(load_aircraft(DEFAULT_AIRCRAFT).with_strips(2, 1, 1), aero="gk", h=0.01)
     model, kept = shooting_model(aircraft, True, lateral=True)

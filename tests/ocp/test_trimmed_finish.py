@@ -13,7 +13,8 @@ import pytest
 from gkflight.cases.paths import DEFAULT_AIRCRAFT
 from gkflight.dynamics.aircraft import CONTROLS, build_aircraft
 from gkflight.dynamics.airframe import load_aircraft
-from gkflight.ocp.cobra import TRIM_THROTTLE_MARGIN, CobraSpec, build_cobra, fixed_point_rows, longitudinal_model
+from gkflight.ocp.cobra import TRIM_THROTTLE_MARGIN, CobraSpec, build_cobra, longitudinal_model
+from gkflight.ocp.fixed_point import fixed_point_rows
 from gkflight.ocp.evaluation import design_metrics, fixed_point_residual, trim_finish_numbers
 from gkflight.ocp.trim import trim
 from tests.helpers.cobra import reduced_quasistatic_aircraft
@@ -177,18 +178,16 @@ def _finish_rows_along_the_dynamics(problem, w):
     return [names[i] for i in rows], matrix / np.where(norms > 1e-12 * norms.max(), norms, np.inf)[:, None]
 
 
-@pytest.mark.xfail(strict=True, reason="in symmetric flight the fin's p stays at the start trim's along every "
-                   "trajectory: its fixed-point rows vanish as functions of the controls (2 of the 11 at 12 "
-                   "strips, without them the smallest singular value is 5.7e-4; 4 of the 26 at 40; the mirror "
-                   "duplicates' repeated rows are gone with their states); "
-                   "at 40 strips the 18 others reach singular values of 3e-10 as well (docs/ocp.md)")
 def test_trimmed_finish_rows_are_independent_along_the_dynamics():
     """LICQ of the trimmed finish: at the shipped 12-strip GK design (cases/cobra/gk_solution.npz),
     the pitch target's and the finish's active rows, as functions of the free control
     coefficients through the dynamics, have full rank (smallest singular value of the normalised
     rows above 1e-6).  Without it IPOPT's KKT matrix is singular and its multipliers for those
-    rows undetermined."""
+    rows undetermined.  The fin's p rows are left out (SIDESLIP_SEPARATION: in symmetric flight
+    its p keeps the start trim's value along every trajectory, so as functions of the controls
+    they vanish); the mirror duplicates' repeated rows are gone with their states."""
     from gkflight.cases.studies.cobra import SHIPPED_GK_SOLUTION
+    from gkflight.ocp.fixed_point import SIDESLIP_SEPARATION
     from gkflight.ocp.state_reduction import separation_mirrors
     from gkflight.ocp.strategy import load_warm_start
     aircraft = build_aircraft(load_aircraft(DEFAULT_AIRCRAFT).with_strips(4, 2, 2), aero="gk", h=REDUCED.h)
@@ -196,6 +195,8 @@ def test_trimmed_finish_rows_are_independent_along_the_dynamics():
     w, _, _ = load_warm_start(SHIPPED_GK_SOLUTION, problem)      # saved with every p: mapped onto the carried ones
     names, matrix = _finish_rows_along_the_dynamics(problem, w)
     carried = aircraft.n_strips - len(separation_mirrors(aircraft.state_layout))
-    assert carried == 7 and sum(name.startswith("trim_fixed_point.p:") for name in names) == carried
+    fin = sum(name.startswith(SIDESLIP_SEPARATION) for name in aircraft.state_layout.names)
+    assert carried == 7 and fin == 2
+    assert sum(name.startswith("trim_fixed_point.p:") for name in names) == carried - fin
     singular = np.linalg.svd(matrix, compute_uv=False)
     assert singular.min() > 1e-6, f"{np.sum(singular < 1e-12)} of {len(names)} rows dependent"
