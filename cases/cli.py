@@ -25,11 +25,10 @@ import importlib
 import signal
 import sys
 import threading
-from contextlib import nullcontext
 from pathlib import Path
 
 from gkflight.cases.studies.arguments import OPTION_CHECKS, Range, step_count_problem
-from gkflight.cases.studies.run_folder import output_folder, user_path
+from gkflight.cases.studies.run_folder import SOLVER_LOG, output_folder, user_path
 from gkflight.ocp.nlp import solver_log
 
 # Study modules, in the order they are listed by ``gkflight --help``.
@@ -64,7 +63,6 @@ __all__ = ["STUDY_MODULES", "EXIT_ERROR", "EXIT_INTERRUPTED", "EXIT_TERMINATED",
 # Arguments that do not describe the run's inputs (not recorded in the manifest).
 _NOT_INPUTS = ("command", "run", "module", "out", "out_target", "quiet", "verbose", "overwrite")
 #: the file of a run folder the solvers' per-iteration logs go to (unless --verbose)
-SOLVER_LOG = "solver.log"
 
 
 class StudyFailed(RuntimeError):
@@ -190,7 +188,7 @@ def main(argv: list[str] | None = None) -> int:
         with output_folder(args.out, args.command, overwrite=args.overwrite, resumable=resumable,
                            inputs=inputs, outcome=outcome) as out:
             args.out = str(out)
-            with nullcontext() if args.verbose else solver_log(out / SOLVER_LOG):
+            with solver_log(None if args.verbose else out / SOLVER_LOG):
                 code = int(args.run(args) or 0)
             if code:
                 raise StudyFailed(code)

@@ -35,7 +35,7 @@ import casadi as ca
 import numpy as np
 
 __all__ = ["ACCEPTED_STATUSES", "NLPResult", "NLPSolver", "ROUND_OFF_FACTOR", "constraint_violation", "ipopt_options",
-           "scaled_constraint_tolerance", "solve_nlp", "solver_log"]
+           "scaled_constraint_tolerance", "solve_nlp", "solver_log", "solver_log_chosen"]
 
 ACCEPTED_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
@@ -46,12 +46,18 @@ _SOLVER_LOGS: list = []   # the files of the open solver_log blocks, innermost l
 @contextmanager
 def solver_log(path):
     """Within the block, the verbose solvers built (``ipopt_options(verbose=True)``) append
-    their per-iteration log to ``path`` instead of printing it on the terminal."""
-    _SOLVER_LOGS.append(str(path))
+    their per-iteration log to ``path`` instead of printing it on the terminal (``path`` None:
+    on the terminal, chosen explicitly: :func:`solver_log_chosen` is then true too)."""
+    _SOLVER_LOGS.append(None if path is None else str(path))
     try:
         yield path
     finally:
         _SOLVER_LOGS.pop()
+
+
+def solver_log_chosen() -> bool:
+    """Whether an enclosing :func:`solver_log` block has chosen where solver logs go."""
+    return bool(_SOLVER_LOGS)
 
 
 def ipopt_options(verbose: bool = False, max_iter: int = 3000, tol: float = 1e-9,

@@ -47,7 +47,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from gkflight.cases.studies.arguments import Range, positive
-from gkflight.cases.studies.run_folder import moved, output_folder, save_figure, use_headless_backend, write_json
+from gkflight.cases.studies.run_folder import folder_solver_log, moved, output_folder, save_figure, use_headless_backend, write_json
 from gkflight.cases.studies.cobra_plots import (plot_alpha_spectrum, plot_cobra, plot_comparison, plot_side_views,
                                                 plot_spectrum)
 from gkflight.dynamics.validity import wingtip_strip
@@ -376,7 +376,7 @@ def run_cobra(out_dir=None, aircraft_file=None, aero="quasistatic", pitch_target
                      pitch_target_deg=pitch_target_deg, pitch_time_s=pitch_time_s, **spec_options)
     config = _config(aircraft_file)
     folder = nullcontext() if out_dir is None else output_folder(out_dir, COMMAND, overwrite=overwrite)
-    with folder as out:
+    with folder as out, folder_solver_log(out):
         gk = aero == "gk"
         qs_result = (_quasistatic_design(config, spec, quasistatic, quasistatic_warm_start, max_iter, quiet)
                      if gk else None)

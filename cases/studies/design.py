@@ -34,7 +34,7 @@ from contextlib import nullcontext
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from gkflight.cases.studies.run_folder import moved, output_folder, save_figure, use_headless_backend, write_json
+from gkflight.cases.studies.run_folder import folder_solver_log, moved, output_folder, save_figure, use_headless_backend, write_json
 from gkflight.ocp.strategy import COMPILE_ABOVE_STRIPS, CONTINUATION_STRIPS
 
 __all__ = ["ARGUMENT_FLAGS", "COMMAND", "HELP", "STARTS", "DesignResult",
@@ -235,7 +235,7 @@ def run_design(spec_file, out_dir=None, aircraft_file=None, aero="quasistatic", 
     builder = DesignBuild(aircraft_file, str(spec_file), None if strips is None else tuple(strips), aero,
                           bool(compile_kernels))
     folder = nullcontext() if out_dir is None else output_folder(out_dir, COMMAND, overwrite=overwrite)
-    with folder as out:
+    with folder as out, folder_solver_log(out):
         ms = problem.transcription
         if not quiet:
             print(f"design {spec.name}: {config.name}, aero={aero}, {aircraft.n_strips} strips, N = {ms.N} x M = "

@@ -40,12 +40,13 @@ from typing import Iterator
 
 import numpy as np
 
-__all__ = ["MANIFEST", "SUMMARY", "STALE_OLD_AGE_S", "check_output_target", "recover_stale_runs", "output_folder",
+__all__ = ["MANIFEST", "SUMMARY", "SOLVER_LOG", "folder_solver_log", "STALE_OLD_AGE_S", "check_output_target", "recover_stale_runs", "output_folder",
            "open_folders", "FolderBusy", "user_path", "prepare_output", "moved", "write_json", "write_parameters_if_converged", "save_figure",
            "use_headless_backend"]
 
 MANIFEST = "manifest.json"
 SUMMARY = "summary.json"
+SOLVER_LOG = "solver.log"   # the solvers' per-iteration logs of a run
 OWNER = ".gkflight-owner.json"  # in a staging folder: which process writes it (stale-run recovery)
 STALE_OLD_AGE_S = 60.0  # a ``.NAME.old-*`` folder older than this is a leftover of a killed swap
 
@@ -459,3 +460,13 @@ def use_headless_backend() -> None:
     import matplotlib
 
     matplotlib.use("Agg")
+
+
+def folder_solver_log(out):
+    """Context: the verbose solvers within log to ``out``/solver.log, unless ``out`` is None or
+    a caller has chosen already (:func:`gkflight.ocp.nlp.solver_log_chosen`: the CLI's run folder,
+    or the terminal for ``--verbose``)."""
+    from contextlib import nullcontext
+
+    from gkflight.ocp.nlp import solver_log, solver_log_chosen
+    return nullcontext() if out is None or solver_log_chosen() else solver_log(Path(out) / SOLVER_LOG)

@@ -122,7 +122,8 @@ def test_ctrl_c_inside_a_studys_solve_ends_the_run_interrupted(tmp_path, capsys,
 def test_solver_logs_go_to_the_run_folder_unless_verbose(tmp_path, capfd, monkeypatch, verbose):
     from pathlib import Path
 
-    from gkflight.cases.cli import SOLVER_LOG, main
+    from gkflight.cases.cli import main
+    from gkflight.cases.studies.run_folder import SOLVER_LOG
     from gkflight.cases.studies import loops
 
     def write_then_solve(result, out_dir):
@@ -145,6 +146,30 @@ def test_solver_logs_go_to_the_run_folder_unless_verbose(tmp_path, capfd, monkey
         assert table in log and "EXIT: Optimal Solution Found" in log
         manifest = (out / "manifest.json").read_text()
         assert SOLVER_LOG in manifest
+
+
+@pytest.mark.parametrize("chosen", [None, "terminal"])
+def test_a_study_run_from_python_logs_its_solver_into_its_run_folder(tmp_path, capfd, chosen):
+    """folder_solver_log (run_cobra's and run_design's): from Python, without the CLI, the solver
+    log goes to the run folder's solver.log, not the terminal; a caller's choice (the CLI's
+    --verbose: solver_log(None), the terminal) wins."""
+    from contextlib import nullcontext
+
+    from gkflight.cases.studies.run_folder import SOLVER_LOG, folder_solver_log, output_folder
+    from gkflight.ocp.nlp import solver_log
+    z = ca.SX.sym("z", 2)
+    problem = {"x": z, "f": (1 - z[0]) ** 2 + 100 * (z[1] - z[0] ** 2) ** 2}
+    out_dir = tmp_path / "run"
+    with solver_log(None) if chosen else nullcontext():
+        with output_folder(out_dir, "test") as out, folder_solver_log(out):
+            (out / "result.txt").write_text("x")
+            assert solve_nlp("logged", problem, [0.0, 0.0], options=ipopt_options(verbose=True)).success
+    terminal, table = capfd.readouterr().out, "iter    objective    inf_pr"
+    if chosen:
+        assert table in terminal and not (out_dir / SOLVER_LOG).exists()
+    else:
+        assert table not in terminal and table in (out_dir / SOLVER_LOG).read_text()
+        assert SOLVER_LOG in (out_dir / "manifest.json").read_text()
 
 
 def test_constraint_tolerance_stops_at_the_rows_round_off_level():
