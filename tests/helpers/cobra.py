@@ -1,6 +1,7 @@
 """Checks shared by the quasistatic and the GK cobra tests (test_cobra, test_cobra_gk, test_design,
-test_cobra_unsteady): a design meets every requirement, a flown design recovers, the reduced case
-file both fly, and a spec's NLP is the cobra's."""
+test_cobra_unsteady, test_trimmed_finish, test_shipped_lifting_line_cobras): a design meets every
+requirement, a flown design recovers, a trimmed design holds level, the reduced case file both fly,
+and a spec's NLP is the cobra's."""
 import math
 
 import numpy as np
@@ -105,3 +106,34 @@ def assert_same_nlp(cobra, design):
             np.testing.assert_array_equal(value_a.full(), value_b.full())
     a.reset_constraint_scaling()
     b.reset_constraint_scaling()
+
+
+def fly_design_with_hold(config, path, aero: str, spec, closed: bool = False):
+    """The trimmed design file ``path`` flown at 1 ms on ``config`` (model ``aero``): open loop
+    with its last controls held for ``spec.hold_s``, and (``closed``) with the tracker's default
+    gains (its hold: the level trim at the reference's final speed and wing angles).  Returns
+    (the open-loop flight, {"open": hold numbers, "closed": ...}), the numbers against the
+    design's final pitch."""
+    from gkflight.dynamics import simulate as sim
+    from gkflight.dynamics.aircraft import build_aircraft
+    from gkflight.dynamics.schedule import ControlSchedule
+    from gkflight.ocp import tracking as tk
+    from gkflight.ocp.evaluation import fly_with_hold, hold_numbers
+    with np.load(path) as data:
+        states, controls = data["states"], data["controls"]
+        h, N, M = float(data["h"]), int(data["n_intervals"]), int(data["steps_per_interval"])
+    aircraft = build_aircraft(config, aero=aero, h=1e-3)
+    nodes = M * np.arange(N + 1)
+    schedule = ControlSchedule.from_node_controls(h * nodes, controls[nodes + 1], "hermite", source=str(path))
+    level = math.degrees(float(pitch_of(np.array([states[-1, 2], 0.0, states[-1, 3], 0.0]))))
+    flight, failure = fly_with_hold(aircraft, schedule, spec)
+    assert failure is None, failure
+    out = {"open": hold_numbers(flight, spec.horizon_s, level)}
+    if closed:
+        reference = tk.load_design(aircraft, path, compile=True)
+        gains = tk.tracking_gains(aircraft, reference)
+        n = reference.steps + int(round(spec.hold_s / aircraft.h))
+        tracked = sim.simulate(aircraft, reference.states[0], None, n * aircraft.h, compile=True,
+                               controller=gains.controller(aircraft))
+        out["closed"] = hold_numbers(tracked, spec.horizon_s, level)
+    return flight, out

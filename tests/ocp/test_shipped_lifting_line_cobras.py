@@ -11,11 +11,11 @@ import pytest
 from gkflight.cases.paths import AIRCRAFT_DIR, CASES_DIR
 from gkflight.dynamics.aircraft import build_aircraft
 from gkflight.dynamics.airframe import load_aircraft
-from gkflight.dynamics.schedule import ControlSchedule
 from gkflight.ocp.cobra import CobraSpec, pitch_of
 from gkflight.ocp.design_reference import load_design
-from gkflight.ocp.evaluation import fixed_point_residual, fly_with_hold, hold_numbers
+from gkflight.ocp.evaluation import fixed_point_residual
 from gkflight.ocp.state_reduction import embed_states, saved_layout
+from tests.helpers.cobra import fly_design_with_hold
 
 AIRCRAFT = AIRCRAFT_DIR / "lifting_line_18_strips.toml"
 DESIGNS = CASES_DIR / "cobra" / "lifting_line_18"
@@ -50,16 +50,7 @@ def test_shipped_lifting_line_cobra_replays_and_finishes_at_rest(aero):
 @pytest.mark.slow
 @pytest.mark.parametrize("aero", SHIPPED)
 def test_shipped_lifting_line_cobra_holds_level_at_1ms(aero):
-    design = _design(aero)
-    h, N, M = float(design["h"]), int(design["n_intervals"]), int(design["steps_per_interval"])
-    aircraft = build_aircraft(load_aircraft(AIRCRAFT), aero=aero, h=1e-3)
-    nodes = M * np.arange(N + 1)
-    schedule = ControlSchedule.from_node_controls(h * nodes, design["controls"][nodes + 1], "hermite")
-    states = design["states"]
-    level = math.degrees(float(pitch_of(np.array([states[-1, 2], 0.0, states[-1, 3], 0.0]))))
-    flight, failure = fly_with_hold(aircraft, schedule, SPEC)
-    assert failure is None, failure
+    flight, hold = fly_design_with_hold(load_aircraft(AIRCRAFT), DESIGNS / f"{aero}_solution.npz", aero, SPEC)
     assert flight.euler_deg[: int(round(SPEC.horizon_s / 1e-3)), 1].max() >= 85.0     # the cobra at 1 ms
-    hold = hold_numbers(flight, SPEC.horizon_s, level)
-    assert hold["max_pitch_deviation_deg"] <= 5.0, hold
-    assert hold["max_flight_path_deviation_deg"] <= 5.0, hold
+    assert hold["open"]["max_pitch_deviation_deg"] <= 5.0, hold
+    assert hold["open"]["max_flight_path_deviation_deg"] <= 5.0, hold

@@ -5,7 +5,6 @@ CI size: the reduced quasistatic cobra (12 strips, h = 10 ms, N = 35 x M = 10). 
 shipped trimmed designs flown at 1 ms with the last controls held for the 3 s hold, open loop
 and closed loop with the tracker (docs/tracking.md).
 """
-import math
 
 import numpy as np
 import pytest
@@ -14,10 +13,10 @@ from gkflight.cases.paths import DEFAULT_AIRCRAFT
 from gkflight.dynamics.aircraft import CONTROLS, build_aircraft
 from gkflight.dynamics.airframe import load_aircraft
 from gkflight.ocp.cobra import TRIM_THROTTLE_MARGIN, CobraSpec, build_cobra, longitudinal_model
-from gkflight.ocp.fixed_point import fixed_point_rows
 from gkflight.ocp.evaluation import design_metrics, fixed_point_residual, trim_finish_numbers
+from gkflight.ocp.fixed_point import fixed_point_rows
 from gkflight.ocp.trim import trim
-from tests.helpers.cobra import reduced_quasistatic_aircraft
+from tests.helpers.cobra import fly_design_with_hold, reduced_quasistatic_aircraft
 
 BAND = (13.0, 17.0)
 REDUCED = CobraSpec(h=0.01, steps_per_interval=10, terminal="trim", trim_speed_band_m_s=BAND)
@@ -101,35 +100,13 @@ def test_trimmed_finish_ends_at_the_steps_fixed_point(trimmed_cobra):
 
 
 def _hold_flights(aero: str, closed: bool):
-    """The shipped trimmed design ``aero`` (a key of SHIPPED) flown at 1 ms on its own aircraft (its strips): open loop with
-    its last controls held for 3 s, and (``closed``) with the tracker's default gains (its hold:
-    the level trim at the reference's final speed and wing angles); the hold's numbers."""
+    """The shipped trimmed design ``aero`` (a key of SHIPPED) flown at 1 ms on its own aircraft
+    (its strips), open loop and (``closed``) tracked: the hold's numbers."""
     from gkflight.cases.studies.cobra import SHIPPED_SOLUTION
-    from gkflight.dynamics import simulate as sim
-    from gkflight.dynamics.schedule import ControlSchedule
-    from gkflight.ocp import tracking as tk
-    from gkflight.ocp.cobra import pitch_of
-    from gkflight.ocp.evaluation import fly_with_hold, hold_numbers
     from gkflight.ocp.strategy import saved_strips
     path = SHIPPED_SOLUTION.with_name(SHIPPED[aero])
-    with np.load(path) as data:
-        states, controls = data["states"], data["controls"]
-        h, N, M = float(data["h"]), int(data["n_intervals"]), int(data["steps_per_interval"])
-    aircraft = build_aircraft(load_aircraft(DEFAULT_AIRCRAFT).with_strips(*saved_strips(path)), aero=MODEL[aero], h=1e-3)
-    nodes = M * np.arange(N + 1)
-    schedule = ControlSchedule.from_node_controls(h * nodes, controls[nodes + 1], "hermite", source=str(path))
-    level = math.degrees(float(pitch_of(np.array([states[-1, 2], 0.0, states[-1, 3], 0.0]))))
-    flight, failure = fly_with_hold(aircraft, schedule, REDUCED)
-    assert failure is None, failure
-    out = {"open": hold_numbers(flight, REDUCED.horizon_s, level)}
-    if closed:
-        reference = tk.load_design(aircraft, path, compile=True)
-        gains = tk.tracking_gains(aircraft, reference)       # hold: the level trim at the final speed and wings
-        n = reference.steps + int(round(REDUCED.hold_s / aircraft.h))
-        tracked = sim.simulate(aircraft, reference.states[0], None, n * aircraft.h, compile=True,
-                               controller=gains.controller(aircraft))
-        out["closed"] = hold_numbers(tracked, REDUCED.horizon_s, level)
-    return out
+    config = load_aircraft(DEFAULT_AIRCRAFT).with_strips(*saved_strips(path))
+    return fly_design_with_hold(config, path, MODEL[aero], REDUCED, closed)[1]
 
 
 @pytest.mark.slow
