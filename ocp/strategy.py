@@ -267,8 +267,11 @@ def solve_from_start(problem: CobraProblem, start: Start, strategy: Strategy = S
 
 
 def _continuation_strips(problem: CobraProblem, strategy: Strategy):
+    """The strips of the continuation, or None: not two-phase, none asked, no more strips than
+    those, or the circulations of an unsteady lifting line in the state (a design does not move
+    across strip counts with them: the influence couples every strip)."""
     strips = strategy.continuation_strips
-    if strategy.gk_solver != "two-phase" or strips is None:
+    if strategy.gk_solver != "two-phase" or strips is None or problem.aircraft.state_layout.n_gamma:
         return None
     return strips if problem.aircraft.n_strips > 2 * strips[0] + strips[1] + strips[2] else None
 

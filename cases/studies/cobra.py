@@ -57,16 +57,18 @@ from gkflight.ocp.strategy import (COMPILE_ABOVE_STRIPS, CONTINUATION_STRIPS, St
                                    gk_start_description, load_warm_start, save_solution, saved_strips,
                                    solve_from_start, solve_gk_from_quasistatic, start_from_file)
 
-__all__ = ["COMMAND", "FINISHES", "HELP", "SHIPPED_GK_SOLUTION",
+__all__ = ["COMMAND", "FINISHES", "HELP", "SHIPPED_GK_SOLUTION", "SHIPPED_LIFTING_LINE_DIR",
            "SHIPPED_SOLUTION",
            "TRIM_SPEED_BAND_M_S", "CobraResult", "add_arguments", "design_schedule_of",
-           "load_warm_start", "quasistatic_design_flown_with_gk", "run", "run_cobra", "save_solution",
+           "load_warm_start", "quasistatic_design_flown_with_gk", "run", "run_cobra", "save_solution", "shipped_design",
            "saved_strips"]
 
 COMMAND = "cobra"
 HELP = "design a Pugachev cobra: direct multiple shooting over the variational step (IPOPT)"
 SHIPPED_SOLUTION = Path(__file__).resolve().parent.parent / "cobra" / "quasistatic_solution.npz"
 SHIPPED_GK_SOLUTION = SHIPPED_SOLUTION.with_name("gk_solution.npz")
+#: the shipped designs with the unsteady lifting line (18 strips, cases/aircraft/lifting_line_18_strips.toml)
+SHIPPED_LIFTING_LINE_DIR = SHIPPED_SOLUTION.parent / "lifting_line_18"
 #: ``--finish trim``: the band of the finishing trim's speed (m/s)
 TRIM_SPEED_BAND_M_S = (13.0, 17.0)
 FINISHES = ("passing", "trim")
@@ -174,9 +176,13 @@ def _finish_options(spec) -> dict:
     return {"finish": spec.terminal, "trim_speed_band_m_s": spec.trim_speed_band_m_s, "hold_s": spec.hold_s}
 
 
-def _shipped(aero: str) -> Path:
-    """The shipped design of ``aero`` a run starts from (a trimmed-finish design; the passing
-    finish has the same variables, so it starts from it too, without multipliers)."""
+def shipped_design(aero: str, config) -> Path:
+    """The shipped design of ``aero`` a run on ``config`` starts from (a trimmed-finish design;
+    the passing finish has the same variables, so it starts from it too, without multipliers):
+    strip theory's, or with induced flow the lifting line's (SHIPPED_LIFTING_LINE_DIR; none
+    shipped there for GK yet: then the GK design starts from the quasistatic one)."""
+    if config.induced != "none":
+        return SHIPPED_LIFTING_LINE_DIR / f"{aero}_solution.npz"
     return SHIPPED_GK_SOLUTION if aero == "gk" else SHIPPED_SOLUTION
 
 
@@ -187,7 +193,7 @@ def _problem_and_start(config, spec, aero, warm_start, fresh, design_strips, com
     from gkflight.dynamics.aircraft import build_aircraft
     from gkflight.ocp.cobra import build_cobra
     gk = aero == "gk"
-    shipped = _shipped(aero)
+    shipped = shipped_design(aero, config)
     candidate = warm_start if warm_start is not None else (None if fresh else shipped)
     if design_strips is None and candidate is not None and Path(candidate).exists():
         design_strips = saved_strips(candidate)

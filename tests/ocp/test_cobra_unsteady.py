@@ -122,3 +122,27 @@ def test_the_spec_designer_builds_the_cobras_nlp_with_circulations(aircraft):
     design = build_design(aircraft, spec)
     assert [n for n in design.transcription.model.state_names if n.startswith("gamma:")] == CARRIED_CIRCULATIONS
     assert_same_nlp(cobra, design)
+
+
+def test_lifting_line_runs_start_from_the_lifting_line_designs_without_strip_continuation():
+    """With the circulations in the state a design does not move across strip counts, so the GK
+    design from the quasistatic one skips the strip continuation on any strip count (strip
+    theory on the same 16 strips takes it), and a run's default warm start is the shipped
+    lifting-line design of its model (cases/cobra/lifting_line_18/), not strip theory's."""
+    from types import SimpleNamespace
+
+    from gkflight.cases.paths import LIFTING_LINE_AIRCRAFT
+    from gkflight.cases.studies.cobra import SHIPPED_GK_SOLUTION, SHIPPED_LIFTING_LINE_DIR, SHIPPED_SOLUTION, shipped_design
+    from gkflight.ocp.strategy import gk_start_description
+    config = load_aircraft(DEFAULT_AIRCRAFT).with_strips(6, 2, 2)
+    descriptions = {induced: gk_start_description(SimpleNamespace(aircraft=build_aircraft(
+        config.replace(induced=induced), aero="gk", h=0.01))) for induced in ("none", "unsteady-lifting-line")}
+    assert "strip continuation" in descriptions["none"]
+    assert "strip continuation" not in descriptions["unsteady-lifting-line"]
+    lifting_line = load_aircraft(LIFTING_LINE_AIRCRAFT)
+    assert shipped_design("quasistatic", lifting_line) == SHIPPED_LIFTING_LINE_DIR / "quasistatic_solution.npz"
+    assert shipped_design("quasistatic", lifting_line).exists()
+    assert shipped_design("gk", lifting_line).parent == SHIPPED_LIFTING_LINE_DIR
+    default = load_aircraft(DEFAULT_AIRCRAFT)
+    assert (shipped_design("quasistatic", default), shipped_design("gk", default)) == (SHIPPED_SOLUTION,
+                                                                                       SHIPPED_GK_SOLUTION)
