@@ -381,7 +381,9 @@ def load_warm_start(path, problem: CobraProblem):
     of symmetric flight saved with every GK state p (before the mirror duplicates were dropped,
     :mod:`gkflight.ocp.state_reduction`) is mapped onto the problem's layout: its carried states'
     values, and the multipliers of a duplicate's rows and bounds added to its image's (the
-    duplicate's row is its image's in symmetric flight, so the sum keeps the KKT point).  A design
+    duplicate's row is its image's in symmetric flight, so the sum keeps the KKT point; the fin's p
+    fixed-point rows of a file saved with them are dropped: the point is then near the KKT point, the
+    dropped rows being dependent on the others).  A design
     without the circulations of ``problem``'s unsteady lifting line (its strips, N, M and channels)
     gives its primal start alone (:func:`start_without_circulations`)."""
     data = read_npz(path, required=("n_w", "w", "lam_x", "lam_g"), finite=("w",), what="warm-start file")

@@ -109,8 +109,10 @@ def test_carried_layout_gives_the_same_nlp_at_a_symmetric_point(aircraft, proble
 @pytest.mark.slow
 def test_shipped_design_saved_with_every_p_reconverges_on_the_carried_layout(problems, tmp_path):
     """cases/cobra/gk_solution.npz (19 states a node) loads onto the 14-state layout with its
-    multipliers (a duplicate's added to its image's) and re-converges primal-dual in at most 3
-    iterations to its objective (1e-8 relative); saved in the new layout, the design file is the
+    multipliers (a duplicate's added to its image's, the fin's p fixed-point rows, which the
+    problem now leaves out, dropped) and re-converges primal-dual in at most 4 iterations to its
+    objective (1e-8 relative; 2 iterations with the fin's rows: without those dependent rows IPOPT's
+    first step from the same KKT residual, 0.30, is 1.6e-3 instead of 4e-7); saved in the new layout, the design file is the
     a design file to track as the shipped one is (load_design: its states pass the step check with
     the duplicates rebuilt, and the flight of its controls is its states to 1e-8)."""
     from gkflight.cases.studies.cobra import SHIPPED_GK_SOLUTION
@@ -123,7 +125,7 @@ def test_shipped_design_saved_with_every_p_reconverges_on_the_carried_layout(pro
     w, lam_x, lam_g = load_warm_start(SHIPPED_GK_SOLUTION, new)
     assert w.size == new.transcription.n_w and lam_x is not None and lam_g is not None
     solution = new.solve(w, lam_x=lam_x, lam_g=lam_g, warm_start=True)
-    assert solution.status == "Solve_Succeeded" and solution.iterations <= 3, solution.iterations
+    assert solution.status == "Solve_Succeeded" and solution.iterations <= 4, solution.iterations
     assert solution.objective == pytest.approx(0.07016527919827865, rel=1e-8)      # gk_solution.json best_objective
     saved = save_solution(tmp_path / "carried.npz", new, solution)
     with np.load(saved) as data:
