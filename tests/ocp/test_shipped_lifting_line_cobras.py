@@ -1,8 +1,9 @@
-"""The shipped cobras designed with induced flow (``cases/cobra/lifting_line_18/``: the unsteady
-lifting line on 18 strips, ``cases/aircraft/lifting_line_18_strips.toml``, the trimmed finish):
+"""The shipped cobras designed with induced flow (``cases/cobra/lifting_line_18/``, quasistatic and
+GK: the unsteady lifting line on 18 strips, ``cases/aircraft/lifting_line_18_strips.toml``, the
+trimmed finish):
 each replays at its h to <= 1e-8, reaches 90 deg pitch at the target node, finishes at the step's
-fixed point with the circulations at rest, and, flown at 1 ms with its last controls held for
-3 s, stays within 5 deg of level (docs/ocp.md, "The unsteady lifting line")."""
+fixed point with the circulations (and the GK p) at rest, and, flown at 1 ms with its last controls held for
+3 s, passes 85 deg and stays within 5 deg of level (docs/ocp.md, "The unsteady lifting line")."""
 import math
 
 import numpy as np
@@ -19,7 +20,7 @@ from tests.helpers.cobra import fly_design_with_hold
 
 AIRCRAFT = AIRCRAFT_DIR / "lifting_line_18_strips.toml"
 DESIGNS = CASES_DIR / "cobra" / "lifting_line_18"
-SHIPPED = ("quasistatic",)
+SHIPPED = ("quasistatic", "gk")
 SPEC = CobraSpec(h=0.01, steps_per_interval=10, terminal="trim", trim_speed_band_m_s=(13.0, 17.0))
 
 
