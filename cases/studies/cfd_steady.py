@@ -6,7 +6,8 @@ Each angle is its own resumable case under ``OUT/cases``; ``polar.csv`` holds ev
 settled or not (``settled`` 0: its mean, amplitude and Strouhal number are reported and it is not
 part of the fitted polar); ``summary.json`` the set-up, the points, the cost and the comparison
 with the reference polar (c_l at 4 and 8 deg, c_l,max, stall angle of the settled points).
-:func:`farfield_study` runs one angle at several far-field distances.
+:func:`farfield_study` runs one angle at several far-field distances, :func:`time_step_study` one
+angle with the set-up's time-step limits scaled.
 """
 from __future__ import annotations
 
@@ -22,6 +23,7 @@ from gkflight.identification.tables import ArgumentError
 
 __all__ = ["COMMAND", "RESUMABLE", "HELP", "DEFAULT_ALPHA_DEG", "DEFAULT_FARFIELD_CHORDS", "REFERENCE_POLAR",
            "MAX_CONVECTIVE_TIMES", "reference_polar", "compare_with_reference", "run_steady_sweep", "write_sweep", "farfield_study",
+           "time_step_study",
            "FLAGS", "add_arguments", "run"]
 
 COMMAND = "cfd-steady"
@@ -149,6 +151,31 @@ def farfield_study(root, *, alpha_deg: float = 8.0, farfield_chords=(16.0, 40.0,
             for r in farfield_chords]
     points = _solve_points(runs, Path(root), max_convective_times, niceness, progress)
     return [{"farfield_chords": run.mesh.farfield_chords, **_point_row(p)} for run, p in zip(runs, points)]
+
+
+def time_step_study(root, *, alpha_deg: float = 8.0, mesh: str = openfoam.DEFAULT_RESOLVED_MESH,
+                    step_factors=(1.0, 0.5), max_convective_times: float = MAX_CONVECTIVE_TIMES,
+                    niceness: int = 0, progress=None) -> list[dict]:
+    """One gated steady angle with the set-up's time-step limits (its largest Courant number and
+    step, ``TRANSITION_SETUP``) times each of ``step_factors``, resumable under ``root`` (factor 1:
+    the sweep's own case; 0.5: ``<case>_dt_half``, else ``<case>_dt<factor>``).  Each row: the
+    limits, the mean step (c/U), the gate, and the means of c_l and c_d over every window."""
+    engine, base, root = openfoam.find_openfoam(), openfoam.TRANSITION_SETUP, Path(root)
+    rows = []
+    for factor in step_factors:
+        run = openfoam.steady_urans_run(alpha_deg, mesh=openfoam.with_farfield(mesh, DEFAULT_FARFIELD_CHORDS),
+                                        max_courant=base["max_courant"] * factor,
+                                        max_step_convective=base["max_step_convective"] * factor)
+        suffix = "" if factor == 1 else "_dt_half" if factor == 0.5 else f"_dt{factor:g}"
+        point = openfoam.run_steady_point(run, root / f"{run.name}{suffix}", TEMPLATE_DIR, progress=progress,
+                                          engine=engine, max_convective_times=max_convective_times, niceness=niceness)
+        history = openfoam.read_force_history(root / f"{run.name}{suffix}", run)
+        windows = openfoam.window_means(history, run.averaging_window_convective)
+        rows.append({"step_factor": factor, "max_courant": run.max_courant,
+                     "max_step_convective": run.max_step_convective,
+                     "mean_step_convective": point.gate.end_convective / point.time_steps, **_point_row(point),
+                     "windows": windows})
+    return rows
 
 
 def add_arguments(parser) -> None:

@@ -51,7 +51,7 @@ from gkflight.identification.openfoam.mesh import (DEFAULT_WALL_FUNCTION, FLAT_P
 from gkflight.identification.openfoam.polymesh import read_patch_points
 from gkflight.identification.openfoam.results import (SteadyGate, SteadyResult, cycle_changes, cycle_record, force_files,
                                                       measured_yplus, read_force_history, read_yplus_rows,
-                                                      solver_cpu_time, steady_coefficients, steady_gate,
+                                                      solver_cpu_time, steady_coefficients, steady_gate, window_means,
                                                       write_history_csv, write_record)
 from gkflight.identification.openfoam.runner import (FINISHED_MARK, FOAM_INVALID_PATH, CaseResult, check_mesh_report, extends_run,
                                                      run_case, same_run, stored_run)
@@ -82,8 +82,8 @@ __all__ = [
     "FINISHED_MARK", "FOAM_INVALID_PATH", "CaseResult", "check_mesh_report", "stored_run", "same_run", "extends_run", "run_case",
     # results
     "force_files", "read_force_history", "read_yplus_rows", "measured_yplus", "SteadyResult",
-    "steady_coefficients", "SteadyGate", "steady_gate", "cycle_record", "cycle_changes", "write_record",
-    "write_history_csv", "solver_cpu_time",
+    "steady_coefficients", "SteadyGate", "steady_gate", "window_means", "cycle_record", "cycle_changes",
+    "write_record", "write_history_csv", "solver_cpu_time",
     # polymesh
     "read_patch_points",
     # kept here for the callers of the single module this package was

@@ -16,7 +16,7 @@ from gkflight.identification.data import TimeHistory, read_openfoam_force_coeffi
 from gkflight.identification.openfoam.case import CfdRun
 
 __all__ = ["force_files", "read_force_history", "read_yplus_rows", "measured_yplus", "SteadyResult",
-           "steady_coefficients", "SteadyGate", "steady_gate", "cycle_record", "cycle_changes", "write_record", "write_history_csv",
+           "steady_coefficients", "SteadyGate", "steady_gate", "window_means", "cycle_record", "cycle_changes", "write_record", "write_history_csv",
            "solver_cpu_time"]
 
 
@@ -156,6 +156,25 @@ class SteadyGate:
 def _window_mean(t: np.ndarray, y: np.ndarray, start: float, end: float) -> float:
     chosen = (t >= start) & (t <= end)
     return float(np.trapezoid(y[chosen], t[chosen]) / (t[chosen][-1] - t[chosen][0]))
+
+
+def window_means(history: TimeHistory, window_convective: float = 5.0) -> list[dict]:
+    """The time means of c_l and c_d (and the standard deviation of c_l) over consecutive windows of
+    ``window_convective`` c/U counted back from the end, as the gate's, oldest first (a window
+    starting within the run's first window, the start-up from uniform flow, is left out):
+    ``{"from_convective", "cl", "cl_std", "cd"}``."""
+    t = np.asarray(history.time, dtype=float) * history.airspeed / (2 * history.semichord)
+    cl, cd = np.asarray(history.cl, dtype=float), np.asarray(history.cd, dtype=float)
+    out, end = [], float(t[-1])
+    while end - window_convective > t[0] + window_convective - 1e-9:
+        start = end - window_convective
+        chosen = (t >= start) & (t <= end)
+        mean = _window_mean(t, cl, start, end)
+        out.append({"from_convective": start, "cl": mean, "cd": _window_mean(t, cd, start, end),
+                    "cl_std": float(np.sqrt(max(_window_mean(t, (cl - mean) ** 2, start, end), 0.0)))
+                    if chosen.sum() > 1 else 0.0})
+        end = start
+    return out[::-1]
 
 
 def steady_gate(history: TimeHistory, window_convective: float = 5.0, tolerance: float = 0.01,

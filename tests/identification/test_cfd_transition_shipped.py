@@ -95,3 +95,31 @@ def test_the_fine_level_places_the_stall_within_its_bound_and_the_maximum_above_
     assert abs(check["stall_alpha_deg"]["difference_deg"]) <= 2.0, check["stall_alpha_deg"]
     assert abs(check["cl_8"]["relative_error"]) <= 0.10, check["cl_8"]
     assert 0.0 < check["cl_max"]["relative_error"] <= 0.20, check["cl_max"]
+
+
+def _time_step_study():
+    return json.loads((SHIPPED / "time_step_study.json").read_text())
+
+
+def test_time_step_study_is_the_sweeps_point_and_a_smaller_step():
+    """time_step_study.json: its full-step row is the shipped sweep's 8 deg point (the same case),
+    the half-step row ran with both limits halved and a smaller mean step, and each row's last
+    window is its gate's c_l."""
+    medium = _time_step_study()["levels"]["medium"]
+    full, half = ({row["step_factor"]: row for row in medium}[f] for f in (1.0, 0.5))
+    sweep = shipped_polar("polar")
+    eight = sweep[sweep["alpha_deg"] == 8.0][0]
+    assert full["case"] == eight["case"] and full["cl"] == pytest.approx(float(eight["cl"]), rel=1e-6)
+    assert half["max_courant"] == full["max_courant"] / 2 and half["max_step_convective"] == full["max_step_convective"] / 2
+    assert half["mean_step_convective"] < 0.6 * full["mean_step_convective"]
+    for row in (full, half):
+        assert row["windows"][-1]["cl"] == pytest.approx(row["cl"], rel=1e-9)
+
+
+@pytest.mark.xfail(strict=True, reason="halving the time step turns the medium level's settled 8 deg point (c_l "
+                   "0.880) into a shedding flow (window means 0.61-0.80, c_d 0.065-0.11), docs/cfd.md 'Time step'")
+def test_medium_level_steady_point_does_not_depend_on_the_time_step():
+    """At 8 deg the half-step point settles too, within 2 % of the full step's c_l."""
+    medium = _time_step_study()["levels"]["medium"]
+    full, half = ({row["step_factor"]: row for row in medium}[f] for f in (1.0, 0.5))
+    assert half["settled"] and half["cl"] == pytest.approx(full["cl"], rel=0.02)

@@ -48,3 +48,26 @@ def test_bad_windows_are_errors_naming_the_argument():
         steady_gate(history(wagner_like, 8.0), window_convective=5.0)
     with pytest.raises(ValueError, match="tolerance"):
         steady_gate(history(wagner_like, 20.0), tolerance=0.0)
+
+
+def test_window_means_are_the_gates_windows_back_from_the_end():
+    """window_means: on a non-uniform time grid (a Courant-limited step), the time means over windows
+    counted back from the end: the last is the gate's c_l, the one before its previous window's;
+    a shedding of whole periods in each window averages out (mean 0.8, standard deviation
+    amplitude / sqrt 2), a ramp's window mean is its mid-window value; a window starting within
+    the run's first window (the start-up from uniform flow, here 3-8 c/U) is left out."""
+    from gkflight.identification.openfoam import window_means
+    tau = np.sort(np.concatenate([np.linspace(0.0, 23.0, 4001), np.linspace(10.0, 10.3, 997)]))   # uneven steps
+    shedding = TimeHistory(time=tau * CONVECTIVE, alpha=np.full_like(tau, math.radians(8.0)),
+                           cl=0.8 + 0.2 * np.sin(2 * np.pi * 2.0 * tau), cd=0.01 + 0.001 * tau, cm=0 * tau,
+                           semichord=CHORD / 2, airspeed=AIRSPEED, source="synthetic")
+    windows = window_means(shedding, 5.0)
+    assert [w["from_convective"] for w in windows] == pytest.approx([8.0, 13.0, 18.0])
+    gate = steady_gate(shedding, window_convective=5.0)
+    assert windows[-1]["cl"] == pytest.approx(gate.cl, abs=1e-12)
+    assert windows[-2]["cl"] == pytest.approx(gate.cl_previous, abs=1e-12)
+    for w in windows:
+        assert w["cl"] == pytest.approx(0.8, abs=2e-4)
+        assert w["cl_std"] == pytest.approx(0.2 / math.sqrt(2), rel=2e-3)
+        # the window ends at its first and last samples (steps of up to 0.006 c/U here)
+        assert w["cd"] == pytest.approx(0.01 + 0.001 * (w["from_convective"] + 2.5), abs=0.001 * 0.006)
