@@ -35,7 +35,7 @@ __all__ = ["COMPILE_ABOVE_STRIPS", "CONTINUATION_STRIPS", "GK_QUASI_NEWTON_ITER"
            "Start", "Strategy", "design_strip_continuation", "design_strips_of", "gk_start_description",
            "load_warm_start", "polish", "save_solution", "saved_strips", "solve_from_start",
            "solve_gk_design", "solve_gk_from_quasistatic", "solve_homotopy", "solve_two_phase",
-           "start_from_file", "start_without_circulations"]
+           "start_from_file", "start_from_other_design"]
 
 #: strategies of the GK cobra from a quasistatic design
 GK_SOLVERS = ("two-phase", "homotopy")
@@ -384,8 +384,9 @@ def load_warm_start(path, problem: CobraProblem):
     duplicate's row is its image's in symmetric flight, so the sum keeps the KKT point; the fin's p
     fixed-point rows of a file saved with them are dropped: the point is then near the KKT point, the
     dropped rows being dependent on the others).  A design
-    without the circulations of ``problem``'s unsteady lifting line (its strips, N, M and channels)
-    gives its primal start alone (:func:`start_without_circulations`)."""
+    of the same N, M and channels but other strips or aerodynamic states (e.g. without the
+    circulations of ``problem``'s unsteady lifting line, or of another strip count) gives its primal
+    start alone (:func:`start_from_other_design`)."""
     data = read_npz(path, required=("n_w", "w", "lam_x", "lam_g"), finite=("w",), what="warm-start file")
     ms = problem.transcription
     w, lam_x, lam_g = data["w"], data["lam_x"], data["lam_g"]
@@ -395,7 +396,7 @@ def load_warm_start(path, problem: CobraProblem):
     if int(data["n_w"]) != ms.n_w:
         mapped = _onto_carried_layout(problem, w, lam_x, lam_g)
         if mapped is None:
-            other = start_without_circulations(problem, w, data["states"]) if "states" in data else None
+            other = start_from_other_design(problem, w, data["states"]) if "states" in data else None
             return None if other is None else (other, None, None)
         w, lam_x, lam_g = mapped
     if lam_x is None or lam_g is None or lam_x.size != ms.n_w or lam_g.size != ms.solver().n_g:
@@ -407,23 +408,21 @@ def load_warm_start(path, problem: CobraProblem):
     return w, lam_x, lam_g
 
 
-def start_without_circulations(problem: CobraProblem, w, states):
-    """Variables w of ``problem`` (with the unsteady lifting line's circulations) from a saved design
-    of the same N, M, channels and strips without them (``w``, its ``states`` at every step in any
-    carried layout, :func:`~gkflight.ocp.state_reduction.saved_layout`): its rigid-body states and
-    controls, p and Gamma rolled out along them (``guess_from_design``: a design of another model,
+def start_from_other_design(problem: CobraProblem, w, states):
+    """Variables w of ``problem`` from a saved design of the same N, M and channels, of any strip
+    count and aerodynamic states (``w``; its ``states`` at every step in the carried layout it was
+    solved in, whose leading columns are the longitudinal rigid-body states): its rigid-body
+    states and controls, with this problem's p and Gamma rolled out along them
+    (:func:`~gkflight.ocp.warm_start.guess_from_design`; a design of another model or strip count,
     whose multipliers are not this problem's); None for any other design."""
-    ms, layout = problem.transcription, problem.aircraft.state_layout
+    ms = problem.transcription
     states = np.asarray(states, float)
-    if not layout.n_gamma or states.ndim != 2 or states.shape[0] != ms.K + 1:
+    if states.ndim != 2 or states.shape[0] != ms.K + 1:
         return None
-    without = replace(layout, circulations=())
-    saved = saved_layout(without, states.shape[1])
     n_saved_states = len(ms.variables.state_steps) * states.shape[1]
-    if saved is None or w.size != n_saved_states + ms.n_coefficients:
+    if w.size != n_saved_states + ms.n_coefficients:
         return None
-    rigid = [i for i in problem.kept_states if i < layout.p.start]
-    return guess_from_design(problem, embed_states(without, saved, states)[:, rigid], w[n_saved_states:])
+    return guess_from_design(problem, states, w[n_saved_states:])
 
 
 def _onto_carried_layout(problem: CobraProblem, w, lam_x, lam_g):

@@ -35,9 +35,10 @@ the seed's Fig. 3.9, ``wingtip_alpha_spectrum.png`` like its Fig. 3.10, ``side_v
 ``replay_designs.html``: the four flights in 3-D).
 
 An aircraft file with ``induced = "unsteady-lifting-line"`` designs with the circulations in the
-state (docs/ocp.md, "The unsteady lifting line"); the shipped designs have none, so they start it
-from their rigid-body states and controls with p and the circulations rolled out along them, without
-multipliers (``ocp.strategy.start_without_circulations``; ``--finish trim``: quasi-Newton first).
+state (docs/ocp.md, "The unsteady lifting line") and starts from the shipped lifting-line designs
+(``cases/cobra/lifting_line_18/``); a design file of other strips or without circulations starts
+it from its rigid-body states and controls with p and the circulations rolled out along them,
+without multipliers (``ocp.strategy.start_from_other_design``; ``--finish trim``: quasi-Newton first).
 """
 from __future__ import annotations
 

@@ -146,3 +146,32 @@ def test_lifting_line_runs_start_from_the_lifting_line_designs_without_strip_con
     default = load_aircraft(DEFAULT_AIRCRAFT)
     assert (shipped_design("quasistatic", default), shipped_design("gk", default)) == (SHIPPED_SOLUTION,
                                                                                        SHIPPED_GK_SOLUTION)
+
+
+@pytest.mark.slow
+def test_a_lifting_line_design_of_other_strips_starts_a_problem_with_its_flight(designed, tmp_path):
+    """start_from_other_design (through load_warm_start): the reduced lifting-line design (4 + 4 /
+    2 / 2 strips) starts the same cobra on 3 + 3 / 2 / 2 strips as a primal start with the design's
+    rigid-body states and controls exactly, its circulations rolled out along them (their defect
+    rows 0), without multipliers."""
+    problem, solution = designed
+    path = save_solution(tmp_path / "design.npz", problem, solution)
+    config = problem.aircraft.config.with_strips(3, 2, 2)
+    other = build_cobra(build_aircraft(config, aero="quasistatic", h=SHORT.h), SHORT)
+    loaded = load_warm_start(path, other)
+    assert loaded is not None and loaded[1] is None and loaded[2] is None
+    w = loaded[0]
+    ms, source = other.transcription, problem.transcription
+    n_rigid = 7
+    states = w[:len(ms.variables.state_steps) * ms.model.n_x].reshape(-1, ms.model.n_x)
+    np.testing.assert_array_equal(states[:, :n_rigid], solution.states[:, :n_rigid])
+    np.testing.assert_array_equal(w[states.size:], solution.y[len(source.variables.state_steps) * source.model.n_x:]
+                                  * source.nominal[len(source.variables.state_steps) * source.model.n_x:])
+    layout = other.aircraft.state_layout
+    assert layout.n_gamma > 0
+    parameter = other.model_parameter() or []      # quasistatic: no homotopy parameter
+    ms.scale_constraints(w / ms.nominal, other.model_parameter())
+    _, functions, _, _, names = ms.nlp_problem()
+    g = np.array(functions["jac_g"](w / ms.nominal, parameter)[0]).ravel()
+    gamma_rows = [i for i, name in enumerate(names) if name.startswith("dynamics") and ".gamma:" in name]
+    assert gamma_rows and np.abs(g[gamma_rows]).max() <= 1e-9
