@@ -177,7 +177,9 @@ def step_jacobians(aircraft: Aircraft) -> ca.Function:
     f = aircraft.defect
     args = [ca.SX.sym(f.name_in(i), f.size_in(i)) for i in range(f.n_in())]
     defect = ca.cse(f(*args))
-    return ca.Function("defect_jacobians", args, [ca.jacobian(defect, v) for v in args],
+    # one Jacobian in every input, split by columns: one pass over the graph instead of five
+    columns = np.cumsum([0] + [a.numel() for a in args]).tolist()
+    return ca.Function("defect_jacobians", args, ca.horzsplit(ca.jacobian(defect, ca.vertcat(*args)), columns),
                        [f.name_in(i) for i in range(f.n_in())], ["D_x", "D_next", "D_prev", "D_c", "D_cnext"])
 
 
