@@ -21,6 +21,7 @@ from .state_reduction import FIXED_POINT_ROW
 
 __all__ = ["passing_rows", "terminal_rows", "trim_rows"]
 
+
 def _start_pitch(x0, symmetric: bool) -> float:
     """The start trim's pitch (rad): 2 atan2(q2, q0) in symmetric flight (as ``pitch_of``), else ZYX Euler."""
     q0, q1, q2, q3 = (float(x0[BASE_STATE_NAMES.index(name)]) for name in ("q0", "q1", "q2", "q3"))

@@ -18,7 +18,7 @@ Every strategy returns a :class:`SolveOutcome`; files of designs are :func:`save
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -26,10 +26,9 @@ import numpy as np
 from gkflight.dynamics.files import read_npz
 
 from .cobra import CobraProblem, build_cobra
-from .warm_start import duals_from_design, guess_from_design, guess_from_quasistatic, refresh_separation
 from .fixed_point import SIDESLIP_SEPARATION
-from .state_reduction import (FIXED_POINT_ROW, carried_states, embed_states, fold_matrix, picked_columns, saved_layout,
-                              state_sources)
+from .state_reduction import FIXED_POINT_ROW, carried_states, fold_matrix, picked_columns, state_sources
+from .warm_start import duals_from_design, guess_from_design, guess_from_quasistatic, refresh_separation
 
 __all__ = ["COMPILE_ABOVE_STRIPS", "CONTINUATION_STRIPS", "GK_QUASI_NEWTON_ITER", "GK_SOLVERS", "ROLLOUT_QUASI_NEWTON_ITER", "SolveOutcome", "SolvePhase",
            "Start", "Strategy", "design_strip_continuation", "design_strips_of", "gk_start_description",

@@ -11,7 +11,6 @@ angle with the set-up's time-step limits scaled.
 """
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
