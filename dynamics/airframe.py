@@ -347,7 +347,11 @@ class AircraftConfig:
         return self.replace(environment=dataclasses.replace(self.environment, gravity_m_s2=float(gravity_m_s2)))
 
     def with_strips(self, wing: int, horizontal_tail: int, vertical_tail: int) -> "AircraftConfig":
-        """Copy with other strip counts (for convergence and benchmark studies)."""
+        """Copy with other strip counts (for convergence and benchmark studies); each a whole
+        number in 1..1000, as in a case file."""
+        for name, value in (("wing", wing), ("horizontal_tail", horizontal_tail), ("vertical_tail", vertical_tail)):
+            if isinstance(value, bool) or not float(value).is_integer() or not 1 <= value <= 1000:
+                raise ValueError(f"strips of the {name.replace('_', ' ')} must be a whole number in 1..1000, got {value!r}")
         return self.replace(
             wing=dataclasses.replace(self.wing, strips=int(wing)),
             horizontal_tail=dataclasses.replace(self.horizontal_tail, strips=int(horizontal_tail)),

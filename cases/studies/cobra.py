@@ -117,6 +117,9 @@ def add_arguments(parser) -> None:
                              % TRIM_SPEED_BAND_M_S)
     parser.add_argument("--hold-s", type=Range(0.0, unit="s"), default=3.0,
                         help="--finish trim: the 1 ms flight flies on this long with the last controls held, default 3")
+    parser.add_argument("--strips", type=int, nargs=3, default=None, metavar=("WING", "TAIL", "FIN"),
+                        help="design on these strip counts (wing per side, tail, fin); the 1 ms flight is on the "
+                             "aircraft's own (default: the warm start's strips, else the aircraft's own)")
     parser.add_argument("--quasistatic-warm-start", default=None,
                         help="--aero gk: solution.npz of a quasistatic cobra of the same sizes to start the quasistatic "
                              "design from (default: the shipped one)")
@@ -382,6 +385,8 @@ def run_cobra(out_dir=None, aircraft_file=None, aero="quasistatic", pitch_target
     spec = CobraSpec(horizon_s=horizon_s, h=h, steps_per_interval=steps_per_interval,
                      pitch_target_deg=pitch_target_deg, pitch_time_s=pitch_time_s, **spec_options)
     config = _config(aircraft_file)
+    if design_strips is not None:
+        config.with_strips(*design_strips)          # bad strip counts fail before any output
     folder = nullcontext() if out_dir is None else output_folder(out_dir, COMMAND, overwrite=overwrite)
     with folder as out, folder_solver_log(out):
         gk = aero == "gk"
@@ -429,6 +434,6 @@ def run(args) -> int:
               steps_per_interval=args.steps_per_interval, warm_start=args.warm_start, fresh=args.fresh,
               max_iter=args.max_iter, quiet=args.quiet, quasistatic_warm_start=args.quasistatic_warm_start,
               gk_solver=args.gk_solver, finish=args.finish, trim_speed_band_m_s=tuple(args.trim_speed_band),
-              hold_s=args.hold_s,
+              hold_s=args.hold_s, design_strips=None if args.strips is None else tuple(args.strips),
               compile_kernels={"auto": "auto", "yes": True, "no": False}[args.compile_kernels])
     return 0

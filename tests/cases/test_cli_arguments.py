@@ -112,3 +112,20 @@ def test_library_errors_name_python_arguments_and_the_cli_its_flags(tmp_path, ca
     assert main(["simulate", "--out", str(foreign), "--aircraft", str(small_case), "--quiet"]) == 1
     assert "choose another --out or pass --overwrite to replace them" in capsys.readouterr().err
     assert (foreign / "notes.txt").read_text() == "keep me\n"
+
+
+@pytest.mark.parametrize("strips, message", [(["0", "2", "2"], "strips of the wing must be a whole number in 1..1000, got 0"),
+                                             (["4", "2", "1001"], "strips of the vertical tail must be a whole number "
+                                                                   "in 1..1000, got 1001")])
+def test_design_strip_counts_out_of_range_are_errors_before_any_output(tmp_path, capsys, strips, message):
+    """``gkflight cobra --strips`` (and ``AircraftConfig.with_strips`` under it, as ``gkflight design
+    --strips``): a strip count outside a case file's 1..1000 is an error naming the surface, and
+    nothing is created (before, with_strips took 0 strips silently)."""
+    from gkflight.dynamics.airframe import load_aircraft
+    out = tmp_path / "out"
+    assert main(["cobra", "--out", str(out), "--quiet", "--strips", *strips]) == 1
+    assert message in capsys.readouterr().err
+    assert not out.exists()
+    with pytest.raises(ValueError, match="strips of the horizontal tail must be a whole number"):
+        load_aircraft(CASES / "aircraft" / "default.toml").with_strips(4, 2.5, 2)
+
