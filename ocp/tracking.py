@@ -394,6 +394,9 @@ class TrackingGains:
     reference_controls: np.ndarray
     weights: TrackingWeights = field(default_factory=TrackingWeights)
     source: str = "<reference>"
+    #: the unsteady lifting line's circulations: "at_rest" (folded into the other gains) or
+    #: "measured" (fed back), as :func:`tracking_gains` computed them
+    circulations: str = "at_rest"
 
     @property
     def period_s(self) -> float:
@@ -425,7 +428,8 @@ class TrackingGains:
                             hold_gain=self.hold_gain, hold_cost=self.hold_cost, hold_state=self.hold_state,
                             hold_control=self.hold_control, reference_states=self.reference_states,
                             reference_controls=self.reference_controls,
-                            weights=json.dumps(self.weights.as_dict()), source=self.source)
+                            weights=json.dumps(self.weights.as_dict()), source=self.source,
+                            circulations=self.circulations)
         return path
 
     @classmethod
@@ -441,7 +445,8 @@ class TrackingGains:
                         inputs=tuple(str(v) for v in data["inputs"]),
                         **{k: np.array(data[k]) for k in ("gains", "hold_gain", "hold_cost", "hold_state",
                                                           "hold_control", "reference_states", "reference_controls")},
-                        weights=TrackingWeights(**json.loads(str(data["weights"]))), source=str(data["source"]))
+                        weights=TrackingWeights(**json.loads(str(data["weights"]))), source=str(data["source"]),
+                        circulations=str(data["circulations"]) if "circulations" in data.files else "at_rest")
         if aircraft is not None:
             gains.check_aircraft(aircraft)
         return gains
@@ -482,7 +487,7 @@ def tracking_gains(aircraft: Aircraft, reference: Reference, weights: TrackingWe
                          gains=gains, hold_gain=hold_gain, hold_cost=hold_cost, hold_state=hold.state.copy(),
                          hold_control=hold.control.copy(), reference_states=np.asarray(reference.states, float),
                          reference_controls=np.asarray(reference.controls, float), weights=weights,
-                         source=reference.source)
+                         source=reference.source, circulations=circulations)
 
 
 def is_gains_file(path) -> bool:

@@ -69,6 +69,20 @@ def test_the_chart_carries_the_circulations_and_the_law_does_not_feed_them_back(
         tk.tracking_gains(aircraft, reference, circulations="estimated")
 
 
+def test_a_gains_file_says_how_the_circulations_were_treated(level, tmp_path):
+    """TrackingGains.circulations is the mode it was computed with, and a gains file keeps it (and
+    the gains: the measured one acts on the circulations, the folded one does not)."""
+    aircraft, _, reference, gains = level
+    measured = tk.tracking_gains(aircraft, reference, circulations="measured")
+    columns = _circulation_columns(gains)
+    for original, mode in ((gains, "at_rest"), (measured, "measured")):
+        assert original.circulations == mode
+        loaded = tk.TrackingGains.load_npz(original.save_npz(tmp_path / f"{mode}.npz"), aircraft)
+        assert loaded.circulations == mode
+        np.testing.assert_array_equal(loaded.hold_gain, original.hold_gain)
+    assert np.all(gains.hold_gain[:, columns] == 0.0) and np.abs(measured.hold_gain[:, columns]).max() > 1e-2
+
+
 def test_the_circulation_estimates_are_the_derivatives_of_the_circulations_at_rest(level):
     """S z (the fixed point of the period map's circulation block, m = 1) equals the change of the
     circulations at rest (p0_of_interval: the steady lifting line's solve, another Function) when
