@@ -62,7 +62,6 @@ __all__ = ["STUDY_MODULES", "EXIT_ERROR", "EXIT_INTERRUPTED", "EXIT_TERMINATED",
            "StudyFailed", "Terminated", "build_parser", "check_options", "cli_message", "main"]
 # Arguments that do not describe the run's inputs (not recorded in the manifest).
 _NOT_INPUTS = ("command", "run", "module", "out", "out_target", "quiet", "verbose", "overwrite")
-#: the file of a run folder the solvers' per-iteration logs go to (unless --verbose)
 
 
 class StudyFailed(RuntimeError):

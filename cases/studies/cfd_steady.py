@@ -166,10 +166,10 @@ def time_step_study(root, *, alpha_deg: float = 8.0, mesh: str = openfoam.DEFAUL
                                         max_courant=base["max_courant"] * factor,
                                         max_step_convective=base["max_step_convective"] * factor)
         suffix = "" if factor == 1 else "_dt_half" if factor == 0.5 else f"_dt{factor:g}"
-        point = openfoam.run_steady_point(run, root / f"{run.name}{suffix}", TEMPLATE_DIR, progress=progress,
-                                          engine=engine, max_convective_times=max_convective_times, niceness=niceness)
-        history = openfoam.read_force_history(root / f"{run.name}{suffix}", run)
-        windows = openfoam.window_means(history, run.averaging_window_convective)
+        case = root / f"{run.name}{suffix}"
+        point = openfoam.run_steady_point(run, case, TEMPLATE_DIR, progress=progress, engine=engine,
+                                          max_convective_times=max_convective_times, niceness=niceness)
+        windows = openfoam.window_means(openfoam.read_force_history(case, run), run.averaging_window_convective)
         rows.append({"step_factor": factor, "max_courant": run.max_courant,
                      "max_step_convective": run.max_step_convective,
                      "mean_step_convective": point.gate.end_convective / point.time_steps, **_point_row(point),

@@ -183,8 +183,8 @@ def _finish_options(spec) -> dict:
 def shipped_design(aero: str, config) -> Path:
     """The shipped design of ``aero`` a run on ``config`` starts from (a trimmed-finish design;
     the passing finish has the same variables, so it starts from it too, without multipliers):
-    strip theory's, or with induced flow the lifting line's (SHIPPED_LIFTING_LINE_DIR; none
-    shipped there for GK yet: then the GK design starts from the quasistatic one)."""
+    strip theory's, or with induced flow the lifting line's (SHIPPED_LIFTING_LINE_DIR; a file
+    missing there: the design starts as without a warm start)."""
     if config.induced != "none":
         return SHIPPED_LIFTING_LINE_DIR / f"{aero}_solution.npz"
     return SHIPPED_GK_SOLUTION if aero == "gk" else SHIPPED_SOLUTION

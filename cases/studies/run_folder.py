@@ -34,7 +34,7 @@ import socket
 import sys
 import tempfile
 import time
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from pathlib import Path
 from typing import Iterator
 
@@ -466,7 +466,5 @@ def folder_solver_log(out):
     """Context: the verbose solvers within log to ``out``/solver.log, unless ``out`` is None or
     a caller has chosen already (:func:`gkflight.ocp.nlp.solver_log_chosen`: the CLI's run folder,
     or the terminal for ``--verbose``)."""
-    from contextlib import nullcontext
-
-    from gkflight.ocp.nlp import solver_log, solver_log_chosen
+    from gkflight.ocp.nlp import solver_log, solver_log_chosen   # casadi: not at the CLI's start-up
     return nullcontext() if out is None or solver_log_chosen() else solver_log(Path(out) / SOLVER_LOG)

@@ -168,11 +168,9 @@ def window_means(history: TimeHistory, window_convective: float = 5.0) -> list[d
     out, end = [], float(t[-1])
     while end - window_convective > t[0] + window_convective - 1e-9:
         start = end - window_convective
-        chosen = (t >= start) & (t <= end)
         mean = _window_mean(t, cl, start, end)
         out.append({"from_convective": start, "cl": mean, "cd": _window_mean(t, cd, start, end),
-                    "cl_std": float(np.sqrt(max(_window_mean(t, (cl - mean) ** 2, start, end), 0.0)))
-                    if chosen.sum() > 1 else 0.0})
+                    "cl_std": float(np.sqrt(_window_mean(t, (cl - mean) ** 2, start, end)))})
         end = start
     return out[::-1]
 

@@ -97,16 +97,17 @@ def test_the_fine_level_places_the_stall_within_its_bound_and_the_maximum_above_
     assert 0.0 < check["cl_max"]["relative_error"] <= 0.20, check["cl_max"]
 
 
-def _time_step_study():
-    return json.loads((SHIPPED / "time_step_study.json").read_text())
+def _medium_time_steps():
+    """(full-step row, half-step row) of the medium level in time_step_study.json."""
+    rows = {row["step_factor"]: row for row in json.loads((SHIPPED / "time_step_study.json").read_text())["levels"]["medium"]}
+    return rows[1.0], rows[0.5]
 
 
 def test_time_step_study_is_the_sweeps_point_and_a_smaller_step():
     """time_step_study.json: its full-step row is the shipped sweep's 8 deg point (the same case),
     the half-step row ran with both limits halved and a smaller mean step, and each row's last
     window is its gate's c_l."""
-    medium = _time_step_study()["levels"]["medium"]
-    full, half = ({row["step_factor"]: row for row in medium}[f] for f in (1.0, 0.5))
+    full, half = _medium_time_steps()
     sweep = shipped_polar("polar")
     eight = sweep[sweep["alpha_deg"] == 8.0][0]
     assert full["case"] == eight["case"] and full["cl"] == pytest.approx(float(eight["cl"]), rel=1e-6)
@@ -120,6 +121,5 @@ def test_time_step_study_is_the_sweeps_point_and_a_smaller_step():
                    "0.880) into a shedding flow (window means 0.61-0.80, c_d 0.065-0.11), docs/cfd.md 'Time step'")
 def test_medium_level_steady_point_does_not_depend_on_the_time_step():
     """At 8 deg the half-step point settles too, within 2 % of the full step's c_l."""
-    medium = _time_step_study()["levels"]["medium"]
-    full, half = ({row["step_factor"]: row for row in medium}[f] for f in (1.0, 0.5))
+    full, half = _medium_time_steps()
     assert half["settled"] and half["cl"] == pytest.approx(full["cl"], rel=0.02)

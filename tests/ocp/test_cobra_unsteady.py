@@ -21,6 +21,7 @@ from gkflight.ocp.design import build_design
 from gkflight.ocp.evaluation import design_metrics, design_schedule, resimulate, trim_finish_numbers
 from gkflight.ocp.manoeuvre import ManoeuvreSpec, Terminal
 from gkflight.ocp.design_reference import load_design
+from gkflight.ocp.state_reduction import n_carried_rigid
 from gkflight.ocp.strategy import load_warm_start, save_solution
 from tests.helpers.cobra import assert_same_nlp
 
@@ -162,11 +163,11 @@ def test_a_lifting_line_design_of_other_strips_starts_a_problem_with_its_flight(
     assert loaded is not None and loaded[1] is None and loaded[2] is None
     w = loaded[0]
     ms, source = other.transcription, problem.transcription
-    n_rigid = 7
-    states = w[:len(ms.variables.state_steps) * ms.model.n_x].reshape(-1, ms.model.n_x)
+    n_rigid = n_carried_rigid(other.aircraft.state_layout, other.kept_states)
+    states = w[:ms.variables.n_state_values].reshape(-1, ms.model.n_x)
     np.testing.assert_array_equal(states[:, :n_rigid], solution.states[:, :n_rigid])
-    np.testing.assert_array_equal(w[states.size:], solution.y[len(source.variables.state_steps) * source.model.n_x:]
-                                  * source.nominal[len(source.variables.state_steps) * source.model.n_x:])
+    controls = slice(source.variables.n_state_values, None)
+    np.testing.assert_array_equal(w[states.size:], solution.y[controls] * source.nominal[controls])
     layout = other.aircraft.state_layout
     assert layout.n_gamma > 0
     parameter = other.model_parameter() or []      # quasistatic: no homotopy parameter
