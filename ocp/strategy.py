@@ -392,12 +392,16 @@ def load_warm_start(path, problem: CobraProblem):
     rescale = "row_scale" in data and data["row_scale"].size == lam_g.size
     if rescale:
         lam_g = lam_g * data["row_scale"]          # the saved rows' unscaled multipliers
+    row_names = [str(name) for name in data["extra_row_names"]] if "extra_row_names" in data else None
     if int(data["n_w"]) != ms.n_w:
-        mapped = _onto_carried_layout(problem, w, lam_x, lam_g)
+        mapped = _onto_carried_layout(problem, w, lam_x, lam_g, row_names)
         if mapped is None:
             other = start_from_other_design(problem, w, data["states"]) if "states" in data else None
             return None if other is None else (other, None, None)
         w, lam_x, lam_g = mapped
+    elif lam_g.size != ms.solver().n_g:        # the same layout, other fixed-point rows (p_row_states)
+        kept = problem.kept_states
+        lam_g = _folded_rows(problem, kept, np.eye(len(kept)), lam_g, row_names)
     if lam_x is None or lam_g is None or lam_x.size != ms.n_w or lam_g.size != ms.solver().n_g:
         return w, None, None
     if rescale:
@@ -424,7 +428,7 @@ def start_from_other_design(problem: CobraProblem, w, states):
     return guess_from_design(problem, states, w[n_saved_states:])
 
 
-def _onto_carried_layout(problem: CobraProblem, w, lam_x, lam_g):
+def _onto_carried_layout(problem: CobraProblem, w, lam_x, lam_g, row_names=None):
     """(w, lam_x, lam_g) of a saved point of the symmetric problem that carried every p on
     ``problem``'s carried layout; None for any other size (other N, M, channels or states); the
     multipliers None when their sizes do not fit that layout."""
@@ -439,14 +443,15 @@ def _onto_carried_layout(problem: CobraProblem, w, lam_x, lam_g):
         return np.concatenate([states(v[:n_steps * n_saved].reshape(n_steps, n_saved)).ravel(), v[n_steps * n_saved:]])
     w_mapped = mapped(w, lambda X: X[:, pick])
     lam_x = mapped(lam_x, lambda X: X @ fold.T) if lam_x.size == w.size else None
-    return w_mapped, lam_x, _folded_rows(problem, saved, fold, lam_g)
+    return w_mapped, lam_x, _folded_rows(problem, saved, fold, lam_g, row_names)
 
 
-def _folded_rows(problem: CobraProblem, saved: tuple, fold: np.ndarray, lam_g):
+def _folded_rows(problem: CobraProblem, saved: tuple, fold: np.ndarray, lam_g, row_names=None):
     """Row multipliers of the saved layout ``saved`` on ``problem``'s rows: the dynamics rows
-    folded by ``fold`` (per stage), the node constraints' as saved, the small rows by name (a
-    mirror duplicate's fixed-point row added to its image's, the fin's p rows of a file saved with
-    them dropped); None when the sizes differ."""
+    folded by ``fold`` (per stage), the node constraints' as saved, the small rows by name
+    (``row_names`` as saved, else those of a file saved with every p row; a mirror duplicate's
+    fixed-point row added to its image's, the multipliers of rows the problem leaves out dropped);
+    None when the sizes differ."""
     ms, layout, kept = problem.transcription, problem.aircraft.state_layout, problem.kept_states
     dynamics_group, *node_groups = ms.groups
     n_s, n_saved = dynamics_group.n_s, len(saved)
@@ -454,7 +459,9 @@ def _folded_rows(problem: CobraProblem, saved: tuple, fold: np.ndarray, lam_g):
     names = list(ms.extra_names)
     block = [j for j, n in enumerate(names) if n.startswith(FIXED_POINT_ROW + "p:")]   # the fixed point's p rows
     saved_names = names
-    if block:
+    if row_names is not None:
+        saved_names = row_names
+    elif block:
         saved_names = (names[:min(block)] + [FIXED_POINT_ROW + layout.names[i] for i in saved
                                              if layout.names[i].startswith("p:")] + names[max(block) + 1:])
         if lam_g.size != n_s * n_saved + n_node + len(saved_names):   # saved after the fin's p rows were left out
@@ -465,12 +472,10 @@ def _folded_rows(problem: CobraProblem, saved: tuple, fold: np.ndarray, lam_g):
     slot = {name: j for j, name in enumerate(names)}
     extra = np.zeros(len(names))
     for name, value in zip(saved_names, lam_g[n_s * n_saved + n_node:]):
-        state = name[len(FIXED_POINT_ROW):]
-        if state.startswith(SIDESLIP_SEPARATION):     # a row the problem leaves out (its multiplier is dropped)
-            continue
         if name.startswith(FIXED_POINT_ROW + "p:"):
-            name = FIXED_POINT_ROW + layout.names[kept[sources[layout.index(state)]]]
-        extra[slot[name]] += value
+            name = FIXED_POINT_ROW + layout.names[kept[sources[layout.index(name[len(FIXED_POINT_ROW):])]]]
+        if name in slot:              # else a row the problem leaves out (the fin's, p_row_states'): dropped
+            extra[slot[name]] += value
     dynamics = lam_g[:n_s * n_saved].reshape(n_s, n_saved) @ fold.T
     return np.concatenate([dynamics.ravel(), lam_g[n_s * n_saved:n_s * n_saved + n_node], extra])
 
@@ -489,12 +494,13 @@ def start_from_file(path, problem: CobraProblem, strict: bool = False) -> Start 
 
 
 def save_solution(path, problem: CobraProblem, solution) -> Path:
-    """solution.npz: primal (unscaled w) and dual (of the scaled rows, with their ``row_scale``),
+    """solution.npz: primal (unscaled w) and dual (of the scaled rows, with their ``row_scale`` and
+    the names of the rows after the dynamics and node constraints, ``extra_row_names``),
     states, controls, sizes, the strip counts of the design's aircraft (wing per side, horizontal
     tail, vertical tail) and the model parameter."""
     ms, config = problem.transcription, problem.aircraft.config
     np.savez_compressed(path, n_w=ms.n_w, w=solution.y * ms.nominal, lam_x=solution.lam_x, lam_g=solution.lam_g,
-                        row_scale=ms.row_scale(),
+                        row_scale=ms.row_scale(), extra_row_names=np.array(ms.extra_names),
                         states=solution.states, controls=solution.controls, h=ms.h, n_intervals=ms.N,
                         steps_per_interval=ms.M, status=solution.status,
                         strips=np.array(design_strips_of(config)),

@@ -123,6 +123,7 @@ NOT_QUICK = {
     "test_control_rates.py::test_reduced_cobra_meets_a_tight_elevator_rate_limit_on_every_interval": SOLVES_OCP,
     "test_trimmed_finish.py::test_trimmed_finish_ends_at_the_steps_fixed_point": SOLVES_OCP,
     "test_trimmed_finish.py::test_trimmed_finish_rows_are_independent_along_the_dynamics": SECONDS,
+    "test_trimmed_finish.py::test_multipliers_of_rows_a_problem_leaves_out_are_dropped_by_name": SECONDS,
     "test_state_reduction.py::test_the_mirror_reduction_of_the_circulations_is_exact": SECONDS,
     "test_cobra_gk.py::test_delay_scale_is_the_aircraft_with_scaled_delays": SECONDS,
     "test_cobra_gk.py::test_multipliers_of_a_design_of_other_strips_carry_over_unscaled": SECONDS,

@@ -177,3 +177,101 @@ def test_trimmed_finish_rows_are_independent_along_the_dynamics():
     assert sum(name.startswith("trim_fixed_point.p:") for name in names) == carried - fin
     singular = np.linalg.svd(matrix, compute_uv=False)
     assert singular.min() > 1e-6, f"{np.sum(singular < 1e-12)} of {len(names)} rows dependent"
+
+
+def test_p_rows_are_spread_over_each_surface_side():
+    """p_row_states: a side keeps at most P_ROWS_PER_SIDE rows, at both ends and evenly between;
+    the same strips on the left and right wings; a surface that is its own mirror, carried whole,
+    keeps the mirror images of the strips chosen on one side; never the fin."""
+    from gkflight.ocp.fixed_point import P_ROWS_PER_SIDE, SIDESLIP_SEPARATION, p_row_states
+    aircraft = build_aircraft(load_aircraft(DEFAULT_AIRCRAFT).with_strips(15, 14, 4), aero="gk", h=0.01)
+    layout = aircraft.state_layout
+    _, kept = longitudinal_model(aircraft)
+
+    def strips(rows, surface):
+        return [int(name[name.index("[") + 1:-1]) for name in rows if name.startswith(f"p:{surface}[")]
+    symmetric = p_row_states(layout, [layout.names[i] for i in kept])
+    wing = strips(symmetric, "left_wing")
+    assert len(wing) == P_ROWS_PER_SIDE and wing[0] == 0 and wing[-1] == 14
+    assert max(np.diff(wing)) - min(np.diff(wing)) <= 1                  # evenly spaced
+    assert len(strips(symmetric, "horizontal_tail")) == P_ROWS_PER_SIDE and not strips(symmetric, "right_wing")
+    whole = p_row_states(layout, list(layout.names))
+    assert strips(whole, "right_wing") == strips(whole, "left_wing") == wing
+    tail = strips(whole, "horizontal_tail")                                # 14 strips, 7 a side
+    assert len(tail) == 2 * P_ROWS_PER_SIDE and sorted(13 - j for j in tail) == tail
+    assert not any(name.startswith(SIDESLIP_SEPARATION) for name in symmetric + whole)
+    small = build_aircraft(load_aircraft(DEFAULT_AIRCRAFT).with_strips(4, 2, 2), aero="gk", h=0.01).state_layout
+    assert len(p_row_states(small, list(small.names))) == 2 * 4 + 2          # all but the fin's
+
+
+@pytest.mark.slow
+def test_forty_strip_finish_rows_are_independent_along_the_dynamics(monkeypatch):
+    """The LICQ of the 40-strip trimmed GK cobra, at the shipped design: with every wing strip's
+    p row the normalised rows are dependent to round-off (the reason for P_ROWS_PER_SIDE), with
+    the rows of p_row_states they are independent (smallest singular value above 1e-7)."""
+    import gkflight.ocp.fixed_point as fixed_point
+    from gkflight.cases.studies.cobra import SHIPPED_SOLUTION
+    from gkflight.ocp.strategy import load_warm_start
+    path = SHIPPED_SOLUTION.with_name(SHIPPED["gk40"])
+    aircraft = build_aircraft(load_aircraft(DEFAULT_AIRCRAFT).with_strips(15, 6, 4), aero="gk", h=REDUCED.h)
+    smallest, rule = {}, fixed_point.P_ROWS_PER_SIDE
+    for per_side in (rule, 15):
+        monkeypatch.setattr(fixed_point, "P_ROWS_PER_SIDE", per_side)
+        problem = build_cobra(aircraft, REDUCED)
+        w, _, _ = load_warm_start(path, problem)
+        names, matrix = _finish_rows_along_the_dynamics(problem, w)
+        assert sum(".p:left_wing" in name for name in names) == min(per_side, 15)
+        smallest[per_side] = np.linalg.svd(matrix, compute_uv=False).min()
+    assert smallest[15] < 1e-8 < 1e-7 < smallest[rule], smallest
+
+
+@pytest.mark.slow
+def test_shipped_forty_strip_gk_design_converged_and_finishes_at_rest():
+    """cases/cobra/gk_solution_40.npz: Solve_Succeeded; the simulator replays it at h to 1e-8;
+    its last node is the step's fixed point over every state (the p of the strips without rows
+    too) within the spec's tolerance."""
+    from gkflight.cases.studies.cobra import SHIPPED_SOLUTION
+    from gkflight.ocp.design_reference import load_design
+    from gkflight.ocp.state_reduction import embed_states, saved_layout
+    path = SHIPPED_SOLUTION.with_name(SHIPPED["gk40"])
+    with np.load(path) as data:
+        assert str(data["status"]) == "Solve_Succeeded"
+        states, controls = data["states"], data["controls"]
+        final = controls[int(data["n_intervals"]) * int(data["steps_per_interval"]) + 1]
+    aircraft = build_aircraft(load_aircraft(DEFAULT_AIRCRAFT).with_strips(15, 6, 4), aero="gk", h=REDUCED.h)
+    layout = aircraft.state_layout
+    full = embed_states(layout, saved_layout(layout, states.shape[1]), states)
+    assert np.abs(load_design(aircraft, path, check=True).states - full).max() <= 1e-8
+    assert fixed_point_residual(aircraft, full[-1], final) <= REDUCED.trim_fixed_point_tol
+
+
+def test_multipliers_of_rows_a_problem_leaves_out_are_dropped_by_name(monkeypatch, tmp_path):
+    """A design saved with more p rows than the problem's (P_ROWS_PER_SIDE) warm-starts it: each
+    row the problem keeps gets its saved multiplier (the file names its rows), the others' are
+    dropped; the states' bounds' multipliers as saved."""
+    from types import SimpleNamespace
+    import gkflight.ocp.fixed_point as fixed_point
+    from gkflight.ocp.strategy import load_warm_start, save_solution
+    aircraft = build_aircraft(load_aircraft(DEFAULT_AIRCRAFT).with_strips(4, 2, 2), aero="gk", h=REDUCED.h)
+    problems = {}
+    for per_side in (4, 2):
+        monkeypatch.setattr(fixed_point, "P_ROWS_PER_SIDE", per_side)
+        problems[per_side] = build_cobra(aircraft, REDUCED)
+    rich, lean = problems[4].transcription, problems[2].transcription
+    w = problems[4].initial_guess()
+    for ms in (rich, lean):
+        ms.scale_constraints(w / ms.nominal, problems[4].model_parameter())
+    rng = np.random.default_rng(0)
+    n_g = rich.solver().n_g
+    saved = SimpleNamespace(y=w / rich.nominal, lam_x=rng.normal(size=rich.n_w), lam_g=rng.normal(size=n_g),
+                            states=np.zeros((2, 2)), controls=np.zeros((2, 2)), status="test", model_parameter=[1.0])
+    path = save_solution(tmp_path / "rich.npz", problems[4], saved)
+    _, lam_x, lam_g = load_warm_start(path, problems[2])
+    assert lam_g is not None and lam_g.size == lean.solver().n_g == n_g - 2
+    np.testing.assert_array_equal(lam_x, saved.lam_x)
+    rows = {name: saved.lam_g[n_g - len(rich.extra_names) + j] for j, name in enumerate(rich.extra_names)}
+    extra = lam_g[lam_g.size - len(lean.extra_names):]
+    np.testing.assert_allclose(extra, [rows[name] for name in lean.extra_names], rtol=1e-12, atol=0)
+    n_dynamics = n_g - len(rich.extra_names)
+    np.testing.assert_allclose(lam_g[:n_dynamics] * lean.row_scale()[:n_dynamics],
+                               saved.lam_g[:n_dynamics] * rich.row_scale()[:n_dynamics], rtol=1e-12, atol=0)
