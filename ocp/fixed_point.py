@@ -11,7 +11,7 @@ the delays, so the delay scale is 1) and the unsteady lifting line's circulation
 Gamma = Gamma*).  In symmetric flight one of each mirror pair is carried (a duplicate's row would
 repeat its image's).  The vertical tail's p rows are left out (SIDESLIP_SEPARATION), and a
 surface side carries the p rows of at most P_ROWS_PER_SIDE evenly spaced strips
-(``p_row_states``).  The fixed point does not depend on heading.
+(``aerodynamic_row_states``; GAMMA_ROWS_PER_SIDE Gamma rows likewise).  The fixed point does not depend on heading.
 """
 from __future__ import annotations
 
@@ -25,7 +25,7 @@ from gkflight.dynamics import quaternion as quat
 from .design_quantities import BODY_X, BODY_Y, BODY_Z
 from .state_reduction import separation_mirrors
 
-__all__ = ["P_ROWS_PER_SIDE", "SIDESLIP_SEPARATION", "fixed_point_rows", "p_row_states"]
+__all__ = ["GAMMA_ROWS_PER_SIDE", "P_ROWS_PER_SIDE", "SIDESLIP_SEPARATION", "aerodynamic_row_states", "fixed_point_rows"]
 
 #: p of the strips whose angle of attack is the sideslip's.  At a trim (no sideslip) their p0 is
 #: stationary (a symmetric section), so the row p = p0(alpha) has no gradient but in p itself,
@@ -43,6 +43,10 @@ SIDESLIP_SEPARATION = "p:vertical_tail"
 #: other strips' p relax with the same history, to rest within the design's fixed-point
 #: tolerance (docs/ocp.md, "The trimmed finish at 40 strips")
 P_ROWS_PER_SIDE = 6
+#: the same for the unsteady lifting line's circulations Gamma (at rest, Gamma = Gamma*), whose
+#: rows of one side are nearly dependent in the same way; with fewer the strips without rows stay
+#: off rest beyond the fixed-point tolerance, the induced flow coupling them (docs/ocp.md)
+GAMMA_ROWS_PER_SIDE = 6
 
 #: the quaternion tangent component of each body rate
 TANGENTS = {"omega_x": BODY_X, "omega_y": BODY_Y, "omega_z": BODY_Z}
@@ -66,28 +70,29 @@ def fixed_point_rows(aircraft, model, kept: tuple, delay_homotopy: bool = False)
     rates = [name for name in ("omega_x", "omega_y", "omega_z") if name in names]
     tangent_rows = [tangent[TANGENTS[name]] for name in rates]
     tangent_names = ["q_tangent"] if rates == ["omega_y"] else [f"q_tangent_{name[-1]}" for name in rates]
-    p_rows = set(p_row_states(layout, names))
-    kept_rows = ([name for name in names if name.startswith("v_")] + rates
-                 + [name for name in names if name in p_rows or name.startswith("gamma:")])
+    aerodynamic = set(aerodynamic_row_states(layout, names))
+    kept_rows = [name for name in names if name.startswith("v_")] + rates + [name for name in names if name in aerodynamic]
     rows = tangent_rows + [residual[names.index(name)] for name in kept_rows]
     return ca.Function("fixed_point_rows", [x, c], rows, ["x", "c"], tangent_names + kept_rows)
 
 
-def p_row_states(layout, names) -> tuple:
-    """The carried p states ``names`` whose fixed-point rows enter (P_ROWS_PER_SIDE): the fin's
-    left out, of each surface side at most P_ROWS_PER_SIDE at evenly spaced strips (both ends).
-    A surface that is its own mirror (the horizontal tail) carried whole has two sides: the
-    strips of one are chosen and their mirror images with them."""
+def aerodynamic_row_states(layout, names) -> tuple:
+    """The carried p and Gamma states ``names`` whose fixed-point rows enter: the fin's p left out;
+    of each surface side at most P_ROWS_PER_SIDE p and GAMMA_ROWS_PER_SIDE Gamma, at evenly spaced
+    strips (both ends).  A surface that is its own mirror (the horizontal tail) carried whole has
+    two sides: the strips of one are chosen and their mirror images with them."""
     mirrors = separation_mirrors(layout)
-    surfaces = {}
+    groups = {}
     for name in names:
-        if name.startswith("p:") and not name.startswith(SIDESLIP_SEPARATION):
-            surfaces.setdefault(re.match(r"p:(\w+)\[", name).group(1), []).append(name)
+        match = re.match(r"(p|gamma):(\w+)\[", name)
+        if match and not name.startswith(SIDESLIP_SEPARATION):
+            groups.setdefault(match.groups(), []).append(name)
     chosen = []
-    for members in surfaces.values():
+    for (kind, _), members in groups.items():
         images = {layout.names[mirrors[layout.index(m)]]: m for m in members if layout.index(m) in mirrors
                   and layout.names[mirrors[layout.index(m)]] in members}
         side = [m for m in members if m not in images.values()]
-        picks = np.unique(np.round(np.linspace(0, len(side) - 1, min(len(side), P_ROWS_PER_SIDE))).astype(int))
+        per_side = P_ROWS_PER_SIDE if kind == "p" else GAMMA_ROWS_PER_SIDE
+        picks = np.unique(np.round(np.linspace(0, len(side) - 1, min(len(side), per_side))).astype(int))
         chosen += [side[i] for i in picks] + [images[side[i]] for i in picks if side[i] in images]
     return tuple(name for name in names if name in chosen)

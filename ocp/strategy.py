@@ -399,7 +399,7 @@ def load_warm_start(path, problem: CobraProblem):
             other = start_from_other_design(problem, w, data["states"]) if "states" in data else None
             return None if other is None else (other, None, None)
         w, lam_x, lam_g = mapped
-    elif lam_g.size != ms.solver().n_g:        # the same layout, other fixed-point rows (p_row_states)
+    elif lam_g.size != ms.solver().n_g:        # the same layout, other fixed-point rows (aerodynamic_row_states)
         kept = problem.kept_states
         lam_g = _folded_rows(problem, kept, np.eye(len(kept)), lam_g, row_names)
     if lam_x is None or lam_g is None or lam_x.size != ms.n_w or lam_g.size != ms.solver().n_g:
@@ -474,7 +474,7 @@ def _folded_rows(problem: CobraProblem, saved: tuple, fold: np.ndarray, lam_g, r
     for name, value in zip(saved_names, lam_g[n_s * n_saved + n_node:]):
         if name.startswith(FIXED_POINT_ROW + "p:"):
             name = FIXED_POINT_ROW + layout.names[kept[sources[layout.index(name[len(FIXED_POINT_ROW):])]]]
-        if name in slot:              # else a row the problem leaves out (the fin's, p_row_states'): dropped
+        if name in slot:              # else a row the problem leaves out (the fin's, aerodynamic_row_states'): dropped
             extra[slot[name]] += value
     dynamics = lam_g[:n_s * n_saved].reshape(n_s, n_saved) @ fold.T
     return np.concatenate([dynamics.ravel(), lam_g[n_s * n_saved:n_s * n_saved + n_node], extra])

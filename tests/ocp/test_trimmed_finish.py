@@ -179,36 +179,42 @@ def test_trimmed_finish_rows_are_independent_along_the_dynamics():
     assert singular.min() > 1e-6, f"{np.sum(singular < 1e-12)} of {len(names)} rows dependent"
 
 
-def test_p_rows_are_spread_over_each_surface_side():
-    """p_row_states: a side keeps at most P_ROWS_PER_SIDE rows, at both ends and evenly between;
-    the same strips on the left and right wings; a surface that is its own mirror, carried whole,
-    keeps the mirror images of the strips chosen on one side; never the fin."""
-    from gkflight.ocp.fixed_point import P_ROWS_PER_SIDE, SIDESLIP_SEPARATION, p_row_states
-    aircraft = build_aircraft(load_aircraft(DEFAULT_AIRCRAFT).with_strips(15, 14, 4), aero="gk", h=0.01)
+def test_aerodynamic_rows_are_spread_over_each_surface_side():
+    """aerodynamic_row_states: a side keeps at most P_ROWS_PER_SIDE p and GAMMA_ROWS_PER_SIDE Gamma
+    rows, at both ends and evenly between; the same strips on the left and right wings; a surface
+    that is its own mirror, carried whole, keeps the mirror images of the strips chosen on one
+    side; never the fin's p; the carry-through's one circulation."""
+    from gkflight.cases.paths import LIFTING_LINE_AIRCRAFT
+    from gkflight.ocp.fixed_point import (GAMMA_ROWS_PER_SIDE, P_ROWS_PER_SIDE, SIDESLIP_SEPARATION,
+                                          aerodynamic_row_states)
+    aircraft = build_aircraft(load_aircraft(LIFTING_LINE_AIRCRAFT).with_strips(15, 14, 4), aero="gk", h=0.01)
     layout = aircraft.state_layout
     _, kept = longitudinal_model(aircraft)
 
-    def strips(rows, surface):
-        return [int(name[name.index("[") + 1:-1]) for name in rows if name.startswith(f"p:{surface}[")]
-    symmetric = p_row_states(layout, [layout.names[i] for i in kept])
-    wing = strips(symmetric, "left_wing")
-    assert len(wing) == P_ROWS_PER_SIDE and wing[0] == 0 and wing[-1] == 14
-    assert max(np.diff(wing)) - min(np.diff(wing)) <= 1                  # evenly spaced
-    assert len(strips(symmetric, "horizontal_tail")) == P_ROWS_PER_SIDE and not strips(symmetric, "right_wing")
-    whole = p_row_states(layout, list(layout.names))
-    assert strips(whole, "right_wing") == strips(whole, "left_wing") == wing
-    tail = strips(whole, "horizontal_tail")                                # 14 strips, 7 a side
-    assert len(tail) == 2 * P_ROWS_PER_SIDE and sorted(13 - j for j in tail) == tail
+    def strips(rows, group):
+        return [int(name[name.index("[") + 1:-1]) for name in rows if name.startswith(f"{group}[")]
+    symmetric = aerodynamic_row_states(layout, [layout.names[i] for i in kept])
+    whole = aerodynamic_row_states(layout, list(layout.names))
+    for kind, per_side in (("p", P_ROWS_PER_SIDE), ("gamma", GAMMA_ROWS_PER_SIDE)):
+        wing = strips(symmetric, f"{kind}:left_wing")
+        assert len(wing) == per_side and wing[0] == 0 and wing[-1] == 14
+        assert max(np.diff(wing)) - min(np.diff(wing)) <= 1                  # evenly spaced
+        assert len(strips(symmetric, f"{kind}:horizontal_tail")) == per_side
+        assert not strips(symmetric, f"{kind}:right_wing")
+        assert strips(whole, f"{kind}:right_wing") == strips(whole, f"{kind}:left_wing") == wing
+        tail = strips(whole, f"{kind}:horizontal_tail")                    # 14 strips, 7 a side
+        assert len(tail) == 2 * per_side and sorted(13 - j for j in tail) == tail
+    assert strips(symmetric, "gamma:carry_through") == [0]
     assert not any(name.startswith(SIDESLIP_SEPARATION) for name in symmetric + whole)
     small = build_aircraft(load_aircraft(DEFAULT_AIRCRAFT).with_strips(4, 2, 2), aero="gk", h=0.01).state_layout
-    assert len(p_row_states(small, list(small.names))) == 2 * 4 + 2          # all but the fin's
+    assert len(aerodynamic_row_states(small, list(small.names))) == 2 * 4 + 2          # all but the fin's
 
 
 @pytest.mark.slow
 def test_forty_strip_finish_rows_are_independent_along_the_dynamics(monkeypatch):
     """The LICQ of the 40-strip trimmed GK cobra, at the shipped design: with every wing strip's
     p row the normalised rows are dependent to round-off (the reason for P_ROWS_PER_SIDE), with
-    the rows of p_row_states they are independent (smallest singular value above 1e-7)."""
+    the rows of aerodynamic_row_states they are independent (smallest singular value above 1e-7)."""
     import gkflight.ocp.fixed_point as fixed_point
     from gkflight.cases.studies.cobra import SHIPPED_SOLUTION
     from gkflight.ocp.strategy import load_warm_start
