@@ -10,8 +10,8 @@ and the rows of the carried aerodynamic states follow: the GK p (p = p0(alpha), 
 the delays, so the delay scale is 1) and the unsteady lifting line's circulations (at rest,
 Gamma = Gamma*).  In symmetric flight one of each mirror pair is carried (a duplicate's row would
 repeat its image's).  The vertical tail's p rows are left out (SIDESLIP_SEPARATION), and a
-surface side carries the p rows of at most P_ROWS_PER_SIDE evenly spaced strips
-(``aerodynamic_row_states``; GAMMA_ROWS_PER_SIDE Gamma rows likewise).  The fixed point does not depend on heading.
+surface side carries the rows of at most P_ROWS_PER_SIDE p and GAMMA_ROWS_PER_SIDE Gamma, at
+evenly spaced strips (``aerodynamic_row_states``).  The fixed point does not depend on heading.
 """
 from __future__ import annotations
 
@@ -25,7 +25,8 @@ from gkflight.dynamics import quaternion as quat
 from .design_quantities import BODY_X, BODY_Y, BODY_Z
 from .state_reduction import separation_mirrors
 
-__all__ = ["GAMMA_ROWS_PER_SIDE", "P_ROWS_PER_SIDE", "SIDESLIP_SEPARATION", "aerodynamic_row_states", "fixed_point_rows"]
+__all__ = ["GAMMA_ROWS_PER_SIDE", "P_ROWS_PER_SIDE", "SIDESLIP_SEPARATION", "aerodynamic_row_states",
+           "fixed_point_rows"]
 
 #: p of the strips whose angle of attack is the sideslip's.  At a trim (no sideslip) their p0 is
 #: stationary (a symmetric section), so the row p = p0(alpha) has no gradient but in p itself,

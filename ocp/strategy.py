@@ -382,7 +382,9 @@ def load_warm_start(path, problem: CobraProblem):
     values, and the multipliers of a duplicate's rows and bounds added to its image's (the
     duplicate's row is its image's in symmetric flight, so the sum keeps the KKT point; the fin's p
     fixed-point rows of a file saved with them are dropped: the point is then near the KKT point, the
-    dropped rows being dependent on the others).  A design
+    dropped rows being dependent on the others).  Multipliers of fixed-point rows the problem leaves
+    out (:func:`~gkflight.ocp.fixed_point.aerodynamic_row_states`) are dropped, by the row names the
+    file records (``extra_row_names``; files without them: every p row).  A design
     of the same N, M and channels but other strips or aerodynamic states (e.g. without the
     circulations of ``problem``'s unsteady lifting line, or of another strip count) gives its primal
     start alone (:func:`start_from_other_design`)."""
