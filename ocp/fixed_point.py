@@ -88,12 +88,12 @@ def aerodynamic_row_states(layout, names) -> tuple:
         match = re.match(r"(p|gamma):(\w+)\[", name)
         if match and not name.startswith(SIDESLIP_SEPARATION):
             groups.setdefault(match.groups(), []).append(name)
-    chosen = []
+    chosen = set()
     for (kind, _), members in groups.items():
-        images = {layout.names[mirrors[layout.index(m)]]: m for m in members if layout.index(m) in mirrors
-                  and layout.names[mirrors[layout.index(m)]] in members}
-        side = [m for m in members if m not in images.values()]
+        image_of = {m: layout.names[mirrors[layout.index(m)]] for m in members if layout.index(m) in mirrors}
+        duplicate_of = {image: m for m, image in image_of.items() if image in members}   # both carried
+        side = [m for m in members if m not in duplicate_of.values()]
         per_side = P_ROWS_PER_SIDE if kind == "p" else GAMMA_ROWS_PER_SIDE
-        picks = np.unique(np.round(np.linspace(0, len(side) - 1, min(len(side), per_side))).astype(int))
-        chosen += [side[i] for i in picks] + [images[side[i]] for i in picks if side[i] in images]
+        picks = [side[i] for i in np.unique(np.round(np.linspace(0, len(side) - 1, min(len(side), per_side))).astype(int))]
+        chosen.update(picks + [duplicate_of[m] for m in picks if m in duplicate_of])
     return tuple(name for name in names if name in chosen)

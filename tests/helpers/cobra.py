@@ -137,3 +137,20 @@ def fly_design_with_hold(config, path, aero: str, spec, closed: bool = False):
                                controller=gains.controller(aircraft))
         out["closed"] = hold_numbers(tracked, spec.horizon_s, level)
     return flight, out
+
+
+def replay_and_rest(aircraft, path):
+    """(every step's states in the full layout, replay error, fixed-point residual) of the trimmed
+    design file ``path`` on ``aircraft`` (its h): the simulator's flight of its schedule against
+    its states (max |difference|), and max |step(x, c, c, c) - x - [h v, 0]| at its last node
+    with the held controls, over every state."""
+    from gkflight.ocp.design_reference import load_design
+    from gkflight.ocp.evaluation import fixed_point_residual
+    from gkflight.ocp.state_reduction import embed_states, saved_layout
+    with np.load(path) as data:
+        states, controls = data["states"], data["controls"]
+        final = controls[int(data["n_intervals"]) * int(data["steps_per_interval"]) + 1]
+    layout = aircraft.state_layout
+    full = embed_states(layout, saved_layout(layout, states.shape[1]), states)
+    replay = float(np.abs(load_design(aircraft, path, check=True).states - full).max())
+    return full, replay, fixed_point_residual(aircraft, full[-1], final)

@@ -13,10 +13,7 @@ from gkflight.cases.paths import AIRCRAFT_DIR, CASES_DIR
 from gkflight.dynamics.aircraft import build_aircraft
 from gkflight.dynamics.airframe import load_aircraft
 from gkflight.ocp.cobra import CobraSpec, pitch_of
-from gkflight.ocp.design_reference import load_design
-from gkflight.ocp.evaluation import fixed_point_residual
-from gkflight.ocp.state_reduction import embed_states, saved_layout
-from tests.helpers.cobra import fly_design_with_hold
+from tests.helpers.cobra import fly_design_with_hold, replay_and_rest
 
 AIRCRAFT = AIRCRAFT_DIR / "lifting_line_18_strips.toml"
 DESIGNS = CASES_DIR / "cobra" / "lifting_line_18"
@@ -24,27 +21,20 @@ SHIPPED = ("quasistatic", "gk")
 SPEC = CobraSpec(h=0.01, steps_per_interval=10, terminal="trim", trim_speed_band_m_s=(13.0, 17.0))
 
 
-def _design(aero):
-    with np.load(DESIGNS / f"{aero}_solution.npz") as data:
-        return {k: data[k] for k in ("states", "controls", "h", "n_intervals", "steps_per_interval")}
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("aero", SHIPPED)
 def test_shipped_lifting_line_cobra_replays_and_finishes_at_rest(aero):
-    design = _design(aero)
-    h, N, M = float(design["h"]), int(design["n_intervals"]), int(design["steps_per_interval"])
+    with np.load(DESIGNS / f"{aero}_solution.npz") as data:
+        h = float(data["h"])
     aircraft = build_aircraft(load_aircraft(AIRCRAFT), aero=aero, h=h)
     layout = aircraft.state_layout
     assert layout.n_gamma > 0                                           # the circulations are states
-    full = embed_states(layout, saved_layout(layout, design["states"].shape[1]), design["states"])
-    reference = load_design(aircraft, DESIGNS / f"{aero}_solution.npz", check=True)
-    assert np.abs(reference.states - full).max() <= 1e-8               # the simulator's flight at h
+    full, replay, rest = replay_and_rest(aircraft, DESIGNS / f"{aero}_solution.npz")
+    assert replay <= 1e-8                                               # the simulator's flight at h
     node = int(round(SPEC.pitch_time_s / h))
     q = full[node, layout.q]
     assert math.degrees(float(pitch_of(np.array([q[0], 0.0, q[2], 0.0])))) >= 90.0 - 1e-6
-    final = design["controls"][N * M + 1]
-    assert fixed_point_residual(aircraft, full[-1], final) <= SPEC.trim_fixed_point_tol   # Gamma = Gamma* too
+    assert rest <= SPEC.trim_fixed_point_tol                            # Gamma = Gamma* too
     assert 13.0 - 1e-6 <= np.linalg.norm(full[-1, layout.v]) <= 17.0 + 1e-6
 
 

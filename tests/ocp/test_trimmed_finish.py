@@ -16,7 +16,7 @@ from gkflight.ocp.cobra import TRIM_THROTTLE_MARGIN, CobraSpec, build_cobra, lon
 from gkflight.ocp.evaluation import design_metrics, fixed_point_residual, trim_finish_numbers
 from gkflight.ocp.fixed_point import fixed_point_rows
 from gkflight.ocp.trim import trim
-from tests.helpers.cobra import fly_design_with_hold, reduced_quasistatic_aircraft
+from tests.helpers.cobra import fly_design_with_hold, reduced_quasistatic_aircraft, replay_and_rest
 
 BAND = (13.0, 17.0)
 REDUCED = CobraSpec(h=0.01, steps_per_interval=10, terminal="trim", trim_speed_band_m_s=BAND)
@@ -237,19 +237,13 @@ def test_shipped_forty_strip_gk_design_converged_and_finishes_at_rest():
     its last node is the step's fixed point over every state (the p of the strips without rows
     too) within the spec's tolerance."""
     from gkflight.cases.studies.cobra import SHIPPED_SOLUTION
-    from gkflight.ocp.design_reference import load_design
-    from gkflight.ocp.state_reduction import embed_states, saved_layout
     path = SHIPPED_SOLUTION.with_name(SHIPPED["gk40"])
     with np.load(path) as data:
         assert str(data["status"]) == "Solve_Succeeded"
-        states, controls = data["states"], data["controls"]
-        final = controls[int(data["n_intervals"]) * int(data["steps_per_interval"]) + 1]
     aircraft = build_aircraft(load_aircraft(DEFAULT_AIRCRAFT).with_strips(15, 6, 4), aero="gk", h=REDUCED.h)
-    layout = aircraft.state_layout
-    full = embed_states(layout, saved_layout(layout, states.shape[1]), states)
-    assert np.abs(load_design(aircraft, path, check=True).states - full).max() <= 1e-8
-    assert fixed_point_residual(aircraft, full[-1], final) <= REDUCED.trim_fixed_point_tol
-
+    _, replay, rest = replay_and_rest(aircraft, path)
+    assert replay <= 1e-8
+    assert rest <= REDUCED.trim_fixed_point_tol
 
 def test_multipliers_of_rows_a_problem_leaves_out_are_dropped_by_name(monkeypatch, tmp_path):
     """A design saved with more p rows than the problem's (P_ROWS_PER_SIDE) warm-starts it: each
