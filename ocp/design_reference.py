@@ -5,13 +5,17 @@ A design is tracked along this aircraft's own flight of its controls (the Hermit
 through the interval nodes, from the trim at the design's start), after the checks that the file
 belongs to the aircraft.  A quasistatic design on a GK aircraft (the seed's comparison, closed
 loop) is tracked along its quasistatic flight, each strip's separation at its quasistatic p0.
+A design can also be tracked along its own states at this aircraft's step (``kind="design"``,
+:func:`resampled_design`), and the hold after it faces its final track (:func:`turned`).
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
+from gkflight.dynamics import quaternion as quat
 from gkflight.dynamics import simulate as sim
 from gkflight.dynamics.aircraft import CONTROLS, Aircraft, build_aircraft
 from gkflight.dynamics.schedule import ControlSchedule, node_controls
@@ -19,9 +23,11 @@ from gkflight.ocp.stability import ANGLE_CHANNELS
 from gkflight.ocp.state_reduction import carried_states, embed_states, n_carried_rigid, saved_layout
 from gkflight.ocp.trim import OperatingPoint, TrimError, trim
 
-__all__ = ["DEFECT_TOL", "DesignError", "Reference", "reference_from_schedule", "design_strips",
-           "load_design", "quasistatic_design_reference", "final_trim", "angles_of"]
+__all__ = ["REFERENCE_KINDS", "DEFECT_TOL", "DesignError", "Reference", "reference_from_schedule", "design_strips",
+           "load_design", "resampled_design", "quasistatic_design_reference", "final_trim", "turned", "angles_of"]
 
+#: what a design is tracked along: this aircraft's own flight of its controls, or its own states
+REFERENCE_KINDS = ("flight", "design")
 DEFECT_TOL = 1e-6                       # max |step(x_k) - x_{k+1}| of a design on its own aircraft
 
 
@@ -77,7 +83,8 @@ def _check_design_defect(aircraft: Aircraft, states, controls, h: float, source:
                           f"designed for another aircraft (mass, geometry, aerodynamics)")
 
 
-def load_design(aircraft: Aircraft, path, check: bool = True, compile: bool = False) -> Reference:
+def load_design(aircraft: Aircraft, path, check: bool = True, compile: bool = False,
+                kind: str = "flight") -> Reference:
     """The reference of a design file (``solution.npz``: ``states``, ``controls``, ``h``,
     ``n_intervals``, ``steps_per_interval``, optional ``strips``; ``states`` in any carried layout,
     told by their count: :func:`~gkflight.ocp.state_reduction.saved_layout`): its controls as the Hermite
@@ -88,7 +95,12 @@ def load_design(aircraft: Aircraft, path, check: bool = True, compile: bool = Fa
     GK design of another strip count too: the reference is then this aircraft's own flight of
     the design's controls from its trim at the design's start speed and altitude); with ``check``
     a quasistatic design on a GK aircraft: :func:`quasistatic_design_reference`; ``compile`` as
-    :func:`reference_from_schedule`."""
+    :func:`reference_from_schedule`.  ``kind`` "design" (REFERENCE_KINDS): the design's own states
+    at this aircraft's step instead of its flight (:func:`resampled_design`; needs ``check``)."""
+    if kind not in REFERENCE_KINDS:
+        raise ValueError(f"reference kind must be one of {', '.join(map(repr, REFERENCE_KINDS))}, got {kind!r}")
+    if kind == "design" and not check:
+        raise ValueError(f"{path}: a reference of the design's own states needs its checks (check=True)")
     source = str(path)
     with np.load(path) as data:
         missing = [k for k in ("states", "controls", "h", "n_intervals", "steps_per_interval") if k not in data.files]
@@ -105,7 +117,7 @@ def load_design(aircraft: Aircraft, path, check: bool = True, compile: bool = Fa
     symmetric = carried_states(layout, lateral=False)
     n_rigid = n_carried_rigid(layout, symmetric)
     if check and aircraft.aero == "gk" and states.shape == (K + 1, n_rigid):
-        return quasistatic_design_reference(aircraft, path, check, compile)
+        return quasistatic_design_reference(aircraft, path, check, compile, kind)
     kept = saved_layout(layout, states.shape[1]) if states.ndim == 2 else None   # by its state count
     if not check and strips is not None and states.ndim == 2 and states.shape[0] == K + 1 \
             and states.shape[1] >= n_rigid and aircraft.aero == "gk":
@@ -122,35 +134,96 @@ def load_design(aircraft: Aircraft, path, check: bool = True, compile: bool = Fa
     full = embed_states(layout, kept, states)
     if check:
         _check_design_defect(aircraft, full, controls, h, source)
-    nodes = M * np.arange(N + 1)
-    schedule = ControlSchedule.from_node_controls(h * nodes, controls[nodes + 1], "hermite", source=source)
-    start = trim(aircraft, float(np.linalg.norm(full[0, layout.v])), fixed=angles_of(controls[1]),
-                 altitude=-float(full[0, layout.index("r_down")]))
+    if kind == "design":
+        return resampled_design(aircraft, full, controls, h, M, source)
+    schedule = _node_schedule(controls, h, N, M, source)
+    start = _start_trim(aircraft, full, controls)
     return reference_from_schedule(aircraft, start.state, schedule, K * h, source, design_h=h, compile=compile)
 
 
+def _node_schedule(controls, h: float, N: int, M: int, source: str) -> ControlSchedule:
+    """The designed controls as the Hermite schedule through the interval nodes (as designed)."""
+    nodes = M * np.arange(N + 1)
+    return ControlSchedule.from_node_controls(h * nodes, controls[nodes + 1], "hermite", source=source)
+
+
+def _start_trim(aircraft: Aircraft, states, controls) -> OperatingPoint:
+    """This aircraft's trim at the design's start speed, altitude and wing angles."""
+    layout = aircraft.state_layout
+    return trim(aircraft, float(np.linalg.norm(states[0, layout.v])), fixed=angles_of(controls[1]),
+                altitude=-float(states[0, layout.index("r_down")]))
+
+
+def resampled_design(aircraft: Aircraft, states, controls, h: float, M: int, source: str = "<design>") -> Reference:
+    """A design's own states x_0..x_K at step h (every state of this aircraft) as a reference at this
+    aircraft's step h' (h / h' whole): r and q linear in time between the design's nodes t_k = k h
+    (q normalised), the staggered states (v, omega and the aerodynamic states, over [t_{k-1}, t_k])
+    linear between their midpoints t_k - h / 2; the controls the schedule through the interval nodes
+    at h'; the first state this aircraft's trim.  Unlike the flight of the controls at h' it does not
+    drift from the design where the manoeuvre is unstable: the feedback corrects the step's
+    difference instead (docs/tracking.md, "The reference")."""
+    layout = aircraft.state_layout
+    ratio = h / aircraft.h
+    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        raise DesignError(f"{source}: the design's step h = {h:g} s is not a whole multiple of the aircraft's "
+                          f"{aircraft.h:g} s")
+    K, fine = states.shape[0] - 1, int(round(ratio)) * (states.shape[0] - 1)
+    N = K // M
+    t, t_design = aircraft.h * np.arange(fine + 1), h * np.arange(K + 1)
+    staggered = np.zeros(layout.size, bool)
+    staggered[layout.v], staggered[layout.omega], staggered[layout.gk] = True, True, True
+    out = np.empty((fine + 1, layout.size))
+    for i in range(layout.size):
+        half, half_design = (0.5 * aircraft.h, 0.5 * h) if staggered[i] else (0.0, 0.0)
+        out[:, i] = np.interp(t - half, t_design - half_design, states[:, i])
+    out[:, layout.q] /= np.linalg.norm(out[:, layout.q], axis=1, keepdims=True)
+    out[:, layout.p] = np.clip(out[:, layout.p], 0.0, 1.0)
+    out[0] = _start_trim(aircraft, states, controls).state
+    node = node_controls(_node_schedule(controls, h, N, M, source), fine, aircraft.h)
+    return Reference(out, node, aircraft.h, h, f"{source} (its states at {aircraft.h:g} s)")
+
+
 def final_trim(aircraft: Aircraft, reference: Reference, guess: dict | None = None) -> OperatingPoint:
-    """Level trim at the reference's final speed and altitude (pitch, elevator, throttle free):
-    the hold after the manoeuvre.  Wing angles: the reference's final ones if a trim exists
-    there, else its initial ones (a design that ends with its wings still moving).  ``guess``:
-    ``trim``'s (start values of the free variables, Newton's method from them first)."""
+    """Level trim at the reference's final speed and altitude (pitch, elevator, throttle free),
+    turned to the reference's final track: the hold after the manoeuvre.  Wing angles: the
+    reference's final ones if a trim exists there, else its initial ones (a design that ends with
+    its wings still moving).  ``guess``: ``trim``'s (start values of the free variables, Newton's
+    method from them first)."""
     layout = aircraft.state_layout
     x = reference.states[-1]
     speed, altitude = float(np.linalg.norm(x[layout.v])), -float(x[layout.index("r_down")])
     final, start = (reference.controls[row] for row in (-2, 1))     # nodes K and 0
+    track = float(np.arctan2(x[layout.index("v_east")], x[layout.index("v_north")]))
     try:
-        return trim(aircraft, speed, fixed=angles_of(final), altitude=altitude, guess=guess)
+        point = trim(aircraft, speed, fixed=angles_of(final), altitude=altitude, guess=guess)
     except TrimError:
-        return trim(aircraft, speed, fixed=angles_of(start), altitude=altitude, guess=guess)
+        point = trim(aircraft, speed, fixed=angles_of(start), altitude=altitude, guess=guess)
+    return turned(aircraft, point, track)
+
+
+def turned(aircraft: Aircraft, point: OperatingPoint, yaw: float) -> OperatingPoint:
+    """``point`` (straight flight north) turned by ``yaw`` (rad) about the down axis: the same fixed
+    point of the step, which does not depend on heading, flying along track ``yaw``.  A hold that
+    faces north after a reversal would be a 180 deg attitude error to the tracker."""
+    if yaw == 0.0:
+        return point
+    layout = aircraft.state_layout
+    q_yaw = np.asarray(quat.from_euler(yaw, 0.0, 0.0), float).ravel()
+    state = point.state.copy()
+    state[layout.q] = np.asarray(quat.multiply(q_yaw, state[layout.q]), float).ravel()
+    for part in (layout.r, layout.v):             # inertial vectors; omega and p are body quantities
+        state[part] = np.asarray(quat.rotate(q_yaw, state[part]), float).ravel()
+    return dataclasses.replace(point, state=state)
 
 
 def angles_of(control) -> dict:
     return {name: float(control[CONTROLS.index(name)]) for name in ANGLE_CHANNELS}
 
 
-def quasistatic_design_reference(aircraft: Aircraft, path, check: bool = True, compile: bool = False) -> Reference:
+def quasistatic_design_reference(aircraft: Aircraft, path, check: bool = True, compile: bool = False,
+                                 kind: str = "flight") -> Reference:
     """A quasistatic design tracked by a GK ``aircraft``: the design's flight on this aircraft's
-    quasistatic twin (same case file, strips and h; ``check``/``compile`` as :func:`load_design`)
+    quasistatic twin (same case file, strips and h; ``check``/``compile``/``kind`` as :func:`load_design`)
     with each strip's separation at its quasistatic p0 over each step's interval (p_0 the GK
     trim's, which equals the quasistatic trim's rigid state).  The reference is not a GK flight:
     the feedback has to make the lagging aircraft fly the quasistatic manoeuvre."""
@@ -160,7 +233,7 @@ def quasistatic_design_reference(aircraft: Aircraft, path, check: bool = True, c
                           f"is not supported")
     twin = build_aircraft(aircraft.config, aero="quasistatic", h=aircraft.h, newton_tol=aircraft.newton_tol,
                           max_iter=aircraft.max_iter)
-    flight = load_design(twin, path, check=check, compile=compile)     # its strips and states checked
+    flight = load_design(twin, path, check=check, compile=compile, kind=kind)   # its strips and states checked
     K, C = flight.steps, flight.controls
     full = np.zeros((K + 1, layout.size))
     full[:, [layout.index(name) for name in twin.state_layout.names]] = flight.states

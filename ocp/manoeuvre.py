@@ -22,7 +22,7 @@ from gkflight.dynamics.layouts import WING_SIDES
 
 from .manoeuvre_parts import (CHANNEL_NAMES, COBRA_CHANNELS, COBRA_KEYS, HOMOTOPY_SCALES, JOINT_LIMIT_KEYS,
                               LATERAL_QUANTITIES, QUANTITIES, TERMINAL_KINDS, Event, Objective, PathConstraints,
-                              Quantity, Start, StateBounds, Terminal, Timing, Tracking)
+                              Quantity, Start, StateBounds, Terminal, Timing, Tracker, Tracking)
 from .spec_file import SpecError, TableReader, table_of, toml_text
 
 __all__ = ["QUANTITIES", "LATERAL_QUANTITIES", "CHANNEL_NAMES", "COBRA_CHANNELS", "TERMINAL_KINDS",
@@ -125,6 +125,8 @@ class ManoeuvreSpec:
     #: guess (file units): an asymmetric spec's rollout then leaves the symmetric manifold, on
     #: which a lateral event's gradient vanishes by symmetry
     rollout_bias: tuple = ()
+    #: how the design is flown closed loop at 1 ms (None: open loop only)
+    tracker: Tracker | None = None
     description: str = field(default="", compare=False)
     source: str = field(default="<table>", compare=False)
 
@@ -194,9 +196,10 @@ class ManoeuvreSpec:
         terminal = Terminal.read(r.sub("terminal"), path)
         objective = Objective.read(r.sub("objective"), timing, None if folder is None else Path(folder))
         scales, bias = _read_solver(r.sub("solver"), controls)
+        tracker = Tracker.read(r.sub("tracker")) if r.has("tracker") else None
         r.finish()
         return cls(name, start, timing, controls, tuple(events), path, bounds, terminal, objective, scales, bias,
-                   description, source)
+                   tracker, description, source)
 
     def as_table(self) -> dict:
         """The file's tables (:meth:`from_table` of it gives an equal spec)."""
@@ -208,6 +211,8 @@ class ManoeuvreSpec:
                   "objective": self.objective.as_table(), "solver": {"homotopy_scales": list(self.homotopy_scales)}}
         if self.rollout_bias:
             table["solver"]["rollout_bias"] = _bias_table(self.rollout_bias)
+        if self.tracker is not None:
+            table["tracker"] = self.tracker.as_table()
         return table | ({"events": [e.as_table() for e in self.events]} if self.events else {})
 
     def to_toml(self) -> str:

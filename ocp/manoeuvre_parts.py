@@ -17,8 +17,8 @@ from .spec_file import TableReader, spec_field, table_of
 
 __all__ = ["QUANTITIES", "LATERAL_QUANTITIES", "CHANNEL_NAMES", "COBRA_CHANNELS", "TERMINAL_KINDS",
            "HOMOTOPY_SCALES", "COBRA_KEYS", "JOINT_LIMIT_KEYS", "Quantity", "Start", "Timing", "Event",
-           "PathConstraints", "StateBounds", "Terminal", "Tracking", "Objective", "check_range", "read_joint_limits",
-           "read_tracking"]
+           "PathConstraints", "StateBounds", "Terminal", "Tracking", "Objective", "Tracker", "check_range",
+           "read_joint_limits", "read_tracking"]
 
 INF = math.inf
 
@@ -414,6 +414,40 @@ class Objective:
         if self.tracking is not None:
             table["tracking"] = table_of(self.tracking)
         return table | ({"terminal": dict(self.terminal)} if self.terminal else {})
+
+
+@dataclass(frozen=True)
+class Tracker:
+    """``[tracker]``: the design's closed-loop flight at 1 ms by the time-varying LQR
+    (docs/tracking.md): along ``reference`` (``design_reference.REFERENCE_KINDS``: "design", its own
+    states resampled to 1 ms, or "flight", the 1 ms flight of its controls), with ``weights``
+    ((field, value) pairs of ``riccati.TrackingWeights``, ``[tracker.weights]``) over the defaults."""
+
+    reference: str = spec_field("str", "design")
+    weights: tuple = ()
+
+    @classmethod
+    def read(cls, r: TableReader) -> "Tracker":
+        from gkflight.ocp.design_reference import REFERENCE_KINDS
+        from gkflight.ocp.riccati import TrackingWeights
+        values = r.fields(cls)
+        if values["reference"] not in REFERENCE_KINDS:
+            raise r.error("reference", f"unknown reference {values['reference']!r}; known: {', '.join(REFERENCE_KINDS)}")
+        w, known = r.sub("weights"), {f.name: f for f in fields(TrackingWeights)}
+        pairs = []
+        for name in w.table:
+            if name not in known:
+                raise w.error(name, f"unknown weight (known: {', '.join(known)})")
+            pairs.append((name, w.get(name, "bool" if known[name].type in (bool, "bool") else "positive")))
+        r.finish()
+        return cls(values["reference"], tuple(pairs))
+
+    def tracking_weights(self):
+        from gkflight.ocp.riccati import TrackingWeights
+        return TrackingWeights(**dict(self.weights))
+
+    def as_table(self) -> dict:
+        return {"reference": self.reference} | ({"weights": dict(self.weights)} if self.weights else {})
 
 
 def read_tracking(r: TableReader, folder: Path | None) -> Tracking:

@@ -484,7 +484,8 @@ def _folded_rows(problem: CobraProblem, saved: tuple, fold: np.ndarray, lam_g, r
 
 def start_from_file(path, problem: CobraProblem, strict: bool = False) -> Start | None:
     """The :class:`Start` of a solution.npz; None if there is no such file or it has other sizes
-    (``strict``: a missing file or one of other sizes is a ValueError naming it)."""
+    (``strict``: a missing file or one of other sizes is a ValueError naming it).  A GK design of
+    other strips starts primal-dual (``strip_chain.start_from_other_strips``), else primal alone."""
     if path is None or (not strict and not Path(path).exists()):
         return None
     loaded = load_warm_start(path, problem)
@@ -492,7 +493,13 @@ def start_from_file(path, problem: CobraProblem, strict: bool = False) -> Start 
         if strict:
             raise ValueError(f"{path}: warm start has other sizes than this problem (N, M, state)")
         return None
-    return Start(*loaded, description=str(path))
+    w, lam_x, lam_g = loaded
+    if lam_g is None:                # a design of other strips: its multipliers through its own NLP
+        from .strip_chain import start_from_other_strips     # strip_chain builds on this module
+        carried = start_from_other_strips(path, problem)
+        if carried is not None:
+            return carried
+    return Start(w, lam_x, lam_g, description=str(path))
 
 
 def save_solution(path, problem: CobraProblem, solution) -> Path:

@@ -496,17 +496,18 @@ def is_gains_file(path) -> bool:
         return "format" in data.files and str(data["format"]) == GAINS_FORMAT
 
 
-def strip_theory_design_reference(aircraft: Aircraft, path, check: bool = True, compile: bool = False) -> Reference:
+def strip_theory_design_reference(aircraft: Aircraft, path, check: bool = True, compile: bool = False,
+                                  kind: str = "flight") -> Reference:
     """A design without circulations (strip theory: every shipped design) tracked by an unsteady-
     lifting-line ``aircraft``: the design's flight on this aircraft's strip-theory twin (same case
-    file with induced "none", strips, aero and h; ``check``/``compile`` as :func:`load_design`) with
+    file with induced "none", strips, aero and h; ``check``/``compile``/``kind`` as :func:`load_design`) with
     each horseshoe's circulation at rest along it (``aircraft.p0_of_interval``), the design's own p
     kept.  The reference is not a flight of this aircraft: the feedback has to make it fly the
     strip-theory manoeuvre (the induced flow is a model mismatch)."""
     layout = aircraft.state_layout
     twin = build_aircraft(aircraft.config.replace(induced="none"), aero=aircraft.aero, h=aircraft.h,
                           newton_tol=aircraft.newton_tol, max_iter=aircraft.max_iter)
-    flight = load_design(twin, path, check=check, compile=compile)
+    flight = load_design(twin, path, check=check, compile=compile, kind=kind)
     K, C = flight.steps, flight.controls
     full = np.zeros((K + 1, layout.size))
     full[:, [layout.index(name) for name in twin.state_layout.names]] = flight.states
@@ -516,27 +517,30 @@ def strip_theory_design_reference(aircraft: Aircraft, path, check: bool = True, 
                      f"{path} (its strip-theory flight, each circulation at rest along it)")
 
 
-def design_reference(aircraft: Aircraft, path, check: bool = True, compile: bool = False) -> Reference:
+def design_reference(aircraft: Aircraft, path, check: bool = True, compile: bool = False,
+                     kind: str = "flight") -> Reference:
     """The reference of a design file: :func:`load_design`, or with ``check`` on an unsteady-lifting-
-    line aircraft a design whose states carry no circulations: :func:`strip_theory_design_reference`."""
+    line aircraft a design whose states carry no circulations: :func:`strip_theory_design_reference`.
+    ``kind`` (REFERENCE_KINDS): its flight at this aircraft's step, or its own states resampled."""
     if check and aircraft.state_layout.n_gamma:
         with np.load(path) as data:
             states = np.asarray(data["states"]) if "states" in data.files else None
         if states is not None and states.ndim == 2 and saved_layout(aircraft.state_layout, states.shape[1]) is None:
-            return strip_theory_design_reference(aircraft, path, check, compile)
-    return load_design(aircraft, path, check=check, compile=compile)
+            return strip_theory_design_reference(aircraft, path, check, compile, kind)
+    return load_design(aircraft, path, check=check, compile=compile, kind=kind)
 
 
 def gains_from_file(aircraft: Aircraft, path, period_s: float | None = None,
                     weights: TrackingWeights = TrackingWeights(), compile: bool = False,
-                    check: bool = True) -> TrackingGains:
+                    check: bool = True, reference: str = "flight") -> TrackingGains:
     """The tracker of a file: a saved gains file (checked against ``aircraft``; ``period_s``, if
-    given, must be its period) or a design file (:func:`design_reference` with ``check``, the reference
-    flown by the fast kernel when ``compile``, then :func:`tracking_gains`)."""
+    given, must be its period) or a design file (:func:`design_reference` with ``check`` and the
+    ``reference`` kind, a flight flown by the fast kernel when ``compile``, then :func:`tracking_gains`)."""
     if is_gains_file(path):
         gains = TrackingGains.load_npz(path, aircraft)
         if period_s is not None and period_steps(aircraft, period_s) != gains.period_steps:
             raise ValueError(f"{path}: gains computed for a controller period of {gains.period_s:g} s, "
                              f"not period_s = {period_s:g} s")
         return gains
-    return tracking_gains(aircraft, design_reference(aircraft, path, check=check, compile=compile), weights, period_s)
+    return tracking_gains(aircraft, design_reference(aircraft, path, check=check, compile=compile, kind=reference),
+                          weights, period_s)

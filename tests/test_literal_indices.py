@@ -275,6 +275,8 @@ LITERAL_INDICES = {
     "ocp/design_reference.py: controls": TIME_ROWS,
     "ocp/design_reference.py: full": TIME_ROWS,
     "ocp/design_reference.py: states": TIME_ROWS,
+    "ocp/design_reference.py: out": TIME_ROWS,
+    "ocp/design_tracking.py: states": TIME_ROWS,
     "ocp/tracking.py: out_of": "rows of a selection matrix after the first",
     "ocp/tracking.py: rates": "stencil weight rows (nodes), not controls",
     "ocp/tracking.py: value_w": "stencil weights (du_{j+1}, du_j, du_{j-1}) of a node",

@@ -23,7 +23,9 @@ and ``quasistatic_design`` the quasistatic multistart.  Writes the cobra study's
 ``trajectory_1ms.npz``, ``side_view.png``, ``design.png`` (``design_plots.plot_design``: ground
 track, altitude, heading and track, angles, each wing's joints, the surfaces, with the events)
 and ``summary.json`` with ``optima`` (every start:
-objective, status, start).  Solver logs go to the run folder's ``solver.log`` (not with
+objective, status, start).  A spec with a ``[tracker]`` is also flown closed loop at 1 ms
+(ocp/design_tracking.py): ``tracked_1ms`` in the summary (its events, its hold),
+``gains_1ms.npz`` (``gkflight simulate --track`` flies it) and ``trajectory_tracked_1ms.npz``.  Solver logs go to the run folder's ``solver.log`` (not with
 ``--quiet``; the Dask workers' runs keep no log).  No converged start: ``summary.json`` says so (``converged`` false, the optima) and the study exits 1.
 Python: :func:`run_design`.
 """
@@ -46,7 +48,8 @@ HELP = "design the manoeuvre of a spec file (TOML) by multiple shooting from a m
 #: warm start if given), or the warm start alone
 STARTS = ("all", "rollout", "warm")
 #: the library's errors name Python arguments; the CLI shows this study's flags
-ARGUMENT_FLAGS = (("starts='warm' needs a warm_start file", "--starts warm needs --warm-start FILE"),)
+ARGUMENT_FLAGS = (("starts='warm' needs a warm_start file", "--starts warm needs --warm-start FILE"),
+                  ("strip_chain needs a warm_start file", "--strip-chain needs --warm-start FILE"))
 
 
 @dataclass(frozen=True)
@@ -74,10 +77,24 @@ def add_arguments(parser) -> None:
     parser.add_argument("--quasistatic-warm-start", default=None,
                         help="--aero gk: solution.npz of a quasistatic design of this spec to start the quasistatic "
                              "design from (with --starts warm: that design alone)")
+    parser.add_argument("--strip-chain", type=_strip_triple, nargs="+", default=None, metavar="W,T,F",
+                        help="with --warm-start a GK design of other strips: solve on these strip counts in turn "
+                             "(each from the last one's design and multipliers), then on the design aircraft")
     parser.add_argument("--max-iter", type=int, default=500, help="IPOPT iteration limit per solve, default 500")
     parser.add_argument("--compile-kernels", choices=("auto", "yes", "no"), default="auto",
                         help="C-compile the derivative kernels (cached); auto: GK on more than %d strips"
                              % COMPILE_ABOVE_STRIPS)
+
+
+def _strip_triple(text: str) -> tuple:
+    import argparse
+    try:
+        strips = tuple(int(v) for v in text.split(","))
+    except ValueError:
+        strips = ()
+    if len(strips) != 3 or min(strips) < 1:
+        raise argparse.ArgumentTypeError(f"expected WING,TAIL,FIN strip counts (positive integers), got {text!r}")
+    return strips
 
 
 def _starts(starts: str, warm_start):
@@ -119,23 +136,50 @@ def _solve_gk(problem, quasistatic, max_iter, quiet, continuation_strips=CONTINU
     """The GK design from the quasistatic one by the library's strategy
     (:func:`gkflight.ocp.strategy.solve_gk_design`: two phases on the continuation strips, then
     the exact Hessian on the design aircraft), as a one-start MultistartResult."""
-    import math
-    from gkflight.ocp.multistart import MultistartResult, Optimum
     from gkflight.ocp.strategy import Strategy, gk_start_description, solve_gk_design
     strategy = Strategy(max_iter=max_iter, continuation_strips=continuation_strips, verbose=not quiet)
-    progress = None if quiet else (lambda step: print(f"  GK: {step.status}, {step.iterations} iterations, "
-                                                      f"{step.solve_time_s:.1f} s", flush=True))
     began = time.perf_counter()
     if not quiet:
         print(f"design: GK from the quasistatic design ({gk_start_description(problem, strategy)})", flush=True)
-    outcome = solve_gk_design(problem, quasistatic, strategy, progress)
-    wall, solution = time.perf_counter() - began, outcome.solution
+    outcome = solve_gk_design(problem, quasistatic, strategy, _phase_progress(quiet, "GK"))
+    return _one_path(problem, outcome, time.perf_counter() - began), outcome
+
+
+def _solve_chain(problem, warm_start, chain, max_iter, quiet):
+    """The design from a design file of other strips through the strip chain ``chain``
+    (:func:`gkflight.ocp.strip_chain.solve_strip_chain`), as a one-start MultistartResult."""
+    from gkflight.ocp.strategy import Strategy
+    from gkflight.ocp.strategy import saved_strips
+    from gkflight.ocp.strip_chain import carried_design, solve_strip_chain
+    began = time.perf_counter()
+    design = carried_design(warm_start, problem)
+    if design is None:
+        raise ValueError(f"{warm_start}: --strip-chain needs a design of other strips with its multipliers "
+                         f"(of this spec, N, M and channels)")
+    description = f"{warm_start} (designed on {list(saved_strips(warm_start))} strips)"
+    if not quiet:
+        print(f"design: from {description}, through {[list(s) for s in chain]}", flush=True)
+    outcome = solve_strip_chain(problem, design, chain, Strategy(max_iter=max_iter, verbose=not quiet),
+                                _phase_progress(quiet, "stage"), description)
+    return _one_path(problem, outcome, time.perf_counter() - began), outcome
+
+
+def _phase_progress(quiet, label):
+    return None if quiet else (lambda step: print(f"  {label}: {step.status}, {step.iterations} iterations, "
+                                                  f"{step.solve_time_s:.1f} s", flush=True))
+
+
+def _one_path(problem, outcome, wall):
+    """A strategy's outcome as a one-start MultistartResult (converged: on ``problem`` itself)."""
+    import math
+    from gkflight.ocp.multistart import MultistartResult, Optimum
+    solution = outcome.solution
     converged = solution.status == "Solve_Succeeded" and outcome.problem is problem
     objective = float(solution.objective) if math.isfinite(solution.objective) else math.nan
     optimum = Optimum(outcome.start, solution.status, converged, objective,
                       outcome.iterations + outcome.polish_iterations, outcome.solve_time_s + outcome.polish_time_s,
                       wall, float(solution.max_defect), float(solution.nlp.max_violation), solution.nlp.most_violated)
-    return MultistartResult((optimum,), 0 if converged else None, solution if converged else None, wall), outcome
+    return MultistartResult((optimum,), 0 if converged else None, solution if converged else None, wall)
 
 
 def _gk_numbers(quasistatic_summary: dict, outcome) -> dict:
@@ -164,7 +208,39 @@ def _checks(problem, solution, evaluation) -> dict:
     return out
 
 
-def _write(out, problem, solution, evaluation, summary) -> dict:
+def _fly_tracked(problem, solution, evaluation):
+    """The design flown closed loop at 1 ms by its spec's ``[tracker]`` (ocp/design_tracking.py), or
+    the reason it is not: a design on other strips than the flown aircraft's, or no 1 ms flight."""
+    from gkflight.ocp.design_tracking import design_tracking_reference, fly_tracked
+    spec, fine = problem.spec, evaluation.aircraft_1ms
+    if fine is None:
+        return "not flown: no 1 ms flight"
+    if fine.state_layout.names != problem.aircraft.state_layout.names:
+        return "not flown: the design's aircraft has other strips than the flown one"
+    reference = design_tracking_reference(fine, problem.full_states(solution.states), solution.controls, spec.h,
+                                          problem.transcription.M, spec.tracker.reference, evaluation.schedule,
+                                          source=f"{spec.name} design")
+    return fly_tracked(fine, reference, spec.hold_s, spec.tracker.tracking_weights(), spec.h)
+
+
+def _tracked_numbers(problem, tracked) -> dict:
+    """The closed-loop 1 ms flight's events, its tracking numbers and its hold."""
+    from gkflight.cases.studies.tracking_plots import tracking_metrics
+    from gkflight.ocp.design_checks import event_checks
+    spec = problem.spec
+    if isinstance(tracked, str):
+        return {"tracked_1ms": {"failed": tracked}}
+    metrics = tracking_metrics(tracked.trajectory, tracked.controller, spec.horizon_s)
+    events = event_checks(spec, tracked.trajectory.states, 1e-3, problem.event_steps, spec.h)
+    return {"tracked_1ms": {"reference": spec.tracker.reference, "weights": tracked.gains.weights.as_dict(),
+                            "controller_period_s": tracked.gains.period_s, "hold_s": spec.hold_s,
+                            "failed": tracked.failure, "events": events,
+                            "events_met": all(e["met"] for e in events) and not tracked.failure,
+                            **{k: v for k, v in metrics.items() if k not in ("error_steps", "pitch_error_deg",
+                                                                             "saturated_s")}}}
+
+
+def _write(out, problem, solution, evaluation, summary, tracked=None) -> dict:
     from gkflight.cases.studies.design_plots import plot_design
     from gkflight.cases.studies.flight_plots import plot_side_view
     from gkflight.ocp.strategy import save_solution
@@ -176,6 +252,9 @@ def _write(out, problem, solution, evaluation, summary) -> dict:
                  f"N = {ms.N}, M = {ms.M}); {solution.status}"))}
     if evaluation.trajectory_1ms is not None:
         files["trajectory_1ms"] = evaluation.trajectory_1ms.save_npz(out / "trajectory_1ms.npz")
+    if tracked is not None and not isinstance(tracked, str):
+        files["gains_1ms"] = tracked.gains.save_npz(out / "gains_1ms.npz")
+        files["trajectory_tracked_1ms"] = tracked.trajectory.save_npz(out / "trajectory_tracked_1ms.npz")
     use_headless_backend()
     files["side_view"] = save_figure(plot_side_view(evaluation.trajectory, problem.aircraft, 10), out / "side_view.png")
     files["design"] = save_figure(plot_design(evaluation.trajectory, evaluation.trajectory_1ms, problem.aircraft,
@@ -205,14 +284,17 @@ def _summary(spec_file, config, problem, result, solution, evaluation, build_s) 
 
 def run_design(spec_file, out_dir=None, aircraft_file=None, aero="quasistatic", strips=None, workers=0, starts="all",
                warm_start=None, max_iter=500, quiet=True, fly_fine=True, compile_kernels="auto",
-               overwrite=False, quasistatic_warm_start=None, continuation_strips=CONTINUATION_STRIPS) -> DesignResult:
+               overwrite=False, quasistatic_warm_start=None, continuation_strips=CONTINUATION_STRIPS,
+               strip_chain=None) -> DesignResult:
     """Design, verify and write the manoeuvre of ``spec_file`` (module docstring).  ``strips``
     (wing per side, tail, fin): design on that aircraft, fly at 1 ms on the full one.  GK without
     ``warm_start``: the quasistatic design first (the multistart of ``starts``, with
     ``quasistatic_warm_start``), then the GK design from it (:func:`_solve_gk`; on an aircraft of
     more strips than ``continuation_strips`` through the strip continuation on those).  ``out_dir``
     (None: nothing written) follows the output-folder contract; a design without a converged
-    start is written (summary.json ``converged`` false) before the RuntimeError."""
+    start is written (summary.json ``converged`` false) before the RuntimeError.  ``strip_chain``
+    (strip triples, possibly none): from ``warm_start``, a design of other strips with its
+    multipliers, through those strip counts (:func:`_solve_chain`)."""
     from gkflight.cases.paths import DEFAULT_AIRCRAFT
     from gkflight.dynamics.aircraft import build_aircraft
     from gkflight.dynamics.airframe import load_aircraft
@@ -220,8 +302,10 @@ def run_design(spec_file, out_dir=None, aircraft_file=None, aero="quasistatic", 
     from gkflight.ocp.evaluation import evaluate_design
     from gkflight.ocp.manoeuvre import ManoeuvreSpec
     spec = ManoeuvreSpec.load(spec_file)
+    if strip_chain is not None and warm_start is None:
+        raise ValueError("strip_chain needs a warm_start file (a design of other strips)")
     from_quasistatic = aero == "gk" and warm_start is None   # the quasistatic design, then GK from it
-    named = () if from_quasistatic else _starts(starts, warm_start)
+    named = () if from_quasistatic or strip_chain is not None else _starts(starts, warm_start)
     aircraft_file = str(DEFAULT_AIRCRAFT if aircraft_file is None else aircraft_file)
     config = load_aircraft(aircraft_file)
     design_config = config if strips is None else config.with_strips(*strips)
@@ -247,15 +331,21 @@ def run_design(spec_file, out_dir=None, aircraft_file=None, aero="quasistatic", 
             quasistatic = run_design(spec_file, None, aircraft_file, "quasistatic", strips, workers, starts,
                                      quasistatic_warm_start, max_iter, quiet, fly_fine=False)
             result, gk_outcome = _solve_gk(problem, quasistatic.solution, max_iter, quiet, continuation_strips)
+        elif strip_chain is not None:
+            result, _ = _solve_chain(problem, warm_start, tuple(map(tuple, strip_chain)), max_iter, quiet)
         else:
             result, gk_outcome = _solve(problem, builder, named, max_iter, workers, quiet, out), None
         solution = result.best_solution
         evaluation = None if solution is None else evaluate_design(problem, solution, config, fly_fine)
+        tracked = (_fly_tracked(problem, solution, evaluation) if evaluation is not None and fly_fine
+                   and spec.tracker is not None else None)
         summary = _summary(spec_file, config, problem, result, solution, evaluation, build_s)
+        if tracked is not None:
+            summary |= _tracked_numbers(problem, tracked)
         if quasistatic is not None:
             summary |= _gk_numbers(quasistatic.summary, gk_outcome)
         if out is not None:
-            files = (_write(out, problem, solution, evaluation, summary) if solution is not None
+            files = (_write(out, problem, solution, evaluation, summary, tracked) if solution is not None
                      else {"summary": write_json(out / "summary.json", summary)})
         else:
             files = {}
@@ -274,7 +364,9 @@ def _report(summary) -> None:
         return
     print(f"design {summary['spec']}: best {summary['best_start']}, objective {summary['objective']:.6g}; "
           f"re-simulation error {summary['resimulation_error']['ocp_h']:.2g} (OCP h)")
-    for name, checks in (("OCP", summary["events"]), ("1 ms", summary.get("events_1ms", []))):
+    tracked = summary.get("tracked_1ms", {}).get("events", [])
+    for name, checks in (("OCP", summary["events"]), ("1 ms", summary.get("events_1ms", [])),
+                         ("1 ms closed loop", tracked)):
         for e in checks:
             values = ", ".join(f"{v:.4g}" for v in e["values"][:3]) + (" ..." if len(e["values"]) > 3 else "")
             verdict = "met" if e["met"] else f"missed by {e['max_violation']:.3g}"
@@ -285,5 +377,5 @@ def run(args) -> int:
     run_design(args.spec, out_dir=args.out, aircraft_file=args.aircraft, aero=args.aero, strips=args.strips,
                workers=args.workers, starts=args.starts, warm_start=args.warm_start, max_iter=args.max_iter,
                quiet=args.quiet, compile_kernels={"auto": "auto", "yes": True, "no": False}[args.compile_kernels],
-               quasistatic_warm_start=args.quasistatic_warm_start)
+               quasistatic_warm_start=args.quasistatic_warm_start, strip_chain=args.strip_chain)
     return 0

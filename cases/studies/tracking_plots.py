@@ -12,14 +12,24 @@ import math
 
 import numpy as np
 
-__all__ = ["reference_nodes", "flight_path_deg", "pitch_deg", "tracking_metrics", "plot_tracking_error",
+__all__ = ["reference_nodes", "flight_path_deg", "pitch_deg", "wrapped_deg", "tracking_metrics", "plot_tracking_error",
            "plot_control_usage", "plot_open_closed_fans"]
 
 
-def pitch_deg(q) -> np.ndarray:
+def pitch_deg(q, track_rad: float = 0.0) -> np.ndarray:
+    """Vertical-plane pitch (deg) in the plane of the horizontal direction ``track_rad`` (0: north,
+    the campaigns' definition): the attitude turned by -track about the down axis first."""
     from gkflight.dynamics import quaternion as quat
 
-    return np.degrees(quat.vertical_plane_pitch(np.atleast_2d(q)))
+    q = np.atleast_2d(q)
+    if track_rad:
+        q = np.asarray(quat.multiply(np.asarray(quat.from_euler(-track_rad, 0.0, 0.0), float).ravel(), q), float)
+    return np.degrees(quat.vertical_plane_pitch(q))
+
+
+def wrapped_deg(angle) -> np.ndarray:
+    """An angle difference (deg) in [-180, 180)."""
+    return (np.asarray(angle, float) + 180.0) % 360.0 - 180.0
 
 
 def flight_path_deg(v) -> np.ndarray:
@@ -48,11 +58,15 @@ def tracking_metrics(trajectory, controller, hold_start_s: float, wind=None) -> 
 
     q, v = StateLayout.q, StateLayout.v
     steps, refs = reference_nodes(controller, trajectory.steps)
-    error = pitch_deg(trajectory.states[steps][:, q]) - pitch_deg(refs[:, q])
+    error = wrapped_deg(pitch_deg(trajectory.states[steps][:, q]) - pitch_deg(refs[:, q]))
     manoeuvre = steps * controller.h < hold_start_s - 1e-12
-    hold_pitch = float(pitch_deg(controller.rows[-1, q])[0])
+    from gkflight.dynamics.quaternion import EAST, NORTH
+
+    hold_v = controller.rows[-1, v]
+    track = float(np.arctan2(hold_v[EAST], hold_v[NORTH]))     # the hold's pitch in its own vertical plane
+    hold_pitch = float(pitch_deg(controller.rows[-1, q], track)[0])
     held = trajectory.t >= hold_start_s - 1e-12
-    pitch = pitch_deg(trajectory.q)
+    pitch = hold_pitch + wrapped_deg(pitch_deg(trajectory.q, track) - hold_pitch)
     path = flight_path_deg(trajectory.states[:, v])
     air = trajectory.states[:, v] - (0.0 if wind is None else np.asarray(wind, float)[:trajectory.t.size])
     attitude_to_air = pitch - flight_path_deg(air)

@@ -83,3 +83,11 @@ def test_a_bad_spec_exits_1_naming_the_key(change, message, tmp_path, capsys):
 def test_warm_starts_alone_need_a_file(tmp_path, capsys):
     assert main(["design", str(PERCH), "--starts", "warm", "--out", str(tmp_path / "out"), "--quiet"]) == 1
     assert "--starts warm needs --warm-start FILE" in capsys.readouterr().err
+
+
+def test_a_strip_chain_needs_a_warm_start_and_strip_triples(tmp_path, capsys):
+    assert main(["design", str(PERCH), "--aero", "gk", "--strip-chain", "4,2,2", "--out", str(tmp_path / "out"),
+                 "--quiet"]) == 1
+    assert "--strip-chain needs --warm-start FILE" in capsys.readouterr().err
+    assert main(["design", str(PERCH), "--strip-chain", "4,2", "--out", str(tmp_path / "out2")]) == 1
+    assert "expected WING,TAIL,FIN strip counts (positive integers), got '4,2'" in capsys.readouterr().err

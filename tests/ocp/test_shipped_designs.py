@@ -1,8 +1,9 @@
 """The shipped designs of the manoeuvre specs (cases/manoeuvres/designs/, docs/manoeuvres.md):
 each converged, replays at its step to <= 1e-8 from the OCP's start (the simulator flying its
 schedule against the OCP's states), keeps every node inside its path constraints and control
-limits, and flown at 1 ms on the full aircraft from its own trim meets every event of its spec.
-Full size: slow."""
+limits, and flown at 1 ms on the full aircraft from its own trim meets every event of its spec:
+open loop, or else closed loop by its spec's ``[tracker]`` (ocp.design_tracking), the hold after
+it within 5 deg of the final trim's pitch.  Full size: slow."""
 import json
 import math
 from types import SimpleNamespace
@@ -11,10 +12,12 @@ import numpy as np
 import pytest
 
 from gkflight.cases.paths import CASES_DIR, DEFAULT_AIRCRAFT
+from gkflight.dynamics import quaternion as quat
 from gkflight.dynamics.aircraft import CONTROLS, build_aircraft
 from gkflight.dynamics.airframe import load_aircraft
 from gkflight.ocp.design import build_design
 from gkflight.ocp.design_checks import event_checks, path_checks
+from gkflight.ocp.design_tracking import design_tracking_reference, fly_tracked
 from gkflight.ocp.evaluation import evaluate_design
 from gkflight.ocp.manoeuvre import ManoeuvreSpec
 from gkflight.ocp.strategy import load_warm_start, saved_strips
@@ -35,7 +38,8 @@ def test_every_shipped_design_has_its_summary_with_the_optima():
         assert summary["converged"] and summary["solver_status"] == "Solve_Succeeded"
         best = min((o for o in summary["optima"] if o["converged"]), key=lambda o: o["objective"])
         assert best["start"] == summary["best_start"] and best["objective"] == pytest.approx(summary["objective"])
-        assert summary["events_met_1ms"], name
+        # open loop, or closed loop by the spec's tracker (a design run without one has no tracked_1ms)
+        assert summary["events_met_1ms"] or summary["tracked_1ms"]["events_met"], name
 
 
 @pytest.mark.slow
@@ -81,6 +85,19 @@ def test_shipped_design_replays_meets_its_path_and_flies_its_events_at_1_ms(name
     X = problem.full_states(solution.states)
     for event in event_checks(spec, X, spec.h, problem.event_steps, spec.h):
         assert event["met"], event
-    assert evaluation.failure_1ms is None
-    for event in event_checks(spec, evaluation.trajectory_1ms.states, 1e-3, problem.event_steps, spec.h):
+    open_loop = event_checks(spec, evaluation.trajectory_1ms.states, 1e-3, problem.event_steps, spec.h)
+    if evaluation.failure_1ms is None and all(event["met"] for event in open_loop):
+        return
+    # else it must fly closed loop by its spec's tracker, and hold the final trim after it
+    assert spec.tracker is not None, open_loop
+    fine = evaluation.aircraft_1ms
+    reference = design_tracking_reference(fine, X, solution.controls, spec.h, spec.steps_per_interval,
+                                          spec.tracker.reference, evaluation.schedule)
+    tracked = fly_tracked(fine, reference, spec.hold_s, spec.tracker.tracking_weights(), spec.h)
+    assert tracked.failure is None
+    for event in event_checks(spec, tracked.trajectory.states, 1e-3, problem.event_steps, spec.h):
         assert event["met"], event
+    K, q = reference.steps, fine.state_layout.q
+    pitch = np.degrees([quat.to_euler(v)[1] for v in tracked.trajectory.states[K:, q]])
+    hold_pitch = math.degrees(quat.to_euler(tracked.gains.hold_state[q])[1])
+    assert np.abs(pitch - hold_pitch).max() <= 5.0
