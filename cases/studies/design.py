@@ -257,8 +257,9 @@ def _write(out, problem, solution, evaluation, summary, tracked=None) -> dict:
         files["trajectory_tracked_1ms"] = tracked.trajectory.save_npz(out / "trajectory_tracked_1ms.npz")
     use_headless_backend()
     files["side_view"] = save_figure(plot_side_view(evaluation.trajectory, problem.aircraft, 10), out / "side_view.png")
+    flown = tracked.trajectory if tracked is not None and not isinstance(tracked, str) else None
     files["design"] = save_figure(plot_design(evaluation.trajectory, evaluation.trajectory_1ms, problem.aircraft,
-                                              problem.spec), out / "design.png")
+                                              problem.spec, tracked=flown), out / "design.png")
     files["summary"] = write_json(out / "summary.json", summary)
     return files
 

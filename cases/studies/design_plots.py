@@ -1,5 +1,6 @@
 """The figure of a designed manoeuvre (``gkflight design``'s ``design.png``): the OCP's trajectory
-and its 1 ms flight, with the spec's events at their times.
+and its 1 ms flight (and, for a spec with a tracker, its 1 ms closed-loop flight), with the spec's
+events at their times.
 
 Panels: the ground track (north, east; equal scales) with the aircraft's outline at a few
 instants; altitude; heading and track (unwrapped from the start's 0); body alpha, pitch and
@@ -51,13 +52,15 @@ def _events(axes, spec) -> None:
             ax.plot([e.time_s] * 2, [low, high], color="C3", lw=4, alpha=0.5, solid_capstyle="butt")
 
 
-def plot_design(trajectory, trajectory_1ms, aircraft, spec, count: int = 8):
-    """The design figure (module docstring); ``trajectory_1ms`` may be None."""
+def plot_design(trajectory, trajectory_1ms, aircraft, spec, count: int = 8, tracked=None):
+    """The design figure (module docstring); ``trajectory_1ms`` may be None; ``tracked``: the 1 ms
+    closed-loop flight of the spec's tracker, drawn beside them."""
     import matplotlib.pyplot as plt
 
     fig, grid = plt.subplots(2, 3, figsize=(15, 8))
     axes = grid.ravel()
     flights = [("OCP", trajectory, "-")] + ([("1 ms", trajectory_1ms, ":")] if trajectory_1ms is not None else [])
+    flights += [("1 ms closed loop", tracked, "--")] if tracked is not None else []
     top = axes[0]
     for k in np.linspace(0, trajectory.steps, max(count, 2)).astype(int):
         for line in outline_body(aircraft, trajectory.s[k]):
