@@ -67,6 +67,8 @@ class SimulationResult:
 
 
 def add_arguments(parser) -> None:
+    from gkflight.ocp.design_reference import REFERENCE_KINDS
+
     parser.add_argument("--aircraft", default=None, help="aircraft case file (TOML); default cases/aircraft/default.toml")
     parser.add_argument("--duration", type=DURATION, default=3.0, help="simulated time (s), default 3")
     parser.add_argument("--schedule", default=None,
@@ -82,6 +84,9 @@ def add_arguments(parser) -> None:
     track = parser.add_argument_group("closed loop (docs/tracking.md)")
     track.add_argument("--track", default=None, metavar="DESIGN",
                        help="fly a design closed loop: a solution.npz of gkflight cobra or a saved gains.npz")
+    track.add_argument("--reference", choices=REFERENCE_KINDS, default="flight",
+                       help="what a design is tracked along: flight, its flight at this step (default); design, its "
+                            "own states at this step (for a manoeuvre whose finer-step flight drifts off the design)")
     track.add_argument("--hold-s", type=HOLD, default=3.0, help="LQR hold at the final trim after the manoeuvre (s)")
     track.add_argument("--controller-period-ms", type=STEP_MS, default=None,
                        help="controller period (ms, a multiple of --step-ms); default the design's step")
@@ -101,13 +106,14 @@ def add_arguments(parser) -> None:
 def run_simulation(out_dir=None, aircraft_file=None, duration=3.0, schedule_file=None, aero="gk",
                    gravity=None, speed=15.0, h=1e-3, compile=None, quiet=True, untrimmed=False,
                    overwrite=False, track=None, hold_s=3.0, controller_period_s=None, noise_file=None,
-                   delay_periods=0, noise_seed=0) -> SimulationResult:
+                   delay_periods=0, noise_seed=0, reference="flight") -> SimulationResult:
     """Run the study; write outputs into ``out_dir`` if given.  Returns a SimulationResult.
 
     ``compile`` None: compile (once, then cached) only for >= 20,000 steps (always with ``track``).
     ``track``: a design or gains file flown closed loop (module docstring; ``duration``, ``speed``,
     ``schedule_file`` and ``untrimmed`` unused), then ``hold_s`` seconds of hold; the sensing
-    options as ``dynamics.controller.sensing_from_spec``.
+    options as ``dynamics.controller.sensing_from_spec``; ``reference`` (REFERENCE_KINDS): a design
+    tracked along its flight at ``h`` or along its own states (``design_reference.load_design``).
     ValueError for an argument out of range, or when no level-flight trim within the
     controls' limits exists at ``speed`` (unless ``untrimmed``).  ``out_dir`` follows the
     output-folder contract (:func:`gkflight.cases.studies.run_folder.output_folder`).
@@ -119,10 +125,14 @@ def run_simulation(out_dir=None, aircraft_file=None, duration=3.0, schedule_file
         GRAVITY.check("gravity", gravity)
     tracking = None
     if track is not None:
+        from gkflight.ocp.design_reference import REFERENCE_KINDS
+
         HOLD.check("hold_s", hold_s)
+        if reference not in REFERENCE_KINDS:
+            raise ValueError(f"reference must be one of {', '.join(REFERENCE_KINDS)}, got {reference!r}")
         DELAY.check("delay_periods", delay_periods)
         tracking = dict(track=track, hold_s=hold_s, period_s=controller_period_s, noise_file=noise_file,
-                        delay_periods=delay_periods, seed=noise_seed)
+                        delay_periods=delay_periods, seed=noise_seed, reference=reference)
     if out_dir is None:
         return _run_simulation(None, aircraft_file, duration, schedule_file, aero, gravity, speed, h,
                                compile, quiet, untrimmed, tracking)
@@ -180,7 +190,8 @@ def _tracked_setup(aircraft, tracking, compile) -> tuple:
     from gkflight.dynamics.controller import load_noise_spec, sensing_from_spec
     from gkflight.ocp.tracking import gains_from_file
 
-    gains = gains_from_file(aircraft, tracking["track"], tracking["period_s"], compile=compile)
+    gains = gains_from_file(aircraft, tracking["track"], tracking["period_s"], compile=compile,
+                            reference=tracking["reference"])
     noise_file = tracking["noise_file"]
     try:
         noise = None if noise_file is None else load_noise_spec(noise_file)
@@ -190,7 +201,7 @@ def _tracked_setup(aircraft, tracking, compile) -> tuple:
     controller = gains.controller(aircraft, sensing)
     x0 = gains.reference_states[0]
     manoeuvre_s = (gains.reference_states.shape[0] - 1) * aircraft.h
-    fields = {"track": str(tracking["track"]), "initial_speed_m_s": float(np.linalg.norm(x0[aircraft.state_layout.v])),
+    fields = {"track": str(tracking["track"]), "reference": tracking["reference"], "initial_speed_m_s": float(np.linalg.norm(x0[aircraft.state_layout.v])),
               "start": "the design's trimmed start", "manoeuvre_s": manoeuvre_s, "hold_s": tracking["hold_s"],
               "controller_period_s": gains.period_s, "sensing": dataclasses.asdict(sensing),
               "weights": gains.weights.as_dict()}
@@ -343,7 +354,7 @@ def run(args) -> int:
                            untrimmed=args.untrimmed, track=args.track, hold_s=args.hold_s,
                            controller_period_s=None if args.controller_period_ms is None
                            else args.controller_period_ms * 1e-3, noise_file=args.noise,
-                           delay_periods=args.delay_periods, noise_seed=args.noise_seed)
+                           delay_periods=args.delay_periods, noise_seed=args.noise_seed, reference=args.reference)
     finally:  # --quiet: one line for the alpha-range warnings instead of one per strip
         strips = [w for w in caught if issubclass(w.category, AlphaRangeWarning)]
         for other in (w for w in caught if not issubclass(w.category, AlphaRangeWarning)):

@@ -97,6 +97,7 @@ def test_simulate_track_study(config, gains_file, tmp_path):
                             compile=True)
     summary = json.loads((tmp_path / "sim" / "summary.json").read_text())
     tracking = summary["tracking"]
+    assert tracking["reference"] == "flight"
     assert tracking["max_pitch_error_deg"] <= 1e-6 and tracking["hold_max_pitch_deviation_deg"] < 5.0
     assert summary["duration_s"] == pytest.approx(result.trajectory.t[-1]) and result.trajectory.t[-1] > 4.0
     for name in ("tracking_error.png", "control_usage.png", "trajectory.npz"):
@@ -112,6 +113,8 @@ def test_simulate_track_bad_input(config, gains_file, tmp_path):
     noise.write_text(json.dumps({"omega": 0.01, "pitch": 0.1}))
     with pytest.raises(ValueError, match=r"noise.json: noise: unknown state name\(s\) 'pitch'"):
         run_simulation(None, config, aero="quasistatic", h=H, track=gains_file, noise_file=noise)
+    with pytest.raises(ValueError, match=r"reference must be one of flight, design, got 'states'"):
+        run_simulation(None, config, aero="quasistatic", h=H, track=gains_file, reference="states")
     with pytest.raises(ValueError, match=r"gains computed for a controller period of 0.01 s, not period_s = 0.02 s"):
         run_simulation(None, config, aero="quasistatic", h=H, track=gains_file, controller_period_s=0.02)
     with pytest.raises(ValueError, match=r"period_s = 0.015 s is not a whole multiple of the aircraft's step"):
