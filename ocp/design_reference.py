@@ -23,11 +23,12 @@ from gkflight.ocp.stability import ANGLE_CHANNELS
 from gkflight.ocp.state_reduction import carried_states, embed_states, n_carried_rigid, saved_layout
 from gkflight.ocp.trim import OperatingPoint, TrimError, trim
 
-__all__ = ["REFERENCE_KINDS", "DEFECT_TOL", "DesignError", "Reference", "reference_from_schedule", "design_strips",
+__all__ = ["REFERENCE_KINDS", "TRACK_ROUND_OFF", "DEFECT_TOL", "DesignError", "Reference", "reference_from_schedule", "design_strips",
            "load_design", "resampled_design", "quasistatic_design_reference", "final_trim", "turned", "angles_of"]
 
 #: what a design is tracked along: this aircraft's own flight of its controls, or its own states
 REFERENCE_KINDS = ("flight", "design")
+TRACK_ROUND_OFF = 1e-12                 # rad: a final track this close to north is north
 DEFECT_TOL = 1e-6                       # max |step(x_k) - x_{k+1}| of a design on its own aircraft
 
 
@@ -204,8 +205,10 @@ def final_trim(aircraft: Aircraft, reference: Reference, guess: dict | None = No
 def turned(aircraft: Aircraft, point: OperatingPoint, yaw: float) -> OperatingPoint:
     """``point`` (straight flight north) turned by ``yaw`` (rad) about the down axis: the same fixed
     point of the step, which does not depend on heading, flying along track ``yaw``.  A hold that
-    faces north after a reversal would be a 180 deg attitude error to the tracker."""
-    if yaw == 0.0:
+    faces north after a reversal would be a 180 deg attitude error to the tracker.  A yaw within
+    TRACK_ROUND_OFF of 0 is north: the round-off track of symmetric flight, whose exact symmetry the
+    hold's gains keep (a turn by 1e-18 rad moves a lateral gain of 1e-13 to 2e-8)."""
+    if abs(yaw) <= TRACK_ROUND_OFF:
         return point
     layout = aircraft.state_layout
     q_yaw = np.asarray(quat.from_euler(yaw, 0.0, 0.0), float).ravel()
