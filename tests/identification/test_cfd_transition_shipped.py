@@ -123,3 +123,20 @@ def test_medium_level_steady_point_does_not_depend_on_the_time_step():
     """At 8 deg the half-step point settles too, within 2 % of the full step's c_l."""
     full, half = _medium_time_steps()
     assert half["settled"] and half["cl"] == pytest.approx(full["cl"], rel=0.02)
+
+
+def test_shipped_k0175_loop_of_the_transition_set_up():
+    """The k = 0.175 loop on the transition set-up (15 +- 10 deg, medium C-grid, cycles 2-3 of 3
+    averaged; ``pitching/``): its dynamic c_l,max between 1.3 and 2.5 times the settled steady
+    c_l,max of the same mesh (``polar/``), and a loop area above 0.05 (measured loops of deep stall
+    give 1.4-2.2)."""
+    from gkflight.dynamics.pitching import loop_area
+    from gkflight.identification.data import read_record
+
+    record = read_record(SHIPPED / "pitching" / "pitch_15pm10_k0.1750_resolved_ff80.csv")
+    assert record.reduced_frequency == pytest.approx(0.175)
+    data = shipped_polar("polar")
+    steady_cl_max = data["cl"][data["settled"] == 1].max()
+    ratio = record.cl.max() / steady_cl_max
+    assert 1.3 <= ratio <= 2.5, ratio
+    assert loop_area(record.alpha, record.cl) > 0.05
