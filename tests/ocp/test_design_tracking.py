@@ -8,6 +8,7 @@ than its own 5 ms flight does.  A turned trim is the same fixed point of the ste
 the turned track; the hold after a reversal faces the reversed track.
 """
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -147,3 +148,25 @@ def test_fly_tracked_holds_the_turned_trim():
     assert flight.failure is None
     moved = np.abs(flight.trajectory.states[:, aircraft.state_layout.q] - south.state[aircraft.state_layout.q]).max()
     assert moved <= 1e-6
+
+
+def test_tracking_numbers_of_a_flight_south_are_those_of_the_flight_north():
+    """tracking_metrics of a flight that is its reference, flying the turned trim south: no pitch
+    error (not 360 deg of wrap-around) and the hold's pitch the trim's (not 180 deg minus it)."""
+    from gkflight.cases.studies.tracking_plots import tracking_metrics
+    aircraft = reduced_quasistatic_aircraft()
+    layout, K = aircraft.state_layout, 10
+    numbers = []
+    for yaw in (0.0, math.pi):
+        point = dr.turned(aircraft, trim(aircraft, 14.0), yaw)
+        states = np.tile(point.state, (K + 1, 1))
+        controls = np.tile(point.control, (K + 2, 1))
+        controller = SimpleNamespace(period_steps=1, state_names=layout.names, rows=states, h=aircraft.h,
+                                     limits=(np.full(15, -np.inf), np.full(15, np.inf)))
+        flight = SimpleNamespace(states=states, q=states[:, layout.q], t=aircraft.h * np.arange(K + 1),
+                                 controls=controls, steps=K, h=aircraft.h)
+        numbers.append(tracking_metrics(flight, controller, hold_start_s=5 * aircraft.h))
+    north, south = numbers
+    assert south["max_pitch_error_deg"] == pytest.approx(0.0, abs=1e-9)
+    assert south["hold_pitch_deg"] == pytest.approx(north["hold_pitch_deg"], abs=1e-9)
+    assert south["hold_max_pitch_deviation_deg"] == pytest.approx(0.0, abs=1e-9)
