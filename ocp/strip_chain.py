@@ -56,17 +56,21 @@ def carried_design(path, problem) -> CarriedDesign | None:
     """The design file ``path`` (of ``problem``'s spec, N, M and channels) on its own NLP, rebuilt
     on its strips, with its multipliers; None when the file has no strips, the problem's strips,
     or no multipliers on that NLP."""
+    from .state_reduction import n_carried_rigid
     from .strategy import design_strips_of
     strips = saved_strips(path)
     if strips is None or strips == design_strips_of(problem.aircraft.config):
         return None
+    with np.load(path) as data:
+        states = np.asarray(data["states"], float) if "states" in data.files else np.zeros((0, 0))
+    rigid = n_carried_rigid(problem.aircraft.state_layout, problem.kept_states)
+    if states.ndim != 2 or (problem.aircraft.state_layout.n_gk and states.shape[1] <= rigid):
+        return None            # another model's design (no aerodynamic states): no NLP to rebuild for it
     source = problem_on_strips(problem, strips)
     w, lam_x, lam_g = load_warm_start(path, source) or (None, None, None)
     if lam_g is None:
         return None
     ms = source.transcription
-    with np.load(path) as data:
-        states = np.asarray(data["states"], float)
     return CarriedDesign(source, states, w[ms.n_w - ms.n_coefficients:], lam_x, lam_g)
 
 

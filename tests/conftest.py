@@ -65,6 +65,9 @@ BROWSER = "starts a headless browser"
 #: Tests outside the quick tier: "test_file.py" (the whole module) or "test_file.py::test_name"
 #: (every parametrisation) -> why. File names, not paths: a module may move between folders.
 NOT_QUICK = {
+    "test_design_tracking.py::test_tracking_the_design_keeps_the_finer_flight_nearer_the_design": SECONDS,
+    "test_design_tracking.py::test_resampled_design_interpolates_the_staggered_states_between_midpoints": SECONDS,
+    "test_design_tracking.py::test_reference_kind_is_checked": SECONDS,
     "test_induced_flow.py::test_trim_and_linearisation_work_with_the_lifting_line": SECONDS,
     "test_unsteady_lifting_line.py": SECONDS,
     "test_induced_flow.py::test_symmetric_flight_gives_exactly_symmetric_lift_and_no_rolling_moment": SECONDS,
