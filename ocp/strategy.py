@@ -28,7 +28,7 @@ from gkflight.dynamics.files import read_npz
 from .cobra import CobraProblem, build_cobra
 from .fixed_point import SIDESLIP_SEPARATION
 from .state_reduction import FIXED_POINT_ROW, carried_states, fold_matrix, picked_columns, state_sources
-from .warm_start import duals_from_design, guess_from_design, guess_from_quasistatic, refresh_separation
+from .warm_start import guess_from_design, guess_from_quasistatic, refresh_separation
 
 __all__ = ["COMPILE_ABOVE_STRIPS", "CONTINUATION_STRIPS", "GK_QUASI_NEWTON_ITER", "GK_SOLVERS", "ROLLOUT_QUASI_NEWTON_ITER", "SolveOutcome", "SolvePhase",
            "Start", "Strategy", "design_strip_continuation", "design_strips_of", "gk_start_description",
@@ -293,16 +293,13 @@ def _strip_continuation(problem, quasistatic, strips, strategy, progress, build=
                                                      verbose=verbose, progress=progress)
     if not coarse_solution.success:
         return coarse, coarse_solution, coarse_phases
-    guess = guess_from_design(problem, coarse_solution.states, coarse_solution.control_coefficients)
-    try:
-        lam_x, lam_g = duals_from_design(problem, guess, coarse, coarse_solution)
-    except ValueError:   # rows that depend on the strip count: the primal start alone
-        if not duals_optional:
-            raise
-        lam_x = lam_g = None
-    solution, phases = solve_two_phase(problem, guess, quasi_newton_iter=0, max_iter=strategy.max_iter,
-                                       verbose=verbose, progress=progress, lam_x=lam_x, lam_g=lam_g,
-                                       warm_start=lam_g is not None)
+    from .strip_chain import CarriedDesign, carried_start     # strip_chain builds on this module
+    design = CarriedDesign(coarse, coarse_solution.states, coarse_solution.control_coefficients,
+                           coarse_solution.lam_x, coarse_solution.lam_g)
+    start = carried_start(problem, design, "coarse design", strict=not duals_optional)
+    solution, phases = solve_two_phase(problem, start.w, quasi_newton_iter=0, max_iter=strategy.max_iter,
+                                       verbose=verbose, progress=progress, lam_x=start.lam_x, lam_g=start.lam_g,
+                                       warm_start=start.lam_g is not None)
     return problem, solution, coarse_phases + phases
 
 

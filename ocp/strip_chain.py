@@ -23,7 +23,8 @@ import numpy as np
 from .strategy import SolveOutcome, Start, Strategy, load_warm_start, saved_strips, solve_two_phase
 from .warm_start import duals_from_design, guess_from_design
 
-__all__ = ["CarriedDesign", "problem_on_strips", "carried_design", "start_from_other_strips", "solve_strip_chain"]
+__all__ = ["CarriedDesign", "problem_on_strips", "carried_design", "carried_start", "start_from_other_strips",
+           "solve_strip_chain"]
 
 
 @dataclass(frozen=True)
@@ -74,12 +75,15 @@ def carried_design(path, problem) -> CarriedDesign | None:
     return CarriedDesign(source, states, w[ms.n_w - ms.n_coefficients:], lam_x, lam_g)
 
 
-def _carried_start(problem, design: CarriedDesign, description: str) -> Start:
-    """The primal-dual start of ``problem`` from ``design`` (primal alone when the rows differ)."""
+def carried_start(problem, design: CarriedDesign, description: str, strict: bool = False) -> Start:
+    """The primal-dual start of ``problem`` from ``design`` (primal alone when the rows differ;
+    ``strict``: a ValueError then)."""
     guess = guess_from_design(problem, design.states, design.control_coefficients)
     try:
         lam_x, lam_g = duals_from_design(problem, guess, design.problem, design)
     except ValueError:        # rows that depend on the strip count (e.g. a strip-alpha band)
+        if strict:
+            raise
         return Start(guess, description=description + ", primal (other rows)")
     return Start(guess, lam_x, lam_g, description=description + ", its multipliers carried over")
 
@@ -91,7 +95,7 @@ def start_from_other_strips(path, problem) -> Start | None:
     if design is None:
         return None
     strips = list(saved_strips(path))
-    return _carried_start(problem, design, f"{path} (designed on {strips} strips)")
+    return carried_start(problem, design, f"{path} (designed on {strips} strips)")
 
 
 def solve_strip_chain(problem, design: CarriedDesign, chain=(), strategy: Strategy = Strategy(), progress=None,
@@ -105,7 +109,7 @@ def solve_strip_chain(problem, design: CarriedDesign, chain=(), strategy: Strate
     stages = [problem_on_strips(problem, strips, strategy.compile_kernels) for strips in chain] + [problem]
     phases = []
     for stage in stages:
-        start = _carried_start(stage, design, description)
+        start = carried_start(stage, design, description)
         solution, steps = solve_two_phase(stage, start.w, quasi_newton_iter=0, max_iter=strategy.max_iter,
                                           verbose=strategy.verbose, progress=progress, lam_x=start.lam_x,
                                           lam_g=start.lam_g, warm_start=start.lam_g is not None)
