@@ -24,7 +24,7 @@ from gkflight.ocp.state_reduction import carried_states, embed_states, n_carried
 from gkflight.ocp.trim import OperatingPoint, TrimError, trim
 
 __all__ = ["REFERENCE_KINDS", "TRACK_ROUND_OFF", "DEFECT_TOL", "DesignError", "Reference", "reference_from_schedule", "design_strips",
-           "load_design", "resampled_design", "quasistatic_design_reference", "final_trim", "turned", "angles_of"]
+           "load_design", "design_flight", "resampled_design", "quasistatic_design_reference", "final_trim", "turned", "angles_of"]
 
 #: what a design is tracked along: this aircraft's own flight of its controls, or its own states
 REFERENCE_KINDS = ("flight", "design")
@@ -137,8 +137,17 @@ def load_design(aircraft: Aircraft, path, check: bool = True, compile: bool = Fa
         _check_design_defect(aircraft, full, controls, h, source)
     if kind == "design":
         return resampled_design(aircraft, full, controls, h, M, source)
-    schedule = _node_schedule(controls, h, N, M, source)
-    start = _start_trim(aircraft, full, controls)
+    return design_flight(aircraft, full, controls, h, M, source, compile)
+
+
+def design_flight(aircraft: Aircraft, states, controls, h: float, M: int, source: str = "<design>",
+                  compile: bool = False) -> Reference:
+    """This aircraft's flight of a design's controls (states x_0..x_K and node controls at step h, M
+    steps an interval): the Hermite schedule through the interval nodes, flown from this aircraft's
+    trim at the design's start (:func:`reference_from_schedule`, ``compile`` as there)."""
+    K = states.shape[0] - 1
+    schedule = _node_schedule(controls, h, K // M, M, source)
+    start = _start_trim(aircraft, states, controls)
     return reference_from_schedule(aircraft, start.state, schedule, K * h, source, design_h=h, compile=compile)
 
 

@@ -16,7 +16,7 @@ import numpy as np
 from gkflight.dynamics import simulate as sim
 from gkflight.dynamics.aircraft import Aircraft
 
-from .design_reference import Reference, reference_from_schedule, resampled_design
+from .design_reference import Reference, design_flight, resampled_design
 from .tracking import TrackingGains, tracking_gains
 
 __all__ = ["TrackedFlight", "design_tracking_reference", "fly_tracked"]
@@ -33,16 +33,16 @@ class TrackedFlight:
     failure: str | None
 
 
-def design_tracking_reference(aircraft: Aircraft, states, controls, h: float, M: int, kind: str, schedule=None,
+def design_tracking_reference(aircraft: Aircraft, states, controls, h: float, M: int, kind: str,
                               source: str = "<design>") -> Reference:
     """The reference at ``aircraft``'s step of a design's full states (K+1, n_x) and node controls
-    (K+3, 15) at step h, M steps an interval: ``kind`` "design", its states resampled; "flight",
-    this aircraft's flight of ``schedule`` (the designed controls) from the resampled start."""
-    resampled = resampled_design(aircraft, np.asarray(states, float), np.asarray(controls, float), h, M, source)
+    (K+3, 15) at step h, M steps an interval: ``kind`` "design", its states resampled
+    (:func:`resampled_design`); "flight", this aircraft's flight of its controls from its trim
+    (:func:`design_flight`, by the fast kernel)."""
+    states, controls = np.asarray(states, float), np.asarray(controls, float)
     if kind == "design":
-        return resampled
-    return reference_from_schedule(aircraft, resampled.states[0], schedule, (states.shape[0] - 1) * h, source,
-                                   design_h=h, compile=True)
+        return resampled_design(aircraft, states, controls, h, M, source)
+    return design_flight(aircraft, states, controls, h, M, source, compile=True)
 
 
 def fly_tracked(aircraft: Aircraft, reference: Reference, hold_s: float, weights, period_s: float,

@@ -25,7 +25,8 @@ track, altitude, heading and track, angles, each wing's joints, the surfaces, wi
 and ``summary.json`` with ``optima`` (every start:
 objective, status, start).  A spec with a ``[tracker]`` is also flown closed loop at 1 ms
 (ocp/design_tracking.py): ``tracked_1ms`` in the summary (its events, its hold),
-``gains_1ms.npz`` (``gkflight simulate --track`` flies it) and ``trajectory_tracked_1ms.npz``.  Solver logs go to the run folder's ``solver.log`` (not with
+``gains_1ms.npz`` (``gkflight simulate --track`` flies it) and ``trajectory_tracked_1ms.npz``.
+Solver logs go to the run folder's ``solver.log`` (not with
 ``--quiet``; the Dask workers' runs keep no log).  No converged start: ``summary.json`` says so (``converged`` false, the optima) and the study exits 1.
 Python: :func:`run_design`.
 """
@@ -148,8 +149,7 @@ def _solve_gk(problem, quasistatic, max_iter, quiet, continuation_strips=CONTINU
 def _solve_chain(problem, warm_start, chain, max_iter, quiet):
     """The design from a design file of other strips through the strip chain ``chain``
     (:func:`gkflight.ocp.strip_chain.solve_strip_chain`), as a one-start MultistartResult."""
-    from gkflight.ocp.strategy import Strategy
-    from gkflight.ocp.strategy import saved_strips
+    from gkflight.ocp.strategy import Strategy, saved_strips
     from gkflight.ocp.strip_chain import carried_design, solve_strip_chain
     began = time.perf_counter()
     design = carried_design(warm_start, problem)
@@ -218,8 +218,7 @@ def _fly_tracked(problem, solution, evaluation):
     if fine.state_layout.names != problem.aircraft.state_layout.names:
         return "not flown: the design's aircraft has other strips than the flown one"
     reference = design_tracking_reference(fine, problem.full_states(solution.states), solution.controls, spec.h,
-                                          problem.transcription.M, spec.tracker.reference, evaluation.schedule,
-                                          source=f"{spec.name} design")
+                                          problem.transcription.M, spec.tracker.reference, source=f"{spec.name} design")
     return fly_tracked(fine, reference, spec.hold_s, spec.tracker.tracking_weights(), spec.h)
 
 
@@ -241,6 +240,7 @@ def _tracked_numbers(problem, tracked) -> dict:
 
 
 def _write(out, problem, solution, evaluation, summary, tracked=None) -> dict:
+    """The run folder's files; ``tracked``: the closed-loop TrackedFlight (None: not flown)."""
     from gkflight.cases.studies.design_plots import plot_design
     from gkflight.cases.studies.flight_plots import plot_side_view
     from gkflight.ocp.strategy import save_solution
@@ -252,14 +252,14 @@ def _write(out, problem, solution, evaluation, summary, tracked=None) -> dict:
                  f"N = {ms.N}, M = {ms.M}); {solution.status}"))}
     if evaluation.trajectory_1ms is not None:
         files["trajectory_1ms"] = evaluation.trajectory_1ms.save_npz(out / "trajectory_1ms.npz")
-    if tracked is not None and not isinstance(tracked, str):
+    if tracked is not None:
         files["gains_1ms"] = tracked.gains.save_npz(out / "gains_1ms.npz")
         files["trajectory_tracked_1ms"] = tracked.trajectory.save_npz(out / "trajectory_tracked_1ms.npz")
     use_headless_backend()
     files["side_view"] = save_figure(plot_side_view(evaluation.trajectory, problem.aircraft, 10), out / "side_view.png")
-    flown = tracked.trajectory if tracked is not None and not isinstance(tracked, str) else None
     files["design"] = save_figure(plot_design(evaluation.trajectory, evaluation.trajectory_1ms, problem.aircraft,
-                                              problem.spec, tracked=flown), out / "design.png")
+                                              problem.spec, tracked=None if tracked is None else tracked.trajectory),
+                                  out / "design.png")
     files["summary"] = write_json(out / "summary.json", summary)
     return files
 
@@ -346,7 +346,8 @@ def run_design(spec_file, out_dir=None, aircraft_file=None, aero="quasistatic", 
         if quasistatic is not None:
             summary |= _gk_numbers(quasistatic.summary, gk_outcome)
         if out is not None:
-            files = (_write(out, problem, solution, evaluation, summary, tracked) if solution is not None
+            flown = None if tracked is None or isinstance(tracked, str) else tracked     # str: why not flown
+            files = (_write(out, problem, solution, evaluation, summary, flown) if solution is not None
                      else {"summary": write_json(out / "summary.json", summary)})
         else:
             files = {}

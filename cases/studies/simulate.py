@@ -201,7 +201,8 @@ def _tracked_setup(aircraft, tracking, compile) -> tuple:
     controller = gains.controller(aircraft, sensing)
     x0 = gains.reference_states[0]
     manoeuvre_s = (gains.reference_states.shape[0] - 1) * aircraft.h
-    fields = {"track": str(tracking["track"]), "reference": tracking["reference"], "initial_speed_m_s": float(np.linalg.norm(x0[aircraft.state_layout.v])),
+    fields = {"track": str(tracking["track"]), "reference": tracking["reference"],
+              "initial_speed_m_s": float(np.linalg.norm(x0[aircraft.state_layout.v])),
               "start": "the design's trimmed start", "manoeuvre_s": manoeuvre_s, "hold_s": tracking["hold_s"],
               "controller_period_s": gains.period_s, "sensing": dataclasses.asdict(sensing),
               "weights": gains.weights.as_dict()}

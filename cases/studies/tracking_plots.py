@@ -12,8 +12,8 @@ import math
 
 import numpy as np
 
-__all__ = ["reference_nodes", "flight_path_deg", "pitch_deg", "wrapped_deg", "tracking_metrics", "plot_tracking_error",
-           "plot_control_usage", "plot_open_closed_fans"]
+__all__ = ["reference_nodes", "flight_path_deg", "pitch_deg", "wrapped_deg", "tracking_metrics",
+           "plot_tracking_error", "plot_control_usage", "plot_open_closed_fans"]
 
 
 def pitch_deg(q, track_rad: float = 0.0) -> np.ndarray:
@@ -55,13 +55,12 @@ def tracking_metrics(trajectory, controller, hold_start_s: float, wind=None) -> 
     control spends at a limit (``controller.limits``).  ``wind``: (n_steps + 1, 3) NED wind at
     the nodes (None: still air)."""
     from gkflight.dynamics.layouts import StateLayout
+    from gkflight.dynamics.quaternion import EAST, NORTH
 
     q, v = StateLayout.q, StateLayout.v
     steps, refs = reference_nodes(controller, trajectory.steps)
     error = wrapped_deg(pitch_deg(trajectory.states[steps][:, q]) - pitch_deg(refs[:, q]))
     manoeuvre = steps * controller.h < hold_start_s - 1e-12
-    from gkflight.dynamics.quaternion import EAST, NORTH
-
     hold_v = controller.rows[-1, v]
     track = float(np.arctan2(hold_v[EAST], hold_v[NORTH]))     # the hold's pitch in its own vertical plane
     hold_pitch = float(pitch_deg(controller.rows[-1, q], track)[0])

@@ -92,7 +92,7 @@ def test_shipped_design_replays_meets_its_path_and_flies_its_events_at_1_ms(name
     assert spec.tracker is not None, open_loop
     fine = evaluation.aircraft_1ms
     reference = design_tracking_reference(fine, X, solution.controls, spec.h, spec.steps_per_interval,
-                                          spec.tracker.reference, evaluation.schedule)
+                                          spec.tracker.reference)
     tracked = fly_tracked(fine, reference, spec.hold_s, spec.tracker.tracking_weights(), spec.h)
     assert tracked.failure is None
     for event in event_checks(spec, tracked.trajectory.states, 1e-3, problem.event_steps, spec.h):
