@@ -41,7 +41,7 @@ from .nlp import solver_log
 from .strategy import Start, Strategy, polish, save_solution, solve_from_start, solve_two_phase, start_from_file
 
 __all__ = ["GUESSES", "CobraBuild", "MultistartResult", "MultistartTask", "NamedStart", "Optimum", "default_starts",
-           "multistart", "perturbed_rollout", "solve_named_start", "write_optima"]
+           "distinct_optima", "gk_multistart", "multistart", "perturbed_rollout", "solve_named_start", "write_optima"]
 
 #: what a start's initial point is
 GUESSES = ("rollout", "perturbed", "file")
@@ -121,12 +121,14 @@ class Optimum:
 @dataclass(frozen=True)
 class MultistartResult:
     """Every optimum reached (``optima``, in the order of the starts), the index of the best
-    converged one (``best``; None when none converged), its solution and the total wall time."""
+    converged one (``best``; None when none converged), its solution, the total wall time and
+    every start's solution (``solutions``, None where a start gave none; empty when not kept)."""
 
     optima: tuple
     best: int | None
     best_solution: object = field(repr=False, compare=False)
     wall_time_s: float = 0.0
+    solutions: tuple = field(default=(), repr=False, compare=False)
 
     @property
     def best_optimum(self) -> Optimum | None:
@@ -306,7 +308,59 @@ def multistart(problem, starts, strategy: Strategy = Strategy(), executor=None, 
     optima = tuple(optimum for optimum, _ in results)
     solutions = [solution for _, solution in results]
     best = _best(optima)
-    return MultistartResult(optima, best, None if best is None else solutions[best], time.perf_counter() - began)
+    return MultistartResult(optima, best, None if best is None else solutions[best], time.perf_counter() - began,
+                            tuple(solutions))
+
+
+def distinct_optima(result: MultistartResult, count: int, rel_tol: float = 1e-6) -> tuple:
+    """Indices of ``result``'s converged optima with a kept solution, best first, one for each
+    objective (objectives within ``rel_tol`` of a better one's count as the same optimum), at
+    most ``count``."""
+    order = sorted((i for i, o in enumerate(result.optima) if o.converged and i < len(result.solutions)
+                    and result.solutions[i] is not None), key=lambda i: result.optima[i].objective)
+    kept = []
+    for i in order:
+        value = result.optima[i].objective
+        if all(abs(value - result.optima[j].objective) > rel_tol * max(abs(value), 1e-300) for j in kept):
+            kept.append(i)
+    return tuple(kept[:max(int(count), 0)])
+
+
+def gk_multistart(problem, quasistatic: MultistartResult, strategy: Strategy = Strategy(), count: int = 3,
+                  progress=None, phase_progress=None) -> tuple:
+    """(MultistartResult, every path's SolveOutcome) of the GK design ``problem`` from each of the
+    ``count`` best distinct optima of the quasistatic multistart ``quasistatic`` of the same spec
+    (:func:`distinct_optima`), each by :func:`~gkflight.ocp.strategy.solve_gk_design`: one
+    :class:`Optimum` per quasistatic optimum (converged: ``Solve_Succeeded`` on ``problem`` itself,
+    not on a coarse continuation stage), the best kept.  ``problem``'s rows are scaled at its trim rollout before the first path, so a
+    path's optimum does not depend on the paths before it.  ``progress(optimum)`` after each path,
+    ``phase_progress(phase)`` after each of its IPOPT runs."""
+    from .strategy import solve_gk_design
+    chosen = distinct_optima(quasistatic, count)
+    if not chosen:
+        raise ValueError("gk_multistart: the quasistatic multistart has no converged optimum with its solution")
+    _problem_of(problem)
+    began = time.perf_counter()
+    optima, solutions, outcomes = [], [], []
+    for i in chosen:
+        source = quasistatic.optima[i]
+        started = time.perf_counter()
+        outcome = solve_gk_design(problem, quasistatic.solutions[i], strategy, phase_progress)
+        solution = outcome.solution
+        converged = solution.status == "Solve_Succeeded" and outcome.problem is problem
+        objective = float(solution.objective) if math.isfinite(solution.objective) else math.nan
+        optimum = Optimum(f"quasistatic optimum of {source.start!r} (objective {source.objective:.6g}); {outcome.start}",
+                          solution.status, converged, objective, outcome.iterations + outcome.polish_iterations,
+                          outcome.solve_time_s + outcome.polish_time_s, time.perf_counter() - started,
+                          float(solution.max_defect), float(solution.nlp.max_violation), solution.nlp.most_violated)
+        optima.append(optimum)
+        solutions.append(solution if converged else None)
+        outcomes.append(outcome)
+        if progress is not None:
+            progress(optimum)
+    best = _best(optima)
+    return MultistartResult(tuple(optima), best, None if best is None else solutions[best],
+                            time.perf_counter() - began, tuple(solutions)), tuple(outcomes)
 
 
 def write_optima(path, result: MultistartResult, problem=None) -> Path:

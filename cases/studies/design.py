@@ -2,7 +2,7 @@
 
     gkflight design SPEC.toml --out DIR [--aero quasistatic|gk] [--aircraft FILE] [--strips W T F]
                     [--workers N] [--starts all|rollout|warm] [--warm-start FILE] [--max-iter N]
-                    [--compile-kernels auto|yes|no] [--quasistatic-warm-start FILE]
+                    [--compile-kernels auto|yes|no] [--quasistatic-warm-start FILE] [--gk-starts N]
 
 Builds the NLP of the spec (:func:`gkflight.ocp.design.build_design`), solves it from every
 start of the multistart (:func:`gkflight.ocp.multistart.multistart`, ``default_starts``: the trim
@@ -15,10 +15,11 @@ engine with ``--workers N`` or serially, keeps the best converged optimum, and e
 its own trim, every event checked on both (``ocp/design_checks.py``), the path loads along the
 design.  ``--aero gk`` (without ``--warm-start``, a GK design of the same sizes): the quasistatic
 design first (the multistart of ``--starts``, with ``--quasistatic-warm-start``), then the GK
-design from it by the library's strategy (:func:`gkflight.ocp.strategy.solve_gk_design`: on more
-than 4 + 2 + 2 strips the strip continuation, two phases on those strips, then the exact Hessian
-on the design aircraft); the summary's ``optima`` is that one path, ``gk_phases`` its IPOPT runs
-and ``quasistatic_design`` the quasistatic multistart.  Writes the cobra study's design files: ``solution.npz`` (primal and dual),
+design from each of its ``--gk-starts`` best distinct optima by the library's strategy
+(:func:`gkflight.ocp.multistart.gk_multistart`, :func:`gkflight.ocp.strategy.solve_gk_design`: on
+more than 4 + 2 + 2 strips the strip continuation, two phases on those strips, then the exact
+Hessian on the design aircraft), the best kept; the summary's ``optima`` are those paths,
+``gk_phases`` the best one's IPOPT runs and ``quasistatic_design`` the quasistatic multistart.  Writes the cobra study's design files: ``solution.npz`` (primal and dual),
 ``schedule.csv`` (flown exactly by ``gkflight simulate --schedule``), ``trajectory.npz``,
 ``trajectory_1ms.npz``, ``side_view.png``, ``design.png`` (``design_plots.plot_design``: ground
 track, altitude, heading and track, angles, each wing's joints, the surfaces, with the events)
@@ -48,6 +49,8 @@ HELP = "design the manoeuvre of a spec file (TOML) by multiple shooting from a m
 #: ``--starts``: the multistart's default starts, the trim rollout alone (exact Hessian; with the
 #: warm start if given), or the warm start alone
 STARTS = ("all", "rollout", "warm")
+#: ``--aero gk`` from the quasistatic design: GK paths from this many of its best distinct optima
+GK_STARTS = 3
 #: the library's errors name Python arguments; the CLI shows this study's flags
 ARGUMENT_FLAGS = (("starts='warm' needs a warm_start file", "--starts warm needs --warm-start FILE"),
                   ("strip_chain needs a warm_start file", "--strip-chain needs --warm-start FILE"))
@@ -81,10 +84,24 @@ def add_arguments(parser) -> None:
     parser.add_argument("--strip-chain", type=_strip_triple, nargs="+", default=None, metavar="W,T,F",
                         help="with --warm-start a GK design of other strips: solve on these strip counts in turn "
                              "(each from the last one's design and multipliers), then on the design aircraft")
+    parser.add_argument("--gk-starts", type=_positive, default=GK_STARTS,
+                        help="--aero gk from the quasistatic design: GK paths from this many of its best distinct "
+                             f"optima (default {GK_STARTS})")
     parser.add_argument("--max-iter", type=int, default=500, help="IPOPT iteration limit per solve, default 500")
     parser.add_argument("--compile-kernels", choices=("auto", "yes", "no"), default="auto",
                         help="C-compile the derivative kernels (cached); auto: GK on more than %d strips"
                              % COMPILE_ABOVE_STRIPS)
+
+
+def _positive(text: str) -> int:
+    import argparse
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
 
 
 def _strip_triple(text: str) -> tuple:
@@ -133,17 +150,22 @@ def _solve(problem, builder, starts, max_iter, workers, quiet, log_dir=None):
     return result
 
 
-def _solve_gk(problem, quasistatic, max_iter, quiet, continuation_strips=CONTINUATION_STRIPS):
-    """The GK design from the quasistatic one by the library's strategy
-    (:func:`gkflight.ocp.strategy.solve_gk_design`: two phases on the continuation strips, then
-    the exact Hessian on the design aircraft), as a one-start MultistartResult."""
-    from gkflight.ocp.strategy import Strategy, gk_start_description, solve_gk_design
+def _solve_gk(problem, quasistatic, max_iter, quiet, continuation_strips=CONTINUATION_STRIPS, gk_starts=GK_STARTS):
+    """(MultistartResult, the best path's SolveOutcome or the first's) of the GK design from the
+    ``gk_starts`` best distinct optima of the quasistatic multistart ``quasistatic``
+    (:func:`gkflight.ocp.multistart.gk_multistart`: each by the library's strategy, two phases on
+    the continuation strips, then the exact Hessian on the design aircraft)."""
+    from gkflight.ocp.multistart import gk_multistart
+    from gkflight.ocp.strategy import Strategy, gk_start_description
     strategy = Strategy(max_iter=max_iter, continuation_strips=continuation_strips, verbose=not quiet)
-    began = time.perf_counter()
     if not quiet:
-        print(f"design: GK from the quasistatic design ({gk_start_description(problem, strategy)})", flush=True)
-    outcome = solve_gk_design(problem, quasistatic, strategy, _phase_progress(quiet, "GK"))
-    return _one_path(problem, outcome, time.perf_counter() - began), outcome
+        print(f"design: GK from the {gk_starts} best quasistatic optima ({gk_start_description(problem, strategy)})",
+              flush=True)
+    show = None if quiet else (lambda o: print(f"  GK path from the {o.start.split(';')[0]}: {o.status}, objective "
+                                               f"{o.objective:.6g}, {o.iterations} iterations, {o.wall_time_s:.0f} s",
+                                               flush=True))
+    result, outcomes = gk_multistart(problem, quasistatic, strategy, gk_starts, show, _phase_progress(quiet, "GK"))
+    return result, outcomes[result.best or 0]
 
 
 def _solve_chain(problem, warm_start, chain, max_iter, quiet):
@@ -286,12 +308,13 @@ def _summary(spec_file, config, problem, result, solution, evaluation, build_s) 
 def run_design(spec_file, out_dir=None, aircraft_file=None, aero="quasistatic", strips=None, workers=0, starts="all",
                warm_start=None, max_iter=500, quiet=True, fly_fine=True, compile_kernels="auto",
                overwrite=False, quasistatic_warm_start=None, continuation_strips=CONTINUATION_STRIPS,
-               strip_chain=None) -> DesignResult:
+               strip_chain=None, gk_starts=GK_STARTS) -> DesignResult:
     """Design, verify and write the manoeuvre of ``spec_file`` (module docstring).  ``strips``
     (wing per side, tail, fin): design on that aircraft, fly at 1 ms on the full one.  GK without
     ``warm_start``: the quasistatic design first (the multistart of ``starts``, with
-    ``quasistatic_warm_start``), then the GK design from it (:func:`_solve_gk`; on an aircraft of
-    more strips than ``continuation_strips`` through the strip continuation on those).  ``out_dir``
+    ``quasistatic_warm_start``), then the GK design from each of its ``gk_starts`` best distinct
+    optima, the best kept (:func:`_solve_gk`; on an aircraft of more strips than
+    ``continuation_strips`` through the strip continuation on those).  ``out_dir``
     (None: nothing written) follows the output-folder contract; a design without a converged
     start is written (summary.json ``converged`` false) before the RuntimeError.  ``strip_chain``
     (strip triples, possibly none): from ``warm_start``, a design of other strips with its
@@ -331,7 +354,8 @@ def run_design(spec_file, out_dir=None, aircraft_file=None, aero="quasistatic", 
         if from_quasistatic:
             quasistatic = run_design(spec_file, None, aircraft_file, "quasistatic", strips, workers, starts,
                                      quasistatic_warm_start, max_iter, quiet, fly_fine=False)
-            result, gk_outcome = _solve_gk(problem, quasistatic.solution, max_iter, quiet, continuation_strips)
+            result, gk_outcome = _solve_gk(problem, quasistatic.multistart, max_iter, quiet, continuation_strips,
+                                           gk_starts)
         elif strip_chain is not None:
             result, _ = _solve_chain(problem, warm_start, tuple(map(tuple, strip_chain)), max_iter, quiet)
         else:
@@ -379,5 +403,6 @@ def run(args) -> int:
     run_design(args.spec, out_dir=args.out, aircraft_file=args.aircraft, aero=args.aero, strips=args.strips,
                workers=args.workers, starts=args.starts, warm_start=args.warm_start, max_iter=args.max_iter,
                quiet=args.quiet, compile_kernels={"auto": "auto", "yes": True, "no": False}[args.compile_kernels],
-               quasistatic_warm_start=args.quasistatic_warm_start, strip_chain=args.strip_chain)
+               quasistatic_warm_start=args.quasistatic_warm_start, strip_chain=args.strip_chain,
+               gk_starts=args.gk_starts)
     return 0

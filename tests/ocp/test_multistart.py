@@ -14,7 +14,8 @@ import pytest
 
 from gkflight.cases.paths import DEFAULT_AIRCRAFT
 from gkflight.ocp.cobra import CobraSpec
-from gkflight.ocp.multistart import (CobraBuild, MultistartResult, NamedStart, default_starts, multistart,
+from gkflight.ocp.multistart import (CobraBuild, MultistartResult, NamedStart, Optimum, default_starts,
+                                     distinct_optima, gk_multistart, multistart,
                                      perturbed_rollout, write_optima)
 from gkflight.ocp.strategy import Strategy
 from tests.helpers.cobra import check_design
@@ -141,3 +142,57 @@ def test_named_starts_are_checked():
         multistart(None, (NamedStart("x"), NamedStart("x")))
     names = [s.name for s in default_starts("previous.npz")]
     assert len(set(names)) == len(names) == 10
+
+
+def _optimum(name, objective, converged=True):
+    return Optimum(name, "Solve_Succeeded" if converged else "Maximum_Iterations_Exceeded", converged, objective,
+                   10, 1.0, 1.0, 1e-12, 1e-12)
+
+
+def test_distinct_optima_are_the_best_converged_once_each():
+    """Best first; an objective within rel_tol of a better one's is the same optimum; unconverged
+    starts and starts without a kept solution are never chosen; at most ``count``."""
+    optima = (_optimum("a", 2.0), _optimum("b", 0.5), _optimum("c", 0.5 * (1 + 1e-9)), _optimum("d", 0.1, False),
+              _optimum("e", 1.0), _optimum("f", 0.2))
+    solutions = ("sa", "sb", "sc", "sd", "se", None)
+    result = MultistartResult(optima, 1, "sb", 0.0, solutions)
+    assert distinct_optima(result, 10) == (1, 4, 0)
+    assert distinct_optima(result, 2) == (1, 4)
+    assert distinct_optima(result, 10, rel_tol=1e-12) == (1, 2, 4, 0)
+    assert distinct_optima(MultistartResult(optima, 1, "sb"), 3) == ()   # no solutions kept
+
+
+def test_multistart_keeps_every_start_solution(serial):
+    assert len(serial.solutions) == len(STARTS)
+    for optimum, solution in zip(serial.optima, serial.solutions):
+        assert solution.objective == optimum.objective
+
+
+@pytest.fixture(scope="module")
+def gk_problem():
+    return CobraBuild(str(DEFAULT_AIRCRAFT), (2, 1, 1), "gk", SMALL)()
+
+
+def test_gk_multistart_starts_from_each_distinct_quasistatic_optimum(serial, gk_problem):
+    """A GK path from each of the two best quasistatic optima (0.296 from seed 4, then 2.02 from
+    the trim rollout), the best GK optimum kept (on this small problem both reach 0.85606); a
+    path runs alone on a fresh problem exactly as after the other (the rows are scaled at the
+    trim rollout before the first path, not at the first path's start)."""
+    strategy = Strategy(continuation_strips=None)
+    result, outcomes = gk_multistart(gk_problem, serial, strategy, count=2)
+    order = distinct_optima(serial, 2)
+    assert [serial.optima[i].start for i in order] == ["seed 4", "trim rollout, 30 quasi-Newton"]
+    assert len(result.optima) == len(outcomes) == 2
+    for optimum, i in zip(result.optima, order):
+        assert optimum.start.startswith(f"quasistatic optimum of {serial.optima[i].start!r}")
+        assert optimum.converged and optimum.max_defect < 1e-9
+    objectives = [o.objective for o in result.optima]
+    assert result.best == int(np.argmin(objectives)) and result.best_solution.objective == min(objectives)
+    check_design(gk_problem, result.best_solution, SMALL)
+    second = order[1]
+    alone = MultistartResult((serial.optima[second],), 0, serial.solutions[second], 0.0, (serial.solutions[second],))
+    again, _ = gk_multistart(CobraBuild(str(DEFAULT_AIRCRAFT), (2, 1, 1), "gk", SMALL)(), alone, strategy, count=1)
+    assert again.optima[0].iterations == result.optima[1].iterations
+    assert again.optima[0].objective == pytest.approx(objectives[1], rel=1e-12)
+    with pytest.raises(ValueError, match="no converged optimum"):
+        gk_multistart(gk_problem, MultistartResult(serial.optima, serial.best, serial.best_solution), strategy)
