@@ -35,7 +35,7 @@ after the first into a one-cycle periodic :class:`TimeHistory`; :func:`write_rec
 from gkflight.identification.openfoam.case import (C_MU, CASE_SPEC, FIELD_FILES, KINEMATIC_VISCOSITY_AIR,
                                                    PITCHING_ONLY_FIELDS, REYNOLDS_RANGE, TRANSITION_FIELDS,
                                                    TRANSITION_MODELS, TURBULENCE_INTENSITY_RANGE, TURBULENCE_MODELS,
-                                                   PRESSURE_TOLERANCES, STEADY_SOLVERS, TRANSITION_SETUP,
+                                                   MESH_MOTIONS, PRESSURE_TOLERANCES, STEADY_SOLVERS, TRANSITION_SETUP,
                                                    URANS_STEADY_FIELDS, CfdRun, pitching_run, steady_run,
                                                    steady_urans_run,
                                                    transition_onset_momentum_thickness_reynolds, write_case)
@@ -75,7 +75,7 @@ __all__ = [
     "KINEMATIC_VISCOSITY_AIR", "REYNOLDS_RANGE", "CASE_SPEC", "CfdRun", "PITCHING_ONLY_FIELDS", "pitching_run",
     "steady_run", "FIELD_FILES", "write_case", "TURBULENCE_MODELS", "TRANSITION_MODELS", "TURBULENCE_INTENSITY_RANGE",
     "C_MU", "TRANSITION_FIELDS", "transition_onset_momentum_thickness_reynolds", "STEADY_SOLVERS",
-    "PRESSURE_TOLERANCES", "TRANSITION_SETUP", "URANS_STEADY_FIELDS", "steady_urans_run",
+    "MESH_MOTIONS", "PRESSURE_TOLERANCES", "TRANSITION_SETUP", "URANS_STEADY_FIELDS", "steady_urans_run",
     # steady_points
     "SteadyPoint", "run_steady_point", "settled_points", "POLAR_COLUMNS", "polar_csv",
     # runner

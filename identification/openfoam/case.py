@@ -23,7 +23,7 @@ from gkflight.identification.section_geometry import CoordinateSection, Naca4, i
 
 __all__ = ["KINEMATIC_VISCOSITY_AIR", "REYNOLDS_RANGE", "CASE_SPEC", "TURBULENCE_MODELS", "TRANSITION_MODELS",
            "TURBULENCE_INTENSITY_RANGE", "C_MU", "transition_onset_momentum_thickness_reynolds", "CfdRun",
-           "STEADY_SOLVERS", "PRESSURE_TOLERANCES", "TRANSITION_SETUP", "PITCHING_ONLY_FIELDS", "URANS_STEADY_FIELDS",
+           "STEADY_SOLVERS", "PRESSURE_TOLERANCES", "MESH_MOTIONS", "TRANSITION_SETUP", "PITCHING_ONLY_FIELDS", "URANS_STEADY_FIELDS",
            "pitching_run", "steady_run", "steady_urans_run", "FIELD_FILES", "TRANSITION_FIELDS", "write_case"]
 
 KINEMATIC_VISCOSITY_AIR = 1.5e-5  # m^2/s
@@ -42,6 +42,12 @@ STEADY_SOLVERS = ("simpleFoam", "pimpleFoam")
 #: GAMG tolerances (tolerance, relTol) of p and pFinal in PIMPLE.  "tight": the pitching study's;
 #: "loose": the transition trials' (pFinal 1e-7 / relTol 0 took 160-230 GAMG sweeps a step, five
 #: times the cost, for continuity errors already 1e-8).
+#: How a pitching section moves its mesh: "solid_body", the whole mesh rotates (the far field
+#: too, at omega x its distance: fine at 16 c, but at 80 c and k = 1.40 the far field sweeps at 35
+#: times U and the forces go wrong from the first half cycle, docs/cfd.md); "morphing", the
+#: aerofoil rotates, the far field stays fixed and the cells between follow a displacement
+#: Laplacian (diffusivity quadratic in the inverse distance to the aerofoil: rigid near the wall).
+MESH_MOTIONS = ("solid_body", "morphing")
 PRESSURE_TOLERANCES = {"tight": {"p": (1e-7, 0.01), "pFinal": (1e-7, 0.0)},
                        "loose": {"p": (1e-6, 0.05), "pFinal": (1e-6, 0.02)}}
 
@@ -94,6 +100,8 @@ class CfdRun:
     averaging_window_convective: float = 5.0
     #: a key of PRESSURE_TOLERANCES (PIMPLE runs)
     pressure_tolerance: str = "tight"
+    #: a key of MESH_MOTIONS (pitching runs)
+    mesh_motion: str = "solid_body"
     #: k-omega SST decay control (Spalart and Rumsey 2007): sustaining terms keep the far-field k
     #: and omega in the free stream, so the turbulence intensity at the section is the given one
     #: whatever the far-field distance (without them it decays on the way: 0.2 % at the far field
@@ -163,6 +171,8 @@ class CfdRun:
     def _check_solver(self) -> None:
         if self.steady_solver not in STEADY_SOLVERS:
             raise ValueError(f"CfdRun.steady_solver must be one of {', '.join(STEADY_SOLVERS)}, got {self.steady_solver!r}")
+        if self.mesh_motion not in MESH_MOTIONS:
+            raise ValueError(f"CfdRun.mesh_motion must be one of {', '.join(MESH_MOTIONS)}, got {self.mesh_motion!r}")
         if self.pressure_tolerance not in PRESSURE_TOLERANCES:
             raise ValueError(f"CfdRun.pressure_tolerance must be one of {', '.join(PRESSURE_TOLERANCES)}, got "
                              f"{self.pressure_tolerance!r}")
@@ -251,22 +261,24 @@ class CfdRun:
         data = asdict(self)
         data.pop("check_wall_yplus")  # a validation switch, not the case
         for key, default in (("turbulence_model", "kOmegaSST"), ("turbulence_length_scale_c", None),
-                             ("pressure_tolerance", "tight"), ("sustain_freestream_turbulence", False)):
+                             ("pressure_tolerance", "tight"), ("sustain_freestream_turbulence", False),
+                             ("mesh_motion", "solid_body")):
             if data[key] == default:  # a case written before these options is the same case
                 data.pop(key)
         if self.urans_steady:
-            unused = ("cycles", "min_steps_per_cycle", "steady_iterations")
+            unused = ("cycles", "min_steps_per_cycle", "steady_iterations", "mesh_motion")
         else:
             unused = (PITCHING_ONLY_FIELDS if self.steady else ("steady_iterations",)) + URANS_STEADY_FIELDS
         for key in unused:
-            data.pop(key)
+            data.pop(key, None)     # None: a default already dropped above
         data["airspeed_m_s"] = self.airspeed
         if isinstance(self.geometry, CoordinateSection):  # the file's content, not only its name
             data["section_sha256"] = self.geometry.sha256
         return data
 
 
-PITCHING_ONLY_FIELDS = ("cycles", "max_courant", "min_steps_per_cycle", "outer_correctors", "max_step_convective")
+PITCHING_ONLY_FIELDS = ("cycles", "max_courant", "min_steps_per_cycle", "outer_correctors", "max_step_convective",
+                        "mesh_motion")
 #: Fields of a steady angle run as URANS only (dropped from the other runs' case.json).
 URANS_STEADY_FIELDS = ("steady_solver", "convective_times", "averaging_window_convective")
 #: The wall-resolved transition set-up of the steady URANS points: Langtry-Menter on the "resolved"
@@ -276,7 +288,7 @@ URANS_STEADY_FIELDS = ("steady_solver", "convective_times", "averaging_window_co
 TRANSITION_SETUP = {"mesh": with_farfield("resolved", 80.0), "wall_function": "low_re", "turbulence_model": "kOmegaSSTLM",
                     "turbulence_intensity": 0.002, "turbulence_length_scale_c": 0.04, "steady_solver": "pimpleFoam",
                     "pressure_tolerance": "loose", "max_step_convective": 0.03, "max_courant": 20.0,
-                    "outer_correctors": 3}
+                    "outer_correctors": 3, "mesh_motion": "morphing"}
 
 
 def pitching_run(reduced_frequency: float, *, alpha_mean_deg: float = 15.0, alpha_amplitude_deg: float = 10.0,
@@ -324,7 +336,17 @@ def _fill(template: str, values: dict, source: Path) -> str:
 
 
 FIELD_FILES = {"U": "volVectorField", "p": "volScalarField", "k": "volScalarField", "omega": "volScalarField",
-               "nut": "volScalarField", "gammaInt": "volScalarField", "ReThetat": "volScalarField"}
+               "nut": "volScalarField", "gammaInt": "volScalarField", "ReThetat": "volScalarField",
+               "pointDisplacement": "pointVectorField"}
+#: fvSolution's solver of the morphing mesh's displacement Laplacian
+MORPHING_SOLVER = """
+    cellDisplacement
+    {
+        solver          GAMG;
+        smoother        GaussSeidel;
+        tolerance       1e-6;
+        relTol          0;
+    }"""
 #: Transport equations of the transition model, besides k and omega.
 TRANSITION_FIELDS = ("gammaInt", "ReThetat")
 
@@ -386,6 +408,7 @@ def write_case(run: CfdRun, case_dir, templates, processes: int = 1) -> dict:
         "ddt": "steadyState" if run.application == "simpleFoam" else "Euler",
         "bounded": "bounded " if run.application == "simpleFoam" else "",
         **_turbulence_values(run, k), **_pressure_values(run),
+        "mesh_motion_solver": MORPHING_SOLVER if motion is not None and run.mesh_motion == "morphing" else "",
     }
     if run.urans_steady:
         step, window = run.max_time_step, run.averaging_window_convective * run.convective_time
@@ -402,13 +425,16 @@ def write_case(run: CfdRun, case_dir, templates, processes: int = 1) -> dict:
                       write_control="adjustableRunTime", write_interval=f"{period / 4:.10g}",
                       adjust_time_step="yes", max_courant=f"{run.max_courant:g}", max_delta_t=f"{max_step:.6g}",
                       minus_amplitude_deg=f"{-motion.alpha_amplitude_deg:.10g}",
+                      minus_amplitude_rad=f"{-math.radians(motion.alpha_amplitude_deg):.17g}",
                       omega_rad_s=f"{motion.angular_frequency:.10g}")
     files = {"0/U": "U", "0/p": "p", "0/k": "k", "0/omega": "omega", "0/nut": "nut",
              "constant/transportProperties": "transportProperties",
              "constant/turbulenceProperties": "turbulenceProperties", "system/fvSchemes": "fvSchemes",
              "system/fvSolution": "fvSolution.simple" if run.application == "simpleFoam" else "fvSolution.pimple",
              "system/controlDict": "controlDict", "system/decomposeParDict": "decomposeParDict"}
-    if not run.steady:
+    if not run.steady and run.mesh_motion == "morphing":
+        files.update({"constant/dynamicMeshDict": "dynamicMeshDict.morphing", "0/pointDisplacement": "pointDisplacement"})
+    elif not run.steady:
         files["constant/dynamicMeshDict"] = "dynamicMeshDict"
     if run.wall.resolved:  # no wall function: k = 0 on the wall
         files["0/k"] = "k.lowRe"
