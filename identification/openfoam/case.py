@@ -254,7 +254,8 @@ class CfdRun:
                     f"{'_sustained' if self.sustain_freestream_turbulence else ''}")
         m = self.motion
         return (f"pitch_{m.alpha_mean_deg:g}pm{m.alpha_amplitude_deg:g}_k{m.reduced_frequency:.4f}_"
-                f"{self.mesh.name}{'_sustained' if self.sustain_freestream_turbulence else ''}")
+                f"{self.mesh.name}{'_sustained' if self.sustain_freestream_turbulence else ''}"
+                f"{'_morphing' if self.mesh_motion == 'morphing' else ''}")
 
     def to_dict(self) -> dict:
         """The run's fields that matter for its kind (a steady run has no cycles or time step)."""

@@ -51,6 +51,9 @@ def test_mesh_motion_is_checked_and_recorded_only_where_it_matters():
     assert of.pitching_run(0.7, mesh="smoke", mesh_motion="morphing").to_dict()["mesh_motion"] == "morphing"
     # a solid-body case's record is the one written before the option (so same_run still holds)
     assert "mesh_motion" not in of.pitching_run(0.7, mesh="smoke").to_dict()
+    # the two are different cases, so they get different case folders
+    assert of.pitching_run(0.7, mesh="smoke").name == "pitch_15pm10_k0.7000_smoke"
+    assert of.pitching_run(0.7, mesh="smoke", mesh_motion="morphing").name == "pitch_15pm10_k0.7000_smoke_morphing"
     # a steady angle does not move: no mesh_motion in its record, on either set-up
     assert "mesh_motion" not in of.steady_run(4.0, mesh="smoke", mesh_motion="morphing").to_dict()
     assert "mesh_motion" not in of.steady_urans_run(8.0).to_dict()
