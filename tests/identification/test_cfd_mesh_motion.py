@@ -87,3 +87,23 @@ def test_morphing_mesh_turns_the_aerofoil_rigidly_and_keeps_the_far_field(tmp_pa
     assert np.array_equal(far_before, far_after)
     with pytest.raises(FileNotFoundError, match="no mesh points"):
         of.read_patch_points(case, time="0")
+
+
+@pytest.mark.cfd
+@needs_openfoam
+def test_morphing_and_solid_body_give_the_same_loads_where_the_far_field_is_near(tmp_path):
+    """Half a k = 1.4 cycle on the smoke mesh (far field at 10 c, where the solid-body far field
+    moves at about 5 U): the two mesh motions are two ways to pitch the same section, and their
+    c_l and c_m agree (measured within 0.02 and 0.007; on the wall-function study's 16 c coarse
+    mesh within 0.01)."""
+    histories = {}
+    for motion in of.MESH_MOTIONS:
+        run = of.pitching_run(1.4, mesh="smoke", mesh_motion=motion, cycles=0.5)
+        histories[motion] = of.run_case(run, tmp_path / run.name, TEMPLATE_DIR, niceness=10).history
+    solid, morphing = histories["solid_body"], histories["morphing"]
+    t = np.linspace(0.05, 0.5, 40) * 2 * math.pi / run.motion.angular_frequency
+    cl = [np.interp(t, h.time, h.cl) for h in (solid, morphing)]
+    cm = [np.interp(t, h.time, h.cm) for h in (solid, morphing)]
+    assert np.ptp(cl[0]) > 2.0                      # a loop: c_l from about 2.5 down to 0
+    assert np.max(np.abs(cl[0] - cl[1])) < 0.05
+    assert np.max(np.abs(cm[0] - cm[1])) < 0.02
