@@ -209,14 +209,12 @@ SETUPS = ("wall_function", "transition")
 
 def _transition_runs(steady_alpha_deg, pitching, common: dict, farfield_chords):
     """The steady URANS runs and the pitching runs ((k, cycles, motion options) each) of the transition set-up."""
-    mesh = common.pop("mesh")
-    spec = openfoam.mesh_spec(mesh) if farfield_chords is None else openfoam.with_farfield(mesh, farfield_chords)
-    setup = {key: value for key, value in openfoam.TRANSITION_SETUP.items() if key not in ("mesh", "steady_solver")}
-    common = {**setup, **common, "mesh": spec}
-    common.pop("wall_function", None)
-    steady = [openfoam.steady_urans_run(a, **common) for a in steady_alpha_deg]
-    transient = [openfoam.pitching_run(k, cycles=c, wall_function="low_re", **motion, **common)
-                 for k, c, motion in pitching]
+    options = dict(common)
+    mesh = options.pop("mesh")
+    options.pop("wall_function", None)
+    options["mesh"] = openfoam.mesh_spec(mesh) if farfield_chords is None else openfoam.with_farfield(mesh, farfield_chords)
+    steady = [openfoam.steady_urans_run(a, **options) for a in steady_alpha_deg]
+    transient = [openfoam.transition_pitching_run(k, cycles=c, **motion, **options) for k, c, motion in pitching]
     return steady, transient
 
 

@@ -36,8 +36,8 @@ from gkflight.identification.openfoam.case import (C_MU, CASE_SPEC, FIELD_FILES,
                                                    PITCHING_ONLY_FIELDS, REYNOLDS_RANGE, TRANSITION_FIELDS,
                                                    TRANSITION_MODELS, TURBULENCE_INTENSITY_RANGE, TURBULENCE_MODELS,
                                                    MESH_MOTIONS, PRESSURE_TOLERANCES, STEADY_SOLVERS, TRANSITION_SETUP,
-                                                   URANS_STEADY_FIELDS, CfdRun, pitching_run, steady_run,
-                                                   steady_urans_run,
+                                                   TRANSITION_PITCHING_COURANT, URANS_STEADY_FIELDS, CfdRun, pitching_run,
+                                                   steady_run, steady_urans_run, transition_pitching_run,
                                                    transition_onset_momentum_thickness_reynolds, write_case)
 from gkflight.identification.openfoam.engine import (INSTALL_HINT, PROJECT_DIR_CANDIDATES, CfdRunError, OpenFoam,
                                                      OpenFoamNotFound, find_openfoam, openfoam_available)
@@ -76,6 +76,7 @@ __all__ = [
     "steady_run", "FIELD_FILES", "write_case", "TURBULENCE_MODELS", "TRANSITION_MODELS", "TURBULENCE_INTENSITY_RANGE",
     "C_MU", "TRANSITION_FIELDS", "transition_onset_momentum_thickness_reynolds", "STEADY_SOLVERS",
     "MESH_MOTIONS", "PRESSURE_TOLERANCES", "TRANSITION_SETUP", "URANS_STEADY_FIELDS", "steady_urans_run",
+    "TRANSITION_PITCHING_COURANT", "transition_pitching_run",
     # steady_points
     "SteadyPoint", "run_steady_point", "settled_points", "POLAR_COLUMNS", "polar_csv",
     # runner

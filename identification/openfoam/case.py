@@ -23,7 +23,8 @@ from gkflight.identification.section_geometry import CoordinateSection, Naca4, i
 
 __all__ = ["KINEMATIC_VISCOSITY_AIR", "REYNOLDS_RANGE", "CASE_SPEC", "TURBULENCE_MODELS", "TRANSITION_MODELS",
            "TURBULENCE_INTENSITY_RANGE", "C_MU", "transition_onset_momentum_thickness_reynolds", "CfdRun",
-           "STEADY_SOLVERS", "PRESSURE_TOLERANCES", "MESH_MOTIONS", "TRANSITION_SETUP", "PITCHING_ONLY_FIELDS", "URANS_STEADY_FIELDS",
+           "STEADY_SOLVERS", "PRESSURE_TOLERANCES", "MESH_MOTIONS", "TRANSITION_SETUP", "TRANSITION_PITCHING_COURANT",
+           "transition_pitching_run", "PITCHING_ONLY_FIELDS", "URANS_STEADY_FIELDS",
            "pitching_run", "steady_run", "steady_urans_run", "FIELD_FILES", "TRANSITION_FIELDS", "write_case"]
 
 KINEMATIC_VISCOSITY_AIR = 1.5e-5  # m^2/s
@@ -292,6 +293,13 @@ TRANSITION_SETUP = {"mesh": with_farfield("resolved", 80.0), "wall_function": "l
                     "outer_correctors": 3, "mesh_motion": "morphing"}
 
 
+#: Courant limit of the transition set-up's pitching runs.  At its steady points' Co 20 a pitching
+#: run blows up near the leading edge from the second cycle on, on each downstroke at alpha 16-17
+#: deg, and Co 10 later in the same downstroke; Co 5 passes it, and its c_l is near Co 10's where
+#: both run clean while Co 20's is not (docs/cfd.md, "The time step of a pitching run").
+TRANSITION_PITCHING_COURANT = 5.0
+
+
 def pitching_run(reduced_frequency: float, *, alpha_mean_deg: float = 15.0, alpha_amplitude_deg: float = 10.0,
                  reynolds: float = 3e5, chord: float = 0.25, kinematic_viscosity: float = KINEMATIC_VISCOSITY_AIR,
                  **options) -> CfdRun:
@@ -303,6 +311,13 @@ def pitching_run(reduced_frequency: float, *, alpha_mean_deg: float = 15.0, alph
     motion = PitchingMotion(alpha_mean_deg, alpha_amplitude_deg, reduced_frequency, chord=chord,
                             airspeed=reynolds * kinematic_viscosity / chord)
     return CfdRun(reynolds=reynolds, chord=chord, motion=motion, kinematic_viscosity=kinematic_viscosity, **options)
+
+
+def transition_pitching_run(reduced_frequency: float, **options) -> CfdRun:
+    """A pitching case on the transition set-up (:data:`TRANSITION_SETUP`, at Co <=
+    :data:`TRANSITION_PITCHING_COURANT`); ``options`` override it."""
+    setup = {key: value for key, value in TRANSITION_SETUP.items() if key != "steady_solver"}
+    return pitching_run(reduced_frequency, **{**setup, "max_courant": TRANSITION_PITCHING_COURANT, **options})
 
 
 def steady_run(alpha_deg: float, **options) -> CfdRun:

@@ -60,6 +60,19 @@ def test_mesh_motion_is_checked_and_recorded_only_where_it_matters():
     assert of.TRANSITION_SETUP["mesh_motion"] == "morphing"
 
 
+
+def test_transition_pitching_runs_at_the_pitching_courant_limit(tmp_path):
+    """The transition set-up's pitching cases run at Co <= 5, its steady points at Co <= 20; a
+    run's own max_courant still wins (docs/cfd.md, "the time step of a pitching run")."""
+    run = of.transition_pitching_run(0.7, cycles=3)
+    assert run.max_courant == of.TRANSITION_PITCHING_COURANT < of.TRANSITION_SETUP["max_courant"]
+    assert of.steady_urans_run(8.0).max_courant == of.TRANSITION_SETUP["max_courant"]
+    assert (run.mesh_motion, run.turbulence_model, run.pressure_tolerance) == ("morphing", "kOmegaSSTLM", "loose")
+    assert run.wall.resolved and run.mesh == of.TRANSITION_SETUP["mesh"]
+    of.write_case(run, tmp_path / "case", TEMPLATE_DIR)
+    assert float(_entry((tmp_path / "case" / "system" / "controlDict").read_text(), "maxCo")) == 5.0
+    assert of.transition_pitching_run(0.7, max_courant=10.0).max_courant == 10.0
+
 @pytest.mark.cfd
 @needs_openfoam
 def test_morphing_mesh_turns_the_aerofoil_rigidly_and_keeps_the_far_field(tmp_path):
