@@ -38,7 +38,8 @@ from pathlib import Path
 import numpy as np
 
 from .nlp import solver_log
-from .strategy import Start, Strategy, polish, save_solution, solve_from_start, solve_two_phase, start_from_file
+from .strategy import (Start, Strategy, polish, save_solution, solve_from_start, solve_gk_design, solve_two_phase,
+                       start_from_file)
 
 __all__ = ["GUESSES", "CobraBuild", "MultistartResult", "MultistartTask", "NamedStart", "Optimum", "default_starts",
            "distinct_optima", "gk_multistart", "multistart", "perturbed_rollout", "solve_named_start", "write_optima"]
@@ -332,10 +333,9 @@ def gk_multistart(problem, quasistatic: MultistartResult, strategy: Strategy = S
     ``count`` best distinct optima of the quasistatic multistart ``quasistatic`` of the same spec
     (:func:`distinct_optima`), each by :func:`~gkflight.ocp.strategy.solve_gk_design`: one
     :class:`Optimum` per quasistatic optimum (converged: ``Solve_Succeeded`` on ``problem`` itself,
-    not on a coarse continuation stage), the best kept.  ``problem``'s rows are scaled at its trim rollout before the first path, so a
-    path's optimum does not depend on the paths before it.  ``progress(optimum)`` after each path,
-    ``phase_progress(phase)`` after each of its IPOPT runs."""
-    from .strategy import solve_gk_design
+    not on a coarse continuation stage), the best kept.  ``problem``'s rows are scaled at its trim
+    rollout before the first path, so a path's optimum does not depend on the paths before it.
+    ``progress(optimum)`` after each path, ``phase_progress(phase)`` after each of its IPOPT runs."""
     chosen = distinct_optima(quasistatic, count)
     if not chosen:
         raise ValueError("gk_multistart: the quasistatic multistart has no converged optimum with its solution")
