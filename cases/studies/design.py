@@ -38,6 +38,7 @@ from contextlib import nullcontext
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+from gkflight.cases.studies.arguments import count
 from gkflight.cases.studies.run_folder import folder_solver_log, moved, output_folder, save_figure, use_headless_backend, write_json
 from gkflight.ocp.strategy import COMPILE_ABOVE_STRIPS, CONTINUATION_STRIPS
 
@@ -84,24 +85,13 @@ def add_arguments(parser) -> None:
     parser.add_argument("--strip-chain", type=_strip_triple, nargs="+", default=None, metavar="W,T,F",
                         help="with --warm-start a GK design of other strips: solve on these strip counts in turn "
                              "(each from the last one's design and multipliers), then on the design aircraft")
-    parser.add_argument("--gk-starts", type=_positive, default=GK_STARTS,
+    parser.add_argument("--gk-starts", type=count(1), default=GK_STARTS,
                         help="--aero gk from the quasistatic design: GK paths from this many of its best distinct "
                              f"optima (default {GK_STARTS})")
     parser.add_argument("--max-iter", type=int, default=500, help="IPOPT iteration limit per solve, default 500")
     parser.add_argument("--compile-kernels", choices=("auto", "yes", "no"), default="auto",
                         help="C-compile the derivative kernels (cached); auto: GK on more than %d strips"
                              % COMPILE_ABOVE_STRIPS)
-
-
-def _positive(text: str) -> int:
-    import argparse
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return value
 
 
 def _strip_triple(text: str) -> tuple:
