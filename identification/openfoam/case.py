@@ -43,14 +43,14 @@ STEADY_SOLVERS = ("simpleFoam", "pimpleFoam")
 #: GAMG tolerances (tolerance, relTol) of p and pFinal in PIMPLE.  "tight": the pitching study's;
 #: "loose": the transition trials' (pFinal 1e-7 / relTol 0 took 160-230 GAMG sweeps a step, five
 #: times the cost, for continuity errors already 1e-8).
+PRESSURE_TOLERANCES = {"tight": {"p": (1e-7, 0.01), "pFinal": (1e-7, 0.0)},
+                       "loose": {"p": (1e-6, 0.05), "pFinal": (1e-6, 0.02)}}
 #: How a pitching section moves its mesh: "solid_body", the whole mesh rotates (the far field
 #: too, at the pitch rate times its distance: at 80 c and k = 1.40 the far field sweeps at 39
 #: times U and the forces go wrong from the first half cycle, docs/cfd.md); "morphing", the
 #: aerofoil rotates, the far field stays fixed and the cells between follow a displacement
 #: Laplacian (diffusivity quadratic in the inverse distance to the aerofoil: rigid near the wall).
 MESH_MOTIONS = ("solid_body", "morphing")
-PRESSURE_TOLERANCES = {"tight": {"p": (1e-7, 0.01), "pFinal": (1e-7, 0.0)},
-                       "loose": {"p": (1e-6, 0.05), "pFinal": (1e-6, 0.02)}}
 
 
 @dataclass(frozen=True)
