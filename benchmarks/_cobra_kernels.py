@@ -13,7 +13,8 @@ import numpy as np
 from gkflight.dynamics.aircraft import build_aircraft
 from gkflight.ocp.cobra import build_cobra
 
-__all__ = ["FROZEN", "clock", "evaluation_cpu_times", "frozen_influence", "induced_main", "since"]
+__all__ = ["FROZEN", "IMAGES_COMPUTED", "clock", "evaluation_cpu_times", "frozen_influence", "images_computed",
+           "induced_main", "since"]
 
 
 def evaluation_cpu_times(problem, guess, repeats=3):
@@ -72,6 +73,27 @@ def frozen_influence(active: bool):
         AeroModel.node_influence = original
 
 
+#: ``--induced`` label suffix of the path before the mirror images' flows were reflected: in symmetric
+#: flight every strip's flow computed (``AeroModel.mirrored`` without images)
+IMAGES_COMPUTED = "images-computed"
+
+
+@contextmanager
+def images_computed(active: bool):
+    """While ``active``, the designer's symmetric-flight Functions built compute every strip's flow
+    (no mirror images: the path before ``Aircraft.symmetric`` reflected them)."""
+    if not active:
+        yield
+        return
+    from gkflight.dynamics import aero_model
+    original = aero_model.mirror_images
+    aero_model.mirror_images = lambda strips: {}
+    try:
+        yield
+    finally:
+        aero_model.mirror_images = original
+
+
 def induced_main(args, config, spec):
     """The cobra with each induced-flow model of ``--induced`` side by side (module docstring)."""
     models = [m for m in args.induced.split(",") if m]
@@ -81,7 +103,7 @@ def induced_main(args, config, spec):
     rows = []
     for label in models:
         induced, _, diagnostic = label.partition(":")
-        with frozen_influence(diagnostic == FROZEN):
+        with frozen_influence(FROZEN in diagnostic.split("+")), images_computed(IMAGES_COMPUTED in diagnostic.split("+")):
             start = clock()
             aircraft = build_aircraft(config.replace(induced=induced), aero=args.aero, h=spec.h)
             aircraft_s = since(start)

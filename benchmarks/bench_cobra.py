@@ -11,11 +11,10 @@ Run: python benchmarks/bench_cobra.py [--strips 15,6,4] [--h-ms 10] [--max-iter 
      python benchmarks/bench_cobra.py --layouts [--strips 4,2,2] [--compile]
      python benchmarks/bench_cobra.py --induced none,unsteady-lifting-line [--aero gk] [--strips 15,6,4] [--compile]
 
-``--compare``: the quasistatic cobra cold from the trim rollout, today's path (the exact Hessian
-alone on unmerged serial kernels, as ``gkflight cobra --fresh`` ran before) and the default
-strategy on the new kernels (merged common subexpressions; on one thread, on every usable CPU,
-``--compile`` also on the compiled split kernels) side by side in one run: build, solve wall and
-CPU time, the load, iterations, objective.  ``--kernels``: the derivative kernels' sizes, one
+``--compare``: the quasistatic cobra cold from the trim rollout by the default strategy, the path
+before (every strip's flow computed in symmetric flight) and today's (the mirror images' flows
+reflected; on one thread, on every usable CPU, ``--compile`` also on the compiled split kernels)
+side by side in one run: build, solve wall and CPU time, the load, iterations, objective.  ``--kernels``: the derivative kernels' sizes, one
 evaluation of each uncompiled (today's, the new merged ones, on 2 threads) and compiled split at
 each flag set in an empty cache (compile wall and compiler CPU).  ``--layouts``: the GK cobra's
 carried state in symmetric flight side by side, every GK state p (the layout before) and one of
@@ -25,7 +24,8 @@ the compiled split kernels).
 
 ``--induced LIST``: the cobra (``--aero``) on the aircraft with each of the induced-flow models of
 LIST (``AircraftConfig.induced``; ``MODEL:frozen-influence``, a diagnostic: the lifting line's influence
-held at the zero-joint-angle geometry) side by side in one run: the carried states a node, variables,
+held at the zero-joint-angle geometry; ``MODEL:images-computed``, the path before: in symmetric flight every
+strip's flow computed, not the mirror images' reflected; ``+`` joins the two) side by side in one run: the carried states a node, variables,
 the dynamics' Hessian and Jacobian instructions a step, aircraft and kernel build, C compile
 (``--compile``: split, -O0) and solver set-up times, one evaluation of jac_g / hess_lag (wall / CPU)
 at each problem's trim rollout, and each model's cost against the first one's.
@@ -80,7 +80,7 @@ from pathlib import Path
 
 import numpy as np
 
-from _cobra_kernels import clock, evaluation_cpu_times, induced_main, since
+from _cobra_kernels import clock, evaluation_cpu_times, images_computed, induced_main, since
 from _timing import best_of, recorded
 
 from gkflight.dynamics.aircraft import build_aircraft
@@ -320,26 +320,28 @@ def kernel_options(today: bool, threads: int):
 
 
 def compare_main(args, config, spec):
-    """The quasistatic cobra cold from the trim rollout: today's path (unmerged serial kernels, the
-    exact Hessian alone, as ``gkflight cobra --fresh`` ran) against the default strategy
-    (quasi-Newton then exact Hessian) on the new kernels, on one thread and on every usable CPU,
-    and (``--compile``) on the compiled split kernels; each build and solve timed in this run."""
+    """The quasistatic cobra cold from the trim rollout by the default strategy (quasi-Newton then
+    exact Hessian, merged kernels): the path before (every strip's flow computed in symmetric
+    flight) against today's (the mirror images' flows reflected, ``Aircraft.symmetric``), on one
+    thread and on every usable CPU, and (``--compile``) on the compiled split kernels; each build
+    and solve timed in this run."""
     from gkflight.dynamics.compiled import available_cpus
     from gkflight.ocp.strategy import Start, Strategy, solve_from_start
-    aircraft = build_aircraft(config, aero="quasistatic", h=spec.h)
-    paths = [("today: exact Hessian, unmerged serial kernels", True, 1, Strategy(rollout_quasi_newton_iter=0), False),
-             ("new: two-phase, merged kernels, 1 thread", False, 1, Strategy(), False)]
+    aircraft = build_aircraft(config, aero="quasistatic", h=spec.h)  # its strip count for the header
+    paths = [("before: two-phase, merged kernels, every strip's flow computed, 1 thread", True, 1, Strategy(), False),
+             ("new: two-phase, merged kernels, mirror images reflected, 1 thread", False, 1, Strategy(), False)]
     if available_cpus() > 1:
-        paths.append((f"new: two-phase, merged kernels, {available_cpus()} threads", False, available_cpus(),
-                      Strategy(), False))
+        paths.append((f"new: two-phase, merged kernels, mirror images reflected, {available_cpus()} threads", False,
+                      available_cpus(), Strategy(), False))
     if args.compile:
         paths.append(("new: two-phase, compiled split kernels (-O0), 1 thread", False, 1, Strategy(), True))
     print(f"cobra, quasistatic, {aircraft.n_strips} strips, N = {spec.n_intervals} x M = {spec.steps_per_interval}, "
           f"h = {spec.h * 1e3:g} ms, from the trim rollout; usable CPUs {available_cpus()}", flush=True)
-    for label, today, threads, strategy, compiled in paths:
+    for label, before, threads, strategy, compiled in paths:
         start = clock()
-        with kernel_options(today, threads):
-            problem = build_cobra(aircraft, spec, compile_kernels=compiled, kernel_blocks="auto" if compiled else 1)
+        with kernel_options(False, threads), images_computed(before):
+            problem = build_cobra(build_aircraft(config, aero="quasistatic", h=spec.h), spec,
+                                  compile_kernels=compiled, kernel_blocks="auto" if compiled else 1)
         problem.transcription.solver()
         sizes = problem.transcription.groups[0].kernel_sizes
         print(f"[{label}] build {since(start)}; Hessian kernel {sum(sizes['hessian_blocks'])} instructions a step "

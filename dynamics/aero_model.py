@@ -21,8 +21,8 @@ from .induced import (added_mass_loads, carry_through_loads, circulation_precond
                       effective_flow, influence,
                       lifting_line_count, relaxed_circulation, strip_circulation)
 from .layouts import CONTROLS
-from .strip import (fuselage_drag, quasistatic_separation, section_air_velocity, section_coefficients,
-                    section_flow, section_loads, strip_semichords)
+from .strip import (fuselage_drag, mirror_images, quasistatic_separation, section_air_velocity,
+                    section_coefficients, section_flow, section_loads, strip_semichords)
 
 __all__ = ["IntervalFlow", "interval_flow", "interval_loads", "AeroModel"]
 
@@ -52,19 +52,25 @@ def _midpoint_attitude(q_a, q_b):
     return s / ca.norm_2(s)
 
 
-def interval_flow(strips, q_a, q_b, v, omega, joints_a, joints_b, wind=None) -> IntervalFlow:
+def interval_flow(strips, q_a, q_b, v, omega, joints_a, joints_b, wind=None, images=None) -> IntervalFlow:
     """Strip kinematics over an interval at its midpoint (see module docstring); ``wind``: the
     interval's inertial wind (3, uniform over the aircraft) or None (still air); ``joints_a``,
-    ``joints_b`` the joint angles and rates (``c[CONTROLS.joints]``) at its two nodes."""
+    ``joints_b`` the joint angles and rates (``c[CONTROLS.joints]``) at its two nodes.
+    ``images`` ({strip: its mirror image}, :func:`mirror_images`; symmetric flight only): those
+    strips' flows are their images' reflected (:func:`_append_image`), not computed."""
     q_mid = _midpoint_attitude(q_a, q_b)
     v_body = quat.rotate_inverse(q_mid, v)
     wind_body = None if wind is None else quat.rotate_inverse(q_mid, wind)
     angles = 0.5 * (joints_a[CONTROLS.joint_angles] + joints_b[CONTROLS.joint_angles])
     rates = 0.5 * (joints_a[CONTROLS.joint_rates] + joints_b[CONTROLS.joint_rates])
     out = IntervalFlow([], [], [], [], [], [], [], [], [], v_body, omega, q_mid, wind_body)
+    images = images or {}
     for strip_set in strips:
         rotation, hinge, omega_rel = strip_set.placement(angles, rates)
         for j in range(strip_set.count):
+            if len(out.alpha) in images:
+                _append_image(out, images[len(out.alpha)])
+                continue
             arm = ca.mtimes(rotation, ca.DM(strip_set.quarter_chord_m[j]))
             point = hinge + arm
             point_rate = ca.cross(omega_rel, arm)
@@ -83,6 +89,21 @@ def interval_flow(strips, q_a, q_b, v, omega, joints_a, joints_b, wind=None) -> 
             out.normal_axis.append(n)
             out.rotation_rate.append(omega + omega_rel)
     return out
+
+
+#: the mirror y -> -y of a body-frame polar vector (a pseudo-vector's is its negative)
+_REFLECT = ca.DM([1.0, -1.0, 1.0])
+
+
+def _append_image(out: IntervalFlow, k: int) -> None:
+    """Append to ``out`` the mirror image of its strip ``k``: the same section flow (alpha, U,
+    V_t, V_n: the image's expressions, not new ones), polar vectors reflected, the rotation rate
+    (a pseudo-vector) reflected and negated.  Exact in symmetric flight (docs/ocp.md, "Symmetric flight")."""
+    for name in ("alpha", "airspeed", "v_t", "v_n"):
+        getattr(out, name).append(getattr(out, name)[k])
+    for name in ("air_velocity", "point", "point_velocity", "chord_axis", "normal_axis"):
+        getattr(out, name).append(_REFLECT * getattr(out, name)[k])
+    out.rotation_rate.append(-_REFLECT * out.rotation_rate[k])
 
 
 def interval_loads(config, strips, flow: IntervalFlow, surfaces, p_values, aero: str, effective=None):
@@ -151,6 +172,9 @@ class AeroModel:
     aero: str
     h: float
     wind: object = None  # the interval's inertial wind (3) or None (still air)
+    #: symmetric flight only (mirror-symmetric state and controls, no side wind): the mirror
+    #: images' flows are reflected, not computed (:func:`mirror_images`)
+    mirrored: bool = False
 
     @cached_property
     def aerofoils(self) -> tuple:
@@ -165,7 +189,7 @@ class AeroModel:
         return len(self.aerofoils)
 
     def flow(self, q_a, q_b, v, omega, joints_a, joints_b) -> IntervalFlow:
-        return interval_flow(self.strips, q_a, q_b, v, omega, joints_a, joints_b, self.wind)
+        return interval_flow(self.strips, q_a, q_b, v, omega, joints_a, joints_b, self.wind, self.images)
 
     def loads(self, flow, surfaces, p_values, effective=None):
         return interval_loads(self.config, self.strips, flow, surfaces, p_values, self.aero, effective)
@@ -189,16 +213,23 @@ class AeroModel:
         """Circulations of one interval's lifting line, steady or unsteady (0 without it)."""
         return lifting_line_count(self.strips) if self.lifting_line or self.unsteady else 0
 
+    @property
+    def images(self) -> dict | None:
+        """The mirror images not computed (``mirrored``), else None."""
+        return mirror_images(self.strips) if self.mirrored else None
+
     def effective(self, flow, gamma, at=None):
         """The lifting line's ``induced.EffectiveFlow`` of ``flow`` at the circulations ``gamma``,
         with the influence ``at`` (``node_influence``; None: at the interval's own geometry)."""
-        return effective_flow(self.config, self.strips, flow, gamma, at)
+        return effective_flow(self.config, self.strips, flow, gamma, at, self.images)
 
-    def node_influence(self, joints):
+    def node_influence(self, joints, every_row: bool = False):
         """The lifting line's ``induced.Influence`` at the strip geometry of the joint angles of
-        ``joints`` (``c[CONTROLS.joints]`` of a node)."""
+        ``joints`` (``c[CONTROLS.joints]`` of a node); ``mirrored``: without the images' rows,
+        unless ``every_row``."""
         identity, zero = ca.DM([1, 0, 0, 0]), ca.DM.zeros(3)
-        return influence(self.config, self.strips, self.flow(identity, identity, zero, zero, joints, joints))
+        return influence(self.config, self.strips, self.flow(identity, identity, zero, zero, joints, joints),
+                         None if every_row else self.images)
 
     def strip_circulation(self, flow, surfaces, p_values):
         return strip_circulation(self.config, self.strips, flow, surfaces, p_values, CONTROLS.surface_index)
@@ -215,7 +246,7 @@ class AeroModel:
     def circulation_preconditioner(self) -> np.ndarray:
         """``induced.circulation_preconditioner`` of the strips at zero joint angles (numeric)."""
         still = ca.DM.zeros(CONTROLS.joints.stop - CONTROLS.joints.start)
-        return circulation_preconditioner(self.config, self.strips, self.node_influence(still), self.h)
+        return circulation_preconditioner(self.config, self.strips, self.node_influence(still, every_row=True), self.h)
 
     def node_loads(self, previous, current):
         """Added-mass (force, torque) in the body frame at the node between two intervals."""

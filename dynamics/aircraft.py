@@ -71,7 +71,7 @@ from .wind import WIND_SIZE
 
 __all__ = ["AERO_MODES", "WING_SIDES", "WINGS", "SURFACE_CONTROLS", "ANGLE_NAMES", "RATE_NAMES", "CONTROL_NAMES",
            "BASE_STATE_NAMES", "StateLayout", "ControlLayout", "CONTROLS", "StepInputLayout", "IntervalFlow",
-           "interval_flow", "interval_loads", "ParametricFunctions", "Aircraft", "build_multibody", "build_strips",
+           "interval_flow", "interval_loads", "ParametricFunctions", "SymmetricFunctions", "Aircraft", "build_multibody", "build_strips",
            "strip_semichords", "state_layout_of", "build_aircraft", "aircraft_parameter_layout"]
 
 
@@ -115,6 +115,15 @@ def _check_strip_placement(strips, multibody: Multibody) -> None:
 # ----------------------------------------------------------------------------------------
 # the aircraft
 # ----------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class SymmetricFunctions:
+    """The aircraft's ``step`` and ``defect`` (same inputs and outputs) for symmetric flight:
+    equal to them on a mirror-symmetric state and controls, wrong otherwise."""
+
+    step: ca.Function
+    defect: ca.Function
+
+
 @dataclass(frozen=True)
 class Aircraft:
     """An assembled aircraft and its CasADi Functions (see module docstring).
@@ -172,8 +181,25 @@ class Aircraft:
     def parametric(self) -> ParametricFunctions:
         """The Functions with the parameters and the interval winds as inputs (built once, on
         first use; docs/aircraft.md, "Parametric step and wind")."""
+        return self._parametric(mirrored=False)
+
+    @cached_property
+    def symmetric(self) -> SymmetricFunctions:
+        """``step`` and ``defect`` for symmetric flight only, the mirror images' strip flows
+        reflected, not computed (``AeroModel.mirrored``; built once, on first use; docs/ocp.md,
+        "Symmetric flight")."""
         functions = build_functions(self.config, self.multibody, self.strips, self.state_layout, self.aero,
-                                    self.h, self.newton_tol, self.max_iter, self.parameter_layout)
+                                    self.h, self.newton_tol, self.max_iter, None, mirrored=True)
+        return SymmetricFunctions(functions["step"], functions["defect"])
+
+    @cached_property
+    def symmetric_parametric(self) -> ParametricFunctions:
+        """:attr:`parametric` for symmetric flight only (no side wind), as :attr:`symmetric`."""
+        return self._parametric(mirrored=True)
+
+    def _parametric(self, mirrored: bool) -> ParametricFunctions:
+        functions = build_functions(self.config, self.multibody, self.strips, self.state_layout, self.aero,
+                                    self.h, self.newton_tol, self.max_iter, self.parameter_layout, mirrored)
         names = [f.name for f in dataclasses.fields(ParametricFunctions) if f.name != "layout"]
         return ParametricFunctions(layout=self.parameter_layout, **{n: functions[n] for n in names})
 

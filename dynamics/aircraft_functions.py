@@ -508,10 +508,11 @@ def _check_unsteady(config: AircraftConfig, model: AeroModel, layout: StateLayou
 
 def build_functions(config: AircraftConfig, multibody: Multibody, strips: tuple, layout: StateLayout,
                     aero: str, h: float, newton_tol: float, max_iter: int,
-                    parameter_layout: ParameterLayout | None) -> dict:
+                    parameter_layout: ParameterLayout | None, mirrored: bool = False) -> dict:
     """Every Function of the aircraft: baked (``parameter_layout`` None: the case file's numbers,
-    still air) or parametric (parameters and winds as inputs, ``ParametricFunctions``)."""
-    model = AeroModel(config, strips, aero, h)
+    still air) or parametric (parameters and winds as inputs, ``ParametricFunctions``);
+    ``mirrored``: for symmetric flight only (``AeroModel.mirrored``)."""
+    model = AeroModel(config, strips, aero, h, mirrored=mirrored)
     extra = ExtraInputs.symbols(parameter_layout, ca.SX)
     if tuple(layout.strip_names[i] for i in model.lagged) != layout.lagged[: layout.n_lag]:
         raise ValueError(f"the state layout's lagged strips {layout.lagged} are not the strips with a lagged-angle "

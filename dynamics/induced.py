@@ -123,15 +123,25 @@ class EffectiveFlow:
 class Influence:
     """The lifting line at one geometry: its horseshoes (strips then the carry-through) and the
     induced velocity per unit circulation along each control point's chord and normal axes
-    (``lifting_line.projected_influence``: W_t, W_n)."""
+    (``lifting_line.projected_influence``: W_t, W_n), at every control point or (``images``, in
+    symmetric flight) not at the mirror images' (their rows are their images')."""
 
     shoes: object
     projected: tuple
+    images: dict | None = None
+
+    @property
+    def rows(self) -> list | None:
+        """The horseshoes of the rows of ``projected`` (None: every one)."""
+        if not self.images:
+            return None
+        return [i for i in range(self.shoes.count) if i not in self.images]
 
 
-def influence(config, strips, geometry) -> Influence:
+def influence(config, strips, geometry, images: dict | None = None) -> Influence:
     """The influence of the strips at the points and axes of ``geometry`` (an
-    ``aero_model.IntervalFlow``: the geometry of its joint angles), with the carry-through."""
+    ``aero_model.IntervalFlow``: the geometry of its joint angles), with the carry-through;
+    ``images`` (``strip.mirror_images``, symmetric flight only): their rows left out."""
     carry = carry_through_strip(config)
     chord = _horseshoe_chords(config, strips)
     width = np.concatenate([s.width_m for s in strips] + [carry.width_m])
@@ -140,29 +150,49 @@ def influence(config, strips, geometry) -> Influence:
                           ca.horzcat(*geometry.normal_axis, ca.DM(carry.normal_axis[0])), chord, width,
                           control_points=CONTROL_POINTS, direction=ll.trailing_direction(TRAILING),
                           wake_core_fraction=WAKE_CORE_FRACTION, surfaces=_surface_labels(strips))
-    matrices = ll.influence_matrices(shoes, shoes.control, ll.trailing_direction(TRAILING))
-    return Influence(shoes, ll.projected_influence(matrices, shoes.chord_axis, shoes.normal_axis))
+    at = Influence(shoes, (), images or None)
+    rows = at.rows
+    matrices = ll.influence_matrices(shoes, shoes.control, ll.trailing_direction(TRAILING), rows=rows)
+    axes = (shoes.chord_axis, shoes.normal_axis) if rows is None else (shoes.chord_axis[:, rows],
+                                                                        shoes.normal_axis[:, rows])
+    return Influence(shoes, ll.projected_influence(matrices, *axes), at.images)
 
 
 def influence_pairs(at: Influence) -> tuple:
     """(p, W_t, W_n) of ``at`` as columns: ``lifting_line.pair_inputs`` and the projected influence
     row-major (i N + j), for the fast rollout's loop over the pairs (dynamics/fast_influence.c)."""
+    _check_every_row(at, "influence_pairs")
     w_t, w_n = at.projected
     return (ll.pair_inputs(at.shoes, ll.trailing_direction(TRAILING)), ca.vec(ca.SX(w_t).T), ca.vec(ca.SX(w_n).T))
 
 
-def effective_flow(config, strips, flow, gamma, at: Influence | None = None) -> EffectiveFlow:
+def _check_every_row(at: Influence, user: str) -> None:
+    if at.rows is not None:
+        raise ValueError(f"{user} needs the influence at every control point (built without mirror images)")
+
+
+def effective_flow(config, strips, flow, gamma, at: Influence | None = None,
+                   images: dict | None = None) -> EffectiveFlow:
     """The strips' flow with the induced velocity of the circulations ``gamma`` (column, strips then
     the carry-through); ``flow``: the interval's ``aero_model.IntervalFlow``; ``at``: the
-    influence to use (None: that of the interval's own geometry)."""
-    at = influence(config, strips, flow) if at is None else at
+    influence to use (None: that of the interval's own geometry, without the rows of ``images``).
+    An influence without the images' rows gives each image its image's effective flow (exact in
+    symmetric flight: the induced flow is mirror-symmetric there)."""
+    at = influence(config, strips, flow, images) if at is None else at
     carry = carry_through_strip(config)
     point = ca.DM(carry.quarter_chord_m[0])
     air = section_air_velocity(flow.v_body, flow.omega, point, 0, flow.wind_body)
     carry_alpha, _, carry_t, carry_n = section_flow(air, ca.DM(carry.chord_axis[0]), ca.DM(carry.normal_axis[0]))
-    alpha, speed, v_t, v_n = ll.projected_flow(at.shoes, ca.horzcat(*flow.v_t, carry_t), ca.horzcat(*flow.v_n, carry_n),
-                                               at.projected, gamma)
+    v_t, v_n = list(flow.v_t) + [carry_t], list(flow.v_n) + [carry_n]
+    rows = at.rows
+    if rows is not None:
+        v_t, v_n = [v_t[i] for i in rows], [v_n[i] for i in rows]
+    alpha, speed, v_t, v_n = ll.projected_flow(at.shoes, ca.horzcat(*v_t), ca.horzcat(*v_n), at.projected, gamma, rows)
     split = [ca.horzsplit(ca.reshape(row, 1, -1)) for row in (alpha, speed, v_t, v_n)]
+    if rows is not None:  # every horseshoe: an image takes its image's row
+        slot = {i: j for j, i in enumerate(rows)}
+        order = [slot[at.images.get(i, i)] for i in range(at.shoes.count)]
+        split = [[values[j] for j in order] for values in split]
     return EffectiveFlow(*split, gamma, point, quasistatic_separation(carry_alpha, carry.aerofoil))
 
 
@@ -243,6 +273,7 @@ def circulation_preconditioner(config, strips, at: Influence, h) -> np.ndarray:
 
     U_ref = ``CIRCULATION_REFERENCE_SPEED_M_S``: the linearly implicit Euler matrix of the
     attached lifting line at U_ref, frozen.  Any P keeps the fixed point; P -> I as h -> 0."""
+    _check_every_row(at, "circulation_preconditioner")
     lag = check_circulation_lag(config)
     chord = _horseshoe_chords(config, strips)
     _, w_n = at.projected

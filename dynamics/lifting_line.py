@@ -306,12 +306,14 @@ def trailing_direction(trailing: str, freestream=None):
     return v / _sqrt(_dot(v, v) + AIRSPEED_FLOOR ** 2)
 
 
-def influence_matrices(shoes: Horseshoes, points, direction, exclude_self_bound: bool | None = None):
+def influence_matrices(shoes: Horseshoes, points, direction, exclude_self_bound: bool | None = None,
+                       rows=None):
     """(W_x, W_y, W_z), N_p x N each: velocity at ``points`` (3 x N_p) per unit Gamma_j.
 
     ``direction``: the trailing legs' unit vector u (3 x 1).  ``exclude_self_bound`` drops the
     bound segment j from point j (points on their own bound lines); default: when the
-    formulation is ``"bound"`` and ``points`` are the control points.
+    formulation is ``"bound"`` and ``points`` are the control points.  ``rows``: of the points,
+    only these (indices, in order; N_p = len(rows)), each with its own self-exclusion and wake core.
     """
     points = _columns(points, "points")
     count = shoes.count
@@ -327,8 +329,8 @@ def influence_matrices(shoes: Horseshoes, points, direction, exclude_self_bound:
     core2 = shoes.core_fraction ** 2 * length2
     wake2 = shoes.wake_core_fraction ** 2 * shoes.chord ** 2
     labels = np.asarray(shoes.surfaces) if shoes.surfaces is not None and points is shoes.control else None
-    rows = ([], [], [])
-    for i in range(int(points.shape[1])):
+    out = ([], [], [])
+    for i in (range(int(points.shape[1])) if rows is None else rows):
         x = _broadcast(points[:, i:i + 1], count)
         ra, rb = x - start, x - end
         bound = _segment_velocity(ra, rb, length2, core2)
@@ -342,8 +344,8 @@ def influence_matrices(shoes: Horseshoes, points, direction, exclude_self_bound:
             leg_core2 = core2 + wake2 * (ca.DM(across).T if symbolic else across)
         velocity = bound + _leg_velocity(rb, u, leg_core2) - _leg_velocity(ra, u, leg_core2)
         for k in range(3):
-            rows[k].append(velocity[k, :])
-    return tuple(ca.vertcat(*row) if symbolic else np.vstack(row) for row in rows)
+            out[k].append(velocity[k, :])
+    return tuple(ca.vertcat(*row) if symbolic else np.vstack(row) for row in out)
 
 
 def pair_inputs(shoes: Horseshoes, direction):
@@ -382,36 +384,41 @@ def induced_velocity(matrices, gamma):
 
 
 def projected_influence(matrices, chord_axis, normal_axis):
-    """(W_t, W_n), N x N: the influence (W_x, W_y, W_z) at N control points projected on their
-    chord and normal axes t_i, n_i (3 x N), W_t[i, j] = t_i . w_ij, so that the induced part of
-    V_t, V_n is one product each (:func:`projected_flow`)."""
+    """(W_t, W_n), N_p x N: the influence (W_x, W_y, W_z) at N_p control points (all N, or the
+    ``rows`` of :func:`influence_matrices`) projected on their chord and normal axes t_i, n_i
+    (3 x N_p), W_t[i, j] = t_i . w_ij, so that the induced part of V_t, V_n is one product each
+    (:func:`projected_flow`)."""
     w_x, _, _ = matrices
-    count = int(w_x.shape[0])
+    count, shoes = int(w_x.shape[0]), int(w_x.shape[1])  # rows: the points (all, or some: influence_matrices)
     t, n = _broadcast(_columns(chord_axis, "chord_axis", count), count), \
         _broadcast(_columns(normal_axis, "normal_axis", count), count)
     if is_symbolic(t, n, *matrices):
         def weights(a, k):
-            return ca.repmat(ca.reshape(a[k, :], count, 1), 1, count)
+            return ca.repmat(ca.reshape(a[k, :], count, 1), 1, shoes)
         return tuple(sum(weights(a, k) * matrices[k] for k in range(3)) for a in (t, n))
     return tuple(sum(np.asarray(a)[k][:, None] * matrices[k] for k in range(3)) for a in (t, n))
 
 
-def projected_flow(shoes: Horseshoes, v_t, v_n, projected, gamma):
+def projected_flow(shoes: Horseshoes, v_t, v_n, projected, gamma, rows=None):
     """(alpha, U, V_t, V_n) per strip (rows) from the geometric V_t, V_n (rows) and the
     projected influence (W_t, W_n) of :func:`projected_influence`: V_t + W_t Gamma,
     V_n + W_n Gamma (+ Gamma / (pi c) for ``"three_quarter"``): :func:`effective_flow` with
-    the product taken after the projection (equal to round-off at the same axes)."""
-    count = shoes.count
+    the product taken after the projection (equal to round-off at the same axes).  ``rows``: the
+    strips of the influence's rows (:func:`influence_matrices`), and of V_t, V_n, and out."""
+    count = shoes.count if rows is None else len(rows)
+    picked = list(range(shoes.count)) if rows is None else list(rows)
     if is_symbolic(v_t, v_n, gamma, *projected):
         shoes = _casadi_shoes(shoes)
         g = ca.reshape(gamma, -1, 1) if is_symbolic(gamma) else ca.DM(np.ravel(gamma))
         w_t, w_n = (ca.reshape(ca.mtimes(w, g), 1, count) for w in projected)
+        own, chord = g[picked], shoes.chord[:, picked]
     else:
         g = np.ravel(gamma)
         w_t, w_n = (w @ g for w in projected)
+        own, chord = g[picked], np.ravel(shoes.chord)[picked]
     v_t, v_n = _row(v_t, count) + w_t, _row(v_n, count) + w_n
     if shoes.formulation == "three_quarter":
-        v_n = v_n + _row(gamma, count) / (math.pi * shoes.chord)
+        v_n = v_n + _row(own, count) / (math.pi * chord)
     speed = _sqrt(v_t * v_t + v_n * v_n + AIRSPEED_FLOOR ** 2)
     atan2 = ca.atan2 if is_symbolic(v_n, v_t) else np.arctan2
     return atan2(v_n, -v_t), speed, v_t, v_n

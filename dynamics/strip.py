@@ -44,7 +44,7 @@ from .multibody import joint_angular_velocity, joint_rotation, wing_joints
 
 __all__ = ["AIRSPEED_FLOOR", "StripSet", "wing_strips", "horizontal_tail_strips", "vertical_tail_strips",
            "section_air_velocity", "section_flow", "section_coefficients", "quasistatic_separation", "section_loads",
-           "fuselage_drag", "strip_semichords"]
+           "fuselage_drag", "strip_semichords", "mirror_images"]
 
 #: Floor (m/s) inside U = sqrt(V_t^2 + V_n^2 + floor^2), keeps derivatives finite at U = 0.
 AIRSPEED_FLOOR = 1e-9
@@ -229,3 +229,21 @@ def fuselage_drag(air_velocity, fuselage: FuselageConfig, density):
 def strip_semichords(strips) -> np.ndarray:
     """Semichord b = c/2 of every strip of the strip sets ``strips`` (m), in strip order."""
     return np.concatenate([0.5 * s.chord_m for s in strips])
+
+
+def mirror_images(strips) -> dict:
+    """{strip index: index of its mirror image} of the strips whose image comes first in
+    ``strips``: the right wing's strip i (the left wing's strip i), the horizontal tail's strips of
+    its second half (strip n-1-i); the fin's strips are their own images."""
+    start, offsets = 0, {}
+    for s in strips:
+        offsets[s.name] = start
+        start += s.count
+    out = {}
+    for s in strips:
+        for i in range(s.count):
+            if s.name == "right_wing" and "left_wing" in offsets:
+                out[offsets[s.name] + i] = offsets["left_wing"] + i
+            elif s.name == "horizontal_tail" and s.count - 1 - i < i:
+                out[offsets[s.name] + i] = offsets[s.name] + s.count - 1 - i
+    return out

@@ -201,10 +201,11 @@ def shooting_model(aircraft: Aircraft, delay_homotopy: bool = False, lateral: bo
         x, xn = kind.sym("x", n), kind.sym("x_next", n)
         cs = [kind.sym(name, CONTROLS.size) for name in ("c_prev", "c", "c_next")]
         if not delay_homotopy:
-            return x, xn, cs, [], aircraft.defect, aircraft.step
+            own = aircraft if lateral else aircraft.symmetric  # symmetric flight: the images reflected
+            return x, xn, cs, [], own.defect, own.step
         scale = kind.sym("delay_scale")
         parameters, calm = delay_scaled_parameters(aircraft, scale), kind.zeros(3)
-        parametric = aircraft.parametric
+        parametric = aircraft.parametric if lateral else aircraft.symmetric_parametric
         return (x, xn, cs, [scale], lambda *a: parametric.defect(*a, parameters, calm, calm),
                 lambda *a: parametric.step(*a, parameters, calm, calm))
     x, xn, cs, delay_scale, defect, _ = functions(ca.SX)

@@ -66,7 +66,7 @@ FULL_STUDY = {"mesh": "coarse", "steady_alpha_deg": DEFAULT_STEADY_ALPHA_DEG,
 SMOKE_RUN_OPTIONS = ("steady_iterations", "min_steps_per_cycle", "outer_correctors", "max_courant")
 #: The command-line flag of each Python argument an error may name (ArgumentError.with_flags).
 FLAGS = {"reduced_frequencies": "--k", "cycles": "--cycles", "steady_alpha_deg": "--steady-alpha-deg",
-         "processes": "--processes", "aircraft_section": "--aircraft-section", "settled_cl_std": "--settled-cl-std"}
+         "processes": "--processes", "aircraft_section": "--aircraft-section", "settled_cl_std": "--settled-cl-std", "polar_file": "--polar"}
 
 
 class SweepNotSettled(ArgumentError, RuntimeError):
@@ -345,7 +345,7 @@ def run_cfd_pitching(out_dir, *, section: str = "naca0012", reynolds: float = 3e
                      run_options: dict | None = None, verbose: bool = True, figures: bool = True,
                      smoke: bool = False, overwrite: bool = False, setup: str = "wall_function",
                      farfield_chords: float | None = None,
-                     max_convective_times: float = MAX_CONVECTIVE_TIMES) -> CfdPitchingResult:
+                     max_convective_times: float = MAX_CONVECTIVE_TIMES, polar_file=None) -> CfdPitchingResult:
     """Run (or reuse) the steady sweep and the pitching cases, fit t1, t2, write the outputs.
 
     ``mesh``, ``steady_alpha_deg``, ``reduced_frequencies``, ``cycles`` and ``settled_cl_std``
@@ -359,7 +359,15 @@ def run_cfd_pitching(out_dir, *, section: str = "naca0012", reynolds: float = 3e
     (:func:`openfoam.run_steady_point`, continued up to ``max_convective_times`` c / U; only the
     settled ones are fitted) and every case runs on the wall-resolved Langtry-Menter set-up
     (``mesh`` a key of ``openfoam.RESOLVED_MESH_LEVELS`` or a MeshSpec, default the set-up's, the
-    "resolved" level with its far field at 80 c; ``farfield_chords`` None keeps the mesh's far field)."""
+    "resolved" level with its far field at 80 c; ``farfield_chords`` None keeps the mesh's far field).
+    ``polar_file`` (transition set-up): an earlier sweep's ``polar.csv`` of the same set-up and mesh, whose
+    points are read back (:func:`openfoam.read_polar_points`) instead of run; its angles are the
+    sweep's unless ``steady_alpha_deg`` is given."""
+    if polar_file is not None and setup != "transition":
+        raise ArgumentError(f"{{polar_file}} reads a gated URANS sweep: it needs setup 'transition', got {literal(repr(setup))}",
+                            polar_file="polar_file")
+    if polar_file is not None and steady_alpha_deg is None:
+        steady_alpha_deg = tuple(openfoam.polar_angles_deg(polar_file))
     defaults = SMOKE if smoke else FULL_STUDY
     mesh, steady_alpha_deg, reduced_frequencies, cycles, settled_cl_std = (
         defaults[key] if value is None else value for key, value in (
@@ -393,7 +401,11 @@ def run_cfd_pitching(out_dir, *, section: str = "naca0012", reynolds: float = 3e
                                      niceness=niceness, progress=say)
 
         # run: the steady sweep and the section it gives, then the pitching cases
-        if setup == "transition":
+        if polar_file is not None:
+            steady_cases = openfoam.read_polar_points(polar_file, steady_runs)
+            polar = tuple(steady_cases)
+            openfoam.polar_csv(polar, out / "polar.csv")
+        elif setup == "transition":
             steady_cases = [openfoam.run_steady_point(run, cases_root / run.name, templates, engine=engine,
                                                       max_convective_times=max_convective_times, processes=processes,
                                                       niceness=niceness, progress=say) for run in steady_runs]
@@ -482,6 +494,9 @@ def add_arguments(parser) -> None:
                         help="transition set-up: far-field distance (chords; default: the mesh's, 16)")
     parser.add_argument("--max-convective-times", type=float, default=MAX_CONVECTIVE_TIMES,
                         help="transition set-up: a steady point not settled by then (c / U) is reported unsteady")
+    parser.add_argument("--polar", default=None, metavar="FILE", dest="polar_file",
+                        help="transition set-up: read the steady sweep back from an earlier run's polar.csv (same "
+                             "set-up and mesh) instead of running it; its angles unless --steady-alpha-deg is given")
     parser.add_argument("--fit-max-k", type=float, default=FIT_MAX_K, help="fit t1, t2 on k <= this; score the rest")
     parser.add_argument("--settled-cl-std", type=float, default=None,
                         help="steady angles whose c_l oscillates more (std, last 25%% of iterations) are not fitted")
@@ -509,7 +524,8 @@ def run(args) -> int:
                                   cases_dir=args.cases, wall_function=args.wall_function,
                                   aircraft_section=args.aircraft_section,
                                   verbose=not args.quiet, smoke=args.smoke, setup=args.setup,
-                                  farfield_chords=args.farfield_chords, max_convective_times=args.max_convective_times)
+                                  farfield_chords=args.farfield_chords, max_convective_times=args.max_convective_times,
+                                  polar_file=args.polar_file)
     except ArgumentError as error:  # the same message with the command line's flags
         raise ValueError(error.with_flags(FLAGS)) from None
     fit = result.fit

@@ -51,12 +51,12 @@ from gkflight.identification.openfoam.mesh import (DEFAULT_WALL_FUNCTION, FLAT_P
 from gkflight.identification.openfoam.polymesh import read_patch_points
 from gkflight.identification.openfoam.results import (SteadyGate, SteadyResult, cycle_changes, cycle_record, force_files,
                                                       measured_yplus, read_force_history, read_yplus_rows,
-                                                      solver_cpu_time, steady_coefficients, steady_gate, window_means,
+                                                      solver_cpu_time, steady_coefficients, GATE_TOLERANCE, steady_gate, window_means,
                                                       write_history_csv, write_record)
 from gkflight.identification.openfoam.runner import (FINISHED_MARK, FOAM_INVALID_PATH, CaseResult, check_mesh_report, extends_run,
                                                      run_case, same_run, stored_run)
-from gkflight.identification.openfoam.steady_points import (POLAR_COLUMNS, SteadyPoint, polar_csv, run_steady_point,
-                                                    settled_points)
+from gkflight.identification.openfoam.steady_points import (POLAR_COLUMNS, SteadyPoint, polar_angles_deg, polar_csv,
+                                                    read_polar_points, run_steady_point, settled_points)
 from gkflight.identification.quasistatic import SteadyShapeFit, fit_drag_and_moment
 from gkflight.identification.section_geometry import (CoordinateSection, Naca4, SectionFileError,
                                                       distance_to_polyline, is_coordinate_file, section_geometry)
@@ -78,12 +78,12 @@ __all__ = [
     "MESH_MOTIONS", "PRESSURE_TOLERANCES", "TRANSITION_SETUP", "URANS_STEADY_FIELDS", "steady_urans_run",
     "TRANSITION_PITCHING_COURANT", "transition_pitching_run",
     # steady_points
-    "SteadyPoint", "run_steady_point", "settled_points", "POLAR_COLUMNS", "polar_csv",
+    "SteadyPoint", "run_steady_point", "settled_points", "POLAR_COLUMNS", "polar_csv", "read_polar_points", "polar_angles_deg",
     # runner
     "FINISHED_MARK", "FOAM_INVALID_PATH", "CaseResult", "check_mesh_report", "stored_run", "same_run", "extends_run", "run_case",
     # results
     "force_files", "read_force_history", "read_yplus_rows", "measured_yplus", "SteadyResult",
-    "steady_coefficients", "SteadyGate", "steady_gate", "window_means", "cycle_record", "cycle_changes",
+    "steady_coefficients", "SteadyGate", "GATE_TOLERANCE", "steady_gate", "window_means", "cycle_record", "cycle_changes",
     "write_record", "write_history_csv", "solver_cpu_time",
     # polymesh
     "read_patch_points",

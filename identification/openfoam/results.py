@@ -16,7 +16,7 @@ from gkflight.identification.data import TimeHistory, read_openfoam_force_coeffi
 from gkflight.identification.openfoam.case import CfdRun
 
 __all__ = ["force_files", "read_force_history", "read_yplus_rows", "measured_yplus", "SteadyResult",
-           "steady_coefficients", "SteadyGate", "steady_gate", "window_means", "cycle_record", "cycle_changes", "write_record", "write_history_csv",
+           "steady_coefficients", "SteadyGate", "GATE_TOLERANCE", "steady_gate", "window_means", "cycle_record", "cycle_changes", "write_record", "write_history_csv",
            "solver_cpu_time"]
 
 
@@ -175,7 +175,11 @@ def window_means(history: TimeHistory, window_convective: float = 5.0) -> list[d
     return out[::-1]
 
 
-def steady_gate(history: TimeHistory, window_convective: float = 5.0, tolerance: float = 0.01,
+#: the steady gate's relative tolerance on the change of the window mean of c_l
+GATE_TOLERANCE = 0.01
+
+
+def steady_gate(history: TimeHistory, window_convective: float = 5.0, tolerance: float = GATE_TOLERANCE,
                 samples: int = 512) -> SteadyGate:
     """Gate of a steady URANS history (time in s; c / U = 2 semichord / airspeed):
     |mean_last - mean_previous| < tolerance |mean_last| over two windows of ``window_convective``."""

@@ -5,15 +5,16 @@ not settle is kept as unsteady (mean, amplitude, dominant Strouhal number) and n
 fitted polar (:func:`settled_points`)."""
 from __future__ import annotations
 
+import csv
 import math
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 from gkflight.identification.openfoam.case import CASE_SPEC, CfdRun
-from gkflight.identification.openfoam.results import SteadyGate, solver_cpu_time, steady_gate
+from gkflight.identification.openfoam.results import GATE_TOLERANCE, SteadyGate, solver_cpu_time, steady_gate
 from gkflight.identification.openfoam.runner import run_case, same_run, stored_run
 
-__all__ = ["SteadyPoint", "run_steady_point", "settled_points", "POLAR_COLUMNS", "polar_csv"]
+__all__ = ["SteadyPoint", "run_steady_point", "settled_points", "POLAR_COLUMNS", "polar_csv", "read_polar_points", "polar_angles_deg"]
 
 
 @dataclass(frozen=True)
@@ -101,3 +102,58 @@ def polar_csv(points, path) -> Path:
     path = Path(path)
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+def read_polar_points(path, runs) -> list[SteadyPoint]:
+    """The points of an earlier sweep's ``polar.csv`` (:func:`polar_csv`), one per run of ``runs``
+    (steady URANS runs), matched by case name, so the file must come from the same set-up, mesh
+    and angles.  The file keeps neither the gate's tolerance (:data:`GATE_TOLERANCE` is assumed)
+    nor the previous window's mean (nan); everything the polar, the section fit and a summary use
+    is read back as written."""
+    path = Path(path)
+    rows = _polar_rows(path)
+    points = []
+    for run in runs:
+        if run.name not in rows:
+            raise ValueError(f"{path}: no row for case {run.name} (alpha {run.alpha_deg:g} deg): the polar must come "
+                             "from a sweep of the same set-up, mesh and angles")
+        line, row = rows[run.name]
+        try:
+            value = {c: float(row[c]) for c in POLAR_COLUMNS if c != "case"}
+        except ValueError as error:
+            raise ValueError(f"{path}: line {line} (case {run.name}): {error}") from None
+        if abs(value["alpha_deg"] - run.alpha_deg) > 1e-9:
+            raise ValueError(f"{path}: line {line}: alpha_deg {value['alpha_deg']:g} for case {run.name} "
+                             f"(alpha {run.alpha_deg:g} deg)")
+        gate = SteadyGate(bool(value["settled"]), value["cl"], value["cd"], value["cm"], math.nan,
+                          value["cl_change_last_window"], value["cl_amplitude"], value["strouhal"],
+                          value["window_convective"], GATE_TOLERANCE, value["end_convective"])
+        yplus = {"mean": value["yplus_mean"], "max": value["yplus_max"]}
+        points.append(SteadyPoint(run.alpha_deg, gate, run.name, value["wall_time_s"], int(value["time_steps"]),
+                                  run.mesh.cells, yplus, value["cpu_time_s"]))
+    return points
+
+
+def polar_angles_deg(path) -> list[float]:
+    """The angles of a ``polar.csv`` (:func:`polar_csv`), in file order."""
+    path = Path(path)
+    out = []
+    for line, row in _polar_rows(path).values():
+        try:
+            out.append(float(row["alpha_deg"]))
+        except ValueError as error:
+            raise ValueError(f"{path}: line {line}: alpha_deg: {error}") from None
+    return out
+
+
+def _polar_rows(path: Path) -> dict:
+    """{case: (line number, row)} of a polar.csv with every column of :data:`POLAR_COLUMNS`."""
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such polar file")
+    with path.open(newline="") as handle:
+        table = csv.DictReader(handle)
+        missing = [c for c in POLAR_COLUMNS if c not in (table.fieldnames or ())]
+        if missing:
+            raise ValueError(f"{path}: line 1: missing column(s) {', '.join(missing)} (a polar.csv of a transition "
+                             "sweep has " + ",".join(POLAR_COLUMNS) + ")")
+        return {row["case"]: (line, row) for line, row in enumerate(table, start=2)}

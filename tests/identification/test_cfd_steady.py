@@ -202,3 +202,62 @@ def test_cfd_pitching_refuses_an_unknown_setup_before_any_cfd(tmp_path):
     with pytest.raises(ValueError, match=r"setup must be one of wall_function, transition, got 'les'"):
         run_cfd_pitching(tmp_path / "x", setup="les", verbose=False)
     assert not (tmp_path / "x").exists()
+
+
+SHIPPED_POLAR = CFD_DIR / "naca0012_re3e5_transition" / "polar" / "polar.csv"
+
+
+def _setup_runs(angles):
+    """The steady URANS runs of the default transition set-up (the shipped sweep's names)."""
+    return [of.steady_urans_run(a, **of.TRANSITION_SETUP) for a in angles]
+
+
+def test_a_polar_read_back_is_the_polar_that_was_written(tmp_path):
+    runs = _setup_runs((4.0, 16.0))
+    written = [of.SteadyPoint(r.alpha_deg, _point(r.alpha_deg, cl, ok).gate, r.name, 123.4, 4321, r.mesh.cells,
+                              {"mean": 0.61, "max": 2.5}, 77.5) for r, cl, ok in zip(runs, (0.44, 0.6), (True, False))]
+    path = of.polar_csv(written, tmp_path / "polar.csv")
+    read = of.read_polar_points(path, runs[::-1])  # matched by case, in the runs' order
+    assert [p.alpha_deg for p in read] == [16.0, 4.0]
+    for a, b in zip(written[::-1], read):
+        assert (b.settled, b.cl, b.cd, b.cm, b.case_name, b.time_steps, b.cells) == \
+               (a.settled, a.cl, a.cd, a.cm, a.case_name, a.time_steps, a.cells)
+        assert (b.gate.cl_amplitude, b.gate.relative_change, b.gate.window_convective, b.gate.end_convective) == \
+               (a.gate.cl_amplitude, a.gate.relative_change, a.gate.window_convective, a.gate.end_convective)
+        assert math.isnan(b.gate.strouhal) == math.isnan(a.gate.strouhal)
+        assert (b.wall_time_s, b.cpu_time_s, b.yplus) == (a.wall_time_s, a.cpu_time_s, a.yplus)
+    assert [p.cl_std for p in read] == [math.inf, 0.0]  # the unsettled point stays out of a fitted polar
+    assert of.polar_angles_deg(path) == [4.0, 16.0]
+
+
+def test_the_shipped_sweep_reads_back_and_writes_the_same_file(tmp_path):
+    angles = of.polar_angles_deg(SHIPPED_POLAR)
+    points = of.read_polar_points(SHIPPED_POLAR, _setup_runs(angles))
+    assert [p.alpha_deg for p in of.settled_points(points)] == [8.0, 10.0, 12.0, 14.0, 16.0]
+    again = of.polar_csv(points, tmp_path / "polar.csv")
+    assert again.read_text() == SHIPPED_POLAR.read_text()
+
+
+def test_a_polar_of_another_setup_or_a_bad_file_is_a_clear_error(tmp_path):
+    with pytest.raises(ValueError, match=r"no row for case steady_alpha\+08\.00_resolved_coarse_urans "
+                                         r"\(alpha 8 deg\): the polar must come from a sweep of the same set-up"):
+        of.read_polar_points(SHIPPED_POLAR, [of.steady_urans_run(8.0, **{**of.TRANSITION_SETUP, "mesh": "resolved_coarse"})])
+    lines = SHIPPED_POLAR.read_text().splitlines()
+    bad = tmp_path / "bad.csv"
+    bad.write_text("\n".join([lines[0], lines[1], lines[2].replace(",0.389456,", ",x,")]) + "\n")
+    with pytest.raises(ValueError, match=r"bad\.csv: line 3 \(case steady_alpha\+04\.00_resolved_ff80_urans\): "):
+        of.read_polar_points(bad, _setup_runs((4.0,)))
+    bad.write_text(lines[0].replace(",strouhal", "") + "\n")
+    with pytest.raises(ValueError, match=r"bad\.csv: line 1: missing column\(s\) strouhal"):
+        of.read_polar_points(bad, _setup_runs((4.0,)))
+    with pytest.raises(FileNotFoundError, match=r"nothere\.csv: no such polar file"):
+        of.polar_angles_deg(tmp_path / "nothere.csv")
+
+
+def test_cfd_pitching_reads_a_polar_only_on_the_transition_setup(tmp_path):
+    from gkflight.cases.studies.cfd_pitching import run_cfd_pitching
+
+    with pytest.raises(ValueError, match=r"^polar_file reads a gated URANS sweep: it needs setup 'transition', "
+                                         r"got 'wall_function'"):
+        run_cfd_pitching(tmp_path / "x", polar_file=SHIPPED_POLAR, verbose=False)
+    assert not (tmp_path / "x").exists()
