@@ -531,7 +531,7 @@ def section(argv) -> str:
     if "--multistart" in argv:
         return "bench_cobra.py --multistart" + (" --finish trim" if "trim" in argv else "")
     if "--compare" in argv:
-        return "bench_cobra.py --compare"
+        return "bench_cobra.py --compare" + (" --finish trim" if "trim" in argv else "")
     if "--induced" in argv:
         strips = next((b for a, b in zip(argv, argv[1:]) if a == "--strips"), "15,6,4")
         aero = "gk" if "gk" in argv else "quasistatic"

@@ -106,20 +106,21 @@ def _append_image(out: IntervalFlow, k: int) -> None:
     out.rotation_rate.append(-_REFLECT * out.rotation_rate[k])
 
 
-def interval_loads(config, strips, flow: IntervalFlow, surfaces, p_values, aero: str, effective=None):
+def interval_loads(config, strips, flow: IntervalFlow, surfaces, p_values, aero: str, effective=None, images=None):
     """(force_body, torque_body about O, aerodynamic power, propulsive power) of an interval.
 
     ``surfaces`` = ``c[CONTROLS.surfaces]`` (interval mean); ``p_values`` one
     separation state per strip (GK) or None (quasistatic: p = p0(alpha)); ``effective``: the
     lifting line's ``induced.EffectiveFlow`` (the strips load at its flow, p as given, plus the
-    carry-through's lift) or None (strip theory).
+    carry-through's lift) or None (strip theory); ``images`` (symmetric flight,
+    ``strip.mirror_images``): a mirror image's section coefficients are its image's.
     """
     rho = config.environment.air_density_kg_m3
     force = ca.SX.zeros(3)
     torque = ca.SX.zeros(3)
     aero_power = ca.SX(0)
     if aero != "none":
-        k = 0
+        k, coefficients = 0, {}
         for strip_set in strips:
             params = strip_set.aerofoil
             shift = 0.0
@@ -127,9 +128,12 @@ def interval_loads(config, strips, flow: IntervalFlow, surfaces, p_values, aero:
                 shift = strip_set.flap_effectiveness * surfaces[CONTROLS.surface_index(strip_set.flap)]
             for j in range(strip_set.count):
                 seen = flow if effective is None else effective
-                alpha = seen.alpha[k]
-                p = quasistatic_separation(alpha, params) if p_values is None else p_values[k]
-                cl, cd, cm = section_coefficients(alpha, p, params, shift)
+                if images and k in images:
+                    cl, cd, cm = coefficients[images[k]]
+                else:
+                    alpha = seen.alpha[k]
+                    p = quasistatic_separation(alpha, params) if p_values is None else p_values[k]
+                    cl, cd, cm = coefficients[k] = section_coefficients(alpha, p, params, shift)
                 f, m = section_loads(seen.v_t[k], seen.v_n[k], seen.airspeed[k], flow.chord_axis[k],
                                      flow.normal_axis[k], float(strip_set.chord_m[j]),
                                      float(strip_set.width_m[j]), cl, cd, cm, rho)
@@ -192,7 +196,7 @@ class AeroModel:
         return interval_flow(self.strips, q_a, q_b, v, omega, joints_a, joints_b, self.wind, self.images)
 
     def loads(self, flow, surfaces, p_values, effective=None):
-        return interval_loads(self.config, self.strips, flow, surfaces, p_values, self.aero, effective)
+        return interval_loads(self.config, self.strips, flow, surfaces, p_values, self.aero, effective, self.images)
 
     @property
     def lifting_line(self) -> bool:
@@ -232,15 +236,17 @@ class AeroModel:
                          None if every_row else self.images)
 
     def strip_circulation(self, flow, surfaces, p_values):
-        return strip_circulation(self.config, self.strips, flow, surfaces, p_values, CONTROLS.surface_index)
+        return strip_circulation(self.config, self.strips, flow, surfaces, p_values, CONTROLS.surface_index,
+                                 self.images)
 
     def circulation_residual(self, effective, surfaces, p_values):
-        return circulation_residual(self.config, self.strips, effective, surfaces, p_values, CONTROLS.surface_index)
+        return circulation_residual(self.config, self.strips, effective, surfaces, p_values, CONTROLS.surface_index,
+                                    self.images)
 
     def relaxed_circulation(self, effective, surfaces, p_values):
         """The unsteady lifting line's Gamma_{k+1/2} from the interval of ``effective`` (``induced``)."""
         return relaxed_circulation(self.config, self.strips, effective, surfaces, p_values, CONTROLS.surface_index,
-                                   self.h, self.circulation_preconditioner)
+                                   self.h, self.circulation_preconditioner, self.images)
 
     @cached_property
     def circulation_preconditioner(self) -> np.ndarray:
@@ -272,8 +278,12 @@ class AeroModel:
         [t_k, t_{k+1}] (``flow``), the exponential midpoint rule on the dual grid: ``aerofoil.lag_step``
         (Taylor drive) or ``angle_lag.lag_drive_step`` from the lagged angles ``lag_prev`` x_{k-1/2}."""
         lag_of = dict(zip(self.lagged, lag_prev))
+        images = self.images or {}
         p_next, lag_next = [], []
         for i in range(len(p_prev)):
+            if i in images and i not in lag_of and images[i] not in lag_of:  # symmetric flight: its image's
+                p_next.append(p_next[images[i]])
+                continue
             args = (alpha_prev[i], flow.alpha[i], airspeed_prev[i], flow.airspeed[i], float(self.semichords[i]), self.h,
                     self.aerofoils[i])
             if i in lag_of:
@@ -294,4 +304,7 @@ class AeroModel:
         return [flow.alpha[i] for i in self.lagged]
 
     def p0(self, flow) -> list:
-        return [quasistatic_separation(flow.alpha[i], self.aerofoils[i]) for i in range(self.n_strips)]
+        images, out = self.images or {}, []
+        for i in range(self.n_strips):
+            out.append(out[images[i]] if i in images else quasistatic_separation(flow.alpha[i], self.aerofoils[i]))
+        return out

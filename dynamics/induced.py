@@ -196,23 +196,26 @@ def effective_flow(config, strips, flow, gamma, at: Influence | None = None,
     return EffectiveFlow(*split, gamma, point, quasistatic_separation(carry_alpha, carry.aerofoil))
 
 
-def _lift_coefficients(strips, surfaces, p_values, alpha, surface_index):
-    """c_l of every strip at the effective angles (p: the given values, or p0 of the geometric angle)."""
+def _lift_coefficients(strips, surfaces, p_values, alpha, surface_index, images=None):
+    """c_l of every strip at the effective angles (p: the given values, or p0 of the geometric angle);
+    ``images`` (symmetric flight, ``strip.mirror_images``): a mirror image's is its image's."""
+    images = images or {}
     out, k = [], 0
     for strip_set in strips:
         shift = 0.0
         if strip_set.flap:
             shift = strip_set.flap_effectiveness * surfaces[surface_index(strip_set.flap)]
         for _ in range(strip_set.count):
-            out.append(section_coefficients(alpha[k], p_values[k], strip_set.aerofoil, shift)[0])
+            out.append(out[images[k]] if k in images else
+                       section_coefficients(alpha[k], p_values[k], strip_set.aerofoil, shift)[0])
             k += 1
     return out
 
 
-def strip_circulation(config, strips, flow, surfaces, p_values, surface_index):
+def strip_circulation(config, strips, flow, surfaces, p_values, surface_index, images=None):
     """Strip theory's circulations 1/2 U c c_l(alpha) at the geometric flow (column, the carry-through
     last): the offset of the step's circulation unknowns, so that their zero guess is strip theory."""
-    cl = _lift_coefficients(strips, surfaces, p_values, flow.alpha, surface_index)
+    cl = _lift_coefficients(strips, surfaces, p_values, flow.alpha, surface_index, images)
     carry = carry_through_strip(config)
     air = section_air_velocity(flow.v_body, flow.omega, ca.DM(carry.quarter_chord_m[0]), 0, flow.wind_body)
     alpha_c, speed_c, _, _ = section_flow(air, ca.DM(carry.chord_axis[0]), ca.DM(carry.normal_axis[0]))
@@ -222,23 +225,24 @@ def strip_circulation(config, strips, flow, surfaces, p_values, surface_index):
     return ca.vertcat(*[0.5 * speed[i] * float(chord[i]) * cl[i] for i in range(len(cl))])
 
 
-def _bound_circulations(config, strips, effective: EffectiveFlow, surfaces, p_values, surface_index) -> list:
+def _bound_circulations(config, strips, effective: EffectiveFlow, surfaces, p_values, surface_index,
+                        images=None) -> list:
     """1/2 U c c_l(alpha) of every horseshoe at its effective flow (Kutta-Joukowski: the circulation
     of the section's lift): the strips at their p and flap, the carry-through with the wing's
     quasistatic section."""
     count = len(effective.alpha) - 1
-    cl = _lift_coefficients(strips, surfaces, p_values, effective.alpha, surface_index)
+    cl = _lift_coefficients(strips, surfaces, p_values, effective.alpha, surface_index, images)
     carry = carry_through_strip(config)
     cl.append(section_coefficients(effective.alpha[count], effective.carry_separation, carry.aerofoil)[0])
     chord = _horseshoe_chords(config, strips)
     return [0.5 * effective.airspeed[i] * float(chord[i]) * cl[i] for i in range(count + 1)]
 
 
-def circulation_residual(config, strips, effective: EffectiveFlow, surfaces, p_values, surface_index):
+def circulation_residual(config, strips, effective: EffectiveFlow, surfaces, p_values, surface_index, images=None):
     """R = Gamma - 1/2 U c c_l(alpha) of every horseshoe (column): the strips at their p and flap,
     the carry-through with the wing's quasistatic section."""
     gamma = ca.vertsplit(effective.gamma)
-    bound = _bound_circulations(config, strips, effective, surfaces, p_values, surface_index)
+    bound = _bound_circulations(config, strips, effective, surfaces, p_values, surface_index, images)
     return ca.vertcat(*[gamma[i] - bound[i] for i in range(len(bound))])
 
 
@@ -284,7 +288,7 @@ def circulation_preconditioner(config, strips, at: Influence, h) -> np.ndarray:
 
 
 def relaxed_circulation(config, strips, effective: EffectiveFlow, surfaces, p_values, surface_index, h,
-                        preconditioner):
+                        preconditioner, images=None):
     """Gamma_{k+1/2} of every horseshoe (column) from the interval [t_{k-1}, t_k] (``effective``: its
     flow at the state's Gamma_{k-1/2}, p_values its p) by a preconditioned exponential Euler step of
 
@@ -298,7 +302,7 @@ def relaxed_circulation(config, strips, effective: EffectiveFlow, surfaces, p_va
     toward its Kutta-Joukowski value, with the time constant of the circulatory lift's build-up
     behind a step change of the angle (Wagner; ``airframe.CIRCULATION_LAG``)."""
     lag = check_circulation_lag(config)
-    bound = _bound_circulations(config, strips, effective, surfaces, p_values, surface_index)
+    bound = _bound_circulations(config, strips, effective, surfaces, p_values, surface_index, images)
     chord = _horseshoe_chords(config, strips)
     gamma = ca.vertsplit(effective.gamma)
     change = [(target - gamma[i]) * (1.0 - ca.exp(-h * effective.airspeed[i] / (lag * 0.5 * float(chord[i]))))

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from gkflight.cases.paths import DEFAULT_AIRCRAFT
-from gkflight.dynamics.aero_model import AeroModel, mirror_images
+from gkflight.dynamics.aero_model import AeroModel
+from gkflight.dynamics.strip import mirror_images
 from gkflight.dynamics.aircraft import CONTROLS, build_aircraft
 from gkflight.dynamics.airframe import load_aircraft
 from gkflight.dynamics.layouts import JOINT_NAMES
