@@ -1,9 +1,10 @@
 """Helpers shared by the benchmark scripts: timing, and the one writer of ``benchmarks/RESULTS.md``.
 
 Every ``bench_*.py`` runs inside ``recorded(section)``: what the script prints is shown as usual
-and, when the run finishes without an error, ``record_results`` replaces the script's own section
-of RESULTS.md with the date (UTC), the machine (CPU model, cores, memory), the load average at the
-start and at the end, the command and the printed lines.  Other sections are left as they are.
+and, when the run finishes without an error, ``record_results`` writes the script's own section
+of RESULTS.md: the date (UTC), the machine (CPU model, cores, memory), the load average at the
+start and at the end, the command and the printed lines, then the section's earlier content
+(earlier runs, notes).  Other sections are left as they are.
 """
 from __future__ import annotations
 
@@ -64,9 +65,11 @@ def _markers(section: str) -> tuple[str, str]:
 
 def record_results(section: str, rows, *, load_start: str | None = None, command: str | None = None,
                    path: Path | str = RESULTS) -> Path:
-    """Replace ``section`` of ``path`` (added if absent) with the date (UTC), the machine, the load
+    """Write ``section`` of ``path`` (added if absent): the date (UTC), the machine, the load
     average at the start (``load_start``, as ``recorded`` measures it) and now, the command and ``rows``
-    (the lines the benchmark printed).  Written atomically; returns the path."""
+    (the lines the benchmark printed), then what the section held before (its earlier runs and the
+    notes on them, under "### Earlier: ..."), so that no measurement is lost.  Written atomically;
+    returns the path."""
     path = Path(path)
     begin, end = _markers(section)
     now = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
@@ -76,10 +79,18 @@ def record_results(section: str, rows, *, load_start: str | None = None, command
              f"- load average: {load_start or 'not measured'} at the start, {_load()} at the end",
              f"- command: `{command or ' '.join(['python', *sys.argv])}`",
              "", "```", *[str(row).rstrip() for row in rows], "```", end]
-    block = "\n".join(lines)
     text = path.read_text() if path.exists() else "# Benchmark results\n"
-    pattern = re.compile(re.escape(begin) + r".*?" + re.escape(end), re.DOTALL)
-    if pattern.search(text):
+    pattern = re.compile(re.escape(begin) + r"(.*?)" + re.escape(end), re.DOTALL)
+    found = pattern.search(text)
+    if found:
+        before = found.group(1).strip("\n").split("\n")
+        if before and before[0] == f"## {section}":
+            before = before[1:]
+        before = "\n".join(before).strip("\n")
+        if before:
+            lines[-1:-1] = ["", f"### Earlier: {section}", "", before]
+    block = "\n".join(lines)
+    if found:
         text = pattern.sub(lambda _: block, text, count=1)
     elif NEW_SECTIONS_ABOVE in text:
         text = text.replace(NEW_SECTIONS_ABOVE, block + "\n\n" + NEW_SECTIONS_ABOVE, 1)
