@@ -13,7 +13,7 @@ Run: python benchmarks/bench_cobra.py [--strips 15,6,4] [--h-ms 10] [--max-iter 
 
 ``--compare``: the quasistatic cobra cold from the trim rollout by the default strategy, the path
 before (every strip's flow computed in symmetric flight) and today's (the mirror images' flows
-reflected; on one thread, on every usable CPU, ``--compile`` also on the compiled split kernels)
+reflected; on one thread, on every usable CPU, ``--compile`` also on the compiled whole kernels)
 side by side in one run: build, solve wall and CPU time, the load, iterations, objective.  ``--kernels``: the derivative kernels' sizes, one
 evaluation of each uncompiled (today's, the new merged ones, on 2 threads) and compiled split at
 each flag set in an empty cache (compile wall and compiler CPU).  ``--layouts``: the GK cobra's
@@ -88,6 +88,7 @@ from gkflight.cases.paths import DEFAULT_AIRCRAFT
 from gkflight.dynamics.airframe import load_aircraft
 from gkflight.ocp.cobra import CobraSpec, build_cobra
 from gkflight.ocp.evaluation import design_metrics
+from gkflight.ocp.kernels import kernel_blocks_for
 
 
 def evaluation_times(problem, guess):
@@ -323,8 +324,8 @@ def compare_main(args, config, spec):
     """The quasistatic cobra cold from the trim rollout by the default strategy (quasi-Newton then
     exact Hessian, merged kernels): the path before (every strip's flow computed in symmetric
     flight) against today's (the mirror images' flows reflected, ``Aircraft.symmetric``), on one
-    thread and on every usable CPU, and (``--compile``) on the compiled split kernels; each build
-    and solve timed in this run."""
+    thread and on every usable CPU, and (``--compile``) on the compiled whole kernels (the library's
+    choice for quasistatic kernels, ``kernel_blocks_for``); each build and solve timed in this run."""
     from gkflight.dynamics.compiled import available_cpus
     from gkflight.ocp.strategy import Start, Strategy, solve_from_start
     aircraft = build_aircraft(config, aero="quasistatic", h=spec.h)  # its strip count for the header
@@ -334,14 +335,15 @@ def compare_main(args, config, spec):
         paths.append((f"new: two-phase, merged kernels, mirror images reflected, {available_cpus()} threads", False,
                       available_cpus(), Strategy(), False))
     if args.compile:
-        paths.append(("new: two-phase, compiled split kernels (-O0), 1 thread", False, 1, Strategy(), True))
+        paths.append(("new: two-phase, compiled whole kernels (once per aircraft and h, then cached), 1 thread",
+                      False, 1, Strategy(), True))
     print(f"cobra, quasistatic, {aircraft.n_strips} strips, N = {spec.n_intervals} x M = {spec.steps_per_interval}, "
           f"h = {spec.h * 1e3:g} ms, from the trim rollout; usable CPUs {available_cpus()}", flush=True)
     for label, before, threads, strategy, compiled in paths:
         start = clock()
         with kernel_options(False, threads), images_computed(before):
             problem = build_cobra(build_aircraft(config, aero="quasistatic", h=spec.h), spec,
-                                  compile_kernels=compiled, kernel_blocks="auto" if compiled else 1)
+                                  compile_kernels=compiled, kernel_blocks=kernel_blocks_for("quasistatic", compiled))
         problem.transcription.solver()
         sizes = problem.transcription.groups[0].kernel_sizes
         print(f"[{label}] build {since(start)}; Hessian kernel {sum(sizes['hessian_blocks'])} instructions a step "

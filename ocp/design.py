@@ -38,6 +38,7 @@ from .cobra import (CobraProblem, aerodynamic_state_bounds, check_designable, co
 from .design_loads import hinge_force_function, load_factor_function, strip_alpha_function
 from .design_quantities import ANGLE_QUANTITIES, event_rows, quantity_expression, quantity_function
 from .design_terminal import terminal_rows
+from .kernels import kernel_blocks_for
 from .manoeuvre import ManoeuvreSpec
 from .spec_file import SpecError
 from .state_reduction import state_embedding
@@ -280,4 +281,4 @@ class DesignBuild:
             config = config.with_strips(*self.strips)
         return build_design(build_aircraft(config, aero=self.aero, h=spec.time.h_s), spec,
                             compile_kernels=self.compile_kernels,
-                            kernel_blocks="auto" if self.compile_kernels else 1)
+                            kernel_blocks=kernel_blocks_for(self.aero, self.compile_kernels))

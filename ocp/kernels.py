@@ -20,7 +20,7 @@ import numpy as np
 import scipy.sparse as sps
 
 __all__ = ["KERNEL_BLOCK_FLAGS", "KERNEL_BLOCK_INSTRUCTIONS", "SX_CALL_NODES", "SX_OPTIONS", "KernelPiece",
-           "StageGroup", "csc_dm", "expand_rows", "kernel_threads", "map_stages", "packed_edges", "scatter_matrix",
+           "StageGroup", "csc_dm", "expand_rows", "kernel_blocks_for", "kernel_threads", "map_stages", "packed_edges", "scatter_matrix",
            "sparsity_triplets", "sx_capable"]
 
 #: CasADi 3.7 embeds a Function without an SX expansion (a rootfinder, an external) in an SX graph
@@ -76,6 +76,15 @@ KERNEL_BLOCK_INSTRUCTIONS = 20_000
 #: the code runs slower, but over a cold solve the compile time dominates (measurements:
 #: docs/ocp.md, "Compiled kernels").
 KERNEL_BLOCK_FLAGS = ("-O0",)
+def kernel_blocks_for(aero: str, compile_kernels: bool):
+    """``kernel_blocks`` of a designer's kernels: compiled GK kernels split ("auto", at
+    :data:`KERNEL_BLOCK_FLAGS`: their Hessian runs to millions of instructions, too large for one C
+    function), compiled quasistatic ones whole (one C function each at ``compiled.flags_for``'s -O1
+    for large code: compiled once per aircraft and h, then loaded from the cache; docs/ocp.md,
+    "Speed"), uncompiled ones 1."""
+    return "auto" if compile_kernels and aero == "gk" else 1
+
+
 #: Options of the unsplit SX derivative kernels: common subexpressions merged (``cse``): the
 #: same derivatives to round-off in fewer instructions.  The residual is left as
 #: it is: differentiating a merged residual gives a smaller Hessian still, but other round-off,

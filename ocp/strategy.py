@@ -27,6 +27,7 @@ from gkflight.dynamics.files import read_npz
 
 from .cobra import CobraProblem, build_cobra
 from .fixed_point import SIDESLIP_SEPARATION
+from .kernels import kernel_blocks_for
 from .state_reduction import FIXED_POINT_ROW, carried_states, fold_matrix, picked_columns, state_sources
 from .warm_start import guess_from_design, guess_from_quasistatic, refresh_separation
 
@@ -286,7 +287,7 @@ def _strip_continuation(problem, quasistatic, strips, strategy, progress, build=
     aircraft = problem.aircraft
     coarse_aircraft = build_aircraft(aircraft.config.with_strips(*strips), aero=aircraft.aero, h=aircraft.h)
     coarse = build(coarse_aircraft, problem.spec, compile_kernels=strategy.compile_kernels,
-                   kernel_blocks="auto" if strategy.compile_kernels else 1)
+                   kernel_blocks=kernel_blocks_for(aircraft.aero, strategy.compile_kernels))
     coarse_guess = guess_from_quasistatic(coarse, quasistatic.states, quasistatic.control_coefficients)
     coarse_solution, coarse_phases = solve_two_phase(coarse, coarse_guess, max_iter=strategy.max_iter,
                                                      quasi_newton_iter=strategy.gk_quasi_newton_iter,

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .kernels import kernel_blocks_for
 from .strategy import SolveOutcome, Start, Strategy, load_warm_start, saved_strips, solve_two_phase
 from .warm_start import duals_from_design, guess_from_design
 
@@ -50,7 +51,8 @@ def problem_on_strips(problem, strips, compile_kernels: bool = False):
     other = build_aircraft(aircraft.config.with_strips(*strips), aero=aircraft.aero, h=aircraft.h,
                            newton_tol=aircraft.newton_tol, max_iter=aircraft.max_iter)
     build = build_design if isinstance(problem, DesignProblem) else build_cobra
-    return build(other, problem.spec, compile_kernels=compile_kernels, kernel_blocks="auto" if compile_kernels else 1)
+    return build(other, problem.spec, compile_kernels=compile_kernels,
+                 kernel_blocks=kernel_blocks_for(aircraft.aero, compile_kernels))
 
 
 def carried_design(path, problem) -> CarriedDesign | None:

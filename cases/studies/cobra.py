@@ -54,6 +54,7 @@ from gkflight.cases.studies.cobra_plots import (plot_alpha_spectrum, plot_cobra,
 from gkflight.dynamics.validity import wingtip_strip
 from gkflight.ocp.evaluation import compare_designs, compare_gk_with_quasistatic, design_schedule, evaluate_design, \
     fly_designs, fly_with_hold, hold_numbers, trim_finish_numbers
+from gkflight.ocp.kernels import kernel_blocks_for
 from gkflight.ocp.strategy import (COMPILE_ABOVE_STRIPS, CONTINUATION_STRIPS, Start, Strategy, design_strips_of,
                                    gk_start_description, load_warm_start, save_solution, saved_strips,
                                    solve_from_start, solve_gk_from_quasistatic, start_from_file)
@@ -107,8 +108,9 @@ def add_arguments(parser) -> None:
                         help="--aero gk from the quasistatic design: quasi-Newton then exact Hessian at the real "
                              "delays (default), or the homotopy in the delays")
     parser.add_argument("--compile-kernels", choices=("auto", "yes", "no"), default="auto",
-                        help="C-compile the per-step derivative kernels, split into small blocks (cached in "
-                             "~/.cache/gkflight); auto: for GK designs on more than %d strips" % COMPILE_ABOVE_STRIPS)
+                        help="C-compile the per-step derivative kernels (cached in ~/.cache/gkflight): GK ones "
+                             "split into small blocks, quasistatic ones whole; auto: for GK designs on more than %d "
+                             "strips" % COMPILE_ABOVE_STRIPS)
     parser.add_argument("--finish", choices=FINISHES, default="trim",
                         help="the terminal condition: trim (the last node is a trim of the step: level, wing rates 0, "
                              "controls held; default) or passing (near the start trim at the horizon)")
@@ -206,7 +208,8 @@ def _problem_and_start(config, spec, aero, warm_start, fresh, design_strips, com
     if compile_kernels == "auto":
         compile_kernels = gk and aircraft.n_strips > COMPILE_ABOVE_STRIPS
     compile_kernels = bool(compile_kernels)
-    problem = build_cobra(aircraft, spec, compile_kernels=compile_kernels, kernel_blocks="auto" if compile_kernels else 1)
+    problem = build_cobra(aircraft, spec, compile_kernels=compile_kernels,
+                          kernel_blocks=kernel_blocks_for(aircraft.aero, compile_kernels))
     return problem, start_from_file(candidate, problem, strict=warm_start is not None), compile_kernels
 
 

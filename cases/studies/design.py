@@ -40,6 +40,7 @@ from pathlib import Path
 
 from gkflight.cases.studies.arguments import count
 from gkflight.cases.studies.run_folder import folder_solver_log, moved, output_folder, save_figure, use_headless_backend, write_json
+from gkflight.ocp.kernels import kernel_blocks_for
 from gkflight.ocp.strategy import COMPILE_ABOVE_STRIPS, CONTINUATION_STRIPS
 
 __all__ = ["ARGUMENT_FLAGS", "COMMAND", "HELP", "STARTS", "DesignResult",
@@ -328,7 +329,7 @@ def run_design(spec_file, out_dir=None, aircraft_file=None, aero="quasistatic", 
     if compile_kernels == "auto":
         compile_kernels = aero == "gk" and aircraft.n_strips > COMPILE_ABOVE_STRIPS
     problem = build_design(aircraft, spec, compile_kernels=bool(compile_kernels),
-                           kernel_blocks="auto" if compile_kernels else 1)
+                           kernel_blocks=kernel_blocks_for(aero, bool(compile_kernels)))
     build_s = time.perf_counter() - began
     builder = DesignBuild(aircraft_file, str(spec_file), None if strips is None else tuple(strips), aero,
                           bool(compile_kernels))
