@@ -328,7 +328,6 @@ def compare_main(args, config, spec):
     choice for quasistatic kernels, ``kernel_blocks_for``); each build and solve timed in this run."""
     from gkflight.dynamics.compiled import available_cpus
     from gkflight.ocp.strategy import Start, Strategy, solve_from_start
-    aircraft = build_aircraft(config, aero="quasistatic", h=spec.h)  # its strip count for the header
     paths = [("before: two-phase, merged kernels, every strip's flow computed, 1 thread", True, 1, Strategy(), False),
              ("new: two-phase, merged kernels, mirror images reflected, 1 thread", False, 1, Strategy(), False)]
     if available_cpus() > 1:
@@ -337,7 +336,7 @@ def compare_main(args, config, spec):
     if args.compile:
         paths.append(("new: two-phase, compiled whole kernels (once per aircraft and h, then cached), 1 thread",
                       False, 1, Strategy(), True))
-    print(f"cobra, quasistatic, {aircraft.n_strips} strips, N = {spec.n_intervals} x M = {spec.steps_per_interval}, "
+    print(f"cobra, quasistatic, {config.strip_count} strips, N = {spec.n_intervals} x M = {spec.steps_per_interval}, "
           f"h = {spec.h * 1e3:g} ms, from the trim rollout; usable CPUs {available_cpus()}", flush=True)
     for label, before, threads, strategy, compiled in paths:
         start = clock()

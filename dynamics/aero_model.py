@@ -217,7 +217,7 @@ class AeroModel:
         """Circulations of one interval's lifting line, steady or unsteady (0 without it)."""
         return lifting_line_count(self.strips) if self.lifting_line or self.unsteady else 0
 
-    @property
+    @cached_property
     def images(self) -> dict | None:
         """The mirror images not computed (``mirrored``), else None."""
         return mirror_images(self.strips) if self.mirrored else None

@@ -133,9 +133,12 @@ class Influence:
     @property
     def rows(self) -> list | None:
         """The horseshoes of the rows of ``projected`` (None: every one)."""
-        if not self.images:
-            return None
-        return [i for i in range(self.shoes.count) if i not in self.images]
+        return _kept_rows(self.shoes.count, self.images)
+
+
+def _kept_rows(count: int, images: dict | None) -> list | None:
+    """The horseshoes that are not mirror images (None without images: every one)."""
+    return None if not images else [i for i in range(count) if i not in images]
 
 
 def influence(config, strips, geometry, images: dict | None = None) -> Influence:
@@ -150,12 +153,11 @@ def influence(config, strips, geometry, images: dict | None = None) -> Influence
                           ca.horzcat(*geometry.normal_axis, ca.DM(carry.normal_axis[0])), chord, width,
                           control_points=CONTROL_POINTS, direction=ll.trailing_direction(TRAILING),
                           wake_core_fraction=WAKE_CORE_FRACTION, surfaces=_surface_labels(strips))
-    at = Influence(shoes, (), images or None)
-    rows = at.rows
+    rows = _kept_rows(shoes.count, images)
     matrices = ll.influence_matrices(shoes, shoes.control, ll.trailing_direction(TRAILING), rows=rows)
     axes = (shoes.chord_axis, shoes.normal_axis) if rows is None else (shoes.chord_axis[:, rows],
                                                                         shoes.normal_axis[:, rows])
-    return Influence(shoes, ll.projected_influence(matrices, *axes), at.images)
+    return Influence(shoes, ll.projected_influence(matrices, *axes), images or None)
 
 
 def influence_pairs(at: Influence) -> tuple:
